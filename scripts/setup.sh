@@ -82,7 +82,9 @@ project_step() {
   say "pip: installing the project packages (editable)"
   local args=(-e .)
   for p in "${ROS_PY_PACKAGES[@]}"; do args+=(-e "$p"); done
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation "${args[@]}"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
+    "${args[@]}" >"$SVIP_ROOT/build/pip-project.log" 2>&1 \
+    || { tail -30 "$SVIP_ROOT/build/pip-project.log"; say "installing the project failed"; exit 1; }
   stamp_set project "$h"
 }
 

@@ -1,0 +1,46 @@
+"""The `svip` command line: one sub-command per module in svip.commands."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module under svip.commands, one-line help). Modules are imported only when used, so
+# `svip --help` stays fast and a broken optional part does not break the others.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "launch": ("launch", "start a node graph from a YAML file, each node its own process"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="svip",
+        description=(
+            "SViP for the ALOHA cell: sequencing learned bimanual skills with planned motions."
+        ),
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_module, help_text) in COMMANDS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    if not argv or argv[0] in ("-h", "--help"):
+        parser.print_help()
+        return 0
+    name = argv[0]
+    if name not in COMMANDS:
+        parser.error(f"unknown command '{name}' (choose from {', '.join(COMMANDS)})")
+    module = importlib.import_module(f"svip.commands.{COMMANDS[name][0]}")
+    sub_parser = argparse.ArgumentParser(prog=f"svip {name}", description=COMMANDS[name][1])
+    module.add_arguments(sub_parser)
+    args = sub_parser.parse_args(argv[1:])
+    return int(module.run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

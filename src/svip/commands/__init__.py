@@ -1,0 +1,1 @@
+"""Sub-commands of `svip`. Each module defines add_arguments(parser) and run(args) -> int."""

@@ -1,0 +1,53 @@
+"""Locating and loading the project's YAML configuration."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration file is missing or malformed; the message names the file and the key."""
+
+
+def config_dir() -> Path:
+    """The configuration folder: $SVIP_CONFIG_DIR, else the repository's `config/`."""
+    override = os.environ.get("SVIP_CONFIG_DIR")
+    if override:
+        return Path(override)
+    return Path(__file__).resolve().parents[2] / "config"
+
+
+def config_path(name: str) -> Path:
+    """Path of a configuration file given relative to the configuration folder (or absolute)."""
+    path = Path(name)
+    if not path.is_absolute() and not path.exists():
+        path = config_dir() / name
+    return path
+
+
+def load_yaml(name: str | Path) -> dict[str, Any]:
+    """Load a YAML mapping; a missing file or a non-mapping gives a ConfigError naming the file."""
+    path = config_path(str(name))
+    if not path.is_file():
+        raise ConfigError(f"configuration file not found: {path}")
+    try:
+        with path.open() as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def require(mapping: dict[str, Any], key: str, where: str) -> Any:
+    """mapping[key], or a ConfigError that names `where` and the missing key."""
+    if key not in mapping:
+        raise ConfigError(f"{where}: missing key '{key}'")
+    return mapping[key]

@@ -1,0 +1,205 @@
+"""Run a GraphSpec: one OS process per node, prefixed logs, clean shutdown, restart policies."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import yaml
+
+from svip.launch.spec import GraphSpec, NodeSpec
+
+
+@dataclass
+class NodeProcess:
+    spec: NodeSpec
+    process: subprocess.Popen | None = None
+    restarts: int = 0
+    exit_code: int | None = None
+    readers: list[threading.Thread] = field(default_factory=list)
+
+
+class Supervisor:
+    """Starts every node of a graph as its own process and watches them.
+
+    Each output line of a node is printed as `[name] line` and appended to `<log_dir>/<name>.log`.
+    ROS logs go to `<log_dir>/ros` (ROS_LOG_DIR), never to the home directory.
+    """
+
+    def __init__(
+        self,
+        spec: GraphSpec,
+        log_dir: str | Path,
+        env: dict[str, str] | None = None,
+        output: TextIO | None = None,
+    ) -> None:
+        self.spec = spec
+        self.log_dir = Path(log_dir)
+        self.env = dict(os.environ if env is None else env)
+        self.output = output or sys.stdout
+        self.nodes = {n.name: NodeProcess(n) for n in spec.nodes}
+        self._lock = threading.Lock()
+        self._stop_requested = threading.Event()
+        self.failed_node: str | None = None
+
+    # -- output -----------------------------------------------------------------------------
+    def say(self, text: str) -> None:
+        self._emit("launch", text)
+
+    def _emit(self, prefix: str, line: str) -> None:
+        with self._lock:
+            self.output.write(f"[{prefix}] {line}\n")
+            self.output.flush()
+
+    def _pump(self, name: str, stream: TextIO) -> None:
+        with (self.log_dir / f"{name}.log").open("a") as log:
+            for line in iter(stream.readline, ""):
+                line = line.rstrip("\n")
+                log.write(line + "\n")
+                log.flush()
+                self._emit(name, line)
+        stream.close()
+
+    # -- processes --------------------------------------------------------------------------
+    def _params_file(self, node: NodeSpec) -> Path:
+        path = self.log_dir / "params" / f"{node.name}.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".yaml.tmp")
+        tmp.write_text(yaml.safe_dump({"/**": {"ros__parameters": node.parameters}}))
+        os.replace(tmp, path)
+        return path
+
+    def command(self, node: NodeSpec) -> list[str]:
+        cmd = [sys.executable, "-u", "-m", node.module, *node.args, "--ros-args"]
+        cmd += ["-r", f"__node:={node.name}"]
+        if node.parameters:
+            cmd += ["--params-file", str(self._params_file(node))]
+        return cmd
+
+    def _start(self, proc: NodeProcess) -> None:
+        env = dict(self.env)
+        env["PYTHONUNBUFFERED"] = "1"
+        env["ROS_LOG_DIR"] = str(self.log_dir / "ros")
+        env.setdefault("ROS_HOME", str(self.log_dir / "ros"))
+        proc.process = subprocess.Popen(
+            self.command(proc.spec),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            start_new_session=True,  # Ctrl-C reaches the supervisor only; it forwards SIGINT
+        )
+        proc.exit_code = None
+        reader = threading.Thread(
+            target=self._pump, args=(proc.spec.name, proc.process.stdout), daemon=True
+        )
+        reader.start()
+        proc.readers.append(reader)
+        self.say(f"started {proc.spec.name} ({proc.spec.module}) pid {proc.process.pid}")
+
+    def start(self) -> None:
+        (self.log_dir / "ros").mkdir(parents=True, exist_ok=True)
+        self.say(f"graph '{self.spec.name}': {len(self.nodes)} nodes, logs in {self.log_dir}")
+        for proc in self.nodes.values():
+            self._start(proc)
+
+    def alive(self) -> list[str]:
+        return [n for n, p in self.nodes.items() if p.process and p.process.poll() is None]
+
+    # -- supervision ------------------------------------------------------------------------
+    def request_stop(self, *_args: object) -> None:
+        self._stop_requested.set()
+
+    def _handle_exit(self, proc: NodeProcess, code: int) -> bool:
+        """React to a node that died; return True when the graph must shut down."""
+        proc.exit_code = code
+        name = proc.spec.name
+        self.say(f"node {name} exited with code {code}")
+        policy = proc.spec.on_exit
+        if policy == "ignore":
+            return False
+        if policy == "restart" and proc.restarts < self.spec.max_restarts:
+            proc.restarts += 1
+            self.say(f"restarting {name} ({proc.restarts}/{self.spec.max_restarts})")
+            time.sleep(self.spec.restart_delay_s)
+            self._start(proc)
+            return False
+        if policy == "restart":
+            self.say(f"{name} died more than {self.spec.max_restarts} times: stopping the graph")
+        else:
+            self.say(f"{name} is required (on_exit: shutdown): stopping the graph")
+        self.failed_node = name
+        return True
+
+    def poll(self) -> bool:
+        """Check every node once; True when the graph must shut down."""
+        for proc in self.nodes.values():
+            if proc.process is None or proc.exit_code is not None:
+                continue
+            code = proc.process.poll()
+            if code is not None and self._handle_exit(proc, code):
+                return True
+        return False
+
+    def run(self, duration_s: float | None = None) -> int:
+        """Start, supervise until a stop request, a fatal node exit or duration_s; then stop.
+
+        Returns 0 for a requested stop and 1 when a node's death stopped the graph.
+        """
+        self.start()
+        deadline = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            while not self._stop_requested.is_set():
+                if self.poll():
+                    break
+                if deadline is not None and time.monotonic() > deadline:
+                    self.say(f"ran for {duration_s:.1f} s: stopping")
+                    break
+                if not self.alive() and all(p.exit_code is not None for p in self.nodes.values()):
+                    self.say("no node left running")
+                    break
+                self._stop_requested.wait(0.1)
+        finally:
+            self.stop()
+        return 1 if self.failed_node else 0
+
+    def stop(self) -> None:
+        """SIGINT to every node, then SIGTERM after the grace period, then SIGKILL."""
+        running = [p for p in self.nodes.values() if p.process and p.process.poll() is None]
+        if running:
+            self.say(f"stopping {', '.join(p.spec.name for p in running)}")
+        for sig, wait_s in (
+            (signal.SIGINT, self.spec.shutdown_timeout_s),
+            (signal.SIGTERM, 3.0),
+            (signal.SIGKILL, 3.0),
+        ):
+            running = [p for p in running if p.process.poll() is None]
+            if not running:
+                break
+            if sig != signal.SIGINT:
+                self.say(f"sending {sig.name} to {', '.join(p.spec.name for p in running)}")
+            for p in running:
+                _signal_group(p.process, sig)
+            deadline = time.monotonic() + wait_s
+            while time.monotonic() < deadline and any(p.process.poll() is None for p in running):
+                time.sleep(0.05)
+        for p in self.nodes.values():
+            for reader in p.readers:
+                reader.join(timeout=2.0)
+            if p.process is not None and p.exit_code is None:
+                p.exit_code = p.process.poll()
+        self.say("all nodes stopped")
+
+
+def _signal_group(process: subprocess.Popen, sig: signal.Signals) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, sig)

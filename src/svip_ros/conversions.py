@@ -1,0 +1,197 @@
+"""Conversions between ROS messages and the core's numpy arrays and dataclasses.
+
+Every function validates what it reads and raises ValueError naming what is wrong, so a node can
+answer a bad message with an error instead of crashing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, Quaternion
+from sensor_msgs.msg import Image, JointState, PointCloud2, PointField
+from std_msgs.msg import Header
+
+# -- time -----------------------------------------------------------------------------------
+
+
+def to_stamp(seconds: float) -> Time:
+    if not math.isfinite(seconds) or seconds < 0:
+        raise ValueError(f"time must be finite and >= 0, got {seconds}")
+    sec = int(seconds)
+    return Time(sec=sec, nanosec=round((seconds - sec) * 1e9) % 1_000_000_000)
+
+
+def from_stamp(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def header(seconds: float, frame_id: str = "world") -> Header:
+    return Header(stamp=to_stamp(seconds), frame_id=frame_id)
+
+
+# -- arrays ---------------------------------------------------------------------------------
+
+
+def finite_vector(values: Sequence[float], length: int | None, what: str) -> np.ndarray:
+    """values as a float64 vector; ValueError if the length is wrong or any value is not finite."""
+    array = np.asarray(values, dtype=np.float64).reshape(-1)
+    if length is not None and array.size != length:
+        raise ValueError(f"{what}: expected {length} values, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what}: contains NaN or infinite values")
+    return array
+
+
+def point(xyz: Sequence[float]) -> Point:
+    x, y, z = finite_vector(xyz, 3, "point")
+    return Point(x=float(x), y=float(y), z=float(z))
+
+
+def from_point(p: Point, what: str = "point") -> np.ndarray:
+    return finite_vector([p.x, p.y, p.z], 3, what)
+
+
+def pose(position: Sequence[float], quaternion_wxyz: Sequence[float] = (1.0, 0, 0, 0)) -> Pose:
+    w, x, y, z = finite_vector(quaternion_wxyz, 4, "quaternion")
+    return Pose(position=point(position), orientation=Quaternion(w=w, x=x, y=y, z=z))
+
+
+def from_pose(p: Pose, what: str = "pose") -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,), quaternion wxyz (4,), normalized); ValueError on NaN or a zero quaternion."""
+    q = finite_vector([p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z], 4, what)
+    norm = np.linalg.norm(q)
+    if norm < 1e-9:
+        raise ValueError(f"{what}: zero quaternion")
+    return from_point(p.position, what), q / norm
+
+
+def joint_state(seconds: float, names: Sequence[str], positions: Sequence[float]) -> JointState:
+    positions = finite_vector(positions, len(names), "joint positions")
+    return JointState(header=header(seconds), name=list(names), position=positions.tolist())
+
+
+def from_joint_state(msg: JointState, names: Sequence[str]) -> np.ndarray:
+    """Positions ordered as `names` (the message may list more joints, in any order)."""
+    if len(msg.name) != len(msg.position):
+        raise ValueError(f"JointState: {len(msg.name)} names but {len(msg.position)} positions")
+    index = {n: i for i, n in enumerate(msg.name)}
+    missing = [n for n in names if n not in index]
+    if missing:
+        raise ValueError(f"JointState: missing joints {missing}")
+    return finite_vector([msg.position[index[n]] for n in names], len(names), "JointState")
+
+
+# -- point clouds ---------------------------------------------------------------------------
+
+_CLOUD_FIELDS = [
+    PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1),
+    PointField(name="y", offset=4, datatype=PointField.FLOAT32, count=1),
+    PointField(name="z", offset=8, datatype=PointField.FLOAT32, count=1),
+    PointField(name="label", offset=12, datatype=PointField.UINT32, count=1),
+]
+_CLOUD_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("label", "<u4")])
+
+
+def cloud(points: np.ndarray, labels: np.ndarray | None, hdr: Header) -> PointCloud2:
+    """An unorganized PointCloud2 with fields x, y, z (float32) and label (uint32)."""
+    points = np.asarray(points, dtype=np.float32)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ValueError(f"cloud: points must have shape (N, 3), got {points.shape}")
+    labels = np.zeros(len(points), np.uint32) if labels is None else np.asarray(labels)
+    if labels.shape != (len(points),):
+        raise ValueError(f"cloud: labels must have shape ({len(points)},), got {labels.shape}")
+    data = np.empty(len(points), _CLOUD_DTYPE)
+    data["x"], data["y"], data["z"] = points.T
+    data["label"] = labels.astype(np.uint32)
+    return PointCloud2(
+        header=hdr,
+        height=1,
+        width=len(points),
+        fields=_CLOUD_FIELDS,
+        is_bigendian=False,
+        point_step=_CLOUD_DTYPE.itemsize,
+        row_step=_CLOUD_DTYPE.itemsize * len(points),
+        data=data.tobytes(),
+        is_dense=True,
+    )
+
+
+def from_cloud(msg: PointCloud2, what: str = "cloud") -> tuple[np.ndarray, np.ndarray | None]:
+    """(points (N,3) float64, labels (N,) or None); NaN points are dropped.
+
+    Reads any cloud with float32 x, y, z fields (label is optional), organized or not.
+    """
+    fields = {f.name: f for f in msg.fields}
+    for axis in "xyz":
+        f = fields.get(axis)
+        if f is None or f.datatype != PointField.FLOAT32:
+            raise ValueError(f"{what}: needs float32 field '{axis}'")
+    n = msg.width * msg.height
+    if msg.point_step <= 0 or len(msg.data) != n * msg.point_step:
+        raise ValueError(
+            f"{what}: data has {len(msg.data)} bytes, expected {n} points x {msg.point_step}"
+        )
+    if msg.is_bigendian:
+        raise ValueError(f"{what}: big-endian clouds are not supported")
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(n, msg.point_step)
+
+    def column(name: str, dtype: str) -> np.ndarray:
+        offset = fields[name].offset
+        size = np.dtype(dtype).itemsize
+        if offset + size > msg.point_step:
+            raise ValueError(f"{what}: field '{name}' lies outside the point")
+        return raw[:, offset : offset + size].copy().view(dtype).reshape(n)
+
+    points = np.stack([column(a, "<f4") for a in "xyz"], axis=1).astype(np.float64)
+    labels = None
+    if "label" in fields:
+        dtype = {PointField.UINT32: "<u4", PointField.UINT8: "u1", PointField.UINT16: "<u2"}.get(
+            fields["label"].datatype
+        )
+        if dtype is None:
+            raise ValueError(f"{what}: field 'label' must be an unsigned integer")
+        labels = column("label", dtype).astype(np.int64)
+    keep = np.all(np.isfinite(points), axis=1)
+    return points[keep], (labels[keep] if labels is not None else None)
+
+
+# -- images ---------------------------------------------------------------------------------
+
+_ENCODINGS = {"32FC1": np.float32, "16UC1": np.uint16, "mono16": np.uint16, "mono8": np.uint8}
+
+
+def image(array: np.ndarray, encoding: str, hdr: Header) -> Image:
+    dtype = _ENCODINGS.get(encoding)
+    if dtype is None:
+        raise ValueError(f"image: unsupported encoding {encoding!r}")
+    array = np.ascontiguousarray(array, dtype=dtype)
+    if array.ndim != 2:
+        raise ValueError(f"image: expected a 2-D array, got shape {array.shape}")
+    h, w = array.shape
+    return Image(
+        header=hdr,
+        height=h,
+        width=w,
+        encoding=encoding,
+        is_bigendian=0,
+        step=w * array.itemsize,
+        data=array.tobytes(),
+    )
+
+
+def from_image(msg: Image, what: str = "image") -> np.ndarray:
+    dtype = _ENCODINGS.get(msg.encoding)
+    if dtype is None:
+        raise ValueError(f"{what}: unsupported encoding {msg.encoding!r}")
+    itemsize = np.dtype(dtype).itemsize
+    if msg.height == 0 or msg.width == 0:
+        raise ValueError(f"{what}: empty image")
+    if msg.step != msg.width * itemsize or len(msg.data) != msg.height * msg.step:
+        raise ValueError(
+            f"{what}: {len(msg.data)} bytes do not fit {msg.height}x{msg.width} {msg.encoding}"
+        )
+    return np.frombuffer(bytes(msg.data), dtype=dtype).reshape(msg.height, msg.width).copy()

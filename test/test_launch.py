@@ -1,0 +1,188 @@
+"""The launcher: graph-file validation and process supervision (processes are real)."""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from svip.launch import LaunchError, Supervisor, load_graph
+
+WORKER = textwrap.dedent(
+    """
+    import signal, sys, time
+    mode = sys.argv[1]
+    if mode == "stubborn":
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    print("hello from", mode, "args", sys.argv[2:], flush=True)
+    if mode == "crash":
+        sys.exit(3)
+    try:
+        while True:
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        print("clean exit", flush=True)
+    """
+)
+
+
+@pytest.fixture
+def worker_env(tmp_path: Path) -> dict[str, str]:
+    (tmp_path / "worker_mod.py").write_text(WORKER)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = f"{tmp_path}{os.pathsep}{env.get('PYTHONPATH', '')}"
+    return env
+
+
+def write_graph(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "graph.yaml"
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def test_graph_file_parses_parameters_and_overrides(tmp_path: Path) -> None:
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters: {a: 1, b: x}\nnode_a:\n  ros__parameters: {b: y}\n")
+    graph = write_graph(
+        tmp_path,
+        f"""
+        graph: {{name: demo, max_restarts: 2}}
+        nodes:
+          - {{name: node_a, module: pkg.mod, params: {params}, parameters: {{c: 2.5}}}}
+          - {{name: node_b, module: pkg.other, on_exit: restart}}
+        """,
+    )
+    spec = load_graph(graph)
+    assert spec.name == "demo" and spec.max_restarts == 2
+    assert spec.nodes[0].parameters == {"a": 1, "b": "y", "c": 2.5}
+    assert spec.nodes[1].on_exit == "restart"
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("nodes: []", "non-empty list"),
+        ("nodes: [{name: a, module: m}, {name: a, module: n}]", "unique"),
+        ("nodes: [{name: 1bad, module: m}]", "ROS node name"),
+        ("nodes: [{name: a, module: 'not a module'}]", "Python module path"),
+        ("nodes: [{name: a, module: m, on_exit: explode}]", "on_exit"),
+        ("nodes: [{name: a, module: m, colour: red}]", "unknown keys"),
+        ("nodes: [{name: a, module: m, params: missing.yaml}]", "not found"),
+        ("nodes: [", "not valid YAML"),
+    ],
+)
+def test_bad_graph_files_are_rejected_with_a_clear_error(
+    tmp_path: Path, body: str, message: str
+) -> None:
+    with pytest.raises(LaunchError, match=message):
+        load_graph(write_graph(tmp_path, body))
+
+
+def test_logs_are_prefixed_and_sigint_stops_everything(tmp_path: Path, worker_env) -> None:
+    graph = write_graph(
+        tmp_path,
+        """
+        nodes:
+          - {name: alpha, module: worker_mod, args: [idle]}
+          - {name: beta, module: worker_mod, args: [idle]}
+        """,
+    )
+    out = io.StringIO()
+    sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
+    sup.start()
+    time.sleep(1.5)
+    assert sorted(sup.alive()) == ["alpha", "beta"]
+    sup.stop()
+    text = out.getvalue()
+    assert "[alpha] hello from idle" in text and "[beta] hello from idle" in text
+    assert "[alpha] clean exit" in text and "[beta] clean exit" in text
+    assert sup.alive() == []
+    assert (tmp_path / "logs" / "alpha.log").read_text().startswith("hello from idle")
+    # parameters-free nodes get the node-name remap as ROS arguments
+    assert "'--ros-args', '-r', '__node:=alpha'" in text
+
+
+def test_node_ignoring_sigint_is_terminated(tmp_path: Path, worker_env) -> None:
+    graph = write_graph(
+        tmp_path,
+        """
+        graph: {shutdown_timeout_s: 0.5}
+        nodes: [{name: mule, module: worker_mod, args: [stubborn]}]
+        """,
+    )
+    out = io.StringIO()
+    sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
+    sup.start()
+    time.sleep(1.0)
+    sup.stop()
+    assert sup.alive() == []
+    assert "sending SIGTERM to mule" in out.getvalue()
+
+
+def test_restart_policy_restarts_then_gives_up(tmp_path: Path, worker_env) -> None:
+    graph = write_graph(
+        tmp_path,
+        """
+        graph: {max_restarts: 2, restart_delay_s: 0.1}
+        nodes:
+          - {name: flaky, module: worker_mod, args: [crash], on_exit: restart}
+          - {name: steady, module: worker_mod, args: [idle]}
+        """,
+    )
+    out = io.StringIO()
+    sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
+    code = sup.run(duration_s=30)
+    text = out.getvalue()
+    assert code == 1 and sup.failed_node == "flaky"
+    assert text.count("node flaky exited with code 3") == 3
+    assert "restarting flaky (2/2)" in text
+    assert "[steady] clean exit" in text
+
+
+def test_ignore_policy_keeps_the_graph_running(tmp_path: Path, worker_env) -> None:
+    graph = write_graph(
+        tmp_path,
+        """
+        nodes:
+          - {name: oneshot, module: worker_mod, args: [crash], on_exit: ignore}
+          - {name: steady, module: worker_mod, args: [idle]}
+        """,
+    )
+    out = io.StringIO()
+    sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
+    assert sup.run(duration_s=2.0) == 0
+    assert "node oneshot exited with code 3" in out.getvalue()
+    assert "ran for 2.0 s" in out.getvalue()
+
+
+def test_cli_stops_cleanly_on_sigterm(tmp_path: Path, worker_env) -> None:
+    graph = write_graph(tmp_path, "nodes: [{name: alpha, module: worker_mod, args: [idle]}]")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "svip.cli", "launch", str(graph), "--log-dir", str(tmp_path / "l")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=worker_env,
+    )
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "[alpha] clean exit" in out and "all nodes stopped" in out
+
+
+def test_cli_reports_a_bad_graph_file(tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "svip.cli", "launch", str(tmp_path / "nope.yaml")],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2
+    assert "configuration file not found" in result.stdout
