@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The test command: set up everything (idempotent), then run the whole suite.
+# Extra arguments go to pytest (e.g. `bash scripts/test.sh -k launch`).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+bash "$here/setup.sh"
+source "$here/env.sh"
+cd "$SVIP_ROOT"
+# A random ROS domain per test session, so parallel runs never cross-talk.
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
+export ROS_LOG_DIR="$SVIP_ROOT/log/test-ros"
+echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
+exec "$VENV/bin/python" -m pytest -ra "$@"

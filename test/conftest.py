@@ -1,0 +1,121 @@
+"""Shared fixtures: a random ROS domain, an in-process ROS client node, graphs started through
+the real launcher (`svip launch`, one OS process per node)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Before anything imports rclpy: a random domain unless the caller chose one, ROS logs out of $HOME.
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "svip-test-ros-log"))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+
+@pytest.fixture
+def ros_node():
+    """An rclpy node in the test process, spun by a background executor."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(f"test_client_{os.getpid()}", context=context)
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        yield node
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+        thread.join(timeout=5)
+
+
+class LaunchedGraph:
+    def __init__(self, process: subprocess.Popen, log_path: Path) -> None:
+        self.process = process
+        self.log_path = log_path
+
+    def output(self) -> str:
+        return self.log_path.read_text() if self.log_path.exists() else ""
+
+
+@contextlib.contextmanager
+def launched(graph_yaml: str, tmp_path: Path, *extra: str) -> Iterator[LaunchedGraph]:
+    """Start `svip launch` on a graph given as YAML text; stop it with SIGINT at the end and
+    check that it shut down cleanly (exit code 0)."""
+    graph = tmp_path / "graph.yaml"
+    graph.write_text(textwrap.dedent(graph_yaml))
+    log_path = tmp_path / "launch.out"
+    with log_path.open("w") as log:
+        process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "svip.cli",
+                "launch",
+                str(graph),
+                "--log-dir",
+                str(tmp_path / "logs"),
+                *extra,
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+        )
+    handle = LaunchedGraph(process, log_path)
+    try:
+        yield handle
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+        try:
+            code = process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            code = process.wait()
+        print(handle.output()[-5000:])
+        assert code == 0, f"svip launch exited with {code}:\n{handle.output()[-3000:]}"
+
+
+def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
+    """Poll predicate() until it returns a truthy value; fail the test with `what` on timeout."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval)
+    pytest.fail(f"timed out after {timeout:.0f} s waiting for {what}")
+
+
+def call_service(node, srv_type, name: str, request, timeout: float = 30.0):
+    """Call a service from the test node (waiting for it to appear); return the response."""
+    client = node.create_client(srv_type, name)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout):
+            pytest.fail(f"service {name} did not appear within {timeout:.0f} s")
+        future = client.call_async(request)
+        wait_for(future.done, timeout, f"a reply from {name}")
+        return future.result()
+    finally:
+        node.destroy_client(client)
