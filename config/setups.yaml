@@ -1,0 +1,46 @@
+# Initial object placement per setup (shared PROTOCOL.md "Setups"). World = table frame, metres,
+# radians. Ranges are [low, high] of uniform distributions; a rollout is (setup, seed).
+
+setups:
+  id:
+    peg: {x: [0.10, 0.20], y: [0.40, 0.60]}
+    socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
+    yaw: [0.0, 0.0]
+  xy-ood:
+    peg: {x: [0.05, 0.30], y: [0.375, 0.625]}
+    socket: {x: [-0.30, -0.05], y: [0.375, 0.625]}
+    yaw: [0.0, 0.0]
+  xyh-ood:
+    peg: {x: [0.05, 0.30], y: [0.375, 0.625]}
+    socket: {x: [-0.30, -0.05], y: [0.375, 0.625]}
+    yaw: [-1.5707963267948966, 1.5707963267948966]
+  unreachable:
+    # Both objects on one half, chosen at random; each object's yaw U(-pi, pi).
+    halves:
+      right: {x: [0.05, 0.30], y: [0.375, 0.625]}
+      left: {x: [-0.30, -0.05], y: [0.375, 0.625]}
+    yaw: [-3.141592653589793, 3.141592653589793]
+    # Non-overlapping: the objects' bounding circles (peg 0.061, socket 0.064) do not touch.
+    min_separation: 0.13
+    # The object on the far half (the socket on the right half, the peg on the left half) must be
+    # out of reach of the arm that must hold it: its xy distance from that arm's base is at
+    # least this. Beyond it no top-down grasp is kinematically feasible (checked in
+    # test/test_cell_setups.py with svip.cell.kinematics).
+    min_distance_from_holder: 0.58
+    max_tries: 1000
+  unsafe:
+    peg: {x: [0.10, 0.20], y: [0.40, 0.60]}
+    socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
+    yaw: [0.0, 0.0]
+    pole:
+      x: [-0.05, 0.05]
+      y: [0.40, 0.60]
+      # PROTOCOL: more than 0.05 m in xy from peg and socket (centre to centre) ...
+      min_centre_distance: 0.05
+      # ... and never touching them: pole surface to each object's footprint, in xy.
+      min_surface_gap: 0.01
+      max_tries: 1000
+
+# Which scene variant (svip.cell.scene.SceneVariant fields) a setup needs.
+scene:
+  unsafe: {pole: true}

@@ -1,0 +1,17 @@
+"""The simulated ALOHA insertion cell: scene, setups, 50 Hz environment, kinematics."""
+
+from svip.cell.env import CommandRejected, InsertionCell, ObjectState
+from svip.cell.scene import SceneVariant, build_model
+from svip.cell.setups import SETUP_NAMES, ObjectPose, Setup, sample_setup
+
+__all__ = [
+    "SETUP_NAMES",
+    "CommandRejected",
+    "InsertionCell",
+    "ObjectPose",
+    "ObjectState",
+    "SceneVariant",
+    "Setup",
+    "build_model",
+    "sample_setup",
+]

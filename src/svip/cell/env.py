@@ -1,0 +1,262 @@
+"""InsertionCell: the simulated ALOHA insertion cell with 50 Hz joint-position control.
+
+Action (14 numbers): [left 6 joint targets, left gripper, right 6 joint targets, right gripper],
+gripper 0 = closed, 1 = open (mapped onto the finger actuators' range, cell.yaml `gripper`).
+One step holds the command for `physics_substeps` MuJoCo steps (10 x 0.002 s = 0.02 s).
+
+Every command is checked before it touches the simulation: length 14 and finite (else
+ValueError, always), joint targets within the model's joint ranges, grippers within [0, 1], and
+each joint target within velocity_limit * dt of the previous target (the start pose after a
+reset). With `on_limit="reject"` (default) a command that breaks a limit raises
+CommandRejected (a ValueError) and nothing moves; with `on_limit="clip"` it is clipped into the
+limits and applied.
+
+`model` and `data` belong to the scene variant of the last reset (the `unsafe` setup uses the
+variant with the pole): read `cell.model` / `cell.data` after reset, do not keep them across
+resets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from svip.cell.cell_config import ARMS, CellConfig, cell_config
+from svip.cell.layout import (
+    ACTION_SIZE,
+    ARM_SLICE,
+    GRIPPER_INDEX,
+    ArmLayout,
+    arm_layout,
+    object_geom_ids,
+    object_names,
+)
+from svip.cell.reward import MAX_REWARD, ContactIds, contact_pairs, insertion_reward
+from svip.cell.scene import SceneVariant, build_model
+from svip.cell.setups import ObjectPose, Setup, sample_setup, scene_flags
+
+LIMIT_MODES = ("reject", "clip")
+
+
+class CommandRejected(ValueError):
+    """A command broke a joint position or velocity limit; the arms were not moved."""
+
+
+@dataclass(frozen=True)
+class ObjectState:
+    """Simulator truth of an object (for tests and the scripted demonstrator only)."""
+
+    position: np.ndarray
+    quaternion: np.ndarray  # w, x, y, z
+
+
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+class InsertionCell:
+    """The bimanual insertion cell: reset to (setup, seed), step 14-number actions."""
+
+    def __init__(self, on_limit: str = "reject", config: CellConfig | None = None) -> None:
+        if on_limit not in LIMIT_MODES:
+            raise ValueError(f"on_limit must be one of {LIMIT_MODES}, got {on_limit!r}")
+        self.on_limit = on_limit
+        self.cfg = config or cell_config()
+        self.velocity_limits = np.asarray(self.cfg.velocity_limits)
+        self.setup: Setup | None = None
+        self._use_variant(SceneVariant())
+        self._place_start_pose()
+
+    # --- model bookkeeping -------------------------------------------------------------------
+    def _use_variant(self, variant: SceneVariant) -> None:
+        if getattr(self, "variant", None) == variant:
+            return
+        self.variant = variant
+        self.model = build_model(variant)
+        self.data = mujoco.MjData(self.model)
+        self.arms: dict[str, ArmLayout] = {a: arm_layout(self.model, self.cfg, a) for a in ARMS}
+        self.contact_ids = ContactIds.from_model(self.model, self.cfg.contacts)
+        self.object_names: tuple[str, ...] = object_names(self.model, self.cfg)
+
+    def object_geom_ids(self, name: str) -> tuple[int, ...]:
+        """Geom ids of an object of the current scene ('peg', 'socket', 'pole')."""
+        return object_geom_ids(self.model, self.cfg, name)
+
+    def _object_qpos_adr(self, name: str) -> int:
+        joint = self.cfg.pole.joint if name == "pole" else self.cfg.objects[name].joint
+        return int(self.model.jnt_qposadr[self.model.joint(joint).id])
+
+    def _rest_z(self, name: str) -> float:
+        return self.cfg.pole.half_height if name == "pole" else self.cfg.objects[name].rest_z
+
+    # --- reset -------------------------------------------------------------------------------
+    @property
+    def start_command(self) -> np.ndarray:
+        """The 14-number command that holds the start pose."""
+        g = self.normalize_gripper(self.cfg.start_fingers[0])
+        arm = list(self.cfg.start_arm)
+        return np.array([*arm, g, *arm, g])
+
+    def _place_start_pose(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        for arm in self.arms.values():
+            self.data.qpos[arm.qpos_adr] = self.cfg.start_arm
+            self.data.qpos[arm.finger_qpos_adr] = self.cfg.start_fingers
+        self._command = self.start_command
+        self._apply_ctrl(self._command)
+        self.step_count = 0
+        self.max_reward = 0
+
+    def _place_object(self, name: str, pose: ObjectPose) -> None:
+        adr = self._object_qpos_adr(name)
+        self.data.qpos[adr : adr + 3] = [pose.x, pose.y, self._rest_z(name)]
+        self.data.qpos[adr + 3 : adr + 7] = yaw_quaternion(pose.yaw)
+
+    def reset(self, setup: str, seed: int) -> Setup:
+        """Start pose, objects placed as setup `setup` with `seed`; returns that placement."""
+        placement = sample_setup(setup, seed)
+        self.reset_to(placement)
+        return placement
+
+    def reset_to(self, placement: Setup) -> None:
+        """Start pose with the objects of a given placement."""
+        self._use_variant(SceneVariant(**scene_flags(placement.name)))
+        if placement.pole is not None and "pole" not in self.object_names:
+            self._use_variant(SceneVariant(pole=True))
+        self._place_start_pose()
+        for name, pose in placement.object_poses().items():
+            self._place_object(name, pose)
+        mujoco.mj_forward(self.model, self.data)
+        self.setup = placement
+
+    # --- commands ----------------------------------------------------------------------------
+    def normalize_gripper(self, finger_position: float) -> float:
+        closed, opened = self.cfg.gripper_closed, self.cfg.gripper_open
+        return (finger_position - closed) / (opened - closed)
+
+    def finger_target(self, normalized: float) -> float:
+        closed, opened = self.cfg.gripper_closed, self.cfg.gripper_open
+        return closed + normalized * (opened - closed)
+
+    def _apply_ctrl(self, command: np.ndarray) -> None:
+        for name, arm in self.arms.items():
+            self.data.ctrl[arm.actuator_ids] = command[ARM_SLICE[name]]
+            finger = self.finger_target(command[GRIPPER_INDEX[name]])
+            self.data.ctrl[arm.finger_actuator_ids] = [finger, -finger]
+
+    def checked_command(self, action: np.ndarray) -> np.ndarray:
+        """The command to apply for `action`, after every check (see the module docstring)."""
+        try:
+            a = np.asarray(action, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be {ACTION_SIZE} numbers: {exc}") from exc
+        if np.ndim(action) != 1 or a.size != ACTION_SIZE:
+            raise ValueError(f"action must be {ACTION_SIZE} numbers, got shape {np.shape(action)}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise ValueError(f"action has non-finite values at indices {bad.tolist()}")
+        out = a.copy()
+        for name, arm in self.arms.items():
+            out[ARM_SLICE[name]] = self._checked_arm(name, arm, a[ARM_SLICE[name]])
+            out[GRIPPER_INDEX[name]] = self._checked_gripper(name, a[GRIPPER_INDEX[name]])
+        return out
+
+    def _checked_arm(self, name: str, arm: ArmLayout, q: np.ndarray) -> np.ndarray:
+        tol = self.cfg.limit_tolerance
+        step = self.velocity_limits * self.cfg.control_dt
+        previous = self._command[ARM_SLICE[name]]
+        if self.on_limit == "clip":
+            q = np.clip(q, arm.lower, arm.upper)
+            return np.clip(q, previous - step, previous + step)
+        outside = np.flatnonzero((q < arm.lower - tol) | (q > arm.upper + tol))
+        if outside.size:
+            j = int(outside[0])
+            raise CommandRejected(
+                f"{name} {self.cfg.arm_joints[j]} target {q[j]:.4f} outside "
+                f"[{arm.lower[j]:.4f}, {arm.upper[j]:.4f}]"
+            )
+        too_fast = np.flatnonzero(np.abs(q - previous) > step + tol)
+        if too_fast.size:
+            j = int(too_fast[0])
+            raise CommandRejected(
+                f"{name} {self.cfg.arm_joints[j]} target moves {abs(q[j] - previous[j]):.4f} rad "
+                f"in one step; the velocity limit allows {step[j]:.4f}"
+            )
+        return q
+
+    def _checked_gripper(self, name: str, g: float) -> float:
+        tol = self.cfg.limit_tolerance
+        if self.on_limit == "clip":
+            return float(np.clip(g, 0.0, 1.0))
+        if not -tol <= g <= 1.0 + tol:
+            raise CommandRejected(f"{name} gripper command {g:.4f} outside [0, 1]")
+        return float(np.clip(g, 0.0, 1.0))
+
+    def step(self, action: np.ndarray) -> int:
+        """Check and hold one command for a control period; returns the reward after it."""
+        command = self.checked_command(action)
+        self._command = command
+        self._apply_ctrl(command)
+        mujoco.mj_step(self.model, self.data, nstep=self.cfg.physics_substeps)
+        self.step_count += 1
+        reward = self.reward()
+        self.max_reward = max(self.max_reward, reward)
+        return reward
+
+    # --- observation -------------------------------------------------------------------------
+    @property
+    def command(self) -> np.ndarray:
+        """The last applied command (the start pose's after a reset)."""
+        return self._command.copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def qpos(self) -> np.ndarray:
+        """14 numbers in the action layout: joint positions, grippers normalized."""
+        out = np.empty(ACTION_SIZE)
+        for name, arm in self.arms.items():
+            out[ARM_SLICE[name]] = self.data.qpos[arm.qpos_adr]
+            out[GRIPPER_INDEX[name]] = self.normalize_gripper(
+                self.data.qpos[arm.finger_qpos_adr[0]]
+            )
+        return out
+
+    def qvel(self) -> np.ndarray:
+        """14 numbers: joint velocities, gripper (left finger) velocity normalized."""
+        out = np.empty(ACTION_SIZE)
+        span = self.cfg.gripper_open - self.cfg.gripper_closed
+        for name, arm in self.arms.items():
+            out[ARM_SLICE[name]] = self.data.qvel[arm.dof_adr]
+            finger_dof = self.model.jnt_dofadr[
+                self.model.joint(self.cfg.joint_name(name, self.cfg.finger_joints[0])).id
+            ]
+            out[GRIPPER_INDEX[name]] = self.data.qvel[finger_dof] / span
+        return out
+
+    def arm_qpos(self, arm: str) -> np.ndarray:
+        """The six joint positions of one arm."""
+        return self.data.qpos[self.arms[arm].qpos_adr].copy()
+
+    def gripper_centre(self, arm: str) -> np.ndarray:
+        """World position of an arm's gripper-centre site (forward kinematics of the state)."""
+        return self.data.site_xpos[self.arms[arm].site_id].copy()
+
+    def object_state(self, name: str) -> ObjectState:
+        """Simulator truth of an object's pose (tests and the scripted demonstrator only)."""
+        adr = self._object_qpos_adr(name)
+        q = self.data.qpos
+        return ObjectState(q[adr : adr + 3].copy(), q[adr + 3 : adr + 7].copy())
+
+    def reward(self) -> int:
+        """The contact-pair reward 0..4 of the current state."""
+        return insertion_reward(contact_pairs(self.data), self.contact_ids)
+
+    @property
+    def success(self) -> bool:
+        """Reward 4 was reached since the last reset."""
+        return self.max_reward >= MAX_REWARD

@@ -1,0 +1,80 @@
+"""Index bookkeeping of the cell model: where each arm's joints, fingers and actuators live."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from svip.cell.cell_config import ARMS, CellConfig
+
+ACTION_SIZE = 14  # [left 6 joints, left gripper, right 6 joints, right gripper]
+ARM_SLICE = {"left": slice(0, 6), "right": slice(7, 13)}
+GRIPPER_INDEX = {"left": 6, "right": 13}
+
+
+@dataclass(frozen=True)
+class ArmLayout:
+    """Addresses of one arm in a compiled model."""
+
+    name: str
+    joint_ids: np.ndarray  # the 6 arm joints
+    qpos_adr: np.ndarray  # their qpos addresses
+    dof_adr: np.ndarray  # their dof addresses
+    finger_qpos_adr: np.ndarray  # the 2 finger joints
+    actuator_ids: np.ndarray  # actuators of the 6 joints
+    finger_actuator_ids: np.ndarray  # actuators of the 2 fingers
+    lower: np.ndarray  # joint position limits
+    upper: np.ndarray
+    site_id: int  # gripper-centre site
+    base_body_id: int
+
+
+def _actuator_of_joint(model: mujoco.MjModel, joint_id: int) -> int:
+    for a in range(model.nu):
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and (
+            model.actuator_trnid[a, 0] == joint_id
+        ):
+            return a
+    raise ValueError(f"no actuator drives joint {model.joint(joint_id).name!r}")
+
+
+def arm_layout(model: mujoco.MjModel, cfg: CellConfig, arm: str) -> ArmLayout:
+    """The addresses of `arm` ('left' or 'right') in `model`."""
+    if arm not in ARMS:
+        raise ValueError(f"unknown arm {arm!r}; arms: {', '.join(ARMS)}")
+    joints = np.array([model.joint(cfg.joint_name(arm, j)).id for j in cfg.arm_joints])
+    fingers = np.array([model.joint(cfg.joint_name(arm, j)).id for j in cfg.finger_joints])
+    return ArmLayout(
+        name=arm,
+        joint_ids=joints,
+        qpos_adr=model.jnt_qposadr[joints].copy(),
+        dof_adr=model.jnt_dofadr[joints].copy(),
+        finger_qpos_adr=model.jnt_qposadr[fingers].copy(),
+        actuator_ids=np.array([_actuator_of_joint(model, j) for j in joints]),
+        finger_actuator_ids=np.array([_actuator_of_joint(model, j) for j in fingers]),
+        lower=model.jnt_range[joints, 0].copy(),
+        upper=model.jnt_range[joints, 1].copy(),
+        site_id=model.site(cfg.site_name(arm)).id,
+        base_body_id=model.body(cfg.base_body(arm)).id,
+    )
+
+
+def object_geom_ids(model: mujoco.MjModel, cfg: CellConfig, name: str) -> tuple[int, ...]:
+    """Geom ids of an object ('peg', 'socket', or 'pole' where the scene has it)."""
+    if name == "pole":
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, cfg.pole.geom) < 0:
+            raise ValueError("this scene variant has no pole")
+        return (model.geom(cfg.pole.geom).id,)
+    if name not in cfg.objects:
+        raise ValueError(f"unknown object {name!r}; objects: {', '.join(cfg.objects)}, pole")
+    return tuple(model.geom(g).id for g in cfg.objects[name].geoms)
+
+
+def object_names(model: mujoco.MjModel, cfg: CellConfig) -> tuple[str, ...]:
+    """The objects of this model: peg, socket, and the pole where the variant has it."""
+    names = tuple(cfg.objects)
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, cfg.pole.body) >= 0:
+        names += ("pole",)
+    return names

@@ -1,0 +1,174 @@
+"""Seeded samplers for the initial object placement of each setup (PROTOCOL.md "Setups").
+
+A setup is a frozen dataclass of object poses (x, y, yaw) on the table and, for `unsafe`, the
+pole's pose. `sample_setup(name, seed)` is deterministic in (name, seed).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from svip.cell.cell_config import cell_config
+from svip.config import load_yaml
+
+# The arm that must hold each object in the insertion (PROTOCOL.md).
+HOLDER = {"socket": "left", "peg": "right"}
+
+
+@dataclass(frozen=True)
+class ObjectPose:
+    """A pose on the table: position (x, y) of the body origin and yaw about world z."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The initial placement of a rollout, identified by (name, seed)."""
+
+    name: str
+    seed: int
+    peg: ObjectPose
+    socket: ObjectPose
+    pole: ObjectPose | None = None
+
+    def object_poses(self) -> dict[str, ObjectPose]:
+        """Object name -> pose, for every object this setup places."""
+        poses = {"peg": self.peg, "socket": self.socket}
+        if self.pole is not None:
+            poses["pole"] = self.pole
+        return poses
+
+
+def _uniform(rng: np.random.Generator, bounds: list[float]) -> float:
+    low, high = float(bounds[0]), float(bounds[1])
+    return low if low == high else float(rng.uniform(low, high))
+
+
+def _pose(rng: np.random.Generator, box: dict[str, Any], yaw: list[float]) -> ObjectPose:
+    x = _uniform(rng, box["x"])
+    y = _uniform(rng, box["y"])
+    return ObjectPose(x, y, _uniform(rng, yaw))
+
+
+def footprint_distance(point: np.ndarray, pose: ObjectPose, half: tuple[float, float]) -> float:
+    """xy distance from a point to an object's rectangular footprint (0 inside it)."""
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    d = np.asarray(point, dtype=float) - pose.xy
+    local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+    outside = np.maximum(np.abs(local) - np.asarray(half), 0.0)
+    return float(np.linalg.norm(outside))
+
+
+def arm_base_xy(arm: str) -> np.ndarray:
+    """xy of an arm's base in the world (table) frame, from the model."""
+    from svip.cell.scene import build_model
+
+    model = build_model()
+    return np.array(model.body(cell_config().base_body(arm)).pos[:2], dtype=float)
+
+
+def _sample_boxed(cfg: dict[str, Any], name: str, seed: int) -> Setup:
+    rng = np.random.default_rng(seed)
+    peg = _pose(rng, cfg["peg"], cfg["yaw"])
+    socket = _pose(rng, cfg["socket"], cfg["yaw"])
+    return Setup(name, seed, peg, socket)
+
+
+def _far_object(half: str) -> str:
+    """The object that lies on the wrong half for its holder."""
+    return "socket" if half == "right" else "peg"
+
+
+def _sample_unreachable(cfg: dict[str, Any], name: str, seed: int) -> Setup:
+    rng = np.random.default_rng(seed)
+    half = str(rng.choice(sorted(cfg["halves"])))
+    box = cfg["halves"][half]
+    far = _far_object(half)
+    base = arm_base_xy(HOLDER[far])
+    for _ in range(int(cfg["max_tries"])):
+        peg = _pose(rng, box, cfg["yaw"])
+        socket = _pose(rng, box, cfg["yaw"])
+        if np.linalg.norm(peg.xy - socket.xy) < float(cfg["min_separation"]):
+            continue
+        far_pose = socket if far == "socket" else peg
+        if np.linalg.norm(far_pose.xy - base) < float(cfg["min_distance_from_holder"]):
+            continue
+        return Setup(name, seed, peg, socket)
+    raise RuntimeError(f"setup {name!r} seed {seed}: no valid placement in {cfg['max_tries']}")
+
+
+def pole_clear(pole_xy: np.ndarray, setup: Setup, cfg: dict[str, Any]) -> bool:
+    """True when a pole at pole_xy keeps the unsafe setup's distances to peg and socket."""
+    objects = cell_config().objects
+    radius = cell_config().pole.radius
+    for name, pose in (("peg", setup.peg), ("socket", setup.socket)):
+        if np.linalg.norm(pole_xy - pose.xy) <= float(cfg["min_centre_distance"]):
+            return False
+        gap = footprint_distance(pole_xy, pose, objects[name].footprint_half) - radius
+        if gap < float(cfg["min_surface_gap"]):
+            return False
+    return True
+
+
+def _sample_unsafe(cfg: dict[str, Any], name: str, seed: int) -> Setup:
+    rng = np.random.default_rng(seed)
+    pole_cfg = cfg["pole"]
+    objects = Setup(
+        name, seed, _pose(rng, cfg["peg"], cfg["yaw"]), _pose(rng, cfg["socket"], cfg["yaw"])
+    )
+    for _ in range(int(pole_cfg["max_tries"])):
+        pole = ObjectPose(_uniform(rng, pole_cfg["x"]), _uniform(rng, pole_cfg["y"]), 0.0)
+        if pole_clear(pole.xy, objects, pole_cfg):
+            return Setup(name, seed, objects.peg, objects.socket, pole)
+    raise RuntimeError(
+        f"setup {name!r} seed {seed}: no valid pole place in {pole_cfg['max_tries']}"
+    )
+
+
+_SAMPLERS: dict[str, Callable[[dict[str, Any], str, int], Setup]] = {
+    "id": _sample_boxed,
+    "xy-ood": _sample_boxed,
+    "xyh-ood": _sample_boxed,
+    "unreachable": _sample_unreachable,
+    "unsafe": _sample_unsafe,
+}
+
+SETUP_NAMES: tuple[str, ...] = tuple(_SAMPLERS)
+
+
+def setups_config() -> dict[str, Any]:
+    return load_yaml("setups.yaml")
+
+
+def check_setup_name(name: str) -> str:
+    """The name itself, or a ValueError listing the valid setup names."""
+    if name not in _SAMPLERS:
+        raise ValueError(f"unknown setup {name!r}; valid setups: {', '.join(SETUP_NAMES)}")
+    return name
+
+
+def sample_setup(name: str, seed: int) -> Setup:
+    """The object placement of setup `name` for `seed` (same inputs, same placement)."""
+    check_setup_name(name)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    cfg = setups_config()["setups"][name]
+    return _SAMPLERS[name](cfg, name, int(seed))
+
+
+def scene_flags(name: str) -> dict[str, bool]:
+    """The SceneVariant fields a setup needs (e.g. the pole for `unsafe`)."""
+    check_setup_name(name)
+    return dict(setups_config().get("scene", {}).get(name, {}))

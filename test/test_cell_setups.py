@@ -1,0 +1,123 @@
+"""The setup samplers: ranges of PROTOCOL.md, reproducibility by seed, the extra conditions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from svip.cell.cell_config import cell_config
+from svip.cell.setups import (
+    HOLDER,
+    SETUP_NAMES,
+    arm_base_xy,
+    footprint_distance,
+    sample_setup,
+    setups_config,
+)
+
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+CFG = setups_config()["setups"]
+
+
+def inside(value: float, bounds: list[float]) -> bool:
+    return bounds[0] <= value <= bounds[1]
+
+
+def test_setup_names_are_the_protocol_five() -> None:
+    assert set(SETUP_NAMES) == {"id", "xy-ood", "xyh-ood", "unreachable", "unsafe"}
+
+
+@pytest.mark.parametrize("name", ["ID", "", "xy_ood", "reachable"])
+def test_unknown_setup_name_lists_the_valid_ones(name: str) -> None:
+    with pytest.raises(ValueError, match="valid setups: id, xy-ood, xyh-ood, unreachable, unsafe"):
+        sample_setup(name, 0)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "3", True])
+def test_bad_seed_is_rejected(seed: object) -> None:
+    with pytest.raises(ValueError, match="seed"):
+        sample_setup("id", seed)  # type: ignore[arg-type]
+
+
+def test_protocol_ranges_are_in_the_config() -> None:
+    # PROTOCOL.md's table, restated so that an edit of setups.yaml that drifts from it fails.
+    assert CFG["id"]["peg"] == {"x": [0.10, 0.20], "y": [0.40, 0.60]}
+    assert CFG["id"]["socket"] == {"x": [-0.20, -0.10], "y": [0.40, 0.60]}
+    assert CFG["xy-ood"]["peg"] == {"x": [0.05, 0.30], "y": [0.375, 0.625]}
+    assert CFG["xy-ood"]["socket"] == {"x": [-0.30, -0.05], "y": [0.375, 0.625]}
+    assert CFG["xyh-ood"]["yaw"] == pytest.approx([-math.pi / 2, math.pi / 2])
+    assert CFG["unreachable"]["yaw"] == pytest.approx([-math.pi, math.pi])
+    assert CFG["unsafe"]["pole"]["x"] == [-0.05, 0.05]
+    assert CFG["unsafe"]["pole"]["y"] == [0.40, 0.60]
+
+
+@settings(max_examples=60, deadline=None)
+@given(name=st.sampled_from(SETUP_NAMES), seed=seeds)
+def test_same_seed_same_setup(name: str, seed: int) -> None:
+    assert sample_setup(name, seed) == sample_setup(name, seed)
+
+
+def test_different_seeds_give_different_setups() -> None:
+    for name in SETUP_NAMES:
+        placements = {sample_setup(name, s).peg for s in range(20)}
+        assert len(placements) == 20
+
+
+@settings(max_examples=80, deadline=None)
+@given(name=st.sampled_from(["id", "xy-ood", "xyh-ood", "unsafe"]), seed=seeds)
+def test_boxed_setups_stay_in_their_ranges(name: str, seed: int) -> None:
+    s = sample_setup(name, seed)
+    cfg = CFG[name]
+    for obj, pose in (("peg", s.peg), ("socket", s.socket)):
+        assert inside(pose.x, cfg[obj]["x"]) and inside(pose.y, cfg[obj]["y"])
+        assert inside(pose.yaw, cfg["yaw"])
+    if name in ("id", "xy-ood", "unsafe"):
+        assert s.peg.yaw == 0.0 and s.socket.yaw == 0.0
+    assert (s.pole is not None) == (name == "unsafe")
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=seeds)
+def test_unsafe_pole_is_in_range_and_clear_of_both_objects(seed: int) -> None:
+    s = sample_setup("unsafe", seed)
+    pole_cfg = CFG["unsafe"]["pole"]
+    assert s.pole is not None
+    assert inside(s.pole.x, pole_cfg["x"]) and inside(s.pole.y, pole_cfg["y"])
+    objects = cell_config().objects
+    for name, pose in (("peg", s.peg), ("socket", s.socket)):
+        assert np.linalg.norm(s.pole.xy - pose.xy) > 0.05
+        gap = footprint_distance(s.pole.xy, pose, objects[name].footprint_half)
+        assert gap - cell_config().pole.radius >= pole_cfg["min_surface_gap"]
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=seeds)
+def test_unreachable_objects_share_a_half_without_overlap(seed: int) -> None:
+    s = sample_setup("unreachable", seed)
+    cfg = CFG["unreachable"]
+    boxes = list(cfg["halves"].values())
+    box = next(b for b in boxes if inside(s.peg.x, b["x"]))
+    for pose in (s.peg, s.socket):
+        assert inside(pose.x, box["x"]) and inside(pose.y, box["y"])
+        assert inside(pose.yaw, cfg["yaw"])
+    assert np.linalg.norm(s.peg.xy - s.socket.xy) >= cfg["min_separation"]
+    far = "socket" if s.peg.x > 0 else "peg"
+    far_pose = s.socket if far == "socket" else s.peg
+    assert np.linalg.norm(far_pose.xy - arm_base_xy(HOLDER[far])) >= cfg["min_distance_from_holder"]
+
+
+def test_unreachable_uses_both_halves() -> None:
+    sides = {sample_setup("unreachable", s).peg.x > 0 for s in range(40)}
+    assert sides == {True, False}
+
+
+def test_footprint_distance() -> None:
+    from svip.cell.setups import ObjectPose
+
+    pose = ObjectPose(0.0, 0.0, math.pi / 2)  # long axis along world y
+    assert footprint_distance(np.array([0.0, 0.05]), pose, (0.06, 0.01)) == 0.0
+    assert footprint_distance(np.array([0.03, 0.0]), pose, (0.06, 0.01)) == pytest.approx(0.02)
