@@ -1,0 +1,151 @@
+"""Collision queries for the two arms against the table, the perceived objects and each other."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import mujoco
+import numpy as np
+
+from svip.cell.cell_config import ARMS, CellConfig
+from svip.collision.robot import RobotGeometry
+from svip.collision.shapes import Shape
+
+
+@dataclass
+class _Attachment:
+    name: str
+    geometry: fcl.CollisionGeometry
+    offset_position: np.ndarray  # object pose in the gripper body's frame
+    offset_rotation: np.ndarray
+    obj: fcl.CollisionObject
+
+
+def _table_box(model: mujoco.MjModel) -> fcl.CollisionObject:
+    """The table as a box whose top face is the table top (z = 0 in world)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    g = model.geom("table").id
+    mesh = model.geom_dataid[g]
+    verts = model.mesh_vert[
+        model.mesh_vertadr[mesh] : model.mesh_vertadr[mesh] + model.mesh_vertnum[mesh]
+    ]
+    world = verts @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    centre, size = (lo + hi) / 2, hi - lo
+    return fcl.CollisionObject(fcl.Box(*size), fcl.Transform(np.eye(3), centre))
+
+
+def _manager(objects: list[fcl.CollisionObject]) -> fcl.DynamicAABBTreeCollisionManager:
+    manager = fcl.DynamicAABBTreeCollisionManager()
+    if objects:
+        manager.registerObjects(objects)
+    manager.setup()
+    return manager
+
+
+def _collide(a: fcl.DynamicAABBTreeCollisionManager, b) -> bool:
+    data = fcl.CollisionData()
+    a.collide(b, data, fcl.defaultCollisionCallback)
+    return bool(data.result.is_collision)
+
+
+class CollisionWorld:
+    """The arms (real meshes), the table, named obstacles and objects held by a gripper.
+
+    Configurations use the action layout (14 numbers). `padding` inflates obstacles.
+    """
+
+    def __init__(self, model: mujoco.MjModel, cfg: CellConfig | None = None, padding: float = 0.0):
+        self.robot = RobotGeometry(model, cfg)
+        self.cfg = self.robot.cfg
+        self.padding = padding
+        self.table = _table_box(model)
+        self.obstacles: dict[str, Shape] = {}
+        self._obstacle_objects: dict[str, fcl.CollisionObject] = {}
+        self.attachments: dict[str, _Attachment] = {}
+        self._arm_objects = {
+            arm: [
+                o
+                for o, link in zip(self.robot.objects, self.robot.links, strict=True)
+                if link.arm == arm
+            ]
+            for arm in ARMS
+        }
+        self._arm_managers = {arm: _manager(objs) for arm, objs in self._arm_objects.items()}
+
+    # -- scene ------------------------------------------------------------------------------
+    def set_obstacle(self, name: str, shape: Shape) -> None:
+        self.obstacles[name] = shape
+        self._obstacle_objects[name] = shape.collision_object(self.padding)
+
+    def remove_obstacle(self, name: str) -> None:
+        self.obstacles.pop(name, None)
+        self._obstacle_objects.pop(name, None)
+
+    def attach(self, arm: str, name: str, q: np.ndarray) -> None:
+        """Attach obstacle `name` to `arm`'s gripper at its current relative pose for q; it then
+        moves with the gripper and no longer counts as an obstacle."""
+        shape = self.obstacles[name]
+        self.robot.set_configuration(q)
+        body_pos, body_rot = self.robot.body_pose(self.cfg.gripper_body(arm))
+        offset_rot = body_rot.T @ shape.rotation
+        offset_pos = body_rot.T @ (shape.position - body_pos)
+        geometry = shape.geometry(self.padding)
+        obj = fcl.CollisionObject(geometry, fcl.Transform())
+        self.attachments[arm] = _Attachment(name, geometry, offset_pos, offset_rot, obj)
+        self.remove_obstacle(name)
+
+    def detach(self, arm: str) -> None:
+        self.attachments.pop(arm, None)
+
+    # -- queries ----------------------------------------------------------------------------
+    def _pose(self, q: np.ndarray) -> None:
+        self.robot.set_configuration(q)
+        for arm in ARMS:
+            self._arm_managers[arm].update()
+            att = self.attachments.get(arm)
+            if att is not None:
+                pos, rot = self.robot.body_pose(self.cfg.gripper_body(arm))
+                att.obj.setTransform(
+                    fcl.Transform(rot @ att.offset_rotation, pos + rot @ att.offset_position)
+                )
+
+    def in_collision(self, q: np.ndarray, ignore: tuple[str, ...] = ()) -> bool:
+        """True when the arms at q touch the table, an obstacle not in `ignore`, or each other;
+        held objects are checked too ("table" in `ignore` lets a held object touch the table)."""
+        self._pose(q)
+        world = [self.table] + [o for n, o in self._obstacle_objects.items() if n not in ignore]
+        world_manager = _manager(world)
+        for arm in ARMS:
+            if _collide(self._arm_managers[arm], world_manager):
+                return True
+        if _collide(self._arm_managers["left"], self._arm_managers["right"]):
+            return True
+        for arm, att in self.attachments.items():
+            other = "right" if arm == "left" else "left"
+            targets = [o for o in world if o is not self.table or "table" not in ignore]
+            targets += self._arm_objects[other]
+            targets += [a.obj for a2, a in self.attachments.items() if a2 != arm]
+            if _collide(_manager([att.obj]), _manager(targets)):
+                return True
+        return False
+
+    def distance(self, q: np.ndarray, name: str) -> float:
+        """Closest distance (m) between the arms at q (held objects included) and obstacle
+        `name`; 0 when they touch or overlap."""
+        if name not in self._obstacle_objects:
+            raise ValueError(f"unknown obstacle {name!r}; known: {sorted(self._obstacle_objects)}")
+        self._pose(q)
+        target = self._obstacle_objects[name]
+        best = np.inf
+        movers = self.robot.objects + [a.obj for a in self.attachments.values()]
+        request = fcl.DistanceRequest()
+        for obj in movers:
+            result = fcl.DistanceResult()
+            d = fcl.distance(obj, target, request, result)
+            best = min(best, d if d > 1e-9 else 0.0)  # FCL gives <= 0 (or ~1e-320) on overlap
+            if best == 0.0:
+                break
+        return float(best)
