@@ -1,0 +1,145 @@
+"""Collision-free joint-space motions planned with OMPL (RRTConnect + path simplification),
+checked by python-fcl against the arms, the table, the perceived objects and each other."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from svip.collision import CollisionWorld
+
+ou.setLogLevel(ou.LogLevel.LOG_ERROR)
+
+_SEEDED: list[int] = []
+
+
+def _seed_once(seed: int) -> None:
+    """OMPL's RNG seed can be set once per process, before its first sampler exists."""
+    if not _SEEDED:
+        ou.RNG.setSeed(int(seed))
+        _SEEDED.append(seed)
+
+
+ARM_JOINTS = {"left": list(range(0, 6)), "right": list(range(7, 13))}
+ARM_JOINTS["both"] = ARM_JOINTS["left"] + ARM_JOINTS["right"]
+
+
+@dataclass(frozen=True)
+class MotionResult:
+    """A joint path (K, D) for the moving joints, or None with the reason it failed."""
+
+    path: np.ndarray | None
+    reason: str
+    planning_time: float
+    arm: str
+
+    @property
+    def success(self) -> bool:
+        return self.path is not None
+
+
+class MotionPlanner:
+    """Plans motions of one arm (6 joints) or both (12) with the other joints held fixed.
+
+    `resolution` is OMPL's validity-checking resolution as a fraction of the space's extent.
+    """
+
+    def __init__(self, world: CollisionWorld, resolution: float = 0.005, seed: int = 0) -> None:
+        self.world = world
+        self.resolution = resolution
+        model, cfg = world.robot.model, world.robot.cfg
+        self.bounds: dict[str, np.ndarray] = {}
+        for arm in ("left", "right"):
+            ranges = [
+                model.jnt_range[model.joint(cfg.joint_name(arm, j)).id] for j in cfg.arm_joints
+            ]
+            self.bounds[arm] = np.array(ranges, dtype=np.float64)
+        self.bounds["both"] = np.vstack([self.bounds["left"], self.bounds["right"]])
+        _seed_once(seed)
+
+    def _check(self, arm: str, q: np.ndarray) -> None:
+        if arm not in ARM_JOINTS:
+            raise ValueError(f"arm must be one of {sorted(ARM_JOINTS)}, got {arm!r}")
+        q = np.asarray(q)
+        if q.shape != (14,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"configuration must be 14 finite numbers, got shape {q.shape}")
+
+    def within_bounds(self, arm: str, joints: np.ndarray) -> bool:
+        b = self.bounds[arm]
+        return bool(np.all(joints >= b[:, 0] - 1e-9) and np.all(joints <= b[:, 1] + 1e-9))
+
+    def plan(
+        self,
+        arm: str,
+        start: np.ndarray,
+        goal: np.ndarray,
+        ignore: tuple[str, ...] = (),
+        time_limit: float = 1.0,
+    ) -> MotionResult:
+        """Plan `arm`'s joints from start to goal (both 14-number configurations; the joints
+        that do not move are taken from start)."""
+        t0 = time.perf_counter()
+        self._check(arm, start)
+        self._check(arm, goal)
+        index = ARM_JOINTS[arm]
+        base = np.asarray(start, dtype=np.float64).copy()
+        q_start, q_goal = base[index], np.asarray(goal, dtype=np.float64)[index]
+
+        def elapsed() -> float:
+            return time.perf_counter() - t0
+
+        def free(joints: np.ndarray) -> bool:
+            q = base.copy()
+            q[index] = joints
+            return not self.world.in_collision(q, ignore)
+
+        for name, joints in (("start", q_start), ("goal", q_goal)):
+            if not self.within_bounds(arm, joints):
+                return MotionResult(None, f"{name} outside joint limits", elapsed(), arm)
+            if not free(joints):
+                return MotionResult(None, f"{name} in collision", elapsed(), arm)
+        if self._segment_free(arm, free, q_start, q_goal):
+            return MotionResult(np.stack([q_start, q_goal]), "direct", elapsed(), arm)
+        path = self._rrt_connect(arm, free, q_start, q_goal, time_limit)
+        if path is None:
+            return MotionResult(None, f"no path within {time_limit:.1f} s", elapsed(), arm)
+        return MotionResult(path, "planned", elapsed(), arm)
+
+    def _segment_free(self, arm: str, free, a: np.ndarray, b: np.ndarray) -> bool:
+        """The straight segment a-b checked at OMPL's resolution (fraction of the extent)."""
+        extent = np.linalg.norm(self.bounds[arm][:, 1] - self.bounds[arm][:, 0])
+        steps = max(2, int(np.ceil(np.linalg.norm(b - a) / (self.resolution * extent))) + 1)
+        return all(free(a + (b - a) * s) for s in np.linspace(0.0, 1.0, steps))
+
+    def _rrt_connect(self, arm, free, q_start, q_goal, time_limit) -> np.ndarray | None:
+        dof = len(q_start)
+        space = ob.RealVectorStateSpace(dof)
+        bounds = ob.RealVectorBounds(dof)
+        for i, (lo, hi) in enumerate(self.bounds[arm]):
+            bounds.setLow(i, float(lo))
+            bounds.setHigh(i, float(hi))
+        space.setBounds(bounds)
+        setup = og.SimpleSetup(space)
+        setup.setStateValidityChecker(
+            lambda s: bool(free(np.fromiter((s[i] for i in range(dof)), float, dof)))
+        )
+        info = setup.getSpaceInformation()
+        info.setStateValidityCheckingResolution(self.resolution)
+        start, goal = space.allocState(), space.allocState()
+        for i in range(dof):
+            start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+        setup.setStartAndGoalStates(start, goal)
+        setup.setPlanner(og.RRTConnect(info))
+        solved = setup.solve(time_limit)
+        if not solved or not setup.haveExactSolutionPath():
+            return None
+        setup.simplifySolution(min(0.5, time_limit))
+        path = setup.getSolutionPath()
+        return np.array(
+            [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]
+        )
