@@ -1,0 +1,104 @@
+# Perception as the real cell would have it: one top depth camera (the paper's single RealSense)
+# whose depth and segmentation renders become world-frame point clouds. Nothing here reads object
+# poses from the simulator: the segmentation render stands in for the video segmentation tool.
+
+# The camera the learners and planners perceive through, at the learning resolution.
+camera:
+  name: top
+  width: 320
+  height: 240
+  # A RealSense D435 reads reliably to about 3 m; farther pixels (and the sky) are missing (0).
+  max_range_m: 3.0
+
+# All cameras a recorder or the bridge may publish (names in the MJCF).
+cameras: [top]
+
+# Pictures for people (`svip render`).
+picture:
+  camera: top
+  width: 640
+  height: 480
+
+# Semantic labels from segmentation ids. For each geom, the first label (in this order) with a
+# geom-name or body-name pattern (fnmatch globs) that matches wins; no match is `background`.
+# Labels: peg, socket, pole, gripper_left, gripper_right, table, robot, bin (background is
+# implicit). The cell's flat pads ("pad/<name>") count as table.
+labels:
+  peg:
+    geoms: [red_peg]
+    bodies: [peg]
+  socket:
+    geoms: [pin, "socket-*"]
+    bodies: [socket]
+  pole:
+    geoms: ["*pole*"]
+    bodies: ["*pole*"]
+  gripper_left:
+    geoms: ["vx300s_left/10_*_gripper_finger"]
+    bodies: ["vx300s_left/*_finger_link"]
+  gripper_right:
+    geoms: ["vx300s_right/10_*_gripper_finger"]
+    bodies: ["vx300s_right/*_finger_link"]
+  table:
+    geoms: [table, "pad/*"]
+    bodies: [table]
+  bin:
+    geoms: ["bin/*"]
+    bodies: [bin]
+  robot:
+    geoms: ["vx300s_left/*", "vx300s_right/*"]
+    bodies: ["vx300s_left*", "vx300s_right*"]
+
+clouds:
+  # Voxel grid for every per-label cloud (a 240x320 top-camera pixel covers about 5 mm of table).
+  voxel_size_m: 0.003
+  # Coarser grids for the big plain surfaces keep filtering fast (110k table points at 480x640).
+  voxel_size_by_label:
+    table: 0.01
+    robot: 0.006
+  # open3d statistical outlier removal (skipped on clouds with fewer points than nb_neighbors).
+  statistical_outliers:
+    nb_neighbors: 12
+    std_ratio: 2.5
+  # open3d radius outlier removal: drop points with fewer than nb_points within radius_m.
+  radius_outliers:
+    nb_points: 3
+    radius_m: 0.015
+  # An object or gripper seen with fewer points has no centre (None).
+  min_points: 8
+  # Labels whose clouds get a centre, half-extents and yaw, and the gripper label of each arm.
+  objects: [peg, socket, pole]
+  grippers:
+    left: gripper_left
+    right: gripper_right
+  # Which labels go into the scene cloud (background never does).
+  scene_labels: [table, robot, gripper_left, gripper_right, peg, socket, pole, bin]
+  centre:
+    # The object box spans these percentiles of its points on each axis (robust to stray points).
+    box_percentile: 2.0
+    # Seen from above, the bottom of an object is hidden. An object rests on the table (the
+    # median height of the table cloud) when its lowest visible point is within support_snap_m
+    # of that plane, or when no gripper point is within held_distance_m of it (nothing holds
+    # it, so it stands on a support); its box then extends down to the table plane. The
+    # socket's sides are barely seen and its top is 4.4 cm high, so support_snap_m must exceed
+    # that; held objects lifted higher keep the box of their visible points.
+    snap_bottom_to_table: true
+    support_snap_m: 0.06
+    held_distance_m: 0.02
+
+# Optional depth-noise model of a single RealSense D4xx (off unless enabled or asked for).
+noise:
+  enabled: false
+  seed: 0
+  # Gaussian depth noise with sigma = sigma_base_m + sigma_quadratic_per_m * z^2 (z in m).
+  sigma_base_m: 0.001
+  sigma_quadratic_per_m: 0.002
+  # Fraction of pixels that go missing at random.
+  dropout_prob: 0.01
+  # Pixels next to a depth step larger than edge_threshold_m go missing with edge_drop_prob,
+  # within edge_width_px of the step (the stereo shadow at object borders).
+  edge_threshold_m: 0.01
+  edge_drop_prob: 0.6
+  edge_width_px: 1
+  # Depth quantization step (the D4xx depth unit); 0 turns it off.
+  depth_unit_m: 0.001

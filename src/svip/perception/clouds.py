@@ -1,0 +1,281 @@
+"""World-frame point clouds from a depth `Frame`: the scene cloud, one cloud per label, object
+centres p_O (with half-extents and yaw) and gripper centres p_H.
+
+Everything here is computed from the frame alone (depth, labels, K, camera pose): nothing reads
+object poses from the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import cKDTree
+
+from svip.perception.camera import Frame, validate_frame_arrays
+from svip.perception.labels import Label
+
+
+@dataclass(frozen=True)
+class CloudParams:
+    """How clouds are filtered and objects measured (the `clouds:` section of perception.yaml)."""
+
+    voxel_size_m: float = 0.003
+    # Coarser grids for big, plain surfaces (label -> voxel size), to keep filtering fast.
+    voxel_size_by_label: tuple[tuple[Label, float], ...] = (
+        (Label.TABLE, 0.01),
+        (Label.ROBOT, 0.006),
+    )
+    stat_nb_neighbors: int = 12
+    stat_std_ratio: float = 2.5
+    radius_nb_points: int = 3
+    radius_m: float = 0.015
+    min_points: int = 8
+    objects: tuple[Label, ...] = (Label.PEG, Label.SOCKET, Label.POLE)
+    grippers: tuple[tuple[str, Label], ...] = (
+        ("left", Label.GRIPPER_LEFT),
+        ("right", Label.GRIPPER_RIGHT),
+    )
+    scene_labels: tuple[Label, ...] = tuple(label for label in Label if label != Label.BACKGROUND)
+    box_percentile: float = 2.0
+    snap_bottom_to_table: bool = True
+    support_snap_m: float = 0.06
+    held_distance_m: float = 0.02
+
+    def __post_init__(self) -> None:
+        if self.voxel_size_m < 0 or any(v < 0 for _, v in self.voxel_size_by_label):
+            raise ValueError("clouds.voxel_size_m must be >= 0 (0 turns voxel downsampling off)")
+        if not 0 <= self.box_percentile < 50:
+            raise ValueError("clouds.centre.box_percentile must be in [0, 50)")
+        if self.min_points < 1:
+            raise ValueError("clouds.min_points must be >= 1")
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any]) -> CloudParams:
+        stat = m.get("statistical_outliers", {}) or {}
+        radius = m.get("radius_outliers", {}) or {}
+        centre = m.get("centre", {}) or {}
+        grippers = m.get("grippers", {"left": "gripper_left", "right": "gripper_right"})
+        voxel_by_label = m.get("voxel_size_by_label")
+        default = cls()
+        return cls(
+            voxel_size_m=float(m.get("voxel_size_m", default.voxel_size_m)),
+            voxel_size_by_label=default.voxel_size_by_label
+            if voxel_by_label is None
+            else tuple((Label.from_key(k), float(v)) for k, v in voxel_by_label.items()),
+            stat_nb_neighbors=int(stat.get("nb_neighbors", default.stat_nb_neighbors)),
+            stat_std_ratio=float(stat.get("std_ratio", default.stat_std_ratio)),
+            radius_nb_points=int(radius.get("nb_points", default.radius_nb_points)),
+            radius_m=float(radius.get("radius_m", default.radius_m)),
+            min_points=int(m.get("min_points", default.min_points)),
+            objects=tuple(Label.from_key(k) for k in m.get("objects", ["peg", "socket", "pole"])),
+            grippers=tuple((str(arm), Label.from_key(k)) for arm, k in grippers.items()),
+            scene_labels=tuple(
+                Label.from_key(k)
+                for k in m.get("scene_labels", [x.key for x in default.scene_labels])
+            ),
+            box_percentile=float(centre.get("box_percentile", default.box_percentile)),
+            snap_bottom_to_table=bool(
+                centre.get("snap_bottom_to_table", default.snap_bottom_to_table)
+            ),
+            support_snap_m=float(centre.get("support_snap_m", default.support_snap_m)),
+            held_distance_m=float(centre.get("held_distance_m", default.held_distance_m)),
+        )
+
+    def voxel_size_of(self, label: Label | None) -> float:
+        """The voxel size for a label's cloud (its override, else the default)."""
+        return dict(self.voxel_size_by_label).get(label, self.voxel_size_m)
+
+
+@dataclass(frozen=True)
+class ObjectBox:
+    """What the camera tells of one object: a yaw-aligned box around its visible points."""
+
+    centre: np.ndarray  # (3,) world, p_O
+    half_extents: np.ndarray  # (3,) along the object's principal axis, its normal in xy, and z
+    yaw: float  # of the principal axis in the xy plane, in (-pi/2, pi/2]
+
+
+@dataclass(eq=False)
+class Perception:
+    """The perceived scene of one frame; hidden objects have empty clouds and None entries."""
+
+    scene_cloud: np.ndarray  # (N, 3) world points of the scene labels
+    labels: np.ndarray  # (N,) uint8 Label of each scene point
+    object_clouds: dict[str, np.ndarray]  # label key -> (M, 3)
+    object_centres: dict[str, np.ndarray | None]  # p_O
+    object_yaw: dict[str, float | None]
+    object_half_extents: dict[str, np.ndarray | None]
+    gripper_centres: dict[str, np.ndarray | None]  # arm ('left', 'right') -> p_H
+    gripper_clouds: dict[str, np.ndarray] = field(default_factory=dict)
+    table_height: float | None = None
+    stamp: float = 0.0
+
+
+def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points (N, 3) in the optical frame for the valid (> 0) pixels, and the (H, W) valid mask.
+
+    Points come in row-major pixel order, so `labels[mask]` gives each point's label.
+    """
+    depth = np.asarray(depth, dtype=np.float64)
+    mask = depth > 0
+    v, u = np.nonzero(mask)
+    z = depth[v, u]
+    x = (u - K[0, 2]) * z / K[0, 0]
+    y = (v - K[1, 2]) * z / K[1, 1]
+    return np.column_stack([x, y, z]), mask
+
+
+def backproject(
+    depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) of the valid pixels of `depth` and the (H, W) valid mask."""
+    depth = np.asarray(depth)
+    validate_frame_arrays(
+        depth, np.zeros(depth.shape, np.uint8) if depth.ndim == 2 else depth, K, T_world_cam
+    )
+    points, mask = camera_points(depth, np.asarray(K, dtype=float))
+    T = np.asarray(T_world_cam, dtype=float)
+    return points @ T[:3, :3].T + T[:3, 3], mask
+
+
+def filter_cloud(points: np.ndarray, params: CloudParams, label: Label | None = None) -> np.ndarray:
+    """Voxel downsample (the label's voxel size), then statistical and radius outlier removal."""
+    if len(points) == 0:
+        return np.empty((0, 3))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    voxel = params.voxel_size_of(label)
+    if voxel > 0:
+        cloud = cloud.voxel_down_sample(voxel)
+    if params.stat_nb_neighbors > 0 and len(cloud.points) > params.stat_nb_neighbors:
+        cloud, _ = cloud.remove_statistical_outlier(params.stat_nb_neighbors, params.stat_std_ratio)
+    if params.radius_nb_points > 0 and len(cloud.points) > 0:
+        cloud, _ = cloud.remove_radius_outlier(params.radius_nb_points, params.radius_m)
+    return np.asarray(cloud.points).reshape(-1, 3)
+
+
+def principal_yaw(points: np.ndarray) -> float:
+    """Angle of the main axis of the points' xy spread, wrapped to (-pi/2, pi/2]."""
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    eigvals, eigvecs = np.linalg.eigh(xy.T @ xy)
+    axis = eigvecs[:, np.argmax(eigvals)]
+    yaw = math.atan2(axis[1], axis[0])
+    if yaw <= -math.pi / 2:
+        yaw += math.pi
+    elif yaw > math.pi / 2:
+        yaw -= math.pi
+    return yaw
+
+
+def fit_object_box(
+    points: np.ndarray, params: CloudParams, floor_z: float | None = None
+) -> ObjectBox:
+    """Yaw-aligned robust box of an object's points; its centre is p_O.
+
+    The box spans the [p, 100 - p] percentiles of the points on each axis (p = box_percentile).
+    If `floor_z` is given (the object rests on a support at that height), the box's bottom, which
+    the camera cannot see from above, is taken down to it.
+    """
+    if len(points) == 0:
+        raise ValueError("fit_object_box: no points")
+    yaw = principal_yaw(points) if len(points) >= 2 else 0.0
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    local = points @ R  # coordinates along (axis, normal, z)
+    p = params.box_percentile
+    lo = np.percentile(local, p, axis=0)
+    hi = np.percentile(local, 100 - p, axis=0)
+    if floor_z is not None and floor_z < lo[2]:
+        lo[2] = floor_z
+    return ObjectBox(centre=R @ ((lo + hi) / 2), half_extents=(hi - lo) / 2, yaw=yaw)
+
+
+def is_held(points: np.ndarray, gripper_clouds: list[np.ndarray], distance_m: float) -> bool:
+    """Whether any gripper point lies within distance_m of the object's points."""
+    fingers = [g for g in gripper_clouds if len(g)]
+    if not fingers or len(points) == 0:
+        return False
+    nearest, _ = cKDTree(points).query(np.concatenate(fingers), distance_upper_bound=distance_m)
+    return bool(np.isfinite(nearest).any())
+
+
+def resting_floor(
+    points: np.ndarray,
+    gripper_clouds: list[np.ndarray],
+    table_height: float | None,
+    params: CloudParams,
+) -> float | None:
+    """The table height if the object rests on the table, else None.
+
+    An object rests on the table when its lowest visible point is within support_snap_m of the
+    table plane, or when no gripper holds it (an object nothing holds stands on a support).
+    """
+    if not params.snap_bottom_to_table or table_height is None or len(points) == 0:
+        return None
+    lowest = float(np.percentile(points[:, 2], params.box_percentile))
+    if lowest < table_height - params.support_snap_m:
+        return None  # below the table plane: not standing on it
+    if lowest - table_height < params.support_snap_m:
+        return table_height
+    held = is_held(points, gripper_clouds, params.held_distance_m)
+    return None if held else table_height
+
+
+def perceive(frame: Frame, config: Any) -> Perception:
+    """Clouds, object boxes and gripper centres of one frame.
+
+    `config` is a PerceptionConfig (its `cloud` part is used) or a CloudParams.
+    """
+    params: CloudParams = getattr(config, "cloud", config)
+    if not isinstance(params, CloudParams):
+        raise ValueError(
+            f"perceive: expected a PerceptionConfig or CloudParams, got {type(config).__name__}"
+        )
+    points, mask = backproject(frame.depth, frame.K, frame.T_world_cam)
+    point_labels = np.asarray(frame.labels)[mask]
+    if len(points) == 0:
+        raise ValueError("depth: no valid pixel in the frame (all missing)")
+
+    wanted = set(params.scene_labels) | set(params.objects) | {lab for _, lab in params.grippers}
+    clouds = {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in wanted}
+
+    table = clouds.get(Label.TABLE)
+    table_height = float(np.median(table[:, 2])) if table is not None and len(table) else None
+
+    perception = Perception(
+        scene_cloud=np.concatenate(
+            [clouds[lab] for lab in params.scene_labels] or [np.empty((0, 3))]
+        ),
+        labels=np.concatenate(
+            [np.full(len(clouds[lab]), lab, np.uint8) for lab in params.scene_labels]
+            or [np.empty(0, np.uint8)]
+        ),
+        object_clouds={},
+        object_centres={},
+        object_yaw={},
+        object_half_extents={},
+        gripper_centres={},
+        table_height=table_height,
+        stamp=frame.stamp,
+    )
+    gripper_clouds = [clouds[lab] for _, lab in params.grippers]
+    for lab in params.objects:
+        cloud = clouds[lab]
+        perception.object_clouds[lab.key] = cloud
+        box = None
+        if len(cloud) >= params.min_points:
+            floor = resting_floor(cloud, gripper_clouds, table_height, params)
+            box = fit_object_box(cloud, params, floor)
+        perception.object_centres[lab.key] = None if box is None else box.centre
+        perception.object_yaw[lab.key] = None if box is None else box.yaw
+        perception.object_half_extents[lab.key] = None if box is None else box.half_extents
+    for arm, lab in params.grippers:
+        cloud = clouds[lab]
+        perception.gripper_clouds[arm] = cloud
+        perception.gripper_centres[arm] = (
+            cloud.mean(axis=0) if len(cloud) >= params.min_points else None
+        )
+    return perception

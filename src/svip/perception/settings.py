@@ -1,0 +1,57 @@
+"""The perception configuration (`config/perception.yaml`) as typed settings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from svip.config import load_yaml, require
+from svip.perception.camera import CameraSettings
+from svip.perception.clouds import CloudParams
+from svip.perception.labels import LabelPatterns
+from svip.perception.noise import NoiseParams
+
+
+@dataclass(frozen=True)
+class PictureSettings:
+    """Camera and size of pictures for people."""
+
+    camera: str = "top"
+    width: int = 640
+    height: int = 480
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    camera: CameraSettings
+    cameras: tuple[str, ...]
+    picture: PictureSettings
+    labels: LabelPatterns
+    cloud: CloudParams
+    noise: NoiseParams
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any], where: str = "perception") -> PerceptionConfig:
+        camera = CameraSettings.from_mapping(require(m, "camera", where))
+        picture = m.get("picture", {}) or {}
+        return cls(
+            camera=camera,
+            cameras=tuple(str(c) for c in m.get("cameras", [camera.name])),
+            picture=PictureSettings(
+                camera=str(picture.get("camera", camera.name)),
+                width=int(picture.get("width", 640)),
+                height=int(picture.get("height", 480)),
+            ),
+            labels=LabelPatterns.from_mapping(require(m, "labels", where)),
+            cloud=CloudParams.from_mapping(m.get("clouds", {}) or {}),
+            noise=NoiseParams.from_mapping(m.get("noise", {}) or {}),
+        )
+
+    def camera_at(self, width: int, height: int, name: str | None = None) -> CameraSettings:
+        """The perception camera's settings at another resolution (or another camera)."""
+        return CameraSettings(name or self.camera.name, width, height, self.camera.max_range_m)
+
+
+def load_perception_config(name: str | Path = "perception.yaml") -> PerceptionConfig:
+    return PerceptionConfig.from_mapping(load_yaml(name), where=str(name))
