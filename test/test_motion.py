@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -44,7 +46,7 @@ def test_plans_around_an_obstacle_and_every_state_is_free(planner: MotionPlanner
     np.testing.assert_allclose(path[0], START[:6])
     np.testing.assert_allclose(path[-1], goal[:6])
     # check the whole path densely, independently of OMPL
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         for s in np.linspace(0, 1, 50):
             q = START.copy()
             q[:6] = a + (b - a) * s
