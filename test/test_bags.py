@@ -24,6 +24,7 @@ from svip.bags import (
     EpisodeWriter,
     GripperSample,
     IndexEntry,
+    ObjectSample,
     RecordingConfig,
     index_entry,
     read_episode,
@@ -39,6 +40,7 @@ from svip.bags.writer import RateGate
 REPO = Path(__file__).resolve().parents[1]
 STEPS, DT, CAMERA_HZ = 400, 0.02, 10.0
 FULL_H, FULL_W = 480, 640
+SOCKET_EXTENTS = np.array([0.03, 0.02, 0.01])
 LABELS = {1: "peg", 2: "socket", 3: "left_gripper", 4: "right_gripper"}
 
 
@@ -109,7 +111,8 @@ def write_synthetic(
         path, setup="id", seed=11, label_names=LABELS, extra={"script": "v1"}, config=config
     ) as writer:
         for i, t in enumerate(times):
-            objects = {"socket": socket[i]} | ({} if np.isnan(peg[i, 0]) else {"peg": peg[i]})
+            box = ObjectSample(socket[i], SOCKET_EXTENTS, yaw=0.1 * i / STEPS, num_points=300)
+            objects = {"socket": box} | ({} if np.isnan(peg[i, 0]) else {"peg": peg[i]})
             samples = {n: GripperSample(grippers[n][i], openings[n][i]) for n in grippers}
             writer.write_step(t, qpos[i], commands[i], objects, samples, reward[i], qvel=qvel[i])
             if writer.camera_due(t):
@@ -148,6 +151,13 @@ def test_round_trip_with_the_project_reader(recorded: tuple[Path, Synthetic]) ->
     np.testing.assert_array_equal(ep.reward, syn.reward)
     np.testing.assert_array_equal(ep.objects["peg"], syn.peg)  # NaN where not seen
     np.testing.assert_array_equal(ep.objects["socket"], syn.socket)
+    np.testing.assert_array_equal(
+        ep.object_half_extents["socket"], np.tile(SOCKET_EXTENTS, (STEPS, 1))
+    )
+    np.testing.assert_array_equal(ep.object_yaw["socket"], 0.1 * np.arange(STEPS) / STEPS)
+    assert np.all(np.isnan(ep.object_half_extents["peg"])) and np.all(
+        np.isnan(ep.object_yaw["peg"])
+    )
     for name in ("left", "right"):
         np.testing.assert_array_equal(ep.grippers[name], syn.grippers[name])
         np.testing.assert_array_equal(ep.gripper_openings[name], syn.openings[name])
@@ -353,6 +363,7 @@ def test_writer_rejects_bad_input_and_stays_usable(tmp_path: Path) -> None:
     K, T = top_camera()
     depth, labels = np.ones((FULL_H, FULL_W)), np.zeros((FULL_H, FULL_W), dtype=np.int32)
     grip = {"left": GripperSample(np.zeros(3), 1.0)}
+    bad_box = ObjectSample(np.zeros(3), half_extents=np.array([0.1, np.nan, 0.1]))
     moved = T.copy()
     moved[0, 3] += 0.01
     with EpisodeWriter(tmp_path / "ep", setup="id", seed=0, camera_rate_hz=50) as w:
@@ -364,6 +375,7 @@ def test_writer_rejects_bad_input_and_stays_usable(tmp_path: Path) -> None:
             ((0.0, np.zeros(14), np.zeros(14), {}, grip, 0.0), "not after the previous step"),
             ((0.02, np.zeros(14), np.zeros(14), {"peg": [0, 0]}, grip, 0.0), "'peg' position"),
             ((0.02, np.zeros(14), np.zeros(14), {}, grip, np.inf), "reward"),
+            ((0.02, np.zeros(14), np.zeros(14), {"peg": bad_box}, grip, 0.0), "half_extents"),
         ]
         for args, message in bad_steps:
             with pytest.raises(ValueError, match=message):

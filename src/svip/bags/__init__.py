@@ -7,6 +7,7 @@ from svip.bags.episode import (
     EpisodeMeta,
     EpisodeStep,
     GripperSample,
+    ObjectSample,
 )
 from svip.bags.index import (
     DatasetIndexError,
@@ -30,6 +31,7 @@ __all__ = [
     "EpisodeWriter",
     "GripperSample",
     "IndexEntry",
+    "ObjectSample",
     "RecordingConfig",
     "index_entry",
     "read_episode",

@@ -26,6 +26,17 @@ class GripperSample:
 
 
 @dataclass(frozen=True)
+class ObjectSample:
+    """An object as perception sees it at one step: its centre p_O and, if known, its box
+    (half-extents along its principal axis, its normal in xy and z; yaw of the principal axis)."""
+
+    position: np.ndarray
+    half_extents: np.ndarray | None = None
+    yaw: float | None = None
+    num_points: int = 0
+
+
+@dataclass(frozen=True)
 class EpisodeMeta:
     """What identifies an episode and how it ended."""
 
@@ -120,7 +131,8 @@ class Episode:
     """A recorded episode: per-step arrays of T steps, plus camera frames and clouds.
 
     Objects and grippers are keyed by name; a position (and a gripper's opening) is NaN at
-    steps where perception did not see it.
+    steps where perception did not see it. Object boxes (half-extents, yaw) are NaN where
+    not seen or not given.
     """
 
     meta: EpisodeMeta
@@ -132,6 +144,8 @@ class Episode:
     objects: dict[str, np.ndarray]
     grippers: dict[str, np.ndarray]
     gripper_openings: dict[str, np.ndarray]
+    object_half_extents: dict[str, np.ndarray] = field(default_factory=dict)
+    object_yaw: dict[str, np.ndarray] = field(default_factory=dict)
     qvel: np.ndarray | None = None
     camera: CameraFrames | None = None
     clouds: CloudFrames | None = None
@@ -146,6 +160,12 @@ class Episode:
             _check_shape("qvel", self.qvel, (n, j))
         for name, positions in self.objects.items():
             _check_shape(f"object {name!r}", positions, (n, 3))
+        if extra := (set(self.object_half_extents) | set(self.object_yaw)) - set(self.objects):
+            raise ValueError(f"object boxes for objects without positions: {sorted(extra)}")
+        for name, extents in self.object_half_extents.items():
+            _check_shape(f"object {name!r} half-extents", extents, (n, 3))
+        for name, yaw in self.object_yaw.items():
+            _check_shape(f"object {name!r} yaw", yaw, (n,))
         if set(self.grippers) != set(self.gripper_openings):
             raise ValueError(
                 f"gripper names differ: {sorted(self.grippers)} vs {sorted(self.gripper_openings)}"

@@ -6,13 +6,14 @@ take deserialized messages and return numpy arrays.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 from rosbags.typesys.store import Typestore
 from scipy.spatial.transform import Rotation
 
-from svip.bags.episode import GripperSample
+from svip.bags.episode import GripperSample, ObjectSample
 from svip.bags.ros_time import ns_to_sec_nanosec, sec_nanosec_to_ns
 
 IMAGE_DTYPES = {"16UC1": np.dtype("<u2"), "mono8": np.dtype("u1"), "mono16": np.dtype("<u2")}
@@ -72,22 +73,23 @@ def float64_msg(store: Typestore, value: float) -> object:
 
 
 def detected_objects_msg(
-    store: Typestore, ns: int, frame_id: str, objects: Mapping[str, np.ndarray]
+    store: Typestore, ns: int, frame_id: str, objects: Mapping[str, ObjectSample]
 ) -> object:
-    """svip_msgs/DetectedObjects holding the centres p_O (extents, yaw and counts left 0)."""
+    """svip_msgs/DetectedObjects holding the centres p_O and boxes (NaN where not known)."""
     detected = store.types["svip_msgs/msg/DetectedObject"]
-    zero = store.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-    items = [
-        detected(
+    vector = store.types["geometry_msgs/msg/Vector3"]
+    items = []
+    for name, sample in objects.items():
+        extents = np.full(3, np.nan) if sample.half_extents is None else sample.half_extents
+        item = detected(
             header=header(store, ns, frame_id),
             name=name,
-            position=point(store, position),
-            half_extents=zero,
-            yaw=0.0,
-            num_points=0,
+            position=point(store, sample.position),
+            half_extents=vector(x=float(extents[0]), y=float(extents[1]), z=float(extents[2])),
+            yaw=math.nan if sample.yaw is None else float(sample.yaw),
+            num_points=int(sample.num_points),
         )
-        for name, position in objects.items()
-    ]
+        items.append(item)
     return store.types["svip_msgs/msg/DetectedObjects"](
         header=header(store, ns, frame_id), objects=items
     )

@@ -125,9 +125,10 @@ def _assemble(bag: Path, custom: dict[str, str], stamped: dict[str, Stamped]) ->
     names = tuple(joint_msgs[0].name)
     if any(tuple(msg.name) != names for msg in joint_msgs):
         raise BagError(f"{bag}: joint names change within /joint_states")
-    objects = _named_series(
-        [msg.objects for _, msg in stamped["objects"]], lambda o: _xyz(o.position), 3
-    )
+    object_lists = [msg.objects for _, msg in stamped["objects"]]
+    objects = _named_series(object_lists, lambda o: _xyz(o.position), 3)
+    extents = _named_series(object_lists, lambda o: _xyz(o.half_extents), 3)
+    yaws = _named_series(object_lists, lambda o: np.array([o.yaw]), 1)
     gripper_lists = [msg.grippers for _, msg in stamped["grippers"]]
     grippers = _named_series(gripper_lists, lambda g: _xyz(g.position), 3)
     openings = _named_series(gripper_lists, lambda g: np.array([g.opening]), 1)
@@ -141,6 +142,8 @@ def _assemble(bag: Path, custom: dict[str, str], stamped: dict[str, Stamped]) ->
         ),
         reward=np.array([msg.data for _, msg in stamped["reward"]], dtype=np.float64),
         objects=objects,
+        object_half_extents=extents,
+        object_yaw={name: values[:, 0] for name, values in yaws.items()},
         grippers=grippers,
         gripper_openings={name: values[:, 0] for name, values in openings.items()},
         qvel=_velocities(joint_msgs, len(names)),

@@ -23,7 +23,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.rosbag2.errors import WriterError
 
 from svip.bags import messages as m
-from svip.bags.episode import GripperSample
+from svip.bags.episode import GripperSample, ObjectSample
 from svip.bags.imaging import Subsampling, depth_to_units
 from svip.bags.layout import BAG_FORMAT, META_KEYS, PART_SUFFIX, TOPIC_TYPES
 from svip.bags.ros_time import seconds_to_ns
@@ -210,13 +210,14 @@ class EpisodeWriter:
         t: float,
         qpos: ArrayLike,
         command: ArrayLike,
-        objects: Mapping[str, ArrayLike],
+        objects: Mapping[str, ArrayLike | ObjectSample],
         grippers: Mapping[str, GripperSample],
         reward: float,
         qvel: ArrayLike | None = None,
     ) -> None:
         """One control step at time t (seconds, strictly increasing): /clock, /joint_states,
-        the command, object centres p_O, gripper centres p_H and openings, and the reward."""
+        the command, objects (a centre p_O or an ObjectSample with its box; objects not seen
+        are left out), gripper centres p_H and openings, and the reward."""
         self._require_open()
         t = float(t)
         if not t > self._last_step_t:
@@ -225,7 +226,7 @@ class EpisodeWriter:
         qpos_v = _vector("qpos", qpos, n)
         command_v = _vector("command", command, n)
         qvel_v = None if qvel is None else _vector("qvel", qvel, n)
-        centres = {str(k): _vector(f"object {k!r} position", v, 3) for k, v in objects.items()}
+        centres = {str(k): self._object(str(k), v) for k, v in objects.items()}
         samples = {str(k): self._gripper(k, v) for k, v in grippers.items()}
         reward_v = _finite_number("reward", reward)
         ns = seconds_to_ns(t)
@@ -327,6 +328,18 @@ class EpisodeWriter:
     def _write(self, key: str, ns: int, msg: object) -> None:
         data = self._store.serialize_cdr(msg, TOPIC_TYPES[key])
         self._require_open().write(self._connections[key], ns, data)
+
+    @staticmethod
+    def _object(name: str, value: ArrayLike | ObjectSample) -> ObjectSample:
+        sample = value if isinstance(value, ObjectSample) else ObjectSample(np.asarray(value))
+        position = _vector(f"object {name!r} position", sample.position, 3)
+        extents = sample.half_extents
+        if extents is not None:
+            extents = _vector(f"object {name!r} half_extents", extents, 3)
+        yaw = None if sample.yaw is None else _finite_number(f"object {name!r} yaw", sample.yaw)
+        if int(sample.num_points) < 0:
+            raise ValueError(f"object {name!r}: num_points must be >= 0, got {sample.num_points}")
+        return ObjectSample(position, extents, yaw, int(sample.num_points))
 
     def _gripper(self, name: str, sample: GripperSample) -> GripperSample:
         if not isinstance(sample, GripperSample):
