@@ -20,8 +20,9 @@ topics:
 
 frames:
   world: world
-  # The top camera's frame, the child of `world` in /tf_static (the camera frame of T_world_cam).
-  camera: top_camera
+  # The top camera's optical frame (z forward, x right, y down; REP 103), the child of `world`
+  # in /tf_static: T_world_cam is its pose, as svip.perception.camera.camera_pose gives it.
+  camera: top_camera_optical_frame
 
 camera:
   # Frames recorded per second of simulated time (0: no camera frames).
