@@ -71,6 +71,9 @@ clouds:
   grippers:
     left: gripper_left
     right: gripper_right
+  # A pixel next to an object that is nearer than the object by this much hides part of it
+  # (Perception.object_occlusion is the fraction of the object's outline so hidden).
+  occlusion_margin_m: 0.01
   # Which labels go into the scene cloud (background never does).
   scene_labels: [table, robot, gripper_left, gripper_right, peg, socket, pole, bin]
   centre:

@@ -195,6 +195,7 @@ def test_object_centres_match_the_true_poses(scene, camera, peg, socket) -> None
         assert len(cloud) >= CONFIG.cloud.min_points
         assert yaw_difference(perception.object_yaw[name], scene.true_yaw(body)) < 0.06
         np.testing.assert_allclose(perception.object_half_extents[name], half_extents, atol=0.008)
+        assert perception.object_occlusion[name] == 0.0
     assert perception.object_centres["pole"] is None
     assert len(perception.object_clouds["pole"]) == 0
 
@@ -234,6 +235,17 @@ def test_hidden_object_has_an_empty_cloud_and_no_centre(scene, camera) -> None:
     assert perception.object_yaw["peg"] is None
     assert perception.object_half_extents["peg"] is None
     assert perception.object_centres["socket"] is not None
+
+
+def test_an_object_under_a_gripper_is_reported_as_partly_hidden(scene, camera) -> None:
+    scene.reset()
+    scene.place("socket", -0.30, 0.44, 0.022, -0.25)  # half under the left gripper
+    perception = perceive(camera.capture(scene.data), CONFIG)
+    assert perception.object_centres["socket"] is not None
+    assert perception.object_occlusion["socket"] > 0.2
+    # Only the visible half is measured: the centre is off and the box is short.
+    assert perception.object_half_extents["socket"][0] < 0.045
+    assert perception.object_occlusion["peg"] == 0.0
 
 
 def test_a_standing_pole_is_found() -> None:

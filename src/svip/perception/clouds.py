@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from svip.perception.camera import Frame, validate_frame_arrays
 from svip.perception.labels import Label
+from svip.perception.occlusion import occluded_fraction
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,7 @@ class CloudParams:
     snap_bottom_to_table: bool = True
     support_snap_m: float = 0.06
     held_distance_m: float = 0.02
+    occlusion_margin_m: float = 0.01
 
     def __post_init__(self) -> None:
         if self.voxel_size_m < 0 or any(v < 0 for _, v in self.voxel_size_by_label):
@@ -83,6 +85,7 @@ class CloudParams:
             ),
             support_snap_m=float(centre.get("support_snap_m", default.support_snap_m)),
             held_distance_m=float(centre.get("held_distance_m", default.held_distance_m)),
+            occlusion_margin_m=float(m.get("occlusion_margin_m", default.occlusion_margin_m)),
         )
 
     def voxel_size_of(self, label: Label | None) -> float:
@@ -105,11 +108,13 @@ class Perception:
 
     scene_cloud: np.ndarray  # (N, 3) world points of the scene labels
     labels: np.ndarray  # (N,) uint8 Label of each scene point
-    object_clouds: dict[str, np.ndarray]  # label key -> (M, 3)
-    object_centres: dict[str, np.ndarray | None]  # p_O
-    object_yaw: dict[str, float | None]
-    object_half_extents: dict[str, np.ndarray | None]
-    gripper_centres: dict[str, np.ndarray | None]  # arm ('left', 'right') -> p_H
+    object_clouds: dict[str, np.ndarray] = field(default_factory=dict)  # label key -> (M, 3)
+    object_centres: dict[str, np.ndarray | None] = field(default_factory=dict)  # p_O
+    object_yaw: dict[str, float | None] = field(default_factory=dict)
+    object_half_extents: dict[str, np.ndarray | None] = field(default_factory=dict)
+    # Fraction of the object's outline hidden by something nearer (0 = fully in view).
+    object_occlusion: dict[str, float | None] = field(default_factory=dict)
+    gripper_centres: dict[str, np.ndarray | None] = field(default_factory=dict)  # arm -> p_H
     gripper_clouds: dict[str, np.ndarray] = field(default_factory=dict)
     table_height: float | None = None
     stamp: float = 0.0
@@ -142,10 +147,13 @@ def backproject(
     return points @ T[:3, :3].T + T[:3, 3], mask
 
 
+EMPTY = np.empty((0, 3))
+
+
 def filter_cloud(points: np.ndarray, params: CloudParams, label: Label | None = None) -> np.ndarray:
     """Voxel downsample (the label's voxel size), then statistical and radius outlier removal."""
     if len(points) == 0:
-        return np.empty((0, 3))
+        return EMPTY.copy()
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
     voxel = params.voxel_size_of(label)
     if voxel > 0:
@@ -224,6 +232,25 @@ def resting_floor(
     return None if held else table_height
 
 
+def label_clouds(
+    points: np.ndarray, point_labels: np.ndarray, labels: set[Label], params: CloudParams
+) -> dict[Label, np.ndarray]:
+    """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen)."""
+    return {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in labels}
+
+
+def measure_object(
+    cloud: np.ndarray,
+    gripper_clouds: list[np.ndarray],
+    table_height: float | None,
+    params: CloudParams,
+) -> ObjectBox | None:
+    """The object's box, or None when too few of its points are seen."""
+    if len(cloud) < params.min_points:
+        return None
+    return fit_object_box(cloud, params, resting_floor(cloud, gripper_clouds, table_height, params))
+
+
 def perceive(frame: Frame, config: Any) -> Perception:
     """Clouds, object boxes and gripper centres of one frame.
 
@@ -235,47 +262,39 @@ def perceive(frame: Frame, config: Any) -> Perception:
             f"perceive: expected a PerceptionConfig or CloudParams, got {type(config).__name__}"
         )
     points, mask = backproject(frame.depth, frame.K, frame.T_world_cam)
-    point_labels = np.asarray(frame.labels)[mask]
     if len(points) == 0:
         raise ValueError("depth: no valid pixel in the frame (all missing)")
-
+    pixel_labels = np.asarray(frame.labels)
     wanted = set(params.scene_labels) | set(params.objects) | {lab for _, lab in params.grippers}
-    clouds = {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in wanted}
-
+    clouds = label_clouds(points, pixel_labels[mask], wanted, params)
     table = clouds.get(Label.TABLE)
     table_height = float(np.median(table[:, 2])) if table is not None and len(table) else None
 
     perception = Perception(
-        scene_cloud=np.concatenate(
-            [clouds[lab] for lab in params.scene_labels] or [np.empty((0, 3))]
-        ),
+        scene_cloud=np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY]),
         labels=np.concatenate(
             [np.full(len(clouds[lab]), lab, np.uint8) for lab in params.scene_labels]
             or [np.empty(0, np.uint8)]
         ),
-        object_clouds={},
-        object_centres={},
-        object_yaw={},
-        object_half_extents={},
-        gripper_centres={},
         table_height=table_height,
         stamp=frame.stamp,
     )
-    gripper_clouds = [clouds[lab] for _, lab in params.grippers]
-    for lab in params.objects:
-        cloud = clouds[lab]
-        perception.object_clouds[lab.key] = cloud
-        box = None
-        if len(cloud) >= params.min_points:
-            floor = resting_floor(cloud, gripper_clouds, table_height, params)
-            box = fit_object_box(cloud, params, floor)
-        perception.object_centres[lab.key] = None if box is None else box.centre
-        perception.object_yaw[lab.key] = None if box is None else box.yaw
-        perception.object_half_extents[lab.key] = None if box is None else box.half_extents
     for arm, lab in params.grippers:
         cloud = clouds[lab]
         perception.gripper_clouds[arm] = cloud
         perception.gripper_centres[arm] = (
             cloud.mean(axis=0) if len(cloud) >= params.min_points else None
+        )
+    gripper_clouds = list(perception.gripper_clouds.values())
+    for lab in params.objects:
+        box = measure_object(clouds[lab], gripper_clouds, table_height, params)
+        perception.object_clouds[lab.key] = clouds[lab]
+        perception.object_centres[lab.key] = None if box is None else box.centre
+        perception.object_yaw[lab.key] = None if box is None else box.yaw
+        perception.object_half_extents[lab.key] = None if box is None else box.half_extents
+        perception.object_occlusion[lab.key] = (
+            None
+            if box is None
+            else occluded_fraction(frame.depth, pixel_labels == lab, params.occlusion_margin_m)
         )
     return perception
