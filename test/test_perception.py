@@ -1,4 +1,4 @@
-"""Perception from the top camera of the real (MuJoCo) ALOHA scene.
+"""Perception from the top camera of the simulated cell (svip.cell.InsertionCell).
 
 The true object poses are read from the simulator here only, as ground truth for the checks.
 """
@@ -6,14 +6,13 @@ The true object poses are read from the simulator here only, as ground truth for
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
+from svip.cell import InsertionCell, ObjectPose, Setup
 from svip.perception import (
     DepthCamera,
     Frame,
@@ -33,65 +32,56 @@ from svip.perception.camera import MUJOCO_CAM_TO_OPTICAL
 
 CONFIG = load_perception_config()
 TOP_HEIGHT = 0.8  # the MJCF's top camera is 0.8 m above the table top (z = 0)
-OBJECT_JOINTS = {"peg": "red_peg_joint", "socket": "blue_socket_joint", "pole": "pole_joint"}
-
-
-def aloha_xml() -> Path:
-    locations = importlib.util.find_spec("gym_aloha").submodule_search_locations
-    return Path(locations[0]) / "assets" / "bimanual_viperx_insertion.xml"
-
-
-def model_with_pole() -> mujoco.MjModel:
-    """The insertion scene with a free standing pole (body and geom named 'pole')."""
-    spec = mujoco.MjSpec.from_file(str(aloha_xml()))
-    for key in list(spec.keys):
-        spec.delete(key)
-    # The MJCF takes inertia from geom groups 4-5 only: give the pole its own.
-    body = spec.worldbody.add_body(
-        name="pole",
-        pos=[0.0, 0.5, 0.15],
-        mass=0.1,
-        inertia=[1e-3, 1e-3, 1e-4],
-        explicitinertial=True,
-    )
-    body.add_freejoint(name="pole_joint")
-    body.add_geom(name="pole", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.0175, 0.15, 0.0])
-    return spec.compile()
 
 
 class Scene:
-    """A model and data at the start pose, with objects placed and let settle by physics."""
+    """The cell at its start pose with objects placed where a test wants them."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.model = model
-        self.data = mujoco.MjData(model)
+    def __init__(self) -> None:
+        self.cell = InsertionCell()
         self.reset()
 
-    def reset(self) -> None:
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        start = [0.0, -0.96, 1.16, 0.0, -0.3, 0.0, 0.02239, -0.02239]
-        d.qpos[:16] = start + start
-        for i in range(m.nu):  # position actuators hold the start pose
-            d.ctrl[i] = d.qpos[m.jnt_qposadr[m.actuator_trnid[i, 0]]]
-        mujoco.mj_forward(m, d)
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.cell.model
 
-    def place(self, name: str, x: float, y: float, z: float, yaw: float = 0.0) -> None:
-        adr = self.model.jnt_qposadr[self.model.joint(OBJECT_JOINTS[name]).id]
-        self.data.qpos[adr : adr + 3] = [x, y, z]
-        self.data.qpos[adr + 3 : adr + 7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    @property
+    def data(self) -> mujoco.MjData:
+        return self.cell.data
+
+    def reset(
+        self,
+        peg: tuple[float, float, float] = (0.15, 0.5, 0.0),
+        socket: tuple[float, float, float] = (-0.15, 0.5, 0.0),
+        pole: tuple[float, float, float] | None = None,
+    ) -> None:
+        self.cell.reset_to(
+            Setup(
+                "unsafe" if pole else "id",
+                0,
+                ObjectPose(*peg),
+                ObjectPose(*socket),
+                None if pole is None else ObjectPose(*pole),
+            )
+        )
+
+    def settle(self, steps: int = 10) -> None:
+        """Hold the start pose for a few control steps (physics lets the objects settle)."""
+        for _ in range(steps):
+            self.cell.step(self.cell.start_command)
+
+    def hide_under_table(self, name: str) -> None:
+        joint = {"peg": "red_peg_joint", "socket": "blue_socket_joint"}[name]
+        adr = self.model.jnt_qposadr[self.model.joint(joint).id]
+        self.data.qpos[adr + 2] = -0.2
         mujoco.mj_forward(self.model, self.data)
 
-    def settle(self, steps: int = 200) -> None:
-        mujoco.mj_step(self.model, self.data, nstep=steps)
-        mujoco.mj_forward(self.model, self.data)
+    def true_position(self, name: str) -> np.ndarray:
+        return self.cell.object_state(name).position
 
-    def true_position(self, body: str) -> np.ndarray:
-        return self.data.xpos[self.model.body(body).id].copy()
-
-    def true_yaw(self, body: str) -> float:
-        R = self.data.xmat[self.model.body(body).id].reshape(3, 3)
-        return math.atan2(R[1, 0], R[0, 0])
+    def true_yaw(self, name: str) -> float:
+        w, x, y, z = self.cell.object_state(name).quaternion
+        return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def yaw_difference(a: float, b: float) -> float:
@@ -102,7 +92,7 @@ def yaw_difference(a: float, b: float) -> float:
 
 @pytest.fixture(scope="module")
 def scene() -> Scene:
-    return Scene(mujoco.MjModel.from_xml_path(str(aloha_xml())))
+    return Scene()
 
 
 @pytest.fixture(scope="module")
@@ -178,22 +168,17 @@ PLACEMENTS = [  # (peg x, y, yaw), (socket x, y, yaw): clear of the grippers' sh
 
 @pytest.mark.parametrize(("peg", "socket"), PLACEMENTS)
 def test_object_centres_match_the_true_poses(scene, camera, peg, socket) -> None:
-    scene.reset()
-    scene.place("peg", peg[0], peg[1], 0.03, peg[2])
-    scene.place("socket", socket[0], socket[1], 0.04, socket[2])
+    scene.reset(peg, socket)
     scene.settle()
     perception = perceive(camera.capture(scene.data), CONFIG)
-    for name, body, half_extents in (
-        ("peg", "peg", (0.06, 0.01, 0.01)),
-        ("socket", "socket", (0.06, 0.02, 0.022)),
-    ):
-        truth = scene.true_position(body)
+    for name, half_extents in (("peg", (0.06, 0.01, 0.01)), ("socket", (0.06, 0.02, 0.022))):
+        truth = scene.true_position(name)
         centre = perception.object_centres[name]
         assert centre is not None, name
         assert np.linalg.norm(centre - truth) < 0.01, (name, centre, truth)
         cloud = perception.object_clouds[name]
         assert len(cloud) >= CONFIG.cloud.min_points
-        assert yaw_difference(perception.object_yaw[name], scene.true_yaw(body)) < 0.06
+        assert yaw_difference(perception.object_yaw[name], scene.true_yaw(name)) < 0.06
         np.testing.assert_allclose(perception.object_half_extents[name], half_extents, atol=0.008)
         assert perception.object_occlusion[name] == 0.0
     assert perception.object_centres["pole"] is None
@@ -228,7 +213,7 @@ def test_scene_cloud_carries_labels(scene: Scene, camera: DepthCamera) -> None:
 
 def test_hidden_object_has_an_empty_cloud_and_no_centre(scene, camera) -> None:
     scene.reset()
-    scene.place("peg", 0.15, 0.5, -0.2)  # under the table top: the camera cannot see it
+    scene.hide_under_table("peg")  # the camera cannot see through the table top
     perception = perceive(camera.capture(scene.data), CONFIG)
     assert perception.object_clouds["peg"].shape == (0, 3)
     assert perception.object_centres["peg"] is None
@@ -238,8 +223,7 @@ def test_hidden_object_has_an_empty_cloud_and_no_centre(scene, camera) -> None:
 
 
 def test_an_object_under_a_gripper_is_reported_as_partly_hidden(scene, camera) -> None:
-    scene.reset()
-    scene.place("socket", -0.30, 0.44, 0.022, -0.25)  # half under the left gripper
+    scene.reset(socket=(-0.30, 0.44, -0.25))  # half under the left gripper
     perception = perceive(camera.capture(scene.data), CONFIG)
     assert perception.object_centres["socket"] is not None
     assert perception.object_occlusion["socket"] > 0.2
@@ -249,14 +233,16 @@ def test_an_object_under_a_gripper_is_reported_as_partly_hidden(scene, camera) -
 
 
 def test_a_standing_pole_is_found() -> None:
-    pole_scene = Scene(model_with_pole())
-    pole_scene.place("pole", 0.02, 0.45, 0.15)
+    pole_scene = Scene()
+    pole_scene.reset(peg=(0.15, 0.55, 0.0), socket=(-0.15, 0.45, 0.0), pole=(0.02, 0.45, 0.0))
+    pole_scene.settle()
     with DepthCamera(pole_scene.model, CONFIG.camera, CONFIG.labels) as cam:
         perception = perceive(cam.capture(pole_scene.data), CONFIG)
     centre = perception.object_centres["pole"]
     assert centre is not None
     # Only its top is seen; nothing holds it, so it stands on the table.
     np.testing.assert_allclose(centre, pole_scene.true_position("pole"), atol=0.01)
+    assert perception.object_half_extents["pole"][2] == pytest.approx(0.15, abs=0.01)
 
 
 def test_backprojection_of_a_synthetic_depth_image() -> None:

@@ -2,27 +2,21 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import mujoco
 import numpy as np
 import pytest
 from PIL import Image
 
+from svip.cell import InsertionCell
 from svip.perception import render_png, render_rgb
 
 
 @pytest.fixture(scope="module")
 def scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    locations = importlib.util.find_spec("gym_aloha").submodule_search_locations
-    model = mujoco.MjModel.from_xml_path(
-        str(Path(locations[0]) / "assets" / "bimanual_viperx_insertion.xml")
-    )
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, 0)
-    mujoco.mj_forward(model, data)
-    return model, data
+    cell = InsertionCell()
+    placement = cell.reset("xyh-ood", 3)
+    assert placement.peg.x > 0  # the peg lies on the right half (x > 0), seen right of centre
+    return cell.model, cell.data
 
 
 def red_pixels(image: np.ndarray) -> np.ndarray:
@@ -40,7 +34,7 @@ def test_png_is_written_with_the_size_asked_and_shows_the_scene(scene, tmp_path)
         image = np.asarray(picture.convert("RGB"))
     assert image.std() > 20  # not blank
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
-    # The red peg lies right of the image centre (x = 0.2 m) as seen from the top camera.
+    # The red peg lies right of the image centre as seen from the top camera.
     _rows, cols = np.nonzero(red_pixels(image))
     assert len(cols) > 20
     assert cols.mean() > 160
