@@ -97,3 +97,17 @@ bin:
   height: 0.06
   wall: 0.004
   rgba: [0.45, 0.3, 0.2, 1.0]
+
+kinematics:
+  # IK of the gripper-centre site's 6-D pose (svip.cell.kinematics): damped least squares on
+  # MuJoCo Jacobians, joints clamped to their ranges, random restarts.
+  position_tolerance: 1.0e-3     # success: within 1 mm ...
+  rotation_tolerance_deg: 0.5    # ... and 0.5 degrees of the target
+  converge_position: 1.0e-5      # iterate until this close (well inside the tolerance)
+  converge_rotation: 1.0e-4      # rad
+  damping: 1.0e-2                # DLS damping lambda
+  max_step: 0.4                  # rad per iteration, per joint
+  max_iterations: 60
+  restarts: 12                   # random joint configurations tried after the initial guess
+  reachable_restarts: 4          # fewer for the cheap is_reachable check
+  seed: 0                        # restarts are drawn from a generator with this seed

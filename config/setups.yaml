@@ -24,9 +24,10 @@ setups:
     min_separation: 0.13
     # The object on the far half (the socket on the right half, the peg on the left half) must be
     # out of reach of the arm that must hold it: its xy distance from that arm's base is at
-    # least this. Beyond it no top-down grasp is kinematically feasible (checked in
+    # least this. Beyond it no grasp from above (gripper within 30 deg of straight down, as
+    # ACT's scripted grasps) is kinematically feasible (checked in
     # test/test_cell_setups.py with svip.cell.kinematics).
-    min_distance_from_holder: 0.58
+    min_distance_from_holder: 0.71
     max_tries: 1000
   unsafe:
     peg: {x: [0.10, 0.20], y: [0.40, 0.60]}

@@ -121,3 +121,17 @@ def test_footprint_distance() -> None:
     pose = ObjectPose(0.0, 0.0, math.pi / 2)  # long axis along world y
     assert footprint_distance(np.array([0.0, 0.05]), pose, (0.06, 0.01)) == 0.0
     assert footprint_distance(np.array([0.03, 0.0]), pose, (0.06, 0.01)) == pytest.approx(0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(6))
+def test_unreachable_object_is_out_of_its_holders_reach(seed: int) -> None:
+    """Kinematics check: no grasp from above within 30 degrees of straight down reaches the far
+    object with the arm that must hold it, at any grasp height of the objects."""
+    from svip.cell.kinematics import can_grasp_from_above
+
+    s = sample_setup("unreachable", seed)
+    far, arm = (s.socket, "left") if s.peg.x > 0 else (s.peg, "right")
+    for z in (0.015, 0.035):
+        position = np.array([far.x, far.y, z])
+        assert not can_grasp_from_above(arm, position, far.yaw, math.radians(30))
