@@ -9,11 +9,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import mujoco
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Pose, Quaternion
-from sensor_msgs.msg import Image, JointState, PointCloud2, PointField
+from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2, PointField
 from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from svip.control import JointTrajectory
 
 # -- time -----------------------------------------------------------------------------------
 
@@ -195,3 +200,117 @@ def from_image(msg: Image, what: str = "image") -> np.ndarray:
             f"{what}: {len(msg.data)} bytes do not fit {msg.height}x{msg.width} {msg.encoding}"
         )
     return np.frombuffer(bytes(msg.data), dtype=dtype).reshape(msg.height, msg.width).copy()
+
+
+# -- the arms -------------------------------------------------------------------------------
+
+ARM_JOINT_NAMES = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
+
+
+def arm_joint_names(arm: str) -> list[str]:
+    """ROS joint names of one arm in the action layout: six joints, then the gripper."""
+    return [f"{arm}_{j}" for j in ARM_JOINT_NAMES] + [f"{arm}_gripper"]
+
+
+JOINT_NAMES = arm_joint_names("left") + arm_joint_names("right")  # the 14-number layout
+
+
+def cell_joint_state(seconds: float, positions, velocities=None) -> JointState:
+    msg = joint_state(seconds, JOINT_NAMES, positions)
+    if velocities is not None:
+        msg.velocity = finite_vector(velocities, len(JOINT_NAMES), "joint velocities").tolist()
+    return msg
+
+
+def from_joint_trajectory(msg: JointTrajectoryMsg, arm: str) -> JointTrajectory:
+    """A trajectory_msgs/JointTrajectory for one arm -> svip.control.JointTrajectory.
+
+    Joint names must be the arm's six joints (`left_waist`, ...), optionally with its gripper
+    (`left_gripper`, 0..1), in any order; times come from time_from_start.
+    """
+    expected = arm_joint_names(arm)
+    names = list(msg.joint_names)
+    if sorted(names) not in (sorted(expected), sorted(expected[:6])):
+        raise ValueError(f"trajectory for {arm}: joint_names must be {expected[:6]} (+ gripper)")
+    if not msg.points:
+        raise ValueError(f"trajectory for {arm}: no points")
+    order = [names.index(n) for n in expected[: len(names)]]
+    positions = []
+    for k, p in enumerate(msg.points):
+        if len(p.positions) != len(names):
+            raise ValueError(
+                f"trajectory for {arm}: point {k} has {len(p.positions)} positions, "
+                f"expected {len(names)}"
+            )
+        positions.append([p.positions[i] for i in order])
+    times = [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points]
+    return JointTrajectory(times, positions)
+
+
+def joint_trajectory(
+    arm: str, trajectory: JointTrajectory, hdr: Header | None = None
+) -> JointTrajectoryMsg:
+    """svip.control.JointTrajectory for one arm -> trajectory_msgs/JointTrajectory."""
+    names = arm_joint_names(arm)[: trajectory.dof]
+    msg = JointTrajectoryMsg(header=hdr or Header(), joint_names=names)
+    for t, q in zip(trajectory.times, trajectory.positions, strict=True):
+        sec = int(t)
+        msg.points.append(
+            JointTrajectoryPoint(
+                positions=[float(v) for v in q],
+                time_from_start=Duration(sec=sec, nanosec=round((t - sec) * 1e9) % 1_000_000_000),
+            )
+        )
+    return msg
+
+
+# -- cameras --------------------------------------------------------------------------------
+
+
+def camera_info(K: np.ndarray, width: int, height: int, hdr: Header) -> CameraInfo:
+    K = np.asarray(K, dtype=np.float64)
+    P = np.zeros((3, 4))
+    P[:, :3] = K
+    return CameraInfo(
+        header=hdr,
+        width=int(width),
+        height=int(height),
+        distortion_model="plumb_bob",
+        d=[0.0] * 5,
+        k=K.reshape(-1).tolist(),
+        r=np.eye(3).reshape(-1).tolist(),
+        p=P.reshape(-1).tolist(),
+    )
+
+
+def from_camera_info(msg: CameraInfo) -> np.ndarray:
+    K = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
+    if not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ValueError("CameraInfo: K must be finite with positive focal lengths")
+    return K
+
+
+def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion (w, x, y, z)."""
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=np.float64).reshape(-1))
+    return q
+
+
+def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, np.asarray(q, dtype=np.float64))
+    return R.reshape(3, 3)
+
+
+def pose_from_matrix(T: np.ndarray) -> Pose:
+    T = np.asarray(T, dtype=np.float64)
+    return pose(T[:3, 3], matrix_to_quaternion(T[:3, :3]))
+
+
+def matrix_from_pose(p: Pose, what: str = "pose") -> np.ndarray:
+    position, q = from_pose(p, what)
+    T = np.eye(4)
+    T[:3, :3] = quaternion_to_matrix(q)
+    T[:3, 3] = position
+    return T

@@ -1,0 +1,11 @@
+# The MuJoCo bridge node (svip_sim_bridge.bridge_node).
+/**:
+  ros__parameters:
+    setup: id                  # id, xy-ood, xyh-ood, unreachable, unsafe
+    seed: 0
+    mode: realtime             # realtime (operators) or lockstep (evaluation)
+    rate_hz: 50.0              # must match config/cell.yaml control.rate_hz
+    camera_rate_hz: 10.0       # camera frames per simulated second
+    on_limit: reject           # reject or clip commands beyond joint/velocity limits
+    depth_scale: 0.001         # metres per 16UC1 depth unit (millimetres, like a RealSense)
+    camera_frame: top_camera_optical_frame

@@ -1,0 +1,140 @@
+"""The simulated cell as the bridge node drives it (no ROS here): commands in through the
+multiplexer (a policy's action stream, or a trajectory per arm), one control step at a time,
+and the top camera's depth and label frames out.
+
+Nothing is applied unchecked: an action or a trajectory that breaks a joint or velocity limit,
+has the wrong size or holds NaN raises ValueError before anything moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from svip.cell.env import InsertionCell
+from svip.cell.layout import ARM_SLICE, GRIPPER_INDEX
+from svip.cell.setups import Setup
+from svip.control import CommandMux, JointTrajectory
+from svip.perception.camera import DepthCamera, Frame
+from svip.perception.settings import PerceptionConfig, load_perception_config
+
+
+@dataclass(frozen=True)
+class CellStatus:
+    setup: str
+    seed: int
+    reward: int
+    max_reward: int
+    success: bool
+    control_steps: int
+    time: float
+
+
+class CellBridge:
+    def __init__(
+        self,
+        setup: str = "id",
+        seed: int = 0,
+        on_limit: str = "reject",
+        perception: PerceptionConfig | None = None,
+    ) -> None:
+        self.cell = InsertionCell(on_limit=on_limit)
+        self.perception = perception or load_perception_config()
+        self._camera: DepthCamera | None = None
+        self._camera_model = None
+        self.setup: Setup | None = None
+        self.seed = seed
+        self.reset(setup, seed)
+
+    # -- episode ----------------------------------------------------------------------------
+    def reset(self, setup: str, seed: int) -> Setup:
+        """Reset to a seeded setup (ValueError for an unknown setup name)."""
+        placement = self.cell.reset(setup, int(seed))
+        self.setup, self.seed = placement, int(seed)
+        self.mux = CommandMux(self.cell.command)
+        return placement
+
+    def status(self) -> CellStatus:
+        return CellStatus(
+            setup=self.setup.name if self.setup else "",
+            seed=self.seed,
+            reward=self.cell.reward(),
+            max_reward=self.cell.max_reward,
+            success=self.cell.success,
+            control_steps=self.cell.step_count,
+            time=self.cell.time,
+        )
+
+    # -- commands ---------------------------------------------------------------------------
+    def submit_action(self, action: np.ndarray) -> None:
+        """Queue a 14-number action for the next step (checked against the limits now)."""
+        self.mux.set_action(self.cell.checked_command(action))
+
+    def submit_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
+        """Queue a trajectory (6 joints, or 6 joints + gripper) for `arm`, starting now.
+
+        Every waypoint must lie within the joint limits, and the timing must respect the
+        velocity limits: the sampled targets are checked step by step before it is accepted.
+        """
+        if arm not in ARM_SLICE:
+            raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
+        if trajectory.dof not in (6, 7):
+            raise ValueError(f"trajectory for {arm}: expected 6 or 7 joints, got {trajectory.dof}")
+        layout = self.cell.arms[arm]
+        joints = trajectory.positions[:, :6]
+        outside = np.flatnonzero(np.any((joints < layout.lower) | (joints > layout.upper), axis=0))
+        if outside.size:
+            name = self.cell.cfg.arm_joints[int(outside[0])]
+            raise ValueError(f"trajectory for {arm}: {name} leaves its joint range")
+        if trajectory.dof == 7:
+            g = trajectory.positions[:, 6]
+            if np.any((g < 0) | (g > 1)):
+                raise ValueError(f"trajectory for {arm}: gripper values must lie in [0, 1]")
+        dt = self.cell.cfg.control_dt
+        ticks = np.arange(0.0, trajectory.duration + dt, dt)
+        samples = np.array([trajectory.sample(t)[:6] for t in ticks])
+        previous = self.cell.command[ARM_SLICE[arm]]
+        steps = np.abs(np.diff(np.vstack([previous, samples]), axis=0))
+        allowed = self.cell.velocity_limits * dt + self.cell.cfg.limit_tolerance
+        if np.any(steps > allowed):
+            k, j = np.argwhere(steps > allowed)[0]
+            raise ValueError(
+                f"trajectory for {arm}: {self.cell.cfg.arm_joints[j]} would move "
+                f"{steps[k, j]:.4f} rad in one step at t={ticks[k]:.2f} s "
+                f"(limit {allowed[j]:.4f}); slow it down"
+            )
+        self.mux.set_trajectory(arm, trajectory, self.cell.time)
+
+    def busy(self) -> list[str]:
+        """Arms with a trajectory still running."""
+        return self.mux.busy(self.cell.time)
+
+    def step(self) -> int:
+        """One control step toward the multiplexer's target; returns the reward."""
+        return self.cell.step(self.mux.target(self.cell.time + self.cell.cfg.control_dt))
+
+    # -- sensing ----------------------------------------------------------------------------
+    def joint_positions(self) -> np.ndarray:
+        return self.cell.qpos()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.cell.qvel()
+
+    def capture(self) -> Frame:
+        """Depth and labels from the perception camera (its renderer follows model changes)."""
+        if self._camera is None or self._camera_model is not self.cell.model:
+            self.close()
+            self._camera = DepthCamera(
+                self.cell.model, self.perception.camera, self.perception.labels
+            )
+            self._camera_model = self.cell.model
+        return self._camera.capture(self.cell.data)
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
+
+
+__all__ = ["ARM_SLICE", "GRIPPER_INDEX", "CellBridge", "CellStatus"]

@@ -1,0 +1,134 @@
+"""The perception node: the top camera's depth + labels -> world-frame clouds, object centres
+p_O and gripper centres p_H, as the real cell (one RealSense + a segmentation tool) gives them.
+
+Subscribes: top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
+labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings).
+Publishes: perception/points (PointCloud2 with a per-point `label`), perception/objects
+(svip_msgs/DetectedObjects), perception/grippers (svip_msgs/GripperStates).
+A malformed or mismatched message is logged and dropped; the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, Vector3
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
+
+from svip.perception.camera import Frame
+from svip.perception.clouds import perceive
+from svip.perception.noise import noisy_frame
+from svip.perception.settings import load_perception_config
+from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded, run
+from svip_ros.qos import RELIABLE, SENSOR
+
+
+class PerceptionNode(Node):
+    def __init__(self) -> None:
+        super().__init__("perception")
+        self.depth_scale = declare(self, "depth_scale", 0.001, "metres per 16UC1 depth unit")
+        self.noise = declare(self, "noise", False, "add the RealSense-like depth noise model")
+        self.noise_seed = declare(self, "noise_seed", 0, "seed of the noise model")
+        config_name = declare(self, "config", "perception.yaml", "perception YAML under config/")
+        self.config = load_perception_config(config_name)
+        self._rng = np.random.default_rng(int(self.noise_seed))
+        self._depth: Image | None = None
+        self._labels: Image | None = None
+        self._K: np.ndarray | None = None
+        self._T: np.ndarray | None = None
+        self._openings: dict[str, float] = {}
+        self.frames = 0
+
+        self.pub_points = self.create_publisher(PointCloud2, "perception/points", SENSOR)
+        self.pub_objects = self.create_publisher(DetectedObjects, "perception/objects", RELIABLE)
+        self.pub_grippers = self.create_publisher(GripperStates, "perception/grippers", RELIABLE)
+        sub = self.create_subscription
+        sub(Image, "top/depth/image_raw", guarded(self, "depth")(self.on_depth), SENSOR)
+        sub(Image, "top/segmentation/image_raw", guarded(self, "labels")(self.on_labels), SENSOR)
+        sub(CameraInfo, "top/depth/camera_info", guarded(self, "camera_info")(self.on_info), SENSOR)
+        sub(PoseStamped, "top/camera_pose", guarded(self, "camera_pose")(self.on_pose), RELIABLE)
+        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE)
+        self.get_logger().info(f"perceiving through '{self.config.camera.name}'")
+
+    def on_info(self, msg: CameraInfo) -> None:
+        self._K = conv.from_camera_info(msg)
+
+    def on_pose(self, msg: PoseStamped) -> None:
+        self._T = conv.matrix_from_pose(msg.pose, "camera pose")
+
+    def on_joints(self, msg: JointState) -> None:
+        for arm in ("left", "right"):
+            name = f"{arm}_gripper"
+            if name in msg.name:
+                self._openings[arm] = float(msg.position[msg.name.index(name)])
+
+    def on_depth(self, msg: Image) -> None:
+        self._depth = msg
+        self.try_perceive()
+
+    def on_labels(self, msg: Image) -> None:
+        self._labels = msg
+        self.try_perceive()
+
+    def try_perceive(self) -> None:
+        depth_msg, labels_msg = self._depth, self._labels
+        if depth_msg is None or labels_msg is None or self._K is None or self._T is None:
+            return
+        if depth_msg.header.stamp != labels_msg.header.stamp:
+            return  # wait for the matching half of the pair
+        self._depth = self._labels = None
+        depth = conv.from_image(depth_msg, "depth")
+        if depth_msg.encoding in ("16UC1", "mono16"):
+            depth = depth.astype(np.float32) * self.depth_scale
+        labels = conv.from_image(labels_msg, "labels")
+        if labels.shape != depth.shape:
+            raise ValueError(f"labels {labels.shape} and depth {depth.shape} differ in size")
+        stamp = conv.from_stamp(depth_msg.header.stamp)
+        frame = Frame(depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=stamp)
+        if self.noise:
+            frame = noisy_frame(frame, self.config.noise, self._rng)
+        self.publish(perceive(frame, self.config), depth_msg.header.stamp)
+
+    def publish(self, seen, stamp) -> None:
+        hdr = conv.header(0.0, "world")
+        hdr.stamp = stamp
+        self.pub_points.publish(conv.cloud(seen.scene_cloud, seen.labels, hdr))
+        objects = DetectedObjects(header=hdr)
+        for name, centre in seen.object_centres.items():
+            if centre is None:
+                continue
+            half = seen.object_half_extents[name]
+            objects.objects.append(
+                DetectedObject(
+                    header=hdr,
+                    name=name,
+                    position=conv.point(centre),
+                    half_extents=Vector3(x=float(half[0]), y=float(half[1]), z=float(half[2])),
+                    yaw=float(seen.object_yaw[name] or 0.0),
+                    num_points=len(seen.object_clouds[name]),
+                )
+            )
+        self.pub_objects.publish(objects)
+        grippers = GripperStates(header=hdr)
+        for arm, centre in seen.gripper_centres.items():
+            if centre is not None:
+                grippers.grippers.append(
+                    GripperState(
+                        header=hdr,
+                        name=arm,
+                        position=conv.point(centre),
+                        opening=self._openings.get(arm, float("nan")),
+                    )
+                )
+        self.pub_grippers.publish(grippers)
+        self.frames += 1
+
+
+def main() -> int:
+    return run(PerceptionNode, threads=1)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

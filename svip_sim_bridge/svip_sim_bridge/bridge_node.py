@@ -1,0 +1,190 @@
+"""The MuJoCo bridge node: the simulated ALOHA cell standing in for the puppet arms.
+
+Publishes /joint_states, /clock, the applied /command, and the top camera's 16UC1 depth (mm),
+mono8 labels (the segmentation tool's stand-in), CameraInfo and camera pose. Takes a 50 Hz
+action stream (std_msgs/Float64MultiArray, 14 numbers) from learned policies and one
+trajectory_msgs/JointTrajectory per arm from motion primitives. Services: reset_cell (setup,
+seed) and get_cell_status (reward, success). A rejected command is logged, reported on
+~/rejected, and nothing moves.
+
+mode `realtime`: steps at rate_hz on the wall clock, holding the last target.
+mode `lockstep`: steps only when there is something to do: one step per received action, and
+back to back while a trajectory runs; simulated time (/clock) advances only then.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
+
+from svip.cell.bridge import CellBridge
+from svip_msgs.srv import GetCellStatus, ResetCell
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded, guarded_service, run
+from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+
+MODES = ("realtime", "lockstep")
+
+
+class BridgeNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_bridge")
+        p = {
+            "setup": declare(self, "setup", "id", "setup of the first reset"),
+            "seed": declare(self, "seed", 0, "seed of the first reset"),
+            "mode": declare(self, "mode", "realtime", "realtime or lockstep"),
+            "rate_hz": declare(self, "rate_hz", 50.0, "control rate (must match the cell)"),
+            "camera_rate_hz": declare(self, "camera_rate_hz", 10.0, "camera frames per sim second"),
+            "on_limit": declare(self, "on_limit", "reject", "reject or clip commands at limits"),
+            "depth_scale": declare(self, "depth_scale", 0.001, "metres per 16UC1 depth unit"),
+            "camera_frame": declare(
+                self, "camera_frame", "top_camera_optical_frame", "frame of the images"
+            ),
+        }
+        if p["mode"] not in MODES:
+            raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
+        self.p = p
+        self.bridge = CellBridge(p["setup"], int(p["seed"]), on_limit=p["on_limit"])
+        dt = self.bridge.cell.cfg.control_dt
+        if abs(1.0 / p["rate_hz"] - dt) > 1e-9:
+            raise ValueError(f"rate_hz {p['rate_hz']} differs from the cell's {1 / dt:.1f} Hz")
+        self._pending_actions = 0
+        self._last_camera_time = -np.inf
+
+        self.pub_joints = self.create_publisher(JointState, "joint_states", RELIABLE)
+        self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
+        self.pub_command = self.create_publisher(Float64MultiArray, "command", RELIABLE)
+        self.pub_depth = self.create_publisher(Image, "top/depth/image_raw", SENSOR)
+        self.pub_labels = self.create_publisher(Image, "top/segmentation/image_raw", SENSOR)
+        self.pub_info = self.create_publisher(CameraInfo, "top/depth/camera_info", SENSOR)
+        self.pub_pose = self.create_publisher(PoseStamped, "top/camera_pose", RELIABLE)
+        self.pub_rejected = self.create_publisher(String, "~/rejected", RELIABLE)
+
+        self.create_subscription(
+            Float64MultiArray, "action", guarded(self, "action")(self.on_action), COMMAND
+        )
+        for arm in ("left", "right"):
+            self.create_subscription(
+                JointTrajectory,
+                f"{arm}/joint_trajectory",
+                guarded(self, f"{arm} trajectory")(lambda msg, a=arm: self.on_trajectory(a, msg)),
+                COMMAND,
+            )
+        self.create_service(
+            ResetCell, "reset_cell", guarded_service(self, "reset_cell")(self.on_reset)
+        )
+        self.create_service(
+            GetCellStatus,
+            "get_cell_status",
+            guarded_service(self, "get_cell_status")(self.on_status),
+        )
+        period = dt if p["mode"] == "realtime" else 0.001
+        self.create_timer(period, guarded(self, "control step")(self.on_tick))
+        self.publish_state()
+        self.publish_camera(force=True)
+        self.get_logger().info(
+            f"cell ready: setup {p['setup']} seed {p['seed']}, mode {p['mode']}, {1 / dt:.0f} Hz"
+        )
+
+    # -- commands ---------------------------------------------------------------------------
+    def reject(self, what: str, exc: Exception) -> None:
+        text = f"{what} rejected: {exc}"
+        self.get_logger().error(text)
+        self.pub_rejected.publish(String(data=text))
+
+    def on_action(self, msg: Float64MultiArray) -> None:
+        try:
+            self.bridge.submit_action(np.asarray(msg.data, dtype=np.float64))
+        except ValueError as exc:
+            self.reject("action", exc)
+            return
+        self._pending_actions += 1
+
+    def on_trajectory(self, arm: str, msg: JointTrajectory) -> None:
+        try:
+            self.bridge.submit_trajectory(arm, conv.from_joint_trajectory(msg, arm))
+        except ValueError as exc:
+            self.reject(f"{arm} trajectory", exc)
+
+    def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
+        placement = self.bridge.reset(request.setup, int(request.seed))
+        self._pending_actions = 0
+        self._last_camera_time = -np.inf
+        self.publish_state()
+        self.publish_camera(force=True)
+        response.success = True
+        response.message = f"reset to {placement.name} seed {request.seed}"
+        self.get_logger().info(response.message)
+        return response
+
+    def on_status(self, _request, response: GetCellStatus.Response):
+        s = self.bridge.status()
+        response.success = True
+        response.setup, response.seed = s.setup, s.seed
+        response.reward, response.max_reward = s.reward, s.max_reward
+        response.task_success, response.control_steps = s.success, s.control_steps
+        response.message = f"t={s.time:.2f} s"
+        return response
+
+    # -- stepping ---------------------------------------------------------------------------
+    def on_tick(self) -> None:
+        if self.p["mode"] == "realtime":
+            self.step_once()
+            return
+        # lockstep: run what is queued, bounded so services stay responsive
+        deadline = time.monotonic() + 0.02
+        while (self._pending_actions > 0 or self.bridge.busy()) and time.monotonic() < deadline:
+            self._pending_actions = max(0, self._pending_actions - 1)
+            self.step_once()
+
+    def step_once(self) -> None:
+        self.bridge.step()
+        self.publish_state()
+        self.publish_camera()
+
+    def publish_state(self) -> None:
+        t = self.bridge.cell.time
+        self.pub_clock.publish(Clock(clock=conv.to_stamp(t)))
+        self.pub_joints.publish(
+            conv.cell_joint_state(t, self.bridge.joint_positions(), self.bridge.joint_velocities())
+        )
+        self.pub_command.publish(Float64MultiArray(data=self.bridge.cell.command.tolist()))
+
+    def publish_camera(self, force: bool = False) -> None:
+        t = self.bridge.cell.time
+        if not force and t - self._last_camera_time < 1.0 / self.p["camera_rate_hz"] - 1e-9:
+            return
+        self._last_camera_time = t
+        frame = self.bridge.capture()
+        hdr = conv.header(t, self.p["camera_frame"])
+        depth_units = np.round(frame.depth / self.p["depth_scale"])
+        depth = np.clip(depth_units, 0, 65535).astype(np.uint16)
+        self.pub_depth.publish(conv.image(depth, "16UC1", hdr))
+        self.pub_labels.publish(conv.image(frame.labels, "mono8", hdr))
+        h, w = frame.shape
+        self.pub_info.publish(conv.camera_info(frame.K, w, h, hdr))
+        self.pub_pose.publish(
+            PoseStamped(
+                header=conv.header(t, "world"), pose=conv.pose_from_matrix(frame.T_world_cam)
+            )
+        )
+
+    def destroy_node(self) -> None:
+        self.bridge.close()
+        super().destroy_node()
+
+
+def main() -> int:
+    # One thread: the camera's GL context belongs to the thread that made it.
+    return run(BridgeNode, threads=1)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,123 @@
+"""Graph test: the bridge and perception nodes as separate processes started by `svip launch`,
+talking over DDS with a client in the test process."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from conftest import call_service, launched, wait_for
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from svip.cell.setups import sample_setup
+from svip_msgs.msg import DetectedObjects
+from svip_msgs.srv import GetCellStatus, ResetCell
+from svip_ros.qos import COMMAND, RELIABLE
+
+pytestmark = pytest.mark.graph
+
+GRAPH = """
+graph: {name: cell-test}
+nodes:
+  - name: sim_bridge
+    module: svip_sim_bridge.bridge_node
+    params: nodes/sim_bridge.yaml
+    parameters: {mode: realtime}
+  - name: perception
+    module: svip_perception.perception_node
+    params: nodes/perception.yaml
+"""
+
+
+class Inbox:
+    """The latest messages of a topic, collected by a subscription of the test node."""
+
+    def __init__(self, node, msg_type, topic: str, qos) -> None:
+        self.messages: list = []
+        self.lock = threading.Lock()
+        node.create_subscription(msg_type, topic, self._add, qos)
+
+    def _add(self, msg) -> None:
+        with self.lock:
+            self.messages.append(msg)
+
+    def clear(self) -> None:
+        with self.lock:
+            self.messages.clear()
+
+    def latest(self):
+        with self.lock:
+            return self.messages[-1] if self.messages else None
+
+
+def test_reset_then_perceived_objects_match_the_placement(ros_node, tmp_path) -> None:
+    objects = Inbox(ros_node, DetectedObjects, "perception/objects", RELIABLE)
+    with launched(GRAPH, tmp_path):
+        reply = call_service(
+            ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="xy-ood", seed=3)
+        )
+        assert reply.success, reply.message
+        objects.clear()
+        placement = sample_setup("xy-ood", 3)
+
+        def seen_both():
+            msg = objects.latest()
+            return msg if msg and {o.name for o in msg.objects} >= {"peg", "socket"} else None
+
+        msg = wait_for(seen_both, 60, "DetectedObjects with peg and socket")
+        for obj in msg.objects:
+            if obj.name in ("peg", "socket"):
+                true = placement.object_poses()[obj.name]
+                error = np.hypot(obj.position.x - true.x, obj.position.y - true.y)
+                assert error < 0.01, f"{obj.name}: centre {error * 100:.1f} cm from the placement"
+
+        # a bad request is answered with an error and the bridge keeps serving
+        bad = call_service(
+            ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="moon", seed=1)
+        )
+        assert not bad.success and "moon" in bad.message
+        status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+        assert status.success and status.setup == "xy-ood" and status.seed == 3
+
+
+def test_bad_commands_are_rejected_and_the_arms_do_not_move(ros_node, tmp_path) -> None:
+    joints = Inbox(ros_node, JointState, "joint_states", RELIABLE)
+    rejected = Inbox(ros_node, String, "sim_bridge/rejected", RELIABLE)
+    commands = Inbox(ros_node, Float64MultiArray, "command", RELIABLE)
+    action_pub = ros_node.create_publisher(Float64MultiArray, "action", COMMAND)
+    with launched(GRAPH, tmp_path):
+        reply = call_service(
+            ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="id", seed=0)
+        )
+        assert reply.success
+        wait_for(
+            lambda: action_pub.get_subscription_count() > 0, 30, "the bridge's action subscription"
+        )
+        wait_for(joints.latest, 30, "joint states")
+        wait_for(commands.latest, 30, "applied commands")
+        before = np.array(joints.latest().position)
+        applied = np.array(commands.latest().data)
+        start = list(applied)
+        beyond = list(start)
+        beyond[0] = 5.0  # waist far outside its range
+        jump = list(start)
+        jump[1] += 0.5  # far beyond the per-step velocity limit
+        for data, why in (
+            (start[:13], "13 numbers"),
+            ([*start[:13], float("nan")], "NaN"),
+            (beyond, "joint range"),
+            (jump, "velocity"),
+        ):
+            rejected.clear()
+            action_pub.publish(Float64MultiArray(data=[float(v) for v in data]))
+            text = wait_for(rejected.latest, 20, f"a rejection of the {why} command").data
+            assert "action rejected" in text
+        wait_for(lambda: len(joints.messages) > 20, 20, "more joint states")
+        # the applied command is still the start command, and the arms stayed where they were
+        np.testing.assert_array_equal(np.array(commands.latest().data), applied)
+        after = np.array(joints.latest().position)
+        np.testing.assert_allclose(after, before, atol=1e-2)
+        status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+        assert status.success and status.reward == 0
