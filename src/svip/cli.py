@@ -10,6 +10,7 @@ import sys
 # `svip --help` stays fast and a broken optional part does not break the others.
 COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("launch", "start a node graph from a YAML file, each node its own process"),
+    "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
 }
 
 

@@ -1,0 +1,55 @@
+"""The `svip` command line, run as a user would."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from PIL import Image
+
+
+def svip(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "svip.cli", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_help_lists_the_commands() -> None:
+    result = svip("--help")
+    assert result.returncode == 0
+    for command in ("launch", "render"):
+        assert command in result.stdout
+
+
+def test_unknown_command_is_an_error() -> None:
+    result = svip("fly")
+    assert result.returncode != 0 and "unknown command 'fly'" in result.stderr
+
+
+def test_render_writes_a_picture_of_the_setup(tmp_path) -> None:
+    out = tmp_path / "scene.png"
+    result = svip(
+        "render",
+        "--setup",
+        "xyh-ood",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        "--width",
+        "160",
+        "--height",
+        "120",
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "xyh-ood" in result.stdout
+    image = Image.open(out)
+    assert image.size == (160, 120)
+    assert len(set(image.getdata())) > 10  # not blank
+
+
+def test_render_reports_bad_input(tmp_path) -> None:
+    result = svip("render", "--camera", "nope", "--out", str(tmp_path / "x.png"))
+    assert result.returncode == 2 and "unknown camera 'nope'" in result.stdout
+    result = svip("render", "--setup", "moon")
+    assert result.returncode != 0 and "invalid choice" in result.stderr
