@@ -73,7 +73,7 @@ clouds:
     right: gripper_right
   # A pixel next to an object that is nearer than the object by this much hides part of it
   # (Perception.object_occlusion is the fraction of the object's outline so hidden).
-  occlusion_margin_m: 0.01
+  occlusion_margin_m: 0.005
   # Which labels go into the scene cloud (background never does).
   scene_labels: [table, robot, gripper_left, gripper_right, peg, socket, pole, bin]
   centre:

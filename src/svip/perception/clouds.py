@@ -45,7 +45,7 @@ class CloudParams:
     snap_bottom_to_table: bool = True
     support_snap_m: float = 0.06
     held_distance_m: float = 0.02
-    occlusion_margin_m: float = 0.01
+    occlusion_margin_m: float = 0.005
 
     def __post_init__(self) -> None:
         if self.voxel_size_m < 0 or any(v < 0 for _, v in self.voxel_size_by_label):
