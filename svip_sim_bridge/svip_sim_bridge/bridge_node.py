@@ -25,7 +25,7 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from svip.cell.bridge import CellBridge
-from svip_msgs.srv import GetCellStatus, ResetCell
+from svip_msgs.srv import GetCellStatus, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, guarded_service, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
@@ -85,6 +85,9 @@ class BridgeNode(Node):
             "get_cell_status",
             guarded_service(self, "get_cell_status")(self.on_status),
         )
+        self.create_service(
+            SaveSnapshot, "save_snapshot", guarded_service(self, "save_snapshot")(self.on_snapshot)
+        )
         period = dt if p["mode"] == "realtime" else 0.001
         self.create_timer(period, guarded(self, "control step")(self.on_tick))
         self.publish_state()
@@ -131,6 +134,13 @@ class BridgeNode(Node):
         response.reward, response.max_reward = s.reward, s.max_reward
         response.task_success, response.control_steps = s.success, s.control_steps
         response.message = f"t={s.time:.2f} s"
+        return response
+
+    def on_snapshot(self, request: SaveSnapshot.Request, response: SaveSnapshot.Response):
+        path = self.bridge.snapshot(
+            request.path, request.camera or None, request.width or None, request.height or None
+        )
+        response.success, response.message = True, f"wrote {path}"
         return response
 
     # -- stepping ---------------------------------------------------------------------------

@@ -8,7 +8,9 @@ has the wrong size or holds NaN raises ValueError before anything moves.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -17,6 +19,7 @@ from svip.cell.layout import ARM_SLICE, GRIPPER_INDEX
 from svip.cell.setups import Setup
 from svip.control import CommandMux, JointTrajectory
 from svip.perception.camera import DepthCamera, Frame
+from svip.perception.render import render_png
 from svip.perception.settings import PerceptionConfig, load_perception_config
 
 
@@ -130,6 +133,30 @@ class CellBridge:
             )
             self._camera_model = self.cell.model
         return self._camera.capture(self.cell.data)
+
+    def snapshot(
+        self,
+        path: str,
+        camera: str | None = None,
+        width: int | None = None,
+        height: int | None = None,
+    ) -> Path:
+        """A PNG of the scene now (written to a temporary file, then renamed into place)."""
+        picture = self.perception.picture
+        if not path:
+            raise ValueError("snapshot: empty path")
+        target = Path(path)
+        tmp = target.with_name(f".{target.stem}.tmp.png")
+        render_png(
+            self.cell.model,
+            self.cell.data,
+            camera or picture.camera,
+            tmp,
+            width or picture.width,
+            height or picture.height,
+        )
+        os.replace(tmp, target)
+        return target
 
     def close(self) -> None:
         if self._camera is not None:
