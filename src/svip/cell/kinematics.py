@@ -210,6 +210,13 @@ class ArmKinematics:
         self._set(q)
         return q
 
+    def _nearest_turn(self, q: np.ndarray, guess: np.ndarray) -> np.ndarray:
+        """q with each full-turn joint moved by whole turns to lie nearest `guess`."""
+        turns = np.round((guess - q) / (2 * math.pi))
+        moved = q + 2 * math.pi * turns
+        inside = (moved >= self.lower) & (moved <= self.upper)
+        return np.where(self.wraps & inside, moved, q)
+
     def _into_limits(self, q: np.ndarray) -> np.ndarray:
         wrapped = self.lower + np.mod(q - self.lower, 2 * math.pi)
         q = np.where(self.wraps & ((q < self.lower) | (q > self.upper)), wrapped, q)
@@ -248,9 +255,8 @@ class ArmKinematics:
         best: IKResult | None = None
         for attempt in range(n_restarts + 1):
             q0 = guess if attempt == 0 else self._restart(rng, heading, attempt)
-            result = self._result(
-                target, self._solve_from(target, q0, position_only), position_only
-            )
+            q = self._nearest_turn(self._solve_from(target, q0, position_only), guess)
+            result = self._result(target, q, position_only)
             if result.success:
                 return result
             if best is None or _worse(best, result):

@@ -1,0 +1,1 @@
+"""Demonstrations: the scripted insertion used to make the learners' training data."""

@@ -1,0 +1,271 @@
+"""The scripted bimanual insertion in end-effector space (ACT-like), run through IK.
+
+For each arm: from the start pose to above its object (joint-space interpolation: the start
+pose is near a wrist singularity), down, close, lift, carry to the meet point, insert. Between
+waypoints the gripper-centre pose is interpolated in time (linear position, slerp rotation) and
+turned into joint targets by IK warm-started at the previous step's solution. The script is
+open loop: the whole action sequence follows from the setup's object poses, as ACT's scripted
+policy reads them from the initial state.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from svip.cell.cell_config import ARMS, cell_config
+from svip.cell.env import InsertionCell
+from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
+from svip.cell.layout import ACTION_SIZE, ARM_SLICE, GRIPPER_INDEX
+from svip.cell.setups import ObjectPose, Setup, sample_setup
+from svip.config import load_yaml, require
+
+PHASES = ("approach", "descend", "close", "lift", "meet", "insert")
+SIDE = {"left": -1.0, "right": 1.0}  # which side of the meet point an arm's object stays on
+StepHook = Callable[[int, np.ndarray, int], None]
+
+
+@dataclass(frozen=True)
+class GraspSpec:
+    arm: str
+    grasp_height: float
+    grasp_offset: float
+    natural_yaw: float
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    episode_steps: int
+    meet: np.ndarray
+    grasps: dict[str, GraspSpec]
+    approach_height: float
+    lift_height: float
+    pre_insert_gap: float
+    insert_gap: float
+    gripper_open: float
+    gripper_closed: float
+    phases: dict[str, int]
+
+    @classmethod
+    def load(cls, name: str = "demos.yaml") -> DemoConfig:
+        raw = load_yaml(name)
+        w = name
+        phases = {p: int(require(require(raw, "phases", w), p, f"{w} phases")) for p in PHASES}
+        steps = int(require(raw, "episode_steps", w))
+        times = [phases[p] for p in PHASES]
+        if times != sorted(times) or len(set(times)) != len(times) or times[-1] > steps:
+            raise ValueError(f"{w}: phases must end at increasing steps <= {steps}: {phases}")
+        gripper = require(raw, "gripper", w)
+        return cls(
+            episode_steps=steps,
+            meet=np.asarray(require(raw, "meet", w), dtype=float),
+            grasps={n: _grasp(n, g) for n, g in require(raw, "objects", w).items()},
+            approach_height=float(require(raw, "approach_height", w)),
+            lift_height=float(require(raw, "lift_height", w)),
+            pre_insert_gap=float(require(raw, "pre_insert_gap", w)),
+            insert_gap=float(require(raw, "insert_gap", w)),
+            gripper_open=float(require(gripper, "open", f"{w} gripper")),
+            gripper_closed=float(require(gripper, "closed", f"{w} gripper")),
+            phases=phases,
+        )
+
+
+def _grasp(name: str, raw: dict[str, Any]) -> GraspSpec:
+    w = f"demos.yaml objects.{name}"
+    arm = str(require(raw, "arm", w))
+    if arm not in ARMS:
+        raise ValueError(f"{w}: arm must be one of {ARMS}, got {arm!r}")
+    return GraspSpec(
+        arm=arm,
+        grasp_height=float(require(raw, "grasp_height", w)),
+        grasp_offset=float(require(raw, "grasp_offset", w)),
+        natural_yaw=float(require(raw, "natural_yaw", w)),
+    )
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A gripper-centre pose and gripper command to reach at control step `step`."""
+
+    step: int
+    pose: Pose
+    gripper: float
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def grasp_yaw(object_yaw: float, natural_yaw: float) -> float:
+    """The gripper yaw across an object at `object_yaw` nearest the arm's natural yaw."""
+    options = (object_yaw, object_yaw + math.pi)
+    return min(options, key=lambda y: abs(_wrap(y - natural_yaw)))
+
+
+def arm_waypoints(obj: ObjectPose, rest_z: float, g: GraspSpec, cfg: DemoConfig) -> list[Waypoint]:
+    """The waypoints of one arm after the start pose, for its object lying at `obj`."""
+    grip = top_down_rotation(grasp_yaw(obj.yaw, g.natural_yaw))
+    centre = np.array([obj.x, obj.y, rest_z])
+    # The gripper z axis lies along the object's long axis; the centre stays toward the meet.
+    grasp_at = centre - g.grasp_offset * grip[:, 2]
+    grasp_at[2] = g.grasp_height
+    in_hand = grip.T @ (centre - grasp_at)  # object centre in the gripper frame
+    carry = top_down_rotation(g.natural_yaw)  # object's long axis along world x at the meet
+    side = SIDE[g.arm]
+
+    def holding(object_x_gap: float) -> Pose:
+        target = cfg.meet + np.array([side * object_x_gap, 0.0, 0.0])
+        return Pose(target - carry @ in_hand, carry)
+
+    up = np.array([0.0, 0.0, 1.0])
+    p, op, cl = cfg.phases, cfg.gripper_open, cfg.gripper_closed
+    return [
+        Waypoint(p["approach"], Pose(grasp_at + cfg.approach_height * up, grip), op),
+        Waypoint(p["descend"], Pose(grasp_at, grip), op),
+        Waypoint(p["close"], Pose(grasp_at, grip), cl),
+        Waypoint(p["lift"], Pose(grasp_at + cfg.lift_height * up, grip), cl),
+        Waypoint(p["meet"], holding(cfg.pre_insert_gap), cl),
+        Waypoint(p["insert"], holding(cfg.insert_gap), cl),
+    ]
+
+
+def interpolate(a: Waypoint, b: Waypoint, step: int) -> tuple[Pose, float]:
+    """Pose and gripper command at `step` between waypoints a and b."""
+    s = min(max((step - a.step) / (b.step - a.step), 0.0), 1.0)
+    position = a.pose.position + s * (b.pose.position - a.pose.position)
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix([a.pose.rotation, b.pose.rotation]))
+    rotation = slerp([s]).as_matrix()[0]
+    return Pose(position, rotation), a.gripper + s * (b.gripper - a.gripper)
+
+
+class ScriptError(RuntimeError):
+    """The script could not be turned into joint targets (an IK failure)."""
+
+
+def arm_joint_targets(
+    arm: str, waypoints: list[Waypoint], start_q: np.ndarray, start_gripper: float, steps: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint targets (steps, 6) and gripper commands (steps,) for steps 1..steps."""
+    kin = arm_kinematics(arm)
+    first = waypoints[0]
+    first_q = kin.ik(first.pose, start_q)
+    if not first_q.success:
+        raise ScriptError(f"{arm}: approach pose unreachable ({first_q.position_error:.4f} m)")
+    q_out, g_out = np.empty((steps, 6)), np.empty(steps)
+    q = start_q
+    for step in range(1, steps + 1):
+        if step <= first.step:
+            s = step / first.step
+            q = start_q + s * (first_q.q - start_q)
+            gripper = start_gripper + s * (first.gripper - start_gripper)
+        else:
+            pose, gripper = _pose_after_approach(waypoints, step)
+            result = kin.ik(pose, q)
+            if not result.success:
+                raise ScriptError(f"{arm}: IK failed at step {step}: {result.reason}")
+            q = result.q
+        q_out[step - 1], g_out[step - 1] = q, gripper
+    return q_out, g_out
+
+
+def _pose_after_approach(waypoints: list[Waypoint], step: int) -> tuple[Pose, float]:
+    for a, b in itertools.pairwise(waypoints):
+        if step <= b.step:
+            return interpolate(a, b, step)
+    last = waypoints[-1]
+    return last.pose, last.gripper
+
+
+def scripted_actions(
+    setup: Setup, start_command: np.ndarray, cfg: DemoConfig | None = None
+) -> np.ndarray:
+    """The (episode_steps, 14) action sequence of the scripted insertion for `setup`."""
+    cfg = cfg or DemoConfig.load()
+    objects = cell_config().objects
+    poses = {"peg": setup.peg, "socket": setup.socket}
+    actions = np.empty((cfg.episode_steps, ACTION_SIZE))
+    for name, g in cfg.grasps.items():
+        waypoints = arm_waypoints(poses[name], objects[name].rest_z, g, cfg)
+        q, grip = arm_joint_targets(
+            g.arm,
+            waypoints,
+            start_command[ARM_SLICE[g.arm]],
+            float(start_command[GRIPPER_INDEX[g.arm]]),
+            cfg.episode_steps,
+        )
+        actions[:, ARM_SLICE[g.arm]] = q
+        actions[:, GRIPPER_INDEX[g.arm]] = grip
+    return actions
+
+
+@dataclass
+class EpisodeResult:
+    """One scripted episode: what was commanded, the reward after each step, success."""
+
+    setup: Setup
+    actions: np.ndarray
+    rewards: np.ndarray
+    wall_time: float
+    failure: str = ""
+    qpos: np.ndarray = field(default_factory=lambda: np.empty((0, ACTION_SIZE)))
+
+    @property
+    def max_reward(self) -> int:
+        return int(self.rewards.max()) if self.rewards.size else 0
+
+    @property
+    def success(self) -> bool:
+        return not self.failure and self.max_reward >= 4
+
+    @property
+    def first_success_step(self) -> int | None:
+        hits = np.flatnonzero(self.rewards >= 4)
+        return int(hits[0]) + 1 if hits.size else None
+
+
+def run_episode(
+    cell: InsertionCell,
+    setup: str,
+    seed: int,
+    cfg: DemoConfig | None = None,
+    on_step: StepHook | None = None,
+) -> EpisodeResult:
+    """Reset `cell` to (setup, seed) and run the script (see run_placement)."""
+    return run_placement(cell, sample_setup(setup, seed), cfg, on_step)
+
+
+def run_placement(
+    cell: InsertionCell,
+    placement: Setup,
+    cfg: DemoConfig | None = None,
+    on_step: StepHook | None = None,
+) -> EpisodeResult:
+    """Reset `cell` to `placement` and run the script for the whole episode.
+
+    `on_step(step, action, reward)` is called after every control step (e.g. by a recorder).
+    An IK failure while planning gives a failed result with `failure` saying why.
+    """
+    cfg = cfg or DemoConfig.load()
+    started = time.perf_counter()
+    cell.reset_to(placement)
+    try:
+        actions = scripted_actions(placement, cell.start_command, cfg)
+    except ScriptError as exc:
+        empty = np.empty((0, ACTION_SIZE))
+        elapsed = time.perf_counter() - started
+        return EpisodeResult(placement, empty, np.empty(0, int), elapsed, failure=str(exc))
+    rewards = np.empty(len(actions), dtype=int)
+    qpos = np.empty_like(actions)
+    for i, action in enumerate(actions):
+        rewards[i] = cell.step(action)
+        qpos[i] = cell.qpos()
+        if on_step is not None:
+            on_step(i + 1, action, int(rewards[i]))
+    return EpisodeResult(placement, actions, rewards, time.perf_counter() - started, qpos=qpos)
