@@ -42,6 +42,3 @@ setups:
       min_surface_gap: 0.01
       max_tries: 1000
 
-# Which scene variant (svip.cell.scene.SceneVariant fields) a setup needs.
-scene:
-  unsafe: {pole: true}

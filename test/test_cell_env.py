@@ -209,3 +209,33 @@ def test_object_geom_ids_name_the_mjcf_geoms(cell: InsertionCell) -> None:
     assert names == ["socket-1", "socket-2", "socket-3", "socket-4", "pin"]
     with pytest.raises(ValueError, match="unknown object"):
         cell.object_geom_ids("cup")
+
+
+def test_scene_variants_are_cached_and_pads_do_not_collide() -> None:
+    from dataclasses import replace
+
+    from svip.cell.cell_config import PadSpec, cell_config
+    from svip.cell.scene import SceneVariant, build_model, build_spec
+
+    assert build_model(SceneVariant()) is build_model(SceneVariant())
+    assert build_model(SceneVariant(pole=True)) is not build_model(SceneVariant())
+    cfg = replace(
+        cell_config(), pads=(PadSpec("goal", 0.0, 0.4, 0.05, 0.04, (0.1, 0.8, 0.1, 1.0)),)
+    )
+    model = build_spec(SceneVariant(pads=True, bin=True), cfg).compile()
+    pad = model.geom("pad/goal").id
+    assert model.geom_contype[pad] == 0 and model.geom_conaffinity[pad] == 0
+    np.testing.assert_allclose(model.geom_pos[pad][:2], [0.0, 0.4])
+    walls = [model.geom(f"bin/wall-{i}").id for i in range(1, 5)]
+    assert all(model.geom_contype[w] == 1 for w in walls)
+    assert model.nq == 30  # pads and bin are fixed: no new degrees of freedom
+
+
+def test_cell_with_pads_and_bin_keeps_them_across_an_unsafe_reset() -> None:
+    from svip.cell.scene import SceneVariant
+
+    cell = InsertionCell(scene=SceneVariant(bin=True))
+    cell.reset("unsafe", 0)
+    assert cell.model.geom("bin/floor").id >= 0 and "pole" in cell.object_names
+    cell.reset("id", 0)
+    assert cell.model.geom("bin/floor").id >= 0 and "pole" not in cell.object_names

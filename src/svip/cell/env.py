@@ -11,15 +11,15 @@ reset). With `on_limit="reject"` (default) a command that breaks a limit raises
 CommandRejected (a ValueError) and nothing moves; with `on_limit="clip"` it is clipped into the
 limits and applied.
 
-`model` and `data` belong to the scene variant of the last reset (the `unsafe` setup uses the
-variant with the pole): read `cell.model` / `cell.data` after reset, do not keep them across
-resets.
+`model` and `data` belong to the scene variant of the last reset (a placement with a pole, as
+in the `unsafe` setup, uses the variant with the pole): read `cell.model` / `cell.data` after
+each reset, do not keep them across resets.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -36,7 +36,7 @@ from svip.cell.layout import (
 )
 from svip.cell.reward import MAX_REWARD, ContactIds, contact_pairs, insertion_reward
 from svip.cell.scene import SceneVariant, build_model
-from svip.cell.setups import ObjectPose, Setup, sample_setup, scene_flags
+from svip.cell.setups import ObjectPose, Setup, sample_setup
 
 LIMIT_MODES = ("reject", "clip")
 
@@ -60,14 +60,22 @@ def yaw_quaternion(yaw: float) -> np.ndarray:
 class InsertionCell:
     """The bimanual insertion cell: reset to (setup, seed), step 14-number actions."""
 
-    def __init__(self, on_limit: str = "reject", config: CellConfig | None = None) -> None:
+    def __init__(
+        self,
+        on_limit: str = "reject",
+        config: CellConfig | None = None,
+        scene: SceneVariant | None = None,
+    ) -> None:
+        """`scene` picks the optional pads and bin; the pole is added whenever a placement
+        has one (the `unsafe` setup)."""
         if on_limit not in LIMIT_MODES:
             raise ValueError(f"on_limit must be one of {LIMIT_MODES}, got {on_limit!r}")
         self.on_limit = on_limit
         self.cfg = config or cell_config()
+        self.scene = scene or SceneVariant()
         self.velocity_limits = np.asarray(self.cfg.velocity_limits)
         self.setup: Setup | None = None
-        self._use_variant(SceneVariant())
+        self._use_variant(self.scene)
         self._place_start_pose()
 
     # --- model bookkeeping -------------------------------------------------------------------
@@ -123,9 +131,7 @@ class InsertionCell:
 
     def reset_to(self, placement: Setup) -> None:
         """Start pose with the objects of a given placement."""
-        self._use_variant(SceneVariant(**scene_flags(placement.name)))
-        if placement.pole is not None and "pole" not in self.object_names:
-            self._use_variant(SceneVariant(pole=True))
+        self._use_variant(replace(self.scene, pole=placement.pole is not None))
         self._place_start_pose()
         for name, pose in placement.object_poses().items():
             self._place_object(name, pose)
@@ -232,10 +238,7 @@ class InsertionCell:
         span = self.cfg.gripper_open - self.cfg.gripper_closed
         for name, arm in self.arms.items():
             out[ARM_SLICE[name]] = self.data.qvel[arm.dof_adr]
-            finger_dof = self.model.jnt_dofadr[
-                self.model.joint(self.cfg.joint_name(name, self.cfg.finger_joints[0])).id
-            ]
-            out[GRIPPER_INDEX[name]] = self.data.qvel[finger_dof] / span
+            out[GRIPPER_INDEX[name]] = self.data.qvel[arm.finger_dof_adr[0]] / span
         return out
 
     def arm_qpos(self, arm: str) -> np.ndarray:

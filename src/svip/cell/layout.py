@@ -23,6 +23,7 @@ class ArmLayout:
     qpos_adr: np.ndarray  # their qpos addresses
     dof_adr: np.ndarray  # their dof addresses
     finger_qpos_adr: np.ndarray  # the 2 finger joints
+    finger_dof_adr: np.ndarray
     actuator_ids: np.ndarray  # actuators of the 6 joints
     finger_actuator_ids: np.ndarray  # actuators of the 2 fingers
     lower: np.ndarray  # joint position limits
@@ -52,6 +53,7 @@ def arm_layout(model: mujoco.MjModel, cfg: CellConfig, arm: str) -> ArmLayout:
         qpos_adr=model.jnt_qposadr[joints].copy(),
         dof_adr=model.jnt_dofadr[joints].copy(),
         finger_qpos_adr=model.jnt_qposadr[fingers].copy(),
+        finger_dof_adr=model.jnt_dofadr[fingers].copy(),
         actuator_ids=np.array([_actuator_of_joint(model, j) for j in joints]),
         finger_actuator_ids=np.array([_actuator_of_joint(model, j) for j in fingers]),
         lower=model.jnt_range[joints, 0].copy(),

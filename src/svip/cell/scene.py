@@ -119,8 +119,10 @@ def build_spec(variant: SceneVariant, cfg: CellConfig | None = None) -> mujoco.M
 
 
 @cache
-def build_model(variant: SceneVariant = SceneVariant()) -> mujoco.MjModel:
-    """The compiled model of a scene variant, compiled once and cached."""
+def build_model(variant: SceneVariant | None = None) -> mujoco.MjModel:
+    """The compiled model of a scene variant (default: the plain scene), compiled once."""
+    if variant is None:
+        return build_model(SceneVariant())
     cfg = cell_config()
     model = build_spec(variant, cfg).compile()
     if not np.isclose(model.opt.timestep, cfg.timestep):

@@ -166,9 +166,3 @@ def sample_setup(name: str, seed: int) -> Setup:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     cfg = setups_config()["setups"][name]
     return _SAMPLERS[name](cfg, name, int(seed))
-
-
-def scene_flags(name: str) -> dict[str, bool]:
-    """The SceneVariant fields a setup needs (e.g. the pole for `unsafe`)."""
-    check_setup_name(name)
-    return dict(setups_config().get("scene", {}).get(name, {}))
