@@ -45,7 +45,8 @@ def test_render_writes_a_picture_of_the_setup(tmp_path) -> None:
     assert "xyh-ood" in result.stdout
     image = Image.open(out)
     assert image.size == (160, 120)
-    assert len(set(image.getdata())) > 10  # not blank
+    colours = image.getcolors(maxcolors=1 << 20)
+    assert colours is None or len(colours) > 10  # not blank
 
 
 def test_render_reports_bad_input(tmp_path) -> None:

@@ -8,13 +8,13 @@ import threading
 import numpy as np
 import pytest
 from conftest import call_service, launched, wait_for
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from svip.cell.setups import sample_setup
 from svip_msgs.msg import DetectedObjects
 from svip_msgs.srv import GetCellStatus, ResetCell
-from svip_ros.qos import COMMAND, RELIABLE
+from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 pytestmark = pytest.mark.graph
 
@@ -105,6 +105,7 @@ def test_bad_commands_are_rejected_and_the_arms_do_not_move(ros_node, tmp_path) 
         jump = list(start)
         jump[1] += 0.5  # far beyond the per-step velocity limit
         for data, why in (
+            ([], "empty"),
             (start[:13], "13 numbers"),
             ([*start[:13], float("nan")], "NaN"),
             (beyond, "joint range"),
@@ -121,3 +122,24 @@ def test_bad_commands_are_rejected_and_the_arms_do_not_move(ros_node, tmp_path) 
         np.testing.assert_allclose(after, before, atol=1e-2)
         status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
         assert status.success and status.reward == 0
+
+
+def test_perception_survives_malformed_images(ros_node, tmp_path) -> None:
+    objects = Inbox(ros_node, DetectedObjects, "perception/objects", RELIABLE)
+    depth_pub = ros_node.create_publisher(Image, "top/depth/image_raw", SENSOR)
+    with launched(GRAPH, tmp_path) as graph:
+        wait_for(objects.latest, 60, "DetectedObjects")
+        wait_for(lambda: depth_pub.get_subscription_count() > 0, 30, "perception's subscription")
+        for bad in (
+            Image(height=4, width=4, encoding="16UC1", step=8, data=b"\x00" * 5),  # too short
+            Image(height=0, width=0, encoding="16UC1"),  # empty
+            Image(height=2, width=2, encoding="rgb8", step=6, data=b"\x00" * 12),  # wrong kind
+        ):
+            depth_pub.publish(bad)
+        wait_for(
+            lambda: "depth: rejected" in graph.output() or "rejected" in graph.output(),
+            20,
+            "perception to log the rejection",
+        )
+        objects.clear()
+        wait_for(objects.latest, 30, "DetectedObjects after the bad images")

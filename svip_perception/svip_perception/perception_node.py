@@ -34,8 +34,8 @@ class PerceptionNode(Node):
         config_name = declare(self, "config", "perception.yaml", "perception YAML under config/")
         self.config = load_perception_config(config_name)
         self._rng = np.random.default_rng(int(self.noise_seed))
-        self._depth: Image | None = None
-        self._labels: Image | None = None
+        self._depth: tuple | None = None  # (stamp, depth in metres)
+        self._labels: tuple | None = None  # (stamp, labels)
         self._K: np.ndarray | None = None
         self._T: np.ndarray | None = None
         self._openings: dict[str, float] = {}
@@ -65,31 +65,35 @@ class PerceptionNode(Node):
                 self._openings[arm] = float(msg.position[msg.name.index(name)])
 
     def on_depth(self, msg: Image) -> None:
-        self._depth = msg
+        depth = conv.from_image(msg, "depth")  # a malformed image is rejected here, logged
+        if msg.encoding in ("16UC1", "mono16"):
+            depth = depth.astype(np.float32) * self.depth_scale
+        elif msg.encoding != "32FC1":
+            raise ValueError(f"depth: encoding must be 16UC1 or 32FC1, got {msg.encoding!r}")
+        self._depth = (msg.header.stamp, depth)
         self.try_perceive()
 
     def on_labels(self, msg: Image) -> None:
-        self._labels = msg
+        if msg.encoding not in ("mono8", "16UC1", "mono16"):
+            raise ValueError(f"labels: encoding must be mono8 or 16UC1, got {msg.encoding!r}")
+        self._labels = (msg.header.stamp, conv.from_image(msg, "labels"))
         self.try_perceive()
 
     def try_perceive(self) -> None:
-        depth_msg, labels_msg = self._depth, self._labels
-        if depth_msg is None or labels_msg is None or self._K is None or self._T is None:
+        if self._depth is None or self._labels is None or self._K is None or self._T is None:
             return
-        if depth_msg.header.stamp != labels_msg.header.stamp:
+        (stamp, depth), (label_stamp, labels) = self._depth, self._labels
+        if stamp != label_stamp:
             return  # wait for the matching half of the pair
         self._depth = self._labels = None
-        depth = conv.from_image(depth_msg, "depth")
-        if depth_msg.encoding in ("16UC1", "mono16"):
-            depth = depth.astype(np.float32) * self.depth_scale
-        labels = conv.from_image(labels_msg, "labels")
         if labels.shape != depth.shape:
             raise ValueError(f"labels {labels.shape} and depth {depth.shape} differ in size")
-        stamp = conv.from_stamp(depth_msg.header.stamp)
-        frame = Frame(depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=stamp)
+        frame = Frame(
+            depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=conv.from_stamp(stamp)
+        )
         if self.noise:
             frame = noisy_frame(frame, self.config.noise, self._rng)
-        self.publish(perceive(frame, self.config), depth_msg.header.stamp)
+        self.publish(perceive(frame, self.config), stamp)
 
     def publish(self, seen, stamp) -> None:
         hdr = conv.header(0.0, "world")
