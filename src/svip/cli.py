@@ -11,6 +11,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("launch", "start a node graph from a YAML file, each node its own process"),
     "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
+    "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
 }
 
 
