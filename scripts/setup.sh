@@ -41,9 +41,12 @@ pip_step() {
   local h
   h=$(hash_of requirements.txt)
   stamp_ok requirements "$h" && return 0
-  say "pip: installing pinned dependencies (first run: a few minutes)"
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps "$GYM_ALOHA"
+  say "pip: installing pinned dependencies (first run: a few minutes; log: build/pip-install.log)"
+  {
+    "$VENV/bin/python" -m pip install --disable-pip-version-check -r requirements.txt \
+      && "$VENV/bin/python" -m pip install --disable-pip-version-check --no-deps "$GYM_ALOHA"
+  } >"$SVIP_ROOT/build/pip-install.log" 2>&1 \
+    || { tail -40 "$SVIP_ROOT/build/pip-install.log"; say "pip install failed"; exit 1; }
   rm -f "$STAMPS/cmake-fix" "$STAMPS/msgs"
   stamp_set requirements "$h"
 }
