@@ -103,15 +103,18 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def grasp_yaw(object_yaw: float, natural_yaw: float) -> float:
-    """The gripper yaw across an object at `object_yaw` nearest the arm's natural yaw."""
-    options = (object_yaw, object_yaw + math.pi)
-    return min(options, key=lambda y: abs(_wrap(y - natural_yaw)))
+def grasp_yaws(object_yaw: float, natural_yaw: float) -> tuple[float, float]:
+    """The two gripper yaws across an object at `object_yaw`, nearest the arm's natural first."""
+    options = sorted((object_yaw, object_yaw + math.pi), key=lambda y: abs(_wrap(y - natural_yaw)))
+    return options[0], options[1]
 
 
-def arm_waypoints(obj: ObjectPose, rest_z: float, g: GraspSpec, cfg: DemoConfig) -> list[Waypoint]:
-    """The waypoints of one arm after the start pose, for its object lying at `obj`."""
-    grip = top_down_rotation(grasp_yaw(obj.yaw, g.natural_yaw))
+def arm_waypoints(
+    obj: ObjectPose, rest_z: float, g: GraspSpec, cfg: DemoConfig, yaw: float
+) -> list[Waypoint]:
+    """The waypoints of one arm after the start pose, for its object lying at `obj`, grasped
+    with the gripper at `yaw`."""
+    grip = top_down_rotation(yaw)
     centre = np.array([obj.x, obj.y, rest_z])
     # The gripper z axis lies along the object's long axis; the centre stays toward the meet.
     grasp_at = centre - g.grasp_offset * grip[:, 2]
@@ -163,16 +166,32 @@ def arm_joint_targets(
     for step in range(1, steps + 1):
         if step <= first.step:
             s = step / first.step
-            q = start_q + s * (first_q.q - start_q)
+            q_next = start_q + s * (first_q.q - start_q)
             gripper = start_gripper + s * (first.gripper - start_gripper)
         else:
             pose, gripper = _pose_after_approach(waypoints, step)
             result = kin.ik(pose, q)
             if not result.success:
                 raise ScriptError(f"{arm}: IK failed at step {step}: {result.reason}")
-            q = result.q
+            q_next = result.q
+        _check_speed(arm, step, q, q_next)
+        q = q_next
         q_out[step - 1], g_out[step - 1] = q, gripper
     return q_out, g_out
+
+
+def _check_speed(arm: str, step: int, q: np.ndarray, q_next: np.ndarray) -> None:
+    """A ScriptError where IK would move a joint faster than its velocity limit allows (e.g. a
+    wrist unwinding a full turn at its range end)."""
+    cfg = cell_config()
+    allowed = np.asarray(cfg.velocity_limits) * cfg.control_dt
+    too_fast = np.flatnonzero(np.abs(q_next - q) > allowed)
+    if too_fast.size:
+        j = int(too_fast[0])
+        raise ScriptError(
+            f"{arm}: {cfg.arm_joints[j]} would move {abs(q_next[j] - q[j]):.3f} rad at step "
+            f"{step} (limit {allowed[j]:.4f})"
+        )
 
 
 def _pose_after_approach(waypoints: list[Waypoint], step: int) -> tuple[Pose, float]:
@@ -192,17 +211,31 @@ def scripted_actions(
     poses = {"peg": setup.peg, "socket": setup.socket}
     actions = np.empty((cfg.episode_steps, ACTION_SIZE))
     for name, g in cfg.grasps.items():
-        waypoints = arm_waypoints(poses[name], objects[name].rest_z, g, cfg)
-        q, grip = arm_joint_targets(
-            g.arm,
-            waypoints,
-            start_command[ARM_SLICE[g.arm]],
-            float(start_command[GRIPPER_INDEX[g.arm]]),
-            cfg.episode_steps,
-        )
+        q, grip = _arm_plan(poses[name], objects[name].rest_z, g, cfg, start_command)
         actions[:, ARM_SLICE[g.arm]] = q
         actions[:, GRIPPER_INDEX[g.arm]] = grip
     return actions
+
+
+def _arm_plan(
+    obj: ObjectPose, rest_z: float, g: GraspSpec, cfg: DemoConfig, start_command: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """One arm's joint targets and gripper commands: the grasp yaw nearest the arm's natural
+    one, else the other (e.g. when the first would unwind the wrist at its range end)."""
+    errors = []
+    for yaw in grasp_yaws(obj.yaw, g.natural_yaw):
+        waypoints = arm_waypoints(obj, rest_z, g, cfg, yaw)
+        try:
+            return arm_joint_targets(
+                g.arm,
+                waypoints,
+                start_command[ARM_SLICE[g.arm]],
+                float(start_command[GRIPPER_INDEX[g.arm]]),
+                cfg.episode_steps,
+            )
+        except ScriptError as exc:
+            errors.append(str(exc))
+    raise ScriptError("; ".join(errors))
 
 
 @dataclass
