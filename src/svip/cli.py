@@ -11,6 +11,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("launch", "start a node graph from a YAML file, each node its own process"),
     "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
+    "demos": ("demos", "record scripted demonstrations as rosbag2 (mcap) episodes"),
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
 }
 

@@ -1,0 +1,112 @@
+"""Recording scripted demonstrations as the robot would: joint states and commands every step,
+and at the camera rate the top camera's depth and labels plus what perception makes of them
+(object centres p_O, gripper centres p_H, segmented clouds). Nothing recorded comes from the
+simulator's object state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from svip.bags import EpisodeWriter
+from svip.bags.episode import GripperSample, ObjectSample
+from svip.cell.env import InsertionCell
+from svip.demos.scripted import run_episode
+from svip.perception.camera import DepthCamera
+from svip.perception.clouds import Perception, perceive
+from svip.perception.labels import Label
+from svip.perception.noise import noisy_frame
+from svip.perception.settings import PerceptionConfig, load_perception_config
+
+LABEL_NAMES = {int(label): label.key for label in Label}
+
+
+@dataclass(frozen=True)
+class RecordedEpisode:
+    seed: int
+    success: bool
+    path: Path | None  # None when the episode failed and its bag was discarded
+    failure: str | None
+    steps: int
+    seconds: float
+
+
+def perceived_objects(seen: Perception) -> dict[str, ObjectSample]:
+    out = {}
+    for name, centre in seen.object_centres.items():
+        if centre is not None:
+            out[name] = ObjectSample(
+                position=centre,
+                half_extents=seen.object_half_extents[name],
+                yaw=seen.object_yaw[name],
+                num_points=len(seen.object_clouds[name]),
+            )
+    return out
+
+
+def perceived_grippers(seen: Perception, qpos: np.ndarray) -> dict[str, GripperSample]:
+    openings = {"left": float(qpos[6]), "right": float(qpos[13])}
+    return {
+        arm: GripperSample(position=centre, opening=openings[arm])
+        for arm, centre in seen.gripper_centres.items()
+        if centre is not None
+    }
+
+
+class DemoRecorder:
+    """Runs and records scripted episodes; holds one cell and one camera (GL context)."""
+
+    def __init__(self, noise: bool = False, config: PerceptionConfig | None = None) -> None:
+        self.config = config or load_perception_config()
+        self.noise = noise
+        self.cell = InsertionCell()
+        self._camera: DepthCamera | None = None
+
+    def camera(self) -> DepthCamera:
+        if self._camera is None or self._camera.model is not self.cell.model:
+            self.close()
+            self._camera = DepthCamera(self.cell.model, self.config.camera, self.config.labels)
+        return self._camera
+
+    def record(self, setup: str, seed: int, path: Path) -> RecordedEpisode:
+        rng = np.random.default_rng(seed)
+        writer = EpisodeWriter(path, setup=setup, seed=seed, label_names=LABEL_NAMES)
+        with writer:
+            self.cell.reset(setup, seed)
+            camera = self.camera()
+
+            def on_step(_step: int, action: np.ndarray, reward: int) -> None:
+                t, qpos = self.cell.time, self.cell.qpos()
+                objects, grippers = {}, {}
+                if writer.camera_due(t) or writer.cloud_due(t):
+                    frame = camera.capture(self.cell.data)
+                    if self.noise:
+                        frame = noisy_frame(frame, self.config.noise, rng)
+                    seen = perceive(frame, self.config)
+                    objects, grippers = perceived_objects(seen), perceived_grippers(seen, qpos)
+                    writer.write_camera(t, frame.depth, frame.labels, frame.K, frame.T_world_cam)
+                    if writer.cloud_due(t):
+                        writer.write_cloud(t, seen.scene_cloud, seen.labels)
+                writer.write_step(
+                    t, qpos, action, objects, grippers, float(reward), self.cell.qvel()
+                )
+
+            result = run_episode(self.cell, setup, seed, on_step=on_step)
+            writer.set_success(result.success)
+            if not result.success:
+                writer.discard()
+        return RecordedEpisode(
+            seed=seed,
+            success=result.success,
+            path=path if result.success else None,
+            failure=result.failure,
+            steps=len(result.actions),
+            seconds=result.wall_time,
+        )
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
