@@ -1,0 +1,63 @@
+"""Skills learned from demonstrations, written as planning operators and PDDL."""
+
+from svip.skills.operators import (
+    DERIVED,
+    PREDICATES,
+    PRIMITIVES,
+    TYPES,
+    DomainModel,
+    StreamDecl,
+    bimanual_operator,
+    build_domain,
+    check_domain,
+    primitive_actions,
+    safety_axioms,
+    stream_declarations,
+)
+from svip.skills.pddl import (
+    PddlSyntaxError,
+    ProblemModel,
+    parse_goal,
+    parse_sexpr,
+    parse_streams,
+    problem_from_graph,
+    render_domain,
+    render_problem,
+    render_streams,
+    streams_as_domain,
+    write_domain_files,
+)
+from svip.skills.predicates import GroundedGraph, Pr, Symbols, pr
+from svip.skills.skill import Skill, collect_skills
+
+__all__ = [
+    "DERIVED",
+    "PREDICATES",
+    "PRIMITIVES",
+    "TYPES",
+    "DomainModel",
+    "GroundedGraph",
+    "PddlSyntaxError",
+    "Pr",
+    "ProblemModel",
+    "Skill",
+    "StreamDecl",
+    "Symbols",
+    "bimanual_operator",
+    "build_domain",
+    "check_domain",
+    "collect_skills",
+    "parse_goal",
+    "parse_sexpr",
+    "parse_streams",
+    "pr",
+    "primitive_actions",
+    "problem_from_graph",
+    "render_domain",
+    "render_problem",
+    "render_streams",
+    "safety_axioms",
+    "stream_declarations",
+    "streams_as_domain",
+    "write_domain_files",
+]

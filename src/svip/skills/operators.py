@@ -1,0 +1,487 @@
+"""The planning domain: motion primitives, one BiOperation per learned skill, derived predicates
+and the streams that certify continuous parameters (PDDLStream style).
+
+BiOperation of a skill a (paper Section III-A), built from its scene graphs:
+  pre: PreGeom = Pr(G_pre), lifted (continuous values become parameters), plus
+       (BiConf a ?q_l ?q_r ?q_l_eff ?q_r_eff)   the q generator's start/end configurations
+       (SafeBiOp a h_l h_r ?q_l ?q_r)            con: no object in the way (derived, below)
+  eff: (DoneBiOp a), and unless the demonstrations end in contact EffGeom: Pr(G_eff) against
+       Pr(G_pre) (atoms only in G_eff are added, atoms only in G_pre deleted). An edge in both
+       keeps its symbol when its value moved less than config `operators` tolerances.
+SafeBiOp(a, h_l, h_r, q_l, q_r) holds when, for every object resting at a pose,
+BiOpClear(a, q_l, q_r, o, p) was certified by the validator stream test-safe-biop:
+  (UnsafeBiOp a ql qr) <- (BiStart a ql qr) (AtPose o p) (not (BiOpClear a ql qr o p))
+  (SafeBiOp a hl hr ql qr) <- (BiArms a hl hr) (BiStart a ql qr) (not (UnsafeBiOp a ql qr))
+Motion primitives: transit, transfer (arm moves, CanMove alternates with the other actions to
+avoid move-move chains), pick, place (on a region that is not a container), drop (into a
+container). A handover through the table is place on a region + pick by the other arm (both
+need Reachable); clearing an obstacle is pick + transfer + place elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from svip.planning.symbolic import ActionSchema, Atom, Axiom, Literal, format_atom, is_variable
+from svip.scene_graph.graph import Edge
+from svip.scene_graph.settings import OperatorParams
+from svip.skills.predicates import GroundedGraph, Symbols, default_symbol, pr
+from svip.skills.skill import Skill
+
+TYPES: dict[str, str | None] = {
+    t: None for t in ("gripper", "obj", "region", "conf", "pose", "grasp", "traj", "skill")
+}
+
+_H, _O, _R = ("?h", "gripper"), ("?o", "obj"), ("?r", "region")
+_Q, _P, _G, _T = ("?q", "conf"), ("?p", "pose"), ("?g", "grasp"), ("?t", "traj")
+_A = ("?a", "skill")
+
+PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
+    # fluents
+    "AtConf": (_H, _Q),
+    "AtGrasp": (_H, _O, _G),
+    "AtPose": (_O, _P),
+    "HandEmpty": (_H,),
+    "CanMove": (_H,),
+    "On": (_O, _R),
+    "In": (_R, _O),
+    "Contact": (("?o1", "obj"), ("?o2", "obj")),
+    "DoneBiOp": (_A,),
+    # static: given by the problem or certified by streams
+    "Graspable": (_H, _O),
+    "Stackable": (_O, _R),
+    "Container": (_R,),
+    "Conf": (_H, _Q),
+    "Pose": (_O, _P),
+    "Grasp": (_H, _O, _G),
+    "GraspTraj": (_H, _O, _G, ("?tau", "traj")),
+    "Kin": (_H, _O, _P, _G, _Q, _T),
+    "FreeMotion": (_H, ("?q1", "conf"), _T, ("?q2", "conf")),
+    "HoldingMotion": (_H, _O, _G, ("?q1", "conf"), _T, ("?q2", "conf")),
+    "Supported": (_O, _P, _R),
+    "Reachable": (_H, _P),
+    "BiArms": (_A, ("?hl", "gripper"), ("?hr", "gripper")),
+    "BiStart": (_A, ("?ql", "conf"), ("?qr", "conf")),
+    "BiConf": (_A, ("?ql", "conf"), ("?qr", "conf"), ("?ql2", "conf"), ("?qr2", "conf")),
+    "BiOpClear": (_A, ("?ql", "conf"), ("?qr", "conf"), _O, _P),
+    "BiObject": (_A, _H, _O),
+    "BiGrasp": (_A, _H, _O, _G),
+    "BiPlaced": (_A, _O),
+    "BiPose": (_A, _O, _P),
+    # derived
+    "UnsafeBiOp": (_A, ("?ql", "conf"), ("?qr", "conf")),
+    "SafeBiOp": (_A, ("?hl", "gripper"), ("?hr", "gripper"), ("?ql", "conf"), ("?qr", "conf")),
+}
+DERIVED = ("UnsafeBiOp", "SafeBiOp")
+PRIMITIVES = ("transit", "transfer", "pick", "place", "drop")
+
+
+@dataclass(frozen=True)
+class StreamDecl:
+    """A PDDLStream stream: a generator (outputs) or a test (no outputs)."""
+
+    name: str
+    inputs: tuple[str, ...]
+    domain: tuple[Atom, ...]
+    outputs: tuple[str, ...]
+    certified: tuple[Atom, ...]
+    description: str = field(default="", compare=False)
+
+    @property
+    def is_test(self) -> bool:
+        return not self.outputs
+
+
+@dataclass(frozen=True)
+class DomainModel:
+    name: str
+    types: dict[str, str | None]
+    constants: dict[str, str]
+    predicates: dict[str, tuple[tuple[str, str], ...]]
+    actions: tuple[ActionSchema, ...]
+    axioms: tuple[Axiom, ...]
+    streams: tuple[StreamDecl, ...]
+    skills: tuple[Skill, ...] = field(default=(), compare=False)
+
+    def action(self, name: str) -> ActionSchema:
+        for a in self.actions:
+            if a.name == name:
+                return a
+        raise KeyError(f"domain {self.name} has no action '{name}'")
+
+
+def L(*atom: str) -> Literal:
+    return Literal(tuple(atom))
+
+
+def N(*atom: str) -> Literal:
+    return Literal(tuple(atom), False)
+
+
+# -- motion primitives ----------------------------------------------------------------------------
+def primitive_actions() -> tuple[ActionSchema, ...]:
+    q1, q2 = ("?q1", "conf"), ("?q2", "conf")
+    transit = ActionSchema(
+        "transit",
+        (_H, q1, q2, _T),
+        (
+            L("AtConf", "?h", "?q1"),
+            L("HandEmpty", "?h"),
+            L("CanMove", "?h"),
+            L("FreeMotion", "?h", "?q1", "?t", "?q2"),
+        ),
+        (("AtConf", "?h", "?q2"),),
+        (("AtConf", "?h", "?q1"), ("CanMove", "?h")),
+    )
+    transfer = ActionSchema(
+        "transfer",
+        (_H, _O, _G, q1, q2, _T),
+        (
+            L("AtConf", "?h", "?q1"),
+            L("AtGrasp", "?h", "?o", "?g"),
+            L("CanMove", "?h"),
+            L("HoldingMotion", "?h", "?o", "?g", "?q1", "?t", "?q2"),
+        ),
+        (("AtConf", "?h", "?q2"),),
+        (("AtConf", "?h", "?q1"), ("CanMove", "?h")),
+    )
+    pick = ActionSchema(
+        "pick",
+        (_H, _O, _P, _R, _G, _Q, _T),
+        (
+            L("AtConf", "?h", "?q"),
+            L("HandEmpty", "?h"),
+            L("AtPose", "?o", "?p"),
+            L("On", "?o", "?r"),
+            L("Kin", "?h", "?o", "?p", "?g", "?q", "?t"),
+            L("Reachable", "?h", "?p"),
+        ),
+        (("AtGrasp", "?h", "?o", "?g"), ("CanMove", "?h")),
+        (("AtPose", "?o", "?p"), ("HandEmpty", "?h"), ("On", "?o", "?r"), ("In", "?r", "?o")),
+    )
+
+    def put(name: str, container: bool) -> ActionSchema:
+        pre = (
+            L("AtConf", "?h", "?q"),
+            L("AtGrasp", "?h", "?o", "?g"),
+            L("Kin", "?h", "?o", "?p", "?g", "?q", "?t"),
+            L("Supported", "?o", "?p", "?r"),
+            L("Reachable", "?h", "?p"),
+            L("Container", "?r") if container else N("Container", "?r"),
+        )
+        add = (("AtPose", "?o", "?p"), ("On", "?o", "?r"), ("HandEmpty", "?h"), ("CanMove", "?h"))
+        if container:
+            add += (("In", "?r", "?o"),)
+        return ActionSchema(
+            name, (_H, _O, _P, _R, _G, _Q, _T), pre, add, (("AtGrasp", "?h", "?o", "?g"),)
+        )
+
+    return transit, transfer, pick, put("place", False), put("drop", True)
+
+
+def safety_axioms() -> tuple[Axiom, ...]:
+    ql, qr = ("?ql", "conf"), ("?qr", "conf")
+    unsafe = Axiom(
+        ("UnsafeBiOp", "?a", "?ql", "?qr"),
+        (_A, ql, qr, _O, _P),
+        (
+            L("BiStart", "?a", "?ql", "?qr"),
+            L("AtPose", "?o", "?p"),
+            N("BiOpClear", "?a", "?ql", "?qr", "?o", "?p"),
+        ),
+    )
+    safe = Axiom(
+        ("SafeBiOp", "?a", "?hl", "?hr", "?ql", "?qr"),
+        (_A, ("?hl", "gripper"), ("?hr", "gripper"), ql, qr),
+        (
+            L("BiArms", "?a", "?hl", "?hr"),
+            L("BiStart", "?a", "?ql", "?qr"),
+            N("UnsafeBiOp", "?a", "?ql", "?qr"),
+        ),
+    )
+    return unsafe, safe
+
+
+# -- BiOperations -------------------------------------------------------------------------------
+def _same_value(kind: str, a: np.ndarray, b: np.ndarray, tol: OperatorParams) -> bool:
+    if kind == "conf":
+        return bool(np.max(np.abs(a - b)) < tol.same_configuration_rad)
+    return bool(np.linalg.norm(a[:3] - b[:3]) < tol.same_position_m)
+
+
+def _eff_grounding(skill: Skill, pre: GroundedGraph, tol: OperatorParams) -> GroundedGraph:
+    """Pr(G_eff) lifted, reusing G_pre's symbol for an edge whose value did not move."""
+    pre_name, eff_name = default_symbol(Symbols("?")), default_symbol(Symbols("?", "_eff"))
+
+    def name(edge: Edge, kind: str, value: np.ndarray) -> str:
+        same = pre_name(edge, kind, value)
+        if same in pre.values and _same_value(kind, pre.values[same][1], value, tol):
+            return same
+        return eff_name(edge, kind, value)
+
+    assert skill.g_eff is not None
+    return pr(skill.g_eff, containers=frozenset(), symbol_for=name)
+
+
+def _arm_conf(g: GroundedGraph, arm: str, where: str) -> str:
+    for atom in g.atoms:
+        if atom[0] == "AtConf" and atom[1] == arm:
+            return atom[2]
+    raise ValueError(f"{where}: no AtConf of arm '{arm}'")
+
+
+def bimanual_operator(
+    skill: Skill, tol: OperatorParams, containers: frozenset[str] = frozenset()
+) -> ActionSchema:
+    """The BiOperation of a skill (see the module docstring)."""
+    if skill.name in PRIMITIVES:
+        raise ValueError(f"skill name '{skill.name}' clashes with a motion primitive")
+    hl, hr = skill.arms
+    pre = pr(skill.g_pre, Symbols("?"), containers)
+    ql, qr = _arm_conf(pre, hl, f"skill {skill.name} G_pre"), _arm_conf(pre, hr, "G_pre")
+    add: set[Atom] = {("DoneBiOp", skill.name)}
+    delete: set[Atom] = set()
+    params = {s: t for s, (t, _) in pre.values.items()}
+    extra: list[Literal] = []
+    if skill.ends_in_contact:
+        ql2, qr2 = f"?q_{hl}_eff", f"?q_{hr}_eff"
+        params.update({ql2: "conf", qr2: "conf"})
+    else:
+        eff = _eff_grounding(skill, pre, tol)
+        ql2, qr2 = _arm_conf(eff, hl, "G_eff"), _arm_conf(eff, hr, "G_eff")
+        add |= eff.atoms - pre.atoms
+        delete |= pre.atoms - eff.atoms
+        for sym, (kind, _) in eff.values.items():
+            params.setdefault(sym, kind)
+        extra = _new_value_facts(skill, pre, eff)
+    precondition = (
+        *(L(*a) for a in sorted(pre.atoms)),
+        L("BiConf", skill.name, ql, qr, ql2, qr2),
+        L("SafeBiOp", skill.name, hl, hr, ql, qr),
+        *extra,
+    )
+    return ActionSchema(
+        skill.name,
+        tuple(sorted(params.items())),
+        precondition,
+        tuple(sorted(add)),
+        tuple(sorted(delete)),
+    )
+
+
+def _new_value_facts(skill: Skill, pre: GroundedGraph, eff: GroundedGraph) -> list[Literal]:
+    """Grasps and poses that only G_eff has are bound by the skill's own generators."""
+    out = []
+    for atom in sorted(eff.atoms - pre.atoms):
+        if atom[0] == "AtGrasp" and atom[3] not in pre.values:
+            out.append(L("BiGrasp", skill.name, atom[1], atom[2], atom[3]))
+        elif atom[0] == "AtPose" and atom[2] not in pre.values:
+            out.append(L("BiPose", skill.name, atom[1], atom[2]))
+    return out
+
+
+# -- streams --------------------------------------------------------------------------------------
+def stream_declarations(
+    skills: tuple[Skill, ...] = (), actions: tuple[ActionSchema, ...] = ()
+) -> tuple[StreamDecl, ...]:
+    S = StreamDecl
+    streams = [
+        S(
+            "sample-grasp",
+            ("?h", "?o"),
+            (("Graspable", "?h", "?o"),),
+            ("?g", "?tau"),
+            (("Grasp", "?h", "?o", "?g"), ("GraspTraj", "?h", "?o", "?g", "?tau")),
+            "contacting pose g_o and object-centric trajectory tau_o from the generator "
+            "conditioned on the object's cloud C_o",
+        ),
+        S(
+            "ik",
+            ("?h", "?o", "?p", "?g", "?tau"),
+            (("Pose", "?o", "?p"), ("GraspTraj", "?h", "?o", "?g", "?tau")),
+            ("?q", "?t"),
+            (("Kin", "?h", "?o", "?p", "?g", "?q", "?t"), ("Conf", "?h", "?q")),
+            "inverse kinematics of tau_o placed at pose p: the approach configuration q and the "
+            "joint-space approach t",
+        ),
+        S(
+            "sample-placement",
+            ("?o", "?r"),
+            (("Stackable", "?o", "?r"),),
+            ("?p",),
+            (("Pose", "?o", "?p"), ("Supported", "?o", "?p", "?r")),
+            "a stable pose of o in region r",
+        ),
+        S(
+            "sample-biop-conf",
+            ("?a", "?hl", "?hr"),
+            (("BiArms", "?a", "?hl", "?hr"),),
+            ("?ql", "?qr", "?ql2", "?qr2"),
+            (
+                ("BiConf", "?a", "?ql", "?qr", "?ql2", "?qr2"),
+                ("BiStart", "?a", "?ql", "?qr"),
+                ("Conf", "?hl", "?ql"),
+                ("Conf", "?hr", "?qr"),
+                ("Conf", "?hl", "?ql2"),
+                ("Conf", "?hr", "?qr2"),
+            ),
+            "start and end configurations q_pre, q_eff of skill a from the q generator",
+        ),
+        S(
+            "plan-free-motion",
+            ("?h", "?q1", "?q2"),
+            (("Conf", "?h", "?q1"), ("Conf", "?h", "?q2")),
+            ("?t",),
+            (("FreeMotion", "?h", "?q1", "?t", "?q2"),),
+            "collision-free joint path (OMPL) of an empty gripper's arm",
+        ),
+        S(
+            "plan-holding-motion",
+            ("?h", "?o", "?g", "?q1", "?q2"),
+            (("Conf", "?h", "?q1"), ("Conf", "?h", "?q2"), ("Grasp", "?h", "?o", "?g")),
+            ("?t",),
+            (("HoldingMotion", "?h", "?o", "?g", "?q1", "?t", "?q2"),),
+            "collision-free joint path (OMPL) of an arm holding o at grasp g",
+        ),
+        S(
+            "test-reachable",
+            ("?h", "?o", "?p"),
+            (("Graspable", "?h", "?o"), ("Pose", "?o", "?p")),
+            (),
+            (("Reachable", "?h", "?p"),),
+            "IsReachable(h, p)",
+        ),
+        S(
+            "test-safe-biop",
+            ("?a", "?ql", "?qr", "?o", "?p"),
+            (("BiStart", "?a", "?ql", "?qr"), ("Pose", "?o", "?p")),
+            (),
+            (("BiOpClear", "?a", "?ql", "?qr", "?o", "?p"),),
+            "the validator xi: skill a started at (ql, qr) stays clear of o at p",
+        ),
+    ]
+    precondition_preds = {x.atom[0] for a in actions for x in a.precondition}
+    if "BiGrasp" in precondition_preds:
+        streams.append(
+            S(
+                "sample-biop-grasp",
+                ("?a", "?h", "?o"),
+                (("BiObject", "?a", "?h", "?o"),),
+                ("?g",),
+                (("BiGrasp", "?a", "?h", "?o", "?g"), ("Grasp", "?h", "?o", "?g")),
+                "the grasp a skill ends with (a handoff's receiving gripper)",
+            )
+        )
+    if "BiPose" in precondition_preds:
+        streams.append(
+            S(
+                "sample-biop-pose",
+                ("?a", "?o"),
+                (("BiPlaced", "?a", "?o"),),
+                ("?p",),
+                (("BiPose", "?a", "?o", "?p"), ("Pose", "?o", "?p")),
+                "the resting pose a skill leaves an object at",
+            )
+        )
+    return tuple(streams)
+
+
+# -- the domain -----------------------------------------------------------------------------------
+def _constants(skills: tuple[Skill, ...], table: str) -> dict[str, str]:
+    """The table, every skill, its arms, its objects and the regions its graphs mention."""
+    constants = {table: "region"}
+    for s in skills:
+        constants[s.name] = "skill"
+        constants.update(dict.fromkeys(s.arms, "gripper"))
+        constants.update(dict.fromkeys(s.objects, "obj"))
+        for g in (s.g_pre, s.g_eff):
+            if g is not None:
+                entities = pr(g).entities
+                for atom in pr(g).atoms:
+                    constants.update({t: entities[t] for t in atom[1:] if t in entities})
+    return constants
+
+
+def build_domain(
+    skills: tuple[Skill, ...] | list[Skill] = (),
+    tolerances: OperatorParams | None = None,
+    name: str = "svip",
+    table: str = "table",
+    containers: frozenset[str] = frozenset(),
+) -> DomainModel:
+    """The domain: primitives, one BiOperation per skill, the safety axioms and the streams."""
+    tol = tolerances or OperatorParams(same_position_m=0.01, same_configuration_rad=0.05)
+    skills = tuple(skills)
+    names = [s.name for s in skills]
+    if len(set(names)) != len(names):
+        raise ValueError(f"two skills with the same name: {names}")
+    actions = primitive_actions() + tuple(bimanual_operator(s, tol, containers) for s in skills)
+    model = DomainModel(
+        name,
+        dict(TYPES),
+        _constants(skills, table),
+        dict(PREDICATES),
+        actions,
+        safety_axioms(),
+        stream_declarations(skills, actions),
+        skills,
+    )
+    check_domain(model)
+    return model
+
+
+def _check_atom(atom: Atom, types_of: dict[str, str], model: DomainModel, where: str) -> None:
+    sig = model.predicates.get(atom[0])
+    if sig is None:
+        raise ValueError(f"{where}: unknown predicate '{atom[0]}' in {format_atom(atom)}")
+    if len(sig) != len(atom) - 1:
+        raise ValueError(
+            f"{where}: {atom[0]} takes {len(sig)} arguments, "
+            f"{format_atom(atom)} has {len(atom) - 1}"
+        )
+    for term, (_, wanted) in zip(atom[1:], sig, strict=True):
+        have = types_of.get(term) if is_variable(term) else model.constants.get(term)
+        if have is None:
+            raise ValueError(f"{where}: '{term}' in {format_atom(atom)} is not declared")
+        if have != wanted:
+            raise ValueError(f"{where}: '{term}' is a {have}, {atom[0]} wants a {wanted}")
+
+
+def stream_variable_types(stream: StreamDecl, model: DomainModel) -> dict[str, str]:
+    """Types of a stream's variables, from where they appear in its facts (must agree)."""
+    types: dict[str, str] = {}
+    for atom in (*stream.domain, *stream.certified):
+        sig = model.predicates.get(atom[0])
+        if sig is None or len(sig) != len(atom) - 1:
+            raise ValueError(f"stream {stream.name}: bad fact {format_atom(atom)}")
+        for term, (_, t) in zip(atom[1:], sig, strict=True):
+            if types.setdefault(term, t) != t:
+                raise ValueError(f"stream {stream.name}: {term} used as {types[term]} and {t}")
+    return types
+
+
+def check_domain(model: DomainModel) -> None:
+    """Every atom uses a declared predicate with the right arity and argument types."""
+    for a in model.actions:
+        types_of = dict(a.parameters)
+        for x in a.precondition:
+            _check_atom(x.atom, types_of, model, f"action {a.name}")
+        for atom in (*a.add, *a.delete):
+            _check_atom(atom, types_of, model, f"action {a.name}")
+    for ax in model.axioms:
+        types_of = dict(ax.parameters)
+        for atom in (ax.head, *(b.atom for b in ax.body)):
+            _check_atom(atom, types_of, model, f"derived {ax.head[0]}")
+    for s in model.streams:
+        types_of = stream_variable_types(s, model)
+        declared = set(s.inputs) | set(s.outputs)
+        for atom in (*s.domain, *s.certified):
+            missing = [t for t in atom[1:] if is_variable(t) and t not in declared]
+            if missing:
+                raise ValueError(f"stream {s.name}: {missing} neither input nor output")
+            _check_atom(atom, types_of, model, f"stream {s.name}")
+        unbound = [v for v in s.inputs if not any(v in atom for atom in s.domain)]
+        if unbound:
+            raise ValueError(f"stream {s.name}: inputs {unbound} not in its domain facts")
