@@ -4,6 +4,7 @@ talking over DDS with a client in the test process."""
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -143,3 +144,57 @@ def test_perception_survives_malformed_images(ros_node, tmp_path) -> None:
         )
         objects.clear()
         wait_for(objects.latest, 30, "DetectedObjects after the bad images")
+
+
+LOCKSTEP = GRAPH.replace("{mode: realtime}", "{mode: lockstep}")
+
+
+def test_lockstep_bridge_follows_a_trajectory_and_counts_actions(ros_node, tmp_path) -> None:
+    from trajectory_msgs.msg import JointTrajectory
+
+    from svip.control import JointTrajectory as CoreTrajectory
+    from svip_ros import conversions as conv
+
+    joints = Inbox(ros_node, JointState, "joint_states", RELIABLE)
+    traj_pub = ros_node.create_publisher(JointTrajectory, "right/joint_trajectory", COMMAND)
+    action_pub = ros_node.create_publisher(Float64MultiArray, "action", COMMAND)
+    with launched(LOCKSTEP, tmp_path):
+        assert call_service(
+            ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="id", seed=1)
+        ).success
+        status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+        assert status.control_steps == 0
+        time.sleep(1.0)  # lock-stepped: nothing to do, so the simulation does not advance
+        status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+        assert status.control_steps == 0
+        wait_for(lambda: traj_pub.get_subscription_count() > 0, 30, "the trajectory subscription")
+        start = np.array([0.0, -0.96, 1.16, 0.0, -0.3, 0.0, 0.5])
+        goal = start + np.array([0.4, 0.2, -0.2, 0.0, 0.2, 0.0, 0.5])
+        traj = CoreTrajectory.from_path(np.stack([start, goal]), max_velocity=np.r_[[1.0] * 6, 5.0])
+        traj_pub.publish(conv.joint_trajectory("right", traj))
+
+        def arrived():
+            msg = joints.latest()
+            return msg is not None and np.allclose(msg.position[7:13], goal[:6], atol=0.03)
+
+        wait_for(arrived, 60, "the right arm at the trajectory's goal")
+
+        def settled():  # lock-stepped: the simulation stops once the arm has settled
+            first = call_service(
+                ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request()
+            )
+            time.sleep(0.5)
+            second = call_service(
+                ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request()
+            )
+            return second if second.control_steps == first.control_steps else None
+
+        steps = wait_for(settled, 30, "the simulation to stop after the trajectory")
+        expected = traj.duration / 0.02  # then up to 1 s of settling onto the goal
+        assert expected <= steps.control_steps <= expected + 50
+        command = list(np.array(joints.latest().position))
+        for _ in range(5):
+            action_pub.publish(Float64MultiArray(data=command))
+        time.sleep(2.0)
+        after = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+        assert after.control_steps == steps.control_steps + 5

@@ -41,7 +41,11 @@ class CellBridge:
         seed: int = 0,
         on_limit: str = "reject",
         perception: PerceptionConfig | None = None,
+        settle_s: float = 1.0,
+        settle_tolerance: float = 0.005,
     ) -> None:
+        self.settle_s = settle_s
+        self.settle_tolerance = settle_tolerance
         self.cell = InsertionCell(on_limit=on_limit)
         self.perception = perception or load_perception_config()
         self._camera: DepthCamera | None = None
@@ -56,6 +60,7 @@ class CellBridge:
         placement = self.cell.reset(setup, int(seed))
         self.setup, self.seed = placement, int(seed)
         self.mux = CommandMux(self.cell.command)
+        self._settling: dict[str, float] = {}
         return placement
 
     def status(self) -> CellStatus:
@@ -108,10 +113,22 @@ class CellBridge:
                 f"(limit {allowed[j]:.4f}); slow it down"
             )
         self.mux.set_trajectory(arm, trajectory, self.cell.time)
+        self._settling[arm] = self.cell.time + trajectory.duration + self.settle_s
 
     def busy(self) -> list[str]:
-        """Arms with a trajectory still running."""
-        return self.mux.busy(self.cell.time)
+        """Arms with a trajectory still running, or still settling onto its last point
+        (at most `settle_s` after it ended, until within `settle_tolerance` rad)."""
+        t = self.cell.time
+        running = self.mux.busy(t)
+        for arm in running:
+            self._settling[arm] = t + self.settle_s
+        for arm, until in list(self._settling.items()):
+            if arm in running:
+                continue
+            error = np.abs(self.cell.qpos()[ARM_SLICE[arm]] - self.cell.command[ARM_SLICE[arm]])
+            if t >= until or error.max() < self.settle_tolerance:
+                del self._settling[arm]
+        return sorted(set(running) | set(self._settling))
 
     def step(self) -> int:
         """One control step toward the multiplexer's target; returns the reward."""
