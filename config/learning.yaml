@@ -1,0 +1,75 @@
+# The learned models of SViP (paper Sections III-B, III-C), read by svip.learning.fitting.
+# Sized for CPU training: everything together (full runs) within 30 minutes on two cores.
+# Each section: the model, its diffusion schedule and sampler where it has them, and the
+# training runs `full` and `quick` (svip train --quick). Lengths in metres.
+
+threads: 2   # torch.set_num_threads for training and inference
+
+# P(q), q = <q_pre, q_eff>: the 6 arm joints of left and right at the start and at the end of
+# the bimanual skill (24 numbers).
+q_generator:
+  model: {dim: 24, hidden: 128, blocks: 3, step_dim: 64}
+  diffusion: {steps: 100, schedule: cosine, clip_sample: 4.0}   # clip in normalized units
+  sampling: {method: ddim, steps: 20, eta: 1.0}
+  train:
+    full: {steps: 4000, batch_size: 128, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 100, seed: 0}
+    quick: {steps: 300, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}
+
+# P(tau_o | C_o): H gripper poses around the grasp, in the frame of the object's cloud.
+tau_generator:
+  cloud_points: 64       # clouds are resampled to this many points
+  model:
+    horizon: 16
+    encoder: {knn: 8, edge_channels: 16, point_channels: 32, out_channels: 16, invariant_dim: 64}
+    unet: {channels: [16, 32], kernel: 3, step_dim: 32, cond_dim: 64}
+  diffusion: {steps: 100, schedule: cosine, clip_sample: null}   # no elementwise clip
+  clip_norm: 4.0         # equivariant clip of predicted x_0 vectors (normalized units)
+  sampling: {method: ddim, steps: 20, eta: 1.0}
+  train:
+    full: {steps: 3000, batch_size: 32, lr: 2.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 100, seed: 0}
+    quick: {steps: 200, batch_size: 16, lr: 2.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}
+
+# xi: predicted closest robot-obstacle distance over the skill from (q_start, p, nu).
+validator:
+  model: {q_dim: 14, hidden: 128, layers: 3, delta_clip: 0.3}
+  margin: 0.02           # SafeBiOp holds when every predicted delta exceeds this
+  dataset:
+    stride: 5            # every 5th step of the skill trajectory (and the last) enters delta
+    obstacles_per_trajectory: {full: 60, quick: 10}
+    held_out_fraction: 0.2
+    seed: 0
+  obstacles:             # svip.learning.validator_dataset.ObstacleSamplerConfig
+    kinds: [cylinder, box]
+    x: [-0.25, 0.25]
+    y: [0.3, 0.75]
+    cylinder_radius: [0.01, 0.03]
+    cylinder_half_height: [0.05, 0.2]
+    box_half_xy: [0.01, 0.05]
+    box_half_z: [0.02, 0.15]
+  train:
+    full: {steps: 4000, batch_size: 256, lr: 2.0e-3, weight_decay: 1.0e-5, ema_decay: 0.995, warmup: 100, seed: 0}
+    quick: {steps: 400, batch_size: 128, lr: 2.0e-3, weight_decay: 1.0e-5, ema_decay: 0.99, warmup: 20, seed: 0}
+
+# pi: the bimanual policy of the contact-rich segment (insertion).
+policy:
+  objects: [peg, socket]   # order of the object clouds in the observation
+  model:
+    head: diffusion        # or regression (deterministic, same interface)
+    action_dim: 14
+    proprio_dim: 14
+    obs_history: 2
+    horizon: 16
+    execute: 8
+    n_objects: 2
+    cloud_points: 64
+    pointnet: [64, 128]
+    feature_dim: 128
+    unet_channels: [48, 96]
+    kernel: 5
+    step_dim: 64
+    regression_hidden: 512
+    diffusion: {steps: 100, schedule: cosine, clip_sample: 1.0}
+    sampling: {method: ddim, steps: 10, eta: 0.0}
+  train:
+    full: {steps: 6000, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 200, seed: 0}
+    quick: {steps: 300, batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}

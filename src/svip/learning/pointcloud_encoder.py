@@ -1,0 +1,117 @@
+"""An SE(3)-equivariant point-cloud encoder Enc(C_o) from Vector Neuron layers.
+
+Translation: the cloud is centred on its centroid (which is returned, and moves with the
+cloud), so the features do not depend on where the cloud is. Rotation: the centred points are
+VN features (one 3-vector per point); a k-NN edge layer (features x_j - x_i, x_i and
+x_i x x_j of each neighbour j, all rotating with the cloud; the k-NN graph itself depends only
+on distances) is averaged over the neighbours, then VN-PointNet layers with a global context
+and mean + max pooling give C equivariant vectors; their projections on a learned equivariant
+frame give D invariant scalars. For a rigid transform (R, t) of the cloud:
+centroid -> R c + t, vectors -> R v, invariant -> unchanged.
+
+A fixed scale (a buffer: the inverse RMS radius of the training clouds) brings the centred
+points to unit size; a common scale commutes with rotations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, NamedTuple
+
+import torch
+from torch import nn
+
+from svip.learning.vector_neurons import (
+    VNInvariant,
+    VNLayerNorm,
+    VNLinear,
+    VNLinearLeakyReLU,
+    VNMaxPool,
+)
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    knn: int = 8
+    edge_channels: int = 16
+    point_channels: int = 32
+    out_channels: int = 16  # equivariant output vectors C
+    invariant_dim: int = 64  # invariant output scalars D
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any]) -> EncoderConfig:
+        return cls(**{k: int(v) for k, v in raw.items()})
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class EncodedCloud(NamedTuple):
+    centroid: torch.Tensor  # (B, 3), equivariant (moves with the cloud)
+    vectors: torch.Tensor  # (B, C, 3), rotation-equivariant, translation-invariant
+    invariant: torch.Tensor  # (B, D), SE(3)-invariant
+
+
+def check_clouds(cloud: torch.Tensor, min_points: int) -> None:
+    if cloud.dim() != 3 or cloud.shape[2] != 3:
+        raise ValueError(f"cloud batch must be (B, N, 3), got {tuple(cloud.shape)}")
+    if cloud.shape[1] < min_points:
+        raise ValueError(f"cloud has {cloud.shape[1]} points, need at least {min_points}")
+    if not torch.isfinite(cloud).all():
+        raise ValueError("cloud contains NaN or inf")
+
+
+def knn_edge_features(points: torch.Tensor, k: int) -> torch.Tensor:
+    """(B, N, 3) centred points -> VN edge features (B, 3, 3, N, k)."""
+    dist = torch.cdist(points, points)
+    idx = dist.topk(k + 1, dim=-1, largest=False).indices[..., 1:]  # drop the point itself
+    b, n, _ = points.shape
+    neighbours = torch.gather(
+        points.unsqueeze(1).expand(b, n, n, 3), 2, idx.unsqueeze(-1).expand(b, n, k, 3)
+    )  # (B, N, k, 3)
+    centre = points.unsqueeze(2).expand_as(neighbours)
+    cross = torch.linalg.cross(centre, neighbours, dim=-1)
+    feats = torch.stack([neighbours - centre, centre, cross], dim=1)  # (B, 3, N, k, 3)
+    return feats.permute(0, 1, 4, 2, 3)
+
+
+class VNPointCloudEncoder(nn.Module):
+    def __init__(self, config: EncoderConfig | None = None) -> None:
+        super().__init__()
+        self.config = config or EncoderConfig()
+        c = self.config
+        self.edge = VNLinearLeakyReLU(3, c.edge_channels)
+        self.point = VNLinearLeakyReLU(c.edge_channels, c.point_channels)
+        self.fuse = VNLinearLeakyReLU(2 * c.point_channels, c.point_channels)
+        self.norm = VNLayerNorm(c.point_channels)
+        self.max_pool = VNMaxPool(c.point_channels)
+        self.out = VNLinear(2 * c.point_channels, c.out_channels)
+        self.invariant = VNInvariant(c.out_channels)
+        self.invariant_mlp = nn.Sequential(
+            nn.Linear(3 * c.out_channels, c.invariant_dim),
+            nn.Mish(),
+            nn.Linear(c.invariant_dim, c.invariant_dim),
+        )
+        self.register_buffer("cloud_scale", torch.ones(()))
+
+    def fit_normalization(self, clouds: torch.Tensor) -> None:
+        """Set the scale to the inverse mean RMS radius of training clouds (B, N, 3)."""
+        check_clouds(clouds, 2)
+        centred = clouds - clouds.mean(1, keepdim=True)
+        rms = centred.pow(2).sum(-1).mean(-1).sqrt().mean()
+        if not rms > 0:
+            raise ValueError("normalization clouds have zero extent")
+        self.cloud_scale.copy_(1.0 / rms)
+
+    def forward(self, cloud: torch.Tensor) -> EncodedCloud:
+        check_clouds(cloud, self.config.knn + 1)
+        centroid = cloud.mean(1)
+        points = (cloud - centroid.unsqueeze(1)) * self.cloud_scale
+        x = self.edge(knn_edge_features(points, self.config.knn)).mean(-1)  # (B, E, 3, N)
+        x = self.point(x)
+        context = x.mean(-1, keepdim=True).expand_as(x)
+        x = self.norm(self.fuse(torch.cat([x, context], dim=1)))
+        pooled = torch.cat([x.mean(-1), self.max_pool(x)], dim=1)  # (B, 2P, 3)
+        vectors = self.out(pooled)
+        invariant = self.invariant_mlp(self.invariant(vectors))
+        return EncodedCloud(centroid, vectors, invariant)

@@ -1,0 +1,204 @@
+"""SE(3) equivariance of the object-centric trajectory generator, layer by layer up to the
+sampled trajectories, and the 6-D rotation representation (float64, random weights)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from svip.learning.generators import (
+    QGenerator,
+    SamplingConfig,
+    TauGenerator,
+    TauGeneratorConfig,
+)
+from svip.learning.joint_sampler import JointSampler
+from svip.learning.pointcloud_encoder import EncoderConfig, VNPointCloudEncoder
+from svip.learning.rotation6d import (
+    matrix_to_6d,
+    pose_from_9d,
+    pose_to_9d,
+    poses_to_vectors,
+    rotation_6d_to_matrix,
+    vectors_to_poses,
+)
+from svip.learning.vector_neurons import (
+    VNConv1d,
+    VNInvariant,
+    VNLayerNorm,
+    VNLeakyReLU,
+    VNLinear,
+    VNMaxPool,
+    rotate,
+    vn_mean_pool,
+)
+from svip.learning.vn_unet import TrajectoryModelConfig
+
+TOL = 1e-9
+
+
+@pytest.fixture(autouse=True)
+def _seed() -> None:
+    torch.manual_seed(0)
+
+
+def random_rotation(seed: int) -> torch.Tensor:
+    return torch.tensor(Rotation.random(random_state=seed).as_matrix(), dtype=torch.float64)
+
+
+def close(a: torch.Tensor, b: torch.Tensor, rel: float = 1e-6) -> bool:
+    """max |a - b| within rel times max(1, max |b|)."""
+    a, b = a.detach(), b.detach()
+    return bool((a - b).abs().max() <= rel * max(1.0, float(b.abs().max())))
+
+
+def peg_cloud(n: int = 64, seed: int = 0) -> torch.Tensor:
+    """A box-shaped cloud like the peg's (half extents 6 x 1 x 1 cm), off the origin."""
+    g = torch.Generator().manual_seed(seed)
+    local = (torch.rand(n, 3, generator=g, dtype=torch.float64) * 2 - 1) * torch.tensor(
+        [0.06, 0.01, 0.01], dtype=torch.float64
+    )
+    return local + torch.tensor([0.15, 0.5, 0.01], dtype=torch.float64)
+
+
+# -- rotation6d -----------------------------------------------------------------------------
+def test_rotation6d_round_trips_numpy_and_torch() -> None:
+    rots = Rotation.random(50, random_state=1).as_matrix()
+    np.testing.assert_allclose(rotation_6d_to_matrix(matrix_to_6d(rots)), rots, atol=1e-12)
+    t = torch.tensor(rots)
+    assert close(rotation_6d_to_matrix(matrix_to_6d(t)), t, 1e-12)
+    trans = np.random.default_rng(0).normal(size=(50, 3))
+    r, p = pose_from_9d(pose_to_9d(rots, trans))
+    np.testing.assert_allclose(r, rots, atol=1e-12)
+    np.testing.assert_allclose(p, trans)
+    r2, p2 = vectors_to_poses(poses_to_vectors(t, torch.tensor(trans)))
+    assert close(r2, t, 1e-12) and close(p2, torch.tensor(trans), 1e-12)
+
+
+def test_gram_schmidt_gives_a_rotation_for_any_6d_input() -> None:
+    d6 = np.random.default_rng(2).normal(size=(100, 6))
+    r = rotation_6d_to_matrix(d6)
+    np.testing.assert_allclose(
+        r @ np.swapaxes(r, 1, 2), np.broadcast_to(np.eye(3), r.shape), atol=1e-12
+    )
+    np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-12)
+    # the first column keeps the direction of the first 3-vector
+    np.testing.assert_allclose(
+        r[:, :, 0], d6[:, :3] / np.linalg.norm(d6[:, :3], axis=1, keepdims=True)
+    )
+    with pytest.raises(ValueError, match="trailing shape"):
+        rotation_6d_to_matrix(np.zeros((4, 5)))
+
+
+# -- VN layers ------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "layer",
+    [VNLinear(5, 7), VNLeakyReLU(5), VNLeakyReLU(5, shared_direction=True), VNLayerNorm(5)],
+    ids=["linear", "leaky_relu", "leaky_relu_shared", "layer_norm"],
+)
+def test_vn_layers_are_rotation_equivariant(layer: torch.nn.Module) -> None:
+    layer = layer.double()
+    x = torch.randn(4, 5, 3, 11, dtype=torch.float64)
+    r = random_rotation(3)
+    y = layer(x)
+    assert close(layer(rotate(x, r)), rotate(y, r), TOL)
+    assert not close(y, rotate(y, r), 1e-3)  # the test would notice an invariant layer
+
+
+def test_vn_pooling_conv_and_invariant_layer() -> None:
+    x = torch.randn(3, 6, 3, 16, dtype=torch.float64)
+    r = random_rotation(4)
+    pool = VNMaxPool(6).double()
+    assert close(pool(rotate(x, r)), rotate(pool(x), r), TOL)
+    assert close(vn_mean_pool(rotate(x, r)), rotate(vn_mean_pool(x), r), TOL)
+    conv = VNConv1d(6, 4, kernel=3, stride=2).double()
+    assert conv(x).shape == (3, 4, 3, 8)
+    assert close(conv(rotate(x, r)), rotate(conv(x), r), TOL)
+    inv = VNInvariant(6).double()
+    assert inv(x).shape == (3, 18, 16)
+    assert close(inv(rotate(x, r)), inv(x), TOL)
+    with pytest.raises(ValueError, match=r"\(B, 6, 3"):
+        pool(torch.zeros(3, 5, 3, 16, dtype=torch.float64))
+
+
+def test_point_cloud_encoder_is_se3_equivariant() -> None:
+    enc = VNPointCloudEncoder(EncoderConfig()).double()
+    cloud = torch.stack([peg_cloud(seed=0), peg_cloud(seed=1)])
+    r, t = random_rotation(5), torch.tensor([0.2, -0.4, 0.3], dtype=torch.float64)
+    a = enc(cloud)
+    b = enc(cloud @ r.T + t)
+    assert close(b.centroid, a.centroid @ r.T + t, TOL)
+    assert close(b.vectors, rotate(a.vectors, r), TOL)
+    assert close(b.invariant, a.invariant, TOL)
+    assert a.vectors.shape == (2, 16, 3) and a.invariant.shape == (2, 64)
+    with pytest.raises(ValueError, match="NaN"):
+        enc(torch.full((1, 20, 3), float("nan"), dtype=torch.float64))
+
+
+# -- noise predictor and sampler ------------------------------------------------------------
+def tau_generator() -> TauGenerator:
+    cfg = TauGeneratorConfig(model=TrajectoryModelConfig(horizon=12))
+    gen = TauGenerator(cfg).double()
+    gen.net.position_scale.fill_(0.05)
+    gen.net.encoder.cloud_scale.fill_(30.0)
+    return gen.eval()
+
+
+def test_vn_unet_noise_prediction_is_equivariant() -> None:
+    gen = tau_generator()
+    cloud = peg_cloud().unsqueeze(0).repeat(2, 1, 1)
+    x = torch.randn(2, 3, 3, 12, dtype=torch.float64)
+    k = torch.tensor([3, 70])
+    r, t = random_rotation(6), torch.tensor([0.5, 0.1, -0.2], dtype=torch.float64)
+    eps = gen.net(x, k, cloud)
+    assert eps.shape == x.shape
+    assert close(gen.net(rotate(x, r), k, cloud @ r.T + t), rotate(eps, r), TOL)
+
+
+@pytest.mark.parametrize("method", ["ddim", "ddpm"])
+def test_sampled_trajectories_follow_a_rigid_transform_of_the_cloud(method: str) -> None:
+    gen = tau_generator()
+    cloud = peg_cloud()
+    r, t = random_rotation(7), torch.tensor([-0.3, 0.6, 0.25], dtype=torch.float64)
+    sampling = SamplingConfig(method, 10 if method == "ddim" else None, 1.0)
+    a = gen.sample(cloud, 5, torch.Generator().manual_seed(11), sampling)
+    b = gen.sample(
+        cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling, noise_rotation=r
+    )
+    assert a.positions.shape == (5, 12, 3) and a.rotations.shape == (5, 12, 3, 3)
+    assert close(b.positions, a.positions @ r.T + t)
+    assert close(b.rotations, r @ a.rotations)
+    # rotations are proper; the output does depend on the cloud's pose
+    eye = torch.eye(3, dtype=torch.float64).expand(5, 12, 3, 3)
+    assert close(a.rotations @ a.rotations.transpose(-1, -2), eye, 1e-12)
+    c = gen.sample(cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling)
+    assert not close(c.positions, a.positions @ r.T + t, 1e-3)
+
+
+def test_joint_sampler_is_reproducible_and_equivariant_per_object() -> None:
+    torch.manual_seed(1)
+    q_model = QGenerator().double().eval()
+    taus = [tau_generator(), tau_generator()]
+    sampler = JointSampler(q_model, taus)
+    peg, socket = (
+        peg_cloud(seed=0),
+        peg_cloud(seed=1) - torch.tensor([0.3, 0, 0], dtype=torch.float64),
+    )
+    a = sampler.sample([peg, socket], 4, torch.Generator().manual_seed(5))
+    again = sampler.sample([peg, socket], 4, torch.Generator().manual_seed(5))
+    other = sampler.sample([peg, socket], 4, torch.Generator().manual_seed(6))
+    assert a.q.shape == (4, 24) and len(a.taus) == 2
+    assert torch.equal(a.q, again.q) and torch.equal(a.taus[1].positions, again.taus[1].positions)
+    assert not close(a.q, other.q, 1e-3)
+    r, t = random_rotation(8), torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64)
+    b = sampler.sample(
+        [peg @ r.T + t, socket], 4, torch.Generator().manual_seed(5), noise_rotations=[r, None]
+    )
+    assert close(b.taus[0].positions, a.taus[0].positions @ r.T + t)
+    assert close(b.taus[0].rotations, r @ a.taus[0].rotations)
+    assert close(b.taus[1].positions, a.taus[1].positions, 1e-12)  # untouched object
+    assert close(b.q, a.q, 1e-12)  # q is independent of the clouds
+    with pytest.raises(ValueError, match="2 trajectory models"):
+        sampler.sample([peg], 4)
