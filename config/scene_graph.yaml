@@ -18,16 +18,19 @@ table:
 # pads and bin from cell.yaml instead.
 regions: []
 
-# Every edge change (on -> off or off -> on) must be seen on this many consecutive frames before it
-# is accepted (dwell), on top of the separate on / off thresholds below (hysteresis).
+# Every edge change (on -> off or off -> on) must be read on this many consecutive observations
+# that see the things involved before it is accepted (dwell), on top of the separate on / off
+# thresholds below (hysteresis). Steps where an object is not seen neither count nor reset.
 dwell_frames: 3
 
 grasp:
-  # AtGrasp(h, o, g) turns on when the gripper is closed (opening below close_on) AND the object
+  # AtGrasp(h, o, g) turns on when the gripper is closing (opening below close_on) AND the object
   # (nearest cloud point, its fitted box, or its centre) lies within distance_on of p_H; it turns
-  # off when the opening rises above open_off OR the distance exceeds distance_off.
-  close_on: 0.45
-  open_off: 0.65
+  # off when the opening rises above open_off OR the distance exceeds distance_off. The fingers
+  # stop on the object: at 0.32 on the peg and at 0.65 on the (wider) socket in the recorded
+  # demonstrations, from about 1.0 open, so close_on sits just below open.
+  close_on: 0.85
+  open_off: 0.93
   distance_on_m: 0.03
   distance_off_m: 0.05
 
@@ -43,10 +46,10 @@ rest:
 contact:
   # Contact(o1, o2): the two objects' clouds (or box surfaces when no cloud) come within
   # distance_on; off beyond distance_off. A top camera sees mostly the upward faces, so two
-  # touching objects' visible points can stay a centimetre or more apart (the socket's top plate
-  # lies 12 mm above the peg's top face when the peg is inside it).
-  distance_on_m: 0.015
-  distance_off_m: 0.025
+  # touching objects' visible points stay apart: in the recorded insertions the peg's and the
+  # socket's visible points come to 1.7 cm when the peg is in the socket (3 cm or more before).
+  distance_on_m: 0.02
+  distance_off_m: 0.03
   # Points sampled per square metre of box surface when an object has a box but no cloud.
   box_points_per_m2: 40000
 
@@ -58,11 +61,13 @@ segmentation:
   # Bimanual coordination (the start of a contact-rich segment before any contact): both grippers
   # hold an object, the distance between them shrinks at least min_closing_speed, and every
   # gripper that moves faster than min_speed moves towards the other one (cosine >= min_cosine).
+  # The transfer to the meeting point also heads roughly towards the other gripper (cosine up
+  # to about 0.85 in the recorded demonstrations); the insertion moves straight at it (~1).
   coordination:
     velocity_window_frames: 15
     min_closing_speed_mps: 0.015
     min_speed_mps: 0.01
-    min_cosine: 0.8
+    min_cosine: 0.95
     # Runs separated by at most this many frames are one run (noise tolerance).
     max_gap_frames: 8
     # A coordination run without any contact counts as a bimanual operation only when it lasts

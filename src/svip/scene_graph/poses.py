@@ -69,6 +69,17 @@ def relative_pose(parent: np.ndarray, child: np.ndarray) -> np.ndarray:
     return make_pose(position, quat_mul(q_inv, normalize_quat(child[3:])))
 
 
+def invert(pose: np.ndarray) -> np.ndarray:
+    """The inverse transform of a pose."""
+    return relative_pose(pose, make_pose(np.zeros(3)))
+
+
+def yaw_of(quat: np.ndarray) -> float:
+    """Heading about z of a rotation: the angle of its x axis in the xy plane."""
+    x_axis = quat_rotate(normalize_quat(quat), np.array([1.0, 0.0, 0.0]))
+    return float(np.arctan2(x_axis[1], x_axis[0]))
+
+
 def compose(parent: np.ndarray, child: np.ndarray) -> np.ndarray:
     """parent * child: a pose given in parent's frame, in the world."""
     q = normalize_quat(parent[3:])

@@ -192,12 +192,23 @@ def _node_positions(seq: GraphSequence, name: str) -> np.ndarray:
     return _forward_filled(values)
 
 
+def _smoothed(points: np.ndarray, half: int) -> np.ndarray:
+    """Centred moving average over 2 * half + 1 frames (shorter at the ends)."""
+    n = len(points)
+    csum = np.concatenate([np.zeros((1, points.shape[1])), np.cumsum(points, axis=0)])
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    return (csum[hi] - csum[lo]) / (hi - lo)[:, None]
+
+
 def approach_flags(
     left: np.ndarray, right: np.ndarray, times: np.ndarray, params: CoordinationParams
 ) -> np.ndarray:
-    """Per frame: the grippers approach each other (window-averaged velocities)."""
+    """Per frame: the grippers approach each other. Positions are first averaged over the
+    window, velocities then taken across it (noise on p_H averages out)."""
     n = len(times)
     half = max(1, params.velocity_window_frames // 2)
+    left, right = _smoothed(left, half), _smoothed(right, half)
     i0 = np.clip(np.arange(n) - half, 0, n - 1)
     i1 = np.clip(np.arange(n) + half, 0, n - 1)
     dt = times[i1] - times[i0]
@@ -280,17 +291,19 @@ class _Segmenter:
         approach = both & approach_flags(
             self.gripper_p[left], self.gripper_p[right], self.seq.times, params
         )
+        # the velocity window is cut short at the end: a run that gets this close to the end
+        # may still be going on
+        end_margin = params.velocity_window_frames // 2 + params.max_gap_frames
         windows, unfinished = [], None
         for start, end in _runs(rich | approach, params.max_gap_frames):
             end = self._trim_to_both(start, end, both)
-            has_rich = bool(rich[start:end].any())
-            if has_rich:
+            if rich[start:end].any():
                 windows.append((start, end, True))
+            elif end >= self.n - end_margin:
+                if end - start >= params.min_frames:
+                    unfinished = (start, self.n)
             elif end - start >= params.min_frames:
-                if end >= self.n:
-                    unfinished = (start, end)
-                else:
-                    windows.append((start, end, False))
+                windows.append((start, end, False))
         return windows, unfinished
 
     @staticmethod
