@@ -43,7 +43,9 @@ class CellBridge:
         perception: PerceptionConfig | None = None,
         settle_s: float = 1.0,
         settle_tolerance: float = 0.005,
+        limit_slack: float = 0.02,
     ) -> None:
+        self.limit_slack = limit_slack
         self.settle_s = settle_s
         self.settle_tolerance = settle_tolerance
         self.cell = InsertionCell(on_limit=on_limit)
@@ -82,7 +84,8 @@ class CellBridge:
     def submit_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
         """Queue a trajectory (6 joints, or 6 joints + gripper) for `arm`, starting now.
 
-        Every waypoint must lie within the joint limits, and the timing must respect the
+        Every waypoint must lie within the joint limits (waypoints at most `limit_slack` rad
+        beyond are clipped onto them), and the timing must respect the
         velocity limits: the sampled targets are checked step by step before it is accepted.
         """
         if arm not in ARM_SLICE:
@@ -91,10 +94,16 @@ class CellBridge:
             raise ValueError(f"trajectory for {arm}: expected 6 or 7 joints, got {trajectory.dof}")
         layout = self.cell.arms[arm]
         joints = trajectory.positions[:, :6]
-        outside = np.flatnonzero(np.any((joints < layout.lower) | (joints > layout.upper), axis=0))
+        slack = self.limit_slack  # e.g. a start taken from measured positions, just past a limit
+        beyond = (joints < layout.lower - slack) | (joints > layout.upper + slack)
+        outside = np.flatnonzero(np.any(beyond, axis=0))
         if outside.size:
             name = self.cell.cfg.arm_joints[int(outside[0])]
             raise ValueError(f"trajectory for {arm}: {name} leaves its joint range")
+        if np.any((joints < layout.lower) | (joints > layout.upper)):
+            positions = trajectory.positions.copy()
+            positions[:, :6] = np.clip(joints, layout.lower, layout.upper)
+            trajectory = JointTrajectory(trajectory.times, positions)
         if trajectory.dof == 7:
             g = trajectory.positions[:, 6]
             if np.any((g < 0) | (g > 1)):

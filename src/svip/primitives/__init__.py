@@ -1,0 +1,12 @@
+"""Object-centric motion primitives: joint trajectories for transit, pick, transfer and place,
+built from IK, OMPL motions and the generators' object-centric trajectories."""
+
+from svip.primitives.trajectories import (
+    PrimitiveError,
+    cartesian_path,
+    pick_trajectory,
+    place_trajectory,
+    timed,
+)
+
+__all__ = ["PrimitiveError", "cartesian_path", "pick_trajectory", "place_trajectory", "timed"]

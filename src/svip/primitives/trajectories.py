@@ -1,0 +1,138 @@
+"""Joint trajectories (6 joints + gripper, for the bridge) of the motion primitives.
+
+- transit / transfer: an OMPL joint path, timed within the velocity limits, gripper held;
+- pick: along an object-centric approach trajectory tau_o (gripper poses in the world, from the
+  generator and the object's perceived cloud) by IK, then close, then lift straight up;
+- place: down onto the placement, open, retreat straight up.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+import numpy as np
+
+from svip.cell.kinematics import ArmKinematics, Pose, arm_kinematics
+from svip.control import JointTrajectory
+
+
+class PrimitiveError(ValueError):
+    """A primitive cannot be built (unreachable pose, a jump between IK solutions, ...)."""
+
+
+def timed(
+    path: np.ndarray,
+    gripper: float | np.ndarray,
+    velocity_limits: np.ndarray,
+    speed: float = 0.5,
+    min_segment_s: float = 0.02,
+) -> JointTrajectory:
+    """A 7-dof trajectory through a 6-joint path (K, 6), each joint at most speed * its limit;
+    `gripper` is one value held, or one per waypoint."""
+    path = np.asarray(path, dtype=np.float64)
+    if path.ndim != 2 or path.shape[1] != 6 or len(path) < 1:
+        raise ValueError(f"path must have shape (K, 6), got {path.shape}")
+    g = np.broadcast_to(np.asarray(gripper, dtype=np.float64), (len(path),))
+    full = np.column_stack([path, g])
+    limits = np.r_[np.asarray(velocity_limits, dtype=np.float64) * speed, 2.5]
+    if len(full) == 1:
+        full = np.vstack([full, full])
+    return JointTrajectory.from_path(full, limits, min_segment_s)
+
+
+def cartesian_path(
+    kin: ArmKinematics, poses: Sequence[Pose], q_start: np.ndarray, max_jump: float = 0.35
+) -> np.ndarray:
+    """IK of each pose in turn, warm-started from the previous solution: (len(poses), 6).
+
+    Raises PrimitiveError when a pose is unreachable or consecutive solutions jump by more than
+    max_jump rad in a joint (the arm would swing instead of following the path)."""
+    q = np.asarray(q_start, dtype=np.float64)
+    out = []
+    for k, pose in enumerate(poses):
+        result = kin.ik(pose, q, restarts=0 if k else None)
+        if not result.success:
+            raise PrimitiveError(
+                f"{kin.arm}: pose {k} of the path unreachable ({result.position_error * 1e3:.1f} mm"
+                f", {np.degrees(result.rotation_error):.1f} deg)"
+            )
+        if k and np.max(np.abs(result.q - q)) > max_jump:
+            raise PrimitiveError(f"{kin.arm}: IK jumps {np.max(np.abs(result.q - q)):.2f} rad")
+        q = result.q
+        out.append(q)
+    return np.array(out)
+
+
+def _straight(start: Pose, end: Pose, spacing: float = 0.01) -> list[Pose]:
+    """Poses from start to end in a straight line (rotation of `end`), `spacing` m apart."""
+    n = max(2, int(np.ceil(np.linalg.norm(end.position - start.position) / spacing)) + 1)
+    return [
+        Pose(start.position + (end.position - start.position) * s, end.rotation)
+        for s in np.linspace(0.0, 1.0, n)
+    ]
+
+
+def _densify(poses: Sequence[Pose], spacing: float = 0.01) -> list[Pose]:
+    out = [poses[0]]
+    for a, b in itertools.pairwise(poses):
+        out += _straight(a, b, spacing)[1:]
+    return out
+
+
+def pick_trajectory(
+    arm: str,
+    approach: Sequence[Pose],
+    q_start: np.ndarray,
+    velocity_limits: np.ndarray,
+    lift_height: float = 0.08,
+    close_s: float = 0.4,
+    speed: float = 0.3,
+) -> tuple[JointTrajectory, np.ndarray]:
+    """Follow `approach` (pre-grasp ... grasp pose) with the gripper open, close, lift.
+
+    Returns the trajectory and the final 6 joint positions. q_start must be the arm's
+    configuration at the first pose (the transit ends there)."""
+    if len(approach) < 1:
+        raise PrimitiveError("pick: empty approach trajectory")
+    kin = arm_kinematics(arm)
+    down = cartesian_path(kin, _densify(list(approach)), q_start)
+    grasp = approach[-1]
+    up = Pose(grasp.position + np.array([0.0, 0.0, lift_height]), grasp.rotation)
+    lift = cartesian_path(kin, _straight(grasp, up)[1:], down[-1])
+    open_part = timed(down, 1.0, velocity_limits, speed)
+    n_close = max(2, round(close_s / 0.02))
+    close_times = open_part.duration + np.linspace(0.02, close_s, n_close)
+    close = np.column_stack([np.repeat(down[-1:], n_close, 0), np.linspace(1.0, 0.0, n_close)])
+    lift_part = timed(np.vstack([down[-1:], lift]), 0.0, velocity_limits, speed)
+    times = np.concatenate([open_part.times, close_times, close_times[-1] + lift_part.times[1:]])
+    positions = np.vstack([open_part.positions, close, lift_part.positions[1:]])
+    return JointTrajectory(times, positions), lift[-1] if len(lift) else down[-1]
+
+
+def place_trajectory(
+    arm: str,
+    place: Pose,
+    q_start: np.ndarray,
+    velocity_limits: np.ndarray,
+    above: float = 0.06,
+    retreat: float = 0.08,
+    open_s: float = 0.3,
+    speed: float = 0.3,
+) -> tuple[JointTrajectory, np.ndarray]:
+    """From above the placement (q_start: the arm there, holding the object), go down to the
+    gripper pose `place`, open, and retreat straight up. Returns the trajectory and the final
+    6 joint positions."""
+    kin = arm_kinematics(arm)
+    start = Pose(place.position + np.array([0.0, 0.0, above]), place.rotation)
+    down = cartesian_path(kin, _straight(start, place), q_start)
+    up_pose = Pose(place.position + np.array([0.0, 0.0, retreat]), place.rotation)
+    up = cartesian_path(kin, _straight(place, up_pose)[1:], down[-1])
+    down_part = timed(down, 0.0, velocity_limits, speed)
+    n_open = max(2, round(open_s / 0.02))
+    open_times = down_part.duration + np.linspace(0.02, open_s, n_open)
+    opening = np.column_stack([np.repeat(down[-1:], n_open, 0), np.linspace(0.0, 1.0, n_open)])
+    up_part = timed(np.vstack([down[-1:], up]), 1.0, velocity_limits, speed)
+    times = np.concatenate([down_part.times, open_times, open_times[-1] + up_part.times[1:]])
+    positions = np.vstack([down_part.positions, opening, up_part.positions[1:]])
+    return JointTrajectory(times, positions), up[-1]

@@ -1,0 +1,73 @@
+"""Motion primitives executed on the simulated cell (object poses from the simulator are used
+here only as ground truth to aim the primitives; the planner aims them from perception)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from svip.cell.bridge import CellBridge
+from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
+from svip.collision import CollisionWorld
+from svip.planning.motion import MotionPlanner
+from svip.primitives import PrimitiveError, cartesian_path, pick_trajectory, place_trajectory, timed
+
+
+def run(bridge: CellBridge, arm: str, trajectory) -> None:
+    bridge.submit_trajectory(arm, trajectory)
+    while bridge.busy():
+        bridge.step()
+
+
+def peg_pose(bridge: CellBridge) -> tuple[np.ndarray, float]:
+    state = bridge.cell.object_state("peg")
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, state.quaternion)
+    return state.position, float(np.arctan2(R[3], R[0]))
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_transit_pick_place_moves_the_peg(seed: int) -> None:
+    bridge = CellBridge("xyh-ood", seed)
+    velocity = bridge.cell.velocity_limits
+    position, yaw = peg_pose(bridge)
+    # the right arm faces -x: of the two top-down grasps across the peg, take the one nearer pi
+    rot = top_down_rotation(yaw if abs(np.cos(yaw)) < 1e-9 or np.cos(yaw) < 0 else yaw + np.pi)
+    grasp = Pose(np.array([position[0], position[1], 0.018]), rot)
+    pre = Pose(grasp.position + np.array([0.0, 0.0, 0.08]), rot)
+    q_pre = arm_kinematics("right").ik(pre, bridge.cell.arm_qpos("right"))
+    assert q_pre.success
+    planner = MotionPlanner(CollisionWorld(bridge.cell.model))
+    goal = bridge.cell.qpos()
+    goal[7:13] = q_pre.q
+    motion = planner.plan("right", bridge.cell.qpos(), goal)
+    assert motion.success
+    run(bridge, "right", timed(motion.path, 1.0, velocity))
+    pick, _ = pick_trajectory("right", [pre, grasp], bridge.cell.arm_qpos("right"), velocity)
+    run(bridge, "right", pick)
+    lifted = bridge.cell.object_state("peg").position
+    assert lifted[2] > 0.06, "the peg was lifted with the gripper"
+    target = Pose(np.array([0.12, 0.45, 0.09]), top_down_rotation(np.pi))
+    to_place = arm_kinematics("right").ik(target, bridge.cell.arm_qpos("right"))
+    assert to_place.success
+    path = np.stack([bridge.cell.arm_qpos("right"), to_place.q])
+    run(bridge, "right", timed(path, 0.0, velocity))
+    place, _ = place_trajectory(
+        "right",
+        Pose(np.array([0.12, 0.45, 0.025]), target.rotation),
+        bridge.cell.arm_qpos("right"),
+        velocity,
+    )
+    run(bridge, "right", place)
+    for _ in range(25):
+        bridge.step()
+    final = bridge.cell.object_state("peg").position
+    assert np.hypot(final[0] - 0.12, final[1] - 0.45) < 0.02 and final[2] < 0.03
+
+
+def test_unreachable_path_is_an_error() -> None:
+    kin = arm_kinematics("left")
+    far = [Pose(np.array([0.9, 0.5, 0.05]), top_down_rotation(0.0))]
+    with pytest.raises(PrimitiveError, match="unreachable"):
+        cartesian_path(kin, far, kin.start_q)
