@@ -1,0 +1,410 @@
+"""The focused TAMP algorithm (Garrett et al., "Sampling-based methods for factored task and
+motion planning", 2018; "PDDLStream", 2020), reimplemented over the project's symbolic search.
+
+Streams bind the continuous parameters: a generator stream maps input objects to new output
+objects and certifies facts about them (a grasp, an IK configuration, a motion); a test stream
+certifies a fact about its inputs (IsReachable, SafeBiOp clearance). The loop:
+
+1. Optimistic instantiation. Every stream instance whose domain facts hold in the known facts,
+   or in facts that other optimistic instances would certify (up to `max_depth` levels), becomes
+   a *stream action*: no arguments, its domain facts as precondition, its certified facts as
+   effects, and a cost that grows with its effort (how often it was called and failed).
+   Generator outputs are optimistic placeholder objects ('#q3').
+2. Skeleton search. The symbolic search plans over the domain's actions plus the stream
+   actions from the known facts: a plan skeleton that says which streams it relies on.
+3. Binding. The stream actions of the plan are evaluated in order, with placeholders replaced
+   by the real objects produced before them. Real outputs and certified facts are kept for the
+   next iterations. A generator that yields nothing, or a test that fails, is fed back: its
+   effort grows (a failed test is never assumed again), and the search runs again.
+4. When every stream of a skeleton succeeds, the bound plan is checked against the known facts
+   and returned.
+
+"No plan" is returned when even the optimistic problem has none at the largest depth, or when the
+time limit passes. Nothing here knows the robot: the streams are given as callables.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from svip.planning.symbolic import (
+    ActionSchema,
+    Atom,
+    GroundAction,
+    Literal,
+    PlanningTask,
+    format_atom,
+    is_variable,
+    solve,
+    validate_plan,
+)
+from svip.skills.operators import DomainModel, StreamDecl, stream_variable_types
+
+OPTIMISTIC = "#"
+STREAM_PREFIX = "stream:"
+
+# A generator stream: inputs' values -> iterable of output-value tuples (lazily consumed).
+# A test stream: inputs' values -> bool.
+StreamFn = Callable[..., Any]
+
+
+@dataclass
+class StreamInstance:
+    """One stream on real inputs, with its sampling state."""
+
+    decl: StreamDecl
+    inputs: tuple[str, ...]
+    calls: int = 0
+    failures: int = 0
+    exhausted: bool = False
+    result: bool | None = None  # tests: the answer once evaluated
+    _iterator: Iterator[Any] | None = None
+
+    @property
+    def effort(self) -> float:
+        return float(self.calls + 2 * self.failures)
+
+
+@dataclass(frozen=True)
+class _StreamAction:
+    name: str
+    decl: StreamDecl
+    binding: dict[str, str]  # stream variable -> object (real or optimistic)
+    domain: tuple[Atom, ...]
+    certified: tuple[Atom, ...]
+    outputs: tuple[str, ...]  # optimistic output objects
+
+
+@dataclass
+class Problem:
+    """Initial facts over typed objects, the continuous values of objects, and a goal."""
+
+    init: set[Atom]
+    objects: dict[str, str]
+    values: dict[str, Any]
+    goal: tuple[Literal, ...]
+
+
+@dataclass
+class TampResult:
+    plan: list[GroundAction] | None
+    reason: str
+    values: dict[str, Any]
+    planning_time: float
+    iterations: int
+    stream_calls: dict[str, int] = field(default_factory=dict)
+    stream_failures: dict[str, int] = field(default_factory=dict)
+    search_time: float = 0.0
+
+    @property
+    def solved(self) -> bool:
+        return self.plan is not None
+
+
+def _substitute(atom: Atom, binding: dict[str, str]) -> Atom:
+    return (atom[0], *(binding.get(t, t) for t in atom[1:]))
+
+
+class _FactIndex:
+    def __init__(self, facts: Iterable[Atom]) -> None:
+        self.by_predicate: dict[str, list[Atom]] = defaultdict(list)
+        self.all: set[Atom] = set()
+        for f in facts:
+            self.add(f)
+
+    def add(self, fact: Atom) -> bool:
+        if fact in self.all:
+            return False
+        self.all.add(fact)
+        self.by_predicate[fact[0]].append(fact)
+        return True
+
+
+def _bindings(pattern: Sequence[Atom], index: _FactIndex) -> Iterator[dict[str, str]]:
+    """Every binding of the variables of `pattern` (a conjunction) to facts of `index`."""
+    pattern = sorted(pattern, key=lambda a: len(index.by_predicate.get(a[0], ())))
+
+    def extend(k: int, binding: dict[str, str]) -> Iterator[dict[str, str]]:
+        if k == len(pattern):
+            yield dict(binding)
+            return
+        atom = pattern[k]
+        for fact in index.by_predicate.get(atom[0], ()):
+            if len(fact) != len(atom):
+                continue
+            new = dict(binding)
+            ok = True
+            for term, value in zip(atom[1:], fact[1:], strict=True):
+                if is_variable(term):
+                    if new.setdefault(term, value) != value:
+                        ok = False
+                        break
+                elif term != value:
+                    ok = False
+                    break
+            if ok:
+                yield from extend(k + 1, new)
+
+    yield from extend(0, {})
+
+
+class FocusedPlanner:
+    """Plans over a DomainModel whose streams are implemented by `streams` (name -> callable).
+
+    `stream_cost` is the cost of one stream action before effort; `effort_weight` scales the
+    effort; `max_depth` bounds how many optimistic stream levels may feed each other.
+    """
+
+    def __init__(
+        self,
+        domain: DomainModel,
+        streams: dict[str, StreamFn],
+        max_depth: int = 3,
+        stream_cost: float = 0.01,
+        effort_weight: float = 1.0,
+        algorithm: str = "astar",
+        heuristic: str = "ff",
+        weight: float = 2.0,
+        max_generator_failures: int = 20,
+    ) -> None:
+        missing = [s.name for s in domain.streams if s.name not in streams]
+        if missing:
+            raise ValueError(f"no implementation for streams {missing}")
+        self.domain = domain
+        self.streams = streams
+        self.decls = {s.name: s for s in domain.streams}
+        self.types = {s.name: stream_variable_types(s, domain) for s in domain.streams}
+        self.max_depth = max_depth
+        self.stream_cost = stream_cost
+        self.effort_weight = effort_weight
+        self.search = {"algorithm": algorithm, "heuristic": heuristic, "weight": weight}
+        self.max_generator_failures = max_generator_failures
+
+    # -- the loop ---------------------------------------------------------------------------
+    def solve(self, problem: Problem, time_limit: float = 30.0) -> TampResult:
+        t0 = time.perf_counter()
+        deadline = t0 + time_limit
+        facts = set(problem.init)
+        objects = {**self.domain.constants, **problem.objects}
+        values = dict(problem.values)
+        instances: dict[tuple[str, tuple[str, ...]], StreamInstance] = {}
+        counter = itertools.count()
+        iterations = 0
+        search_time = 0.0
+        depth = 1
+        result: TampResult | None = None
+        while time.perf_counter() < deadline:
+            iterations += 1
+            stream_actions, optimistic_objects = self._optimistic(facts, instances, counter, depth)
+            task = PlanningTask(
+                init=frozenset(facts),
+                goal=problem.goal,
+                actions=self.domain.actions
+                + tuple(self._schema(a, instances) for a in stream_actions),
+                objects={**objects, **optimistic_objects},
+                types=self.domain.types,
+                axioms=self.domain.axioms,
+            )
+            remaining = deadline - time.perf_counter()
+            found = solve(task, time_limit=max(0.05, remaining), **self.search)
+            search_time += found.time_s
+            if found.plan is None:
+                if found.status == "timeout" or depth >= self.max_depth:
+                    result = TampResult(
+                        None,
+                        f"no plan ({found.reason}; depth {depth})",
+                        values,
+                        time.perf_counter() - t0,
+                        iterations,
+                        search_time=search_time,
+                    )
+                    break
+                depth += 1
+                continue
+            by_name = {a.name: a for a in stream_actions}
+            used = [by_name[step.name] for step in found.plan if step.name in by_name]
+            mapping = self._bind(used, facts, objects, values, instances, deadline)
+            if mapping is None:
+                continue
+            plan = [
+                self._bound_action(step, mapping) for step in found.plan if step.name not in by_name
+            ]
+            check = PlanningTask(
+                frozenset(facts),
+                problem.goal,
+                self.domain.actions,
+                objects,
+                self.domain.types,
+                self.domain.axioms,
+            )
+            valid, _why = validate_plan(check, plan)
+            if valid:
+                result = TampResult(
+                    plan,
+                    "solved",
+                    values,
+                    time.perf_counter() - t0,
+                    iterations,
+                    search_time=search_time,
+                )
+                break
+            # the bound plan does not hold with the real facts: keep what was learned, search again
+        if result is None:
+            result = TampResult(
+                None,
+                f"no plan: time limit of {time_limit:.1f} s reached",
+                values,
+                time.perf_counter() - t0,
+                iterations,
+                search_time=search_time,
+            )
+        for inst in instances.values():
+            name = inst.decl.name
+            result.stream_calls[name] = result.stream_calls.get(name, 0) + inst.calls
+            result.stream_failures[name] = result.stream_failures.get(name, 0) + inst.failures
+        return result
+
+    # -- optimistic instantiation -----------------------------------------------------------
+    def _optimistic(self, facts, instances, counter, depth):
+        index = _FactIndex(facts)
+        optimistic_objects: dict[str, str] = {}
+        actions: list[_StreamAction] = []
+        seen: set[tuple[str, tuple[str, ...]]] = set()
+        for _level in range(depth):
+            new_facts: list[Atom] = []
+            for decl in self.decls.values():
+                for binding in list(_bindings(decl.domain, index)):
+                    inputs = tuple(binding[v] for v in decl.inputs)
+                    key = (decl.name, inputs)
+                    if key in seen:
+                        continue
+                    seen.add(key)
+                    real = not any(i.startswith(OPTIMISTIC) for i in inputs)
+                    inst = instances.get(key) if real else None
+                    if inst is not None and (inst.exhausted or inst.result is not None):
+                        continue  # a test already answered (true facts are known) / no more samples
+                    outputs = []
+                    for var in decl.outputs:
+                        name = f"{OPTIMISTIC}{var.lstrip('?')}{next(counter)}"
+                        optimistic_objects[name] = self.types[decl.name][var]
+                        binding[var] = name
+                        outputs.append(name)
+                    certified = tuple(_substitute(a, binding) for a in decl.certified)
+                    if real and decl.is_test and all(c in index.all for c in certified):
+                        continue
+                    action = _StreamAction(
+                        f"{STREAM_PREFIX}{decl.name}:{len(actions)}",
+                        decl,
+                        binding,
+                        tuple(_substitute(a, binding) for a in decl.domain),
+                        certified,
+                        tuple(outputs),
+                    )
+                    actions.append(action)
+                    new_facts.extend(certified)
+            added = [f for f in new_facts if index.add(f)]
+            if not added:
+                break
+        return actions, optimistic_objects
+
+    def _schema(self, action: _StreamAction, instances) -> ActionSchema:
+        inputs = tuple(action.binding[v] for v in action.decl.inputs)
+        inst = instances.get((action.decl.name, inputs))
+        effort = inst.effort if inst is not None else 0.0
+        return ActionSchema(
+            action.name,
+            (),
+            tuple(Literal(a) for a in action.domain),
+            action.certified,
+            (),
+            cost=self.stream_cost * (1.0 + self.effort_weight * effort),
+        )
+
+    # -- binding ----------------------------------------------------------------------------
+    def _bind(self, used, facts, objects, values, instances, deadline) -> dict[str, str] | None:
+        """Evaluate the stream actions of a skeleton in order; the optimistic -> real mapping,
+        or None when one failed (its effort grew) or time ran out."""
+        mapping: dict[str, str] = {}
+        for action in used:
+            if time.perf_counter() > deadline:
+                return None
+            decl = action.decl
+            inputs = tuple(mapping.get(action.binding[v], action.binding[v]) for v in decl.inputs)
+            if any(i.startswith(OPTIMISTIC) for i in inputs):
+                return None
+            key = (decl.name, inputs)
+            inst = instances.setdefault(key, StreamInstance(decl, inputs))
+            args = [values.get(i, i) for i in inputs]
+            binding = dict(zip(decl.inputs, inputs, strict=True))
+            if decl.is_test:
+                if inst.result is None:
+                    inst.calls += 1
+                    inst.result = bool(self.streams[decl.name](*args))
+                    if not inst.result:
+                        inst.failures += 1
+                if not inst.result:
+                    return None
+                for atom in decl.certified:
+                    facts.add(_substitute(atom, binding))
+                continue
+            outputs = self._next_output(inst, args)
+            if outputs is None:
+                return None
+            for var, value, placeholder in zip(decl.outputs, outputs, action.outputs, strict=True):
+                name = f"{var.lstrip('?')}{len(values)}"
+                values[name] = value
+                objects[name] = self.types[decl.name][var]
+                binding[var] = name
+                mapping[placeholder] = name
+            for atom in decl.certified:
+                facts.add(_substitute(atom, binding))
+        return mapping
+
+    def _next_output(self, inst: StreamInstance, args: list[Any]) -> tuple[Any, ...] | None:
+        if inst.exhausted:
+            return None
+        if inst._iterator is None:
+            produced = self.streams[inst.decl.name](*args)
+            inst._iterator = iter(produced if produced is not None else ())
+        inst.calls += 1
+        try:
+            out = next(inst._iterator)
+        except StopIteration:
+            inst.exhausted = True
+            inst.failures += 1
+            return None
+        if out is None:  # this attempt failed; the generator may succeed on a later call
+            inst.failures += 1
+            if inst.failures >= self.max_generator_failures:
+                inst.exhausted = True
+            return None
+        out = tuple(out)
+        if len(out) != len(inst.decl.outputs):
+            raise ValueError(
+                f"stream {inst.decl.name} yielded {len(out)} values, declares {inst.decl.outputs}"
+            )
+        return out
+
+    @staticmethod
+    def _bound_action(step: GroundAction, mapping: dict[str, str]) -> GroundAction:
+        def sub(atoms: frozenset[Atom]) -> frozenset[Atom]:
+            return frozenset(_substitute(a, mapping) for a in atoms)
+
+        return GroundAction(
+            step.name,
+            tuple(mapping.get(a, a) for a in step.args),
+            sub(step.pre),
+            sub(step.pre_neg),
+            sub(step.add),
+            sub(step.delete),
+            step.cost,
+        )
+
+
+def describe(plan: Sequence[GroundAction]) -> list[str]:
+    return [format_atom((a.name, *a.args)) for a in plan]

@@ -1,0 +1,100 @@
+"""The focused TAMP loop on small problems with real streams (Python generators and tests)."""
+
+from __future__ import annotations
+
+import time
+
+from svip.planning.focused import FocusedPlanner, Problem
+from svip.planning.symbolic import ActionSchema, Literal
+from svip.skills.operators import DomainModel, StreamDecl
+
+L = Literal
+
+
+def toy_domain() -> DomainModel:
+    move = ActionSchema(
+        "move",
+        (("?b", "block"), ("?p1", "pose"), ("?p2", "pose"), ("?r", "region")),
+        (
+            L(("AtPose", "?b", "?p1")),
+            L(("Contained", "?b", "?p2", "?r")),
+            L(("Clear", "?b", "?p2")),
+        ),
+        (("AtPose", "?b", "?p2"), ("In", "?b", "?r")),
+        (("AtPose", "?b", "?p1"),),
+    )
+    streams = (
+        StreamDecl(
+            "sample-pose",
+            ("?b", "?r"),
+            (("Block", "?b"), ("Region", "?r")),
+            ("?p",),
+            (("Pose", "?b", "?p"), ("Contained", "?b", "?p", "?r")),
+        ),
+        StreamDecl(
+            "test-clear", ("?b", "?p"), (("Pose", "?b", "?p"),), (), (("Clear", "?b", "?p"),)
+        ),
+    )
+    predicates = {
+        "AtPose": (("?b", "block"), ("?p", "pose")),
+        "Pose": (("?b", "block"), ("?p", "pose")),
+        "Contained": (("?b", "block"), ("?p", "pose"), ("?r", "region")),
+        "Clear": (("?b", "block"), ("?p", "pose")),
+        "In": (("?b", "block"), ("?r", "region")),
+        "Block": (("?b", "block"),),
+        "Region": (("?r", "region"),),
+    }
+    types = {"block": None, "pose": None, "region": None}
+    return DomainModel("toy", types, {}, predicates, (move,), (), streams)
+
+
+def problem(goal_region: str) -> Problem:
+    return Problem(
+        init={("Block", "b1"), ("AtPose", "b1", "p0"), ("Pose", "b1", "p0"), ("Region", "goal")},
+        objects={"b1": "block", "p0": "pose", "goal": "region", "nowhere": "region"},
+        values={"p0": -1.0, "goal": (0.0, 1.0)},
+        goal=(L(("In", "b1", goal_region)),),
+    )
+
+
+def test_failed_test_is_fed_back_and_the_next_sample_binds_the_plan() -> None:
+    calls = {"sample": 0, "clear": []}
+
+    def sample_pose(_b, region):
+        lo, hi = region
+        for x in (0.1, 0.2, 0.6, 0.9):
+            calls["sample"] += 1
+            yield (lo + (hi - lo) * x,)
+
+    def clear(_b, x):
+        calls["clear"].append(x)
+        return x > 0.5
+
+    planner = FocusedPlanner(toy_domain(), {"sample-pose": sample_pose, "test-clear": clear})
+    result = planner.solve(problem("goal"), time_limit=10.0)
+    assert result.solved, result.reason
+    (step,) = result.plan
+    assert step.name == "move"
+    final_pose = result.values[step.args[2]]
+    assert final_pose > 0.5  # the bound value passed the test
+    assert calls["clear"][:2] == [0.1, 0.2]  # the first two samples failed the test
+    assert result.stream_failures["test-clear"] == 2
+
+
+def test_unsolvable_problem_ends_with_no_plan_within_its_time_limit() -> None:
+    planner = FocusedPlanner(
+        toy_domain(), {"sample-pose": lambda b, r: iter([(0.5,)]), "test-clear": lambda b, p: True}
+    )
+    t0 = time.perf_counter()
+    result = planner.solve(problem("nowhere"), time_limit=5.0)  # 'nowhere' is no Region
+    assert not result.solved and result.reason.startswith("no plan")
+    assert time.perf_counter() - t0 < 5.5
+
+
+def test_exhausted_generator_gives_no_plan() -> None:
+    planner = FocusedPlanner(
+        toy_domain(),
+        {"sample-pose": lambda b, r: iter([(0.1,), (0.2,)]), "test-clear": lambda b, p: p > 0.5},
+    )
+    result = planner.solve(problem("goal"), time_limit=5.0)
+    assert not result.solved and result.reason.startswith("no plan")
