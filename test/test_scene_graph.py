@@ -295,3 +295,28 @@ def test_lost_frames_hold_the_state():
     seq = run([*frames, blind])
     assert seq.frames[-1].held_by("right") == "peg"
     assert seq.frames[-1].structure() == seq.frames[-2].structure()
+
+
+def test_graph_satisfies_for_a_sub_goal_monitor():
+    from svip.planning import lit, neg
+    from svip.skills import graph_satisfies
+
+    g = make_graph(0.1)
+    assert graph_satisfies(g, [("AtGrasp", "left", "socket", "?g"), ("On", "peg", "table")])
+    assert not graph_satisfies(g, [("AtGrasp", "left", "peg", "?g")])
+    assert not graph_satisfies(g, [lit("HandEmpty", "left")])  # left holds the socket
+    assert graph_satisfies(g, [neg("Contact", "peg", "socket")])
+    assert not graph_satisfies(
+        make_graph(0.1, with_contact=True), [neg("Contact", "peg", "socket")]
+    )
+
+
+def test_sequence_description():
+    at_peg = {"right": PEG + np.array([0.0, 0.0, 0.005])}
+    frames = [
+        observe(0.02 * i, grippers=at_peg, openings={"right": 1.0 if i < 3 else 0.1})
+        for i in range(8)
+    ]
+    text = run(frames).describe()
+    assert text.splitlines()[0].startswith("G0 frame 0 t=0.00s: AtPose(table, peg)")
+    assert "AtGrasp(right, peg)" in text.splitlines()[1]

@@ -14,6 +14,7 @@ from svip.scene_graph import (
     AT_CONF,
     AT_GRASP,
     CONTACT,
+    Observation,
     SceneGraphBuilder,
     SegmentationError,
     build_sequence,
@@ -210,3 +211,64 @@ def test_draw_sequence(demos, tmp_path):
 def test_holder_facts_of_the_synthetic_demo():
     # the cell's facts the skeleton relies on: left holds the socket, right the peg
     assert HOLDER == {"left": "socket", "right": "peg"}
+
+
+# -- a scripted episode in the simulated cell, seen through the depth camera ---------------------
+def perceived_observation(cell, seen, cfg) -> Observation:
+    """What the lead's wiring gives: perception for the objects, the joints for the grippers
+    (p_H and its orientation by forward kinematics; the cell's gripper reading as opening)."""
+    from svip.cell.kinematics import fk
+
+    q = cell.qpos()
+    centres, clouds, yaw, half = {}, {}, {}, {}
+    if seen is not None:
+        for name in ("peg", "socket"):
+            if seen.object_centres.get(name) is not None:
+                centres[name] = seen.object_centres[name]
+                clouds[name] = seen.object_clouds[name]
+                yaw[name] = seen.object_yaw[name]
+                half[name] = seen.object_half_extents[name]
+    poses = {arm: fk(arm, q[i * 7 : i * 7 + 6]) for i, arm in enumerate(cfg.arms)}
+    return Observation(
+        time=cell.time,
+        object_centres=centres,
+        gripper_centres={a: p.position for a, p in poses.items()},
+        gripper_openings={"left": float(q[6]), "right": float(q[13])},
+        joint_positions=q,
+        object_clouds=clouds,
+        object_yaw=yaw,
+        object_half_extents=half,
+        gripper_quats={a: p.quaternion for a, p in poses.items()},
+    )
+
+
+@pytest.mark.slow
+def test_a_scripted_episode_in_the_simulated_cell():
+    from svip.cell.env import InsertionCell
+    from svip.demos.scripted import run_episode
+    from svip.perception.camera import DepthCamera
+    from svip.perception.clouds import perceive
+    from svip.perception.settings import load_perception_config
+
+    pcfg = load_perception_config()
+    cell = InsertionCell()
+    camera = DepthCamera(cell.model, pcfg.camera, pcfg.labels)
+    observations = []
+
+    def on_step(step: int, _action, _reward) -> None:
+        seen = perceive(camera.capture(cell.data), pcfg) if step % 5 == 0 else None
+        observations.append(perceived_observation(cell, seen, CFG))
+
+    try:
+        result = run_episode(cell, "id", 7, on_step=on_step)
+    finally:
+        camera.close()
+    assert result.success
+    seq = build_sequence(observations, SceneGraphBuilder(CFG))
+    seg = segment(seq, observations, CFG)
+    assert seg.skeleton() == SKELETON
+    (bi,) = seg.bimanual
+    assert bi.ends_in_contact and bi.contact_onset is not None
+    # the contact is seen around when the simulator's contacts say the peg reached the socket
+    touch = int(np.flatnonzero(result.rewards >= 3)[0])
+    assert abs(bi.contact_onset - touch) < 40, (bi.contact_onset, touch)

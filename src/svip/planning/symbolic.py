@@ -196,18 +196,28 @@ class TypeTable:
 
 
 # -- grounding ------------------------------------------------------------------------------------
-def _substitute(atom: Atom, binding: Binding) -> Atom:
-    return (atom[0], *(binding.get(t, t) if is_variable(t) else t for t in atom[1:]))
+class _Pat:
+    """A lifted atom compiled for grounding: which arguments are variables."""
+
+    __slots__ = ("arity", "pred", "terms", "var")
+
+    def __init__(self, atom: Atom) -> None:
+        self.pred, self.terms = atom[0], atom[1:]
+        self.var = tuple(is_variable(t) for t in self.terms)
+        self.arity = len(atom)
+
+    def subst(self, b: Binding) -> Atom:
+        return (self.pred, *[b[t] if v else t for t, v in zip(self.terms, self.var, strict=True)])
 
 
 def _match(
-    atom: Atom, pattern: Atom, binding: Binding, types: dict[str, str], table: TypeTable
+    atom: Atom, pattern: _Pat, binding: Binding, types: dict[str, str], table: TypeTable
 ) -> Binding | None:
-    if len(atom) != len(pattern):
+    if len(atom) != pattern.arity:
         return None
     out = binding
-    for term, value in zip(pattern[1:], atom[1:], strict=True):
-        if is_variable(term):
+    for term, var, value in zip(pattern.terms, pattern.var, atom[1:], strict=True):
+        if var:
             bound = out.get(term)
             if bound is None:
                 if not table.fits(value, types[term]):
@@ -223,10 +233,12 @@ def _match(
 
 
 class _AtomIndex:
-    """Reachable atoms by predicate, with the ones added in the last round apart (semi-naive)."""
+    """Reachable atoms by predicate and by (predicate, position, value), with the ones added in
+    the last round apart (semi-naive evaluation)."""
 
     def __init__(self) -> None:
         self.all: dict[str, list[Atom]] = defaultdict(list)
+        self.by_arg: dict[tuple[str, int, str], list[Atom]] = defaultdict(list)
         self.members: set[Atom] = set()
         self.delta: dict[str, list[Atom]] = defaultdict(list)
         self.delta_set: set[Atom] = set()
@@ -243,12 +255,30 @@ class _AtomIndex:
         for atom in self.pending:
             self.all[atom[0]].append(atom)
             self.delta[atom[0]].append(atom)
+            for i, value in enumerate(atom[1:]):
+                self.by_arg[(atom[0], i, value)].append(atom)
         self.pending = []
         return bool(self.delta_set)
 
+    def candidates(self, pattern: _Pat, binding: Binding, delta: bool) -> Sequence[Atom]:
+        """Atoms that may match `pattern` under `binding`: the smallest bucket of a bound
+        argument (all of the predicate's atoms when none is bound)."""
+        if delta:
+            return self.delta.get(pattern.pred, ())
+        best: Sequence[Atom] = self.all.get(pattern.pred, ())
+        for i, (term, var) in enumerate(zip(pattern.terms, pattern.var, strict=True)):
+            value = binding.get(term) if var else term
+            if value is not None:
+                bucket = self.by_arg.get((pattern.pred, i, value), ())
+                if len(bucket) < len(best):
+                    best = bucket
+                    if not best:
+                        break
+        return best
+
 
 def _joins(
-    positives: Sequence[Atom],
+    positives: Sequence[_Pat],
     types: dict[str, str],
     table: TypeTable,
     index: _AtomIndex,
@@ -262,23 +292,28 @@ def _joins(
         return
     pivots = [None] if first_round else range(len(positives))
     for pivot in pivots:
-        if pivot is not None and not index.delta.get(positives[pivot][0]):
+        if pivot is not None and not index.delta.get(positives[pivot].pred):
             continue
-        order = list(range(len(positives)))
-        if pivot is not None:
-            order.remove(pivot)
-            order.insert(0, pivot)
-        yield from _extend(positives, order, 0, {}, pivot, types, table, index)
+        rest = [i for i in range(len(positives)) if i != pivot]
+        first = [pivot] if pivot is not None else []
+        yield from _extend(positives, first, rest, {}, pivot, types, table, index)
 
 
-def _extend(positives, order, k, binding, pivot, types, table, index) -> Iterator[Binding]:
-    if k == len(order):
+def _extend(positives, forced, rest, binding, pivot, types, table, index) -> Iterator[Binding]:
+    """Depth-first join; the next literal is the forced one (the pivot), else the one with the
+    fewest candidates under the current binding."""
+    if forced:
+        i, rest_after = forced[0], rest
+        candidates = index.candidates(positives[i], binding, delta=True)
+    elif rest:
+        scored = [(len(index.candidates(positives[j], binding, False)), j) for j in rest]
+        _, i = min(scored)
+        rest_after = [j for j in rest if j != i]
+        candidates = index.candidates(positives[i], binding, delta=False)
+    else:
         yield binding
         return
-    i = order[k]
     pattern = positives[i]
-    source = index.delta if i == pivot else index.all
-    candidates = source.get(pattern[0], ())
     for atom in candidates:
         # literals before the pivot (in the original order) may not use this round's atoms,
         # so that every binding is produced once
@@ -286,7 +321,7 @@ def _extend(positives, order, k, binding, pivot, types, table, index) -> Iterato
             continue
         b = _match(atom, pattern, binding, types, table)
         if b is not None:
-            yield from _extend(positives, order, k + 1, b, pivot, types, table, index)
+            yield from _extend(positives, [], rest_after, b, pivot, types, table, index)
 
 
 def _complete(
@@ -330,6 +365,45 @@ def _stratify(axioms: Sequence[Axiom]) -> dict[str, int]:
     raise ValueError("derived predicates are not stratified (negation through a cycle)")
 
 
+@dataclass
+class _Rule:
+    """An action schema or an axiom compiled for grounding."""
+
+    name: str
+    params: tuple[tuple[str, str], ...]
+    types: dict[str, str]
+    positives: list[_Pat]  # every positive condition (the join)
+    static_neg: list[_Pat]  # negative conditions on static predicates (checked once)
+    pre: list[_Pat]  # positive conditions on fluents (kept)
+    pre_neg: list[_Pat]  # negative conditions on fluents (kept)
+    add: list[_Pat]
+    delete: list[_Pat]
+    cost: float = 0.0
+
+
+def _rule(
+    name: str,
+    params,
+    conditions: Sequence[Literal],
+    add: Sequence[Atom],
+    delete: Sequence[Atom],
+    fluents: set[str],
+    cost: float = 0.0,
+) -> _Rule:
+    return _Rule(
+        name,
+        tuple(params),
+        dict(params),
+        [_Pat(x.atom) for x in conditions if x.positive],
+        [_Pat(x.atom) for x in conditions if not x.positive and x.atom[0] not in fluents],
+        [_Pat(x.atom) for x in conditions if x.positive and x.atom[0] in fluents],
+        [_Pat(x.atom) for x in conditions if not x.positive and x.atom[0] in fluents],
+        [_Pat(a) for a in add],
+        [_Pat(a) for a in delete],
+        cost,
+    )
+
+
 def ground(task: PlanningTask, deadline: float = float("inf")) -> _Grounded:
     table = TypeTable(task.types, task.objects)
     derived = {ax.head[0] for ax in task.axioms}
@@ -339,74 +413,52 @@ def ground(task: PlanningTask, deadline: float = float("inf")) -> _Grounded:
     for atom in init:
         index.add(atom)
     schemas = [
-        (
-            s,
-            {p: t for p, t in s.parameters},
-            [lit_.atom for lit_ in s.precondition if lit_.positive],
-        )
+        _rule(s.name, s.parameters, s.precondition, s.add, s.delete, fluents, s.cost)
         for s in task.actions
     ]
     rules = [
-        (ax, {p: t for p, t in ax.parameters}, [b.atom for b in ax.body if b.positive])
-        for ax in task.axioms
+        _rule(ax.head[0], ax.parameters, ax.body, (ax.head,), (), fluents) for ax in task.axioms
     ]
     actions: dict[tuple[str, tuple[str, ...]], GroundAction] = {}
     axioms: dict[tuple, tuple[Atom, frozenset[Atom], frozenset[Atom]]] = {}
 
-    def static_ok(lits: Iterable[Literal], b: Binding) -> bool:
-        for x in lits:
-            if x.atom[0] not in fluents and (_substitute(x.atom, b) in init) != x.positive:
-                return False
-        return True
+    def bindings(r: _Rule, first: bool) -> Iterator[Binding]:
+        for partial in _joins(r.positives, r.types, table, index, first):
+            for b in _complete(partial, r.params, table):
+                if not any(p.subst(b) in init for p in r.static_neg):
+                    yield b
 
     first = True
     while index.next_round():
         if time.perf_counter() > deadline:
             raise PlanningTimeout
-        for ax, types, positives in rules:
-            for partial in _joins(positives, types, table, index, first):
-                for b in _complete(partial, ax.parameters, table):
-                    if not static_ok(ax.body, b):
-                        continue
-                    head = _substitute(ax.head, b)
-                    pos = frozenset(
-                        _substitute(x.atom, b)
-                        for x in ax.body
-                        if x.positive and x.atom[0] in fluents
-                    )
-                    negs = frozenset(
-                        _substitute(x.atom, b)
-                        for x in ax.body
-                        if not x.positive and x.atom[0] in fluents
-                    )
-                    axioms.setdefault((head, pos, negs), (head, pos, negs))
-                    index.add(head)
-        for schema, types, positives in schemas:
-            for partial in _joins(positives, types, table, index, first):
-                for b in _complete(partial, schema.parameters, table):
-                    args = tuple(b[p] for p, _ in schema.parameters)
-                    if (schema.name, args) in actions or not static_ok(schema.precondition, b):
-                        continue
-                    ga = GroundAction(
-                        schema.name,
-                        args,
-                        frozenset(
-                            _substitute(x.atom, b)
-                            for x in schema.precondition
-                            if x.positive and x.atom[0] in fluents
-                        ),
-                        frozenset(
-                            _substitute(x.atom, b)
-                            for x in schema.precondition
-                            if not x.positive and x.atom[0] in fluents
-                        ),
-                        frozenset(_substitute(a, b) for a in schema.add),
-                        frozenset(_substitute(a, b) for a in schema.delete),
-                        schema.cost,
-                    )
-                    actions[(schema.name, args)] = ga
-                    for a in ga.add:
-                        index.add(a)
+        for r in rules:
+            for b in bindings(r, first):
+                head = r.add[0].subst(b)
+                key = (
+                    head,
+                    frozenset(p.subst(b) for p in r.pre),
+                    frozenset(p.subst(b) for p in r.pre_neg),
+                )
+                axioms.setdefault(key, key)
+                index.add(head)
+        for r in schemas:
+            for b in bindings(r, first):
+                args = tuple(b[p] for p, _ in r.params)
+                if (r.name, args) in actions:
+                    continue
+                ga = GroundAction(
+                    r.name,
+                    args,
+                    frozenset(p.subst(b) for p in r.pre),
+                    frozenset(p.subst(b) for p in r.pre_neg),
+                    frozenset(p.subst(b) for p in r.add),
+                    frozenset(p.subst(b) for p in r.delete),
+                    r.cost,
+                )
+                actions[(r.name, args)] = ga
+                for a in ga.add:
+                    index.add(a)
         first = False
     return _Grounded(
         list(actions.values()),

@@ -1,6 +1,12 @@
 """Scene graphs from perception, event-driven sequences and their segmentation into skills."""
 
 from svip.scene_graph.builder import SceneGraphBuilder
+from svip.scene_graph.dataset import SkillDataset
+from svip.scene_graph.decision_variables import (
+    BimanualVariables,
+    PickVariables,
+    decision_variables,
+)
 from svip.scene_graph.graph import (
     AT_CONF,
     AT_GRASP,
@@ -37,6 +43,7 @@ __all__ = [
     "AT_RELATIVE_POSE",
     "CONTACT",
     "BimanualSegment",
+    "BimanualVariables",
     "Edge",
     "GraphEvent",
     "GraphNode",
@@ -44,13 +51,16 @@ __all__ = [
     "Latch",
     "Observation",
     "Operation",
+    "PickVariables",
     "Region",
     "SceneGraph",
     "SceneGraphBuilder",
     "SceneGraphConfig",
     "Segmentation",
     "SegmentationError",
+    "SkillDataset",
     "build_sequence",
+    "decision_variables",
     "load_scene_graph_config",
     "regions_from_cell",
     "segment",

@@ -75,6 +75,14 @@ class GraphSequence:
         """G(D) as a list of graphs."""
         return tuple(e.graph for e in self.events)
 
+    def describe(self) -> str:
+        """G(D) as text: one line per graph with its frame, time and non-AtConf edges."""
+        lines = []
+        for k, e in enumerate(self.events):
+            edges = ", ".join(x.label for x in e.graph.edges if x.predicate != "AtConf")
+            lines.append(f"G{k} frame {e.index} t={e.time:.2f}s: {edges or '(no contacts)'}")
+        return "\n".join(lines)
+
     def intervals(self) -> dict[EdgeKey, list[tuple[int, int]]]:
         """Every edge key -> its [start, end) frame intervals."""
         out: dict[EdgeKey, list[tuple[int, int]]] = {}

@@ -27,7 +27,7 @@ from svip.skills.pddl import (
     streams_as_domain,
     write_domain_files,
 )
-from svip.skills.predicates import GroundedGraph, Pr, Symbols, pr
+from svip.skills.predicates import GroundedGraph, Pr, Symbols, graph_satisfies, pr
 from svip.skills.skill import Skill, collect_skills
 
 __all__ = [
@@ -47,6 +47,7 @@ __all__ = [
     "build_domain",
     "check_domain",
     "collect_skills",
+    "graph_satisfies",
     "parse_goal",
     "parse_sexpr",
     "parse_streams",

@@ -138,3 +138,28 @@ def pr(
 def Pr(graph: SceneGraph, containers: frozenset[str] = frozenset()) -> frozenset[Atom]:
     """The paper's Pr(G): the grounded atoms of a scene graph."""
     return pr(graph, containers=containers).atoms
+
+
+def graph_satisfies(
+    graph: SceneGraph,
+    literals: list[tuple[str, ...]] | tuple,
+    containers: frozenset[str] = frozenset(),
+) -> bool:
+    """Whether a conjunction holds in a scene graph (for a sub-goal monitor).
+
+    `literals` are atoms (predicate, args...) or svip.planning Literals; an argument starting
+    with '?' matches anything (the continuous symbols of Pr(G) are named by the graph).
+    """
+    from svip.planning.symbolic import Literal
+
+    atoms = pr(graph, containers=containers).atoms
+    for item in literals:
+        lit_ = item if isinstance(item, Literal) else Literal(tuple(item))
+        found = any(
+            len(a) == len(lit_.atom)
+            and all(t.startswith("?") or t == v for t, v in zip(lit_.atom, a, strict=True))
+            for a in atoms
+        )
+        if found != lit_.positive:
+            return False
+    return True
