@@ -12,6 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("launch", "start a node graph from a YAML file, each node its own process"),
     "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
     "demos": ("demos", "record scripted demonstrations as rosbag2 (mcap) episodes"),
+    "segment": ("segment", "scene graph sequences, skeletons, PDDL and the skill dataset"),
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
 }
 

@@ -1,0 +1,112 @@
+"""`svip segment`: scene graph sequences and skeletons of demonstrations, the PDDL domain and
+streams of their skills, and the dataset of decision variables the learners train on."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from svip.bags import BagError, read_episode, read_index
+from svip.bags.index import DatasetIndexError
+from svip.scene_graph.dataset import SkillDataset
+from svip.scene_graph.decision_variables import decision_variables
+from svip.scene_graph.episodes import observations_from_episode
+from svip.scene_graph.sequence import SegmentationError, build_sequence, segment
+from svip.scene_graph.settings import load_scene_graph_config
+from svip.skills.operators import build_domain
+from svip.skills.pddl import write_domain_files
+from svip.skills.skill import collect_skills
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Segment demonstrations (rosbag2 episode folders, or dataset folders with an "
+        "index.json) into event-driven scene graph sequences and operation skeletons; print "
+        "them; write the skills' PDDL domain and streams (domain.pddl, stream.pddl) and the "
+        "dataset of decision variables (skill_dataset.npz/.json) into --out."
+    )
+    parser.add_argument("bags", nargs="+", help="episode bags or dataset folders")
+    parser.add_argument("--out", default=None, help="folder for the PDDL files and the dataset")
+    parser.add_argument("--json", default=None, help="JSON file: per bag, its skeleton")
+    parser.add_argument("--quiet", action="store_true", help="print only the skeletons")
+
+
+def expand(paths: list[str]) -> list[Path]:
+    """Bags named directly, and every bag of a dataset folder (from its index)."""
+    out: list[Path] = []
+    for raw in paths:
+        path = Path(raw)
+        if (path / "index.json").is_file():
+            try:
+                out += [path / e.file for e in read_index(path)]
+            except DatasetIndexError as exc:
+                raise BagError(str(exc)) from exc
+        else:
+            out.append(path)
+    return out
+
+
+def _write_json(path: Path, document: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(document, f, indent=1)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_scene_graph_config()
+    try:
+        bags = expand(args.bags)
+    except BagError as exc:
+        print(f"svip segment: {exc}")
+        return 2
+    segmentations, skeletons, failed = {}, {}, []
+    dataset = SkillDataset()
+    for bag in bags:
+        name = bag.name
+        try:
+            episode = read_episode(bag)
+            observations = observations_from_episode(episode)
+            sequence = build_sequence(observations)
+            segmentation = segment(sequence, observations, config)
+            picks, bimanual = decision_variables(name, sequence, segmentation, observations, config)
+        except (BagError, SegmentationError, ValueError) as exc:
+            print(f"{bag}: {exc}")
+            failed.append(str(bag))
+            continue
+        segmentations[name] = segmentation
+        skeletons[str(bag)] = segmentation.names()
+        dataset.add(name, segmentation.names(), picks, bimanual)
+        if not args.quiet:
+            print(f"== {bag} ({len(sequence.events)} scene graphs)")
+            print(sequence.describe())
+        print(
+            f"{name}: {len(segmentation.operations)} operations: "
+            f"{' '.join(segmentation.skeleton())}"
+        )
+    distinct = {tuple(s) for s in skeletons.values()}
+    print(
+        f"{len(skeletons)} demonstrations segmented, {len(failed)} failed; "
+        f"{len(distinct)} distinct skeleton(s)"
+    )
+    for skel in distinct:
+        count = sum(1 for s in skeletons.values() if tuple(s) == skel)
+        print(f"  {count} x {' '.join(skel)} ({len(skel)} operations)")
+    if args.json:
+        _write_json(Path(args.json), {"skeletons": skeletons, "failed": failed})
+    if args.out and segmentations:
+        out = Path(args.out)
+        try:
+            model = build_domain(collect_skills(segmentations), config.operators)
+        except ValueError as exc:
+            print(f"svip segment: the demonstrations disagree on their skills: {exc}")
+            return 1
+        domain, streams = write_domain_files(model, out)
+        data = dataset.write(out)
+        print(f"wrote {domain}, {streams} and {data}")
+    return 1 if failed else 0

@@ -1,0 +1,60 @@
+"""Observations of a recorded episode, as the robot had them: perceived object centres, boxes
+and clouds (at the camera and cloud rates), and its own joints: gripper openings and gripper
+centres p_H (with orientation) by forward kinematics of the recorded joint positions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from svip.bags.episode import Episode
+from svip.cell.kinematics import fk
+from svip.perception.labels import Label
+from svip.scene_graph.observation import Observation
+
+OBJECT_LABELS = {"peg": Label.PEG, "socket": Label.SOCKET, "pole": Label.POLE}
+
+
+def _cloud_steps(episode: Episode) -> dict[int, int]:
+    """Step index -> cloud frame index, for the steps at which a cloud was recorded."""
+    if episode.clouds is None:
+        return {}
+    steps = np.searchsorted(episode.times, episode.clouds.times - 1e-6)
+    return {int(s): i for i, s in enumerate(steps) if s < episode.num_steps}
+
+
+def observation_at(episode: Episode, k: int, cloud_frame: int | None = None) -> Observation:
+    q = episode.qpos[k]
+    centres, yaw, half, clouds = {}, {}, {}, {}
+    for name, positions in episode.objects.items():
+        if np.all(np.isfinite(positions[k])):
+            centres[name] = positions[k]
+            if name in episode.object_yaw and np.isfinite(episode.object_yaw[name][k]):
+                yaw[name] = float(episode.object_yaw[name][k])
+            if name in episode.object_half_extents:
+                extents = episode.object_half_extents[name][k]
+                if np.all(np.isfinite(extents)):
+                    half[name] = extents
+    if cloud_frame is not None and episode.clouds is not None:
+        points, labels = episode.clouds.points[cloud_frame], episode.clouds.labels[cloud_frame]
+        for name, label in OBJECT_LABELS.items():
+            mine = points[labels == int(label)]
+            if len(mine):
+                clouds[name] = mine
+    poses = {"left": fk("left", q[0:6]), "right": fk("right", q[7:13])}
+    return Observation(
+        time=float(episode.times[k]),
+        object_centres=centres,
+        gripper_centres={arm: p.position for arm, p in poses.items()},
+        gripper_openings={"left": float(q[6]), "right": float(q[13])},
+        joint_positions=q,
+        object_clouds=clouds,
+        object_yaw=yaw,
+        object_half_extents=half,
+        gripper_quats={arm: p.quaternion for arm, p in poses.items()},
+    )
+
+
+def observations_from_episode(episode: Episode) -> list[Observation]:
+    """One Observation per recorded control step."""
+    clouds = _cloud_steps(episode)
+    return [observation_at(episode, k, clouds.get(k)) for k in range(episode.num_steps)]
