@@ -1,0 +1,31 @@
+# The TAMP planner (svip.planning.tamp) and its streams (svip.planning.streams).
+
+skills: skills/insertion        # folder under config/ with domain.pddl and stream.pddl (svip segment)
+goal: "(DoneBiOp insert)"       # the default goal: the demonstrated bimanual insertion
+time_limit_s: 60.0              # a trial whose planning exceeds this fails (PROTOCOL.md)
+
+search:
+  algorithm: astar              # astar or gbfs (the symbolic skeleton search)
+  heuristic: ff                 # ff, hadd, hmax, blind
+  weight: 2.0                   # weighted A*
+  max_depth: 3                  # levels of optimistic stream outputs feeding each other
+  stream_cost: 0.01             # cost of one stream action before its effort
+  effort_weight: 1.0
+  max_generator_failures: 30    # a generator on the same inputs that failed this often is dropped
+
+streams:
+  tau_batch: 8                  # object-centric trajectories sampled per generator call
+  q_batch: 8                    # bimanual start/end configurations sampled per call
+  placement_region:             # where objects may be put down (world, metres)
+    x: [-0.20, 0.20]
+    y: [0.38, 0.62]
+  placement_attempts: 200
+  placement_clearance_m: 0.02   # free space kept around a placed object
+  reach_max_tilt_deg: 30.0      # IsReachable: a grasp from above within this tilt exists
+  safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this
+  motion_time_limit_s: 0.5      # OMPL per motion
+  collision_padding_m: 0.005    # obstacles inflated by this
+  geometric_grasp:              # top grasps of objects that no demonstration grasped (the pole)
+    yaw_steps: 4
+    below_top_m: 0.03
+    approach_m: 0.08

@@ -1,0 +1,125 @@
+"""What the planner knows of the cell: the robot's joints and the objects as perceived (clouds,
+centres, boxes). No simulator state: a PlanningScene is built from perception output only."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from svip.cell.kinematics import fk
+from svip.collision import Shape, fit_box, fit_cylinder
+from svip.scene_graph.builder import SceneGraphBuilder
+from svip.scene_graph.graph import SceneGraph
+from svip.scene_graph.observation import Observation
+
+CYLINDERS = ("pole",)  # objects whose collision shape is an upright cylinder
+
+
+def yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def pose_matrix(pose: np.ndarray) -> np.ndarray:
+    """A 4x4 transform from an object pose value (x, y, z, yaw)."""
+    T = np.eye(4)
+    T[:3, :3] = yaw_matrix(float(pose[3]))
+    T[:3, 3] = pose[:3]
+    return T
+
+
+@dataclass(frozen=True)
+class PerceivedObject:
+    name: str
+    cloud: np.ndarray  # (N, 3) world
+    centre: np.ndarray  # (3,) p_O
+    yaw: float
+    half_extents: np.ndarray  # (3,)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The object's frame as a pose value (x, y, z, yaw): centre and principal-axis yaw."""
+        return np.array([*self.centre, self.yaw])
+
+    def shape(self) -> Shape:
+        """A collision shape fitted to the cloud (upright box, or cylinder for poles)."""
+        if self.name in CYLINDERS:
+            return fit_cylinder(self.cloud)
+        return fit_box(self.cloud)
+
+    def local_shape(self) -> tuple[str, tuple[float, ...], np.ndarray, np.ndarray]:
+        """The fitted shape in the object's own frame: (kind, size, position, rotation)."""
+        shape = self.shape()
+        T_inv = np.linalg.inv(pose_matrix(self.pose))
+        position = T_inv[:3, :3] @ shape.position + T_inv[:3, 3]
+        rotation = T_inv[:3, :3] @ shape.rotation
+        return shape.kind, shape.size, position, rotation
+
+    def shape_at(self, pose: np.ndarray) -> Shape:
+        """The fitted shape moved with the object to another pose value."""
+        kind, size, position, rotation = self.local_shape()
+        T = pose_matrix(pose)
+        return Shape(kind, size, T[:3, :3] @ position + T[:3, 3], T[:3, :3] @ rotation)
+
+    def cloud_at(self, pose: np.ndarray) -> np.ndarray:
+        """The cloud moved rigidly with the object from its perceived pose to `pose`."""
+        T = pose_matrix(pose) @ np.linalg.inv(pose_matrix(self.pose))
+        return self.cloud @ T[:3, :3].T + T[:3, 3]
+
+
+@dataclass
+class PlanningScene:
+    """The robot's 14 joint positions and the perceived objects."""
+
+    q: np.ndarray
+    objects: dict[str, PerceivedObject]
+    stamp: float = 0.0
+    extra: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        q = np.asarray(self.q, dtype=np.float64)
+        if q.shape != (14,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"scene: joint positions must be 14 finite numbers, got {q.shape}")
+        self.q = q
+
+    @classmethod
+    def from_perception(cls, perception, q: np.ndarray, min_points: int = 8) -> PlanningScene:
+        """From svip.perception.clouds.Perception: every object seen with enough points."""
+        objects = {}
+        for name, centre in perception.object_centres.items():
+            cloud = perception.object_clouds.get(name)
+            if centre is None or cloud is None or len(cloud) < min_points:
+                continue
+            objects[name] = PerceivedObject(
+                name,
+                np.asarray(cloud, dtype=np.float64),
+                np.asarray(centre, dtype=np.float64),
+                float(perception.object_yaw.get(name) or 0.0),
+                np.asarray(perception.object_half_extents[name], dtype=np.float64),
+            )
+        return cls(q, objects, float(getattr(perception, "stamp", 0.0)))
+
+    def observation(self, time: float | None = None) -> Observation:
+        """The scene as one Observation for the scene graph builder (p_H by FK)."""
+        poses = {"left": fk("left", self.q[0:6]), "right": fk("right", self.q[7:13])}
+        return Observation(
+            time=self.stamp if time is None else time,
+            object_centres={n: o.centre for n, o in self.objects.items()},
+            gripper_centres={a: p.position for a, p in poses.items()},
+            gripper_openings={"left": float(self.q[6]), "right": float(self.q[13])},
+            joint_positions=self.q,
+            object_clouds={n: o.cloud for n, o in self.objects.items()},
+            object_yaw={n: o.yaw for n, o in self.objects.items()},
+            object_half_extents={n: o.half_extents for n, o in self.objects.items()},
+            gripper_quats={a: p.quaternion for a, p in poses.items()},
+        )
+
+    def scene_graph(self, builder: SceneGraphBuilder | None = None) -> SceneGraph:
+        """Gr(s) of this scene: a fresh builder sees the scene until its dwell has passed."""
+        builder = builder or SceneGraphBuilder()
+        graph = None
+        for k in range(builder.config.dwell_frames + 1):
+            graph = builder.update(self.observation(self.stamp + 0.02 * k))
+        assert graph is not None
+        return graph

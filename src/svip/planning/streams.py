@@ -1,0 +1,281 @@
+"""The streams of the SViP domain, bound to the robot: learned generators (grasps and
+object-centric trajectories tau_o from the object's cloud; bimanual start/end configurations),
+IK, placements, OMPL motions with FCL checks against the perceived objects, IsReachable and
+SafeBiOp (the feasibility validator).
+
+Values: conf = 6 joint positions of one arm; pose = (x, y, z, yaw) of an object's frame;
+grasp = 4x4 gripper-centre pose in the object's frame; traj = an object-centric approach
+(K, 4, 4) in the object's frame (for sample-grasp), or a dict (for ik and motions).
+Motions are checked with the other arm at its configuration in the scene and every object at
+its perceived pose; the executive re-plans each motion from the measured state before running
+it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import fcl
+import numpy as np
+
+from svip.cell.kinematics import Pose, arm_kinematics, can_grasp_from_above, top_down_rotation
+from svip.cell.scene import build_model
+from svip.collision import CollisionWorld, Shape
+from svip.config import load_yaml
+from svip.planning.motion import ARM_JOINTS, MotionPlanner
+from svip.planning.scene import PlanningScene, pose_matrix, yaw_matrix
+
+ARM_INDEX = {"left": slice(0, 6), "right": slice(7, 13)}
+
+
+class SkillModels(Protocol):
+    """The learned parts the streams use (see svip.learning.skill_models)."""
+
+    def has_tau(self, obj: str) -> bool: ...
+
+    def sample_tau(self, obj: str, cloud: np.ndarray, n: int, seed: int) -> np.ndarray:
+        """(n, K, 4, 4) gripper poses in the world approaching and grasping `obj`."""
+        ...
+
+    def sample_q(self, skill: str, n: int, seed: int) -> np.ndarray:
+        """(n, 24): q_pre (left 6, right 6) and q_eff (left 6, right 6) of the skill."""
+        ...
+
+    def biop_distance(
+        self, skill: str, q_start: np.ndarray, position: np.ndarray, feature: np.ndarray
+    ) -> np.ndarray:
+        """Predicted closest robot-obstacle distance (N,) for start configurations (N, 12)."""
+        ...
+
+
+@dataclass(frozen=True)
+class StreamSettings:
+    tau_batch: int
+    q_batch: int
+    placement_region: dict[str, tuple[float, float]]
+    placement_attempts: int
+    placement_clearance: float
+    reach_max_tilt: float
+    safety_margin: float
+    motion_time_limit: float
+    collision_padding: float
+    geometric_grasp: dict[str, float]
+
+    @classmethod
+    def load(cls, name: str = "planner.yaml") -> StreamSettings:
+        raw = load_yaml(name)["streams"]
+        region = {k: (float(v[0]), float(v[1])) for k, v in raw["placement_region"].items()}
+        return cls(
+            tau_batch=int(raw["tau_batch"]),
+            q_batch=int(raw["q_batch"]),
+            placement_region=region,
+            placement_attempts=int(raw["placement_attempts"]),
+            placement_clearance=float(raw["placement_clearance_m"]),
+            reach_max_tilt=math.radians(float(raw["reach_max_tilt_deg"])),
+            safety_margin=float(raw["safety_margin_m"]),
+            motion_time_limit=float(raw["motion_time_limit_s"]),
+            collision_padding=float(raw["collision_padding_m"]),
+            geometric_grasp={k: float(v) for k, v in raw["geometric_grasp"].items()},
+        )
+
+
+def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
+    """Gripper poses (K, 4, 4) in an object's frame turned by `angle` about the object's z."""
+    R = np.eye(4)
+    R[:3, :3] = yaw_matrix(angle)
+    return R @ tau
+
+
+class SViPStreams:
+    """Stream implementations over one planning scene (make a new one per planning call)."""
+
+    def __init__(
+        self,
+        scene: PlanningScene,
+        models: SkillModels,
+        settings: StreamSettings | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.scene = scene
+        self.models = models
+        self.settings = settings or StreamSettings.load()
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.world = CollisionWorld(build_model(), padding=self.settings.collision_padding)
+        self.motion = MotionPlanner(self.world, seed=seed)
+        self.velocity = None
+        for name, obj in scene.objects.items():
+            self.world.set_obstacle(name, obj.shape())
+        self._reachable: dict[tuple, bool] = {}
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "sample-grasp": self.sample_grasp,
+            "ik": self.ik,
+            "sample-placement": self.sample_placement,
+            "sample-biop-conf": self.sample_biop_conf,
+            "plan-free-motion": self.plan_free_motion,
+            "plan-holding-motion": self.plan_holding_motion,
+            "test-reachable": self.test_reachable,
+            "test-safe-biop": self.test_safe_biop,
+        }
+
+    # -- grasps -----------------------------------------------------------------------------
+    def sample_grasp(self, arm: str, obj: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """(g, tau) in the object's frame: from the learned generator conditioned on the
+        object's cloud, each sample also turned by pi about the object's z (the perceived box
+        is symmetric), or geometric top-down grasps for objects no demonstration grasped."""
+        perceived = self.scene.objects.get(obj)
+        if perceived is None:
+            return
+        T_inv = np.linalg.inv(pose_matrix(perceived.pose))
+        if not self.models.has_tau(obj):
+            yield from self._geometric_grasps(obj)
+            return
+        for batch in range(1000):
+            taus = self.models.sample_tau(
+                obj, perceived.cloud, self.settings.tau_batch, self.seed * 1000 + batch
+            )
+            for tau_world in taus:
+                tau = T_inv @ tau_world
+                for angle in (0.0, math.pi):
+                    turned = rotate_about_object_z(tau, angle)
+                    yield turned[-1], turned
+
+    def _geometric_grasps(self, obj: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Straight-down grasps at the top of an upright object, fingers across it."""
+        perceived = self.scene.objects[obj]
+        g = self.settings.geometric_grasp
+        top = perceived.cloud[:, 2].max() - perceived.centre[2]
+        for k in range(int(g["yaw_steps"])):
+            yaw = math.pi * k / int(g["yaw_steps"])
+            rot = top_down_rotation(yaw)
+            grasp_z = top - g["below_top_m"]
+            poses = []
+            for z in np.linspace(grasp_z + g["approach_m"], grasp_z, 5):
+                T = np.eye(4)
+                T[:3, :3] = rot
+                T[:3, 3] = [0.0, 0.0, z]
+                poses.append(T)
+            tau = np.array(poses)
+            yield tau[-1], tau
+
+    def ik(self, arm, obj, pose, grasp, tau) -> list[tuple[np.ndarray, dict]]:
+        """The approach configuration (IK of tau's first pose, placed at `pose`) and the
+        approach in joint space (IK along tau); nothing when unreachable or in collision."""
+        T = pose_matrix(pose)
+        world_poses = [Pose((T @ P)[:3, 3], (T @ P)[:3, :3]) for P in tau]
+        kin = arm_kinematics(arm)
+        first = kin.ik(world_poses[0], self.scene.q[ARM_INDEX[arm]])
+        if not first.success:
+            return []
+        q = self.scene.q.copy()
+        q[ARM_INDEX[arm]] = first.q
+        q[6 if arm == "left" else 13] = 1.0  # open
+        if self.world.in_collision(q):
+            return []
+        path = [first.q]
+        for P in world_poses[1:]:
+            step = kin.ik(P, path[-1], restarts=0)
+            if not step.success or np.max(np.abs(step.q - path[-1])) > 0.35:
+                return []
+            path.append(step.q)
+        return [(first.q, {"approach": world_poses, "path": np.array(path)})]
+
+    # -- placements -------------------------------------------------------------------------
+    def sample_placement(self, obj: str, region: str) -> Iterator[tuple[np.ndarray]]:
+        """Poses (x, y, z, yaw) of `obj` resting in `region`, clear of the other objects."""
+        perceived = self.scene.objects.get(obj)
+        if perceived is None or region != "table":
+            return
+        box = self.settings.placement_region
+        for _ in range(self.settings.placement_attempts):
+            x = self.rng.uniform(*box["x"])
+            y = self.rng.uniform(*box["y"])
+            yaw = self.rng.uniform(-math.pi / 2, math.pi / 2)
+            pose = np.array([x, y, perceived.centre[2], yaw])
+            if self._placement_clear(obj, pose):
+                yield (pose,)
+
+    def _placement_clear(self, obj: str, pose: np.ndarray) -> bool:
+        moved = (
+            self.scene.objects[obj]
+            .shape_at(pose)
+            .collision_object(self.settings.placement_clearance)
+        )
+        for name, other in self.scene.objects.items():
+            if name == obj:
+                continue
+            result = fcl.CollisionResult()
+            if fcl.collide(moved, other.shape().collision_object(), fcl.CollisionRequest(), result):
+                return False
+        return True
+
+    # -- bimanual configurations ------------------------------------------------------------
+    def sample_biop_conf(self, skill: str, _hl: str, _hr: str) -> Iterator[tuple]:
+        for batch in range(1000):
+            qs = self.models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
+            for q in qs:
+                yield q[0:6], q[6:12], q[12:18], q[18:24]
+
+    # -- motions ----------------------------------------------------------------------------
+    def _full(self, arm: str, joints: np.ndarray, gripper: float) -> np.ndarray:
+        q = self.scene.q.copy()
+        q[ARM_INDEX[arm]] = joints
+        q[6 if arm == "left" else 13] = gripper
+        return q
+
+    def plan_free_motion(self, arm: str, q1: np.ndarray, q2: np.ndarray) -> list[tuple]:
+        start, goal = self._full(arm, q1, 1.0), self._full(arm, q2, 1.0)
+        result = self.motion.plan(arm, start, goal, time_limit=self.settings.motion_time_limit)
+        return [(result.path,)] if result.success else []
+
+    def plan_holding_motion(self, arm, obj, grasp, q1, q2) -> list[tuple]:
+        start, goal = self._full(arm, q1, 0.0), self._full(arm, q2, 0.0)
+        perceived = self.scene.objects.get(obj)
+        if perceived is None:
+            return []
+        self.world.robot.set_configuration(start)
+        site = self.world.robot.data.site(self.world.cfg.site_name(arm))
+        T_site = np.eye(4)
+        T_site[:3, :3] = site.xmat.reshape(3, 3)
+        T_site[:3, 3] = site.xpos
+        kind, size, position, rotation = perceived.local_shape()
+        T_obj = T_site @ np.linalg.inv(grasp)
+        held = Shape(kind, size, T_obj[:3, :3] @ position + T_obj[:3, 3], T_obj[:3, :3] @ rotation)
+        self.world.set_obstacle(obj, held)
+        try:
+            self.world.attach(arm, obj, start)
+            result = self.motion.plan(
+                arm, start, goal, ignore=("table",), time_limit=self.settings.motion_time_limit
+            )
+        finally:
+            self.world.detach(arm)
+            self.world.set_obstacle(obj, perceived.shape())
+        return [(result.path,)] if result.success else []
+
+    # -- tests ------------------------------------------------------------------------------
+    def test_reachable(self, arm: str, obj: str, pose: np.ndarray) -> bool:
+        """IsReachable(h, p): some grasp from above (within the configured tilt) reaches it."""
+        key = (arm, obj, *np.round(pose, 3))
+        if key not in self._reachable:
+            self._reachable[key] = can_grasp_from_above(
+                arm, np.asarray(pose[:3]), float(pose[3]), self.settings.reach_max_tilt
+            )
+        return self._reachable[key]
+
+    def test_safe_biop(self, skill: str, ql: np.ndarray, qr: np.ndarray, obj: str, pose) -> bool:
+        """SafeBiOp for one object: the validator's predicted distance clears the margin."""
+        perceived = self.scene.objects.get(obj)
+        if perceived is None:
+            return True
+        shape = perceived.shape_at(np.asarray(pose))
+        q = np.concatenate([ql, qr])[None, :]
+        delta = self.models.biop_distance(skill, q, shape.position, shape.feature)
+        return bool(delta[0] > self.settings.safety_margin)
+
+
+__all__ = ["ARM_INDEX", "ARM_JOINTS", "SViPStreams", "SkillModels", "StreamSettings"]
