@@ -11,3 +11,7 @@ nodes:
     module: svip_perception.perception_node
     params: nodes/perception.yaml
     on_exit: restart
+  - name: scene_graph_monitor
+    module: svip_perception.scene_graph_monitor
+    params: nodes/scene_graph_monitor.yaml
+    on_exit: restart

@@ -12,13 +12,20 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point, Pose, Quaternion
+from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2, PointField
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from svip.bags.episode import ObjectSample
+from svip.bags.ros_time import ns_to_sec_nanosec, sec_nanosec_to_ns
 from svip.control import JointTrajectory
+from svip.scene_graph.graph import Edge, GraphNode
+from svip.scene_graph.graph import SceneGraph as CoreSceneGraph
+from svip.scene_graph.poses import check_pose
+from svip_msgs.msg import DetectedObject, DetectedObjects, SceneGraphEdge, SceneGraphNode
+from svip_msgs.msg import SceneGraph as SceneGraphMsg
 
 # -- time -----------------------------------------------------------------------------------
 
@@ -314,3 +321,149 @@ def matrix_from_pose(p: Pose, what: str = "pose") -> np.ndarray:
     T[:3, :3] = quaternion_to_matrix(q)
     T[:3, 3] = position
     return T
+
+
+# -- perception outputs and scene graphs (the scene graph monitor, bag replay) ---------------
+
+
+def stamp_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds (exact)."""
+    return sec_nanosec_to_ns(stamp.sec, stamp.nanosec)
+
+
+def stamp_from_ns(ns: int) -> Time:
+    if ns < 0:
+        raise ValueError(f"time must be >= 0, got {ns} ns")
+    sec, nanosec = ns_to_sec_nanosec(int(ns))
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def _nan_point() -> Point:
+    return Point(x=math.nan, y=math.nan, z=math.nan)
+
+
+def detected_objects(hdr: Header, objects: dict[str, ObjectSample]) -> DetectedObjects:
+    """Objects as perception reports them; an unknown box or yaw is sent as NaN."""
+    msg = DetectedObjects(header=hdr)
+    for name, sample in objects.items():
+        half = sample.half_extents
+        half = [math.nan] * 3 if half is None else finite_or_nan(half, 3, f"{name} half extents")
+        msg.objects.append(
+            DetectedObject(
+                header=hdr,
+                name=name,
+                position=point(sample.position),
+                half_extents=Vector3(x=half[0], y=half[1], z=half[2]),
+                yaw=math.nan if sample.yaw is None else float(sample.yaw),
+                num_points=int(sample.num_points),
+            )
+        )
+    return msg
+
+
+def finite_or_nan(values: Sequence[float], length: int, what: str) -> list[float]:
+    """Floats of the given length, each finite or NaN (inf is an error)."""
+    array = np.asarray(values, dtype=np.float64).reshape(-1)
+    if array.size != length:
+        raise ValueError(f"{what}: expected {length} values, got {array.size}")
+    if np.any(np.isinf(array)):
+        raise ValueError(f"{what}: infinite values")
+    return array.tolist()
+
+
+def from_detected_objects(msg: DetectedObjects) -> dict[str, ObjectSample]:
+    """name -> ObjectSample; an object whose centre is all NaN is left out (not seen).
+
+    ValueError for an empty or repeated name, a partly NaN centre, negative half extents.
+    """
+    out: dict[str, ObjectSample] = {}
+    for obj in msg.objects:
+        if not obj.name:
+            raise ValueError("DetectedObjects: an object without a name")
+        if obj.name in out:
+            raise ValueError(f"DetectedObjects: object '{obj.name}' listed twice")
+        centre = np.array([obj.position.x, obj.position.y, obj.position.z], dtype=np.float64)
+        if np.all(np.isnan(centre)):
+            continue
+        centre = finite_vector(centre, 3, f"object '{obj.name}' position")
+        half = np.array(
+            finite_or_nan(
+                [obj.half_extents.x, obj.half_extents.y, obj.half_extents.z],
+                3,
+                f"object '{obj.name}' half extents",
+            )
+        )
+        if np.any(half < 0):
+            raise ValueError(f"object '{obj.name}': negative half extents {half}")
+        yaw = float(obj.yaw)
+        if math.isinf(yaw):
+            raise ValueError(f"object '{obj.name}': infinite yaw")
+        out[obj.name] = ObjectSample(
+            position=centre,
+            half_extents=None if np.any(np.isnan(half)) else half,
+            yaw=None if math.isnan(yaw) else yaw,
+            num_points=int(obj.num_points),
+        )
+    return out
+
+
+_NODE_KINDS = {
+    "gripper": SceneGraphNode.GRIPPER,
+    "region": SceneGraphNode.REGION,
+    "object": SceneGraphNode.OBJECT,
+}
+_KIND_NAMES = {code: kind for kind, code in _NODE_KINDS.items()}
+_NO_POSE = (math.nan,) * 7
+
+
+def _edge_pose(values: np.ndarray | None) -> Pose:
+    x, y, z, qw, qx, qy, qz = _NO_POSE if values is None else (float(v) for v in values)
+    return Pose(position=Point(x=x, y=y, z=z), orientation=Quaternion(w=qw, x=qx, y=qy, z=qz))
+
+
+def scene_graph(graph: CoreSceneGraph, sequence: int, frame_id: str = "world") -> SceneGraphMsg:
+    """A core SceneGraph -> svip_msgs/SceneGraph. Unknown node positions and edges without a
+    pose are sent as NaN; header.stamp is the graph's stamp."""
+    msg = SceneGraphMsg(header=header(max(graph.stamp, 0.0), frame_id), sequence=int(sequence))
+    for node in graph.nodes:
+        position = _nan_point() if node.position is None else point(node.position)
+        msg.nodes.append(
+            SceneGraphNode(name=node.name, kind=_NODE_KINDS[node.kind], position=position)
+        )
+    for edge in graph.edges:
+        configuration = [] if edge.configuration is None else edge.configuration.tolist()
+        msg.edges.append(
+            SceneGraphEdge(
+                parent=edge.parent,
+                child=edge.child,
+                predicate=edge.predicate,
+                pose=_edge_pose(edge.pose),
+                configuration=configuration,
+            )
+        )
+    return msg
+
+
+def from_scene_graph(msg: SceneGraphMsg) -> tuple[CoreSceneGraph, int]:
+    """svip_msgs/SceneGraph -> (core SceneGraph, sequence); ValueError naming what is wrong."""
+    nodes = []
+    for n in msg.nodes:
+        kind = _KIND_NAMES.get(n.kind)
+        if kind is None:
+            raise ValueError(f"SceneGraph: node '{n.name}' has unknown kind {n.kind}")
+        position = np.array([n.position.x, n.position.y, n.position.z], dtype=np.float64)
+        nodes.append(GraphNode(n.name, kind, None if np.all(np.isnan(position)) else position))
+    edges = []
+    for e in msg.edges:
+        p, o = e.pose.position, e.pose.orientation
+        values = np.array([p.x, p.y, p.z, o.w, o.x, o.y, o.z], dtype=np.float64)
+        pose = None
+        if not np.all(np.isnan(values)):
+            pose = check_pose(values, f"SceneGraph edge {e.predicate}({e.parent}, {e.child})")
+        configuration = (
+            np.asarray(e.configuration, dtype=np.float64) if len(e.configuration) else None
+        )
+        edges.append(Edge(e.parent, e.child, e.predicate, pose=pose, configuration=configuration))
+    return CoreSceneGraph(tuple(nodes), tuple(edges), stamp=from_stamp(msg.header.stamp)), int(
+        msg.sequence
+    )

@@ -1,0 +1,12 @@
+# The scene graph monitor (svip_perception.scene_graph_monitor).
+/**:
+  ros__parameters:
+    config: scene_graph.yaml     # thresholds, hysteresis, arms and regions (under config/)
+    publish_rate_hz: 1.0         # the latest graph is re-published this often (0: only on change)
+    publish_depth: 50            # history kept by the transient-local scene_graph publisher
+    wait_for_objects: true       # a joint state waits for perception output stamped at or after it
+    max_wait_s: 1.0              # ... for at most this much wall time
+    objects: [peg, socket, pole] # object names a sub-goal may name before they are seen
+    frame_id: world
+    feedback_period_s: 0.5       # feedback of a waiting sub-goal this often
+    max_goals: 6                 # sub-goals watched at the same time (more are refused)

@@ -1,0 +1,333 @@
+"""The scene graph monitor: Gr(s_t) from perception outputs, published on every change of
+contact mode, and sub-goals watched for clients.
+
+Subscribes: joint_states (the 14 joints: gripper openings, and p_H by forward kinematics),
+perception/objects (svip_msgs/DetectedObjects: p_O and boxes), perception/points (PointCloud2
+with a per-point `label`: the object clouds). Messages are put back in time order by
+svip.scene_graph.streaming.ObservationStream (one observation per joint state, perception
+attached by stamp) and fed to one SceneGraphBuilder (hysteresis on every edge). Joint stamps
+going backwards (a new episode, a cell reset) reset the builder.
+
+Publishes: scene_graph (svip_msgs/SceneGraph, transient local): at every change of the graph's
+structure, with `sequence` incremented, and again at publish_rate_hz;
+scene_graph_monitor/progress (svip_msgs/MonitorProgress) after every input handled.
+Action: wait_for_subgoal (svip_msgs/action/WaitForSubgoal): PDDL literals over Pr(G) (or any
+contact-mode change) and a deadline in seconds of wall time; the result says whether they held
+or the deadline passed. A bad request (syntax, unknown predicate or object, bad deadline) is
+answered with success=false and a message saying what is wrong; the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState, PointCloud2
+
+from svip.scene_graph.builder import SceneGraphBuilder
+from svip.scene_graph.graph import SceneGraph
+from svip.scene_graph.observation import Observation
+from svip.scene_graph.settings import load_scene_graph_config
+from svip.scene_graph.streaming import ObservationStream
+from svip.skills.subgoals import Subgoal, graph_entities, known_entities, parse_subgoal
+from svip_msgs.action import WaitForSubgoal
+from svip_msgs.msg import DetectedObjects, MonitorProgress
+from svip_msgs.msg import SceneGraph as SceneGraphMsg
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded, run
+from svip_ros.qos import LATCHED, RELIABLE, SENSOR
+
+THREADS = 10  # executor threads: inputs and timers, and one per waiting sub-goal
+
+
+@dataclass
+class Waiter:
+    """One client's sub-goal: done when its condition holds (or the mode changes)."""
+
+    subgoal: Subgoal | None  # None: any contact-mode change
+    start_sequence: int
+    containers: frozenset[str] = frozenset()
+    done: threading.Event = field(default_factory=threading.Event)
+    graph: SceneGraph | None = None
+    sequence: int = 0
+
+    def check(self, graph: SceneGraph | None, sequence: int) -> bool:
+        if graph is None or self.done.is_set():
+            return self.done.is_set()
+        if self.subgoal is None:
+            met = sequence > self.start_sequence
+        else:
+            met = self.subgoal.holds(graph, self.containers)
+        if met:
+            self.graph, self.sequence = graph, sequence
+            self.done.set()
+        return met
+
+
+class SceneGraphMonitor(Node):
+    def __init__(self) -> None:
+        super().__init__("scene_graph_monitor")
+        config_name = declare(self, "config", "scene_graph.yaml", "scene graph YAML under config/")
+        self.rate_hz = declare(
+            self, "publish_rate_hz", 1.0, "steady re-publication rate of the latest graph (0: off)"
+        )
+        wait = declare(
+            self,
+            "wait_for_objects",
+            True,
+            "hold a joint state until perception output stamped at or after it has arrived",
+        )
+        max_wait = declare(
+            self, "max_wait_s", 1.0, "longest wall time a joint state waits for perception"
+        )
+        objects = declare(
+            self, "objects", ["peg", "socket", "pole"], "object names sub-goals may name"
+        )
+        self.frame_id = declare(self, "frame_id", "world", "frame of positions in scene_graph")
+        depth = declare(self, "publish_depth", 50, "history depth of the scene_graph publisher")
+        self.feedback_period = declare(
+            self, "feedback_period_s", 0.5, "seconds between feedback messages of a sub-goal"
+        )
+        self.max_goals = declare(self, "max_goals", 6, "sub-goals watched at the same time")
+        if not 1 <= self.max_goals <= THREADS - 2:
+            raise ValueError(f"max_goals must be 1..{THREADS - 2}, got {self.max_goals}")
+        if self.rate_hz < 0 or self.feedback_period <= 0 or depth < 1:
+            raise ValueError("publish_rate_hz >= 0, feedback_period_s > 0, publish_depth >= 1")
+
+        self.builder = SceneGraphBuilder(load_scene_graph_config(config_name))
+        self.stream = ObservationStream(wait_for_objects=wait, max_wait_s=max_wait)
+        cfg = self.builder.config
+        self.entities = known_entities(
+            cfg.arms, [cfg.table_name, *(r.name for r in cfg.regions)], objects
+        )
+        self.containers = frozenset(r.name for r in cfg.regions if r.container)
+        self._lock = threading.Lock()
+        self._graph: SceneGraph | None = None
+        self._structure: frozenset | None = None
+        self._sequence = 0
+        self._last_time: float | None = None
+        self._resets = 0
+        self._waiters: list[Waiter] = []
+        self._stamps = {"joints": None, "objects": None, "cloud": None}
+
+        inputs = MutuallyExclusiveCallbackGroup()
+        graph_qos = QoSProfile(
+            reliability=LATCHED.reliability,
+            durability=LATCHED.durability,
+            history=LATCHED.history,
+            depth=int(depth),
+        )
+        self.pub_graph = self.create_publisher(SceneGraphMsg, "scene_graph", graph_qos)
+        self.pub_progress = self.create_publisher(
+            MonitorProgress, "scene_graph_monitor/progress", RELIABLE
+        )
+        sub = self.create_subscription
+        sub(
+            JointState,
+            "joint_states",
+            guarded(self, "joint_states")(self.on_joints),
+            RELIABLE,
+            callback_group=inputs,
+        )
+        sub(
+            DetectedObjects,
+            "perception/objects",
+            guarded(self, "objects")(self.on_objects),
+            RELIABLE,
+            callback_group=inputs,
+        )
+        sub(
+            PointCloud2,
+            "perception/points",
+            guarded(self, "points")(self.on_points),
+            SENSOR,
+            callback_group=inputs,
+        )
+        self.create_timer(0.05, guarded(self, "flush")(self.on_flush), callback_group=inputs)
+        if self.rate_hz > 0:
+            self.create_timer(1.0 / self.rate_hz, self.republish, callback_group=inputs)
+        self.action = ActionServer(
+            self,
+            WaitForSubgoal,
+            "wait_for_subgoal",
+            execute_callback=self.execute,
+            goal_callback=self.on_goal,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup(),
+        )
+        self.get_logger().info(
+            f"monitoring {', '.join(cfg.arms)} and {', '.join(objects)}; "
+            f"sub-goals on 'wait_for_subgoal'"
+        )
+
+    # -- inputs -----------------------------------------------------------------------------
+    def on_joints(self, msg: JointState) -> None:
+        q = conv.from_joint_state(msg, conv.JOINT_NAMES)
+        self._stamps["joints"] = msg.header.stamp
+        self._consume(self.stream.add_joints(conv.stamp_ns(msg.header.stamp), q, time.monotonic()))
+
+    def on_objects(self, msg: DetectedObjects) -> None:
+        objects = conv.from_detected_objects(msg)
+        self._stamps["objects"] = msg.header.stamp
+        stamp = conv.stamp_ns(msg.header.stamp)
+        self._consume(self.stream.add_objects(stamp, objects, time.monotonic()))
+
+    def on_points(self, msg: PointCloud2) -> None:
+        points, labels = conv.from_cloud(msg, "perception/points")
+        if labels is None:
+            raise ValueError("perception/points: the cloud has no 'label' field")
+        self._stamps["cloud"] = msg.header.stamp
+        stamp = conv.stamp_ns(msg.header.stamp)
+        self._consume(self.stream.add_cloud(stamp, points, labels, time.monotonic()))
+
+    def on_flush(self) -> None:
+        if self.stream.waiting:
+            self._consume(self.stream.flush(time.monotonic()), progress=False)
+
+    def _consume(self, observations: list[Observation], progress: bool = True) -> None:
+        for obs in observations:
+            try:
+                self._update(obs)
+            except ValueError as exc:
+                self.get_logger().error(f"observation at t={obs.time:.3f}: rejected: {exc}")
+        if progress or observations:
+            self._publish_progress()
+
+    # -- the graph --------------------------------------------------------------------------
+    def _update(self, obs: Observation) -> None:
+        restarted = self._last_time is not None and obs.time <= self._last_time
+        if restarted:
+            self.builder.reset()
+            self._resets += 1
+            self.get_logger().info(f"time went back to {obs.time:.3f} s: builder reset")
+        self._last_time = obs.time
+        graph = self.builder.update(obs)
+        structure = graph.structure()
+        changed = restarted or structure != self._structure
+        with self._lock:
+            self._graph = graph
+            if changed:
+                self._structure = structure
+                self._sequence += 1
+                for waiter in self._waiters:
+                    waiter.check(graph, self._sequence)
+            sequence = self._sequence
+        if changed:
+            self.pub_graph.publish(conv.scene_graph(graph, sequence, self.frame_id))
+            edges = ", ".join(e.label for e in graph.edges if e.predicate != "AtConf")
+            self.get_logger().info(f"G{sequence} t={obs.time:.2f}s: {edges or '(no contacts)'}")
+
+    def republish(self) -> None:
+        with self._lock:
+            graph, sequence = self._graph, self._sequence
+        if graph is not None:
+            self.pub_graph.publish(conv.scene_graph(graph, sequence, self.frame_id))
+
+    def _publish_progress(self) -> None:
+        zero = conv.to_stamp(0.0)
+        last = self.stream.last_observation_ns
+        msg = MonitorProgress(
+            observations=self.stream.counts.observations,
+            sequence=self._sequence,
+            last_joint_state=self._stamps["joints"] or zero,
+            last_objects=self._stamps["objects"] or zero,
+            last_cloud=self._stamps["cloud"] or zero,
+            resets=self._resets,
+        )
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = conv.stamp_from_ns(last) if last is not None else zero
+        self.pub_progress.publish(msg)
+
+    # -- sub-goals --------------------------------------------------------------------------
+    def on_goal(self, _request) -> GoalResponse:
+        with self._lock:
+            busy = len(self._waiters) >= self.max_goals
+        if busy:
+            self.get_logger().warning(f"sub-goal refused: {self.max_goals} already waiting")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _waiter(self, goal: WaitForSubgoal.Goal) -> Waiter:
+        """A waiter for the request, registered; ValueError for a bad request."""
+        timeout = float(goal.timeout_s)
+        if not math.isfinite(timeout) or timeout < 0:
+            raise ValueError(f"timeout_s must be finite and >= 0, got {goal.timeout_s}")
+        condition = goal.condition.strip()
+        if goal.any_change and condition:
+            raise ValueError("give either a condition or any_change, not both")
+        with self._lock:
+            graph = self._graph
+            entities = dict(self.entities)
+            if graph is not None:
+                entities.update(graph_entities(graph))
+            subgoal = None if goal.any_change else parse_subgoal(condition, entities)
+            waiter = Waiter(subgoal, self._sequence, self.containers)
+            if subgoal is not None:
+                waiter.check(graph, self._sequence)
+            self._waiters.append(waiter)
+        return waiter
+
+    def _result(self, waiter: Waiter | None, started: float, **fields) -> WaitForSubgoal.Result:
+        with self._lock:
+            graph, sequence = self._graph, self._sequence
+        if waiter is not None and waiter.graph is not None:
+            graph, sequence = waiter.graph, waiter.sequence
+        result = WaitForSubgoal.Result(elapsed_s=time.monotonic() - started, **fields)
+        if graph is not None:
+            result.graph = conv.scene_graph(graph, sequence, self.frame_id)
+        return result
+
+    def execute(self, goal_handle) -> WaitForSubgoal.Result:
+        started = time.monotonic()
+        goal = goal_handle.request
+        try:
+            waiter = self._waiter(goal)
+        except ValueError as exc:
+            self.get_logger().warning(f"sub-goal {goal.condition!r}: bad request: {exc}")
+            goal_handle.abort()
+            return self._result(None, started, success=False, message=f"bad request: {exc}")
+        what = "a contact-mode change" if goal.any_change else waiter.subgoal.text
+        try:
+            return self._wait(goal_handle, waiter, started, float(goal.timeout_s), what)
+        finally:
+            with self._lock:
+                self._waiters.remove(waiter)
+
+    def _wait(self, goal_handle, waiter: Waiter, started: float, timeout: float, what: str):
+        deadline = started + timeout
+        while True:
+            remaining = deadline - time.monotonic()
+            if waiter.done.wait(timeout=max(0.0, min(remaining, self.feedback_period))):
+                goal_handle.succeed()
+                return self._result(
+                    waiter, started, success=True, message=f"{what} holds (G{waiter.sequence})"
+                )
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                return self._result(waiter, started, success=False, message="canceled")
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                goal_handle.abort()
+                return self._result(
+                    waiter,
+                    started,
+                    success=False,
+                    timed_out=True,
+                    message=f"deadline passed after {timeout:.2f} s: {what} does not hold",
+                )
+            feedback = WaitForSubgoal.Feedback(sequence=self._sequence, remaining_s=remaining)
+            goal_handle.publish_feedback(feedback)
+
+
+def main() -> int:
+    return run(SceneGraphMonitor, threads=THREADS)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

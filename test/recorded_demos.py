@@ -1,0 +1,27 @@
+"""Fresh demonstration bags for tests: `svip demos` run once per test session and folder."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def record_demos(base: Path, n: int, noise: bool = False) -> Path:
+    """`svip demos --n N [--noise]` into base/demos-N[-noise] (kept for the session); the
+    folder with the bags and index.json. svip demos is resumable, so this is cheap the second
+    time."""
+    out = base / f"demos-{n}{'-noise' if noise else ''}"
+    if not (out / "index.json").is_file():
+        command = [sys.executable, "-m", "svip.cli", "demos", "--n", str(n), "--out", str(out)]
+        done = subprocess.run(
+            command + (["--noise"] if noise else []),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, f"svip demos failed:\n{done.stdout}\n{done.stderr}"
+    return out
