@@ -1,0 +1,1 @@
+"""Running plans on the cell: the executive and the cell interfaces it drives."""

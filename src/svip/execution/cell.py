@@ -1,0 +1,88 @@
+"""The cell as the executive sees it: observe (perception + joints), run a joint trajectory,
+stream a learned policy's actions. `InProcessCell` drives the simulated cell directly (the
+evaluation default); the ROS executive drives the same calls through the bridge node."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from svip.cell.bridge import CellBridge
+from svip.control import JointTrajectory
+from svip.perception.clouds import Perception, perceive
+from svip.perception.noise import noisy_frame
+from svip.planning.scene import PlanningScene
+
+
+class PolicyStepper(Protocol):
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def step(self, proprio: np.ndarray, clouds: list[np.ndarray]) -> np.ndarray: ...
+
+
+class CellInterface(Protocol):
+    def observe(self) -> tuple[PlanningScene, Perception]: ...
+
+    def joint_positions(self) -> np.ndarray: ...
+
+    def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None: ...
+
+    def run_policy(
+        self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
+    ) -> bool: ...
+
+    def task_success(self) -> bool: ...
+
+
+@dataclass
+class InProcessCell:
+    """The simulated cell in this process, lock-stepped: a trajectory runs to its end (and the
+    arm settles), a policy runs until the task succeeds or its time is up."""
+
+    bridge: CellBridge
+    noise: bool = False
+    seed: int = 0
+    camera_period_steps: int = 5  # perception at 10 Hz while a policy runs
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+        self.control_steps = 0
+
+    def observe(self) -> tuple[PlanningScene, Perception]:
+        frame = self.bridge.capture()
+        if self.noise:
+            frame = noisy_frame(frame, self.bridge.perception.noise, self.rng)
+        seen = perceive(frame, self.bridge.perception)
+        return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen
+
+    def joint_positions(self) -> np.ndarray:
+        return self.bridge.joint_positions()
+
+    def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
+        self.bridge.submit_trajectory(arm, trajectory)
+        while self.bridge.busy():
+            self.bridge.step()
+            self.control_steps += 1
+
+    def run_policy(
+        self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
+    ) -> bool:
+        policy.reset(seed)
+        steps = int(round(timeout_s / self.bridge.cell.cfg.control_dt))
+        clouds: list[np.ndarray] = []
+        for k in range(steps):
+            if k % self.camera_period_steps == 0 or not clouds:
+                _, seen = self.observe()
+                clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in objects]
+            action = policy.step(self.bridge.joint_positions(), clouds)
+            self.bridge.submit_action(action)  # checked (clipped in 'clip' mode) by the cell
+            self.bridge.step()
+            self.control_steps += 1
+            if self.bridge.cell.success:
+                return True
+        return self.bridge.cell.success
+
+    def task_success(self) -> bool:
+        return self.bridge.cell.success

@@ -1,0 +1,243 @@
+"""The executive: plan from the current scene, run each step (a motion primitive's trajectory,
+or a learned skill's policy), check what the step should have achieved, and replan from the
+scene as perceived when a step fails, within a bounded number of attempts.
+
+Every motion is re-planned by OMPL from the measured joints and the freshly perceived objects
+just before it runs (the planner's streams checked it against the scene at planning time).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from svip.cell.kinematics import Pose
+from svip.collision import CollisionWorld
+from svip.config import load_yaml
+from svip.execution.cell import CellInterface, PolicyStepper
+from svip.planning.motion import MotionPlanner
+from svip.planning.scene import PlanningScene, pose_matrix
+from svip.planning.streams import ARM_INDEX
+from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
+from svip.primitives import PrimitiveError, cartesian_path, pick_trajectory, timed
+
+GRIPPER = {"left": 6, "right": 13}
+
+
+class StepFailed(RuntimeError):
+    """A plan step could not be run, or did not achieve what it should have."""
+
+
+@dataclass(frozen=True)
+class ExecutiveSettings:
+    max_replans: int
+    speed: float
+    lift_height: float
+    grasp_min_opening: float
+    policy_timeout_s: float
+    motion_time_limit: float
+
+    @classmethod
+    def load(cls, name: str = "executive.yaml") -> ExecutiveSettings:
+        raw = load_yaml(name)
+        return cls(
+            max_replans=int(raw["max_replans"]),
+            speed=float(raw["speed"]),
+            lift_height=float(raw["lift_height_m"]),
+            grasp_min_opening=float(raw["grasp_min_opening"]),
+            policy_timeout_s=float(raw["policy_timeout_s"]),
+            motion_time_limit=float(raw["motion_time_limit_s"]),
+        )
+
+
+@dataclass
+class ExecutionResult:
+    success: bool
+    message: str
+    plans: list[Plan] = field(default_factory=list)
+    steps_executed: int = 0
+    replans: int = 0
+    planning_time: float = 0.0
+
+    @property
+    def sequence_length(self) -> int:
+        """Actions executed (the metric of Table II)."""
+        return self.steps_executed
+
+
+class Executive:
+    def __init__(
+        self,
+        planner: SViPPlanner,
+        cell: CellInterface,
+        policies: dict[str, PolicyStepper],
+        settings: ExecutiveSettings | None = None,
+        on_event: Callable[[str], None] | None = None,
+    ) -> None:
+        self.planner = planner
+        self.cell = cell
+        self.policies = policies
+        self.settings = settings or ExecutiveSettings.load()
+        self.say = on_event or (lambda _text: None)
+        self.velocity = None
+
+    # -- the loop ---------------------------------------------------------------------------
+    def run(self, goal: str | None = None, seed: int = 0, time_limit: float | None = None):
+        result = ExecutionResult(False, "")
+        for attempt in range(self.settings.max_replans + 1):
+            scene, _ = self.cell.observe()
+            planned = self.planner.plan(scene, goal, time_limit, seed=seed + 1000 * attempt)
+            result.planning_time += planned.planning_time
+            if planned.plan is None:
+                result.message = f"planning failed: {planned.reason}"
+                self.say(result.message)
+                return result
+            plan = planned.plan
+            result.plans.append(plan)
+            self.say(f"plan ({planned.planning_time:.2f} s): {' '.join(plan.skeleton())}")
+            try:
+                for step in plan.steps:
+                    self.say(f"executing {step.label}")
+                    self.execute(step, seed)
+                    result.steps_executed += 1
+            except StepFailed as exc:
+                self.say(f"step failed: {exc}")
+                result.message = str(exc)
+                if attempt < self.settings.max_replans:
+                    result.replans += 1
+                    self.say("replanning from the current scene")
+                continue
+            result.success = self.cell.task_success() or not plan.steps
+            result.message = "goal reached" if result.success else "plan ran, goal not reached"
+            return result
+        result.message = f"gave up after {result.replans} replans: {result.message}"
+        return result
+
+    # -- steps ------------------------------------------------------------------------------
+    def execute(self, step: PlanStep, seed: int) -> None:
+        if step.kind == LEARNED_SKILL:
+            self._learned(step, seed)
+            return
+        handler = {
+            "transit": self._transit,
+            "transfer": self._transfer,
+            "pick": self._pick,
+            "place": self._place,
+            "drop": self._place,
+        }.get(step.action)
+        if handler is None:
+            raise StepFailed(f"no executor for action '{step.action}'")
+        handler(step)
+
+    def _velocity(self) -> np.ndarray:
+        from svip.cell.cell_config import cell_config
+
+        return np.asarray(cell_config().velocity_limits)
+
+    def _world(self, scene: PlanningScene, held: dict[str, str]) -> CollisionWorld:
+        from svip.cell.scene import build_model
+
+        world = CollisionWorld(build_model(), padding=self.planner.settings.collision_padding)
+        for name, obj in scene.objects.items():
+            world.set_obstacle(name, obj.shape())
+        for arm, name in held.items():
+            if name in world.obstacles:
+                world.attach(arm, name, scene.q)
+        return world
+
+    def _move(self, arm: str, goal_joints: np.ndarray, held: dict[str, str], gripper: float):
+        scene, _ = self.cell.observe()
+        q = scene.q.copy()
+        goal = q.copy()
+        goal[ARM_INDEX[arm]] = goal_joints
+        q[GRIPPER[arm]] = goal[GRIPPER[arm]] = gripper
+        world = self._world(scene, held)
+        planner = MotionPlanner(world)
+        result = planner.plan(
+            arm,
+            q,
+            goal,
+            ignore=("table",) if held else (),
+            time_limit=self.settings.motion_time_limit,
+        )
+        if not result.success:
+            raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
+        self.cell.run_trajectory(
+            arm, timed(result.path, gripper, self._velocity(), self.settings.speed)
+        )
+
+    def _transit(self, step: PlanStep) -> None:
+        self._move(step.arm, step.values["?q2"], {}, 1.0)
+
+    def _transfer(self, step: PlanStep) -> None:
+        self._move(step.arm, step.values["?q2"], {step.arm: step.arguments["?o"]}, 0.0)
+
+    def _approach_poses(self, step: PlanStep) -> list[Pose]:
+        return list(step.values["?t"]["approach"])
+
+    def _pick(self, step: PlanStep) -> None:
+        arm, obj = step.arm, step.arguments["?o"]
+        q_arm = self.cell.joint_positions()[ARM_INDEX[arm]]
+        try:
+            trajectory, _ = pick_trajectory(
+                arm,
+                self._approach_poses(step),
+                q_arm,
+                self._velocity(),
+                lift_height=self.settings.lift_height,
+                speed=self.settings.speed,
+            )
+        except PrimitiveError as exc:
+            raise StepFailed(f"pick {obj}: {exc}") from exc
+        self.cell.run_trajectory(arm, trajectory)
+        opening = self.cell.joint_positions()[GRIPPER[arm]]
+        if opening < self.settings.grasp_min_opening:
+            raise StepFailed(f"pick {obj}: the {arm} gripper closed on nothing")
+        scene, _ = self.cell.observe()
+        seen = scene.objects.get(obj)
+        if seen is not None and seen.cloud[:, 2].min() < 0.005:
+            raise StepFailed(f"pick {obj}: still on the table after the lift")
+
+    def _place(self, step: PlanStep) -> None:
+        arm, obj = step.arm, step.arguments["?o"]
+        poses = self._approach_poses(step)
+        q_arm = self.cell.joint_positions()[ARM_INDEX[arm]]
+        from svip.cell.kinematics import arm_kinematics
+
+        kin = arm_kinematics(arm)
+        try:
+            down = cartesian_path(kin, poses, q_arm)
+        except PrimitiveError as exc:
+            raise StepFailed(f"place {obj}: {exc}") from exc
+        velocity = self._velocity()
+        lower = timed(down, 0.0, velocity, self.settings.speed)
+        release = timed(np.vstack([down[-1:], down[-1:]]), np.array([0.0, 1.0]), velocity, 1.0)
+        rise = timed(down[::-1], 1.0, velocity, self.settings.speed)
+        for part in (lower, release, rise):
+            self.cell.run_trajectory(arm, part)
+        scene, _ = self.cell.observe()
+        target = pose_matrix(step.values["?p"])[:3, 3]
+        seen = scene.objects.get(obj)
+        if seen is None or np.linalg.norm(seen.centre[:2] - target[:2]) > 0.04:
+            raise StepFailed(f"place {obj}: not where it should be")
+
+    def _learned(self, step: PlanStep, seed: int) -> None:
+        policy = self.policies.get(step.action)
+        if policy is None:
+            raise StepFailed(f"no learned policy for skill '{step.action}'")
+        objects = tuple(sorted(v for k, v in step.arguments.items() if k.startswith("?o")))
+        objects = objects or ("peg", "socket")
+        t0 = time.perf_counter()
+        ok = self.cell.run_policy(policy, objects, self.settings.policy_timeout_s, seed)
+        self.say(
+            f"policy {step.action}: {'done' if ok else 'timed out'} "
+            f"({time.perf_counter() - t0:.1f} s wall)"
+        )
+        if not ok:
+            raise StepFailed(
+                f"{step.action}: the policy did not complete within "
+                f"{self.settings.policy_timeout_s:.0f} s"
+            )
