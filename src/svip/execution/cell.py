@@ -70,7 +70,7 @@ class InProcessCell:
         self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
     ) -> bool:
         policy.reset(seed)
-        steps = int(round(timeout_s / self.bridge.cell.cfg.control_dt))
+        steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
         for k in range(steps):
             if k % self.camera_period_steps == 0 or not clouds:
