@@ -13,6 +13,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
     "demos": ("demos", "record scripted demonstrations as rosbag2 (mcap) episodes"),
     "segment": ("segment", "scene graph sequences, skeletons, PDDL and the skill dataset"),
+    "graph": ("graph", "draw a demonstration's event-driven scene graph sequence into a PNG"),
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
 }
 
