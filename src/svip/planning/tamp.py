@@ -50,6 +50,16 @@ def load_domain(folder: str | Path) -> DomainModel:
     return model
 
 
+def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
+    """BiArms(a, h_l, h_r) of every skill, read off its SafeBiOp precondition."""
+    facts = set()
+    for action in domain.actions:
+        for x in action.precondition:
+            if x.atom[0] == "SafeBiOp" and x.positive:
+                facts.add(("BiArms", x.atom[1], x.atom[2], x.atom[3]))
+    return facts
+
+
 @dataclass(frozen=True)
 class PlanStep:
     kind: str  # motion_primitive | learned_skill
@@ -130,7 +140,9 @@ class SViPPlanner:
         t0 = time.perf_counter()
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
-        problem = problem_from_graph(scene.scene_graph(), self.domain, goal)
+        problem = problem_from_graph(
+            scene.scene_graph(), self.domain, goal, extra_init=skill_facts(self.domain)
+        )
         values = self._initial_values(problem, scene)
         streams = SViPStreams(scene, self.models, self.settings, seed)
         search = self.config["search"]
