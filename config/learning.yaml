@@ -17,12 +17,12 @@ q_generator:
 
 # P(tau_o | C_o): H gripper poses around the grasp, in the frame of the object's cloud.
 tau_generator:
-  cloud_points: 64       # clouds are resampled to this many points
+  cloud_points: 64       # points per cloud in each training batch (a random subset)
   model:
     horizon: 16
     encoder: {knn: 8, edge_channels: 16, point_channels: 32, out_channels: 16, invariant_dim: 64}
-    unet: {channels: [16, 32], kernel: 3, step_dim: 32, cond_dim: 64}
-  diffusion: {steps: 100, schedule: cosine, clip_sample: null}   # no elementwise clip
+    unet: {channels: [16, 32], kernel: 3, step_dim: 32, cond_dim: 64, time_dim: 8}
+  diffusion: {steps: 100, schedule: cosine, clip_sample: null, prediction: sample}   # predicts x_0; no elementwise clip
   clip_norm: 4.0         # equivariant clip of predicted x_0 vectors (normalized units)
   sampling: {method: ddim, steps: 20, eta: 1.0}
   train:
@@ -68,7 +68,7 @@ policy:
     kernel: 5
     step_dim: 64
     regression_hidden: 512
-    diffusion: {steps: 100, schedule: cosine, clip_sample: 1.0}
+    diffusion: {steps: 100, schedule: cosine, clip_sample: 1.0, prediction: sample}   # predicts the clean chunk
     sampling: {method: ddim, steps: 10, eta: 0.0}
   train:
     full: {steps: 6000, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 200, seed: 0}

@@ -15,6 +15,16 @@ MODES = torch.tensor([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
 SPREAD = 0.1
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_torch_thread():
+    """One intra-op thread: as fast for these small models, and immune to the slow-down of
+    spinning worker threads when the two cores are shared with other jobs."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def toy_data(n: int = 4000, seed: int = 0) -> torch.Tensor:
     g = torch.Generator().manual_seed(seed)
     return MODES[torch.randint(0, 4, (n,), generator=g)] + SPREAD * torch.randn(n, 2, generator=g)
@@ -22,7 +32,6 @@ def toy_data(n: int = 4000, seed: int = 0) -> torch.Tensor:
 
 @pytest.fixture(scope="module")
 def trained() -> tuple[QGenerator, list[float]]:
-    torch.set_num_threads(2)
     data = toy_data()
     cfg = QGeneratorConfig(
         model=ScoreMLPConfig(dim=2, hidden=64, blocks=2, step_dim=32),

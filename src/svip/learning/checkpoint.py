@@ -58,7 +58,7 @@ def make_manifest(
         "seed": int(seed),
         "data_hash": data_hash,
         "metrics": dict(metrics or {}),
-        "torch_version": torch.__version__,
+        "torch_version": str(torch.__version__),
         "python_version": platform.python_version(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         **extra,
@@ -89,10 +89,13 @@ def save_checkpoint(path: str | Path, model: nn.Module, manifest: dict[str, Any]
             raise TypeError(f"{type(model).__name__} has no {attr!r}; cannot checkpoint it")
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     manifest = {**manifest, "kind": model.kind, "parameters": parameter_count(model)}
+    # plain JSON types only, so that the file loads with weights_only=True
+    manifest = json.loads(json.dumps(manifest, default=str))
+    config = json.loads(json.dumps(model.config_dict()))
     payload = {
         "format": FORMAT,
         "kind": model.kind,
-        "config": model.config_dict(),
+        "config": config,
         "state_dict": state,
         "manifest": manifest,
     }

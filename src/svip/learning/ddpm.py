@@ -2,7 +2,8 @@
 
 Forward process over K steps: x_k = sqrt(abar_k) x_0 + sqrt(1 - abar_k) eps, eps ~ N(0, I),
 with abar_k = prod_{j<=k} (1 - beta_j) and betas from a cosine (Nichol & Dhariwal 2021) or a
-linear schedule. Training regresses the noise: loss = E || eps - eps_theta(x_k, k, cond) ||^2.
+linear schedule. Training regresses the noise: loss = E || eps - eps_theta(x_k, k, cond) ||^2
+(or, with prediction "sample", the clean x_0 itself; the sampler converts one into the other).
 
 Sampling walks a decreasing sequence of steps with the generalized DDIM update (Song et al.
 2021): from the predicted x_0, x_prev = sqrt(abar_prev) x0_hat + sqrt(1 - abar_prev - s^2) eps
@@ -34,6 +35,7 @@ NoiseTransform = Callable[[torch.Tensor], torch.Tensor]
 X0Transform = Callable[[torch.Tensor], torch.Tensor]
 
 SCHEDULES = ("cosine", "linear")
+PREDICTIONS = ("epsilon", "sample")
 METHODS = ("ddpm", "ddim")
 
 
@@ -46,8 +48,11 @@ class DiffusionConfig:
     beta_start: float = 1e-4  # linear schedule only
     beta_end: float = 0.02
     clip_sample: float | None = None
+    prediction: str = "epsilon"  # what the network predicts: the noise, or x_0 ("sample")
 
     def __post_init__(self) -> None:
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(f"unknown prediction {self.prediction!r}; known: {PREDICTIONS}")
         if self.steps < 1:
             raise ValueError(f"diffusion steps must be >= 1, got {self.steps}")
         if self.schedule not in SCHEDULES:
@@ -57,7 +62,7 @@ class DiffusionConfig:
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> DiffusionConfig:
-        known = {"steps", "schedule", "beta_start", "beta_end", "clip_sample"}
+        known = {"steps", "schedule", "beta_start", "beta_end", "clip_sample", "prediction"}
         unknown = set(raw) - known
         if unknown:
             raise ValueError(f"diffusion config: unknown keys {sorted(unknown)}")
@@ -70,6 +75,7 @@ class DiffusionConfig:
             "beta_start": self.beta_start,
             "beta_end": self.beta_end,
             "clip_sample": self.clip_sample,
+            "prediction": self.prediction,
         }
 
 
@@ -125,10 +131,19 @@ class DDPM:
         b = x0.shape[0]
         k = torch.randint(0, self.steps, (b,), generator=generator, device=x0.device)
         noise = torch.randn(x0.shape, generator=generator, dtype=x0.dtype, device=x0.device)
-        eps = model(self.q_sample(x0, k, noise), k, cond)
-        if eps.shape != x0.shape:
-            raise ValueError(f"noise predictor returned {tuple(eps.shape)}, expected {x0.shape}")
-        return torch.mean((eps - noise) ** 2)
+        out = model(self.q_sample(x0, k, noise), k, cond)
+        if out.shape != x0.shape:
+            raise ValueError(f"noise predictor returned {tuple(out.shape)}, expected {x0.shape}")
+        target = noise if self.config.prediction == "epsilon" else x0
+        return torch.mean((out - target) ** 2)
+
+    def to_eps(self, out: torch.Tensor, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+        """The noise estimate implied by a network output at x_k (identity for "epsilon";
+        for "sample", eps = (x_k - sqrt(abar_k) x0_hat) / sqrt(1 - abar_k))."""
+        if self.config.prediction == "epsilon":
+            return out
+        a = self._abar(k, x)
+        return (x - a.sqrt() * out) / (1 - a).sqrt()
 
     def timesteps(self, steps: int | None) -> list[int]:
         """The decreasing sequence of steps a sampler visits (all K, or `steps` evenly spaced)."""
@@ -172,20 +187,23 @@ class DDPM:
         for i, k in enumerate(seq):
             k_prev = seq[i + 1] if i + 1 < len(seq) else -1
             kk = torch.full((shape[0],), k, dtype=torch.long, device=device)
-            eps = model(x, kk, cond)
-            x = self._step(x, eps, k, k_prev, eta, generator, noise_transform, clip)
+            x = self._step(x, model(x, kk, cond), k, k_prev, eta, generator, noise_transform, clip)
         return x
 
     def _default_clip(self) -> X0Transform | None:
         c = self.config.clip_sample
         return None if c is None else (lambda x0: x0.clamp(-c, c))
 
-    def _step(self, x, eps, k, k_prev, eta, generator, noise_transform, clip) -> torch.Tensor:
+    def _step(self, x, out, k, k_prev, eta, generator, noise_transform, clip) -> torch.Tensor:
         a = self.alpha_bars[k].item()
         a_prev = self.alpha_bars[k_prev].item() if k_prev >= 0 else 1.0
-        x0 = (x - math.sqrt(1 - a) * eps) / math.sqrt(a)
+        if self.config.prediction == "epsilon":
+            eps, x0 = out, (x - math.sqrt(1 - a) * out) / math.sqrt(a)
+        else:
+            eps, x0 = None, out
         if clip is not None:
             x0 = clip(x0)
+        if clip is not None or eps is None:
             eps = (x - math.sqrt(a) * x0) / math.sqrt(1 - a)
         sigma = eta * math.sqrt((1 - a_prev) / (1 - a)) * math.sqrt(max(0.0, 1 - a / a_prev))
         direction = math.sqrt(max(0.0, 1 - a_prev - sigma**2)) * eps

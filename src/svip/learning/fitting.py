@@ -85,8 +85,8 @@ def fit_tau_generator(
     quick: bool = False,
     progress: bool | None = None,
 ) -> Fitted:
-    """clouds (B, N, 3), trajectories positions (B, H, 3) and rotations (B, H, 3, 3), all in
-    one frame per example."""
+    """clouds (B, M, 3) (each batch takes a random subset of cloud_points of them), trajectory
+    positions (B, H, 3) and rotations (B, H, 3, 3), all in one frame per example."""
     model = TauGenerator(TauGeneratorConfig.from_dict(section))
     c = _tensor(clouds, "clouds")
     traj = PoseTrajectories(_tensor(positions, "positions"), _tensor(rotations, "rotations"))
@@ -95,7 +95,8 @@ def fit_tau_generator(
 
     def loss(g: torch.Generator) -> torch.Tensor:
         idx = batch_indices(len(c), cfg.batch_size, g)
-        return model.loss(c[idx], PoseTrajectories(traj.positions[idx], traj.rotations[idx]), g)
+        batch = model.subsample(c[idx], g)
+        return model.loss(batch, PoseTrajectories(traj.positions[idx], traj.rotations[idx]), g)
 
     return Fitted(model, train(model, loss, cfg, "tau generator", progress))
 

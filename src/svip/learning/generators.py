@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from svip.learning.ddpm import DDPM, METHODS, DiffusionConfig
-from svip.learning.pointcloud_encoder import check_clouds
+from svip.learning.pointcloud_encoder import check_clouds, subsample_points
 from svip.learning.score_mlp import ScoreMLP, ScoreMLPConfig
 from svip.learning.vn_unet import (
     TrajectoryDenoiser,
@@ -117,10 +117,6 @@ class QGenerator(nn.Module):
         self.check_q(q)
         return self.diffusion.loss(self.net, self.net.normalize(q), None, generator)
 
-    def eps(self, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
-        """The score term of q in normalized units (for joint sampling)."""
-        return self.net(x, k)
-
     def clip_x0(self, x0: torch.Tensor) -> torch.Tensor:
         """The elementwise clip of predicted x_0 (normalized units) from the config, if any."""
         c = self.config.diffusion.clip_sample
@@ -147,16 +143,24 @@ class QGenerator(nn.Module):
 
 @dataclass(frozen=True)
 class TauGeneratorConfig:
-    """clip_norm: predicted x_0 vectors (normalized units: positions over the position scale,
+    """The network predicts x_0 by default (diffusion.prediction "sample"; the noise estimate
+    follows exactly, see DDPM.to_eps): with a few thousand CPU steps on a toy grasp data set it
+    was several times more accurate than the noise-predicting variant.
+
+    clip_norm: predicted x_0 vectors (normalized units: positions over the position scale,
     rotation columns of norm 1) are shortened to at most this norm, an equivariant clip;
     elementwise clip_sample is refused (it would break equivariance)."""
 
     model: TrajectoryModelConfig = field(default_factory=TrajectoryModelConfig)
-    diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)
+    diffusion: DiffusionConfig = field(default_factory=lambda: DiffusionConfig(prediction="sample"))
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     clip_norm: float | None = 4.0
+    cloud_points: int | None = 64  # points per cloud (a random subset); None: all of them
 
     def __post_init__(self) -> None:
+        if self.cloud_points is not None and self.cloud_points <= self.model.encoder.knn:
+            knn = self.model.encoder.knn
+            raise ValueError(f"tau generator: cloud_points must exceed knn ({knn})")
         if self.diffusion.clip_sample is not None:
             raise ValueError(
                 "tau generator: clip_sample must be null (clipping breaks equivariance)"
@@ -169,11 +173,13 @@ class TauGeneratorConfig:
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> TauGeneratorConfig:
         clip = raw.get("clip_norm", cls.clip_norm)
+        points = raw.get("cloud_points", cls.cloud_points)
         return cls(
             TrajectoryModelConfig.from_dict(raw.get("model", {})),
             DiffusionConfig.from_dict(raw.get("diffusion", {})),
             SamplingConfig.from_dict(raw.get("sampling", {})),
             None if clip is None else float(clip),
+            None if points is None else int(points),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -182,6 +188,7 @@ class TauGeneratorConfig:
             "diffusion": self.diffusion.to_dict(),
             "sampling": self.sampling.to_dict(),
             "clip_norm": self.clip_norm,
+            "cloud_points": self.cloud_points,
         }
 
 
@@ -235,11 +242,20 @@ class TauGenerator(nn.Module):
         self._check(clouds, traj)
         return self.diffusion.loss(self.net, self.to_vn(clouds, traj), clouds, generator)
 
-    def encode_repeated(self, cloud: torch.Tensor, n: int):
-        """Encode one cloud (N, 3) and repeat its features for n samples."""
+    def subsample(self, clouds: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
+        """A random subset of cloud_points points of each cloud (B, M, 3), if M is larger."""
+        n = self.config.cloud_points
+        if n is None or clouds.shape[1] <= n:
+            return clouds
+        return subsample_points(clouds, n, generator)
+
+    def encode_repeated(self, cloud: torch.Tensor, n: int, generator=None):
+        """Encode one cloud (N, 3) (subsampled to cloud_points with the generator) and repeat
+        its features for n samples."""
         if cloud.dim() != 2:
             raise ValueError(f"cloud must be (N, 3), got {tuple(cloud.shape)}")
-        enc = self.net.encode(cloud.unsqueeze(0).to(self.net.position_scale.dtype))
+        cloud = self.subsample(cloud.unsqueeze(0).to(self.net.position_scale.dtype), generator)
+        enc = self.net.encode(cloud)
         return type(enc)(*(t.expand(n, *t.shape[1:]) for t in enc))
 
     def clip_x0(self, x0: torch.Tensor) -> torch.Tensor:
@@ -266,11 +282,13 @@ class TauGenerator(nn.Module):
         sampling: SamplingConfig | None = None,
         noise_rotation: torch.Tensor | None = None,
     ) -> PoseTrajectories:
-        """n trajectories for one cloud (N, 3). See svip.learning.vn_unet for noise_rotation."""
+        """n trajectories for one cloud (M, 3) (cloud and trajectories in one frame). The
+        generator draws the cloud's point subset first, then the noise. See
+        svip.learning.vn_unet for noise_rotation."""
         if n < 1:
             raise ValueError(f"number of samples must be >= 1, got {n}")
         s = sampling or self.config.sampling
-        enc = self.encode_repeated(cloud, n)
+        enc = self.encode_repeated(cloud, n, generator)
         x = self.diffusion.sample(
             self.net,
             self.vn_shape(n),

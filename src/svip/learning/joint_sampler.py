@@ -6,13 +6,15 @@ combined score of Eq. 2 (paper Section III-B):
 Each term depends on its own variable only (the factorization of Eq. 1), so on the stacked
 state [q, tau_o1, ..., tau_oM] the sum is the concatenation of the blocks' noise predictions.
 One DDPM/DDIM chain runs over the stacked state, with one torch.Generator: one seed gives the
-same N samples of every variable. All generators must share the diffusion schedule.
+same N samples of every variable. All generators must share the noise schedule (betas); each
+block's network output is turned into its noise estimate (models that predict x_0 included),
+and each block's x_0 clip is applied.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
@@ -28,11 +30,12 @@ class JointSample:
 
 
 def _same_schedule(diffusions: list[DDPM]) -> DDPM:
+    """A DDPM with the common betas, working on noise estimates (clips come per block)."""
     first = diffusions[0]
     for d in diffusions[1:]:
         if d.config.steps != first.config.steps or not torch.allclose(d.betas, first.betas):
             raise ValueError("joint sampling needs generators with the same diffusion schedule")
-    return first
+    return DDPM(replace(first.config, prediction="epsilon", clip_sample=None))
 
 
 class JointSampler:
@@ -79,14 +82,19 @@ class JointSampler:
         rotations = list(noise_rotations or [None] * len(clouds))
         if len(rotations) != len(clouds):
             raise ValueError("one noise rotation (or None) per cloud")
-        encs = [m.encode_repeated(c, n) for m, c in zip(self.tau_models, clouds, strict=True)]
+        encs = [
+            m.encode_repeated(c, n, generator) for m, c in zip(self.tau_models, clouds, strict=True)
+        ]
         s = sampling or self._default_sampling()
 
         def eps(x: torch.Tensor, k: torch.Tensor, _cond: object) -> torch.Tensor:
             blocks = self._split(x)
-            out = [self.q_model.eps(blocks[0], k)] if self.q_model is not None else []
+            out = []
+            if self.q_model is not None:
+                q = self.q_model
+                out.append(q.diffusion.to_eps(q.net(blocks[0], k), blocks[0], k))
             for m, enc, b in zip(self.tau_models, encs, self._tau_blocks(blocks), strict=True):
-                out.append(m.net(b, k, enc).reshape(n, -1))
+                out.append(m.diffusion.to_eps(m.net(b, k, enc), b, k).reshape(n, -1))
             return torch.cat(out, dim=1)
 
         def transform(z: torch.Tensor) -> torch.Tensor:

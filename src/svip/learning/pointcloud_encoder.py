@@ -5,8 +5,10 @@ cloud), so the features do not depend on where the cloud is. Rotation: the centr
 VN features (one 3-vector per point); a k-NN edge layer (features x_j - x_i, x_i and
 x_i x x_j of each neighbour j, all rotating with the cloud; the k-NN graph itself depends only
 on distances) is averaged over the neighbours, then VN-PointNet layers with a global context
-and mean + max pooling give C equivariant vectors; their projections on a learned equivariant
-frame give D invariant scalars. For a rigid transform (R, t) of the cloud:
+and mean + max pooling give vectors v. These and Sigma v (Sigma the covariance of the centred
+points; it transforms as R Sigma R^T, so Sigma v rotates like v, and it hands the network the
+principal axes of the object) are mixed into C equivariant vectors; their projections on a
+learned equivariant frame give D invariant scalars. For a rigid transform (R, t) of the cloud:
 centroid -> R c + t, vectors -> R v, invariant -> unchanged.
 
 A fixed scale (a buffer: the inverse RMS radius of the training clouds) brings the centred
@@ -37,6 +39,7 @@ class EncoderConfig:
     point_channels: int = 32
     out_channels: int = 16  # equivariant output vectors C
     invariant_dim: int = 64  # invariant output scalars D
+    covariance: int = 1  # 1: also mix the pooled vectors with the cloud's covariance
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> EncoderConfig:
@@ -59,6 +62,20 @@ def check_clouds(cloud: torch.Tensor, min_points: int) -> None:
         raise ValueError(f"cloud has {cloud.shape[1]} points, need at least {min_points}")
     if not torch.isfinite(cloud).all():
         raise ValueError("cloud contains NaN or inf")
+
+
+def subsample_points(
+    clouds: torch.Tensor, n: int, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """A random subset of n points of every cloud of a batch (B, M, 3), M >= n (training
+    augmentation: every batch sees another sampling of the same surfaces)."""
+    b, m, _ = clouds.shape
+    if m < n:
+        raise ValueError(f"clouds have {m} points, need at least {n}")
+    if m == n:
+        return clouds
+    keep = torch.rand(b, m, generator=generator).argsort(-1)[:, :n]
+    return torch.gather(clouds, 1, keep.unsqueeze(-1).expand(b, n, 3))
 
 
 def knn_edge_features(points: torch.Tensor, k: int) -> torch.Tensor:
@@ -85,7 +102,8 @@ class VNPointCloudEncoder(nn.Module):
         self.fuse = VNLinearLeakyReLU(2 * c.point_channels, c.point_channels)
         self.norm = VNLayerNorm(c.point_channels)
         self.max_pool = VNMaxPool(c.point_channels)
-        self.out = VNLinear(2 * c.point_channels, c.out_channels)
+        pooled = 2 * c.point_channels * (2 if c.covariance else 1)
+        self.out = VNLinear(pooled, c.out_channels)
         self.invariant = VNInvariant(c.out_channels)
         self.invariant_mlp = nn.Sequential(
             nn.Linear(3 * c.out_channels, c.invariant_dim),
@@ -112,6 +130,9 @@ class VNPointCloudEncoder(nn.Module):
         context = x.mean(-1, keepdim=True).expand_as(x)
         x = self.norm(self.fuse(torch.cat([x, context], dim=1)))
         pooled = torch.cat([x.mean(-1), self.max_pool(x)], dim=1)  # (B, 2P, 3)
+        if self.config.covariance:
+            cov = points.transpose(1, 2) @ points / points.shape[1]  # (B, 3, 3), R cov R^T
+            pooled = torch.cat([pooled, torch.einsum("bij,bcj->bci", cov, pooled)], dim=1)
         vectors = self.out(pooled)
         invariant = self.invariant_mlp(self.invariant(vectors))
         return EncodedCloud(centroid, vectors, invariant)

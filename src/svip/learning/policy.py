@@ -11,8 +11,12 @@ that, and a depth CNN costs far more on a CPU for the same information once the 
 segmented.
 
 Heads, behind one interface (`loss`, `predict_chunk`):
-- "diffusion" (default): a conditional 1-D temporal U-Net noise predictor over the chunk
-  (B, 14, H), DDPM training, DDIM sampling with few steps;
+- "diffusion" (default): a conditional 1-D temporal U-Net denoiser over the chunk (B, 14, H),
+  DDPM training, DDIM sampling with few steps. It predicts the clean chunk ("sample"
+  prediction, an option of Diffusion Policy) rather than the noise: on CPU budgets of a few
+  thousand steps the noise-predicting variant had not yet learned to use the observation
+  (replay error of the whole action range on a 20-step toy episode after 2000 steps, where
+  "sample" reaches a few percent in 600);
 - "regression": a deterministic MLP from the observation features to the chunk (MSE), cheaper
   and with no sampling noise.
 Actions are normalized to [-1, 1] per dimension by the training range, proprioception by mean
@@ -59,7 +63,7 @@ class PolicyConfig:
     step_dim: int = 64
     regression_hidden: int = 512
     diffusion: DiffusionConfig = field(
-        default_factory=lambda: DiffusionConfig(steps=100, clip_sample=1.0)
+        default_factory=lambda: DiffusionConfig(steps=100, clip_sample=1.0, prediction="sample")
     )
     sampling: SamplingConfig = field(default_factory=lambda: SamplingConfig("ddim", 10, 0.0))
 

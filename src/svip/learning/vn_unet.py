@@ -12,9 +12,11 @@ The network eps_theta(x_k, k | Enc(C_o)) is rotation-equivariant: VN temporal co
 (no bias), VN layer norms and VN-LeakyReLUs over the time axis, strided VN convolutions down
 and linear interpolation up, skip connections by channel concatenation. It is conditioned on
 the cloud by the encoder's outputs: the invariant features and the diffusion step (MLP of a
-sinusoidal embedding) give a per-channel scale (FiLM without shift: a scalar times a vector is
-equivariant), and the encoder's equivariant vectors give a per-channel vector shift through a
-VNLinear (it rotates with the cloud). Hence eps_theta(R x, k | R C + t) = R eps_theta(x, k | C).
+sinusoidal embedding) and invariant features of the position along the trajectory give a
+per-channel, per-time-step scale (FiLM without shift: a scalar times a vector is equivariant),
+and a vector shift that combines the encoder's equivariant vectors with coefficients from the
+same invariants (it rotates with the cloud). Hence
+eps_theta(R x, k | R C + t) = R eps_theta(x, k | C).
 
 Equivariant sampling. Every DDPM/DDIM step is a linear combination of x_k, eps_theta and a
 fresh Gaussian draw z (svip.learning.ddpm). If every draw for the transformed cloud is R z
@@ -60,6 +62,7 @@ class VNUNetConfig:
     kernel: int = 3
     step_dim: int = 32
     cond_dim: int = 64
+    time_dim: int = 8
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> VNUNetConfig:
@@ -73,25 +76,51 @@ class VNUNetConfig:
         return d
 
 
-class VNResBlock(nn.Module):
-    """Two VN temporal convolutions with a FiLM scale (invariant) and a vector shift
-    (equivariant) from the conditioning, plus a residual connection."""
+def time_features(length: int, dim: int, dtype: torch.dtype) -> torch.Tensor:
+    """Invariant features of the position along the trajectory (length, dim): sin and cos of
+    pi f u for u in [0, 1] and f = 1..dim/2 (any length, so every U-Net level has them)."""
+    u = torch.linspace(0.0, 1.0, length, dtype=dtype).unsqueeze(1)
+    f = torch.arange(1, dim // 2 + 1, dtype=dtype).unsqueeze(0)
+    return torch.cat([torch.sin(torch.pi * f * u), torch.cos(torch.pi * f * u)], dim=1)
 
-    def __init__(self, c_in: int, c_out: int, cond_dim: int, vec_dim: int, kernel: int) -> None:
+
+class VNResBlock(nn.Module):
+    """Two VN temporal convolutions with conditioning in between, plus a residual connection.
+
+    The conditioning at time step h: every channel is scaled by an invariant
+    1 + a(cond) + b(time_h) (FiLM without a shift), and gets a vector shift
+    sum_v M(cond, time_h)[o, v] V_v over the cloud's equivariant vectors V, with invariant
+    coefficients M = A(cond) + B(time_h). Scalars times vectors, so it is equivariant.
+    """
+
+    def __init__(
+        self, c_in: int, c_out: int, cond_dim: int, vec_dim: int, kernel: int, time_dim: int
+    ) -> None:
         super().__init__()
+        self.c_out, self.vec_dim = c_out, vec_dim
         self.conv1 = VNConv1d(c_in, c_out, kernel)
         self.norm1 = VNLayerNorm(c_out)
         self.act1 = VNLeakyReLU(c_out)
         self.scale = nn.Linear(cond_dim, c_out)
-        self.shift = VNLinear(vec_dim, c_out)
+        self.time_scale = nn.Linear(time_dim, c_out, bias=False)
+        self.mix = nn.Linear(cond_dim, c_out * vec_dim)
+        self.time_mix = nn.Linear(time_dim, c_out * vec_dim, bias=False)
         self.conv2 = VNConv1d(c_out, c_out, kernel)
         self.norm2 = VNLayerNorm(c_out)
         self.act2 = VNLeakyReLU(c_out)
         self.skip = VNLinear(c_in, c_out) if c_in != c_out else nn.Identity()
 
-    def forward(self, x: torch.Tensor, cond: torch.Tensor, vectors: torch.Tensor) -> torch.Tensor:
-        h = self.act1(self.norm1(self.conv1(x)))
-        h = h * (1 + self.scale(cond))[:, :, None, None] + self.shift(vectors)[..., None]
+    def forward(
+        self, x: torch.Tensor, cond: torch.Tensor, vectors: torch.Tensor, time: torch.Tensor
+    ) -> torch.Tensor:
+        b, length = x.shape[0], time.shape[0]
+        h = self.act1(self.norm1(self.conv1(x)))  # (B, O, 3, H)
+        scale = 1 + self.scale(cond)[:, :, None] + self.time_scale(time).T[None]  # (B, O, H)
+        mix = self.mix(cond).reshape(b, self.c_out, self.vec_dim, 1) + self.time_mix(time).reshape(
+            length, self.c_out, self.vec_dim
+        ).permute(1, 2, 0).unsqueeze(0)
+        shift = torch.einsum("bovh,bvd->bodh", mix, vectors)
+        h = h * scale[:, :, None, :] + shift
         h = self.act2(self.norm2(self.conv2(h)))
         return h + self.skip(x)
 
@@ -113,28 +142,33 @@ class VNUNet(nn.Module):
         self.downsample = nn.ModuleList()
         prev = in_channels
         for i, ch in enumerate(c.channels):
-            self.down.append(VNResBlock(prev, ch, c.cond_dim, vec_dim, c.kernel))
+            self.down.append(VNResBlock(prev, ch, c.cond_dim, vec_dim, c.kernel, c.time_dim))
             if i + 1 < len(c.channels):
                 self.downsample.append(VNConv1d(ch, ch, 3, stride=2))
             prev = ch
-        self.mid = VNResBlock(prev, prev, c.cond_dim, vec_dim, c.kernel)
+        self.mid = VNResBlock(prev, prev, c.cond_dim, vec_dim, c.kernel, c.time_dim)
         self.up = nn.ModuleList()
         for ch in reversed(c.channels[:-1]):
-            self.up.append(VNResBlock(prev + ch, ch, c.cond_dim, vec_dim, c.kernel))
+            self.up.append(VNResBlock(prev + ch, ch, c.cond_dim, vec_dim, c.kernel, c.time_dim))
             prev = ch
         self.out = VNConv1d(prev, in_channels, 1)
+        self.time_dim = c.time_dim
 
     def forward(self, x: torch.Tensor, cond: torch.Tensor, vectors: torch.Tensor) -> torch.Tensor:
+        def time(t: torch.Tensor) -> torch.Tensor:
+            return time_features(t.shape[-1], self.time_dim, t.dtype)
+
         skips = []
         for i, block in enumerate(self.down):
-            x = block(x, cond, vectors)
+            x = block(x, cond, vectors, time(x))
             if i < len(self.downsample):
                 skips.append(x)
                 x = self.downsample[i](x)
-        x = self.mid(x, cond, vectors)
+        x = self.mid(x, cond, vectors, time(x))
         for block in self.up:
             skip = skips.pop()
-            x = block(torch.cat([_upsample(x, skip.shape[-1]), skip], dim=1), cond, vectors)
+            x = torch.cat([_upsample(x, skip.shape[-1]), skip], dim=1)
+            x = block(x, cond, vectors, time(x))
         return self.out(x)
 
 
