@@ -194,3 +194,13 @@ def test_detected_objects_round_trip_keeps_unknown_boxes_unknown() -> None:
     partly.objects[0].position.x = math.nan
     with pytest.raises(ValueError, match="NaN"):
         conv.from_detected_objects(partly)
+
+
+def test_stamps_near_a_whole_second_do_not_go_back() -> None:
+    # the cell's clock sums 0.02 s steps: 100 steps give 1.9999999999999...
+    t, stamps = 0.0, []
+    for _ in range(300):
+        t += 0.02
+        stamps.append(conv.stamp_ns(conv.to_stamp(t)))
+    assert np.all(np.diff(stamps) > 0)
+    assert conv.stamp_ns(conv.to_stamp(1.9999999999)) == 2_000_000_000

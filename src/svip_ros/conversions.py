@@ -33,8 +33,10 @@ from svip_msgs.msg import SceneGraph as SceneGraphMsg
 def to_stamp(seconds: float) -> Time:
     if not math.isfinite(seconds) or seconds < 0:
         raise ValueError(f"time must be finite and >= 0, got {seconds}")
-    sec = int(seconds)
-    return Time(sec=sec, nanosec=round((seconds - sec) * 1e9) % 1_000_000_000)
+    # whole nanoseconds first: 1.9999999999 s is (2, 0), not (1, 0) as rounding the fraction
+    # alone would give
+    sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def from_stamp(stamp: Time) -> float:

@@ -15,17 +15,25 @@ Action: wait_for_subgoal (svip_msgs/action/WaitForSubgoal): PDDL literals over P
 contact-mode change) and a deadline in seconds of wall time; the result says whether they held
 or the deadline passed. A bad request (syntax, unknown predicate or object, bad deadline) is
 answered with success=false and a message saying what is wrong; the node keeps serving.
+
+Threads: the inputs run on a single-threaded executor (in order, never starved); sub-goals are
+served by a second node of the same process, `scene_graph_monitor_subgoals`, on its own
+executor with one thread per waiting goal (max_goals).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
 
+import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState, PointCloud2
@@ -40,10 +48,10 @@ from svip_msgs.action import WaitForSubgoal
 from svip_msgs.msg import DetectedObjects, MonitorProgress
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 from svip_ros import conversions as conv
-from svip_ros.node import declare, guarded, run
+from svip_ros.node import declare, guarded
 from svip_ros.qos import LATCHED, RELIABLE, SENSOR
 
-THREADS = 10  # executor threads: inputs and timers, and one per waiting sub-goal
+MAX_GOALS = 16  # the most sub-goals one monitor may watch at the same time
 
 
 @dataclass
@@ -95,8 +103,8 @@ class SceneGraphMonitor(Node):
             self, "feedback_period_s", 0.5, "seconds between feedback messages of a sub-goal"
         )
         self.max_goals = declare(self, "max_goals", 6, "sub-goals watched at the same time")
-        if not 1 <= self.max_goals <= THREADS - 2:
-            raise ValueError(f"max_goals must be 1..{THREADS - 2}, got {self.max_goals}")
+        if not 1 <= self.max_goals <= MAX_GOALS:
+            raise ValueError(f"max_goals must be 1..{MAX_GOALS}, got {self.max_goals}")
         if self.rate_hz < 0 or self.feedback_period <= 0 or depth < 1:
             raise ValueError("publish_rate_hz >= 0, feedback_period_s > 0, publish_depth >= 1")
 
@@ -116,7 +124,6 @@ class SceneGraphMonitor(Node):
         self._waiters: list[Waiter] = []
         self._stamps = {"joints": None, "objects": None, "cloud": None}
 
-        inputs = MutuallyExclusiveCallbackGroup()
         graph_qos = QoSProfile(
             reliability=LATCHED.reliability,
             durability=LATCHED.durability,
@@ -128,39 +135,17 @@ class SceneGraphMonitor(Node):
             MonitorProgress, "scene_graph_monitor/progress", RELIABLE
         )
         sub = self.create_subscription
-        sub(
-            JointState,
-            "joint_states",
-            guarded(self, "joint_states")(self.on_joints),
-            RELIABLE,
-            callback_group=inputs,
-        )
+        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE)
         sub(
             DetectedObjects,
             "perception/objects",
             guarded(self, "objects")(self.on_objects),
             RELIABLE,
-            callback_group=inputs,
         )
-        sub(
-            PointCloud2,
-            "perception/points",
-            guarded(self, "points")(self.on_points),
-            SENSOR,
-            callback_group=inputs,
-        )
-        self.create_timer(0.05, guarded(self, "flush")(self.on_flush), callback_group=inputs)
+        sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR)
+        self.create_timer(0.05, guarded(self, "flush")(self.on_flush))
         if self.rate_hz > 0:
-            self.create_timer(1.0 / self.rate_hz, self.republish, callback_group=inputs)
-        self.action = ActionServer(
-            self,
-            WaitForSubgoal,
-            "wait_for_subgoal",
-            execute_callback=self.execute,
-            goal_callback=self.on_goal,
-            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
-            callback_group=ReentrantCallbackGroup(),
-        )
+            self.create_timer(1.0 / self.rate_hz, self.republish)
         self.get_logger().info(
             f"monitoring {', '.join(cfg.arms)} and {', '.join(objects)}; "
             f"sub-goals on 'wait_for_subgoal'"
@@ -244,17 +229,10 @@ class SceneGraphMonitor(Node):
         msg.header.stamp = conv.stamp_from_ns(last) if last is not None else zero
         self.pub_progress.publish(msg)
 
-    # -- sub-goals --------------------------------------------------------------------------
-    def on_goal(self, _request) -> GoalResponse:
-        with self._lock:
-            busy = len(self._waiters) >= self.max_goals
-        if busy:
-            self.get_logger().warning(f"sub-goal refused: {self.max_goals} already waiting")
-            return GoalResponse.REJECT
-        return GoalResponse.ACCEPT
-
-    def _waiter(self, goal: WaitForSubgoal.Goal) -> Waiter:
-        """A waiter for the request, registered; ValueError for a bad request."""
+    # -- sub-goals (called from the sub-goal server's threads) -------------------------------
+    def add_waiter(self, goal: WaitForSubgoal.Goal) -> Waiter:
+        """A waiter for the request, registered and checked on the current graph; ValueError
+        for a bad request."""
         timeout = float(goal.timeout_s)
         if not math.isfinite(timeout) or timeout < 0:
             raise ValueError(f"timeout_s must be finite and >= 0, got {goal.timeout_s}")
@@ -273,21 +251,56 @@ class SceneGraphMonitor(Node):
             self._waiters.append(waiter)
         return waiter
 
-    def _result(self, waiter: Waiter | None, started: float, **fields) -> WaitForSubgoal.Result:
+    def remove_waiter(self, waiter: Waiter) -> None:
         with self._lock:
-            graph, sequence = self._graph, self._sequence
+            self._waiters.remove(waiter)
+
+    def waiting_goals(self) -> int:
+        with self._lock:
+            return len(self._waiters)
+
+    def current(self) -> tuple[SceneGraph | None, int]:
+        with self._lock:
+            return self._graph, self._sequence
+
+
+class SubgoalServer(Node):
+    """The wait_for_subgoal action of a monitor; a node of its own so that waiting goals never
+    hold up the monitor's inputs."""
+
+    def __init__(self, monitor: SceneGraphMonitor) -> None:
+        super().__init__(f"{monitor.get_name()}_subgoals", use_global_arguments=False)
+        self.monitor = monitor
+        self.action = ActionServer(
+            self,
+            WaitForSubgoal,
+            "wait_for_subgoal",
+            execute_callback=self.execute,
+            goal_callback=self.on_goal,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup(),
+        )
+
+    def on_goal(self, _request) -> GoalResponse:
+        if self.monitor.waiting_goals() >= self.monitor.max_goals:
+            self.get_logger().warning(f"sub-goal refused: {self.monitor.max_goals} already waiting")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _result(self, waiter: Waiter | None, started: float, **fields) -> WaitForSubgoal.Result:
+        graph, sequence = self.monitor.current()
         if waiter is not None and waiter.graph is not None:
             graph, sequence = waiter.graph, waiter.sequence
         result = WaitForSubgoal.Result(elapsed_s=time.monotonic() - started, **fields)
         if graph is not None:
-            result.graph = conv.scene_graph(graph, sequence, self.frame_id)
+            result.graph = conv.scene_graph(graph, sequence, self.monitor.frame_id)
         return result
 
     def execute(self, goal_handle) -> WaitForSubgoal.Result:
         started = time.monotonic()
         goal = goal_handle.request
         try:
-            waiter = self._waiter(goal)
+            waiter = self.monitor.add_waiter(goal)
         except ValueError as exc:
             self.get_logger().warning(f"sub-goal {goal.condition!r}: bad request: {exc}")
             goal_handle.abort()
@@ -296,14 +309,13 @@ class SceneGraphMonitor(Node):
         try:
             return self._wait(goal_handle, waiter, started, float(goal.timeout_s), what)
         finally:
-            with self._lock:
-                self._waiters.remove(waiter)
+            self.monitor.remove_waiter(waiter)
 
     def _wait(self, goal_handle, waiter: Waiter, started: float, timeout: float, what: str):
-        deadline = started + timeout
+        deadline, period = started + timeout, self.monitor.feedback_period
         while True:
             remaining = deadline - time.monotonic()
-            if waiter.done.wait(timeout=max(0.0, min(remaining, self.feedback_period))):
+            if waiter.done.wait(timeout=max(0.0, min(remaining, period))):
                 goal_handle.succeed()
                 return self._result(
                     waiter, started, success=True, message=f"{what} holds (G{waiter.sequence})"
@@ -321,12 +333,49 @@ class SceneGraphMonitor(Node):
                     timed_out=True,
                     message=f"deadline passed after {timeout:.2f} s: {what} does not hold",
                 )
-            feedback = WaitForSubgoal.Feedback(sequence=self._sequence, remaining_s=remaining)
-            goal_handle.publish_feedback(feedback)
+            _, sequence = self.monitor.current()
+            goal_handle.publish_feedback(
+                WaitForSubgoal.Feedback(sequence=sequence, remaining_s=remaining)
+            )
+
+
+def _spin(executor) -> None:
+    with contextlib.suppress(ExternalShutdownException):
+        executor.spin()
 
 
 def main() -> int:
-    return run(SceneGraphMonitor, threads=THREADS)
+    """The monitor's inputs on this thread, its sub-goal server on a pool of its own."""
+    rclpy.init(args=sys.argv)
+    monitor = server = None
+    inputs, goals = SingleThreadedExecutor(), None
+    spinner = None
+    try:
+        monitor = SceneGraphMonitor()
+        server = SubgoalServer(monitor)
+        goals = MultiThreadedExecutor(num_threads=monitor.max_goals + 1)
+        goals.add_node(server)
+        spinner = threading.Thread(target=_spin, args=(goals,), daemon=True)
+        spinner.start()
+        inputs.add_node(monitor)
+        inputs.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # bad parameters or configuration: say what, exit non-zero
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+        if spinner is not None:
+            spinner.join(timeout=5)
+        for executor in (inputs, goals):
+            if executor is not None:
+                executor.shutdown()
+        for node in (server, monitor):
+            if node is not None:
+                node.destroy_node()
+    return 0
 
 
 if __name__ == "__main__":
