@@ -175,8 +175,7 @@ class BagReplay(Node):
 
     def replay(self) -> int:
         """Publish the whole episode; returns the number of steps sent."""
-        if self.lockstep or self.rate > 0:
-            self.wait_for_consumers()
+        self.wait_for_consumers()
         ep = self.episode
         cloud_times = (
             [] if ep.clouds is None else [seconds_to_ns(float(t)) for t in ep.clouds.times]
