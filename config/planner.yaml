@@ -12,6 +12,12 @@ search:
   stream_cost: 0.01             # cost of one stream action before its effort
   effort_weight: 1.0
   max_generator_failures: 30    # a generator on the same inputs that failed this often is dropped
+  # A test that failed this often for the same values of the named variables (the others
+  # varying) is assumed to fail for them from then on: an obstacle at a pose that makes the
+  # skill unsafe from every sampled start configuration must be moved, not sampled around.
+  generalize:
+    test-safe-biop: ["?o", "?p"]
+  generalize_after: 3
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call

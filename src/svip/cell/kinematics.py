@@ -258,11 +258,30 @@ class ArmKinematics:
             q = self._nearest_turn(self._solve_from(target, q0, position_only), guess)
             result = self._result(target, q, position_only)
             if result.success:
-                return result
+                return self._unflipped(target, result, position_only)
             if best is None or _worse(best, result):
                 best = result
         assert best is not None
         return best
+
+    def _unflipped(self, target: Pose, result: IKResult, position_only: bool) -> IKResult:
+        """The same gripper pose with the forearm roll within +-pi/2 when the wrist allows it.
+
+        The wrist repeats itself: (roll, angle, rotate) and (roll -+ pi, -angle, rotate +- pi)
+        give the same gripper frame. A flipped forearm (roll near +-pi) sits at the joint limit,
+        where following a path soon needs a whole turn; the unflipped twin does not.
+        """
+        q = result.q
+        if abs(q[3]) <= math.pi / 2:
+            return result
+        twin = q.copy()
+        twin[3] = q[3] - math.copysign(math.pi, q[3])
+        twin[4] = -q[4]
+        twin[5] = (q[5] + 2 * math.pi) % (2 * math.pi) - math.pi
+        if np.any(twin < self.lower) or np.any(twin > self.upper):
+            return result
+        other = self._result(target, twin, position_only)
+        return other if other.success else result
 
     def _heading(self, position: np.ndarray) -> float:
         """Waist angle that points the arm at `position` (in the arm's base frame)."""

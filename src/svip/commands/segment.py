@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     segmentations, skeletons, failed = {}, {}, []
     dataset = SkillDataset()
     for bag in bags:
-        name = bag.name
+        name = bag.name if bag.name not in segmentations else str(bag)
         try:
             episode = read_episode(bag)
             observations = observations_from_episode(episode)
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
             segmentation = segment(sequence, observations, config)
             picks, bimanual = decision_variables(name, sequence, segmentation, observations, config)
         except (BagError, SegmentationError, ValueError) as exc:
-            print(f"{bag}: {exc}")
+            text = str(exc)
+            print(text if str(bag) in text else f"{bag}: {text}")
             failed.append(str(bag))
             continue
         segmentations[name] = segmentation

@@ -171,6 +171,9 @@ class FocusedPlanner:
         heuristic: str = "ff",
         weight: float = 2.0,
         max_generator_failures: int = 20,
+        compile_streams: bool = False,
+        generalize: dict[str, tuple[str, ...]] | None = None,
+        generalize_after: int = 3,
     ) -> None:
         missing = [s.name for s in domain.streams if s.name not in streams]
         if missing:
@@ -184,6 +187,14 @@ class FocusedPlanner:
         self.effort_weight = effort_weight
         self.search = {"algorithm": algorithm, "heuristic": heuristic, "weight": weight}
         self.max_generator_failures = max_generator_failures
+        self.compile_streams = compile_streams
+        # A test that failed `generalize_after` times with the same values of these variables
+        # (and others varying) is assumed to fail for them: e.g. SafeBiOp against an obstacle
+        # at a pose that blocks every sampled start configuration.
+        self.generalize = dict(generalize or {})
+        self.generalize_after = generalize_after
+        self._failed_on: dict[tuple, int] = {}
+        self.derived = {ax.head[0] for ax in domain.axioms}
 
     # -- the loop ---------------------------------------------------------------------------
     def solve(self, problem: Problem, time_limit: float = 30.0) -> TampResult:
@@ -193,6 +204,7 @@ class FocusedPlanner:
         objects = {**self.domain.constants, **problem.objects}
         values = dict(problem.values)
         instances: dict[tuple[str, tuple[str, ...]], StreamInstance] = {}
+        self._failed_on = {}
         counter = itertools.count()
         iterations = 0
         search_time = 0.0
@@ -201,11 +213,18 @@ class FocusedPlanner:
         while time.perf_counter() < deadline:
             iterations += 1
             stream_actions, optimistic_objects = self._optimistic(facts, instances, counter, depth)
+            if self.compile_streams:
+                init = frozenset(facts)
+                actions = self.domain.actions + tuple(
+                    self._schema(a, instances) for a in stream_actions
+                )
+            else:  # optimistic facts in the initial state; the stream plan is retraced
+                init = frozenset(facts) | {f for a in stream_actions for f in a.certified}
+                actions = self.domain.actions
             task = PlanningTask(
-                init=frozenset(facts),
+                init=init,
                 goal=problem.goal,
-                actions=self.domain.actions
-                + tuple(self._schema(a, instances) for a in stream_actions),
+                actions=actions,
                 objects={**objects, **optimistic_objects},
                 types=self.domain.types,
                 axioms=self.domain.axioms,
@@ -227,7 +246,10 @@ class FocusedPlanner:
                 depth += 1
                 continue
             by_name = {a.name: a for a in stream_actions}
-            used = [by_name[step.name] for step in found.plan if step.name in by_name]
+            if self.compile_streams:
+                used = [by_name[step.name] for step in found.plan if step.name in by_name]
+            else:
+                used = self._retrace(found.plan, facts, stream_actions, instances)
             mapping = self._bind(used, facts, objects, values, instances, deadline)
             if mapping is None:
                 continue
@@ -284,6 +306,8 @@ class FocusedPlanner:
                     if key in seen:
                         continue
                     seen.add(key)
+                    if self._generalized_failure(decl, binding):
+                        continue
                     real = not any(i.startswith(OPTIMISTIC) for i in inputs)
                     inst = instances.get(key) if real else None
                     if inst is not None and (inst.exhausted or inst.result is not None):
@@ -312,6 +336,16 @@ class FocusedPlanner:
                 break
         return actions, optimistic_objects
 
+    def _generalization_key(self, decl: StreamDecl, binding: dict[str, str]) -> tuple | None:
+        variables = self.generalize.get(decl.name)
+        if not variables:
+            return None
+        return (decl.name, *(binding.get(v) for v in variables))
+
+    def _generalized_failure(self, decl: StreamDecl, binding: dict[str, str]) -> bool:
+        key = self._generalization_key(decl, binding)
+        return key is not None and self._failed_on.get(key, 0) >= self.generalize_after
+
     def _schema(self, action: _StreamAction, instances) -> ActionSchema:
         inputs = tuple(action.binding[v] for v in action.decl.inputs)
         inst = instances.get((action.decl.name, inputs))
@@ -324,6 +358,85 @@ class FocusedPlanner:
             (),
             cost=self.stream_cost * (1.0 + self.effort_weight * effort),
         )
+
+    # -- retracing the stream plan of a skeleton ---------------------------------------------
+    def _retrace(self, plan, known, stream_actions, instances) -> list[_StreamAction]:
+        """The optimistic stream instances a skeleton relies on, in an order that evaluates
+        every instance after the ones producing its inputs (cheapest producer per fact)."""
+        order = {a.name: k for k, a in enumerate(stream_actions)}
+        producer: dict[Atom, _StreamAction] = {}
+        for action in sorted(stream_actions, key=lambda a: self._rank(a, instances, order)):
+            for fact in action.certified:
+                producer.setdefault(fact, action)
+        static = set(known) | {f for a in stream_actions for f in a.certified}
+        needed = self._needed_facts(plan, static)
+        chosen: dict[str, _StreamAction] = {}
+        stack = [f for f in needed if f not in known]
+        while stack:
+            fact = stack.pop()
+            action = producer.get(fact)
+            if action is None or action.name in chosen:
+                continue
+            chosen[action.name] = action
+            stack.extend(d for d in action.domain if d not in known)
+        return sorted(chosen.values(), key=lambda a: order[a.name])
+
+    def _rank(self, action: _StreamAction, instances, order) -> tuple:
+        inputs = tuple(action.binding[v] for v in action.decl.inputs)
+        inst = instances.get((action.decl.name, inputs))
+        return (inst.effort if inst is not None else 0.0, order[action.name])
+
+    def _needed_facts(self, plan: Sequence[GroundAction], static: set[Atom]) -> set[Atom]:
+        """The non-fluent facts (stream-certified or given) each step's precondition uses,
+        derived predicates followed down to what supports them in that step's state."""
+        fluent_preds = {atom[0] for a in self.domain.actions for atom in (*a.add, *a.delete)}
+        state = {f for f in static if f[0] in fluent_preds} | set()
+        static_facts = {f for f in static if f[0] not in fluent_preds}
+        needed: set[Atom] = set()
+        for step in plan:
+            schema = self.domain.action(step.name)
+            binding = dict(zip((p for p, _ in schema.parameters), step.args, strict=True))
+            world = _FactIndex(state | static_facts)
+            for literal in schema.precondition:
+                atom = _substitute(literal.atom, binding)
+                if atom[0] in self.derived:
+                    needed |= self._support(atom, literal.positive, world, depth=0)
+                elif literal.positive and atom[0] not in fluent_preds:
+                    needed.add(atom)
+            state = (state - step.delete) | step.add
+        return needed
+
+    def _holds(self, atom: Atom, world: _FactIndex, depth: int) -> bool:
+        if atom[0] not in self.derived:
+            return atom in world.all
+        return bool(self._support(atom, True, world, depth + 1, probe=True))
+
+    def _support(self, atom, positive, world: _FactIndex, depth: int, probe=False) -> set[Atom]:
+        """Facts that make derived `atom` true (positive) or keep it false (not positive)."""
+        if depth > 4:
+            return set()
+        out: set[Atom] = set()
+        for ax in self.domain.axioms:
+            if ax.head[0] != atom[0]:
+                continue
+            head = dict(zip(ax.head[1:], atom[1:], strict=True))
+            body = [(_substitute(b.atom, head), b.positive) for b in ax.body]
+            pos = [a for a, p in body if p and a[0] not in self.derived]
+            for binding in _bindings(pos, world) if pos else [{}]:
+                ground = [(_substitute(a, binding), p) for a, p in body]
+                fired = all(self._holds(a, world, depth) == p for a, p in ground)
+                if positive and fired:
+                    found = {a for a, p in ground if p and a[0] not in self.derived}
+                    for a, p in ground:
+                        if a[0] in self.derived:
+                            found |= self._support(a, p, world, depth + 1)
+                    return found or {("__true__",)} if probe else found
+                if not positive:
+                    # the rule must not fire: its negated facts that are present block it
+                    for a, p in ground:
+                        if not p and a[0] not in self.derived and a in world.all:
+                            out.add(a)
+        return out
 
     # -- binding ----------------------------------------------------------------------------
     def _bind(self, used, facts, objects, values, instances, deadline) -> dict[str, str] | None:
@@ -347,6 +460,9 @@ class FocusedPlanner:
                     inst.result = bool(self.streams[decl.name](*args))
                     if not inst.result:
                         inst.failures += 1
+                        key = self._generalization_key(decl, binding)
+                        if key is not None:
+                            self._failed_on[key] = self._failed_on.get(key, 0) + 1
                 if not inst.result:
                     return None
                 for atom in decl.certified:

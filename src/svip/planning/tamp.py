@@ -156,6 +156,8 @@ class SViPPlanner:
             heuristic=search["heuristic"],
             weight=float(search["weight"]),
             max_generator_failures=int(search["max_generator_failures"]),
+            generalize={k: tuple(v) for k, v in (search.get("generalize") or {}).items()},
+            generalize_after=int(search.get("generalize_after", 3)),
         )
         tamp = Problem(set(problem.init), dict(problem.objects), values, tuple(problem.goal))
         result: TampResult = planner.solve(
