@@ -24,7 +24,15 @@ from svip.control import JointTrajectory
 from svip.scene_graph.graph import Edge, GraphNode
 from svip.scene_graph.graph import SceneGraph as CoreSceneGraph
 from svip.scene_graph.poses import check_pose
-from svip_msgs.msg import DetectedObject, DetectedObjects, SceneGraphEdge, SceneGraphNode
+from svip_msgs.msg import (
+    DetectedObject,
+    DetectedObjects,
+    ObjectTrajectory,
+    Obstacle,
+    SceneGraphEdge,
+    SceneGraphNode,
+    SwitchingCondition,
+)
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 
 # -- time -----------------------------------------------------------------------------------
@@ -469,3 +477,124 @@ def from_scene_graph(msg: SceneGraphMsg) -> tuple[CoreSceneGraph, int]:
     return CoreSceneGraph(tuple(nodes), tuple(edges), stamp=from_stamp(msg.header.stamp)), int(
         msg.sequence
     )
+
+
+# -- switching conditions, object trajectories, obstacles (svip_policy services) -------------
+
+
+def object_clouds(
+    names: Sequence[str], clouds: Sequence[PointCloud2], min_points: int = 1
+) -> dict[str, np.ndarray]:
+    """GetSwitchingCondition's object_names / object_clouds -> name -> points (N, 3).
+
+    ValueError for a count mismatch, an empty or repeated name, a cloud with fewer than
+    min_points points, or any NaN / infinite point (rejected, not dropped: a request must say
+    exactly what the object is)."""
+    names, clouds = list(names), list(clouds)
+    if len(names) != len(clouds):
+        raise ValueError(f"{len(names)} object names but {len(clouds)} object clouds")
+    if not names:
+        raise ValueError("no objects: give at least one object name and its cloud")
+    out: dict[str, np.ndarray] = {}
+    for name, msg in zip(names, clouds, strict=True):
+        if not name:
+            raise ValueError("an object without a name")
+        if name in out:
+            raise ValueError(f"object '{name}' listed twice")
+        points, _ = from_cloud(msg, f"cloud of '{name}'")
+        given = msg.width * msg.height
+        if len(points) != given:
+            raise ValueError(f"cloud of '{name}': {given - len(points)} NaN or infinite points")
+        if len(points) < min_points:
+            raise ValueError(
+                f"cloud of '{name}': {len(points)} points, at least {min_points} needed"
+            )
+        out[name] = points
+    return out
+
+
+def object_trajectory(
+    obj: str, gripper: str, positions: np.ndarray, rotations: np.ndarray
+) -> ObjectTrajectory:
+    """Poses positions (H, 3) and rotation matrices (H, 3, 3) -> svip_msgs/ObjectTrajectory."""
+    positions = np.asarray(positions, dtype=np.float64)
+    rotations = np.asarray(rotations, dtype=np.float64)
+    if positions.ndim != 2 or positions.shape[1] != 3 or rotations.shape != (len(positions), 3, 3):
+        raise ValueError(
+            f"trajectory of '{obj}': positions (H, 3) and rotations (H, 3, 3), got "
+            f"{positions.shape} and {rotations.shape}"
+        )
+    poses = [pose(p, matrix_to_quaternion(R)) for p, R in zip(positions, rotations, strict=True)]
+    return ObjectTrajectory(object=obj, gripper=gripper, poses=poses)
+
+
+def from_object_trajectory(msg: ObjectTrajectory) -> tuple[str, str, np.ndarray, np.ndarray]:
+    """-> (object, gripper, positions (H, 3), rotations (H, 3, 3))."""
+    if not msg.poses:
+        raise ValueError(f"trajectory of '{msg.object}': no poses")
+    what = f"trajectory of '{msg.object}'"
+    matrices = np.stack([matrix_from_pose(p, what) for p in msg.poses])
+    return msg.object, msg.gripper, matrices[:, :3, 3], matrices[:, :3, :3]
+
+
+def switching_condition(
+    q_pre: Sequence[float],
+    q_eff: Sequence[float],
+    trajectories: Sequence[tuple[str, str, np.ndarray, np.ndarray]] = (),
+) -> SwitchingCondition:
+    """q_pre, q_eff (12 each: left 6, right 6) and (object, gripper, positions, rotations)
+    per object -> svip_msgs/SwitchingCondition."""
+    return SwitchingCondition(
+        q_pre=finite_vector(q_pre, 12, "q_pre").tolist(),
+        q_eff=finite_vector(q_eff, 12, "q_eff").tolist(),
+        trajectories=[object_trajectory(*t) for t in trajectories],
+    )
+
+
+def from_switching_condition(
+    msg: SwitchingCondition,
+) -> tuple[np.ndarray, np.ndarray, list[tuple[str, str, np.ndarray, np.ndarray]]]:
+    """-> (q_pre (12,), q_eff (12,), [(object, gripper, positions, rotations)])."""
+    return (
+        finite_vector(msg.q_pre, 12, "q_pre"),
+        finite_vector(msg.q_eff, 12, "q_eff"),
+        [from_object_trajectory(t) for t in msg.trajectories],
+    )
+
+
+OBSTACLE_FEATURE_DIM = 5  # [is_box, is_cylinder, 3 sizes] (svip.collision.Shape.feature)
+
+
+def obstacle(name: str, position: Sequence[float], feature: Sequence[float]) -> Obstacle:
+    return Obstacle(
+        name=name,
+        position=point(position),
+        shape_feature=finite_vector(feature, OBSTACLE_FEATURE_DIM, f"obstacle '{name}'").tolist(),
+    )
+
+
+def from_obstacle(msg: Obstacle) -> tuple[str, np.ndarray, np.ndarray]:
+    """-> (name, position (3,), shape feature (5,)); ValueError on NaN or a wrong length."""
+    what = f"obstacle '{msg.name}'"
+    return (
+        msg.name,
+        from_point(msg.position, f"{what} position"),
+        finite_vector(msg.shape_feature, OBSTACLE_FEATURE_DIM, f"{what} shape_feature"),
+    )
+
+
+def start_configurations(msgs: Sequence[JointState], with_grippers: bool) -> np.ndarray:
+    """CheckFeasibility's start configurations -> (B, 12) (left 6, right 6) or, with grippers,
+    (B, 14) in the action layout; joints are found by name (arm_joint_names)."""
+    if not msgs:
+        raise ValueError("no start configurations")
+    names = (
+        JOINT_NAMES if with_grippers else arm_joint_names("left")[:6] + arm_joint_names("right")[:6]
+    )
+    rows = []
+    for k, msg in enumerate(msgs):
+        try:
+            rows.append(from_joint_state(msg, names))
+        except ValueError as exc:
+            raise ValueError(f"start configuration {k}: {exc}") from exc
+    return np.stack(rows)

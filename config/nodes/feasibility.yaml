@@ -1,0 +1,14 @@
+# The feasibility service (svip_policy.feasibility_service, node `feasibility`): service
+# check_feasibility (svip_msgs/srv/CheckFeasibility), the validator xi and SafeBiOp.
+# The checkpoint is the one `svip train` writes; a relative file name is looked up in
+# models_dir (relative to config/ unless absolute). A missing checkpoint stops the node with an
+# error naming the file.
+/**:
+  ros__parameters:
+    models_dir: skills/insertion/models
+    skill: insertion                 # the skill whose validator this node serves
+    skill_aliases: [insert]          # other names accepted in requests (the PDDL action)
+    validator: validator.pt          # FeasibilityValidator (q_dim 12: arm joints, 14: + grippers)
+    margin: 0.02                     # metres; used when a request's margin is 0 (learning.yaml)
+    max_queries: 100000              # configurations x obstacles above this is a bad request
+    threads: 2                       # torch threads

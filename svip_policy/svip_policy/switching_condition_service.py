@@ -1,0 +1,155 @@
+"""The switching-condition service (node `switching_conditions`), paper Section III-B.
+
+Service get_switching_condition (svip_msgs/srv/GetSwitchingCondition): for a skill and the
+current object clouds (one PointCloud2 per object name, world frame), N samples of
+q = <q_pre, q_eff> (12 + 12 joints: left 6, right 6) and of tau_o for every object of the
+request, from the learned generators. Trajectory poses come out in the clouds' frame (the
+world): the trajectory generator is SE(3)-equivariant. With joint_sampling, all variables are
+drawn in one DDPM chain by the combined score of Eq. 2 (svip.learning.joint_sampler).
+
+The request's seed seeds the torch.Generator of the call: the same request gives the same
+samples. A bad request (unknown skill or object, empty or NaN cloud, names/clouds mismatch,
+num_samples 0 or above max_samples) is answered with success=false and a message; the node
+keeps serving. Checkpoints: see config/nodes/switching_conditions.yaml; a missing one stops the
+node at start-up with an error naming the file (exit code 2).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from rclpy.node import Node
+
+from svip.learning.generators import QGenerator, TauGenerator
+from svip.learning.joint_sampler import JointSampler
+from svip_msgs.srv import GetSwitchingCondition
+from svip_policy.models import load_checkpoint, set_threads
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded_service, run
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    gripper: str
+    model: TauGenerator
+
+
+def skill_names(skill: str, aliases: list[str]) -> set[str]:
+    return {skill, *(a for a in aliases if a)}
+
+
+def sample_switching_conditions(
+    q_model: QGenerator,
+    objects: dict[str, ObjectModel],
+    clouds: dict[str, np.ndarray],
+    n: int,
+    seed: int,
+    joint: bool = True,
+) -> tuple[np.ndarray, list[tuple[str, str, np.ndarray, np.ndarray]]]:
+    """q (n, 24) and, per object of `clouds` (in their order), (object, gripper, positions
+    (n, H, 3), rotations (n, H, 3, 3)) in the clouds' frame. Reproducible from `seed`."""
+    unknown = [name for name in clouds if name not in objects]
+    if unknown:
+        raise ValueError(f"unknown objects {unknown}; this skill knows {sorted(objects)}")
+    generator = torch.Generator().manual_seed(int(seed))
+    names = list(clouds)
+    tensors = [torch.as_tensor(clouds[name], dtype=torch.float32) for name in names]
+    models = [objects[name].model for name in names]
+    if joint:
+        sample = JointSampler(q_model, models).sample(tensors, n, generator)
+        q, taus = sample.q, sample.taus
+    else:
+        q = q_model.sample(n, generator)
+        taus = [m.sample(c, n, generator) for m, c in zip(models, tensors, strict=True)]
+    trajectories = [
+        (
+            name,
+            objects[name].gripper,
+            tau.positions.double().numpy(),
+            tau.rotations.double().numpy(),
+        )
+        for name, tau in zip(names, taus, strict=True)
+    ]
+    return q.double().numpy(), trajectories
+
+
+class SwitchingConditionNode(Node):
+    def __init__(self) -> None:
+        super().__init__("switching_conditions")
+        models_dir = declare(self, "models_dir", "skills/insertion/models", "checkpoint folder")
+        self.skill = declare(self, "skill", "insertion", "the skill whose generators are served")
+        aliases = declare(self, "skill_aliases", ["insert"], "other names of the skill")
+        q_file = declare(self, "q_generator", "q_generator.pt", "q generator checkpoint")
+        names = declare(self, "objects", ["peg", "socket"], "objects with a tau generator")
+        grippers = declare(self, "grippers", ["right", "left"], "gripper of each object")
+        tau_files = declare(
+            self,
+            "tau_generators",
+            ["tau_generator_peg.pt", "tau_generator_socket.pt"],
+            "tau generator checkpoint of each object",
+        )
+        self.max_samples = int(declare(self, "max_samples", 64, "most samples per request"))
+        self.joint = bool(declare(self, "joint_sampling", True, "one chain by Eq. 2"))
+        set_threads(int(declare(self, "threads", 2, "torch threads")))
+        if not len(names) == len(grippers) == len(tau_files):
+            raise ValueError(
+                f"objects ({len(names)}), grippers ({len(grippers)}) and tau_generators "
+                f"({len(tau_files)}) must have the same length"
+            )
+        self.skills = skill_names(self.skill, list(aliases))
+        self.q_model, q_path = load_checkpoint(models_dir, q_file, QGenerator.kind)
+        if self.q_model.dim != 24:
+            raise ValueError(f"{q_path}: q generator of dimension {self.q_model.dim}, need 24")
+        self.objects: dict[str, ObjectModel] = {}
+        for name, gripper, file in zip(names, grippers, tau_files, strict=True):
+            model, _ = load_checkpoint(models_dir, file, TauGenerator.kind)
+            self.objects[name] = ObjectModel(gripper, model)
+        self.min_points = min(m.model.config.model.encoder.knn + 1 for m in self.objects.values())
+        self.create_service(
+            GetSwitchingCondition,
+            "get_switching_condition",
+            guarded_service(self, "get_switching_condition")(self.on_request),
+        )
+        self.get_logger().info(
+            f"serving switching conditions of '{self.skill}' (q from {q_path.name}, tau for "
+            f"{sorted(self.objects)}), at most {self.max_samples} samples"
+        )
+
+    def check(self, request: GetSwitchingCondition.Request) -> dict[str, np.ndarray]:
+        if request.skill not in self.skills:
+            raise ValueError(f"unknown skill '{request.skill}'; served: {sorted(self.skills)}")
+        if not 1 <= request.num_samples <= self.max_samples:
+            raise ValueError(
+                f"num_samples must be in 1..{self.max_samples}, got {request.num_samples}"
+            )
+        clouds = conv.object_clouds(request.object_names, request.object_clouds, self.min_points)
+        unknown = [name for name in clouds if name not in self.objects]
+        if unknown:
+            raise ValueError(
+                f"unknown objects {unknown}; '{self.skill}' has {sorted(self.objects)}"
+            )
+        return clouds
+
+    def on_request(self, request, response):
+        clouds = self.check(request)
+        start = time.perf_counter()
+        q, trajectories = sample_switching_conditions(
+            self.q_model, self.objects, clouds, int(request.num_samples), request.seed, self.joint
+        )
+        for i in range(len(q)):
+            per_object = [(o, g, p[i], r[i]) for o, g, p, r in trajectories]
+            response.samples.append(conv.switching_condition(q[i, :12], q[i, 12:], per_object))
+        response.success = True
+        response.message = f"{len(q)} samples in {time.perf_counter() - start:.3f} s"
+        return response
+
+
+def main() -> int:
+    return run(SwitchingConditionNode, threads=1)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
