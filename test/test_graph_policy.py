@@ -68,10 +68,8 @@ def models(tmp_path_factory):
     save_checkpoint(folder / "q_generator.pt", fitted_q.model, manifest)
     clouds, positions, rotations = synthetic_grasps(rng, 32)
     tau_cfg = tiny(cfg["tau_generator"], 10)
-    for name in ("peg", "socket"):
-        fitted = fit_tau_generator(
-            clouds, positions, rotations, tau_cfg, quick=True, progress=False
-        )
+    fitted = fit_tau_generator(clouds, positions, rotations, tau_cfg, quick=True, progress=False)
+    for name in ("peg", "socket"):  # one tiny model serves both objects here
         save_checkpoint(folder / f"tau_generator_{name}.pt", fitted.model, manifest)
     val_cfg = tiny(cfg["validator"], 50)
     val_cfg["model"] = {**val_cfg["model"], "q_dim": 12}  # the srv's 12 arm joints
