@@ -1,0 +1,26 @@
+# The policy runner (svip_policy.policy_runner, node `policy_runner`): action run_skill
+# (svip_msgs/action/RunSkill) streams the learned policy's actions to the bridge (topic `action`,
+# 14 numbers at rate_hz) from joint_states and perception/points, until the sub-goal holds, the
+# cell reports task success, or the deadline passes. The checkpoint is the one `svip train`
+# writes; a relative file name is looked up in models_dir (relative to config/ unless
+# absolute). A missing checkpoint stops the node with an error naming the file.
+/**:
+  ros__parameters:
+    models_dir: skills/insertion/models
+    skill: insertion                 # the skill whose policy this node runs
+    skill_aliases: [insert]          # other names accepted in goals (the PDDL action)
+    policy: policy.pt                # BimanualPolicy (svip.learning.policy)
+    objects: [peg, socket]           # object clouds in the policy's order (learning.yaml policy.objects),
+                                     # cut out of perception/points by label (svip.perception.labels)
+    rate_hz: 50.0                    # actions per second (the cell's control rate)
+    default_timeout_s: 8.0           # deadline of a goal whose timeout_s is 0 (executive.yaml)
+    max_timeout_s: 120.0             # a longer timeout_s is a bad request
+    subgoal: ""                      # PDDL literals for the scene graph monitor's wait_for_subgoal,
+                                     # e.g. "(Contact peg socket)"; empty: the monitor is not asked
+    monitor_action: wait_for_subgoal
+    use_cell_status: true            # also stop when the bridge's get_cell_status says task_success
+    cell_status_service: get_cell_status
+    status_period_s: 0.2             # how often the status is read while running
+    min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
+    feedback_steps: 10               # feedback (steps, elapsed) every this many actions
+    threads: 2                       # torch threads

@@ -1,0 +1,285 @@
+"""The policy runner (node `policy_runner`): runs the learned bimanual policy pi of a skill.
+
+Action run_skill (svip_msgs/action/RunSkill: skill, timeout_s, seed): streams actions at
+rate_hz (std_msgs/Float64MultiArray, 14 numbers, topic `action`, QoS COMMAND) to the bridge,
+computed by svip.learning.policy.PolicyRunner from the latest `joint_states` (the 14 joints in
+the action layout) and the object clouds cut by label out of `perception/points` (the
+segmented cloud; labels svip.perception.labels.Label, e.g. PEG=5, SOCKET=6). An object not in
+the latest cloud keeps its last seen points. It stops when
+- the scene graph monitor reports the sub-goal (`subgoal`, PDDL literals sent to its
+  wait_for_subgoal action; empty: not asked), reason "subgoal";
+- the bridge's get_cell_status reports task_success (use_cell_status), reason "task_success";
+- the deadline passes (reason "deadline", timed_out), or the goal is canceled.
+Feedback (steps, elapsed) every feedback_steps actions. One run at a time (another goal is
+rejected). A bad goal (unknown skill, negative or too long timeout) is aborted with a message;
+the node keeps serving. A missing checkpoint stops the node at start-up with an error naming it.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64MultiArray
+
+from svip.learning.policy import BimanualPolicy, PolicyRunner
+from svip.perception.labels import Label
+from svip_msgs.action import RunSkill, WaitForSubgoal
+from svip_msgs.srv import GetCellStatus
+from svip_policy.models import load_checkpoint, set_threads
+from svip_policy.switching_condition_service import skill_names
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded, run
+from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+
+
+@dataclass
+class Observations:
+    """The latest proprioception and object clouds, shared between callbacks."""
+
+    joints: np.ndarray | None = None
+    clouds: dict[str, np.ndarray] | None = None
+
+    def ready(self, objects: list[str]) -> bool:
+        return (
+            self.joints is not None and self.clouds is not None and set(objects) <= set(self.clouds)
+        )
+
+
+@dataclass
+class StopFlags:
+    subgoal: bool = False
+    task_success: bool = False
+    note: str = ""
+
+
+class PolicyRunnerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("policy_runner")
+        models_dir = declare(self, "models_dir", "skills/insertion/models", "checkpoint folder")
+        self.skill = declare(self, "skill", "insertion", "the skill whose policy is run")
+        aliases = declare(self, "skill_aliases", ["insert"], "other names of the skill")
+        file = declare(self, "policy", "policy.pt", "policy checkpoint")
+        self.objects = list(declare(self, "objects", ["peg", "socket"], "policy's object clouds"))
+        self.rate_hz = float(declare(self, "rate_hz", 50.0, "action rate (Hz)"))
+        self.default_timeout = float(declare(self, "default_timeout_s", 8.0, "deadline if 0"))
+        self.max_timeout = float(declare(self, "max_timeout_s", 120.0, "longest deadline"))
+        self.subgoal = str(declare(self, "subgoal", "", "PDDL sub-goal for the monitor"))
+        monitor_action = declare(self, "monitor_action", "wait_for_subgoal", "monitor's action")
+        self.use_status = bool(declare(self, "use_cell_status", True, "stop on task_success"))
+        status_service = declare(self, "cell_status_service", "get_cell_status", "bridge service")
+        self.status_period = float(declare(self, "status_period_s", 0.2, "status poll period"))
+        self.min_points = int(declare(self, "min_cloud_points", 10, "points for an object cloud"))
+        self.feedback_steps = int(declare(self, "feedback_steps", 10, "feedback every N steps"))
+        set_threads(int(declare(self, "threads", 2, "torch threads")))
+        if not self.rate_hz > 0 or not self.default_timeout > 0 or self.feedback_steps < 1:
+            raise ValueError("rate_hz and default_timeout_s must be positive, feedback_steps >= 1")
+        self.labels = {name: int(Label.from_key(name)) for name in self.objects}
+        self.skills = skill_names(self.skill, list(aliases))
+        policy, path = load_checkpoint(models_dir, file, BimanualPolicy.kind)
+        if policy.config.n_objects != len(self.objects):
+            raise ValueError(
+                f"{path}: the policy takes {policy.config.n_objects} object clouds, "
+                f"objects lists {len(self.objects)}"
+            )
+        self.runner = PolicyRunner(policy)
+        self.obs = Observations()
+        self.lock = threading.Lock()
+        self.running = False
+
+        self.pub_action = self.create_publisher(Float64MultiArray, "action", COMMAND)
+        inputs = MutuallyExclusiveCallbackGroup()
+        sub = self.create_subscription
+        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE,
+            callback_group=inputs)  # fmt: skip
+        sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR,
+            callback_group=inputs)  # fmt: skip
+        clients = ReentrantCallbackGroup()
+        self.status_client = self.create_client(
+            GetCellStatus, status_service, callback_group=clients
+        )
+        self.monitor = ActionClient(self, WaitForSubgoal, monitor_action, callback_group=clients)
+        self.server = ActionServer(
+            self,
+            RunSkill,
+            "run_skill",
+            execute_callback=self.execute,
+            goal_callback=self.on_goal,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup(),
+        )
+        self.get_logger().info(
+            f"policy runner for '{self.skill}' ({path.name}, {policy.config.head} head), "
+            f"{self.rate_hz:.0f} Hz, objects {self.objects}"
+        )
+
+    # -- inputs -----------------------------------------------------------------------------
+    def on_joints(self, msg: JointState) -> None:
+        joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
+        with self.lock:
+            self.obs.joints = joints
+
+    def on_points(self, msg: PointCloud2) -> None:
+        points, labels = conv.from_cloud(msg, "perception/points")
+        if labels is None:
+            raise ValueError("perception/points has no 'label' field")
+        seen = {}
+        for name, label in self.labels.items():
+            mask = labels == label
+            if np.count_nonzero(mask) >= self.min_points:
+                seen[name] = points[mask]
+        with self.lock:
+            self.obs.clouds = {**(self.obs.clouds or {}), **seen}
+
+    def observation(self) -> tuple[np.ndarray, list[np.ndarray]] | None:
+        with self.lock:
+            if not self.obs.ready(self.objects):
+                return None
+            return self.obs.joints.copy(), [self.obs.clouds[n] for n in self.objects]
+
+    # -- the action -------------------------------------------------------------------------
+    def on_goal(self, _request) -> GoalResponse:
+        with self.lock:
+            if self.running:
+                self.get_logger().warning("run_skill refused: a skill is already running")
+                return GoalResponse.REJECT
+            self.running = True
+        return GoalResponse.ACCEPT
+
+    def timeout_of(self, goal) -> float:
+        if goal.skill not in self.skills:
+            raise ValueError(f"unknown skill '{goal.skill}'; this runner has {sorted(self.skills)}")
+        t = float(goal.timeout_s)
+        if not math.isfinite(t) or t < 0 or t > self.max_timeout:
+            raise ValueError(f"timeout_s must be in [0, {self.max_timeout}], got {t}")
+        return self.default_timeout if t == 0 else t
+
+    def execute(self, goal_handle) -> RunSkill.Result:
+        started = time.monotonic()
+        try:
+            return self._execute(goal_handle, started)
+        except ValueError as exc:
+            self.get_logger().warning(f"run_skill: bad request: {exc}")
+            return self._finish(goal_handle, started, 0, "error", f"bad request: {exc}")
+        except Exception as exc:  # a bug must not take the node down
+            self.get_logger().error(f"run_skill: internal error: {type(exc).__name__}: {exc}")
+            return self._finish(goal_handle, started, 0, "error", f"internal error: {exc}")
+        finally:
+            with self.lock:
+                self.running = False
+
+    def _execute(self, goal_handle, started: float) -> RunSkill.Result:
+        goal = goal_handle.request
+        deadline = started + self.timeout_of(goal)
+        self.runner.reset(int(goal.seed))
+        flags = StopFlags()
+        monitor_goal = self._ask_monitor(deadline - time.monotonic(), flags)
+        try:
+            return self._stream(goal_handle, started, deadline, flags)
+        finally:
+            if monitor_goal is not None and monitor_goal.done():
+                handle = monitor_goal.result()
+                if handle is not None and handle.accepted:
+                    handle.cancel_goal_async()
+
+    def _stream(self, goal_handle, started: float, deadline: float, flags: StopFlags):
+        period, steps, next_tick, next_status = 1.0 / self.rate_hz, 0, time.monotonic(), 0.0
+        status_future = None
+        while True:
+            now = time.monotonic()
+            if goal_handle.is_cancel_requested:
+                return self._finish(goal_handle, started, steps, "canceled", "canceled")
+            if flags.subgoal or flags.task_success:
+                reason = "subgoal" if flags.subgoal else "task_success"
+                return self._finish(goal_handle, started, steps, reason, flags.note)
+            if now >= deadline:
+                waiting = "" if steps else " (no observations: joint_states and object clouds)"
+                text = f"deadline passed after {now - started:.2f} s, {steps} actions{waiting}"
+                return self._finish(goal_handle, started, steps, "deadline", text)
+            if self.use_status and now >= next_status:
+                status_future = self._poll_status(status_future, flags)
+                next_status = now + self.status_period
+            obs = self.observation()
+            if obs is not None:
+                action = self.runner.step(*obs)
+                self.pub_action.publish(Float64MultiArray(data=action.tolist()))
+                steps += 1
+                if steps % self.feedback_steps == 0:
+                    goal_handle.publish_feedback(
+                        RunSkill.Feedback(steps=steps, elapsed_s=time.monotonic() - started)
+                    )
+            next_tick = max(next_tick + period, time.monotonic())  # late: do not catch up
+            time.sleep(max(0.0, min(next_tick, deadline) - time.monotonic()))
+
+    def _poll_status(self, future, flags: StopFlags):
+        """Read the previous status reply (if any) and send the next request."""
+        if future is not None and not future.done():
+            return future
+        if future is not None:
+            reply = future.result()
+            if reply is not None and reply.success and reply.task_success:
+                flags.task_success = True
+                flags.note = f"task success (reward {reply.reward})"
+        if not self.status_client.service_is_ready():
+            return None
+        return self.status_client.call_async(GetCellStatus.Request())
+
+    def _ask_monitor(self, timeout: float, flags: StopFlags):
+        if not self.subgoal:
+            return None
+        if not self.monitor.server_is_ready():
+            self.get_logger().warning("scene graph monitor not available: sub-goal not watched")
+            return None
+        request = WaitForSubgoal.Goal(condition=self.subgoal, timeout_s=max(0.0, timeout))
+        sent = self.monitor.send_goal_async(request)
+
+        def on_result(future) -> None:
+            result = future.result().result
+            if result.success:
+                flags.note = f"sub-goal {self.subgoal} holds"
+                flags.subgoal = True
+            elif not result.timed_out:
+                self.get_logger().warning(f"monitor: {result.message}")
+
+        def on_accepted(future) -> None:
+            handle = future.result()
+            if handle is None or not handle.accepted:
+                self.get_logger().warning(f"monitor refused the sub-goal {self.subgoal}")
+                return
+            handle.get_result_async().add_done_callback(on_result)
+
+        sent.add_done_callback(on_accepted)
+        return sent
+
+    def _finish(self, goal_handle, started: float, steps: int, reason: str, text: str):
+        result = RunSkill.Result(
+            success=reason in ("subgoal", "task_success"),
+            timed_out=reason == "deadline",
+            message=text,
+            reason=reason,
+            steps=steps,
+            elapsed_s=time.monotonic() - started,
+        )
+        if reason == "canceled":
+            goal_handle.canceled()
+        elif result.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        self.get_logger().info(f"run_skill: {reason}: {text}")
+        return result
+
+
+def main() -> int:
+    return run(PolicyRunnerNode, threads=4)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,149 @@
+"""Graph test: the policy runner (svip_policy.policy_runner) as its own process started by
+`svip launch`, over a tiny policy fitted here; the test node plays the cell (joint_states,
+labelled perception/points, get_cell_status) and counts the actions it receives."""
+
+from __future__ import annotations
+
+import copy
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import launched, wait_for
+from rclpy.action import ActionClient
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Float64MultiArray
+
+from svip.learning.checkpoint import make_manifest, save_checkpoint
+from svip.learning.fitting import fit_policy, learning_config
+from svip.learning.policy_data import PolicyEpisode
+from svip.perception.labels import Label
+from svip_msgs.action import RunSkill
+from svip_msgs.srv import GetCellStatus
+from svip_ros import conversions as conv
+from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+
+pytestmark = pytest.mark.graph
+
+START = np.array([0.0, -0.96, 1.16, 0.0, -0.3, 0.0, 1.0] * 2)
+
+
+def box(centre, n: int, rng) -> np.ndarray:
+    return np.asarray(centre) + rng.uniform(-1, 1, (n, 3)) * [0.06, 0.01, 0.01]
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("models")
+    rng = np.random.default_rng(0)
+    episodes = []
+    for _ in range(2):
+        t = np.linspace(0, 1, 40)[:, None]
+        proprio = START + 0.1 * t
+        clouds = np.stack(
+            [np.stack([box([0.1, 0.5, 0.1], 64, rng), box([-0.1, 0.5, 0.1], 64, rng)]) for _ in t]
+        )
+        episodes.append(PolicyEpisode(proprio, proprio + 0.01, clouds))
+    section = copy.deepcopy(learning_config()["policy"])
+    section["train"]["quick"].update(steps=5, warmup=1)
+    fitted = fit_policy(episodes, section, quick=True, progress=False)
+    save_checkpoint(folder / "policy.pt", fitted.model, make_manifest("test", 0, "synthetic"))
+    spec = f"""
+    graph: {{name: runner-test}}
+    nodes:
+      - name: policy_runner
+        module: svip_policy.policy_runner
+        params: nodes/policy_runner.yaml
+        parameters: {{models_dir: "{folder}", threads: 1}}
+    """
+    with launched(spec, tmp_path_factory.mktemp("graph")) as handle:
+        yield handle
+
+
+class FakeCell:
+    """Publishes joint states and a labelled scene cloud at 50 Hz; counts received actions."""
+
+    def __init__(self, node) -> None:
+        rng = np.random.default_rng(1)
+        points = np.concatenate([box([0.1, 0.5, 0.1], 80, rng), box([-0.1, 0.5, 0.1], 80, rng)])
+        labels = np.repeat([int(Label.PEG), int(Label.SOCKET)], 80)
+        self.cloud = conv.cloud(points, labels, conv.header(0.0))
+        self.joints = node.create_publisher(type(conv.cell_joint_state(0.0, START)), "joint_states",
+                                            RELIABLE)  # fmt: skip
+        self.points = node.create_publisher(PointCloud2, "perception/points", SENSOR)
+        self.actions: list[list[float]] = []
+        self.lock = threading.Lock()
+        node.create_subscription(Float64MultiArray, "action", self.on_action, COMMAND)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.loop, daemon=True)
+        self.thread.start()
+
+    def on_action(self, msg) -> None:
+        with self.lock:
+            self.actions.append(list(msg.data))
+
+    def count(self) -> int:
+        with self.lock:
+            return len(self.actions)
+
+    def loop(self) -> None:
+        while not self.stop.is_set():
+            self.joints.publish(conv.cell_joint_state(time.time() % 1000, START))
+            self.points.publish(self.cloud)
+            time.sleep(0.02)
+
+
+def run_goal(node, goal: RunSkill.Goal, timeout: float = 60.0):
+    client = ActionClient(node, RunSkill, "run_skill")
+    assert client.wait_for_server(timeout_sec=60), "run_skill did not appear"
+    feedback = []
+    sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
+    handle = wait_for(lambda: sent.result() if sent.done() else None, timeout, "goal accepted")
+    assert handle.accepted
+    result = handle.get_result_async()
+    wait_for(result.done, timeout, "the run's result")
+    return result.result().result, feedback
+
+
+def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
+    cell = FakeCell(ros_node)
+    try:
+        time.sleep(1.0)  # discovery
+        result, feedback = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=2.0))
+        assert result.timed_out and not result.success and result.reason == "deadline"
+        assert 1.9 < result.elapsed_s < 3.0
+        # 50 Hz for ~2 s, a little less on a loaded machine (chunk inference, start-up)
+        assert 50 <= result.steps <= 105, result.steps
+        wait_for(lambda: cell.count() >= result.steps, 5, "all actions delivered")
+        assert all(len(a) == 14 and np.all(np.isfinite(a)) for a in cell.actions)
+        assert feedback and feedback[-1].steps <= result.steps
+        print(f"runner: {result.steps} actions in {result.elapsed_s:.2f} s")
+    finally:
+        cell.stop.set()
+        cell.thread.join()
+
+
+def test_task_success_from_the_cell_stops_the_run(ros_node, graph) -> None:
+    cell = FakeCell(ros_node)
+    started = time.monotonic()
+
+    def status(_request, response):
+        response.success = True
+        response.task_success = time.monotonic() - started > 1.5
+        response.reward = 4 if response.task_success else 3
+        return response
+
+    ros_node.create_service(GetCellStatus, "get_cell_status", status)
+    try:
+        time.sleep(1.0)
+        result, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=10.0, seed=3))
+        assert result.success and result.reason == "task_success", result.message
+        assert result.elapsed_s < 5.0 and result.steps > 0
+        bad, _ = run_goal(ros_node, RunSkill.Goal(skill="juggling", timeout_s=1.0))
+        assert not bad.success and "unknown skill" in bad.message
+        bad, _ = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=-1.0))
+        assert not bad.success and "timeout_s" in bad.message
+    finally:
+        cell.stop.set()
+        cell.thread.join()
