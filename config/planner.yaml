@@ -17,7 +17,7 @@ search:
   # skill unsafe from every sampled start configuration must be moved, not sampled around.
   generalize:
     test-safe-biop: ["?o", "?p"]
-  generalize_after: 3
+  generalize_after: 1
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call

@@ -6,8 +6,9 @@ SafeBiOp (the feasibility validator).
 Values: conf = 6 joint positions of one arm; pose = (x, y, z, yaw) of an object's frame;
 grasp = 4x4 gripper-centre pose in the object's frame; traj = an object-centric approach
 (K, 4, 4) in the object's frame (for sample-grasp), or a dict (for ik and motions).
-Motions are checked with the other arm at its configuration in the scene and every object at
-its perceived pose; the executive re-plans each motion from the measured state before running
+Motions are checked against the table and the other arm at its configuration in the scene
+(where movable objects will be depends on the plan); approach configurations against every
+object as perceived; the executive re-plans each motion from the measured scene before running
 it.
 """
 
@@ -105,7 +106,11 @@ class SViPStreams:
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.world = CollisionWorld(build_model(), padding=self.settings.collision_padding)
-        self.motion = MotionPlanner(self.world, seed=seed)
+        # Motion streams check the arms against the table and each other only: where movable
+        # objects will be depends on the plan (SafeBiOp and the executive's re-planning from
+        # the measured scene cover them).
+        self.free_world = CollisionWorld(build_model(), padding=self.settings.collision_padding)
+        self.motion = MotionPlanner(self.free_world, seed=seed)
         self.velocity = None
         for name, obj in scene.objects.items():
             self.world.set_obstacle(name, obj.shape())
@@ -238,23 +243,24 @@ class SViPStreams:
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return []
-        self.world.robot.set_configuration(start)
-        site = self.world.robot.data.site(self.world.cfg.site_name(arm))
+        world = self.free_world
+        world.robot.set_configuration(start)
+        site = world.robot.data.site(world.cfg.site_name(arm))
         T_site = np.eye(4)
         T_site[:3, :3] = site.xmat.reshape(3, 3)
         T_site[:3, 3] = site.xpos
         kind, size, position, rotation = perceived.local_shape()
         T_obj = T_site @ np.linalg.inv(grasp)
         held = Shape(kind, size, T_obj[:3, :3] @ position + T_obj[:3, 3], T_obj[:3, :3] @ rotation)
-        self.world.set_obstacle(obj, held)
+        world.set_obstacle(obj, held)
         try:
-            self.world.attach(arm, obj, start)
+            world.attach(arm, obj, start)
             result = self.motion.plan(
                 arm, start, goal, ignore=("table",), time_limit=self.settings.motion_time_limit
             )
         finally:
-            self.world.detach(arm)
-            self.world.set_obstacle(obj, perceived.shape())
+            world.detach(arm)
+            world.remove_obstacle(obj)
         return [(result.path,)] if result.success else []
 
     # -- tests ------------------------------------------------------------------------------
