@@ -15,6 +15,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "segment": ("segment", "scene graph sequences, skeletons, PDDL and the skill dataset"),
     "graph": ("graph", "draw a demonstration's event-driven scene graph sequence into a PNG"),
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
+    "train": ("train", "train the learned models of the bimanual skill from the demonstrations"),
+    "eval": ("eval_skill", "evaluate a learned skill (--skill insertion) from seeded states"),
 }
 
 

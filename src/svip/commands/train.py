@@ -1,0 +1,255 @@
+"""`svip train`: the learned models of the bimanual skill from the demonstrations: the
+switching-condition generators (q, tau per object), the feasibility validator and the policy;
+a checkpoint, a manifest and a loss curve per part, and one manifest for the folder."""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from svip.config import load_yaml
+from svip.learning.checkpoint import data_hash, make_manifest, save_checkpoint
+from svip.learning.fitting import (
+    Fitted,
+    evaluate_validator,
+    fit_policy,
+    fit_q_generator,
+    fit_tau_generator,
+    fit_validator,
+    learning_config,
+)
+from svip.learning.training import plot_loss_curve, progress_enabled
+
+PARTS = ("q", "tau", "validator", "policy")
+MANIFEST = "manifest.json"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    cfg = load_yaml("train.yaml")
+    parser.description = (
+        "Train the learned models of the bimanual skill (config/learning.yaml) from the "
+        "demonstrations (svip demos) and their skill dataset (svip segment): the q and tau "
+        "generators, the feasibility validator and the policy. Writes <part>.pt checkpoints "
+        "with manifests, <part>_loss.png and manifest.json into --out."
+    )
+    parser.add_argument("--quick", action="store_true", help="short runs (tests, smoke checks)")
+    parser.add_argument("--out", default=cfg["models_dir"], help=f"({cfg['models_dir']})")
+    parser.add_argument(
+        "--parts", default=",".join(PARTS), help=f"comma-separated subset of {','.join(PARTS)}"
+    )
+    parser.add_argument("--demos", default=cfg["demos"], help=f"episode bags ({cfg['demos']})")
+    parser.add_argument(
+        "--skills", default=cfg["skills"], help=f"skill dataset folder ({cfg['skills']})"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of every training run (0)")
+    parser.add_argument("--head", default=None, help="override the policy head")
+
+
+def parse_parts(text: str) -> list[str]:
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown or not parts:
+        raise ValueError(f"--parts: unknown {unknown or 'empty'}; choose from {','.join(PARTS)}")
+    return [p for p in PARTS if p in parts]
+
+
+def seeded(section: dict[str, Any], seed: int) -> dict[str, Any]:
+    """A copy of a learning.yaml section with every training run's seed set."""
+    out = copy.deepcopy(section)
+    for run in out["train"].values():
+        run["seed"] = int(seed)
+    return out
+
+
+class Trainer:
+    def __init__(self, args: argparse.Namespace) -> None:
+        from svip.scene_graph.dataset import SkillDataset
+
+        self.args = args
+        self.out = Path(args.out)
+        self.settings = load_yaml("train.yaml")
+        self.learning = learning_config()
+        self.skill = str(self.settings["skill"])
+        self.dataset = SkillDataset.read(args.skills)
+        self.command = "svip train " + shlex.join(sys.argv[2:] if _from_cli() else [])
+        self.records: dict[str, dict[str, Any]] = {}
+        self._episodes = None
+
+    def section(self, name: str) -> dict[str, Any]:
+        return seeded(self.learning[name], self.args.seed)
+
+    def episodes(self):
+        from svip.learning.skill_data import read_skill_episodes, skill_samples
+
+        if self._episodes is None:
+            samples = skill_samples(self.dataset, self.skill)
+            self._episodes = (samples, read_skill_episodes(self.args.demos, samples))
+        return self._episodes
+
+    def save(self, name: str, fitted: Fitted, digest: str, metrics: dict[str, Any]) -> None:
+        metrics = {
+            "final_loss": fitted.result.final_loss,
+            "train_seconds": round(fitted.result.seconds, 2),
+            "steps": len(fitted.result.losses),
+            **metrics,
+        }
+        manifest = make_manifest(
+            self.command, self.args.seed, digest, metrics,
+            skill=self.skill, part=name, quick=bool(self.args.quick),
+        )  # fmt: skip
+        path = save_checkpoint(self.out / f"{name}.pt", fitted.model, manifest)
+        plot_loss_curve(fitted.result.losses, self.out / f"{name}_loss.png", f"{name} loss")
+        self.records[name] = {"checkpoint": path.name, "data_hash": digest, "metrics": metrics}
+        print(f"{name}: final loss {metrics['final_loss']:.4f} in {metrics['train_seconds']} s")
+
+    # -- the parts ----------------------------------------------------------------------------
+    def train_q(self) -> None:
+        from svip.learning.skill_data import q_data
+
+        q = q_data(self.dataset, self.skill)
+        fitted = fit_q_generator(q, self.section("q_generator"), self.args.quick)
+        self.save("q_generator", fitted, data_hash(q), {"examples": len(q)})
+
+    def train_tau(self) -> None:
+        from svip.learning.skill_data import tau_data
+
+        section = self.section("tau_generator")
+        horizon = int(section["model"]["horizon"])
+        for obj in self.settings["tau"]["objects"]:
+            d = tau_data(self.dataset, obj, horizon)
+            fitted = fit_tau_generator(d.clouds, d.positions, d.rotations, section, self.args.quick)
+            digest = data_hash(d.clouds, d.positions, d.rotations)
+            self.save(f"tau_{obj}", fitted, digest, {"examples": len(d.clouds), "object": obj})
+
+    def train_validator(self) -> None:
+        from svip.cell.scene import build_model
+        from svip.collision import CollisionWorld
+        from svip.learning.skill_data import skill_trajectories
+        from svip.learning.validator_dataset import (
+            ObstacleSampler,
+            ObstacleSamplerConfig,
+            build_validator_dataset,
+        )
+
+        section = self.section("validator")
+        ds_cfg = section["dataset"]
+        samples, episodes = self.episodes()
+        trajectories = skill_trajectories(samples, episodes)
+        per = int(ds_cfg["obstacles_per_trajectory"]["quick" if self.args.quick else "full"])
+        sampler = ObstacleSampler(ObstacleSamplerConfig.from_dict(section["obstacles"]))
+        data = build_validator_dataset(
+            CollisionWorld(build_model()), trajectories, sampler, per,
+            stride=int(ds_cfg["stride"]), seed=int(ds_cfg["seed"]) + self.args.seed,
+        )  # fmt: skip
+        train, held_out = data.split_by_trajectory(
+            float(ds_cfg["held_out_fraction"]), int(ds_cfg["seed"]) + self.args.seed
+        )
+        fitted = fit_validator(train, section, self.args.quick)
+        scores = evaluate_validator(fitted.model, held_out, float(section["margin"]))
+        print(
+            f"validator held-out ({scores['cases']} cases, {len(set(held_out.trajectory))} "
+            f"trajectories): MAE {scores['mae'] * 1000:.1f} mm (constant "
+            f"{scores['mae_constant'] * 1000:.1f} mm), unsafe (delta < {section['margin']} m) "
+            f"precision {scores['precision_unsafe']:.3f} recall {scores['recall_unsafe']:.3f} "
+            f"accuracy {scores['accuracy']:.3f} (unsafe fraction {scores['unsafe_fraction']:.3f})"
+        )
+        digest = data_hash(data.q, data.positions, data.features, data.delta)
+        metrics = {
+            "held_out": scores,
+            "margin": float(section["margin"]),
+            "rows": len(data),
+            "dataset_seconds": round(data.build_seconds, 2),
+        }
+        self.save("validator", fitted, digest, metrics)
+
+    def train_policy(self) -> None:
+        from svip.learning.skill_data import policy_episodes
+
+        section = self.section("policy")
+        objects = list(section["objects"])
+        samples, episodes = self.episodes()
+        pdata = self.settings["policy_data"]
+        started = time.perf_counter()
+        bar = tqdm(
+            list(zip(samples, episodes, strict=True)), desc="policy data",
+            disable=not progress_enabled(),
+        )  # fmt: skip
+        data = []
+        for b, e in bar:
+            data += policy_episodes(
+                [b], [e], objects, int(pdata["stored_points"]), int(pdata["seed"]) + e.meta.seed
+            )
+        prep = time.perf_counter() - started
+        fitted = fit_policy(data, section, self.args.quick, head=self.args.head)
+        digest = data_hash(*[a for ep in data for a in (ep.proprio, ep.actions, ep.clouds)])
+        metrics = {
+            "episodes": len(data),
+            "windows": int(sum(len(ep) for ep in data)),
+            "objects": objects,
+            "head": fitted.model.config.head,
+            "data_seconds": round(prep, 2),
+            "segment_start_mean": float(np.mean([b.t_pre[0] for b in samples])),
+        }
+        self.save("policy", fitted, digest, metrics)
+
+    # -- the folder manifest ------------------------------------------------------------------
+    def write_manifest(self, seconds: float) -> Path:
+        path = self.out / MANIFEST
+        parts: dict[str, Any] = {}
+        if path.is_file():  # keep the parts not retrained this time
+            try:
+                parts = json.loads(path.read_text()).get("parts", {})
+            except json.JSONDecodeError:
+                parts = {}
+        parts.update(self.records)
+        manifest = make_manifest(
+            self.command, self.args.seed, combined_hash(p["data_hash"] for p in parts.values()),
+            {k: v["metrics"] for k, v in parts.items()},
+            skill=self.skill, parts=parts, quick=bool(self.args.quick),
+            seconds=round(seconds, 1), threads=torch.get_num_threads(),
+        )  # fmt: skip
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n")
+        os.replace(tmp, path)
+        return path
+
+
+def combined_hash(hashes) -> str:
+    """One data hash for the folder: over the parts' hashes (sorted)."""
+    joined = "".join(sorted(hashes)).encode()
+    return data_hash(np.frombuffer(joined, dtype=np.uint8))
+
+
+def _from_cli() -> bool:
+    return len(sys.argv) > 1 and sys.argv[1] == "train"
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        parts = parse_parts(args.parts)
+    except ValueError as exc:
+        print(f"svip train: {exc}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(int(learning_config().get("threads", 2)))
+    started = time.perf_counter()
+    try:
+        trainer = Trainer(args)
+        for part in parts:
+            getattr(trainer, f"train_{part}")()
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"svip train: {exc}", file=sys.stderr)
+        return 1
+    path = trainer.write_manifest(time.perf_counter() - started)
+    print(f"trained {', '.join(parts)} in {time.perf_counter() - started:.0f} s -> {path}")
+    return 0
