@@ -150,6 +150,7 @@ class Executive:
 
     def _move(self, arm: str, goal_joints: np.ndarray, held: dict[str, str], gripper: float):
         scene, _ = self.cell.observe()
+        held = {**self._held(scene), **held}
         q = scene.q.copy()
         goal = q.copy()
         goal[ARM_INDEX[arm]] = goal_joints
@@ -168,6 +169,12 @@ class Executive:
         self.cell.run_trajectory(
             arm, timed(result.path, gripper, self._velocity(), self.settings.speed)
         )
+
+    @staticmethod
+    def _held(scene: PlanningScene) -> dict[str, str]:
+        """Objects in a gripper now (from the scene graph): they move with it."""
+        graph = scene.scene_graph()
+        return {e.parent: e.child for e in graph.edges if e.predicate == "AtGrasp"}
 
     def _transit(self, step: PlanStep) -> None:
         self._move(step.arm, step.values["?q2"], {}, 1.0)
