@@ -170,7 +170,7 @@ def test_vn_unet_noise_prediction_is_equivariant() -> None:
 @pytest.mark.parametrize("method", ["ddim", "ddpm"])
 def test_sampled_trajectories_follow_a_rigid_transform_of_the_cloud(method: str) -> None:
     gen = tau_generator()
-    cloud = peg_cloud()
+    cloud = peg_cloud(100)  # more than cloud_points: the seeded subset is part of the draw
     r, t = random_rotation(7), torch.tensor([-0.3, 0.6, 0.25], dtype=torch.float64)
     sampling = SamplingConfig(method, 10 if method == "ddim" else None, 1.0)
     a = gen.sample(cloud, 5, torch.Generator().manual_seed(11), sampling)
@@ -212,3 +212,19 @@ def test_joint_sampler_is_reproducible_and_equivariant_per_object() -> None:
     assert close(b.q, a.q, 1e-12)  # q is independent of the clouds
     with pytest.raises(ValueError, match="2 trajectory models"):
         sampler.sample([peg], 4)
+
+
+def test_joint_sampling_of_one_variable_is_that_generator_sampling() -> None:
+    torch.manual_seed(2)
+    q_model = QGenerator().double().eval()
+    tau = tau_generator()
+    cloud = peg_cloud()
+    q_joint = JointSampler(q_model, []).sample([], 3, torch.Generator().manual_seed(9)).q
+    q_alone = q_model.sample(3, torch.Generator().manual_seed(9))
+    assert close(q_joint, q_alone, 1e-10)
+    tau_joint = JointSampler(None, [tau]).sample([cloud], 3, torch.Generator().manual_seed(9))
+    tau_alone = tau.sample(cloud, 3, torch.Generator().manual_seed(9))
+    assert tau_joint.q is None
+    # the joint chain works on noise estimates derived from the x_0 prediction: same result
+    assert close(tau_joint.taus[0].positions, tau_alone.positions, 1e-6)
+    assert close(tau_joint.taus[0].rotations, tau_alone.rotations, 1e-6)

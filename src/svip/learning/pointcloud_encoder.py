@@ -5,11 +5,12 @@ cloud), so the features do not depend on where the cloud is. Rotation: the centr
 VN features (one 3-vector per point); a k-NN edge layer (features x_j - x_i, x_i and
 x_i x x_j of each neighbour j, all rotating with the cloud; the k-NN graph itself depends only
 on distances) is averaged over the neighbours, then VN-PointNet layers with a global context
-and mean + max pooling give vectors v. These and Sigma v (Sigma the covariance of the centred
-points; it transforms as R Sigma R^T, so Sigma v rotates like v, and it hands the network the
-principal axes of the object) are mixed into C equivariant vectors; their projections on a
-learned equivariant frame give D invariant scalars. For a rigid transform (R, t) of the cloud:
-centroid -> R c + t, vectors -> R v, invariant -> unchanged.
+and mean + max pooling give vectors v. With the third moment m = mean |x|^2 x of the centred points
+(it points toward the heavier side of an asymmetric object), these and Sigma v, Sigma m
+(Sigma the covariance of the centred points; it transforms as R Sigma R^T, so Sigma v rotates
+like v, and it hands the network the principal axes) are mixed into C equivariant vectors;
+their projections on a learned equivariant frame give D invariant scalars. For a rigid
+transform (R, t) of the cloud: centroid -> R c + t, vectors -> R v, invariant -> unchanged.
 
 A fixed scale (a buffer: the inverse RMS radius of the training clouds) brings the centred
 points to unit size; a common scale commutes with rotations.
@@ -39,7 +40,7 @@ class EncoderConfig:
     point_channels: int = 32
     out_channels: int = 16  # equivariant output vectors C
     invariant_dim: int = 64  # invariant output scalars D
-    covariance: int = 1  # 1: also mix the pooled vectors with the cloud's covariance
+    moments: int = 1  # 1: add the cloud's third moment and covariance products (see above)
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> EncoderConfig:
@@ -102,7 +103,7 @@ class VNPointCloudEncoder(nn.Module):
         self.fuse = VNLinearLeakyReLU(2 * c.point_channels, c.point_channels)
         self.norm = VNLayerNorm(c.point_channels)
         self.max_pool = VNMaxPool(c.point_channels)
-        pooled = 2 * c.point_channels * (2 if c.covariance else 1)
+        pooled = 2 * (2 * c.point_channels + 1) if c.moments else 2 * c.point_channels
         self.out = VNLinear(pooled, c.out_channels)
         self.invariant = VNInvariant(c.out_channels)
         self.invariant_mlp = nn.Sequential(
@@ -130,7 +131,9 @@ class VNPointCloudEncoder(nn.Module):
         context = x.mean(-1, keepdim=True).expand_as(x)
         x = self.norm(self.fuse(torch.cat([x, context], dim=1)))
         pooled = torch.cat([x.mean(-1), self.max_pool(x)], dim=1)  # (B, 2P, 3)
-        if self.config.covariance:
+        if self.config.moments:
+            third = (points.pow(2).sum(-1, keepdim=True) * points).mean(1, keepdim=True)
+            pooled = torch.cat([pooled, third], dim=1)  # (B, 2P + 1, 3)
             cov = points.transpose(1, 2) @ points / points.shape[1]  # (B, 3, 3), R cov R^T
             pooled = torch.cat([pooled, torch.einsum("bij,bcj->bci", cov, pooled)], dim=1)
         vectors = self.out(pooled)
