@@ -1,5 +1,6 @@
 """Training entry points of the learned models, configured by config/learning.yaml: each takes
-the data in plain arrays, builds the model from its section, fits the normalization, trains
+the data in plain arrays, builds the model from its section (initial weights seeded with the
+run's seed), fits the normalization, trains
 (svip.learning.training) and returns the model (EMA weights, eval mode) with the loss history.
 
 The `svip train` command composes these with the demonstration data and saves the results with
@@ -66,10 +67,11 @@ def fit_q_generator(
     q: np.ndarray, section: dict[str, Any], quick: bool = False, progress: bool | None = None
 ) -> Fitted:
     """q (N, dim): the demonstrations' <q_pre, q_eff>."""
+    cfg = train_config(section, quick, "q_generator")
+    torch.manual_seed(cfg.seed)  # the initial weights too
     model = QGenerator(QGeneratorConfig.from_dict(section))
     data = _tensor(q, "q data")
     model.fit_normalization(data)
-    cfg = train_config(section, quick, "q_generator")
 
     def loss(g: torch.Generator) -> torch.Tensor:
         return model.loss(data[batch_indices(len(data), cfg.batch_size, g)], g)
@@ -87,11 +89,12 @@ def fit_tau_generator(
 ) -> Fitted:
     """clouds (B, M, 3) (each batch takes a random subset of cloud_points of them), trajectory
     positions (B, H, 3) and rotations (B, H, 3, 3), all in one frame per example."""
+    cfg = train_config(section, quick, "tau_generator")
+    torch.manual_seed(cfg.seed)
     model = TauGenerator(TauGeneratorConfig.from_dict(section))
     c = _tensor(clouds, "clouds")
     traj = PoseTrajectories(_tensor(positions, "positions"), _tensor(rotations, "rotations"))
     model.fit_normalization(c, traj)
-    cfg = train_config(section, quick, "tau_generator")
 
     def loss(g: torch.Generator) -> torch.Tensor:
         idx = batch_indices(len(c), cfg.batch_size, g)
@@ -107,11 +110,12 @@ def fit_validator(
     quick: bool = False,
     progress: bool | None = None,
 ) -> Fitted:
+    cfg = train_config(section, quick, "validator")
+    torch.manual_seed(cfg.seed)
     model = FeasibilityValidator(ValidatorConfig.from_dict(section.get("model", {})))
     inputs = _tensor(data.inputs(model.config.q_dim), "validator inputs")
     delta = _tensor(data.delta, "validator deltas")
     model.fit_normalization(inputs)
-    cfg = train_config(section, quick, "validator")
 
     def loss(g: torch.Generator) -> torch.Tensor:
         idx = batch_indices(len(delta), cfg.batch_size, g)
@@ -156,11 +160,12 @@ def fit_policy(
     raw = dict(require(section, "model", "policy"))
     if head is not None:
         raw["head"] = head
+    cfg = train_config(section, quick, "policy")
+    torch.manual_seed(cfg.seed)
     model = BimanualPolicy(PolicyConfig.from_dict(raw))
     c = model.config
     data = PolicyDataset(episodes, c.obs_history, c.horizon, c.cloud_points)
     model.fit_normalization(data)
-    cfg = train_config(section, quick, "policy")
 
     def loss(g: torch.Generator) -> torch.Tensor:
         obs, actions = data.batch(batch_indices(len(data), cfg.batch_size, g), g)
