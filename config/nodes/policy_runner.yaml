@@ -22,5 +22,7 @@
     cell_status_service: get_cell_status
     status_period_s: 0.2             # how often the status is read while running
     min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
+    clip_grippers: true              # gripper commands into [0, 1] (joint limits: the bridge's on_limit)
     feedback_steps: 10               # feedback (steps, elapsed) every this many actions
-    threads: 2                       # torch threads
+    threads: 1                       # torch threads: 1 keeps chunk latency low (2 threads on a busy
+                                     # 2-core machine: ~300 ms per diffusion chunk instead of ~15 ms)

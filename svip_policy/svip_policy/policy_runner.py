@@ -10,6 +10,7 @@ the latest cloud keeps its last seen points. It stops when
   wait_for_subgoal action; empty: not asked), reason "subgoal";
 - the bridge's get_cell_status reports task_success (use_cell_status), reason "task_success";
 - the deadline passes (reason "deadline", timed_out), or the goal is canceled.
+Gripper commands are clipped into [0, 1] (clip_grippers); joint targets are the bridge's to check.
 Feedback (steps, elapsed) every feedback_steps actions. One run at a time (another goal is
 rejected). A bad goal (unknown skill, negative or too long timeout) is aborted with a message;
 the node keeps serving. A missing checkpoint stops the node at start-up with an error naming it.
@@ -38,6 +39,8 @@ from svip_policy.switching_condition_service import skill_names
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+
+GRIPPERS = [6, 13]  # the normalized (0..1) gripper commands in the 14-number action layout
 
 
 @dataclass
@@ -78,7 +81,8 @@ class PolicyRunnerNode(Node):
         self.status_period = float(declare(self, "status_period_s", 0.2, "status poll period"))
         self.min_points = int(declare(self, "min_cloud_points", 10, "points for an object cloud"))
         self.feedback_steps = int(declare(self, "feedback_steps", 10, "feedback every N steps"))
-        set_threads(int(declare(self, "threads", 2, "torch threads")))
+        self.clip_grippers = bool(declare(self, "clip_grippers", True, "grippers into [0, 1]"))
+        set_threads(int(declare(self, "threads", 1, "torch threads")))
         if not self.rate_hz > 0 or not self.default_timeout > 0 or self.feedback_steps < 1:
             raise ValueError("rate_hz and default_timeout_s must be positive, feedback_steps >= 1")
         self.labels = {name: int(Label.from_key(name)) for name in self.objects}
@@ -209,6 +213,8 @@ class PolicyRunnerNode(Node):
             obs = self.observation()
             if obs is not None:
                 action = self.runner.step(*obs)
+                if self.clip_grippers:
+                    action[GRIPPERS] = np.clip(action[GRIPPERS], 0.0, 1.0)
                 self.pub_action.publish(Float64MultiArray(data=action.tolist()))
                 steps += 1
                 if steps % self.feedback_steps == 0:
