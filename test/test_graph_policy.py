@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 from conftest import ROOT, call_service, launched
 from scipy.spatial.transform import Rotation
 
@@ -255,3 +256,21 @@ def test_a_missing_checkpoint_stops_the_node_with_a_clear_error(tmp_path, module
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
     assert done.returncode != 0
     assert "checkpoint not found" in done.stderr and str(tmp_path / missing) in done.stderr
+
+
+def test_a_14_number_validator_gets_the_training_mean_grippers() -> None:
+    from svip_policy.feasibility_service import validator_configurations
+
+    from svip.learning.validator import FeasibilityValidator, ValidatorConfig
+
+    model = FeasibilityValidator(ValidatorConfig(q_dim=14))
+    inputs = np.zeros((3, model.input_dim))
+    inputs[:, 6], inputs[:, 13] = [0.1, 0.2, 0.3], [0.7, 0.8, 0.9]
+    model.fit_normalization(torch.as_tensor(inputs, dtype=torch.float32))
+    q12 = np.arange(24.0).reshape(2, 12)
+    q = validator_configurations(model, q12)
+    assert q.shape == (2, 14)
+    np.testing.assert_allclose(q[:, [6, 13]], [[0.2, 0.8]] * 2, atol=1e-6)
+    np.testing.assert_array_equal(np.delete(q, [6, 13], axis=1), q12)
+    with pytest.raises(ValueError, match="12"):
+        validator_configurations(model, np.zeros((2, 14)))

@@ -8,7 +8,7 @@
     models_dir: skills/insertion/models
     skill: insertion                 # the skill whose validator this node serves
     skill_aliases: [insert]          # other names accepted in requests (the PDDL action)
-    validator: validator.pt          # FeasibilityValidator (q_dim 12: arm joints, 14: + grippers)
+    validator: validator.pt          # FeasibilityValidator; q_dim 14: grippers at their training mean
     margin: 0.02                     # metres; used when a request's margin is 0 (learning.yaml)
     max_queries: 100000              # configurations x obstacles above this is a bad request
     threads: 2                       # torch threads

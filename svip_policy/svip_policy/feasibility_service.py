@@ -1,8 +1,9 @@
 """The feasibility service (node `feasibility`): the validator xi, paper Section III-C.
 
 Service check_feasibility (svip_msgs/srv/CheckFeasibility): a batch of start configurations
-(JointState, the 12 arm joints found by name, svip_ros.conversions.arm_joint_names; the
-grippers too when the validator was trained on the 14-number layout) and obstacles (position
+(JointState, the 12 arm joints found by name, svip_ros.conversions.arm_joint_names; a
+validator trained on the 14-number layout gets each gripper's training mean, as the planner's
+svip.learning.skill_models does) and obstacles (position
 and the 5-number shape feature nu) -> the predicted closest robot-obstacle distance over the
 skill, row-major [configuration][obstacle], and per configuration the verdict SafeBiOp: every
 predicted distance exceeds the margin. A request margin of 0 means the node's `margin`.
@@ -27,6 +28,19 @@ from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded_service, run
 
 
+def validator_configurations(model: FeasibilityValidator, q12: np.ndarray) -> np.ndarray:
+    """Start configurations (B, 12) (left 6, right 6) as the validator's q: a 14-number validator
+    gets each gripper's mean value over its training starts (as svip.learning.skill_models)."""
+    q12 = np.atleast_2d(np.asarray(q12, dtype=np.float64))
+    if q12.shape[1] != 12:
+        raise ValueError(f"start configurations must be (B, 12), got {q12.shape}")
+    if model.config.q_dim == 12:
+        return q12
+    mean = model.input_mean.double().numpy()
+    grip = np.ones((len(q12), 1))
+    return np.concatenate([q12[:, :6], grip * mean[6], q12[:, 6:], grip * mean[13]], axis=1)
+
+
 def request_margin(value: float, default: float) -> float:
     if not math.isfinite(value) or value < 0:
         raise ValueError(f"margin must be a finite number >= 0, got {value}")
@@ -47,7 +61,6 @@ class FeasibilityNode(Node):
             raise ValueError(f"margin must be positive, got {self.margin}")
         self.skills = skill_names(self.skill, list(aliases))
         self.model, path = load_checkpoint(models_dir, file, FeasibilityValidator.kind)
-        self.with_grippers = self.model.config.q_dim == 14
         self.create_service(
             CheckFeasibility,
             "check_feasibility",
@@ -62,7 +75,8 @@ class FeasibilityNode(Node):
         if request.skill not in self.skills:
             raise ValueError(f"unknown skill '{request.skill}'; served: {sorted(self.skills)}")
         margin = request_margin(request.margin, self.margin)
-        q = conv.start_configurations(request.start_configurations, self.with_grippers)
+        q12 = conv.start_configurations(request.start_configurations, with_grippers=False)
+        q = validator_configurations(self.model, q12)
         obstacles = []
         for msg in request.obstacles:
             _name, position, feature = conv.from_obstacle(msg)
