@@ -3,6 +3,7 @@
 # themselves are configured in learning.yaml.
 
 skill: insert                          # the bimanual skill's name in the skill domain
+aliases: [insertion]                   # other names the loaded models answer to (svip eval --skill)
 models_dir: config/skills/insertion/models
 demos: data/demos                      # rosbag2 episodes (svip demos)
 skills: data/skills                    # the skill dataset (svip segment)

@@ -216,7 +216,8 @@ class Trainer:
         manifest = make_manifest(
             self.command, self.args.seed, combined_hash(p["data_hash"] for p in parts.values()),
             {k: v["metrics"] for k, v in parts.items()},
-            skill=self.skill, parts=parts, quick=bool(self.args.quick),
+            skill=self.skill, aliases=list(self.settings.get("aliases", [])), parts=parts,
+            quick=bool(self.args.quick),
             seconds=round(seconds, 1), threads=torch.get_num_threads(),
         )  # fmt: skip
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")

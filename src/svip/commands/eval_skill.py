@@ -1,0 +1,157 @@
+"""`svip eval --skill insertion`: the learned bimanual policy's success from in-distribution
+G_pre states. Each trial resets the cell to (setup, seed), runs the scripted demonstration up
+to the demonstrations' mean T_pre start (both objects grasped), then streams the policy through
+the in-process cell (clouds from perception at 10 Hz) until reward 4 or the timeout."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from svip.config import load_yaml
+from svip.learning.training import progress_enabled
+
+SKILLS = ("insertion",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    cfg = load_yaml("train.yaml")
+    ev = cfg["eval"]
+    parser.description = (
+        "Evaluate a learned skill: with --skill insertion, the policy's success rate from "
+        "in-distribution G_pre states (the scripted demonstration up to the bimanual "
+        "segment's start) over seeded trials."
+    )
+    parser.add_argument("--skill", choices=SKILLS, default=None, help="evaluate this skill")
+    parser.add_argument("--trials", type=int, default=50, help="seeded trials (50)")
+    parser.add_argument("--seed", type=int, default=1000, help="first seed (1000); seeds count up")
+    parser.add_argument("--json", default=None, help="write the results to this JSON file")
+    parser.add_argument("--models", default=cfg["models_dir"], help=f"({cfg['models_dir']})")
+    parser.add_argument(
+        "--skills", default=cfg["skills"], help=f"skill dataset, for T_pre ({cfg['skills']})"
+    )
+    parser.add_argument("--setup", default=ev["setup"], help=f"cell setup ({ev['setup']})")
+    parser.add_argument(
+        "--timeout", type=float, default=float(ev["timeout_s"]),
+        help=f"policy time limit per trial, seconds ({ev['timeout_s']})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--start-step", type=int, default=None,
+        help="scripted steps before the policy (default: the dataset's mean T_pre start)",
+    )  # fmt: skip
+
+
+def segment_start(skills: str | Path, skill: str) -> int:
+    from svip.learning.skill_data import mean_segment_start, skill_samples
+    from svip.scene_graph.dataset import SkillDataset
+
+    return mean_segment_start(skill_samples(SkillDataset.read(skills), skill))
+
+
+def reach_g_pre(bridge: Any, steps: int) -> None:
+    """Run the scripted insertion for `steps` control steps from the reset state."""
+    from svip.demos.scripted import scripted_actions
+
+    actions = scripted_actions(bridge.setup, bridge.cell.start_command)
+    if not 0 <= steps < len(actions):
+        raise ValueError(f"start step {steps} outside the script's 0..{len(actions) - 1}")
+    for action in actions[:steps]:
+        bridge.submit_action(action)
+        bridge.step()
+
+
+def run_trial(bridge: Any, runner: Any, seed: int, setup: str, start: int, timeout: float):
+    from svip.execution.cell import InProcessCell
+
+    bridge.reset(setup, seed)
+    reach_g_pre(bridge, start)
+    g_pre_reward = bridge.cell.reward()
+    cell = InProcessCell(bridge, seed=seed)
+    began, t0 = time.perf_counter(), bridge.cell.time
+    success = cell.run_policy(runner, runner.objects, timeout, seed)
+    return {
+        "seed": seed,
+        "success": bool(success),
+        "g_pre_reward": int(g_pre_reward),
+        "max_reward": int(bridge.cell.max_reward),
+        "policy_steps": cell.control_steps,
+        "policy_time_s": round(bridge.cell.time - t0, 3),
+        "chunks": int(runner.chunks),
+        "wall_s": round(time.perf_counter() - began, 2),
+    }
+
+
+def _write_json(path: Path, document: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(document, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    from svip.cell.bridge import CellBridge
+    from svip.learning.fitting import learning_config
+    from svip.learning.skill_models import LearnedSkillModels
+
+    if args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
+    torch.set_num_threads(int(learning_config().get("threads", 2)))
+    skill = str(load_yaml("train.yaml")["skill"])
+    models = LearnedSkillModels.load(args.models)
+    start = args.start_step if args.start_step is not None else segment_start(args.skills, skill)
+    runner = models.policy(skill)
+    on_limit = str(load_yaml("train.yaml")["eval"]["on_limit"])
+    bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=on_limit)
+    seeds = range(args.seed, args.seed + args.trials)
+    records = []
+    bar = tqdm(seeds, desc=f"eval {args.skill}", disable=not progress_enabled())
+    for seed in bar:
+        records.append(run_trial(bridge, runner, seed, args.setup, start, args.timeout))
+        bar.set_postfix(success=f"{sum(r['success'] for r in records)}/{len(records)}")
+    succeeded = [r for r in records if r["success"]]
+    return {
+        "skill": args.skill,
+        "setup": args.setup,
+        "trials": len(records),
+        "successes": len(succeeded),
+        "success_rate": len(succeeded) / len(records),
+        "start_step": start,
+        "timeout_s": args.timeout,
+        "objects": list(runner.objects),
+        "policy_head": models.policy_model.config.head,
+        "mean_success_time_s": float(np.mean([r["policy_time_s"] for r in succeeded]))
+        if succeeded
+        else None,
+        "models_manifest": {k: models.manifest.get(k) for k in ("command", "data_hash", "seed")},
+        "records": records,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.skill is None:
+        print(
+            "svip eval: give --skill insertion (the only evaluation built so far)", file=sys.stderr
+        )
+        return 2
+    try:
+        result = evaluate(args)
+    except ValueError as exc:
+        print(f"svip eval: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"{args.skill}: {result['successes']}/{result['trials']} successes "
+        f"({100 * result['success_rate']:.1f}%) from G_pre at step {result['start_step']}, "
+        f"setup {result['setup']}, timeout {result['timeout_s']} s"
+    )
+    if args.json:
+        _write_json(Path(args.json), result)
+    return 0

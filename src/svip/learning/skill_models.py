@@ -1,0 +1,177 @@
+"""The learned models of a bimanual skill behind the planner's `SkillModels` interface
+(svip.planning.streams), loaded from a folder written by `svip train`:
+
+- sample_tau: the object's SE(3)-equivariant generator P(tau_o | C_o) conditioned on the
+  object's current cloud (world frame in, world gripper poses out, (n, K, 4, 4));
+- sample_q: the DDPM over <q_pre, q_eff> (n, 24);
+- biop_distance: the feasibility validator's predicted closest robot-obstacle distance;
+- policy(skill): a runner of the bimanual policy that states the order of the object clouds
+  it takes (`objects`) and keeps an object's last cloud while perception does not see it.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from svip.learning.checkpoint import CheckpointError, load_model
+from svip.learning.generators import QGenerator, TauGenerator
+from svip.learning.policy import BimanualPolicy, PolicyRunner
+from svip.learning.skill_data import HeldClouds
+from svip.learning.validator import FeasibilityValidator
+
+MANIFEST = "manifest.json"
+
+
+class SkillPolicyRunner(PolicyRunner):
+    """PolicyRunner whose step takes the clouds in the order of `objects` (the executive's
+    order of the skill's object arguments, sorted: peg, socket); an empty cloud (object
+    hidden) is replaced by that object's last seen cloud."""
+
+    def __init__(self, policy: BimanualPolicy, objects: Sequence[str], seed: int = 0) -> None:
+        self.objects = tuple(objects)
+        if len(self.objects) != policy.config.n_objects:
+            raise ValueError(
+                f"policy takes {policy.config.n_objects} object clouds, got objects {objects}"
+            )
+        super().__init__(policy, seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.held = HeldClouds(self.objects)
+
+    def step(self, proprio: np.ndarray, clouds: Sequence[np.ndarray]) -> np.ndarray:
+        if len(clouds) != len(self.objects):
+            raise ValueError(f"expected clouds of {self.objects}, got {len(clouds)} clouds")
+        current = self.held.update(dict(zip(self.objects, clouds, strict=True)))
+        missing = [o for o, c in zip(self.objects, current, strict=True) if len(c) == 0]
+        if missing:
+            raise ValueError(f"no cloud of {missing} seen yet; the policy needs every object")
+        return super().step(proprio, current)
+
+
+def _generator(seed: int) -> torch.Generator:
+    return torch.Generator().manual_seed(int(seed))
+
+
+class LearnedSkillModels:
+    def __init__(
+        self,
+        skill: str,
+        q_model: QGenerator,
+        tau_models: dict[str, TauGenerator],
+        validator: FeasibilityValidator,
+        policy_model: BimanualPolicy | None,
+        policy_objects: Sequence[str],
+        manifest: dict[str, Any],
+        aliases: Sequence[str] = (),
+    ) -> None:
+        self.skill = skill
+        self.names = {skill, *aliases}
+        self.q_model = q_model
+        self.tau_models = tau_models
+        self.validator = validator
+        self.policy_model = policy_model
+        self.policy_objects = tuple(policy_objects)
+        self.manifest = manifest
+
+    @classmethod
+    def load(cls, folder: str | Path) -> LearnedSkillModels:
+        """From a `svip train` folder (manifest.json and its checkpoints)."""
+        folder = Path(folder)
+        path = folder / MANIFEST
+        if not path.is_file():
+            raise CheckpointError(f"{path} not found (train the models with `svip train`)")
+        manifest = json.loads(path.read_text())
+        parts = manifest.get("parts", {})
+        for need in ("q_generator", "validator"):
+            if need not in parts:
+                raise CheckpointError(f"{path}: no '{need}' part (run svip train --parts ...)")
+        taus = {
+            rec["metrics"]["object"]: load_model(folder / rec["checkpoint"], "tau_generator")[0]
+            for name, rec in parts.items()
+            if name.startswith("tau_")
+        }
+        policy, objects = None, ()
+        if "policy" in parts:
+            policy = load_model(folder / parts["policy"]["checkpoint"], "policy")[0]
+            objects = tuple(parts["policy"]["metrics"]["objects"])
+        return cls(
+            skill=str(manifest["skill"]),
+            q_model=load_model(folder / parts["q_generator"]["checkpoint"], "q_generator")[0],
+            tau_models=taus,
+            validator=load_model(folder / parts["validator"]["checkpoint"], "validator")[0],
+            policy_model=policy,
+            policy_objects=objects,
+            manifest=manifest,
+            aliases=tuple(manifest.get("aliases", ())),
+        )
+
+    def _check_skill(self, skill: str) -> None:
+        if skill not in self.names:
+            raise ValueError(f"unknown skill '{skill}' (these models are of '{self.skill}')")
+
+    # -- SkillModels ------------------------------------------------------------------------
+    def has_tau(self, obj: str) -> bool:
+        return obj in self.tau_models
+
+    def sample_tau(self, obj: str, cloud: np.ndarray, n: int, seed: int) -> np.ndarray:
+        """(n, K, 4, 4) world gripper poses approaching and grasping `obj`, for its world
+        cloud (M, 3)."""
+        if obj not in self.tau_models:
+            raise ValueError(f"no tau generator for '{obj}' (have {sorted(self.tau_models)})")
+        cloud = np.asarray(cloud, dtype=np.float32)
+        if cloud.ndim != 2 or cloud.shape[1] != 3:
+            raise ValueError(f"cloud of '{obj}' must be (M, 3), got {cloud.shape}")
+        cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
+        model = self.tau_models[obj]
+        if len(cloud) <= model.config.model.encoder.knn:
+            raise ValueError(f"cloud of '{obj}' has {len(cloud)} finite points; too few")
+        traj = model.sample(torch.from_numpy(cloud), int(n), _generator(seed))
+        out = np.zeros((int(n), model.horizon, 4, 4))
+        out[..., :3, :3] = traj.rotations.double().numpy()
+        out[..., :3, 3] = traj.positions.double().numpy()
+        out[..., 3, 3] = 1.0
+        return out
+
+    def sample_q(self, skill: str, n: int, seed: int) -> np.ndarray:
+        """(n, 24): q_pre (left 6, right 6) then q_eff (left 6, right 6)."""
+        self._check_skill(skill)
+        return self.q_model.sample(int(n), _generator(seed)).double().numpy()
+
+    def biop_distance(
+        self, skill: str, q_start: np.ndarray, position: np.ndarray, feature: np.ndarray
+    ) -> np.ndarray:
+        """Predicted closest robot-obstacle distance (N,) over the skill started at each of
+        q_start (N, 12) (left 6, right 6), for one obstacle (position (3,), feature (5,)).
+        A 14-number validator gets the grippers' mean value of its training starts."""
+        self._check_skill(skill)
+        q = np.atleast_2d(np.asarray(q_start, dtype=np.float64))
+        if q.shape[1] != 12:
+            raise ValueError(f"q_start must be (N, 12), got {q.shape}")
+        p = np.asarray(position, dtype=np.float64).reshape(-1)
+        f = np.asarray(feature, dtype=np.float64).reshape(-1)
+        if p.shape != (3,) or f.shape != (5,):
+            raise ValueError(f"obstacle: position (3,) and feature (5,), got {p.shape}, {f.shape}")
+        v = self.validator
+        if v.config.q_dim == 14:
+            grip = v.input_mean.double().numpy()
+            q = np.concatenate(
+                [q[:, :6], np.full((len(q), 1), grip[6]), q[:, 6:], np.full((len(q), 1), grip[13])],
+                axis=1,
+            )
+        n = len(q)
+        return v.predict(q, np.tile(p, (n, 1)), np.tile(f, (n, 1))).astype(np.float64)
+
+    # -- the policy -------------------------------------------------------------------------
+    def policy(self, skill: str, seed: int = 0) -> SkillPolicyRunner:
+        """A runner of the skill's policy; `runner.objects` is the order of its clouds."""
+        self._check_skill(skill)
+        if self.policy_model is None:
+            raise ValueError(f"no policy trained for '{self.skill}' (svip train --parts policy)")
+        return SkillPolicyRunner(self.policy_model, self.policy_objects, seed)
