@@ -71,7 +71,7 @@ def models(tmp_path_factory):
     tau_cfg = tiny(cfg["tau_generator"], 10)
     fitted = fit_tau_generator(clouds, positions, rotations, tau_cfg, quick=True, progress=False)
     for name in ("peg", "socket"):  # one tiny model serves both objects here
-        save_checkpoint(folder / f"tau_generator_{name}.pt", fitted.model, manifest)
+        save_checkpoint(folder / f"tau_{name}.pt", fitted.model, manifest)
     val_cfg = tiny(cfg["validator"], 50)
     val_cfg["model"] = {**val_cfg["model"], "q_dim": 12}  # the srv's 12 arm joints
     fitted_v = fit_validator(

@@ -11,7 +11,7 @@
     q_generator: q_generator.pt      # P(q), q = <q_pre, q_eff> (24 numbers)
     objects: [peg, socket]           # objects with a trajectory generator P(tau_o | C_o)
     grippers: [right, left]          # the gripper that holds each object (as demonstrated)
-    tau_generators: [tau_generator_peg.pt, tau_generator_socket.pt]   # one per object
+    tau_generators: [tau_peg.pt, tau_socket.pt]   # one per object (svip train: tau_<object>.pt)
     joint_sampling: true             # all variables in one DDPM chain (combined score, Eq. 2)
     max_samples: 64                  # num_samples above this is a bad request
     threads: 2                       # torch threads

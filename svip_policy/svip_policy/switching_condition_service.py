@@ -88,7 +88,7 @@ class SwitchingConditionNode(Node):
         tau_files = declare(
             self,
             "tau_generators",
-            ["tau_generator_peg.pt", "tau_generator_socket.pt"],
+            ["tau_peg.pt", "tau_socket.pt"],
             "tau generator checkpoint of each object",
         )
         self.max_samples = int(declare(self, "max_samples", 64, "most samples per request"))
