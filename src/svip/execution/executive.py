@@ -235,8 +235,7 @@ class Executive:
         policy = self.policies.get(step.action)
         if policy is None:
             raise StepFailed(f"no learned policy for skill '{step.action}'")
-        objects = tuple(sorted(v for k, v in step.arguments.items() if k.startswith("?o")))
-        objects = objects or ("peg", "socket")
+        objects = tuple(getattr(policy, "objects", ()) or ("peg", "socket"))
         t0 = time.perf_counter()
         ok = self.cell.run_policy(policy, objects, self.settings.policy_timeout_s, seed)
         self.say(

@@ -1,0 +1,81 @@
+"""`svip eval --setup NAME`: seeded rollouts of SViP (perceive, plan, execute, replan) on the
+simulated cell, with the metrics of PROTOCOL.md."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from svip.cell.setups import SETUP_NAMES
+from svip.config import load_yaml
+from svip.evaluation.harness import markdown, run_trials, write_atomic, write_json
+
+MODEL_KINDS = ("learned", "demonstrations")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Run seeded SViP trials on a setup of the simulated cell (in process): perceive, plan "
+        "with the focused TAMP planner, execute primitives and the learned policy, replan on "
+        "failure. Prints success %%, mean executed sequence length and mean planning time; "
+        "writes a markdown table and, with --json, one record per trial."
+    )
+    parser.add_argument("--setup", required=True, choices=SETUP_NAMES, help="the setup")
+    parser.add_argument("--trials", type=int, default=50, help="seeded trials (50)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed (0); seeds count up")
+    parser.add_argument("--json", default=None, help="write summary and records to this JSON")
+    parser.add_argument("--md", default=None, help="markdown table (default: next to --json)")
+    parser.add_argument(
+        "--switching",
+        choices=MODEL_KINDS,
+        default="learned",
+        help="switching conditions: the learned generators, or sampled from the "
+        "demonstrations (the non-learned baseline)",
+    )
+    parser.add_argument("--models", default=None, help="checkpoint folder (from svip train)")
+    parser.add_argument("--skills", default="data/skills", help="skill dataset (svip segment)")
+    parser.add_argument("--noise", action="store_true", help="depth noise model on")
+    parser.add_argument("--verbose", action="store_true", help="print every step")
+
+
+def _agent(args: argparse.Namespace):
+    from svip.evaluation.svip_agent import SViPAgent
+
+    train = load_yaml("train.yaml")
+    models_dir = args.models or train["models_dir"]
+    from svip.learning.skill_models import LearnedSkillModels
+
+    learned = LearnedSkillModels.load(models_dir)
+    policies = {"insert": learned.policy("insert")}
+    if args.switching == "learned":
+        models = learned
+    else:
+        from svip.planning.demonstration_models import DemonstrationModels
+
+        models = DemonstrationModels.load(args.skills)
+    return SViPAgent.from_models(models, policies, noise=args.noise, verbose=args.verbose)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.trials <= 0:
+        print("svip eval: --trials must be positive")
+        return 2
+    try:
+        agent = _agent(args)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"svip eval: {exc}")
+        return 2
+    summary = run_trials(
+        agent, args.setup, range(args.seed, args.seed + args.trials), progress=sys.stderr.isatty()
+    )
+    table = markdown([summary])
+    print(table, end="")
+    if args.json:
+        write_json(args.json, summary)
+        md = args.md or str(Path(args.json).with_suffix(".md"))
+        write_atomic(md, table)
+        print(f"wrote {args.json} and {md}")
+    elif args.md:
+        write_atomic(args.md, table)
+    return 0

@@ -1,0 +1,1 @@
+"""Seeded evaluation of agents on the simulated cell (SViP now; end-to-end baselines later)."""
