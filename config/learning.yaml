@@ -3,7 +3,11 @@
 # Each section: the model, its diffusion schedule and sampler where it has them, and the
 # training runs `full` and `quick` (svip train --quick). Lengths in metres.
 
-threads: 2   # torch.set_num_threads for training and inference
+# torch.set_num_threads for training and inference. 1, not 2: these models are small, and when
+# the two cores are shared (other processes of the cell, other jobs) torch's spinning worker
+# threads make 2 threads 8-10x slower than 1 (measured: tau generator 16 samples 1.3 s with 2
+# threads vs 0.16 s with 1, at load ~5); alone on the machine 2 threads gain little.
+threads: 1
 
 # P(q), q = <q_pre, q_eff>: the 6 arm joints of left and right at the start and at the end of
 # the bimanual skill (24 numbers).
