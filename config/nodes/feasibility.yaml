@@ -11,4 +11,4 @@
     validator: validator.pt          # FeasibilityValidator; q_dim 14: grippers at their training mean
     margin: 0.02                     # metres; used when a request's margin is 0 (learning.yaml)
     max_queries: 100000              # configurations x obstacles above this is a bad request
-    threads: 2                       # torch threads
+    threads: 1                       # torch threads (as learning.yaml: two collapse under shared cores)

@@ -14,4 +14,4 @@
     tau_generators: [tau_peg.pt, tau_socket.pt]   # one per object (svip train: tau_<object>.pt)
     joint_sampling: true             # all variables in one DDPM chain (combined score, Eq. 2)
     max_samples: 64                  # num_samples above this is a bad request
-    threads: 2                       # torch threads
+    threads: 1                       # torch threads (as learning.yaml: two collapse under shared cores)

@@ -56,7 +56,7 @@ class FeasibilityNode(Node):
         file = declare(self, "validator", "validator.pt", "validator checkpoint")
         self.margin = float(declare(self, "margin", 0.02, "default margin (m)"))
         self.max_queries = int(declare(self, "max_queries", 100000, "most configs x obstacles"))
-        set_threads(int(declare(self, "threads", 2, "torch threads")))
+        set_threads(int(declare(self, "threads", 1, "torch threads")))
         if not self.margin > 0:
             raise ValueError(f"margin must be positive, got {self.margin}")
         self.skills = skill_names(self.skill, list(aliases))

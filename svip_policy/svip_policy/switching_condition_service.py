@@ -93,7 +93,7 @@ class SwitchingConditionNode(Node):
         )
         self.max_samples = int(declare(self, "max_samples", 64, "most samples per request"))
         self.joint = bool(declare(self, "joint_sampling", True, "one chain by Eq. 2"))
-        set_threads(int(declare(self, "threads", 2, "torch threads")))
+        set_threads(int(declare(self, "threads", 1, "torch threads")))
         if not len(names) == len(grippers) == len(tau_files):
             raise ValueError(
                 f"objects ({len(names)}), grippers ({len(grippers)}) and tau_generators "
