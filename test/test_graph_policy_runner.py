@@ -74,10 +74,25 @@ class FakeCell:
         self.points = node.create_publisher(PointCloud2, "perception/points", SENSOR)
         self.actions: list[list[float]] = []
         self.lock = threading.Lock()
-        node.create_subscription(Float64MultiArray, "action", self.on_action, COMMAND)
+        self.action_sub = node.create_subscription(
+            Float64MultiArray, "action", self.on_action, COMMAND
+        )
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.loop, daemon=True)
         self.thread.start()
+
+    def wait_matched(self) -> None:
+        """Until the runner subscribes to the cell's topics and publishes actions to it."""
+        wait_for(
+            lambda: (
+                self.joints.get_subscription_count() > 0
+                and self.points.get_subscription_count() > 0
+                and self.action_sub.get_publisher_count() > 0
+            ),
+            60,
+            "the runner's subscriptions",
+        )
+        time.sleep(0.2)  # a joint state and a cloud reach it
 
     def on_action(self, msg) -> None:
         with self.lock:
@@ -109,7 +124,7 @@ def run_goal(node, goal: RunSkill.Goal, timeout: float = 60.0):
 def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
     cell = FakeCell(ros_node)
     try:
-        time.sleep(1.0)  # discovery
+        cell.wait_matched()
         result, feedback = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=2.0))
         assert result.timed_out and not result.success and result.reason == "deadline"
         assert 1.9 < result.elapsed_s < 3.0
@@ -136,7 +151,7 @@ def test_task_success_from_the_cell_stops_the_run(ros_node, graph) -> None:
 
     ros_node.create_service(GetCellStatus, "get_cell_status", status)
     try:
-        time.sleep(1.0)
+        cell.wait_matched()
         result, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=10.0, seed=3))
         assert result.success and result.reason == "task_success", result.message
         assert result.elapsed_s < 5.0 and result.steps > 0

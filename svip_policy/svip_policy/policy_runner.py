@@ -63,6 +63,15 @@ class StopFlags:
     note: str = ""
 
 
+def warm_up(runner: PolicyRunner, n_objects: int) -> None:
+    """One chunk on a dummy observation, so that the first real action is not late (the first
+    inference of a process is several times slower than the next ones)."""
+    proprio = np.zeros(runner.policy.config.proprio_dim)
+    clouds = [np.zeros((runner.policy.config.cloud_points, 3)) for _ in range(n_objects)]
+    runner.step(proprio, clouds)
+    runner.reset()
+
+
 class PolicyRunnerNode(Node):
     def __init__(self) -> None:
         super().__init__("policy_runner")
@@ -94,6 +103,7 @@ class PolicyRunnerNode(Node):
                 f"objects lists {len(self.objects)}"
             )
         self.runner = PolicyRunner(policy)
+        warm_up(self.runner, len(self.objects))
         self.obs = Observations()
         self.lock = threading.Lock()
         self.running = False
