@@ -90,6 +90,8 @@ class BridgeNode(Node):
         )
         period = dt if p["mode"] == "realtime" else 0.001
         self.create_timer(period, guarded(self, "control step")(self.on_tick))
+        if p["mode"] == "lockstep":  # idle, the state is still re-published for late joiners
+            self.create_timer(0.2, guarded(self, "state")(self.publish_state))
         self.publish_state()
         self.publish_camera(force=True)
         self.get_logger().info(
