@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every training run (0)")
     parser.add_argument("--head", default=None, help="override the policy head")
+    parser.add_argument(
+        "--max-steps", type=int, default=None, help="cap every part's training steps (smoke tests)"
+    )
 
 
 def parse_parts(text: str) -> list[str]:
@@ -64,11 +67,17 @@ def parse_parts(text: str) -> list[str]:
     return [p for p in PARTS if p in parts]
 
 
-def seeded(section: dict[str, Any], seed: int) -> dict[str, Any]:
-    """A copy of a learning.yaml section with every training run's seed set."""
+def seeded(section: dict[str, Any], seed: int, max_steps: int | None = None) -> dict[str, Any]:
+    """A copy of a learning.yaml section with every training run's seed set (and its steps
+    capped at max_steps)."""
     out = copy.deepcopy(section)
     for run in out["train"].values():
         run["seed"] = int(seed)
+        if max_steps is not None:
+            if max_steps < 1:
+                raise ValueError(f"--max-steps must be >= 1, got {max_steps}")
+            run["steps"] = min(int(run["steps"]), max_steps)
+            run["warmup"] = min(int(run.get("warmup", 0)), max(1, max_steps // 5))
     return out
 
 
@@ -82,12 +91,12 @@ class Trainer:
         self.learning = learning_config()
         self.skill = str(self.settings["skill"])
         self.dataset = SkillDataset.read(args.skills)
-        self.command = "svip train " + shlex.join(sys.argv[2:] if _from_cli() else [])
+        self.command = shlex.join(["svip", "train", *(sys.argv[2:] if _from_cli() else [])])
         self.records: dict[str, dict[str, Any]] = {}
         self._episodes = None
 
     def section(self, name: str) -> dict[str, Any]:
-        return seeded(self.learning[name], self.args.seed)
+        return seeded(self.learning[name], self.args.seed, self.args.max_steps)
 
     def episodes(self):
         from svip.learning.skill_data import read_skill_episodes, skill_samples
@@ -111,7 +120,7 @@ class Trainer:
         path = save_checkpoint(self.out / f"{name}.pt", fitted.model, manifest)
         plot_loss_curve(fitted.result.losses, self.out / f"{name}_loss.png", f"{name} loss")
         self.records[name] = {"checkpoint": path.name, "data_hash": digest, "metrics": metrics}
-        print(f"{name}: final loss {metrics['final_loss']:.4f} in {metrics['train_seconds']} s")
+        print(f"{name}: final loss {metrics['final_loss']:.4g} in {metrics['train_seconds']} s")
 
     # -- the parts ----------------------------------------------------------------------------
     def train_q(self) -> None:
