@@ -60,6 +60,7 @@ def test_reset_then_perceived_objects_match_the_placement(ros_node, tmp_path) ->
             ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="xy-ood", seed=3)
         )
         assert reply.success, reply.message
+        time.sleep(1.0)  # frames of the scene before the reset may still be in flight
         objects.clear()
         placement = sample_setup("xy-ood", 3)
 
