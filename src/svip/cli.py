@@ -16,7 +16,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "graph": ("graph", "draw a demonstration's event-driven scene graph sequence into a PNG"),
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
     "train": ("train", "train the learned models of the bimanual skill from the demonstrations"),
-    "eval": ("eval_skill", "evaluate a learned skill (--skill insertion) from seeded states"),
+    "eval": ("eval_skill", "seeded rollouts: SViP on a setup (--setup), or a skill (--skill)"),
 }
 
 

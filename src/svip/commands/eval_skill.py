@@ -39,7 +39,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--skills", default=cfg["skills"], help=f"skill dataset, for T_pre ({cfg['skills']})"
     )
-    parser.add_argument("--setup", default=ev["setup"], help=f"cell setup ({ev['setup']})")
+    parser.add_argument(
+        "--setup",
+        default=None,
+        help="without --skill: run SViP on this setup (id, xy-ood, xyh-ood, unreachable, "
+        f"unsafe); with --skill: the cell setup of the G_pre states ({ev['setup']})",
+    )
+    parser.add_argument(
+        "--switching",
+        choices=("learned", "demonstrations"),
+        default="learned",
+        help="SViP: switching conditions from the learned generators, or sampled from the "
+        "demonstrations (the non-learned baseline)",
+    )
+    parser.add_argument("--md", default=None, help="SViP: markdown table (default beside --json)")
+    parser.add_argument("--noise", action="store_true", help="SViP: depth noise model on")
+    parser.add_argument("--verbose", action="store_true", help="SViP: print every step")
     parser.add_argument(
         "--timeout", type=float, default=float(ev["timeout_s"]),
         help=f"policy time limit per trial, seconds ({ev['timeout_s']})",
@@ -138,10 +153,19 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     if args.skill is None:
-        print(
-            "svip eval: give --skill insertion (the only evaluation built so far)", file=sys.stderr
-        )
-        return 2
+        if args.setup is None:
+            print("svip eval: give --setup NAME (SViP) or --skill insertion", file=sys.stderr)
+            return 2
+        from svip.commands import eval_svip
+
+        if args.setup not in eval_svip.SETUP_NAMES:
+            print(f"svip eval: unknown setup {args.setup!r}", file=sys.stderr)
+            return 2
+        if args.seed == 1000:  # the skill evaluation's default; SViP rollouts count from 0
+            args.seed = 0
+        return eval_svip.run(args)
+    if args.setup is None:
+        args.setup = load_yaml("train.yaml")["eval"]["setup"]
     try:
         result = evaluate(args)
     except ValueError as exc:

@@ -42,8 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _agent(args: argparse.Namespace):
     from svip.evaluation.svip_agent import SViPAgent
 
-    train = load_yaml("train.yaml")
-    models_dir = args.models or train["models_dir"]
+    models_dir = args.models or load_yaml("train.yaml")["models_dir"]
     from svip.learning.skill_models import LearnedSkillModels
 
     learned = LearnedSkillModels.load(models_dir)

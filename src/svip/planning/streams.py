@@ -83,6 +83,13 @@ class StreamSettings:
         )
 
 
+def orthonormal(R: np.ndarray) -> np.ndarray:
+    """The rotation nearest to R (a generator's output is orthonormal only approximately)."""
+    u, _, vt = np.linalg.svd(R)
+    d = np.sign(np.linalg.det(u @ vt))
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
 def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
     """Gripper poses (K, 4, 4) in an object's frame turned by `angle` about the object's z."""
     R = np.eye(4)
@@ -172,7 +179,7 @@ class SViPStreams:
         """The approach configuration (IK of tau's first pose, placed at `pose`) and the
         approach in joint space (IK along tau); nothing when unreachable or in collision."""
         T = pose_matrix(pose)
-        world_poses = [Pose((T @ P)[:3, 3], (T @ P)[:3, :3]) for P in tau]
+        world_poses = [Pose((T @ P)[:3, 3], orthonormal((T @ P)[:3, :3])) for P in tau]
         kin = arm_kinematics(arm)
         first = kin.ik(world_poses[0], self.scene.q[ARM_INDEX[arm]])
         if not first.success:
