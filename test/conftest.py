@@ -97,6 +97,31 @@ def launched(graph_yaml: str, tmp_path: Path, *extra: str) -> Iterator[LaunchedG
         assert code == 0, f"svip launch exited with {code}:\n{handle.output()[-3000:]}"
 
 
+class Inbox:
+    """Every message of a topic, in arrival order, collected by a subscription of a test node."""
+
+    def __init__(self, node, msg_type, topic: str, qos) -> None:
+        self.messages: list = []
+        self.lock = threading.Lock()
+        node.create_subscription(msg_type, topic, self._add, qos)
+
+    def _add(self, msg) -> None:
+        with self.lock:
+            self.messages.append(msg)
+
+    def clear(self) -> None:
+        with self.lock:
+            self.messages.clear()
+
+    def latest(self):
+        with self.lock:
+            return self.messages[-1] if self.messages else None
+
+    def all(self) -> list:
+        with self.lock:
+            return list(self.messages)
+
+
 def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
     """Poll predicate() until it returns a truthy value; fail the test with `what` on timeout."""
     deadline = time.monotonic() + timeout

@@ -3,12 +3,11 @@ talking over DDS with a client in the test process."""
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 import pytest
-from conftest import call_service, launched, wait_for
+from conftest import Inbox, call_service, launched, wait_for
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -30,27 +29,6 @@ nodes:
     module: svip_perception.perception_node
     params: nodes/perception.yaml
 """
-
-
-class Inbox:
-    """The latest messages of a topic, collected by a subscription of the test node."""
-
-    def __init__(self, node, msg_type, topic: str, qos) -> None:
-        self.messages: list = []
-        self.lock = threading.Lock()
-        node.create_subscription(msg_type, topic, self._add, qos)
-
-    def _add(self, msg) -> None:
-        with self.lock:
-            self.messages.append(msg)
-
-    def clear(self) -> None:
-        with self.lock:
-            self.messages.clear()
-
-    def latest(self):
-        with self.lock:
-            return self.messages[-1] if self.messages else None
 
 
 def test_reset_then_perceived_objects_match_the_placement(ros_node, tmp_path) -> None:

@@ -7,10 +7,8 @@ met, time out, or are refused as bad requests while the node keeps serving.
 
 from __future__ import annotations
 
-import threading
-
 import pytest
-from conftest import launched, wait_for
+from conftest import Inbox, launched, wait_for
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from recorded_demos import record_demos
@@ -49,27 +47,6 @@ def bag(tmp_path_factory):
     return record_demos(tmp_path_factory.getbasetemp(), 2) / "episode_0000"
 
 
-class Collector:
-    """Every message of a topic, in arrival order."""
-
-    def __init__(self, node, msg_type, topic: str, qos) -> None:
-        self.messages: list = []
-        self.lock = threading.Lock()
-        node.create_subscription(msg_type, topic, self._add, qos)
-
-    def _add(self, msg) -> None:
-        with self.lock:
-            self.messages.append(msg)
-
-    def latest(self):
-        with self.lock:
-            return self.messages[-1] if self.messages else None
-
-    def all(self) -> list:
-        with self.lock:
-            return list(self.messages)
-
-
 def send_goal(client: ActionClient, condition: str = "", any_change=False, timeout_s=10.0):
     """Send a sub-goal; returns the future of its result (GetResult response)."""
     goal = WaitForSubgoal.Goal(
@@ -105,8 +82,8 @@ def test_replay_gives_the_offline_sequence_and_sub_goals_are_answered(
         history=HistoryPolicy.KEEP_LAST,
         depth=1000,
     )
-    graphs = Collector(ros_node, SceneGraph, "scene_graph", deep)
-    progress = Collector(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
+    graphs = Inbox(ros_node, SceneGraph, "scene_graph", deep)
+    progress = Inbox(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
     client = ActionClient(ros_node, WaitForSubgoal, "wait_for_subgoal")
     (tmp_path / "replay").mkdir()
     with launched(MONITOR, tmp_path) as monitor:
