@@ -11,6 +11,14 @@ skills: data/skills                    # the skill dataset (svip segment)
 tau:
   objects: [socket, peg]               # one object-centric generator P(tau_o | C_o) per object
 
+policy:
+  # The policy head svip train uses (learning.yaml's policy.model.head unless set here;
+  # --head overrides both). From the same 50 demonstrations, full runs, 50 ID G_pre trials
+  # (seeds 1000-1049): diffusion 43/50 (execute 8, DDIM 10), 38/50 (execute 4), 43/50
+  # (execute 16), 42/50 (DDIM 25); regression 50/50. The scripted demonstrations are
+  # unimodal, and the diffusion head's sampling noise left the peg on the socket's rim.
+  head: regression
+
 policy_data:
   # Clouds re-perceived (svip.perception) from the recorded top-camera frames, held between
   # frames as the executive holds them between its 10 Hz observations; each step's clouds are

@@ -53,7 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--skills", default=cfg["skills"], help=f"skill dataset folder ({cfg['skills']})"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every training run (0)")
-    parser.add_argument("--head", default=None, help="override the policy head")
+    parser.add_argument(
+        "--head", default=None, help="policy head (diffusion, regression; train.yaml's default)"
+    )
     parser.add_argument(
         "--max-steps", type=int, default=None, help="cap every part's training steps (smoke tests)"
     )
@@ -200,7 +202,8 @@ class Trainer:
                 [b], [e], objects, int(pdata["stored_points"]), int(pdata["seed"]) + e.meta.seed
             )
         prep = time.perf_counter() - started
-        fitted = fit_policy(data, section, self.args.quick, head=self.args.head)
+        head = self.args.head or self.settings.get("policy", {}).get("head")
+        fitted = fit_policy(data, section, self.args.quick, head=head)
         digest = data_hash(*[a for ep in data for a in (ep.proprio, ep.actions, ep.clouds)])
         metrics = {
             "episodes": len(data),
