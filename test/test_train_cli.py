@@ -78,7 +78,8 @@ def test_learned_skill_models_answer_the_planner_interface(trained) -> None:
         tau = models.sample_tau(obj, cloud, 3, seed=1)
         assert tau.shape == (3, 16, 4, 4)
         rot = tau[..., :3, :3]
-        assert np.allclose(rot @ np.swapaxes(rot, -1, -2), np.eye(3), atol=1e-4)
+        assert np.allclose(np.linalg.det(rot), 1.0)
+        assert np.allclose(rot @ np.swapaxes(rot, -1, -2), np.eye(3), atol=1e-9)
         assert np.allclose(tau[..., 3, :], [0, 0, 0, 1])
         assert np.array_equal(tau, models.sample_tau(obj, cloud, 3, seed=1))
     assert not models.has_tau("pole")

@@ -55,6 +55,15 @@ class SkillPolicyRunner(PolicyRunner):
         return super().step(proprio, current)
 
 
+def nearest_rotations(R: np.ndarray) -> np.ndarray:
+    """The rotations (..., 3, 3) nearest to R (SVD projection onto SO(3))."""
+    u, _, vt = np.linalg.svd(R)
+    d = np.sign(np.linalg.det(u @ vt))
+    u = u.copy()
+    u[..., :, 2] *= d[..., None]
+    return u @ vt
+
+
 def _generator(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(int(seed))
 
@@ -134,7 +143,7 @@ class LearnedSkillModels:
             raise ValueError(f"cloud of '{obj}' has {len(cloud)} finite points; too few")
         traj = model.sample(torch.from_numpy(cloud), int(n), _generator(seed))
         out = np.zeros((int(n), model.horizon, 4, 4))
-        out[..., :3, :3] = traj.rotations.double().numpy()
+        out[..., :3, :3] = nearest_rotations(traj.rotations.double().numpy())
         out[..., :3, 3] = traj.positions.double().numpy()
         out[..., 3, 3] = 1.0
         return out
