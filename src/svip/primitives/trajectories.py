@@ -80,6 +80,29 @@ def _densify(poses: Sequence[Pose], spacing: float = 0.01) -> list[Pose]:
     return out
 
 
+def _move_actuate_move(
+    first: np.ndarray,
+    second: np.ndarray,
+    grip_from: float,
+    grip_to: float,
+    actuate_s: float,
+    velocity_limits: np.ndarray,
+    speed: float,
+) -> JointTrajectory:
+    """Follow the joint path `first` with the gripper at grip_from, move the gripper to
+    grip_to in place over actuate_s, then follow `second` (starting where `first` ends)."""
+    first_part = timed(first, grip_from, velocity_limits, speed)
+    n = max(2, round(actuate_s / 0.02))
+    actuate_times = first_part.duration + np.linspace(0.02, actuate_s, n)
+    actuate = np.column_stack([np.repeat(first[-1:], n, 0), np.linspace(grip_from, grip_to, n)])
+    second_part = timed(np.vstack([first[-1:], second]), grip_to, velocity_limits, speed)
+    times = np.concatenate(
+        [first_part.times, actuate_times, actuate_times[-1] + second_part.times[1:]]
+    )
+    positions = np.vstack([first_part.positions, actuate, second_part.positions[1:]])
+    return JointTrajectory(times, positions)
+
+
 def pick_trajectory(
     arm: str,
     approach: Sequence[Pose],
@@ -100,14 +123,8 @@ def pick_trajectory(
     grasp = approach[-1]
     up = Pose(grasp.position + np.array([0.0, 0.0, lift_height]), grasp.rotation)
     lift = cartesian_path(kin, _straight(grasp, up)[1:], down[-1])
-    open_part = timed(down, 1.0, velocity_limits, speed)
-    n_close = max(2, round(close_s / 0.02))
-    close_times = open_part.duration + np.linspace(0.02, close_s, n_close)
-    close = np.column_stack([np.repeat(down[-1:], n_close, 0), np.linspace(1.0, 0.0, n_close)])
-    lift_part = timed(np.vstack([down[-1:], lift]), 0.0, velocity_limits, speed)
-    times = np.concatenate([open_part.times, close_times, close_times[-1] + lift_part.times[1:]])
-    positions = np.vstack([open_part.positions, close, lift_part.positions[1:]])
-    return JointTrajectory(times, positions), lift[-1] if len(lift) else down[-1]
+    trajectory = _move_actuate_move(down, lift, 1.0, 0.0, close_s, velocity_limits, speed)
+    return trajectory, lift[-1] if len(lift) else down[-1]
 
 
 def place_trajectory(
@@ -128,11 +145,5 @@ def place_trajectory(
     down = cartesian_path(kin, _straight(start, place), q_start)
     up_pose = Pose(place.position + np.array([0.0, 0.0, retreat]), place.rotation)
     up = cartesian_path(kin, _straight(place, up_pose)[1:], down[-1])
-    down_part = timed(down, 0.0, velocity_limits, speed)
-    n_open = max(2, round(open_s / 0.02))
-    open_times = down_part.duration + np.linspace(0.02, open_s, n_open)
-    opening = np.column_stack([np.repeat(down[-1:], n_open, 0), np.linspace(0.0, 1.0, n_open)])
-    up_part = timed(np.vstack([down[-1:], up]), 1.0, velocity_limits, speed)
-    times = np.concatenate([down_part.times, open_times, open_times[-1] + up_part.times[1:]])
-    positions = np.vstack([down_part.positions, opening, up_part.positions[1:]])
-    return JointTrajectory(times, positions), up[-1]
+    trajectory = _move_actuate_move(down, up, 0.0, 1.0, open_s, velocity_limits, speed)
+    return trajectory, up[-1]
