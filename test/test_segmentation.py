@@ -217,7 +217,7 @@ def test_holder_facts_of_the_synthetic_demo():
 def perceived_observation(cell, seen, cfg) -> Observation:
     """What the lead's wiring gives: perception for the objects, the joints for the grippers
     (p_H and its orientation by forward kinematics; the cell's gripper reading as opening)."""
-    from svip.cell.kinematics import fk
+    from svip.scene_graph.episodes import observation_of_robot
 
     q = cell.qpos()
     centres, clouds, yaw, half = {}, {}, {}, {}
@@ -228,18 +228,7 @@ def perceived_observation(cell, seen, cfg) -> Observation:
                 clouds[name] = seen.object_clouds[name]
                 yaw[name] = seen.object_yaw[name]
                 half[name] = seen.object_half_extents[name]
-    poses = {arm: fk(arm, q[i * 7 : i * 7 + 6]) for i, arm in enumerate(cfg.arms)}
-    return Observation(
-        time=cell.time,
-        object_centres=centres,
-        gripper_centres={a: p.position for a, p in poses.items()},
-        gripper_openings={"left": float(q[6]), "right": float(q[13])},
-        joint_positions=q,
-        object_clouds=clouds,
-        object_yaw=yaw,
-        object_half_extents=half,
-        gripper_quats={a: p.quaternion for a, p in poses.items()},
-    )
+    return observation_of_robot(cell.time, q, centres, yaw, half, clouds)
 
 
 @pytest.mark.slow

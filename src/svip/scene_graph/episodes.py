@@ -35,14 +35,34 @@ def observation_at(episode: Episode, k: int, cloud_frame: int | None = None) -> 
                 if np.all(np.isfinite(extents)):
                     half[name] = extents
     if cloud_frame is not None and episode.clouds is not None:
-        points, labels = episode.clouds.points[cloud_frame], episode.clouds.labels[cloud_frame]
-        for name, label in OBJECT_LABELS.items():
-            mine = points[labels == int(label)]
-            if len(mine):
-                clouds[name] = mine
+        frames = episode.clouds
+        clouds = clouds_by_object(frames.points[cloud_frame], frames.labels[cloud_frame])
+    return observation_of_robot(float(episode.times[k]), q, centres, yaw, half, clouds)
+
+
+def clouds_by_object(points: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
+    """Each object's points of a labelled cloud (objects without points left out)."""
+    clouds = {}
+    for name, label in OBJECT_LABELS.items():
+        mine = points[labels == int(label)]
+        if len(mine):
+            clouds[name] = mine
+    return clouds
+
+
+def observation_of_robot(
+    time: float,
+    q: np.ndarray,
+    centres: dict[str, np.ndarray],
+    yaw: dict[str, float],
+    half: dict[str, np.ndarray],
+    clouds: dict[str, np.ndarray],
+) -> Observation:
+    """The Observation of perceived objects at joints q: p_H and the gripper orientations by
+    forward kinematics, openings from the gripper joints."""
     poses = {"left": fk("left", q[0:6]), "right": fk("right", q[7:13])}
     return Observation(
-        time=float(episode.times[k]),
+        time=time,
         object_centres=centres,
         gripper_centres={arm: p.position for arm, p in poses.items()},
         gripper_openings={"left": float(q[6]), "right": float(q[13])},

@@ -22,8 +22,7 @@ import numpy as np
 
 from svip.bags.episode import ObjectSample
 from svip.bags.ros_time import ns_to_seconds
-from svip.cell.kinematics import fk
-from svip.scene_graph.episodes import OBJECT_LABELS
+from svip.scene_graph.episodes import clouds_by_object, observation_of_robot
 from svip.scene_graph.observation import N_JOINTS, Observation
 
 
@@ -52,23 +51,8 @@ def observation_from_perception(
         if sample.half_extents is not None and np.all(np.isfinite(sample.half_extents)):
             half[name] = np.asarray(sample.half_extents, dtype=float)
     if cloud is not None:
-        points, labels = cloud
-        for name, label in OBJECT_LABELS.items():
-            mine = points[labels == int(label)]
-            if len(mine):
-                clouds[name] = mine
-    poses = {"left": fk("left", q[0:6]), "right": fk("right", q[7:13])}
-    return Observation(
-        time=float(time),
-        object_centres=centres,
-        gripper_centres={arm: p.position for arm, p in poses.items()},
-        gripper_openings={"left": float(q[6]), "right": float(q[13])},
-        joint_positions=q,
-        object_clouds=clouds,
-        object_yaw=yaw,
-        object_half_extents=half,
-        gripper_quats={arm: p.quaternion for arm, p in poses.items()},
-    )
+        clouds = clouds_by_object(*cloud)
+    return observation_of_robot(float(time), q, centres, yaw, half, clouds)
 
 
 @dataclass
