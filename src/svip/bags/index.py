@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -12,6 +10,7 @@ from pathlib import Path
 from svip.bags.layout import META_KEYS
 from svip.bags.reader import read_custom_data
 from svip.bags.settings import RecordingConfig
+from svip.files import write_json_atomic
 
 INDEX_FORMAT = "svip-dataset-index/1"
 
@@ -65,18 +64,7 @@ def write_index(
         raise ValueError(f"index entries name the same bag more than once: {duplicates}")
     target = index_path(directory, config)
     document = {"format": INDEX_FORMAT, "episodes": [asdict(e) for e in entries]}
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(document, f, indent=1)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    return write_json_atomic(target, document)
 
 
 def read_index(

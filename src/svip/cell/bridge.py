@@ -8,7 +8,6 @@ has the wrong size or holds NaN raises ValueError before anything moves.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from svip.cell.env import InsertionCell
 from svip.cell.layout import ARM_SLICE, GRIPPER_INDEX
 from svip.cell.setups import Setup
 from svip.control import CommandMux, JointTrajectory
+from svip.files import write_atomic
 from svip.perception.camera import DepthCamera, Frame
 from svip.perception.render import render_png
 from svip.perception.settings import PerceptionConfig, load_perception_config
@@ -171,18 +171,12 @@ class CellBridge:
         picture = self.perception.picture
         if not path:
             raise ValueError("snapshot: empty path")
-        target = Path(path)
-        tmp = target.with_name(f".{target.stem}.tmp.png")
-        render_png(
-            self.cell.model,
-            self.cell.data,
-            camera or picture.camera,
-            tmp,
-            width or picture.width,
-            height or picture.height,
+        camera = camera or picture.camera
+        width, height = width or picture.width, height or picture.height
+        return write_atomic(
+            path,
+            lambda tmp: render_png(self.cell.model, self.cell.data, camera, tmp, width, height),
         )
-        os.replace(tmp, target)
-        return target
 
     def close(self) -> None:
         if self._camera is not None:

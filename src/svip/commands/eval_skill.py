@@ -6,8 +6,6 @@ the in-process cell (clouds from perception at 10 Hz) until reward 4 or the time
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -18,6 +16,7 @@ import torch
 from tqdm import tqdm
 
 from svip.config import load_yaml
+from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
 
 SKILLS = ("insertion",)
@@ -105,13 +104,6 @@ def run_trial(bridge: Any, runner: Any, seed: int, setup: str, start: int, timeo
     }
 
 
-def _write_json(path: Path, document: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(document, indent=1) + "\n")
-    os.replace(tmp, path)
-
-
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from svip.cell.bridge import CellBridge
     from svip.learning.fitting import learning_config
@@ -177,5 +169,5 @@ def run(args: argparse.Namespace) -> int:
         f"setup {result['setup']}, timeout {result['timeout_s']} s"
     )
     if args.json:
-        _write_json(Path(args.json), result)
+        write_json_atomic(Path(args.json), result)
     return 0

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from svip.cell.setups import SETUP_NAMES
 from svip.config import load_yaml
-from svip.evaluation.harness import markdown, run_trials, write_atomic, write_json
+from svip.evaluation.harness import markdown, run_trials, write_json
+from svip.files import write_text_atomic
 
 MODEL_KINDS = ("learned", "demonstrations")
 
@@ -73,8 +74,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, summary)
         md = args.md or str(Path(args.json).with_suffix(".md"))
-        write_atomic(md, table)
+        write_text_atomic(md, table)
         print(f"wrote {args.json} and {md}")
     elif args.md:
-        write_atomic(args.md, table)
+        write_text_atomic(args.md, table)
     return 0

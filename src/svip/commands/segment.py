@@ -4,13 +4,11 @@ streams of their skills, and the dataset of decision variables the learners trai
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import tempfile
 from pathlib import Path
 
 from svip.bags import BagError, read_episode, read_index
 from svip.bags.index import DatasetIndexError
+from svip.files import write_json_atomic
 from svip.scene_graph.dataset import SkillDataset
 from svip.scene_graph.decision_variables import decision_variables
 from svip.scene_graph.episodes import observations_from_episode
@@ -47,15 +45,6 @@ def expand(paths: list[str]) -> list[Path]:
         else:
             out.append(path)
     return out
-
-
-def _write_json(path: Path, document: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(document, f, indent=1)
-        f.write("\n")
-    os.replace(tmp, path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -99,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         count = sum(1 for s in skeletons.values() if tuple(s) == skel)
         print(f"  {count} x {' '.join(skel)} ({len(skel)} operations)")
     if args.json:
-        _write_json(Path(args.json), {"skeletons": skeletons, "failed": failed})
+        write_json_atomic(Path(args.json), {"skeletons": skeletons, "failed": failed})
     if args.out and segmentations:
         out = Path(args.out)
         try:

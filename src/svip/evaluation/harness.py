@@ -5,9 +5,6 @@ Diffusion Policy and ACT baselines, so that all run on the same seeds in one run
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 import time
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
@@ -15,6 +12,8 @@ from pathlib import Path
 from typing import Protocol
 
 from tqdm import tqdm
+
+from svip.files import write_json_atomic
 
 PLANNING_LIMIT_S = 60.0  # a trial whose planning exceeds this is a failure (PROTOCOL.md)
 
@@ -92,19 +91,5 @@ def markdown(summaries: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_json(path: str | Path, document: dict) -> Path:
-    return write_atomic(path, json.dumps(document, indent=1) + "\n")
+    return write_json_atomic(path, document)

@@ -15,6 +15,7 @@ from typing import TextIO
 
 import yaml
 
+from svip.files import write_text_atomic
 from svip.launch.spec import GraphSpec, NodeSpec
 
 
@@ -71,11 +72,8 @@ class Supervisor:
     # -- processes --------------------------------------------------------------------------
     def _params_file(self, node: NodeSpec) -> Path:
         path = self.log_dir / "params" / f"{node.name}.yaml"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".yaml.tmp")
-        tmp.write_text(yaml.safe_dump({"/**": {"ros__parameters": node.parameters}}))
-        os.replace(tmp, path)
-        return path
+        document = {"/**": {"ros__parameters": node.parameters}}
+        return write_text_atomic(path, yaml.safe_dump(document))
 
     def command(self, node: NodeSpec) -> list[str]:
         cmd = [sys.executable, "-u", "-m", node.module, *node.args, "--ros-args"]

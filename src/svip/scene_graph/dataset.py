@@ -18,31 +18,17 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from svip.files import write_bytes_atomic, write_json_atomic
 from svip.scene_graph.decision_variables import BimanualVariables, PickVariables
 
 FORMAT = "svip-skill-dataset/1"
 NPZ_NAME = "skill_dataset.npz"
 JSON_NAME = "skill_dataset.json"
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _stack(arrays: list[np.ndarray], empty_shape: tuple[int, ...]) -> np.ndarray:
@@ -119,9 +105,9 @@ class SkillDataset:
         buffer = io.BytesIO()
         np.savez_compressed(buffer, **self._arrays())
         data = buffer.getvalue()
-        _atomic_write(folder / NPZ_NAME, data)
+        write_bytes_atomic(folder / NPZ_NAME, data)
         meta = self._meta(hashlib.sha256(data).hexdigest())
-        _atomic_write(folder / JSON_NAME, json.dumps(meta, indent=1).encode())
+        write_json_atomic(folder / JSON_NAME, meta)
         return folder / JSON_NAME
 
     # -- reading ------------------------------------------------------------------------------

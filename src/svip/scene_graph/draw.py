@@ -6,8 +6,6 @@ bimanual skill; each panel lists the edges that changed since the previous graph
 
 from __future__ import annotations
 
-import os
-import tempfile
 import textwrap
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import numpy as np
 from matplotlib.patches import Circle, FancyArrowPatch
 from matplotlib.path import Path as MplPath
 
+from svip.files import write_atomic
 from svip.scene_graph.graph import (
     AT_CONF,
     AT_GRASP,
@@ -202,15 +201,8 @@ def draw_sequence(
     legend = textwrap.fill("    ".join(LEGEND), width=75 * cols)
     fig.text(0.5, 0.01, legend, fontsize=6.5, ha="center", va="bottom", color="#333333")
     fig.tight_layout(rect=(0, 0.03, 1, 0.97 if title else 1))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=130)
-        os.replace(tmp, path)
+        path = write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=130))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path
