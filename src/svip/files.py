@@ -11,6 +11,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+# mkstemp makes files readable by their owner only; written files get the usual mode instead
+# (read once, at import: os.umask can only be read by setting it)
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+_MODE = 0o666 & ~_UMASK
+
 
 def write_atomic(path: str | Path, write: Callable[[Path], None]) -> Path:
     """Run `write(tmp)` on a temporary path with the target's suffix (so that writers that pick
@@ -24,6 +30,7 @@ def write_atomic(path: str | Path, write: Callable[[Path], None]) -> Path:
         write(tmp)
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
+        os.chmod(tmp, _MODE)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
