@@ -135,6 +135,7 @@ class BridgeNode(Node):
         response.setup, response.seed = s.setup, s.seed
         response.reward, response.max_reward = s.reward, s.max_reward
         response.task_success, response.control_steps = s.success, s.control_steps
+        response.time, response.busy_arms = s.time, self.bridge.busy()
         response.message = f"t={s.time:.2f} s"
         return response
 
