@@ -31,7 +31,8 @@ streams:
   safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this
   motion_time_limit_s: 0.5      # OMPL per motion
   collision_padding_m: 0.005    # obstacles inflated by this
-  geometric_grasp:              # top grasps of objects that no demonstration grasped (the pole)
-    yaw_steps: 4
-    below_top_m: 0.03
+  geometric_grasp:              # grasps of upright objects no demonstration grasped (the pole)
+    heights: [0.35, 0.5, 0.65]  # along the object, from its foot (0) to its top (1)
+    pitches_deg: [0.0, 30.0]    # the gripper level (0) or tilted down
+    yaw_offsets_deg: [0.0, -30.0, 30.0]  # the approach turned from the arm's heading
     approach_m: 0.08

@@ -22,12 +22,14 @@ from typing import Any, Protocol
 import fcl
 import numpy as np
 
-from svip.cell.kinematics import Pose, arm_kinematics, can_grasp_from_above, top_down_rotation
+from svip.cell.cell_config import cell_config
+from svip.cell.kinematics import Pose, arm_kinematics, can_grasp_from_above
+from svip.cell.layout import arm_layout
 from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
 from svip.config import load_yaml
 from svip.planning.motion import ARM_JOINTS, MotionPlanner
-from svip.planning.scene import PlanningScene, pose_matrix, yaw_matrix
+from svip.planning.scene import CYLINDERS, PlanningScene, pose_matrix, yaw_matrix
 
 ARM_INDEX = {"left": slice(0, 6), "right": slice(7, 13)}
 
@@ -63,7 +65,7 @@ class StreamSettings:
     safety_margin: float
     motion_time_limit: float
     collision_padding: float
-    geometric_grasp: dict[str, float]
+    geometric_grasp: dict[str, Any]
 
     @classmethod
     def load(cls, name: str = "planner.yaml") -> StreamSettings:
@@ -79,7 +81,7 @@ class StreamSettings:
             safety_margin=float(raw["safety_margin_m"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
             collision_padding=float(raw["collision_padding_m"]),
-            geometric_grasp={k: float(v) for k, v in raw["geometric_grasp"].items()},
+            geometric_grasp=dict(raw["geometric_grasp"]),
         )
 
 
@@ -88,6 +90,17 @@ def orthonormal(R: np.ndarray) -> np.ndarray:
     u, _, vt = np.linalg.svd(R)
     d = np.sign(np.linalg.det(u @ vt))
     return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
+def side_rotation(azimuth: float, pitch: float) -> np.ndarray:
+    """Gripper x (the approach) pointing at `azimuth` in the table plane, tilted down by `pitch`
+    (pi/2: straight down, as top_down_rotation(azimuth)); fingers closing along the horizontal
+    axis across it."""
+    x = np.array(
+        [math.cos(pitch) * math.cos(azimuth), math.cos(pitch) * math.sin(azimuth), -math.sin(pitch)]
+    )
+    y = np.array([-math.sin(azimuth), math.cos(azimuth), 0.0])
+    return np.column_stack([x, y, np.cross(x, y)])
 
 
 def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
@@ -145,7 +158,7 @@ class SViPStreams:
             return
         T_inv = np.linalg.inv(pose_matrix(perceived.pose))
         if not self.models.has_tau(obj):
-            yield from self._geometric_grasps(obj)
+            yield from self._geometric_grasps(arm, obj)
             return
         for batch in range(1000):
             taus = self.models.sample_tau(
@@ -157,23 +170,35 @@ class SViPStreams:
                     turned = rotate_about_object_z(tau, angle)
                     yield turned[-1], turned
 
-    def _geometric_grasps(self, obj: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        """Straight-down grasps at the top of an upright object, fingers across it."""
+    def _geometric_grasps(self, arm: str, obj: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Grasps of an upright object that no demonstration grasped (the pole): the gripper
+        comes from the arm's side, level or pitched down, fingers closing across the object's
+        vertical axis at a height along it, and approaches along its own x axis."""
         perceived = self.scene.objects[obj]
         g = self.settings.geometric_grasp
-        top = perceived.cloud[:, 2].max() - perceived.centre[2]
-        for k in range(int(g["yaw_steps"])):
-            yaw = math.pi * k / int(g["yaw_steps"])
-            rot = top_down_rotation(yaw)
-            grasp_z = top - g["below_top_m"]
-            poses = []
-            for z in np.linspace(grasp_z + g["approach_m"], grasp_z, 5):
-                T = np.eye(4)
-                T[:3, :3] = rot
-                T[:3, 3] = [0.0, 0.0, z]
-                poses.append(T)
-            tau = np.array(poses)
-            yield tau[-1], tau
+        T_inv = np.linalg.inv(pose_matrix(perceived.pose))
+        centre = perceived.centre
+        base = self._arm_base(arm)
+        facing = math.atan2(centre[1] - base[1], centre[0] - base[0])
+        z_low, z_high = perceived.cloud[:, 2].min(), perceived.cloud[:, 2].max()
+        for height in g["heights"]:
+            for pitch in g["pitches_deg"]:
+                for turn in g["yaw_offsets_deg"]:
+                    R = side_rotation(facing + math.radians(turn), math.radians(pitch))
+                    grasp = np.array([centre[0], centre[1], z_low + height * (z_high - z_low)])
+                    poses = []
+                    for d in np.linspace(g["approach_m"], 0.0, 5):
+                        T = np.eye(4)
+                        T[:3, :3], T[:3, 3] = R, grasp - d * R[:, 0]
+                        poses.append(T_inv @ T)
+                    tau = np.array(poses)
+                    yield tau[-1], tau
+
+    def _arm_base(self, arm: str) -> np.ndarray:
+        robot = self.world.robot
+        layout = arm_layout(robot.model, cell_config(), arm)
+        robot.set_configuration(self.scene.q)
+        return robot.data.xpos[layout.base_body_id].copy()
 
     def ik(self, arm, obj, pose, grasp, tau) -> list[tuple[np.ndarray, dict]]:
         """The approach configuration (IK of tau's first pose, placed at `pose`) and the
@@ -207,7 +232,8 @@ class SViPStreams:
         for _ in range(self.settings.placement_attempts):
             x = self.rng.uniform(*box["x"])
             y = self.rng.uniform(*box["y"])
-            yaw = self.rng.uniform(-math.pi / 2, math.pi / 2)
+            # an upright cylinder keeps its yaw (it is symmetric; its grasps stay valid)
+            yaw = perceived.yaw if obj in CYLINDERS else self.rng.uniform(-math.pi / 2, math.pi / 2)
             pose = np.array([x, y, perceived.centre[2], yaw])
             if self._placement_clear(obj, pose):
                 yield (pose,)
