@@ -20,11 +20,16 @@ q_generator:
     quick: {steps: 300, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}
 
 # P(tau_o | C_o): H gripper poses around the grasp, in the frame of the object's cloud.
+# The encoder also takes the world-up direction (encoder.up: 1): the top camera's cloud of a
+# box cannot tell up from down, so without it the approach direction is free to turn about the
+# object's long axis (measured on the 50 demonstration picks: rotation error median ~150 deg).
+# The model is SE(3)-equivariant under a rigid transform of cloud and up together.
 tau_generator:
   cloud_points: 64       # points per cloud in each training batch (a random subset)
+  world_up: [0.0, 0.0, 1.0]   # up (against gravity) in the world frame of clouds and poses
   model:
     horizon: 16
-    encoder: {knn: 8, edge_channels: 16, point_channels: 32, out_channels: 16, invariant_dim: 64}
+    encoder: {knn: 8, edge_channels: 16, point_channels: 32, out_channels: 16, invariant_dim: 64, up: 1}
     unet: {channels: [16, 32], kernel: 3, step_dim: 32, cond_dim: 64, time_dim: 8}
   diffusion: {steps: 100, schedule: cosine, clip_sample: null, prediction: sample}   # predicts x_0; no elementwise clip
   clip_norm: 4.0         # equivariant clip of predicted x_0 vectors (normalized units)
@@ -32,6 +37,13 @@ tau_generator:
   train:
     full: {steps: 3000, batch_size: 32, lr: 2.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 100, seed: 0}
     quick: {steps: 200, batch_size: 16, lr: 2.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}
+  # Grasp accuracy in the manifest (svip.learning.grasp_accuracy): picks held out of training
+  # (and as many training picks), `samples` per pick, errors of the final grasp pose taken in
+  # the better of the sample and the sample turned by pi about the object's vertical axis.
+  evaluation:
+    held_out_fraction: 0.2
+    samples: {full: 8, quick: 2}
+    seed: 0
 
 # xi: predicted closest robot-obstacle distance over the skill from (q_start, p, nu).
 validator:

@@ -1,5 +1,9 @@
 """SE(3) equivariance of the object-centric trajectory generator, layer by layer up to the
-sampled trajectories, and the 6-D rotation representation (float64, random weights)."""
+sampled trajectories, and the 6-D rotation representation (float64, random weights).
+
+The generator is conditioned on the cloud and the world-up direction u: a rigid transform T
+acting on both transforms the samples by T; a rotation about u (and a translation) acting on
+the cloud alone does too, since it leaves u unchanged."""
 
 from __future__ import annotations
 
@@ -54,8 +58,16 @@ def _seed() -> None:
     torch.manual_seed(0)
 
 
+UP = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+
+
 def random_rotation(seed: int) -> torch.Tensor:
     return torch.tensor(Rotation.random(random_state=seed).as_matrix(), dtype=torch.float64)
+
+
+def rotation_about(axis: torch.Tensor, angle: float) -> torch.Tensor:
+    rotvec = (axis / torch.linalg.norm(axis) * angle).numpy()
+    return torch.tensor(Rotation.from_rotvec(rotvec).as_matrix(), dtype=torch.float64)
 
 
 def close(a: torch.Tensor, b: torch.Tensor, rel: float = 1e-6) -> bool:
@@ -133,18 +145,41 @@ def test_vn_pooling_conv_and_invariant_layer() -> None:
         pool(torch.zeros(3, 5, 3, 16, dtype=torch.float64))
 
 
-def test_point_cloud_encoder_is_se3_equivariant() -> None:
+def test_point_cloud_encoder_is_se3_equivariant_in_cloud_and_up() -> None:
     enc = VNPointCloudEncoder(EncoderConfig()).double()
     cloud = torch.stack([peg_cloud(seed=0), peg_cloud(seed=1)])
     r, t = random_rotation(5), torch.tensor([0.2, -0.4, 0.3], dtype=torch.float64)
-    a = enc(cloud)
-    b = enc(cloud @ r.T + t)
+    a = enc(cloud, UP)
+    b = enc(cloud @ r.T + t, UP @ r.T)
     assert close(b.centroid, a.centroid @ r.T + t, TOL)
     assert close(b.vectors, rotate(a.vectors, r), TOL)
     assert close(b.invariant, a.invariant, TOL)
     assert a.vectors.shape == (2, 16, 3) and a.invariant.shape == (2, 64)
+    # a rotation about up moves the cloud alone; up itself tells the top from the bottom
+    yaw = rotation_about(UP, 0.8)
+    c = enc(cloud @ yaw.T + t, UP)
+    assert close(c.vectors, rotate(a.vectors, yaw), TOL) and close(c.invariant, a.invariant, TOL)
+    # a cloud denser on its top face (as a top camera sees it) is not the same upside down
+    top = cloud.clone()
+    top[:, ::2, 2] = top[:, :, 2].max()
+    flip = enc(top, -UP).invariant - enc(top, UP).invariant
+    assert flip.abs().max() > 1e3 * TOL  # far above the equivariance error
     with pytest.raises(ValueError, match="NaN"):
-        enc(torch.full((1, 20, 3), float("nan"), dtype=torch.float64))
+        enc(torch.full((1, 20, 3), float("nan"), dtype=torch.float64), UP)
+    with pytest.raises(ValueError, match="pass up"):
+        enc(cloud)
+    with pytest.raises(ValueError, match="non-zero"):
+        enc(cloud, torch.zeros(3, dtype=torch.float64))
+
+
+def test_encoder_without_up_input_is_equivariant_in_the_cloud_alone() -> None:
+    enc = VNPointCloudEncoder(EncoderConfig(up=0)).double()
+    cloud = peg_cloud().unsqueeze(0)
+    r, t = random_rotation(15), torch.tensor([0.1, 0.0, 0.2], dtype=torch.float64)
+    assert close(enc(cloud @ r.T + t).invariant, enc(cloud).invariant, TOL)
+    with pytest.raises(ValueError, match="no up direction"):
+        enc(cloud, UP)
+    assert EncoderConfig.from_dict({"knn": 8}).up == 0  # checkpoints from before the up input
 
 
 # -- noise predictor and sampler ------------------------------------------------------------
@@ -162,29 +197,51 @@ def test_vn_unet_noise_prediction_is_equivariant() -> None:
     x = torch.randn(2, 3, 3, 12, dtype=torch.float64)
     k = torch.tensor([3, 70])
     r, t = random_rotation(6), torch.tensor([0.5, 0.1, -0.2], dtype=torch.float64)
-    eps = gen.net(x, k, cloud)
+    eps = gen.net(x, k, (cloud, UP))
     assert eps.shape == x.shape
-    assert close(gen.net(rotate(x, r), k, cloud @ r.T + t), rotate(eps, r), TOL)
+    assert close(gen.net(rotate(x, r), k, (cloud @ r.T + t, UP @ r.T)), rotate(eps, r), TOL)
 
 
 @pytest.mark.parametrize("method", ["ddim", "ddpm"])
-def test_sampled_trajectories_follow_a_rigid_transform_of_the_cloud(method: str) -> None:
+def test_sampled_trajectories_follow_a_rigid_transform_of_cloud_and_up(method: str) -> None:
     gen = tau_generator()
     cloud = peg_cloud(100)  # more than cloud_points: the seeded subset is part of the draw
     r, t = random_rotation(7), torch.tensor([-0.3, 0.6, 0.25], dtype=torch.float64)
     sampling = SamplingConfig(method, 10 if method == "ddim" else None, 1.0)
-    a = gen.sample(cloud, 5, torch.Generator().manual_seed(11), sampling)
+    a = gen.sample(cloud, 5, torch.Generator().manual_seed(11), sampling, up=UP)
     b = gen.sample(
-        cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling, noise_rotation=r
-    )
+        cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling, noise_rotation=r,
+        up=UP @ r.T,
+    )  # fmt: skip
     assert a.positions.shape == (5, 12, 3) and a.rotations.shape == (5, 12, 3, 3)
     assert close(b.positions, a.positions @ r.T + t)
     assert close(b.rotations, r @ a.rotations)
     # rotations are proper; the output does depend on the cloud's pose
     eye = torch.eye(3, dtype=torch.float64).expand(5, 12, 3, 3)
     assert close(a.rotations @ a.rotations.transpose(-1, -2), eye, 1e-12)
-    c = gen.sample(cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling)
+    c = gen.sample(cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling, up=UP @ r.T)
     assert not close(c.positions, a.positions @ r.T + t, 1e-3)
+    # the cloud alone transformed (up kept): no longer the transformed samples
+    d = gen.sample(
+        cloud @ r.T + t, 5, torch.Generator().manual_seed(11), sampling, noise_rotation=r, up=UP
+    )
+    assert not close(d.positions, a.positions @ r.T + t, 1e-3)
+
+
+def test_a_rotation_about_up_of_the_cloud_alone_transforms_the_samples() -> None:
+    gen = tau_generator()
+    cloud = peg_cloud(100)
+    sampling = SamplingConfig("ddim", 10, 1.0)
+    a = gen.sample(cloud, 4, torch.Generator().manual_seed(3), sampling)  # up: world_up (+z)
+    for angle, seed in ((0.7, 3), (-2.5, 3)):
+        r = rotation_about(UP, angle)
+        t = torch.tensor([0.2, -0.1, 0.05], dtype=torch.float64)
+        b = gen.sample(cloud @ r.T + t, 4, torch.Generator().manual_seed(seed), sampling, r)
+        assert close(b.positions, a.positions @ r.T + t)
+        assert close(b.rotations, r @ a.rotations)
+    # other up directions, other samples: the generator does use it
+    flipped = gen.sample(cloud, 4, torch.Generator().manual_seed(3), sampling, up=-UP)
+    assert not close(flipped.positions, a.positions, 1e-3)
 
 
 def test_joint_sampler_is_reproducible_and_equivariant_per_object() -> None:
@@ -204,8 +261,9 @@ def test_joint_sampler_is_reproducible_and_equivariant_per_object() -> None:
     assert not close(a.q, other.q, 1e-3)
     r, t = random_rotation(8), torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64)
     b = sampler.sample(
-        [peg @ r.T + t, socket], 4, torch.Generator().manual_seed(5), noise_rotations=[r, None]
-    )
+        [peg @ r.T + t, socket], 4, torch.Generator().manual_seed(5), noise_rotations=[r, None],
+        ups=[UP @ r.T, None],
+    )  # fmt: skip
     assert close(b.taus[0].positions, a.taus[0].positions @ r.T + t)
     assert close(b.taus[0].rotations, r @ a.taus[0].rotations)
     assert close(b.taus[1].positions, a.taus[1].positions, 1e-12)  # untouched object

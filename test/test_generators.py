@@ -84,8 +84,9 @@ def test_tau_generator_trained_upright_follows_the_object_to_new_orientations() 
     for i in range(6):
         rotation = Rotation.random(random_state=i).as_matrix()
         cloud, pos, rot = example(rng, rotation)
+        up = torch.tensor(rotation[:, 2], dtype=torch.float32)  # world up turned with it
         out = model.sample(
-            torch.tensor(cloud, dtype=torch.float32), 8, torch.Generator().manual_seed(i)
+            torch.tensor(cloud, dtype=torch.float32), 8, torch.Generator().manual_seed(i), up=up
         )
         pos_err.append(np.linalg.norm(out.positions.numpy() - pos, axis=-1).mean(1))
         rot_err.append(angle_deg(out.rotations.numpy(), rot).mean(1))

@@ -137,11 +137,50 @@ class Trainer:
 
         section = self.section("tau_generator")
         horizon = int(section["model"]["horizon"])
+        evaluation = section["evaluation"]
         for obj in self.settings["tau"]["objects"]:
             d = tau_data(self.dataset, obj, horizon)
-            fitted = fit_tau_generator(d.clouds, d.positions, d.rotations, section, self.args.quick)
-            digest = data_hash(d.clouds, d.positions, d.rotations)
-            self.save(f"tau_{obj}", fitted, digest, {"examples": len(d.clouds), "object": obj})
+            train, held_out = held_out_split(
+                len(d.clouds),
+                float(evaluation["held_out_fraction"]),
+                int(evaluation["seed"]) + self.args.seed,
+            )
+            fitted = fit_tau_generator(
+                d.clouds[train], d.positions[train], d.rotations[train], section, self.args.quick
+            )
+            grasp = self.grasp_accuracy(fitted, d, train, held_out, evaluation)
+            digest = data_hash(d.clouds[train], d.positions[train], d.rotations[train])
+            metrics = {
+                "examples": len(train),
+                "held_out_examples": len(held_out),
+                "object": obj,
+                "grasp": grasp,
+            }
+            self.save(f"tau_{obj}", fitted, digest, metrics)
+
+    def grasp_accuracy(self, fitted, d, train, held_out, evaluation) -> dict[str, Any]:
+        """Symmetry-aware final-grasp errors (svip.learning.grasp_accuracy) on the held-out
+        picks and on as many training picks."""
+        from svip.learning.grasp_accuracy import evaluate_grasps
+
+        samples = int(evaluation["samples"]["quick" if self.args.quick else "full"])
+        seed = int(evaluation["seed"]) + self.args.seed
+        sets = {"held_out": held_out, "train": train[: max(1, len(held_out))]}
+        out = {}
+        for name, idx in sets.items():
+            if len(idx):
+                out[name] = evaluate_grasps(
+                    fitted.model, d.clouds[idx], d.positions[idx, -1], d.rotations[idx, -1],
+                    samples, seed,
+                )  # fmt: skip
+                s = out[name]
+                print(
+                    f"{name} grasps ({s['examples']} picks x {samples} samples, symmetry-aware): "
+                    f"position mean {s['position_mm_mean']:.1f} mm median "
+                    f"{s['position_mm_median']:.1f} mm, rotation mean {s['rotation_deg_mean']:.1f} "
+                    f"deg median {s['rotation_deg_median']:.1f} deg"
+                )
+        return out
 
     def train_validator(self) -> None:
         from svip.cell.scene import build_model
@@ -236,6 +275,16 @@ class Trainer:
         tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n")
         os.replace(tmp, path)
         return path
+
+
+def held_out_split(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (train, held out) of n examples: round(fraction * n) held out at random (none
+    when that rounds to 0), the rest for training."""
+    if not 0 <= fraction < 1:
+        raise ValueError(f"held_out_fraction must be in [0, 1), got {fraction}")
+    order = np.random.default_rng(seed).permutation(n)
+    n_out = round(fraction * n)
+    return np.sort(order[n_out:]), np.sort(order[:n_out])
 
 
 def combined_hash(hashes) -> str:

@@ -1,8 +1,9 @@
 """The switching-condition generators phi of a skill (paper Section III-B), each a DDPM:
 
 - QGenerator: P(q), q = <q_pre, q_eff>, unconditional (ScoreMLP);
-- TauGenerator: P(tau_o | C_o), the object-centric trajectory given the object's cloud
-  (TrajectoryDenoiser: VN encoder + VN U-Net), SE(3)-equivariant.
+- TauGenerator: P(tau_o | C_o), the object-centric trajectory given the object's cloud and
+  the world-up direction (TrajectoryDenoiser: VN encoder + VN U-Net), SE(3)-equivariant under
+  a rigid transform of the cloud and the up direction together.
 
 Both keep their data normalization in buffers and take physical units in and out. Samples are
 reproducible from a torch.Generator. Both are nn.Modules with `kind`, `config_dict()` and
@@ -149,15 +150,23 @@ class TauGeneratorConfig:
 
     clip_norm: predicted x_0 vectors (normalized units: positions over the position scale,
     rotation columns of norm 1) are shortened to at most this norm, an equivariant clip;
-    elementwise clip_sample is refused (it would break equivariance)."""
+    elementwise clip_sample is refused (it would break equivariance).
+
+    world_up: the up direction (against gravity) of the frame the clouds and trajectories are
+    given in (the cell's world: +z); the encoder's up input unless a call passes another."""
 
     model: TrajectoryModelConfig = field(default_factory=TrajectoryModelConfig)
     diffusion: DiffusionConfig = field(default_factory=lambda: DiffusionConfig(prediction="sample"))
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     clip_norm: float | None = 4.0
     cloud_points: int | None = 64  # points per cloud (a random subset); None: all of them
+    world_up: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     def __post_init__(self) -> None:
+        if len(self.world_up) != 3 or not any(abs(float(v)) > 0 for v in self.world_up):
+            raise ValueError(
+                f"tau generator: world_up must be a non-zero 3-vector, got {self.world_up}"
+            )
         if self.cloud_points is not None and self.cloud_points <= self.model.encoder.knn:
             knn = self.model.encoder.knn
             raise ValueError(f"tau generator: cloud_points must exceed knn ({knn})")
@@ -180,6 +189,7 @@ class TauGeneratorConfig:
             SamplingConfig.from_dict(raw.get("sampling", {})),
             None if clip is None else float(clip),
             None if points is None else int(points),
+            tuple(float(v) for v in raw.get("world_up", cls.world_up)),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -189,11 +199,13 @@ class TauGeneratorConfig:
             "sampling": self.sampling.to_dict(),
             "clip_norm": self.clip_norm,
             "cloud_points": self.cloud_points,
+            "world_up": list(self.world_up),
         }
 
 
 class TauGenerator(nn.Module):
-    """P(tau_o | C_o). Clouds (N, 3) or (B, N, 3) and trajectories share one frame."""
+    """P(tau_o | C_o). Clouds (N, 3) or (B, N, 3), trajectories and the up direction share
+    one frame; `up` (3,) (or (B, 3) in training) defaults to the config's world_up."""
 
     kind = "tau_generator"
 
@@ -229,6 +241,24 @@ class TauGenerator(nn.Module):
         self._check(clouds, traj)
         self.net.fit_normalization(clouds, traj.positions)
 
+    @property
+    def uses_up(self) -> bool:
+        return bool(self.config.model.encoder.up)
+
+    def up_vector(self, up: Any, dtype: torch.dtype) -> torch.Tensor | None:
+        """The encoder's up input: `up` or the config's world_up (None for an encoder without
+        the up input, which refuses an explicit one)."""
+        if not self.uses_up:
+            if up is not None:
+                raise ValueError("this tau generator was trained without the up input")
+            return None
+        raw = self.config.world_up if up is None else up
+        return torch.as_tensor(raw, dtype=dtype)
+
+    def encode(self, clouds: torch.Tensor, up: Any = None):
+        """EncodedCloud of a cloud batch (B, N, 3) with the up direction."""
+        return self.net.encode(clouds, self.up_vector(up, clouds.dtype))
+
     def to_vn(self, clouds: torch.Tensor, traj: PoseTrajectories) -> torch.Tensor:
         centroid = clouds.mean(1)
         return trajectory_to_vn(traj.positions, traj.rotations, centroid, self.net.position_scale)
@@ -238,9 +268,11 @@ class TauGenerator(nn.Module):
         clouds: torch.Tensor,
         traj: PoseTrajectories,
         generator: torch.Generator | None = None,
+        up: Any = None,
     ) -> torch.Tensor:
         self._check(clouds, traj)
-        return self.diffusion.loss(self.net, self.to_vn(clouds, traj), clouds, generator)
+        enc = self.encode(clouds, up)
+        return self.diffusion.loss(self.net, self.to_vn(clouds, traj), enc, generator)
 
     def subsample(self, clouds: torch.Tensor, generator: torch.Generator | None) -> torch.Tensor:
         """A random subset of cloud_points points of each cloud (B, M, 3), if M is larger."""
@@ -249,13 +281,13 @@ class TauGenerator(nn.Module):
             return clouds
         return subsample_points(clouds, n, generator)
 
-    def encode_repeated(self, cloud: torch.Tensor, n: int, generator=None):
-        """Encode one cloud (N, 3) (subsampled to cloud_points with the generator) and repeat
-        its features for n samples."""
+    def encode_repeated(self, cloud: torch.Tensor, n: int, generator=None, up: Any = None):
+        """Encode one cloud (N, 3) (subsampled to cloud_points with the generator) with the up
+        direction (3,) and repeat its features for n samples."""
         if cloud.dim() != 2:
             raise ValueError(f"cloud must be (N, 3), got {tuple(cloud.shape)}")
         cloud = self.subsample(cloud.unsqueeze(0).to(self.net.position_scale.dtype), generator)
-        enc = self.net.encode(cloud)
+        enc = self.encode(cloud, up)
         return type(enc)(*(t.expand(n, *t.shape[1:]) for t in enc))
 
     def clip_x0(self, x0: torch.Tensor) -> torch.Tensor:
@@ -281,14 +313,17 @@ class TauGenerator(nn.Module):
         generator: torch.Generator | None = None,
         sampling: SamplingConfig | None = None,
         noise_rotation: torch.Tensor | None = None,
+        up: Any = None,
     ) -> PoseTrajectories:
-        """n trajectories for one cloud (M, 3) (cloud and trajectories in one frame). The
-        generator draws the cloud's point subset first, then the noise. See
-        svip.learning.vn_unet for noise_rotation."""
+        """n trajectories for one cloud (M, 3) and the up direction (3,) (the config's
+        world_up by default; cloud, up and trajectories in one frame). The generator draws the
+        cloud's point subset first, then the noise. See svip.learning.vn_unet for
+        noise_rotation: with the cloud and up transformed by (R, t) and noise_rotation R, the
+        same seed gives the transformed trajectories."""
         if n < 1:
             raise ValueError(f"number of samples must be >= 1, got {n}")
         s = sampling or self.config.sampling
-        enc = self.encode_repeated(cloud, n, generator)
+        enc = self.encode_repeated(cloud, n, generator, up)
         x = self.diffusion.sample(
             self.net,
             self.vn_shape(n),

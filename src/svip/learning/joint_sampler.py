@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import torch
 
@@ -72,9 +73,11 @@ class JointSampler:
         generator: torch.Generator | None = None,
         sampling: SamplingConfig | None = None,
         noise_rotations: Sequence[torch.Tensor | None] | None = None,
+        ups: Sequence[Any] | None = None,
     ) -> JointSample:
-        """n joint samples; clouds[i] (N_i, 3) conditions tau_models[i]. noise_rotations: per
-        object, as TauGenerator.sample's noise_rotation (for same-seed equivariance checks)."""
+        """n joint samples; clouds[i] (N_i, 3) conditions tau_models[i]. noise_rotations and
+        ups: per object, as TauGenerator.sample's noise_rotation (for same-seed equivariance
+        checks) and up direction (None: the model's world_up)."""
         if len(clouds) != len(self.tau_models):
             raise ValueError(f"{len(clouds)} clouds for {len(self.tau_models)} trajectory models")
         if n < 1:
@@ -82,8 +85,12 @@ class JointSampler:
         rotations = list(noise_rotations or [None] * len(clouds))
         if len(rotations) != len(clouds):
             raise ValueError("one noise rotation (or None) per cloud")
+        up_list = list(ups or [None] * len(clouds))
+        if len(up_list) != len(clouds):
+            raise ValueError("one up direction (or None) per cloud")
         encs = [
-            m.encode_repeated(c, n, generator) for m, c in zip(self.tau_models, clouds, strict=True)
+            m.encode_repeated(c, n, generator, u)
+            for m, c, u in zip(self.tau_models, clouds, up_list, strict=True)
         ]
         s = sampling or self._default_sampling()
 

@@ -2,7 +2,8 @@
 (svip.planning.streams), loaded from a folder written by `svip train`:
 
 - sample_tau: the object's SE(3)-equivariant generator P(tau_o | C_o) conditioned on the
-  object's current cloud (world frame in, world gripper poses out, (n, K, 4, 4));
+  object's current cloud and the world-up direction (world frame in, world gripper poses out,
+  (n, K, 4, 4));
 - sample_q: the DDPM over <q_pre, q_eff> (n, 24);
 - biop_distance: the feasibility validator's predicted closest robot-obstacle distance;
 - policy(skill): a runner of the bimanual policy that states the order of the object clouds
@@ -129,9 +130,13 @@ class LearnedSkillModels:
     def has_tau(self, obj: str) -> bool:
         return obj in self.tau_models
 
-    def sample_tau(self, obj: str, cloud: np.ndarray, n: int, seed: int) -> np.ndarray:
+    def sample_tau(
+        self, obj: str, cloud: np.ndarray, n: int, seed: int, up: Sequence[float] | None = None
+    ) -> np.ndarray:
         """(n, K, 4, 4) world gripper poses approaching and grasping `obj`, for its world
-        cloud (M, 3)."""
+        cloud (M, 3) and the world-up direction `up` (default: the generator's world_up, the
+        up of the world frame it was trained in; a generator trained without the up input
+        takes none)."""
         if obj not in self.tau_models:
             raise ValueError(f"no tau generator for '{obj}' (have {sorted(self.tau_models)})")
         cloud = np.asarray(cloud, dtype=np.float32)
@@ -141,7 +146,11 @@ class LearnedSkillModels:
         model = self.tau_models[obj]
         if len(cloud) <= model.config.model.encoder.knn:
             raise ValueError(f"cloud of '{obj}' has {len(cloud)} finite points; too few")
-        traj = model.sample(torch.from_numpy(cloud), int(n), _generator(seed))
+        if model.uses_up:
+            up = torch.as_tensor(model.config.world_up if up is None else up)
+        elif up is not None:
+            raise ValueError(f"the tau generator of '{obj}' was trained without the up input")
+        traj = model.sample(torch.from_numpy(cloud), int(n), _generator(seed), up=up)
         out = np.zeros((int(n), model.horizon, 4, 4))
         out[..., :3, :3] = nearest_rotations(traj.rotations.double().numpy())
         out[..., :3, 3] = traj.positions.double().numpy()

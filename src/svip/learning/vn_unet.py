@@ -15,8 +15,10 @@ the cloud by the encoder's outputs: the invariant features and the diffusion ste
 sinusoidal embedding) and invariant features of the position along the trajectory give a
 per-channel, per-time-step scale (FiLM without shift: a scalar times a vector is equivariant),
 and a vector shift that combines the encoder's equivariant vectors with coefficients from the
-same invariants (it rotates with the cloud). Hence
-eps_theta(R x, k | R C + t) = R eps_theta(x, k | C).
+same invariants (it rotates with the cloud). The encoder also takes the world-up direction u
+(svip.learning.pointcloud_encoder: a cloud alone cannot tell up from down). Hence
+eps_theta(R x, k | R C + t, R u) = R eps_theta(x, k | C, u); for a rotation about u, the cloud
+alone moves.
 
 Equivariant sampling. Every DDPM/DDIM step is a linear combination of x_k, eps_theta and a
 fresh Gaussian draw z (svip.learning.ddpm). If every draw for the transformed cloud is R z
@@ -197,8 +199,9 @@ class TrajectoryModelConfig:
 class TrajectoryDenoiser(nn.Module):
     """eps_theta(x_k, k | C_o): the VN encoder of the cloud and the VN U-Net.
 
-    `cond` is a cloud batch (B, N, 3) or an EncodedCloud (to encode once and reuse it over the
-    sampling steps). x is the normalized VN trajectory (B, 3, 3, H), see `trajectory_to_vn`.
+    `cond` is an EncodedCloud (to encode once and reuse it over the sampling steps), a pair
+    (clouds (B, N, 3), up (3,) or (B, 3)), or a cloud batch alone for an encoder without the
+    up input. x is the normalized VN trajectory (B, 3, 3, H), see `trajectory_to_vn`.
     """
 
     def __init__(self, config: TrajectoryModelConfig | None = None) -> None:
@@ -215,13 +218,18 @@ class TrajectoryDenoiser(nn.Module):
         self.unet = VNUNet(c.unet, POSE_CHANNELS, c.encoder.out_channels)
         self.register_buffer("position_scale", torch.ones(()))
 
-    def encode(self, cloud: torch.Tensor) -> EncodedCloud:
-        return self.encoder(cloud)
+    def encode(self, cloud: torch.Tensor, up: torch.Tensor | None = None) -> EncodedCloud:
+        return self.encoder(cloud, up)
 
     def forward(self, x: torch.Tensor, k: torch.Tensor, cond: Any) -> torch.Tensor:
         if x.dim() != 4 or x.shape[1:3] != (POSE_CHANNELS, 3):
             raise ValueError(f"trajectory batch must be (B, 3, 3, H), got {tuple(x.shape)}")
-        enc = cond if isinstance(cond, EncodedCloud) else self.encode(cond)
+        if isinstance(cond, EncodedCloud):
+            enc = cond
+        elif isinstance(cond, tuple):
+            enc = self.encode(*cond)
+        else:
+            enc = self.encode(cond)
         if enc.vectors.shape[0] != x.shape[0]:
             raise ValueError(f"{enc.vectors.shape[0]} clouds for {x.shape[0]} trajectories")
         c = self.cond(torch.cat([enc.invariant, self.step_encoder(k)], dim=-1))
