@@ -1,4 +1,5 @@
-# The simulated cell: the MuJoCo bridge and perception (grows with the planner and policies).
+# The simulated cell: the MuJoCo bridge, perception, the scene graph monitor, the learned
+# policy runner and the planner (plan_task, execute_plan).
 graph:
   name: cell
   on_node_exit: shutdown
@@ -15,3 +16,9 @@ nodes:
     module: svip_perception.scene_graph_monitor
     params: nodes/scene_graph_monitor.yaml
     on_exit: restart
+  - name: policy_runner
+    module: svip_policy.policy_runner
+    params: nodes/policy_runner.yaml
+  - name: planner
+    module: svip_planner.planner_node
+    params: nodes/planner.yaml

@@ -33,6 +33,8 @@ from svip_msgs.msg import (
     SceneGraphNode,
     SwitchingCondition,
 )
+from svip_msgs.msg import Plan as PlanMsg
+from svip_msgs.msg import PlanStep as PlanStepMsg
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 
 # -- time -----------------------------------------------------------------------------------
@@ -598,3 +600,54 @@ def start_configurations(msgs: Sequence[JointState], with_grippers: bool) -> np.
         except ValueError as exc:
             raise ValueError(f"start configuration {k}: {exc}") from exc
     return np.stack(rows)
+
+
+# -- plans and perceived scenes (the planner node) --------------------------------------------
+
+
+def plan_step(summary, velocity_limits: np.ndarray, speed: float) -> PlanStepMsg:
+    """A svip.execution.remote.StepSummary -> svip_msgs/PlanStep; each planned joint path is
+    timed at `speed` of the velocity limits (the executive re-plans it when the step runs)."""
+    from svip.planning.tamp import LEARNED_SKILL
+    from svip.primitives import timed
+
+    learned = summary.kind == LEARNED_SKILL
+    msg = PlanStepMsg(
+        kind=PlanStepMsg.LEARNED_SKILL if learned else PlanStepMsg.MOTION_PRIMITIVE,
+        action=summary.action,
+        arguments=list(summary.arguments),
+        subgoal=list(summary.subgoal),
+    )
+    for arm, path in summary.paths.items():
+        msg.trajectories.append(joint_trajectory(arm, timed(path, 1.0, velocity_limits, speed)))
+    return msg
+
+
+def plan(
+    goal: str,
+    steps: Sequence[PlanStepMsg],
+    planning_time: float,
+    seconds: float = 0.0,
+) -> PlanMsg:
+    return PlanMsg(
+        header=header(seconds),
+        goal=goal,
+        steps=list(steps),
+        planning_time=float(planning_time),
+    )
+
+
+def perception(points_msg: PointCloud2, objects_msg: DetectedObjects, min_points: int = 8):
+    """perception/points + perception/objects of one frame -> svip.perception.clouds.Perception."""
+    from svip.execution.remote import perception_from_parts
+
+    points, labels = from_cloud(points_msg, "perception/points")
+    if labels is None:
+        raise ValueError("perception/points has no 'label' field")
+    return perception_from_parts(
+        points,
+        labels,
+        from_detected_objects(objects_msg),
+        from_stamp(points_msg.header.stamp),
+        min_points,
+    )

@@ -47,6 +47,9 @@ class BridgeNode(Node):
             "camera_frame": declare(
                 self, "camera_frame", "top_camera_optical_frame", "frame of the images"
             ),
+            "idle_camera_period_s": declare(
+                self, "idle_camera_period_s", 1.0, "lockstep: camera re-published idle (0: off)"
+            ),
         }
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
@@ -92,6 +95,9 @@ class BridgeNode(Node):
         self.create_timer(period, guarded(self, "control step")(self.on_tick))
         if p["mode"] == "lockstep":  # idle, the state is still re-published for late joiners
             self.create_timer(0.2, guarded(self, "state")(self.publish_state))
+            idle_camera = float(p["idle_camera_period_s"])
+            if idle_camera > 0:  # ... and the camera's view, less often (rendering costs)
+                self.create_timer(idle_camera, guarded(self, "camera")(self.republish_camera))
         self.publish_state()
         self.publish_camera(force=True)
         self.get_logger().info(
@@ -169,6 +175,11 @@ class BridgeNode(Node):
             conv.cell_joint_state(t, self.bridge.joint_positions(), self.bridge.joint_velocities())
         )
         self.pub_command.publish(Float64MultiArray(data=self.bridge.cell.command.tolist()))
+
+    def republish_camera(self) -> None:
+        """Lock-stepped and idle: the camera's view again, for nodes that joined late."""
+        if self._pending_actions == 0 and not self.bridge.busy():
+            self.publish_camera(force=True)
 
     def publish_camera(self, force: bool = False) -> None:
         t = self.bridge.cell.time

@@ -1,0 +1,22 @@
+# The planner node (svip_planner.planner_node, node `planner`): service plan_task
+# (svip_msgs/srv/PlanTask) and action execute_plan (svip_msgs/action/ExecutePlan), the SViP
+# TAMP planner and the executive over the node graph (RosCell: perception/points +
+# perception/objects + joint_states in; {left,right}/joint_trajectory and the policy runner's
+# run_skill out; get_cell_status for the bridge's time, busy arms and task success).
+/**:
+  ros__parameters:
+    switching: demonstrations        # demonstrations (skill dataset of svip segment) or learned (svip train)
+    skills: data/skills              # skill dataset folder (relative to the project root) for demonstrations
+    models_dir: skills/insertion/models   # svip train folder (relative to config/) for learned
+    planner_config: planner.yaml     # domain, default goal, search and streams (under config/)
+    executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
+    plan_timeout_s: 0.0              # plan_task's limit when a request gives 0 (0: planner.yaml's)
+    skills_run_by_runner: [insert]   # learned skills (PDDL actions) run by the policy runner
+    policy_objects: [peg, socket]    # the objects those skills act on
+    camera_period_s: 0.1             # 1 / the bridge's camera_rate_hz: how old a frame may be
+    observe_timeout_s: 20.0          # wall seconds to wait for a joint state and a perception frame
+    service_timeout_s: 20.0          # wall seconds to wait for a service reply or an action acceptance
+    trajectory_timeout_s: 60.0       # wall seconds beyond 2x a trajectory's duration before giving up
+    policy_timeout_scale: 1.0        # the runner's (wall-clock) deadline = executive.yaml's policy_timeout_s x this
+    min_points: 8                    # fewer points: the object is not seen
+    threads: 1                       # torch threads (learned switching)

@@ -1,0 +1,329 @@
+"""The planner node (node `planner`): the SViP TAMP planner and the executive over the graph.
+
+Service plan_task (svip_msgs/srv/PlanTask: goal, timeout, seed): plans for a goal formula
+such as "(DoneBiOp insert)" or "(and (DoneBiOp insert) (On peg table))" from the scene as
+perceived now (perception/points + perception/objects, joint_states) and answers the plan's
+typed steps (kind, action, arguments, the observable sub-goal of each step, the planned joint
+paths as trajectories). A goal with a syntax error, an unknown predicate or an unknown object
+is answered with success false and what is wrong; "no plan" names why the search ended.
+
+Action execute_plan (svip_msgs/action/ExecutePlan: goal, plan, max_replans, seed): runs the
+core Executive through RosCell (trajectories to the bridge, learned skills through the policy
+runner's run_skill), with feedback per step (planning, executing i/n, failed, replanning) and
+replanning from the scene as then perceived. A plan given in the goal must be one this node
+answered to plan_task; it runs first, and replanning follows from the current scene.
+
+The switching conditions come from parameter `switching`: `demonstrations` (sampled from the
+skill dataset of `svip segment`) or `learned` (the generators of `svip train`). One request at
+a time: a request while another runs is answered with "busy". The node keeps serving after a
+bad request or a failed plan.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections import OrderedDict
+from dataclasses import replace
+from pathlib import Path
+
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from svip.cell.cell_config import cell_config
+from svip.config import config_dir
+from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings
+from svip.execution.remote import RemoteSkill, summarize
+from svip.planning.tamp import Plan, PlanResult, SViPPlanner
+from svip_msgs.action import ExecutePlan
+from svip_msgs.msg import Plan as PlanMsg
+from svip_msgs.srv import PlanTask
+from svip_planner.ros_cell import CellError, RosCell, RosCellSettings
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded_service, run
+from svip_ros.qos import LATCHED
+
+SWITCHING = ("demonstrations", "learned")
+CACHED_PLANS = 8
+
+
+def project_path(path: str, base: Path) -> Path:
+    p = Path(path)
+    return p if p.is_absolute() else base / p
+
+
+def load_models(switching: str, models_dir: str, skills: str):
+    """The SkillModels the planner's streams sample switching conditions from."""
+    if switching == "learned":
+        from svip.learning.skill_models import LearnedSkillModels
+
+        return LearnedSkillModels.load(project_path(models_dir, config_dir()))
+    if switching == "demonstrations":
+        from svip.planning.demonstration_models import DemonstrationModels
+
+        folder = project_path(skills, config_dir().parent)
+        if not (folder / "skill_dataset.npz").is_file():
+            raise ValueError(f"switching 'demonstrations': no skill dataset in {folder} "
+                             "(make it with `svip segment`)")  # fmt: skip
+        return DemonstrationModels.load(folder)
+    raise ValueError(f"parameter switching must be one of {SWITCHING}, got {switching!r}")
+
+
+class ObservedPlanner:
+    """The planner as the executive sees it, telling the node about each plan; the first plan
+    may be given (a plan answered earlier by plan_task)."""
+
+    def __init__(self, planner: SViPPlanner, on_plan, first: PlanResult | None = None) -> None:
+        self._planner, self._on_plan, self._first = planner, on_plan, first
+        self.current: Plan | None = None
+
+    def plan(self, scene, goal=None, time_limit=None, seed: int = 0) -> PlanResult:
+        self._on_plan(None)
+        result, self._first = self._first, None
+        if result is None:
+            result = self._planner.plan(scene, goal, time_limit, seed=seed)
+        self.current = result.plan
+        self._on_plan(result)
+        return result
+
+    def __getattr__(self, name: str):
+        return getattr(self._planner, name)
+
+
+class ReportingExecutive(Executive):
+    """The core executive, reporting the step it starts (index in the current plan)."""
+
+    def __init__(self, *args, on_step, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.on_step = on_step
+
+    def execute(self, step, seed: int) -> None:
+        plan = self.planner.current
+        steps = plan.steps if plan is not None else [step]
+        index = next((i for i, s in enumerate(steps) if s is step), 0)
+        self.on_step(index, len(steps), step)
+        super().execute(step, seed)
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("planner")
+        switching = declare(self, "switching", "demonstrations", "demonstrations or learned")
+        models_dir = declare(self, "models_dir", "skills/insertion/models", "svip train folder")
+        skills = declare(self, "skills", "data/skills", "svip segment dataset (demonstrations)")
+        planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
+        executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
+        self.default_timeout = float(declare(self, "plan_timeout_s", 0.0, "0: planner.yaml's"))
+        skill_names = list(declare(self, "skills_run_by_runner", ["insert"], "learned skills"))
+        objects = tuple(declare(self, "policy_objects", ["peg", "socket"], "policy's objects"))
+        cell = cell_config()
+        self.cell_settings = RosCellSettings(
+            control_dt=cell.control_dt,
+            camera_period_s=float(declare(self, "camera_period_s", 0.1, "camera frame period")),
+            observe_timeout_s=float(declare(self, "observe_timeout_s", 20.0, "wait for a frame")),
+            service_timeout_s=float(declare(self, "service_timeout_s", 20.0, "wait for a reply")),
+            trajectory_timeout_s=float(declare(self, "trajectory_timeout_s", 60.0, "extra wait")),
+            policy_timeout_scale=float(declare(self, "policy_timeout_scale", 1.0, "runner x")),
+            min_points=int(declare(self, "min_points", 8, "points of a perceived object")),
+        )
+        import torch
+
+        torch.set_num_threads(int(declare(self, "threads", 1, "torch threads")))
+        self.velocity = cell.velocity_limits
+        self.planner = SViPPlanner.from_config(
+            load_models(switching, models_dir, skills), planner_yaml
+        )
+        self.exec_settings = ExecutiveSettings.load(executive_yaml)
+        self.policies = {name: RemoteSkill(name, objects) for name in skill_names}
+        self.cell = RosCell(self, self.cell_settings)
+        self.busy = threading.Lock()
+        self.plans: OrderedDict[tuple[int, int], PlanResult] = OrderedDict()
+        self.pub_plan = self.create_publisher(PlanMsg, "~/plan", LATCHED)
+        group = ReentrantCallbackGroup()
+        self.create_service(
+            PlanTask, "plan_task", guarded_service(self, "plan_task")(self.on_plan_task),
+            callback_group=group,
+        )  # fmt: skip
+        self.server = ActionServer(
+            self,
+            ExecutePlan,
+            "execute_plan",
+            execute_callback=self.execute,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+            callback_group=group,
+        )
+        self.get_logger().info(
+            f"planner ready: switching {switching}, domain {self.planner.domain.name}, "
+            f"default goal {self.planner.config['goal']}"
+        )
+
+    # -- messages ---------------------------------------------------------------------------
+    def plan_msg(self, plan: Plan, planning_time: float | None = None) -> PlanMsg:
+        speed = self.exec_settings.speed
+        steps = [
+            conv.plan_step(summarize(s, self.planner.domain), self.velocity, speed)
+            for s in plan.steps
+        ]
+        seconds = time.time()
+        return conv.plan(plan.goal, steps, planning_time or plan.planning_time, seconds)
+
+    def remember(self, msg: PlanMsg, result: PlanResult) -> None:
+        self.plans[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = result
+        while len(self.plans) > CACHED_PLANS:
+            self.plans.popitem(last=False)
+
+    # -- plan_task --------------------------------------------------------------------------
+    def on_plan_task(self, request: PlanTask.Request, response: PlanTask.Response):
+        if not self.busy.acquire(blocking=False):
+            response.success, response.message = False, "busy: another request is running"
+            return response
+        try:
+            goal = request.goal.strip() or self.planner.config["goal"]
+            timeout = float(request.timeout) or self.default_timeout or None
+            if timeout is not None and not 0 < timeout < float("inf"):
+                raise ValueError(f"timeout must be positive and finite, got {request.timeout}")
+            scene, _ = self.cell.observe()
+            self.planner.check_goal(goal, scene)
+            result = self.planner.plan(scene, goal, timeout, seed=int(request.seed))
+            if result.plan is None:
+                response.success = False
+                response.message = f"no plan: {result.reason} ({result.planning_time:.2f} s)"
+                return response
+            response.plan = self.plan_msg(result.plan)
+            self.remember(response.plan, result)
+            self.pub_plan.publish(response.plan)
+            response.success = True
+            response.message = (
+                f"{len(result.plan)} steps in {result.planning_time:.2f} s: "
+                f"{' '.join(result.plan.skeleton())}"
+            )
+            return response
+        except CellError as exc:
+            response.success, response.message = False, f"cell: {exc}"
+            return response
+        finally:
+            self.busy.release()
+
+    # -- execute_plan -----------------------------------------------------------------------
+    def execute(self, goal_handle) -> ExecutePlan.Result:
+        if not self.busy.acquire(blocking=False):
+            goal_handle.abort()
+            return ExecutePlan.Result(success=False, message="busy: another request is running")
+        try:
+            return self._execute(goal_handle)
+        except (ValueError, CellError) as exc:
+            self.get_logger().warning(f"execute_plan: {exc}")
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+            return ExecutePlan.Result(success=False, message=str(exc))
+        except Exception as exc:  # a bug must not take the node down
+            self.get_logger().error(f"execute_plan: internal error:\n{traceback.format_exc()}")
+            goal_handle.abort()
+            return ExecutePlan.Result(success=False, message=f"internal error: {exc!r}")
+        finally:
+            self.cell.cancelled = lambda: False
+            self.busy.release()
+
+    def _execute(self, goal_handle) -> ExecutePlan.Result:
+        request = goal_handle.request
+        first = None
+        if request.plan.steps:
+            key = (request.plan.header.stamp.sec, request.plan.header.stamp.nanosec)
+            first = self.plans.get(key)
+            if first is None:
+                raise ValueError("the given plan was not made by this planner (plan_task); "
+                                 "send a goal instead")  # fmt: skip
+        goal = request.goal.strip() or (first.plan.goal if first else self.planner.config["goal"])
+        self.cell.cancelled = lambda: goal_handle.is_cancel_requested
+        scene, _ = self.cell.observe()
+        self.planner.check_goal(goal, scene)
+        feedback = Feedback(goal_handle)
+        settings = self.exec_settings
+        if request.max_replans:
+            settings = replace(settings, max_replans=int(request.max_replans))
+        planner = ObservedPlanner(self.planner, feedback.on_plan, first)
+        executive = ReportingExecutive(
+            planner,
+            self.cell,
+            self.policies,
+            settings,
+            on_event=feedback.on_event,
+            on_step=feedback.on_step,
+        )
+        result = executive.run(goal, seed=int(request.seed))
+        return self._finish(goal_handle, result, feedback)
+
+    def _finish(self, goal_handle, result: ExecutionResult, feedback) -> ExecutePlan.Result:
+        out = ExecutePlan.Result(
+            success=bool(result.success),
+            message=result.message,
+            steps_executed=int(result.steps_executed),
+            replans=int(result.replans),
+            planning_time=float(result.planning_time),
+        )
+        if result.plans:
+            out.executed_plan = self.plan_msg(result.plans[-1])
+        feedback.send("succeeded" if result.success else "failed", result.message)
+        self.get_logger().info(
+            f"execute_plan: {'succeeded' if result.success else 'failed'}: {result.message} "
+            f"({result.steps_executed} steps, {result.replans} replans, "
+            f"planning {result.planning_time:.2f} s)"
+        )
+        if goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif result.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return out
+
+
+class Feedback:
+    """ExecutePlan feedback from the executive's plans, steps and events."""
+
+    def __init__(self, goal_handle) -> None:
+        self.goal_handle = goal_handle
+        self.index, self.count, self.action = 0, 0, ""
+
+    def send(self, status: str, message: str = "") -> None:
+        self.goal_handle.publish_feedback(
+            ExecutePlan.Feedback(
+                step_index=self.index,
+                step_count=self.count,
+                step_action=self.action,
+                status=status,
+                message=message,
+            )
+        )
+
+    def on_plan(self, result: PlanResult | None) -> None:
+        if result is None:
+            self.send("planning")
+        elif result.plan is not None:
+            self.index, self.count, self.action = 0, len(result.plan), ""
+            self.send("planning", f"plan: {' '.join(result.plan.skeleton())}")
+
+    def on_step(self, index: int, count: int, step) -> None:
+        self.index, self.count, self.action = index, count, step.label
+        self.send("executing", step.label)
+
+    def on_event(self, text: str) -> None:
+        if text.startswith("step failed"):
+            self.send("failed", text)
+        elif text.startswith("replanning"):
+            self.send("replanning", text)
+        elif text.startswith("policy"):
+            self.send("waiting", text)
+
+
+def main() -> int:
+    return run(PlannerNode, threads=4)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,239 @@
+"""RosCell: the executive's CellInterface (svip.execution.cell) over the node graph.
+
+- observe: the perception node's labelled cloud and detected objects of one camera frame
+  (perception/points + perception/objects, paired by stamp) and the bridge's joint_states,
+  no older than the bridge's simulated time when asked (get_cell_status) minus one camera
+  period (a lock-stepped bridge renders only while it steps);
+- run_trajectory: one trajectory_msgs/JointTrajectory on {arm}/joint_trajectory, then waits
+  until the bridge has run it and the arm has settled (get_cell_status: control steps and busy
+  arms); a trajectory the bridge rejects (sim_bridge/rejected) raises ValueError, as the
+  in-process cell does;
+- run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it);
+- task_success: get_cell_status.
+
+Messages from before a reset of the cell (simulated time going backwards) are dropped.
+Every wait has a wall-clock deadline and ends early when `cancelled()` says so.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.action import ActionClient
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+
+from svip.control import JointTrajectory
+from svip.execution.remote import TrajectoryWatch, trajectory_steps
+from svip.perception.clouds import Perception
+from svip.planning.scene import PlanningScene
+from svip_msgs.action import RunSkill
+from svip_msgs.msg import DetectedObjects
+from svip_msgs.srv import GetCellStatus
+from svip_ros import conversions as conv
+from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+
+EPS = 1e-6
+
+
+class CellError(RuntimeError):
+    """The node graph did not do what was asked in time (a node missing, a reply lost)."""
+
+
+class Cancelled(CellError):
+    """The caller asked to stop."""
+
+
+@dataclass(frozen=True)
+class RosCellSettings:
+    control_dt: float = 0.02
+    camera_period_s: float = 0.1
+    observe_timeout_s: float = 20.0
+    service_timeout_s: float = 20.0
+    trajectory_timeout_s: float = 60.0  # wall seconds beyond the trajectory's own duration
+    policy_timeout_scale: float = 1.0  # the runner's wall deadline = executive's timeout x this
+    poll_s: float = 0.01
+    min_points: int = 8
+    status_service: str = "get_cell_status"
+    run_skill_action: str = "run_skill"
+    rejected_topic: str = "sim_bridge/rejected"
+
+
+class RosCell:
+    def __init__(self, node: Node, settings: RosCellSettings) -> None:
+        self.node = node
+        self.s = settings
+        self.lock = threading.Lock()
+        self.joints: tuple[float, np.ndarray] | None = None
+        self.frames: dict[int, dict[str, object]] = {}  # stamp (ns) -> points / objects msgs
+        self.rejected: list[str] = []
+        self.cancelled: Callable[[], bool] = lambda: False
+        group = ReentrantCallbackGroup()
+        sub = node.create_subscription
+        sub(JointState, "joint_states", self._on_joints, RELIABLE, callback_group=group)
+        sub(PointCloud2, "perception/points", lambda m: self._on_frame("points", m), SENSOR,
+            callback_group=group)  # fmt: skip
+        sub(DetectedObjects, "perception/objects", lambda m: self._on_frame("objects", m),
+            RELIABLE, callback_group=group)  # fmt: skip
+        sub(String, settings.rejected_topic, self._on_rejected, RELIABLE, callback_group=group)
+        self.trajectory_pubs = {
+            arm: node.create_publisher(JointTrajectoryMsg, f"{arm}/joint_trajectory", COMMAND)
+            for arm in ("left", "right")
+        }
+        self.status_client = node.create_client(
+            GetCellStatus, settings.status_service, callback_group=group
+        )
+        self.skill_client = ActionClient(
+            node, RunSkill, settings.run_skill_action, callback_group=group
+        )
+
+    # -- inputs -----------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            q = conv.from_joint_state(msg, conv.JOINT_NAMES)
+        except ValueError as exc:
+            self.node.get_logger().error(f"joint_states rejected: {exc}")
+            return
+        stamp = conv.from_stamp(msg.header.stamp)
+        with self.lock:
+            if self.joints is not None and stamp < self.joints[0] - EPS:
+                self.frames.clear()  # the cell was reset: older frames are of another episode
+            self.joints = (stamp, q)
+
+    def _on_frame(self, part: str, msg) -> None:
+        ns = conv.stamp_ns(msg.header.stamp)
+        with self.lock:
+            if self.joints is not None and ns * 1e-9 > self.joints[0] + EPS:
+                return  # newer than the cell's time: from before a reset
+            self.frames.setdefault(ns, {})[part] = msg
+            for old in sorted(self.frames)[:-12]:
+                del self.frames[old]
+
+    def _on_rejected(self, msg: String) -> None:
+        with self.lock:
+            self.rejected.append(msg.data)
+
+    # -- waiting ----------------------------------------------------------------------------
+    def _wait(self, ready: Callable[[], object], timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        while True:
+            if self.cancelled():
+                raise Cancelled(f"cancelled while waiting for {what}")
+            value = ready()
+            if value is not None and value is not False:
+                return value
+            if time.monotonic() > deadline:
+                raise CellError(f"no {what} within {timeout:.0f} s")
+            time.sleep(self.s.poll_s)
+
+    def status(self) -> GetCellStatus.Response:
+        if not self.status_client.wait_for_service(timeout_sec=self.s.service_timeout_s):
+            raise CellError(f"service {self.s.status_service} is not available")
+        future = self.status_client.call_async(GetCellStatus.Request())
+        self._wait(future.done, self.s.service_timeout_s, f"reply from {self.s.status_service}")
+        reply = future.result()
+        if reply is None or not reply.success:
+            raise CellError(f"{self.s.status_service} failed: {getattr(reply, 'message', '')}")
+        return reply
+
+    def _joints_at(self, t_ref: float, asked: float) -> tuple[float, np.ndarray] | None:
+        """The latest joint state if it is of the cell's time t_ref (read at wall time
+        `asked`) or later, and not from before a reset."""
+        with self.lock:
+            joints = self.joints
+        if joints is None:
+            return None
+        slack = 2.0 * (time.monotonic() - asked) + 0.5  # a realtime bridge keeps stepping
+        return joints if t_ref - EPS <= joints[0] <= t_ref + slack else None
+
+    def _latest(self, floor: float) -> float:
+        with self.lock:
+            return max(floor, self.joints[0] if self.joints is not None else floor)
+
+    def _frame_since(self, earliest: float, latest: float) -> tuple[object, object] | None:
+        with self.lock:
+            for ns in sorted(self.frames, reverse=True):
+                parts = self.frames[ns]
+                if earliest - EPS <= ns * 1e-9 <= latest + EPS and len(parts) == 2:
+                    return parts["points"], parts["objects"]
+        return None
+
+    # -- CellInterface ----------------------------------------------------------------------
+    def observe(self) -> tuple[PlanningScene, Perception]:
+        asked = time.monotonic()
+        t_ref = self.status().time
+        t_joints, q = self._wait(
+            lambda: self._joints_at(t_ref, asked), self.s.observe_timeout_s, "joint state"
+        )
+        points, objects = self._wait(
+            lambda: self._frame_since(t_ref - self.s.camera_period_s, self._latest(t_joints)),
+            self.s.observe_timeout_s,
+            f"perception frame of t={t_ref:.2f} s (perception/points + perception/objects)",
+        )
+        seen = conv.perception(points, objects, self.s.min_points)
+        return PlanningScene.from_perception(seen, q, self.s.min_points), seen
+
+    def joint_positions(self) -> np.ndarray:
+        asked = time.monotonic()
+        t_ref = self.status().time
+        _, q = self._wait(
+            lambda: self._joints_at(t_ref, asked), self.s.observe_timeout_s, "joint state"
+        )
+        return q.copy()
+
+    def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
+        if arm not in self.trajectory_pubs:
+            raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
+        start = self.status()
+        watch = TrajectoryWatch(
+            arm, int(start.control_steps), trajectory_steps(trajectory.duration, self.s.control_dt)
+        )
+        with self.lock:
+            seen_rejections = len(self.rejected)
+        self.trajectory_pubs[arm].publish(conv.joint_trajectory(arm, trajectory))
+
+        def done() -> bool:
+            with self.lock:
+                new = [r for r in self.rejected[seen_rejections:] if r.startswith(arm)]
+            if new:
+                raise ValueError(f"the bridge rejected the trajectory: {new[0]}")
+            status = self.status()
+            return watch.update(int(status.control_steps), list(status.busy_arms))
+
+        timeout = self.s.trajectory_timeout_s + 2.0 * trajectory.duration
+        self._wait(done, timeout, f"end of the {arm} trajectory ({trajectory.duration:.1f} s)")
+
+    def run_policy(self, policy, objects: tuple[str, ...], timeout_s: float, seed: int) -> bool:
+        skill = getattr(policy, "name", None)
+        if not skill:
+            raise ValueError("run_policy: the policy must name the skill (a RemoteSkill)")
+        if not self.skill_client.wait_for_server(timeout_sec=self.s.service_timeout_s):
+            raise CellError(f"action {self.s.run_skill_action} is not available")
+        deadline = float(timeout_s) * self.s.policy_timeout_scale
+        goal = RunSkill.Goal(skill=skill, timeout_s=deadline, seed=int(seed))
+        sent = self.skill_client.send_goal_async(goal)
+        self._wait(sent.done, self.s.service_timeout_s, f"{skill} goal accepted")
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            raise CellError(f"the policy runner refused the {skill} goal")
+        result = handle.get_result_async()
+        try:
+            self._wait(result.done, deadline + self.s.service_timeout_s, f"{skill} result")
+        except Cancelled:
+            handle.cancel_goal_async()
+            raise
+        outcome = result.result().result
+        self.node.get_logger().info(f"run_skill {skill}: {outcome.reason}: {outcome.message}")
+        if outcome.reason == "error":
+            raise CellError(f"policy runner: {outcome.message}")
+        return bool(outcome.success)
+
+    def task_success(self) -> bool:
+        return bool(self.status().task_success)
