@@ -39,6 +39,7 @@ class ExecutiveSettings:
     grasp_min_opening: float
     policy_timeout_s: float
     motion_time_limit: float
+    endpoint_slack: float
 
     @classmethod
     def load(cls, name: str = "executive.yaml") -> ExecutiveSettings:
@@ -50,6 +51,7 @@ class ExecutiveSettings:
             grasp_min_opening=float(raw["grasp_min_opening"]),
             policy_timeout_s=float(raw["policy_timeout_s"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
+            endpoint_slack=float(raw["motion_endpoint_slack_rad"]),
         )
 
 
@@ -83,13 +85,27 @@ class Executive:
         self.settings = settings or ExecutiveSettings.load()
         self.say = on_event or (lambda _text: None)
         self.velocity = None
+        self.heights: dict[str, float] = {}  # objects' heights, seen while they rested
+
+    def observe(self) -> PlanningScene:
+        """The scene now; lifted objects get the heights they were seen with on the table."""
+        scene, _ = self.cell.observe()
+        self.heights.update(scene.heights())
+        return scene.with_heights(self.heights)
 
     # -- the loop ---------------------------------------------------------------------------
     def run(self, goal: str | None = None, seed: int = 0, time_limit: float | None = None):
+        """Plan, execute, replan on failure; `time_limit` bounds the planning of all attempts
+        together (default: the planner's time_limit_s)."""
         result = ExecutionResult(False, "")
+        budget = float(time_limit or self.planner.config["time_limit_s"])
         for attempt in range(self.settings.max_replans + 1):
-            scene, _ = self.cell.observe()
-            planned = self.planner.plan(scene, goal, time_limit, seed=seed + 1000 * attempt)
+            scene = self.observe()
+            left = budget - result.planning_time
+            if left <= 0:
+                result.message = f"planning time of {budget:.0f} s used up"
+                return result
+            planned = self.planner.plan(scene, goal, left, seed=seed + 1000 * attempt)
             result.planning_time += planned.planning_time
             if planned.plan is None:
                 result.message = f"planning failed: {planned.reason}"
@@ -149,7 +165,7 @@ class Executive:
         return world
 
     def _move(self, arm: str, goal_joints: np.ndarray, held: dict[str, str], gripper: float):
-        scene, _ = self.cell.observe()
+        scene = self.observe()
         held = {**self._held(scene), **held}
         q = scene.q.copy()
         goal = q.copy()
@@ -163,6 +179,7 @@ class Executive:
             goal,
             ignore=("table",) if held else (),
             time_limit=self.settings.motion_time_limit,
+            endpoint_slack=self.settings.endpoint_slack,
         )
         if not result.success:
             raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
@@ -203,7 +220,7 @@ class Executive:
         opening = self.cell.joint_positions()[GRIPPER[arm]]
         if opening < self.settings.grasp_min_opening:
             raise StepFailed(f"pick {obj}: the {arm} gripper closed on nothing")
-        scene, _ = self.cell.observe()
+        scene = self.observe()
         seen = scene.objects.get(obj)
         if seen is not None and seen.cloud[:, 2].min() < 0.005:
             raise StepFailed(f"pick {obj}: still on the table after the lift")
@@ -225,7 +242,7 @@ class Executive:
         rise = timed(down[::-1], 1.0, velocity, self.settings.speed)
         for part in (lower, release, rise):
             self.cell.run_trajectory(arm, part)
-        scene, _ = self.cell.observe()
+        scene = self.observe()
         target = pose_matrix(step.values["?p"])[:3, 3]
         seen = scene.objects.get(obj)
         if seen is None or np.linalg.norm(seen.centre[:2] - target[:2]) > 0.04:

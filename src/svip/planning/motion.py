@@ -1,5 +1,9 @@
 """Collision-free joint-space motions planned with OMPL (RRTConnect + path simplification),
-checked by python-fcl against the arms, the table, the perceived objects and each other."""
+checked by python-fcl against the arms, the table, the perceived objects and each other.
+
+A measured start (or a demonstrated goal) may touch the padded shapes of perceived objects by a
+few millimetres: with `endpoint_slack` the planner then moves from it to the nearest free
+configuration within that joint distance (and from there plans as usual), instead of failing."""
 
 from __future__ import annotations
 
@@ -52,6 +56,7 @@ class MotionPlanner:
     def __init__(self, world: CollisionWorld, resolution: float = 0.005, seed: int = 0) -> None:
         self.world = world
         self.resolution = resolution
+        self.rng = np.random.default_rng(seed)
         model, cfg = world.robot.model, world.robot.cfg
         self.bounds: dict[str, np.ndarray] = {}
         for arm in ("left", "right"):
@@ -80,9 +85,14 @@ class MotionPlanner:
         goal: np.ndarray,
         ignore: tuple[str, ...] = (),
         time_limit: float = 1.0,
+        endpoint_slack: float = 0.0,
     ) -> MotionResult:
         """Plan `arm`'s joints from start to goal (both 14-number configurations; the joints
-        that do not move are taken from start)."""
+        that do not move are taken from start).
+
+        With endpoint_slack > 0 (rad), a start or goal in collision is joined by a straight
+        segment to the nearest free configuration at most that far in every joint (a short
+        retreat out of a touching contact), and the path is planned between the free ones."""
         t0 = time.perf_counter()
         self._check(arm, start)
         self._check(arm, goal)
@@ -98,17 +108,42 @@ class MotionPlanner:
             q[index] = joints
             return not self.world.in_collision(q, ignore)
 
+        ends = {}
         for name, joints in (("start", q_start), ("goal", q_goal)):
             if not self.within_bounds(arm, joints):
                 return MotionResult(None, f"{name} outside joint limits", elapsed(), arm)
-            if not free(joints):
+            ends[name] = (
+                joints if free(joints) else self.free_nearby(arm, free, joints, endpoint_slack)
+            )
+            if ends[name] is None:
                 return MotionResult(None, f"{name} in collision", elapsed(), arm)
-        if self._segment_free(arm, free, q_start, q_goal):
-            return MotionResult(np.stack([q_start, q_goal]), "direct", elapsed(), arm)
-        path = self._rrt_connect(arm, free, q_start, q_goal, time_limit)
+        a, b = ends["start"], ends["goal"]
+        if self._segment_free(arm, free, a, b):
+            path, how = np.stack([a, b]), "direct"
+        else:
+            path, how = self._rrt_connect(arm, free, a, b, time_limit), "planned"
         if path is None:
             return MotionResult(None, f"no path within {time_limit:.1f} s", elapsed(), arm)
-        return MotionResult(path, "planned", elapsed(), arm)
+        if a is not q_start:
+            path, how = np.vstack([q_start, path]), f"{how}, from a start in contact"
+        if b is not q_goal:
+            path, how = np.vstack([path, q_goal]), f"{how}, to a goal in contact"
+        return MotionResult(path, how, elapsed(), arm)
+
+    def free_nearby(
+        self, arm: str, free, joints: np.ndarray, slack: float, tries: int = 24
+    ) -> np.ndarray | None:
+        """The first free configuration found at growing joint distances (up to `slack` in the
+        largest joint) from `joints`, within the joint limits; None if there is none."""
+        if slack <= 0:
+            return None
+        for radius in slack * np.array([0.125, 0.25, 0.5, 0.75, 1.0]):
+            steps = self.rng.uniform(-1.0, 1.0, (tries, len(joints)))
+            steps *= radius / np.max(np.abs(steps), axis=1, keepdims=True)
+            for candidate in joints + steps:
+                if self.within_bounds(arm, candidate) and free(candidate):
+                    return candidate
+        return None
 
     def _segment_free(self, arm: str, free, a: np.ndarray, b: np.ndarray) -> bool:
         """The straight segment a-b checked at OMPL's resolution (fraction of the extent)."""

@@ -3,7 +3,8 @@ centres, boxes). No simulator state: a PlanningScene is built from perception ou
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cache
 
 import numpy as np
 
@@ -14,6 +15,16 @@ from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.observation import Observation
 
 CYLINDERS = ("pole",)  # objects whose collision shape is an upright cylinder
+TABLE_Z = 0.0  # the table top (world = table frame)
+
+
+@cache
+def _support_snap() -> float:
+    """An object whose lowest visible point is this close to the table rests on it (the
+    perception setting of the same name)."""
+    from svip.config import load_yaml
+
+    return float(load_yaml("perception.yaml")["clouds"]["centre"]["support_snap_m"])
 
 
 def yaw_matrix(yaw: float) -> np.ndarray:
@@ -36,6 +47,28 @@ class PerceivedObject:
     centre: np.ndarray  # (3,) p_O
     yaw: float
     half_extents: np.ndarray  # (3,)
+    # The object's full height, measured while it rested on the table (None: never seen so).
+    height: float | None = None
+
+    @property
+    def resting(self) -> bool:
+        """On the table: its lowest visible point is near the table plane."""
+        return float(self.cloud[:, 2].min()) - TABLE_Z < _support_snap()
+
+    @property
+    def top(self) -> float:
+        return float(self.cloud[:, 2].max())
+
+    def floor(self) -> float:
+        """The bottom of the object, which a camera above cannot see: the table when it rests
+        there; for a lifted object its top minus its known height, or (never seen resting)
+        its lowest visible point less its narrowest horizontal extent."""
+        if self.resting:
+            return TABLE_Z
+        if self.height is not None:
+            return max(TABLE_Z, self.top - self.height)
+        lowest = float(self.cloud[:, 2].min())
+        return max(TABLE_Z, lowest - 2.0 * float(np.min(self.half_extents[:2])))
 
     @property
     def pose(self) -> np.ndarray:
@@ -43,10 +76,12 @@ class PerceivedObject:
         return np.array([*self.centre, self.yaw])
 
     def shape(self) -> Shape:
-        """A collision shape fitted to the cloud (upright box, or cylinder for poles)."""
+        """A collision shape fitted to the cloud (upright box, or cylinder for poles), down to
+        the object's floor (a lifted object is not a column down to the table)."""
+        floor = self.floor()
         if self.name in CYLINDERS:
-            return fit_cylinder(self.cloud)
-        return fit_box(self.cloud)
+            return fit_cylinder(self.cloud, table_z=floor)
+        return fit_box(self.cloud, table_z=floor)
 
     def local_shape(self) -> tuple[str, tuple[float, ...], np.ndarray, np.ndarray]:
         """The fitted shape in the object's own frame: (kind, size, position, rotation)."""
@@ -99,6 +134,15 @@ class PlanningScene:
                 np.asarray(perception.object_half_extents[name], dtype=np.float64),
             )
         return cls(q, objects, float(getattr(perception, "stamp", 0.0)))
+
+    def heights(self) -> dict[str, float]:
+        """The full height of every object resting on the table now."""
+        return {n: o.top - TABLE_Z for n, o in self.objects.items() if o.resting}
+
+    def with_heights(self, known: dict[str, float]) -> PlanningScene:
+        """This scene with objects' heights from earlier scenes (for lifted objects' shapes)."""
+        objects = {n: replace(o, height=known.get(n, o.height)) for n, o in self.objects.items()}
+        return replace(self, objects=objects)
 
     def observation(self, time: float | None = None) -> Observation:
         """The scene as one Observation for the scene graph builder (p_H by FK)."""
