@@ -1,26 +1,23 @@
-"""The main job: bring the node graph up on the simulated cell, run a task, report, shut down.
+"""The main job: bring the whole node graph up on the simulated cell, plan and execute an
+insertion on a seeded XYH-OOD setup, report, save a picture of the final scene, shut down.
 
-Until the planner and the executive are in the graph, the task is the bring-up check an
-operator would do: reset the cell to a seeded setup, watch the perception nodes report the
-objects and grippers the camera sees, save a picture of the scene, and stop the graph cleanly.
+Steps: start config/graphs/cell.yaml through the launcher (bridge, perception, scene graph
+monitor, policy runner, planner); reset the cell to the setup; print what perception sees;
+ask the planner node for a plan (plan_task) and print its skeleton; run it (execute_plan,
+with the executive's per-step feedback and replanning); print the outcome and the cell's task
+status; save a picture of the final scene under runs/main/; stop every node.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import random
 import sys
-import threading
 import time
 from pathlib import Path
 
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-
-from svip.launch import Supervisor, load_graph
-from svip_msgs.msg import DetectedObjects, GripperStates
-from svip_msgs.srv import GetCellStatus, ResetCell, SaveSnapshot
+from svip.launch import load_graph
+from svip_msgs.msg import DetectedObjects
+from svip_planner.session import GraphSession, step_label, with_parameters
 from svip_ros.qos import RELIABLE
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,115 +26,107 @@ ROOT = Path(__file__).resolve().parents[2]
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="svip main",
-        description="Bring the SViP node graph up on the simulated ALOHA cell, reset it to a "
-        "seeded setup, report what the cell perceives, save a picture and shut down.",
+        description="Bring the SViP node graph up on the simulated ALOHA cell, plan and execute "
+        "a goal (default: the insertion) on a seeded setup, print the plan skeleton and the "
+        "outcome, save a picture of the final scene and shut down.",
     )
     parser.add_argument("--graph", default="graphs/cell.yaml", help="graph file under config/")
     parser.add_argument("--setup", default="xyh-ood", help="setup to reset to (default xyh-ood)")
     parser.add_argument("--seed", type=int, default=3, help="seed of the setup (default 3)")
+    parser.add_argument("--goal", default="(DoneBiOp insert)", help="goal formula")
+    parser.add_argument(
+        "--switching",
+        choices=("demonstrations", "learned"),
+        default=None,
+        help="switching conditions of the planner (default: the planner node's YAML)",
+    )
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                        help="how the bridge steps the cell (default lockstep)")  # fmt: skip
     parser.add_argument("--out", default="runs/main", help="output folder (default runs/main)")
-    parser.add_argument("--timeout", type=float, default=90.0, help="seconds to wait for nodes")
+    parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for nodes")
     return parser.parse_args(argv)
 
 
-class Client:
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("svip_main", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.latest: dict[str, object] = {}
-        self.node.create_subscription(
-            DetectedObjects, "perception/objects", lambda m: self.latest.update(objects=m), RELIABLE
-        )
-        self.node.create_subscription(
-            GripperStates, "perception/grippers", lambda m: self.latest.update(grippers=m), RELIABLE
-        )
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self._thread.start()
-
-    def call(self, srv_type, name: str, request, timeout: float):
-        client = self.node.create_client(srv_type, name)
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f"service {name} did not appear within {timeout:.0f} s")
-        future = client.call_async(request)
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"no reply from {name} within {timeout:.0f} s")
-            time.sleep(0.02)
-        return future.result()
-
-    def wait_for(self, key: str, since: float, timeout: float):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            msg = self.latest.get(key)
-            if msg is not None and msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9 >= since:
-                return msg
-            time.sleep(0.05)
-        raise TimeoutError(f"no {key} message within {timeout:.0f} s")
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()
-
-
-def report(client: Client, args: argparse.Namespace, out: Path) -> bool:
-    client.latest.clear()  # only what is perceived after the reset counts
-    reply = client.call(
-        ResetCell, "reset_cell", ResetCell.Request(setup=args.setup, seed=args.seed), args.timeout
+def perceived(session: GraphSession, timeout: float) -> DetectedObjects:
+    """The first perception/objects message after the reset that shows objects."""
+    latest: list[DetectedObjects] = []
+    sub = session.node.create_subscription(
+        DetectedObjects, "perception/objects", latest.append, RELIABLE
     )
-    print(f"[main] reset: {reply.message}")
+    try:
+        session._wait(lambda: any(m.objects for m in latest), timeout, "perceived objects")
+        return next(m for m in reversed(latest) if m.objects)
+    finally:
+        session.node.destroy_subscription(sub)
+
+
+def run_task(session: GraphSession, args: argparse.Namespace, out: Path) -> bool:
+    reply = session.reset(args.setup, args.seed)
+    print(f"[main] reset: {reply.message}", flush=True)
     if not reply.success:
         return False
-    status = client.call(GetCellStatus, "get_cell_status", GetCellStatus.Request(), args.timeout)
-    objects = client.wait_for("objects", 0.0, args.timeout)
-    grippers = client.wait_for("grippers", 0.0, args.timeout)
-    print(f"[main] cell: setup {status.setup} seed {status.seed}, {status.message}")
-    for o in objects.objects:
+    for o in perceived(session, args.timeout).objects:
         p = o.position
-        print(
-            f"[main] sees {o.name:7s} at ({p.x:+.3f}, {p.y:+.3f}, {p.z:+.3f}) m, "
-            f"yaw {o.yaw:+.2f} rad, {o.num_points} points"
-        )
-    for g in grippers.grippers:
-        p = g.position
-        print(
-            f"[main] sees gripper {g.name:5s} at ({p.x:+.3f}, {p.y:+.3f}, {p.z:+.3f}) m, "
-            f"opening {g.opening:.2f}"
-        )
-    picture = out / f"{args.setup}-{args.seed}.png"
-    shot = client.call(
-        SaveSnapshot,
-        "save_snapshot",
-        SaveSnapshot.Request(path=str(picture.resolve())),
-        args.timeout,
-    )
-    print(f"[main] picture: {shot.message}")
-    return shot.success and len(objects.objects) > 0
+        print(f"[main] sees {o.name:7s} at ({p.x:+.3f}, {p.y:+.3f}, {p.z:+.3f}) m, "
+              f"yaw {o.yaw:+.2f} rad, {o.num_points} points")  # fmt: skip
+    planned = session.plan(args.goal, args.seed)
+    print(f"[main] plan_task {args.goal}: {planned.message}", flush=True)
+    if not planned.success:
+        return False
+    print(f"[main] plan skeleton: {' '.join(step_label(s) for s in planned.plan.steps)}")
+    t0 = time.monotonic()
+
+    def feedback(f) -> None:
+        where = f"{f.step_index + 1}/{f.step_count}" if f.step_count else ""
+        print(f"[main] {time.monotonic() - t0:6.1f} s  {f.status:10s} {where:5s} {f.message}",
+              flush=True)  # fmt: skip
+
+    result = session.execute(args.goal, args.seed, feedback, plan=planned.plan)
+    status = session.status()
+    executed = " ".join(step_label(s) for s in result.executed_plan.steps)
+    print(f"[main] outcome: {'SUCCESS' if result.success else 'FAILURE'}: {result.message}")
+    print(f"[main] executed {result.steps_executed} steps, {result.replans} replans, planning "
+          f"{result.planning_time:.2f} s; last plan: {executed}")  # fmt: skip
+    print(f"[main] cell: reward {status.reward} (max {status.max_reward}), task success "
+          f"{status.task_success}, {status.control_steps} control steps "
+          f"({status.time:.1f} s simulated, {time.monotonic() - t0:.1f} s wall)")  # fmt: skip
+    picture = out / f"{args.setup}-{args.seed}-final.png"
+    shot = session.snapshot(picture.resolve())
+    print(f"[main] picture of the final scene: {shot.message}")
+    return bool(result.success and status.task_success and shot.success)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = (ROOT / args.out) if not Path(args.out).is_absolute() else Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
-    spec = load_graph(args.graph)
-    supervisor = Supervisor(spec, out / "logs" / time.strftime("%Y%m%d-%H%M%S"))
-    supervisor.start()
-    client = Client()
+    overrides = {"sim_bridge": {"mode": args.mode, "on_limit": "clip"}}
+    if args.switching:
+        overrides["planner"] = {"switching": args.switching}
+    try:
+        spec = with_parameters(load_graph(args.graph), overrides)
+    except ValueError as exc:
+        print(f"[main] failed: {exc}")
+        return 2
+    log_dir = out / "logs" / time.strftime("%Y%m%d-%H%M%S")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    graph_out = (log_dir / "graph.out").open("w")
+    session = GraphSession(spec, log_dir, output=graph_out, timeout_s=args.timeout)
     ok = False
     try:
-        ok = report(client, args, out)
-    except (TimeoutError, ValueError) as exc:
+        print(f"[main] starting graph {spec.name} ({', '.join(n.name for n in spec.nodes)}); "
+              f"node output in {log_dir}/", flush=True)  # fmt: skip
+        session.start()
+        session.wait_ready()
+        ok = run_task(session, args, out)
+    except (TimeoutError, RuntimeError, ValueError) as exc:
         print(f"[main] failed: {exc}")
     except KeyboardInterrupt:
         print("[main] interrupted")
     finally:
-        client.close()
-        supervisor.stop()
+        session.close()
+        graph_out.close()
+        print(f"[main] graph stopped: {', '.join(session.exit_codes())}")
     print(f"[main] {'done' if ok else 'FAILED'}")
     return 0 if ok else 1
 

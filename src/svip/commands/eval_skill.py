@@ -55,6 +55,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", action="store_true", help="SViP: depth noise model on")
     parser.add_argument("--verbose", action="store_true", help="SViP: print every step")
     parser.add_argument(
+        "--ros", action="store_true",
+        help="SViP: through the whole node graph (launched once; reset_cell and execute_plan "
+        "per trial) instead of in process",
+    )  # fmt: skip
+    parser.add_argument(
         "--timeout", type=float, default=float(ev["timeout_s"]),
         help=f"policy time limit per trial, seconds ({ev['timeout_s']})",
     )  # fmt: skip

@@ -17,7 +17,8 @@ MODEL_KINDS = ("learned", "demonstrations")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
-        "Run seeded SViP trials on a setup of the simulated cell (in process): perceive, plan "
+        "Run seeded SViP trials on a setup of the simulated cell (in process, or with --ros "
+        "through the node graph): perceive, plan "
         "with the focused TAMP planner, execute primitives and the learned policy, replan on "
         "failure. Prints success %%, mean executed sequence length and mean planning time; "
         "writes a markdown table and, with --json, one record per trial."
@@ -38,9 +39,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skills", default="data/skills", help="skill dataset (svip segment)")
     parser.add_argument("--noise", action="store_true", help="depth noise model on")
     parser.add_argument("--verbose", action="store_true", help="print every step")
+    parser.add_argument(
+        "--ros",
+        action="store_true",
+        help="run the trials through the whole node graph (config/graphs/cell.yaml, launched "
+        "once; reset_cell and execute_plan per trial) instead of in process",
+    )
+
+
+def _ros_agent(args: argparse.Namespace):
+    """The node graph as the agent. Imported here only: the core imports no ROS, the
+    svip_planner package (ROS) does."""
+    import importlib
+
+    skills = Path(args.skills)
+    if args.switching == "demonstrations" and not (skills / "skill_dataset.npz").is_file():
+        raise ValueError(f"no skill dataset in {skills} (make it with `svip segment`)")
+    agent = importlib.import_module("svip_planner.ros_agent").RosAgent(
+        switching=args.switching,
+        skills=str(skills.resolve()),
+        models_dir=args.models,
+        noise=args.noise,
+        verbose=args.verbose,
+    )
+    try:
+        agent.start()
+    except (RuntimeError, TimeoutError) as exc:
+        agent.close()
+        raise ValueError(f"node graph: {exc}") from exc
+    return agent
 
 
 def _agent(args: argparse.Namespace):
+    if getattr(args, "ros", False):
+        return _ros_agent(args)
     from svip.evaluation.svip_agent import SViPAgent
 
     models_dir = args.models or load_yaml("train.yaml")["models_dir"]
@@ -66,9 +98,12 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"svip eval: {exc}")
         return 2
-    summary = run_trials(
-        agent, args.setup, range(args.seed, args.seed + args.trials), progress=sys.stderr.isatty()
-    )
+    try:
+        seeds = range(args.seed, args.seed + args.trials)
+        summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
+    finally:
+        if hasattr(agent, "close"):  # the node graph of --ros
+            agent.close()
     table = markdown([summary])
     print(table, end="")
     if args.json:

@@ -1,0 +1,80 @@
+"""SViP through the whole node graph as an evaluation agent (`svip eval --ros`): the graph of
+config/graphs/cell.yaml is launched once (the bridge lock-stepped, commands beyond the limits
+clipped, as in the in-process evaluation); each trial resets the cell (reset_cell) and runs
+execute_plan on the planner node; success is the cell's task success (get_cell_status)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from svip.evaluation.harness import TrialRecord
+from svip.launch import load_graph
+from svip_planner.session import GraphSession, step_label, with_parameters
+
+
+@dataclass
+class RosAgent:
+    switching: str = "demonstrations"
+    skills: str = "data/skills"
+    models_dir: str | None = None
+    noise: bool = False
+    verbose: bool = False
+    graph: str = "graphs/cell.yaml"
+    log_dir: Path = Path("runs/eval-ros")
+    name: str = "SViP (ROS)"
+    session: GraphSession | None = field(default=None, init=False)
+
+    def overrides(self) -> dict[str, dict]:
+        planner = {"switching": self.switching, "skills": str(self.skills)}
+        if self.models_dir:
+            planner["models_dir"] = str(Path(self.models_dir).resolve())
+        return {
+            "sim_bridge": {"mode": "lockstep", "on_limit": "clip"},
+            "perception": {"noise": bool(self.noise)},
+            "planner": planner,
+        }
+
+    def start(self) -> None:
+        spec = with_parameters(load_graph(self.graph), self.overrides())
+        log_dir = Path(self.log_dir) / time.strftime("%Y%m%d-%H%M%S")
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self.output = (log_dir / "graph.out").open("w")
+        self.session = GraphSession(spec, log_dir, output=self.output)
+        self.session.start()
+        self.session.wait_ready()
+        print(f"node graph up (logs in {log_dir})", flush=True)
+
+    def close(self) -> None:
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+            self.output.close()
+
+    def say(self, setup: str, seed: int, text: str) -> None:
+        if self.verbose:
+            print(f"  [{setup} {seed}] {text}", flush=True)
+
+    def run_trial(self, setup: str, seed: int) -> TrialRecord:
+        if self.session is None:
+            self.start()
+        reset = self.session.reset(setup, seed)
+        if not reset.success:
+            raise RuntimeError(f"reset_cell: {reset.message}")
+
+        def feedback(f) -> None:
+            self.say(setup, seed, f"{f.status} {f.step_index + 1}/{f.step_count} {f.message}")
+
+        result = self.session.execute("", seed, on_feedback=feedback)
+        status = self.session.status()
+        return TrialRecord(
+            setup,
+            seed,
+            bool(status.task_success),
+            int(result.steps_executed),
+            float(result.planning_time),
+            [step_label(s) for s in result.executed_plan.steps],
+            result.message,
+            int(result.replans),
+        )

@@ -1,0 +1,157 @@
+"""A node graph started through the launcher plus a client node that talks to it: reset the
+cell, plan, execute, read the cell's status, save a picture. Used by the main job and by
+`svip eval --ros`."""
+
+from __future__ import annotations
+
+import os
+import random
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, TextIO
+
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+
+from svip.launch import GraphSpec, Supervisor, load_graph
+from svip_msgs.action import ExecutePlan
+from svip_msgs.srv import GetCellStatus, PlanTask, ResetCell, SaveSnapshot
+
+
+def with_parameters(spec: GraphSpec, overrides: dict[str, dict[str, Any]]) -> GraphSpec:
+    """The graph with parameters of named nodes overridden (ValueError for an unknown node)."""
+    names = {n.name for n in spec.nodes}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(f"graph {spec.name}: no node {unknown} (has {sorted(names)})")
+    nodes = tuple(
+        replace(n, parameters={**n.parameters, **overrides.get(n.name, {})}) for n in spec.nodes
+    )
+    return replace(spec, nodes=nodes)
+
+
+class GraphSession:
+    def __init__(
+        self,
+        spec: GraphSpec | str,
+        log_dir: Path,
+        output: TextIO | None = None,
+        timeout_s: float = 120.0,
+    ) -> None:
+        os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+        self.spec = load_graph(spec) if isinstance(spec, str) else spec
+        self.timeout = timeout_s
+        self.supervisor = Supervisor(self.spec, log_dir, output=output)
+        self.context = None
+
+    # -- life cycle -------------------------------------------------------------------------
+    def __enter__(self) -> GraphSession:
+        self.start()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        self.supervisor.start()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(f"svip_client_{os.getpid()}", context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+        self.execute_client = ActionClient(self.node, ExecutePlan, "execute_plan")
+
+    def close(self) -> None:
+        if self.context is not None:
+            self.executor.shutdown()
+            self.node.destroy_node()
+            self.context.try_shutdown()
+            self._thread.join(timeout=5)
+            self.context = None
+        self.supervisor.stop()
+
+    def exit_codes(self) -> list[str]:
+        return [f"{name} {p.exit_code}" for name, p in self.supervisor.nodes.items()]
+
+    def check_alive(self) -> None:
+        """RuntimeError naming the nodes that died (the graph cannot serve without them)."""
+        dead = [name for name, p in self.supervisor.nodes.items() if p.process.poll() is not None]
+        if dead:
+            raise RuntimeError(f"nodes exited: {', '.join(dead)} (see {self.supervisor.log_dir})")
+
+    def wait_ready(self) -> None:
+        """Until the bridge's reset_cell and the planner's execute_plan answer."""
+        client = self.node.create_client(ResetCell, "reset_cell")
+        try:
+            self._wait(client.service_is_ready, self.timeout, "service reset_cell")
+        finally:
+            self.node.destroy_client(client)
+        self._wait(self.execute_client.server_is_ready, self.timeout, "action execute_plan")
+
+    # -- calls ------------------------------------------------------------------------------
+    def _wait(self, done: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no {what} within {timeout:.0f} s")
+            time.sleep(0.02)
+
+    def call(self, srv_type, name: str, request, timeout: float | None = None):
+        timeout = timeout or self.timeout
+        client = self.node.create_client(srv_type, name)
+        try:
+            self._wait(client.service_is_ready, timeout, f"service {name}")
+            future = client.call_async(request)
+            self._wait(future.done, timeout, f"reply from {name}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def reset(self, setup: str, seed: int) -> ResetCell.Response:
+        return self.call(ResetCell, "reset_cell", ResetCell.Request(setup=setup, seed=seed))
+
+    def status(self) -> GetCellStatus.Response:
+        return self.call(GetCellStatus, "get_cell_status", GetCellStatus.Request())
+
+    def plan(self, goal: str, seed: int = 0, timeout: float = 0.0) -> PlanTask.Response:
+        request = PlanTask.Request(goal=goal, seed=seed, timeout=timeout)
+        return self.call(PlanTask, "plan_task", request, self.timeout + timeout)
+
+    def snapshot(self, path: Path) -> SaveSnapshot.Response:
+        return self.call(SaveSnapshot, "save_snapshot", SaveSnapshot.Request(path=str(path)))
+
+    def execute(
+        self,
+        goal: str = "",
+        seed: int = 0,
+        on_feedback: Callable[[ExecutePlan.Feedback], None] | None = None,
+        timeout: float = 600.0,
+        plan=None,
+    ) -> ExecutePlan.Result:
+        self._wait(self.execute_client.server_is_ready, self.timeout, "action execute_plan")
+        request = ExecutePlan.Goal(goal=goal, seed=seed)
+        if plan is not None:
+            request.plan = plan
+        callback = (lambda f: on_feedback(f.feedback)) if on_feedback else None
+        sent = self.execute_client.send_goal_async(request, feedback_callback=callback)
+        self._wait(sent.done, self.timeout, "execute_plan acceptance")
+        handle = sent.result()
+        if not handle.accepted:
+            raise RuntimeError("execute_plan refused the goal")
+        result = handle.get_result_async()
+        self._wait(result.done, timeout, "execute_plan result")
+        return result.result().result
+
+
+def step_label(step) -> str:
+    """A svip_msgs/PlanStep as the core writes a step (svip.planning.tamp.PlanStep.label)."""
+    args = dict(a.split("=", 1) for a in step.arguments if "=" in a)
+    shown = [args[k] for k in ("?h", "?o") if k in args]
+    return f"{step.action}({','.join(shown)})" if shown else step.action
