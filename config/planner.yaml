@@ -18,13 +18,21 @@ search:
   generalize:
     test-safe-biop: ["?o", "?p"]
   generalize_after: 1
+  # A generator called since the last failed search gets no new optimistic outputs (its real
+  # ones stand for it); a search in that state gives up after this many expanded states, then
+  # every generator may sample again.
+  disabled_max_expanded: 300
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call
   q_batch: 8                    # bimanual start/end configurations sampled per call
-  placement_region:             # where objects may be put down (world, metres)
-    x: [-0.20, 0.20]
-    y: [0.38, 0.62]
+  # Where objects may be put down (world, metres): boxes on the table, sampled by area. The
+  # middle one both arms reach (handovers); the strips before and behind it lie clear of where
+  # the arms meet (an obstacle moved out of a skill's way).
+  placement_boxes:
+    - {x: [-0.20, 0.20], y: [0.38, 0.62]}
+    - {x: [-0.30, 0.30], y: [0.28, 0.38]}
+    - {x: [-0.30, 0.30], y: [0.62, 0.72]}
   placement_attempts: 200
   placement_clearance_m: 0.02   # free space kept around a placed object
   reach_max_tilt_deg: 30.0      # IsReachable: a grasp from above within this tilt exists

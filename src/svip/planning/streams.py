@@ -58,7 +58,7 @@ class SkillModels(Protocol):
 class StreamSettings:
     tau_batch: int
     q_batch: int
-    placement_region: dict[str, tuple[float, float]]
+    placement_boxes: tuple[dict[str, tuple[float, float]], ...]
     placement_attempts: int
     placement_clearance: float
     reach_max_tilt: float
@@ -70,11 +70,14 @@ class StreamSettings:
     @classmethod
     def load(cls, name: str = "planner.yaml") -> StreamSettings:
         raw = load_yaml(name)["streams"]
-        region = {k: (float(v[0]), float(v[1])) for k, v in raw["placement_region"].items()}
+        boxes = tuple(
+            {k: (float(v[0]), float(v[1])) for k, v in box.items()}
+            for box in raw["placement_boxes"]
+        )
         return cls(
             tau_batch=int(raw["tau_batch"]),
             q_batch=int(raw["q_batch"]),
-            placement_region=region,
+            placement_boxes=boxes,
             placement_attempts=int(raw["placement_attempts"]),
             placement_clearance=float(raw["placement_clearance_m"]),
             reach_max_tilt=math.radians(float(raw["reach_max_tilt_deg"])),
@@ -228,8 +231,10 @@ class SViPStreams:
         perceived = self.scene.objects.get(obj)
         if perceived is None or region != "table":
             return
-        box = self.settings.placement_region
+        boxes = self.settings.placement_boxes
+        areas = np.array([(b["x"][1] - b["x"][0]) * (b["y"][1] - b["y"][0]) for b in boxes])
         for _ in range(self.settings.placement_attempts):
+            box = boxes[self.rng.choice(len(boxes), p=areas / areas.sum())]
             x = self.rng.uniform(*box["x"])
             y = self.rng.uniform(*box["y"])
             # an upright cylinder keeps its yaw (it is symmetric; its grasps stay valid)
