@@ -20,6 +20,8 @@
     (Grasp ?h - gripper ?o - obj ?g - grasp)
     (GraspTraj ?h - gripper ?o - obj ?g - grasp ?tau - traj)
     (Kin ?h - gripper ?o - obj ?p - pose ?g - grasp ?q - conf ?t - traj)
+    (GraspConf ?h - gripper ?o - obj ?g - grasp ?q - conf)
+    (ReachConf ?h - gripper ?q - conf)
     (FreeMotion ?h - gripper ?q1 - conf ?t - traj ?q2 - conf)
     (HoldingMotion ?h - gripper ?o - obj ?g - grasp ?q1 - conf ?t - traj ?q2 - conf)
     (Supported ?o - obj ?p - pose ?r - region)

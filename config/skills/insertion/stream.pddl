@@ -10,7 +10,7 @@
     :inputs (?h ?o ?p ?g ?tau)
     :domain (and (Pose ?o ?p) (GraspTraj ?h ?o ?g ?tau))
     :outputs (?q ?t)
-    :certified (and (Kin ?h ?o ?p ?g ?q ?t) (Conf ?h ?q)))
+    :certified (and (Kin ?h ?o ?p ?g ?q ?t) (Conf ?h ?q) (GraspConf ?h ?o ?g ?q) (ReachConf ?h ?q)))
   ; a stable pose of o in region r
   (:stream sample-placement
     :inputs (?o ?r)
@@ -22,17 +22,17 @@
     :inputs (?a ?hl ?hr)
     :domain (BiArms ?a ?hl ?hr)
     :outputs (?ql ?qr ?ql2 ?qr2)
-    :certified (and (BiConf ?a ?ql ?qr ?ql2 ?qr2) (BiStart ?a ?ql ?qr) (Conf ?hl ?ql) (Conf ?hr ?qr) (Conf ?hl ?ql2) (Conf ?hr ?qr2)))
-  ; collision-free joint path (OMPL) of an empty gripper's arm
+    :certified (and (BiConf ?a ?ql ?qr ?ql2 ?qr2) (BiStart ?a ?ql ?qr) (Conf ?hl ?ql) (Conf ?hr ?qr) (Conf ?hl ?ql2) (Conf ?hr ?qr2) (ReachConf ?hl ?ql) (ReachConf ?hr ?qr)))
+  ; collision-free joint path (OMPL) of an empty gripper's arm to where it picks or starts a skill
   (:stream plan-free-motion
     :inputs (?h ?q1 ?q2)
-    :domain (and (Conf ?h ?q1) (Conf ?h ?q2))
+    :domain (and (Conf ?h ?q1) (ReachConf ?h ?q2))
     :outputs (?t)
     :certified (FreeMotion ?h ?q1 ?t ?q2))
-  ; collision-free joint path (OMPL) of an arm holding o at grasp g
+  ; collision-free joint path (OMPL) of an arm holding o at grasp g, from where it picked o
   (:stream plan-holding-motion
     :inputs (?h ?o ?g ?q1 ?q2)
-    :domain (and (Conf ?h ?q1) (Conf ?h ?q2) (Grasp ?h ?o ?g))
+    :domain (and (GraspConf ?h ?o ?g ?q1) (Conf ?h ?q2))
     :outputs (?t)
     :certified (HoldingMotion ?h ?o ?g ?q1 ?t ?q2))
   ; IsReachable(h, p)

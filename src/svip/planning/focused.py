@@ -28,7 +28,7 @@ from __future__ import annotations
 import itertools
 import time
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence, Sized
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,6 +64,7 @@ class StreamInstance:
     exhausted: bool = False
     result: bool | None = None  # tests: the answer once evaluated
     _iterator: Iterator[Any] | None = None
+    _remaining: int | None = None  # outputs left of a stream that answered with a list
 
     @property
     def effort(self) -> float:
@@ -174,6 +175,8 @@ class FocusedPlanner:
         compile_streams: bool = False,
         generalize: dict[str, tuple[str, ...]] | None = None,
         generalize_after: int = 3,
+        trace: Callable[[str], None] | None = None,
+        disabled_max_expanded: int = 500,
     ) -> None:
         missing = [s.name for s in domain.streams if s.name not in streams]
         if missing:
@@ -194,7 +197,16 @@ class FocusedPlanner:
         self.generalize = dict(generalize or {})
         self.generalize_after = generalize_after
         self._failed_on: dict[tuple, int] = {}
+        # Generator instances called since the last search without a plan: they get no new
+        # optimistic outputs until then (PDDLStream's focused algorithm disables them likewise),
+        # so the skeletons use the values they produced before asking for more.
+        self._disabled: set[tuple[str, tuple[str, ...]]] = set()
+        # A search with instances disabled gives up after this many expanded states (proving
+        # that no plan exists without new samples can take long; asking for them is cheaper).
+        self.disabled_max_expanded = disabled_max_expanded
         self.derived = {ax.head[0] for ax in domain.axioms}
+        self.trace = trace or (lambda _text: None)
+        self._last_failed = ""
 
     # -- the loop ---------------------------------------------------------------------------
     def solve(self, problem: Problem, time_limit: float = 30.0) -> TampResult:
@@ -205,6 +217,7 @@ class FocusedPlanner:
         values = dict(problem.values)
         instances: dict[tuple[str, tuple[str, ...]], StreamInstance] = {}
         self._failed_on = {}
+        self._disabled = set()
         counter = itertools.count()
         iterations = 0
         search_time = 0.0
@@ -230,9 +243,29 @@ class FocusedPlanner:
                 axioms=self.domain.axioms,
             )
             remaining = deadline - time.perf_counter()
-            found = solve(task, time_limit=max(0.05, remaining), **self.search)
+            found = solve(
+                task,
+                time_limit=max(0.05, remaining),
+                max_expanded=self.disabled_max_expanded if self._disabled else None,
+                **self.search,
+            )
             search_time += found.time_s
+            self.trace(
+                f"iteration {iterations} depth {depth}: {len(stream_actions)} stream instances, "
+                f"{found.n_ground_actions} ground actions, {found.expanded} expanded, "
+                f"search {found.time_s:.2f} s: "
+                + (
+                    describe(
+                        [a for a in found.plan if not a.name.startswith(STREAM_PREFIX)]
+                    ).__str__()
+                    if found.plan
+                    else found.reason
+                )
+            )
             if found.plan is None:
+                if self._disabled and found.status != "timeout":
+                    self._disabled.clear()  # let the generators already called sample again
+                    continue
                 if found.status == "timeout" or depth >= self.max_depth:
                     result = TampResult(
                         None,
@@ -252,6 +285,7 @@ class FocusedPlanner:
                 used = self._retrace(found.plan, facts, stream_actions, instances)
             mapping = self._bind(used, facts, objects, values, instances, deadline)
             if mapping is None:
+                self.trace(f"  binding failed at {self._last_failed}")
                 continue
             plan = [
                 self._bound_action(step, mapping) for step in found.plan if step.name not in by_name
@@ -312,6 +346,8 @@ class FocusedPlanner:
                     inst = instances.get(key) if real else None
                     if inst is not None and (inst.exhausted or inst.result is not None):
                         continue  # a test already answered (true facts are known) / no more samples
+                    if real and key in self._disabled:
+                        continue  # called since the last reset: its real outputs stand for it
                     outputs = []
                     for var in decl.outputs:
                         name = f"{OPTIMISTIC}{var.lstrip('?')}{next(counter)}"
@@ -443,11 +479,13 @@ class FocusedPlanner:
         """Evaluate the stream actions of a skeleton in order; the optimistic -> real mapping,
         or None when one failed (its effort grew) or time ran out."""
         mapping: dict[str, str] = {}
+        self._last_failed = "the time limit"
         for action in used:
             if time.perf_counter() > deadline:
                 return None
             decl = action.decl
             inputs = tuple(mapping.get(action.binding[v], action.binding[v]) for v in decl.inputs)
+            self._last_failed = format_atom((decl.name, *inputs))
             if any(i.startswith(OPTIMISTIC) for i in inputs):
                 return None
             key = (decl.name, inputs)
@@ -469,6 +507,7 @@ class FocusedPlanner:
                     facts.add(_substitute(atom, binding))
                 continue
             outputs = self._next_output(inst, args)
+            self._disabled.add(key)
             if outputs is None:
                 return None
             for var, value, placeholder in zip(decl.outputs, outputs, action.outputs, strict=True):
@@ -486,8 +525,15 @@ class FocusedPlanner:
             return None
         if inst._iterator is None:
             produced = self.streams[inst.decl.name](*args)
-            inst._iterator = iter(produced if produced is not None else ())
+            produced = produced if produced is not None else ()
+            if isinstance(produced, Sized):  # a finite answer: exhausted once all is taken
+                inst._remaining = len(produced)
+            inst._iterator = iter(produced)
         inst.calls += 1
+        if inst._remaining is not None:
+            inst._remaining -= 1
+            if inst._remaining <= 0:
+                inst.exhausted = True
         try:
             out = next(inst._iterator)
         except StopIteration:

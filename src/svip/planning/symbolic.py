@@ -130,7 +130,7 @@ class PlanningTask:
 @dataclass(frozen=True)
 class SearchResult:
     plan: list[GroundAction] | None
-    status: str  # 'solved' | 'unsolvable' | 'timeout'
+    status: str  # 'solved' | 'unsolvable' | 'timeout' | 'limit' (max_expanded reached)
     reason: str
     expanded: int = 0
     evaluated: int = 0
@@ -152,6 +152,10 @@ class SearchResult:
 
 
 class PlanningTimeout(Exception):
+    pass
+
+
+class ExpansionLimit(Exception):
     pass
 
 
@@ -506,21 +510,82 @@ class _Compiled:
                 self.by_fact[min(pre)].append(i)
             else:
                 self.always.append(i)
-        # relaxed operators: actions then axioms (cost 0), positive conditions only
-        self.r_pre = [tuple(p) for p in self.pre]
-        self.r_add = [tuple(a) for a in self.add]
+        # relaxed operators: actions then axioms (cost 0), then the rules of negated atoms
+        self.r_pre = [list(p) for p in self.pre]
+        self.r_add = [list(a) for a in self.add]
         self.r_cost = [ga.cost for ga in g.actions]
-        for axs in self.axiom_strata:
-            for head, pos, _ in axs:
-                self.r_pre.append(tuple(pos))
-                self.r_add.append((head,))
-                self.r_cost.append(0.0)
         self.n_real = len(g.actions)
-        self.pre_of: list[list[int]] = [[] for _ in self.atoms]
+        ground_axioms = [ax for axs in self.axiom_strata for ax in axs]
+        for head, pos, _ in ground_axioms:
+            self.r_pre.append(list(pos))
+            self.r_add.append([head])
+            self.r_cost.append(0.0)
+        self._negations(ground_axioms)
+        self.pre_of: list[list[int]] = [[] for _ in range(self.n_relaxed_atoms)]
         for op, pre in enumerate(self.r_pre):
             for f in pre:
                 self.pre_of[f].append(op)
         self.no_pre = [op for op, pre in enumerate(self.r_pre) if not pre]
+        self.relaxed_goal = [*self.goal_pos, *(self.not_id[f] for f in self.goal_neg)]
+
+    def _negations(self, ground_axioms) -> None:
+        """Relaxed atoms "f is false" for the facts used negatively (negative preconditions,
+        negative goals, negated derived predicates in axiom bodies), so that the heuristic sees
+        what must be undone: a basic fact's negation holds in a state without it and is added
+        by the actions that delete it; a derived fact's negation needs every one of its ground
+        rules blocked (a positive condition false, or a negative one true)."""
+        rules: dict[int, list[tuple[frozenset[int], frozenset[int]]]] = defaultdict(list)
+        for head, pos, negs in ground_axioms:
+            rules[head].append((pos, negs))
+        self.not_id: dict[int, int] = {}
+        self.basic_negated: list[tuple[int, int]] = []  # (fact, its negation) of basic facts
+        n_atoms = len(self.atoms)
+        deleters: dict[int, list[int]] = defaultdict(list)
+        for op in range(self.n_real):
+            for f in self.delete[op]:
+                deleters[f].append(op)
+
+        def new_atom() -> int:
+            nonlocal n_atoms
+            n_atoms += 1
+            return n_atoms - 1
+
+        def negation(f: int, visiting: frozenset[int]) -> int:
+            if f in self.not_id:
+                return self.not_id[f]
+            nf = new_atom()
+            self.not_id[f] = nf
+            if f not in self.derived_ids:
+                self.basic_negated.append((f, nf))
+                for op in deleters.get(f, ()):
+                    self.r_add[op].append(nf)
+                return nf
+            if f in visiting:  # positive recursion: assume it can be made false
+                self._relaxed_op([], nf)
+                return nf
+            blocked = []
+            for pos, negs in rules.get(f, ()):
+                b = new_atom()
+                blocked.append(b)
+                for p in pos:
+                    self._relaxed_op([negation(p, visiting | {f})], b)
+                for x in negs:
+                    self._relaxed_op([x], b)
+            self._relaxed_op(blocked, nf)
+            return nf
+
+        for op in range(self.n_real):
+            self.r_pre[op] += [negation(f, frozenset()) for f in self.pre_neg[op]]
+        for k, (_, _, negs) in enumerate(ground_axioms):
+            self.r_pre[self.n_real + k] += [negation(f, frozenset()) for f in negs]
+        for f in self.goal_neg:
+            negation(f, frozenset())
+        self.n_relaxed_atoms = n_atoms
+
+    def _relaxed_op(self, pre: list[int], add: int) -> None:
+        self.r_pre.append(pre)
+        self.r_add.append([add])
+        self.r_cost.append(0.0)
 
     def closure(self, basic: frozenset[int]) -> frozenset[int]:
         """basic facts plus everything the axioms derive from them, stratum by stratum."""
@@ -555,12 +620,13 @@ class _Compiled:
         if kind == "blind":
             return (0.0 if self.is_goal(state) else 1.0), []
         inf = float("inf")
-        cost = [inf] * len(self.atoms)
-        supporter = [-1] * len(self.atoms)
+        cost = [inf] * self.n_relaxed_atoms
+        supporter = [-1] * self.n_relaxed_atoms
         remaining = [len(p) for p in self.r_pre]
         acc = [0.0] * len(self.r_pre)
+        start = set(state) | {nf for f, nf in self.basic_negated if f not in state}
         heap: list[tuple[float, int]] = []
-        for f in state:
+        for f in start:
             cost[f] = 0.0
             heap.append((0.0, f))
         heapq.heapify(heap)
@@ -576,8 +642,8 @@ class _Compiled:
 
         for op in self.no_pre:
             fire(op, 0.0)
-        goals = set(self.goal_pos)
-        pending = goals - state
+        goals = set(self.relaxed_goal)
+        pending = goals - start
         while heap and pending:
             c, f = heapq.heappop(heap)
             if c > cost[f]:
@@ -594,15 +660,15 @@ class _Compiled:
             return sum(cost[g] for g in goals), []
         if kind == "hmax":
             return max((cost[g] for g in goals), default=0.0), []
-        return self._relaxed_plan(state, goals, cost, supporter)
+        return self._relaxed_plan(start, goals, supporter, state)
 
-    def _relaxed_plan(self, state, goals, cost, supporter) -> tuple[float, list[int]]:
+    def _relaxed_plan(self, start, goals, supporter, state) -> tuple[float, list[int]]:
         marked: set[int] = set()
-        stack = [g for g in goals if g not in state]
+        stack = [g for g in goals if g not in start]
         done: set[int] = set()
         while stack:
             f = stack.pop()
-            if f in done or f in state:
+            if f in done or f in start:
                 continue
             done.add(f)
             op = supporter[f]
@@ -641,6 +707,8 @@ def _gbfs(
             break
         if pops % 32 == 0 and time.perf_counter() > deadline:
             raise PlanningTimeout
+        if stats["expanded"] >= stats["max_expanded"]:
+            raise ExpansionLimit
         _, _, _, parent, _, op = heapq.heappop(open_)
         basic = parent if op < 0 else (parent - c.delete[op]) | c.add[op]
         if basic in closed:
@@ -685,6 +753,8 @@ def _astar(
             break
         if pops % 32 == 0 and time.perf_counter() > deadline:
             raise PlanningTimeout
+        if stats["expanded"] >= stats["max_expanded"]:
+            raise ExpansionLimit
         _, _, _, basic = heapq.heappop(open_)
         if basic in closed:
             continue
@@ -728,8 +798,10 @@ def solve(
     algorithm: str = "gbfs",
     heuristic: str = "ff",
     weight: float = 1.0,
+    max_expanded: int | None = None,
 ) -> SearchResult:
-    """Ground the task and search for a plan within `time_limit` seconds (grounding included)."""
+    """Ground the task and search for a plan within `time_limit` seconds (grounding included)
+    and, when given, `max_expanded` expanded states (status 'limit' past it)."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown search algorithm '{algorithm}' ({ALGORITHMS})")
     if heuristic not in HEURISTICS:
@@ -766,12 +838,24 @@ def solve(
             ground_time_s=t1 - t0,
         )
     compiled = _Compiled(grounded, task.init, task.goal)
-    stats = {"expanded": 0, "evaluated": 0}
+    limit = float("inf") if max_expanded is None else max_expanded
+    stats = {"expanded": 0, "evaluated": 0, "max_expanded": limit}
     try:
         if algorithm == "gbfs":
             plan = _gbfs(compiled, compiled.init_basic, heuristic, deadline, stats)
         else:
             plan = _astar(compiled, compiled.init_basic, heuristic, weight, deadline, stats)
+    except ExpansionLimit:
+        return SearchResult(
+            None,
+            "limit",
+            f"no plan within {max_expanded} expanded states",
+            stats["expanded"],
+            stats["evaluated"],
+            len(grounded.actions),
+            t1 - t0,
+            time.perf_counter() - t1,
+        )
     except PlanningTimeout:
         return SearchResult(
             None,

@@ -6,6 +6,7 @@ steps: motion primitives with their bound continuous values, and learned skills.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -119,6 +120,7 @@ class SViPPlanner:
         self.models = models
         self.config = config or load_yaml("planner.yaml")
         self.settings = StreamSettings.load()
+        self.trace: Callable[[str], None] | None = None  # the search's iterations, when set
 
     @classmethod
     def from_config(cls, models: SkillModels, name: str = "planner.yaml") -> SViPPlanner:
@@ -158,6 +160,8 @@ class SViPPlanner:
             max_generator_failures=int(search["max_generator_failures"]),
             generalize={k: tuple(v) for k, v in (search.get("generalize") or {}).items()},
             generalize_after=int(search.get("generalize_after", 3)),
+            trace=self.trace,
+            disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
         )
         tamp = Problem(set(problem.init), dict(problem.objects), values, tuple(problem.goal))
         result: TampResult = planner.solve(

@@ -16,6 +16,11 @@ Motion primitives: transit, transfer (arm moves, CanMove alternates with the oth
 avoid move-move chains), pick, place (on a region that is not a container), drop (into a
 container). A handover through the table is place on a region + pick by the other arm (both
 need Reachable); clearing an obstacle is pick + transfer + place elsewhere.
+Motions are sampled only between configurations that can follow each other: an empty hand
+moves to a ReachConf (an IK approach, or a skill's start), a holding arm moves from the
+GraspConf where it picked its object (IK certifies both). This keeps the optimistic problem
+small: not every pair of configurations gets a motion. (A skill that ends with a new grasp
+would need its end configuration certified as a GraspConf to transfer from it.)
 """
 
 from __future__ import annotations
@@ -58,6 +63,8 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "Grasp": (_H, _O, _G),
     "GraspTraj": (_H, _O, _G, ("?tau", "traj")),
     "Kin": (_H, _O, _P, _G, _Q, _T),
+    "GraspConf": (_H, _O, _G, _Q),
+    "ReachConf": (_H, _Q),
     "FreeMotion": (_H, ("?q1", "conf"), _T, ("?q2", "conf")),
     "HoldingMotion": (_H, _O, _G, ("?q1", "conf"), _T, ("?q2", "conf")),
     "Supported": (_O, _P, _R),
@@ -302,7 +309,12 @@ def stream_declarations(
             ("?h", "?o", "?p", "?g", "?tau"),
             (("Pose", "?o", "?p"), ("GraspTraj", "?h", "?o", "?g", "?tau")),
             ("?q", "?t"),
-            (("Kin", "?h", "?o", "?p", "?g", "?q", "?t"), ("Conf", "?h", "?q")),
+            (
+                ("Kin", "?h", "?o", "?p", "?g", "?q", "?t"),
+                ("Conf", "?h", "?q"),
+                ("GraspConf", "?h", "?o", "?g", "?q"),
+                ("ReachConf", "?h", "?q"),
+            ),
             "inverse kinematics of tau_o placed at pose p: the approach configuration q and the "
             "joint-space approach t",
         ),
@@ -326,24 +338,28 @@ def stream_declarations(
                 ("Conf", "?hr", "?qr"),
                 ("Conf", "?hl", "?ql2"),
                 ("Conf", "?hr", "?qr2"),
+                ("ReachConf", "?hl", "?ql"),
+                ("ReachConf", "?hr", "?qr"),
             ),
             "start and end configurations q_pre, q_eff of skill a from the q generator",
         ),
         S(
             "plan-free-motion",
             ("?h", "?q1", "?q2"),
-            (("Conf", "?h", "?q1"), ("Conf", "?h", "?q2")),
+            (("Conf", "?h", "?q1"), ("ReachConf", "?h", "?q2")),
             ("?t",),
             (("FreeMotion", "?h", "?q1", "?t", "?q2"),),
-            "collision-free joint path (OMPL) of an empty gripper's arm",
+            "collision-free joint path (OMPL) of an empty gripper's arm to where it picks or "
+            "starts a skill",
         ),
         S(
             "plan-holding-motion",
             ("?h", "?o", "?g", "?q1", "?q2"),
-            (("Conf", "?h", "?q1"), ("Conf", "?h", "?q2"), ("Grasp", "?h", "?o", "?g")),
+            (("GraspConf", "?h", "?o", "?g", "?q1"), ("Conf", "?h", "?q2")),
             ("?t",),
             (("HoldingMotion", "?h", "?o", "?g", "?q1", "?t", "?q2"),),
-            "collision-free joint path (OMPL) of an arm holding o at grasp g",
+            "collision-free joint path (OMPL) of an arm holding o at grasp g, from where it "
+            "picked o",
         ),
         S(
             "test-reachable",
