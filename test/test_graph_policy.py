@@ -1,12 +1,16 @@
 """Graph test: the switching-condition and feasibility services (svip_policy) as separate
-processes started by `svip launch`, over tiny models fitted here on synthetic data."""
+processes started by `svip launch`. The switching conditions come from a fresh
+`svip train --quick` (q and tau parts) on a small synthetic skill dataset written here; the
+validator is a tiny model fitted here (the 12 joints of the srv)."""
 
 from __future__ import annotations
 
 import copy
+import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,13 +19,10 @@ from conftest import ROOT, call_service, launched
 from scipy.spatial.transform import Rotation
 
 from svip.learning.checkpoint import load_model, make_manifest, save_checkpoint
-from svip.learning.fitting import (
-    fit_q_generator,
-    fit_tau_generator,
-    fit_validator,
-    learning_config,
-)
+from svip.learning.fitting import fit_validator, learning_config
 from svip.learning.validator_dataset import ValidatorDataset
+from svip.scene_graph.dataset import SkillDataset
+from svip.scene_graph.decision_variables import BimanualVariables, PickVariables
 from svip_msgs.srv import CheckFeasibility, GetSwitchingCondition
 from svip_ros import conversions as conv
 
@@ -49,6 +50,48 @@ def synthetic_grasps(rng: np.random.Generator, n: int):
     return clouds, positions, rotations
 
 
+def synthetic_pick(demo: str, arm: str, obj: str, cloud, positions, rotations) -> PickVariables:
+    quats = Rotation.from_matrix(rotations).as_quat(scalar_first=True)  # (w, x, y, z)
+    poses = np.concatenate([positions, quats], axis=1)
+    times = np.linspace(0.0, 1.0, HORIZON)
+    identity = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    return PickVariables(
+        demo, arm, obj, (0, HORIZON), times, poses, poses, poses[-1], identity, cloud
+    )
+
+
+def synthetic_skill_dataset(rng: np.random.Generator, n: int) -> SkillDataset:
+    """n demonstrations of the insertion, each with a pick of the peg (right) and of the
+    socket (left): box clouds, top-down approaches to their centres, and q near START."""
+    data = SkillDataset()
+    clouds, positions, rotations = synthetic_grasps(rng, 2 * n)
+    for i in range(n):
+        demo = f"episode_{i:04d}"
+        picks = [
+            synthetic_pick(demo, arm, obj, clouds[k], positions[k], rotations[k])
+            for k, arm, obj in ((2 * i, "right", "peg"), (2 * i + 1, "left", "socket"))
+        ]
+        q = np.array(START * 4) + rng.normal(0, 0.05, 24)
+        biop = BimanualVariables(
+            demo, "insert", ("left", "right"), ("peg", "socket"), (0, 10), (10, 20), (20, 30),
+            (0.0, 0.2, 0.4, 0.6), q[:12], q[12:], np.tile(q[:12], (10, 1)), True, {},
+        )  # fmt: skip
+        data.add(demo, ["pick", "pick", "insert"], picks, [biop])
+    return data
+
+
+def svip_train_quick(skills: Path, out: Path) -> dict:
+    """`svip train --quick` of the switching-condition parts (q, tau) into `out`; its
+    manifest."""
+    command = [
+        sys.executable, "-m", "svip.cli", "train", "--quick", "--parts", "q,tau",
+        "--max-steps", "20", "--skills", str(skills), "--demos", str(skills), "--out", str(out),
+    ]  # fmt: skip
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, f"svip train failed:\n{done.stdout}\n{done.stderr}"
+    return json.loads((out / "manifest.json").read_text())
+
+
 def synthetic_validator_data(rng: np.random.Generator, n: int) -> ValidatorDataset:
     q = np.tile([*START, 1.0, *START, 1.0], (n, 1)) + rng.normal(0, 0.1, (n, 14))
     positions = rng.uniform([-0.25, 0.3, 0.0], [0.25, 0.75, 0.1], (n, 3))
@@ -59,19 +102,16 @@ def synthetic_validator_data(rng: np.random.Generator, n: int) -> ValidatorDatas
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    """Checkpoints of tiny q / tau / validator models, fitted on synthetic data."""
+    """q and tau checkpoints from `svip train --quick` on a synthetic skill dataset, and a
+    tiny validator fitted on synthetic data, in one folder."""
     folder = tmp_path_factory.mktemp("models")
     cfg = learning_config()
     rng = np.random.default_rng(0)
+    skills = synthetic_skill_dataset(rng, 12).write(tmp_path_factory.mktemp("skills")).parent
+    manifest = svip_train_quick(skills, folder)
+    assert manifest["quick"] and manifest["command"].startswith("svip train --quick")
+    assert {"q_generator", "tau_peg", "tau_socket"} <= set(manifest["parts"])
     manifest = make_manifest("test_graph_policy", 0, "synthetic")
-    q = np.tile(START * 4, (128, 1)) + rng.normal(0, 0.05, (128, 24))
-    fitted_q = fit_q_generator(q, tiny(cfg["q_generator"], 20), quick=True, progress=False)
-    save_checkpoint(folder / "q_generator.pt", fitted_q.model, manifest)
-    clouds, positions, rotations = synthetic_grasps(rng, 32)
-    tau_cfg = tiny(cfg["tau_generator"], 10)
-    fitted = fit_tau_generator(clouds, positions, rotations, tau_cfg, quick=True, progress=False)
-    for name in ("peg", "socket"):  # one tiny model serves both objects here
-        save_checkpoint(folder / f"tau_{name}.pt", fitted.model, manifest)
     val_cfg = tiny(cfg["validator"], 50)
     val_cfg["model"] = {**val_cfg["model"], "q_dim": 12}  # the srv's 12 arm joints
     fitted_v = fit_validator(
@@ -139,6 +179,29 @@ def test_samples_have_the_shapes_and_are_reproducible(ros_node, services) -> Non
         np.testing.assert_array_equal(a[2][0][2], b[2][0][2])
     assert not np.allclose(first[0][0], other[0][0])
     assert not np.allclose(first[0][2][1][2], other[0][2][1][2])
+
+
+def test_the_node_serves_the_checkpoints_svip_train_wrote(ros_node, services, models) -> None:
+    """The reply is the joint sampling (Eq. 2) of the trained checkpoints, for the same seed."""
+    from svip_policy.switching_condition_service import ObjectModel, sample_switching_conditions
+
+    q_model, _ = load_model(models / "q_generator.pt", "q_generator")
+    objects = {
+        name: ObjectModel(gripper, load_model(models / f"tau_{name}.pt", "tau_generator")[0])
+        for name, gripper in (("peg", "right"), ("socket", "left"))
+    }
+    assert all(o.model.uses_up for o in objects.values())  # conditioned on world up
+    clouds = {name: c.astype(np.float32) for name, c in SCENE.items()}
+    q, trajectories = sample_switching_conditions(q_model, objects, clouds, 5, seed=21)
+    reply = sample(ros_node, switching_request(SCENE, 5, seed=21))
+    for i, (q_pre, q_eff, served) in enumerate(reply):
+        np.testing.assert_allclose(np.concatenate([q_pre, q_eff]), q[i], atol=1e-5)
+        for (name, _, positions, rotations), (o, _, pos, rot) in zip(
+            trajectories, served, strict=True
+        ):
+            assert name == o
+            np.testing.assert_allclose(pos, positions[i], atol=1e-5)
+            np.testing.assert_allclose(rot, rotations[i], atol=1e-5)
 
 
 def test_trajectories_follow_the_clouds_in_the_world_frame(ros_node, services) -> None:

@@ -5,14 +5,23 @@ from __future__ import annotations
 import argparse
 import importlib
 
+# name -> (module with run(), what it prints)
 BENCHMARKS = {
-    "cell": "physics steps/s, render-to-cloud per frame, lock-stepped bridge real-time factor",
+    "cell": (
+        "svip.benchmarks.cell",
+        "physics steps/s, render-to-cloud per frame, lock-stepped bridge real-time factor",
+    ),
+    "learning": (
+        "svip.learning.benchmark",
+        "generator latency for 16 samples (q, tau, joint), validator queries/s (against FCL), "
+        "policy time per action chunk, on CPU, each with its baseline",
+    ),
 }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = "Run a benchmark; it prints figures and asserts nothing. " + "; ".join(
-        f"{k}: {v}" for k, v in BENCHMARKS.items()
+        f"{k}: {v[1]}" for k, v in BENCHMARKS.items()
     )
     parser.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
 
@@ -22,5 +31,5 @@ def run(args: argparse.Namespace) -> int:
     import platform
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
-    importlib.import_module(f"svip.benchmarks.{args.name}").run()
+    importlib.import_module(BENCHMARKS[args.name][0]).run()
     return 0
