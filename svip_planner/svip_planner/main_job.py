@@ -47,12 +47,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def perceived(session: GraphSession, timeout: float) -> DetectedObjects:
-    """The first perception/objects message after the reset that shows objects."""
+def perceived(session: GraphSession, timeout: float, settle_s: float = 0.5) -> DetectedObjects:
+    """A perception/objects message that shows objects, received at least settle_s after
+    the reset (earlier ones may still be of the scene before it)."""
     latest: list[DetectedObjects] = []
-    sub = session.node.create_subscription(
-        DetectedObjects, "perception/objects", latest.append, RELIABLE
-    )
+    after = time.monotonic() + settle_s
+
+    def keep(msg: DetectedObjects) -> None:
+        if time.monotonic() >= after:
+            latest.append(msg)
+
+    sub = session.node.create_subscription(DetectedObjects, "perception/objects", keep, RELIABLE)
     try:
         session._wait(lambda: any(m.objects for m in latest), timeout, "perceived objects")
         return next(m for m in reversed(latest) if m.objects)

@@ -6,12 +6,13 @@
   period (a lock-stepped bridge renders only while it steps);
 - run_trajectory: one trajectory_msgs/JointTrajectory on {arm}/joint_trajectory, then waits
   until the bridge has run it and the arm has settled (get_cell_status: control steps and busy
-  arms); a trajectory the bridge rejects (sim_bridge/rejected) raises ValueError, as the
-  in-process cell does;
+  arms); a trajectory the bridge rejects (sim_bridge/rejected) is a failed step (StepFailed:
+  nothing moved, the executive replans; the in-process cell raises ValueError instead);
 - run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it);
 - task_success: get_cell_status.
 
-Messages from before a reset of the cell (simulated time going backwards) are dropped.
+Messages from before a reset of the cell are dropped: a reset is seen in get_cell_status (another
+setup or seed, or the step counter going back) and in joint_states (time going backwards).
 Every wait has a wall-clock deadline and ends early when `cancelled()` says so.
 """
 
@@ -31,6 +32,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from svip.control import JointTrajectory
+from svip.execution.executive import StepFailed
 from svip.execution.remote import TrajectoryWatch, trajectory_steps
 from svip.perception.clouds import Perception
 from svip.planning.scene import PlanningScene
@@ -60,6 +62,7 @@ class RosCellSettings:
     trajectory_timeout_s: float = 60.0  # wall seconds beyond the trajectory's own duration
     policy_timeout_scale: float = 1.0  # the runner's wall deadline = executive's timeout x this
     poll_s: float = 0.01
+    reset_settle_s: float = 0.5  # frames received this soon after a reset is seen are dropped
     min_points: int = 8
     status_service: str = "get_cell_status"
     run_skill_action: str = "run_skill"
@@ -74,6 +77,8 @@ class RosCell:
         self.joints: tuple[float, np.ndarray] | None = None
         self.frames: dict[int, dict[str, object]] = {}  # stamp (ns) -> points / objects msgs
         self.rejected: list[str] = []
+        self.episode: tuple | None = None  # (setup, seed, control steps, time) last reported
+        self.accept_after = 0.0  # wall time before which frames are dropped (after a reset)
         self.cancelled: Callable[[], bool] = lambda: False
         group = ReentrantCallbackGroup()
         sub = node.create_subscription
@@ -110,6 +115,8 @@ class RosCell:
     def _on_frame(self, part: str, msg) -> None:
         ns = conv.stamp_ns(msg.header.stamp)
         with self.lock:
+            if time.monotonic() < self.accept_after:
+                return  # perhaps still of the episode before a reset
             if self.joints is not None and ns * 1e-9 > self.joints[0] + EPS:
                 return  # newer than the cell's time: from before a reset
             self.frames.setdefault(ns, {})[part] = msg
@@ -141,7 +148,22 @@ class RosCell:
         reply = future.result()
         if reply is None or not reply.success:
             raise CellError(f"{self.s.status_service} failed: {getattr(reply, 'message', '')}")
+        self._check_episode(reply)
         return reply
+
+    def _check_episode(self, reply: GetCellStatus.Response) -> None:
+        """A new episode (the first status, another setup or seed, the step counter or the
+        time going back): forget what was perceived; frames in flight are dropped for
+        `reset_settle_s` (a reset keeps the time stamps of the episode before, 0)."""
+        now = (reply.setup, int(reply.seed), int(reply.control_steps), float(reply.time))
+        with self.lock:
+            last, self.episode = self.episode, now
+            if last is not None and last[:2] == now[:2] and now[2] >= last[2] and now[3] >= last[3]:
+                return
+            self.frames.clear()
+            self.joints = None
+            self.accept_after = time.monotonic() + self.s.reset_settle_s
+        self.node.get_logger().info(f"new episode: {now[0]} seed {now[1]}, t={now[3]:.2f} s")
 
     def _joints_at(self, t_ref: float, asked: float) -> tuple[float, np.ndarray] | None:
         """The latest joint state if it is of the cell's time t_ref (read at wall time
@@ -202,8 +224,8 @@ class RosCell:
         def done() -> bool:
             with self.lock:
                 new = [r for r in self.rejected[seen_rejections:] if r.startswith(arm)]
-            if new:
-                raise ValueError(f"the bridge rejected the trajectory: {new[0]}")
+            if new:  # nothing moved: a failed step (the executive replans)
+                raise StepFailed(f"the bridge rejected the trajectory: {new[0]}")
             status = self.status()
             return watch.update(int(status.control_steps), list(status.busy_arms))
 

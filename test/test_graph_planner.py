@@ -1,0 +1,148 @@
+"""Graph test: the planner node with the real bridge (lock-stepped), perception and policy
+runner, each its own process started by `svip launch`. The planner samples switching
+conditions from a skill dataset segmented here from two freshly recorded demonstrations."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import call_service, launched, wait_for
+from rclpy.action import ActionClient
+from recorded_demos import ROOT, record_demos
+
+from svip_msgs.action import ExecutePlan
+from svip_msgs.msg import PlanStep
+from svip_msgs.srv import GetCellStatus, PlanTask, ResetCell
+
+pytestmark = pytest.mark.graph
+
+
+@pytest.fixture(scope="module")
+def skills(tmp_path_factory):
+    base = tmp_path_factory.getbasetemp()
+    demos = record_demos(base, 2)
+    folder = base / "skills-2"
+    if not (folder / "skill_dataset.npz").is_file():
+        done = subprocess.run(
+            [sys.executable, "-m", "svip.cli", "segment", str(demos), "--out", str(folder),
+             "--quiet"],
+            cwd=ROOT, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stdout + done.stderr
+    return folder
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory, skills):
+    spec = f"""
+    graph: {{name: planner-test}}
+    nodes:
+      - name: sim_bridge
+        module: svip_sim_bridge.bridge_node
+        params: nodes/sim_bridge.yaml
+        parameters: {{mode: lockstep, on_limit: clip, setup: xyh-ood, seed: 3}}
+      - name: perception
+        module: svip_perception.perception_node
+        params: nodes/perception.yaml
+      - name: policy_runner
+        module: svip_policy.policy_runner
+        params: nodes/policy_runner.yaml
+      - name: planner
+        module: svip_planner.planner_node
+        params: nodes/planner.yaml
+        parameters: {{switching: demonstrations, skills: "{skills}"}}
+    """
+    with launched(spec, tmp_path_factory.mktemp("graph")) as handle:
+        yield handle
+
+
+def plan(node, goal: str, seed: int = 0, timeout: float = 0.0) -> PlanTask.Response:
+    request = PlanTask.Request(goal=goal, seed=seed, timeout=timeout)
+    return call_service(node, PlanTask, "plan_task", request, timeout=120)
+
+
+def reset(node, setup: str, seed: int) -> None:
+    reply = call_service(node, ResetCell, "reset_cell", ResetCell.Request(setup=setup, seed=seed))
+    assert reply.success, reply.message
+
+
+def execute(node, goal: ExecutePlan.Goal, timeout: float = 150.0):
+    client = ActionClient(node, ExecutePlan, "execute_plan")
+    try:
+        assert client.wait_for_server(timeout_sec=120), "execute_plan did not appear"
+        feedback: list[ExecutePlan.Feedback] = []
+        sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
+        handle = wait_for(lambda: sent.result() if sent.done() else None, 60, "goal accepted")
+        assert handle.accepted
+        result = handle.get_result_async()
+        wait_for(result.done, timeout, "the execution's result")
+        return result.result().result, feedback
+    finally:
+        client.destroy()
+
+
+def test_bad_goals_are_answered_with_an_error_and_the_node_keeps_serving(ros_node, graph):
+    reset(ros_node, "xyh-ood", 3)
+    for goal, names in (
+        ("(Levitate peg)", "Levitate"),
+        ("(DoneBiOp insert", "missing ')'"),
+        ("(DoneBiOp fly)", "fly"),
+        ("(and (DoneBiOp insert) (On peg moon))", "moon"),
+    ):
+        reply = plan(ros_node, goal)
+        assert not reply.success and names in reply.message, (goal, reply.message)
+        assert not reply.plan.steps
+    reply = plan(ros_node, "(DoneBiOp insert)", timeout=-1.0)
+    assert not reply.success and "timeout" in reply.message
+    result, _ = execute(ros_node, ExecutePlan.Goal(goal="(Levitate peg)"))
+    assert not result.success and "Levitate" in result.message
+    stale = PlanTask.Response().plan
+    stale.steps.append(PlanStep(action="insert"))
+    result, _ = execute(ros_node, ExecutePlan.Goal(plan=stale))
+    assert not result.success and "not made by this planner" in result.message
+    # still serving: a good goal is planned after the bad ones
+    reply = plan(ros_node, "(DoneBiOp insert)", seed=3)
+    assert reply.success, reply.message
+
+
+def test_the_insertion_is_planned_from_the_perceived_scene(ros_node, graph):
+    reset(ros_node, "xyh-ood", 3)
+    reply = plan(ros_node, "(DoneBiOp insert)", seed=3, timeout=30.0)
+    assert reply.success, reply.message
+    steps = reply.plan.steps
+    assert [s.action for s in steps][-1] == "insert" and len(steps) == 7, reply.message
+    assert steps[-1].kind == PlanStep.LEARNED_SKILL and not steps[-1].trajectories
+    primitives = steps[:-1]
+    assert sorted(s.action for s in primitives) == sorted(["transit", "pick", "transfer"] * 2), (
+        reply.message
+    )
+    assert all(s.kind == PlanStep.MOTION_PRIMITIVE for s in primitives)
+    for s in primitives:  # each carries its planned path, timed, for the arm it moves
+        assert len(s.trajectories) == 1 and len(s.trajectories[0].points) >= 2
+        arm = next(a.split("=")[1] for a in s.arguments if a.startswith("?h="))
+        assert s.trajectories[0].joint_names[0] == f"{arm}_waist"
+    picks = {tuple(s.subgoal) for s in steps if s.action == "pick"}
+    assert picks == {("(AtGrasp left socket)",), ("(AtGrasp right peg)",)}
+    assert 0 < reply.plan.planning_time < 30
+
+
+def test_execute_plan_runs_the_insertion_with_feedback_per_step(ros_node, graph):
+    reset(ros_node, "id", 0)
+    started = time.monotonic()
+    result, feedback = execute(ros_node, ExecutePlan.Goal(goal="(DoneBiOp insert)", seed=0))
+    print(f"execute_plan: {result.message} ({time.monotonic() - started:.1f} s wall)")
+    statuses = [f.status for f in feedback]
+    assert statuses[0] == "planning" and statuses[-1] in ("succeeded", "failed")
+    executing = [f for f in feedback if f.status == "executing"]
+    assert executing and executing[0].step_index == 0 and executing[0].step_count >= 7
+    assert executing[0].step_action.startswith("transit")
+    status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+    assert status.control_steps > 0 and not status.busy_arms  # the cell moved and is at rest
+    assert result.steps_executed >= 1 and result.planning_time > 0
+    assert result.success == status.task_success, result.message
+    if result.success:
+        assert [s.action for s in result.executed_plan.steps][-1] == "insert"
+        assert status.max_reward == 4
