@@ -1,0 +1,98 @@
+"""The planner node's parts without a graph: plan steps as messages, the perceived scene
+rebuilt from the perception node's messages, and when a trajectory sent to the bridge has run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from svip_planner.session import step_label
+
+from svip.bags.episode import ObjectSample
+from svip.cell.bridge import CellBridge
+from svip.cell.cell_config import cell_config
+from svip.execution.remote import RemoteSkill, TrajectoryWatch, summarize, trajectory_steps
+from svip.perception.clouds import perceive
+from svip.planning.scene import PlanningScene
+from svip.planning.tamp import LEARNED_SKILL, MOTION_PRIMITIVE, PlanStep, load_domain
+from svip_msgs.msg import PlanStep as PlanStepMsg
+from svip_ros import conversions as conv
+
+
+@pytest.fixture(scope="module")
+def domain():
+    return load_domain("skills/insertion")
+
+
+def pick_step() -> PlanStep:
+    arguments = {"?h": "left", "?o": "socket", "?p": "p0", "?r": "table", "?g": "g1",
+                 "?q": "q1", "?t": "t1"}  # fmt: skip
+    path = np.linspace(np.zeros(6), np.full(6, 0.2), 4)
+    return PlanStep(MOTION_PRIMITIVE, "pick", arguments, {"?t": {"approach": [], "path": path}})
+
+
+def test_a_primitive_step_carries_its_subgoal_and_timed_path(domain) -> None:
+    step = pick_step()
+    summary = summarize(step, domain)
+    assert summary.subgoal == ["(AtGrasp left socket)"]  # continuous grasp left out
+    assert "?o=socket" in summary.arguments and set(summary.paths) == {"left"}
+    msg = conv.plan_step(summary, np.asarray(cell_config().velocity_limits), 0.5)
+    assert msg.kind == PlanStepMsg.MOTION_PRIMITIVE and msg.action == "pick"
+    (trajectory,) = msg.trajectories
+    back = conv.from_joint_trajectory(trajectory, "left")
+    np.testing.assert_allclose(back.positions[:, :6], step.values["?t"]["path"], atol=1e-9)
+    assert back.duration > 0  # timed within the velocity limits
+    assert step_label(msg) == step.label == "pick(left,socket)"
+
+
+def test_a_learned_step_has_no_trajectories(domain) -> None:
+    arguments = {"?g_left_socket": "g1", "?g_right_peg": "g2", "?q_left": "a", "?q_left_eff": "b",
+                 "?q_right": "c", "?q_right_eff": "d"}  # fmt: skip
+    summary = summarize(PlanStep(LEARNED_SKILL, "insert", arguments, {}), domain)
+    msg = conv.plan_step(summary, np.ones(6), 0.5)
+    assert msg.kind == PlanStepMsg.LEARNED_SKILL and not msg.trajectories
+    assert summary.subgoal == [] and step_label(msg) == "insert"
+    with pytest.raises(RuntimeError, match="policy runner"):
+        RemoteSkill("insert").step(np.zeros(14), [])
+
+
+def test_the_scene_from_perception_messages_matches_the_scene_in_process() -> None:
+    bridge = CellBridge("xyh-ood", 3)
+    try:
+        seen = perceive(bridge.capture(), bridge.perception)
+        q = bridge.joint_positions()
+    finally:
+        bridge.close()
+    hdr = conv.header(1.5)
+    points = conv.cloud(seen.scene_cloud, seen.labels, hdr)
+    samples = {
+        name: ObjectSample(c, seen.object_half_extents[name], seen.object_yaw[name], 1)
+        for name, c in seen.object_centres.items()
+        if c is not None
+    }
+    rebuilt = conv.perception(points, conv.detected_objects(hdr, samples))
+    here, there = PlanningScene.from_perception(seen, q), PlanningScene.from_perception(rebuilt, q)
+    assert set(here.objects) == set(there.objects) == {"peg", "socket"}
+    assert there.stamp == pytest.approx(1.5)
+    for name, obj in here.objects.items():
+        other = there.objects[name]
+        np.testing.assert_allclose(other.cloud, obj.cloud, atol=1e-6)  # float32 on the wire
+        np.testing.assert_allclose(other.centre, obj.centre, atol=1e-9)
+        assert other.yaw == pytest.approx(obj.yaw)
+    unlabelled = conv.cloud(seen.scene_cloud, None, hdr)
+    unlabelled.fields = unlabelled.fields[:3]
+    with pytest.raises(ValueError, match="label"):
+        conv.perception(unlabelled, conv.detected_objects(hdr, samples))
+
+
+def test_a_trajectory_has_run_when_the_bridge_has_stepped_past_it_and_settled() -> None:
+    n = trajectory_steps(1.0, 0.02)
+    assert n == 50
+    watch = TrajectoryWatch("left", start_steps=100, steps=n)
+    assert not watch.update(100, [])  # not received yet
+    assert not watch.update(120, ["left"])  # running
+    assert not watch.update(150, ["left"])  # settling
+    assert not watch.update(149, [])  # (not past its end)
+    assert watch.update(160, [])
+    other = TrajectoryWatch("right", start_steps=0, steps=2)
+    assert not other.update(3, ["left"])  # another arm busy; never seen busy, too early
+    assert other.update(2 + other.margin_steps, [])  # too short to be seen busy
