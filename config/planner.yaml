@@ -39,8 +39,10 @@ streams:
   safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this
   motion_time_limit_s: 0.5      # OMPL per motion
   collision_padding_m: 0.005    # obstacles inflated by this
+  conf_clearance_m: 0.01        # test-cfree-conf: an arm moves only where it keeps this from objects
   geometric_grasp:              # grasps of upright objects no demonstration grasped (the pole)
     heights: [0.35, 0.5, 0.65]  # along the object, from its foot (0) to its top (1)
     pitches_deg: [0.0, 30.0]    # the gripper level (0) or tilted down
     yaw_offsets_deg: [0.0, -30.0, 30.0]  # the approach turned from the arm's heading
-    approach_m: 0.08
+    approach_m: 0.08            # level approach, ending above the grasp ...
+    slide_m: 0.05               # ... by this, then straight down onto it

@@ -52,6 +52,7 @@ PAPER_STREAMS = {
     "plan-holding-motion",
     "test-reachable",
     "test-safe-biop",
+    "test-cfree-conf",
 }
 
 
@@ -102,7 +103,8 @@ def test_domain_parses_and_round_trips(model, tmp_path):
         "traj",
         "skill",
     }
-    assert {str(p.predicate.name) for p in domain.derived_predicates} == {"UnsafeBiOp", "SafeBiOp"}
+    derived = {str(p.predicate.name) for p in domain.derived_predicates}
+    assert derived == {"UnsafeConf", "UnsafeBiOp", "SafeBiOp"}
     empty = ProblemParser()("(define (problem p) (:domain svip) (:init) (:goal (DoneBiOp insert)))")
     task = from_pddl(domain, empty)
     assert schema_set(task.actions) == schema_set(model.actions)
@@ -118,7 +120,7 @@ def test_streams_parse(model):
     as_domain = DomainParser()(streams_as_domain(model))
     assert {str(a.name) for a in as_domain.actions} == PAPER_STREAMS
     tests = {s.name for s in model.streams if s.is_test}
-    assert tests == {"test-reachable", "test-safe-biop"}
+    assert tests == {"test-reachable", "test-safe-biop", "test-cfree-conf"}
     for bad in ["(define (stream s) (:stream x :inputs (?a)))", "(define (stream s)"]:
         with pytest.raises(PddlSyntaxError):
             parse_streams(bad)

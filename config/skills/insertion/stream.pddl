@@ -32,7 +32,7 @@
   ; collision-free joint path (OMPL) of an arm holding o at grasp g, from where it picked o
   (:stream plan-holding-motion
     :inputs (?h ?o ?g ?q1 ?q2)
-    :domain (and (GraspConf ?h ?o ?g ?q1) (Conf ?h ?q2))
+    :domain (and (GraspConf ?h ?o ?g ?q1) (ReachConf ?h ?q2))
     :outputs (?t)
     :certified (HoldingMotion ?h ?o ?g ?q1 ?t ?q2))
   ; IsReachable(h, p)
@@ -41,6 +41,12 @@
     :domain (and (Graspable ?h ?o) (Pose ?o ?p))
     :outputs ()
     :certified (Reachable ?h ?p))
+  ; arm h at q stays clear of o resting at p
+  (:stream test-cfree-conf
+    :inputs (?h ?q ?o ?p)
+    :domain (and (ReachConf ?h ?q) (Pose ?o ?p))
+    :outputs ()
+    :certified (CFreeConf ?h ?q ?o ?p))
   ; the validator xi: skill a started at (ql, qr) stays clear of o at p
   (:stream test-safe-biop
     :inputs (?a ?ql ?qr ?o ?p)

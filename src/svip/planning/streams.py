@@ -65,6 +65,7 @@ class StreamSettings:
     safety_margin: float
     motion_time_limit: float
     collision_padding: float
+    conf_clearance: float
     geometric_grasp: dict[str, Any]
 
     @classmethod
@@ -84,6 +85,7 @@ class StreamSettings:
             safety_margin=float(raw["safety_margin_m"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
             collision_padding=float(raw["collision_padding_m"]),
+            conf_clearance=float(raw["conf_clearance_m"]),
             geometric_grasp=dict(raw["geometric_grasp"]),
         )
 
@@ -149,6 +151,7 @@ class SViPStreams:
             "plan-holding-motion": self.plan_holding_motion,
             "test-reachable": self.test_reachable,
             "test-safe-biop": self.test_safe_biop,
+            "test-cfree-conf": self.test_cfree_conf,
         }
 
     # -- grasps -----------------------------------------------------------------------------
@@ -189,10 +192,15 @@ class SViPStreams:
                 for turn in g["yaw_offsets_deg"]:
                     R = side_rotation(facing + math.radians(turn), math.radians(pitch))
                     grasp = np.array([centre[0], centre[1], z_low + height * (z_high - z_low)])
+                    # level at `slide_m` above the grasp, then down onto it: a placed object
+                    # is carried above its pose and lowered, never dragged over the table
+                    above = grasp + np.array([0.0, 0.0, g["slide_m"]])
+                    points = [above - d * R[:, 0] for d in np.linspace(g["approach_m"], 0.0, 5)]
+                    points += [grasp + (above - grasp) * f for f in (0.5, 0.0)]
                     poses = []
-                    for d in np.linspace(g["approach_m"], 0.0, 5):
+                    for point in points:
                         T = np.eye(4)
-                        T[:3, :3], T[:3, 3] = R, grasp - d * R[:, 0]
+                        T[:3, :3], T[:3, 3] = R, point
                         poses.append(T_inv @ T)
                     tau = np.array(poses)
                     yield tau[-1], tau
@@ -310,6 +318,19 @@ class SViPStreams:
                 arm, np.asarray(pose[:3]), float(pose[3]), self.settings.reach_max_tilt
             )
         return self._reachable[key]
+
+    def test_cfree_conf(self, arm: str, q: np.ndarray, obj: str, pose: np.ndarray) -> bool:
+        """Arm `arm` at q (the other as in the scene) keeps the configured clearance from `obj`
+        resting at `pose`."""
+        perceived = self.scene.objects.get(obj)
+        if perceived is None:
+            return True
+        self.free_world.set_obstacle("probe", perceived.shape_at(np.asarray(pose)))
+        try:
+            gap = self.free_world.distance(self._full(arm, q, 1.0), "probe")
+        finally:
+            self.free_world.remove_obstacle("probe")
+        return gap > self.settings.conf_clearance
 
     def test_safe_biop(self, skill: str, ql: np.ndarray, qr: np.ndarray, obj: str, pose) -> bool:
         """SafeBiOp for one object: the validator's predicted distance clears the margin."""

@@ -12,6 +12,9 @@ SafeBiOp(a, h_l, h_r, q_l, q_r) holds when, for every object resting at a pose,
 BiOpClear(a, q_l, q_r, o, p) was certified by the validator stream test-safe-biop:
   (UnsafeBiOp a ql qr) <- (BiStart a ql qr) (AtPose o p) (not (BiOpClear a ql qr o p))
   (SafeBiOp a hl hr ql qr) <- (BiArms a hl hr) (BiStart a ql qr) (not (UnsafeBiOp a ql qr))
+An arm moves (transit, transfer) only to a configuration clear of every object resting at a
+pose, as certified by test-cfree-conf:
+  (UnsafeConf h q) <- (ReachConf h q) (AtPose o p) (not (CFreeConf h q o p))
 Motion primitives: transit, transfer (arm moves, CanMove alternates with the other actions to
 avoid move-move chains), pick, place (on a region that is not a container), drop (into a
 container). A handover through the table is place on a region + pick by the other arm (both
@@ -73,15 +76,17 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "BiStart": (_A, ("?ql", "conf"), ("?qr", "conf")),
     "BiConf": (_A, ("?ql", "conf"), ("?qr", "conf"), ("?ql2", "conf"), ("?qr2", "conf")),
     "BiOpClear": (_A, ("?ql", "conf"), ("?qr", "conf"), _O, _P),
+    "CFreeConf": (_H, _Q, _O, _P),
     "BiObject": (_A, _H, _O),
     "BiGrasp": (_A, _H, _O, _G),
     "BiPlaced": (_A, _O),
     "BiPose": (_A, _O, _P),
     # derived
+    "UnsafeConf": (_H, _Q),
     "UnsafeBiOp": (_A, ("?ql", "conf"), ("?qr", "conf")),
     "SafeBiOp": (_A, ("?hl", "gripper"), ("?hr", "gripper"), ("?ql", "conf"), ("?qr", "conf")),
 }
-DERIVED = ("UnsafeBiOp", "SafeBiOp")
+DERIVED = ("UnsafeConf", "UnsafeBiOp", "SafeBiOp")
 PRIMITIVES = ("transit", "transfer", "pick", "place", "drop")
 
 
@@ -138,6 +143,7 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
             L("HandEmpty", "?h"),
             L("CanMove", "?h"),
             L("FreeMotion", "?h", "?q1", "?t", "?q2"),
+            N("UnsafeConf", "?h", "?q2"),
         ),
         (("AtConf", "?h", "?q2"),),
         (("AtConf", "?h", "?q1"), ("CanMove", "?h")),
@@ -150,6 +156,7 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
             L("AtGrasp", "?h", "?o", "?g"),
             L("CanMove", "?h"),
             L("HoldingMotion", "?h", "?o", "?g", "?q1", "?t", "?q2"),
+            N("UnsafeConf", "?h", "?q2"),
         ),
         (("AtConf", "?h", "?q2"),),
         (("AtConf", "?h", "?q1"), ("CanMove", "?h")),
@@ -190,6 +197,15 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
 
 def safety_axioms() -> tuple[Axiom, ...]:
     ql, qr = ("?ql", "conf"), ("?qr", "conf")
+    unsafe_conf = Axiom(
+        ("UnsafeConf", "?h", "?q"),
+        (_H, _Q, _O, _P),
+        (
+            L("ReachConf", "?h", "?q"),
+            L("AtPose", "?o", "?p"),
+            N("CFreeConf", "?h", "?q", "?o", "?p"),
+        ),
+    )
     unsafe = Axiom(
         ("UnsafeBiOp", "?a", "?ql", "?qr"),
         (_A, ql, qr, _O, _P),
@@ -208,7 +224,7 @@ def safety_axioms() -> tuple[Axiom, ...]:
             N("UnsafeBiOp", "?a", "?ql", "?qr"),
         ),
     )
-    return unsafe, safe
+    return unsafe_conf, unsafe, safe
 
 
 # -- BiOperations -------------------------------------------------------------------------------
@@ -355,7 +371,7 @@ def stream_declarations(
         S(
             "plan-holding-motion",
             ("?h", "?o", "?g", "?q1", "?q2"),
-            (("GraspConf", "?h", "?o", "?g", "?q1"), ("Conf", "?h", "?q2")),
+            (("GraspConf", "?h", "?o", "?g", "?q1"), ("ReachConf", "?h", "?q2")),
             ("?t",),
             (("HoldingMotion", "?h", "?o", "?g", "?q1", "?t", "?q2"),),
             "collision-free joint path (OMPL) of an arm holding o at grasp g, from where it "
@@ -368,6 +384,14 @@ def stream_declarations(
             (),
             (("Reachable", "?h", "?p"),),
             "IsReachable(h, p)",
+        ),
+        S(
+            "test-cfree-conf",
+            ("?h", "?q", "?o", "?p"),
+            (("ReachConf", "?h", "?q"), ("Pose", "?o", "?p")),
+            (),
+            (("CFreeConf", "?h", "?q", "?o", "?p"),),
+            "arm h at q stays clear of o resting at p",
         ),
         S(
             "test-safe-biop",
