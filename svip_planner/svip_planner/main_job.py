@@ -47,6 +47,22 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def default_switching() -> str:
+    """The planner node's switching mode; `learned` (the shipped models) when it names the
+    demonstrations but their skill dataset has not been made on this machine."""
+    from svip.launch.spec import node_parameters
+
+    params = node_parameters("nodes/planner.yaml", "planner")
+    switching = params.get("switching", "demonstrations")
+    skills = Path(params.get("skills", "data/skills"))
+    skills = skills if skills.is_absolute() else ROOT / skills
+    if switching == "demonstrations" and not (skills / "skill_dataset.npz").is_file():
+        print(f"[main] no skill dataset in {skills} (svip demos + svip segment make it): "
+              "the planner samples switching conditions from the learned generators")  # fmt: skip
+        return "learned"
+    return switching
+
+
 def perceived(session: GraphSession, timeout: float, settle_s: float = 0.5) -> DetectedObjects:
     """A perception/objects message that shows objects, received at least settle_s after
     the reset (earlier ones may still be of the scene before it)."""
@@ -105,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = (ROOT / args.out) if not Path(args.out).is_absolute() else Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    args.switching = args.switching or default_switching()
     overrides = {"sim_bridge": {"mode": args.mode, "on_limit": "clip"}}
     if args.switching:
         overrides["planner"] = {"switching": args.switching}
