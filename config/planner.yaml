@@ -40,6 +40,7 @@ streams:
   motion_time_limit_s: 0.5      # OMPL per motion
   collision_padding_m: 0.005    # obstacles inflated by this
   conf_clearance_m: 0.01        # test-cfree-conf: an arm moves only where it keeps this from objects
+  skill_start_clearance_m: 0.08 # ... and to a skill's start (holding the skill's object) this
   geometric_grasp:              # grasps of upright objects no demonstration grasped (the pole)
     heights: [0.35, 0.5, 0.65]  # along the object, from its foot (0) to its top (1)
     pitches_deg: [0.0, 30.0]    # the gripper level (0) or tilted down

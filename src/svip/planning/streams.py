@@ -66,6 +66,7 @@ class StreamSettings:
     motion_time_limit: float
     collision_padding: float
     conf_clearance: float
+    skill_start_clearance: float
     geometric_grasp: dict[str, Any]
 
     @classmethod
@@ -86,6 +87,7 @@ class StreamSettings:
             motion_time_limit=float(raw["motion_time_limit_s"]),
             collision_padding=float(raw["collision_padding_m"]),
             conf_clearance=float(raw["conf_clearance_m"]),
+            skill_start_clearance=float(raw["skill_start_clearance_m"]),
             geometric_grasp=dict(raw["geometric_grasp"]),
         )
 
@@ -140,6 +142,7 @@ class SViPStreams:
         for name, obj in scene.objects.items():
             self.world.set_obstacle(name, obj.shape())
         self._reachable: dict[tuple, bool] = {}
+        self._skill_starts: set[bytes] = set()  # start configurations from sample_biop_conf
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -270,6 +273,7 @@ class SViPStreams:
         for batch in range(1000):
             qs = self.models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
             for q in qs:
+                self._skill_starts.update({q[0:6].tobytes(), q[6:12].tobytes()})
                 yield q[0:6], q[6:12], q[12:18], q[18:24]
 
     # -- motions ----------------------------------------------------------------------------
@@ -321,7 +325,8 @@ class SViPStreams:
 
     def test_cfree_conf(self, arm: str, q: np.ndarray, obj: str, pose: np.ndarray) -> bool:
         """Arm `arm` at q (the other as in the scene) keeps the configured clearance from `obj`
-        resting at `pose`."""
+        resting at `pose`; at a skill's start configuration, where the arm holds the skill's
+        object (not modelled here), the larger skill-start clearance."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return True
@@ -330,6 +335,8 @@ class SViPStreams:
             gap = self.free_world.distance(self._full(arm, q, 1.0), "probe")
         finally:
             self.free_world.remove_obstacle("probe")
+        if np.asarray(q, dtype=np.float64).tobytes() in self._skill_starts:
+            return gap > self.settings.skill_start_clearance
         return gap > self.settings.conf_clearance
 
     def test_safe_biop(self, skill: str, ql: np.ndarray, qr: np.ndarray, obj: str, pose) -> bool:
