@@ -64,6 +64,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"policy time limit per trial, seconds ({ev['timeout_s']})",
     )  # fmt: skip
     parser.add_argument(
+        "--goal", default=None,
+        help="SViP: goal formula, e.g. '(and (On pole pad) (DoneBiOp insert))' "
+        "(default: planner.yaml's)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--region", action="append", default=[], metavar="NAME:X,Y,HALF_X,HALF_Y",
+        help="SViP: a named region on the table (metres) that goals may use; repeatable",
+    )  # fmt: skip
+    parser.add_argument(
         "--start-step", type=int, default=None,
         help="scripted steps before the policy (default: the dataset's mean T_pre start)",
     )  # fmt: skip

@@ -40,11 +40,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", action="store_true", help="depth noise model on")
     parser.add_argument("--verbose", action="store_true", help="print every step")
     parser.add_argument(
+        "--goal",
+        default=None,
+        help="goal formula, e.g. '(and (On pole pad) (DoneBiOp insert))' (default: planner.yaml's)",
+    )
+    parser.add_argument(
+        "--region",
+        action="append",
+        default=[],
+        metavar="NAME:X,Y,HALF_X,HALF_Y",
+        help="a named region on the table (metres) that goals may use; repeatable",
+    )
+    parser.add_argument(
         "--ros",
         action="store_true",
         help="run the trials through the whole node graph (config/graphs/cell.yaml, launched "
         "once; reset_cell and execute_plan per trial) instead of in process",
     )
+
+
+def parse_region(text: str):
+    """NAME:X,Y,HALF_X,HALF_Y -> a scene-graph Region on the table surface."""
+    from svip.scene_graph.settings import Region
+
+    name, _, numbers = text.partition(":")
+    try:
+        x, y, hx, hy = (float(v) for v in numbers.split(","))
+    except ValueError:
+        raise ValueError(f"--region {text!r}: expected NAME:X,Y,HALF_X,HALF_Y") from None
+    if not name:
+        raise ValueError(f"--region {text!r}: the region needs a name")
+    return Region(name, x, y, 0.0, hx, hy)
 
 
 def _ros_agent(args: argparse.Namespace):
@@ -86,7 +112,11 @@ def _agent(args: argparse.Namespace):
         from svip.planning.demonstration_models import DemonstrationModels
 
         models = DemonstrationModels.load(args.skills)
-    return SViPAgent.from_models(models, policies, noise=args.noise, verbose=args.verbose)
+    agent = SViPAgent.from_models(
+        models, policies, goal=getattr(args, "goal", None), noise=args.noise, verbose=args.verbose
+    )
+    agent.planner.regions = tuple(parse_region(r) for r in getattr(args, "region", []))
+    return agent
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,6 +125,15 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         agent = _agent(args)
+        if getattr(args, "goal", None) and hasattr(agent, "planner"):  # checked before any trial
+            from svip.cell.bridge import CellBridge
+            from svip.execution.cell import InProcessCell
+
+            bridge = CellBridge(args.setup, args.seed, on_limit="clip")
+            try:
+                agent.planner.check_goal(args.goal, InProcessCell(bridge).observe()[0])
+            finally:
+                bridge.close()
     except (ValueError, FileNotFoundError) as exc:
         print(f"svip eval: {exc}")
         return 2

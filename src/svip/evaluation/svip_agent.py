@@ -30,12 +30,17 @@ class SViPAgent:
         try:
             cell = InProcessCell(bridge, noise=self.noise, seed=seed)
             say = (lambda t: print(f"  [{setup} {seed}] {t}", flush=True)) if self.verbose else None
-            result = Executive(self.planner, cell, self.policies, on_event=say).run(seed=seed)
+            executive = Executive(self.planner, cell, self.policies, on_event=say)
+            result = executive.run(goal=self.goal, seed=seed)
             plan = result.plans[-1].skeleton() if result.plans else []
+            success = bool(cell.task_success())
+            if self.goal:  # every atom of the goal, in the scene as perceived at the end
+                scene, _ = cell.observe()
+                success = self.planner.goal_holds(self.goal, scene, lambda _a: cell.task_success())
             return TrialRecord(
                 setup,
                 seed,
-                bool(cell.task_success()),
+                success,
                 result.sequence_length,
                 result.planning_time,
                 plan,

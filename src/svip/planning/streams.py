@@ -126,8 +126,10 @@ class SViPStreams:
         models: SkillModels,
         settings: StreamSettings | None = None,
         seed: int = 0,
+        regions: dict[str, Any] | None = None,
     ) -> None:
         self.scene = scene
+        self.regions = dict(regions or {})  # named regions (scene_graph Region) besides the table
         self.models = models
         self.settings = settings or StreamSettings.load()
         self.seed = seed
@@ -240,9 +242,14 @@ class SViPStreams:
     def sample_placement(self, obj: str, region: str) -> Iterator[tuple[np.ndarray]]:
         """Poses (x, y, z, yaw) of `obj` resting in `region`, clear of the other objects."""
         perceived = self.scene.objects.get(obj)
-        if perceived is None or region != "table":
+        if perceived is None or (region != "table" and region not in self.regions):
             return
         boxes = self.settings.placement_boxes
+        if region in self.regions:  # centres inside the named region (as the scene graph reads On)
+            r = self.regions[region]
+            inset = self.settings.placement_clearance
+            hx, hy = max(r.half_x - inset, 1e-3), max(r.half_y - inset, 1e-3)
+            boxes = ({"x": (r.x - hx, r.x + hx), "y": (r.y - hy, r.y + hy)},)
         areas = np.array([(b["x"][1] - b["x"][0]) * (b["y"][1] - b["y"][0]) for b in boxes])
         for _ in range(self.settings.placement_attempts):
             box = boxes[self.rng.choice(len(boxes), p=areas / areas.sum())]

@@ -20,6 +20,8 @@ from svip.planning.focused import FocusedPlanner, Problem, TampResult
 from svip.planning.scene import PlanningScene
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
 from svip.planning.symbolic import GroundAction, format_atom, from_pddl
+from svip.scene_graph.builder import SceneGraphBuilder
+from svip.scene_graph.settings import Region, load_scene_graph_config
 from svip.skills.operators import PREDICATES, PRIMITIVES, DomainModel, check_domain
 from svip.skills.pddl import parse_goal, parse_streams, problem_from_graph
 
@@ -121,6 +123,23 @@ class SViPPlanner:
         self.config = config or load_yaml("planner.yaml")
         self.settings = StreamSettings.load()
         self.trace: Callable[[str], None] | None = None  # the search's iterations, when set
+        self.regions: tuple[Region, ...] = ()  # named regions beyond scene_graph.yaml's (pads)
+
+    def scene_graph(self, scene: PlanningScene):
+        """Gr(s) of a scene with the planner's named regions."""
+        config = load_scene_graph_config()
+        config = config.with_regions((*config.regions, *self.regions))
+        return scene.scene_graph(SceneGraphBuilder(config))
+
+    def goal_holds(self, goal: str, scene: PlanningScene, done: Callable[[str], bool]) -> bool:
+        """Whether the goal holds in a scene as perceived: its atoms in Pr(Gr(s)), and
+        (DoneBiOp a) as `done(a)` says (the skill's own success check)."""
+        problem = problem_from_graph(self.scene_graph(scene), self.domain, goal)
+        for x in problem.goal:
+            held = done(x.atom[1]) if x.atom[0] == "DoneBiOp" else x.atom in problem.init
+            if held != x.positive:
+                return False
+        return True
 
     @classmethod
     def from_config(cls, models: SkillModels, name: str = "planner.yaml") -> SViPPlanner:
@@ -130,6 +149,8 @@ class SViPPlanner:
     def check_goal(self, goal: str, scene: PlanningScene) -> None:
         """ValueError for an unknown predicate or object, or a syntax error in the goal."""
         objects = {n: "obj" for n in scene.objects}
+        config = load_scene_graph_config()
+        objects |= {r.name: "region" for r in (*config.regions, *self.regions)}
         parse_goal(goal, self.domain, objects)
 
     def plan(
@@ -143,10 +164,11 @@ class SViPPlanner:
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
         problem = problem_from_graph(
-            scene.scene_graph(), self.domain, goal, extra_init=skill_facts(self.domain)
+            self.scene_graph(scene), self.domain, goal, extra_init=skill_facts(self.domain)
         )
         values = self._initial_values(problem, scene)
-        streams = SViPStreams(scene, self.models, self.settings, seed)
+        regions = {r.name: r for r in (*load_scene_graph_config().regions, *self.regions)}
+        streams = SViPStreams(scene, self.models, self.settings, seed, regions)
         search = self.config["search"]
         planner = FocusedPlanner(
             self.domain,
@@ -163,7 +185,9 @@ class SViPPlanner:
             trace=self.trace,
             disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
         )
-        tamp = Problem(set(problem.init), dict(problem.objects), values, tuple(problem.goal))
+        init, objects = set(problem.init), dict(problem.objects)
+        self._held_grasp_trajectories(init, objects, values)
+        tamp = Problem(init, objects, values, tuple(problem.goal))
         result: TampResult = planner.solve(
             tamp, time_limit=max(0.1, time_limit - (time.perf_counter() - t0))
         )
@@ -174,6 +198,23 @@ class SViPPlanner:
         return PlanResult(
             Plan(goal, steps, elapsed), "solved", elapsed, result.iterations, result.stream_calls
         )
+
+    def _held_grasp_trajectories(self, init: set, objects: dict, values: dict) -> None:
+        """A grasp held at planning time (a replan mid-task) came with no trajectory: give it
+        one straight down onto the grasp, so that the object can be placed (lowered onto its
+        pose) and picked again."""
+        rise = float(self.settings.geometric_grasp["approach_m"])
+        for atom in [a for a in init if a[0] == "AtGrasp"]:
+            arm, obj, g = atom[1:]
+            tau = f"tau_{arm}_{obj}_held"
+            poses = []
+            for h in np.linspace(rise, 0.0, 5):
+                T = np.eye(4)
+                T[2, 3] = h
+                poses.append(T @ values[g])
+            values[tau] = np.array(poses)
+            objects[tau] = "traj"
+            init.add(("GraspTraj", arm, obj, g, tau))
 
     def _initial_values(self, problem, scene: PlanningScene) -> dict[str, Any]:
         values: dict[str, Any] = {}
