@@ -44,7 +44,7 @@ class PickVariables:
     tau_world: np.ndarray  # (K, 7) the same poses in the world
     grasp: np.ndarray  # (7,) g_o, gripper pose in the object's frame
     object_pose: np.ndarray  # (7,) the object's frame in the world
-    cloud: np.ndarray  # (N, 3) C_o in the world at the start of the pick
+    cloud: np.ndarray  # (N, 3) C_o in the world, resting and least occluded before the pick
 
 
 @dataclass(frozen=True)
@@ -76,14 +76,36 @@ def _gripper_poses(
     return np.array(out)
 
 
+def _resting_frames(seq: GraphSequence, name: str, grasp_frame: int) -> range:
+    """The frames before the grasp since the object was last released (held by no gripper)."""
+    start = max(0, grasp_frame - 1)
+    while start > 0 and not any(
+        seq.frames[start - 1].held_by(g.name) == name
+        for g in seq.frames[start - 1].nodes_of("gripper")
+    ):
+        start -= 1
+    return range(start, max(start + 1, grasp_frame))
+
+
+def _least_occluded(obs: list[Observation], name: str, frames: range) -> range | list[int]:
+    """The frames of `frames` in which most of the object is seen (the approaching gripper
+    hides part of it from a camera above, which would bias its centre and cloud), or
+    `frames` when it is never seen."""
+    counts = [len(obs[t].object_clouds.get(name, ())) for t in frames]
+    best = max(counts, default=0)
+    if best == 0:
+        return frames
+    return [t for t, n in zip(frames, counts, strict=True) if n >= 0.95 * best]
+
+
 def _object_frame(
-    seq: GraphSequence, obs: list[Observation], name: str, frames: range
+    seq: GraphSequence, obs: list[Observation], name: str, frames: range | list[int]
 ) -> np.ndarray:
-    """The (static) object's frame over the frames before its grasp: median centre, mean yaw."""
+    """The (static) object's frame over `frames`: median centre, mean yaw."""
     centres = [obs[t].object_centres.get(name) for t in frames]
     centres = [c for c in centres if c is not None]
     if not centres:
-        centres = [seq.frames[frames.start].node(name).position]
+        centres = [seq.frames[frames[0]].node(name).position]
     yaws = [obs[t].object_yaw.get(name) for t in frames]
     yaws = [y for y in yaws if y is not None]
     yaw = mean_yaw(np.array(yaws)) if yaws else 0.0
@@ -118,8 +140,10 @@ def pick_variables(
     arm, name = op.arms[0], op.objects[0]
     grasp_frame = op.end - 1
     frames = range(op.start, min(len(obs), op.end + dv.frames_after_grasp))
-    before = range(op.start, max(op.start + 1, grasp_frame))
-    frame_o = _object_frame(seq, obs, name, before)
+    # The object rests from its last release to the grasp: its frame and cloud C_o from the
+    # frames where the camera sees most of it (the gripper above it hides part near the grasp).
+    seen = _least_occluded(obs, name, _resting_frames(seq, name, grasp_frame))
+    frame_o = _object_frame(seq, obs, name, seen)
     world = _gripper_poses(seq, obs, arm, frames)
     local = np.array([relative_pose(frame_o, p) for p in world])
     closest = int(np.argmin(np.linalg.norm(local[:, :3], axis=1)))
@@ -136,7 +160,7 @@ def pick_variables(
         tau_world=tau_world,
         grasp=local[closest],
         object_pose=frame_o,
-        cloud=_cloud_near(obs, name, op.start, dv.cloud_points, dv.seed),
+        cloud=_cloud_near(obs, name, seen[0], dv.cloud_points, dv.seed),
     )
 
 
