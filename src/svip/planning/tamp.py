@@ -186,7 +186,7 @@ class SViPPlanner:
             disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
         )
         init, objects = set(problem.init), dict(problem.objects)
-        self._held_grasp_trajectories(init, objects, values)
+        self._held_grasp_trajectories(init, objects, values, scene)
         tamp = Problem(init, objects, values, tuple(problem.goal))
         result: TampResult = planner.solve(
             tamp, time_limit=max(0.1, time_limit - (time.perf_counter() - t0))
@@ -199,13 +199,17 @@ class SViPPlanner:
             Plan(goal, steps, elapsed), "solved", elapsed, result.iterations, result.stream_calls
         )
 
-    def _held_grasp_trajectories(self, init: set, objects: dict, values: dict) -> None:
+    def _held_grasp_trajectories(self, init: set, objects: dict, values: dict, scene) -> None:
         """A grasp held at planning time (a replan mid-task) came with no trajectory: give it
         one straight down onto the grasp, so that the object can be placed (lowered onto its
-        pose) and picked again."""
+        pose) and picked again; the object is PickedBy the arm where it is seen now."""
         rise = float(self.settings.geometric_grasp["approach_m"])
         for atom in [a for a in init if a[0] == "AtGrasp"]:
             arm, obj, g = atom[1:]
+            if obj in scene.objects:
+                held = f"p_{obj}_held"
+                values[held], objects[held] = scene.objects[obj].pose, "pose"
+                init.add(("PickedBy", arm, obj, held))
             tau = f"tau_{arm}_{obj}_held"
             poses = []
             for h in np.linspace(rise, 0.0, 5):

@@ -15,6 +15,8 @@ BiOpClear(a, q_l, q_r, o, p) was certified by the validator stream test-safe-bio
 An arm moves (transit, transfer) only to a configuration clear of every object resting at a
 pose, as certified by test-cfree-conf:
   (UnsafeConf h q) <- (ReachConf h q) (AtPose o p) (not (CFreeConf h q o p))
+  (UnsafeConf h q) <- (ReachConf h q) (OtherArm h h2) (PickedBy h2 o p) (not (CFreeConf h q o p))
+(PickedBy h o p: h picked o at p and has not put it down yet; place and drop need it.)
 Motion primitives: transit, transfer (arm moves, CanMove alternates with the other actions to
 avoid move-move chains), pick, place (on a region that is not a container), drop (into a
 container). A handover through the table is place on a region + pick by the other arm (both
@@ -56,9 +58,11 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "On": (_O, _R),
     "In": (_R, _O),
     "Contact": (("?o1", "obj"), ("?o2", "obj")),
+    "PickedBy": (_H, _O, _P),
     "DoneBiOp": (_A,),
     # static: given by the problem or certified by streams
     "Graspable": (_H, _O),
+    "OtherArm": (_H, ("?h2", "gripper")),
     "Stackable": (_O, _R),
     "Container": (_R,),
     "Conf": (_H, _Q),
@@ -172,7 +176,7 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
             L("Kin", "?h", "?o", "?p", "?g", "?q", "?t"),
             L("Reachable", "?h", "?p"),
         ),
-        (("AtGrasp", "?h", "?o", "?g"), ("CanMove", "?h")),
+        (("AtGrasp", "?h", "?o", "?g"), ("CanMove", "?h"), ("PickedBy", "?h", "?o", "?p")),
         (("AtPose", "?o", "?p"), ("HandEmpty", "?h"), ("On", "?o", "?r"), ("In", "?r", "?o")),
     )
 
@@ -184,13 +188,13 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
             L("Supported", "?o", "?p", "?r"),
             L("Reachable", "?h", "?p"),
             L("Container", "?r") if container else N("Container", "?r"),
+            L("PickedBy", "?h", "?o", "?p0"),
         )
         add = (("AtPose", "?o", "?p"), ("On", "?o", "?r"), ("HandEmpty", "?h"), ("CanMove", "?h"))
         if container:
             add += (("In", "?r", "?o"),)
-        return ActionSchema(
-            name, (_H, _O, _P, _R, _G, _Q, _T), pre, add, (("AtGrasp", "?h", "?o", "?g"),)
-        )
+        delete = (("AtGrasp", "?h", "?o", "?g"), ("PickedBy", "?h", "?o", "?p0"))
+        return ActionSchema(name, (_H, _O, _P, _R, _G, _Q, _T, ("?p0", "pose")), pre, add, delete)
 
     return transit, transfer, pick, put("place", False), put("drop", True)
 
@@ -203,6 +207,18 @@ def safety_axioms() -> tuple[Axiom, ...]:
         (
             L("ReachConf", "?h", "?q"),
             L("AtPose", "?o", "?p"),
+            N("CFreeConf", "?h", "?q", "?o", "?p"),
+        ),
+    )
+    # an object just picked is still about where it was until it is put down elsewhere: the
+    # other arm keeps clear of it there
+    unsafe_held = Axiom(
+        ("UnsafeConf", "?h", "?q"),
+        (_H, _Q, ("?h2", "gripper"), _O, _P),
+        (
+            L("ReachConf", "?h", "?q"),
+            L("OtherArm", "?h", "?h2"),
+            L("PickedBy", "?h2", "?o", "?p"),
             N("CFreeConf", "?h", "?q", "?o", "?p"),
         ),
     )
@@ -224,7 +240,7 @@ def safety_axioms() -> tuple[Axiom, ...]:
             N("UnsafeBiOp", "?a", "?ql", "?qr"),
         ),
     )
-    return unsafe_conf, unsafe, safe
+    return unsafe_conf, unsafe_held, unsafe, safe
 
 
 # -- BiOperations -------------------------------------------------------------------------------

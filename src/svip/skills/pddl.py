@@ -298,6 +298,7 @@ def _graph_facts(g, entities: dict[str, str], containers: frozenset[str]) -> set
     objects = [n for n, t in entities.items() if t == "obj"]
     regions = [n for n, t in entities.items() if t == "region"]
     facts: set[Atom] = {("CanMove", h) for h in grippers}
+    facts |= {("OtherArm", a, b) for a in grippers for b in grippers if a != b}
     facts |= {("Graspable", h, o) for h in grippers for o in objects}
     facts |= {("Stackable", o, r) for o in objects for r in regions}
     facts |= {("Container", r) for r in regions if r in containers}

@@ -1,0 +1,117 @@
+"""Each stream of the SViP domain on a perceived unsafe scene (the pole between the objects):
+grasps from the demonstrations and geometric side grasps of the pole, IK, placements on the table
+and in a named region, bimanual configurations, OMPL motions, and the tests IsReachable,
+SafeBiOp and the configuration clearance."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from recorded_demos import ROOT, record_demos
+
+from svip.cell.bridge import CellBridge
+from svip.execution.cell import InProcessCell
+from svip.planning.demonstration_models import DemonstrationModels
+from svip.planning.scene import pose_matrix
+from svip.planning.streams import SViPStreams
+from svip.scene_graph.settings import Region
+
+PAD = Region("pad", 0.0, 0.31, 0.0, 0.05, 0.04)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory) -> DemonstrationModels:
+    base = tmp_path_factory.getbasetemp()
+    demos = record_demos(base, 2)
+    skills = base / "skills-2"
+    if not (skills / "domain.pddl").is_file():
+        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
+        done = subprocess.run(
+            [sys.executable, "-m", "svip.cli", *command],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+    return DemonstrationModels.load(skills)
+
+
+@pytest.fixture(scope="module")
+def streams(models) -> SViPStreams:
+    bridge = CellBridge("unsafe", 0, on_limit="clip")
+    try:
+        scene, _ = InProcessCell(bridge).observe()
+    finally:
+        bridge.close()
+    assert {"peg", "socket", "pole"} <= set(scene.objects)
+    return SViPStreams(scene, models, seed=0, regions={"pad": PAD})
+
+
+def first(iterable, n=1):
+    return list(itertools.islice(iterable, n))
+
+
+def test_grasps_ik_and_reachability(streams) -> None:
+    scene = streams.scene
+    for arm, obj in (("right", "peg"), ("left", "socket"), ("right", "pole"), ("left", "pole")):
+        found = []
+        for g, tau in first(streams.sample_grasp(arm, obj), 8):
+            assert g.shape == (4, 4) and tau.ndim == 3 and np.allclose(tau[-1], g)
+            found += streams.ik(arm, obj, scene.objects[obj].pose, g, tau)
+        assert found, f"no IK for {arm} grasping {obj}"
+        q, traj = found[0]
+        assert q.shape == (6,) and len(traj["path"]) == len(traj["approach"])
+        assert streams.test_reachable(arm, obj, scene.objects[obj].pose)
+    # the socket is beyond what the right arm reaches with the left arm's demonstrated grasps
+    g, tau = first(streams.sample_grasp("left", "socket"))[0]
+    far = scene.objects["socket"].pose + np.array([0.45, 0.0, 0.0, 0.0])
+    assert streams.ik("left", "socket", far, g, tau) == []
+
+
+def test_pole_side_grasps_close_across_its_axis(streams) -> None:
+    pole = streams.scene.objects["pole"]
+    T = pose_matrix(pole.pose)
+    for g, tau in first(streams.sample_grasp("right", "pole"), 6):
+        world = T @ g
+        assert np.linalg.norm(world[:2, 3] - pole.centre[:2]) < 1e-6  # on the axis
+        assert abs(world[2, 1]) < 1e-6  # the fingers close horizontally
+        assert (T @ tau[0])[2, 3] > world[2, 3]  # the approach ends coming down onto it
+
+
+def test_placements_on_the_table_and_in_a_region(streams) -> None:
+    for (pose,) in first(streams.sample_placement("pole", "table"), 10):
+        assert streams._placement_clear("pole", pose)
+        assert pose[3] == pytest.approx(streams.scene.objects["pole"].yaw)  # a cylinder keeps yaw
+    for (pose,) in first(streams.sample_placement("peg", "pad"), 10):
+        assert PAD.contains_xy(pose[:3])
+    assert first(streams.sample_placement("peg", "nowhere")) == []
+
+
+def test_bimanual_confs_motions_and_safety(streams) -> None:
+    ql, qr, ql2, qr2 = first(streams.sample_biop_conf("insert", "left", "right"))[0]
+    assert all(q.shape == (6,) for q in (ql, qr, ql2, qr2))
+    q0_left = streams.scene.q[0:6]
+    ((path,),) = streams.plan_free_motion("left", q0_left, ql)
+    assert np.allclose(path[0][:6] if path.shape[1] > 6 else path[0], q0_left, atol=1e-6)
+    g, tau = first(streams.sample_grasp("left", "socket"))[0]
+    q_pick, _ = streams.ik("left", "socket", streams.scene.objects["socket"].pose, g, tau)[0]
+    assert streams.plan_holding_motion("left", "socket", g, q_pick, ql)
+    # the pole where it stands blocks the insertion for some start; far away it never does
+    pole = streams.scene.objects["pole"]
+    starts = [q for q in first(streams.sample_biop_conf("insert", "left", "right"), 8)]
+    blocked = [not streams.test_safe_biop("insert", a, b, "pole", pole.pose) for a, b, *_ in starts]
+    away = pole.pose + np.array([0.0, -0.25, 0.0, 0.0])
+    assert any(blocked)
+    assert all(streams.test_safe_biop("insert", a, b, "pole", away) for a, b, *_ in starts)
+    # an arm at the skill's start keeps the larger clearance from the pole standing next to it
+    assert not all(
+        streams.test_cfree_conf("left", a, "pole", pole.pose)
+        and streams.test_cfree_conf("right", b, "pole", pole.pose)
+        for a, b, *_ in starts
+    )
+    assert streams.test_cfree_conf("left", q0_left, "pole", pole.pose)
