@@ -233,3 +233,38 @@ def test_from_pddl():
     result = solve(task)
     assert [a.name for a in result.plan] == ["repair", "switch-on"]
     assert result.plan[0].args == result.plan[1].args
+
+
+def test_the_heuristic_sees_what_a_negation_needs_undone():
+    # 'pass' needs Safe, derived from the obstacle not standing in the door; many rooms to
+    # wander in. A relaxation that dropped the negation would see the goal one step away from
+    # every state and search the rooms; with it, the plan is found nearly without search.
+    rooms = [f"r{i}" for i in range(30)]
+    walk = ActionSchema(
+        "walk",
+        (("?a", "room"), ("?b", "room")),
+        (lit("at", "?a"),),
+        (("at", "?b"),),
+        (("at", "?a"),),
+    )
+    clear = ActionSchema(
+        "clear", (("?a", "room"),), (lit("at", "?a"), lit("blocked")), (), (("blocked",),)
+    )
+    go = ActionSchema("pass", (), (lit("safe"),), (("done",),), ())
+    safe = Axiom(("safe",), (), (neg("blocked"),))
+    task = PlanningTask(
+        frozenset({("at", "r0"), ("blocked",)}),
+        (lit("done"),),
+        (walk, clear, go),
+        {r: "room" for r in rooms},
+        axioms=(safe,),
+    )
+    for algorithm in ("gbfs", "astar"):
+        result = solve(task, algorithm=algorithm, weight=2.0)
+        assert [a.name for a in result.plan] == ["clear", "pass"]
+        assert result.expanded <= 3, (algorithm, result.expanded)
+    # the search can also be bounded by expanded states
+    far = PlanningTask(task.init, (lit("at", "r29"),), (walk,), task.objects)
+    limited = solve(far, heuristic="blind", algorithm="astar", max_expanded=1)
+    assert limited.status == "limit" and limited.plan is None
+    assert limited.reason.startswith("no plan within 1 expanded")
