@@ -95,4 +95,10 @@ def test_a_trajectory_has_run_when_the_bridge_has_stepped_past_it_and_settled() 
     assert watch.update(160, [])
     other = TrajectoryWatch("right", start_steps=0, steps=2)
     assert not other.update(3, ["left"])  # another arm busy; never seen busy, too early
-    assert other.update(2 + other.margin_steps, [])  # too short to be seen busy
+    assert other.update(2 + other.margin_steps, [])  # a wall-clock bridge stepped on
+    # a lock-stepped bridge that ran it between two polls: its command is the trajectory's end
+    final = np.array([0.1, -0.9, 1.1, 0.0, -0.3, 0.0, 1.0])
+    quick = TrajectoryWatch("left", start_steps=10, steps=20, final=final)
+    assert not quick.update(40, [], final + 0.05)  # commanding something else: not received
+    assert not quick.update(10, [], final)  # not stepped yet
+    assert quick.update(40, [], final)

@@ -10,6 +10,7 @@
     models_dir: skills/insertion/models   # svip train folder (relative to config/) for learned
     planner_config: planner.yaml     # domain, default goal, search and streams (under config/)
     executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
+    regions: [""]                    # named table regions goals may use, "NAME:X,Y,HALF_X,HALF_Y" (metres)
     plan_timeout_s: 0.0              # plan_task's limit when a request gives 0 (0: planner.yaml's)
     skills_run_by_runner: [insert]   # learned skills (PDDL actions) run by the policy runner
     policy_objects: [peg, socket]    # the objects those skills act on

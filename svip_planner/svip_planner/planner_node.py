@@ -10,8 +10,10 @@ is answered with success false and what is wrong; "no plan" names why the search
 Action execute_plan (svip_msgs/action/ExecutePlan: goal, plan, max_replans, seed): runs the
 core Executive through RosCell (trajectories to the bridge, learned skills through the policy
 runner's run_skill), with feedback per step (planning, executing i/n, failed, replanning) and
-replanning from the scene as then perceived. A plan given in the goal must be one this node
-answered to plan_task; it runs first, and replanning follows from the current scene.
+replanning from the scene as then perceived. It succeeds when every atom of the goal holds in
+the scene as perceived at the end ((DoneBiOp insert): the cell's task success). A plan given
+in the goal must be one this node answered to plan_task; it runs first, and replanning
+follows from the current scene.
 
 The switching conditions come from parameter `switching`: `demonstrations` (sampled from the
 skill dataset of `svip segment`) or `learned` (the generators of `svip train`). One request at
@@ -33,6 +35,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from svip.cell.cell_config import cell_config
+from svip.commands.eval_svip import parse_region
 from svip.config import config_dir
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings
 from svip.execution.remote import RemoteSkill, summarize
@@ -136,6 +139,8 @@ class PlannerNode(Node):
         self.planner = SViPPlanner.from_config(
             load_models(switching, models_dir, skills), planner_yaml
         )
+        regions = list(declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y"))
+        self.planner.regions = tuple(parse_region(r) for r in regions if r)
         self.exec_settings = ExecutiveSettings.load(executive_yaml)
         self.policies = {name: RemoteSkill(name, objects) for name in skill_names}
         self.cell = RosCell(self, self.cell_settings)
@@ -257,6 +262,13 @@ class PlannerNode(Node):
             on_step=feedback.on_step,
         )
         result = executive.run(goal, seed=int(request.seed))
+        if result.plans:  # as the evaluation judges it: every goal atom in the final scene
+            scene, _ = self.cell.observe()
+            held = self.planner.goal_holds(goal, scene, lambda _skill: self.cell.task_success())
+            if held != result.success:
+                verdict = "holds" if held else "does not hold"
+                result.message = f"{result.message}; the goal {verdict}"
+            result.success = held
         return self._finish(goal_handle, result, feedback)
 
     def _finish(self, goal_handle, result: ExecutionResult, feedback) -> ExecutePlan.Result:

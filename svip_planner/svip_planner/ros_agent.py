@@ -21,6 +21,8 @@ class RosAgent:
     models_dir: str | None = None
     noise: bool = False
     verbose: bool = False
+    goal: str | None = None
+    regions: tuple[str, ...] = ()
     graph: str = "graphs/cell.yaml"
     log_dir: Path = Path("runs/eval-ros")
     name: str = "SViP (ROS)"
@@ -28,6 +30,8 @@ class RosAgent:
 
     def overrides(self) -> dict[str, dict]:
         planner = {"switching": self.switching, "skills": str(self.skills)}
+        if self.regions:
+            planner["regions"] = list(self.regions)
         if self.models_dir:
             planner["models_dir"] = str(Path(self.models_dir).resolve())
         return {
@@ -66,12 +70,14 @@ class RosAgent:
         def feedback(f) -> None:
             self.say(setup, seed, f"{f.status} {f.step_index + 1}/{f.step_count} {f.message}")
 
-        result = self.session.execute("", seed, on_feedback=feedback)
-        status = self.session.status()
+        result = self.session.execute(self.goal or "", seed, on_feedback=feedback)
+        success = bool(self.session.status().task_success)
+        if self.goal:  # the planner node judged every goal atom in the final perceived scene
+            success = bool(result.success)
         return TrialRecord(
             setup,
             seed,
-            bool(status.task_success),
+            success,
             int(result.steps_executed),
             float(result.planning_time),
             [step_label(s) for s in result.executed_plan.steps],

@@ -6,8 +6,9 @@
   period (a lock-stepped bridge renders only while it steps);
 - run_trajectory: one trajectory_msgs/JointTrajectory on {arm}/joint_trajectory, then waits
   until the bridge has run it and the arm has settled (get_cell_status: control steps and busy
-  arms); a trajectory the bridge rejects (sim_bridge/rejected) is a failed step (StepFailed:
-  nothing moved, the executive replans; the in-process cell raises ValueError instead);
+  arms; the bridge's `command` tells that it received the trajectory); a trajectory the
+  bridge rejects (sim_bridge/rejected) is a failed step (StepFailed: nothing moved, the
+  executive replans; the in-process cell raises ValueError instead);
 - run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it);
 - task_success: get_cell_status.
 
@@ -28,7 +29,7 @@ from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import String
+from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from svip.control import JointTrajectory
@@ -43,6 +44,7 @@ from svip_ros import conversions as conv
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 EPS = 1e-6
+ARM_LAYOUT = {"left": np.arange(0, 7), "right": np.arange(7, 14)}  # joints, gripper
 
 
 class CellError(RuntimeError):
@@ -88,6 +90,8 @@ class RosCell:
         sub(DetectedObjects, "perception/objects", lambda m: self._on_frame("objects", m),
             RELIABLE, callback_group=group)  # fmt: skip
         sub(String, settings.rejected_topic, self._on_rejected, RELIABLE, callback_group=group)
+        self.command: np.ndarray | None = None  # the bridge's last applied command (14)
+        sub(Float64MultiArray, "command", self._on_command, RELIABLE, callback_group=group)
         self.trajectory_pubs = {
             arm: node.create_publisher(JointTrajectoryMsg, f"{arm}/joint_trajectory", COMMAND)
             for arm in ("left", "right")
@@ -122,6 +126,11 @@ class RosCell:
             self.frames.setdefault(ns, {})[part] = msg
             for old in sorted(self.frames)[:-12]:
                 del self.frames[old]
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) == len(conv.JOINT_NAMES):
+            with self.lock:
+                self.command = np.asarray(msg.data, dtype=np.float64)
 
     def _on_rejected(self, msg: String) -> None:
         with self.lock:
@@ -214,9 +223,14 @@ class RosCell:
         if arm not in self.trajectory_pubs:
             raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
         start = self.status()
+        final = trajectory.positions[-1]
         watch = TrajectoryWatch(
-            arm, int(start.control_steps), trajectory_steps(trajectory.duration, self.s.control_dt)
+            arm,
+            int(start.control_steps),
+            trajectory_steps(trajectory.duration, self.s.control_dt),
+            final,
         )
+        layout = ARM_LAYOUT[arm][: len(final)]
         with self.lock:
             seen_rejections = len(self.rejected)
         self.trajectory_pubs[arm].publish(conv.joint_trajectory(arm, trajectory))
@@ -227,7 +241,9 @@ class RosCell:
             if new:  # nothing moved: a failed step (the executive replans)
                 raise StepFailed(f"the bridge rejected the trajectory: {new[0]}")
             status = self.status()
-            return watch.update(int(status.control_steps), list(status.busy_arms))
+            with self.lock:
+                command = None if self.command is None else self.command[layout]
+            return watch.update(int(status.control_steps), list(status.busy_arms), command)
 
         timeout = self.s.trajectory_timeout_s + 2.0 * trajectory.duration
         self._wait(done, timeout, f"end of the {arm} trajectory ({trajectory.duration:.1f} s)")

@@ -87,7 +87,11 @@ def _ros_agent(args: argparse.Namespace):
         models_dir=args.models,
         noise=args.noise,
         verbose=args.verbose,
+        goal=getattr(args, "goal", None),
+        regions=tuple(getattr(args, "region", None) or ()),
     )
+    for region in agent.regions:
+        parse_region(region)  # a bad region is an error before the graph starts
     try:
         agent.start()
     except (RuntimeError, TimeoutError) as exc:

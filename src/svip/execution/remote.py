@@ -83,26 +83,35 @@ def _paths(step: PlanStep) -> dict[str, np.ndarray]:
 
 @dataclass
 class TrajectoryWatch:
-    """A trajectory of `steps` control steps sent to a bridge whose step counter read
-    `start_steps` just before: it has run once the arm was seen busy (or the counter passed
-    its end by `margin_steps`, for a trajectory too short to be seen) and is no longer busy,
-    and the counter has passed the trajectory's end."""
+    """A trajectory of `steps` control steps, ending at `final` (the arm's 6 joints, or 6 joints
+    and gripper), sent to a bridge whose step counter read `start_steps` just before. It has
+    run when the bridge has received it (the arm was seen busy, or the bridge's command for
+    the arm is the trajectory's end), the arm is no longer busy, and the counter has passed
+    the trajectory's end. A bridge stepping on the wall clock (its counter running on) that
+    was never seen busy nor commanding the end: `margin_steps` past the end."""
 
     arm: str
     start_steps: int
     steps: int
+    final: np.ndarray | None = None
     margin_steps: int = 50
+    tolerance: float = 1e-3
     seen_busy: bool = False
 
-    def update(self, control_steps: int, busy_arms: list[str]) -> bool:
-        """True when the trajectory has run, given the bridge's status now."""
-        busy = self.arm in busy_arms
-        end = self.start_steps + self.steps
-        if busy:
+    def update(
+        self, control_steps: int, busy_arms: list[str], command: np.ndarray | None = None
+    ) -> bool:
+        """True when the trajectory has run, given the bridge's status and its last applied
+        command for this arm (as many numbers as `final`, or None when not known)."""
+        if self.arm in busy_arms:
             self.seen_busy = True
             return False
-        started = self.seen_busy or control_steps >= end + self.margin_steps
-        return started and control_steps >= end
+        end = self.start_steps + self.steps
+        received = self.seen_busy or control_steps >= end + self.margin_steps
+        if not received and command is not None and self.final is not None:
+            gap = np.abs(np.asarray(command, dtype=np.float64) - self.final)
+            received = control_steps > self.start_steps and float(gap.max()) < self.tolerance
+        return received and control_steps >= end
 
 
 def trajectory_steps(duration_s: float, dt: float) -> int:
