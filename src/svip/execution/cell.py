@@ -81,8 +81,23 @@ class InProcessCell:
             self.bridge.step()
             self.control_steps += 1
             if self.bridge.cell.success:
-                return True
+                break
+        self.hold()
         return self.bridge.cell.success
+
+    def hold(self, speed: float = 0.5) -> None:
+        """Bring each arm's command onto where the arm is (a stopped policy may leave it
+        pushing toward a target it cannot reach), within the velocity limits; the grippers
+        keep their commands."""
+        from svip.primitives import timed
+
+        command, q = self.bridge.cell.command, self.bridge.joint_positions()
+        limits = np.asarray(self.bridge.cell.velocity_limits)
+        for arm, index, grip in (("left", slice(0, 6), 6), ("right", slice(7, 13), 13)):
+            if np.max(np.abs(command[index] - q[index])) < 1e-3:
+                continue
+            path = np.vstack([command[index], q[index]])
+            self.run_trajectory(arm, timed(path, command[grip], limits, speed))
 
     def task_success(self) -> bool:
         return self.bridge.cell.success

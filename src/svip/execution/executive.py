@@ -35,6 +35,7 @@ class StepFailed(RuntimeError):
 class ExecutiveSettings:
     max_replans: int
     speed: float
+    holding_speed: float
     lift_height: float
     grasp_min_opening: float
     policy_timeout_s: float
@@ -47,6 +48,7 @@ class ExecutiveSettings:
         return cls(
             max_replans=int(raw["max_replans"]),
             speed=float(raw["speed"]),
+            holding_speed=float(raw["holding_speed"]),
             lift_height=float(raw["lift_height_m"]),
             grasp_min_opening=float(raw["grasp_min_opening"]),
             policy_timeout_s=float(raw["policy_timeout_s"]),
@@ -164,7 +166,14 @@ class Executive:
                 world.attach(arm, name, scene.q)
         return world
 
-    def _move(self, arm: str, goal_joints: np.ndarray, held: dict[str, str], gripper: float):
+    def _move(
+        self,
+        arm: str,
+        goal_joints: np.ndarray,
+        held: dict[str, str],
+        gripper: float,
+        speed: float | None = None,
+    ):
         scene = self.observe()
         held = {**self._held(scene), **held}
         q = scene.q.copy()
@@ -183,9 +192,15 @@ class Executive:
         )
         if not result.success:
             raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
-        self.cell.run_trajectory(
-            arm, timed(result.path, gripper, self._velocity(), self.settings.speed)
-        )
+        self._run(arm, timed(result.path, gripper, self._velocity(), speed or self.settings.speed))
+
+    def _run(self, arm: str, trajectory) -> None:
+        """Run a trajectory; one the cell refuses (too fast from where the arm is commanded,
+        outside the joint ranges) fails the step."""
+        try:
+            self.cell.run_trajectory(arm, trajectory)
+        except ValueError as exc:
+            raise StepFailed(f"{arm}: trajectory refused ({exc})") from exc
 
     @staticmethod
     def _held(scene: PlanningScene) -> dict[str, str]:
@@ -197,7 +212,8 @@ class Executive:
         self._move(step.arm, step.values["?q2"], {}, 1.0)
 
     def _transfer(self, step: PlanStep) -> None:
-        self._move(step.arm, step.values["?q2"], {step.arm: step.arguments["?o"]}, 0.0)
+        held = {step.arm: step.arguments["?o"]}
+        self._move(step.arm, step.values["?q2"], held, 0.0, self.settings.holding_speed)
 
     def _approach_poses(self, step: PlanStep) -> list[Pose]:
         return list(step.values["?t"]["approach"])
@@ -216,7 +232,7 @@ class Executive:
             )
         except PrimitiveError as exc:
             raise StepFailed(f"pick {obj}: {exc}") from exc
-        self.cell.run_trajectory(arm, trajectory)
+        self._run(arm, trajectory)
         opening = self.cell.joint_positions()[GRIPPER[arm]]
         if opening < self.settings.grasp_min_opening:
             raise StepFailed(f"pick {obj}: the {arm} gripper closed on nothing")
@@ -241,7 +257,7 @@ class Executive:
         release = timed(np.vstack([down[-1:], down[-1:]]), np.array([0.0, 1.0]), velocity, 1.0)
         rise = timed(down[::-1], 1.0, velocity, self.settings.speed)
         for part in (lower, release, rise):
-            self.cell.run_trajectory(arm, part)
+            self._run(arm, part)
         scene = self.observe()
         target = pose_matrix(step.values["?p"])[:3, 3]
         seen = scene.objects.get(obj)
