@@ -82,3 +82,34 @@ def test_bad_configs_are_refused() -> None:
     x = torch.zeros(3)
     with pytest.raises(FloatingPointError, match="loss became nan"):
         train(nn.Linear(3, 1), lambda g: (x / 0).sum() * 0 + float("nan"), TrainConfig(steps=2))
+
+
+def test_learning_benchmark_times_every_part_against_its_baseline() -> None:
+    """`svip bench learning` on fresh models (short diffusion chains, small batches): every
+    figure present and positive, and the printed lines name each one (no speed asserted)."""
+    import copy
+
+    from svip.learning.benchmark import benchmark, fresh_models, report
+    from svip.learning.fitting import learning_config
+
+    learning = copy.deepcopy(learning_config())
+    for section in (
+        learning["q_generator"],
+        learning["tau_generator"],
+        learning["policy"]["model"],
+    ):
+        section["diffusion"] = {**section["diffusion"], "steps": 4}
+        section["sampling"] = {**section["sampling"], "steps": 2}
+    result = benchmark(
+        fresh_models(learning), learning, samples=2, validator_batch=64, fcl_obstacles=3,
+        skill_steps=12, repeats=1,
+    )  # fmt: skip
+    for key in ("q", "q_ancestral", "tau", "tau_ancestral", "joint", "separate"):
+        assert result["generators"][key]["median_s"] > 0, key
+    assert result["diffusion_steps"] == {"q": 4, "tau": 4}
+    assert result["validator"]["queries_per_s"] > 0 and result["fcl"]["queries_per_s"] > 0
+    assert set(result["policy"]) | set(result["policy_baseline"]) == {"diffusion", "regression"}
+    text = "\n".join(report(result))
+    for words in ("q generator, 2 samples", "tau generator", "ancestral", "queries/s", "FCL",
+                  "per action chunk"):  # fmt: skip
+        assert words in text, words
