@@ -178,6 +178,41 @@ def test_cli_stops_cleanly_on_sigterm(tmp_path: Path, worker_env) -> None:
     assert "[alpha] clean exit" in out and "all nodes stopped" in out
 
 
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    # a zombie whose parent (now init) has not reaped it yet counts as gone
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().split(")")[-1].split()[0] == "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's")
+def test_nodes_do_not_outlive_a_killed_launcher(tmp_path: Path, worker_env) -> None:
+    graph = write_graph(tmp_path, "nodes: [{name: alpha, module: worker_mod, args: [idle]}]")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "svip.cli", "launch", str(graph), "--log-dir", str(tmp_path / "l")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=worker_env,
+    )
+    node = None
+    for line in proc.stdout:
+        if "started alpha" in line:
+            node = int(line.rsplit("pid", 1)[1])
+        if "hello from idle" in line:
+            break
+    assert node is not None and not _gone(node)
+    proc.kill()  # SIGKILL: the launcher cannot stop its nodes itself
+    proc.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while not _gone(node) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _gone(node), f"node pid {node} outlived its killed launcher"
+
+
 def test_cli_reports_a_bad_graph_file(tmp_path: Path) -> None:
     result = subprocess.run(
         [sys.executable, "-m", "svip.cli", "launch", str(tmp_path / "nope.yaml")],

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -95,6 +97,7 @@ class Supervisor:
             text=True,
             env=env,
             start_new_session=True,  # Ctrl-C reaches the supervisor only; it forwards SIGINT
+            preexec_fn=_die_with(os.getpid()),
         )
         proc.exit_code = None
         reader = threading.Thread(
@@ -196,6 +199,25 @@ class Supervisor:
             if p.process is not None and p.exit_code is None:
                 p.exit_code = p.process.poll()
         self.say("all nodes stopped")
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with(parent: int) -> Callable[[], None] | None:
+    """A pre-exec hook that makes a node get SIGTERM when the supervisor's process ends, even
+    when it is killed with SIGKILL and cannot stop its nodes itself (Linux; elsewhere None).
+    The signal follows the thread that started the node: run the supervisor from a thread that
+    lives as long as it."""
+    if not sys.platform.startswith("linux"):
+        return None
+
+    def hook() -> None:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+        if os.getppid() != parent:  # the supervisor went before the hook ran
+            os._exit(1)
+
+    return hook
 
 
 def _signal_group(process: subprocess.Popen, sig: signal.Signals) -> None:
