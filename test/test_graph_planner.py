@@ -47,6 +47,9 @@ def graph(tmp_path_factory, skills):
       - name: perception
         module: svip_perception.perception_node
         params: nodes/perception.yaml
+      - name: scene_graph_monitor
+        module: svip_perception.scene_graph_monitor
+        params: nodes/scene_graph_monitor.yaml
       - name: policy_runner
         module: svip_policy.policy_runner
         params: nodes/policy_runner.yaml
@@ -139,6 +142,10 @@ def test_execute_plan_runs_the_insertion_with_feedback_per_step(ros_node, graph)
     executing = [f for f in feedback if f.status == "executing"]
     assert executing and executing[0].step_index == 0 and executing[0].step_count >= 7
     assert executing[0].step_action.startswith("transit")
+    # each step is confirmed by the scene graph monitor before the next one starts
+    confirmed = [f for f in feedback if f.status == "confirmed"]
+    assert confirmed and "reported by the monitor" in confirmed[0].message, statuses
+    assert any("AtGrasp" in f.message for f in confirmed), [f.message for f in confirmed]
     status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
     assert status.control_steps > 0 and not status.busy_arms  # the cell moved and is at rest
     assert result.steps_executed >= 1 and result.planning_time > 0

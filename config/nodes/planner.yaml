@@ -22,3 +22,4 @@
     reset_settle_s: 0.5              # after a reset is seen, frames received this soon are dropped (in flight)
     min_points: 8                    # fewer points: the object is not seen
     threads: 1                       # torch threads (learned switching)
+    subgoal_timeout_s: 5.0           # a step counts once the scene graph monitor reports its observable effects within this (wall s); 0: off

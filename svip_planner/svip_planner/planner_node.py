@@ -37,7 +37,7 @@ from rclpy.node import Node
 from svip.cell.cell_config import cell_config
 from svip.commands.eval_svip import parse_region
 from svip.config import config_dir
-from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings
+from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
 from svip.execution.remote import RemoteSkill, summarize
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
 from svip_msgs.action import ExecutePlan
@@ -96,11 +96,14 @@ class ObservedPlanner:
 
 
 class ReportingExecutive(Executive):
-    """The core executive, reporting the step it starts (index in the current plan)."""
+    """The core executive, reporting the step it starts (index in the current plan); with
+    `subgoal_timeout_s` > 0 a step has succeeded only once the scene graph monitor reports
+    its observable effects (e.g. "(AtGrasp left socket)") within that many wall seconds."""
 
-    def __init__(self, *args, on_step, **kwargs) -> None:
+    def __init__(self, *args, on_step, subgoal_timeout_s: float = 0.0, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.on_step = on_step
+        self.subgoal_timeout_s = subgoal_timeout_s
 
     def execute(self, step, seed: int) -> None:
         plan = self.planner.current
@@ -108,6 +111,21 @@ class ReportingExecutive(Executive):
         index = next((i for i, s in enumerate(steps) if s is step), 0)
         self.on_step(index, len(steps), step)
         super().execute(step, seed)
+        if self.subgoal_timeout_s > 0:
+            self.confirm(step)
+
+    def confirm(self, step) -> None:
+        atoms = summarize(step, self.planner.domain).subgoal
+        if not atoms:
+            return
+        condition = atoms[0] if len(atoms) == 1 else f"(and {' '.join(atoms)})"
+        held, message = self.cell.wait_subgoal(condition, self.subgoal_timeout_s)
+        if not held:
+            raise StepFailed(
+                f"{step.label}: the scene graph monitor did not report {condition} within "
+                f"{self.subgoal_timeout_s:.1f} s ({message})"
+            )
+        self.say(f"sub-goal {condition} reported by the monitor")
 
 
 class PlannerNode(Node):
@@ -119,6 +137,9 @@ class PlannerNode(Node):
         planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
         executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
         self.default_timeout = float(declare(self, "plan_timeout_s", 0.0, "0: planner.yaml's"))
+        self.subgoal_timeout_s = float(
+            declare(self, "subgoal_timeout_s", 5.0, "wait for the monitor's report; 0: off")
+        )
         skill_names = list(declare(self, "skills_run_by_runner", ["insert"], "learned skills"))
         objects = tuple(declare(self, "policy_objects", ["peg", "socket"], "policy's objects"))
         cell = cell_config()
@@ -260,6 +281,7 @@ class PlannerNode(Node):
             settings,
             on_event=feedback.on_event,
             on_step=feedback.on_step,
+            subgoal_timeout_s=self.subgoal_timeout_s,
         )
         result = executive.run(goal, seed=int(request.seed))
         if result.plans:  # as the evaluation judges it: every goal atom in the final scene
@@ -332,6 +354,8 @@ class Feedback:
             self.send("replanning", text)
         elif text.startswith("policy"):
             self.send("waiting", text)
+        elif text.startswith("sub-goal"):
+            self.send("confirmed", text)
 
 
 def main() -> int:

@@ -10,7 +10,9 @@
   bridge rejects (sim_bridge/rejected) is a failed step (StepFailed: nothing moved, the
   executive replans; the in-process cell raises ValueError instead);
 - run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it);
-- task_success: get_cell_status.
+- task_success: get_cell_status;
+- wait_subgoal: the scene graph monitor's wait_for_subgoal action (does a step's observable
+  effect hold in Gr(s_t) as the monitor builds it from perception?).
 
 Messages from before a reset of the cell are dropped: a reset is seen in get_cell_status (another
 setup or seed, or the step counter going back) and in joint_states (time going backwards).
@@ -37,7 +39,7 @@ from svip.execution.executive import StepFailed
 from svip.execution.remote import TrajectoryWatch, trajectory_steps
 from svip.perception.clouds import Perception
 from svip.planning.scene import PlanningScene
-from svip_msgs.action import RunSkill
+from svip_msgs.action import RunSkill, WaitForSubgoal
 from svip_msgs.msg import DetectedObjects
 from svip_msgs.srv import GetCellStatus
 from svip_ros import conversions as conv
@@ -68,6 +70,7 @@ class RosCellSettings:
     min_points: int = 8
     status_service: str = "get_cell_status"
     run_skill_action: str = "run_skill"
+    subgoal_action: str = "wait_for_subgoal"
     rejected_topic: str = "sim_bridge/rejected"
 
 
@@ -101,6 +104,9 @@ class RosCell:
         )
         self.skill_client = ActionClient(
             node, RunSkill, settings.run_skill_action, callback_group=group
+        )
+        self.subgoal_client = ActionClient(
+            node, WaitForSubgoal, settings.subgoal_action, callback_group=group
         )
 
     # -- inputs -----------------------------------------------------------------------------
@@ -275,3 +281,25 @@ class RosCell:
 
     def task_success(self) -> bool:
         return bool(self.status().task_success)
+
+    def wait_subgoal(self, condition: str, timeout_s: float) -> tuple[bool, str]:
+        """Whether `condition` (PDDL literals over Pr(G)) holds in the monitor's scene graph
+        within `timeout_s` wall seconds, and the monitor's message."""
+        if not self.subgoal_client.wait_for_server(timeout_sec=self.s.service_timeout_s):
+            raise CellError(f"action {self.s.subgoal_action} is not available (no monitor)")
+        goal = WaitForSubgoal.Goal(condition=condition, timeout_s=float(timeout_s))
+        sent = self.subgoal_client.send_goal_async(goal)
+        self._wait(sent.done, self.s.service_timeout_s, f"sub-goal {condition} accepted")
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            raise CellError(f"the monitor refused the sub-goal {condition}")
+        result = handle.get_result_async()
+        try:
+            self._wait(result.done, timeout_s + self.s.service_timeout_s, "sub-goal result")
+        except Cancelled:
+            handle.cancel_goal_async()
+            raise
+        outcome = result.result().result
+        if not outcome.success and not outcome.timed_out:  # a bad request, not a failed step
+            raise CellError(f"monitor: {outcome.message}")
+        return bool(outcome.success), outcome.message
