@@ -94,3 +94,55 @@ def test_tau_generator_trained_upright_follows_the_object_to_new_orientations() 
     # untrained, positions would be ~0.1 m and rotations ~120 degrees off
     assert np.median(pos_err) < 0.03, np.median(pos_err)
     assert np.median(rot_err) < 25.0, np.median(rot_err)
+
+
+def top_face_cloud(rng: np.random.Generator, n: int = 128) -> np.ndarray:
+    """The top face of a 12 x 2 cm bar as a top camera sees it: flat, the same cloud upside
+    down (a cloud alone cannot say from which side a grasp comes)."""
+    return rng.uniform(-1, 1, (n, 3)) * [0.06, 0.01, 0.0005]
+
+
+TOP_POS = np.linspace([0.0, 0.0, 0.10], [0.0, 0.0, 0.0], H)  # down onto the face's centre
+
+
+def top_example(rng: np.random.Generator, yaw: float):
+    rotation = Rotation.from_euler("z", yaw).as_matrix()
+    t = np.array([rng.uniform(0.1, 0.2), rng.uniform(0.4, 0.6), 0.02])
+    cloud = top_face_cloud(rng) @ rotation.T + t
+    positions = (TOP_POS + rng.normal(0, 0.002, (H, 3))) @ rotation.T + t
+    return cloud, positions, np.broadcast_to(rotation @ LOCAL_ROT, (H, 3, 3))
+
+
+@pytest.mark.slow
+def test_tau_generator_with_world_up_grasps_a_flat_cloud_from_above_at_any_yaw() -> None:
+    """Trained at one yaw; sampled at other yaws (rotations about up): from above, within
+    the face's own symmetry (pi about the vertical axis)."""
+    from svip.learning.grasp_accuracy import symmetric_grasp_errors
+
+    rng = np.random.default_rng(1)
+    data = [top_example(rng, 0.0) for _ in range(60)]
+    clouds, positions, rotations = (np.stack(v) for v in zip(*data, strict=True))
+    section = learning_config()["tau_generator"]
+    section = {
+        **section,
+        "model": {**section["model"], "horizon": H},
+        "train": {"full": {"steps": 400, "batch_size": 16, "lr": 2e-3, "warmup": 20}},
+    }
+    model = fit_tau_generator(clouds, positions, rotations, section, progress=False).model
+    assert model.uses_up
+    approach, rot_err = [], []
+    for i, yaw in enumerate(np.linspace(-2.8, 2.8, 6)):
+        cloud, pos, rot = top_example(rng, float(yaw))
+        out = model.sample(
+            torch.tensor(cloud, dtype=torch.float32), 8, torch.Generator().manual_seed(i)
+        )
+        final_r = out.rotations[:, -1].double().numpy()
+        approach.append(final_r[:, 2, 0])  # z of the gripper's x axis: -1 is straight down
+        errors = symmetric_grasp_errors(
+            out.positions[:, -1].double().numpy(), final_r, pos[-1], rot[-1], cloud.mean(0),
+            np.array([0.0, 0.0, 1.0]),
+        )  # fmt: skip
+        rot_err.append(errors.rotation_deg)
+    approach, rot_err = np.concatenate(approach), np.concatenate(rot_err)
+    assert np.mean(approach < -0.8) > 0.9, approach  # from above (not half of them from below)
+    assert np.median(rot_err) < 25.0, np.median(rot_err)

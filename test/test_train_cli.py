@@ -67,6 +67,13 @@ def test_quick_training_writes_loadable_checkpoints_with_manifests(trained) -> N
     for key in ("mae", "precision_unsafe", "recall_unsafe"):
         assert 0.0 <= held_out[key] <= 1.0, key
     assert "precision" in trained["stdout"] and "recall" in trained["stdout"]
+    for obj in ("socket", "peg"):  # 2 demonstrations: none held out, the training picks scored
+        grasp = manifest["metrics"][f"tau_{obj}"]["grasp"]
+        assert set(grasp) == {"train"}
+        assert grasp["train"]["examples"] == 2 and grasp["train"]["samples"] == 4
+        assert 0 <= grasp["train"]["rotation_deg_median"] <= 180
+        assert grasp["train"]["position_mm_mean"] >= 0
+    assert "grasps (2 picks x 2 samples, symmetry-aware)" in trained["stdout"]
 
 
 def test_learned_skill_models_answer_the_planner_interface(trained) -> None:

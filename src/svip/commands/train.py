@@ -160,12 +160,12 @@ class Trainer:
 
     def grasp_accuracy(self, fitted, d, train, held_out, evaluation) -> dict[str, Any]:
         """Symmetry-aware final-grasp errors (svip.learning.grasp_accuracy) on the held-out
-        picks and on as many training picks."""
+        picks and on as many training picks (all of them when none is held out)."""
         from svip.learning.grasp_accuracy import evaluate_grasps
 
         samples = int(evaluation["samples"]["quick" if self.args.quick else "full"])
         seed = int(evaluation["seed"]) + self.args.seed
-        sets = {"held_out": held_out, "train": train[: max(1, len(held_out))]}
+        sets = {"held_out": held_out, "train": train[: len(held_out) or len(train)]}
         out = {}
         for name, idx in sets.items():
             if len(idx):
