@@ -238,7 +238,7 @@ class Executive:
             raise StepFailed(f"pick {obj}: the {arm} gripper closed on nothing")
         scene = self.observe()
         seen = scene.objects.get(obj)
-        if seen is not None and seen.cloud[:, 2].min() < 0.005:
+        if seen is not None and seen.resting:
             raise StepFailed(f"pick {obj}: still on the table after the lift")
 
     def _place(self, step: PlanStep) -> None:
