@@ -56,17 +56,26 @@ class PerceivedObject:
         return float(self.cloud[:, 2].min()) - TABLE_Z < _support_snap()
 
     @property
+    def standing(self) -> bool:
+        """Perception stood its box on the table: it judged that no gripper holds it (a tall
+        pole, of which a camera above sees the top only)."""
+        return float(self.centre[2] - self.half_extents[2]) - TABLE_Z < 1e-3
+
+    @property
     def top(self) -> float:
         return float(self.cloud[:, 2].max())
 
     def floor(self) -> float:
         """The bottom of the object, which a camera above cannot see: the table when it rests
-        there; for a lifted object its top minus its known height, or (never seen resting)
-        its lowest visible point less its narrowest horizontal extent."""
+        there; for a lifted object its top minus its known height; the table for one whose
+        box perception stood there; else its lowest visible point less its narrowest
+        horizontal extent."""
         if self.resting:
             return TABLE_Z
         if self.height is not None:
             return max(TABLE_Z, self.top - self.height)
+        if self.standing:
+            return TABLE_Z
         lowest = float(self.cloud[:, 2].min())
         return max(TABLE_Z, lowest - 2.0 * float(np.min(self.half_extents[:2])))
 
@@ -136,8 +145,15 @@ class PlanningScene:
         return cls(q, objects, float(getattr(perception, "stamp", 0.0)))
 
     def heights(self) -> dict[str, float]:
-        """The full height of every object resting on the table now."""
-        return {n: o.top - TABLE_Z for n, o in self.objects.items() if o.resting}
+        """The full height of every object standing on the table now: resting (its lowest
+        visible point near the table), or in no gripper with its box standing on the table
+        (perception's reading of a tall pole, of which a camera above sees the top only)."""
+        held = {e.child for e in self.scene_graph().edges if e.predicate == "AtGrasp"}
+        return {
+            n: o.top - TABLE_Z
+            for n, o in self.objects.items()
+            if o.resting or (o.standing and n not in held)
+        }
 
     def with_heights(self, known: dict[str, float]) -> PlanningScene:
         """This scene with objects' heights from earlier scenes (for lifted objects' shapes)."""

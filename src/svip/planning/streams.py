@@ -29,7 +29,7 @@ from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
 from svip.config import load_yaml
 from svip.planning.motion import ARM_JOINTS, MotionPlanner
-from svip.planning.scene import CYLINDERS, PlanningScene, pose_matrix, yaw_matrix
+from svip.planning.scene import CYLINDERS, TABLE_Z, PlanningScene, pose_matrix, yaw_matrix
 
 ARM_INDEX = {"left": slice(0, 6), "right": slice(7, 13)}
 
@@ -143,6 +143,11 @@ class SViPStreams:
         self.velocity = None
         for name, obj in scene.objects.items():
             self.world.set_obstacle(name, obj.shape())
+        # an object in a gripper now (a replan mid-task) moves with it: it is no obstacle to
+        # the arm holding it (IK of the other arm still keeps clear of it)
+        for edge in scene.scene_graph().edges:
+            if edge.predicate == "AtGrasp" and edge.child in self.world.obstacles:
+                self.world.attach(edge.parent, edge.child, scene.q)
         self._reachable: dict[tuple, bool] = {}
         self._skill_starts: set[bytes] = set()  # start configurations from sample_biop_conf
 
@@ -191,7 +196,7 @@ class SViPStreams:
         centre = perceived.centre
         base = self._arm_base(arm)
         facing = math.atan2(centre[1] - base[1], centre[0] - base[0])
-        z_low, z_high = perceived.cloud[:, 2].min(), perceived.cloud[:, 2].max()
+        z_low, z_high = perceived.floor(), perceived.top  # a camera above sees its top only
         for height in g["heights"]:
             for pitch in g["pitches_deg"]:
                 for turn in g["yaw_offsets_deg"]:
@@ -257,7 +262,9 @@ class SViPStreams:
             y = self.rng.uniform(*box["y"])
             # an upright cylinder keeps its yaw (it is symmetric; its grasps stay valid)
             yaw = perceived.yaw if obj in CYLINDERS else self.rng.uniform(-math.pi / 2, math.pi / 2)
-            pose = np.array([x, y, perceived.centre[2], yaw])
+            # the frame's height above the object's floor is kept (a held object is lowered)
+            z = perceived.centre[2] - (perceived.floor() - TABLE_Z)
+            pose = np.array([x, y, z, yaw])
             if self._placement_clear(obj, pose):
                 yield (pose,)
 

@@ -202,14 +202,20 @@ class SViPPlanner:
     def _held_grasp_trajectories(self, init: set, objects: dict, values: dict, scene) -> None:
         """A grasp held at planning time (a replan mid-task) came with no trajectory: give it
         one straight down onto the grasp, so that the object can be placed (lowered onto its
-        pose) and picked again; the object is PickedBy the arm where it is seen now."""
+        pose) and picked again; the object is PickedBy the arm where it is seen now (a Pose: the
+        other arm's configurations are tested against it there), and the
+        arm's configuration now is one that holds it at that grasp (GraspConf: the arm may
+        carry it from there)."""
         rise = float(self.settings.geometric_grasp["approach_m"])
+        conf_of = {a[1]: a[2] for a in init if a[0] == "AtConf"}
         for atom in [a for a in init if a[0] == "AtGrasp"]:
             arm, obj, g = atom[1:]
+            if arm in conf_of:
+                init.add(("GraspConf", arm, obj, g, conf_of[arm]))
             if obj in scene.objects:
                 held = f"p_{obj}_held"
                 values[held], objects[held] = scene.objects[obj].pose, "pose"
-                init.add(("PickedBy", arm, obj, held))
+                init |= {("PickedBy", arm, obj, held), ("Pose", obj, held)}
             tau = f"tau_{arm}_{obj}_held"
             poses = []
             for h in np.linspace(rise, 0.0, 5):
