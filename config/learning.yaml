@@ -23,14 +23,18 @@ q_generator:
 # The encoder also takes the world-up direction (encoder.up: 1): the top camera's cloud of a
 # box cannot tell up from down, so without it the approach direction is free to turn about the
 # object's long axis (measured on the 50 demonstration picks: rotation error median ~150 deg).
-# The model is SE(3)-equivariant under a rigid transform of cloud and up together.
+# The model is SE(3)-equivariant under a rigid transform of cloud and up together. The U-Net
+# also crosses its features with directions from the cloud (unet.cross): VN layers alone commute
+# with reflections, and a box-shaped cloud is its own mirror image, so without them the wrist
+# came out turned by pi about the approach axis in about a third of the samples (held out:
+# rotation error mean 60 deg, median 5 deg, for the socket; with them 7 and 5 deg).
 tau_generator:
   cloud_points: 64       # points per cloud in each training batch (a random subset)
   world_up: [0.0, 0.0, 1.0]   # up (against gravity) in the world frame of clouds and poses
   model:
     horizon: 16
     encoder: {knn: 8, edge_channels: 16, point_channels: 32, out_channels: 16, invariant_dim: 64, up: 1}
-    unet: {channels: [16, 32], kernel: 3, step_dim: 32, cond_dim: 64, time_dim: 8}
+    unet: {channels: [16, 32], kernel: 3, step_dim: 32, cond_dim: 64, time_dim: 8, cross: 4}
   diffusion: {steps: 100, schedule: cosine, clip_sample: null, prediction: sample}   # predicts x_0; no elementwise clip
   clip_norm: 4.0         # equivariant clip of predicted x_0 vectors (normalized units)
   sampling: {method: ddim, steps: 20, eta: 1.0}

@@ -286,3 +286,20 @@ def test_joint_sampling_of_one_variable_is_that_generator_sampling() -> None:
     # the joint chain works on noise estimates derived from the x_0 prediction: same result
     assert close(tau_joint.taus[0].positions, tau_alone.positions, 1e-6)
     assert close(tau_joint.taus[0].rotations, tau_alone.rotations, 1e-6)
+
+
+def test_configs_saved_before_the_up_input_and_cross_products_rebuild_the_same_model() -> None:
+    """A checkpoint config without encoder.up and unet.cross (saved before they existed)
+    rebuilds the model it was: no up input, no cross products, the same weights fit."""
+    model = TrajectoryModelConfig.from_dict({"encoder": {"up": 0}, "unet": {"cross": 0}})
+    old = TauGenerator(TauGeneratorConfig(model=model))
+    raw = old.config_dict()
+    del raw["model"]["encoder"]["up"], raw["model"]["unet"]["cross"], raw["world_up"]
+    rebuilt = TauGenerator.from_config_dict(raw)
+    assert not rebuilt.uses_up and rebuilt.config.model.unet.cross == 0
+    rebuilt.load_state_dict(old.state_dict())  # strict: the same parameters
+    new = TauGenerator()
+    assert new.uses_up and new.config.model.unet.cross > 0
+    assert set(new.state_dict()) > set(old.state_dict())
+    with pytest.raises(ValueError, match="without the up input"):
+        rebuilt.sample(peg_cloud().float(), 1, up=UP)

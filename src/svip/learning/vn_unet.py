@@ -65,10 +65,12 @@ class VNUNetConfig:
     step_dim: int = 32
     cond_dim: int = 64
     time_dim: int = 8
+    cross: int = 4  # cloud directions crossed with the features in every block (0: none)
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> VNUNetConfig:
-        raw = dict(raw)
+        """A config without `cross` (checkpoints saved before it) has none."""
+        raw = {"cross": 0, **raw}
         channels = tuple(int(c) for c in raw.pop("channels", cls.channels))
         return cls(channels=channels, **{k: int(v) for k, v in raw.items()})
 
@@ -93,10 +95,24 @@ class VNResBlock(nn.Module):
     1 + a(cond) + b(time_h) (FiLM without a shift), and gets a vector shift
     sum_v M(cond, time_h)[o, v] V_v over the cloud's equivariant vectors V, with invariant
     coefficients M = A(cond) + B(time_h). Scalars times vectors, so it is equivariant.
+
+    Cross products (cross > 0): the features also get a channel mix of h_c x D_j, their cross
+    products with `cross` directions D = W V learned from the cloud's vectors (the up direction
+    among them). R a x R b = R (a x b) for a rotation R, so this stays rotation-equivariant;
+    without it every layer also commutes with reflections, and a mirror-symmetric cloud (a box)
+    could not tell a grasp from its mirror image (the wrist turned by pi about the approach
+    axis): the handedness of the gripper frame, r2 = r3 x r1, needs a cross product.
     """
 
     def __init__(
-        self, c_in: int, c_out: int, cond_dim: int, vec_dim: int, kernel: int, time_dim: int
+        self,
+        c_in: int,
+        c_out: int,
+        cond_dim: int,
+        vec_dim: int,
+        kernel: int,
+        time_dim: int,
+        cross: int = 0,
     ) -> None:
         super().__init__()
         self.c_out, self.vec_dim = c_out, vec_dim
@@ -111,6 +127,21 @@ class VNResBlock(nn.Module):
         self.norm2 = VNLayerNorm(c_out)
         self.act2 = VNLeakyReLU(c_out)
         self.skip = VNLinear(c_in, c_out) if c_in != c_out else nn.Identity()
+        self.cross = cross
+        if cross:
+            self.directions = VNLinear(vec_dim, cross)
+            self.cross_mix = VNLinear(c_out * cross, c_out)
+
+    def crossed(self, h: torch.Tensor, vectors: torch.Tensor) -> torch.Tensor:
+        """Channel mix of every feature (B, O, 3, H) crossed with every learned direction."""
+        d = self.directions(vectors)  # (B, K, 3)
+        b, o, _, length = h.shape
+        pairs = torch.linalg.cross(
+            h.unsqueeze(2).expand(b, o, self.cross, 3, length),
+            d[:, None, :, :, None].expand(b, o, self.cross, 3, length),
+            dim=3,
+        )  # (B, O, K, 3, H)
+        return self.cross_mix(pairs.reshape(b, o * self.cross, 3, length))
 
     def forward(
         self, x: torch.Tensor, cond: torch.Tensor, vectors: torch.Tensor, time: torch.Tensor
@@ -123,6 +154,8 @@ class VNResBlock(nn.Module):
         ).permute(1, 2, 0).unsqueeze(0)
         shift = torch.einsum("bovh,bvd->bodh", mix, vectors)
         h = h * scale[:, :, None, :] + shift
+        if self.cross:
+            h = h + self.crossed(h, vectors)
         h = self.act2(self.norm2(self.conv2(h)))
         return h + self.skip(x)
 
@@ -144,14 +177,18 @@ class VNUNet(nn.Module):
         self.downsample = nn.ModuleList()
         prev = in_channels
         for i, ch in enumerate(c.channels):
-            self.down.append(VNResBlock(prev, ch, c.cond_dim, vec_dim, c.kernel, c.time_dim))
+            self.down.append(
+                VNResBlock(prev, ch, c.cond_dim, vec_dim, c.kernel, c.time_dim, c.cross)
+            )
             if i + 1 < len(c.channels):
                 self.downsample.append(VNConv1d(ch, ch, 3, stride=2))
             prev = ch
-        self.mid = VNResBlock(prev, prev, c.cond_dim, vec_dim, c.kernel, c.time_dim)
+        self.mid = VNResBlock(prev, prev, c.cond_dim, vec_dim, c.kernel, c.time_dim, c.cross)
         self.up = nn.ModuleList()
         for ch in reversed(c.channels[:-1]):
-            self.up.append(VNResBlock(prev + ch, ch, c.cond_dim, vec_dim, c.kernel, c.time_dim))
+            self.up.append(
+                VNResBlock(prev + ch, ch, c.cond_dim, vec_dim, c.kernel, c.time_dim, c.cross)
+            )
             prev = ch
         self.out = VNConv1d(prev, in_channels, 1)
         self.time_dim = c.time_dim
