@@ -132,6 +132,19 @@ class CollisionWorld:
                 return True
         return False
 
+    def clear_of(self, q: np.ndarray, name: str, clearance: float, arm: str) -> bool:
+        """Whether `arm` at q (with what it holds) keeps `clearance` from obstacle `name`:
+        no contact with the obstacle grown by it (a collision query, far cheaper than a mesh
+        distance; grown boxes keep their corners, so it errs towards 'not clear')."""
+        if name not in self.obstacles:
+            raise ValueError(f"unknown obstacle {name!r}; known: {sorted(self.obstacles)}")
+        probe = _manager([self.obstacles[name].collision_object(self.padding + clearance)])
+        self._pose(q)
+        if _collide(self._arm_managers[arm], probe):
+            return False
+        held = self.attachments.get(arm)
+        return held is None or not _collide(_manager([held.obj]), probe)
+
     def distance(self, q: np.ndarray, name: str) -> float:
         """Closest distance (m) between the arms at q (held objects included) and obstacle
         `name`; 0 when they touch or overlap."""

@@ -338,20 +338,20 @@ class SViPStreams:
         return self._reachable[key]
 
     def test_cfree_conf(self, arm: str, q: np.ndarray, obj: str, pose: np.ndarray) -> bool:
-        """Arm `arm` at q (the other as in the scene) keeps the configured clearance from `obj`
-        resting at `pose`; at a skill's start configuration, where the arm holds the skill's
-        object (not modelled here), the larger skill-start clearance."""
+        """Arm `arm` at q keeps the configured clearance from `obj` resting at `pose`; at a
+        skill's start configuration, where the arm holds the skill's object (not modelled
+        here), the larger skill-start clearance."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return True
+        clearance = self.settings.conf_clearance
+        if np.asarray(q, dtype=np.float64).tobytes() in self._skill_starts:
+            clearance = self.settings.skill_start_clearance
         self.free_world.set_obstacle("probe", perceived.shape_at(np.asarray(pose)))
         try:
-            gap = self.free_world.distance(self._full(arm, q, 1.0), "probe")
+            return self.free_world.clear_of(self._full(arm, q, 1.0), "probe", clearance, arm)
         finally:
             self.free_world.remove_obstacle("probe")
-        if np.asarray(q, dtype=np.float64).tobytes() in self._skill_starts:
-            return gap > self.settings.skill_start_clearance
-        return gap > self.settings.conf_clearance
 
     def test_safe_biop(self, skill: str, ql: np.ndarray, qr: np.ndarray, obj: str, pose) -> bool:
         """SafeBiOp for one object: the validator's predicted distance clears the margin."""
