@@ -22,6 +22,9 @@ search:
   # ones stand for it); a search in that state gives up after this many expanded states, then
   # every generator may sample again.
   disabled_max_expanded: 300
+  # Cheap tests (FCL distances, one validator query) evaluated on every combination of real
+  # values as soon as they exist, so that no skeleton is bound only to fail on one of them.
+  eager_tests: [test-cfree-conf, test-safe-biop]
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call

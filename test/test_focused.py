@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+import pytest
+
 from svip.planning.focused import FocusedPlanner, Problem
 from svip.planning.symbolic import ActionSchema, Literal
 from svip.skills.operators import DomainModel, StreamDecl
@@ -98,3 +100,21 @@ def test_exhausted_generator_gives_no_plan() -> None:
     )
     result = planner.solve(problem("goal"), time_limit=5.0)
     assert not result.solved and result.reason.startswith("no plan")
+
+
+def test_eager_tests_answer_every_combination_of_real_values() -> None:
+    tested = []
+
+    def clear(_b, x):
+        tested.append(x)
+        return x > 0.5
+
+    streams = {"sample-pose": lambda b, r: iter([(0.1,), (0.9,)]), "test-clear": clear}
+    planner = FocusedPlanner(toy_domain(), streams, eager_tests=("test-clear",))
+    result = planner.solve(problem("goal"), time_limit=10.0)
+    assert result.solved, result.reason
+    # the initial pose, which no skeleton needs, was tested as soon as the loop began
+    assert tested[0] == -1.0 and sorted(tested) == [-1.0, 0.1, 0.9]
+    assert len(tested) == len(set(tested))  # each answered once
+    with pytest.raises(ValueError, match="sample-pose"):
+        FocusedPlanner(toy_domain(), streams, eager_tests=("sample-pose",))

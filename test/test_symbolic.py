@@ -56,7 +56,8 @@ def robot_task(n_balls: int, goal_room: str = "rb") -> PlanningTask:
 
 
 @pytest.mark.parametrize(
-    ("algorithm", "heuristic"), [("gbfs", "ff"), ("gbfs", "hadd"), ("astar", "hmax")]
+    ("algorithm", "heuristic"),
+    [("gbfs", "ff"), ("gbfs", "hadd"), ("astar", "hmax"), ("lazy-astar", "ff")],
 )
 def test_plans_are_found_and_valid(algorithm, heuristic):
     task = robot_task(4)
@@ -259,7 +260,7 @@ def test_the_heuristic_sees_what_a_negation_needs_undone():
         {r: "room" for r in rooms},
         axioms=(safe,),
     )
-    for algorithm in ("gbfs", "astar"):
+    for algorithm in ("gbfs", "astar", "lazy-astar"):
         result = solve(task, algorithm=algorithm, weight=2.0)
         assert [a.name for a in result.plan] == ["clear", "pass"]
         assert result.expanded <= 3, (algorithm, result.expanded)

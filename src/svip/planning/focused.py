@@ -177,6 +177,7 @@ class FocusedPlanner:
         generalize_after: int = 3,
         trace: Callable[[str], None] | None = None,
         disabled_max_expanded: int = 500,
+        eager_tests: Sequence[str] = (),
     ) -> None:
         missing = [s.name for s in domain.streams if s.name not in streams]
         if missing:
@@ -204,6 +205,12 @@ class FocusedPlanner:
         # A search with instances disabled gives up after this many expanded states (proving
         # that no plan exists without new samples can take long; asking for them is cheaper).
         self.disabled_max_expanded = disabled_max_expanded
+        # Cheap tests evaluated on every binding of real objects as soon as their domain holds
+        # (PDDLStream's eager streams): no skeleton relies on what real values already answer.
+        unknown = [t for t in eager_tests if t not in self.decls or not self.decls[t].is_test]
+        if unknown:
+            raise ValueError(f"eager_tests: {unknown} are not test streams of the domain")
+        self.eager_tests = tuple(eager_tests)
         self.derived = {ax.head[0] for ax in domain.axioms}
         self.trace = trace or (lambda _text: None)
         self._last_failed = ""
@@ -225,6 +232,7 @@ class FocusedPlanner:
         result: TampResult | None = None
         while time.perf_counter() < deadline:
             iterations += 1
+            self._evaluate_eager(facts, values, instances, deadline)
             stream_actions, optimistic_objects = self._optimistic(facts, instances, counter, depth)
             if self.compile_streams:
                 init = frozenset(facts)
@@ -493,18 +501,8 @@ class FocusedPlanner:
             args = [values.get(i, i) for i in inputs]
             binding = dict(zip(decl.inputs, inputs, strict=True))
             if decl.is_test:
-                if inst.result is None:
-                    inst.calls += 1
-                    inst.result = bool(self.streams[decl.name](*args))
-                    if not inst.result:
-                        inst.failures += 1
-                        key = self._generalization_key(decl, binding)
-                        if key is not None:
-                            self._failed_on[key] = self._failed_on.get(key, 0) + 1
-                if not inst.result:
+                if not self._run_test(inst, binding, facts, values):
                     return None
-                for atom in decl.certified:
-                    facts.add(_substitute(atom, binding))
                 continue
             outputs = self._next_output(inst, args)
             self._disabled.add(key)
@@ -519,6 +517,38 @@ class FocusedPlanner:
             for atom in decl.certified:
                 facts.add(_substitute(atom, binding))
         return mapping
+
+    def _run_test(self, inst: StreamInstance, binding: dict[str, str], facts, values) -> bool:
+        """A test's answer (evaluated once); its certified facts join `facts` when true, and a
+        failure counts towards its generalization."""
+        decl = inst.decl
+        if inst.result is None:
+            inst.calls += 1
+            inst.result = bool(self.streams[decl.name](*(values.get(i, i) for i in inst.inputs)))
+            if not inst.result:
+                inst.failures += 1
+                key = self._generalization_key(decl, binding)
+                if key is not None:
+                    self._failed_on[key] = self._failed_on.get(key, 0) + 1
+        if inst.result:
+            for atom in decl.certified:
+                facts.add(_substitute(atom, binding))
+        return inst.result
+
+    def _evaluate_eager(self, facts, values, instances, deadline) -> None:
+        """Every eager test on real objects whose domain holds and that has no answer yet."""
+        index = _FactIndex(facts)
+        for name in self.eager_tests:
+            decl = self.decls[name]
+            for binding in list(_bindings(decl.domain, index)):
+                inputs = tuple(binding[v] for v in decl.inputs)
+                inst = instances.get((name, inputs))
+                if inst is not None and inst.result is not None:
+                    continue
+                if time.perf_counter() > deadline:
+                    return
+                inst = instances.setdefault((name, inputs), StreamInstance(decl, inputs))
+                self._run_test(inst, binding, facts, values)
 
     def _next_output(self, inst: StreamInstance, args: list[Any]) -> tuple[Any, ...] | None:
         if inst.exhausted:

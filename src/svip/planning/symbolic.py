@@ -28,7 +28,7 @@ Binding = dict[str, str]
 ROOT_TYPE = "object"
 
 HEURISTICS = ("ff", "hadd", "hmax", "blind")
-ALGORITHMS = ("gbfs", "astar")
+ALGORITHMS = ("gbfs", "astar", "lazy-astar")
 
 
 def is_variable(term: str) -> bool:
@@ -527,6 +527,7 @@ class _Compiled:
                 self.pre_of[f].append(op)
         self.no_pre = [op for op, pre in enumerate(self.r_pre) if not pre]
         self.relaxed_goal = [*self.goal_pos, *(self.not_id[f] for f in self.goal_neg)]
+        self.n_pre = [len(p) for p in self.r_pre]  # preconditions per relaxed operator
 
     def _negations(self, ground_axioms) -> None:
         """Relaxed atoms "f is false" for the facts used negatively (negative preconditions,
@@ -622,38 +623,50 @@ class _Compiled:
         inf = float("inf")
         cost = [inf] * self.n_relaxed_atoms
         supporter = [-1] * self.n_relaxed_atoms
-        remaining = [len(p) for p in self.r_pre]
+        remaining = self.n_pre.copy()
         acc = [0.0] * len(self.r_pre)
-        start = set(state) | {nf for f, nf in self.basic_negated if f not in state}
-        heap: list[tuple[float, int]] = []
+        start = set(state)
+        start.update(nf for f, nf in self.basic_negated if f not in state)
         for f in start:
             cost[f] = 0.0
-            heap.append((0.0, f))
+        heap: list[tuple[float, int]] = [(0.0, f) for f in start]
         heapq.heapify(heap)
         use_max = kind == "hmax"
+        r_add, r_cost, pre_of = self.r_add, self.r_cost, self.pre_of
+        push, pop = heapq.heappush, heapq.heappop
 
-        def fire(op: int, base: float) -> None:
-            c = base + self.r_cost[op]
-            for a in self.r_add[op]:
+        def fire(op: int, c: float) -> None:
+            for a in r_add[op]:
                 if c < cost[a]:
                     cost[a] = c
                     supporter[a] = op
-                    heapq.heappush(heap, (c, a))
+                    push(heap, (c, a))
 
         for op in self.no_pre:
-            fire(op, 0.0)
+            fire(op, r_cost[op])
         goals = set(self.relaxed_goal)
         pending = goals - start
         while heap and pending:
-            c, f = heapq.heappop(heap)
+            c, f = pop(heap)
             if c > cost[f]:
                 continue
             pending.discard(f)
-            for op in self.pre_of[f]:
-                remaining[op] -= 1
-                acc[op] = max(acc[op], c) if use_max else acc[op] + c
-                if remaining[op] == 0:
-                    fire(op, acc[op])
+            for op in pre_of[f]:
+                left = remaining[op] - 1
+                remaining[op] = left
+                if use_max:
+                    if c > acc[op]:
+                        acc[op] = c
+                else:
+                    acc[op] += c
+                if left == 0:
+                    # inlined fire(op, acc[op] + cost of op)
+                    c2 = acc[op] + r_cost[op]
+                    for a in r_add[op]:
+                        if c2 < cost[a]:
+                            cost[a] = c2
+                            supporter[a] = op
+                            push(heap, (c2, a))
         if any(cost[g] == inf for g in goals):
             return inf, []
         if kind == "hadd":
@@ -779,6 +792,54 @@ def _astar(
     return None
 
 
+def _lazy_astar(
+    c: _Compiled,
+    start: frozenset[int],
+    heuristic: str,
+    weight: float,
+    deadline: float,
+    stats: dict[str, int],
+) -> list[GroundAction] | None:
+    """Weighted A* with deferred evaluation: a state is queued with its parent's heuristic
+    (helpful actions' successors first among equals) and evaluated only when it is expanded,
+    so one heuristic call per expanded state instead of one per generated state."""
+    counter = itertools.count()
+    g_best = {start: 0.0}
+    parents: dict[frozenset[int], Any] = {}
+    open_: list = [(0.0, 0, next(counter), 0.0, start, None, -1)]
+    closed: set[frozenset[int]] = set()
+    for pops in itertools.count():
+        if not open_:
+            break
+        if pops % 32 == 0 and time.perf_counter() > deadline:
+            raise PlanningTimeout
+        if stats["expanded"] >= stats["max_expanded"]:
+            raise ExpansionLimit
+        _, _, _, g, basic, parent, op = heapq.heappop(open_)
+        if basic in closed or g > g_best.get(basic, float("inf")):
+            continue
+        closed.add(basic)
+        parents[basic] = None if parent is None else (parent, op)
+        full = c.closure(basic)
+        if c.is_goal(full):
+            return _extract(parents, basic, c.actions)
+        h, helpful = c.relaxed(full, heuristic)
+        stats["evaluated"] += 1
+        if h == float("inf"):
+            continue
+        stats["expanded"] += 1
+        preferred = set(helpful)
+        for i in c.applicable(full):
+            child = (basic - c.delete[i]) | c.add[i]
+            g2 = g + c.actions[i].cost
+            if child in closed or g2 >= g_best.get(child, float("inf")):
+                continue
+            g_best[child] = g2
+            rank = 0 if i in preferred else 1
+            heapq.heappush(open_, (g2 + weight * h, rank, next(counter), g2, child, basic, i))
+    return None
+
+
 def _check_task(task: PlanningTask) -> None:
     if task.objects is None:
         return
@@ -843,6 +904,8 @@ def solve(
     try:
         if algorithm == "gbfs":
             plan = _gbfs(compiled, compiled.init_basic, heuristic, deadline, stats)
+        elif algorithm == "lazy-astar":
+            plan = _lazy_astar(compiled, compiled.init_basic, heuristic, weight, deadline, stats)
         else:
             plan = _astar(compiled, compiled.init_basic, heuristic, weight, deadline, stats)
     except ExpansionLimit:

@@ -184,6 +184,7 @@ class SViPPlanner:
             generalize_after=int(search.get("generalize_after", 3)),
             trace=self.trace,
             disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
+            eager_tests=tuple(search.get("eager_tests") or ()),
         )
         init, objects = set(problem.init), dict(problem.objects)
         self._held_grasp_trajectories(init, objects, values, scene)
