@@ -25,3 +25,21 @@ def record_demos(base: Path, n: int, noise: bool = False) -> Path:
         )
         assert done.returncode == 0, f"svip demos failed:\n{done.stdout}\n{done.stderr}"
     return out
+
+
+def segmented_skills(base: Path, n: int) -> Path:
+    """`svip segment` of record_demos(base, n) into base/skills-N (kept for the session): the
+    folder with domain.pddl, stream.pddl and the skill dataset."""
+    demos = record_demos(base, n)
+    skills = base / f"skills-{n}"
+    if not (skills / "domain.pddl").is_file():
+        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
+        done = subprocess.run(
+            [sys.executable, "-m", "svip.cli", *command],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+    return skills

@@ -3,11 +3,8 @@ switching-condition data come from freshly recorded and segmented demonstrations
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
-from recorded_demos import ROOT, record_demos
+from recorded_demos import segmented_skills
 
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
@@ -17,19 +14,7 @@ from svip.planning.tamp import SViPPlanner, load_domain
 
 @pytest.fixture(scope="module")
 def planner(tmp_path_factory) -> SViPPlanner:
-    base = tmp_path_factory.getbasetemp()
-    demos = record_demos(base, 2)
-    skills = base / "skills-2"
-    if not (skills / "domain.pddl").is_file():
-        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
-        done = subprocess.run(
-            [sys.executable, "-m", "svip.cli", *command],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, done.stdout + done.stderr
+    skills = segmented_skills(tmp_path_factory.getbasetemp(), 2)
     return SViPPlanner(load_domain(skills), DemonstrationModels.load(skills))
 
 
