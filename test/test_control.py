@@ -53,3 +53,20 @@ def test_mux_trajectory_covers_one_arm_and_action_cancels_it() -> None:
         mux.set_action(np.zeros(13))
     with pytest.raises(ValueError, match="arm must be"):
         mux.set_trajectory("middle", JointTrajectory([0.0], [[0] * 6]), 0.0)
+
+
+def test_hold_brings_a_stopped_policys_command_onto_the_joints() -> None:
+    from svip.execution.cell import hold_trajectories
+
+    q = np.array([0.0, -0.9, 1.1, 0.0, -0.3, 0.0, 1.0] * 2)
+    command = q.copy()
+    command[8] += 0.2  # the right arm was pushed toward a target it did not reach
+    command[13] = 0.4  # the right gripper's command is kept
+    limits = np.full(6, 1.0)  # per arm joint
+    out = hold_trajectories(command, q, limits, speed=0.5)
+    assert [arm for arm, _ in out] == ["right"]
+    trajectory = out[0][1]
+    assert np.allclose(trajectory.positions[0][:6], command[7:13])
+    assert np.allclose(trajectory.positions[-1][:6], q[7:13])
+    assert trajectory.duration >= 0.2 / 0.5 - 1e-9  # within half the velocity limit
+    assert hold_trajectories(q, q, limits) == []

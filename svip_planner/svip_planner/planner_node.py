@@ -152,6 +152,7 @@ class PlannerNode(Node):
             policy_timeout_scale=float(declare(self, "policy_timeout_scale", 1.0, "runner x")),
             min_points=int(declare(self, "min_points", 8, "points of a perceived object")),
             reset_settle_s=float(declare(self, "reset_settle_s", 0.5, "frames dropped after")),
+            velocity_limits=tuple(float(v) for v in cell.velocity_limits),
         )
         import torch
 

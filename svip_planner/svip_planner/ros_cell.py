@@ -35,6 +35,7 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
 from svip.control import JointTrajectory
+from svip.execution.cell import hold_trajectories
 from svip.execution.executive import StepFailed
 from svip.execution.remote import TrajectoryWatch, trajectory_steps
 from svip.perception.clouds import Perception
@@ -72,6 +73,7 @@ class RosCellSettings:
     run_skill_action: str = "run_skill"
     subgoal_action: str = "wait_for_subgoal"
     rejected_topic: str = "sim_bridge/rejected"
+    velocity_limits: tuple[float, ...] = ()  # an arm's joints (6), for bringing commands back
 
 
 class RosCell:
@@ -277,7 +279,19 @@ class RosCell:
         self.node.get_logger().info(f"run_skill {skill}: {outcome.reason}: {outcome.message}")
         if outcome.reason == "error":
             raise CellError(f"policy runner: {outcome.message}")
+        self.hold()
         return bool(outcome.success)
+
+    def hold(self) -> None:
+        """After a policy: the bridge's command brought onto the measured joints, so that the
+        next trajectory (which starts at the measured joints) is not refused as a jump."""
+        q = self.joint_positions()
+        with self.lock:
+            command = None if self.command is None else self.command.copy()
+        if command is None:
+            return
+        for arm, trajectory in hold_trajectories(command, q, self.s.velocity_limits):
+            self.run_trajectory(arm, trajectory)
 
     def task_success(self) -> bool:
         return bool(self.status().task_success)
