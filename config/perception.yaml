@@ -74,6 +74,30 @@ clouds:
   # A pixel next to an object that is nearer than the object by this much hides part of it
   # (Perception.object_occlusion is the fraction of the object's outline so hidden).
   occlusion_margin_m: 0.005
+  # The cell's objects (the MJCF's boxes): half-extents along the long axis, across, and up.
+  # The socket's four plates span 0.12 x 0.044 x 0.044 around its pin.
+  models:
+    peg: {half_extents: [0.06, 0.01, 0.01]}
+    socket: {half_extents: [0.06, 0.022, 0.022]}
+  # An object resting on the table, partly hidden by something nearer (an arm over one end),
+  # whose visible box is shorter or narrower than its model by min_shortfall_m, gets the
+  # model's footprint placed where it agrees with the frame: its visible points inside (within
+  # inside_tolerance_m), and no surface lower than its top by free_margin_m seen through it
+  # (deeper than free_tolerance_m). The placement is searched on a search_step_m grid, at
+  # every yaw in coarse_yaw_step_rad steps (the visible part's own axis may be far off), then
+  # around the best ones in yaw_step_rad steps, and kept when at most max_disagreement of that
+  # evidence contradicts it; the object's cloud then gets points on the hidden part of its top
+  # face.
+  completion:
+    enabled: true
+    min_shortfall_m: 0.0
+    inside_tolerance_m: 0.002
+    free_tolerance_m: 0.001
+    free_margin_m: 0.005
+    search_step_m: 0.001
+    coarse_yaw_step_rad: 0.02
+    yaw_step_rad: 0.005
+    max_disagreement: 0.03
   # Which labels go into the scene cloud (background never does).
   scene_labels: [table, robot, gripper_left, gripper_right, peg, socket, pole, bin]
   centre:

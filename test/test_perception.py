@@ -224,12 +224,29 @@ def test_hidden_object_has_an_empty_cloud_and_no_centre(scene, camera) -> None:
 
 def test_an_object_under_a_gripper_is_reported_as_partly_hidden(scene, camera) -> None:
     scene.reset(socket=(-0.30, 0.44, -0.25))  # half under the left gripper
-    perception = perceive(camera.capture(scene.data), CONFIG)
+    frame = camera.capture(scene.data)
+    perception = perceive(frame, CONFIG)
     assert perception.object_centres["socket"] is not None
     assert perception.object_occlusion["socket"] > 0.2
-    # Only the visible half is measured: the centre is off and the box is short.
-    assert perception.object_half_extents["socket"][0] < 0.045
     assert perception.object_occlusion["peg"] == 0.0
+    # Without the object's model only the visible half is measured: short and off centre.
+    no_model = dataclasses.replace(
+        CONFIG.cloud, completion=dataclasses.replace(CONFIG.cloud.completion, enabled=False)
+    )
+    visible = perceive(frame, no_model)
+    truth = scene.true_position("socket")
+    assert visible.object_half_extents["socket"][0] < 0.045
+    assert np.linalg.norm(visible.object_centres["socket"][:2] - truth[:2]) > 0.015
+    # With it, the known footprint is placed under the gripper where the frame allows.
+    centre = perception.object_centres["socket"]
+    assert np.linalg.norm(centre[:2] - truth[:2]) < 0.005
+    assert yaw_difference(perception.object_yaw["socket"], -0.25) < 0.03
+    assert perception.object_half_extents["socket"][:2] == pytest.approx([0.06, 0.022])
+    # The cloud gets the hidden part of the top face (the grasp frame is fitted to it).
+    cloud = perception.object_clouds["socket"]
+    assert len(cloud) > len(visible.object_clouds["socket"])
+    along = (cloud[:, :2] - truth[:2]) @ [math.cos(-0.25), math.sin(-0.25)]
+    assert along.min() < -0.05 and along.max() > 0.05
 
 
 def test_a_standing_pole_is_found() -> None:

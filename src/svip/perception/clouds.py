@@ -17,6 +17,14 @@ from scipy.spatial import cKDTree
 
 from svip.perception.camera import Frame, validate_frame_arrays
 from svip.perception.labels import Label
+from svip.perception.models import (
+    CompletionParams,
+    ObjectModel,
+    complete_cloud,
+    fit_model_footprint,
+    needs_model,
+    parse_models,
+)
 from svip.perception.occlusion import occluded_fraction
 
 
@@ -46,6 +54,9 @@ class CloudParams:
     support_snap_m: float = 0.06
     held_distance_m: float = 0.02
     occlusion_margin_m: float = 0.005
+    # Known object models (label key -> model) and how partly hidden objects are fitted.
+    models: tuple[tuple[str, ObjectModel], ...] = ()
+    completion: CompletionParams = field(default_factory=CompletionParams)
 
     def __post_init__(self) -> None:
         if self.voxel_size_m < 0 or any(v < 0 for _, v in self.voxel_size_by_label):
@@ -86,7 +97,13 @@ class CloudParams:
             support_snap_m=float(centre.get("support_snap_m", default.support_snap_m)),
             held_distance_m=float(centre.get("held_distance_m", default.held_distance_m)),
             occlusion_margin_m=float(m.get("occlusion_margin_m", default.occlusion_margin_m)),
+            models=tuple(parse_models(m.get("models")).items()),
+            completion=CompletionParams.from_mapping(m.get("completion", {}) or {}),
         )
+
+    def model_of(self, key: str) -> ObjectModel | None:
+        """The known model of an object (None: not known)."""
+        return dict(self.models).get(key)
 
     def voxel_size_of(self, label: Label | None) -> float:
         """The voxel size for a label's cloud (its override, else the default)."""
@@ -251,6 +268,50 @@ def measure_object(
     return fit_object_box(cloud, params, resting_floor(cloud, gripper_clouds, table_height, params))
 
 
+@dataclass(frozen=True)
+class FramePoints:
+    """Every valid pixel of a frame as a world point, its label, and the camera's position."""
+
+    points: np.ndarray  # (N, 3)
+    labels: np.ndarray  # (N,) uint8
+    camera_position: np.ndarray  # (3,)
+
+
+def measure_hidden_object(
+    key: str,
+    cloud: np.ndarray,
+    box: ObjectBox,
+    pixels: FramePoints,
+    resting: bool,
+    params: CloudParams,
+) -> tuple[ObjectBox, np.ndarray]:
+    """The box and cloud of an object resting on the table whose visible box falls short of
+    its known model (something nearer hides part of it): the model's footprint fitted to the
+    frame and the cloud completed on the hidden part of its top face. Unchanged when the
+    object has no model, is not short of it, or no placement of the model agrees with the
+    frame."""
+    model = params.model_of(key)
+    settings = params.completion
+    if model is None or not settings.enabled or not resting:
+        return box, cloud
+    if not needs_model(box.half_extents, model, settings):
+        return box, cloud
+    top_z = float(np.percentile(cloud[:, 2], 100 - params.box_percentile))
+    reach = model.footprint[0] + 0.02  # the visible part may be at one end of the object
+    near = np.linalg.norm(pixels.points[:, :2] - box.centre[:2], axis=1) < reach
+    free = near & (pixels.points[:, 2] < top_z - settings.free_margin_m)
+    free &= pixels.labels != Label.from_key(key)
+    footprint = fit_model_footprint(
+        cloud, pixels.points[free], pixels.camera_position, top_z, model, box.yaw, settings
+    )
+    if footprint is None or footprint.disagreement > settings.max_disagreement:
+        return box, cloud
+    half = np.array([*model.half_extents[:2], box.half_extents[2]])
+    centre = np.array([*footprint.centre_xy, box.centre[2]])
+    completed = complete_cloud(cloud, footprint, model, top_z, params.voxel_size_m)
+    return ObjectBox(centre=centre, half_extents=half, yaw=footprint.yaw), completed
+
+
 def perceive(frame: Frame, config: Any) -> Perception:
     """Clouds, object boxes and gripper centres of one frame.
 
@@ -286,15 +347,21 @@ def perceive(frame: Frame, config: Any) -> Perception:
             cloud.mean(axis=0) if len(cloud) >= params.min_points else None
         )
     gripper_clouds = list(perception.gripper_clouds.values())
+    pixels = FramePoints(points, pixel_labels[mask], np.asarray(frame.T_world_cam)[:3, 3])
     for lab in params.objects:
-        box = measure_object(clouds[lab], gripper_clouds, table_height, params)
-        perception.object_clouds[lab.key] = clouds[lab]
-        perception.object_centres[lab.key] = None if box is None else box.centre
-        perception.object_yaw[lab.key] = None if box is None else box.yaw
-        perception.object_half_extents[lab.key] = None if box is None else box.half_extents
-        perception.object_occlusion[lab.key] = (
+        cloud = clouds[lab]
+        box = measure_object(cloud, gripper_clouds, table_height, params)
+        occlusion = (
             None
             if box is None
             else occluded_fraction(frame.depth, pixel_labels == lab, params.occlusion_margin_m)
         )
+        if box is not None and occlusion:
+            resting = resting_floor(cloud, gripper_clouds, table_height, params) is not None
+            box, cloud = measure_hidden_object(lab.key, cloud, box, pixels, resting, params)
+        perception.object_clouds[lab.key] = cloud
+        perception.object_centres[lab.key] = None if box is None else box.centre
+        perception.object_yaw[lab.key] = None if box is None else box.yaw
+        perception.object_half_extents[lab.key] = None if box is None else box.half_extents
+        perception.object_occlusion[lab.key] = occlusion
     return perception

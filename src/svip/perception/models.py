@@ -1,0 +1,242 @@
+"""Known object models, and the box of an object that something nearer partly hides.
+
+The cell knows its objects' sizes (the MJCF's boxes, in perception.yaml's `clouds.models`). When
+an arm hides one end of an object, the visible points give a box that is too short and off
+centre, and a principal axis tilted by the occluder's outline. `fit_model_footprint` instead
+places the object's known footprint where it agrees with the image: every visible object point
+inside it, and no surface seen through it (a camera ray that reaches a surface below the
+object's top at a point of the footprint would have met the object first). Under the occluder
+there is no such evidence, so the footprint extends there. `complete_cloud` then adds points on
+the model's top face where the camera could not see it, so that everything fitted to the cloud
+later (grasp frames, collision boxes) sees the whole object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """A box-shaped object: half-extents along its long axis, across it, and up."""
+
+    half_extents: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        h = self.half_extents
+        if len(h) != 3 or min(h) <= 0 or h[0] < h[1]:
+            raise ValueError(
+                f"object model half_extents must be 3 positive sizes, the first (its long "
+                f"axis) at least the second, got {h}"
+            )
+
+    @property
+    def footprint(self) -> tuple[float, float]:
+        """Full length and width in the xy plane."""
+        return 2 * self.half_extents[0], 2 * self.half_extents[1]
+
+
+@dataclass(frozen=True)
+class CompletionParams:
+    """How partly hidden objects are fitted with their models (`clouds.completion`)."""
+
+    enabled: bool = True
+    # A box shorter (or narrower) than its model by this much is refitted with the model.
+    min_shortfall_m: float = 0.01
+    # Visible object points may lie this far outside the footprint (pixel size, side faces).
+    inside_tolerance_m: float = 0.002
+    # A surface seen this far inside the footprint contradicts it.
+    free_tolerance_m: float = 0.001
+    # A surface lower than the object's top by this much is seen past the object.
+    free_margin_m: float = 0.005
+    search_step_m: float = 0.001
+    # Every yaw is tried in coarse steps, then the best ones in fine steps.
+    coarse_yaw_step_rad: float = 0.02
+    yaw_step_rad: float = 0.005
+    # The fit is kept when at most this fraction of the evidence disagrees with it.
+    max_disagreement: float = 0.03
+
+    def __post_init__(self) -> None:
+        for name in ("search_step_m", "yaw_step_rad", "coarse_yaw_step_rad"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"clouds.completion.{name} must be > 0")
+        if self.min_shortfall_m < 0:
+            raise ValueError("clouds.completion.min_shortfall_m must be >= 0")
+        if not 0 <= self.max_disagreement < 1:
+            raise ValueError("clouds.completion.max_disagreement must be in [0, 1)")
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any]) -> CompletionParams:
+        default = cls()
+        known = {f: getattr(default, f) for f in default.__dataclass_fields__}
+        unknown = sorted(set(m) - set(known))
+        if unknown:
+            raise ValueError(f"clouds.completion: unknown settings {unknown}")
+        return cls(**{k: type(known[k])(v) for k, v in m.items()})
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """The model's footprint placed in the world: centre (x, y), yaw, and its disagreement."""
+
+    centre_xy: np.ndarray
+    yaw: float
+    disagreement: float  # fraction of the evidence that contradicts it
+
+
+def parse_models(m: dict[str, Any] | None) -> dict[str, ObjectModel]:
+    """`clouds.models`: label key -> {half_extents: [long, across, up]}."""
+    models = {}
+    for key, spec in (m or {}).items():
+        if not isinstance(spec, dict) or "half_extents" not in spec:
+            raise ValueError(f"clouds.models.{key}: needs half_extents: [long, across, up]")
+        h = tuple(float(v) for v in spec["half_extents"])
+        if len(h) != 3:
+            raise ValueError(f"clouds.models.{key}.half_extents: expected 3 sizes, got {h}")
+        models[str(key)] = ObjectModel(h)  # type: ignore[arg-type]
+    return models
+
+
+def needs_model(half_extents: np.ndarray, model: ObjectModel, params: CompletionParams) -> bool:
+    """Whether the visible box falls short of the model along its length or width."""
+    short = np.asarray(model.half_extents[:2]) - np.asarray(half_extents[:2])
+    return bool(np.any(2 * short >= params.min_shortfall_m))
+
+
+def free_space_samples(
+    free_points: np.ndarray, camera_position: np.ndarray, top_z: float
+) -> np.ndarray:
+    """Points (3M, 2) in xy where the rays to surfaces below the object's top pass through the
+    object's height range: at the surface, halfway up and at the top's height."""
+    if len(free_points) == 0:
+        return np.empty((0, 2))
+    P = np.asarray(free_points, dtype=float)
+    C = np.asarray(camera_position, dtype=float)
+    t_top = (top_z - P[:, 2]) / (C[2] - P[:, 2])
+    samples = [P + (C - P) * (f * t_top)[:, None] for f in (0.0, 0.5, 1.0)]
+    return np.concatenate(samples)[:, :2]
+
+
+def _hits(coords: np.ndarray, starts: np.ndarray, length: float, grow: float) -> np.ndarray:
+    """(len(starts), N) floats: 1 where coords lie in [start - grow, start + length + grow]."""
+    c = coords[None, :]
+    s = starts[:, None]
+    return ((c >= s - grow) & (c <= s + length + grow)).astype(np.float32)
+
+
+def _costs_at_yaw(
+    yaw: float,
+    inside_xy: np.ndarray,
+    free_xy: np.ndarray,
+    size: tuple[float, float],
+    params: CompletionParams,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Disagreement counts over footprint placements (lower corners a, b) at one yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, s], [-s, c]])  # world xy -> (along, across)
+    obj = inside_xy @ R.T
+    free = free_xy @ R.T
+    length, width = size
+    slack = 2 * params.inside_tolerance_m
+    lo, hi = obj.min(axis=0), obj.max(axis=0)
+    step = params.search_step_m
+    a = np.arange(hi[0] - length - slack, lo[0] + slack + step / 2, step)
+    b = np.arange(hi[1] - width - slack, lo[1] + slack + step / 2, step)
+    if len(a) == 0 or len(b) == 0:
+        return np.full((1, 1), np.inf), a[:1], b[:1]
+    # keep only the free samples near the placements (the rest cannot fall inside any)
+    near = (
+        (free[:, 0] > a[0] - step)
+        & (free[:, 0] < a[-1] + length + step)
+        & (free[:, 1] > b[0] - step)
+        & (free[:, 1] < b[-1] + width + step)
+    )
+    free = free[near]
+    g, f = params.inside_tolerance_m, -params.free_tolerance_m
+    inside = _hits(obj[:, 0], a, length, g) @ _hits(obj[:, 1], b, width, g).T
+    blocked = _hits(free[:, 0], a, length, f) @ _hits(free[:, 1], b, width, f).T
+    return (len(obj) - inside) + blocked, a, b
+
+
+def fit_model_footprint(
+    inside_points: np.ndarray,
+    free_points: np.ndarray,
+    camera_position: np.ndarray,
+    top_z: float,
+    model: ObjectModel,
+    yaw_guess: float,
+    params: CompletionParams,
+) -> Footprint | None:
+    """The model's footprint that best agrees with the object's visible points and the
+    surfaces seen around it (see the module doc); None without visible points.
+
+    Of the placements with the fewest disagreements, the yaw is the median of their yaws and
+    the position the mean of the best placements at that yaw (the hidden end is free to move
+    under the occluder only as far as the visible points allow).
+    """
+    if len(inside_points) == 0:
+        return None
+    inside_xy = np.asarray(inside_points, dtype=float)[:, :2]
+    free_xy = free_space_samples(free_points, camera_position, top_z)
+    size = model.footprint
+
+    def search(yaws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        return [_costs_at_yaw(float(y), inside_xy, free_xy, size, params) for y in yaws]
+
+    # every axis direction coarsely (the visible part's own axis may be far off), then finely
+    # around the coarse yaws with the fewest disagreements
+    coarse = yaw_guess + np.arange(-math.pi / 2, math.pi / 2, params.coarse_yaw_step_rad)
+    coarse_best = [float(cost.min()) for cost, _, _ in search(coarse)]
+    offsets = np.arange(
+        -params.coarse_yaw_step_rad, params.coarse_yaw_step_rad + 1e-9, params.yaw_step_rad
+    )
+    low = min(coarse_best)
+    starts = [y for y, c in zip(coarse, coarse_best, strict=True) if c == low]
+    yaws = np.unique(np.round(np.concatenate([y + offsets for y in starts]), 9))
+    results = search(yaws)
+    best = min(float(cost.min()) for cost, _, _ in results)
+    # the feasible placements' mean yaw (each yaw weighted by its number of best placements)
+    weights = np.array([float((cost == best).sum()) for cost, _, _ in results])
+    i = int(np.argmin(np.abs(yaws - np.average(yaws, weights=weights))))
+    if weights[i] == 0:
+        i = int(np.argmax(weights))
+    cost, a, b = results[i]
+    rows, cols = np.nonzero(cost == best)
+    along = float(a[rows].mean()) + size[0] / 2
+    across = float(b[cols].mean()) + size[1] / 2
+    yaw = float(yaws[i])
+    c, s = math.cos(yaw), math.sin(yaw)
+    centre = np.array([c * along - s * across, s * along + c * across])
+    evidence = len(inside_xy) + len(free_xy)
+    return Footprint(centre, wrap_yaw(yaw), best / max(evidence, 1))
+
+
+def wrap_yaw(yaw: float) -> float:
+    """A box axis's yaw in (-pi/2, pi/2]."""
+    yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2
+    return yaw + math.pi if yaw <= -math.pi / 2 else yaw
+
+
+def complete_cloud(
+    cloud: np.ndarray, footprint: Footprint, model: ObjectModel, top_z: float, spacing: float
+) -> np.ndarray:
+    """The cloud plus points on the model's top face (at top_z) where no visible point lies
+    within 1.5 grid spacings: the part of the top the camera could not see."""
+    length, width = model.footprint
+    spacing = spacing if spacing > 0 else 0.003
+    u = np.arange(-length / 2 + spacing / 2, length / 2, spacing)
+    v = np.arange(-width / 2 + spacing / 2, width / 2, spacing)
+    U, V = np.meshgrid(u, v, indexing="ij")
+    c, s = math.cos(footprint.yaw), math.sin(footprint.yaw)
+    xy = np.column_stack([c * U.ravel() - s * V.ravel(), s * U.ravel() + c * V.ravel()])
+    xy += footprint.centre_xy
+    if len(cloud):
+        distance, _ = cKDTree(np.asarray(cloud)[:, :2]).query(xy)
+        xy = xy[distance > 1.5 * spacing]
+    added = np.column_stack([xy, np.full(len(xy), top_z)])
+    return np.concatenate([np.asarray(cloud, dtype=float).reshape(-1, 3), added])
