@@ -12,3 +12,8 @@ motion_time_limit_s: 1.0    # OMPL per re-planned motion
 # skill's start, 1 cm from the socket) is left or reached by a straight move from the nearest
 # free configuration within this joint distance.
 motion_endpoint_slack_rad: 0.08
+# A motion blocked by the other arm (a plan made with it elsewhere) that the other arm's start
+# pose would clear: move the other arm there first, and back before its own next step.
+make_way: true
+at_conf_tolerance_rad: 0.05  # an arm this close in every joint is at a configuration
+place_tolerance_m: 0.04      # a placed object seen farther than this (xy) from its pose failed

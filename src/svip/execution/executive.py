@@ -4,6 +4,12 @@ scene as perceived when a step fails, within a bounded number of attempts.
 
 Every motion is re-planned by OMPL from the measured joints and the freshly perceived objects
 just before it runs (the planner's streams checked it against the scene at planning time).
+
+The streams check one arm's motions against the other arm where it stood when the plan was
+made; a plan may move the other arm first (over the spot where an object is to be handed over
+through the table). A motion that is blocked there, and would not be with the other arm at its
+start pose, first moves the other arm out of the way; that arm is brought back to where the
+plan has it before its own next pick, place or learned skill.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose
 from svip.collision import CollisionWorld
 from svip.config import load_yaml
@@ -25,6 +32,7 @@ from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import PrimitiveError, cartesian_path, pick_trajectory, timed
 
 GRIPPER = {"left": 6, "right": 13}
+OTHER = {"left": "right", "right": "left"}
 
 
 class StepFailed(RuntimeError):
@@ -41,6 +49,9 @@ class ExecutiveSettings:
     policy_timeout_s: float
     motion_time_limit: float
     endpoint_slack: float
+    make_way: bool
+    at_conf_tolerance: float
+    place_tolerance: float
 
     @classmethod
     def load(cls, name: str = "executive.yaml") -> ExecutiveSettings:
@@ -54,6 +65,9 @@ class ExecutiveSettings:
             policy_timeout_s=float(raw["policy_timeout_s"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
             endpoint_slack=float(raw["motion_endpoint_slack_rad"]),
+            make_way=bool(raw["make_way"]),
+            at_conf_tolerance=float(raw["at_conf_tolerance_rad"]),
+            place_tolerance=float(raw["place_tolerance_m"]),
         )
 
 
@@ -88,6 +102,9 @@ class Executive:
         self.say = on_event or (lambda _text: None)
         self.velocity = None
         self.heights: dict[str, float] = {}  # objects' heights, seen while they rested
+        # arms moved out of the other's way: where the plan had them (6 joints)
+        self.displaced: dict[str, np.ndarray] = {}
+        self.unchecked: dict[str, np.ndarray] = {}  # placed, not seen since: where they should be
 
     def observe(self) -> PlanningScene:
         """The scene now; lifted objects get the heights they were seen with on the table."""
@@ -102,6 +119,8 @@ class Executive:
         result = ExecutionResult(False, "")
         budget = float(time_limit or self.planner.config["time_limit_s"])
         for attempt in range(self.settings.max_replans + 1):
+            self.displaced.clear()  # a new plan starts from where the arms are
+            self.unchecked.clear()
             scene = self.observe()
             left = budget - result.planning_time
             if left <= 0:
@@ -136,6 +155,11 @@ class Executive:
 
     # -- steps ------------------------------------------------------------------------------
     def execute(self, step: PlanStep, seed: int) -> None:
+        self._return_displaced(step)
+        self._run_step(step, seed)
+        self._check_unchecked()
+
+    def _run_step(self, step: PlanStep, seed: int) -> None:
         if step.kind == LEARNED_SKILL:
             self._learned(step, seed)
             return
@@ -173,16 +197,35 @@ class Executive:
         held: dict[str, str],
         gripper: float,
         speed: float | None = None,
+        make_way: bool = True,
     ):
+        """Plan `arm`'s motion from the measured scene and run it; when it is blocked and would
+        not be with the other arm at its start pose, move the other arm there first."""
         scene = self.observe()
+        result = self._plan_motion(arm, goal_joints, held, gripper, scene)
+        if not result.success and make_way and self._make_way(arm, goal_joints, held, gripper):
+            result = self._plan_motion(arm, goal_joints, held, gripper, self.observe())
+        if not result.success:
+            raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
+        self._run(arm, timed(result.path, gripper, self._velocity(), speed or self.settings.speed))
+
+    def _plan_motion(
+        self,
+        arm: str,
+        goal_joints: np.ndarray,
+        held: dict[str, str],
+        gripper: float,
+        scene: PlanningScene,
+        q: np.ndarray | None = None,
+    ):
+        """OMPL from the arms at q (default: as measured in `scene`) to `goal_joints`."""
         held = {**self._held(scene), **held}
-        q = scene.q.copy()
+        q = (scene.q if q is None else q).copy()
         goal = q.copy()
         goal[ARM_INDEX[arm]] = goal_joints
         q[GRIPPER[arm]] = goal[GRIPPER[arm]] = gripper
-        world = self._world(scene, held)
-        planner = MotionPlanner(world)
-        result = planner.plan(
+        planner = MotionPlanner(self._world(scene, held))
+        return planner.plan(
             arm,
             q,
             goal,
@@ -190,9 +233,57 @@ class Executive:
             time_limit=self.settings.motion_time_limit,
             endpoint_slack=self.settings.endpoint_slack,
         )
-        if not result.success:
-            raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
-        self._run(arm, timed(result.path, gripper, self._velocity(), speed or self.settings.speed))
+
+    def _make_way(
+        self, arm: str, goal_joints: np.ndarray, held: dict[str, str], gripper: float
+    ) -> bool:
+        """Move the other arm to its start pose if that clears `arm`'s motion (remembering
+        where it was, to bring it back before its next step). False when it would not help."""
+        if not self.settings.make_way:
+            return False
+        other = OTHER[arm]
+        scene = self.observe()
+        here = scene.q[ARM_INDEX[other]].copy()
+        retreat = np.asarray(cell_config().start_arm, dtype=np.float64)
+        if np.max(np.abs(here - retreat)) < self.settings.at_conf_tolerance:
+            return False
+        q = scene.q.copy()
+        q[ARM_INDEX[other]] = retreat
+        if not self._plan_motion(arm, goal_joints, held, gripper, scene, q).success:
+            return False
+        holding = other in self._held(scene)
+        self.say(f"{other} moves out of the {arm} arm's way")
+        try:
+            self._move(other, retreat, {}, *self._grip(holding), make_way=False)
+        except StepFailed:
+            return False
+        self.displaced.setdefault(other, here)
+        return True
+
+    def _grip(self, holding: bool) -> tuple[float, float]:
+        """(gripper command, speed) of an arm moving with or without an object."""
+        return (0.0, self.settings.holding_speed) if holding else (1.0, self.settings.speed)
+
+    def _return_displaced(self, step: PlanStep) -> None:
+        """Bring arms moved out of the way back to where the plan has them before a step that
+        starts there: a pick or place (its arm at ?q), a learned skill (both arms). A transit
+        or transfer is planned from wherever its arm is."""
+        if not self.displaced:
+            return
+        if step.kind == LEARNED_SKILL:
+            arms = list(self.displaced)
+        elif step.arm in self.displaced and step.action in ("transit", "transfer"):
+            self.displaced.pop(step.arm)
+            return
+        else:
+            arms = [step.arm] if step.arm in self.displaced else []
+        held = self._held(self.observe())
+        for arm in arms:
+            target = self.displaced.pop(arm)
+            if step.kind != LEARNED_SKILL and "?q" in step.values:
+                target = np.asarray(step.values["?q"], dtype=np.float64)
+            self.say(f"{arm} returns to where the plan has it")
+            self._move(arm, target, {}, *self._grip(arm in held))
 
     def _run(self, arm: str, trajectory) -> None:
         """Run a trajectory; one the cell refuses (too fast from where the arm is commanded,
@@ -220,6 +311,7 @@ class Executive:
 
     def _pick(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
+        self.unchecked.pop(obj, None)  # picking it checks that it is there
         q_arm = self.cell.joint_positions()[ARM_INDEX[arm]]
         try:
             trajectory, _ = pick_trajectory(
@@ -261,8 +353,27 @@ class Executive:
         scene = self.observe()
         target = pose_matrix(step.values["?p"])[:3, 3]
         seen = scene.objects.get(obj)
-        if seen is None or np.linalg.norm(seen.centre[:2] - target[:2]) > 0.04:
-            raise StepFailed(f"place {obj}: not where it should be")
+        if seen is None:  # under the gripper that let it go: checked once it is seen again
+            self.say(f"place {obj}: hidden after the release; checked when it is seen")
+            self.unchecked[obj] = target
+            return
+        self._check_placed(obj, target, seen)
+
+    def _check_placed(self, obj: str, target: np.ndarray, seen) -> None:
+        off = float(np.linalg.norm(seen.centre[:2] - target[:2]))
+        if off > self.settings.place_tolerance:
+            raise StepFailed(f"place {obj}: {off * 100:.1f} cm from where it should be")
+
+    def _check_unchecked(self) -> None:
+        """Placed objects that were hidden after their release, checked once they are seen."""
+        if not self.unchecked:
+            return
+        scene = self.observe()
+        for obj, target in list(self.unchecked.items()):
+            seen = scene.objects.get(obj)
+            if seen is not None and seen.resting:
+                del self.unchecked[obj]
+                self._check_placed(obj, target, seen)
 
     def _learned(self, step: PlanStep, seed: int) -> None:
         policy = self.policies.get(step.action)
