@@ -173,7 +173,8 @@ def fit_model_footprint(
     params: CompletionParams,
 ) -> Footprint | None:
     """The model's footprint that best agrees with the object's visible points and the
-    surfaces seen around it (see the module doc); None without visible points.
+    surfaces seen around it (see the module doc); None without visible points, or when they
+    span more than the model at every yaw.
 
     Of the placements with the fewest disagreements, the yaw is the median of their yaws and
     the position the mean of the best placements at that yaw (the hidden end is free to move
@@ -196,10 +197,14 @@ def fit_model_footprint(
         -params.coarse_yaw_step_rad, params.coarse_yaw_step_rad + 1e-9, params.yaw_step_rad
     )
     low = min(coarse_best)
+    if not math.isfinite(low):
+        return None  # the visible points span more than the model at every yaw
     starts = [y for y, c in zip(coarse, coarse_best, strict=True) if c == low]
     yaws = np.unique(np.round(np.concatenate([y + offsets for y in starts]), 9))
     results = search(yaws)
     best = min(float(cost.min()) for cost, _, _ in results)
+    if not math.isfinite(best):
+        return None  # the visible points span more than the model at every yaw
     # the feasible placements' mean yaw (each yaw weighted by its number of best placements)
     weights = np.array([float((cost == best).sum()) for cost, _, _ in results])
     i = int(np.argmin(np.abs(yaws - np.average(yaws, weights=weights))))

@@ -1,0 +1,168 @@
+"""Partly hidden objects fitted with their known models, on synthetic top-camera frames.
+
+The frames are ray-cast here (a table, one box-shaped object, and a flat occluder above one of
+its ends, like a gripper), so the true pose is known without a simulator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from svip.perception import Frame, Label, load_perception_config, perceive
+from svip.perception.models import CompletionParams, ObjectModel, parse_models
+
+CONFIG = load_perception_config()
+WIDTH, HEIGHT, FOCAL = 320, 240, 148.19  # the top camera at the learning resolution
+CAMERA = np.array([0.0, 0.6, 0.8])  # 0.8 m above the table, looking down
+
+
+def camera_pose() -> np.ndarray:
+    T = np.diag([1.0, -1.0, -1.0, 1.0])
+    T[:3, 3] = CAMERA
+    return T
+
+
+def intrinsics() -> np.ndarray:
+    return np.array([[FOCAL, 0, (WIDTH - 1) / 2], [0, FOCAL, (HEIGHT - 1) / 2], [0, 0, 1.0]])
+
+
+def ray_directions() -> np.ndarray:
+    """(H*W, 3) world directions of the pixel rays (row-major), scaled to unit optical z."""
+    K, T = intrinsics(), camera_pose()
+    v, u = np.mgrid[0:HEIGHT, 0:WIDTH]
+    optical = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)], -1)
+    return optical.reshape(-1, 3) @ T[:3, :3].T
+
+
+def box_hit(dirs: np.ndarray, centre, yaw: float, half) -> np.ndarray:
+    """Ray parameter t (optical depth) where each ray enters the box, inf where it misses."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    origin = (CAMERA - np.asarray(centre)) @ R
+    d = dirs @ R
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (-np.asarray(half) - origin) / d
+        t2 = (np.asarray(half) - origin) / d
+    near = np.nanmax(np.minimum(t1, t2), axis=1)
+    far = np.nanmin(np.maximum(t1, t2), axis=1)
+    return np.where((near <= far) & (far > 0), near, np.inf)
+
+
+def synthetic_frame(obj_half, obj_centre, obj_yaw, occluder=None) -> Frame:
+    """A frame of the table, a peg-labelled box and an optional robot-labelled occluder box
+    (centre, yaw, half-extents)."""
+    dirs = ray_directions()
+    t_table = CAMERA[2] / -dirs[:, 2]
+    t_obj = box_hit(dirs, obj_centre, obj_yaw, obj_half)
+    t_occ = np.full(len(dirs), np.inf) if occluder is None else box_hit(dirs, *occluder)
+    t = np.stack([t_table, t_obj, t_occ], axis=1)
+    which = np.argmin(t, axis=1)
+    label_of = np.array([Label.TABLE, Label.PEG, Label.ROBOT], np.uint8)
+    depth = t[np.arange(len(t)), which].astype(np.float32)  # t is the optical z (unit z rays)
+    return Frame(
+        depth.reshape(HEIGHT, WIDTH),
+        label_of[which].reshape(HEIGHT, WIDTH),
+        intrinsics(),
+        camera_pose(),
+    )
+
+
+PEG_HALF = (0.06, 0.01, 0.01)
+
+
+def without_models():
+    """The perception settings with model fitting turned off."""
+    return dataclasses.replace(
+        CONFIG.cloud, completion=dataclasses.replace(CONFIG.cloud.completion, enabled=False)
+    )
+
+
+def centre_error(perception, truth) -> float:
+    return float(np.linalg.norm(perception.object_centres["peg"][:2] - np.asarray(truth[:2])))
+
+
+def yaw_error(perception, truth: float) -> float:
+    d = (perception.object_yaw["peg"] - truth) % math.pi
+    return min(d, math.pi - d)
+
+
+# A flat occluder 8 cm above the table over the peg's +x end, its edge slanted across the peg
+# (a gripper's outline): (centre, yaw, half-extents).
+OCCLUDER = ((0.33, 0.45, 0.08), 0.5, (0.05, 0.04, 0.01))
+CASES = [((0.27, 0.45, 0.01), 0.0), ((0.26, 0.44, 0.01), 0.2), ((0.27, 0.46, 0.01), -0.15)]
+
+
+@pytest.mark.parametrize(("centre", "yaw"), CASES)
+def test_a_peg_half_under_an_occluder_gets_its_known_footprint(centre, yaw) -> None:
+    frame = synthetic_frame(PEG_HALF, centre, yaw, OCCLUDER)
+    seen = perceive(frame, CONFIG)
+    assert seen.object_occlusion["peg"] > 0.1
+    visible = perceive(frame, without_models())
+    # the visible points alone: a short box, centred on the visible part
+    assert visible.object_half_extents["peg"][0] < 0.05
+    assert centre_error(visible, centre) > 0.01
+    # the model's footprint where the frame agrees: much nearer the truth
+    assert centre_error(seen, centre) < 0.004
+    assert yaw_error(seen, yaw) < 0.03
+    assert seen.object_half_extents["peg"][:2] == pytest.approx(PEG_HALF[:2])
+    assert seen.object_centres["peg"][2] == pytest.approx(visible.object_centres["peg"][2])
+    # the completed cloud spans the whole peg, and keeps every visible point
+    cloud = seen.object_clouds["peg"]
+    axis = np.array([math.cos(yaw), math.sin(yaw)])
+    along = (cloud[:, :2] - np.asarray(centre[:2])) @ axis
+    assert along.max() > 0.05 and along.min() < -0.05
+    seen_points = visible.object_clouds["peg"]
+    assert len(cloud) > len(seen_points)
+    np.testing.assert_allclose(cloud[: len(seen_points)], seen_points)
+
+
+def test_a_peg_in_full_view_is_measured_from_its_points_alone() -> None:
+    frame = synthetic_frame(PEG_HALF, (0.2, 0.5, 0.01), 0.3)
+    seen, visible = perceive(frame, CONFIG), perceive(frame, without_models())
+    assert seen.object_occlusion["peg"] == 0.0
+    np.testing.assert_array_equal(seen.object_centres["peg"], visible.object_centres["peg"])
+    np.testing.assert_array_equal(seen.object_clouds["peg"], visible.object_clouds["peg"])
+    assert centre_error(seen, (0.2, 0.5)) < 0.004
+
+
+def test_an_object_unlike_its_model_keeps_its_visible_box() -> None:
+    # twice as wide as the peg's model: no placement of the model agrees with the frame
+    wide = (0.06, 0.02, 0.01)
+    frame = synthetic_frame(wide, (0.27, 0.45, 0.01), 0.0, OCCLUDER)
+    seen, visible = perceive(frame, CONFIG), perceive(frame, without_models())
+    assert seen.object_occlusion["peg"] > 0.1
+    np.testing.assert_array_equal(seen.object_centres["peg"], visible.object_centres["peg"])
+    assert len(seen.object_clouds["peg"]) == len(visible.object_clouds["peg"])
+
+
+def test_the_configured_models_are_the_cells_objects() -> None:
+    assert CONFIG.cloud.model_of("peg") == ObjectModel((0.06, 0.01, 0.01))
+    assert CONFIG.cloud.model_of("socket") == ObjectModel((0.06, 0.022, 0.022))
+    assert CONFIG.cloud.model_of("pole") is None
+
+
+@pytest.mark.parametrize(
+    ("models", "message"),
+    [
+        ({"peg": {"size": [1, 2, 3]}}, "needs half_extents"),
+        ({"peg": {"half_extents": [0.06, 0.01]}}, "expected 3 sizes"),
+        ({"peg": {"half_extents": [0.01, 0.06, 0.01]}}, "long"),
+        ({"peg": {"half_extents": [0.06, 0.0, 0.01]}}, "positive"),
+    ],
+)
+def test_bad_object_models_are_rejected(models, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        parse_models(models)
+
+
+def test_bad_completion_settings_are_rejected() -> None:
+    with pytest.raises(ValueError, match="unknown settings"):
+        CompletionParams.from_mapping({"yaw_window": 0.4})
+    with pytest.raises(ValueError, match="search_step_m"):
+        CompletionParams.from_mapping({"search_step_m": 0})
+    with pytest.raises(ValueError, match="max_disagreement"):
+        CompletionParams.from_mapping({"max_disagreement": 1.5})
