@@ -93,7 +93,12 @@ def yaw_error(perception, truth: float) -> float:
 # A flat occluder 8 cm above the table over the peg's +x end, its edge slanted across the peg
 # (a gripper's outline): (centre, yaw, half-extents).
 OCCLUDER = ((0.33, 0.45, 0.08), 0.5, (0.05, 0.04, 0.01))
-CASES = [((0.27, 0.45, 0.01), 0.0), ((0.26, 0.44, 0.01), 0.2), ((0.27, 0.46, 0.01), -0.15)]
+CASES = [
+    ((0.27, 0.45, 0.01), 0.0),
+    ((0.26, 0.44, 0.01), 0.2),
+    ((0.27, 0.46, 0.01), -0.15),
+    ((0.27, 0.45, 0.04), 0.1),  # just lifted: the table is seen below it, past its bottom
+]
 
 
 @pytest.mark.parametrize(("centre", "yaw"), CASES)

@@ -109,17 +109,21 @@ def needs_model(half_extents: np.ndarray, model: ObjectModel, params: Completion
 
 
 def free_space_samples(
-    free_points: np.ndarray, camera_position: np.ndarray, top_z: float
+    free_points: np.ndarray, camera_position: np.ndarray, top_z: float, bottom_z: float
 ) -> np.ndarray:
     """Points (3M, 2) in xy where the rays to surfaces below the object's top pass through the
-    object's height range: at the surface, halfway up and at the top's height."""
+    object's height range [bottom_z, top_z]: at its bottom (or the surface, if higher),
+    halfway up and at its top."""
     if len(free_points) == 0:
         return np.empty((0, 2))
     P = np.asarray(free_points, dtype=float)
     C = np.asarray(camera_position, dtype=float)
-    t_top = (top_z - P[:, 2]) / (C[2] - P[:, 2])
-    samples = [P + (C - P) * (f * t_top)[:, None] for f in (0.0, 0.5, 1.0)]
-    return np.concatenate(samples)[:, :2]
+    low = np.maximum(P[:, 2], bottom_z)
+    samples = []
+    for z in (low, (low + top_z) / 2, np.full(len(P), top_z)):
+        t = (z - P[:, 2]) / (C[2] - P[:, 2])
+        samples.append(P[:, :2] + (C[:2] - P[:, :2]) * t[:, None])
+    return np.concatenate(samples)
 
 
 def _hits(coords: np.ndarray, starts: np.ndarray, length: float, grow: float) -> np.ndarray:
@@ -183,7 +187,8 @@ def fit_model_footprint(
     if len(inside_points) == 0:
         return None
     inside_xy = np.asarray(inside_points, dtype=float)[:, :2]
-    free_xy = free_space_samples(free_points, camera_position, top_z)
+    bottom_z = top_z - 2 * model.half_extents[2]
+    free_xy = free_space_samples(free_points, camera_position, top_z, bottom_z)
     size = model.footprint
 
     def search(yaws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
