@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+# libyaml's loader where it is built in (some ten times faster than the pure-Python one)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_CACHE: dict[Path, tuple[tuple[int, int], dict[str, Any]]] = {}
 
 
 class ConfigError(ValueError):
@@ -30,13 +35,23 @@ def config_path(name: str) -> Path:
 
 
 def load_yaml(name: str | Path) -> dict[str, Any]:
-    """Load a YAML mapping; a missing file or a non-mapping gives a ConfigError naming the file."""
+    """Load a YAML mapping; a missing file or a non-mapping gives a ConfigError naming the file.
+    Each file is parsed once while it is unchanged (size and mtime); callers get their own copy."""
     path = config_path(str(name))
     if not path.is_file():
         raise ConfigError(f"configuration file not found: {path}")
+    stat = path.stat()
+    key, cached = (stat.st_mtime_ns, stat.st_size), _CACHE.get(path)
+    if cached is None or cached[0] != key:
+        cached = (key, _parse(path))
+        _CACHE[path] = cached
+    return copy.deepcopy(cached[1])
+
+
+def _parse(path: Path) -> dict[str, Any]:
     try:
         with path.open() as f:
-            data = yaml.safe_load(f)
+            data = yaml.load(f, Loader=_LOADER)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     if data is None:

@@ -21,17 +21,26 @@ class LinkGeom:
     geometry: fcl.CollisionGeometry
 
 
+# Built BVH meshes by content (vertices and faces): every planning call makes new collision
+# worlds from a freshly built model, and building the arms' 40 meshes is most of that cost.
+# A built BVHModel is never changed afterwards, so collision objects may share it.
+_MESHES: dict[tuple[bytes, bytes], fcl.BVHModel] = {}
+
+
 def _mesh_geometry(model: mujoco.MjModel, geom_id: int) -> fcl.CollisionGeometry:
     mesh = model.geom_dataid[geom_id]
     v0, nv = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
     f0, nf = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
     verts = np.asarray(model.mesh_vert[v0 : v0 + nv], dtype=np.float64)
     faces = np.asarray(model.mesh_face[f0 : f0 + nf], dtype=np.int64)
-    bvh = fcl.BVHModel()
-    bvh.beginModel(len(verts), len(faces))
-    bvh.addSubModel(verts, faces)
-    bvh.endModel()
-    return bvh
+    key = (verts.tobytes(), faces.tobytes())
+    if key not in _MESHES:
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(verts), len(faces))
+        bvh.addSubModel(verts, faces)
+        bvh.endModel()
+        _MESHES[key] = bvh
+    return _MESHES[key]
 
 
 def _primitive_geometry(model: mujoco.MjModel, geom_id: int) -> fcl.CollisionGeometry:
