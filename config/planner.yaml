@@ -15,16 +15,24 @@ search:
   # A test that failed this often for the same values of the named variables (the others
   # varying) is assumed to fail for them from then on: an obstacle at a pose that makes the
   # skill unsafe from every sampled start configuration must be moved, not sampled around.
+  # '?q:sample-biop-conf': only for configurations that stream produced; {vars, after}: a
+  # count of its own. A pole that blocks two sampled skill starts blocks them all.
   generalize:
     test-safe-biop: ["?o", "?p"]
+    test-cfree-conf: {vars: ["?h", "?q:sample-biop-conf", "?o", "?p"], after: 2}
   generalize_after: 1
   # A generator called since the last failed search gets no new optimistic outputs (its real
   # ones stand for it); a search in that state gives up after this many expanded states, then
   # every generator may sample again.
-  disabled_max_expanded: 300
+  disabled_max_expanded: 60
   # Cheap tests (FCL distances, one validator query) evaluated on every combination of real
   # values as soon as they exist, so that no skeleton is bound only to fail on one of them.
   eager_tests: [test-cfree-conf, test-safe-biop]
+  # A skeleton's streams are bound tests first (as soon as their inputs are), these last.
+  expensive_streams: [plan-free-motion, plan-holding-motion]
+  # Outputs a cheap generator gives each time a skeleton binds it: the first binds the
+  # skeleton, the others become known values (tested eagerly) for the next skeletons.
+  batch: {sample-placement: 4}
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call

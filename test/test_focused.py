@@ -118,3 +118,47 @@ def test_eager_tests_answer_every_combination_of_real_values() -> None:
     assert len(tested) == len(set(tested))  # each answered once
     with pytest.raises(ValueError, match="sample-pose"):
         FocusedPlanner(toy_domain(), streams, eager_tests=("sample-pose",))
+
+
+def test_a_batched_generator_gives_known_values_for_the_next_skeletons() -> None:
+    sampled, tested = [], []
+
+    def sample_pose(_b, _region):
+        for x in (0.1, 0.2, 0.9, 0.95):
+            sampled.append(x)
+            yield (x,)
+
+    def clear(_b, x):
+        tested.append(x)
+        return x > 0.5
+
+    planner = FocusedPlanner(
+        toy_domain(),
+        {"sample-pose": sample_pose, "test-clear": clear},
+        eager_tests=("test-clear",),
+        batch={"sample-pose": 3},
+    )
+    result = planner.solve(problem("goal"), time_limit=10.0)
+    assert result.solved, result.reason
+    assert result.values[result.plan[0].args[2]] == 0.9
+    assert sampled == [0.1, 0.2, 0.9]  # one binding took three samples; none more was needed
+    assert sorted(tested) == [-1.0, 0.1, 0.2, 0.9]
+
+
+def test_a_failure_generalizes_only_over_values_of_the_named_origin() -> None:
+    tested = []
+
+    def clear(_b, x):
+        tested.append(x)
+        return x > 0.5
+
+    streams = {"sample-pose": lambda b, r: iter([(0.1,), (0.9,)]), "test-clear": clear}
+    planner = FocusedPlanner(
+        toy_domain(),
+        streams,
+        generalize={"test-clear": ("?b", "?p:sample-pose")},
+        generalize_after_of={"test-clear": 1},
+    )
+    result = planner.solve(problem("goal"), time_limit=5.0)
+    # one sampled pose failed: every sampled pose of b1 is assumed to fail, 0.9 is never tried
+    assert not result.solved and tested == [0.1]

@@ -175,9 +175,12 @@ class FocusedPlanner:
         compile_streams: bool = False,
         generalize: dict[str, tuple[str, ...]] | None = None,
         generalize_after: int = 3,
+        generalize_after_of: dict[str, int] | None = None,
         trace: Callable[[str], None] | None = None,
         disabled_max_expanded: int = 500,
         eager_tests: Sequence[str] = (),
+        expensive: Sequence[str] = (),
+        batch: dict[str, int] | None = None,
     ) -> None:
         missing = [s.name for s in domain.streams if s.name not in streams]
         if missing:
@@ -197,7 +200,9 @@ class FocusedPlanner:
         # at a pose that blocks every sampled start configuration.
         self.generalize = dict(generalize or {})
         self.generalize_after = generalize_after
+        self.generalize_after_of = dict(generalize_after_of or {})  # per test, else the above
         self._failed_on: dict[tuple, int] = {}
+        self._origin: dict[str, str] = {}  # object -> the stream that produced it
         # Generator instances called since the last search without a plan: they get no new
         # optimistic outputs until then (PDDLStream's focused algorithm disables them likewise),
         # so the skeletons use the values they produced before asking for more.
@@ -211,6 +216,8 @@ class FocusedPlanner:
         if unknown:
             raise ValueError(f"eager_tests: {unknown} are not test streams of the domain")
         self.eager_tests = tuple(eager_tests)
+        self.expensive = frozenset(expensive)  # generators bound last (motion planning)
+        self.batch = dict(batch or {})  # outputs a generator gives per binding (default 1)
         self.derived = {ax.head[0] for ax in domain.axioms}
         self.trace = trace or (lambda _text: None)
         self._last_failed = ""
@@ -224,6 +231,7 @@ class FocusedPlanner:
         values = dict(problem.values)
         instances: dict[tuple[str, tuple[str, ...]], StreamInstance] = {}
         self._failed_on = {}
+        self._origin = {}
         self._disabled = set()
         counter = itertools.count()
         iterations = 0
@@ -360,6 +368,7 @@ class FocusedPlanner:
                     for var in decl.outputs:
                         name = f"{OPTIMISTIC}{var.lstrip('?')}{next(counter)}"
                         optimistic_objects[name] = self.types[decl.name][var]
+                        self._origin[name] = decl.name
                         binding[var] = name
                         outputs.append(name)
                     certified = tuple(_substitute(a, binding) for a in decl.certified)
@@ -381,14 +390,26 @@ class FocusedPlanner:
         return actions, optimistic_objects
 
     def _generalization_key(self, decl: StreamDecl, binding: dict[str, str]) -> tuple | None:
+        """The values a generalized failure is keyed on: each named variable's object; '?x:S'
+        restricts the generalization to objects ?x that stream S produced (None otherwise)."""
         variables = self.generalize.get(decl.name)
         if not variables:
             return None
-        return (decl.name, *(binding.get(v) for v in variables))
+        key: list[str | None] = [decl.name]
+        for v in variables:
+            name, _, origin = v.partition(":")
+            obj = binding.get(name)
+            if origin:
+                if self._origin.get(obj or "") != origin:
+                    return None
+                continue
+            key.append(obj)
+        return tuple(key)
 
     def _generalized_failure(self, decl: StreamDecl, binding: dict[str, str]) -> bool:
         key = self._generalization_key(decl, binding)
-        return key is not None and self._failed_on.get(key, 0) >= self.generalize_after
+        after = self.generalize_after_of.get(decl.name, self.generalize_after)
+        return key is not None and self._failed_on.get(key, 0) >= after
 
     def _schema(self, action: _StreamAction, instances) -> ActionSchema:
         inputs = tuple(action.binding[v] for v in action.decl.inputs)
@@ -488,7 +509,7 @@ class FocusedPlanner:
         or None when one failed (its effort grew) or time ran out."""
         mapping: dict[str, str] = {}
         self._last_failed = "the time limit"
-        for action in used:
+        for action in self._binding_order(used):
             if time.perf_counter() > deadline:
                 return None
             decl = action.decl
@@ -508,15 +529,55 @@ class FocusedPlanner:
             self._disabled.add(key)
             if outputs is None:
                 return None
-            for var, value, placeholder in zip(decl.outputs, outputs, action.outputs, strict=True):
-                name = f"{var.lstrip('?')}{len(values)}"
-                values[name] = value
-                objects[name] = self.types[decl.name][var]
-                binding[var] = name
-                mapping[placeholder] = name
-            for atom in decl.certified:
-                facts.add(_substitute(atom, binding))
+            bound = self._add_outputs(decl, binding, outputs, facts, objects, values)
+            for placeholder, var in zip(action.outputs, decl.outputs, strict=True):
+                mapping[placeholder] = bound[var]
+            # a batched generator's further outputs join the known values (eager tests answer
+            # for them; the next skeleton may use them instead of asking for more)
+            for _ in range(self.batch.get(decl.name, 1) - 1):
+                more = None if inst.exhausted else self._next_output(inst, args)
+                if more is None:
+                    break
+                self._add_outputs(decl, binding, more, facts, objects, values)
         return mapping
+
+    def _add_outputs(self, decl, binding, outputs, facts, objects, values) -> dict[str, str]:
+        """New real objects for a generator's output values, and the facts it certifies."""
+        bound = dict(binding)
+        for var, value in zip(decl.outputs, outputs, strict=True):
+            name = f"{var.lstrip('?')}{len(values)}"
+            values[name] = value
+            self._origin[name] = decl.name
+            objects[name] = self.types[decl.name][var]
+            bound[var] = name
+        for atom in decl.certified:
+            facts.add(_substitute(atom, bound))
+        return bound
+
+    def _binding_order(self, used: Sequence[_StreamAction]) -> list[_StreamAction]:
+        """The skeleton's stream actions in an order that respects their inputs and fails
+        cheaply: a test as soon as its inputs are bound, then the cheaper generators, the
+        `expensive` ones (motion planning) once nothing else is ready."""
+        produced_by = {o: a.name for a in used for o in a.outputs}
+        needs = {
+            a.name: {
+                produced_by[a.binding[v]] for v in a.decl.inputs if a.binding[v] in produced_by
+            }
+            for a in used
+        }
+        done: set[str] = set()
+        order: list[_StreamAction] = []
+        pending = list(used)
+        while pending:
+            ready = [a for a in pending if needs[a.name] <= done]
+            if not ready:  # a cycle cannot happen in a retraced skeleton; keep the given order
+                order += pending
+                break
+            ready.sort(key=lambda a: (not a.decl.is_test, a.decl.name in self.expensive))
+            order.append(ready[0])
+            done.add(ready[0].name)
+            pending.remove(ready[0])
+        return order
 
     def _run_test(self, inst: StreamInstance, binding: dict[str, str], facts, values) -> bool:
         """A test's answer (evaluated once); its certified facts join `facts` when true, and a

@@ -116,6 +116,19 @@ def _grasp_matrix(value: np.ndarray) -> np.ndarray:
     return T
 
 
+def _generalization(spec: dict) -> tuple[dict[str, tuple[str, ...]], dict[str, int]]:
+    """planner.yaml search.generalize: test -> [variables] or {vars: [...], after: N}."""
+    variables, after = {}, {}
+    for test, entry in spec.items():
+        if isinstance(entry, dict):
+            variables[test] = tuple(entry["vars"])
+            if "after" in entry:
+                after[test] = int(entry["after"])
+        else:
+            variables[test] = tuple(entry)
+    return variables, after
+
+
 class SViPPlanner:
     def __init__(self, domain: DomainModel, models: SkillModels, config: dict | None = None):
         self.domain = domain
@@ -170,6 +183,7 @@ class SViPPlanner:
         regions = {r.name: r for r in (*load_scene_graph_config().regions, *self.regions)}
         streams = SViPStreams(scene, self.models, self.settings, seed, regions)
         search = self.config["search"]
+        generalize, generalize_after_of = _generalization(search.get("generalize") or {})
         planner = FocusedPlanner(
             self.domain,
             streams.as_dict(),
@@ -180,11 +194,14 @@ class SViPPlanner:
             heuristic=search["heuristic"],
             weight=float(search["weight"]),
             max_generator_failures=int(search["max_generator_failures"]),
-            generalize={k: tuple(v) for k, v in (search.get("generalize") or {}).items()},
+            generalize=generalize,
             generalize_after=int(search.get("generalize_after", 3)),
+            generalize_after_of=generalize_after_of,
             trace=self.trace,
             disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
             eager_tests=tuple(search.get("eager_tests") or ()),
+            expensive=tuple(search.get("expensive_streams") or ()),
+            batch={k: int(v) for k, v in (search.get("batch") or {}).items()},
         )
         init, objects = set(problem.init), dict(problem.objects)
         self._held_grasp_trajectories(init, objects, values, scene)
