@@ -46,7 +46,8 @@ streams:
     - {x: [-0.30, 0.30], y: [0.62, 0.72]}
   placement_attempts: 200
   placement_clearance_m: 0.02   # free space kept around a placed object
-  reach_max_tilt_deg: 30.0      # IsReachable: a grasp from above within this tilt exists
+  reach_max_tilt_deg: 10.0      # IsReachable: a grasp from above within this tilt exists (at 30 it
+                                # let placements through that no generated grasp reached by IK)
   safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this
   motion_time_limit_s: 0.5      # OMPL per motion
   collision_padding_m: 0.005    # obstacles inflated by this

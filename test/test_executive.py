@@ -63,3 +63,42 @@ def test_a_slipped_grasp_is_noticed_and_the_object_picked_again(executive_parts)
     assert result.replans >= 1 and len(result.plans) >= 2
     assert "pick(right,peg)" in result.plans[1].skeleton()  # the peg is picked again
     assert result.success, result.message
+
+
+def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_parts) -> None:
+    """The left gripper waits over the middle of the table (a plan moved it there first); the
+    right arm is sent to the same spot: the left arm moves to its start pose first, the right
+    one gets there, and the left one returns before its own next step."""
+    from svip.cell.cell_config import cell_config
+    from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
+    from svip.planning.streams import ARM_INDEX
+    from svip.planning.tamp import MOTION_PRIMITIVE, PlanStep
+
+    planner, policies = executive_parts
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        executive = Executive(planner, cell, policies)
+        spot = Pose(np.array([0.0, 0.5, 0.14]), top_down_rotation(0.0))
+        goals = {}
+        for arm in ("left", "right"):
+            solved = arm_kinematics(arm).ik(spot, cell.joint_positions()[ARM_INDEX[arm]])
+            assert solved.success
+            goals[arm] = solved.q
+        executive._move("left", goals["left"], {}, 1.0)
+        with pytest.raises(Exception, match="no motion"):  # blocked where the left arm is
+            executive._move("right", goals["right"], {}, 1.0, make_way=False)
+        executive._move("right", goals["right"], {}, 1.0)
+        q = cell.joint_positions()
+        assert np.allclose(q[ARM_INDEX["right"]], goals["right"], atol=0.02)
+        assert np.allclose(q[ARM_INDEX["left"]], cell_config().start_arm, atol=0.02)
+        assert "left" in executive.displaced
+        # the right arm leaves; the left one's next step (here a transit) plans from where
+        # it is; a learned skill would first bring it back to where the plan had it
+        executive._move("right", np.asarray(cell_config().start_arm), {}, 1.0)
+        step = PlanStep(MOTION_PRIMITIVE, "transit", {"?h": "left"}, {"?q2": goals["left"]})
+        executive.execute(step, 0)
+        assert not executive.displaced
+        assert np.allclose(cell.joint_positions()[ARM_INDEX["left"]], goals["left"], atol=0.02)
+    finally:
+        bridge.close()

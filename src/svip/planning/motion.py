@@ -29,6 +29,8 @@ def _seed_once(seed: int) -> None:
         _SEEDED.append(seed)
 
 
+LIMIT_SLACK = 0.01  # rad: a measured joint this far past its limit counts as on it
+
 ARM_JOINTS = {"left": list(range(0, 6)), "right": list(range(7, 13))}
 ARM_JOINTS["both"] = ARM_JOINTS["left"] + ARM_JOINTS["right"]
 
@@ -98,6 +100,13 @@ class MotionPlanner:
         self._check(arm, goal)
         index = ARM_JOINTS[arm]
         base = np.asarray(start, dtype=np.float64).copy()
+        # a measured start a hair past a limit (a joint held at it) starts on the limit
+        b = self.bounds[arm]
+        near = np.all(base[index] >= b[:, 0] - LIMIT_SLACK) and np.all(
+            base[index] <= b[:, 1] + LIMIT_SLACK
+        )
+        if near:
+            base[index] = np.clip(base[index], b[:, 0], b[:, 1])
         q_start, q_goal = base[index], np.asarray(goal, dtype=np.float64)[index]
 
         def elapsed() -> float:
