@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from svip.config import load_yaml
@@ -120,12 +119,12 @@ def run_trial(bridge: Any, runner: Any, seed: int, setup: str, start: int, timeo
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from svip.cell.bridge import CellBridge
-    from svip.learning.fitting import learning_config
+    from svip.learning.fitting import use_configured_threads
     from svip.learning.skill_models import LearnedSkillModels
 
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
-    torch.set_num_threads(int(learning_config().get("threads", 2)))
+    use_configured_threads()
     skill = str(load_yaml("train.yaml")["skill"])
     models = LearnedSkillModels.load(args.models)
     start = args.start_step if args.start_step is not None else segment_start(args.skills, skill)

@@ -106,7 +106,10 @@ def _agent(args: argparse.Namespace):
     from svip.evaluation.svip_agent import SViPAgent
 
     models_dir = args.models or load_yaml("train.yaml")["models_dir"]
+    from svip.learning.fitting import use_configured_threads
     from svip.learning.skill_models import LearnedSkillModels
+
+    use_configured_threads()  # the generators and the policy sample in this process
 
     learned = LearnedSkillModels.load(models_dir)
     policies = {"insert": learned.policy("insert")}

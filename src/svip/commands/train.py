@@ -28,6 +28,7 @@ from svip.learning.fitting import (
     fit_tau_generator,
     fit_validator,
     learning_config,
+    use_configured_threads,
 )
 from svip.learning.training import plot_loss_curve, progress_enabled
 
@@ -303,7 +304,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"svip train: {exc}", file=sys.stderr)
         return 2
-    torch.set_num_threads(int(learning_config().get("threads", 2)))
+    use_configured_threads()
     started = time.perf_counter()
     try:
         trainer = Trainer(args)

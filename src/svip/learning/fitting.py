@@ -47,6 +47,14 @@ def learning_config(name: str = "learning.yaml") -> dict[str, Any]:
     return raw
 
 
+def use_configured_threads(name: str = "learning.yaml") -> int:
+    """Set torch's intra-op threads to learning.yaml's `threads` (1: on two shared cores, two
+    threads make sampling and training several times slower); returns the number set."""
+    threads = int(learning_config(name).get("threads", 1))
+    torch.set_num_threads(threads)
+    return threads
+
+
 def train_config(section: dict[str, Any], quick: bool, where: str) -> TrainConfig:
     runs = require(section, "train", where)
     mode = "quick" if quick else "full"
