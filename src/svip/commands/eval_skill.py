@@ -15,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from svip.config import load_yaml
+from svip.commands.eval_svip import SWITCHING
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
 
@@ -45,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--switching",
-        choices=("learned", "demonstrations"),
+        choices=SWITCHING,
         default="learned",
         help="SViP: switching conditions from the learned generators, or sampled from the "
         "demonstrations (the non-learned baseline)",

@@ -1,5 +1,6 @@
 """`svip eval --setup NAME`: seeded rollouts of SViP (perceive, plan, execute, replan) on the
-simulated cell, with the metrics of PROTOCOL.md."""
+simulated cell, with the metrics of PROTOCOL.md. The options are `svip eval`'s
+(svip.commands.eval_skill.add_arguments), which hands a run without --skill to `run` here."""
 
 from __future__ import annotations
 
@@ -7,56 +8,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from svip.cell.setups import SETUP_NAMES
 from svip.config import load_yaml
 from svip.evaluation.harness import markdown, run_trials, write_json
 from svip.files import write_text_atomic
 
-MODEL_KINDS = ("learned", "demonstrations")
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.description = (
-        "Run seeded SViP trials on a setup of the simulated cell (in process, or with --ros "
-        "through the node graph): perceive, plan "
-        "with the focused TAMP planner, execute primitives and the learned policy, replan on "
-        "failure. Prints success %%, mean executed sequence length and mean planning time; "
-        "writes a markdown table and, with --json, one record per trial."
-    )
-    parser.add_argument("--setup", required=True, choices=SETUP_NAMES, help="the setup")
-    parser.add_argument("--trials", type=int, default=50, help="seeded trials (50)")
-    parser.add_argument("--seed", type=int, default=0, help="first seed (0); seeds count up")
-    parser.add_argument("--json", default=None, help="write summary and records to this JSON")
-    parser.add_argument("--md", default=None, help="markdown table (default: next to --json)")
-    parser.add_argument(
-        "--switching",
-        choices=MODEL_KINDS,
-        default="learned",
-        help="switching conditions: the learned generators, or sampled from the "
-        "demonstrations (the non-learned baseline)",
-    )
-    parser.add_argument("--models", default=None, help="checkpoint folder (from svip train)")
-    parser.add_argument("--skills", default="data/skills", help="skill dataset (svip segment)")
-    parser.add_argument("--noise", action="store_true", help="depth noise model on")
-    parser.add_argument("--verbose", action="store_true", help="print every step")
-    parser.add_argument(
-        "--goal",
-        default=None,
-        help="goal formula, e.g. '(and (On pole pad) (DoneBiOp insert))' (default: planner.yaml's)",
-    )
-    parser.add_argument(
-        "--region",
-        action="append",
-        default=[],
-        metavar="NAME:X,Y,HALF_X,HALF_Y",
-        help="a named region on the table (metres) that goals may use; repeatable",
-    )
-    parser.add_argument(
-        "--ros",
-        action="store_true",
-        help="run the trials through the whole node graph (config/graphs/cell.yaml, launched "
-        "once; reset_cell and execute_plan per trial) instead of in process",
-    )
+SWITCHING = ("learned", "demonstrations")  # where the switching conditions come from
 
 
 def parse_region(text: str):
