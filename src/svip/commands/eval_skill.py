@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from svip.config import load_yaml
 from svip.commands.eval_svip import SWITCHING
+from svip.config import load_yaml
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
 
