@@ -115,10 +115,9 @@ def top_example(rng: np.random.Generator, yaw: float):
 
 @pytest.mark.slow
 def test_tau_generator_with_world_up_grasps_a_flat_cloud_from_above_at_any_yaw() -> None:
-    """Trained at one yaw; sampled at other yaws (rotations about up): from above, within
-    the face's own symmetry (pi about the vertical axis)."""
-    from svip.learning.grasp_accuracy import symmetric_grasp_errors
-
+    """Trained at one yaw; sampled at other yaws (rotations about up): from above, the
+    gripper frame right within the face's own symmetry (pi about the vertical axis, which at
+    the face's centre is also a turn of the wrist about the approach axis)."""
     rng = np.random.default_rng(1)
     data = [top_example(rng, 0.0) for _ in range(60)]
     clouds, positions, rotations = (np.stack(v) for v in zip(*data, strict=True))
@@ -130,19 +129,16 @@ def test_tau_generator_with_world_up_grasps_a_flat_cloud_from_above_at_any_yaw()
     }
     model = fit_tau_generator(clouds, positions, rotations, section, progress=False).model
     assert model.uses_up
+    turn = Rotation.from_euler("z", np.pi).as_matrix()
     approach, rot_err = [], []
     for i, yaw in enumerate(np.linspace(-2.8, 2.8, 6)):
-        cloud, pos, rot = top_example(rng, float(yaw))
+        cloud, _, rot = top_example(rng, float(yaw))
         out = model.sample(
             torch.tensor(cloud, dtype=torch.float32), 8, torch.Generator().manual_seed(i)
         )
         final_r = out.rotations[:, -1].double().numpy()
         approach.append(final_r[:, 2, 0])  # z of the gripper's x axis: -1 is straight down
-        errors = symmetric_grasp_errors(
-            out.positions[:, -1].double().numpy(), final_r, pos[-1], rot[-1], cloud.mean(0),
-            np.array([0.0, 0.0, 1.0]),
-        )  # fmt: skip
-        rot_err.append(errors.rotation_deg)
+        rot_err.append(np.minimum(angle_deg(final_r, rot[-1]), angle_deg(turn @ final_r, rot[-1])))
     approach, rot_err = np.concatenate(approach), np.concatenate(rot_err)
     assert np.mean(approach < -0.8) > 0.9, approach  # from above (not half of them from below)
     assert np.median(rot_err) < 25.0, np.median(rot_err)
