@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from svip.cell.setups import SETUP_NAMES
 from svip.commands.eval_svip import SWITCHING
 from svip.config import load_yaml
 from svip.files import write_json_atomic
@@ -164,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
         from svip.commands import eval_svip
 
-        if args.setup not in eval_svip.SETUP_NAMES:
+        if args.setup not in SETUP_NAMES:
             print(f"svip eval: unknown setup {args.setup!r}", file=sys.stderr)
             return 2
         if args.seed == 1000:  # the skill evaluation's default; SViP rollouts count from 0
