@@ -54,3 +54,13 @@ def test_render_reports_bad_input(tmp_path) -> None:
     assert result.returncode == 2 and "unknown camera 'nope'" in result.stdout
     result = svip("render", "--setup", "moon")
     assert result.returncode != 0 and "invalid choice" in result.stderr
+
+
+def test_eval_rejects_bad_arguments_before_any_trial() -> None:
+    bad_setup = svip("eval", "--setup", "nope", "--trials", "1")
+    assert bad_setup.returncode == 2 and "unknown setup 'nope'" in bad_setup.stderr
+    no_trials = svip("eval", "--setup", "id", "--trials", "0")
+    assert no_trials.returncode == 2 and "--trials" in no_trials.stdout + no_trials.stderr
+    bad_region = svip("eval", "--setup", "id", "--trials", "1", "--region", "pad:0.1,0.2")
+    assert bad_region.returncode == 2
+    assert "NAME:X,Y,HALF_X,HALF_Y" in bad_region.stdout + bad_region.stderr
