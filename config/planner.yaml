@@ -59,3 +59,4 @@ streams:
     yaw_offsets_deg: [0.0, -30.0, 30.0]  # the approach turned from the arm's heading
     approach_m: 0.08            # level approach, ending above the grasp ...
     slide_m: 0.05               # ... by this, then straight down onto it
+    lying_offsets: [0.0, -0.4, 0.4]  # one lying down (fallen over): from above, along its axis

@@ -197,6 +197,9 @@ class SViPStreams:
         base = self._arm_base(arm)
         facing = math.atan2(centre[1] - base[1], centre[0] - base[0])
         z_low, z_high = perceived.floor(), perceived.top  # a camera above sees its top only
+        if z_high - z_low < 2.0 * float(np.max(perceived.half_extents[:2])):
+            yield from self._lying_grasps(perceived, T_inv)  # it fell over: grasp from above
+            return
         for height in g["heights"]:
             for pitch in g["pitches_deg"]:
                 for turn in g["yaw_offsets_deg"]:
@@ -214,6 +217,28 @@ class SViPStreams:
                         poses.append(T_inv @ T)
                     tau = np.array(poses)
                     yield tau[-1], tau
+
+    def _lying_grasps(self, perceived, T_inv: np.ndarray) -> Iterator[tuple]:
+        """Straight-down grasps of an object lying on the table (a pole that fell over): the
+        fingers close across its long axis at points along it, the gripper comes down onto it."""
+        g = self.settings.geometric_grasp
+        axis = np.array([math.cos(perceived.yaw), math.sin(perceived.yaw), 0.0])
+        half = float(np.max(perceived.half_extents[:2]))
+        z = 0.5 * (perceived.floor() + perceived.top)
+        for offset in g["lying_offsets"]:
+            for flip in (0.0, math.pi):
+                R = side_rotation(perceived.yaw + flip, math.pi / 2)
+                grasp = perceived.centre[:2] + offset * half * axis[:2]
+                grasp = np.array([grasp[0], grasp[1], z])
+                rise = np.linspace(g["approach_m"], 0.0, 5)
+                points = [grasp + np.array([0.0, 0.0, d]) for d in rise]
+                poses = []
+                for point in points:
+                    T = np.eye(4)
+                    T[:3, :3], T[:3, 3] = R, point
+                    poses.append(T_inv @ T)
+                tau = np.array(poses)
+                yield tau[-1], tau
 
     def _arm_base(self, arm: str) -> np.ndarray:
         robot = self.world.robot
