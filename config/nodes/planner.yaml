@@ -5,7 +5,7 @@
 # run_skill out; get_cell_status for the bridge's time, busy arms and task success).
 /**:
   ros__parameters:
-    switching: demonstrations        # demonstrations (skill dataset of svip segment) or learned (svip train)
+    switching: learned               # learned (the generators of svip train, shipped) or demonstrations (skill dataset of svip segment)
     skills: data/skills              # skill dataset folder (relative to the project root) for demonstrations
     models_dir: skills/insertion/models   # svip train folder (relative to config/) for learned
     planner_config: planner.yaml     # domain, default goal, search and streams (under config/)
