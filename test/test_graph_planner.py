@@ -4,14 +4,12 @@ conditions from a skill dataset segmented here from two freshly recorded demonst
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 
 import pytest
 from conftest import call_service, launched, wait_for
 from rclpy.action import ActionClient
-from recorded_demos import ROOT, record_demos
+from recorded_demos import segmented_skills
 
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import PlanStep
@@ -22,17 +20,7 @@ pytestmark = pytest.mark.graph
 
 @pytest.fixture(scope="module")
 def skills(tmp_path_factory):
-    base = tmp_path_factory.getbasetemp()
-    demos = record_demos(base, 2)
-    folder = base / "skills-2"
-    if not (folder / "skill_dataset.npz").is_file():
-        done = subprocess.run(
-            [sys.executable, "-m", "svip.cli", "segment", str(demos), "--out", str(folder),
-             "--quiet"],
-            cwd=ROOT, capture_output=True, text=True, timeout=300,
-        )  # fmt: skip
-        assert done.returncode == 0, done.stdout + done.stderr
-    return folder
+    return segmented_skills(tmp_path_factory.getbasetemp(), 2)
 
 
 @pytest.fixture(scope="module")

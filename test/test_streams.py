@@ -6,12 +6,10 @@ SafeBiOp and the configuration clearance."""
 from __future__ import annotations
 
 import itertools
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from recorded_demos import ROOT, record_demos
+from recorded_demos import segmented_skills
 
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
@@ -25,19 +23,7 @@ PAD = Region("pad", 0.0, 0.31, 0.0, 0.05, 0.04)
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory) -> DemonstrationModels:
-    base = tmp_path_factory.getbasetemp()
-    demos = record_demos(base, 2)
-    skills = base / "skills-2"
-    if not (skills / "domain.pddl").is_file():
-        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
-        done = subprocess.run(
-            [sys.executable, "-m", "svip.cli", *command],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, done.stdout + done.stderr
+    skills = segmented_skills(tmp_path_factory.getbasetemp(), 2)
     return DemonstrationModels.load(skills)
 
 

@@ -260,22 +260,11 @@ class RosCell:
         skill = getattr(policy, "name", None)
         if not skill:
             raise ValueError("run_policy: the policy must name the skill (a RemoteSkill)")
-        if not self.skill_client.wait_for_server(timeout_sec=self.s.service_timeout_s):
-            raise CellError(f"action {self.s.run_skill_action} is not available")
         deadline = float(timeout_s) * self.s.policy_timeout_scale
         goal = RunSkill.Goal(skill=skill, timeout_s=deadline, seed=int(seed))
-        sent = self.skill_client.send_goal_async(goal)
-        self._wait(sent.done, self.s.service_timeout_s, f"{skill} goal accepted")
-        handle = sent.result()
-        if handle is None or not handle.accepted:
-            raise CellError(f"the policy runner refused the {skill} goal")
-        result = handle.get_result_async()
-        try:
-            self._wait(result.done, deadline + self.s.service_timeout_s, f"{skill} result")
-        except Cancelled:
-            handle.cancel_goal_async()
-            raise
-        outcome = result.result().result
+        outcome = self._run_action(
+            self.skill_client, self.s.run_skill_action, goal, deadline, f"the {skill} skill"
+        )
         self.node.get_logger().info(f"run_skill {skill}: {outcome.reason}: {outcome.message}")
         if outcome.reason == "error":
             raise CellError(f"policy runner: {outcome.message}")
@@ -299,21 +288,28 @@ class RosCell:
     def wait_subgoal(self, condition: str, timeout_s: float) -> tuple[bool, str]:
         """Whether `condition` (PDDL literals over Pr(G)) holds in the monitor's scene graph
         within `timeout_s` wall seconds, and the monitor's message."""
-        if not self.subgoal_client.wait_for_server(timeout_sec=self.s.service_timeout_s):
-            raise CellError(f"action {self.s.subgoal_action} is not available (no monitor)")
         goal = WaitForSubgoal.Goal(condition=condition, timeout_s=float(timeout_s))
-        sent = self.subgoal_client.send_goal_async(goal)
-        self._wait(sent.done, self.s.service_timeout_s, f"sub-goal {condition} accepted")
-        handle = sent.result()
-        if handle is None or not handle.accepted:
-            raise CellError(f"the monitor refused the sub-goal {condition}")
-        result = handle.get_result_async()
-        try:
-            self._wait(result.done, timeout_s + self.s.service_timeout_s, "sub-goal result")
-        except Cancelled:
-            handle.cancel_goal_async()
-            raise
-        outcome = result.result().result
+        outcome = self._run_action(
+            self.subgoal_client, self.s.subgoal_action, goal, timeout_s, f"sub-goal {condition}"
+        )
         if not outcome.success and not outcome.timed_out:  # a bad request, not a failed step
             raise CellError(f"monitor: {outcome.message}")
         return bool(outcome.success), outcome.message
+
+    def _run_action(self, client: ActionClient, name: str, goal, deadline_s: float, what: str):
+        """Send `goal`, wait for its result (its own deadline plus the service timeout), and
+        cancel it when the caller cancels; the action's result message."""
+        if not client.wait_for_server(timeout_sec=self.s.service_timeout_s):
+            raise CellError(f"action {name} is not available (for {what})")
+        sent = client.send_goal_async(goal)
+        self._wait(sent.done, self.s.service_timeout_s, f"{what} accepted")
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            raise CellError(f"{what} was refused by {name}")
+        result = handle.get_result_async()
+        try:
+            self._wait(result.done, deadline_s + self.s.service_timeout_s, f"result of {what}")
+        except Cancelled:
+            handle.cancel_goal_async()
+            raise
+        return result.result().result

@@ -105,15 +105,15 @@ def run_trial(bridge: Any, runner: Any, seed: int, setup: str, start: int, timeo
     reach_g_pre(bridge, start)
     g_pre_reward = bridge.cell.reward()
     cell = InProcessCell(bridge, seed=seed)
-    began, t0 = time.perf_counter(), bridge.cell.time
+    began = time.perf_counter()
     success = cell.run_policy(runner, runner.objects, timeout, seed)
     return {
         "seed": seed,
         "success": bool(success),
         "g_pre_reward": int(g_pre_reward),
         "max_reward": int(bridge.cell.max_reward),
-        "policy_steps": cell.control_steps,
-        "policy_time_s": round(bridge.cell.time - t0, 3),
+        "policy_steps": cell.policy_steps,
+        "policy_time_s": round(cell.policy_steps * bridge.cell.cfg.control_dt, 3),
         "chunks": int(runner.chunks),
         "wall_s": round(time.perf_counter() - began, 2),
     }

@@ -49,6 +49,7 @@ class InProcessCell:
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
         self.control_steps = 0
+        self.policy_steps = 0  # of the last run_policy (without bringing the command back)
 
     def observe(self) -> tuple[PlanningScene, Perception]:
         frame = self.bridge.capture()
@@ -70,6 +71,7 @@ class InProcessCell:
         self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
     ) -> bool:
         policy.reset(seed)
+        self.policy_steps = 0
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
         for k in range(steps):
@@ -80,6 +82,7 @@ class InProcessCell:
             self.bridge.submit_action(action)  # checked (clipped in 'clip' mode) by the cell
             self.bridge.step()
             self.control_steps += 1
+            self.policy_steps += 1
             if self.bridge.cell.success:
                 break
         self.hold()
