@@ -109,6 +109,22 @@ def test_logs_are_prefixed_and_sigint_stops_everything(tmp_path: Path, worker_en
     assert "'--ros-args', '-r', '__node:=alpha'" in text
 
 
+def test_sigint_stops_nodes_started_where_it_is_ignored(tmp_path: Path, worker_env) -> None:
+    # a launcher started as a background job of a shell without job control (or under nohup)
+    # inherits SIGINT ignored; its nodes must still stop cleanly on SIGINT
+    graph = write_graph(tmp_path, "nodes: [{name: alpha, module: worker_mod, args: [idle]}]")
+    out = io.StringIO()
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
+        sup.start()
+    finally:
+        signal.signal(signal.SIGINT, before)
+    time.sleep(1.5)
+    sup.stop()
+    assert "[alpha] clean exit" in out.getvalue() and "SIGTERM" not in out.getvalue()
+
+
 def test_node_ignoring_sigint_is_terminated(tmp_path: Path, worker_env) -> None:
     graph = write_graph(
         tmp_path,

@@ -204,18 +204,19 @@ class Supervisor:
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def _die_with(parent: int) -> Callable[[], None] | None:
-    """A pre-exec hook that makes a node get SIGTERM when the supervisor's process ends, even
-    when it is killed with SIGKILL and cannot stop its nodes itself (Linux; elsewhere None).
-    The signal follows the thread that started the node: run the supervisor from a thread that
-    lives as long as it."""
-    if not sys.platform.startswith("linux"):
-        return None
+def _die_with(parent: int) -> Callable[[], None]:
+    """A pre-exec hook for each node: SIGINT acts as usual even when the supervisor was started
+    where it is ignored (a background job of a shell without job control, nohup), and, on Linux,
+    the node gets SIGTERM when the supervisor's process ends, even when it is killed with
+    SIGKILL and cannot stop its nodes itself. The parent-death signal follows the thread that
+    started the node: run the supervisor from a thread that lives as long as it."""
 
     def hook() -> None:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
-        if os.getppid() != parent:  # the supervisor went before the hook ran
-            os._exit(1)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if sys.platform.startswith("linux"):
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+            if os.getppid() != parent:  # the supervisor went before the hook ran
+                os._exit(1)
 
     return hook
 
