@@ -178,15 +178,20 @@ def test_ignore_policy_keeps_the_graph_running(tmp_path: Path, worker_env) -> No
     assert "ran for 2.0 s" in out.getvalue()
 
 
-def test_cli_stops_cleanly_on_sigterm(tmp_path: Path, worker_env) -> None:
+def launch_idle_node(tmp_path: Path, worker_env) -> subprocess.Popen:
+    """`svip launch` of a one-node graph (node alpha, idle), output piped."""
     graph = write_graph(tmp_path, "nodes: [{name: alpha, module: worker_mod, args: [idle]}]")
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         [sys.executable, "-m", "svip.cli", "launch", str(graph), "--log-dir", str(tmp_path / "l")],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
         env=worker_env,
     )
+
+
+def test_cli_stops_cleanly_on_sigterm(tmp_path: Path, worker_env) -> None:
+    proc = launch_idle_node(tmp_path, worker_env)
     time.sleep(2.0)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=20)
@@ -206,14 +211,7 @@ def _gone(pid: int) -> bool:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's")
 def test_nodes_do_not_outlive_a_killed_launcher(tmp_path: Path, worker_env) -> None:
-    graph = write_graph(tmp_path, "nodes: [{name: alpha, module: worker_mod, args: [idle]}]")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "svip.cli", "launch", str(graph), "--log-dir", str(tmp_path / "l")],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        env=worker_env,
-    )
+    proc = launch_idle_node(tmp_path, worker_env)
     node = None
     for line in proc.stdout:
         if "started alpha" in line:

@@ -110,6 +110,16 @@ def side_rotation(azimuth: float, pitch: float) -> np.ndarray:
     return np.column_stack([x, y, np.cross(x, y)])
 
 
+def approach_in_object_frame(
+    R: np.ndarray, points: list[np.ndarray], T_inv: np.ndarray
+) -> np.ndarray:
+    """Gripper poses (K, 4, 4) at world `points` with world rotation R, in the object's frame
+    (T_inv: world -> object)."""
+    poses = np.tile(np.eye(4), (len(points), 1, 1))
+    poses[:, :3, :3], poses[:, :3, 3] = R, np.asarray(points)
+    return T_inv @ poses
+
+
 def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
     """Gripper poses (K, 4, 4) in an object's frame turned by `angle` about the object's z."""
     R = np.eye(4)
@@ -210,12 +220,7 @@ class SViPStreams:
                     above = grasp + np.array([0.0, 0.0, g["slide_m"]])
                     points = [above - d * R[:, 0] for d in np.linspace(g["approach_m"], 0.0, 5)]
                     points += [grasp + (above - grasp) * f for f in (0.5, 0.0)]
-                    poses = []
-                    for point in points:
-                        T = np.eye(4)
-                        T[:3, :3], T[:3, 3] = R, point
-                        poses.append(T_inv @ T)
-                    tau = np.array(poses)
+                    tau = approach_in_object_frame(R, points, T_inv)
                     yield tau[-1], tau
 
     def _lying_grasps(self, perceived, T_inv: np.ndarray) -> Iterator[tuple]:
@@ -232,12 +237,7 @@ class SViPStreams:
                 grasp = np.array([grasp[0], grasp[1], z])
                 rise = np.linspace(g["approach_m"], 0.0, 5)
                 points = [grasp + np.array([0.0, 0.0, d]) for d in rise]
-                poses = []
-                for point in points:
-                    T = np.eye(4)
-                    T[:3, :3], T[:3, 3] = R, point
-                    poses.append(T_inv @ T)
-                tau = np.array(poses)
+                tau = approach_in_object_frame(R, points, T_inv)
                 yield tau[-1], tau
 
     def _arm_base(self, arm: str) -> np.ndarray:
