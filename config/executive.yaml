@@ -8,6 +8,7 @@ lift_height_m: 0.08         # straight up after closing on an object (= the appr
 grasp_min_opening: 0.08     # a gripper that closed below this holds nothing (0 = closed)
 policy_timeout_s: 8.0       # a learned skill that has not succeeded by then failed
 motion_time_limit_s: 1.0    # OMPL per re-planned motion
+carry_max_tilt_deg: 20.0    # a carried object tilts at most this far from how it was picked
 # A measured start or a demonstrated goal that touches a padded object shape (a held peg at a
 # skill's start, 1 cm from the socket) is left or reached by a straight move from the nearest
 # free configuration within this joint distance.

@@ -50,6 +50,8 @@ streams:
                                 # let placements through that no generated grasp reached by IK)
   safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this
   motion_time_limit_s: 0.5      # OMPL per motion
+  carry_max_tilt_deg: 20.0      # a carried object tilts at most this far (a pole swung over
+                                # on its side fell when it was put down)
   collision_padding_m: 0.005    # obstacles inflated by this
   conf_clearance_m: 0.01        # test-cfree-conf: an arm moves only where it keeps this from objects
   skill_start_clearance_m: 0.08 # ... and to a skill's start (holding the skill's object) this

@@ -110,3 +110,41 @@ def test_deep_collision_is_not_excused_by_endpoint_slack(planner: MotionPlanner)
     world.set_obstacle("ball", Shape("sphere", (0.1,), centre(world, START), np.eye(3)))
     result = planner.plan("left", START, goal, endpoint_slack=0.08)
     assert not result.success and result.reason == "start in collision"
+
+
+def held_tilts(world: CollisionWorld, start: np.ndarray, path: np.ndarray) -> list[float]:
+    tilts = []
+    for a, b in itertools.pairwise(path):
+        for s in np.linspace(0, 1, 30):
+            q = start.copy()
+            q[7:13] = a + (b - a) * s
+            tilts.append(world.held_tilt("right", q))
+    return tilts
+
+
+def test_a_carried_object_is_kept_level(planner: MotionPlanner) -> None:
+    world = planner.world
+    world.robot.set_configuration(START)
+    tip, _ = world.robot.body_pose("vx300s_right/gripper_link")
+    world.set_obstacle("rod", Shape("box", (0.01, 0.01, 0.12), tip, np.eye(3)))
+    world.attach("right", "rod", START)
+    # forearm rolled over and the wrist turned back: the gripper ends as it started (the rod
+    # upright), but the straight joint path between swings the rod over by ~17 deg
+    goal = START.copy()
+    goal[10] += 0.9 * np.pi
+    goal[11] = -goal[11]
+    goal[12] -= 0.9 * np.pi
+    assert world.held_tilt("right", goal) < 0.03
+    swung = planner.plan("right", START, goal)
+    assert swung.reason == "direct" and max(held_tilts(world, START, swung.path)) > 0.25
+    level = planner.plan("right", START, goal, max_held_tilt=0.15, time_limit=5.0)
+    assert level.success, level.reason
+    assert max(held_tilts(world, START, level.path)) <= 0.15 + 1e-6
+    np.testing.assert_allclose(level.path[[0, -1]], [START[7:13], goal[7:13]])
+    # a goal that itself tilts the rod more than the limit may be reached, tilting no further
+    tilted = START.copy()
+    tilted[11] += 0.4
+    result = planner.plan("right", START, tilted, max_held_tilt=0.15, time_limit=5.0)
+    bound = world.held_tilt("right", tilted) + 0.02
+    assert result.success and max(held_tilts(world, START, result.path)) <= bound + 1e-6
+    world.detach("right")

@@ -20,6 +20,7 @@ class _Attachment:
     offset_position: np.ndarray  # object pose in the gripper body's frame
     offset_rotation: np.ndarray
     obj: fcl.CollisionObject
+    up: np.ndarray  # the object's axis that pointed up when it was attached (object frame)
 
 
 def _table_box(model: mujoco.MjModel) -> fcl.CollisionObject:
@@ -94,13 +95,25 @@ class CollisionWorld:
         offset_pos = body_rot.T @ (shape.position - body_pos)
         geometry = shape.geometry(self.padding)
         obj = fcl.CollisionObject(geometry, fcl.Transform())
-        self.attachments[arm] = _Attachment(name, geometry, offset_pos, offset_rot, obj)
+        up = shape.rotation.T @ np.array([0.0, 0.0, 1.0])
+        self.attachments[arm] = _Attachment(name, geometry, offset_pos, offset_rot, obj, up)
         self.remove_obstacle(name)
 
     def detach(self, arm: str) -> None:
         self.attachments.pop(arm, None)
 
     # -- queries ----------------------------------------------------------------------------
+    def held_tilt(self, arm: str, q: np.ndarray) -> float:
+        """Angle (rad) by which what `arm` holds is tilted at q from its attitude when it was
+        attached (the axis that pointed up then, against world up); 0 when it holds nothing."""
+        att = self.attachments.get(arm)
+        if att is None:
+            return 0.0
+        self.robot.set_configuration(q)
+        _, rot = self.robot.body_pose(self.cfg.gripper_body(arm))
+        up = rot @ att.offset_rotation @ att.up
+        return float(np.arccos(np.clip(up[2], -1.0, 1.0)))
+
     def _pose(self, q: np.ndarray) -> None:
         self.robot.set_configuration(q)
         for arm in ARMS:

@@ -14,6 +14,7 @@ plan has it before its own next pick, place or learned skill.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -48,6 +49,7 @@ class ExecutiveSettings:
     grasp_min_opening: float
     policy_timeout_s: float
     motion_time_limit: float
+    carry_max_tilt: float
     endpoint_slack: float
     make_way: bool
     at_conf_tolerance: float
@@ -64,6 +66,7 @@ class ExecutiveSettings:
             grasp_min_opening=float(raw["grasp_min_opening"]),
             policy_timeout_s=float(raw["policy_timeout_s"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
+            carry_max_tilt=math.radians(float(raw["carry_max_tilt_deg"])),
             endpoint_slack=float(raw["motion_endpoint_slack_rad"]),
             make_way=bool(raw["make_way"]),
             at_conf_tolerance=float(raw["at_conf_tolerance_rad"]),
@@ -232,6 +235,7 @@ class Executive:
             ignore=("table",) if held else (),
             time_limit=self.settings.motion_time_limit,
             endpoint_slack=self.settings.endpoint_slack,
+            max_held_tilt=self.settings.carry_max_tilt,
         )
 
     def _make_way(

@@ -3,11 +3,16 @@ checked by python-fcl against the arms, the table, the perceived objects and eac
 
 A measured start (or a demonstrated goal) may touch the padded shapes of perceived objects by a
 few millimetres: with `endpoint_slack` the planner then moves from it to the nearest free
-configuration within that joint distance (and from there plans as usual), instead of failing."""
+configuration within that joint distance (and from there plans as usual), instead of failing.
+
+With `max_held_tilt` an object carried by the moving arm stays level: it tilts at most that far
+from its attitude at the start (or as far as the goal tilts it, if more), so an upright pole is
+carried upright instead of swung over on its side and dropped where it falls."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +35,7 @@ def _seed_once(seed: int) -> None:
 
 
 LIMIT_SLACK = 0.01  # rad: a measured joint this far past its limit counts as on it
+TILT_SLACK = 0.02  # rad: a held object's tilt at the goal, plus this, is allowed on the way
 
 ARM_JOINTS = {"left": list(range(0, 6)), "right": list(range(7, 13))}
 ARM_JOINTS["both"] = ARM_JOINTS["left"] + ARM_JOINTS["right"]
@@ -88,13 +94,15 @@ class MotionPlanner:
         ignore: tuple[str, ...] = (),
         time_limit: float = 1.0,
         endpoint_slack: float = 0.0,
+        max_held_tilt: float | None = None,
     ) -> MotionResult:
         """Plan `arm`'s joints from start to goal (both 14-number configurations; the joints
         that do not move are taken from start).
 
         With endpoint_slack > 0 (rad), a start or goal in collision is joined by a straight
         segment to the nearest free configuration at most that far in every joint (a short
-        retreat out of a touching contact), and the path is planned between the free ones."""
+        retreat out of a touching contact), and the path is planned between the free ones.
+        With max_held_tilt (rad), what the moving arm holds is kept within that tilt."""
         t0 = time.perf_counter()
         self._check(arm, start)
         self._check(arm, goal)
@@ -112,10 +120,14 @@ class MotionPlanner:
         def elapsed() -> float:
             return time.perf_counter() - t0
 
+        goal_q = base.copy()
+        goal_q[index] = q_goal
+        level = self._level(arm, goal_q, max_held_tilt)
+
         def free(joints: np.ndarray) -> bool:
             q = base.copy()
             q[index] = joints
-            return not self.world.in_collision(q, ignore)
+            return level(q) and not self.world.in_collision(q, ignore)
 
         ends = {}
         for name, joints in (("start", q_start), ("goal", q_goal)):
@@ -138,6 +150,18 @@ class MotionPlanner:
         if b is not q_goal:
             path, how = np.vstack([path, q_goal]), f"{how}, to a goal in contact"
         return MotionResult(path, how, elapsed(), arm)
+
+    def _level(
+        self, arm: str, goal: np.ndarray, max_tilt: float | None
+    ) -> Callable[[np.ndarray], bool]:
+        """Whether the objects the moving arm(s) hold stay within max_tilt (or the goal's tilt,
+        when the goal itself tilts them more) of their attitude when attached."""
+        arms = ("left", "right") if arm == "both" else (arm,)
+        held = [a for a in arms if a in self.world.attachments]
+        if max_tilt is None or not held:
+            return lambda _q: True
+        bounds = {a: max(max_tilt, self.world.held_tilt(a, goal) + TILT_SLACK) for a in held}
+        return lambda q: all(self.world.held_tilt(a, q) <= b for a, b in bounds.items())
 
     def free_nearby(
         self, arm: str, free, joints: np.ndarray, slack: float, tries: int = 24

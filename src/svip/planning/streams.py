@@ -64,6 +64,7 @@ class StreamSettings:
     reach_max_tilt: float
     safety_margin: float
     motion_time_limit: float
+    carry_max_tilt: float
     collision_padding: float
     conf_clearance: float
     skill_start_clearance: float
@@ -85,6 +86,7 @@ class StreamSettings:
             reach_max_tilt=math.radians(float(raw["reach_max_tilt_deg"])),
             safety_margin=float(raw["safety_margin_m"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
+            carry_max_tilt=math.radians(float(raw["carry_max_tilt_deg"])),
             collision_padding=float(raw["collision_padding_m"]),
             conf_clearance=float(raw["conf_clearance_m"]),
             skill_start_clearance=float(raw["skill_start_clearance_m"]),
@@ -345,7 +347,12 @@ class SViPStreams:
         try:
             world.attach(arm, obj, start)
             result = self.motion.plan(
-                arm, start, goal, ignore=("table",), time_limit=self.settings.motion_time_limit
+                arm,
+                start,
+                goal,
+                ignore=("table",),
+                time_limit=self.settings.motion_time_limit,
+                max_held_tilt=self.settings.carry_max_tilt,
             )
         finally:
             world.detach(arm)
