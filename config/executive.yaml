@@ -5,6 +5,11 @@ speed: 0.5                  # fraction of the joint velocity limits for primitiv
 # (the peg, held 2 cm from its centre, pitched 6-8 deg at 0.5 and missed the socket)
 holding_speed: 0.15
 lift_height_m: 0.08         # straight up after closing on an object (= the approach height)
+# After opening on a placed object the gripper backs off along its own axis this far: up from a
+# grasp from above, out sideways from a side grasp (reversing the approach slid the open
+# fingers up a standing pole and swept it over)
+release_retreat_m: 0.08
+release_settle_s: 0.4       # ... after the fingers were commanded open (they lag ~0.5 s)
 grasp_min_opening: 0.08     # a gripper that closed below this holds nothing (0 = closed)
 policy_timeout_s: 8.0       # a learned skill that has not succeeded by then failed
 motion_time_limit_s: 1.0    # OMPL per re-planned motion

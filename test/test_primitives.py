@@ -53,12 +53,8 @@ def test_transit_pick_place_moves_the_peg(seed: int) -> None:
     assert to_place.success
     path = np.stack([bridge.cell.arm_qpos("right"), to_place.q])
     run(bridge, "right", timed(path, 0.0, velocity))
-    place, _ = place_trajectory(
-        "right",
-        Pose(np.array([0.12, 0.45, 0.025]), target.rotation),
-        bridge.cell.arm_qpos("right"),
-        velocity,
-    )
+    down = Pose(np.array([0.12, 0.45, 0.025]), target.rotation)
+    place, _ = place_trajectory("right", [target, down], bridge.cell.arm_qpos("right"), velocity)
     run(bridge, "right", place)
     for _ in range(25):
         bridge.step()

@@ -30,7 +30,8 @@ from svip.planning.motion import MotionPlanner
 from svip.planning.scene import PlanningScene, pose_matrix
 from svip.planning.streams import ARM_INDEX
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
-from svip.primitives import PrimitiveError, cartesian_path, pick_trajectory, timed
+from svip.primitives import PrimitiveError, pick_trajectory, place_trajectory, timed
+from svip.skills.pddl import UnknownObjectError
 
 GRIPPER = {"left": 6, "right": 13}
 OTHER = {"left": "right", "right": "left"}
@@ -46,6 +47,8 @@ class ExecutiveSettings:
     speed: float
     holding_speed: float
     lift_height: float
+    release_retreat: float
+    release_settle_s: float
     grasp_min_opening: float
     policy_timeout_s: float
     motion_time_limit: float
@@ -63,6 +66,8 @@ class ExecutiveSettings:
             speed=float(raw["speed"]),
             holding_speed=float(raw["holding_speed"]),
             lift_height=float(raw["lift_height_m"]),
+            release_retreat=float(raw["release_retreat_m"]),
+            release_settle_s=float(raw["release_settle_s"]),
             grasp_min_opening=float(raw["grasp_min_opening"]),
             policy_timeout_s=float(raw["policy_timeout_s"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
@@ -124,12 +129,17 @@ class Executive:
         for attempt in range(self.settings.max_replans + 1):
             self.displaced.clear()  # a new plan starts from where the arms are
             self.unchecked.clear()
-            scene = self.observe()
+            scene = self._look_for_hidden(self.observe())
             left = budget - result.planning_time
             if left <= 0:
                 result.message = f"planning time of {budget:.0f} s used up"
                 return result
-            planned = self.planner.plan(scene, goal, left, seed=seed + 1000 * attempt)
+            try:
+                planned = self.planner.plan(scene, goal, left, seed=seed + 1000 * attempt)
+            except UnknownObjectError as exc:  # e.g. knocked off the table: nothing to plan on
+                result.message = f"planning failed: {exc} in the scene as now perceived"
+                self.say(result.message)
+                return result
             result.planning_time += planned.planning_time
             if planned.plan is None:
                 result.message = f"planning failed: {planned.reason}"
@@ -155,6 +165,30 @@ class Executive:
             return result
         result.message = f"gave up after {result.replans} replans: {result.message}"
         return result
+
+    def _look_for_hidden(self, scene: PlanningScene) -> PlanningScene:
+        """Objects seen before that are not seen now (under an arm that a failed skill left
+        over one: the plan would have no object to pick) are looked for again after each arm
+        in turn, empty ones first, moves to its start pose, out of the top camera's view."""
+        missing = sorted(set(self.heights) - set(scene.objects))
+        if not missing:
+            return scene
+        start = np.asarray(cell_config().start_arm, dtype=np.float64)
+        held = self._held(scene)
+        for arm in sorted(GRIPPER, key=lambda a: a in held):
+            if np.max(np.abs(scene.q[ARM_INDEX[arm]] - start)) < self.settings.at_conf_tolerance:
+                continue
+            self.say(f"{', '.join(missing)} not seen: the {arm} arm moves out of the view")
+            try:
+                self._move(arm, start, {}, *self._grip(arm in held), make_way=False)
+            except StepFailed as exc:
+                self.say(f"{arm} stays ({exc})")
+                continue
+            scene = self.observe()
+            missing = sorted(set(self.heights) - set(scene.objects))
+            if not missing:
+                break
+        return scene
 
     # -- steps ------------------------------------------------------------------------------
     def execute(self, step: PlanStep, seed: int) -> None:
@@ -339,21 +373,20 @@ class Executive:
 
     def _place(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
-        poses = self._approach_poses(step)
         q_arm = self.cell.joint_positions()[ARM_INDEX[arm]]
-        from svip.cell.kinematics import arm_kinematics
-
-        kin = arm_kinematics(arm)
         try:
-            down = cartesian_path(kin, poses, q_arm)
+            trajectory, _ = place_trajectory(
+                arm,
+                self._approach_poses(step),
+                q_arm,
+                self._velocity(),
+                retreat=self.settings.release_retreat,
+                settle_s=self.settings.release_settle_s,
+                speed=self.settings.holding_speed,  # lowered slowly; backed off gently
+            )
         except PrimitiveError as exc:
             raise StepFailed(f"place {obj}: {exc}") from exc
-        velocity = self._velocity()
-        lower = timed(down, 0.0, velocity, self.settings.speed)
-        release = timed(np.vstack([down[-1:], down[-1:]]), np.array([0.0, 1.0]), velocity, 1.0)
-        rise = timed(down[::-1], 1.0, velocity, self.settings.speed)
-        for part in (lower, release, rise):
-            self._run(arm, part)
+        self._run(arm, trajectory)
         scene = self.observe()
         target = pose_matrix(step.values["?p"])[:3, 3]
         seen = scene.objects.get(obj)

@@ -23,7 +23,7 @@ from svip.planning.symbolic import GroundAction, format_atom, from_pddl
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.settings import Region, load_scene_graph_config
 from svip.skills.operators import PREDICATES, PRIMITIVES, DomainModel, check_domain
-from svip.skills.pddl import parse_goal, parse_streams, problem_from_graph
+from svip.skills.pddl import UnknownObjectError, parse_goal, parse_streams, problem_from_graph
 
 MOTION_PRIMITIVE, LEARNED_SKILL = "motion_primitive", "learned_skill"
 
@@ -146,8 +146,12 @@ class SViPPlanner:
 
     def goal_holds(self, goal: str, scene: PlanningScene, done: Callable[[str], bool]) -> bool:
         """Whether the goal holds in a scene as perceived: its atoms in Pr(Gr(s)), and
-        (DoneBiOp a) as `done(a)` says (the skill's own success check)."""
-        problem = problem_from_graph(self.scene_graph(scene), self.domain, goal)
+        (DoneBiOp a) as `done(a)` says (the skill's own success check). A goal about an object
+        that is not seen (knocked off the table) does not hold."""
+        try:
+            problem = problem_from_graph(self.scene_graph(scene), self.domain, goal)
+        except UnknownObjectError:
+            return False
         for x in problem.goal:
             held = done(x.atom[1]) if x.atom[0] == "DoneBiOp" else x.atom in problem.init
             if held != x.positive:

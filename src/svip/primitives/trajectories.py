@@ -3,7 +3,7 @@
 - transit / transfer: an OMPL joint path, timed within the velocity limits, gripper held;
 - pick: along an object-centric approach trajectory tau_o (gripper poses in the world, from the
   generator and the object's perceived cloud) by IK, then close, then lift straight up;
-- place: down onto the placement, open, retreat straight up.
+- place: along the approach moved to the placement, open, back off along the gripper's axis.
 """
 
 from __future__ import annotations
@@ -88,13 +88,17 @@ def _move_actuate_move(
     actuate_s: float,
     velocity_limits: np.ndarray,
     speed: float,
+    settle_s: float = 0.0,
 ) -> JointTrajectory:
     """Follow the joint path `first` with the gripper at grip_from, move the gripper to
-    grip_to in place over actuate_s, then follow `second` (starting where `first` ends)."""
+    grip_to in place over actuate_s, hold still for settle_s (the fingers follow their command
+    with a lag), then follow `second` (starting where `first` ends)."""
     first_part = timed(first, grip_from, velocity_limits, speed)
     n = max(2, round(actuate_s / 0.02))
-    actuate_times = first_part.duration + np.linspace(0.02, actuate_s, n)
-    actuate = np.column_stack([np.repeat(first[-1:], n, 0), np.linspace(grip_from, grip_to, n)])
+    m = round(settle_s / 0.02)
+    actuate_times = first_part.duration + np.linspace(0.02, actuate_s + 0.02 * m, n + m)
+    grip = np.r_[np.linspace(grip_from, grip_to, n), np.full(m, grip_to)]
+    actuate = np.column_stack([np.repeat(first[-1:], n + m, 0), grip])
     second_part = timed(np.vstack([first[-1:], second]), grip_to, velocity_limits, speed)
     times = np.concatenate(
         [first_part.times, actuate_times, actuate_times[-1] + second_part.times[1:]]
@@ -129,21 +133,27 @@ def pick_trajectory(
 
 def place_trajectory(
     arm: str,
-    place: Pose,
+    approach: Sequence[Pose],
     q_start: np.ndarray,
     velocity_limits: np.ndarray,
-    above: float = 0.06,
     retreat: float = 0.08,
     open_s: float = 0.3,
     speed: float = 0.3,
+    settle_s: float = 0.4,
 ) -> tuple[JointTrajectory, np.ndarray]:
-    """From above the placement (q_start: the arm there, holding the object), go down to the
-    gripper pose `place`, open, and retreat straight up. Returns the trajectory and the final
-    6 joint positions."""
+    """Follow `approach` (the grasp's approach moved to the placement: its last pose is the
+    gripper where the object rests) holding the object, open, and back off straight along the
+    gripper's own axis by `retreat` (up from a grasp from above, out sideways from a side grasp:
+    the open fingers leave an upright pole without sweeping it over). q_start: the arm at the
+    first pose; the gripper opens over open_s and the arm waits settle_s more before it backs
+    off (fingers still closing on the object would drag it along). Returns the trajectory and
+    the final 6 joint positions."""
+    if len(approach) < 1:
+        raise PrimitiveError("place: empty approach trajectory")
     kin = arm_kinematics(arm)
-    start = Pose(place.position + np.array([0.0, 0.0, above]), place.rotation)
-    down = cartesian_path(kin, _straight(start, place), q_start)
-    up_pose = Pose(place.position + np.array([0.0, 0.0, retreat]), place.rotation)
-    up = cartesian_path(kin, _straight(place, up_pose)[1:], down[-1])
-    trajectory = _move_actuate_move(down, up, 0.0, 1.0, open_s, velocity_limits, speed)
-    return trajectory, up[-1]
+    down = cartesian_path(kin, _densify(list(approach)), q_start)
+    release = approach[-1]
+    back = Pose(release.position - retreat * release.rotation[:, 0], release.rotation)
+    away = cartesian_path(kin, _straight(release, back)[1:], down[-1])
+    trajectory = _move_actuate_move(down, away, 0.0, 1.0, open_s, velocity_limits, speed, settle_s)
+    return trajectory, away[-1]

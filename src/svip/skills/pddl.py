@@ -39,6 +39,10 @@ class PddlSyntaxError(ValueError):
     pass
 
 
+class UnknownObjectError(ValueError):
+    """A goal names an object that is not in the scene (unknown, or no longer seen)."""
+
+
 def parse_sexpr(text: str) -> list:
     """Nested lists of names from PDDL-like text (';' comments); one top-level expression."""
     tokens: list[tuple[str, int]] = []
@@ -121,7 +125,7 @@ def parse_goal(
             if is_variable(term):
                 raise ValueError(f"goal: variables are not allowed ({term})")
             if term not in known:
-                raise ValueError(f"goal: unknown object '{term}'")
+                raise UnknownObjectError(f"goal: unknown object '{term}'")
             if known[term] != wanted:
                 raise ValueError(f"goal: '{term}' is a {known[term]}, {x.atom[0]} wants a {wanted}")
     return lits
