@@ -38,3 +38,50 @@ def test_pole_onto_the_pad_then_insert(planner) -> None:
     assert steps.index(places[0]) < len(steps) - 1
     with pytest.raises(ValueError, match="nowhere"):
         planner.check_goal("(On pole nowhere)", scene)
+
+
+def test_pole_onto_the_pad_then_insert_is_executed(planner) -> None:
+    """Carried upright, set down and let go without being swept over: the pole stands on the
+    pad (simulator ground truth) and then the insertion succeeds."""
+    import mujoco
+    import numpy as np
+
+    from svip.config import load_yaml
+    from svip.execution.executive import Executive
+    from svip.learning.skill_models import LearnedSkillModels
+
+    policy = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"]).policy("insert")
+    bridge = CellBridge("unsafe", 4, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        events: list[str] = []
+        result = Executive(planner, cell, {"insert": policy}, on_event=events.append).run(
+            goal=GOAL, seed=4
+        )
+        scene, _ = cell.observe()
+        assert result.success, (result.message, events)
+        assert planner.goal_holds(GOAL, scene, lambda _skill: cell.task_success())
+        pole = bridge.cell.object_state("pole")
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, pole.quaternion)
+        assert np.degrees(np.arccos(R[8])) < 5.0  # standing
+        assert abs(pole.position[0] - 0.0) < 0.05 and abs(pole.position[1] - 0.31) < 0.04
+    finally:
+        bridge.close()
+
+
+def test_a_goal_about_an_object_not_seen_fails_cleanly(planner) -> None:
+    """No pole in this scene (as after one was knocked off the table): the goal does not hold,
+    and the executive reports why it cannot plan instead of raising."""
+    from svip.execution.executive import Executive
+
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        scene, _ = cell.observe()
+        assert "pole" not in scene.objects
+        assert not planner.goal_holds(GOAL, scene, lambda _skill: True)
+        result = Executive(planner, cell, {}).run(goal=GOAL, seed=0)
+    finally:
+        bridge.close()
+    assert not result.success and "unknown object 'pole'" in result.message
