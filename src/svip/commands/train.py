@@ -45,11 +45,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "with manifests, <part>_loss.png and manifest.json into --out."
     )
     parser.add_argument("--quick", action="store_true", help="short runs (tests, smoke checks)")
-    parser.add_argument("--out", default=cfg["models_dir"], help=f"({cfg['models_dir']})")
+    parser.add_argument(
+        "--out", default=None,
+        help=f"({cfg['models_dir']}; with --baseline the folder of <name>/ folders, "
+        "baselines.yaml's out)",
+    )  # fmt: skip
     parser.add_argument(
         "--parts", default=",".join(PARTS), help=f"comma-separated subset of {','.join(PARTS)}"
     )
-    parser.add_argument("--demos", default=cfg["demos"], help=f"episode bags ({cfg['demos']})")
+    parser.add_argument("--demos", default=None, help=f"episode bags ({cfg['demos']})")
     parser.add_argument(
         "--skills", default=cfg["skills"], help=f"skill dataset folder ({cfg['skills']})"
     )
@@ -60,6 +64,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-steps", type=int, default=None, help="cap every part's training steps (smoke tests)"
     )
+    parser.add_argument(
+        "--baseline", default=None, metavar="NAME[,NAME]",
+        help="train end-to-end baselines instead (dp: Diffusion Policy, act: ACT; "
+        "config/baselines.yaml) on the whole demonstration episodes",
+    )  # fmt: skip
 
 
 def parse_parts(text: str) -> list[str]:
@@ -298,7 +307,72 @@ def _from_cli() -> bool:
     return len(sys.argv) > 1 and sys.argv[1] == "train"
 
 
+def parse_baselines(text: str) -> list[str]:
+    from svip.baselines import BASELINES
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = sorted(set(names) - set(BASELINES))
+    if unknown or not names:
+        raise ValueError(
+            f"--baseline: unknown {unknown or 'empty'}; choose from {','.join(BASELINES)}"
+        )
+    return [n for n in BASELINES if n in names]
+
+
+def run_baselines(args: argparse.Namespace) -> int:
+    """svip train --baseline NAME[,NAME]: one data read, one training run and folder each."""
+    from svip.baselines.episodes import read_whole_episodes
+    from svip.baselines.settings import BaselineSettings
+    from svip.baselines.training import fit_baseline, save_baseline
+
+    try:
+        names = parse_baselines(args.baseline)
+    except ValueError as exc:
+        print(f"svip train: {exc}", file=sys.stderr)
+        return 2
+    threads = use_configured_threads()
+    started = time.perf_counter()
+    try:
+        settings = BaselineSettings.load()
+        demos = args.demos or settings.demos
+        bar = (lambda it: tqdm(it, desc="episodes")) if progress_enabled() else None
+        whole = read_whole_episodes(
+            demos, settings.objects, settings.stored_points,
+            settings.data_seed + args.seed, settings.start_step, progress=bar,
+        )  # fmt: skip
+        data_seconds = time.perf_counter() - started
+        print(
+            f"whole episodes: {len(whole)} from {demos}, {whole.steps} steps, "
+            f"in {data_seconds:.0f} s"
+        )
+        command = shlex.join(["svip", "train", *(sys.argv[2:] if _from_cli() else [])])
+        for name in names:
+            section = seeded(settings.section(name), args.seed, args.max_steps)
+            fitted = fit_baseline(name, whole, section, args.quick)
+            folder = settings.folder(name, args.out)
+            path = save_baseline(
+                name, fitted, whole, folder, command=command, seed=args.seed,
+                quick=args.quick, section=section, demos=str(demos), data_seconds=data_seconds,
+            )  # fmt: skip
+            r = fitted.result
+            print(
+                f"{name}: loss {r.losses[0]:.4g} -> {r.final_loss:.4g} in {len(r.losses)} steps, "
+                f"{r.seconds:.0f} s on {threads} thread(s); {path} "
+                f"({path.stat().st_size / 1e6:.1f} MB)"
+            )
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"svip train: {exc}", file=sys.stderr)
+        return 1
+    print(f"trained {', '.join(names)} in {time.perf_counter() - started:.0f} s")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "baseline", None):
+        return run_baselines(args)
+    cfg = load_yaml("train.yaml")
+    args.out = args.out or cfg["models_dir"]
+    args.demos = args.demos or cfg["demos"]
     try:
         parts = parse_parts(args.parts)
     except ValueError as exc:
