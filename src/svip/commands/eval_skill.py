@@ -21,6 +21,7 @@ from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
 
 SKILLS = ("insertion",)
+AGENTS = ("svip", "dp", "act")  # svip.baselines.BASELINES after SViP
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,6 +46,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="without --skill: run SViP on this setup (id, xy-ood, xyh-ood, unreachable, "
         f"unsafe); with --skill: the cell setup of the G_pre states ({ev['setup']})",
     )
+    parser.add_argument(
+        "--agent", choices=AGENTS, default="svip",
+        help="with --setup: who runs the trials: SViP (default), or an end-to-end baseline "
+        "trained with `svip train --baseline dp|act` (dp: Diffusion Policy, act: ACT), run "
+        "closed-loop from the setup's start for the whole episode, on the same seeds",
+    )  # fmt: skip
+    parser.add_argument(
+        "--baselines", default=None,
+        help="with --agent dp|act: the folder of the baselines' <name>/ folders "
+        "(baselines.yaml's out)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--episode-steps", type=int, default=None,
+        help="with --agent dp|act: the episode limit in control steps (baselines.yaml's "
+        "episode.steps, the demonstrations' length; shorter only for smoke runs)",
+    )  # fmt: skip
     parser.add_argument(
         "--switching",
         choices=SWITCHING,
@@ -159,6 +176,9 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "agent", "svip") != "svip" and args.skill is not None:
+        print("svip eval: --agent is for --setup runs, not --skill", file=sys.stderr)
+        return 2
     if args.skill is None:
         if args.setup is None:
             print("svip eval: give --setup NAME (SViP) or --skill insertion", file=sys.stderr)

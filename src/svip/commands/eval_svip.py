@@ -56,7 +56,29 @@ def _ros_agent(args: argparse.Namespace):
     return agent
 
 
+def _baseline_agent(args: argparse.Namespace):
+    """An end-to-end baseline (svip.baselines) as the agent."""
+    from svip.baselines.agent import BaselineAgent
+    from svip.baselines.settings import BaselineSettings
+    from svip.learning.fitting import use_configured_threads
+
+    if getattr(args, "ros", False):
+        raise ValueError("--ros runs SViP's node graph; the baselines run in process")
+    use_configured_threads()
+    settings = BaselineSettings.load()
+    folder = settings.folder(args.agent, getattr(args, "baselines", None))
+    agent = BaselineAgent.load(args.agent, folder, settings, noise=args.noise)
+    steps = getattr(args, "episode_steps", None)
+    if steps is not None:
+        if steps < 1:
+            raise ValueError(f"--episode-steps must be >= 1, got {steps}")
+        agent.episode_steps = agent.info["episode_steps"] = int(steps)
+    return agent
+
+
 def _agent(args: argparse.Namespace):
+    if getattr(args, "agent", "svip") != "svip":
+        return _baseline_agent(args)
     if getattr(args, "ros", False):
         return _ros_agent(args)
     from svip.evaluation.svip_agent import SViPAgent
@@ -103,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         seeds = range(args.seed, args.seed + args.trials)
         summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
+        if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
+            summary["agent_info"] = agent.info
     finally:
         if hasattr(agent, "close"):  # the node graph of --ros
             agent.close()
