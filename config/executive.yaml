@@ -22,4 +22,7 @@ motion_endpoint_slack_rad: 0.08
 # pose would clear: move the other arm there first, and back before its own next step.
 make_way: true
 at_conf_tolerance_rad: 0.05  # an arm this close in every joint is at a configuration
+# An arm this far from its command in some joint (held back by a contact) gets its command
+# brought onto it before its next motion (that motion starts where the arm is)
+command_lag_tolerance_rad: 0.03
 place_tolerance_m: 0.04      # a placed object seen farther than this (xy) from its pose failed

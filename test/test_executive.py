@@ -102,3 +102,34 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
         assert np.allclose(cell.joint_positions()[ARM_INDEX["left"]], goals["left"], atol=0.02)
     finally:
         bridge.close()
+
+
+def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -> None:
+    """An arm held back by a contact (here: commanded 0.15 rad further in its forearm roll, the
+    arm kept where it was: a blocked arm's command runs ahead of it) would start its next motion
+    with a jump the cell refuses; the executive brings the command onto the arm first."""
+    from svip.cell.cell_config import cell_config
+    from svip.planning.streams import ARM_INDEX
+
+    planner, policies = executive_parts
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        executive = Executive(planner, cell, policies)
+        env = bridge.cell
+        held_at = env.data.qpos.copy()
+        ahead = env.command
+        ahead[3] += 0.15
+        bridge.mux.set_action(ahead)
+        for _ in range(3):  # the cell moves a command by one step's velocity limit at most
+            bridge.step()
+            env.data.qpos[:] = held_at  # ... and the arm does not follow it
+            env.data.qvel[:] = 0.0
+        lag = bridge.cell.command - bridge.joint_positions()
+        assert abs(lag[3]) > 0.1
+        goal = np.asarray(cell_config().start_arm, dtype=np.float64)
+        goal[0] += 0.3
+        executive._move("left", goal, {}, 1.0)
+        assert np.allclose(cell.joint_positions()[ARM_INDEX["left"]], goal, atol=0.02)
+    finally:
+        bridge.close()

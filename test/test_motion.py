@@ -148,3 +148,23 @@ def test_a_carried_object_is_kept_level(planner: MotionPlanner) -> None:
     bound = world.held_tilt("right", tilted) + 0.02
     assert result.success and max(held_tilts(world, START, result.path)) <= bound + 1e-6
     world.detach("right")
+
+
+def test_a_goal_touching_the_other_arm_is_not_excused_by_endpoint_slack(
+    planner: MotionPlanner,
+) -> None:
+    """Endpoint slack excuses a few millimetres of contact with a perceived object; an arm sent
+    where the other arm is (a plan made with it elsewhere) must fail, so that the executive
+    moves the other arm aside instead of driving into it."""
+    reach = START.copy()
+    reach[[1, 2, 8, 9]] = [0.3, 0.2, 0.3, 0.2]  # both grippers over the middle of the table
+    assert planner.world.arms_touch(reach)
+    start = reach.copy()
+    start[0:6] = START[0:6]  # the right arm reaches over the middle; the left one is home
+    assert not planner.world.arms_touch(start)
+    result = planner.plan("left", start, reach, endpoint_slack=0.3)
+    assert not result.success and result.reason == "goal touches the other arm"
+    # with the right arm home the same goal is free
+    home = START.copy()
+    home[0:6] = reach[0:6]
+    assert planner.plan("left", START, home, endpoint_slack=0.3, time_limit=5.0).success

@@ -271,15 +271,18 @@ class RosCell:
         self.hold()
         return bool(outcome.success)
 
-    def hold(self) -> None:
-        """After a policy: the bridge's command brought onto the measured joints, so that the
-        next trajectory (which starts at the measured joints) is not refused as a jump."""
+    def hold(self, tolerance: float = 1e-3) -> None:
+        """After a policy (or a contact that held an arm back): the bridge's command brought
+        onto the measured joints of arms more than `tolerance` rad off, so that the next
+        trajectory (which starts at the measured joints) is not refused as a jump."""
         q = self.joint_positions()
         with self.lock:
             command = None if self.command is None else self.command.copy()
         if command is None:
             return
-        for arm, trajectory in hold_trajectories(command, q, self.s.velocity_limits):
+        for arm, trajectory in hold_trajectories(
+            command, q, self.s.velocity_limits, tolerance=tolerance
+        ):
             self.run_trajectory(arm, trajectory)
 
     def task_success(self) -> bool:

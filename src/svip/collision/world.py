@@ -145,6 +145,20 @@ class CollisionWorld:
                 return True
         return False
 
+    def arms_touch(self, q: np.ndarray) -> bool:
+        """Whether the two arms at q, or what they hold, touch each other."""
+        self._pose(q)
+        if _collide(self._arm_managers["left"], self._arm_managers["right"]):
+            return True
+        for arm, att in self.attachments.items():
+            other = "right" if arm == "left" else "left"
+            targets = self._arm_objects[other] + [
+                a.obj for a2, a in self.attachments.items() if a2 != arm
+            ]
+            if _collide(_manager([att.obj]), _manager(targets)):
+                return True
+        return False
+
     def clear_of(self, q: np.ndarray, name: str, clearance: float, arm: str) -> bool:
         """Whether `arm` at q (with what it holds) keeps `clearance` from obstacle `name`:
         no contact with the obstacle grown by it (a collision query, far cheaper than a mesh

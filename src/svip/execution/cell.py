@@ -33,6 +33,8 @@ class CellInterface(Protocol):
         self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
     ) -> bool: ...
 
+    def hold(self, tolerance: float = 1e-3) -> None: ...
+
     def task_success(self) -> bool: ...
 
 
@@ -88,11 +90,12 @@ class InProcessCell:
         self.hold()
         return self.bridge.cell.success
 
-    def hold(self, speed: float = 0.5) -> None:
-        """Bring each arm's command onto where the arm is (see `hold_trajectories`)."""
+    def hold(self, tolerance: float = 1e-3, speed: float = 0.5) -> None:
+        """Bring each arm's command onto where the arm is, for arms more than `tolerance` rad
+        off it in some joint (see `hold_trajectories`)."""
         command, q = self.bridge.cell.command, self.bridge.joint_positions()
         limits = np.asarray(self.bridge.cell.velocity_limits)
-        for arm, trajectory in hold_trajectories(command, q, limits, speed):
+        for arm, trajectory in hold_trajectories(command, q, limits, speed, tolerance):
             self.run_trajectory(arm, trajectory)
 
     def task_success(self) -> bool:
@@ -103,18 +106,22 @@ ARM_JOINTS_AND_GRIPPER = {"left": (slice(0, 6), 6), "right": (slice(7, 13), 13)}
 
 
 def hold_trajectories(
-    command: np.ndarray, q: np.ndarray, velocity_limits: np.ndarray, speed: float = 0.5
+    command: np.ndarray,
+    q: np.ndarray,
+    velocity_limits: np.ndarray,
+    speed: float = 0.5,
+    tolerance: float = 1e-3,
 ) -> list[tuple[str, JointTrajectory]]:
     """Trajectories that bring each arm's command (14) onto its measured joints q (14): a
     stopped policy may leave the command pushing toward a target the arm cannot reach, and the
     next trajectory starts from the measured joints. Within the arm's velocity limits (6);
-    the grippers keep their commands; arms already there get none."""
+    the grippers keep their commands; arms within `tolerance` (rad, every joint) get none."""
     from svip.primitives import timed
 
     command, q = np.asarray(command, dtype=float), np.asarray(q, dtype=float)
     out = []
     for arm, (joints, grip) in ARM_JOINTS_AND_GRIPPER.items():
-        if np.max(np.abs(command[joints] - q[joints])) < 1e-3:
+        if np.max(np.abs(command[joints] - q[joints])) < tolerance:
             continue
         path = np.vstack([command[joints], q[joints]])
         out.append((arm, timed(path, command[grip], np.asarray(velocity_limits), speed)))

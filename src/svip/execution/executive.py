@@ -56,6 +56,7 @@ class ExecutiveSettings:
     endpoint_slack: float
     make_way: bool
     at_conf_tolerance: float
+    command_lag_tolerance: float
     place_tolerance: float
 
     @classmethod
@@ -75,6 +76,7 @@ class ExecutiveSettings:
             endpoint_slack=float(raw["motion_endpoint_slack_rad"]),
             make_way=bool(raw["make_way"]),
             at_conf_tolerance=float(raw["at_conf_tolerance_rad"]),
+            command_lag_tolerance=float(raw["command_lag_tolerance_rad"]),
             place_tolerance=float(raw["place_tolerance_m"]),
         )
 
@@ -238,6 +240,9 @@ class Executive:
     ):
         """Plan `arm`'s motion from the measured scene and run it; when it is blocked and would
         not be with the other arm at its start pose, move the other arm there first."""
+        # an arm held back by a contact lags its command: a motion from where it is would
+        # start with a jump the cell refuses, so the command is first brought onto the arm
+        self.cell.hold(tolerance=self.settings.command_lag_tolerance)
         scene = self.observe()
         result = self._plan_motion(arm, goal_joints, held, gripper, scene)
         if not result.success and make_way and self._make_way(arm, goal_joints, held, gripper):
@@ -387,6 +392,9 @@ class Executive:
         except PrimitiveError as exc:
             raise StepFailed(f"place {obj}: {exc}") from exc
         self._run(arm, trajectory)
+        # back where the plan has the arm after a place (its approach start): hovering over the
+        # object it let go, it would be in the way of a handover's pick by the other arm
+        self._move(arm, np.asarray(step.values["?q"], dtype=np.float64), {}, 1.0)
         scene = self.observe()
         target = pose_matrix(step.values["?p"])[:3, 3]
         seen = scene.objects.get(obj)

@@ -101,7 +101,8 @@ class MotionPlanner:
 
         With endpoint_slack > 0 (rad), a start or goal in collision is joined by a straight
         segment to the nearest free configuration at most that far in every joint (a short
-        retreat out of a touching contact), and the path is planned between the free ones.
+        retreat out of a touching contact), and the path is planned between the free ones; an
+        goal where the two arms (or what they hold) touch each other is never excused.
         With max_held_tilt (rad), what the moving arm holds is kept within that tilt."""
         t0 = time.perf_counter()
         self._check(arm, start)
@@ -124,18 +125,25 @@ class MotionPlanner:
         goal_q[index] = q_goal
         level = self._level(arm, goal_q, max_held_tilt)
 
-        def free(joints: np.ndarray) -> bool:
+        def configuration(joints: np.ndarray) -> np.ndarray:
             q = base.copy()
             q[index] = joints
+            return q
+
+        def free(joints: np.ndarray) -> bool:
+            q = configuration(joints)
             return level(q) and not self.world.in_collision(q, ignore)
 
         ends = {}
         for name, joints in (("start", q_start), ("goal", q_goal)):
             if not self.within_bounds(arm, joints):
                 return MotionResult(None, f"{name} outside joint limits", elapsed(), arm)
-            ends[name] = (
-                joints if free(joints) else self.free_nearby(arm, free, joints, endpoint_slack)
-            )
+            if free(joints):
+                ends[name] = joints
+            elif name == "goal" and self.world.arms_touch(configuration(joints)):
+                return MotionResult(None, "goal touches the other arm", elapsed(), arm)
+            else:
+                ends[name] = self.free_nearby(arm, free, joints, endpoint_slack)
             if ends[name] is None:
                 return MotionResult(None, f"{name} in collision", elapsed(), arm)
         a, b = ends["start"], ends["goal"]
