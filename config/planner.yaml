@@ -27,12 +27,29 @@ search:
   disabled_max_expanded: 60
   # Cheap tests (FCL distances, one validator query) evaluated on every combination of real
   # values as soon as they exist, so that no skeleton is bound only to fail on one of them.
-  eager_tests: [test-cfree-conf, test-safe-biop]
+  eager_tests: [test-cfree-conf, test-safe-biop, test-biop-grasp]
   # A skeleton's streams are bound tests first (as soon as their inputs are), these last.
   expensive_streams: [plan-free-motion, plan-holding-motion]
   # Outputs a cheap generator gives each time a skeleton binds it: the first binds the
   # skeleton, the others become known values (tested eagerly) for the next skeletons.
   batch: {sample-placement: 4}
+  # A skeleton found while called generators are disabled that has more actions than the
+  # shortest found with all of them enabled is passed over (they sample again) at most this often
+  # per planning call: in ID seed 11 the grasp first sampled for the peg had no IK where the peg
+  # lay, and the plan had the left arm move the peg across the table for the right one (11
+  # actions, not 7).
+  max_detours: 2
+
+# BiHoldGrasp (test-biop-grasp, svip.planning.skill_grasps): a learned skill starts only with its
+# objects held as in one of its demonstrations (the policy saw no others). In 50 ID trials, every
+# insertion whose socket was held 2.5-3.5 deg off the demonstrated axis failed (the grasp
+# generator's samples spread over +-5 deg), and so did one whose peg had slid 2 cm along the
+# fingers in a failed attempt; held ones from 0 to -2.8 deg, and centres 15-29 mm along the
+# axis (the demonstrated: 21-22), all succeeded.
+skill_grasps:
+  dataset: data/skills          # the demonstrated grasps: the skill dataset's picks (svip segment)
+  max_axis_deg: 2.0             # the object's long axis, in the gripper's frame
+  max_offset_m: 0.008           # the object's centre, in the gripper's frame
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call

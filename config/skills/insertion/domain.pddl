@@ -40,6 +40,8 @@
     (UnsafeConf ?h - gripper ?q - conf)
     (UnsafeBiOp ?a - skill ?ql - conf ?qr - conf)
     (SafeBiOp ?a - skill ?hl - gripper ?hr - gripper ?ql - conf ?qr - conf)
+    (BiHolds ?a - skill ?h - gripper ?o - obj)
+    (BiHoldGrasp ?a - skill ?h - gripper ?o - obj ?g - grasp)
   )
   (:derived (UnsafeConf ?h - gripper ?q - conf)
     (exists (?o - obj ?p - pose) (and (ReachConf ?h ?q) (AtPose ?o ?p) (not (CFreeConf ?h ?q ?o ?p)))))
@@ -71,6 +73,6 @@
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (In ?r ?o) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
   (:action insert
     :parameters (?g_left_socket - grasp ?g_right_peg - grasp ?q_left - conf ?q_left_eff - conf ?q_right - conf ?q_right_eff - conf)
-    :precondition (and (AtConf left ?q_left) (AtConf right ?q_right) (AtGrasp left socket ?g_left_socket) (AtGrasp right peg ?g_right_peg) (BiConf insert ?q_left ?q_right ?q_left_eff ?q_right_eff) (SafeBiOp insert left right ?q_left ?q_right))
+    :precondition (and (AtConf left ?q_left) (AtConf right ?q_right) (AtGrasp left socket ?g_left_socket) (AtGrasp right peg ?g_right_peg) (BiHoldGrasp insert left socket ?g_left_socket) (BiHoldGrasp insert right peg ?g_right_peg) (BiConf insert ?q_left ?q_right ?q_left_eff ?q_right_eff) (SafeBiOp insert left right ?q_left ?q_right))
     :effect (DoneBiOp insert))
 )

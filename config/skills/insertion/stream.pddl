@@ -53,4 +53,10 @@
     :domain (and (BiStart ?a ?ql ?qr) (Pose ?o ?p))
     :outputs ()
     :certified (BiOpClear ?a ?ql ?qr ?o ?p))
+  ; skill a can start with h holding o at grasp g: as its demonstrations held o
+  (:stream test-biop-grasp
+    :inputs (?a ?h ?o ?g)
+    :domain (and (BiHolds ?a ?h ?o) (Grasp ?h ?o ?g))
+    :outputs ()
+    :certified (BiHoldGrasp ?a ?h ?o ?g))
 )

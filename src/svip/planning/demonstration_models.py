@@ -31,8 +31,12 @@ def pose7_to_matrix(pose: np.ndarray) -> np.ndarray:
     return T
 
 
-def cloud_frame(cloud: np.ndarray) -> np.ndarray:
-    """The object's frame from its cloud: box centre and principal-axis yaw in (-pi/2, pi/2]."""
+def cloud_frame(cloud: np.ndarray, height: float | None = None) -> np.ndarray:
+    """The object's frame from its cloud: box centre and principal-axis yaw in (-pi/2, pi/2].
+    A top camera sees an object's upper faces only and its box is stood on the table; given
+    the object's full `height`, the centre is that far below its top over two (an object
+    lifted in a gripper: otherwise its frame, and a recorded approach put on it, would be
+    half its lift below it)."""
     box = fit_box(cloud)
     yaw = float(np.arctan2(box.rotation[1, 0], box.rotation[0, 0]))
     yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2
@@ -40,6 +44,8 @@ def cloud_frame(cloud: np.ndarray) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
     T[:3, 3] = box.position
+    if height is not None:
+        T[2, 3] = float(np.max(cloud[:, 2])) - 0.5 * height
     return T
 
 
@@ -47,9 +53,13 @@ class DemonstrationModels:
     def __init__(self, dataset: SkillDataset, sweep_steps: int = 5) -> None:
         self.dataset = dataset
         self.taus: dict[str, list[np.ndarray]] = {}
+        tops: dict[str, list[float]] = {}
         for pick in dataset.picks:
             tau = np.array([pose7_to_matrix(p) for p in pick.tau_object])
             self.taus.setdefault(pick.obj, []).append(tau)
+            if len(pick.cloud):  # recorded resting on the table (z = 0): its top is its height
+                tops.setdefault(pick.obj, []).append(float(np.max(pick.cloud[:, 2])))
+        self.heights = {obj: float(np.median(t)) for obj, t in tops.items()}
         self.q = {}
         for b in dataset.bimanual:
             self.q.setdefault(b.skill, []).append(np.concatenate([b.q_pre, b.q_eff]))
@@ -68,7 +78,7 @@ class DemonstrationModels:
         if obj not in self.taus:
             raise ValueError(f"no demonstrated pick of '{obj}' (have {sorted(self.taus)})")
         rng = np.random.default_rng(seed)
-        frame = cloud_frame(cloud)
+        frame = cloud_frame(cloud, self.heights.get(obj))
         picks = rng.integers(0, len(self.taus[obj]), n)
         return np.array([frame @ self.taus[obj][i] for i in picks])
 

@@ -181,6 +181,7 @@ class FocusedPlanner:
         eager_tests: Sequence[str] = (),
         expensive: Sequence[str] = (),
         batch: dict[str, int] | None = None,
+        max_detours: int = 0,
     ) -> None:
         missing = [s.name for s in domain.streams if s.name not in streams]
         if missing:
@@ -218,6 +219,14 @@ class FocusedPlanner:
         self.eager_tests = tuple(eager_tests)
         self.expensive = frozenset(expensive)  # generators bound last (motion planning)
         self.batch = dict(batch or {})  # outputs a generator gives per binding (default 1)
+        # A skeleton found while generators are disabled may go around a generator that gave
+        # nothing (a peg whose sampled grasp had no IK where it lies, handed to the other arm
+        # and back over the table) where one new sample would do: after a binding that failed
+        # at a generator, a skeleton longer than the shortest found with every generator
+        # enabled is passed over, and the generators sample again, at most this often per
+        # solve. (After a failed test, e.g. an obstacle in the skill's way, the detour is what
+        # is needed.)
+        self.max_detours = max_detours
         self.derived = {ax.head[0] for ax in domain.axioms}
         self.trace = trace or (lambda _text: None)
         self._last_failed = ""
@@ -238,6 +247,9 @@ class FocusedPlanner:
         search_time = 0.0
         depth = 1
         result: TampResult | None = None
+        shortest: int | None = None  # actions of the shortest skeleton with nothing disabled
+        detours = 0
+        self._generator_failed = False  # the last binding failed at a generator
         while time.perf_counter() < deadline:
             iterations += 1
             self._evaluate_eager(facts, values, instances, deadline)
@@ -293,6 +305,19 @@ class FocusedPlanner:
                     )
                     break
                 depth += 1
+                continue
+            length = sum(not a.name.startswith(STREAM_PREFIX) for a in found.plan)
+            if not self._disabled:
+                shortest = length if shortest is None else min(shortest, length)
+            elif (
+                self._generator_failed
+                and shortest is not None
+                and length > shortest
+                and detours < self.max_detours
+            ):
+                detours += 1
+                self.trace(f"  a detour ({length} > {shortest} actions): sampling again")
+                self._disabled.clear()
                 continue
             by_name = {a.name: a for a in stream_actions}
             if self.compile_streams:
@@ -509,6 +534,7 @@ class FocusedPlanner:
         or None when one failed (its effort grew) or time ran out."""
         mapping: dict[str, str] = {}
         self._last_failed = "the time limit"
+        self._generator_failed = False
         for action in self._binding_order(used):
             if time.perf_counter() > deadline:
                 return None
@@ -528,6 +554,7 @@ class FocusedPlanner:
             outputs = self._next_output(inst, args)
             self._disabled.add(key)
             if outputs is None:
+                self._generator_failed = True
                 return None
             bound = self._add_outputs(decl, binding, outputs, facts, objects, values)
             for placeholder, var in zip(action.outputs, decl.outputs, strict=True):

@@ -6,6 +6,7 @@ steps: motion primitives with their bound continuous values, and learned skills.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +18,8 @@ from pddl.parser.problem import ProblemParser
 
 from svip.config import config_path, load_yaml
 from svip.planning.focused import FocusedPlanner, Problem, TampResult
-from svip.planning.scene import PlanningScene
+from svip.planning.scene import PlanningScene, pose_matrix
+from svip.planning.skill_grasps import SkillGrasps, load_skill_grasps
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
 from svip.planning.symbolic import GroundAction, format_atom, from_pddl
 from svip.scene_graph.builder import SceneGraphBuilder
@@ -40,11 +42,16 @@ def load_domain(folder: str | Path) -> DomainModel:
         f"(define (problem probe) (:domain {domain.name}) (:init) (:goal (and)))"
     )
     task = from_pddl(domain, probe)
+    declared = {
+        str(p.name): tuple((str(t.name), sorted(t.type_tags)[0]) for t in p.terms)
+        for p in domain.predicates
+        if all(len(t.type_tags) == 1 for t in p.terms)
+    }
     model = DomainModel(
         str(domain.name),
         dict(task.types),
         dict(task.objects or {}),
-        dict(PREDICATES),
+        {**declared, **PREDICATES},  # the file's own (BiHolds ...) besides the generated ones
         task.actions,
         task.axioms,
         tuple(parse_streams(stream_file.read_text())),
@@ -54,13 +61,64 @@ def load_domain(folder: str | Path) -> DomainModel:
 
 
 def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
-    """BiArms(a, h_l, h_r) of every skill, read off its SafeBiOp precondition."""
+    """BiArms(a, h_l, h_r) of every skill, read off its SafeBiOp precondition, and BiHolds(a,
+    h, o) of each object it starts holding, off its BiHoldGrasp preconditions."""
     facts = set()
     for action in domain.actions:
         for x in action.precondition:
             if x.atom[0] == "SafeBiOp" and x.positive:
                 facts.add(("BiArms", x.atom[1], x.atom[2], x.atom[3]))
+            elif x.atom[0] == "BiHoldGrasp" and x.positive:
+                facts.add(("BiHolds", x.atom[1], x.atom[2], x.atom[3]))
     return facts
+
+
+def skill_grasp_roles(domain: DomainModel) -> set[tuple[str, str, str]]:
+    """(skill, arm, object) of every BiHolds fact of the domain's skills."""
+    return {f[1:] for f in skill_facts(domain) if f[0] == "BiHolds"}
+
+
+def distinct_grasps(
+    sample_grasp: Callable,
+    keep: Callable[[str, str, np.ndarray], bool] | None = None,
+    position_m: float = 5e-4,
+    rotation: float = 2e-3,
+    patience: int = 64,
+):
+    """sample-grasp without repeats, and only grasps that `keep(arm, obj, g)` admits.
+
+    A grasp within `position_m` and `rotation` (matrix entries) of one it gave before is
+    skipped: the learned generator samples a batch from one subset of the object's cloud, and
+    its batch comes out nearly the same grasp eight times (a repeat that fails a test cost the
+    search two more iterations each). `keep`: a grasp of an object a learned skill starts
+    holding, by the arm that holds it there, that the skill cannot start from (BiHoldGrasp) is
+    skipped too: there the generator's socket grasps spread over +-10 degrees about the
+    demonstrated axis, few of them within the skill's 2, and each one the search bound and
+    tested grew every later search (xy-ood seed 12 planned for 60 s without finding one). After
+    `patience` grasps skipped in a row it reports one failed attempt (None) and goes on."""
+
+    def sample(arm: str, obj: str):
+        given: list[np.ndarray] = []
+        skipped = 0
+        for out in sample_grasp(arm, obj):
+            g = np.asarray(out[0], dtype=np.float64)
+            repeat = any(
+                np.max(np.abs(g[:3, 3] - h[:3, 3])) < position_m
+                and np.max(np.abs(g[:3, :3] - h[:3, :3])) < rotation
+                for h in given
+            )
+            if not repeat:
+                given.append(g)
+            if repeat or (keep is not None and not keep(arm, obj, g)):
+                skipped += 1
+                if skipped >= patience:
+                    skipped = 0
+                    yield None
+                continue
+            skipped = 0
+            yield out
+
+    return sample
 
 
 @dataclass(frozen=True)
@@ -130,13 +188,75 @@ def _generalization(spec: dict) -> tuple[dict[str, tuple[str, ...]], dict[str, i
 
 
 class SViPPlanner:
-    def __init__(self, domain: DomainModel, models: SkillModels, config: dict | None = None):
+    def __init__(
+        self,
+        domain: DomainModel,
+        models: SkillModels,
+        config: dict | None = None,
+        skill_grasps: SkillGrasps | None = None,
+    ):
         self.domain = domain
         self.models = models
         self.config = config or load_yaml("planner.yaml")
         self.settings = StreamSettings.load()
         self.trace: Callable[[str], None] | None = None  # the search's iterations, when set
         self.regions: tuple[Region, ...] = ()  # named regions beyond scene_graph.yaml's (pads)
+        # the grasps the skills start from (test-biop-grasp): the demonstrations' (the
+        # models' own skill dataset, else planner.yaml's skill_grasps.dataset)
+        self.skill_grasps = skill_grasps or load_skill_grasps(
+            self.config.get("skill_grasps") or {},
+            skill_grasp_roles(domain),
+            getattr(models, "dataset", None),
+        )
+        if self.skill_grasps is None and skill_grasp_roles(domain):
+            warnings.warn(
+                "no skill dataset for planner.yaml's skill_grasps: the grasps learned skills "
+                "start from are not checked",
+                stacklevel=2,
+            )
+
+    def skill_grasp_ok(
+        self,
+        skill: str,
+        arm: str,
+        obj: str,
+        grasp: np.ndarray,
+        centre: np.ndarray | None = None,
+        unseen: np.ndarray | None = None,
+    ) -> bool:
+        """test-biop-grasp: skill `skill` can start with `arm` holding `obj` at `grasp` (the
+        gripper in the object's frame). `centre`: where the object's centre lies in that frame
+        where it is not the frame's origin; `unseen`: a direction (object frame) along which
+        it is not known (see `object_centres`)."""
+        if self.skill_grasps is None:
+            return True
+        g = np.array(grasp, dtype=np.float64)
+        if centre is not None:
+            g[:3, 3] -= centre
+        return self.skill_grasps.handles(skill, arm, obj, g, unseen)
+
+    @staticmethod
+    def object_centres(scene: PlanningScene) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
+        """Each object's centre in its frame, and the direction (its frame's up) along which
+        that is unknown, or None. Perception stands an object's box on the table below its
+        visible top, and puts its frame at the box's centre: a lifted object's frame lies half
+        its lift below it (at the insertion's start 6-7 cm). The planner keeps that frame (the
+        held grasp, the carried shape and the placements all use it); the demonstrated grasps
+        were taken from objects resting on the table, where frame and centre coincide. Its
+        centre is half its height below its top, where the height was seen while it rested;
+        a lifted object's that never was is unknown along the vertical."""
+        held = {e.child for e in scene.scene_graph().edges if e.predicate == "AtGrasp"}
+        out = {}
+        for name, obj in scene.objects.items():
+            T_inv = np.linalg.inv(pose_matrix(obj.pose))
+            centre = np.array(obj.shape().position, dtype=np.float64)
+            unseen = None
+            if obj.height is not None:
+                centre[2] = obj.top - 0.5 * obj.height
+            elif name in held:
+                unseen = np.array([0.0, 0.0, 1.0])
+            out[name] = (T_inv[:3, :3] @ centre + T_inv[:3, 3], unseen)
+        return out
 
     def scene_graph(self, scene: PlanningScene):
         """Gr(s) of a scene with the planner's named regions."""
@@ -186,11 +306,24 @@ class SViPPlanner:
         values = self._initial_values(problem, scene)
         regions = {r.name: r for r in (*load_scene_graph_config().regions, *self.regions)}
         streams = SViPStreams(scene, self.models, self.settings, seed, regions)
+        implementations = streams.as_dict()
+        centres = self.object_centres(scene)
+
+        def biop_grasp(skill: str, arm: str, obj: str, g: np.ndarray) -> bool:
+            return self.skill_grasp_ok(skill, arm, obj, g, *centres.get(obj, (None, None)))
+
+        roles = skill_grasp_roles(self.domain)
+
+        def keep(arm: str, obj: str, g: np.ndarray) -> bool:
+            return all(biop_grasp(a, arm, obj, g) for a, h, o in roles if (h, o) == (arm, obj))
+
+        implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], keep)
+        implementations["test-biop-grasp"] = biop_grasp
         search = self.config["search"]
         generalize, generalize_after_of = _generalization(search.get("generalize") or {})
         planner = FocusedPlanner(
             self.domain,
-            streams.as_dict(),
+            implementations,
             max_depth=int(search["max_depth"]),
             stream_cost=float(search["stream_cost"]),
             effort_weight=float(search["effort_weight"]),
@@ -203,9 +336,14 @@ class SViPPlanner:
             generalize_after_of=generalize_after_of,
             trace=self.trace,
             disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
-            eager_tests=tuple(search.get("eager_tests") or ()),
+            eager_tests=tuple(
+                t
+                for t in search.get("eager_tests") or ()
+                if t in {d.name for d in self.domain.streams}
+            ),
             expensive=tuple(search.get("expensive_streams") or ()),
             batch={k: int(v) for k, v in (search.get("batch") or {}).items()},
+            max_detours=int(search.get("max_detours", 0)),
         )
         init, objects = set(problem.init), dict(problem.objects)
         self._held_grasp_trajectories(init, objects, values, scene)

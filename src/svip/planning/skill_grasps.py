@@ -1,0 +1,134 @@
+"""The grasps a learned bimanual skill can start from: those its demonstrations started from.
+
+A policy learned from a few demonstrations handles the objects held about as they were held
+there, no more: the insertion policy, shown the socket held along the gripper's axis, failed
+every time it was held 2.5-3.5 degrees off it (the grasp generator's samples spread over some
++-5 degrees), and again when the peg had slid 2 cm along the fingers in a failed attempt. The
+skill's precondition (BiHoldGrasp a h o g, certified by the test stream test-biop-grasp) admits
+a grasp g of o by h when, with o held at g, o's long axis lies within `max_axis_deg` of its
+axis in one demonstrated grasp and o's centre within `max_offset_m` of its centre there (both in
+the gripper's frame; the perceived boxes are symmetric under a half turn about their vertical
+axis, which moves neither the centre nor the axis's line).
+
+Grasps are gripper poses in the object's frame (4x4), as the streams and the scene graph give
+them; the demonstrated ones are the skill dataset's picks (svip segment) by the arm that holds
+the object at the skill's start.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from svip.config import config_dir
+
+
+@dataclass(frozen=True)
+class GraspTolerance:
+    max_axis_deg: float
+    max_offset_m: float
+
+    @classmethod
+    def from_config(cls, raw: dict) -> GraspTolerance:
+        return cls(float(raw["max_axis_deg"]), float(raw["max_offset_m"]))
+
+
+def held_object(grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, long axis) of an object in the frame of the gripper holding it at `grasp`."""
+    inverse = np.linalg.inv(np.asarray(grasp, dtype=np.float64))
+    return inverse[:3, 3], inverse[:3, 0]
+
+
+class SkillGrasps:
+    """Demonstrated start grasps per (skill, arm, object), and the tolerance around them."""
+
+    def __init__(
+        self, grasps: dict[tuple[str, str, str], np.ndarray], tolerance: GraspTolerance
+    ) -> None:
+        self.tolerance = tolerance
+        self._centres: dict[tuple[str, str, str], np.ndarray] = {}
+        self._axes: dict[tuple[str, str, str], np.ndarray] = {}
+        for key, stack in grasps.items():
+            held = [held_object(g) for g in np.asarray(stack).reshape(-1, 4, 4)]
+            if not held:
+                raise ValueError(f"skill grasps: no demonstrated grasp for {key}")
+            self._centres[key] = np.array([c for c, _ in held])
+            self._axes[key] = np.array([a / np.linalg.norm(a) for _, a in held])
+
+    @property
+    def roles(self) -> set[tuple[str, str, str]]:
+        """(skill, arm, object) of every object a skill starts holding."""
+        return set(self._centres)
+
+    @classmethod
+    def from_dataset(
+        cls, dataset, roles: Iterable[tuple[str, str, str]], tolerance: GraspTolerance
+    ) -> SkillGrasps:
+        """From a SkillDataset: the picks of o by h, for each role (skill, h, o)."""
+        from svip.planning.demonstration_models import pose7_to_matrix
+
+        grasps = {}
+        for skill, arm, obj in roles:
+            picks = [p for p in dataset.picks if p.arm == arm and p.obj == obj]
+            grasps[(skill, arm, obj)] = np.array([pose7_to_matrix(p.grasp) for p in picks])
+        return cls(grasps, tolerance)
+
+    def deviation(
+        self, skill: str, arm: str, obj: str, grasp: np.ndarray, unseen: np.ndarray | None = None
+    ) -> tuple[float, float]:
+        """(axis angle in degrees, centre offset in metres) to the nearest demonstrated grasp
+        (nearest by the larger of the two, each over its tolerance). `unseen`: a direction in
+        the object's frame along which its centre is not known (up, for a lifted object whose
+        height was never seen: a top camera sees how high its top is, not how far down it
+        reaches), left out of the offset."""
+        centre, axis = held_object(grasp)
+        axis = axis / np.linalg.norm(axis)
+        key = (skill, arm, obj)
+        cosine = np.clip(np.abs(self._axes[key] @ axis), 0.0, 1.0)
+        angles = np.degrees(np.arccos(cosine))
+        differences = self._centres[key] - centre
+        if unseen is not None:
+            d = np.linalg.inv(np.asarray(grasp, dtype=np.float64))[:3, :3] @ np.asarray(unseen)
+            d = d / np.linalg.norm(d)
+            differences = differences - np.outer(differences @ d, d)
+        offsets = np.linalg.norm(differences, axis=1)
+        t = self.tolerance
+        k = int(np.argmin(np.maximum(angles / t.max_axis_deg, offsets / t.max_offset_m)))
+        return float(angles[k]), float(offsets[k])
+
+    def handles(
+        self, skill: str, arm: str, obj: str, grasp: np.ndarray, unseen: np.ndarray | None = None
+    ) -> bool:
+        """Whether skill `skill` can start with `arm` holding `obj` at `grasp`; a role the
+        demonstrations do not have constrains nothing."""
+        if (skill, arm, obj) not in self._centres:
+            return True
+        angle, offset = self.deviation(skill, arm, obj, grasp, unseen)
+        return angle <= self.tolerance.max_axis_deg and offset <= self.tolerance.max_offset_m
+
+
+def load_skill_grasps(
+    raw: dict, roles: Iterable[tuple[str, str, str]], dataset=None
+) -> SkillGrasps | None:
+    """planner.yaml's skill_grasps: the demonstrated grasps from `dataset` (a SkillDataset)
+    or else the skill dataset folder it names (relative to the project root); None when no
+    dataset is there (the skills' grasps are then not checked)."""
+    from svip.scene_graph.dataset import NPZ_NAME, SkillDataset
+
+    roles = set(roles)
+    if not raw or not roles:
+        return None
+    tolerance = GraspTolerance.from_config(raw)
+    if dataset is None:
+        folder = Path(raw["dataset"])
+        folder = folder if folder.is_absolute() else config_dir().parent / folder
+        if not (folder / NPZ_NAME).is_file():
+            return None
+        dataset = SkillDataset.read(folder)
+    return SkillGrasps.from_dataset(dataset, roles, tolerance)
+
+
+__all__ = ["GraspTolerance", "SkillGrasps", "held_object", "load_skill_grasps"]
