@@ -47,7 +47,8 @@ search:
 # fingers in a failed attempt; held ones from 0 to -2.8 deg, and centres 15-29 mm along the
 # axis (the demonstrated: 21-22), all succeeded.
 skill_grasps:
-  dataset: data/skills          # the demonstrated grasps: the skill dataset's picks (svip segment)
+  file: skills/insertion/skill_grasps.json  # the demonstrated grasps (svip segment writes it)
+  dataset: data/skills          # ... else the skill dataset's picks (svip segment)
   max_axis_deg: 2.0             # the object's long axis, in the gripper's frame
   max_offset_m: 0.008           # the object's centre, in the gripper's frame
 

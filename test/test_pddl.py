@@ -52,6 +52,7 @@ PAPER_STREAMS = {
     "plan-holding-motion",
     "test-reachable",
     "test-safe-biop",
+    "test-biop-grasp",
     "test-cfree-conf",
 }
 
@@ -120,7 +121,7 @@ def test_streams_parse(model):
     as_domain = DomainParser()(streams_as_domain(model))
     assert {str(a.name) for a in as_domain.actions} == PAPER_STREAMS
     tests = {s.name for s in model.streams if s.is_test}
-    assert tests == {"test-reachable", "test-safe-biop", "test-cfree-conf"}
+    assert tests == {"test-reachable", "test-safe-biop", "test-cfree-conf", "test-biop-grasp"}
     for bad in ["(define (stream s) (:stream x :inputs (?a)))", "(define (stream s)"]:
         with pytest.raises(PddlSyntaxError):
             parse_streams(bad)
@@ -134,6 +135,8 @@ def test_insertion_bioperation(model):
         "(AtConf right ?q_right)",
         "(AtGrasp left socket ?g_left_socket)",
         "(AtGrasp right peg ?g_right_peg)",
+        "(BiHoldGrasp insert left socket ?g_left_socket)",
+        "(BiHoldGrasp insert right peg ?g_right_peg)",
         "(BiConf insert ?q_left ?q_right ?q_left_eff ?q_right_eff)",
         "(SafeBiOp insert left right ?q_left ?q_right)",
     }
@@ -230,6 +233,7 @@ ID_INIT = [
     "(HoldingMotion right peg g_peg qg_right tr3 qpre_right)",
     "(BiArms insert left right) (BiStart insert qpre_left qpre_right)",
     "(BiConf insert qpre_left qpre_right qeff_left qeff_right)",
+    "(BiHoldGrasp insert left socket g_socket) (BiHoldGrasp insert right peg g_peg)",
 ]
 
 
@@ -416,6 +420,8 @@ def test_problem_from_the_initial_scene_graph(demo, model):
         ("HoldingMotion", "right", "peg", "gp", "qa_r", "tf", "qs_r"),
         ("BiConf", "insert", "qs_l", "qs_r", "qe_l", "qe_r"),
         ("BiStart", "insert", "qs_l", "qs_r"),
+        ("BiHoldGrasp", "insert", "left", "socket", "gs"),
+        ("BiHoldGrasp", "insert", "right", "peg", "gp"),
     ]
     extra = typed(grasp="gs gp", conf="qa_l qa_r qs_l qs_r qe_l qe_r", traj="ta tb tc td te tf")
     prob2 = problem_from_graph(

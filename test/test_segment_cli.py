@@ -12,6 +12,8 @@ import pytest
 from pddl.parser.domain import DomainParser
 from recorded_demos import ROOT, record_demos
 
+from svip.planning.demonstration_models import pose7_to_matrix
+from svip.planning.skill_grasps import GraspTolerance, SkillGrasps
 from svip.scene_graph.dataset import SkillDataset
 from svip.skills.pddl import parse_streams
 
@@ -76,9 +78,37 @@ def test_segment_prints_the_skeleton_and_writes_pddl_and_the_dataset(clean, tmp_
     assert {"transit", "pick", "transfer", "place", "insert"} <= actions
     streams = parse_streams((out / "stream.pddl").read_text())
     assert any(s.name.startswith("sample-") for s in streams)
+    assert "test-biop-grasp" in {s.name for s in streams}
     dataset = SkillDataset.read(out)
     assert set(dataset.skeletons) == {b.name for b in bags}
     assert len(dataset.picks) == 4 and len(dataset.bimanual) == 2
+    # the grasps the insertion starts from, for a checkout without the dataset
+    tolerance = GraspTolerance(2.0, 0.008)
+    grasps = SkillGrasps.read(out / "skill_grasps.json", tolerance)
+    assert grasps.roles == {("insert", "left", "socket"), ("insert", "right", "peg")}
+    socket_pick = next(p for p in dataset.picks if p.obj == "socket")
+    assert grasps.handles("insert", "left", "socket", pose7_to_matrix(socket_pick.grasp))
+    (out / "skill_grasps.json").write_text('{"roles": [{"skill": "insert"}]}')
+    with pytest.raises(ValueError, match="not a skill grasps file"):
+        SkillGrasps.read(out / "skill_grasps.json", tolerance)
+
+
+def test_the_shipped_domain_and_grasps_are_what_svip_segment_writes(tmp_path) -> None:
+    """config/skills/insertion is `svip segment data/demos --out ...`'s output: the domain's
+    generated parts (here: the insertion's BiHoldGrasp and its test stream) are not hand-made,
+    and the planner finds the demonstrated grasps there without the skill dataset."""
+    from svip.config import config_dir
+    from svip.planning.skill_grasps import load_skill_grasps
+
+    shipped = config_dir() / "skills" / "insertion"
+    text = (shipped / "domain.pddl").read_text()
+    assert "(BiHoldGrasp insert left socket ?g_left_socket)" in text
+    raw = {"file": "skills/insertion/skill_grasps.json", "dataset": str(tmp_path / "none")}
+    raw |= {"max_axis_deg": 2.0, "max_offset_m": 0.008}
+    roles = {("insert", "left", "socket"), ("insert", "right", "peg")}
+    grasps = load_skill_grasps(raw, roles)
+    assert grasps is not None and grasps.roles == roles
+    assert load_skill_grasps({**raw, "file": "skills/none.json"}, roles) is None
 
 
 def test_noisy_depth_gives_the_same_skeleton(noisy, tmp_path) -> None:

@@ -9,12 +9,13 @@ from pathlib import Path
 from svip.bags import BagError, read_episode, read_index
 from svip.bags.index import DatasetIndexError
 from svip.files import write_json_atomic
+from svip.planning.skill_grasps import write_skill_grasps
 from svip.scene_graph.dataset import SkillDataset
 from svip.scene_graph.decision_variables import decision_variables
 from svip.scene_graph.episodes import observations_from_episode
 from svip.scene_graph.sequence import SegmentationError, build_sequence, segment
 from svip.scene_graph.settings import load_scene_graph_config
-from svip.skills.operators import build_domain
+from svip.skills.operators import build_domain, start_grasp_roles
 from svip.skills.pddl import write_domain_files
 from svip.skills.skill import collect_skills
 
@@ -98,5 +99,6 @@ def run(args: argparse.Namespace) -> int:
             return 1
         domain, streams = write_domain_files(model, out)
         data = dataset.write(out)
-        print(f"wrote {domain}, {streams} and {data}")
+        grasps = write_skill_grasps(out, dataset, start_grasp_roles(model))
+        print(f"wrote {domain}, {streams}, {grasps} and {data}")
     return 1 if failed else 0

@@ -17,6 +17,7 @@ the object at the skill's start.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from svip.config import config_dir
+from svip.files import write_json_atomic
+
+GRASPS_NAME = "skill_grasps.json"
 
 
 @dataclass(frozen=True)
@@ -68,12 +72,23 @@ class SkillGrasps:
         cls, dataset, roles: Iterable[tuple[str, str, str]], tolerance: GraspTolerance
     ) -> SkillGrasps:
         """From a SkillDataset: the picks of o by h, for each role (skill, h, o)."""
-        from svip.planning.demonstration_models import pose7_to_matrix
+        return cls(demonstrated_grasps(dataset, roles), tolerance)
 
-        grasps = {}
-        for skill, arm, obj in roles:
-            picks = [p for p in dataset.picks if p.arm == arm and p.obj == obj]
-            grasps[(skill, arm, obj)] = np.array([pose7_to_matrix(p.grasp) for p in picks])
+    @classmethod
+    def read(cls, path: str | Path, tolerance: GraspTolerance) -> SkillGrasps:
+        """From the JSON `svip segment` writes beside the domain (see write_skill_grasps)."""
+        path = Path(path)
+        try:
+            raw = json.loads(path.read_text())
+            grasps = {
+                (r["skill"], r["arm"], r["object"]): np.array(r["grasps"], dtype=np.float64)
+                for r in raw["roles"]
+            }
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
+        for key, stack in grasps.items():
+            if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
+                raise ValueError(f"{path}: grasps of {key} must be finite 4x4 matrices")
         return cls(grasps, tolerance)
 
     def deviation(
@@ -110,18 +125,45 @@ class SkillGrasps:
         return angle <= self.tolerance.max_axis_deg and offset <= self.tolerance.max_offset_m
 
 
+def demonstrated_grasps(
+    dataset, roles: Iterable[tuple[str, str, str]]
+) -> dict[tuple[str, str, str], np.ndarray]:
+    """The picks of o by h in a SkillDataset (gripper poses in o's frame), per role (a, h, o)."""
+    from svip.planning.demonstration_models import pose7_to_matrix
+
+    grasps = {}
+    for skill, arm, obj in roles:
+        picks = [p for p in dataset.picks if p.arm == arm and p.obj == obj]
+        grasps[(skill, arm, obj)] = np.array([pose7_to_matrix(p.grasp) for p in picks])
+    return grasps
+
+
+def write_skill_grasps(folder: str | Path, dataset, roles: Iterable[tuple[str, str, str]]) -> Path:
+    """skill_grasps.json in `folder` (beside the domain svip segment writes): the demonstrated
+    start grasps of each role, so that a checkout without the skill dataset checks them too."""
+    records = [
+        {"skill": a, "arm": h, "object": o, "grasps": np.round(g, 6).tolist()}
+        for (a, h, o), g in sorted(demonstrated_grasps(dataset, roles).items())
+    ]
+    return write_json_atomic(Path(folder) / GRASPS_NAME, {"roles": records})
+
+
 def load_skill_grasps(
     raw: dict, roles: Iterable[tuple[str, str, str]], dataset=None
 ) -> SkillGrasps | None:
-    """planner.yaml's skill_grasps: the demonstrated grasps from `dataset` (a SkillDataset)
-    or else the skill dataset folder it names (relative to the project root); None when no
-    dataset is there (the skills' grasps are then not checked)."""
+    """planner.yaml's skill_grasps: the demonstrated grasps from `dataset` (a SkillDataset),
+    else the file beside the domain (`file`, under config/: shipped, written by svip segment),
+    else the skill dataset folder it names (relative to the project root); None when there is
+    none of them (the skills' grasps are then not checked)."""
     from svip.scene_graph.dataset import NPZ_NAME, SkillDataset
 
     roles = set(roles)
     if not raw or not roles:
         return None
     tolerance = GraspTolerance.from_config(raw)
+    shipped = config_dir() / raw["file"] if raw.get("file") else None
+    if dataset is None and shipped is not None and shipped.is_file():
+        return SkillGrasps.read(shipped, tolerance)
     if dataset is None:
         folder = Path(raw["dataset"])
         folder = folder if folder.is_absolute() else config_dir().parent / folder
@@ -131,4 +173,12 @@ def load_skill_grasps(
     return SkillGrasps.from_dataset(dataset, roles, tolerance)
 
 
-__all__ = ["GraspTolerance", "SkillGrasps", "held_object", "load_skill_grasps"]
+__all__ = [
+    "GRASPS_NAME",
+    "GraspTolerance",
+    "SkillGrasps",
+    "demonstrated_grasps",
+    "held_object",
+    "load_skill_grasps",
+    "write_skill_grasps",
+]

@@ -5,6 +5,8 @@ BiOperation of a skill a (paper Section III-A), built from its scene graphs:
   pre: PreGeom = Pr(G_pre), lifted (continuous values become parameters), plus
        (BiConf a ?q_l ?q_r ?q_l_eff ?q_r_eff)   the q generator's start/end configurations
        (SafeBiOp a h_l h_r ?q_l ?q_r)            con: no object in the way (derived, below)
+       (BiHoldGrasp a h o ?g) for each (AtGrasp h o ?g) of G_pre: o held as the skill's
+       demonstrations held it (test-biop-grasp; the roles come as (BiHolds a h o) facts)
   eff: (DoneBiOp a), and unless the demonstrations end in contact EffGeom: Pr(G_eff) against
        Pr(G_pre) (atoms only in G_eff are added, atoms only in G_pre deleted). An edge in both
        keeps its symbol when its value moved less than config `operators` tolerances.
@@ -85,6 +87,8 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "BiGrasp": (_A, _H, _O, _G),
     "BiPlaced": (_A, _O),
     "BiPose": (_A, _O, _P),
+    "BiHolds": (_A, _H, _O),
+    "BiHoldGrasp": (_A, _H, _O, _G),
     # derived
     "UnsafeConf": (_H, _Q),
     "UnsafeBiOp": (_A, ("?ql", "conf"), ("?qr", "conf")),
@@ -295,8 +299,16 @@ def bimanual_operator(
         for sym, (kind, _) in eff.values.items():
             params.setdefault(sym, kind)
         extra = _new_value_facts(skill, pre, eff)
+    # the skill starts only with its objects held as its demonstrations held them (its policy
+    # saw no other grasps): certified by test-biop-grasp
+    held = [
+        L("BiHoldGrasp", skill.name, a[1], a[2], a[3])
+        for a in sorted(pre.atoms)
+        if a[0] == "AtGrasp"
+    ]
     precondition = (
         *(L(*a) for a in sorted(pre.atoms)),
+        *held,
         L("BiConf", skill.name, ql, qr, ql2, qr2),
         L("SafeBiOp", skill.name, hl, hr, ql, qr),
         *extra,
@@ -319,6 +331,16 @@ def _new_value_facts(skill: Skill, pre: GroundedGraph, eff: GroundedGraph) -> li
         elif atom[0] == "AtPose" and atom[2] not in pre.values:
             out.append(L("BiPose", skill.name, atom[1], atom[2]))
     return out
+
+
+def start_grasp_roles(model: DomainModel) -> set[tuple[str, str, str]]:
+    """(skill, arm, object) of every object a skill starts holding (its BiHoldGrasp)."""
+    return {
+        (x.atom[1], x.atom[2], x.atom[3])
+        for action in model.actions
+        for x in action.precondition
+        if x.atom[0] == "BiHoldGrasp" and x.positive
+    }
 
 
 # -- streams --------------------------------------------------------------------------------------
@@ -428,6 +450,17 @@ def stream_declarations(
                 ("?g",),
                 (("BiGrasp", "?a", "?h", "?o", "?g"), ("Grasp", "?h", "?o", "?g")),
                 "the grasp a skill ends with (a handoff's receiving gripper)",
+            )
+        )
+    if "BiHoldGrasp" in precondition_preds:
+        streams.append(
+            S(
+                "test-biop-grasp",
+                ("?a", "?h", "?o", "?g"),
+                (("BiHolds", "?a", "?h", "?o"), ("Grasp", "?h", "?o", "?g")),
+                (),
+                (("BiHoldGrasp", "?a", "?h", "?o", "?g"),),
+                "skill a can start with h holding o at grasp g: as its demonstrations held o",
             )
         )
     if "BiPose" in precondition_preds:
