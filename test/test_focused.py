@@ -13,6 +13,16 @@ from svip.skills.operators import DomainModel, StreamDecl
 L = Literal
 
 
+# a pose of block b in region r (shared with test_focused_detours)
+SAMPLE_POSE = StreamDecl(
+    "sample-pose",
+    ("?b", "?r"),
+    (("Block", "?b"), ("Region", "?r")),
+    ("?p",),
+    (("Pose", "?b", "?p"), ("Contained", "?b", "?p", "?r")),
+)
+
+
 def toy_domain() -> DomainModel:
     move = ActionSchema(
         "move",
@@ -26,13 +36,7 @@ def toy_domain() -> DomainModel:
         (("AtPose", "?b", "?p1"),),
     )
     streams = (
-        StreamDecl(
-            "sample-pose",
-            ("?b", "?r"),
-            (("Block", "?b"), ("Region", "?r")),
-            ("?p",),
-            (("Pose", "?b", "?p"), ("Contained", "?b", "?p", "?r")),
-        ),
+        SAMPLE_POSE,
         StreamDecl(
             "test-clear", ("?b", "?p"), (("Pose", "?b", "?p"),), (), (("Clear", "?b", "?p"),)
         ),

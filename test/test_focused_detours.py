@@ -5,6 +5,7 @@ search.max_detours passes such a plan over and lets the generators sample again.
 from __future__ import annotations
 
 import pytest
+from test_focused import SAMPLE_POSE
 
 from svip.planning.focused import FocusedPlanner, Problem
 from svip.planning.symbolic import ActionSchema, Literal
@@ -51,13 +52,7 @@ def domain() -> DomainModel:
             ("?p2",),
             (("Pose", "?b", "?p2"), ("Slide", "?b", "?p1", "?p2")),
         ),
-        StreamDecl(
-            "sample-pose",
-            ("?b", "?r"),
-            (("Block", "?b"), ("Region", "?r")),
-            ("?p",),
-            (("Pose", "?b", "?p"), ("Contained", "?b", "?p", "?r")),
-        ),
+        SAMPLE_POSE,
     )
     predicates = {
         "AtPose": (B, P),
