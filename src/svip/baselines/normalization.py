@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from svip.learning.policy_data import PolicyDataset
+from svip.learning.policy_features import policy_statistics
 
 
 class Normalization(nn.Module):
@@ -23,17 +24,8 @@ class Normalization(nn.Module):
 
     @torch.no_grad()
     def fit(self, data: PolicyDataset, min_range: float = 1e-2) -> None:
-        acts = data.actions.reshape(-1, data.actions.shape[-1])
-        low, high = acts.min(0).values, acts.max(0).values
-        pad = torch.clamp(min_range - (high - low), min=0) / 2
-        self.action_low.copy_(low - pad)
-        self.action_high.copy_(high + pad)
-        prop = data.proprio.reshape(-1, data.proprio.shape[-1])
-        self.proprio_mean.copy_(prop.mean(0))
-        self.proprio_std.copy_(prop.std(0).clamp_min(1e-3))
-        pts = data.clouds.reshape(-1, 3)
-        self.cloud_mean.copy_(pts.mean(0))
-        self.cloud_std.copy_((pts - pts.mean(0)).pow(2).sum(-1).mean().sqrt().clamp_min(1e-3))
+        for name, value in policy_statistics(data, min_range).items():
+            getattr(self, name).copy_(value)
 
     def actions(self, a: torch.Tensor) -> torch.Tensor:
         return 2 * (a - self.action_low) / (self.action_high - self.action_low) - 1

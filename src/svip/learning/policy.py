@@ -37,6 +37,7 @@ from torch import nn
 from svip.learning.ddpm import DDPM, DiffusionConfig
 from svip.learning.generators import SamplingConfig
 from svip.learning.policy_data import PolicyDataset, PolicyObservation, resample_cloud
+from svip.learning.policy_features import object_features, point_mlp, policy_statistics
 from svip.learning.temporal_unet import ConditionalUNet1D
 
 HEADS = ("diffusion", "regression")
@@ -108,21 +109,13 @@ class CloudEncoder(nn.Module):
 
     def __init__(self, n_objects: int, widths: tuple[int, ...], out_dim: int) -> None:
         super().__init__()
-        layers: list[nn.Module] = []
-        prev = 3 + n_objects
-        for w in widths:
-            layers += [nn.Linear(prev, w), nn.Mish()]
-            prev = w
-        self.point_mlp = nn.Sequential(*layers[:-1])  # no activation before the max pool
-        self.out = nn.Sequential(nn.Linear(n_objects * (prev + 3), out_dim), nn.Mish())
+        self.point_mlp, width = point_mlp(n_objects, widths)
+        self.out = nn.Sequential(nn.Linear(n_objects * (width + 3), out_dim), nn.Mish())
         self.register_buffer("one_hot", torch.eye(n_objects), persistent=False)
 
     def forward(self, clouds: torch.Tensor) -> torch.Tensor:
-        b, m, n, _ = clouds.shape
-        tag = self.one_hot.to(clouds.dtype)[None, :, None, :].expand(b, m, n, m)
-        feats = self.point_mlp(torch.cat([clouds, tag], dim=-1)).amax(2)  # (B, m, W)
-        centroid = clouds.mean(2)
-        return self.out(torch.cat([feats, centroid], dim=-1).reshape(b, -1))
+        feats = object_features(self.point_mlp, self.one_hot, clouds)
+        return self.out(feats.reshape(clouds.shape[0], -1))
 
 
 class BimanualPolicy(nn.Module):
@@ -160,18 +153,10 @@ class BimanualPolicy(nn.Module):
         return cls(PolicyConfig.from_dict(raw))
 
     # -- normalization ------------------------------------------------------------------
+    @torch.no_grad()
     def fit_normalization(self, data: PolicyDataset, min_range: float = 1e-2) -> None:
-        acts = data.actions.reshape(-1, data.actions.shape[-1])
-        low, high = acts.min(0).values, acts.max(0).values
-        pad = torch.clamp(min_range - (high - low), min=0) / 2
-        self.action_low.copy_(low - pad)
-        self.action_high.copy_(high + pad)
-        prop = data.proprio.reshape(-1, data.proprio.shape[-1])
-        self.proprio_mean.copy_(prop.mean(0))
-        self.proprio_std.copy_(prop.std(0).clamp_min(1e-3))
-        pts = data.clouds.reshape(-1, 3)
-        self.cloud_mean.copy_(pts.mean(0))
-        self.cloud_std.copy_((pts - pts.mean(0)).pow(2).sum(-1).mean().sqrt().clamp_min(1e-3))
+        for name, value in policy_statistics(data, min_range).items():
+            getattr(self, name).copy_(value)
 
     def normalize_actions(self, a: torch.Tensor) -> torch.Tensor:
         return 2 * (a - self.action_low) / (self.action_high - self.action_low) - 1
