@@ -129,3 +129,26 @@ def test_sampled_grasps_come_without_repeats_and_as_the_skill_needs_them() -> No
     unfiltered = list(distinct_grasps(generator)("right", "peg"))
     assert all(o[0] is x for o, x in zip(unfiltered[:3], (g, off, near), strict=True))
     assert unfiltered[3:] == [None]
+
+
+def test_a_demonstrated_approach_is_put_on_the_perceived_frame(models) -> None:  # noqa: F811
+    """Where the socket is partly seen (XY-OOD seed 12, the far corner), its cloud's principal
+    axis is 4 degrees off its perceived yaw; a recorded approach put on the cloud's axis failed
+    the insertion's grasp check there (the baseline planned nothing). On the perceived frame,
+    the approach in the object's frame is the recorded one (at the cloud's height)."""
+    from svip.planning.demonstration_models import cloud_frame
+    from svip.planning.scene import pose_matrix
+
+    bridge = CellBridge("xy-ood", 12, on_limit="clip")
+    try:
+        scene, _ = InProcessCell(bridge).observe()
+    finally:
+        bridge.close()
+    socket = scene.objects["socket"]
+    frame = pose_matrix(socket.pose)
+    axis = cloud_frame(socket.cloud)[:3, 0]
+    assert math.degrees(math.acos(min(1.0, abs(float(axis @ frame[:3, 0]))))) > 2.0
+    (tau,) = models.sample_tau("socket", socket.cloud, 1, seed=0, frame=frame)
+    frame[2, 3] = cloud_frame(socket.cloud, models.heights["socket"])[2, 3]  # as it rests
+    in_object = np.linalg.inv(frame) @ tau
+    assert any(np.allclose(in_object, recorded, atol=1e-9) for recorded in models.taus["socket"])

@@ -131,12 +131,19 @@ class LearnedSkillModels:
         return obj in self.tau_models
 
     def sample_tau(
-        self, obj: str, cloud: np.ndarray, n: int, seed: int, up: Sequence[float] | None = None
+        self,
+        obj: str,
+        cloud: np.ndarray,
+        n: int,
+        seed: int,
+        frame: np.ndarray | None = None,
+        up: Sequence[float] | None = None,
     ) -> np.ndarray:
         """(n, K, 4, 4) world gripper poses approaching and grasping `obj`, for its world
         cloud (M, 3) and the world-up direction `up` (default: the generator's world_up, the
         up of the world frame it was trained in; a generator trained without the up input
-        takes none)."""
+        takes none). `frame` (the perceived object frame) is not used: the generator is
+        conditioned on the cloud alone."""
         if obj not in self.tau_models:
             raise ValueError(f"no tau generator for '{obj}' (have {sorted(self.tau_models)})")
         cloud = np.asarray(cloud, dtype=np.float32)

@@ -74,11 +74,23 @@ class DemonstrationModels:
     def has_tau(self, obj: str) -> bool:
         return obj in self.taus
 
-    def sample_tau(self, obj: str, cloud: np.ndarray, n: int, seed: int) -> np.ndarray:
+    def sample_tau(
+        self, obj: str, cloud: np.ndarray, n: int, seed: int, frame: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Recorded approaches (in the object's frame) put on the object's frame fitted to its
+        cloud, turned and placed in the plane as `frame` (the perceived frame) has it, when
+        given: the cloud's principal axis of a partly seen socket was 4 degrees off the perceived
+        yaw, more than the insertion's grasp check allows. The height stays the cloud's (a
+        lifted object's perceived frame lies below its centre)."""
         if obj not in self.taus:
             raise ValueError(f"no demonstrated pick of '{obj}' (have {sorted(self.taus)})")
         rng = np.random.default_rng(seed)
-        frame = cloud_frame(cloud, self.heights.get(obj))
+        fitted = cloud_frame(cloud, self.heights.get(obj))
+        if frame is not None:
+            frame = np.array(frame, dtype=np.float64)
+            frame[2, 3] = fitted[2, 3]
+        else:
+            frame = fitted
         picks = rng.integers(0, len(self.taus[obj]), n)
         return np.array([frame @ self.taus[obj][i] for i in picks])
 

@@ -39,8 +39,11 @@ class SkillModels(Protocol):
 
     def has_tau(self, obj: str) -> bool: ...
 
-    def sample_tau(self, obj: str, cloud: np.ndarray, n: int, seed: int) -> np.ndarray:
-        """(n, K, 4, 4) gripper poses in the world approaching and grasping `obj`."""
+    def sample_tau(
+        self, obj: str, cloud: np.ndarray, n: int, seed: int, frame: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(n, K, 4, 4) gripper poses in the world approaching and grasping `obj`; `frame`:
+        the object's perceived frame (4x4), for models that put a recorded approach on it."""
         ...
 
     def sample_q(self, skill: str, n: int, seed: int) -> np.ndarray:
@@ -190,7 +193,11 @@ class SViPStreams:
             return
         for batch in range(1000):
             taus = self.models.sample_tau(
-                obj, perceived.cloud, self.settings.tau_batch, self.seed * 1000 + batch
+                obj,
+                perceived.cloud,
+                self.settings.tau_batch,
+                self.seed * 1000 + batch,
+                frame=pose_matrix(perceived.pose),
             )
             for tau_world in taus:
                 tau = T_inv @ tau_world
