@@ -707,6 +707,27 @@ def _extract(
     return plan[::-1]
 
 
+def _check_budget(pops: int, deadline: float, stats: dict[str, int]) -> None:
+    """PlanningTimeout past the deadline (checked every 32 pops), ExpansionLimit at the cap."""
+    if pops % 32 == 0 and time.perf_counter() > deadline:
+        raise PlanningTimeout
+    if stats["expanded"] >= stats["max_expanded"]:
+        raise ExpansionLimit
+
+
+def _evaluate(
+    c: _Compiled, full: frozenset[int], heuristic: str, stats: dict[str, int]
+) -> tuple[float, set[int]] | None:
+    """A state about to be expanded: its heuristic value and preferred (helpful) actions, or
+    None for a dead end (counted as evaluated, and as expanded unless dead)."""
+    h, helpful = c.relaxed(full, heuristic)
+    stats["evaluated"] += 1
+    if h == float("inf"):
+        return None
+    stats["expanded"] += 1
+    return h, set(helpful)
+
+
 def _gbfs(
     c: _Compiled, start: frozenset[int], heuristic: str, deadline: float, stats: dict[str, int]
 ) -> list[GroundAction] | None:
@@ -718,10 +739,7 @@ def _gbfs(
     for pops in itertools.count():
         if not open_:
             break
-        if pops % 32 == 0 and time.perf_counter() > deadline:
-            raise PlanningTimeout
-        if stats["expanded"] >= stats["max_expanded"]:
-            raise ExpansionLimit
+        _check_budget(pops, deadline, stats)
         _, _, _, parent, _, op = heapq.heappop(open_)
         basic = parent if op < 0 else (parent - c.delete[op]) | c.add[op]
         if basic in closed:
@@ -732,12 +750,10 @@ def _gbfs(
         full = c.closure(basic)
         if c.is_goal(full):
             return _extract(parents, basic, c.actions)
-        h, helpful = c.relaxed(full, heuristic)
-        stats["evaluated"] += 1
-        if h == float("inf"):
+        evaluated = _evaluate(c, full, heuristic, stats)
+        if evaluated is None:
             continue
-        stats["expanded"] += 1
-        preferred = set(helpful)
+        h, preferred = evaluated
         for i in c.applicable(full):
             child = (basic - c.delete[i]) | c.add[i]
             if child not in closed:
@@ -764,10 +780,7 @@ def _astar(
     for pops in itertools.count():
         if not open_:
             break
-        if pops % 32 == 0 and time.perf_counter() > deadline:
-            raise PlanningTimeout
-        if stats["expanded"] >= stats["max_expanded"]:
-            raise ExpansionLimit
+        _check_budget(pops, deadline, stats)
         _, _, _, basic = heapq.heappop(open_)
         if basic in closed:
             continue
@@ -811,10 +824,7 @@ def _lazy_astar(
     for pops in itertools.count():
         if not open_:
             break
-        if pops % 32 == 0 and time.perf_counter() > deadline:
-            raise PlanningTimeout
-        if stats["expanded"] >= stats["max_expanded"]:
-            raise ExpansionLimit
+        _check_budget(pops, deadline, stats)
         _, _, _, g, basic, parent, op = heapq.heappop(open_)
         if basic in closed or g > g_best.get(basic, float("inf")):
             continue
@@ -823,12 +833,10 @@ def _lazy_astar(
         full = c.closure(basic)
         if c.is_goal(full):
             return _extract(parents, basic, c.actions)
-        h, helpful = c.relaxed(full, heuristic)
-        stats["evaluated"] += 1
-        if h == float("inf"):
+        evaluated = _evaluate(c, full, heuristic, stats)
+        if evaluated is None:
             continue
-        stats["expanded"] += 1
-        preferred = set(helpful)
+        h, preferred = evaluated
         for i in c.applicable(full):
             child = (basic - c.delete[i]) | c.add[i]
             g2 = g + c.actions[i].cost
