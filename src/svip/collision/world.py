@@ -136,25 +136,23 @@ class CollisionWorld:
                 return True
         if _collide(self._arm_managers["left"], self._arm_managers["right"]):
             return True
-        for arm, att in self.attachments.items():
-            other = "right" if arm == "left" else "left"
-            targets = [o for o in world if o is not self.table or "table" not in ignore]
-            targets += self._arm_objects[other]
-            targets += [a.obj for a2, a in self.attachments.items() if a2 != arm]
-            if _collide(_manager([att.obj]), _manager(targets)):
-                return True
-        return False
+        held_world = [o for o in world if o is not self.table or "table" not in ignore]
+        return self._held_touch(held_world)
 
     def arms_touch(self, q: np.ndarray) -> bool:
         """Whether the two arms at q, or what they hold, touch each other."""
         self._pose(q)
         if _collide(self._arm_managers["left"], self._arm_managers["right"]):
             return True
+        return self._held_touch([])
+
+    def _held_touch(self, world: list[fcl.CollisionObject]) -> bool:
+        """Whether a held object (as last posed) touches `world`, the other arm or what the
+        other arm holds."""
         for arm, att in self.attachments.items():
             other = "right" if arm == "left" else "left"
-            targets = self._arm_objects[other] + [
-                a.obj for a2, a in self.attachments.items() if a2 != arm
-            ]
+            targets = world + self._arm_objects[other]
+            targets += [a.obj for a2, a in self.attachments.items() if a2 != arm]
             if _collide(_manager([att.obj]), _manager(targets)):
                 return True
         return False

@@ -24,7 +24,13 @@ from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
 from svip.planning.symbolic import GroundAction, format_atom, from_pddl
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.settings import Region, load_scene_graph_config
-from svip.skills.operators import PREDICATES, PRIMITIVES, DomainModel, check_domain
+from svip.skills.operators import (
+    PREDICATES,
+    PRIMITIVES,
+    DomainModel,
+    check_domain,
+    start_grasp_roles,
+)
 from svip.skills.pddl import UnknownObjectError, parse_goal, parse_streams, problem_from_graph
 
 MOTION_PRIMITIVE, LEARNED_SKILL = "motion_primitive", "learned_skill"
@@ -42,16 +48,11 @@ def load_domain(folder: str | Path) -> DomainModel:
         f"(define (problem probe) (:domain {domain.name}) (:init) (:goal (and)))"
     )
     task = from_pddl(domain, probe)
-    declared = {
-        str(p.name): tuple((str(t.name), sorted(t.type_tags)[0]) for t in p.terms)
-        for p in domain.predicates
-        if all(len(t.type_tags) == 1 for t in p.terms)
-    }
     model = DomainModel(
         str(domain.name),
         dict(task.types),
         dict(task.objects or {}),
-        {**declared, **PREDICATES},  # the file's own (BiHolds ...) besides the generated ones
+        dict(PREDICATES),
         task.actions,
         task.axioms,
         tuple(parse_streams(stream_file.read_text())),
@@ -71,11 +72,6 @@ def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
             elif x.atom[0] == "BiHoldGrasp" and x.positive:
                 facts.add(("BiHolds", x.atom[1], x.atom[2], x.atom[3]))
     return facts
-
-
-def skill_grasp_roles(domain: DomainModel) -> set[tuple[str, str, str]]:
-    """(skill, arm, object) of every BiHolds fact of the domain's skills."""
-    return {f[1:] for f in skill_facts(domain) if f[0] == "BiHolds"}
 
 
 def distinct_grasps(
@@ -205,10 +201,10 @@ class SViPPlanner:
         # models' own skill dataset, else planner.yaml's skill_grasps.dataset)
         self.skill_grasps = skill_grasps or load_skill_grasps(
             self.config.get("skill_grasps") or {},
-            skill_grasp_roles(domain),
+            start_grasp_roles(domain),
             getattr(models, "dataset", None),
         )
-        if self.skill_grasps is None and skill_grasp_roles(domain):
+        if self.skill_grasps is None and start_grasp_roles(domain):
             warnings.warn(
                 "no skill dataset for planner.yaml's skill_grasps: the grasps learned skills "
                 "start from are not checked",
@@ -312,7 +308,7 @@ class SViPPlanner:
         def biop_grasp(skill: str, arm: str, obj: str, g: np.ndarray) -> bool:
             return self.skill_grasp_ok(skill, arm, obj, g, *centres.get(obj, (None, None)))
 
-        roles = skill_grasp_roles(self.domain)
+        roles = start_grasp_roles(self.domain)
 
         def keep(arm: str, obj: str, g: np.ndarray) -> bool:
             return all(biop_grasp(a, arm, obj, g) for a, h, o in roles if (h, o) == (arm, obj))
