@@ -61,6 +61,31 @@ def test_same_seed_same_setup(name: str, seed: int) -> None:
     assert sample_setup(name, seed) == sample_setup(name, seed)
 
 
+def test_no_evaluation_placement_is_a_demonstration_placement() -> None:
+    # The demonstrations are recorded from the `demonstrations` stream (seeds 0.., as `svip
+    # demos` counts up); an evaluation seed must never put an object where one of them had it.
+    for name in SETUP_NAMES:
+        demos = {sample_setup(name, s, "demonstrations") for s in range(300)}
+        demo_poses = {p for d in demos for p in d.object_poses().values()}
+        for seed in [*range(300), *range(100_000, 100_050)]:
+            placement = sample_setup(name, seed)
+            assert placement.stream == "evaluation"
+            assert not set(placement.object_poses().values()) & demo_poses, (name, seed)
+
+
+def test_the_demonstration_stream_is_the_recorded_one() -> None:
+    # data/demos (and the shipped models trained on it) were recorded with default_rng(seed).
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0.10, 0.20), rng.uniform(0.40, 0.60)
+    placement = sample_setup("id", 0, "demonstrations")
+    assert (placement.peg.x, placement.peg.y) == (x, y)
+
+
+def test_unknown_stream_is_rejected() -> None:
+    with pytest.raises(ValueError, match="valid: demonstrations, evaluation"):
+        sample_setup("id", 0, "training")
+
+
 def test_different_seeds_give_different_setups() -> None:
     for name in SETUP_NAMES:
         placements = {sample_setup(name, s).peg for s in range(20)}

@@ -19,6 +19,7 @@ each reset, do not keep them across resets.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import mujoco
@@ -75,6 +76,8 @@ class InsertionCell:
         self.scene = scene or SceneVariant()
         self.velocity_limits = np.asarray(self.cfg.velocity_limits)
         self.setup: Setup | None = None
+        # called after every control step (the evaluation's referee watches contacts there)
+        self.step_hooks: list[Callable[[], None]] = []
         self._use_variant(self.scene)
         self._place_start_pose()
 
@@ -97,7 +100,8 @@ class InsertionCell:
         joint = self.cfg.pole.joint if name == "pole" else self.cfg.objects[name].joint
         return int(self.model.jnt_qposadr[self.model.joint(joint).id])
 
-    def _rest_z(self, name: str) -> float:
+    def rest_z(self, name: str) -> float:
+        """Height of an object's centre when it rests on the table."""
         return self.cfg.pole.half_height if name == "pole" else self.cfg.objects[name].rest_z
 
     # --- reset -------------------------------------------------------------------------------
@@ -120,12 +124,13 @@ class InsertionCell:
 
     def _place_object(self, name: str, pose: ObjectPose) -> None:
         adr = self._object_qpos_adr(name)
-        self.data.qpos[adr : adr + 3] = [pose.x, pose.y, self._rest_z(name)]
+        self.data.qpos[adr : adr + 3] = [pose.x, pose.y, self.rest_z(name)]
         self.data.qpos[adr + 3 : adr + 7] = yaw_quaternion(pose.yaw)
 
-    def reset(self, setup: str, seed: int) -> Setup:
-        """Start pose, objects placed as setup `setup` with `seed`; returns that placement."""
-        placement = sample_setup(setup, seed)
+    def reset(self, setup: str, seed: int, stream: str = "evaluation") -> Setup:
+        """Start pose, objects placed as setup `setup` with `seed` (of the placement `stream`,
+        svip.cell.setups); returns that placement."""
+        placement = sample_setup(setup, seed, stream)
         self.reset_to(placement)
         return placement
 
@@ -210,6 +215,8 @@ class InsertionCell:
         self.step_count += 1
         reward = self.reward()
         self.max_reward = max(self.max_reward, reward)
+        for hook in self.step_hooks:
+            hook()
         return reward
 
     # --- observation -------------------------------------------------------------------------

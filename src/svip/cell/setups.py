@@ -1,20 +1,31 @@
 """Seeded samplers for the initial object placement of each setup (PROTOCOL.md "Setups").
 
 A setup is a frozen dataclass of object poses (x, y, yaw) on the table and, for `unsafe`, the
-pole's pose. `sample_setup(name, seed)` is deterministic in (name, seed).
+pole's pose. `sample_setup(name, seed, stream)` is deterministic in (name, seed, stream).
+
+Two streams of draws: `demonstrations` (what `svip demos` records: seed s draws from
+`default_rng(s)`) and `evaluation` (every rollout that is judged: the draws of seed s are mixed
+with the setup's name and an evaluation salt). An evaluation placement therefore never repeats a
+demonstration's: with one stream, ID seed s placed the objects exactly where demonstration s had
+them, and an "in-distribution" figure measured the policy on its own training placements.
 """
 
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from svip.cell.cell_config import cell_config
 from svip.config import load_yaml
+
+STREAMS: tuple[str, ...] = ("demonstrations", "evaluation")
+# Mixed into every evaluation seed (any fixed number other than a demonstration seed's stream).
+EVALUATION_SALT = 0x5E1F_E7A1
 
 # The arm that must hold each object in the insertion (PROTOCOL.md).
 HOLDER = {"socket": "left", "peg": "right"}
@@ -42,6 +53,7 @@ class Setup:
     peg: ObjectPose
     socket: ObjectPose
     pole: ObjectPose | None = None
+    stream: str = "evaluation"
 
     def object_poses(self) -> dict[str, ObjectPose]:
         """Object name -> pose, for every object this setup places."""
@@ -79,8 +91,7 @@ def arm_base_xy(arm: str) -> np.ndarray:
     return np.array(model.body(cell_config().base_body(arm)).pos[:2], dtype=float)
 
 
-def _sample_boxed(cfg: dict[str, Any], name: str, seed: int) -> Setup:
-    rng = np.random.default_rng(seed)
+def _sample_boxed(cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator) -> Setup:
     peg = _pose(rng, cfg["peg"], cfg["yaw"])
     socket = _pose(rng, cfg["socket"], cfg["yaw"])
     return Setup(name, seed, peg, socket)
@@ -91,8 +102,9 @@ def _far_object(half: str) -> str:
     return "socket" if half == "right" else "peg"
 
 
-def _sample_unreachable(cfg: dict[str, Any], name: str, seed: int) -> Setup:
-    rng = np.random.default_rng(seed)
+def _sample_unreachable(
+    cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator
+) -> Setup:
     half = str(rng.choice(sorted(cfg["halves"])))
     box = cfg["halves"][half]
     far = _far_object(half)
@@ -122,8 +134,7 @@ def pole_clear(pole_xy: np.ndarray, setup: Setup, cfg: dict[str, Any]) -> bool:
     return True
 
 
-def _sample_unsafe(cfg: dict[str, Any], name: str, seed: int) -> Setup:
-    rng = np.random.default_rng(seed)
+def _sample_unsafe(cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator) -> Setup:
     pole_cfg = cfg["pole"]
     objects = Setup(
         name, seed, _pose(rng, cfg["peg"], cfg["yaw"]), _pose(rng, cfg["socket"], cfg["yaw"])
@@ -137,7 +148,7 @@ def _sample_unsafe(cfg: dict[str, Any], name: str, seed: int) -> Setup:
     )
 
 
-_SAMPLERS: dict[str, Callable[[dict[str, Any], str, int], Setup]] = {
+_SAMPLERS: dict[str, Callable[[dict[str, Any], str, int, np.random.Generator], Setup]] = {
     "id": _sample_boxed,
     "xy-ood": _sample_boxed,
     "xyh-ood": _sample_boxed,
@@ -159,10 +170,21 @@ def check_setup_name(name: str) -> str:
     return name
 
 
-def sample_setup(name: str, seed: int) -> Setup:
-    """The object placement of setup `name` for `seed` (same inputs, same placement)."""
+def placement_rng(name: str, seed: int, stream: str) -> np.random.Generator:
+    """The generator of setup `name`'s placement for `seed` in one of the STREAMS."""
+    if stream == "demonstrations":
+        return np.random.default_rng(seed)
+    if stream == "evaluation":
+        return np.random.default_rng([EVALUATION_SALT, zlib.crc32(name.encode()), seed])
+    raise ValueError(f"unknown placement stream {stream!r}; valid: {', '.join(STREAMS)}")
+
+
+def sample_setup(name: str, seed: int, stream: str = "evaluation") -> Setup:
+    """The object placement of setup `name` for `seed` in `stream` (same inputs, same
+    placement); the evaluation stream unless a demonstration is being recorded."""
     check_setup_name(name)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     cfg = setups_config()["setups"][name]
-    return _SAMPLERS[name](cfg, name, int(seed))
+    placement = _SAMPLERS[name](cfg, name, int(seed), placement_rng(name, int(seed), stream))
+    return replace(placement, stream=stream)

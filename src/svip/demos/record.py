@@ -74,7 +74,7 @@ class DemoRecorder:
         rng = np.random.default_rng(seed)
         writer = EpisodeWriter(path, setup=setup, seed=seed, label_names=LABEL_NAMES)
         with writer:
-            self.cell.reset(setup, seed)
+            self.cell.reset(setup, seed, stream="demonstrations")
             camera = self.camera()
 
             def on_step(_step: int, action: np.ndarray, reward: int) -> None:

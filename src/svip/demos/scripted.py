@@ -270,8 +270,9 @@ def run_episode(
     cfg: DemoConfig | None = None,
     on_step: StepHook | None = None,
 ) -> EpisodeResult:
-    """Reset `cell` to (setup, seed) and run the script (see run_placement)."""
-    return run_placement(cell, sample_setup(setup, seed), cfg, on_step)
+    """Reset `cell` to (setup, seed) of the demonstrations' placement stream and run the
+    script (see run_placement)."""
+    return run_placement(cell, sample_setup(setup, seed, "demonstrations"), cfg, on_step)
 
 
 def run_placement(
