@@ -1,7 +1,7 @@
 # The policy runner (svip_policy.policy_runner, node `policy_runner`): action run_skill
 # (svip_msgs/action/RunSkill) streams the learned policy's actions to the bridge (topic `action`,
-# 14 numbers at rate_hz) from joint_states and perception/points, until the sub-goal holds, the
-# cell reports task success, or the deadline passes. The checkpoint is the one `svip train`
+# 14 numbers at rate_hz) from joint_states and perception/points, until the scene graph monitor
+# sees the sub-goal (the skill's observable effect) or the deadline passes. The checkpoint is the one `svip train`
 # writes; a relative file name is looked up in models_dir (relative to config/ unless
 # absolute). A missing checkpoint stops the node with an error naming the file.
 /**:
@@ -15,12 +15,9 @@
     rate_hz: 50.0                    # actions per second (the cell's control rate)
     default_timeout_s: 8.0           # deadline of a goal whose timeout_s is 0 (executive.yaml)
     max_timeout_s: 120.0             # a longer timeout_s is a bad request
-    subgoal: ""                      # PDDL literals for the scene graph monitor's wait_for_subgoal,
-                                     # e.g. "(Contact peg socket)"; empty: the monitor is not asked
+    subgoal: "(DoneBiOp insert)"     # sent to the scene graph monitor's wait_for_subgoal: the
+                                     # skill's observable effect (effect.json) seen in perception
     monitor_action: wait_for_subgoal
-    use_cell_status: true            # also stop when the bridge's get_cell_status says task_success
-    cell_status_service: get_cell_status
-    status_period_s: 0.2             # how often the status is read while running
     min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
     clip_grippers: true              # gripper commands into [0, 1] (joint limits: the bridge's on_limit)
     feedback_steps: 10               # feedback (steps, elapsed) every this many actions

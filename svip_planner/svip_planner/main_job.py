@@ -4,8 +4,9 @@ insertion on a seeded XYH-OOD setup, report, save a picture of the final scene, 
 Steps: start config/graphs/cell.yaml through the launcher (bridge, perception, scene graph
 monitor, policy runner, planner); reset the cell to the setup; print what perception sees;
 ask the planner node for a plan (plan_task) and print its skeleton; run it (execute_plan,
-with the executive's per-step feedback and replanning); print the outcome and the cell's task
-status; save a picture of the final scene under runs/main/; stop every node.
+with the executive's per-step feedback and replanning); print the outcome as the robot saw it,
+then the referee's verdict (the simulator's truth, read for this report only); save a picture
+of the final scene under runs/main/; stop every node.
 """
 
 from __future__ import annotations
@@ -103,18 +104,20 @@ def run_task(session: GraphSession, args: argparse.Namespace, out: Path) -> bool
               flush=True)  # fmt: skip
 
     result = session.execute(args.goal, args.seed, feedback, plan=planned.plan)
-    status = session.status()
+    verdict = session.judge(args.goal)  # the simulator's truth, for this report only
     executed = " ".join(step_label(s) for s in result.executed_plan.steps)
-    print(f"[main] outcome: {'SUCCESS' if result.success else 'FAILURE'}: {result.message}")
+    print(f"[main] outcome, as the robot saw it: {'SUCCESS' if result.success else 'FAILURE'}: "
+          f"{result.message}")  # fmt: skip
     print(f"[main] executed {result.steps_executed} steps, {result.replans} replans, planning "
           f"{result.planning_time:.2f} s; last plan: {executed}")  # fmt: skip
-    print(f"[main] cell: reward {status.reward} (max {status.max_reward}), task success "
-          f"{status.task_success}, {status.control_steps} control steps "
-          f"({status.time:.1f} s simulated, {time.monotonic() - t0:.1f} s wall)")  # fmt: skip
+    print(f"[main] referee (simulator truth, evaluation only): "
+          f"{'SUCCESS' if verdict.trial_success else 'FAILURE'}: {verdict.reason}; reward "
+          f"{verdict.reward} (max {verdict.max_reward}), {verdict.control_steps} control steps "
+          f"({verdict.time:.1f} s simulated, {time.monotonic() - t0:.1f} s wall)")  # fmt: skip
     picture = out / f"{args.setup}-{args.seed}-final.png"
     shot = session.snapshot(picture.resolve())
     print(f"[main] picture of the final scene: {shot.message}")
-    return bool(result.success and status.task_success and shot.success)
+    return bool(result.success and verdict.trial_success and shot.success)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,10 +33,11 @@ from pathlib import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from svip.skills.effects import load_effects
 
 from svip.cell.cell_config import cell_config
 from svip.commands.eval_svip import parse_region
-from svip.config import config_dir
+from svip.config import config_dir, config_path
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
 from svip.execution.remote import RemoteSkill, summarize
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
@@ -164,6 +165,9 @@ class PlannerNode(Node):
         regions = list(declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y"))
         self.planner.regions = tuple(parse_region(r) for r in regions if r)
         self.exec_settings = ExecutiveSettings.load(executive_yaml)
+        # the learned skills' observable effects: the executive needs one per skill it runs
+        # (the policy runner asks the scene graph monitor for it; nothing asks the simulator)
+        self.effects = load_effects([config_path(self.planner.config["skills"])])
         self.policies = {name: RemoteSkill(name, objects) for name in skill_names}
         self.cell = RosCell(self, self.cell_settings)
         self.busy = threading.Lock()
@@ -283,15 +287,9 @@ class PlannerNode(Node):
             on_event=feedback.on_event,
             on_step=feedback.on_step,
             subgoal_timeout_s=self.subgoal_timeout_s,
+            effects=self.effects,
         )
         result = executive.run(goal, seed=int(request.seed))
-        if result.plans:  # as the evaluation judges it: every goal atom in the final scene
-            scene, _ = self.cell.observe()
-            held = self.planner.goal_holds(goal, scene, lambda _skill: self.cell.task_success())
-            if held != result.success:
-                verdict = "holds" if held else "does not hold"
-                result.message = f"{result.message}; the goal {verdict}"
-            result.success = held
         return self._finish(goal_handle, result, feedback)
 
     def _finish(self, goal_handle, result: ExecutionResult, feedback) -> ExecutePlan.Result:

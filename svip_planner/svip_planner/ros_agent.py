@@ -1,7 +1,9 @@
 """SViP through the whole node graph as an evaluation agent (`svip eval --ros`): the graph of
 config/graphs/cell.yaml is launched once (the bridge lock-stepped, commands beyond the limits
 clipped, as in the in-process evaluation); each trial resets the cell (reset_cell) and runs
-execute_plan on the planner node; success is the cell's task success (get_cell_status)."""
+execute_plan on the planner node; the trial is judged by the bridge's referee
+(referee/judge_trial: the goal on the simulator's true state, obstacle contacts, the episode
+limit), which no node of the graph reads."""
 
 from __future__ import annotations
 
@@ -71,16 +73,20 @@ class RosAgent:
             self.say(setup, seed, f"{f.status} {f.step_index + 1}/{f.step_count} {f.message}")
 
         result = self.session.execute(self.goal or "", seed, on_feedback=feedback)
-        success = bool(self.session.status().task_success)
-        if self.goal:  # the planner node judged every goal atom in the final perceived scene
-            success = bool(result.success)
+        verdict = self.session.judge(self.goal or "", self.regions)
+        message = result.message
+        if not verdict.trial_success:
+            message = f"{verdict.reason} ({result.message})"
         return TrialRecord(
             setup,
             seed,
-            success,
+            bool(verdict.trial_success),
             int(result.steps_executed),
             float(result.planning_time),
             [step_label(s) for s in result.executed_plan.steps],
-            result.message,
+            message,
             int(result.replans),
+            control_steps=int(verdict.control_steps),
+            sim_time=float(verdict.time),
+            obstacle_contacts=list(verdict.obstacle_contacts),
         )

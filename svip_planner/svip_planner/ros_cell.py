@@ -9,8 +9,8 @@
   arms; the bridge's `command` tells that it received the trajectory); a trajectory the
   bridge rejects (sim_bridge/rejected) is a failed step (StepFailed: nothing moved, the
   executive replans; the in-process cell raises ValueError instead);
-- run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it);
-- task_success: get_cell_status;
+- run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it); the
+  runner stops once the scene graph monitor reports the skill's effect seen;
 - wait_subgoal: the scene graph monitor's wait_for_subgoal action (does a step's observable
   effect hold in Gr(s_t) as the monitor builds it from perception?).
 
@@ -256,7 +256,11 @@ class RosCell:
         timeout = self.s.trajectory_timeout_s + 2.0 * trajectory.duration
         self._wait(done, timeout, f"end of the {arm} trajectory ({trajectory.duration:.1f} s)")
 
-    def run_policy(self, policy, objects: tuple[str, ...], timeout_s: float, seed: int) -> bool:
+    def run_policy(
+        self, policy, objects: tuple[str, ...], timeout_s: float, seed: int, effect=None
+    ) -> bool:
+        """True when the runner saw the skill's effect (its sub-goal, reported by the scene
+        graph monitor, which watches `effect` as its skill folder declares it)."""
         skill = getattr(policy, "name", None)
         if not skill:
             raise ValueError("run_policy: the policy must name the skill (a RemoteSkill)")
@@ -284,9 +288,6 @@ class RosCell:
             command, q, self.s.velocity_limits, tolerance=tolerance
         ):
             self.run_trajectory(arm, trajectory)
-
-    def task_success(self) -> bool:
-        return bool(self.status().task_success)
 
     def wait_subgoal(self, condition: str, timeout_s: float) -> tuple[bool, str]:
         """Whether `condition` (PDDL literals over Pr(G)) holds in the monitor's scene graph

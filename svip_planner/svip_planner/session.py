@@ -19,7 +19,7 @@ from rclpy.executors import MultiThreadedExecutor
 
 from svip.launch import GraphSpec, Supervisor, load_graph
 from svip_msgs.action import ExecutePlan
-from svip_msgs.srv import GetCellStatus, PlanTask, ResetCell, SaveSnapshot
+from svip_msgs.srv import GetCellStatus, JudgeTrial, PlanTask, ResetCell, SaveSnapshot
 
 
 def with_parameters(spec: GraphSpec, overrides: dict[str, dict[str, Any]]) -> GraphSpec:
@@ -119,6 +119,14 @@ class GraphSession:
 
     def status(self) -> GetCellStatus.Response:
         return self.call(GetCellStatus, "get_cell_status", GetCellStatus.Request())
+
+    def judge(self, goal: str = "", regions: tuple[str, ...] = ()) -> JudgeTrial.Response:
+        """The bridge's referee on the trial since the last reset (evaluation only)."""
+        request = JudgeTrial.Request(goal=goal, regions=list(regions))
+        reply = self.call(JudgeTrial, "referee/judge_trial", request)
+        if reply is None or not reply.success:
+            raise RuntimeError(f"referee/judge_trial: {getattr(reply, 'message', 'no reply')}")
+        return reply
 
     def plan(self, goal: str, seed: int = 0, timeout: float = 0.0) -> PlanTask.Response:
         request = PlanTask.Request(goal=goal, seed=seed, timeout=timeout)

@@ -6,10 +6,12 @@ computed by svip.learning.policy.PolicyRunner from the latest `joint_states` (th
 the action layout) and the object clouds cut by label out of `perception/points` (the
 segmented cloud; labels svip.perception.labels.Label, e.g. PEG=5, SOCKET=6). An object not in
 the latest cloud keeps its last seen points. It stops when
-- the scene graph monitor reports the sub-goal (`subgoal`, PDDL literals sent to its
-  wait_for_subgoal action; empty: not asked), reason "subgoal";
-- the bridge's get_cell_status reports task_success (use_cell_status), reason "task_success";
+- the scene graph monitor reports the sub-goal (`subgoal`, sent to its wait_for_subgoal action:
+  by default `(DoneBiOp insert)`, the skill's observable effect seen in perception), reason
+  "subgoal";
 - the deadline passes (reason "deadline", timed_out), or the goal is canceled.
+Like the executive, it never asks the simulator whether the task succeeded (a real cell cannot
+say): the bridge's referee is the evaluation's alone.
 Gripper commands are clipped into [0, 1] (clip_grippers); joint targets are the bridge's to check.
 Feedback (steps, elapsed) every feedback_steps actions. One run at a time (another goal is
 rejected). A bad goal (unknown skill, negative or too long timeout) is aborted with a message;
@@ -33,7 +35,6 @@ from std_msgs.msg import Float64MultiArray
 from svip.learning.policy import BimanualPolicy, PolicyRunner
 from svip.perception.labels import Label
 from svip_msgs.action import RunSkill, WaitForSubgoal
-from svip_msgs.srv import GetCellStatus
 from svip_policy.models import load_checkpoint, set_threads
 from svip_policy.switching_condition_service import skill_names
 from svip_ros import conversions as conv
@@ -59,7 +60,6 @@ class Observations:
 @dataclass
 class StopFlags:
     subgoal: bool = False
-    task_success: bool = False
     note: str = ""
 
 
@@ -83,11 +83,10 @@ class PolicyRunnerNode(Node):
         self.rate_hz = float(declare(self, "rate_hz", 50.0, "action rate (Hz)"))
         self.default_timeout = float(declare(self, "default_timeout_s", 8.0, "deadline if 0"))
         self.max_timeout = float(declare(self, "max_timeout_s", 120.0, "longest deadline"))
-        self.subgoal = str(declare(self, "subgoal", "", "PDDL sub-goal for the monitor"))
+        self.subgoal = str(
+            declare(self, "subgoal", "(DoneBiOp insert)", "the skill's effect, for the monitor")
+        )
         monitor_action = declare(self, "monitor_action", "wait_for_subgoal", "monitor's action")
-        self.use_status = bool(declare(self, "use_cell_status", True, "stop on task_success"))
-        status_service = declare(self, "cell_status_service", "get_cell_status", "bridge service")
-        self.status_period = float(declare(self, "status_period_s", 0.2, "status poll period"))
         self.min_points = int(declare(self, "min_cloud_points", 10, "points for an object cloud"))
         self.feedback_steps = int(declare(self, "feedback_steps", 10, "feedback every N steps"))
         self.clip_grippers = bool(declare(self, "clip_grippers", True, "grippers into [0, 1]"))
@@ -116,9 +115,6 @@ class PolicyRunnerNode(Node):
         sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR,
             callback_group=inputs)  # fmt: skip
         clients = ReentrantCallbackGroup()
-        self.status_client = self.create_client(
-            GetCellStatus, status_service, callback_group=clients
-        )
         self.monitor = ActionClient(self, WaitForSubgoal, monitor_action, callback_group=clients)
         self.server = ActionServer(
             self,
@@ -204,22 +200,17 @@ class PolicyRunnerNode(Node):
                     handle.cancel_goal_async()
 
     def _stream(self, goal_handle, started: float, deadline: float, flags: StopFlags):
-        period, steps, next_tick, next_status = 1.0 / self.rate_hz, 0, time.monotonic(), 0.0
-        status_future = None
+        period, steps, next_tick = 1.0 / self.rate_hz, 0, time.monotonic()
         while True:
             now = time.monotonic()
             if goal_handle.is_cancel_requested:
                 return self._finish(goal_handle, started, steps, "canceled", "canceled")
-            if flags.subgoal or flags.task_success:
-                reason = "subgoal" if flags.subgoal else "task_success"
-                return self._finish(goal_handle, started, steps, reason, flags.note)
+            if flags.subgoal:
+                return self._finish(goal_handle, started, steps, "subgoal", flags.note)
             if now >= deadline:
                 waiting = "" if steps else " (no observations: joint_states and object clouds)"
                 text = f"deadline passed after {now - started:.2f} s, {steps} actions{waiting}"
                 return self._finish(goal_handle, started, steps, "deadline", text)
-            if self.use_status and now >= next_status:
-                status_future = self._poll_status(status_future, flags)
-                next_status = now + self.status_period
             obs = self.observation()
             if obs is not None:
                 action = self.runner.step(*obs)
@@ -233,19 +224,6 @@ class PolicyRunnerNode(Node):
                     )
             next_tick = max(next_tick + period, time.monotonic())  # late: do not catch up
             time.sleep(max(0.0, min(next_tick, deadline) - time.monotonic()))
-
-    def _poll_status(self, future, flags: StopFlags):
-        """Read the previous status reply (if any) and send the next request."""
-        if future is not None and not future.done():
-            return future
-        if future is not None:
-            reply = future.result()
-            if reply is not None and reply.success and reply.task_success:
-                flags.task_success = True
-                flags.note = f"task success (reward {reply.reward})"
-        if not self.status_client.service_is_ready():
-            return None
-        return self.status_client.call_async(GetCellStatus.Request())
 
     def _ask_monitor(self, timeout: float, flags: StopFlags):
         if not self.subgoal:
@@ -276,7 +254,7 @@ class PolicyRunnerNode(Node):
 
     def _finish(self, goal_handle, started: float, steps: int, reason: str, text: str):
         result = RunSkill.Result(
-            success=reason in ("subgoal", "task_success"),
+            success=reason == "subgoal",
             timed_out=reason == "deadline",
             message=text,
             reason=reason,

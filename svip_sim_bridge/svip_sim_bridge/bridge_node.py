@@ -4,8 +4,10 @@ Publishes /joint_states, /clock, the applied /command, and the top camera's 16UC
 mono8 labels (the segmentation tool's stand-in), CameraInfo and camera pose. Takes a 50 Hz
 action stream (std_msgs/Float64MultiArray, 14 numbers) from learned policies and one
 trajectory_msgs/JointTrajectory per arm from motion primitives. Services: reset_cell (setup,
-seed) and get_cell_status (reward, success). A rejected command is logged, reported on
-~/rejected, and nothing moves.
+seed), get_cell_status (episode, clock, busy arms) and, for the evaluation only,
+referee/judge_trial (svip_msgs/JudgeTrial: the simulator's verdict on a goal, obstacle contacts,
+the episode limit; svip.evaluation.referee). No node of the graph calls the referee: on the real
+cell it does not exist. A rejected command is logged, reported on ~/rejected, and nothing moves.
 
 mode `realtime`: steps at rate_hz on the wall clock, holding the last target.
 mode `lockstep`: steps only when there is something to do: one step per received action, and
@@ -25,7 +27,9 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from svip.cell.bridge import CellBridge
-from svip_msgs.srv import GetCellStatus, ResetCell, SaveSnapshot
+from svip.evaluation.referee import Referee, RefereeSettings
+from svip.scene_graph.settings import Region, load_scene_graph_config
+from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, guarded_service, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
@@ -60,6 +64,8 @@ class BridgeNode(Node):
             raise ValueError(f"rate_hz {p['rate_hz']} differs from the cell's {1 / dt:.1f} Hz")
         self._pending_actions = 0
         self._last_camera_time = -np.inf
+        self.referee_settings = RefereeSettings.load()
+        self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
 
         self.pub_joints = self.create_publisher(JointState, "joint_states", RELIABLE)
         self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
@@ -87,6 +93,9 @@ class BridgeNode(Node):
             GetCellStatus,
             "get_cell_status",
             guarded_service(self, "get_cell_status")(self.on_status),
+        )
+        self.create_service(
+            JudgeTrial, "referee/judge_trial", guarded_service(self, "judge_trial")(self.on_judge)
         )
         self.create_service(
             SaveSnapshot, "save_snapshot", guarded_service(self, "save_snapshot")(self.on_snapshot)
@@ -126,6 +135,8 @@ class BridgeNode(Node):
 
     def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
         placement = self.bridge.reset(request.setup, int(request.seed))
+        self.referee.close()  # a new trial: a new referee (the model may be another variant)
+        self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
         self._pending_actions = 0
         self._last_camera_time = -np.inf
         self.publish_state()
@@ -139,10 +150,24 @@ class BridgeNode(Node):
         s = self.bridge.status()
         response.success = True
         response.setup, response.seed = s.setup, s.seed
-        response.reward, response.max_reward = s.reward, s.max_reward
-        response.task_success, response.control_steps = s.success, s.control_steps
+        response.control_steps = s.control_steps
         response.time, response.busy_arms = s.time, self.bridge.busy()
         response.message = f"t={s.time:.2f} s"
+        return response
+
+    def on_judge(self, request: JudgeTrial.Request, response: JudgeTrial.Response):
+        """The referee's verdict (evaluation only); a goal it cannot judge is a bad request."""
+        regions = (*load_scene_graph_config().regions, *(Region.parse(r) for r in request.regions))
+        self.referee.regions = {r.name: r for r in regions}
+        verdict = self.referee.verdict(request.goal or "(DoneBiOp insert)")
+        response.success, response.message = True, verdict.reason
+        response.trial_success, response.reason = verdict.success, verdict.reason
+        response.goal_holds = verdict.goal_holds
+        response.reward, response.max_reward = self.bridge.cell.reward(), verdict.max_reward
+        response.obstacle_contacts = verdict.obstacle_contacts
+        response.obstacles_upright = verdict.obstacles_upright
+        response.control_steps, response.time = verdict.control_steps, verdict.sim_time_s
+        response.episode_limit_s = self.referee_settings.episode_limit_s
         return response
 
     def on_snapshot(self, request: SaveSnapshot.Request, response: SaveSnapshot.Response):

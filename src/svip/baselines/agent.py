@@ -2,12 +2,14 @@
 reset (the arms at the start pose, the objects placed by (setup, seed)) the policy runs
 closed-loop for the whole episode: every control step the current joints and the object clouds
 (perceived from the top camera every `camera_period_steps`, held between) go in, the action
-goes to the cell (clipped onto the joint and velocity limits, as SViP's policy actions). A trial
-succeeds when reward 4 (the peg touches the pin) is reached within `episode_steps` (the
-demonstrations' length, PROTOCOL.md). Nothing is planned: sequence length 0, planning time 0."""
+goes to the cell (clipped onto the joint and velocity limits, as SViP's policy actions). The
+referee (svip.evaluation.referee) judges it as it judges SViP: the trial succeeds when the goal
+holds (reward 4, the peg touches the pin) within the one episode limit of every agent, and the
+referee ends the episode there. Nothing is planned: sequence length 0, planning time 0."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +21,7 @@ from svip.baselines.runners import make_runner
 from svip.baselines.settings import BaselineSettings
 from svip.cell.bridge import CellBridge
 from svip.evaluation.harness import TrialRecord
+from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
 from svip.perception.clouds import perceive
 from svip.perception.noise import noisy_frame
 
@@ -29,7 +32,7 @@ NAMES = {"dp": "DP", "act": "ACT"}
 class BaselineAgent:
     runner: Any  # reset(seed), step(proprio, clouds) -> action
     objects: tuple[str, ...]
-    episode_steps: int
+    referee: RefereeSettings
     camera_period_steps: int = 5
     name: str = "baseline"
     noise: bool = False
@@ -42,22 +45,24 @@ class BaselineAgent:
         folder: str | Path | None = None,
         settings: BaselineSettings | None = None,
         noise: bool = False,
+        referee: RefereeSettings | None = None,
     ) -> BaselineAgent:
         """From `svip train --baseline NAME`'s folder (default: baselines.yaml's out/NAME)."""
         settings = settings or BaselineSettings.load()
+        referee = referee or RefereeSettings.load()
         folder = Path(folder) if folder is not None else settings.folder(baseline)
         model, manifest = load_baseline(folder, baseline)
         objects = tuple(manifest.get("objects", settings.objects))
         info = {
             "baseline": baseline,
             "checkpoint": str(folder / f"{baseline}.pt"),
-            "episode_steps": settings.episode_steps,
+            "episode_limit_s": referee.episode_limit_s,
             **{k: manifest.get(k) for k in ("command", "seed", "data_hash", "quick")},
         }
         return cls(
             make_runner(model, objects),
             objects,
-            settings.episode_steps,
+            referee,
             settings.camera_period_steps,
             NAMES[baseline],
             noise,
@@ -66,12 +71,14 @@ class BaselineAgent:
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord:
         bridge = CellBridge(setup, seed, on_limit="clip")
+        referee = Referee(bridge.cell, self.referee)
+        goal = "(DoneBiOp insert)"  # what the baselines were trained to do
         try:
             rng = np.random.default_rng(seed)
             self.runner.reset(seed)
             clouds: list[np.ndarray] = []
-            steps = 0
-            for k in range(self.episode_steps):
+            steps, over = 0, ""
+            for k in itertools.count():
                 if k % self.camera_period_steps == 0:
                     frame = bridge.capture()
                     if self.noise:
@@ -80,15 +87,31 @@ class BaselineAgent:
                     clouds = [seen.get(o, np.zeros((0, 3))) for o in self.objects]
                 action = self.runner.step(bridge.joint_positions(), clouds)
                 bridge.submit_action(action)
-                bridge.step()
-                steps += 1
-                if bridge.cell.success:
+                try:
+                    bridge.step()
+                except EpisodeLimitReached as exc:
+                    over = str(exc)
                     break
-            success = bool(bridge.cell.success)
+                steps += 1
+                if referee.goal_holds(goal):  # the referee ends a won episode
+                    break
+            verdict = referee.verdict(goal, over)
             message = (
-                f"max reward {bridge.cell.max_reward} in {steps} steps "
+                f"{verdict.reason}: max reward {verdict.max_reward} in {steps} steps "
                 f"({self.runner.chunks} chunks)"
             )
-            return TrialRecord(setup, seed, success, 0, 0.0, [], message)
+            return TrialRecord(
+                setup,
+                seed,
+                verdict.success,
+                0,
+                0.0,
+                [],
+                message,
+                control_steps=verdict.control_steps,
+                sim_time=verdict.sim_time_s,
+                obstacle_contacts=verdict.obstacle_contacts,
+            )
         finally:
+            referee.close()
             bridge.close()

@@ -25,11 +25,11 @@ from svip.perception.settings import PerceptionConfig, load_perception_config
 
 @dataclass(frozen=True)
 class CellStatus:
+    """What the cell itself can tell: its episode, its clock. The task's reward and success
+    are the evaluation referee's (svip.evaluation.referee), not the cell's to say."""
+
     setup: str
     seed: int
-    reward: int
-    max_reward: int
-    success: bool
     control_steps: int
     time: float
 
@@ -69,9 +69,6 @@ class CellBridge:
         return CellStatus(
             setup=self.setup.name if self.setup else "",
             seed=self.seed,
-            reward=self.cell.reward(),
-            max_reward=self.cell.max_reward,
-            success=self.cell.success,
             control_steps=self.cell.step_count,
             time=self.cell.time,
         )

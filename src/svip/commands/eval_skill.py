@@ -1,7 +1,9 @@
 """`svip eval --skill insertion`: the learned bimanual policy's success from in-distribution
 G_pre states. Each trial resets the cell to (setup, seed), runs the scripted demonstration up
 to the demonstrations' mean T_pre start (both objects grasped), then streams the policy through
-the in-process cell (clouds from perception at 10 Hz) until reward 4 or the timeout."""
+the in-process cell (clouds from perception at 10 Hz) until the skill's effect is seen or the
+timeout. The referee's verdict (reward 4 reached) is the trial's success; `effect_seen` says
+whether the robot saw it done, so the two can be compared."""
 
 from __future__ import annotations
 
@@ -58,9 +60,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(baselines.yaml's out)",
     )  # fmt: skip
     parser.add_argument(
-        "--episode-steps", type=int, default=None,
-        help="with --agent dp|act: the episode limit in control steps (baselines.yaml's "
-        "episode.steps, the demonstrations' length; shorter only for smoke runs)",
+        "--episode-limit", type=float, default=None, metavar="SECONDS",
+        help="with --setup: the episode limit in simulated seconds over every executed control "
+        "step, for every agent alike (evaluation.yaml's referee.episode_limit_s; shorter only "
+        "for smoke runs)",
     )  # fmt: skip
     parser.add_argument(
         "--switching",
@@ -115,18 +118,27 @@ def reach_g_pre(bridge: Any, steps: int) -> None:
         bridge.step()
 
 
-def run_trial(bridge: Any, runner: Any, seed: int, setup: str, start: int, timeout: float):
+def run_trial(
+    bridge: Any, runner: Any, seed: int, setup: str, start: int, timeout: float, effect: Any
+):
+    from svip.evaluation.referee import Referee
     from svip.execution.cell import InProcessCell
 
     bridge.reset(setup, seed)
     reach_g_pre(bridge, start)
     g_pre_reward = bridge.cell.reward()
+    referee = Referee(bridge.cell)
     cell = InProcessCell(bridge, seed=seed)
     began = time.perf_counter()
-    success = cell.run_policy(runner, runner.objects, timeout, seed)
+    try:
+        seen = cell.run_policy(runner, runner.objects, timeout, seed, effect)
+        success = referee.done(effect.skill)
+    finally:
+        referee.close()
     return {
         "seed": seed,
         "success": bool(success),
+        "effect_seen": bool(seen),
         "g_pre_reward": int(g_pre_reward),
         "max_reward": int(bridge.cell.max_reward),
         "policy_steps": cell.policy_steps,
@@ -148,13 +160,17 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     models = LearnedSkillModels.load(args.models)
     start = args.start_step if args.start_step is not None else segment_start(args.skills, skill)
     runner = models.policy(skill)
+    from svip.config import config_path
+    from svip.skills.effects import load_effects
+
+    effect = load_effects([config_path(load_yaml("planner.yaml")["skills"])])[skill]
     on_limit = str(load_yaml("train.yaml")["eval"]["on_limit"])
     bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=on_limit)
     seeds = range(args.seed, args.seed + args.trials)
     records = []
     bar = tqdm(seeds, desc=f"eval {args.skill}", disable=not progress_enabled())
     for seed in bar:
-        records.append(run_trial(bridge, runner, seed, args.setup, start, args.timeout))
+        records.append(run_trial(bridge, runner, seed, args.setup, start, args.timeout, effect))
         bar.set_postfix(success=f"{sum(r['success'] for r in records)}/{len(records)}")
     succeeded = [r for r in records if r["success"]]
     return {

@@ -8,7 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from svip.config import load_yaml
+from svip.config import config_path, load_yaml
 from svip.evaluation.harness import markdown, run_trials, write_json
 from svip.files import write_text_atomic
 
@@ -19,14 +19,10 @@ def parse_region(text: str):
     """NAME:X,Y,HALF_X,HALF_Y -> a scene-graph Region on the table surface."""
     from svip.scene_graph.settings import Region
 
-    name, _, numbers = text.partition(":")
     try:
-        x, y, hx, hy = (float(v) for v in numbers.split(","))
-    except ValueError:
-        raise ValueError(f"--region {text!r}: expected NAME:X,Y,HALF_X,HALF_Y") from None
-    if not name:
-        raise ValueError(f"--region {text!r}: the region needs a name")
-    return Region(name, x, y, 0.0, hx, hy)
+        return Region.parse(text)
+    except ValueError as exc:
+        raise ValueError(f"--{exc}") from None
 
 
 def _ros_agent(args: argparse.Namespace):
@@ -67,13 +63,23 @@ def _baseline_agent(args: argparse.Namespace):
     use_configured_threads()
     settings = BaselineSettings.load()
     folder = settings.folder(args.agent, getattr(args, "baselines", None))
-    agent = BaselineAgent.load(args.agent, folder, settings, noise=args.noise)
-    steps = getattr(args, "episode_steps", None)
-    if steps is not None:
-        if steps < 1:
-            raise ValueError(f"--episode-steps must be >= 1, got {steps}")
-        agent.episode_steps = agent.info["episode_steps"] = int(steps)
-    return agent
+    referee = referee_settings(args)
+    return BaselineAgent.load(args.agent, folder, settings, noise=args.noise, referee=referee)
+
+
+def referee_settings(args: argparse.Namespace):
+    """evaluation.yaml's referee, with --episode-limit if given (one limit for every agent)."""
+    import dataclasses
+
+    from svip.evaluation.referee import RefereeSettings
+
+    settings = RefereeSettings.load()
+    limit = getattr(args, "episode_limit", None)
+    if limit is None:
+        return settings
+    if not limit > 0:
+        raise ValueError(f"--episode-limit must be > 0 seconds, got {limit}")
+    return dataclasses.replace(settings, episode_limit_s=float(limit))
 
 
 def _agent(args: argparse.Namespace):
@@ -97,8 +103,17 @@ def _agent(args: argparse.Namespace):
         from svip.planning.demonstration_models import DemonstrationModels
 
         models = DemonstrationModels.load(args.skills)
+    from svip.skills.effects import load_effects
+
+    effects = load_effects([config_path(load_yaml("planner.yaml")["skills"])])
     agent = SViPAgent.from_models(
-        models, policies, goal=getattr(args, "goal", None), noise=args.noise, verbose=args.verbose
+        models,
+        policies,
+        effects,
+        goal=getattr(args, "goal", None),
+        noise=args.noise,
+        verbose=args.verbose,
+        referee=referee_settings(args),
     )
     agent.planner.regions = tuple(parse_region(r) for r in getattr(args, "region", []))
     return agent
@@ -125,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         seeds = range(args.seed, args.seed + args.trials)
         summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
+        summary["episode_limit_s"] = referee_settings(args).episode_limit_s
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
     finally:

@@ -1,7 +1,8 @@
 """The evaluation harness: seeded trials of an agent on a setup, one record per trial, and the
-metrics of PROTOCOL.md (success rate, executed sequence length, planning time per trial).
-Any agent with `run_trial(setup, seed) -> TrialRecord` fits: SViP, and later the end-to-end
-Diffusion Policy and ACT baselines, so that all run on the same seeds in one run."""
+metrics of docs/evaluation.md (success rate as the referee judges it, executed sequence length,
+planning time, control steps and simulated time per trial). Any agent with
+`run_trial(setup, seed) -> TrialRecord` fits: SViP and the end-to-end Diffusion Policy and ACT
+baselines, so that all run on the same seeds, referee and episode limit in one run."""
 
 from __future__ import annotations
 
@@ -13,9 +14,8 @@ from typing import Protocol
 
 from tqdm import tqdm
 
+from svip.evaluation.referee import RefereeSettings
 from svip.files import write_json_atomic
-
-PLANNING_LIMIT_S = 60.0  # a trial whose planning exceeds this is a failure (PROTOCOL.md)
 
 
 @dataclass
@@ -29,6 +29,9 @@ class TrialRecord:
     message: str = ""
     replans: int = 0
     wall_time: float = 0.0
+    control_steps: int = 0  # every executed control step of the trial, replans included
+    sim_time: float = 0.0  # simulated seconds those steps took
+    obstacle_contacts: list[str] = field(default_factory=list)  # the referee's, "pole-<geom>"
 
 
 class Agent(Protocol):
@@ -47,11 +50,24 @@ def summarize(agent: str, setup: str, records: list[TrialRecord]) -> dict:
         "success_rate": len(ok) / n if n else 0.0,
         "mean_sequence_length": sum(r.sequence_length for r in records) / n if n else 0.0,
         "mean_planning_time_s": sum(r.planning_time for r in records) / n if n else 0.0,
+        "mean_control_steps": sum(r.control_steps for r in records) / n if n else 0.0,
+        "mean_sim_time_s": sum(r.sim_time for r in records) / n if n else 0.0,
+        "obstacle_contact_trials": sum(bool(r.obstacle_contacts) for r in records),
         "records": [asdict(r) for r in records],
     }
 
 
-def run_trials(agent: Agent, setup: str, seeds: Iterable[int], progress: bool = True) -> dict:
+def run_trials(
+    agent: Agent,
+    setup: str,
+    seeds: Iterable[int],
+    progress: bool = True,
+    planning_limit_s: float | None = None,
+) -> dict:
+    """Run one trial per seed; a crash fails its trial, planning past `planning_limit_s`
+    (default: the referee's) fails it too."""
+    if planning_limit_s is None:
+        planning_limit_s = RefereeSettings.load().planning_limit_s
     seeds = list(seeds)
     records = []
     bar = tqdm(seeds, desc=f"{agent.name} {setup}", unit="trial", disable=not progress)
@@ -62,16 +78,17 @@ def run_trials(agent: Agent, setup: str, seeds: Iterable[int], progress: bool = 
         except Exception as exc:  # a crash of one trial is a failed trial, not a lost run
             record = TrialRecord(setup, seed, False, 0, 0.0, message=f"crashed: {exc!r}")
         record.wall_time = time.perf_counter() - t0
-        if record.planning_time > PLANNING_LIMIT_S:
+        if record.planning_time > planning_limit_s:
             record.success = False
-            record.message = f"planning took {record.planning_time:.1f} s > {PLANNING_LIMIT_S} s"
+            record.message = f"planning took {record.planning_time:.1f} s > {planning_limit_s} s"
         records.append(record)
         done = sum(r.success for r in records)
         bar.set_postfix(success=f"{done}/{len(records)}")
         if not progress:
             print(
                 f"{setup} seed {seed}: {'ok' if record.success else 'FAIL'} "
-                f"({record.sequence_length} steps, plan {record.planning_time:.2f} s) "
+                f"({record.sequence_length} steps, plan {record.planning_time:.2f} s, "
+                f"{record.sim_time:.1f} s simulated) "
                 f"{record.message}",
                 flush=True,
             )
@@ -80,13 +97,16 @@ def run_trials(agent: Agent, setup: str, seeds: Iterable[int], progress: bool = 
 
 def markdown(summaries: list[dict]) -> str:
     lines = [
-        "| agent | setup | trials | success % | sequence length | planning time (s) |",
-        "|---|---|---|---|---|---|",
+        "| agent | setup | trials | success % | sequence length | planning time (s) "
+        "| control steps | simulated time (s) | obstacle contact trials |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         lines.append(
             f"| {s['agent']} | {s['setup']} | {s['trials']} | {100 * s['success_rate']:.0f} | "
-            f"{s['mean_sequence_length']:.1f} | {s['mean_planning_time_s']:.2f} |"
+            f"{s['mean_sequence_length']:.1f} | {s['mean_planning_time_s']:.2f} | "
+            f"{s.get('mean_control_steps', 0.0):.0f} | {s.get('mean_sim_time_s', 0.0):.1f} | "
+            f"{s.get('obstacle_contact_trials', 0)} |"
         )
     return "\n".join(lines) + "\n"
 

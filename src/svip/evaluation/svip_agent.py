@@ -1,51 +1,72 @@
-"""SViP as an evaluation agent: perceive, plan, execute, replan, in the simulated cell."""
+"""SViP as an evaluation agent: perceive, plan, execute, replan, in the simulated cell, judged
+by the referee (svip.evaluation.referee), which alone reads the simulator's truth."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 from svip.cell.bridge import CellBridge
 from svip.evaluation.harness import TrialRecord
+from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
 from svip.execution.cell import InProcessCell, PolicyStepper
-from svip.execution.executive import Executive
+from svip.execution.executive import ExecutionResult, Executive
 from svip.planning.streams import SkillModels
 from svip.planning.tamp import SViPPlanner
+from svip.skills.effects import SkillEffect
 
 
 @dataclass
 class SViPAgent:
     planner: SViPPlanner
     policies: dict[str, PolicyStepper]
+    effects: Mapping[str, SkillEffect]
     goal: str | None = None
     noise: bool = False
     verbose: bool = False
     name: str = "SViP"
+    referee: RefereeSettings = field(default_factory=RefereeSettings.load)
 
     @classmethod
-    def from_models(cls, models: SkillModels, policies: dict[str, PolicyStepper], **kw):
-        return cls(SViPPlanner.from_config(models), policies, **kw)
+    def from_models(
+        cls,
+        models: SkillModels,
+        policies: dict[str, PolicyStepper],
+        effects: Mapping[str, SkillEffect],
+        **kw,
+    ) -> SViPAgent:
+        return cls(SViPPlanner.from_config(models), policies, effects, **kw)
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord:
         bridge = CellBridge(setup, seed, on_limit="clip")
+        referee = Referee(bridge.cell, self.referee, self.planner.all_regions())
+        goal = self.goal or self.planner.config["goal"]
         try:
             cell = InProcessCell(bridge, noise=self.noise, seed=seed)
             say = (lambda t: print(f"  [{setup} {seed}] {t}", flush=True)) if self.verbose else None
-            executive = Executive(self.planner, cell, self.policies, on_event=say)
-            result = executive.run(goal=self.goal, seed=seed)
-            plan = result.plans[-1].skeleton() if result.plans else []
-            success = bool(cell.task_success())
-            if self.goal:  # every atom of the goal, in the scene as perceived at the end
-                scene, _ = cell.observe()
-                success = self.planner.goal_holds(self.goal, scene, lambda _a: cell.task_success())
+            executive = Executive(
+                self.planner, cell, self.policies, on_event=say, effects=self.effects
+            )
+            result, over = ExecutionResult(False, ""), ""
+            try:
+                executive.run(goal=self.goal, seed=seed, result=result)
+            except EpisodeLimitReached as exc:  # the referee stopped the clock
+                over = str(exc)
+            verdict = referee.verdict(goal, over)
+            message = result.message if verdict.success else f"{verdict.reason} ({result.message})"
             return TrialRecord(
                 setup,
                 seed,
-                success,
+                verdict.success,
                 result.sequence_length,
                 result.planning_time,
-                plan,
-                result.message,
+                result.plans[-1].skeleton() if result.plans else [],
+                message,
                 result.replans,
+                control_steps=verdict.control_steps,
+                sim_time=verdict.sim_time_s,
+                obstacle_contacts=verdict.obstacle_contacts,
             )
         finally:
+            referee.close()
             bridge.close()

@@ -1,11 +1,16 @@
 """The cell as the executive sees it: observe (perception + joints), run a joint trajectory,
-stream a learned policy's actions. `InProcessCell` drives the simulated cell directly (the
-evaluation default); the ROS executive drives the same calls through the bridge node."""
+stream a learned policy's actions until the skill's effect is observed. `InProcessCell` drives
+the simulated cell directly (the evaluation default); the ROS executive drives the same calls
+through the bridge node.
+
+Like the real puppets, a cell tells the executive nothing but joints and camera frames: whether
+a skill did what it should is seen in perception (svip.skills.effects), never read from the
+simulator (its reward and success are the evaluation referee's, svip.evaluation.referee)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -14,6 +19,9 @@ from svip.control import JointTrajectory
 from svip.perception.clouds import Perception, perceive
 from svip.perception.noise import noisy_frame
 from svip.planning.scene import PlanningScene
+
+if TYPE_CHECKING:
+    from svip.skills.effects import SkillEffect
 
 
 class PolicyStepper(Protocol):
@@ -30,23 +38,28 @@ class CellInterface(Protocol):
     def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None: ...
 
     def run_policy(
-        self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
+        self,
+        policy: PolicyStepper,
+        objects: tuple[str, ...],
+        timeout_s: float,
+        seed: int,
+        effect: SkillEffect | None = None,
     ) -> bool: ...
 
     def hold(self, tolerance: float = 1e-3) -> None: ...
-
-    def task_success(self) -> bool: ...
 
 
 @dataclass
 class InProcessCell:
     """The simulated cell in this process, lock-stepped: a trajectory runs to its end (and the
-    arm settles), a policy runs until the task succeeds or its time is up."""
+    arm settles), a policy runs until its skill's effect is seen in `effect_frames`
+    consecutive camera frames, or its time is up."""
 
     bridge: CellBridge
     noise: bool = False
     seed: int = 0
     camera_period_steps: int = 5  # perception at 10 Hz while a policy runs
+    effect_frames: int = 2  # consecutive frames an effect must be seen in (one may be lucky)
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
@@ -70,25 +83,37 @@ class InProcessCell:
             self.control_steps += 1
 
     def run_policy(
-        self, policy: PolicyStepper, objects: tuple[str, ...], timeout_s: float, seed: int
+        self,
+        policy: PolicyStepper,
+        objects: tuple[str, ...],
+        timeout_s: float,
+        seed: int,
+        effect: SkillEffect | None = None,
     ) -> bool:
+        """Stream the policy's actions until `effect` is observed (True) or `timeout_s` of
+        simulated time has passed (False; without an effect it always runs to the deadline)."""
+        from svip.skills.effects import EffectWatch
+
         policy.reset(seed)
         self.policy_steps = 0
+        watch = EffectWatch(effect, self.effect_frames) if effect is not None else None
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
+        observed = False
         for k in range(steps):
             if k % self.camera_period_steps == 0 or not clouds:
-                _, seen = self.observe()
+                scene, seen = self.observe()
                 clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in objects]
+                if watch is not None and k > 0 and watch.update(scene):
+                    observed = True
+                    break
             action = policy.step(self.bridge.joint_positions(), clouds)
             self.bridge.submit_action(action)  # checked (clipped in 'clip' mode) by the cell
             self.bridge.step()
             self.control_steps += 1
             self.policy_steps += 1
-            if self.bridge.cell.success:
-                break
         self.hold()
-        return self.bridge.cell.success
+        return observed
 
     def hold(self, tolerance: float = 1e-3, speed: float = 0.5) -> None:
         """Bring each arm's command onto where the arm is, for arms more than `tolerance` rad
@@ -97,9 +122,6 @@ class InProcessCell:
         limits = np.asarray(self.bridge.cell.velocity_limits)
         for arm, trajectory in hold_trajectories(command, q, limits, speed, tolerance):
             self.run_trajectory(arm, trajectory)
-
-    def task_success(self) -> bool:
-        return self.bridge.cell.success
 
 
 ARM_JOINTS_AND_GRIPPER = {"left": (slice(0, 6), 6), "right": (slice(7, 13), 13)}

@@ -2,6 +2,11 @@
 or a learned skill's policy), check what the step should have achieved, and replan from the
 scene as perceived when a step fails, within a bounded number of attempts.
 
+Everything it decides comes from joints and perception: a learned skill is done when its
+observable effect (svip.skills.effects, written by `svip segment`) is seen, and the goal is
+reached when it holds in the scene as perceived, with (DoneBiOp a) for the skills whose effect
+was seen. The simulator's success is the evaluation referee's alone.
+
 Every motion is re-planned by OMPL from the measured joints and the freshly perceived objects
 just before it runs (the planner's streams checked it against the scene at planning time).
 
@@ -16,8 +21,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +38,9 @@ from svip.planning.streams import ARM_INDEX
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import PrimitiveError, pick_trajectory, place_trajectory, timed
 from svip.skills.pddl import UnknownObjectError
+
+if TYPE_CHECKING:
+    from svip.skills.effects import SkillEffect
 
 GRIPPER = {"left": 6, "right": 13}
 OTHER = {"left": "right", "right": "left"}
@@ -104,10 +113,13 @@ class Executive:
         policies: dict[str, PolicyStepper],
         settings: ExecutiveSettings | None = None,
         on_event: Callable[[str], None] | None = None,
+        effects: Mapping[str, SkillEffect] | None = None,
     ) -> None:
         self.planner = planner
         self.cell = cell
         self.policies = policies
+        self.effects = dict(effects or {})  # PDDL skill name -> its observable effect
+        self.done: set[str] = set()  # skills whose effect was observed (DoneBiOp)
         self.settings = settings or ExecutiveSettings.load()
         self.say = on_event or (lambda _text: None)
         self.velocity = None
@@ -123,10 +135,18 @@ class Executive:
         return scene.with_heights(self.heights)
 
     # -- the loop ---------------------------------------------------------------------------
-    def run(self, goal: str | None = None, seed: int = 0, time_limit: float | None = None):
+    def run(
+        self,
+        goal: str | None = None,
+        seed: int = 0,
+        time_limit: float | None = None,
+        result: ExecutionResult | None = None,
+    ) -> ExecutionResult:
         """Plan, execute, replan on failure; `time_limit` bounds the planning of all attempts
-        together (default: the planner's time_limit_s)."""
-        result = ExecutionResult(False, "")
+        together (default: the planner's time_limit_s). The outcome is written into `result`
+        as the run goes (a caller that stops the run midway still has what was done)."""
+        result = result if result is not None else ExecutionResult(False, "")
+        goal = goal or self.planner.config["goal"]
         budget = float(time_limit or self.planner.config["time_limit_s"])
         for attempt in range(self.settings.max_replans + 1):
             self.displaced.clear()  # a new plan starts from where the arms are
@@ -137,7 +157,9 @@ class Executive:
                 result.message = f"planning time of {budget:.0f} s used up"
                 return result
             try:
-                planned = self.planner.plan(scene, goal, left, seed=seed + 1000 * attempt)
+                planned = self.planner.plan(
+                    scene, goal, left, seed=seed + 1000 * attempt, done=self.done
+                )
             except UnknownObjectError as exc:  # e.g. knocked off the table: nothing to plan on
                 result.message = f"planning failed: {exc} in the scene as now perceived"
                 self.say(result.message)
@@ -162,11 +184,20 @@ class Executive:
                     result.replans += 1
                     self.say("replanning from the current scene")
                 continue
-            result.success = self.cell.task_success() or not plan.steps
-            result.message = "goal reached" if result.success else "plan ran, goal not reached"
-            return result
+            if self.goal_holds(goal):
+                result.success, result.message = True, "goal reached"
+                return result
+            result.message = f"the plan ran, but {goal} is not seen to hold"
+            self.say(result.message)
+            if attempt < self.settings.max_replans:
+                result.replans += 1
+                self.say("replanning from the current scene")
         result.message = f"gave up after {result.replans} replans: {result.message}"
         return result
+
+    def goal_holds(self, goal: str) -> bool:
+        """The goal in the scene as perceived now, (DoneBiOp a) for skills seen done."""
+        return self.planner.goal_holds(goal, self.observe(), lambda skill: skill in self.done)
 
     def _look_for_hidden(self, scene: PlanningScene) -> PlanningScene:
         """Objects seen before that are not seen now (under an arm that a failed skill left
@@ -424,15 +455,22 @@ class Executive:
         policy = self.policies.get(step.action)
         if policy is None:
             raise StepFailed(f"no learned policy for skill '{step.action}'")
-        objects = tuple(getattr(policy, "objects", ()) or ("peg", "socket"))
+        effect = self.effects.get(step.action)
+        if effect is None:
+            raise StepFailed(
+                f"no observable effect of skill '{step.action}' (its effect.json, written by "
+                "`svip segment`): the executive could not tell when it is done"
+            )
+        objects = tuple(getattr(policy, "objects", ()) or effect.objects)
         t0 = time.perf_counter()
-        ok = self.cell.run_policy(policy, objects, self.settings.policy_timeout_s, seed)
+        seen = self.cell.run_policy(policy, objects, self.settings.policy_timeout_s, seed, effect)
         self.say(
-            f"policy {step.action}: {'done' if ok else 'timed out'} "
+            f"policy {step.action}: {'effect seen' if seen else 'timed out'} "
             f"({time.perf_counter() - t0:.1f} s wall)"
         )
-        if not ok:
+        if not seen:
             raise StepFailed(
-                f"{step.action}: the policy did not complete within "
+                f"{step.action}: its effect was not seen within "
                 f"{self.settings.policy_timeout_s:.0f} s"
             )
+        self.done.add(step.action)

@@ -254,10 +254,13 @@ class SViPPlanner:
             out[name] = (T_inv[:3, :3] @ centre + T_inv[:3, 3], unseen)
         return out
 
+    def all_regions(self) -> tuple[Region, ...]:
+        """The named regions a goal may use: the scene graph's and the planner's own."""
+        return (*load_scene_graph_config().regions, *self.regions)
+
     def scene_graph(self, scene: PlanningScene):
         """Gr(s) of a scene with the planner's named regions."""
-        config = load_scene_graph_config()
-        config = config.with_regions((*config.regions, *self.regions))
+        config = load_scene_graph_config().with_regions(self.all_regions())
         return scene.scene_graph(SceneGraphBuilder(config))
 
     def goal_holds(self, goal: str, scene: PlanningScene, done: Callable[[str], bool]) -> bool:
@@ -282,8 +285,7 @@ class SViPPlanner:
     def check_goal(self, goal: str, scene: PlanningScene) -> None:
         """ValueError for an unknown predicate or object, or a syntax error in the goal."""
         objects = {n: "obj" for n in scene.objects}
-        config = load_scene_graph_config()
-        objects |= {r.name: "region" for r in (*config.regions, *self.regions)}
+        objects |= {r.name: "region" for r in self.all_regions()}
         parse_goal(goal, self.domain, objects)
 
     def plan(
@@ -292,15 +294,17 @@ class SViPPlanner:
         goal: str | None = None,
         time_limit: float | None = None,
         seed: int = 0,
+        done: frozenset[str] | set[str] = frozenset(),
     ) -> PlanResult:
+        """A plan for `goal` from `scene`; `done` names the skills already seen done (their
+        DoneBiOp holds in the initial state: a replan after them does not repeat them)."""
         t0 = time.perf_counter()
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
-        problem = problem_from_graph(
-            self.scene_graph(scene), self.domain, goal, extra_init=skill_facts(self.domain)
-        )
+        init = skill_facts(self.domain) | {("DoneBiOp", skill) for skill in done}
+        problem = problem_from_graph(self.scene_graph(scene), self.domain, goal, extra_init=init)
         values = self._initial_values(problem, scene)
-        regions = {r.name: r for r in (*load_scene_graph_config().regions, *self.regions)}
+        regions = {r.name: r for r in self.all_regions()}
         streams = SViPStreams(scene, self.models, self.settings, seed, regions)
         implementations = streams.as_dict()
         centres = self.object_centres(scene)

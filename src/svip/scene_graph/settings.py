@@ -42,6 +42,18 @@ class Region:
             and abs(point[1] - self.y) <= self.half_y + margin
         )
 
+    @classmethod
+    def parse(cls, text: str) -> Region:
+        """NAME:X,Y,HALF_X,HALF_Y (metres, world frame) -> a region on the table surface."""
+        name, _, numbers = text.partition(":")
+        try:
+            x, y, hx, hy = (float(v) for v in numbers.split(","))
+        except ValueError:
+            raise ValueError(f"region {text!r}: expected NAME:X,Y,HALF_X,HALF_Y") from None
+        if not name:
+            raise ValueError(f"region {text!r}: the region needs a name")
+        return cls(name, x, y, 0.0, hx, hy)
+
 
 @dataclass(frozen=True)
 class GraspThresholds:

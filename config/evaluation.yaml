@@ -1,0 +1,16 @@
+# The evaluation harness and its referee (svip.evaluation.referee): the simulator's judgement
+# of a trial. Nothing that acts reads these rules or the truth they are judged on.
+referee:
+  # One episode limit for every agent (SViP and the baselines): a trial fails once its
+  # simulated time, counted over every executed control step (replans included), passes it.
+  # SViP's longest trials (unsafe, unreachable: 11 steps and a replan) take about 35 s.
+  episode_limit_s: 60.0
+  # A trial whose planning (wall time, all attempts together) exceeds this fails (PROTOCOL).
+  planning_limit_s: 60.0
+  # An obstacle (the pole of `unsafe`) must end with its axis within this of vertical ...
+  upright_max_tilt_deg: 10.0
+  # ... and may touch nothing but these (geom-name substrings): the fingers that pick or
+  # place it, the table and pads it stands on.
+  allowed_obstacle_contacts: [gripper_finger, table, "pad/"]
+  # On(o, r): o's centre within this of its resting height on r's surface.
+  rest_height_tolerance_m: 0.02
