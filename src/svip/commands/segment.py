@@ -4,6 +4,7 @@ streams of their skills, and the dataset of decision variables the learners trai
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from svip.bags import BagError, read_episode, read_index
@@ -15,6 +16,13 @@ from svip.scene_graph.decision_variables import decision_variables
 from svip.scene_graph.episodes import observations_from_episode
 from svip.scene_graph.sequence import SegmentationError, build_sequence, segment
 from svip.scene_graph.settings import load_scene_graph_config
+from svip.skills.effects import (
+    EFFECT_NAME,
+    effect_sample,
+    effects_from_samples,
+    load_effect_settings,
+    save_effects,
+)
 from svip.skills.operators import build_domain, start_grasp_roles
 from svip.skills.pddl import write_domain_files
 from svip.skills.skill import collect_skills
@@ -25,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "Segment demonstrations (rosbag2 episode folders, or dataset folders with an "
         "index.json) into event-driven scene graph sequences and operation skeletons; print "
         "them; write the skills' PDDL domain and streams (domain.pddl, stream.pddl) and the "
-        "dataset of decision variables (skill_dataset.npz/.json) into --out."
+        "dataset of decision variables (skill_dataset.npz/.json) and each bimanual skill's "
+        "observable effect (effect.json) into --out."
     )
     parser.add_argument("bags", nargs="+", help="episode bags or dataset folders")
     parser.add_argument("--out", default=None, help="folder for the PDDL files and the dataset")
@@ -48,8 +57,28 @@ def expand(paths: list[str]) -> list[Path]:
     return out
 
 
+def describe_effect(effect) -> str:
+    """One line: the effect's contact change and relative pose with its tolerance."""
+    names = ("along", "across", "up")
+    parts = [
+        f"{n} {v:.4f} +- {t:.4f} m"
+        for n, v, t in zip(names, effect.expected, effect.tolerance, strict=False)
+    ]
+    parts.append(
+        f"yaw {math.degrees(effect.expected[3]):.2f} +- {math.degrees(effect.tolerance[3]):.2f} deg"
+    )
+    added = " ".join(f"+Contact({a}, {b})" for a, b in effect.contact_added)
+    removed = " ".join(f"-Contact({a}, {b})" for a, b in effect.contact_removed)
+    change = " ".join(x for x in (added, removed) if x) or "no contact change"
+    return (
+        f"effect of {effect.skill}: {change}; {effect.child} in {effect.frame}'s frame: "
+        f"{', '.join(parts)} ({effect.demonstrations} demonstrations, {effect.frames} frames)"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     config = load_scene_graph_config()
+    effect_settings = load_effect_settings()
     try:
         bags = expand(args.bags)
     except BagError as exc:
@@ -57,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     segmentations, skeletons, failed = {}, {}, []
     dataset = SkillDataset()
+    effect_samples = []
     for bag in bags:
         name = bag.name if bag.name not in segmentations else str(bag)
         try:
@@ -65,6 +95,10 @@ def run(args: argparse.Namespace) -> int:
             sequence = build_sequence(observations)
             segmentation = segment(sequence, observations, config)
             picks, bimanual = decision_variables(name, sequence, segmentation, observations, config)
+            samples = [
+                effect_sample(name, seg, sequence, observations, effect_settings)
+                for seg in segmentation.bimanual
+            ]
         except (BagError, SegmentationError, ValueError) as exc:
             text = str(exc)
             print(text if str(bag) in text else f"{bag}: {text}")
@@ -73,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         segmentations[name] = segmentation
         skeletons[str(bag)] = segmentation.names()
         dataset.add(name, segmentation.names(), picks, bimanual)
+        effect_samples += samples
         if not args.quiet:
             print(f"== {bag} ({len(sequence.events)} scene graphs)")
             print(sequence.describe())
@@ -97,8 +132,18 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             print(f"svip segment: the demonstrations disagree on their skills: {exc}")
             return 1
+        try:
+            effects = effects_from_samples(
+                effect_samples, effect_settings, config.contact.distance_off_m
+            )
+        except ValueError as exc:
+            print(f"svip segment: the demonstrations disagree on their skills' effects: {exc}")
+            return 1
         domain, streams = write_domain_files(model, out)
         data = dataset.write(out)
         grasps = write_skill_grasps(out, dataset, start_grasp_roles(model))
-        print(f"wrote {domain}, {streams}, {grasps} and {data}")
+        effect = save_effects(out / EFFECT_NAME, effects)
+        print(f"wrote {domain}, {streams}, {grasps}, {effect} and {data}")
+        for e in effects:
+            print(describe_effect(e))
     return 1 if failed else 0

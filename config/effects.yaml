@@ -1,0 +1,28 @@
+# Observable effects of learned bimanual skills (svip.skills.effects): what `svip segment`
+# writes as effect.json beside a skill's domain, and how a watcher debounces it.
+# Lengths in metres, angles in degrees.
+
+# The effect as a demonstration shows it: its last `frames_per_demo` perceived frames of the
+# contact-rich part when it runs to the end of the demonstration (the insertions do), else the
+# first ones of T_eff. Only frames where perception saw both objects count.
+frames_per_demo: 5
+
+# Tolerance of each component of the relative pose: std_multiple standard deviations of the
+# demonstrations' frames (pooled over all of them) plus a floor. The demonstrations are
+# scripted and agree to half a millimetre; the floor is what perception can be off by on the
+# relative pose of two objects seen in the same frame: the depth noise model moves the
+# perceived centres by a few millimetres, a segmentation mask off by 1-3 px moves a partly
+# hidden peg's centre along its axis by up to half of that, a camera pose error is common to
+# both objects (3 mm / 0.3 deg moves their relative pose by under 0.5 mm at 7 cm). A peg
+# half-way into the socket sits 9 mm further out than at the end, one beside it 3 cm to the
+# side: the floors keep both outside.
+std_multiple: 3.0
+floor:
+  along_m: 0.005   # along the frame object's axis (the insertion's depth)
+  across_m: 0.006  # across it, in the table plane
+  up_m: 0.008      # vertical
+  yaw_deg: 8.0     # the two axes' angle, modulo a half turn
+
+# EffectWatch: the effect must hold in this many consecutive perceived frames (10 Hz camera)
+# before it counts as observed (one lucky noisy frame does not end a skill).
+watch_frames: 3

@@ -1,0 +1,514 @@
+"""Observable effects of learned bimanual skills: what the robot sees when a skill is done.
+
+A learned skill (a BiOperation) ends when its effect is observed, not when a simulator says so.
+The effect is read from the demonstrations' perception, as they show it at the skill's end: the
+change of contact mode from G_pre (for the insertion: Contact(peg, socket) added) and the
+relative pose of the skill's objects: the smaller object's perceived frame (the peg's centre and
+principal-axis yaw) in the larger one's (the socket's), with a tolerance per component of a few
+standard deviations of the demonstrations plus a floor for perception error (config
+effects.yaml). `svip segment` writes it as effect.json beside the skill's domain.
+
+The relative pose is expressed so that the perceived boxes' symmetry cannot flip the verdict: a
+box's principal axis has no direction (its yaw is known modulo a half turn), so the components
+are the child's distance along the frame object's axis taken positive (`along`), its offset
+across that axis with the sign that direction gives (`across`), its height difference (`up`),
+and the angle between the two axes modulo a half turn, in (-90, 90] degrees (`yaw`). Turning
+either box by a half turn changes none of them. A peg touching the socket from outside (beside
+it, or its tip on a wall) differs from an inserted one by centimetres in `along` or `across`,
+or by the axes' angle, far beyond the tolerances.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from svip.config import load_yaml
+from svip.files import write_json_atomic
+from svip.planning.scene import PlanningScene
+from svip.scene_graph.builder import cloud_gap
+from svip.scene_graph.graph import CONTACT, SceneGraph
+from svip.scene_graph.observation import Observation
+from svip.scene_graph.poses import invert, yaw_of
+from svip.scene_graph.sequence import BimanualSegment, GraphSequence
+
+FORMAT = "svip-skill-effect/1"
+EFFECT_NAME = "effect.json"
+COMPONENTS = ("along_m", "across_m", "up_m", "yaw_rad")
+
+
+# -- settings -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EffectSettings:
+    """config/effects.yaml: how effects are read from demonstrations and watched."""
+
+    frames_per_demo: int
+    std_multiple: float
+    floor: tuple[float, float, float, float]  # along, across, up (m), yaw (rad)
+    watch_frames: int
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> EffectSettings:
+        try:
+            floor = raw["floor"]
+            settings = cls(
+                int(raw["frames_per_demo"]),
+                float(raw["std_multiple"]),
+                (
+                    float(floor["along_m"]),
+                    float(floor["across_m"]),
+                    float(floor["up_m"]),
+                    math.radians(float(floor["yaw_deg"])),
+                ),
+                int(raw["watch_frames"]),
+            )
+        except KeyError as exc:
+            raise ValueError(f"{where}: missing key {exc}") from exc
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: {exc}") from exc
+        if settings.frames_per_demo < 1 or settings.watch_frames < 1:
+            raise ValueError(f"{where}: frames_per_demo and watch_frames must be >= 1")
+        if settings.std_multiple < 0 or min(settings.floor) <= 0:
+            raise ValueError(f"{where}: std_multiple must be >= 0 and every floor > 0")
+        return settings
+
+
+def load_effect_settings(name: str = "effects.yaml") -> EffectSettings:
+    return EffectSettings.from_dict(load_yaml(name), name)
+
+
+# -- the relative pose ----------------------------------------------------------------------------
+def wrap_half_turn(angle: float) -> float:
+    """An angle between two undirected axes, in (-pi/2, pi/2]."""
+    return float(math.pi / 2 - (math.pi / 2 - angle) % math.pi)
+
+
+def relative_frame(
+    child_centre: np.ndarray, child_yaw: float, frame_centre: np.ndarray, frame_yaw: float
+) -> np.ndarray:
+    """(along, across, up, yaw) of the child's perceived frame in the frame object's, blind to
+    either box's half-turn ambiguity (see the module docstring)."""
+    d = np.asarray(child_centre, dtype=float) - np.asarray(frame_centre, dtype=float)
+    c, s = math.cos(frame_yaw), math.sin(frame_yaw)
+    x, y = c * d[0] + s * d[1], -s * d[0] + c * d[1]
+    sign = 1.0 if x >= 0 else -1.0
+    return np.array([abs(x), sign * y, float(d[2]), wrap_half_turn(child_yaw - frame_yaw)])
+
+
+def _from_pose7(child_in_frame: np.ndarray) -> np.ndarray:
+    """relative_frame of a child pose (7,) given in the frame object's frame."""
+    return relative_frame(child_in_frame[:3], yaw_of(child_in_frame[3:]), np.zeros(3), 0.0)
+
+
+def _pair(a: str, b: str) -> tuple[str, str]:
+    return (a, b) if a <= b else (b, a)
+
+
+# -- the effect -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SkillEffect:
+    """A skill's observable effect.
+
+    skill: its name in PDDL (`insert`); child / frame: the object whose pose is checked and the
+    object whose frame it is expressed in; expected / tolerance: (along m, across m, up m, yaw
+    rad), the effect holds where every component is within its tolerance of the expected value;
+    spread: the demonstrations' standard deviation of each (for the record); contact_added /
+    contact_removed: object pairs (sorted) whose Contact the skill makes or breaks;
+    contact_distance_m: two perceived clouds this close touch (the scene graph's Contact, off
+    threshold: once on, it holds until beyond it); demonstrations / frames: how many went in.
+    """
+
+    skill: str
+    child: str
+    frame: str
+    expected: tuple[float, float, float, float]
+    tolerance: tuple[float, float, float, float]
+    contact_added: tuple[tuple[str, str], ...] = ()
+    contact_removed: tuple[tuple[str, str], ...] = ()
+    contact_distance_m: float = 0.03
+    spread: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    demonstrations: int = 0
+    frames: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.skill or not self.skill[0].isalpha():
+            raise ValueError(f"effect: skill name must start with a letter, got {self.skill!r}")
+        if not self.child or not self.frame or self.child == self.frame:
+            raise ValueError(f"effect '{self.skill}': needs two different objects")
+        for name in ("expected", "tolerance", "spread"):
+            values = tuple(float(v) for v in getattr(self, name))
+            if len(values) != 4 or not all(math.isfinite(v) for v in values):
+                raise ValueError(f"effect '{self.skill}': {name} must be 4 finite numbers")
+            object.__setattr__(self, name, values)
+        if min(self.tolerance) <= 0:
+            raise ValueError(f"effect '{self.skill}': every tolerance must be > 0")
+        for name in ("contact_added", "contact_removed"):
+            pairs = tuple(_pair(*map(str, p)) for p in getattr(self, name))
+            object.__setattr__(self, name, pairs)
+
+    @property
+    def objects(self) -> tuple[str, str]:
+        return (self.child, self.frame)
+
+    # -- checks -------------------------------------------------------------------------------
+    def check(self, scene: PlanningScene | SceneGraph) -> tuple[bool, str]:
+        """Whether the effect holds in what the robot perceives, and why not.
+
+        A PlanningScene (one perceived frame): the objects' centres and yaws give the relative
+        pose, their clouds the contacts. A SceneGraph (the monitor's Gr(s), with hysteresis):
+        its Contact edges give the contacts, the Contact edge of the two objects their relative
+        pose (the builder's belief of both objects' frames); without that edge the relative
+        pose is unknown and the effect does not hold.
+        """
+        if isinstance(scene, SceneGraph):
+            return self._check_graph(scene)
+        if isinstance(scene, PlanningScene):
+            return self._check_scene(scene)
+        raise TypeError(f"effect: expected a PlanningScene or a SceneGraph, got {type(scene)}")
+
+    def holds(self, scene: PlanningScene | SceneGraph) -> bool:
+        return self.check(scene)[0]
+
+    def check_relative(self, relative: np.ndarray) -> tuple[bool, str]:
+        """The relative-pose part alone, on (along, across, up, yaw)."""
+        for name, have, want, tol in zip(
+            COMPONENTS, relative, self.expected, self.tolerance, strict=True
+        ):
+            if abs(have - want) > tol:
+                unit = "deg" if name == "yaw_rad" else "m"
+                k = math.degrees(1.0) if name == "yaw_rad" else 1.0
+                return False, (
+                    f"{self.child} in {self.frame}'s frame: {name.rsplit('_', 1)[0]} "
+                    f"{have * k:.4f} {unit}, expected {want * k:.4f} +- {tol * k:.4f}"
+                )
+        return True, f"{self.child} in {self.frame}'s frame within tolerance"
+
+    def _check_contacts(self, touching: set[tuple[str, str]]) -> tuple[bool, str]:
+        for pair in self.contact_added:
+            if pair not in touching:
+                return False, f"no Contact({', '.join(pair)})"
+        for pair in self.contact_removed:
+            if pair in touching:
+                return False, f"Contact({', '.join(pair)}) still there"
+        return True, ""
+
+    def _check_scene(self, scene: PlanningScene) -> tuple[bool, str]:
+        missing = [n for n in self.objects if n not in scene.objects]
+        if missing:
+            return False, f"{', '.join(missing)} not seen"
+        touching = set()
+        for a, b in {*self.contact_added, *self.contact_removed}:
+            if a in scene.objects and b in scene.objects:
+                gap = cloud_gap(
+                    scene.objects[a].cloud, scene.objects[b].cloud, self.contact_distance_m
+                )
+                if gap <= self.contact_distance_m:
+                    touching.add((a, b))
+        ok, why = self._check_contacts(touching)
+        if not ok:
+            return ok, why
+        child, frame = scene.objects[self.child], scene.objects[self.frame]
+        return self.check_relative(relative_frame(child.centre, child.yaw, frame.centre, frame.yaw))
+
+    def _check_graph(self, graph: SceneGraph) -> tuple[bool, str]:
+        touching = {_pair(e.parent, e.child) for e in graph.edges if e.predicate == CONTACT}
+        ok, why = self._check_contacts(touching)
+        if not ok:
+            return ok, why
+        a, b = _pair(self.child, self.frame)
+        edge = graph.edge(a, b, CONTACT)
+        if edge is None or edge.pose is None:
+            return False, f"no relative pose of {self.child} and {self.frame} (not in contact)"
+        child_in_frame = edge.pose if edge.parent == self.frame else invert(edge.pose)
+        return self.check_relative(_from_pose7(child_in_frame))
+
+    # -- files --------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        def named(values: tuple[float, ...]) -> dict[str, float]:
+            return {k: round(float(v), 6) for k, v in zip(COMPONENTS, values, strict=True)}
+
+        return {
+            "skill": self.skill,
+            "object": self.child,
+            "frame": self.frame,
+            "relative_pose": {
+                "expected": named(self.expected),
+                "tolerance": named(self.tolerance),
+                "spread": named(self.spread),
+            },
+            "contact": {
+                "added": [list(p) for p in self.contact_added],
+                "removed": [list(p) for p in self.contact_removed],
+                "distance_m": self.contact_distance_m,
+            },
+            "demonstrations": self.demonstrations,
+            "frames": self.frames,
+        }
+
+    @classmethod
+    def from_dict(cls, raw: Any, where: str) -> SkillEffect:
+        if not isinstance(raw, dict):
+            raise ValueError(f"{where}: an effect must be a mapping, got {type(raw).__name__}")
+        key = "skill"
+        try:
+            pose, contact = raw["relative_pose"], raw["contact"]
+            values = {}
+            for part in ("expected", "tolerance", "spread"):
+                key = f"relative_pose.{part}"
+                values[part] = tuple(float(pose[part][c]) for c in COMPONENTS)
+            key = "contact"
+            return cls(
+                skill=str(raw["skill"]),
+                child=str(raw["object"]),
+                frame=str(raw["frame"]),
+                expected=values["expected"],
+                tolerance=values["tolerance"],
+                spread=values["spread"],
+                contact_added=tuple(tuple(p) for p in contact["added"]),
+                contact_removed=tuple(tuple(p) for p in contact["removed"]),
+                contact_distance_m=float(contact["distance_m"]),
+                demonstrations=int(raw.get("demonstrations", 0)),
+                frames=int(raw.get("frames", 0)),
+            )
+        except KeyError as exc:
+            raise ValueError(f"{where}: missing key {exc} (in {key})") from exc
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: bad {key}: {exc}") from exc
+
+    def save(self, path: str | Path) -> Path:
+        """This effect alone as an effect file (atomic)."""
+        return save_effects(path, [self])
+
+    @classmethod
+    def load(cls, path: str | Path, skill: str | None = None) -> SkillEffect:
+        """The effect of `skill` (or the only one) in an effect file."""
+        effects = read_effects(path)
+        if skill is None:
+            if len(effects) != 1:
+                raise ValueError(f"{path}: {len(effects)} effects; name the skill")
+            return next(iter(effects.values()))
+        if skill not in effects:
+            raise ValueError(f"{path}: no effect of skill '{skill}' (has {', '.join(effects)})")
+        return effects[skill]
+
+
+def save_effects(path: str | Path, effects: Iterable[SkillEffect]) -> Path:
+    document = {"format": FORMAT, "effects": [e.to_dict() for e in effects]}
+    return write_json_atomic(Path(path), document)
+
+
+def read_effects(path: str | Path) -> dict[str, SkillEffect]:
+    """Skill name -> effect, from one effect file; a ValueError names the file and the key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path} not found (`svip segment DEMOS --out DIR` writes it)")
+    try:
+        document = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON: {exc}") from exc
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        got = document.get("format") if isinstance(document, dict) else type(document).__name__
+        raise ValueError(f"{path}: format {got!r}, expected {FORMAT!r}")
+    raw = document.get("effects")
+    if not isinstance(raw, list):
+        raise ValueError(f"{path}: missing key 'effects' (a list)")
+    effects: dict[str, SkillEffect] = {}
+    for i, item in enumerate(raw):
+        effect = SkillEffect.from_dict(item, f"{path}: effects[{i}]")
+        if effect.skill in effects:
+            raise ValueError(f"{path}: effects[{i}]: skill '{effect.skill}' given twice")
+        effects[effect.skill] = effect
+    return effects
+
+
+def load_effects(skill_dirs: Iterable[str | Path]) -> dict[str, SkillEffect]:
+    """Skill name -> effect over the skill folders (each with its effect.json)."""
+    out: dict[str, SkillEffect] = {}
+    for folder in skill_dirs:
+        for name, effect in read_effects(Path(folder) / EFFECT_NAME).items():
+            if name in out:
+                raise ValueError(f"{folder}: skill '{name}' has an effect in two skill folders")
+            out[name] = effect
+    return out
+
+
+# -- watching -------------------------------------------------------------------------------------
+@dataclass
+class EffectWatch:
+    """Debounce: the effect counts as observed while it held in the last `frames` consecutive
+    observations (give it one per perceived frame; one lucky noisy frame does not end a
+    skill). `update` returns whether it is observed now; `why` says what failed last."""
+
+    effect: SkillEffect
+    frames: int
+    streak: int = 0
+    why: str = "not observed yet"
+    observations: int = field(default=0)
+
+    def __post_init__(self) -> None:
+        if self.frames < 1:
+            raise ValueError(f"EffectWatch: frames must be >= 1, got {self.frames}")
+
+    def update(self, scene: PlanningScene | SceneGraph) -> bool:
+        ok, self.why = self.effect.check(scene)
+        self.streak = self.streak + 1 if ok else 0
+        self.observations += 1
+        return self.observed
+
+    @property
+    def observed(self) -> bool:
+        return self.streak >= self.frames
+
+    def reset(self) -> None:
+        self.streak, self.observations, self.why = 0, 0, "not observed yet"
+
+
+# -- from demonstrations --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EffectSample:
+    """One demonstration's view of a skill's effect: the objects, the relative poses of its
+    effect frames, and the contact pairs of G_pre and of the effect's graph."""
+
+    demo: str
+    skill: str
+    child: str
+    frame: str
+    relative: np.ndarray  # (F, 4)
+    contacts_before: frozenset[tuple[str, str]]
+    contacts_after: frozenset[tuple[str, str]]
+
+
+def _contacts(graph: SceneGraph, objects: Iterable[str]) -> frozenset[tuple[str, str]]:
+    names = set(objects)
+    return frozenset(
+        _pair(e.parent, e.child)
+        for e in graph.edges
+        if e.predicate == CONTACT and e.parent in names and e.child in names
+    )
+
+
+def _seen(obs: Observation, name: str) -> bool:
+    return obs.object_centres.get(name) is not None and obs.object_yaw.get(name) is not None
+
+
+def _footprint(observations: list[Observation], name: str) -> float:
+    areas = [
+        float(h[0] * h[1])
+        for o in observations
+        if (h := o.object_half_extents.get(name)) is not None
+    ]
+    return float(np.median(areas)) if areas else 0.0
+
+
+def effect_sample(
+    demo: str,
+    seg: BimanualSegment,
+    sequence: GraphSequence,
+    observations: list[Observation],
+    settings: EffectSettings,
+) -> EffectSample:
+    """The effect of one bimanual segment as this demonstration shows it: its last perceived
+    frames when the contact-rich part runs to the end, else its first frames of T_eff. The
+    frame object is the one with the larger perceived footprint during G_pre (the socket)."""
+    if len(seg.objects) != 2:
+        raise ValueError(f"{demo}: skill '{seg.skill}' holds {seg.objects}; an effect needs two")
+    pre = observations[seg.t_pre[0] : seg.t_pre[1]] or observations[: seg.t_mid[0] + 1]
+    a, b = seg.objects
+    frame, child = (a, b) if _footprint(pre, a) >= _footprint(pre, b) else (b, a)
+    if seg.ends_in_contact:
+        window = range(seg.t_mid[1] - 1, seg.t_mid[0] - 1, -1)
+        after = sequence.frames[seg.t_mid[1] - 1]
+    else:
+        window = range(*seg.t_eff)
+        after = seg.g_eff
+    picked = []
+    for k in window:
+        if _seen(observations[k], child) and _seen(observations[k], frame):
+            picked.append(k)
+            if len(picked) == settings.frames_per_demo:
+                break
+    if not picked:
+        raise ValueError(f"{demo}: skill '{seg.skill}': no frame at its end sees both objects")
+    relative = np.array(
+        [
+            relative_frame(
+                observations[k].object_centres[child],
+                observations[k].object_yaw[child],
+                observations[k].object_centres[frame],
+                observations[k].object_yaw[frame],
+            )
+            for k in sorted(picked)
+        ]
+    )
+    return EffectSample(
+        demo,
+        seg.skill,
+        child,
+        frame,
+        relative,
+        _contacts(seg.g_pre, seg.objects),
+        _contacts(after, seg.objects),
+    )
+
+
+def effect_from_samples(
+    samples: list[EffectSample], settings: EffectSettings, contact_distance_m: float
+) -> SkillEffect:
+    """One skill's effect over its demonstrations: the pooled frames' mean (the yaw as a
+    circular mean modulo a half turn) and std; tolerance = std_multiple * std + floor. The
+    demonstrations must agree on the objects and the contact change."""
+    if not samples:
+        raise ValueError("effect: no demonstrations")
+    skill = samples[0].skill
+    first = samples[0]
+    for s in samples[1:]:
+        if (s.child, s.frame) != (first.child, first.frame):
+            raise ValueError(
+                f"skill '{skill}': {s.demo} has {s.child} in {s.frame}, {first.demo} has "
+                f"{first.child} in {first.frame}"
+            )
+    changes = {
+        (s.contacts_after - s.contacts_before, s.contacts_before - s.contacts_after)
+        for s in samples
+    }
+    if len(changes) > 1:
+        raise ValueError(f"skill '{skill}': demonstrations disagree on the contact change")
+    added, removed = changes.pop()
+    frames = np.concatenate([s.relative for s in samples])
+    yaw = frames[:, 3]
+    yaw_mean = wrap_half_turn(float(np.arctan2(np.sin(2 * yaw).mean(), np.cos(2 * yaw).mean()) / 2))
+    deviations = frames.copy()
+    deviations[:, 3] = [wrap_half_turn(v - yaw_mean) for v in yaw]
+    mean = frames.mean(axis=0)
+    mean[3] = yaw_mean
+    spread = np.sqrt(np.mean((deviations - np.r_[mean[:3], 0.0]) ** 2, axis=0))
+    tolerance = settings.std_multiple * spread + np.array(settings.floor)
+    return SkillEffect(
+        skill=skill,
+        child=first.child,
+        frame=first.frame,
+        expected=tuple(mean),
+        tolerance=tuple(tolerance),
+        contact_added=tuple(sorted(added)),
+        contact_removed=tuple(sorted(removed)),
+        contact_distance_m=float(contact_distance_m),
+        spread=tuple(spread),
+        demonstrations=len(samples),
+        frames=len(frames),
+    )
+
+
+def effects_from_samples(
+    samples: list[EffectSample], settings: EffectSettings, contact_distance_m: float
+) -> list[SkillEffect]:
+    """One effect per skill name, in order of first appearance."""
+    by_skill: dict[str, list[EffectSample]] = {}
+    for s in samples:
+        by_skill.setdefault(s.skill, []).append(s)
+    return [effect_from_samples(v, settings, contact_distance_m) for v in by_skill.values()]
