@@ -23,6 +23,13 @@ floor:
   up_m: 0.008      # vertical
   yaw_deg: 8.0     # the two axes' angle, modulo a half turn
 
+# A peg pushed further in than the demonstrations ended hides more of itself in the socket: the
+# centre of its visible part reads deeper (the learned policy's rollouts: along 0.061-0.062 m
+# where the demonstrations ended at 0.070). Nothing touching the socket from outside reads
+# deeper than an inserted peg (beside it: 3 cm across; its tip on the closed end or on the rim:
+# along 0.12-0.13 m), so the deep side of `along` gets this much more.
+deeper_m: 0.015
+
 # EffectWatch: the effect must hold in this many consecutive perceived frames (10 Hz camera)
 # before it counts as observed (one lucky noisy frame does not end a skill).
 watch_frames: 3

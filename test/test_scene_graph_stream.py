@@ -133,7 +133,8 @@ def test_sub_goals_parse_and_hold_like_pr_of_the_graph() -> None:
     [
         ("(AtGrasp right peg", "unbalanced"),
         ("AtGrasp right peg", "exactly one parenthesised"),
-        ("(DoneBiOp insert)", "unknown predicate 'DoneBiOp'"),
+        ("(DoneBiOp insert)", "DoneBiOp needs a skill effect, and none is loaded"),
+        ("(Holding right peg)", "unknown predicate 'Holding'"),
         ("(AtGrasp right banana)", "unknown object 'banana'"),
         ("(AtGrasp peg right)", "'peg' is a obj, AtGrasp wants a gripper"),
         ("(AtGrasp right)", "AtGrasp takes 2 or 3 arguments, got 1"),

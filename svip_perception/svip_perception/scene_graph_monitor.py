@@ -11,10 +11,16 @@ going backwards (a new episode, a cell reset) reset the builder.
 Publishes: scene_graph (svip_msgs/SceneGraph, transient local): at every change of the graph's
 structure, with `sequence` incremented, and again at publish_rate_hz;
 scene_graph_monitor/progress (svip_msgs/MonitorProgress) after every input handled.
-Action: wait_for_subgoal (svip_msgs/action/WaitForSubgoal): PDDL literals over Pr(G) (or any
-contact-mode change) and a deadline in seconds of wall time; the result says whether they held
+Action: wait_for_subgoal (svip_msgs/action/WaitForSubgoal): PDDL literals over Pr(G) and
+(DoneBiOp skill) for the learned skills whose effects it watches (or any contact-mode change)
+and a deadline in seconds of wall time; the result says whether they held
 or the deadline passed. A bad request (syntax, unknown predicate or object, bad deadline) is
 answered with success=false and a message saying what is wrong; the node keeps serving.
+
+Effects: the skills' observable effects (effect.json of the skill folders named by
+`skill_dirs`, svip.skills.effects) are checked on every observation that brings fresh
+perception of the skill's objects (the camera rate), debounced by an EffectWatch; a waiting
+(DoneBiOp skill) is answered on the observation that completes the watch, in the input thread.
 
 Threads: the inputs run on a single-threaded executor (in order, never starved); sub-goals are
 served by a second node of the same process, `scene_graph_monitor_subgoals`, on its own
@@ -38,11 +44,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState, PointCloud2
 
+from svip.config import config_path
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.settings import load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
+from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
 from svip.skills.subgoals import Subgoal, graph_entities, known_entities, parse_subgoal
 from svip_msgs.action import WaitForSubgoal
 from svip_msgs.msg import DetectedObjects, MonitorProgress
@@ -65,13 +73,16 @@ class Waiter:
     graph: SceneGraph | None = None
     sequence: int = 0
 
-    def check(self, graph: SceneGraph | None, sequence: int) -> bool:
+    def check(
+        self, graph: SceneGraph | None, sequence: int, observed: frozenset[str] = frozenset()
+    ) -> bool:
+        """`observed`: the skills whose effect is observed now (for DoneBiOp)."""
         if graph is None or self.done.is_set():
             return self.done.is_set()
         if self.subgoal is None:
             met = sequence > self.start_sequence
         else:
-            met = self.subgoal.holds(graph, self.containers)
+            met = self.subgoal.holds(graph, self.containers, observed)
         if met:
             self.graph, self.sequence = graph, sequence
             self.done.set()
@@ -103,6 +114,12 @@ class SceneGraphMonitor(Node):
             self, "feedback_period_s", 0.5, "seconds between feedback messages of a sub-goal"
         )
         self.max_goals = declare(self, "max_goals", 6, "sub-goals watched at the same time")
+        skill_dirs = declare(
+            self,
+            "skill_dirs",
+            ["skills/insertion"],
+            "skill folders (under config/) whose effect.json give DoneBiOp sub-goals",
+        )
         if not 1 <= self.max_goals <= MAX_GOALS:
             raise ValueError(f"max_goals must be 1..{MAX_GOALS}, got {self.max_goals}")
         if self.rate_hz < 0 or self.feedback_period <= 0 or depth < 1:
@@ -115,6 +132,10 @@ class SceneGraphMonitor(Node):
             cfg.arms, [cfg.table_name, *(r.name for r in cfg.regions)], objects
         )
         self.containers = frozenset(r.name for r in cfg.regions if r.container)
+        frames = load_effect_settings().watch_frames
+        effects = load_effects([config_path(d) for d in skill_dirs if d])
+        self.watches = {name: EffectWatch(e, frames) for name, e in effects.items()}
+        self._observed: frozenset[str] = frozenset()
         self._lock = threading.Lock()
         self._graph: SceneGraph | None = None
         self._structure: frozenset | None = None
@@ -148,7 +169,7 @@ class SceneGraphMonitor(Node):
             self.create_timer(1.0 / self.rate_hz, self.republish)
         self.get_logger().info(
             f"monitoring {', '.join(cfg.arms)} and {', '.join(objects)}; "
-            f"sub-goals on 'wait_for_subgoal'"
+            f"sub-goals on 'wait_for_subgoal'; effects of {', '.join(self.watches) or 'no skill'}"
         )
 
     # -- inputs -----------------------------------------------------------------------------
@@ -189,10 +210,13 @@ class SceneGraphMonitor(Node):
         restarted = self._last_time is not None and obs.time <= self._last_time
         if restarted:
             self.builder.reset()
+            for watch in self.watches.values():
+                watch.reset()
             self._resets += 1
             self.get_logger().info(f"time went back to {obs.time:.3f} s: builder reset")
         self._last_time = obs.time
         graph = self.builder.update(obs)
+        observed = self._watch_effects(obs, graph)
         structure = graph.structure()
         changed = restarted or structure != self._structure
         with self._lock:
@@ -200,13 +224,27 @@ class SceneGraphMonitor(Node):
             if changed:
                 self._structure = structure
                 self._sequence += 1
+            if changed or observed != self._observed:
+                self._observed = observed
                 for waiter in self._waiters:
-                    waiter.check(graph, self._sequence)
+                    waiter.check(graph, self._sequence, observed)
             sequence = self._sequence
         if changed:
             self.pub_graph.publish(conv.scene_graph(graph, sequence, self.frame_id))
             edges = ", ".join(e.label for e in graph.edges if e.predicate != "AtConf")
             self.get_logger().info(f"G{sequence} t={obs.time:.2f}s: {edges or '(no contacts)'}")
+
+    def _watch_effects(self, obs: Observation, graph: SceneGraph) -> frozenset[str]:
+        """The skills whose effect is observed now: each watch takes the graph of every
+        observation with fresh perception of both its objects (once per camera frame; joint
+        states in between repeat the last frame and would count one lucky frame many times)."""
+        for name, watch in self.watches.items():
+            if all(obs.object_centres.get(o) is not None for o in watch.effect.objects):
+                was = watch.observed
+                if watch.update(graph) != was:
+                    state = "observed" if watch.observed else f"lost ({watch.why})"
+                    self.get_logger().info(f"effect of {name} {state} at t={obs.time:.2f}s")
+        return frozenset(n for n, w in self.watches.items() if w.observed)
 
     def republish(self) -> None:
         with self._lock:
@@ -244,10 +282,10 @@ class SceneGraphMonitor(Node):
             entities = dict(self.entities)
             if graph is not None:
                 entities.update(graph_entities(graph))
-            subgoal = None if goal.any_change else parse_subgoal(condition, entities)
+            subgoal = None if goal.any_change else parse_subgoal(condition, entities, self.watches)
             waiter = Waiter(subgoal, self._sequence, self.containers)
             if subgoal is not None:
-                waiter.check(graph, self._sequence)
+                waiter.check(graph, self._sequence, self._observed)
             self._waiters.append(waiter)
         return waiter
 

@@ -60,13 +60,10 @@ def expand(paths: list[str]) -> list[Path]:
 def describe_effect(effect) -> str:
     """One line: the effect's contact change and relative pose with its tolerance."""
     names = ("along", "across", "up")
-    parts = [
-        f"{n} {v:.4f} +- {t:.4f} m"
-        for n, v, t in zip(names, effect.expected, effect.tolerance, strict=False)
-    ]
-    parts.append(
-        f"yaw {math.degrees(effect.expected[3]):.2f} +- {math.degrees(effect.tolerance[3]):.2f} deg"
-    )
+    lo = [v - t for v, t in zip(effect.expected, effect.below, strict=True)]
+    hi = [v + t for v, t in zip(effect.expected, effect.above, strict=True)]
+    parts = [f"{n} {a:.4f} .. {b:.4f} m" for n, a, b in zip(names, lo, hi, strict=False)]
+    parts.append(f"yaw {math.degrees(lo[3]):.2f} .. {math.degrees(hi[3]):.2f} deg")
     added = " ".join(f"+Contact({a}, {b})" for a, b in effect.contact_added)
     removed = " ".join(f"-Contact({a}, {b})" for a, b in effect.contact_removed)
     change = " ".join(x for x in (added, removed) if x) or "no contact change"

@@ -5,7 +5,8 @@ The effect is read from the demonstrations' perception, as they show it at the s
 change of contact mode from G_pre (for the insertion: Contact(peg, socket) added) and the
 relative pose of the skill's objects: the smaller object's perceived frame (the peg's centre and
 principal-axis yaw) in the larger one's (the socket's), with a tolerance per component of a few
-standard deviations of the demonstrations plus a floor for perception error (config
+standard deviations of the demonstrations plus a floor for perception error, and on the deep
+side of `along` a slack for a peg pushed further in than the demonstrations ended (config
 effects.yaml). `svip segment` writes it as effect.json beside the skill's domain.
 
 The relative pose is expressed so that the perceived boxes' symmetry cannot flip the verdict: a
@@ -51,6 +52,7 @@ class EffectSettings:
     frames_per_demo: int
     std_multiple: float
     floor: tuple[float, float, float, float]  # along, across, up (m), yaw (rad)
+    deeper_m: float  # extra tolerance below the expected `along`
     watch_frames: int
 
     @classmethod
@@ -66,6 +68,7 @@ class EffectSettings:
                     float(floor["up_m"]),
                     math.radians(float(floor["yaw_deg"])),
                 ),
+                float(raw["deeper_m"]),
                 int(raw["watch_frames"]),
             )
         except KeyError as exc:
@@ -74,8 +77,8 @@ class EffectSettings:
             raise ValueError(f"{where}: {exc}") from exc
         if settings.frames_per_demo < 1 or settings.watch_frames < 1:
             raise ValueError(f"{where}: frames_per_demo and watch_frames must be >= 1")
-        if settings.std_multiple < 0 or min(settings.floor) <= 0:
-            raise ValueError(f"{where}: std_multiple must be >= 0 and every floor > 0")
+        if settings.std_multiple < 0 or min(settings.floor) <= 0 or settings.deeper_m < 0:
+            raise ValueError(f"{where}: std_multiple and deeper_m must be >= 0 and every floor > 0")
         return settings
 
 
@@ -116,9 +119,9 @@ class SkillEffect:
     """A skill's observable effect.
 
     skill: its name in PDDL (`insert`); child / frame: the object whose pose is checked and the
-    object whose frame it is expressed in; expected / tolerance: (along m, across m, up m, yaw
-    rad), the effect holds where every component is within its tolerance of the expected value;
-    spread: the demonstrations' standard deviation of each (for the record); contact_added /
+    object whose frame it is expressed in; expected / below / above: (along m, across m, up m,
+    yaw rad), the effect holds where every component lies in [expected - below, expected +
+    above]; spread: the demonstrations' standard deviation of each (for the record); contact_added /
     contact_removed: object pairs (sorted) whose Contact the skill makes or breaks;
     contact_distance_m: two perceived clouds this close touch (the scene graph's Contact, off
     threshold: once on, it holds until beyond it); demonstrations / frames: how many went in.
@@ -128,7 +131,8 @@ class SkillEffect:
     child: str
     frame: str
     expected: tuple[float, float, float, float]
-    tolerance: tuple[float, float, float, float]
+    below: tuple[float, float, float, float]
+    above: tuple[float, float, float, float]
     contact_added: tuple[tuple[str, str], ...] = ()
     contact_removed: tuple[tuple[str, str], ...] = ()
     contact_distance_m: float = 0.03
@@ -141,12 +145,12 @@ class SkillEffect:
             raise ValueError(f"effect: skill name must start with a letter, got {self.skill!r}")
         if not self.child or not self.frame or self.child == self.frame:
             raise ValueError(f"effect '{self.skill}': needs two different objects")
-        for name in ("expected", "tolerance", "spread"):
+        for name in ("expected", "below", "above", "spread"):
             values = tuple(float(v) for v in getattr(self, name))
             if len(values) != 4 or not all(math.isfinite(v) for v in values):
                 raise ValueError(f"effect '{self.skill}': {name} must be 4 finite numbers")
             object.__setattr__(self, name, values)
-        if min(self.tolerance) <= 0:
+        if min(self.below + self.above) <= 0:
             raise ValueError(f"effect '{self.skill}': every tolerance must be > 0")
         for name in ("contact_added", "contact_removed"):
             pairs = tuple(_pair(*map(str, p)) for p in getattr(self, name))
@@ -177,15 +181,16 @@ class SkillEffect:
 
     def check_relative(self, relative: np.ndarray) -> tuple[bool, str]:
         """The relative-pose part alone, on (along, across, up, yaw)."""
-        for name, have, want, tol in zip(
-            COMPONENTS, relative, self.expected, self.tolerance, strict=True
+        for name, have, want, below, above in zip(
+            COMPONENTS, relative, self.expected, self.below, self.above, strict=True
         ):
-            if abs(have - want) > tol:
+            if not want - below <= have <= want + above:
                 unit = "deg" if name == "yaw_rad" else "m"
                 k = math.degrees(1.0) if name == "yaw_rad" else 1.0
                 return False, (
                     f"{self.child} in {self.frame}'s frame: {name.rsplit('_', 1)[0]} "
-                    f"{have * k:.4f} {unit}, expected {want * k:.4f} +- {tol * k:.4f}"
+                    f"{have * k:.4f} {unit}, expected {(want - below) * k:.4f} .. "
+                    f"{(want + above) * k:.4f}"
                 )
         return True, f"{self.child} in {self.frame}'s frame within tolerance"
 
@@ -239,7 +244,8 @@ class SkillEffect:
             "frame": self.frame,
             "relative_pose": {
                 "expected": named(self.expected),
-                "tolerance": named(self.tolerance),
+                "below": named(self.below),
+                "above": named(self.above),
                 "spread": named(self.spread),
             },
             "contact": {
@@ -259,7 +265,7 @@ class SkillEffect:
         try:
             pose, contact = raw["relative_pose"], raw["contact"]
             values = {}
-            for part in ("expected", "tolerance", "spread"):
+            for part in ("expected", "below", "above", "spread"):
                 key = f"relative_pose.{part}"
                 values[part] = tuple(float(pose[part][c]) for c in COMPONENTS)
             key = "contact"
@@ -268,7 +274,8 @@ class SkillEffect:
                 child=str(raw["object"]),
                 frame=str(raw["frame"]),
                 expected=values["expected"],
-                tolerance=values["tolerance"],
+                below=values["below"],
+                above=values["above"],
                 spread=values["spread"],
                 contact_added=tuple(tuple(p) for p in contact["added"]),
                 contact_removed=tuple(tuple(p) for p in contact["removed"]),
@@ -461,8 +468,9 @@ def effect_from_samples(
     samples: list[EffectSample], settings: EffectSettings, contact_distance_m: float
 ) -> SkillEffect:
     """One skill's effect over its demonstrations: the pooled frames' mean (the yaw as a
-    circular mean modulo a half turn) and std; tolerance = std_multiple * std + floor. The
-    demonstrations must agree on the objects and the contact change."""
+    circular mean modulo a half turn) and std; tolerance = std_multiple * std + floor on either
+    side, and deeper_m more below `along`. The demonstrations must agree on the objects and the
+    contact change."""
     if not samples:
         raise ValueError("effect: no demonstrations")
     skill = samples[0].skill
@@ -489,12 +497,14 @@ def effect_from_samples(
     mean[3] = yaw_mean
     spread = np.sqrt(np.mean((deviations - np.r_[mean[:3], 0.0]) ** 2, axis=0))
     tolerance = settings.std_multiple * spread + np.array(settings.floor)
+    below = tolerance + np.array([settings.deeper_m, 0.0, 0.0, 0.0])
     return SkillEffect(
         skill=skill,
         child=first.child,
         frame=first.frame,
         expected=tuple(mean),
-        tolerance=tuple(tolerance),
+        below=tuple(below),
+        above=tuple(tolerance),
         contact_added=tuple(sorted(added)),
         contact_removed=tuple(sorted(removed)),
         contact_distance_m=float(contact_distance_m),

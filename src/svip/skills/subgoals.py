@@ -8,6 +8,10 @@ In r o, Contact o1 o2, HandEmpty h. The continuous argument of AtConf / AtGrasp 
     (AtGrasp right peg)
     (and (Contact peg socket) (not (AtPose socket)))
     (and (HandEmpty left) (On peg table))
+
+A learned skill's DoneBiOp is observable too, where the monitor knows the skill's effect
+(svip.skills.effects): `(DoneBiOp insert)`, alone or with Pr(G) literals, holds while the
+effect is observed.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from svip.skills.predicates import KIND_TYPES, graph_satisfies
 OBSERVABLE = ("AtConf", "AtGrasp", "AtPose", "On", "In", "Contact", "HandEmpty")
 CONTINUOUS_TYPES = frozenset({"conf", "grasp", "pose"})
 SYMMETRIC = frozenset({"Contact"})  # Pr(G) writes Contact with its objects in sorted order
+DONE = "DoneBiOp"  # a learned skill's effect, observed by its effect watch (not in Pr(G))
 
 
 @dataclass(frozen=True)
@@ -33,8 +38,17 @@ class Subgoal:
 
     text: str
     literals: tuple[Literal, ...]
+    done: tuple[Literal, ...] = ()  # (DoneBiOp skill) literals
 
-    def holds(self, graph: SceneGraph, containers: frozenset[str] = frozenset()) -> bool:
+    def holds(
+        self,
+        graph: SceneGraph,
+        containers: frozenset[str] = frozenset(),
+        observed: frozenset[str] = frozenset(),
+    ) -> bool:
+        """On the graph, with `observed` the skills whose effect is observed now."""
+        if any((lit.atom[1] in observed) != lit.positive for lit in self.done):
+            return False
         return graph_satisfies(graph, self.literals, containers)
 
 
@@ -87,8 +101,21 @@ def _ground(lit: Literal, entities: Mapping[str, str]) -> Literal:
     return Literal((name, *args), lit.positive)
 
 
-def parse_subgoal(text: str, entities: Mapping[str, str]) -> Subgoal:
-    """Parse and check a sub-goal against the known entities (name -> PDDL type).
+def _skill_literal(lit: Literal, skills: frozenset[str]) -> Literal:
+    args = lit.atom[1:]
+    if len(args) != 1:
+        raise ValueError(f"sub-goal: {DONE} takes 1 argument (a skill), got {len(args)}")
+    if not skills:
+        raise ValueError(f"sub-goal: {DONE} needs a skill effect, and none is loaded")
+    if args[0] not in skills:
+        known = ", ".join(sorted(skills))
+        raise ValueError(f"sub-goal: no effect of skill '{args[0]}' is known (known: {known})")
+    return lit
+
+
+def parse_subgoal(text: str, entities: Mapping[str, str], skills: Iterable[str] = ()) -> Subgoal:
+    """Parse and check a sub-goal against the known entities (name -> PDDL type) and the
+    skills whose effects are watched (for DoneBiOp).
 
     Raises ValueError (PddlSyntaxError for bad syntax) naming what is wrong.
     """
@@ -97,4 +124,7 @@ def parse_subgoal(text: str, entities: Mapping[str, str]) -> Subgoal:
     literals = conjunction(parse_sexpr(text), "sub-goal")
     if not literals:
         raise ValueError("sub-goal: empty conjunction")
-    return Subgoal(text.strip(), tuple(_ground(lit, entities) for lit in literals))
+    known = frozenset(skills)
+    done = tuple(_skill_literal(lit, known) for lit in literals if lit.atom[0] == DONE)
+    rest = tuple(_ground(lit, entities) for lit in literals if lit.atom[0] != DONE)
+    return Subgoal(text.strip(), rest, done)
