@@ -197,8 +197,8 @@ def test_quick_training_writes_small_checkpoints_with_manifests(trained, demos) 
 @pytest.mark.parametrize("name", ["dp", "act"])
 def test_eval_runs_a_baseline_through_the_harness(trained, tmp_path, name) -> None:
     out = tmp_path / f"{name}.json"
-    done = svip("eval", "--agent", name, "--setup", "id", "--trials", "2", "--episode-steps",
-                "30", "--baselines", str(trained), "--json", str(out))  # fmt: skip
+    done = svip("eval", "--agent", name, "--setup", "id", "--trials", "2", "--episode-limit",
+                "0.6", "--baselines", str(trained), "--json", str(out))  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
     result = json.loads(out.read_text())
     for key in ("agent", "setup", "trials", "success_rate", "mean_sequence_length",
@@ -207,7 +207,9 @@ def test_eval_runs_a_baseline_through_the_harness(trained, tmp_path, name) -> No
     assert result["agent"] == {"dp": "DP", "act": "ACT"}[name] and result["setup"] == "id"
     assert [r["seed"] for r in result["records"]] == [0, 1]  # SViP's seeds
     assert all("in 30 steps" in r["message"] for r in result["records"])  # none reaches reward 4
-    assert result["agent_info"]["episode_steps"] == 30
+    assert all(r["control_steps"] == 31 and not r["success"] for r in result["records"])
+    assert all("episode limit of 0.6 s" in r["message"] for r in result["records"])
+    assert result["agent_info"]["episode_limit_s"] == result["episode_limit_s"] == 0.6
     assert f"| {result['agent']} | id | 2 |" in done.stdout
     assert out.with_suffix(".md").read_text().startswith("| agent |")
 

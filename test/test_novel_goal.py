@@ -51,22 +51,27 @@ def test_pole_onto_the_pad_then_insert_is_executed(planner) -> None:
     from svip.learning.skill_models import LearnedSkillModels
 
     policy = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"]).policy("insert")
+    from svip.evaluation.referee import Referee
+
     bridge = CellBridge("unsafe", 4, on_limit="clip")
+    referee = Referee(bridge.cell, regions=planner.all_regions())
     try:
         cell = InProcessCell(bridge)
         events: list[str] = []
-        result = Executive(planner, cell, {"insert": policy}, on_event=events.append).run(
-            goal=GOAL, seed=4
-        )
+        executive = Executive(planner, cell, {"insert": policy}, on_event=events.append)
+        result = executive.run(goal=GOAL, seed=4)
         scene, _ = cell.observe()
         assert result.success, (result.message, events)
-        assert planner.goal_holds(GOAL, scene, lambda _skill: cell.task_success())
+        assert planner.goal_holds(GOAL, scene, lambda skill: skill in executive.done)
+        verdict = referee.verdict(GOAL)  # the simulator agrees
+        assert verdict.success and not verdict.obstacle_contacts, verdict.reason
         pole = bridge.cell.object_state("pole")
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, pole.quaternion)
         assert np.degrees(np.arccos(R[8])) < 5.0  # standing
         assert abs(pole.position[0] - 0.0) < 0.05 and abs(pole.position[1] - 0.31) < 0.04
     finally:
+        referee.close()
         bridge.close()
 
 

@@ -118,7 +118,12 @@ class Executive:
         self.planner = planner
         self.cell = cell
         self.policies = policies
-        self.effects = dict(effects or {})  # PDDL skill name -> its observable effect
+        if effects is None:  # the skills the planner plans with: planner.yaml's skill folder
+            from svip.config import config_path
+            from svip.skills.effects import load_effects
+
+            effects = load_effects([config_path(planner.config["skills"])])
+        self.effects = dict(effects)  # PDDL skill name -> its observable effect
         self.done: set[str] = set()  # skills whose effect was observed (DoneBiOp)
         self.settings = settings or ExecutiveSettings.load()
         self.say = on_event or (lambda _text: None)
