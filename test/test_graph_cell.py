@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from svip.cell.setups import sample_setup
 from svip_msgs.msg import DetectedObjects
-from svip_msgs.srv import GetCellStatus, ResetCell
+from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 pytestmark = pytest.mark.graph
@@ -101,7 +101,9 @@ def test_bad_commands_are_rejected_and_the_arms_do_not_move(ros_node, tmp_path) 
         after = np.array(joints.latest().position)
         np.testing.assert_allclose(after, before, atol=1e-2)
         status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
-        assert status.success and status.reward == 0
+        assert status.success and status.control_steps > 0  # the cell kept stepping
+        verdict = call_service(ros_node, JudgeTrial, "referee/judge_trial", JudgeTrial.Request())
+        assert verdict.success and verdict.max_reward == 0 and not verdict.trial_success
 
 
 def test_perception_survives_malformed_images(ros_node, tmp_path) -> None:

@@ -13,7 +13,7 @@ from recorded_demos import segmented_skills
 
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import PlanStep
-from svip_msgs.srv import GetCellStatus, PlanTask, ResetCell
+from svip_msgs.srv import GetCellStatus, JudgeTrial, PlanTask, ResetCell
 
 pytestmark = pytest.mark.graph
 
@@ -137,7 +137,13 @@ def test_execute_plan_runs_the_insertion_with_feedback_per_step(ros_node, graph)
     status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
     assert status.control_steps > 0 and not status.busy_arms  # the cell moved and is at rest
     assert result.steps_executed >= 1 and result.planning_time > 0
-    assert result.success == status.task_success, result.message
+    # the planner's verdict is its own (perception and the insertion's observed effect); the
+    # referee, which no node calls, agrees with it
+    verdict = call_service(
+        ros_node, JudgeTrial, "referee/judge_trial", JudgeTrial.Request(goal="(DoneBiOp insert)")
+    )
+    assert verdict.success, verdict.message
+    assert result.success == verdict.trial_success, (result.message, verdict.reason)
     if result.success:
         assert [s.action for s in result.executed_plan.steps][-1] == "insert"
-        assert status.max_reward == 4
+        assert verdict.max_reward == 4

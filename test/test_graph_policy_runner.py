@@ -1,6 +1,6 @@
 """Graph test: the policy runner (svip_policy.policy_runner) as its own process started by
 `svip launch`, over a tiny policy fitted here; the test node plays the cell (joint_states,
-labelled perception/points, get_cell_status) and counts the actions it receives."""
+labelled perception/points) and the scene graph monitor, and counts the actions it receives."""
 
 from __future__ import annotations
 
@@ -140,28 +140,50 @@ def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
         cell.thread.join()
 
 
-def test_task_success_from_the_cell_stops_the_run(ros_node, graph) -> None:
+def test_the_monitors_report_of_the_effect_stops_the_run(ros_node, graph) -> None:
+    """The test node plays the scene graph monitor: it is asked for the skill's effect,
+    (DoneBiOp insert), and reports it seen 1.5 s later; the runner stops there. It plays the
+    bridge's get_cell_status too, which the runner must never ask (no simulator truth)."""
+    from rclpy.action import ActionServer
+    from rclpy.callback_groups import ReentrantCallbackGroup
+
+    from svip_msgs.action import WaitForSubgoal
+
     cell = FakeCell(ros_node)
-    started = time.monotonic()
+    asked: list[str] = []
+    status_calls: list[float] = []
 
-    def status(_request, response):
-        response.success = True
-        response.task_success = time.monotonic() - started > 1.5
-        response.reward = 4 if response.task_success else 3
-        return response
+    def monitor(goal_handle):
+        asked.append(goal_handle.request.condition)
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end and not goal_handle.is_cancel_requested:
+            time.sleep(0.01)  # the monitor's own wait for the effect, not a test's sleep
+        if goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+            return WaitForSubgoal.Result(success=False, message="canceled")
+        goal_handle.succeed()
+        return WaitForSubgoal.Result(success=True, message="holds")
 
-    ros_node.create_service(GetCellStatus, "get_cell_status", status)
+    server = ActionServer(ros_node, WaitForSubgoal, "wait_for_subgoal", execute_callback=monitor,
+                          callback_group=ReentrantCallbackGroup())  # fmt: skip
+    service = ros_node.create_service(
+        GetCellStatus, "get_cell_status", lambda _q, r: status_calls.append(1.0) or r
+    )
     try:
         cell.wait_matched()
         result, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=10.0, seed=3))
-        assert result.success and result.reason == "task_success", result.message
-        # stopped by the cell's report, well before the goal's own 10 s timeout
+        assert result.success and result.reason == "subgoal", result.message
+        assert asked == ["(DoneBiOp insert)"]
+        # stopped by the monitor's report, well before the goal's own 10 s timeout
         assert not result.timed_out and result.steps > 0
         assert result.elapsed_s < 10.0
+        assert not status_calls  # never asked the cell whether the task succeeded
         bad, _ = run_goal(ros_node, RunSkill.Goal(skill="juggling", timeout_s=1.0))
         assert not bad.success and "unknown skill" in bad.message
         bad, _ = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=-1.0))
         assert not bad.success and "timeout_s" in bad.message
     finally:
+        server.destroy()
+        ros_node.destroy_service(service)
         cell.stop.set()
         cell.thread.join()

@@ -83,11 +83,11 @@ class ObservedPlanner:
         self._planner, self._on_plan, self._first = planner, on_plan, first
         self.current: Plan | None = None
 
-    def plan(self, scene, goal=None, time_limit=None, seed: int = 0) -> PlanResult:
+    def plan(self, scene, goal=None, time_limit=None, seed: int = 0, done=frozenset()):
         self._on_plan(None)
         result, self._first = self._first, None
         if result is None:
-            result = self._planner.plan(scene, goal, time_limit, seed=seed)
+            result = self._planner.plan(scene, goal, time_limit, seed=seed, done=done)
         self.current = result.plan
         self._on_plan(result)
         return result
