@@ -33,7 +33,6 @@ from pathlib import Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from svip.skills.effects import load_effects
 
 from svip.cell.cell_config import cell_config
 from svip.commands.eval_svip import parse_region
@@ -41,6 +40,7 @@ from svip.config import config_dir, config_path
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
 from svip.execution.remote import RemoteSkill, summarize
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
+from svip.skills.effects import load_effects
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
