@@ -1,5 +1,5 @@
-# The end-to-end baselines of Table I (PROTOCOL.md: "Diffusion Policy and ACT trained on the
-# same 50 demonstrations, end to end"), read by svip.baselines.settings. Trained with
+# The end-to-end baselines of Table I (docs/evaluation.md): Diffusion Policy and ACT trained on
+# the same 50 demonstrations, end to end, read by svip.baselines.settings. Trained with
 # `svip train --baseline dp|act` (--quick: the short runs), evaluated with
 # `svip eval --agent dp|act --setup S`. Both take what SViP's insertion policy takes, over the
 # whole demonstration (start pose to the end of the insertion): the 14 joint positions and the
@@ -17,9 +17,7 @@ data:
   seed: 0                        # cloud resampling (plus the episode's seed)
 
 episode:
-  # The evaluation's episode limit: the demonstrations' length (400 steps of 0.02 s); a rollout
-  # succeeds when reward 4 is reached within it (PROTOCOL.md).
-  steps: 400
+  # The episode limit is every agent's one (evaluation.yaml's referee.episode_limit_s).
   camera_period_steps: 5         # perception at 10 Hz, as the recorded frames and the executive
 
 # Diffusion Policy (Chi et al. 2023): the observation (2 steps of joints, the object clouds

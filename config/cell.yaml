@@ -1,4 +1,4 @@
-# The simulated ALOHA cell (see shared PROTOCOL.md "The cell").
+# The simulated ALOHA cell (see docs/evaluation.md "The cell").
 # Read by svip.cell.scene and svip.cell.env. Lengths in metres, angles in radians.
 
 # The gym-aloha MJCF, found inside the installed gym_aloha package's assets folder.
@@ -18,7 +18,7 @@ arms:
 arm_joints: [waist, shoulder, elbow, forearm_roll, wrist_angle, wrist_rotate]
 finger_joints: [left_finger, right_finger]
 
-# Start pose per arm (PROTOCOL.md): six joints, then the two finger joints.
+# Start pose per arm (docs/evaluation.md): six joints, then the two finger joints.
 start_pose:
   arm: [0.0, -0.96, 1.16, 0.0, -0.3, 0.0]
   fingers: [0.02239, -0.02239]
@@ -46,7 +46,7 @@ gripper:
 objects:
   # Object name -> MJCF body, free joint, geoms (for contacts and segmentation) and the height
   # of the body origin when the object rests flat on the table (table top at z = 0).
-  # PROTOCOL.md's z = 0.05 is ACT's drop height; the objects are placed at rest instead, so
+  # docs/evaluation.md's z = 0.05 is ACT's drop height; the objects are placed at rest instead, so
   # the sampled (x, y, yaw) is exactly where they lie at t = 0.
   peg:
     body: peg

@@ -2,7 +2,7 @@
 # run through IK and InsertionCell.step. Steps are 50 Hz control steps.
 
 episode_steps: 400
-meet: [0.0, 0.5, 0.15]        # where the two objects meet, world frame (PROTOCOL.md)
+meet: [0.0, 0.5, 0.15]        # where the two objects meet, world frame (docs/evaluation.md)
 
 objects:
   # The arm that holds each object, and how it grasps it from above:

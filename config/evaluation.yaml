@@ -5,7 +5,7 @@ referee:
   # simulated time, counted over every executed control step (replans included), passes it.
   # SViP's longest trials (unsafe, unreachable: 11 steps and a replan) take about 35 s.
   episode_limit_s: 60.0
-  # A trial whose planning (wall time, all attempts together) exceeds this fails (PROTOCOL).
+  # A trial whose planning (wall time, all attempts together) exceeds this fails (docs/evaluation.md).
   planning_limit_s: 60.0
   # An obstacle (the pole of `unsafe`) must end with its axis within this of vertical ...
   upright_max_tilt_deg: 10.0

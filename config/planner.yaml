@@ -2,7 +2,7 @@
 
 skills: skills/insertion        # folder under config/ with domain.pddl and stream.pddl (svip segment)
 goal: "(DoneBiOp insert)"       # the default goal: the demonstrated bimanual insertion
-time_limit_s: 60.0              # a trial whose planning exceeds this fails (PROTOCOL.md)
+time_limit_s: 60.0              # a trial whose planning exceeds this fails (docs/evaluation.md)
 
 search:
   algorithm: astar              # astar or gbfs (the symbolic skeleton search)

@@ -1,4 +1,4 @@
-# Initial object placement per setup (shared PROTOCOL.md "Setups"). World = table frame, metres,
+# Initial object placement per setup (docs/evaluation.md "Setups"). World = table frame, metres,
 # radians. Ranges are [low, high] of uniform distributions; a rollout is (setup, seed).
 
 setups:
@@ -36,7 +36,7 @@ setups:
     pole:
       x: [-0.05, 0.05]
       y: [0.40, 0.60]
-      # PROTOCOL: more than 0.05 m in xy from peg and socket (centre to centre) ...
+      # docs/evaluation.md: more than 0.05 m in xy from peg and socket (centre to centre) ...
       min_centre_distance: 0.05
       # ... and never touching them: pole surface to each object's footprint, in xy.
       min_surface_gap: 0.01

@@ -1,4 +1,4 @@
-"""The setup samplers: ranges of PROTOCOL.md, reproducibility by seed, the extra conditions."""
+"""The setup samplers: ranges of docs/evaluation.md, reproducibility by seed, extra conditions."""
 
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ def test_bad_seed_is_rejected(seed: object) -> None:
 
 
 def test_protocol_ranges_are_in_the_config() -> None:
-    # PROTOCOL.md's table, restated so that an edit of setups.yaml that drifts from it fails.
+    # docs/evaluation.md's table, restated so that an edit of setups.yaml that drifts from it fails.
     assert CFG["id"]["peg"] == {"x": [0.10, 0.20], "y": [0.40, 0.60]}
     assert CFG["id"]["socket"] == {"x": [-0.20, -0.10], "y": [0.40, 0.60]}
     assert CFG["xy-ood"]["peg"] == {"x": [0.05, 0.30], "y": [0.375, 0.625]}

@@ -20,7 +20,6 @@ class BaselineSettings:
     start_step: int
     stored_points: int
     data_seed: int
-    episode_steps: int
     camera_period_steps: int
     models: dict[str, dict[str, Any]]  # name -> section (model, train)
 
@@ -40,14 +39,13 @@ class BaselineSettings:
             start_step=int(require(data, "start_step", f"{name}: data")),
             stored_points=int(require(data, "stored_points", f"{name}: data")),
             data_seed=int(require(data, "seed", f"{name}: data")),
-            episode_steps=int(require(episode, "steps", f"{name}: episode")),
             camera_period_steps=int(require(episode, "camera_period_steps", f"{name}: episode")),
             models=models,
         )
         if out.start_step < 1:
             raise ConfigError(f"{name}: data.start_step must be >= 1 (got {out.start_step})")
-        if out.episode_steps < 1 or out.camera_period_steps < 1:
-            raise ConfigError(f"{name}: episode.steps and camera_period_steps must be >= 1")
+        if out.camera_period_steps < 1:
+            raise ConfigError(f"{name}: episode.camera_period_steps must be >= 1")
         return out
 
     def section(self, baseline: str) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""Seeded samplers for the initial object placement of each setup (PROTOCOL.md "Setups").
+"""Seeded samplers for the initial object placement of each setup (docs/evaluation.md "Setups").
 
 A setup is a frozen dataclass of object poses (x, y, yaw) on the table and, for `unsafe`, the
 pole's pose. `sample_setup(name, seed, stream)` is deterministic in (name, seed, stream).
@@ -27,7 +27,7 @@ STREAMS: tuple[str, ...] = ("demonstrations", "evaluation")
 # Mixed into every evaluation seed (any fixed number other than a demonstration seed's stream).
 EVALUATION_SALT = 0x5E1F_E7A1
 
-# The arm that must hold each object in the insertion (PROTOCOL.md).
+# The arm that must hold each object in the insertion (docs/evaluation.md).
 HOLDER = {"socket": "left", "peg": "right"}
 
 

@@ -1,5 +1,5 @@
 """`svip eval --setup NAME`: seeded rollouts of SViP (perceive, plan, execute, replan) on the
-simulated cell, with the metrics of PROTOCOL.md. The options are `svip eval`'s
+simulated cell, with the metrics of docs/evaluation.md. The options are `svip eval`'s
 (svip.commands.eval_skill.add_arguments), which hands a run without --skill to `run` here."""
 
 from __future__ import annotations
