@@ -29,9 +29,8 @@ from svip.skills import collect_skills
 CFG = load_scene_graph_config()
 
 # The 7-operation skeleton of an insertion demonstration (the ID plan of docs/evaluation.md): per
-# arm a
-# transit to the object, the pick (approach through the grasp) and the transfer to the start of
-# the bimanual part, then the learned insertion. Arms in config order within a stage.
+# arm a transit to the object, the pick (approach through the grasp) and the transfer to the
+# start of the bimanual part, then the learned insertion. Arms in config order within a stage.
 SKELETON = [
     "transit(left)",
     "pick(left,socket)",
