@@ -28,6 +28,21 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 
+_FIRST_DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
+_modules = iter(range(1_000_000))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def ros_domain() -> Iterator[int]:
+    """Each test module on a ROS domain of its own (the session's, then the next ones): a graph
+    of a finished module that is still shutting down can never answer a later module's
+    clients (it did once: "more than one action server for the action 'run_skill'")."""
+    domain = 1 + (_FIRST_DOMAIN - 1 + next(_modules)) % 100
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    yield domain
+    os.environ["ROS_DOMAIN_ID"] = str(_FIRST_DOMAIN)
+
+
 @pytest.fixture
 def ros_node():
     """An rclpy node in the test process, spun by a background executor."""
