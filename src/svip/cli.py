@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),
     "train": ("train", "train the learned models of the bimanual skill from the demonstrations"),
     "eval": ("eval_skill", "seeded rollouts: SViP on a setup (--setup), or a skill (--skill)"),
+    "tables": ("tables", "the paper's Tables I and II: every agent, every setup, held-out seeds"),
 }
 
 

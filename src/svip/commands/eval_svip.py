@@ -82,7 +82,8 @@ def referee_settings(args: argparse.Namespace):
     return dataclasses.replace(settings, episode_limit_s=float(limit))
 
 
-def _agent(args: argparse.Namespace):
+def build_agent(args: argparse.Namespace):
+    """The agent `svip eval` runs: SViP in process or through the graph (--ros), or a baseline."""
     if getattr(args, "agent", "svip") != "svip":
         return _baseline_agent(args)
     if getattr(args, "ros", False):
@@ -124,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         print("svip eval: --trials must be positive")
         return 2
     try:
-        agent = _agent(args)
+        agent = build_agent(args)
         if getattr(args, "goal", None) and hasattr(agent, "planner"):  # checked before any trial
             from svip.cell.bridge import CellBridge
             from svip.execution.cell import InProcessCell

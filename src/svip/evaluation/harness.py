@@ -7,7 +7,7 @@ baselines, so that all run on the same seeds, referee and episode limit in one r
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -63,9 +63,10 @@ def run_trials(
     seeds: Iterable[int],
     progress: bool = True,
     planning_limit_s: float | None = None,
+    on_record: Callable[[TrialRecord], None] | None = None,
 ) -> dict:
     """Run one trial per seed; a crash fails its trial, planning past `planning_limit_s`
-    (default: the referee's) fails it too."""
+    (default: the referee's) fails it too. `on_record` gets each record as its trial ends."""
     if planning_limit_s is None:
         planning_limit_s = RefereeSettings.load().planning_limit_s
     seeds = list(seeds)
@@ -82,6 +83,8 @@ def run_trials(
             record.success = False
             record.message = f"planning took {record.planning_time:.1f} s > {planning_limit_s} s"
         records.append(record)
+        if on_record is not None:
+            on_record(record)
         done = sum(r.success for r in records)
         bar.set_postfix(success=f"{done}/{len(records)}")
         if not progress:
