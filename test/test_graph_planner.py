@@ -4,6 +4,7 @@ conditions from a skill dataset segmented here from two freshly recorded demonst
 
 from __future__ import annotations
 
+import secrets
 import time
 
 import pytest
@@ -16,6 +17,10 @@ from svip_msgs.msg import PlanStep
 from svip_msgs.srv import GetCellStatus, JudgeTrial, PlanTask, ResetCell
 
 pytestmark = pytest.mark.graph
+
+# The referee under a name no node of the graph knows: the only way to the simulator's truth
+# (get_cell_status carries none), so a plan that succeeds succeeded on perception alone.
+REFEREE = f"referee_{secrets.token_hex(4)}/judge_trial"
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +36,8 @@ def graph(tmp_path_factory, skills):
       - name: sim_bridge
         module: svip_sim_bridge.bridge_node
         params: nodes/sim_bridge.yaml
-        parameters: {{mode: lockstep, on_limit: clip, setup: xyh-ood, seed: 3}}
+        parameters: {{mode: lockstep, on_limit: clip, setup: xyh-ood, seed: 3,
+                      referee_service: {REFEREE}}}
       - name: perception
         module: svip_perception.perception_node
         params: nodes/perception.yaml
@@ -140,7 +146,7 @@ def test_execute_plan_runs_the_insertion_with_feedback_per_step(ros_node, graph)
     # the planner's verdict is its own (perception and the insertion's observed effect); the
     # referee, which no node calls, agrees with it
     verdict = call_service(
-        ros_node, JudgeTrial, "referee/judge_trial", JudgeTrial.Request(goal="(DoneBiOp insert)")
+        ros_node, JudgeTrial, REFEREE, JudgeTrial.Request(goal="(DoneBiOp insert)")
     )
     assert verdict.success, verdict.message
     assert result.success == verdict.trial_success, (result.message, verdict.reason)

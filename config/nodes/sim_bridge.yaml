@@ -10,3 +10,6 @@
     depth_scale: 0.001         # metres per 16UC1 depth unit (millimetres, like a RealSense)
     camera_frame: top_camera_optical_frame
     idle_camera_period_s: 1.0  # lockstep and idle: the camera is re-published this often (0: never)
+    # The referee's service (svip_msgs/JudgeTrial, evaluation only: the simulator's verdict on a
+    # trial). No node of the graph calls it; svip eval --ros and the main job's report do.
+    referee_service: referee/judge_trial

@@ -54,6 +54,9 @@ class BridgeNode(Node):
             "idle_camera_period_s": declare(
                 self, "idle_camera_period_s", 1.0, "lockstep: camera re-published idle (0: off)"
             ),
+            "referee_service": declare(
+                self, "referee_service", "referee/judge_trial", "the referee (evaluation only)"
+            ),
         }
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
@@ -95,7 +98,9 @@ class BridgeNode(Node):
             guarded_service(self, "get_cell_status")(self.on_status),
         )
         self.create_service(
-            JudgeTrial, "referee/judge_trial", guarded_service(self, "judge_trial")(self.on_judge)
+            JudgeTrial,
+            p["referee_service"],
+            guarded_service(self, "judge_trial")(self.on_judge),
         )
         self.create_service(
             SaveSnapshot, "save_snapshot", guarded_service(self, "save_snapshot")(self.on_snapshot)
