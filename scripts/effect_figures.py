@@ -24,9 +24,43 @@ from pathlib import Path
 import numpy as np
 
 from svip.config import config_dir
-from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
+from svip.skills.effects import EffectWatch, load_effect_settings, load_effects, relative_frame
 
 HELD_OUT = 100000  # seeds from here are for the final report
+OBJECT_LABELS = (5, 6)  # svip.perception.labels.Label.PEG, SOCKET
+
+
+def probed_frame(frame, rng, mask_px: int, T_offset):
+    """A probe of the realistic perception another branch adds (not that profile): each object's
+    mask eroded or dilated by 1..mask_px px at random (a dilation bleeds onto the gripper or
+    the table, never onto the other object), and the camera pose off by T_offset (fixed per
+    trial)."""
+    import dataclasses
+
+    from scipy import ndimage
+
+    labels = frame.labels.copy()
+    for label in OBJECT_LABELS if mask_px else ():
+        mask = frame.labels == label
+        px = int(rng.integers(1, mask_px + 1))
+        if rng.random() < 0.5:
+            labels[mask & ~ndimage.binary_erosion(mask, iterations=px)] = 1  # table
+        else:
+            grown = ndimage.binary_dilation(mask, iterations=px) & ~mask
+            labels[grown & ~np.isin(frame.labels, OBJECT_LABELS)] = label
+    return dataclasses.replace(frame, labels=labels, T_world_cam=frame.T_world_cam @ T_offset)
+
+
+def camera_offset(rng, mm: float, deg: float) -> np.ndarray:
+    """A rigid offset of `mm` millimetres and `deg` degrees about random axes."""
+    from scipy.spatial.transform import Rotation
+
+    axis = rng.normal(size=3)
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(np.radians(deg) * axis / np.linalg.norm(axis)).as_matrix()
+    direction = rng.normal(size=3)
+    T[:3, 3] = mm / 1000.0 * direction / np.linalg.norm(direction)
+    return T
 
 
 def demos(args: argparse.Namespace) -> int:
@@ -84,6 +118,9 @@ def rollouts(args: argparse.Namespace) -> int:
     from svip.execution.cell import InProcessCell
     from svip.learning.fitting import use_configured_threads
     from svip.learning.skill_models import LearnedSkillModels
+    from svip.perception.clouds import perceive
+    from svip.perception.noise import noisy_frame
+    from svip.planning.scene import PlanningScene
     from svip.scene_graph.builder import SceneGraphBuilder
 
     if args.seed + args.trials > HELD_OUT:
@@ -104,18 +141,40 @@ def rollouts(args: argparse.Namespace) -> int:
         bridge.reset(args.setup, seed)
         reach_g_pre(bridge, args.start_step)
         cell = InProcessCell(bridge, noise=args.noise, seed=seed)
+        rng = np.random.default_rng(seed)
+        mm, deg = args.camera_offset
+        T_offset = camera_offset(rng, mm, deg)
         runner.reset(seed)
         watches = {"scene": EffectWatch(effect, frames), "graph": EffectWatch(effect, frames)}
         builder = SceneGraphBuilder()
         first = {"reward4": None, "scene": None, "graph": None}
         false_frames = {"scene": 0, "graph": 0}
         camera_frames, clouds, stop = 0, [], limit
+        alongs: dict[str, list[float]] = {"before": [], "after": []}
         for k in range(limit):
             if k % cell.camera_period_steps == 0:
-                scene, seen = cell.observe()
-                clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in runner.objects]
+                frame = bridge.capture()
+                if args.noise:
+                    frame = noisy_frame(frame, bridge.perception.noise, rng)
+                frame = probed_frame(frame, rng, args.mask_px, T_offset)
+                seen = perceive(frame, bridge.perception)
+                scene = PlanningScene.from_perception(seen, bridge.joint_positions())
+                # the policy keeps an object's last cloud over a frame that misses it
+                clouds = [
+                    seen.object_clouds[o] if len(seen.object_clouds.get(o, ())) else last
+                    for o, last in zip(
+                        runner.objects,
+                        clouds or [np.zeros((0, 3))] * len(runner.objects),
+                        strict=True,
+                    )
+                ]
                 graph = builder.update(scene.observation(time=k * dt))
                 reward = bridge.cell.reward()  # the referee's, for scoring only
+                if all(n in scene.objects for n in effect.objects):
+                    child, parent = (scene.objects[n] for n in effect.objects)
+                    along = relative_frame(child.centre, child.yaw, parent.centre, parent.yaw)[0]
+                    key = "after" if first["reward4"] is not None else "before"
+                    alongs[key].append(float(along))
                 camera_frames += 1
                 for name, source in (("scene", scene), ("graph", graph)):
                     observed = watches[name].update(source)
@@ -139,6 +198,10 @@ def rollouts(args: argparse.Namespace) -> int:
             "reward4_step": first["reward4"],
             "max_reward": int(bridge.cell.max_reward),
             "camera_frames": camera_frames,
+            # the peg's perceived depth in the socket: the smallest before reward 4 (how close
+            # a not-yet-done insertion came to the bound), the largest after it
+            "along_min_before_m": round(min(alongs["before"], default=np.nan), 4),
+            "along_max_after_m": round(max(alongs["after"], default=np.nan), 4),
             "wall_s": round(time.perf_counter() - began, 1),
         }
         for name in watches:
@@ -157,7 +220,16 @@ def rollouts(args: argparse.Namespace) -> int:
         print(json.dumps(record), flush=True)
     reached = [r for r in records if r["reward4_step"] is not None]
     noise = "on" if args.noise else "off"
-    print(f"{len(records)} rollouts (noise {noise}), {len(reached)} reach reward 4")
+    mm, deg = args.camera_offset
+    probe = f"masks +-1..{args.mask_px} px, camera off {mm} mm {deg} deg"
+    print(f"{len(records)} rollouts (depth noise {noise}; {probe}), {len(reached)} reach reward 4")
+    upper = effect.expected[0] + effect.above[0]
+    before = [r["along_min_before_m"] for r in records]
+    after = [r["along_max_after_m"] for r in records]
+    print(
+        f"  along bound {upper:.4f} m: smallest before reward 4 {np.nanmin(before):.4f}, "
+        f"largest after {np.nanmax(after):.4f}"
+    )
     for name in ("scene", "graph"):
         misses = sum(1 for r in reached if r[f"{name}_observed_step"] is None)
         fp = sum(1 for r in records if r[f"{name}_before_reward4"])
@@ -191,6 +263,11 @@ def main() -> int:
     r.add_argument("--timeout", type=float, default=8.0, help="policy seconds per trial")
     r.add_argument("--after-steps", type=int, default=25, help="steps run on after both watches")
     r.add_argument("--noise", action="store_true", help="depth noise model on")
+    r.add_argument("--mask-px", type=int, default=0, help="probe: masks off by 1..N px")
+    r.add_argument(
+        "--camera-offset", type=float, nargs=2, default=(0.0, 0.0), metavar=("MM", "DEG"),
+        help="probe: the camera pose off by MM millimetres and DEG degrees",
+    )  # fmt: skip
     r.add_argument("--json", default=None)
     r.add_argument("--verbose", action="store_true", help="every camera frame's verdict")
     args = parser.parse_args()

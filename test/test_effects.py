@@ -182,6 +182,10 @@ def test_one_lucky_frame_is_not_an_observed_effect(effect, bag_observations):
     seen = [watch.update(s) for s in (done, done, not_done, done, done, done, not_done)]
     assert seen == [False, False, False, False, False, True, False]
     assert watch.why == "no Contact(peg, socket)"
+    # a frame that misses the peg neither counts nor resets
+    missed = PlanningScene(done.q, {"socket": done.objects["socket"]}, done.stamp)
+    seen = [watch.update(s) for s in (done, done, missed, done)]
+    assert seen == [False, False, False, True] and watch.streak == 3
     with pytest.raises(ValueError, match="frames must be >= 1"):
         EffectWatch(effect, 0)
 

@@ -179,6 +179,14 @@ class SkillEffect:
     def holds(self, scene: PlanningScene | SceneGraph) -> bool:
         return self.check(scene)[0]
 
+    def sees(self, scene: PlanningScene | SceneGraph) -> bool:
+        """Both objects are perceived (a graph keeps every object once seen)."""
+        if isinstance(scene, SceneGraph):
+            names = {n.name for n in scene.nodes}
+        else:
+            names = set(scene.objects)
+        return all(n in names for n in self.objects)
+
     def check_relative(self, relative: np.ndarray) -> tuple[bool, str]:
         """The relative-pose part alone, on (along, across, up, yaw)."""
         for name, have, want, below, above in zip(
@@ -350,7 +358,9 @@ def load_effects(skill_dirs: Iterable[str | Path]) -> dict[str, SkillEffect]:
 class EffectWatch:
     """Debounce: the effect counts as observed while it held in the last `frames` consecutive
     observations (give it one per perceived frame; one lucky noisy frame does not end a
-    skill). `update` returns whether it is observed now; `why` says what failed last."""
+    skill). An observation that misses one of the objects neither counts nor resets (as the
+    scene graph's dwell: a segmenter dropping the peg for a frame says nothing of where it is).
+    `update` returns whether it is observed now; `why` says what failed last."""
 
     effect: SkillEffect
     frames: int
@@ -363,9 +373,12 @@ class EffectWatch:
             raise ValueError(f"EffectWatch: frames must be >= 1, got {self.frames}")
 
     def update(self, scene: PlanningScene | SceneGraph) -> bool:
+        self.observations += 1
+        if not self.effect.sees(scene):
+            self.why = f"{' or '.join(self.effect.objects)} not seen"
+            return self.observed
         ok, self.why = self.effect.check(scene)
         self.streak = self.streak + 1 if ok else 0
-        self.observations += 1
         return self.observed
 
     @property
