@@ -129,3 +129,23 @@ noise:
   edge_width_px: 1
   # Depth quantization step (the D4xx depth unit); 0 turns it off.
   depth_unit_m: 0.001
+
+# What perception gets (svip.perception.profiles; `svip eval --perception NAME`, the bridge
+# node's `perception_profile`). `ideal`: the renders as they are. `realistic`: the real cell
+# (PROTOCOL.md): the depth-noise model above on; segmentation errors as a video segmenter makes
+# them, drawn per frame and object (the mask eroded or dilated by ring_px pixels, so its label
+# bleeds onto the gripper, table or arm at its border or theirs onto it; the object missed in a
+# whole frame with miss_prob); the calibrated camera pose off the true one by up to
+# max_translation_m and max_rotation_deg, drawn once per trial; frames latency_s old.
+profiles:
+  ideal:
+    depth_noise: false
+  realistic:
+    depth_noise: true
+    segmentation:
+      ring_px: [1, 3]
+      miss_prob: 0.03
+    extrinsics:
+      max_translation_m: 0.003
+      max_rotation_deg: 0.3
+    latency_s: 0.06

@@ -9,4 +9,5 @@
     on_limit: reject           # reject or clip commands beyond joint/velocity limits
     depth_scale: 0.001         # metres per 16UC1 depth unit (millimetres, like a RealSense)
     camera_frame: top_camera_optical_frame
+    perception_profile: ideal  # what the camera delivers (perception.yaml profiles: ideal, realistic)
     idle_camera_period_s: 1.0  # lockstep and idle: the camera is re-published this often (0: never)

@@ -1,5 +1,7 @@
 """The perception node: the top camera's depth + labels -> world-frame clouds, object centres
 p_O and gripper centres p_H, as the real cell (one RealSense + a segmentation tool) gives them.
+The frames come as the camera delivers them (the bridge's perception_profile: noise,
+segmentation errors, latency, the calibrated camera pose); nothing is added here.
 
 Subscribes: top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
 labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings).
@@ -17,7 +19,6 @@ from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 
 from svip.perception.camera import Frame
 from svip.perception.clouds import perceive
-from svip.perception.noise import noisy_frame
 from svip.perception.settings import load_perception_config
 from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
 from svip_ros import conversions as conv
@@ -29,11 +30,8 @@ class PerceptionNode(Node):
     def __init__(self) -> None:
         super().__init__("perception")
         self.depth_scale = declare(self, "depth_scale", 0.001, "metres per 16UC1 depth unit")
-        self.noise = declare(self, "noise", False, "add the RealSense-like depth noise model")
-        self.noise_seed = declare(self, "noise_seed", 0, "seed of the noise model")
         config_name = declare(self, "config", "perception.yaml", "perception YAML under config/")
         self.config = load_perception_config(config_name)
-        self._rng = np.random.default_rng(int(self.noise_seed))
         self._depth: tuple | None = None  # (stamp, depth in metres)
         self._labels: tuple | None = None  # (stamp, labels)
         self._K: np.ndarray | None = None
@@ -91,8 +89,6 @@ class PerceptionNode(Node):
         frame = Frame(
             depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=conv.from_stamp(stamp)
         )
-        if self.noise:
-            frame = noisy_frame(frame, self.config.noise, self._rng)
         self.publish(perceive(frame, self.config), stamp)
 
     def publish(self, seen, stamp) -> None:

@@ -19,7 +19,7 @@ class RosAgent:
     switching: str = "demonstrations"
     skills: str = "data/skills"
     models_dir: str | None = None
-    noise: bool = False
+    perception: str = "realistic"  # the bridge's perception_profile
     verbose: bool = False
     goal: str | None = None
     regions: tuple[str, ...] = ()
@@ -35,8 +35,11 @@ class RosAgent:
         if self.models_dir:
             planner["models_dir"] = str(Path(self.models_dir).resolve())
         return {
-            "sim_bridge": {"mode": "lockstep", "on_limit": "clip"},
-            "perception": {"noise": bool(self.noise)},
+            "sim_bridge": {
+                "mode": "lockstep",
+                "on_limit": "clip",
+                "perception_profile": self.perception,
+            },
             "planner": planner,
         }
 

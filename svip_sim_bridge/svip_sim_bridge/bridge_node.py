@@ -7,6 +7,12 @@ trajectory_msgs/JointTrajectory per arm from motion primitives. Services: reset_
 seed) and get_cell_status (reward, success). A rejected command is logged, reported on
 ~/rejected, and nothing moves.
 
+The camera's frames are published as the real camera and segmenter deliver them under the
+perception profile of parameter `perception_profile` (perception.yaml's `profiles`: ideal, or
+realistic: depth noise, segmentation errors, frames `latency_s` old, stamped when they were
+taken), its errors drawn from the seed of each reset; /top/camera_pose is the calibrated pose
+the robot holds, not the true one.
+
 mode `realtime`: steps at rate_hz on the wall clock, holding the last target.
 mode `lockstep`: steps only when there is something to do: one step per received action, and
 back to back while a trajectory runs; simulated time (/clock) advances only then.
@@ -47,6 +53,9 @@ class BridgeNode(Node):
             "camera_frame": declare(
                 self, "camera_frame", "top_camera_optical_frame", "frame of the images"
             ),
+            "perception_profile": declare(
+                self, "perception_profile", "ideal", "what the camera delivers: ideal, realistic"
+            ),
             "idle_camera_period_s": declare(
                 self, "idle_camera_period_s", 1.0, "lockstep: camera re-published idle (0: off)"
             ),
@@ -55,6 +64,8 @@ class BridgeNode(Node):
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
         self.p = p
         self.bridge = CellBridge(p["setup"], int(p["seed"]), on_limit=p["on_limit"])
+        self.profile = self.bridge.perception.profile(p["perception_profile"])
+        self.camera = self.bridge.perception.trial_camera(self.profile, int(p["seed"]))
         dt = self.bridge.cell.cfg.control_dt
         if abs(1.0 / p["rate_hz"] - dt) > 1e-9:
             raise ValueError(f"rate_hz {p['rate_hz']} differs from the cell's {1 / dt:.1f} Hz")
@@ -101,7 +112,8 @@ class BridgeNode(Node):
         self.publish_state()
         self.publish_camera(force=True)
         self.get_logger().info(
-            f"cell ready: setup {p['setup']} seed {p['seed']}, mode {p['mode']}, {1 / dt:.0f} Hz"
+            f"cell ready: setup {p['setup']} seed {p['seed']}, mode {p['mode']}, {1 / dt:.0f} Hz, "
+            f"perception {self.profile.name}"
         )
 
     # -- commands ---------------------------------------------------------------------------
@@ -126,6 +138,7 @@ class BridgeNode(Node):
 
     def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
         placement = self.bridge.reset(request.setup, int(request.seed))
+        self.camera = self.bridge.perception.trial_camera(self.profile, int(request.seed))
         self._pending_actions = 0
         self._last_camera_time = -np.inf
         self.publish_state()
@@ -186,8 +199,8 @@ class BridgeNode(Node):
         if not force and t - self._last_camera_time < 1.0 / self.p["camera_rate_hz"] - 1e-9:
             return
         self._last_camera_time = t
-        frame = self.bridge.capture()
-        hdr = conv.header(t, self.p["camera_frame"])
+        frame = self.camera.capture(self.bridge.capture)
+        hdr = conv.header(frame.stamp, self.p["camera_frame"])
         depth_units = np.round(frame.depth / self.p["depth_scale"])
         depth = np.clip(depth_units, 0, 65535).astype(np.uint16)
         self.pub_depth.publish(conv.image(depth, "16UC1", hdr))
@@ -196,7 +209,8 @@ class BridgeNode(Node):
         self.pub_info.publish(conv.camera_info(frame.K, w, h, hdr))
         self.pub_pose.publish(
             PoseStamped(
-                header=conv.header(t, "world"), pose=conv.pose_from_matrix(frame.T_world_cam)
+                header=conv.header(frame.stamp, "world"),
+                pose=conv.pose_from_matrix(frame.T_world_cam),
             )
         )
 

@@ -20,7 +20,7 @@ from svip.baselines.settings import BaselineSettings
 from svip.cell.bridge import CellBridge
 from svip.evaluation.harness import TrialRecord
 from svip.perception.clouds import perceive
-from svip.perception.noise import noisy_frame
+from svip.perception.profiles import PerceptionProfile
 
 NAMES = {"dp": "DP", "act": "ACT"}
 
@@ -32,7 +32,7 @@ class BaselineAgent:
     episode_steps: int
     camera_period_steps: int = 5
     name: str = "baseline"
-    noise: bool = False
+    perception: PerceptionProfile | None = None  # None: ideal
     info: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -41,7 +41,7 @@ class BaselineAgent:
         baseline: str,
         folder: str | Path | None = None,
         settings: BaselineSettings | None = None,
-        noise: bool = False,
+        perception: PerceptionProfile | None = None,
     ) -> BaselineAgent:
         """From `svip train --baseline NAME`'s folder (default: baselines.yaml's out/NAME)."""
         settings = settings or BaselineSettings.load()
@@ -60,23 +60,20 @@ class BaselineAgent:
             settings.episode_steps,
             settings.camera_period_steps,
             NAMES[baseline],
-            noise,
+            perception,
             info,
         )
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord:
         bridge = CellBridge(setup, seed, on_limit="clip")
         try:
-            rng = np.random.default_rng(seed)
+            camera = bridge.perception.trial_camera(self.perception, seed)
             self.runner.reset(seed)
             clouds: list[np.ndarray] = []
             steps = 0
             for k in range(self.episode_steps):
                 if k % self.camera_period_steps == 0:
-                    frame = bridge.capture()
-                    if self.noise:
-                        frame = noisy_frame(frame, bridge.perception.noise, rng)
-                    seen = perceive(frame, bridge.perception).object_clouds
+                    seen = perceive(camera.capture(bridge.capture), bridge.perception).object_clouds
                     clouds = [seen.get(o, np.zeros((0, 3))) for o in self.objects]
                 action = self.runner.step(bridge.joint_positions(), clouds)
                 bridge.submit_action(action)

@@ -8,9 +8,11 @@ has the wrong size or holds NaN raises ValueError before anything moves.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from svip.cell.env import InsertionCell
@@ -34,6 +36,9 @@ class CellStatus:
     time: float
 
 
+HISTORY_STEPS = 100  # control steps of states kept for delayed frames (2 s at 50 Hz)
+
+
 class CellBridge:
     def __init__(
         self,
@@ -52,6 +57,9 @@ class CellBridge:
         self.perception = perception or load_perception_config()
         self._camera: DepthCamera | None = None
         self._camera_model = None
+        self._camera_data: mujoco.MjData | None = None
+        # (time, qpos) after every control step, for frames taken in the past (latency)
+        self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=HISTORY_STEPS)
         self.setup: Setup | None = None
         self.seed = seed
         self.reset(setup, seed)
@@ -63,6 +71,8 @@ class CellBridge:
         self.setup, self.seed = placement, int(seed)
         self.mux = CommandMux(self.cell.command)
         self._settling: dict[str, float] = {}
+        self._history.clear()
+        self._remember()
         return placement
 
     def status(self) -> CellStatus:
@@ -141,7 +151,12 @@ class CellBridge:
 
     def step(self) -> int:
         """One control step toward the multiplexer's target; returns the reward."""
-        return self.cell.step(self.mux.target(self.cell.time + self.cell.cfg.control_dt))
+        reward = self.cell.step(self.mux.target(self.cell.time + self.cell.cfg.control_dt))
+        self._remember()
+        return reward
+
+    def _remember(self) -> None:
+        self._history.append((self.cell.time, self.cell.data.qpos.copy()))
 
     # -- sensing ----------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
@@ -150,15 +165,29 @@ class CellBridge:
     def joint_velocities(self) -> np.ndarray:
         return self.cell.qvel()
 
-    def capture(self) -> Frame:
-        """Depth and labels from the perception camera (its renderer follows model changes)."""
+    def capture(self, age_s: float = 0.0) -> Frame:
+        """Depth and labels from the perception camera (its renderer follows model changes):
+        of the scene now, or as it was `age_s` ago (the last control step at or before then;
+        the reset state for times before the reset), stamped with that time."""
         if self._camera is None or self._camera_model is not self.cell.model:
             self.close()
             self._camera = DepthCamera(
                 self.cell.model, self.perception.camera, self.perception.labels
             )
             self._camera_model = self.cell.model
-        return self._camera.capture(self.cell.data)
+            self._camera_data = mujoco.MjData(self.cell.model)
+        if age_s < 0:
+            raise ValueError(f"capture: age_s must be >= 0, got {age_s}")
+        if age_s == 0:
+            return self._camera.capture(self.cell.data)
+        # the past state is posed in a data of its own: the simulation's is never touched
+        when = self.cell.time - age_s + 1e-9
+        t, qpos = next(((t, q) for t, q in reversed(self._history) if t <= when), self._history[0])
+        past = self._camera_data
+        past.qpos[:], past.time = qpos, t
+        mujoco.mj_kinematics(self.cell.model, past)
+        mujoco.mj_camlight(self.cell.model, past)
+        return self._camera.capture(past)
 
     def snapshot(
         self,

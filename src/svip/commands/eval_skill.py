@@ -19,6 +19,7 @@ from svip.commands.eval_svip import SWITCHING
 from svip.config import load_yaml
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
+from svip.perception.profiles import PROFILE_NAMES
 
 SKILLS = ("insertion",)
 AGENTS = ("svip", "dp", "act")  # svip.baselines.BASELINES after SViP
@@ -70,7 +71,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "demonstrations (the non-learned baseline)",
     )
     parser.add_argument("--md", default=None, help="SViP: markdown table (default beside --json)")
-    parser.add_argument("--noise", action="store_true", help="SViP: depth noise model on")
+    parser.add_argument(
+        "--perception", choices=PROFILE_NAMES, default="realistic",
+        help="with --setup: what the camera and segmenter deliver (perception.yaml's "
+        "profiles): ideal renders, or realistic (depth noise, segmentation errors, a camera "
+        "calibration error per trial, frame latency; the default)",
+    )  # fmt: skip
     parser.add_argument("--verbose", action="store_true", help="SViP: print every step")
     parser.add_argument(
         "--ros", action="store_true",

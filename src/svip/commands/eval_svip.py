@@ -41,7 +41,7 @@ def _ros_agent(args: argparse.Namespace):
         switching=args.switching,
         skills=str(skills.resolve()),
         models_dir=args.models,
-        noise=args.noise,
+        perception=args.perception,
         verbose=args.verbose,
         goal=getattr(args, "goal", None),
         regions=tuple(getattr(args, "region", None) or ()),
@@ -67,13 +67,20 @@ def _baseline_agent(args: argparse.Namespace):
     use_configured_threads()
     settings = BaselineSettings.load()
     folder = settings.folder(args.agent, getattr(args, "baselines", None))
-    agent = BaselineAgent.load(args.agent, folder, settings, noise=args.noise)
+    agent = BaselineAgent.load(args.agent, folder, settings, perception=_profile(args))
     steps = getattr(args, "episode_steps", None)
     if steps is not None:
         if steps < 1:
             raise ValueError(f"--episode-steps must be >= 1, got {steps}")
         agent.episode_steps = agent.info["episode_steps"] = int(steps)
     return agent
+
+
+def _profile(args: argparse.Namespace):
+    """The perception profile of --perception (perception.yaml's profiles)."""
+    from svip.perception.settings import load_perception_config
+
+    return load_perception_config().profile(args.perception)
 
 
 def _agent(args: argparse.Namespace):
@@ -98,7 +105,11 @@ def _agent(args: argparse.Namespace):
 
         models = DemonstrationModels.load(args.skills)
     agent = SViPAgent.from_models(
-        models, policies, goal=getattr(args, "goal", None), noise=args.noise, verbose=args.verbose
+        models,
+        policies,
+        goal=getattr(args, "goal", None),
+        perception=_profile(args),
+        verbose=args.verbose,
     )
     agent.planner.regions = tuple(parse_region(r) for r in getattr(args, "region", []))
     return agent
@@ -125,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         seeds = range(args.seed, args.seed + args.trials)
         summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
+        summary["perception"] = args.perception
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
     finally:

@@ -8,6 +8,7 @@ from svip.cell.bridge import CellBridge
 from svip.evaluation.harness import TrialRecord
 from svip.execution.cell import InProcessCell, PolicyStepper
 from svip.execution.executive import Executive
+from svip.perception.profiles import PerceptionProfile
 from svip.planning.streams import SkillModels
 from svip.planning.tamp import SViPPlanner
 
@@ -17,7 +18,7 @@ class SViPAgent:
     planner: SViPPlanner
     policies: dict[str, PolicyStepper]
     goal: str | None = None
-    noise: bool = False
+    perception: PerceptionProfile | None = None  # None: ideal
     verbose: bool = False
     name: str = "SViP"
 
@@ -28,7 +29,7 @@ class SViPAgent:
     def run_trial(self, setup: str, seed: int) -> TrialRecord:
         bridge = CellBridge(setup, seed, on_limit="clip")
         try:
-            cell = InProcessCell(bridge, noise=self.noise, seed=seed)
+            cell = InProcessCell(bridge, profile=self.perception, seed=seed)
             say = (lambda t: print(f"  [{setup} {seed}] {t}", flush=True)) if self.verbose else None
             executive = Executive(self.planner, cell, self.policies, on_event=say)
             result = executive.run(goal=self.goal, seed=seed)

@@ -12,7 +12,7 @@ import numpy as np
 from svip.cell.bridge import CellBridge
 from svip.control import JointTrajectory
 from svip.perception.clouds import Perception, perceive
-from svip.perception.noise import noisy_frame
+from svip.perception.profiles import PerceptionProfile
 from svip.planning.scene import PlanningScene
 
 
@@ -44,19 +44,19 @@ class InProcessCell:
     arm settles), a policy runs until the task succeeds or its time is up."""
 
     bridge: CellBridge
-    noise: bool = False
+    # what the camera and segmenter deliver (None: the `ideal` profile of the bridge's
+    # perception config); its errors are drawn from `seed`
+    profile: PerceptionProfile | None = None
     seed: int = 0
     camera_period_steps: int = 5  # perception at 10 Hz while a policy runs
 
     def __post_init__(self) -> None:
-        self.rng = np.random.default_rng(self.seed)
+        self.camera = self.bridge.perception.trial_camera(self.profile, self.seed)
         self.control_steps = 0
         self.policy_steps = 0  # of the last run_policy (without bringing the command back)
 
     def observe(self) -> tuple[PlanningScene, Perception]:
-        frame = self.bridge.capture()
-        if self.noise:
-            frame = noisy_frame(frame, self.bridge.perception.noise, self.rng)
+        frame = self.camera.capture(self.bridge.capture)
         seen = perceive(frame, self.bridge.perception)
         return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen
 

@@ -11,6 +11,7 @@ from svip.perception.camera import CameraSettings
 from svip.perception.clouds import CloudParams
 from svip.perception.labels import LabelPatterns
 from svip.perception.noise import NoiseParams
+from svip.perception.profiles import PerceptionProfile, TrialCamera, parse_profiles
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,7 @@ class PerceptionConfig:
     labels: LabelPatterns
     cloud: CloudParams
     noise: NoiseParams
+    profiles: dict[str, PerceptionProfile]
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any], where: str = "perception") -> PerceptionConfig:
@@ -46,7 +48,21 @@ class PerceptionConfig:
             labels=LabelPatterns.from_mapping(require(m, "labels", where)),
             cloud=CloudParams.from_mapping(m.get("clouds", {}) or {}),
             noise=NoiseParams.from_mapping(m.get("noise", {}) or {}),
+            profiles=parse_profiles(require(m, "profiles", where)),
         )
+
+    def profile(self, name: str) -> PerceptionProfile:
+        """The profile called `name`; a ValueError lists the known ones."""
+        if name not in self.profiles:
+            raise ValueError(
+                f"unknown perception profile {name!r} (known: {', '.join(self.profiles)})"
+            )
+        return self.profiles[name]
+
+    def trial_camera(self, profile: PerceptionProfile | None, seed: int) -> TrialCamera:
+        """One trial's camera and segmenter under `profile` (None: `ideal`), drawn from seed."""
+        profile = profile or self.profile("ideal")
+        return TrialCamera(profile, self.noise, self.cloud.objects, seed)
 
     def camera_at(self, width: int, height: int, name: str | None = None) -> CameraSettings:
         """The perception camera's settings at another resolution (or another camera)."""
