@@ -74,6 +74,15 @@ clouds:
   # A pixel next to an object that is nearer than the object by this much hides part of it
   # (Perception.object_occlusion is the fraction of the object's outline so hidden).
   occlusion_margin_m: 0.005
+  # Object masks are made consistent with the depth (a segmenter's masks err by a few pixels
+  # at their borders): object pixels within table_clearance_m of the table plane are table
+  # (a mask that bled onto the table), and table or background pixels next to a mask standing
+  # higher than that are the object's, up to mask_growth_px pixels out (a mask that fell
+  # short; realistic masks err by up to 3). The clearance is above the depth noise at the
+  # table (sigma 2.3 mm at the top camera's 0.8 m; a 0.3 deg calibration tilt lifts the far
+  # edge of the plane by 1.6 mm) and below the peg's 20 mm top.
+  table_clearance_m: 0.008
+  mask_growth_px: 4
   # The cell's objects (the MJCF's boxes): half-extents along the long axis, across, and up.
   # The socket's four plates span 0.12 x 0.044 x 0.044 around its pin.
   models:

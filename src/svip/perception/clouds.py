@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import open3d as o3d
+from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
 from svip.perception.camera import Frame, validate_frame_arrays
@@ -54,6 +55,9 @@ class CloudParams:
     support_snap_m: float = 0.06
     held_distance_m: float = 0.02
     occlusion_margin_m: float = 0.005
+    # Object masks made consistent with the depth (see refine_masks; clearance 0: off).
+    table_clearance_m: float = 0.008
+    mask_growth_px: int = 4
     # Known object models (label key -> model) and how partly hidden objects are fitted.
     models: tuple[tuple[str, ObjectModel], ...] = ()
     completion: CompletionParams = field(default_factory=CompletionParams)
@@ -97,6 +101,8 @@ class CloudParams:
             support_snap_m=float(centre.get("support_snap_m", default.support_snap_m)),
             held_distance_m=float(centre.get("held_distance_m", default.held_distance_m)),
             occlusion_margin_m=float(m.get("occlusion_margin_m", default.occlusion_margin_m)),
+            table_clearance_m=float(m.get("table_clearance_m", default.table_clearance_m)),
+            mask_growth_px=int(m.get("mask_growth_px", default.mask_growth_px)),
             models=tuple(parse_models(m.get("models")).items()),
             completion=CompletionParams.from_mapping(m.get("completion", {}) or {}),
         )
@@ -135,6 +141,9 @@ class Perception:
     gripper_clouds: dict[str, np.ndarray] = field(default_factory=dict)
     table_height: float | None = None
     stamp: float = 0.0
+
+
+_SQUARE = np.ones((3, 3), dtype=bool)  # a ring of one pixel in every direction
 
 
 def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -249,6 +258,35 @@ def resting_floor(
     return None if held else table_height
 
 
+def refine_masks(
+    labels: np.ndarray, heights: np.ndarray, valid: np.ndarray, params: CloudParams
+) -> np.ndarray:
+    """The label image with each object's mask made consistent with the depth, as a
+    segmenter's masks err at their borders (eroded or dilated by a few pixels):
+    - an object pixel no higher than table_clearance_m above the table plane is the table
+      (a mask that bled past the object took table pixels, at the table's depth);
+    - table or background pixels next to the mask that stand higher than that are the
+      object's (a mask that fell short of its border), grown up to mask_growth_px pixels.
+    `heights` (H, W) are the pixels' heights above the table plane, `valid` where the depth
+    is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
+    out = labels.copy()
+    above = valid & (heights > params.table_clearance_m)
+    free = above & np.isin(labels, [Label.TABLE, Label.BACKGROUND])
+    for obj in params.objects:
+        mask = labels == obj
+        if not mask.any():
+            continue
+        out[mask & valid & ~above] = Label.TABLE
+        grown = mask & above
+        for _ in range(params.mask_growth_px):
+            ring = binary_dilation(grown, structure=_SQUARE) & free & ~grown
+            if not ring.any():
+                break
+            grown |= ring
+        out[grown & ~mask] = obj
+    return out
+
+
 def label_clouds(
     points: np.ndarray, point_labels: np.ndarray, labels: set[Label], params: CloudParams
 ) -> dict[Label, np.ndarray]:
@@ -326,10 +364,14 @@ def perceive(frame: Frame, config: Any) -> Perception:
     if len(points) == 0:
         raise ValueError("depth: no valid pixel in the frame (all missing)")
     pixel_labels = np.asarray(frame.labels)
+    table_points = points[pixel_labels[mask] == Label.TABLE]
+    table_height = float(np.median(table_points[:, 2])) if len(table_points) else None
+    if table_height is not None and params.table_clearance_m > 0:
+        heights = np.zeros(mask.shape)
+        heights[mask] = points[:, 2] - table_height
+        pixel_labels = refine_masks(pixel_labels, heights, mask, params)
     wanted = set(params.scene_labels) | set(params.objects) | {lab for _, lab in params.grippers}
     clouds = label_clouds(points, pixel_labels[mask], wanted, params)
-    table = clouds.get(Label.TABLE)
-    table_height = float(np.median(table[:, 2])) if table is not None and len(table) else None
 
     perception = Perception(
         scene_cloud=np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY]),
