@@ -158,3 +158,16 @@ profiles:
       max_translation_m: 0.003
       max_rotation_deg: 0.3
     latency_s: 0.06
+
+# Evidence kept across one trial's frames (svip.perception.evidence): an object missed in a
+# frame keeps its last measurement for max_age_s; an object resting still (within still_m)
+# is measured by the median of its last `frames` measurements. An observation of the still
+# cell takes first_frames frames at a trial's start (the peg, 4 px wide, is gone from about a
+# third of realistic frames: its mask eroded by 2-3 px or missed), and up to extra_frames
+# more while an object seen before is missed.
+evidence:
+  frames: 5
+  still_m: 0.01
+  max_age_s: 0.5
+  first_frames: 5
+  extra_frames: 3

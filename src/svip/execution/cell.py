@@ -12,6 +12,7 @@ import numpy as np
 from svip.cell.bridge import CellBridge
 from svip.control import JointTrajectory
 from svip.perception.clouds import Perception, perceive
+from svip.perception.evidence import ObjectEvidence
 from svip.perception.profiles import PerceptionProfile
 from svip.planning.scene import PlanningScene
 
@@ -52,12 +53,22 @@ class InProcessCell:
 
     def __post_init__(self) -> None:
         self.camera = self.bridge.perception.trial_camera(self.profile, self.seed)
+        self.evidence = ObjectEvidence(self.bridge.perception.evidence)
+        self._observed = False
         self.control_steps = 0
         self.policy_steps = 0  # of the last run_policy (without bringing the command back)
 
     def observe(self) -> tuple[PlanningScene, Perception]:
-        frame = self.camera.capture(self.bridge.capture)
-        seen = perceive(frame, self.bridge.perception)
+        # frames fused with the trial's earlier ones; more frames at the trial's first
+        # observation and while an object seen before is missed (the cell stands still)
+        config = self.bridge.perception
+        frames = 1 if self._observed else config.evidence.first_frames
+        self._observed = True
+        for k in range(frames + config.evidence.extra_frames):
+            raw = perceive(self.camera.capture(self.bridge.capture), config)
+            seen = self.evidence.update(raw)
+            if k + 1 >= frames and not self.evidence.missing(raw):
+                break
         return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen
 
     def joint_positions(self) -> np.ndarray:

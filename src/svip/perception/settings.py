@@ -9,6 +9,7 @@ from typing import Any
 from svip.config import load_yaml, require
 from svip.perception.camera import CameraSettings
 from svip.perception.clouds import CloudParams
+from svip.perception.evidence import EvidenceParams
 from svip.perception.labels import LabelPatterns
 from svip.perception.noise import NoiseParams
 from svip.perception.profiles import PerceptionProfile, TrialCamera, parse_profiles
@@ -32,6 +33,7 @@ class PerceptionConfig:
     cloud: CloudParams
     noise: NoiseParams
     profiles: dict[str, PerceptionProfile]
+    evidence: EvidenceParams
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any], where: str = "perception") -> PerceptionConfig:
@@ -49,6 +51,7 @@ class PerceptionConfig:
             cloud=CloudParams.from_mapping(m.get("clouds", {}) or {}),
             noise=NoiseParams.from_mapping(m.get("noise", {}) or {}),
             profiles=parse_profiles(require(m, "profiles", where)),
+            evidence=EvidenceParams.from_mapping(m.get("evidence", {}) or {}),
         )
 
     def profile(self, name: str) -> PerceptionProfile:
