@@ -83,6 +83,11 @@ clouds:
   # edge of the plane by 1.6 mm) and below the peg's 20 mm top.
   table_clearance_m: 0.008
   mask_growth_px: 4
+  # A lifted object of known model keeps only the points within its model's half-extents plus
+  # held_trim_m of their median (along, across) and its height above it: a mask bled onto the
+  # fingers that hold it takes finger points beside and above it. Relative to the object's own
+  # points, so the calibration error cancels; above the depth noise (2 mm).
+  held_trim_m: 0.004
   # The cell's objects (the MJCF's boxes): half-extents along the long axis, across, and up.
   # The socket's four plates span 0.12 x 0.044 x 0.044 around its pin.
   models:

@@ -58,6 +58,8 @@ class CloudParams:
     # Object masks made consistent with the depth (see refine_masks; clearance 0: off).
     table_clearance_m: float = 0.008
     mask_growth_px: int = 4
+    # A lifted object of known model keeps the points within its model plus this (trim_to_model).
+    held_trim_m: float = 0.004
     # Known object models (label key -> model) and how partly hidden objects are fitted.
     models: tuple[tuple[str, ObjectModel], ...] = ()
     completion: CompletionParams = field(default_factory=CompletionParams)
@@ -103,6 +105,7 @@ class CloudParams:
             occlusion_margin_m=float(m.get("occlusion_margin_m", default.occlusion_margin_m)),
             table_clearance_m=float(m.get("table_clearance_m", default.table_clearance_m)),
             mask_growth_px=int(m.get("mask_growth_px", default.mask_growth_px)),
+            held_trim_m=float(m.get("held_trim_m", default.held_trim_m)),
             models=tuple(parse_models(m.get("models")).items()),
             completion=CompletionParams.from_mapping(m.get("completion", {}) or {}),
         )
@@ -266,20 +269,33 @@ def refine_masks(
     - an object pixel no higher than table_clearance_m above the table plane is the table
       (a mask that bled past the object took table pixels, at the table's depth);
     - table or background pixels next to the mask that stand higher than that are the
-      object's (a mask that fell short of its border), grown up to mask_growth_px pixels.
+      object's (a mask that fell short of its border), grown up to mask_growth_px pixels;
+    - for an object of known model resting on the table, pixels higher than its model (by
+      more than the clearance) are not its (an arm or gripper above it), and are not grown
+      into.
     `heights` (H, W) are the pixels' heights above the table plane, `valid` where the depth
     is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
     out = labels.copy()
-    above = valid & (heights > params.table_clearance_m)
+    clearance = params.table_clearance_m
+    above = valid & (heights > clearance)
     free = above & np.isin(labels, [Label.TABLE, Label.BACKGROUND])
     for obj in params.objects:
         mask = labels == obj
         if not mask.any():
             continue
         out[mask & valid & ~above] = Label.TABLE
-        grown = mask & above
+        inside = above
+        model = params.model_of(obj.key)
+        if model is not None and (mask & above).any():
+            top = 2 * model.half_extents[2] + clearance
+            if np.percentile(heights[mask & above], 10) < top:
+                # it rests on the table (most of it is no higher than its model): what the
+                # mask holds higher up is an arm or gripper above it that it bled onto
+                inside = above & (heights <= top)
+                out[mask & above & ~inside] = Label.BACKGROUND
+        grown = mask & inside
         for _ in range(params.mask_growth_px):
-            ring = binary_dilation(grown, structure=_SQUARE) & free & ~grown
+            ring = binary_dilation(grown, structure=_SQUARE) & free & inside & ~grown
             if not ring.any():
                 break
             grown |= ring
@@ -292,6 +308,25 @@ def label_clouds(
 ) -> dict[Label, np.ndarray]:
     """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen)."""
     return {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in labels}
+
+
+def trim_to_model(points: np.ndarray, model: ObjectModel, tolerance_m: float) -> np.ndarray:
+    """The points of a lifted object of known model that can be of it: within its model's
+    half-extents (plus tolerance_m) of the points' median along and across its principal
+    axis, and no higher than its height above their median. A mask that bled onto the fingers
+    holding the object takes finger points beside and above it (objects are carried level;
+    their long axis is clear). Its own points, seen whole or in part, lie within that
+    window."""
+    if len(points) < 3:
+        return points
+    yaw = principal_yaw(points)
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = points @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    mid = np.median(local, axis=0)
+    half = np.asarray(model.half_extents, dtype=float)
+    keep = np.all(np.abs(local[:, :2] - mid[:2]) <= half[:2] + tolerance_m, axis=1)
+    keep &= local[:, 2] <= mid[2] + 2 * half[2] + tolerance_m
+    return points[keep] if keep.sum() >= 3 else points
 
 
 def measure_object(
@@ -390,13 +425,19 @@ def perceive(frame: Frame, config: Any) -> Perception:
         )
     gripper_clouds = list(perception.gripper_clouds.values())
     pixels = FramePoints(points, pixel_labels[mask], np.asarray(frame.T_world_cam)[:3, 3])
+    arms = np.isin(pixel_labels, [Label.ROBOT, *(lab for _, lab in params.grippers)])
     for lab in params.objects:
         cloud = clouds[lab]
+        model = params.model_of(lab.key)
+        if model is not None and resting_floor(cloud, gripper_clouds, table_height, params) is None:
+            cloud = trim_to_model(cloud, model, params.held_trim_m)  # lifted: in the fingers
         box = measure_object(cloud, gripper_clouds, table_height, params)
         occlusion = (
             None
             if box is None
-            else occluded_fraction(frame.depth, pixel_labels == lab, params.occlusion_margin_m)
+            else occluded_fraction(
+                frame.depth, pixel_labels == lab, params.occlusion_margin_m, arms
+            )
         )
         if box is not None and occlusion:
             resting = resting_floor(cloud, gripper_clouds, table_height, params) is not None

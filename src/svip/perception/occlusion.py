@@ -10,11 +10,15 @@ import numpy as np
 from scipy.ndimage import binary_dilation
 
 
-def occluded_fraction(depth: np.ndarray, mask: np.ndarray, margin_m: float) -> float | None:
+def occluded_fraction(
+    depth: np.ndarray, mask: np.ndarray, margin_m: float, occluders: np.ndarray | None = None
+) -> float | None:
     """Fraction of the pixels just around `mask` that show a surface nearer than the object.
 
     A ring pixel counts as occluding when its depth is valid and smaller than the object's
-    nearest depth minus `margin_m`; ring pixels outside the image count as occluding (the object
+    nearest depth minus `margin_m`, or when it is in `occluders` (pixels of the arms and
+    grippers: where a segmenter's mask ends on a gripper, the object may go on under its
+    fingers at the same depth); ring pixels outside the image count as occluding (the object
     is cut by the image border). None when the mask is empty.
     """
     if mask.shape != depth.shape:
@@ -27,6 +31,8 @@ def occluded_fraction(depth: np.ndarray, mask: np.ndarray, margin_m: float) -> f
     pad = ((max(0, -r0), max(0, r1 - depth.shape[0])), (max(0, -c0), max(0, c1 - depth.shape[1])))
     crop = (slice(max(r0, 0), min(r1, depth.shape[0])), slice(max(c0, 0), min(c1, depth.shape[1])))
     outside = np.pad(np.zeros(depth[crop].shape, bool), pad, constant_values=True)
+    if occluders is not None:
+        outside |= np.pad(np.asarray(occluders, bool)[crop], pad, constant_values=False)
     sub_mask = np.pad(mask[crop], pad, constant_values=False)
     sub_depth = np.pad(depth[crop], pad, constant_values=0.0)
     ring = binary_dilation(sub_mask) & ~sub_mask
