@@ -177,3 +177,49 @@ def test_lockstep_bridge_follows_a_trajectory_and_counts_actions(ros_node, tmp_p
         time.sleep(2.0)
         after = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
         assert after.control_steps == steps.control_steps + 5
+
+
+REALISTIC_GRAPH = """
+graph: {name: cell-realistic-test}
+nodes:
+  - name: sim_bridge
+    module: svip_sim_bridge.bridge_node
+    params: nodes/sim_bridge.yaml
+    parameters: {mode: lockstep, perception_profile: realistic}
+"""
+
+
+def test_a_realistic_bridge_publishes_the_calibrated_camera_pose(ros_node, tmp_path) -> None:
+    """The image comes from the true camera; /top/camera_pose is the pose the robot holds from
+    calibration, off the true one by the trial's drawn error (svip.perception.profiles)."""
+    from geometry_msgs.msg import PoseStamped
+
+    from svip.cell.bridge import CellBridge
+    from svip.perception.settings import load_perception_config
+    from svip_ros import conversions as conv
+
+    config = load_perception_config()
+    bridge = CellBridge("xy-ood", 7)
+    try:
+        true_pose = bridge.capture().T_world_cam
+    finally:
+        bridge.close()
+    offset = config.trial_camera(config.profile("realistic"), 7).extrinsics_offset
+    calibrated = true_pose @ offset
+    poses = Inbox(ros_node, PoseStamped, "top/camera_pose", RELIABLE)
+    with launched(REALISTIC_GRAPH, tmp_path):
+        reply = call_service(
+            ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="xy-ood", seed=7)
+        )
+        assert reply.success, reply.message
+
+        def calibrated_pose():
+            msg = poses.latest()
+            if msg is None:
+                return None
+            T = conv.matrix_from_pose(msg.pose, "camera pose")
+            return msg if np.allclose(T, calibrated, atol=1e-6) else None
+
+        msg = wait_for(calibrated_pose, 60, "the calibrated camera pose of seed 7")
+        T = conv.matrix_from_pose(msg.pose, "camera pose")
+        assert np.linalg.norm(T[:3, 3] - true_pose[:3, 3]) > 1e-5  # not the true one
