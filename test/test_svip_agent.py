@@ -1,0 +1,23 @@
+"""A whole SViP trial in process (perceive, plan, execute, replan) under realistic perception:
+depth noise, segmentation errors, a calibration error of the camera and frame latency."""
+
+from __future__ import annotations
+
+import pytest
+
+from svip.config import load_yaml
+from svip.evaluation.svip_agent import SViPAgent
+from svip.learning.fitting import use_configured_threads
+from svip.learning.skill_models import LearnedSkillModels
+from svip.perception.settings import load_perception_config
+
+
+@pytest.mark.slow
+def test_a_trial_succeeds_under_realistic_perception() -> None:
+    use_configured_threads()
+    learned = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"])
+    profile = load_perception_config().profile("realistic")
+    agent = SViPAgent.from_models(learned, {"insert": learned.policy("insert")}, perception=profile)
+    record = agent.run_trial("id", 2001)
+    assert record.success, record.message
+    assert record.sequence_length >= 7
