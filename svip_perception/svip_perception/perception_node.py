@@ -1,7 +1,9 @@
 """The perception node: the top camera's depth + labels -> world-frame clouds, object centres
 p_O and gripper centres p_H, as the real cell (one RealSense + a segmentation tool) gives them.
 The frames come as the camera delivers them (the bridge's perception_profile: noise,
-segmentation errors, latency, the calibrated camera pose); nothing is added here.
+segmentation errors, latency, the calibrated camera pose); nothing is added here. Each frame
+is fused with the trial's earlier ones (svip.perception.evidence: an object missed in a frame
+keeps its last measurement a while, a still resting object is its frames' median).
 
 Subscribes: top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
 labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings).
@@ -19,6 +21,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 
 from svip.perception.camera import Frame
 from svip.perception.clouds import perceive
+from svip.perception.evidence import ObjectEvidence
 from svip.perception.settings import load_perception_config
 from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
 from svip_ros import conversions as conv
@@ -32,6 +35,8 @@ class PerceptionNode(Node):
         self.depth_scale = declare(self, "depth_scale", 0.001, "metres per 16UC1 depth unit")
         config_name = declare(self, "config", "perception.yaml", "perception YAML under config/")
         self.config = load_perception_config(config_name)
+        self.evidence = ObjectEvidence(self.config.evidence)
+        self._last_stamp = -np.inf
         self._depth: tuple | None = None  # (stamp, depth in metres)
         self._labels: tuple | None = None  # (stamp, labels)
         self._K: np.ndarray | None = None
@@ -89,7 +94,10 @@ class PerceptionNode(Node):
         frame = Frame(
             depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=conv.from_stamp(stamp)
         )
-        self.publish(perceive(frame, self.config), stamp)
+        if frame.stamp < self._last_stamp:  # time went back: a cell reset, a new trial
+            self.evidence = ObjectEvidence(self.config.evidence)
+        self._last_stamp = frame.stamp
+        self.publish(self.evidence.update(perceive(frame, self.config)), stamp)
 
     def publish(self, seen, stamp) -> None:
         hdr = conv.header(0.0, "world")
