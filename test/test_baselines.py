@@ -208,6 +208,7 @@ def test_eval_runs_a_baseline_through_the_harness(trained, tmp_path, name) -> No
     assert [r["seed"] for r in result["records"]] == [0, 1]  # SViP's seeds
     assert all("in 30 steps" in r["message"] for r in result["records"])  # none reaches reward 4
     assert result["agent_info"]["episode_steps"] == 30
+    assert result["perception"] == "realistic"  # the default profile, as SViP's
     assert f"| {result['agent']} | id | 2 |" in done.stdout
     assert out.with_suffix(".md").read_text().startswith("| agent |")
 
@@ -230,3 +231,16 @@ def test_eval_defaults_to_svip() -> None:
     assert parser.parse_args(["--setup", "id", "--agent", "dp"]).agent == "dp"
     with pytest.raises(SystemExit):
         parser.parse_args(["--setup", "id", "--agent", "bc"])
+
+
+def test_eval_perception_defaults_to_realistic() -> None:
+    import argparse
+
+    from svip.commands.eval_skill import add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert parser.parse_args(["--setup", "id"]).perception == "realistic"
+    assert parser.parse_args(["--setup", "id", "--perception", "ideal"]).perception == "ideal"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--setup", "id", "--perception", "perfect"])
