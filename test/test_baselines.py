@@ -220,13 +220,18 @@ def test_missing_checkpoint_names_the_training_command(tmp_path) -> None:
     assert "svip train --baseline act" in done.stdout + done.stderr
 
 
-def test_eval_defaults_to_svip() -> None:
+def _eval_parser():
     import argparse
 
     from svip.commands.eval_skill import add_arguments
 
     parser = argparse.ArgumentParser()
     add_arguments(parser)
+    return parser
+
+
+def test_eval_defaults_to_svip() -> None:
+    parser = _eval_parser()
     assert parser.parse_args(["--setup", "id"]).agent == "svip"
     assert parser.parse_args(["--setup", "id", "--agent", "dp"]).agent == "dp"
     with pytest.raises(SystemExit):
@@ -234,12 +239,7 @@ def test_eval_defaults_to_svip() -> None:
 
 
 def test_eval_perception_defaults_to_realistic() -> None:
-    import argparse
-
-    from svip.commands.eval_skill import add_arguments
-
-    parser = argparse.ArgumentParser()
-    add_arguments(parser)
+    parser = _eval_parser()
     assert parser.parse_args(["--setup", "id"]).perception == "realistic"
     assert parser.parse_args(["--setup", "id", "--perception", "ideal"]).perception == "ideal"
     with pytest.raises(SystemExit):
