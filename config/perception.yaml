@@ -74,6 +74,20 @@ clouds:
   # A pixel next to an object that is nearer than the object by this much hides part of it
   # (Perception.object_occlusion is the fraction of the object's outline so hidden).
   occlusion_margin_m: 0.005
+  # Object masks are made consistent with the depth (a segmenter's masks err by a few pixels
+  # at their borders): object pixels within table_clearance_m of the table plane are table
+  # (a mask that bled onto the table), and table or background pixels next to a mask standing
+  # higher than that are the object's, up to mask_growth_px pixels out (a mask that fell
+  # short; realistic masks err by up to 3). The clearance is above the depth noise at the
+  # table (sigma 2.3 mm at the top camera's 0.8 m; a 0.3 deg calibration tilt lifts the far
+  # edge of the plane by 1.6 mm) and below the peg's 20 mm top.
+  table_clearance_m: 0.008
+  mask_growth_px: 4
+  # A lifted object of known model keeps only the points within its model's half-extents plus
+  # held_trim_m of their median (along, across) and its height above it: a mask bled onto the
+  # fingers that hold it takes finger points beside and above it. Relative to the object's own
+  # points, so the calibration error cancels; above the depth noise (2 mm).
+  held_trim_m: 0.004
   # The cell's objects (the MJCF's boxes): half-extents along the long axis, across, and up.
   # The socket's four plates span 0.12 x 0.044 x 0.044 around its pin.
   models:
@@ -129,3 +143,36 @@ noise:
   edge_width_px: 1
   # Depth quantization step (the D4xx depth unit); 0 turns it off.
   depth_unit_m: 0.001
+
+# What perception gets (svip.perception.profiles; `svip eval --perception NAME`, the bridge
+# node's `perception_profile`). `ideal`: the renders as they are. `realistic`: the real cell
+# (PROTOCOL.md): the depth-noise model above on; segmentation errors as a video segmenter makes
+# them, drawn per frame and object (the mask eroded or dilated by ring_px pixels, so its label
+# bleeds onto the gripper, table or arm at its border or theirs onto it; the object missed in a
+# whole frame with miss_prob); the calibrated camera pose off the true one by up to
+# max_translation_m and max_rotation_deg, drawn once per trial; frames latency_s old.
+profiles:
+  ideal:
+    depth_noise: false
+  realistic:
+    depth_noise: true
+    segmentation:
+      ring_px: [1, 3]
+      miss_prob: 0.03
+    extrinsics:
+      max_translation_m: 0.003
+      max_rotation_deg: 0.3
+    latency_s: 0.06
+
+# Evidence kept across one trial's frames (svip.perception.evidence): an object missed in a
+# frame keeps its last measurement for max_age_s; an object resting still (within still_m)
+# is measured by the median of its last `frames` measurements. An observation of the still
+# cell takes first_frames frames at a trial's start (the peg, 4 px wide, is gone from about a
+# third of realistic frames: its mask eroded by 2-3 px or missed), and up to extra_frames
+# more while an object seen before is missed.
+evidence:
+  frames: 5
+  still_m: 0.01
+  max_age_s: 0.5
+  first_frames: 5
+  extra_frames: 3

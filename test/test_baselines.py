@@ -210,6 +210,7 @@ def test_eval_runs_a_baseline_through_the_harness(trained, tmp_path, name) -> No
     assert all(r["control_steps"] == 31 and not r["success"] for r in result["records"])
     assert all("episode limit of 0.6 s" in r["message"] for r in result["records"])
     assert result["agent_info"]["episode_limit_s"] == result["episode_limit_s"] == 0.6
+    assert result["perception"] == "realistic"  # the default profile, as SViP's
     assert f"| {result['agent']} | id | 2 |" in done.stdout
     assert out.with_suffix(".md").read_text().startswith("| agent |")
 
@@ -221,14 +222,27 @@ def test_missing_checkpoint_names_the_training_command(tmp_path) -> None:
     assert "svip train --baseline act" in done.stdout + done.stderr
 
 
-def test_eval_defaults_to_svip() -> None:
+def _eval_parser():
     import argparse
 
     from svip.commands.eval_skill import add_arguments
 
     parser = argparse.ArgumentParser()
     add_arguments(parser)
+    return parser
+
+
+def test_eval_defaults_to_svip() -> None:
+    parser = _eval_parser()
     assert parser.parse_args(["--setup", "id"]).agent == "svip"
     assert parser.parse_args(["--setup", "id", "--agent", "dp"]).agent == "dp"
     with pytest.raises(SystemExit):
         parser.parse_args(["--setup", "id", "--agent", "bc"])
+
+
+def test_eval_perception_defaults_to_realistic() -> None:
+    parser = _eval_parser()
+    assert parser.parse_args(["--setup", "id"]).perception == "realistic"
+    assert parser.parse_args(["--setup", "id", "--perception", "ideal"]).perception == "ideal"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--setup", "id", "--perception", "perfect"])

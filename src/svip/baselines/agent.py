@@ -23,7 +23,7 @@ from svip.cell.bridge import CellBridge
 from svip.evaluation.harness import TrialRecord
 from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
 from svip.perception.clouds import perceive
-from svip.perception.noise import noisy_frame
+from svip.perception.profiles import PerceptionProfile
 
 NAMES = {"dp": "DP", "act": "ACT"}
 
@@ -35,7 +35,7 @@ class BaselineAgent:
     referee: RefereeSettings
     camera_period_steps: int = 5
     name: str = "baseline"
-    noise: bool = False
+    perception: PerceptionProfile | None = None  # None: ideal
     info: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -44,7 +44,7 @@ class BaselineAgent:
         baseline: str,
         folder: str | Path | None = None,
         settings: BaselineSettings | None = None,
-        noise: bool = False,
+        perception: PerceptionProfile | None = None,
         referee: RefereeSettings | None = None,
     ) -> BaselineAgent:
         """From `svip train --baseline NAME`'s folder (default: baselines.yaml's out/NAME)."""
@@ -65,7 +65,7 @@ class BaselineAgent:
             referee,
             settings.camera_period_steps,
             NAMES[baseline],
-            noise,
+            perception,
             info,
         )
 
@@ -74,16 +74,13 @@ class BaselineAgent:
         referee = Referee(bridge.cell, self.referee)
         goal = "(DoneBiOp insert)"  # what the baselines were trained to do
         try:
-            rng = np.random.default_rng(seed)
+            camera = bridge.perception.trial_camera(self.perception, seed)
             self.runner.reset(seed)
             clouds: list[np.ndarray] = []
             steps, over = 0, ""
             for k in itertools.count():
                 if k % self.camera_period_steps == 0:
-                    frame = bridge.capture()
-                    if self.noise:
-                        frame = noisy_frame(frame, bridge.perception.noise, rng)
-                    seen = perceive(frame, bridge.perception).object_clouds
+                    seen = perceive(camera.capture(bridge.capture), bridge.perception).object_clouds
                     clouds = [seen.get(o, np.zeros((0, 3))) for o in self.objects]
                 action = self.runner.step(bridge.joint_positions(), clouds)
                 bridge.submit_action(action)

@@ -37,7 +37,7 @@ def _ros_agent(args: argparse.Namespace):
         switching=args.switching,
         skills=str(skills.resolve()),
         models_dir=args.models,
-        noise=args.noise,
+        perception=args.perception,
         verbose=args.verbose,
         goal=getattr(args, "goal", None),
         regions=tuple(getattr(args, "region", None) or ()),
@@ -64,7 +64,16 @@ def _baseline_agent(args: argparse.Namespace):
     settings = BaselineSettings.load()
     folder = settings.folder(args.agent, getattr(args, "baselines", None))
     referee = referee_settings(args)
-    return BaselineAgent.load(args.agent, folder, settings, noise=args.noise, referee=referee)
+    return BaselineAgent.load(
+        args.agent, folder, settings, perception=_profile(args), referee=referee
+    )
+
+
+def _profile(args: argparse.Namespace):
+    """The perception profile of --perception (perception.yaml's profiles)."""
+    from svip.perception.settings import load_perception_config
+
+    return load_perception_config().profile(args.perception)
 
 
 def referee_settings(args: argparse.Namespace):
@@ -112,7 +121,7 @@ def build_agent(args: argparse.Namespace):
         policies,
         effects,
         goal=getattr(args, "goal", None),
-        noise=args.noise,
+        perception=_profile(args),
         verbose=args.verbose,
         referee=referee_settings(args),
     )
@@ -142,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
         seeds = range(args.seed, args.seed + args.trials)
         summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
         summary["episode_limit_s"] = referee_settings(args).episode_limit_s
+        summary["perception"] = args.perception
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
     finally:

@@ -11,6 +11,7 @@ from svip.evaluation.harness import TrialRecord
 from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
 from svip.execution.cell import InProcessCell, PolicyStepper
 from svip.execution.executive import ExecutionResult, Executive
+from svip.perception.profiles import PerceptionProfile
 from svip.planning.streams import SkillModels
 from svip.planning.tamp import SViPPlanner
 from svip.skills.effects import SkillEffect
@@ -22,7 +23,7 @@ class SViPAgent:
     policies: dict[str, PolicyStepper]
     effects: Mapping[str, SkillEffect]
     goal: str | None = None
-    noise: bool = False
+    perception: PerceptionProfile | None = None  # None: ideal
     verbose: bool = False
     name: str = "SViP"
     referee: RefereeSettings = field(default_factory=RefereeSettings.load)
@@ -42,7 +43,7 @@ class SViPAgent:
         referee = Referee(bridge.cell, self.referee, self.planner.all_regions())
         goal = self.goal or self.planner.config["goal"]
         try:
-            cell = InProcessCell(bridge, noise=self.noise, seed=seed)
+            cell = InProcessCell(bridge, profile=self.perception, seed=seed)
             say = (lambda t: print(f"  [{setup} {seed}] {t}", flush=True)) if self.verbose else None
             executive = Executive(
                 self.planner, cell, self.policies, on_event=say, effects=self.effects

@@ -17,7 +17,8 @@ import numpy as np
 from svip.cell.bridge import CellBridge
 from svip.control import JointTrajectory
 from svip.perception.clouds import Perception, perceive
-from svip.perception.noise import noisy_frame
+from svip.perception.evidence import ObjectEvidence
+from svip.perception.profiles import PerceptionProfile
 from svip.planning.scene import PlanningScene
 
 if TYPE_CHECKING:
@@ -56,21 +57,31 @@ class InProcessCell:
     consecutive camera frames, or its time is up."""
 
     bridge: CellBridge
-    noise: bool = False
+    # what the camera and segmenter deliver (None: the `ideal` profile of the bridge's
+    # perception config); its errors are drawn from `seed`
+    profile: PerceptionProfile | None = None
     seed: int = 0
     camera_period_steps: int = 5  # perception at 10 Hz while a policy runs
     effect_frames: int = 2  # consecutive frames an effect must be seen in (one may be lucky)
 
     def __post_init__(self) -> None:
-        self.rng = np.random.default_rng(self.seed)
+        self.camera = self.bridge.perception.trial_camera(self.profile, self.seed)
+        self.evidence = ObjectEvidence(self.bridge.perception.evidence)
+        self._observed = False
         self.control_steps = 0
         self.policy_steps = 0  # of the last run_policy (without bringing the command back)
 
     def observe(self) -> tuple[PlanningScene, Perception]:
-        frame = self.bridge.capture()
-        if self.noise:
-            frame = noisy_frame(frame, self.bridge.perception.noise, self.rng)
-        seen = perceive(frame, self.bridge.perception)
+        # frames fused with the trial's earlier ones; more frames at the trial's first
+        # observation and while an object seen before is missed (the cell stands still)
+        config = self.bridge.perception
+        frames = 1 if self._observed else config.evidence.first_frames
+        self._observed = True
+        for k in range(frames + config.evidence.extra_frames):
+            raw = perceive(self.camera.capture(self.bridge.capture), config)
+            seen = self.evidence.update(raw)
+            if k + 1 >= frames and not self.evidence.missing(raw):
+                break
         return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen
 
     def joint_positions(self) -> np.ndarray:

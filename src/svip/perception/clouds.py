@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import open3d as o3d
+from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
 from svip.perception.camera import Frame, validate_frame_arrays
@@ -54,6 +55,11 @@ class CloudParams:
     support_snap_m: float = 0.06
     held_distance_m: float = 0.02
     occlusion_margin_m: float = 0.005
+    # Object masks made consistent with the depth (see refine_masks; clearance 0: off).
+    table_clearance_m: float = 0.008
+    mask_growth_px: int = 4
+    # A lifted object of known model keeps the points within its model plus this (trim_to_model).
+    held_trim_m: float = 0.004
     # Known object models (label key -> model) and how partly hidden objects are fitted.
     models: tuple[tuple[str, ObjectModel], ...] = ()
     completion: CompletionParams = field(default_factory=CompletionParams)
@@ -97,6 +103,9 @@ class CloudParams:
             support_snap_m=float(centre.get("support_snap_m", default.support_snap_m)),
             held_distance_m=float(centre.get("held_distance_m", default.held_distance_m)),
             occlusion_margin_m=float(m.get("occlusion_margin_m", default.occlusion_margin_m)),
+            table_clearance_m=float(m.get("table_clearance_m", default.table_clearance_m)),
+            mask_growth_px=int(m.get("mask_growth_px", default.mask_growth_px)),
+            held_trim_m=float(m.get("held_trim_m", default.held_trim_m)),
             models=tuple(parse_models(m.get("models")).items()),
             completion=CompletionParams.from_mapping(m.get("completion", {}) or {}),
         )
@@ -135,6 +144,9 @@ class Perception:
     gripper_clouds: dict[str, np.ndarray] = field(default_factory=dict)
     table_height: float | None = None
     stamp: float = 0.0
+
+
+_SQUARE = np.ones((3, 3), dtype=bool)  # a ring of one pixel in every direction
 
 
 def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -249,11 +261,72 @@ def resting_floor(
     return None if held else table_height
 
 
+def refine_masks(
+    labels: np.ndarray, heights: np.ndarray, valid: np.ndarray, params: CloudParams
+) -> np.ndarray:
+    """The label image with each object's mask made consistent with the depth, as a
+    segmenter's masks err at their borders (eroded or dilated by a few pixels):
+    - an object pixel no higher than table_clearance_m above the table plane is the table
+      (a mask that bled past the object took table pixels, at the table's depth);
+    - table or background pixels next to the mask that stand higher than that are the
+      object's (a mask that fell short of its border), grown up to mask_growth_px pixels;
+    - for an object of known model resting on the table, pixels higher than its model (by
+      more than the clearance) are not its (an arm or gripper above it), and are not grown
+      into.
+    `heights` (H, W) are the pixels' heights above the table plane, `valid` where the depth
+    is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
+    out = labels.copy()
+    clearance = params.table_clearance_m
+    above = valid & (heights > clearance)
+    free = above & np.isin(labels, [Label.TABLE, Label.BACKGROUND])
+    for obj in params.objects:
+        mask = labels == obj
+        if not mask.any():
+            continue
+        out[mask & valid & ~above] = Label.TABLE
+        inside = above
+        model = params.model_of(obj.key)
+        if model is not None and (mask & above).any():
+            top = 2 * model.half_extents[2] + clearance
+            if np.percentile(heights[mask & above], 10) < top:
+                # it rests on the table (most of it is no higher than its model): what the
+                # mask holds higher up is an arm or gripper above it that it bled onto
+                inside = above & (heights <= top)
+                out[mask & above & ~inside] = Label.BACKGROUND
+        grown = mask & inside
+        for _ in range(params.mask_growth_px):
+            ring = binary_dilation(grown, structure=_SQUARE) & free & inside & ~grown
+            if not ring.any():
+                break
+            grown |= ring
+        out[grown & ~mask] = obj
+    return out
+
+
 def label_clouds(
     points: np.ndarray, point_labels: np.ndarray, labels: set[Label], params: CloudParams
 ) -> dict[Label, np.ndarray]:
     """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen)."""
     return {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in labels}
+
+
+def trim_to_model(points: np.ndarray, model: ObjectModel, tolerance_m: float) -> np.ndarray:
+    """The points of a lifted object of known model that can be of it: within its model's
+    half-extents (plus tolerance_m) of the points' median along and across its principal
+    axis, and no higher than its height above their median. A mask that bled onto the fingers
+    holding the object takes finger points beside and above it (objects are carried level;
+    their long axis is clear). Its own points, seen whole or in part, lie within that
+    window."""
+    if len(points) < 3:
+        return points
+    yaw = principal_yaw(points)
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = points @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    mid = np.median(local, axis=0)
+    half = np.asarray(model.half_extents, dtype=float)
+    keep = np.all(np.abs(local[:, :2] - mid[:2]) <= half[:2] + tolerance_m, axis=1)
+    keep &= local[:, 2] <= mid[2] + 2 * half[2] + tolerance_m
+    return points[keep] if keep.sum() >= 3 else points
 
 
 def measure_object(
@@ -326,10 +399,14 @@ def perceive(frame: Frame, config: Any) -> Perception:
     if len(points) == 0:
         raise ValueError("depth: no valid pixel in the frame (all missing)")
     pixel_labels = np.asarray(frame.labels)
+    table_points = points[pixel_labels[mask] == Label.TABLE]
+    table_height = float(np.median(table_points[:, 2])) if len(table_points) else None
+    if table_height is not None and params.table_clearance_m > 0:
+        heights = np.zeros(mask.shape)
+        heights[mask] = points[:, 2] - table_height
+        pixel_labels = refine_masks(pixel_labels, heights, mask, params)
     wanted = set(params.scene_labels) | set(params.objects) | {lab for _, lab in params.grippers}
     clouds = label_clouds(points, pixel_labels[mask], wanted, params)
-    table = clouds.get(Label.TABLE)
-    table_height = float(np.median(table[:, 2])) if table is not None and len(table) else None
 
     perception = Perception(
         scene_cloud=np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY]),
@@ -348,13 +425,19 @@ def perceive(frame: Frame, config: Any) -> Perception:
         )
     gripper_clouds = list(perception.gripper_clouds.values())
     pixels = FramePoints(points, pixel_labels[mask], np.asarray(frame.T_world_cam)[:3, 3])
+    arms = np.isin(pixel_labels, [Label.ROBOT, *(lab for _, lab in params.grippers)])
     for lab in params.objects:
         cloud = clouds[lab]
+        model = params.model_of(lab.key)
+        if model is not None and resting_floor(cloud, gripper_clouds, table_height, params) is None:
+            cloud = trim_to_model(cloud, model, params.held_trim_m)  # lifted: in the fingers
         box = measure_object(cloud, gripper_clouds, table_height, params)
         occlusion = (
             None
             if box is None
-            else occluded_fraction(frame.depth, pixel_labels == lab, params.occlusion_margin_m)
+            else occluded_fraction(
+                frame.depth, pixel_labels == lab, params.occlusion_margin_m, arms
+            )
         )
         if box is not None and occlusion:
             resting = resting_floor(cloud, gripper_clouds, table_height, params) is not None
