@@ -12,20 +12,22 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import Inbox, launched, wait_for
-from rclpy.action import ActionClient
+from conftest import launched
 from recorded_demos import record_demos
-from test_graph_monitor import MONITOR, REPLAY, result_of, send_goal
+from test_graph_monitor import (
+    MONITOR,
+    monitor_clients,
+    replay_into_monitor,
+    result_of,
+    send_goal,
+)
 
 from svip.bags import read_episode
 from svip.config import config_dir
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.episodes import observations_from_episode
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
-from svip_msgs.action import WaitForSubgoal
-from svip_msgs.msg import MonitorProgress
 from svip_ros import conversions as conv
-from svip_ros.qos import RELIABLE
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
@@ -54,9 +56,7 @@ def test_the_monitor_answers_done_biop_from_perception(ros_node, tmp_path, bag) 
     at_time, at_step, reward4 = offline_first_observed(bag)
     assert at_step >= reward4
     steps = read_episode(bag).num_steps
-    progress = Inbox(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
-    client = ActionClient(ros_node, WaitForSubgoal, "wait_for_subgoal")
-    (tmp_path / "replay").mkdir()
+    progress, client = monitor_clients(ros_node, tmp_path)
     with launched(MONITOR, tmp_path) as monitor:
         assert client.wait_for_server(timeout_sec=60), "the monitor's action server"
         alone = send_goal(client, "(DoneBiOp insert)", False, 120)
@@ -66,13 +66,7 @@ def test_the_monitor_answers_done_biop_from_perception(ros_node, tmp_path, bag) 
         not_yet = result_of(send_goal(client, "(DoneBiOp insert)", False, 0.0))
         assert not_yet.timed_out and not not_yet.success
 
-        with launched(REPLAY.replace("BAG", str(bag)), tmp_path / "replay") as replay:
-            wait_for(
-                lambda: (p := progress.latest()) is not None and p.observations == steps,
-                120,
-                f"the monitor to build {steps} observations",
-            )
-            wait_for(lambda: "replay done" in replay.output(), 30, "the replay to finish")
+        replay_into_monitor(bag, tmp_path / "replay", progress, steps)
 
         for future in (alone, with_graph):
             done = result_of(future)

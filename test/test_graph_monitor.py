@@ -64,6 +64,25 @@ def result_of(future, timeout: float = 30.0):
     return future.result().result
 
 
+def monitor_clients(ros_node, tmp_path) -> tuple[Inbox, ActionClient]:
+    """The monitor's progress inbox and a sub-goal client; tmp_path/replay for the replay."""
+    progress = Inbox(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
+    (tmp_path / "replay").mkdir()
+    return progress, ActionClient(ros_node, WaitForSubgoal, "wait_for_subgoal")
+
+
+def replay_into_monitor(bag, folder, progress: Inbox, steps: int) -> None:
+    """Replay the bag (lock-stepped) into the running monitor until it has built all `steps`
+    observations and the replay has finished."""
+    with launched(REPLAY.replace("BAG", str(bag)), folder) as replay:
+        wait_for(
+            lambda: (p := progress.latest()) is not None and p.observations == steps,
+            120,
+            f"the monitor to build {steps} observations",
+        )
+        wait_for(lambda: "replay done" in replay.output(), 30, "the replay to finish")
+
+
 def structures(graphs: list[SceneGraph]) -> list[frozenset]:
     return [conv.from_scene_graph(g)[0].structure() for g in graphs]
 
@@ -83,9 +102,7 @@ def test_replay_gives_the_offline_sequence_and_sub_goals_are_answered(
         depth=1000,
     )
     graphs = Inbox(ros_node, SceneGraph, "scene_graph", deep)
-    progress = Inbox(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
-    client = ActionClient(ros_node, WaitForSubgoal, "wait_for_subgoal")
-    (tmp_path / "replay").mkdir()
+    progress, client = monitor_clients(ros_node, tmp_path)
     with launched(MONITOR, tmp_path) as monitor:
         assert client.wait_for_server(timeout_sec=60), "the monitor's action server"
         # waiting before any graph exists: met later, during the replay
@@ -110,13 +127,7 @@ def test_replay_gives_the_offline_sequence_and_sub_goals_are_answered(
         assert 0.9 < late.elapsed_s < 5.0
         assert not inserted.done() and not changed.done()
 
-        with launched(REPLAY.replace("BAG", str(bag)), tmp_path / "replay") as replay:
-            wait_for(
-                lambda: (p := progress.latest()) is not None and p.observations == steps,
-                120,
-                f"the monitor to build {steps} observations",
-            )
-            wait_for(lambda: "replay done" in replay.output(), 30, "the replay to finish")
+        replay_into_monitor(bag, tmp_path / "replay", progress, steps)
 
         done = result_of(inserted)
         assert done.success and "holds" in done.message, done.message
