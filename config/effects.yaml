@@ -21,7 +21,11 @@ floor:
   along_m: 0.005   # along the frame object's axis (the insertion's depth)
   across_m: 0.006  # across it, in the table plane
   up_m: 0.008      # vertical
-  yaw_deg: 8.0     # the two axes' angle, modulo a half turn
+  # the two axes' angle, modulo a half turn: the inserted peg shows the camera some 30 px (most
+  # of it is in the socket or under the gripper) and its perceived axis swings by up to 21 deg
+  # under the depth noise model while the tube holds it within a degree (policy rollout, seed
+  # 1003, missed with 8 deg); a peg lying across the socket is 90 deg off
+  yaw_deg: 20.0
 
 # A peg pushed further in than the demonstrations ended hides more of itself in the socket: the
 # centre of its visible part reads deeper (the learned policy's rollouts: along 0.061-0.062 m
