@@ -49,23 +49,32 @@ tau_generator:
     samples: {full: 8, quick: 2}
     seed: 0
 
-# xi: predicted closest robot-obstacle distance over the skill from (q_start, p, nu).
+# xi: predicted closest robot-obstacle distance over the skill from (q_start, p, nu), queried
+# by the planner's test-safe-biop at the q generator's q_pre (SafeBiOp: every delta above
+# planner.yaml's safety_margin_m, which is also the margin of the held-out scores). Its data set
+# (svip.learning.validator_dataset): starts as the planner samples them (the q generator's q_pre,
+# and the demonstrations' own), each with the nearest demonstration's skill trajectory moved to
+# it, and obstacles beside and around its path, labelled by FCL.
 validator:
-  model: {q_dim: 14, hidden: 128, layers: 3, delta_clip: 0.3}
-  margin: 0.02           # SafeBiOp holds when every predicted delta exceeds this
+  model: {q_dim: 12, hidden: 128, layers: 3, delta_clip: 0.3}
   dataset:
     stride: 5            # every 5th step of the skill trajectory (and the last) enters delta
-    obstacles_per_trajectory: {full: 60, quick: 10}
-    held_out_fraction: 0.2
+    sampled_starts: {full: 150, quick: 20}   # from the q generator (plus the demonstrations')
+    obstacles_per_start: {full: 40, quick: 10}
+    held_out_fraction: 0.2   # of the starts, with all their obstacles
     seed: 0
   obstacles:             # svip.learning.validator_dataset.ObstacleSamplerConfig
-    kinds: [cylinder, box]
+    kinds: [pole, cylinder, box]
     x: [-0.25, 0.25]
     y: [0.3, 0.75]
+    pole_radius: [0.02, 0.03]         # the unsafe pole (r 17.5 mm, 0.3 m) as perception fits it
+    pole_half_height: [0.14, 0.17]
     cylinder_radius: [0.01, 0.03]
     cylinder_half_height: [0.05, 0.2]
     box_half_xy: [0.01, 0.05]
     box_half_z: [0.02, 0.15]
+    near_fraction: 0.5   # placed within near_radius (table plane) of a point the robot passes
+    near_radius: 0.15
   train:
     full: {steps: 4000, batch_size: 256, lr: 2.0e-3, weight_decay: 1.0e-5, ema_decay: 0.995, warmup: 100, seed: 0}
     quick: {steps: 400, batch_size: 128, lr: 2.0e-3, weight_decay: 1.0e-5, ema_decay: 0.99, warmup: 20, seed: 0}

@@ -19,12 +19,15 @@ from svip.learning.validator import (
     start_configuration,
 )
 from svip.learning.validator_dataset import (
+    ARM_JOINTS,
     HeldObject,
     ObstacleSampler,
     ObstacleSamplerConfig,
     SkillTrajectory,
     build_validator_dataset,
     kept_steps,
+    moved_trajectories,
+    nearest_trajectories,
 )
 
 ARM_START = np.array([0, -0.96, 1.16, 0, -0.3, 0])
@@ -91,6 +94,75 @@ def test_dataset_delta_agrees_with_direct_fcl_queries(world: CollisionWorld) -> 
     assert kept_steps(12, 5) == [0, 5, 10, 11] and kept_steps(11, 5) == [0, 5, 10]
 
 
+class FixedObstacles:
+    """An obstacle source that hands out the given shapes in turn (hand-made cases)."""
+
+    def __init__(self, shapes: list[Shape]) -> None:
+        self.shapes, self.calls = list(shapes), 0
+
+    def __call__(self, rng: np.random.Generator, near: np.ndarray | None = None) -> Shape:
+        shape = self.shapes[self.calls % len(self.shapes)]
+        self.calls += 1
+        return shape
+
+
+def swept_fcl(world: CollisionWorld, traj: SkillTrajectory, shape: Shape, stride: int) -> float:
+    """min over the kept steps of world.distance, the held objects attached where measured."""
+    for held in traj.held:
+        world.set_obstacle(f"held/{held.arm}", held.shape)
+        world.attach(held.arm, f"held/{held.arm}", traj.held_q)
+    world.set_obstacle("probe", shape)
+    try:
+        return min(world.distance(traj.q[t], "probe") for t in kept_steps(len(traj.q), stride))
+    finally:
+        for held in traj.held:
+            world.detach(held.arm)
+        world.remove_obstacle("probe")
+
+
+def test_labels_are_fcl_distances_over_the_trajectory_moved_to_the_start(world) -> None:
+    """A pole standing under the left gripper's end point on the moved trajectory is touched
+    (delta 0), though the recorded trajectory passes it by; a pole at the table's far corner is
+    far; every label is FCL's distance over the moved trajectory."""
+    recorded = skill_trajectories(world, 1, seed=5)[0]
+    start = recorded.q[0, ARM_JOINTS] + np.r_[0.5, np.zeros(11)]  # left waist
+    (moved,) = moved_trajectories(start[None], [recorded])
+    np.testing.assert_allclose(moved.q[0, ARM_JOINTS], start)
+    np.testing.assert_allclose(moved.q[:, [6, 13]], recorded.q[:, [6, 13]])  # grippers as recorded
+    np.testing.assert_allclose(moved.q[-1] - recorded.q[-1], moved.q[0] - recorded.q[0])
+    world.robot.set_configuration(moved.q[-1])
+    tip, _ = world.robot.body_pose("vx300s_left/gripper_link")
+    touching = Shape(
+        "cylinder", (0.02, tip[2] / 2), np.array([tip[0], tip[1], tip[2] / 2]), np.eye(3)
+    )
+    far = Shape("cylinder", (0.02, 0.15), np.array([0.25, 0.75, 0.15]), np.eye(3))
+    source = FixedObstacles([touching, far])
+    data = build_validator_dataset(
+        world, [moved, recorded], source, 2, stride=5, seed=0, progress=False
+    )
+    assert data.delta[0] == 0.0  # the moved trajectory runs into it ...
+    assert swept_fcl(world, recorded, touching, 5) > 0.04  # ... the recorded one passes it by
+    assert data.delta[1] > 0.1
+    for row, traj in zip(range(4), [moved, moved, recorded, recorded], strict=True):
+        shape = [touching, far][row % 2]
+        assert data.delta[row] == pytest.approx(swept_fcl(world, traj, shape, 5), abs=1e-9)
+        np.testing.assert_allclose(data.q[row], traj.q[0])
+    assert not world.attachments
+
+
+def test_each_start_takes_the_nearest_demonstration(world) -> None:
+    trajs = skill_trajectories(world, 3, seed=6)
+    own = np.stack([t.q[0, ARM_JOINTS] for t in trajs])
+    starts = own[[2, 0, 1]] + 1e-3
+    assert list(nearest_trajectories(starts, trajs)) == [2, 0, 1]
+    moved = moved_trajectories(starts, trajs)
+    assert moved[0].held == trajs[2].held and moved[0].held_q is trajs[2].held_q
+    with pytest.raises(ValueError, match="12 finite arm joints"):
+        trajs[0].moved_to(np.zeros(14))
+    with pytest.raises(ValueError, match=r"\(N, 12\)"):
+        nearest_trajectories(np.zeros((2, 14)), trajs)
+
+
 def test_small_mlp_beats_a_constant_on_held_out_trajectories(world: CollisionWorld) -> None:
     torch.manual_seed(0)
     data = build_validator_dataset(
@@ -151,3 +223,21 @@ def test_obstacle_sampler_draws_standing_shapes_in_its_region() -> None:
         assert -0.3 <= s.position[0] <= 0.3 and 0.25 <= s.position[1] <= 0.75
     with pytest.raises(ValueError, match="unknown key"):
         ObstacleSamplerConfig.from_dict({"radius": [0, 1]})
+    with pytest.raises(ValueError, match="near_fraction"):
+        ObstacleSamplerConfig(near_fraction=1.5)
+    with pytest.raises(ValueError, match="kinds"):
+        ObstacleSamplerConfig(kinds=("pole", "cone"))
+
+
+def test_the_near_share_stands_beside_the_robots_path() -> None:
+    config = ObstacleSamplerConfig(kinds=("pole",), near_fraction=1.0, near_radius=0.05)
+    sampler, rng = ObstacleSampler(config), np.random.default_rng(1)
+    path = np.array(
+        [[0.0, 0.5, 0.2], [0.05, 0.45, 0.25], [0.9, 0.5, 0.2]]
+    )  # the last: off the table
+    poles = [sampler(rng, path) for _ in range(100)]
+    for pole in poles:
+        gaps = np.linalg.norm(path[:2, :2] - pole.position[:2], axis=1)
+        assert gaps.min() <= 0.05 + 1e-12
+        assert 0.02 <= pole.size[0] <= 0.03 and 0.14 <= pole.size[1] <= 0.17  # the unsafe pole
+    assert len({tuple(p.position[:2]) for p in poles}) == 100

@@ -200,38 +200,62 @@ class Trainer:
             ObstacleSampler,
             ObstacleSamplerConfig,
             build_validator_dataset,
+            moved_trajectories,
         )
 
         section = self.section("validator")
         ds_cfg = section["dataset"]
+        mode = "quick" if self.args.quick else "full"
+        seed = int(ds_cfg["seed"]) + self.args.seed
         samples, episodes = self.episodes()
-        trajectories = skill_trajectories(samples, episodes)
-        per = int(ds_cfg["obstacles_per_trajectory"]["quick" if self.args.quick else "full"])
+        demonstrated = skill_trajectories(samples, episodes)
+        starts = self.validator_starts(demonstrated, int(ds_cfg["sampled_starts"][mode]), seed)
+        trajectories = moved_trajectories(starts, demonstrated)
+        per = int(ds_cfg["obstacles_per_start"][mode])
         sampler = ObstacleSampler(ObstacleSamplerConfig.from_dict(section["obstacles"]))
         data = build_validator_dataset(
             CollisionWorld(build_model()), trajectories, sampler, per,
-            stride=int(ds_cfg["stride"]), seed=int(ds_cfg["seed"]) + self.args.seed,
+            stride=int(ds_cfg["stride"]), seed=seed,
         )  # fmt: skip
-        train, held_out = data.split_by_trajectory(
-            float(ds_cfg["held_out_fraction"]), int(ds_cfg["seed"]) + self.args.seed
-        )
+        train, held_out = data.split_by_trajectory(float(ds_cfg["held_out_fraction"]), seed)
         fitted = fit_validator(train, section, self.args.quick)
-        scores = evaluate_validator(fitted.model, held_out, float(section["margin"]))
+        margin = float(load_yaml("planner.yaml")["streams"]["safety_margin_m"])
+        scores = evaluate_validator(fitted.model, held_out, margin)
         print(
             f"validator held-out ({scores['cases']} cases, {len(set(held_out.trajectory))} "
-            f"trajectories): MAE {scores['mae'] * 1000:.1f} mm (constant "
-            f"{scores['mae_constant'] * 1000:.1f} mm), unsafe (delta < {section['margin']} m) "
-            f"precision {scores['precision_unsafe']:.3f} recall {scores['recall_unsafe']:.3f} "
-            f"accuracy {scores['accuracy']:.3f} (unsafe fraction {scores['unsafe_fraction']:.3f})"
+            f"starts): MAE {scores['mae'] * 1000:.1f} mm (constant "
+            f"{scores['mae_constant'] * 1000:.1f} mm); at the planner's margin {margin} m: "
+            f"unsafe precision {scores['precision_unsafe']:.3f} recall "
+            f"{scores['recall_unsafe']:.3f}, safe precision {scores['precision_safe']:.3f} "
+            f"recall {scores['recall_safe']:.3f}, accuracy {scores['accuracy']:.3f} (unsafe "
+            f"fraction {scores['unsafe_fraction']:.3f})"
         )
         digest = data_hash(data.q, data.positions, data.features, data.delta)
         metrics = {
             "held_out": scores,
-            "margin": float(section["margin"]),
+            "margin": margin,
             "rows": len(data),
+            "starts": len(trajectories),
+            "demonstrations": len(demonstrated),
             "dataset_seconds": round(data.build_seconds, 2),
         }
         self.save("validator", fitted, digest, metrics)
+
+    def validator_starts(self, demonstrated, n: int, seed: int) -> np.ndarray:
+        """The skill starts of the validator's data set, as the planner samples them: n
+        samples of q_pre from the q generator in --out (trained in this run or before), and
+        the demonstrations' own starts."""
+        from svip.learning.checkpoint import load_model
+        from svip.learning.validator_dataset import ARM_JOINTS
+
+        path = self.out / "q_generator.pt"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: the validator's starts come from the q generator "
+                                    "(svip train --parts q,validator)")  # fmt: skip
+        q_model = load_model(path, "q_generator")[0]
+        sampled = q_model.sample(n, torch.Generator().manual_seed(seed)).double().numpy()[:, :12]
+        own = np.stack([t.q[0, ARM_JOINTS] for t in demonstrated])
+        return np.concatenate([own, sampled])
 
     def train_policy(self) -> None:
         from svip.learning.skill_data import policy_episodes

@@ -136,7 +136,7 @@ def evaluate_validator(
     model: FeasibilityValidator, data: ValidatorDataset, margin: float
 ) -> dict[str, float]:
     """Held-out error of delta against FCL (both clipped at delta_clip, the model's range) and
-    precision / recall of "unsafe" (delta < margin)."""
+    precision / recall of both verdicts at the margin: unsafe (delta <= margin) and safe."""
     pred = model.predict(
         data.inputs(model.config.q_dim)[:, : model.config.q_dim],
         data.positions,
@@ -144,15 +144,24 @@ def evaluate_validator(
     )
     clip = model.config.delta_clip
     truth = np.clip(data.delta, 0, clip)
-    unsafe_true, unsafe_pred = data.delta < margin, pred < margin
-    tp = int(np.sum(unsafe_true & unsafe_pred))
+    unsafe_true, unsafe_pred = data.delta <= margin, pred <= margin
+
+    def precision_recall(true: np.ndarray, said: np.ndarray) -> tuple[float, float]:
+        hits = int(np.sum(true & said))
+        return hits / max(1, int(np.sum(said))), hits / max(1, int(np.sum(true)))
+
+    p_unsafe, r_unsafe = precision_recall(unsafe_true, unsafe_pred)
+    p_safe, r_safe = precision_recall(~unsafe_true, ~unsafe_pred)
     return {
         "cases": len(truth),
+        "margin": float(margin),
         "mae": float(np.mean(np.abs(np.clip(pred, 0, clip) - truth))),
         "mae_constant": float(np.mean(np.abs(np.mean(truth) - truth))),
         "unsafe_fraction": float(np.mean(unsafe_true)),
-        "precision_unsafe": tp / max(1, int(np.sum(unsafe_pred))),
-        "recall_unsafe": tp / max(1, int(np.sum(unsafe_true))),
+        "precision_unsafe": p_unsafe,
+        "recall_unsafe": r_unsafe,
+        "precision_safe": p_safe,
+        "recall_safe": r_safe,
         "accuracy": float(np.mean(unsafe_true == unsafe_pred)),
     }
 

@@ -3,7 +3,8 @@
 - q = <q_pre, q_eff> (N, 24) of the skill (SkillDataset.bimanual);
 - tau_o with C_o: each pick's gripper poses and the object's cloud, both in the world frame,
   the poses resampled to the generator's horizon (first and last kept);
-- the skill's joint trajectories with the objects the arms hold (validator data set);
+- the skill's joint trajectories from its start with the objects the arms hold (validator
+  data set);
 - the policy's episodes: from T_pre's start (both objects held) to the episode's end, the
   joint positions before each recorded command, that command, and the objects' clouds as
   perception gives them from the last top-camera frame taken by then (10 Hz, held between).
@@ -113,15 +114,19 @@ def perceived_box(episode: Episode, obj: str, step: int) -> Shape:
 def skill_trajectories(
     samples: Sequence[BimanualVariables], episodes: Sequence[Episode]
 ) -> list[SkillTrajectory]:
-    """The joints from T_pre's start to the episode's end, holding the skill's objects."""
+    """The joints from the skill's start (T_mid's first step, where q_pre is taken) to the
+    episode's end, holding the skill's objects: their boxes as perceived at T_pre's start
+    (both held, before the arms come together and hide them), attached there."""
     out = []
     for b, e in zip(samples, episodes, strict=True):
-        start = b.t_pre[0]
+        measured, start = b.t_pre[0], b.t_mid[0]
+        if not measured <= start < e.num_steps:
+            raise ValueError(f"{b.demo}: skill start {start} outside {measured}..{e.num_steps - 1}")
         held = tuple(
-            HeldObject(arm, perceived_box(e, obj, start))
+            HeldObject(arm, perceived_box(e, obj, measured))
             for arm, obj in zip(b.arms, b.objects, strict=True)
         )
-        out.append(SkillTrajectory(e.qpos[start:], held))
+        out.append(SkillTrajectory(e.qpos[start:], held, held_q=e.qpos[measured]))
     return out
 
 

@@ -1,14 +1,30 @@
 """The collision-prediction data set of the feasibility validator (paper Section III-C):
-rows (q, p, nu, delta) where q is a skill's start configuration, p and nu an obstacle's
-position and shape feature, and delta the closest distance between the robot (arms' meshes
-and the objects they hold) and the obstacle over the skill's trajectory, by python-fcl on
-svip.collision.CollisionWorld.
+rows (q, p, nu, delta) where q is a skill's start configuration as the planner queries it (the
+q generator's q_pre, the start of T_mid, where the arms meet holding the skill's objects), p
+and nu an obstacle's position and shape feature, and delta the closest distance between the
+robot (arms' meshes and the objects they hold) and the obstacle over the whole skill, by
+python-fcl on svip.collision.CollisionWorld.
+
+The skill's trajectory from a start the demonstrations never had: the recorded joints of the
+demonstration whose start is nearest (in joint space, each joint scaled by the demonstrations'
+spread) from that start to the episode's end, each arm joint shifted by the same offset, start
+minus the demonstration's start (`moved_to`); the grippers and what they hold as recorded (the
+held objects ride on their grippers, attached where the recording measured them). The rule and
+its reason: the policy, started near a demonstration's start, reproduces that demonstration's
+motion from where it stands (it was trained on these motions and commands joint positions), and
+the q generator samples starts within the spread of the demonstrated ones, where a joint offset
+is a small rigid-like move of each arm's path; the nearest demonstration keeps the offset, and
+so the error of this model of the motion, smallest.
 
 delta for a trajectory is min_t world.distance(q_t, obstacle) over every `stride`-th step (and
 the last one). It is computed exactly but faster than calling world.distance at every step:
 each mover (arm link or held object) has a bounding sphere, so |c_m(t) - c_obs| - r_m - r_obs
 is a lower bound of its distance at step t; pairs are visited by increasing bound and the
 search stops when the bound reaches the best distance found (branch and bound).
+
+Obstacles: a share of them is placed beside the robot's path (within `near_radius` in the table
+plane of a point the arms or held objects pass), the rest anywhere in the table area, so that
+delta is well covered on both sides of the planner's safety margin.
 """
 
 from __future__ import annotations
@@ -26,7 +42,8 @@ from tqdm import tqdm
 from svip.collision import CollisionWorld, Shape
 from svip.learning.training import progress_enabled
 
-ObstacleSource = Callable[[np.random.Generator], Shape]
+# sample_obstacle(rng, near): near (K, 3) are points the robot passes during the skill
+ObstacleSource = Callable[[np.random.Generator, np.ndarray], Shape]
 
 
 @dataclass(frozen=True)
@@ -39,11 +56,13 @@ class HeldObject:
 
 @dataclass(frozen=True)
 class SkillTrajectory:
-    """The joint configurations (T, 14) of one execution of the bimanual segment; q[0] is the
-    start configuration the validator is asked about."""
+    """The joint configurations (T, 14) of one execution of the bimanual skill; q[0] is the
+    start configuration the validator is asked about. The held shapes were measured with the
+    robot at `held_q` (default q[0]) and are attached to their grippers there."""
 
     q: np.ndarray
     held: tuple[HeldObject, ...] = ()
+    held_q: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=np.float64)
@@ -51,25 +70,81 @@ class SkillTrajectory:
             raise ValueError(f"skill trajectory must be (T >= 1, 14), got {q.shape}")
         if not np.all(np.isfinite(q)):
             raise ValueError("skill trajectory contains NaN or inf")
+        held_q = q[0] if self.held_q is None else np.asarray(self.held_q, dtype=np.float64)
+        if held_q.shape != (14,) or not np.all(np.isfinite(held_q)):
+            raise ValueError(f"held_q must be 14 finite numbers, got {held_q.shape}")
         object.__setattr__(self, "q", q)
+        object.__setattr__(self, "held_q", held_q)
+
+    def moved_to(self, start: np.ndarray) -> SkillTrajectory:
+        """This trajectory moved to start at `start` (12 arm joints, left 6 then right 6):
+        every arm joint shifted by start - q[0]; grippers and held objects as recorded."""
+        start = np.asarray(start, dtype=np.float64).reshape(-1)
+        if start.shape != (12,) or not np.all(np.isfinite(start)):
+            raise ValueError(f"a skill start must be 12 finite arm joints, got {start.shape}")
+        offset = np.zeros(14)
+        offset[ARM_JOINTS] = start - self.q[0, ARM_JOINTS]
+        return SkillTrajectory(self.q + offset, self.held, self.held_q)
+
+
+ARM_JOINTS = np.r_[0:6, 7:13]  # the 12 arm joints of the 14-number action layout
+
+
+def nearest_trajectories(starts: np.ndarray, trajectories: Sequence[SkillTrajectory]) -> np.ndarray:
+    """For each start (N, 12), the index of the trajectory whose start is nearest, each joint
+    scaled by the spread of the trajectories' starts."""
+    starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
+    if starts.shape[1] != 12:
+        raise ValueError(f"skill starts must be (N, 12), got {starts.shape}")
+    if not trajectories:
+        raise ValueError("no skill trajectories given")
+    own = np.stack([t.q[0, ARM_JOINTS] for t in trajectories])
+    scale = own.std(0) if len(own) > 1 else np.ones(12)
+    scale = np.where(scale < 1e-6, 1.0, scale)
+    gaps = np.linalg.norm((starts[:, None, :] - own[None]) / scale, axis=-1)
+    return np.argmin(gaps, axis=1)
+
+
+def moved_trajectories(
+    starts: np.ndarray, trajectories: Sequence[SkillTrajectory]
+) -> list[SkillTrajectory]:
+    """Each start's skill trajectory: the nearest demonstrated one moved to it."""
+    nearest = nearest_trajectories(starts, trajectories)
+    return [
+        trajectories[i].moved_to(s) for s, i in zip(np.atleast_2d(starts), nearest, strict=True)
+    ]
 
 
 @dataclass(frozen=True)
 class ObstacleSamplerConfig:
-    """Obstacles standing on the table (z = half height), uniformly in an xy rectangle."""
+    """Obstacles standing on the table (z = half height): `near_fraction` of them within
+    `near_radius` in the table plane of a point the robot passes (the caller gives these
+    points), the others (and all when no points are given) uniformly in an xy rectangle.
+    Kinds: `pole` (an upright cylinder the size of the unsafe setup's pole as perception fits
+    it), `cylinder` and `box` (the other objects' shapes and more)."""
 
     kinds: tuple[str, ...] = ("cylinder", "box")
     x: tuple[float, float] = (-0.25, 0.25)
     y: tuple[float, float] = (0.3, 0.75)
+    pole_radius: tuple[float, float] = (0.02, 0.03)
+    pole_half_height: tuple[float, float] = (0.14, 0.17)
     cylinder_radius: tuple[float, float] = (0.01, 0.03)
     cylinder_half_height: tuple[float, float] = (0.05, 0.2)
     box_half_xy: tuple[float, float] = (0.01, 0.05)
     box_half_z: tuple[float, float] = (0.02, 0.15)
+    near_fraction: float = 0.0
+    near_radius: float = 0.1
 
     def __post_init__(self) -> None:
-        bad = set(self.kinds) - {"cylinder", "box"}
+        bad = set(self.kinds) - set(OBSTACLE_KINDS)
         if not self.kinds or bad:
-            raise ValueError(f"obstacle kinds must be among cylinder, box; got {self.kinds}")
+            raise ValueError(
+                f"obstacle kinds must be among {', '.join(OBSTACLE_KINDS)}; got {self.kinds}"
+            )
+        if not 0.0 <= self.near_fraction <= 1.0:
+            raise ValueError(f"near_fraction must be in [0, 1], got {self.near_fraction}")
+        if not self.near_radius > 0.0:
+            raise ValueError(f"near_radius must be positive, got {self.near_radius}")
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> ObstacleSamplerConfig:
@@ -79,6 +154,8 @@ class ObstacleSamplerConfig:
                 raise ValueError(f"obstacle sampler config: unknown key {key!r}")
             if key == "kinds":
                 out[key] = tuple(str(v) for v in value)
+            elif key in ("near_fraction", "near_radius"):
+                out[key] = float(value)
             else:
                 lo, hi = (float(v) for v in value)
                 if lo > hi:
@@ -87,18 +164,41 @@ class ObstacleSamplerConfig:
         return cls(**out)
 
 
+OBSTACLE_KINDS = ("pole", "cylinder", "box")
+
+
 class ObstacleSampler:
     """Draws upright cylinders (poles) and yawed boxes on the table."""
 
     def __init__(self, config: ObstacleSamplerConfig | None = None) -> None:
         self.config = config or ObstacleSamplerConfig()
 
-    def __call__(self, rng: np.random.Generator) -> Shape:
+    def __call__(self, rng: np.random.Generator, near: np.ndarray | None = None) -> Shape:
+        """One obstacle; `near` (K, 3): points the robot passes, for the near share."""
         c = self.config
         kind = c.kinds[int(rng.integers(len(c.kinds)))]
-        x, y = rng.uniform(*c.x), rng.uniform(*c.y)
-        if kind == "cylinder":
-            r, h = rng.uniform(*c.cylinder_radius), rng.uniform(*c.cylinder_half_height)
+        if near is not None:  # only points over the table area the obstacles stand on
+            near = np.asarray(near).reshape(-1, 3)
+            inside = (near[:, 0] >= c.x[0]) & (near[:, 0] <= c.x[1])
+            near = near[inside & (near[:, 1] >= c.y[0]) & (near[:, 1] <= c.y[1])]
+        if (
+            c.near_fraction > 0
+            and near is not None
+            and len(near)
+            and rng.uniform() < c.near_fraction
+        ):
+            anchor = near[int(rng.integers(len(near)))]
+            angle, r = rng.uniform(-np.pi, np.pi), c.near_radius * np.sqrt(rng.uniform())
+            x, y = anchor[0] + r * np.cos(angle), anchor[1] + r * np.sin(angle)
+        else:
+            x, y = rng.uniform(*c.x), rng.uniform(*c.y)
+        if kind in ("pole", "cylinder"):
+            radii, heights = (
+                (c.pole_radius, c.pole_half_height)
+                if kind == "pole"
+                else (c.cylinder_radius, c.cylinder_half_height)
+            )
+            r, h = rng.uniform(*radii), rng.uniform(*heights)
             return Shape("cylinder", (r, h), np.array([x, y, h]), np.eye(3))
         hx, hy = rng.uniform(*c.box_half_xy, size=2)
         hz = rng.uniform(*c.box_half_z)
@@ -247,7 +347,7 @@ def _attach_held(world: CollisionWorld, traj: SkillTrajectory) -> None:
     for held in traj.held:
         name = f"held/{held.arm}"
         world.set_obstacle(name, held.shape)
-        world.attach(held.arm, name, traj.q[0])
+        world.attach(held.arm, name, traj.held_q)
 
 
 def build_validator_dataset(
@@ -259,7 +359,8 @@ def build_validator_dataset(
     seed: int = 0,
     progress: bool | None = None,
 ) -> ValidatorDataset:
-    """obstacles_per_trajectory sampled obstacles for each trajectory, each with its delta.
+    """obstacles_per_trajectory sampled obstacles for each trajectory (given the centres of its
+    movers at every kept step, for obstacles beside its path), each with its delta.
     The world's other obstacles are left as they are (they do not enter delta); held objects
     are attached per trajectory and detached at the end."""
     if not trajectories:
@@ -276,8 +377,9 @@ def build_validator_dataset(
         for i, traj in enumerate(trajectories):
             _attach_held(world, traj)
             movers = swept.prepare(traj.q, stride)
+            near = movers.centres.reshape(-1, 3)
             for _ in range(obstacles_per_trajectory):
-                shape = sample_obstacle(rng)
+                shape = sample_obstacle(rng, near)
                 rows.append((traj.q[0], shape, swept.distance(movers, shape), i))
                 bar.update(1)
     for arm in list(world.attachments):
