@@ -71,8 +71,9 @@ streams:
   carry_max_tilt_deg: 20.0      # a carried object tilts at most this far (a pole swung over
                                 # on its side fell when it was put down)
   collision_padding_m: 0.005    # obstacles inflated by this
-  conf_clearance_m: 0.01        # test-cfree-conf: an arm moves only where it keeps this from objects
-  skill_start_clearance_m: 0.08 # ... and to a skill's start (holding the skill's object) this
+  conf_clearance_m: 0.01        # test-cfree-conf: an arm (at any configuration, a skill's start
+                                # too) keeps this from objects; whether a skill's motion keeps
+                                # clear of them is SafeBiOp's question (the learned validator)
   geometric_grasp:              # grasps of upright objects no demonstration grasped (the pole)
     heights: [0.35, 0.5, 0.65]  # along the object, from its foot (0) to its top (1)
     pitches_deg: [0.0, 30.0]    # the gripper level (0) or tilted down

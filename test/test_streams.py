@@ -1,7 +1,7 @@
 """Each stream of the SViP domain on a perceived unsafe scene (the pole between the objects):
 grasps from the demonstrations and geometric side grasps of the pole, IK, placements on the table
 and in a named region, bimanual configurations, OMPL motions, and the tests IsReachable,
-SafeBiOp and the configuration clearance."""
+SafeBiOp and the configuration clearance (a few mm, at a skill's start too)."""
 
 from __future__ import annotations
 
@@ -94,10 +94,22 @@ def test_bimanual_confs_motions_and_safety(streams) -> None:
     away = pole.pose + np.array([0.0, -0.25, 0.0, 0.0])
     assert any(blocked)
     assert all(streams.test_safe_biop("insert", a, b, "pole", away) for a, b, *_ in starts)
-    # an arm at the skill's start keeps the larger clearance from the pole standing next to it
-    assert not all(
-        streams.test_cfree_conf("left", a, "pole", pole.pose)
-        and streams.test_cfree_conf("right", b, "pole", pole.pose)
-        for a, b, *_ in starts
-    )
+    # at a skill's start the configuration clearance is the physical check it is everywhere
+    # (a few mm): a pole 2-5 cm from the arm passes, one it touches does not; whether the
+    # skill's motion keeps clear of it is SafeBiOp's question
+    ql = starts[0][0]
+    world = streams.free_world
+    world.robot.set_configuration(streams._full("left", ql, 1.0))
+    tip, _ = world.robot.body_pose(world.cfg.gripper_body("left"))
+    gaps = {}
+    for dy in np.linspace(0.0, 0.2, 41):
+        pose = np.array([tip[0], tip[1] + dy, pole.pose[2], pole.pose[3]])
+        world.set_obstacle("probe-gap", pole.shape_at(pose))
+        gaps[dy] = (world.distance(streams._full("left", ql, 1.0), "probe-gap"), pose)
+        world.remove_obstacle("probe-gap")
+    touching = [p for d, p in gaps.values() if d == 0.0]
+    nearby = [p for d, p in gaps.values() if 0.02 < d < 0.05]
+    assert touching and nearby
+    assert not streams.test_cfree_conf("left", ql, "pole", touching[0])
+    assert all(streams.test_cfree_conf("left", ql, "pole", p) for p in nearby)
     assert streams.test_cfree_conf("left", q0_left, "pole", pole.pose)

@@ -8,7 +8,7 @@
     models_dir: skills/insertion/models
     skill: insertion                 # the skill whose validator this node serves
     skill_aliases: [insert]          # other names accepted in requests (the PDDL action)
-    validator: validator.pt          # FeasibilityValidator; q_dim 14: grippers at their training mean
-    margin: 0.02                     # metres; used when a request's margin is 0 (learning.yaml)
+    validator: validator.pt          # FeasibilityValidator (q_dim 12; a q_dim 14 one gets the grippers' training mean)
+    margin: 0.03                     # metres; used when a request's margin is 0 (planner.yaml's safety_margin_m)
     max_queries: 100000              # configurations x obstacles above this is a bad request
     threads: 1                       # torch threads (as learning.yaml: two collapse under shared cores)

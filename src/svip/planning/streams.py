@@ -70,7 +70,6 @@ class StreamSettings:
     carry_max_tilt: float
     collision_padding: float
     conf_clearance: float
-    skill_start_clearance: float
     geometric_grasp: dict[str, Any]
 
     @classmethod
@@ -92,7 +91,6 @@ class StreamSettings:
             carry_max_tilt=math.radians(float(raw["carry_max_tilt_deg"])),
             collision_padding=float(raw["collision_padding_m"]),
             conf_clearance=float(raw["conf_clearance_m"]),
-            skill_start_clearance=float(raw["skill_start_clearance_m"]),
             geometric_grasp=dict(raw["geometric_grasp"]),
         )
 
@@ -164,7 +162,6 @@ class SViPStreams:
             if edge.predicate == "AtGrasp" and edge.child in self.world.obstacles:
                 self.world.attach(edge.parent, edge.child, scene.q)
         self._reachable: dict[tuple, bool] = {}
-        self._skill_starts: set[bytes] = set()  # start configurations from sample_biop_conf
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -321,7 +318,6 @@ class SViPStreams:
         for batch in range(1000):
             qs = self.models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
             for q in qs:
-                self._skill_starts.update({q[0:6].tobytes(), q[6:12].tobytes()})
                 yield q[0:6], q[6:12], q[12:18], q[18:24]
 
     # -- motions ----------------------------------------------------------------------------
@@ -377,15 +373,14 @@ class SViPStreams:
         return self._reachable[key]
 
     def test_cfree_conf(self, arm: str, q: np.ndarray, obj: str, pose: np.ndarray) -> bool:
-        """Arm `arm` at q keeps the configured clearance from `obj` resting at `pose`; at a
-        skill's start configuration, where the arm holds the skill's object (not modelled
-        here), the larger skill-start clearance."""
+        """Arm `arm` at q keeps the configured clearance (a few millimetres: a physical check,
+        the same at every configuration) from `obj` resting at `pose`. Whether a skill started
+        at q keeps clear of an object over its whole motion is SafeBiOp's question (the
+        learned validator, test_safe_biop), not a larger clearance here."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return True
         clearance = self.settings.conf_clearance
-        if np.asarray(q, dtype=np.float64).tobytes() in self._skill_starts:
-            clearance = self.settings.skill_start_clearance
         self.free_world.set_obstacle("probe", perceived.shape_at(np.asarray(pose)))
         try:
             return self.free_world.clear_of(self._full(arm, q, 1.0), "probe", clearance, arm)
