@@ -19,6 +19,7 @@ from svip.commands.eval_svip import SWITCHING
 from svip.config import load_yaml
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
+from svip.planning.ablation import ABLATIONS
 
 SKILLS = ("insertion",)
 AGENTS = ("svip", "dp", "act")  # svip.baselines.BASELINES after SViP
@@ -69,6 +70,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="SViP: switching conditions from the learned generators, or sampled from the "
         "demonstrations (the non-learned baseline)",
     )
+    parser.add_argument(
+        "--ablate", action="append", default=[], choices=ABLATIONS, metavar="PART",
+        help="SViP in process: take a learned part out (validator: SafeBiOp always holds, "
+        "nothing is moved out of a skill's way); repeatable",
+    )  # fmt: skip
     parser.add_argument("--md", default=None, help="SViP: markdown table (default beside --json)")
     parser.add_argument("--noise", action="store_true", help="SViP: depth noise model on")
     parser.add_argument("--verbose", action="store_true", help="SViP: print every step")

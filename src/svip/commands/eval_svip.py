@@ -11,6 +11,7 @@ from pathlib import Path
 from svip.config import load_yaml
 from svip.evaluation.harness import markdown, run_trials, write_json
 from svip.files import write_text_atomic
+from svip.planning.ablation import ablate, parse_ablations
 
 SWITCHING = ("learned", "demonstrations")  # where the switching conditions come from
 
@@ -77,6 +78,9 @@ def _baseline_agent(args: argparse.Namespace):
 
 
 def _agent(args: argparse.Namespace):
+    ablations = parse_ablations(getattr(args, "ablate", None) or ())
+    if ablations and (getattr(args, "agent", "svip") != "svip" or getattr(args, "ros", False)):
+        raise ValueError("--ablate takes parts out of SViP run in process (not --ros, --agent)")
     if getattr(args, "agent", "svip") != "svip":
         return _baseline_agent(args)
     if getattr(args, "ros", False):
@@ -97,6 +101,7 @@ def _agent(args: argparse.Namespace):
         from svip.planning.demonstration_models import DemonstrationModels
 
         models = DemonstrationModels.load(args.skills)
+    models = ablate(models, ablations)
     agent = SViPAgent.from_models(
         models, policies, goal=getattr(args, "goal", None), noise=args.noise, verbose=args.verbose
     )
@@ -127,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
+        summary["ablate"] = list(parse_ablations(getattr(args, "ablate", None) or ()))
     finally:
         if hasattr(agent, "close"):  # the node graph of --ros
             agent.close()
