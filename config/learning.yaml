@@ -62,6 +62,7 @@ validator:
     sampled_starts: {full: 150, quick: 20}   # from the q generator (plus the demonstrations')
     obstacles_per_start: {full: 40, quick: 10}
     held_out_fraction: 0.2   # of the starts, with all their obstacles
+    saved_cases: 40      # held-out cases written beside the checkpoint (validator_held_out.npz)
     seed: 0
   obstacles:             # svip.learning.validator_dataset.ObstacleSamplerConfig
     kinds: [pole, cylinder, box]

@@ -241,3 +241,31 @@ def test_the_near_share_stands_beside_the_robots_path() -> None:
         assert gaps.min() <= 0.05 + 1e-12
         assert 0.02 <= pole.size[0] <= 0.03 and 0.14 <= pole.size[1] <= 0.17  # the unsafe pole
     assert len({tuple(p.position[:2]) for p in poles}) == 100
+
+
+def test_the_shipped_validator_on_held_out_labelled_cases() -> None:
+    """The shipped checkpoint, through the planner's interface (biop_distance at 12-joint
+    starts), on held-out cases that `svip train` labelled with FCL and wrote beside it: every
+    unsafe case (FCL distance at most the planner's margin) is called unsafe, and nine in ten of
+    the safe ones 5 mm or more beyond the margin are called safe (an error there only moves an
+    object that could have stayed)."""
+    from pathlib import Path
+
+    from svip.config import load_yaml
+    from svip.learning.skill_models import LearnedSkillModels
+
+    folder = Path(load_yaml("train.yaml")["models_dir"])
+    models = LearnedSkillModels.load(folder)
+    cases = np.load(folder / "validator_held_out.npz")
+    margin = float(load_yaml("planner.yaml")["streams"]["safety_margin_m"])
+    assert float(cases["margin"]) == margin
+    truth = cases["delta"]
+    assert np.sum(truth <= margin) >= 10 and np.sum(truth > margin) >= 10  # both sides
+    predicted = np.array([
+        models.biop_distance("insert", q[ARM_JOINTS][None], p, f)[0]
+        for q, p, f in zip(cases["q"], cases["positions"], cases["features"], strict=True)
+    ])  # fmt: skip
+    assert np.all(predicted[truth <= margin] <= margin)
+    clearly_safe = truth >= margin + 0.005
+    assert np.mean(predicted[clearly_safe] > margin) >= 0.9
+    assert np.mean(np.abs(np.minimum(predicted, 0.3) - np.minimum(truth, 0.3))) < 0.01

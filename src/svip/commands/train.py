@@ -231,8 +231,10 @@ class Trainer:
             f"fraction {scores['unsafe_fraction']:.3f})"
         )
         digest = data_hash(data.q, data.positions, data.features, data.delta)
+        cases = self.save_validator_cases(held_out, margin, int(ds_cfg["saved_cases"]), seed)
         metrics = {
             "held_out": scores,
+            "held_out_cases_file": cases.name,
             "margin": margin,
             "rows": len(data),
             "starts": len(trajectories),
@@ -240,6 +242,27 @@ class Trainer:
             "dataset_seconds": round(data.build_seconds, 2),
         }
         self.save("validator", fitted, digest, metrics)
+
+    def save_validator_cases(self, held_out, margin: float, n: int, seed: int) -> Path:
+        """A few held-out labelled cases beside the checkpoint (n / 2 each side of the margin,
+        drawn at random), so that a checkout without the data can check the checkpoint's
+        verdicts (test/test_validator.py)."""
+        from svip.files import write_atomic
+
+        rng = np.random.default_rng(seed)
+        unsafe = np.flatnonzero(held_out.delta <= margin)
+        safe = np.flatnonzero(held_out.delta > margin)
+        rows = np.concatenate([
+            rng.choice(side, size=min(len(side), n // 2), replace=False) for side in (unsafe, safe)
+        ])  # fmt: skip
+        arrays = {
+            "q": held_out.q[rows], "positions": held_out.positions[rows],
+            "features": held_out.features[rows], "delta": held_out.delta[rows],
+            "margin": np.array(margin),
+        }  # fmt: skip
+        return write_atomic(
+            self.out / "validator_held_out.npz", lambda tmp: np.savez(tmp, **arrays)
+        )
 
     def validator_starts(self, demonstrated, n: int, seed: int) -> np.ndarray:
         """The skill starts of the validator's data set, as the planner samples them: n
