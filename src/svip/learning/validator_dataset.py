@@ -11,10 +11,11 @@ spread) from that start to the episode's end, each arm joint shifted by the same
 minus the demonstration's start (`moved_to`); the grippers and what they hold as recorded (the
 held objects ride on their grippers, attached where the recording measured them). The rule and
 its reason: the policy, started near a demonstration's start, reproduces that demonstration's
-motion from where it stands (it was trained on these motions and commands joint positions), and
-the q generator samples starts within the spread of the demonstrated ones, where a joint offset
-is a small rigid-like move of each arm's path; the nearest demonstration keeps the offset, and
-so the error of this model of the motion, smallest.
+motion from where it stands (it was trained on these motions and commands joint positions),
+and the q generator's starts lie close to demonstrated ones (20 samples of the shipped one:
+within 0.015 rad, norm over the 12 joints, of the nearest of 10 demonstrations; under a
+centimetre at the grippers), where shifting the joints moves each arm's path as a whole; the
+nearest demonstration keeps the offset, and so the error of this model of the motion, smallest.
 
 delta for a trajectory is min_t world.distance(q_t, obstacle) over every `stride`-th step (and
 the last one). It is computed exactly but faster than calling world.distance at every step:
