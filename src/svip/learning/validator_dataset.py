@@ -12,10 +12,11 @@ minus the demonstration's start (`moved_to`); the grippers and what they hold as
 held objects ride on their grippers, attached where the recording measured them). The rule and
 its reason: the policy, started near a demonstration's start, reproduces that demonstration's
 motion from where it stands (it was trained on these motions and commands joint positions),
-and the q generator's starts lie close to demonstrated ones (20 samples of the shipped one:
-within 0.015 rad, norm over the 12 joints, of the nearest of 10 demonstrations; under a
-centimetre at the grippers), where shifting the joints moves each arm's path as a whole; the
-nearest demonstration keeps the offset, and so the error of this model of the motion, smallest.
+and the q generator's starts lie close to demonstrated ones (100 samples of the shipped one
+against the 50 demonstrations: offset norm over the 12 joints median 0.0017 rad, at most 0.0097;
+each gripper moved by 0.3 mm median, 1.4 mm at most), where shifting the joints moves each
+arm's path as a whole; the nearest demonstration keeps the offset, and so the error of this
+model of the motion, smallest.
 
 delta for a trajectory is min_t world.distance(q_t, obstacle) over every `stride`-th step (and
 the last one). It is computed exactly but faster than calling world.distance at every step:
