@@ -11,6 +11,7 @@ from pathlib import Path
 from svip.config import config_path, load_yaml
 from svip.evaluation.harness import markdown, run_trials, write_json
 from svip.files import write_text_atomic
+from svip.planning.ablation import ablate, parse_ablations
 
 SWITCHING = ("learned", "demonstrations")  # where the switching conditions come from
 
@@ -93,6 +94,9 @@ def referee_settings(args: argparse.Namespace):
 
 def build_agent(args: argparse.Namespace):
     """The agent `svip eval` runs: SViP in process or through the graph (--ros), or a baseline."""
+    ablations = parse_ablations(getattr(args, "ablate", None) or ())
+    if ablations and (getattr(args, "agent", "svip") != "svip" or getattr(args, "ros", False)):
+        raise ValueError("--ablate takes parts out of SViP run in process (not --ros, --agent)")
     if getattr(args, "agent", "svip") != "svip":
         return _baseline_agent(args)
     if getattr(args, "ros", False):
@@ -113,6 +117,7 @@ def build_agent(args: argparse.Namespace):
         from svip.planning.demonstration_models import DemonstrationModels
 
         models = DemonstrationModels.load(args.skills)
+    models = ablate(models, ablations)
     from svip.skills.effects import load_effects
 
     effects = load_effects([config_path(load_yaml("planner.yaml")["skills"])])
@@ -154,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
         summary["perception"] = args.perception
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
+        summary["ablate"] = list(parse_ablations(getattr(args, "ablate", None) or ()))
     finally:
         if hasattr(agent, "close"):  # the node graph of --ros
             agent.close()
