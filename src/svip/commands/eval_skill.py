@@ -131,7 +131,14 @@ def reach_g_pre(bridge: Any, steps: int) -> None:
 
 
 def run_trial(
-    bridge: Any, runner: Any, seed: int, setup: str, start: int, timeout: float, effect: Any
+    bridge: Any,
+    runner: Any,
+    seed: int,
+    setup: str,
+    start: int,
+    timeout: float,
+    effect: Any,
+    profile: Any = None,
 ):
     from svip.evaluation.referee import Referee
     from svip.execution.cell import InProcessCell
@@ -140,7 +147,7 @@ def run_trial(
     reach_g_pre(bridge, start)
     g_pre_reward = bridge.cell.reward()
     referee = Referee(bridge.cell)
-    cell = InProcessCell(bridge, seed=seed)
+    cell = InProcessCell(bridge, seed=seed, profile=profile)
     began = time.perf_counter()
     try:
         seen = cell.run_policy(runner, runner.objects, timeout, seed, effect)
@@ -179,15 +186,21 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     on_limit = str(load_yaml("train.yaml")["eval"]["on_limit"])
     bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=on_limit)
     seeds = range(args.seed, args.seed + args.trials)
+    from svip.perception.settings import load_perception_config
+
+    profile = load_perception_config().profile(args.perception)
     records = []
     bar = tqdm(seeds, desc=f"eval {args.skill}", disable=not progress_enabled())
     for seed in bar:
-        records.append(run_trial(bridge, runner, seed, args.setup, start, args.timeout, effect))
+        records.append(
+            run_trial(bridge, runner, seed, args.setup, start, args.timeout, effect, profile)
+        )
         bar.set_postfix(success=f"{sum(r['success'] for r in records)}/{len(records)}")
     succeeded = [r for r in records if r["success"]]
     return {
         "skill": args.skill,
         "setup": args.setup,
+        "perception": args.perception,
         "trials": len(records),
         "successes": len(succeeded),
         "success_rate": len(succeeded) / len(records),
