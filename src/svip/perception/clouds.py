@@ -409,7 +409,10 @@ def perceive(frame: Frame, config: Any) -> Perception:
     clouds = label_clouds(points, pixel_labels[mask], wanted, params)
 
     perception = Perception(  # the scene cloud is made last, of the objects' final points
-        scene_cloud=EMPTY, labels=np.empty(0, np.uint8), table_height=table_height, stamp=frame.stamp
+        scene_cloud=EMPTY,
+        labels=np.empty(0, np.uint8),
+        table_height=table_height,
+        stamp=frame.stamp,
     )
     for arm, lab in params.grippers:
         cloud = clouds[lab]
