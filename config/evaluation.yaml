@@ -3,11 +3,14 @@
 referee:
   # One episode limit for every agent (SViP and the baselines): a trial fails once its
   # simulated time, counted over every executed control step (replans included), passes it.
-  # SViP's longest trials (unsafe, unreachable: 11 steps and a replan) take about 35 s.
+  # SViP's longest successful trials (unreachable, unsafe: 11 steps, a replan) take 20-45 s.
   episode_limit_s: 60.0
   # A trial whose planning (wall time, all attempts together) exceeds this fails (docs/evaluation.md).
   planning_limit_s: 60.0
-  # An obstacle (the pole of `unsafe`) must end with its axis within this of vertical ...
+  # Objects that are obstacles wherever a setup places them (no skill of the task involves
+  # them): the pole of `unsafe`.
+  obstacles: [pole]
+  # An obstacle must end with its axis within this of vertical ...
   upright_max_tilt_deg: 10.0
   # ... and may touch nothing but these (geom-name substrings): the fingers that pick or
   # place it, the table and pads it stands on.

@@ -45,6 +45,7 @@ class RefereeSettings:
     upright_max_tilt_deg: float
     rest_height_tolerance_m: float
     allowed_obstacle_contacts: tuple[str, ...]  # geom-name substrings an obstacle may touch
+    obstacles: tuple[str, ...]  # objects that are obstacles wherever a setup places them
 
     @classmethod
     def load(cls, name: str = "evaluation.yaml") -> RefereeSettings:
@@ -57,6 +58,7 @@ class RefereeSettings:
                 upright_max_tilt_deg=float(ref["upright_max_tilt_deg"]),
                 rest_height_tolerance_m=float(ref["rest_height_tolerance_m"]),
                 allowed_obstacle_contacts=tuple(str(v) for v in ref["allowed_obstacle_contacts"]),
+                obstacles=tuple(str(v) for v in ref["obstacles"]),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"{name}: referee: missing or bad key ({exc})") from exc
@@ -107,8 +109,8 @@ class Referee:
         self.stop_at_limit = stop_at_limit
         self.settings = settings or RefereeSettings.load()
         self.regions = {r.name: r for r in regions}
-        if obstacles is None:  # the setup's obstacles: objects no skill of the task involves
-            obstacles = tuple(n for n in cell.object_names if n == "pole")
+        if obstacles is None:  # the configured obstacles this setup places
+            obstacles = tuple(n for n in cell.object_names if n in self.settings.obstacles)
         self.obstacles = obstacles
         model = cell.model
         self._obstacle_geoms = {g: name for name in obstacles for g in cell.object_geom_ids(name)}
