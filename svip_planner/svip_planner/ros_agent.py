@@ -92,4 +92,5 @@ class RosAgent:
             control_steps=int(verdict.control_steps),
             sim_time=float(verdict.time),
             obstacle_contacts=list(verdict.obstacle_contacts),
+            agent_verdict=bool(result.success),
         )

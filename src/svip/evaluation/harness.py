@@ -32,6 +32,9 @@ class TrialRecord:
     control_steps: int = 0  # every executed control step of the trial, replans included
     sim_time: float = 0.0  # simulated seconds those steps took
     obstacle_contacts: list[str] = field(default_factory=list)  # the referee's, "pole-<geom>"
+    # the agent's own verdict, from what it perceived (None: an agent that judges nothing);
+    # the referee's `success` may differ: an insertion done but not seen as done, or the reverse
+    agent_verdict: bool | None = None
 
 
 class Agent(Protocol):
@@ -53,6 +56,10 @@ def summarize(agent: str, setup: str, records: list[TrialRecord]) -> dict:
         "mean_control_steps": sum(r.control_steps for r in records) / n if n else 0.0,
         "mean_sim_time_s": sum(r.sim_time for r in records) / n if n else 0.0,
         "obstacle_contact_trials": sum(bool(r.obstacle_contacts) for r in records),
+        # trials where the agent's own verdict differed from the referee's
+        "verdict_disagreements": sum(
+            r.agent_verdict is not None and r.agent_verdict != r.success for r in records
+        ),
         "records": [asdict(r) for r in records],
     }
 
@@ -101,15 +108,15 @@ def run_trials(
 def markdown(summaries: list[dict]) -> str:
     lines = [
         "| agent | setup | trials | success % | sequence length | planning time (s) "
-        "| control steps | simulated time (s) | obstacle contact trials |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| control steps | simulated time (s) | obstacle contact trials | agent's verdict wrong |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         lines.append(
             f"| {s['agent']} | {s['setup']} | {s['trials']} | {100 * s['success_rate']:.0f} | "
             f"{s['mean_sequence_length']:.1f} | {s['mean_planning_time_s']:.2f} | "
             f"{s.get('mean_control_steps', 0.0):.0f} | {s.get('mean_sim_time_s', 0.0):.1f} | "
-            f"{s.get('obstacle_contact_trials', 0)} |"
+            f"{s.get('obstacle_contact_trials', 0)} | {s.get('verdict_disagreements', 0)} |"
         )
     return "\n".join(lines) + "\n"
 

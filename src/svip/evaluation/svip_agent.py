@@ -67,6 +67,7 @@ class SViPAgent:
                 control_steps=verdict.control_steps,
                 sim_time=verdict.sim_time_s,
                 obstacle_contacts=verdict.obstacle_contacts,
+                agent_verdict=bool(result.success),
             )
         finally:
             referee.close()
