@@ -303,7 +303,7 @@ def test_bad_feasibility_requests_get_errors(ros_node, services) -> None:
     good = feasibility_request(configurations(rng, 2), obstacle, 0.0)  # 0: the node's margin
     reply = call_service(ros_node, CheckFeasibility, "check_feasibility", good)
     assert reply.success and len(reply.safe) == 2 and len(reply.predicted_distance) == 2
-    assert "margin 0.02" in reply.message
+    assert "margin 0.03" in reply.message  # planner.yaml safety_margin_m
 
 
 @pytest.mark.parametrize(

@@ -132,14 +132,15 @@ def test_sampled_grasps_come_without_repeats_and_as_the_skill_needs_them() -> No
 
 
 def test_a_demonstrated_approach_is_put_on_the_perceived_frame(models) -> None:  # noqa: F811
-    """Where the socket is partly seen (XY-OOD seed 12, the far corner), its cloud's principal
-    axis is 4 degrees off its perceived yaw; a recorded approach put on the cloud's axis failed
-    the insertion's grasp check there (the baseline planned nothing). On the perceived frame,
-    the approach in the object's frame is the recorded one (at the cloud's height)."""
+    """Where the socket is partly seen (XY-OOD seed 6 of the evaluation stream), its cloud's
+    principal axis is 4 degrees off its perceived yaw; a recorded approach put on the cloud's
+    axis failed the insertion's grasp check there (the baseline planned nothing). On the
+    perceived frame, the approach in the object's frame is the recorded one (at the cloud's
+    height)."""
     from svip.planning.demonstration_models import cloud_frame
     from svip.planning.scene import pose_matrix
 
-    bridge = CellBridge("xy-ood", 12, on_limit="clip")
+    bridge = CellBridge("xy-ood", 6, on_limit="clip")
     try:
         scene, _ = InProcessCell(bridge).observe()
     finally:

@@ -22,7 +22,7 @@ from svip.baselines.settings import BaselineSettings
 from svip.cell.bridge import CellBridge
 from svip.evaluation.harness import TrialRecord
 from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
-from svip.perception.clouds import perceive
+from svip.execution.cell import InProcessCell
 from svip.perception.profiles import PerceptionProfile
 
 NAMES = {"dp": "DP", "act": "ACT"}
@@ -74,13 +74,14 @@ class BaselineAgent:
         referee = Referee(bridge.cell, self.referee)
         goal = "(DoneBiOp insert)"  # what the baselines were trained to do
         try:
-            camera = bridge.perception.trial_camera(self.perception, seed)
+            # perceived as SViP perceives (evidence across frames: an object a frame missed)
+            cell = InProcessCell(bridge, profile=self.perception, seed=seed)
             self.runner.reset(seed)
             clouds: list[np.ndarray] = []
             steps, over = 0, ""
             for k in itertools.count():
                 if k % self.camera_period_steps == 0:
-                    seen = perceive(camera.capture(bridge.capture), bridge.perception).object_clouds
+                    seen = cell.observe()[1].object_clouds
                     clouds = [seen.get(o, np.zeros((0, 3))) for o in self.objects]
                 action = self.runner.step(bridge.joint_positions(), clouds)
                 bridge.submit_action(action)
