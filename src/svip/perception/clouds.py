@@ -408,9 +408,12 @@ def perceive(frame: Frame, config: Any) -> Perception:
     wanted = set(params.scene_labels) | set(params.objects) | {lab for _, lab in params.grippers}
     clouds = label_clouds(points, pixel_labels[mask], wanted, params)
 
-    perception = Perception(  # the scene cloud is made last, of the objects' final points
-        scene_cloud=EMPTY,
-        labels=np.empty(0, np.uint8),
+    perception = Perception(
+        scene_cloud=np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY]),
+        labels=np.concatenate(
+            [np.full(len(clouds[lab]), lab, np.uint8) for lab in params.scene_labels]
+            or [np.empty(0, np.uint8)]
+        ),
         table_height=table_height,
         stamp=frame.stamp,
     )
@@ -444,12 +447,4 @@ def perceive(frame: Frame, config: Any) -> Perception:
         perception.object_yaw[lab.key] = None if box is None else box.yaw
         perception.object_half_extents[lab.key] = None if box is None else box.half_extents
         perception.object_occlusion[lab.key] = occlusion
-        clouds[lab] = cloud
-    # the scene cloud carries each object's final points (trimmed, or completed where an arm
-    # hides part of it), so that what is published is what the robot perceives in process
-    perception.scene_cloud = np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY])
-    perception.labels = np.concatenate(
-        [np.full(len(clouds[lab]), lab, np.uint8) for lab in params.scene_labels]
-        or [np.empty(0, np.uint8)]
-    )
     return perception
