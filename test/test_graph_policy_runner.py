@@ -110,7 +110,11 @@ class FakeCell:
 
 
 def run_goal(node, goal: RunSkill.Goal, timeout: float = 60.0):
-    client = ActionClient(node, RunSkill, "run_skill")
+    """Send a goal through the node's one run_skill client (a new client's feedback subscription
+    may not be matched yet when the runner's first feedback goes out)."""
+    client = getattr(node, "_run_skill_client", None)
+    if client is None:
+        client = node._run_skill_client = ActionClient(node, RunSkill, "run_skill")
     assert client.wait_for_server(timeout_sec=60), "run_skill did not appear"
     feedback = []
     sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
@@ -125,6 +129,7 @@ def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
     cell = FakeCell(ros_node)
     try:
         cell.wait_matched()
+        run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=0.5))  # matches feedback
         result, feedback = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=2.0))
         assert result.timed_out and not result.success and result.reason == "deadline"
         # the deadline ends the run (no earlier, and not long after on a loaded machine);
