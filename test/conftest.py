@@ -148,6 +148,36 @@ def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
     pytest.fail(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
+def answered_action_client(node, action_type, name: str, probe, timeout: float = 60.0):
+    """The node's one client of action `name`, proven to receive answers: `probe` (a goal the
+    server refuses or ends at once) is sent until a goal response comes back. Fast DDS drops a
+    response when the server has not matched the client's response reader within 100 ms
+    (rmw_fastrtps: "client will not receive response"), which happens to a fresh client on a
+    loaded machine; once matched, later responses arrive."""
+    from rclpy.action import ActionClient
+
+    clients = node.__dict__.setdefault("_answered_action_clients", {})
+    if name in clients:
+        return clients[name]
+    client = ActionClient(node, action_type, name)
+    if not client.wait_for_server(timeout_sec=timeout):
+        pytest.fail(f"action {name} did not appear within {timeout:.0f} s")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        sent = client.send_goal_async(probe)
+        answered = time.monotonic() + 5.0
+        while not sent.done() and time.monotonic() < answered:
+            time.sleep(0.05)
+        if sent.done():
+            handle = sent.result()
+            if handle.accepted:
+                result = handle.get_result_async()
+                wait_for(result.done, timeout, f"the probe's result from {name}")
+            clients[name] = client
+            return client
+    pytest.fail(f"action {name} never answered a goal within {timeout:.0f} s")
+
+
 def call_service(node, srv_type, name: str, request, timeout: float = 30.0):
     """Call a service from the test node (waiting for it to appear); return the response."""
     client = node.create_client(srv_type, name)

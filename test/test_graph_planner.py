@@ -8,8 +8,7 @@ import secrets
 import time
 
 import pytest
-from conftest import call_service, launched, wait_for
-from rclpy.action import ActionClient
+from conftest import answered_action_client, call_service, launched, wait_for
 from recorded_demos import segmented_skills
 
 from svip_msgs.action import ExecutePlan
@@ -67,18 +66,17 @@ def reset(node, setup: str, seed: int) -> None:
 
 
 def execute(node, goal: ExecutePlan.Goal, timeout: float = 150.0):
-    client = ActionClient(node, ExecutePlan, "execute_plan")
-    try:
-        assert client.wait_for_server(timeout_sec=120), "execute_plan did not appear"
-        feedback: list[ExecutePlan.Feedback] = []
-        sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
-        handle = wait_for(lambda: sent.result() if sent.done() else None, 60, "goal accepted")
-        assert handle.accepted
-        result = handle.get_result_async()
-        wait_for(result.done, timeout, "the execution's result")
-        return result.result().result, feedback
-    finally:
-        client.destroy()
+    """Send the goal through the test node's one execute_plan client (probed with a goal the
+    planner refuses at once, so that it is known to receive answers)."""
+    probe = ExecutePlan.Goal(goal="(Levitate peg)")
+    client = answered_action_client(node, ExecutePlan, "execute_plan", probe, timeout=120)
+    feedback: list[ExecutePlan.Feedback] = []
+    sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
+    handle = wait_for(lambda: sent.result() if sent.done() else None, 60, "goal accepted")
+    assert handle.accepted
+    result = handle.get_result_async()
+    wait_for(result.done, timeout, "the execution's result")
+    return result.result().result, feedback
 
 
 def test_bad_goals_are_answered_with_an_error_and_the_node_keeps_serving(ros_node, graph):

@@ -10,8 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import launched, wait_for
-from rclpy.action import ActionClient
+from conftest import answered_action_client, launched, wait_for
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64MultiArray
 
@@ -112,10 +111,8 @@ class FakeCell:
 def run_goal(node, goal: RunSkill.Goal, timeout: float = 60.0):
     """Send a goal through the node's one run_skill client (a new client's feedback subscription
     may not be matched yet when the runner's first feedback goes out)."""
-    client = getattr(node, "_run_skill_client", None)
-    if client is None:
-        client = node._run_skill_client = ActionClient(node, RunSkill, "run_skill")
-    assert client.wait_for_server(timeout_sec=60), "run_skill did not appear"
+    probe = RunSkill.Goal(skill="no_such_skill", timeout_s=0.5)  # aborted at once
+    client = answered_action_client(node, RunSkill, "run_skill", probe)
     feedback = []
     sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
     handle = wait_for(lambda: sent.result() if sent.done() else None, timeout, "goal accepted")

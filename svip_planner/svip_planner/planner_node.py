@@ -151,6 +151,7 @@ class PlannerNode(Node):
             service_timeout_s=float(declare(self, "service_timeout_s", 20.0, "wait for a reply")),
             trajectory_timeout_s=float(declare(self, "trajectory_timeout_s", 60.0, "extra wait")),
             policy_timeout_scale=float(declare(self, "policy_timeout_scale", 1.0, "runner x")),
+            effect_grace_s=float(declare(self, "effect_grace_s", 2.0, "effect report after")),
             min_points=int(declare(self, "min_points", 8, "points of a perceived object")),
             reset_settle_s=float(declare(self, "reset_settle_s", 0.5, "frames dropped after")),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),

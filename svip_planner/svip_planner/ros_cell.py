@@ -10,7 +10,8 @@
   bridge rejects (sim_bridge/rejected) is a failed step (StepFailed: nothing moved, the
   executive replans; the in-process cell raises ValueError instead);
 - run_policy: the policy runner's run_skill action for the skill (a RemoteSkill names it); the
-  runner stops once the scene graph monitor reports the skill's effect seen;
+  runner stops once the scene graph monitor reports the skill's effect seen; after the
+  runner's deadline the monitor gets `effect_grace_s` more to report it (perception lags);
 - wait_subgoal: the scene graph monitor's wait_for_subgoal action (does a step's observable
   effect hold in Gr(s_t) as the monitor builds it from perception?).
 
@@ -66,6 +67,10 @@ class RosCellSettings:
     service_timeout_s: float = 20.0
     trajectory_timeout_s: float = 60.0  # wall seconds beyond the trajectory's own duration
     policy_timeout_scale: float = 1.0  # the runner's wall deadline = executive's timeout x this
+    # After a skill's deadline the monitor is asked once more, for this long, whether its effect
+    # holds: perception and the monitor lag the cell (more on a loaded host), so an effect
+    # reached just before the deadline is reported just after it.
+    effect_grace_s: float = 2.0
     poll_s: float = 0.01
     reset_settle_s: float = 0.5  # frames received this soon after a reset is seen are dropped
     min_points: int = 8
@@ -273,7 +278,16 @@ class RosCell:
         if outcome.reason == "error":
             raise CellError(f"policy runner: {outcome.message}")
         self.hold()
-        return bool(outcome.success)
+        if outcome.success:
+            return True
+        if outcome.reason == "deadline" and self.s.effect_grace_s > 0:
+            seen, message = self.wait_subgoal(f"(DoneBiOp {skill})", self.s.effect_grace_s)
+            self.node.get_logger().info(
+                f"run_skill {skill}: effect {'seen' if seen else 'not seen'} within "
+                f"{self.s.effect_grace_s:.1f} s after the deadline ({message})"
+            )
+            return seen
+        return False
 
     def hold(self, tolerance: float = 1e-3) -> None:
         """After a policy (or a contact that held an arm back): the bridge's command brought
