@@ -170,9 +170,22 @@ profiles:
 # cell takes first_frames frames at a trial's start (the peg, 4 px wide, is gone from about a
 # third of realistic frames: its mask eroded by 2-3 px or missed), and up to extra_frames
 # more while an object seen before is missed.
+# A measurement that cannot be of the object, its box footprint off its model's by more than
+# footprint_tolerance of each half-extent (footprint_floor_m at least), is replaced by the
+# object's last good one, moved with the gripper that carries it by forward kinematics
+# (realistic frames: a 3 px erosion leaves 8-60 points of the held peg, a box 0.8-3.4 cm long).
+# An object is carried when its centre is within carry_distance_m of a gripper's centre frame
+# (the peg and socket are held 6-9 cm from their centres); a carried stand-in serves for
+# carry_max_age_s, a still one for max_age_s. (A check of a carried object's top against its
+# carried stand-in was tried and dropped: one tall box taken as good made every good frame
+# after it look wrong.)
 evidence:
   frames: 5
   still_m: 0.01
   max_age_s: 0.5
   first_frames: 5
   extra_frames: 3
+  footprint_tolerance: 0.25
+  footprint_floor_m: 0.004
+  carry_distance_m: 0.1
+  carry_max_age_s: 2.0

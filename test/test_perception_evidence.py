@@ -4,15 +4,25 @@ measurement for a while; a still, resting object is measured by the median of it
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from svip.perception.clouds import Perception
 from svip.perception.evidence import EvidenceParams, ObjectEvidence, axis_median
+from svip.perception.models import ObjectModel
+
+PEG = {"peg": ObjectModel((0.06, 0.01, 0.01))}
 
 
-def _seen(stamp: float, peg: tuple[float, float, float] | None, yaw: float = 0.3, held=False):
+def _seen(
+    stamp: float,
+    peg: tuple[float, float, float] | None,
+    yaw: float = 0.3,
+    held=False,
+    half=(0.06, 0.01, 0.01),
+):
     """A frame with the peg resting on the table (z = 0) at `peg`, or held above it, or missed."""
     seen = Perception(np.zeros((0, 3)), np.zeros(0, np.uint8), table_height=0.0, stamp=stamp)
     if peg is None:
@@ -24,7 +34,7 @@ def _seen(stamp: float, peg: tuple[float, float, float] | None, yaw: float = 0.3
     seen.object_centres["peg"] = centre
     seen.object_clouds["peg"] = centre + np.zeros((10, 3))
     seen.object_yaw["peg"] = yaw
-    seen.object_half_extents["peg"] = np.array([0.06, 0.01, 0.01])
+    seen.object_half_extents["peg"] = np.array(half)
     seen.object_occlusion["peg"] = 0.0
     return seen
 
@@ -72,3 +82,58 @@ def test_bad_evidence_settings_are_named() -> None:
         EvidenceParams.from_mapping({"frame": 3})
     with pytest.raises(ValueError, match="frames and first_frames must be >= 1"):
         EvidenceParams.from_mapping({"frames": 0})
+    with pytest.raises(ValueError, match="footprint_tolerance and footprint_floor_m"):
+        EvidenceParams.from_mapping({"footprint_tolerance": 0.0})
+
+
+def _gripper(x: float, y: float, z: float, yaw: float = 0.0) -> SimpleNamespace:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return SimpleNamespace(
+        position=np.array([x, y, z]), rotation=np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    )
+
+
+def test_a_carried_object_measured_badly_is_where_its_gripper_carried_it() -> None:
+    """A held peg's mask eroded to a stub (a box 2 cm long where the model says 12): the
+    last good measurement moved as the gripper moved, by forward kinematics, stands in."""
+    evidence = ObjectEvidence(EvidenceParams(carry_max_age_s=2.0), PEG)
+    grip = {"right": _gripper(0.1, 0.57, 0.11)}  # 7 cm from the peg's centre: it carries it
+    evidence.update(_seen(0.0, (0.1, 0.5, 0.0), yaw=0.0, held=True), grip)
+    # the gripper moved 3 cm along x and turned a quarter turn about its own vertical axis
+    moved = {"right": _gripper(0.13, 0.57, 0.11, math.pi / 2)}
+    stub = _seen(0.9, (0.2, 0.2, 0.0), held=True, half=(0.01, 0.01, 0.01))
+    out = evidence.update(stub, moved)
+    # the peg turned about the gripper: from 7 cm in -y of it to 7 cm in +x of it
+    np.testing.assert_allclose(out.object_centres["peg"], [0.20, 0.57, 0.11], atol=1e-9)
+    assert abs(out.object_yaw["peg"]) == pytest.approx(math.pi / 2)
+    np.testing.assert_allclose(out.object_clouds["peg"].mean(axis=0), [0.20, 0.57, 0.11])
+    np.testing.assert_allclose(out.object_half_extents["peg"], [0.06, 0.01, 0.01])
+    assert evidence.rejected == {"peg": 1}
+    # a good measurement is taken as it is, and carried from there
+    good = evidence.update(_seen(1.0, (0.21, 0.57, 0.0), held=True), moved)
+    assert good.object_centres["peg"][0] == pytest.approx(0.21)
+    # past carry_max_age_s nothing stands in: the bad measurement stands
+    late = evidence.update(_seen(3.5, (0.3, 0.3, 0.0), held=True, half=(0.01, 0.01, 0.01)), moved)
+    assert late.object_centres["peg"][0] == pytest.approx(0.3)
+
+
+def test_an_object_nothing_carries_measured_badly_keeps_its_last_good_measurement() -> None:
+    evidence = ObjectEvidence(EvidenceParams(max_age_s=0.3), PEG)
+    far = {"left": _gripper(0.5, 0.0, 0.3)}  # no gripper near the peg
+    evidence.update(_seen(0.0, (0.1, 0.5, 0.0), held=True), far)
+    # a box a quarter too long is still the peg; one half as long is not
+    ok = evidence.update(_seen(0.1, (0.11, 0.5, 0.0), held=True, half=(0.07, 0.012, 0.01)), far)
+    assert ok.object_centres["peg"][0] == pytest.approx(0.11)
+    bad = evidence.update(_seen(0.2, (0.2, 0.5, 0.0), held=True, half=(0.03, 0.01, 0.01)), far)
+    assert bad.object_centres["peg"][0] == pytest.approx(0.11)
+    # too old to stand in: the measurement stands (an object never vanishes)
+    alone = evidence.update(_seen(0.5, (0.2, 0.5, 0.0), held=True, half=(0.03, 0.01, 0.01)), far)
+    assert alone.object_centres["peg"][0] == pytest.approx(0.2)
+    assert evidence.rejected == {"peg": 1}
+
+
+def test_objects_without_a_model_are_never_replaced() -> None:
+    evidence = ObjectEvidence(EvidenceParams())  # no models
+    evidence.update(_seen(0.0, (0.1, 0.5, 0.0), held=True))
+    out = evidence.update(_seen(0.1, (0.2, 0.5, 0.0), held=True, half=(0.01, 0.01, 0.01)))
+    assert out.object_centres["peg"][0] == pytest.approx(0.2) and not evidence.rejected

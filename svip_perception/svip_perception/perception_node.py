@@ -19,9 +19,9 @@ from geometry_msgs.msg import PoseStamped, Vector3
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 
+from svip.cell.kinematics import gripper_poses
 from svip.perception.camera import Frame
 from svip.perception.clouds import perceive
-from svip.perception.evidence import ObjectEvidence
 from svip.perception.settings import load_perception_config
 from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
 from svip_ros import conversions as conv
@@ -35,13 +35,14 @@ class PerceptionNode(Node):
         self.depth_scale = declare(self, "depth_scale", 0.001, "metres per 16UC1 depth unit")
         config_name = declare(self, "config", "perception.yaml", "perception YAML under config/")
         self.config = load_perception_config(config_name)
-        self.evidence = ObjectEvidence(self.config.evidence)
+        self.evidence = self.config.object_evidence()
         self._last_stamp = -np.inf
         self._depth: tuple | None = None  # (stamp, depth in metres)
         self._labels: tuple | None = None  # (stamp, labels)
         self._K: np.ndarray | None = None
         self._T: np.ndarray | None = None
         self._openings: dict[str, float] = {}
+        self._joints: np.ndarray | None = None  # the cell's 14 joint positions, latest
         self.frames = 0
 
         self.pub_points = self.create_publisher(PointCloud2, "perception/points", SENSOR)
@@ -66,6 +67,8 @@ class PerceptionNode(Node):
             name = f"{arm}_gripper"
             if name in msg.name:
                 self._openings[arm] = float(msg.position[msg.name.index(name)])
+        if set(conv.JOINT_NAMES) <= set(msg.name):  # the whole cell: the grippers' frames
+            self._joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
 
     def on_depth(self, msg: Image) -> None:
         depth = conv.from_image(msg, "depth")  # a malformed image is rejected here, logged
@@ -95,9 +98,11 @@ class PerceptionNode(Node):
             depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=conv.from_stamp(stamp)
         )
         if frame.stamp < self._last_stamp:  # time went back: a cell reset, a new trial
-            self.evidence = ObjectEvidence(self.config.evidence)
+            self.evidence = self.config.object_evidence()
         self._last_stamp = frame.stamp
-        self.publish(self.evidence.update(perceive(frame, self.config)), stamp)
+        # the grippers' frames by forward kinematics carry held objects through bad masks
+        grippers = None if self._joints is None else gripper_poses(self._joints)
+        self.publish(self.evidence.update(perceive(frame, self.config), grippers), stamp)
 
     def publish(self, seen, stamp) -> None:
         hdr = conv.header(0.0, "world")

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from svip.cell.cell_config import ARMS, cell_config
-from svip.cell.layout import ArmLayout, arm_layout
+from svip.cell.layout import ACTION_SIZE, ARM_SLICE, ArmLayout, arm_layout
 from svip.cell.scene import build_model
 from svip.config import load_yaml, require
 
@@ -337,6 +337,14 @@ def arm_kinematics(arm: str) -> ArmKinematics:
 
 def fk(arm: str, q: np.ndarray) -> Pose:
     return arm_kinematics(arm).fk(q)
+
+
+def gripper_poses(q: np.ndarray) -> dict[str, Pose]:
+    """Both grippers' centre frames at the cell's 14 joint positions (the action layout)."""
+    q = np.asarray(q, dtype=float).reshape(-1)
+    if q.shape != (ACTION_SIZE,):
+        raise ValueError(f"cell joint positions must be {ACTION_SIZE} numbers, got {q.shape}")
+    return {arm: fk(arm, q[ARM_SLICE[arm]]) for arm in ARMS}
 
 
 def ik(arm: str, target: Pose, q_init: np.ndarray | None = None, **kwargs: object) -> IKResult:

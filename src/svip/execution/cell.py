@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from svip.cell.bridge import CellBridge
+from svip.cell.kinematics import gripper_poses
 from svip.control import JointTrajectory
 from svip.perception.clouds import Perception, perceive
-from svip.perception.evidence import ObjectEvidence
 from svip.perception.profiles import PerceptionProfile
 from svip.planning.scene import PlanningScene
 
@@ -66,7 +66,7 @@ class InProcessCell:
 
     def __post_init__(self) -> None:
         self.camera = self.bridge.perception.trial_camera(self.profile, self.seed)
-        self.evidence = ObjectEvidence(self.bridge.perception.evidence)
+        self.evidence = self.bridge.perception.object_evidence()
         self._observed = False
         self.control_steps = 0
         self.policy_steps = 0  # of the last run_policy (without bringing the command back)
@@ -77,9 +77,10 @@ class InProcessCell:
         config = self.bridge.perception
         frames = 1 if self._observed else config.evidence.first_frames
         self._observed = True
+        grippers = gripper_poses(self.bridge.joint_positions())
         for k in range(frames + config.evidence.extra_frames):
             raw = perceive(self.camera.capture(self.bridge.capture), config)
-            seen = self.evidence.update(raw)
+            seen = self.evidence.update(raw, grippers)
             if k + 1 >= frames and not self.evidence.missing(raw):
                 break
         return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen

@@ -6,19 +6,30 @@ order and gives each with
 - an object that rests on the table and has not moved (within still_m of its last
   measurements) measured by the median of its last `frames` measurements: centre, yaw and
   extents; the cloud of the latest measurement moved onto that centre.
-Held or moving objects keep this frame's measurement.
+- a measurement that cannot be of the object (its box's footprint off its model's by more
+  than footprint_tolerance of each half-extent, footprint_floor_m at least) replaced by the
+  object's last good measurement: moved with the gripper that carries it (its centre within
+  carry_distance_m of that gripper's centre frame, by forward kinematics, when it was
+  measured) if it is at most carry_max_age_s old, as it is if nothing carries it and it is at
+  most max_age_s old. A segmenter's mask eroded by 3 px leaves a dozen points of the 4 px
+  peg, a box a few centimetres long where the model says 12 cm, and moved the perceived peg in
+  the socket by centimetres in realistic frames. Without such a stand-in the measurement
+  stands (an object never vanishes for being measured badly);
+Other held or moving objects keep this frame's measurement.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from svip.perception.clouds import Perception
+from svip.perception.models import ObjectModel
 
 
 @dataclass(frozen=True)
@@ -33,12 +44,23 @@ class EvidenceParams:
     extra_frames: int = 2
     # the first observation of a trial fuses this many frames
     first_frames: int = 3
+    # a lifted object's measurement that cannot be of it is taken as missed (module doc)
+    footprint_tolerance: float = 0.25
+    footprint_floor_m: float = 0.004
+    carry_distance_m: float = 0.1
+    carry_max_age_s: float = 2.0
 
     def __post_init__(self) -> None:
         if self.frames < 1 or self.first_frames < 1 or self.extra_frames < 0:
             raise ValueError("evidence: frames and first_frames must be >= 1, extra_frames >= 0")
         if not (self.still_m >= 0 and self.max_age_s >= 0):
             raise ValueError("evidence: still_m and max_age_s must be >= 0")
+        gate = (self.footprint_tolerance, self.footprint_floor_m)
+        if not (min(gate) > 0 and self.carry_distance_m >= 0 and self.carry_max_age_s >= 0):
+            raise ValueError(
+                "evidence: footprint_tolerance and footprint_floor_m must be > 0, "
+                "carry_distance_m and carry_max_age_s >= 0"
+            )
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any]) -> EvidenceParams:
@@ -59,6 +81,8 @@ class Measurement:
     cloud: np.ndarray
     occlusion: float | None
     resting: bool
+    carrier: str | None = None  # the gripper it was in when measured
+    carrier_pose: Any = None  # that gripper's centre frame then (.position, .rotation)
 
 
 def axis_median(yaws: list[float], reference: float) -> float:
@@ -70,11 +94,17 @@ def axis_median(yaws: list[float], reference: float) -> float:
 
 
 class ObjectEvidence:
-    """One trial's object measurements across frames (see the module doc)."""
+    """One trial's object measurements across frames (see the module doc). `models` (label key
+    -> box model, perception.yaml's clouds.models) are what lifted objects are checked against;
+    `rejected` counts, per object, the measurements replaced by a stand-in."""
 
-    def __init__(self, params: EvidenceParams) -> None:
+    def __init__(
+        self, params: EvidenceParams, models: dict[str, ObjectModel] | None = None
+    ) -> None:
         self.params = params
+        self.models = dict(models or {})
         self.history: dict[str, list[Measurement]] = {}
+        self.rejected: dict[str, int] = {}
 
     def known(self) -> set[str]:
         return set(self.history)
@@ -83,8 +113,11 @@ class ObjectEvidence:
         """Objects seen before that this frame has no box of."""
         return {n for n in self.history if seen.object_centres.get(n) is None}
 
-    def update(self, seen: Perception) -> Perception:
-        """This frame's perception with the evidence of the earlier frames (a new object)."""
+    def update(self, seen: Perception, grippers: Mapping[str, Any] | None = None) -> Perception:
+        """This frame's perception with the evidence of the earlier frames (a new object).
+        `grippers`: each arm's gripper centre frame (.position (3,), .rotation (3, 3)) when the
+        frame was taken, by forward kinematics; without them nothing is carried."""
+        grippers = dict(grippers or {})
         out = dataclasses.replace(
             seen,
             object_clouds=dict(seen.object_clouds),
@@ -95,9 +128,10 @@ class ObjectEvidence:
         )
         for name, centre in seen.object_centres.items():
             past = self.history.get(name, [])
+            stand_in = self._stand_in(past, seen.stamp, grippers)
             if centre is None:
-                if past and seen.stamp - past[-1].stamp <= self.params.max_age_s + 1e-9:
-                    self._put(out, name, past[-1])
+                if stand_in is not None:
+                    self._put(out, name, stand_in)
                 continue
             now = Measurement(
                 seen.stamp,
@@ -108,6 +142,11 @@ class ObjectEvidence:
                 seen.object_occlusion.get(name),
                 _rests(seen, name),
             )
+            if stand_in is not None and not self._plausible(name, now):
+                self.rejected[name] = self.rejected.get(name, 0) + 1
+                self._put(out, name, stand_in)
+                continue
+            now = _carried_by(now, grippers, self.params.carry_distance_m)
             still = [
                 m
                 for m in past
@@ -119,6 +158,35 @@ class ObjectEvidence:
                 self._put(out, name, fused(kept))
         return out
 
+    def _stand_in(
+        self, past: list[Measurement], stamp: float, grippers: Mapping[str, Any]
+    ) -> Measurement | None:
+        """What stands for an object in a frame without a good measurement of it: its last
+        good one carried by its gripper, or where it was (fused while it rests still); None
+        when that is too old."""
+        if not past:
+            return None
+        last = past[-1]
+        age = stamp - last.stamp
+        if last.carrier is not None and last.carrier in grippers:
+            if age > self.params.carry_max_age_s + 1e-9:
+                return None
+            return _moved(last, last.carrier_pose, grippers[last.carrier], stamp)
+        if age > self.params.max_age_s + 1e-9:
+            return None
+        return fused(past) if len(past) > 1 else last
+
+    def _plausible(self, name: str, now: Measurement) -> bool:
+        """Whether a measurement can be of the object (see the module doc)."""
+        model = self.models.get(name)
+        if model is not None:
+            want = np.asarray(model.half_extents[:2], dtype=float)
+            p = self.params
+            allowed = np.maximum(p.footprint_tolerance * want, p.footprint_floor_m)
+            if np.any(np.abs(now.half_extents[:2] - want) > allowed):
+                return False
+        return True
+
     @staticmethod
     def _put(out: Perception, name: str, m: Measurement) -> None:
         out.object_centres[name] = m.centre
@@ -126,6 +194,36 @@ class ObjectEvidence:
         out.object_half_extents[name] = m.half_extents
         out.object_clouds[name] = m.cloud
         out.object_occlusion[name] = m.occlusion
+
+
+def _carried_by(m: Measurement, grippers: Mapping[str, Any], distance_m: float) -> Measurement:
+    """The measurement with the gripper it is in: the nearest gripper centre frame within
+    distance_m of its centre (none: nothing carries it)."""
+    near = [
+        (float(np.linalg.norm(np.asarray(pose.position) - m.centre)), arm)
+        for arm, pose in grippers.items()
+    ]
+    near = [(d, arm) for d, arm in near if d <= distance_m]
+    if not near:
+        return m
+    arm = min(near)[1]
+    return dataclasses.replace(m, carrier=arm, carrier_pose=grippers[arm])
+
+
+def _moved(m: Measurement, then: Any, now: Any, stamp: float) -> Measurement:
+    """The measurement moved rigidly as its gripper moved from `then` to `now`."""
+    rotation = np.asarray(now.rotation) @ np.asarray(then.rotation).T
+    shift = np.asarray(now.position) - rotation @ np.asarray(then.position)
+    axis = rotation @ np.array([math.cos(m.yaw), math.sin(m.yaw), 0.0])
+    yaw = (math.atan2(axis[1], axis[0]) + math.pi / 2) % math.pi - math.pi / 2
+    return dataclasses.replace(
+        m,
+        stamp=m.stamp,
+        centre=rotation @ m.centre + shift,
+        yaw=yaw + math.pi if yaw <= -math.pi / 2 else yaw,
+        cloud=m.cloud @ rotation.T + shift,
+        carrier_pose=m.carrier_pose,
+    )
 
 
 def _rests(seen: Perception, name: str) -> bool:

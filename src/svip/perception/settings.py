@@ -9,7 +9,7 @@ from typing import Any
 from svip.config import load_yaml, require
 from svip.perception.camera import CameraSettings
 from svip.perception.clouds import CloudParams
-from svip.perception.evidence import EvidenceParams
+from svip.perception.evidence import EvidenceParams, ObjectEvidence
 from svip.perception.labels import LabelPatterns
 from svip.perception.noise import NoiseParams
 from svip.perception.profiles import PerceptionProfile, TrialCamera, parse_profiles
@@ -61,6 +61,10 @@ class PerceptionConfig:
                 f"unknown perception profile {name!r} (known: {', '.join(self.profiles)})"
             )
         return self.profiles[name]
+
+    def object_evidence(self) -> ObjectEvidence:
+        """A fresh trial's evidence across frames, lifted objects checked against the models."""
+        return ObjectEvidence(self.evidence, dict(self.cloud.models))
 
     def trial_camera(self, profile: PerceptionProfile | None, seed: int) -> TrialCamera:
         """One trial's camera and segmenter under `profile` (None: `ideal`), drawn from seed."""

@@ -8,7 +8,7 @@ from functools import cache
 
 import numpy as np
 
-from svip.cell.kinematics import fk
+from svip.cell.kinematics import gripper_poses
 from svip.collision import Shape, fit_box, fit_cylinder
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
@@ -162,7 +162,7 @@ class PlanningScene:
 
     def observation(self, time: float | None = None) -> Observation:
         """The scene as one Observation for the scene graph builder (p_H by FK)."""
-        poses = {"left": fk("left", self.q[0:6]), "right": fk("right", self.q[7:13])}
+        poses = gripper_poses(self.q)
         return Observation(
             time=self.stamp if time is None else time,
             object_centres={n: o.centre for n, o in self.objects.items()},

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from svip.bags.episode import Episode
-from svip.cell.kinematics import fk
+from svip.cell.kinematics import gripper_poses
 from svip.perception.labels import Label
 from svip.scene_graph.observation import Observation
 
@@ -60,7 +60,7 @@ def observation_of_robot(
 ) -> Observation:
     """The Observation of perceived objects at joints q: p_H and the gripper orientations by
     forward kinematics, openings from the gripper joints."""
-    poses = {"left": fk("left", q[0:6]), "right": fk("right", q[7:13])}
+    poses = gripper_poses(q)
     return Observation(
         time=time,
         object_centres=centres,
