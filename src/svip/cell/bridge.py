@@ -15,10 +15,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from svip.action_layout import ARM_BLOCK_SIZE, ARM_DOF, ARM_JOINTS
 from svip.cell.env import InsertionCell
-from svip.cell.layout import ARM_SLICE, GRIPPER_INDEX
 from svip.cell.setups import Setup
 from svip.control import CommandMux, JointTrajectory
+from svip.control.mux import check_arm_dof
 from svip.files import write_atomic
 from svip.perception.camera import DepthCamera, Frame
 from svip.perception.render import render_png
@@ -95,12 +96,11 @@ class CellBridge:
         beyond are clipped onto them), and the timing must respect the
         velocity limits: the sampled targets are checked step by step before it is accepted.
         """
-        if arm not in ARM_SLICE:
+        if arm not in ARM_JOINTS:
             raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
-        if trajectory.dof not in (6, 7):
-            raise ValueError(f"trajectory for {arm}: expected 6 or 7 joints, got {trajectory.dof}")
+        check_arm_dof(arm, trajectory)
         layout = self.cell.arms[arm]
-        joints = trajectory.positions[:, :6]
+        joints = trajectory.positions[:, :ARM_DOF]
         slack = self.limit_slack  # e.g. a start taken from measured positions, just past a limit
         beyond = (joints < layout.lower - slack) | (joints > layout.upper + slack)
         outside = np.flatnonzero(np.any(beyond, axis=0))
@@ -109,16 +109,16 @@ class CellBridge:
             raise ValueError(f"trajectory for {arm}: {name} leaves its joint range")
         if np.any((joints < layout.lower) | (joints > layout.upper)):
             positions = trajectory.positions.copy()
-            positions[:, :6] = np.clip(joints, layout.lower, layout.upper)
+            positions[:, :ARM_DOF] = np.clip(joints, layout.lower, layout.upper)
             trajectory = JointTrajectory(trajectory.times, positions)
-        if trajectory.dof == 7:
-            g = trajectory.positions[:, 6]
+        if trajectory.dof == ARM_BLOCK_SIZE:
+            g = trajectory.positions[:, ARM_DOF]
             if np.any((g < 0) | (g > 1)):
                 raise ValueError(f"trajectory for {arm}: gripper values must lie in [0, 1]")
         dt = self.cell.cfg.control_dt
         ticks = np.arange(0.0, trajectory.duration + dt, dt)
-        samples = np.array([trajectory.sample(t)[:6] for t in ticks])
-        previous = self.cell.command[ARM_SLICE[arm]]
+        samples = np.array([trajectory.sample(t)[:ARM_DOF] for t in ticks])
+        previous = self.cell.command[ARM_JOINTS[arm]]
         steps = np.abs(np.diff(np.vstack([previous, samples]), axis=0))
         allowed = self.cell.velocity_limits * dt + self.cell.cfg.limit_tolerance
         if np.any(steps > allowed):
@@ -141,7 +141,7 @@ class CellBridge:
         for arm, until in list(self._settling.items()):
             if arm in running:
                 continue
-            error = np.abs(self.cell.qpos()[ARM_SLICE[arm]] - self.cell.command[ARM_SLICE[arm]])
+            error = np.abs(self.cell.qpos()[ARM_JOINTS[arm]] - self.cell.command[ARM_JOINTS[arm]])
             if t >= until or error.max() < self.settle_tolerance:
                 del self._settling[arm]
         return sorted(set(running) | set(self._settling))
@@ -210,4 +210,4 @@ class CellBridge:
             self._camera = None
 
 
-__all__ = ["ARM_SLICE", "GRIPPER_INDEX", "CellBridge", "CellStatus"]
+__all__ = ["CellBridge", "CellStatus"]

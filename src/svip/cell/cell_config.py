@@ -6,9 +6,8 @@ from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
+from svip.action_layout import ARMS
 from svip.config import ConfigError, load_yaml, require
-
-ARMS = ("left", "right")
 
 
 @dataclass(frozen=True)

@@ -25,16 +25,9 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from svip.cell.cell_config import ARMS, CellConfig, cell_config
-from svip.cell.layout import (
-    ACTION_SIZE,
-    ARM_SLICE,
-    GRIPPER_INDEX,
-    ArmLayout,
-    arm_layout,
-    object_geom_ids,
-    object_names,
-)
+from svip.action_layout import ACTION_SIZE, ARM_JOINTS, ARMS, GRIPPER, with_grippers
+from svip.cell.cell_config import CellConfig, cell_config
+from svip.cell.layout import ArmLayout, arm_layout, object_geom_ids, object_names
 from svip.cell.reward import MAX_REWARD, ContactIds, contact_pairs, insertion_reward
 from svip.cell.scene import SceneVariant, build_model
 from svip.cell.setups import ObjectPose, Setup, sample_setup
@@ -109,8 +102,7 @@ class InsertionCell:
     def start_command(self) -> np.ndarray:
         """The 14-number command that holds the start pose."""
         g = self.normalize_gripper(self.cfg.start_fingers[0])
-        arm = list(self.cfg.start_arm)
-        return np.array([*arm, g, *arm, g])
+        return with_grippers(np.tile(self.cfg.start_arm, len(ARMS)), g)
 
     def _place_start_pose(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -154,8 +146,8 @@ class InsertionCell:
 
     def _apply_ctrl(self, command: np.ndarray) -> None:
         for name, arm in self.arms.items():
-            self.data.ctrl[arm.actuator_ids] = command[ARM_SLICE[name]]
-            finger = self.finger_target(command[GRIPPER_INDEX[name]])
+            self.data.ctrl[arm.actuator_ids] = command[ARM_JOINTS[name]]
+            finger = self.finger_target(command[GRIPPER[name]])
             self.data.ctrl[arm.finger_actuator_ids] = [finger, -finger]
 
     def checked_command(self, action: np.ndarray) -> np.ndarray:
@@ -171,14 +163,14 @@ class InsertionCell:
             raise ValueError(f"action has non-finite values at indices {bad.tolist()}")
         out = a.copy()
         for name, arm in self.arms.items():
-            out[ARM_SLICE[name]] = self._checked_arm(name, arm, a[ARM_SLICE[name]])
-            out[GRIPPER_INDEX[name]] = self._checked_gripper(name, a[GRIPPER_INDEX[name]])
+            out[ARM_JOINTS[name]] = self._checked_arm(name, arm, a[ARM_JOINTS[name]])
+            out[GRIPPER[name]] = self._checked_gripper(name, a[GRIPPER[name]])
         return out
 
     def _checked_arm(self, name: str, arm: ArmLayout, q: np.ndarray) -> np.ndarray:
         tol = self.cfg.limit_tolerance
         step = self.velocity_limits * self.cfg.control_dt
-        previous = self._command[ARM_SLICE[name]]
+        previous = self._command[ARM_JOINTS[name]]
         if self.on_limit == "clip":
             q = np.clip(q, arm.lower, arm.upper)
             return np.clip(q, previous - step, previous + step)
@@ -233,10 +225,8 @@ class InsertionCell:
         """14 numbers in the action layout: joint positions, grippers normalized."""
         out = np.empty(ACTION_SIZE)
         for name, arm in self.arms.items():
-            out[ARM_SLICE[name]] = self.data.qpos[arm.qpos_adr]
-            out[GRIPPER_INDEX[name]] = self.normalize_gripper(
-                self.data.qpos[arm.finger_qpos_adr[0]]
-            )
+            out[ARM_JOINTS[name]] = self.data.qpos[arm.qpos_adr]
+            out[GRIPPER[name]] = self.normalize_gripper(self.data.qpos[arm.finger_qpos_adr[0]])
         return out
 
     def qvel(self) -> np.ndarray:
@@ -244,8 +234,8 @@ class InsertionCell:
         out = np.empty(ACTION_SIZE)
         span = self.cfg.gripper_open - self.cfg.gripper_closed
         for name, arm in self.arms.items():
-            out[ARM_SLICE[name]] = self.data.qvel[arm.dof_adr]
-            out[GRIPPER_INDEX[name]] = self.data.qvel[arm.finger_dof_adr[0]] / span
+            out[ARM_JOINTS[name]] = self.data.qvel[arm.dof_adr]
+            out[GRIPPER[name]] = self.data.qvel[arm.finger_dof_adr[0]] / span
         return out
 
     def arm_qpos(self, arm: str) -> np.ndarray:

@@ -16,8 +16,9 @@ from functools import cache
 import mujoco
 import numpy as np
 
+from svip.action_layout import ACTION_SIZE, ARM_JOINTS
 from svip.cell.cell_config import ARMS, cell_config
-from svip.cell.layout import ACTION_SIZE, ARM_SLICE, ArmLayout, arm_layout
+from svip.cell.layout import ArmLayout, arm_layout
 from svip.cell.scene import build_model
 from svip.config import load_yaml, require
 
@@ -344,7 +345,7 @@ def gripper_poses(q: np.ndarray) -> dict[str, Pose]:
     q = np.asarray(q, dtype=float).reshape(-1)
     if q.shape != (ACTION_SIZE,):
         raise ValueError(f"cell joint positions must be {ACTION_SIZE} numbers, got {q.shape}")
-    return {arm: fk(arm, q[ARM_SLICE[arm]]) for arm in ARMS}
+    return {arm: fk(arm, q[ARM_JOINTS[arm]]) for arm in ARMS}
 
 
 def ik(arm: str, target: Pose, q_init: np.ndarray | None = None, **kwargs: object) -> IKResult:

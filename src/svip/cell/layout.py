@@ -1,4 +1,5 @@
-"""Index bookkeeping of the cell model: where each arm's joints, fingers and actuators live."""
+"""Index bookkeeping of the cell model: where each arm's joints, fingers and actuators live
+(in the compiled MuJoCo model; the 14-number action layout is svip.action_layout)."""
 
 from __future__ import annotations
 
@@ -8,10 +9,6 @@ import mujoco
 import numpy as np
 
 from svip.cell.cell_config import ARMS, CellConfig
-
-ACTION_SIZE = 14  # [left 6 joints, left gripper, right 6 joints, right gripper]
-ARM_SLICE = {"left": slice(0, 6), "right": slice(7, 13)}
-GRIPPER_INDEX = {"left": 6, "right": 13}
 
 
 @dataclass(frozen=True)

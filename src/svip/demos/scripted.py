@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from svip.action_layout import ACTION_SIZE, ARM_JOINTS, GRIPPER
 from svip.cell.cell_config import ARMS, cell_config
 from svip.cell.env import InsertionCell
 from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
-from svip.cell.layout import ACTION_SIZE, ARM_SLICE, GRIPPER_INDEX
 from svip.cell.setups import ObjectPose, Setup, sample_setup
 from svip.config import load_yaml, require
 
@@ -212,8 +212,8 @@ def scripted_actions(
     actions = np.empty((cfg.episode_steps, ACTION_SIZE))
     for name, g in cfg.grasps.items():
         q, grip = _arm_plan(poses[name], objects[name].rest_z, g, cfg, start_command)
-        actions[:, ARM_SLICE[g.arm]] = q
-        actions[:, GRIPPER_INDEX[g.arm]] = grip
+        actions[:, ARM_JOINTS[g.arm]] = q
+        actions[:, GRIPPER[g.arm]] = grip
     return actions
 
 
@@ -229,8 +229,8 @@ def _arm_plan(
             return arm_joint_targets(
                 g.arm,
                 waypoints,
-                start_command[ARM_SLICE[g.arm]],
-                float(start_command[GRIPPER_INDEX[g.arm]]),
+                start_command[ARM_JOINTS[g.arm]],
+                float(start_command[GRIPPER[g.arm]]),
                 cfg.episode_steps,
             )
         except ScriptError as exc:
