@@ -69,9 +69,9 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
     """The left gripper waits over the middle of the table (a plan moved it there first); the
     right arm is sent to the same spot: the left arm moves to its start pose first, the right
     one gets there, and the left one returns before its own next step."""
+    from svip.action_layout import ARM_JOINTS
     from svip.cell.cell_config import cell_config
     from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
-    from svip.planning.streams import ARM_INDEX
     from svip.planning.tamp import MOTION_PRIMITIVE, PlanStep
 
     planner, policies = executive_parts
@@ -82,7 +82,7 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
         spot = Pose(np.array([0.0, 0.5, 0.14]), top_down_rotation(0.0))
         goals = {}
         for arm in ("left", "right"):
-            solved = arm_kinematics(arm).ik(spot, cell.joint_positions()[ARM_INDEX[arm]])
+            solved = arm_kinematics(arm).ik(spot, cell.joint_positions()[ARM_JOINTS[arm]])
             assert solved.success
             goals[arm] = solved.q
         executive._move("left", goals["left"], {}, 1.0)
@@ -90,8 +90,8 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
             executive._move("right", goals["right"], {}, 1.0, make_way=False)
         executive._move("right", goals["right"], {}, 1.0)
         q = cell.joint_positions()
-        assert np.allclose(q[ARM_INDEX["right"]], goals["right"], atol=0.02)
-        assert np.allclose(q[ARM_INDEX["left"]], cell_config().start_arm, atol=0.02)
+        assert np.allclose(q[ARM_JOINTS["right"]], goals["right"], atol=0.02)
+        assert np.allclose(q[ARM_JOINTS["left"]], cell_config().start_arm, atol=0.02)
         assert "left" in executive.displaced
         # the right arm leaves; the left one's next step (here a transit) plans from where
         # it is; a learned skill would first bring it back to where the plan had it
@@ -99,7 +99,7 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
         step = PlanStep(MOTION_PRIMITIVE, "transit", {"?h": "left"}, {"?q2": goals["left"]})
         executive.execute(step, 0)
         assert not executive.displaced
-        assert np.allclose(cell.joint_positions()[ARM_INDEX["left"]], goals["left"], atol=0.02)
+        assert np.allclose(cell.joint_positions()[ARM_JOINTS["left"]], goals["left"], atol=0.02)
     finally:
         bridge.close()
 
@@ -108,8 +108,8 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
     """An arm held back by a contact (here: commanded 0.15 rad further in its forearm roll, the
     arm kept where it was: a blocked arm's command runs ahead of it) would start its next motion
     with a jump the cell refuses; the executive brings the command onto the arm first."""
+    from svip.action_layout import ARM_JOINTS
     from svip.cell.cell_config import cell_config
-    from svip.planning.streams import ARM_INDEX
 
     planner, policies = executive_parts
     bridge = CellBridge("id", 0, on_limit="clip")
@@ -130,6 +130,6 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
         goal = np.asarray(cell_config().start_arm, dtype=np.float64)
         goal[0] += 0.3
         executive._move("left", goal, {}, 1.0)
-        assert np.allclose(cell.joint_positions()[ARM_INDEX["left"]], goal, atol=0.02)
+        assert np.allclose(cell.joint_positions()[ARM_JOINTS["left"]], goal, atol=0.02)
     finally:
         bridge.close()

@@ -9,12 +9,12 @@ import numpy as np
 from test_replan_scene import planner  # noqa: F401  (the planner on the session's demos)
 from test_streams import models  # noqa: F401
 
+from svip.action_layout import ARM_JOINTS
 from svip.cell.bridge import CellBridge
 from svip.cell.cell_config import cell_config
 from svip.cell.setups import ObjectPose
 from svip.execution.cell import InProcessCell
 from svip.execution.executive import Executive
-from svip.planning.streams import ARM_INDEX
 
 # where xy-ood seed 26's failed insertion left the socket and the left arm
 SOCKET_XY = (-0.359, 0.349)
@@ -32,7 +32,7 @@ def test_an_object_hidden_under_an_arm_is_looked_for_before_planning(planner) ->
             bridge.step()
         assert "socket" in executive.observe().objects  # seen on the table: its height known
         target = bridge.cell.command.copy()
-        target[ARM_INDEX["left"]] = LEFT_ARM
+        target[ARM_JOINTS["left"]] = LEFT_ARM
         for _ in range(150):  # the arm goes over it
             bridge.submit_action(target)
             bridge.step()
@@ -40,7 +40,7 @@ def test_an_object_hidden_under_an_arm_is_looked_for_before_planning(planner) ->
         assert "socket" not in hidden.objects
         scene = executive._look_for_hidden(hidden)
         assert "socket" in scene.objects
-        assert np.allclose(scene.q[ARM_INDEX["left"]], cell_config().start_arm, atol=0.02)
+        assert np.allclose(scene.q[ARM_JOINTS["left"]], cell_config().start_arm, atol=0.02)
         assert any("socket not seen" in e for e in events), events
         assert planner.plan(scene, "(DoneBiOp insert)", time_limit=60).solved
     finally:

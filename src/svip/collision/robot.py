@@ -9,7 +9,8 @@ import fcl
 import mujoco
 import numpy as np
 
-from svip.cell.cell_config import ARMS, CellConfig, cell_config
+from svip.action_layout import ACTION_SIZE, ARM_JOINTS, ARMS, GRIPPER
+from svip.cell.cell_config import CellConfig, cell_config
 
 
 @dataclass(frozen=True)
@@ -91,9 +92,15 @@ class RobotGeometry:
     def set_configuration(self, q: np.ndarray) -> None:
         """Pose every link for q (14 numbers); the objects of self.objects are updated."""
         q = np.asarray(q, dtype=np.float64)
-        if q.shape != (14,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"configuration: expected 14 finite numbers, got shape {q.shape}")
-        values = [*q[0:6], *self.finger_positions(q[6]), *q[7:13], *self.finger_positions(q[13])]
+        if q.shape != (ACTION_SIZE,) or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"configuration: expected {ACTION_SIZE} finite numbers, got shape {q.shape}"
+            )
+        values = [  # the order of _qpos_index: each arm's joints, then its two fingers
+            v
+            for arm in ARMS
+            for v in (*q[ARM_JOINTS[arm]], *self.finger_positions(q[GRIPPER[arm]]))
+        ]
         self.data.qpos[self._qpos_index] = values
         mujoco.mj_kinematics(self.model, self.data)
         for link, obj in zip(self.links, self.objects, strict=True):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from svip.action_layout import gripper_values
 from svip.bags import EpisodeWriter
 from svip.bags.episode import GripperSample, ObjectSample
 from svip.cell.env import InsertionCell
@@ -47,7 +48,7 @@ def perceived_objects(seen: Perception) -> dict[str, ObjectSample]:
 
 
 def perceived_grippers(seen: Perception, qpos: np.ndarray) -> dict[str, GripperSample]:
-    openings = {"left": float(qpos[6]), "right": float(qpos[13])}
+    openings = gripper_values(qpos)
     return {
         arm: GripperSample(position=centre, opening=openings[arm])
         for arm, centre in seen.gripper_centres.items()

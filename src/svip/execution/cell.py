@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.bridge import CellBridge
 from svip.cell.kinematics import gripper_poses
 from svip.control import JointTrajectory
@@ -136,9 +137,6 @@ class InProcessCell:
             self.run_trajectory(arm, trajectory)
 
 
-ARM_JOINTS_AND_GRIPPER = {"left": (slice(0, 6), 6), "right": (slice(7, 13), 13)}
-
-
 def hold_trajectories(
     command: np.ndarray,
     q: np.ndarray,
@@ -154,7 +152,8 @@ def hold_trajectories(
 
     command, q = np.asarray(command, dtype=float), np.asarray(q, dtype=float)
     out = []
-    for arm, (joints, grip) in ARM_JOINTS_AND_GRIPPER.items():
+    for arm in ARMS:
+        joints, grip = ARM_JOINTS[arm], GRIPPER[arm]
         if np.max(np.abs(command[joints] - q[joints])) < tolerance:
             continue
         path = np.vstack([command[joints], q[joints]])

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose
 from svip.collision import CollisionWorld
@@ -34,7 +35,6 @@ from svip.config import load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
 from svip.planning.motion import MotionPlanner
 from svip.planning.scene import PlanningScene, pose_matrix
-from svip.planning.streams import ARM_INDEX
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import PrimitiveError, pick_trajectory, place_trajectory, timed
 from svip.skills.pddl import UnknownObjectError
@@ -42,7 +42,6 @@ from svip.skills.pddl import UnknownObjectError
 if TYPE_CHECKING:
     from svip.skills.effects import SkillEffect
 
-GRIPPER = {"left": 6, "right": 13}
 OTHER = {"left": "right", "right": "left"}
 
 
@@ -213,8 +212,8 @@ class Executive:
             return scene
         start = np.asarray(cell_config().start_arm, dtype=np.float64)
         held = self._held(scene)
-        for arm in sorted(GRIPPER, key=lambda a: a in held):
-            if np.max(np.abs(scene.q[ARM_INDEX[arm]] - start)) < self.settings.at_conf_tolerance:
+        for arm in sorted(ARMS, key=lambda a: a in held):
+            if np.max(np.abs(scene.q[ARM_JOINTS[arm]] - start)) < self.settings.at_conf_tolerance:
                 continue
             self.say(f"{', '.join(missing)} not seen: the {arm} arm moves out of the view")
             try:
@@ -300,7 +299,7 @@ class Executive:
         held = {**self._held(scene), **held}
         q = (scene.q if q is None else q).copy()
         goal = q.copy()
-        goal[ARM_INDEX[arm]] = goal_joints
+        goal[ARM_JOINTS[arm]] = goal_joints
         q[GRIPPER[arm]] = goal[GRIPPER[arm]] = gripper
         planner = MotionPlanner(self._world(scene, held))
         return planner.plan(
@@ -322,12 +321,12 @@ class Executive:
             return False
         other = OTHER[arm]
         scene = self.observe()
-        here = scene.q[ARM_INDEX[other]].copy()
+        here = scene.q[ARM_JOINTS[other]].copy()
         retreat = np.asarray(cell_config().start_arm, dtype=np.float64)
         if np.max(np.abs(here - retreat)) < self.settings.at_conf_tolerance:
             return False
         q = scene.q.copy()
-        q[ARM_INDEX[other]] = retreat
+        q[ARM_JOINTS[other]] = retreat
         if not self._plan_motion(arm, goal_joints, held, gripper, scene, q).success:
             return False
         holding = other in self._held(scene)
@@ -391,7 +390,7 @@ class Executive:
     def _pick(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
         self.unchecked.pop(obj, None)  # picking it checks that it is there
-        q_arm = self.cell.joint_positions()[ARM_INDEX[arm]]
+        q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
         try:
             trajectory, _ = pick_trajectory(
                 arm,
@@ -414,7 +413,7 @@ class Executive:
 
     def _place(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
-        q_arm = self.cell.joint_positions()[ARM_INDEX[arm]]
+        q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
         try:
             trajectory, _ = place_trajectory(
                 arm,

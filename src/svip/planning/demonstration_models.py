@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from svip.action_layout import with_grippers
 from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape, fit_box
 from svip.scene_graph.dataset import SkillDataset
@@ -116,7 +117,7 @@ class DemonstrationModels:
             best = np.inf
             for s in np.linspace(0.0, 1.0, self.sweep_steps):
                 joints = q12 + (q_eff - q12) * s
-                q14 = np.r_[joints[:6], 0.0, joints[6:12], 0.0]
+                q14 = with_grippers(joints, 0.0)
                 best = min(best, self._world.distance(q14, "obstacle"))
             out.append(best)
         self._world.remove_obstacle("obstacle")

@@ -20,6 +20,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
+from svip.action_layout import ACTION_SIZE, ARM_JOINT_INDICES, ARM_JOINTS, ARMS
 from svip.collision import CollisionWorld
 
 ou.setLogLevel(ou.LogLevel.LOG_ERROR)
@@ -37,8 +38,9 @@ def _seed_once(seed: int) -> None:
 LIMIT_SLACK = 0.01  # rad: a measured joint this far past its limit counts as on it
 TILT_SLACK = 0.02  # rad: a held object's tilt at the goal, plus this, is allowed on the way
 
-ARM_JOINTS = {"left": list(range(0, 6)), "right": list(range(7, 13))}
-ARM_JOINTS["both"] = ARM_JOINTS["left"] + ARM_JOINTS["right"]
+# the moving joints' indices in the 14-number configuration, for one arm or both
+MOVING_JOINTS = {arm: list(range(ACTION_SIZE))[ARM_JOINTS[arm]] for arm in ARMS}
+MOVING_JOINTS["both"] = [int(i) for i in ARM_JOINT_INDICES]
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,7 @@ class MotionPlanner:
         self.rng = np.random.default_rng(seed)
         model, cfg = world.robot.model, world.robot.cfg
         self.bounds: dict[str, np.ndarray] = {}
-        for arm in ("left", "right"):
+        for arm in ARMS:
             ranges = [
                 model.jnt_range[model.joint(cfg.joint_name(arm, j)).id] for j in cfg.arm_joints
             ]
@@ -76,11 +78,13 @@ class MotionPlanner:
         _seed_once(seed)
 
     def _check(self, arm: str, q: np.ndarray) -> None:
-        if arm not in ARM_JOINTS:
-            raise ValueError(f"arm must be one of {sorted(ARM_JOINTS)}, got {arm!r}")
+        if arm not in MOVING_JOINTS:
+            raise ValueError(f"arm must be one of {sorted(MOVING_JOINTS)}, got {arm!r}")
         q = np.asarray(q)
-        if q.shape != (14,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"configuration must be 14 finite numbers, got shape {q.shape}")
+        if q.shape != (ACTION_SIZE,) or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"configuration must be {ACTION_SIZE} finite numbers, got shape {q.shape}"
+            )
 
     def within_bounds(self, arm: str, joints: np.ndarray) -> bool:
         b = self.bounds[arm]
@@ -107,7 +111,7 @@ class MotionPlanner:
         t0 = time.perf_counter()
         self._check(arm, start)
         self._check(arm, goal)
-        index = ARM_JOINTS[arm]
+        index = MOVING_JOINTS[arm]
         base = np.asarray(start, dtype=np.float64).copy()
         # a measured start a hair past a limit (a joint held at it) starts on the limit
         b = self.bounds[arm]

@@ -8,6 +8,7 @@ from functools import cache
 
 import numpy as np
 
+from svip.action_layout import ACTION_SIZE, gripper_values
 from svip.cell.kinematics import gripper_poses
 from svip.collision import Shape, fit_box, fit_cylinder
 from svip.scene_graph.builder import SceneGraphBuilder
@@ -123,8 +124,10 @@ class PlanningScene:
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=np.float64)
-        if q.shape != (14,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"scene: joint positions must be 14 finite numbers, got {q.shape}")
+        if q.shape != (ACTION_SIZE,) or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"scene: joint positions must be {ACTION_SIZE} finite numbers, got {q.shape}"
+            )
         self.q = q
 
     @classmethod
@@ -167,7 +170,7 @@ class PlanningScene:
             time=self.stamp if time is None else time,
             object_centres={n: o.centre for n, o in self.objects.items()},
             gripper_centres={a: p.position for a, p in poses.items()},
-            gripper_openings={"left": float(self.q[6]), "right": float(self.q[13])},
+            gripper_openings=gripper_values(self.q),
             joint_positions=self.q,
             object_clouds={n: o.cloud for n, o in self.objects.items()},
             object_yaw={n: o.yaw for n, o in self.objects.items()},

@@ -22,16 +22,15 @@ from typing import Any, Protocol
 import fcl
 import numpy as np
 
+from svip.action_layout import ARM_JOINTS, GRIPPER
 from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose, arm_kinematics, can_grasp_from_above
 from svip.cell.layout import arm_layout
 from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
 from svip.config import load_yaml
-from svip.planning.motion import ARM_JOINTS, MotionPlanner
+from svip.planning.motion import MotionPlanner
 from svip.planning.scene import CYLINDERS, TABLE_Z, PlanningScene, pose_matrix, yaw_matrix
-
-ARM_INDEX = {"left": slice(0, 6), "right": slice(7, 13)}
 
 
 class SkillModels(Protocol):
@@ -258,12 +257,12 @@ class SViPStreams:
         T = pose_matrix(pose)
         world_poses = [Pose((T @ P)[:3, 3], orthonormal((T @ P)[:3, :3])) for P in tau]
         kin = arm_kinematics(arm)
-        first = kin.ik(world_poses[0], self.scene.q[ARM_INDEX[arm]])
+        first = kin.ik(world_poses[0], self.scene.q[ARM_JOINTS[arm]])
         if not first.success:
             return []
         q = self.scene.q.copy()
-        q[ARM_INDEX[arm]] = first.q
-        q[6 if arm == "left" else 13] = 1.0  # open
+        q[ARM_JOINTS[arm]] = first.q
+        q[GRIPPER[arm]] = 1.0  # open
         if self.world.in_collision(q):
             return []
         path = [first.q]
@@ -323,8 +322,8 @@ class SViPStreams:
     # -- motions ----------------------------------------------------------------------------
     def _full(self, arm: str, joints: np.ndarray, gripper: float) -> np.ndarray:
         q = self.scene.q.copy()
-        q[ARM_INDEX[arm]] = joints
-        q[6 if arm == "left" else 13] = gripper
+        q[ARM_JOINTS[arm]] = joints
+        q[GRIPPER[arm]] = gripper
         return q
 
     def plan_free_motion(self, arm: str, q1: np.ndarray, q2: np.ndarray) -> list[tuple]:
@@ -398,4 +397,4 @@ class SViPStreams:
         return bool(delta[0] > self.settings.safety_margin)
 
 
-__all__ = ["ARM_INDEX", "ARM_JOINTS", "SViPStreams", "SkillModels", "StreamSettings"]
+__all__ = ["SViPStreams", "SkillModels", "StreamSettings"]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from svip.action_layout import gripper_values
 from svip.bags.episode import Episode
 from svip.cell.kinematics import gripper_poses
 from svip.perception.labels import Label
@@ -65,7 +66,7 @@ def observation_of_robot(
         time=time,
         object_centres=centres,
         gripper_centres={arm: p.position for arm, p in poses.items()},
-        gripper_openings={"left": float(q[6]), "right": float(q[13])},
+        gripper_openings=gripper_values(q),
         joint_positions=q,
         object_clouds=clouds,
         object_yaw=yaw,

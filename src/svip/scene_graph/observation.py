@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-N_JOINTS = 14  # left 6 + gripper, right 6 + gripper
+from svip.action_layout import ACTION_SIZE, ARM_BLOCK_SIZE, ARM_DOF
 
 
 def _point_or_none(value: object, what: str) -> np.ndarray | None:
@@ -29,7 +29,7 @@ class Observation:
 
     time: seconds. object_centres: p_O per object (None / NaN = not seen this step).
     gripper_centres: p_H per arm. gripper_openings: 0 (closed) .. 1 (open) per arm (None = unknown).
-    joint_positions: (14,) left 6 joints + gripper, right 6 joints + gripper.
+    joint_positions: (14,) left 6 joints + gripper, right 6 joints + gripper (svip.action_layout).
     object_clouds: (N, 3) world points per object. object_yaw / object_half_extents: the box
     perception fitted (yaw of the principal axis about z; half extents along it, across it, z).
     gripper_quats: optional (4,) w-first orientation of each gripper-centre frame (from forward
@@ -50,8 +50,8 @@ class Observation:
         if not np.isfinite(self.time):
             raise ValueError(f"observation time must be finite, got {self.time}")
         q = np.asarray(self.joint_positions, dtype=float).reshape(-1)
-        if q.shape != (N_JOINTS,):
-            raise ValueError(f"joint_positions: expected {N_JOINTS} numbers, got {q.shape[0]}")
+        if q.shape != (ACTION_SIZE,):
+            raise ValueError(f"joint_positions: expected {ACTION_SIZE} numbers, got {q.shape[0]}")
         if not np.all(np.isfinite(q)):
             raise ValueError(f"joint_positions at t={self.time}: NaN or inf")
         object.__setattr__(self, "joint_positions", q)
@@ -135,13 +135,15 @@ class Observation:
         return q / np.linalg.norm(q)
 
     def arm_joints(
-        self, arm_index: int, joints_per_arm: int = 7, arm_joints: int = 6
+        self, arm_index: int, joints_per_arm: int = ARM_BLOCK_SIZE, arm_joints: int = ARM_DOF
     ) -> np.ndarray:
         """The arm joints (without the gripper) of the arm at `arm_index` (0 left, 1 right)."""
         start = arm_index * joints_per_arm
         return self.joint_positions[start : start + arm_joints].copy()
 
-    def both_arm_joints(self, joints_per_arm: int = 7, arm_joints: int = 6) -> np.ndarray:
+    def both_arm_joints(
+        self, joints_per_arm: int = ARM_BLOCK_SIZE, arm_joints: int = ARM_DOF
+    ) -> np.ndarray:
         """(12,) left arm joints then right arm joints, grippers left out."""
         return np.concatenate([self.arm_joints(i, joints_per_arm, arm_joints) for i in (0, 1)])
 

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from svip.action_layout import ACTION_SIZE
 from svip.bags.episode import ObjectSample
 from svip.bags.ros_time import ns_to_seconds
 from svip.scene_graph.episodes import clouds_by_object, observation_of_robot
-from svip.scene_graph.observation import N_JOINTS, Observation
+from svip.scene_graph.observation import Observation
 
 
 def observation_from_perception(
@@ -38,8 +39,8 @@ def observation_from_perception(
     The cloud (points (N, 3), labels (N,)) gives each object the points with its label.
     """
     q = np.asarray(q, dtype=float).reshape(-1)
-    if q.shape != (N_JOINTS,):
-        raise ValueError(f"joint positions: expected {N_JOINTS} numbers, got {q.size}")
+    if q.shape != (ACTION_SIZE,):
+        raise ValueError(f"joint positions: expected {ACTION_SIZE} numbers, got {q.size}")
     centres, yaw, half, clouds = {}, {}, {}, {}
     for name, sample in objects.items():
         centre = np.asarray(sample.position, dtype=float)
@@ -97,8 +98,8 @@ class ObservationStream:
     # -- input ------------------------------------------------------------------------------
     def add_joints(self, stamp_ns: int, q: np.ndarray, now: float) -> list[Observation]:
         q = np.asarray(q, dtype=float).reshape(-1)
-        if q.shape != (N_JOINTS,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"joint positions: expected {N_JOINTS} finite numbers, got {q}")
+        if q.shape != (ACTION_SIZE,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"joint positions: expected {ACTION_SIZE} finite numbers, got {q}")
         if stamp_ns == self.last_joint_ns:
             self.counts.duplicates += 1
             return self.flush(now)
