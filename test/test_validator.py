@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from svip.action_layout import ARM_JOINT_INDICES
 from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
 from svip.learning.fitting import evaluate_validator, fit_validator
@@ -19,7 +20,6 @@ from svip.learning.validator import (
     start_configuration,
 )
 from svip.learning.validator_dataset import (
-    ARM_JOINTS,
     HeldObject,
     ObstacleSampler,
     ObstacleSamplerConfig,
@@ -125,9 +125,9 @@ def test_labels_are_fcl_distances_over_the_trajectory_moved_to_the_start(world) 
     (delta 0), though the recorded trajectory passes it by; a pole at the table's far corner is
     far; every label is FCL's distance over the moved trajectory."""
     recorded = skill_trajectories(world, 1, seed=5)[0]
-    start = recorded.q[0, ARM_JOINTS] + np.r_[0.5, np.zeros(11)]  # left waist
+    start = recorded.q[0, ARM_JOINT_INDICES] + np.r_[0.5, np.zeros(11)]  # left waist
     (moved,) = moved_trajectories(start[None], [recorded])
-    np.testing.assert_allclose(moved.q[0, ARM_JOINTS], start)
+    np.testing.assert_allclose(moved.q[0, ARM_JOINT_INDICES], start)
     np.testing.assert_allclose(moved.q[:, [6, 13]], recorded.q[:, [6, 13]])  # grippers as recorded
     np.testing.assert_allclose(moved.q[-1] - recorded.q[-1], moved.q[0] - recorded.q[0])
     world.robot.set_configuration(moved.q[-1])
@@ -152,7 +152,7 @@ def test_labels_are_fcl_distances_over_the_trajectory_moved_to_the_start(world) 
 
 def test_each_start_takes_the_nearest_demonstration(world) -> None:
     trajs = skill_trajectories(world, 3, seed=6)
-    own = np.stack([t.q[0, ARM_JOINTS] for t in trajs])
+    own = np.stack([t.q[0, ARM_JOINT_INDICES] for t in trajs])
     starts = own[[2, 0, 1]] + 1e-3
     assert list(nearest_trajectories(starts, trajs)) == [2, 0, 1]
     moved = moved_trajectories(starts, trajs)
@@ -262,7 +262,7 @@ def test_the_shipped_validator_on_held_out_labelled_cases() -> None:
     truth = cases["delta"]
     assert np.sum(truth <= margin) >= 10 and np.sum(truth > margin) >= 10  # both sides
     predicted = np.array([
-        models.biop_distance("insert", q[ARM_JOINTS][None], p, f)[0]
+        models.biop_distance("insert", q[ARM_JOINT_INDICES][None], p, f)[0]
         for q, p, f in zip(cases["q"], cases["positions"], cases["features"], strict=True)
     ])  # fmt: skip
     assert np.all(predicted[truth <= margin] <= margin)

@@ -19,6 +19,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from svip.action_layout import ACTION_SIZE
 from svip.baselines.cloud_tokens import CloudTokens
 from svip.baselines.normalization import Normalization
 from svip.learning.policy_data import PolicyDataset, PolicyObservation
@@ -26,8 +27,8 @@ from svip.learning.policy_data import PolicyDataset, PolicyObservation
 
 @dataclass(frozen=True)
 class ACTConfig:
-    action_dim: int = 14
-    proprio_dim: int = 14
+    action_dim: int = ACTION_SIZE
+    proprio_dim: int = ACTION_SIZE
     n_objects: int = 2
     cloud_points: int = 64
     pointnet: tuple[int, ...] = (64, 128)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from svip.action_layout import ACTION_SIZE
 from svip.bags import read_episode
 from svip.bags.index import DatasetIndexError, read_index
 from svip.learning.checkpoint import data_hash
@@ -79,8 +80,8 @@ def whole_episode(
         raise EpisodeDataError(
             f"{bag}: {episode.num_steps} steps, needs more than the start step {start_step}"
         )
-    if episode.commands.shape[1] != 14 or episode.qpos.shape[1] != 14:
-        raise EpisodeDataError(f"{bag}: expected 14 joints, got {episode.qpos.shape[1]}")
+    if episode.commands.shape[1] != ACTION_SIZE or episode.qpos.shape[1] != ACTION_SIZE:
+        raise EpisodeDataError(f"{bag}: expected {ACTION_SIZE} joints, got {episode.qpos.shape[1]}")
     try:
         return policy_episode(
             episode, start_step, objects, points, rng, perception or load_perception_config()

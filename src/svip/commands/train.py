@@ -268,8 +268,8 @@ class Trainer:
         """The skill starts of the validator's data set, as the planner samples them: n
         samples of q_pre from the q generator in --out (trained in this run or before), and
         the demonstrations' own starts."""
+        from svip.action_layout import ARM_JOINT_INDICES
         from svip.learning.checkpoint import load_model
-        from svip.learning.validator_dataset import ARM_JOINTS
 
         path = self.out / "q_generator.pt"
         if not path.is_file():
@@ -277,7 +277,7 @@ class Trainer:
                                     "(svip train --parts q,validator)")  # fmt: skip
         q_model = load_model(path, "q_generator")[0]
         sampled = q_model.sample(n, torch.Generator().manual_seed(seed)).double().numpy()[:, :12]
-        own = np.stack([t.q[0, ARM_JOINTS] for t in demonstrated])
+        own = np.stack([t.q[0, ARM_JOINT_INDICES] for t in demonstrated])
         return np.concatenate([own, sampled])
 
     def train_policy(self) -> None:

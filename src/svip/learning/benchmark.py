@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from svip.action_layout import with_grippers
 from svip.learning.checkpoint import CheckpointError, parameter_count
 from svip.learning.generators import (
     QGenerator,
@@ -121,9 +122,7 @@ def generator_timings(models: Models, samples: int, repeats: int) -> dict[str, A
 def skill_trajectory(q_model: QGenerator, grip: float, steps: int) -> np.ndarray:
     """(steps, 14): a straight joint-space path from a sampled q_pre to its q_eff."""
     q = q_model.sample(1, torch.Generator().manual_seed(0)).double().numpy()[0]
-    ends = []
-    for half in (q[:12], q[12:]):
-        ends.append(np.concatenate([half[:6], [grip], half[6:], [grip]]))
+    ends = [with_grippers(half, grip) for half in (q[:12], q[12:])]  # q_pre, q_eff
     u = np.linspace(0.0, 1.0, steps)[:, None]
     return (1 - u) * ends[0] + u * ends[1]
 

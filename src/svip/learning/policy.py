@@ -34,6 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from svip.action_layout import ACTION_SIZE
 from svip.learning.ddpm import DDPM, DiffusionConfig
 from svip.learning.generators import SamplingConfig
 from svip.learning.policy_data import PolicyDataset, PolicyObservation, resample_cloud
@@ -50,8 +51,8 @@ def _ints(v: Any) -> tuple[int, ...]:
 @dataclass(frozen=True)
 class PolicyConfig:
     head: str = "diffusion"
-    action_dim: int = 14
-    proprio_dim: int = 14
+    action_dim: int = ACTION_SIZE
+    proprio_dim: int = ACTION_SIZE
     obs_history: int = 2
     horizon: int = 16
     execute: int = 8

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from svip.action_layout import ACTION_SIZE, ARM_JOINT_COUNT, GRIPPERS, with_grippers
 from svip.learning.checkpoint import CheckpointError, load_model
 from svip.learning.generators import QGenerator, TauGenerator
 from svip.learning.policy import BimanualPolicy, PolicyRunner
@@ -177,19 +178,15 @@ class LearnedSkillModels:
         A 14-number validator gets the grippers' mean value of its training starts."""
         self._check_skill(skill)
         q = np.atleast_2d(np.asarray(q_start, dtype=np.float64))
-        if q.shape[1] != 12:
-            raise ValueError(f"q_start must be (N, 12), got {q.shape}")
+        if q.shape[1] != ARM_JOINT_COUNT:
+            raise ValueError(f"q_start must be (N, {ARM_JOINT_COUNT}), got {q.shape}")
         p = np.asarray(position, dtype=np.float64).reshape(-1)
         f = np.asarray(feature, dtype=np.float64).reshape(-1)
         if p.shape != (3,) or f.shape != (5,):
             raise ValueError(f"obstacle: position (3,) and feature (5,), got {p.shape}, {f.shape}")
         v = self.validator
-        if v.config.q_dim == 14:
-            grip = v.input_mean.double().numpy()
-            q = np.concatenate(
-                [q[:, :6], np.full((len(q), 1), grip[6]), q[:, 6:], np.full((len(q), 1), grip[13])],
-                axis=1,
-            )
+        if v.config.q_dim == ACTION_SIZE:
+            q = with_grippers(q, v.input_mean.double().numpy()[GRIPPERS])
         n = len(q)
         return v.predict(q, np.tile(p, (n, 1)), np.tile(f, (n, 1))).astype(np.float64)
 

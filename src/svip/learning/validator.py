@@ -20,20 +20,25 @@ import numpy as np
 import torch
 from torch import nn
 
+from svip.action_layout import ACTION_SIZE, ARM_BLOCK_SIZE, ARM_DOF, ARM_JOINT_COUNT
+
 POSITION_DIM = 3
 FEATURE_DIM = 5
 
 
 @dataclass(frozen=True)
 class ValidatorConfig:
-    q_dim: int = 14  # 14: the action layout (with grippers); 12: the six joints of each arm
+    # ACTION_SIZE (14): the action layout, with grippers; ARM_JOINT_COUNT (12): the arm joints
+    q_dim: int = ACTION_SIZE
     hidden: int = 128
     layers: int = 3
     delta_clip: float = 0.3
 
     def __post_init__(self) -> None:
-        if self.q_dim not in (12, 14):
-            raise ValueError(f"validator q_dim must be 12 or 14, got {self.q_dim}")
+        if self.q_dim not in (ARM_JOINT_COUNT, ACTION_SIZE):
+            raise ValueError(
+                f"validator q_dim must be {ARM_JOINT_COUNT} or {ACTION_SIZE}, got {self.q_dim}"
+            )
         if self.delta_clip <= 0:
             raise ValueError("delta_clip must be positive")
 
@@ -140,14 +145,19 @@ def start_configuration(q_l: np.ndarray, q_r: np.ndarray, q_dim: int) -> np.ndar
     q_l = np.asarray(q_l, dtype=np.float64).reshape(-1)
     q_r = np.asarray(q_r, dtype=np.float64).reshape(-1)
     for name, q in (("q_l", q_l), ("q_r", q_r)):
-        if q.shape not in ((6,), (7,)):
-            raise ValueError(f"{name}: expected 6 joints (+ optional gripper), got {q.shape}")
+        if q.shape not in ((ARM_DOF,), (ARM_BLOCK_SIZE,)):
+            raise ValueError(
+                f"{name}: expected {ARM_DOF} joints (+ optional gripper), got {q.shape}"
+            )
         if not np.all(np.isfinite(q)):
             raise ValueError(f"{name} contains NaN or inf")
-    if q_dim == 12:
-        return np.concatenate([q_l[:6], q_r[:6]])
-    if q_l.shape != (7,) or q_r.shape != (7,):
-        raise ValueError("this validator takes 14-number configurations: give 7 per arm")
+    if q_dim == ARM_JOINT_COUNT:
+        return np.concatenate([q_l[:ARM_DOF], q_r[:ARM_DOF]])
+    if q_l.shape != (ARM_BLOCK_SIZE,) or q_r.shape != (ARM_BLOCK_SIZE,):
+        raise ValueError(
+            f"this validator takes {ACTION_SIZE}-number configurations: "
+            f"give {ARM_BLOCK_SIZE} per arm"
+        )
     return np.concatenate([q_l, q_r])
 
 

@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
+from svip.action_layout import ACTION_SIZE, ARM_JOINT_COUNT, ARM_JOINT_INDICES
 from svip.collision import CollisionWorld, Shape
 from svip.learning.training import progress_enabled
 
@@ -68,13 +69,13 @@ class SkillTrajectory:
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=np.float64)
-        if q.ndim != 2 or q.shape[0] < 1 or q.shape[1] != 14:
-            raise ValueError(f"skill trajectory must be (T >= 1, 14), got {q.shape}")
+        if q.ndim != 2 or q.shape[0] < 1 or q.shape[1] != ACTION_SIZE:
+            raise ValueError(f"skill trajectory must be (T >= 1, {ACTION_SIZE}), got {q.shape}")
         if not np.all(np.isfinite(q)):
             raise ValueError("skill trajectory contains NaN or inf")
         held_q = q[0] if self.held_q is None else np.asarray(self.held_q, dtype=np.float64)
-        if held_q.shape != (14,) or not np.all(np.isfinite(held_q)):
-            raise ValueError(f"held_q must be 14 finite numbers, got {held_q.shape}")
+        if held_q.shape != (ACTION_SIZE,) or not np.all(np.isfinite(held_q)):
+            raise ValueError(f"held_q must be {ACTION_SIZE} finite numbers, got {held_q.shape}")
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "held_q", held_q)
 
@@ -82,26 +83,25 @@ class SkillTrajectory:
         """This trajectory moved to start at `start` (12 arm joints, left 6 then right 6):
         every arm joint shifted by start - q[0]; grippers and held objects as recorded."""
         start = np.asarray(start, dtype=np.float64).reshape(-1)
-        if start.shape != (12,) or not np.all(np.isfinite(start)):
-            raise ValueError(f"a skill start must be 12 finite arm joints, got {start.shape}")
-        offset = np.zeros(14)
-        offset[ARM_JOINTS] = start - self.q[0, ARM_JOINTS]
+        if start.shape != (ARM_JOINT_COUNT,) or not np.all(np.isfinite(start)):
+            raise ValueError(
+                f"a skill start must be {ARM_JOINT_COUNT} finite arm joints, got {start.shape}"
+            )
+        offset = np.zeros(ACTION_SIZE)
+        offset[ARM_JOINT_INDICES] = start - self.q[0, ARM_JOINT_INDICES]
         return SkillTrajectory(self.q + offset, self.held, self.held_q)
-
-
-ARM_JOINTS = np.r_[0:6, 7:13]  # the 12 arm joints of the 14-number action layout
 
 
 def nearest_trajectories(starts: np.ndarray, trajectories: Sequence[SkillTrajectory]) -> np.ndarray:
     """For each start (N, 12), the index of the trajectory whose start is nearest, each joint
     scaled by the spread of the trajectories' starts."""
     starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
-    if starts.shape[1] != 12:
-        raise ValueError(f"skill starts must be (N, 12), got {starts.shape}")
+    if starts.shape[1] != ARM_JOINT_COUNT:
+        raise ValueError(f"skill starts must be (N, {ARM_JOINT_COUNT}), got {starts.shape}")
     if not trajectories:
         raise ValueError("no skill trajectories given")
-    own = np.stack([t.q[0, ARM_JOINTS] for t in trajectories])
-    scale = own.std(0) if len(own) > 1 else np.ones(12)
+    own = np.stack([t.q[0, ARM_JOINT_INDICES] for t in trajectories])
+    scale = own.std(0) if len(own) > 1 else np.ones(ARM_JOINT_COUNT)
     scale = np.where(scale < 1e-6, 1.0, scale)
     gaps = np.linalg.norm((starts[:, None, :] - own[None]) / scale, axis=-1)
     return np.argmin(gaps, axis=1)
@@ -318,9 +318,9 @@ class ValidatorDataset:
     def __len__(self) -> int:
         return len(self.delta)
 
-    def inputs(self, q_dim: int = 14) -> np.ndarray:
+    def inputs(self, q_dim: int = ACTION_SIZE) -> np.ndarray:
         """Rows [q, p, nu]; q_dim 12 keeps the six joints of each arm."""
-        q = self.q if q_dim == 14 else np.concatenate([self.q[:, 0:6], self.q[:, 7:13]], axis=1)
+        q = self.q if q_dim == ACTION_SIZE else self.q[:, ARM_JOINT_INDICES]
         return np.concatenate([q, self.positions, self.features], axis=1)
 
     def subset(self, mask: np.ndarray) -> ValidatorDataset:
