@@ -18,6 +18,7 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from svip.action_layout import ARM_DOF, ARM_JOINT_INDICES, ARMS
 from svip.bags.episode import ObjectSample
 from svip.bags.ros_time import ns_to_sec_nanosec, sec_nanosec_to_ns
 from svip.control import JointTrajectory
@@ -227,11 +228,11 @@ ARM_JOINT_NAMES = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", 
 
 
 def arm_joint_names(arm: str) -> list[str]:
-    """ROS joint names of one arm in the action layout: six joints, then the gripper."""
+    """ROS joint names of one arm's block of the action layout: its joints, then the gripper."""
     return [f"{arm}_{j}" for j in ARM_JOINT_NAMES] + [f"{arm}_gripper"]
 
 
-JOINT_NAMES = arm_joint_names("left") + arm_joint_names("right")  # the 14-number layout
+JOINT_NAMES = [name for arm in ARMS for name in arm_joint_names(arm)]  # the 14-number layout
 
 
 def cell_joint_state(seconds: float, positions, velocities=None) -> JointState:
@@ -249,8 +250,10 @@ def from_joint_trajectory(msg: JointTrajectoryMsg, arm: str) -> JointTrajectory:
     """
     expected = arm_joint_names(arm)
     names = list(msg.joint_names)
-    if sorted(names) not in (sorted(expected), sorted(expected[:6])):
-        raise ValueError(f"trajectory for {arm}: joint_names must be {expected[:6]} (+ gripper)")
+    if sorted(names) not in (sorted(expected), sorted(expected[:ARM_DOF])):
+        raise ValueError(
+            f"trajectory for {arm}: joint_names must be {expected[:ARM_DOF]} (+ gripper)"
+        )
     if not msg.points:
         raise ValueError(f"trajectory for {arm}: no points")
     order = [names.index(n) for n in expected[: len(names)]]
@@ -590,9 +593,7 @@ def start_configurations(msgs: Sequence[JointState], with_grippers: bool) -> np.
     (B, 14) in the action layout; joints are found by name (arm_joint_names)."""
     if not msgs:
         raise ValueError("no start configurations")
-    names = (
-        JOINT_NAMES if with_grippers else arm_joint_names("left")[:6] + arm_joint_names("right")[:6]
-    )
+    names = JOINT_NAMES if with_grippers else [JOINT_NAMES[i] for i in ARM_JOINT_INDICES]
     rows = []
     for k, msg in enumerate(msgs):
         try:

@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
 
+from svip.action_layout import ACTION_SIZE, ARM_BLOCK
 from svip.control import JointTrajectory
 from svip.execution.cell import hold_trajectories
 from svip.execution.executive import StepFailed
@@ -48,7 +49,6 @@ from svip_ros import conversions as conv
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 EPS = 1e-6
-ARM_LAYOUT = {"left": np.arange(0, 7), "right": np.arange(7, 14)}  # joints, gripper
 
 
 class CellError(RuntimeError):
@@ -243,7 +243,7 @@ class RosCell:
             trajectory_steps(trajectory.duration, self.s.control_dt),
             final,
         )
-        layout = ARM_LAYOUT[arm][: len(final)]
+        layout = np.arange(ACTION_SIZE)[ARM_BLOCK[arm]][: len(final)]  # joints, gripper
         with self.lock:
             seen_rejections = len(self.rejected)
         self.trajectory_pubs[arm].publish(conv.joint_trajectory(arm, trajectory))

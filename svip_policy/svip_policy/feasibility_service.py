@@ -20,6 +20,7 @@ import math
 import numpy as np
 from rclpy.node import Node
 
+from svip.action_layout import ARM_JOINT_COUNT, GRIPPERS, with_grippers
 from svip.learning.validator import FeasibilityValidator, Obstacle, check_feasibility
 from svip_msgs.srv import CheckFeasibility
 from svip_policy.models import load_checkpoint, set_threads
@@ -32,13 +33,11 @@ def validator_configurations(model: FeasibilityValidator, q12: np.ndarray) -> np
     """Start configurations (B, 12) (left 6, right 6) as the validator's q: a 14-number validator
     gets each gripper's mean value over its training starts (as svip.learning.skill_models)."""
     q12 = np.atleast_2d(np.asarray(q12, dtype=np.float64))
-    if q12.shape[1] != 12:
-        raise ValueError(f"start configurations must be (B, 12), got {q12.shape}")
-    if model.config.q_dim == 12:
+    if q12.shape[1] != ARM_JOINT_COUNT:
+        raise ValueError(f"start configurations must be (B, {ARM_JOINT_COUNT}), got {q12.shape}")
+    if model.config.q_dim == ARM_JOINT_COUNT:
         return q12
-    mean = model.input_mean.double().numpy()
-    grip = np.ones((len(q12), 1))
-    return np.concatenate([q12[:, :6], grip * mean[6], q12[:, 6:], grip * mean[13]], axis=1)
+    return with_grippers(q12, model.input_mean.double().numpy()[GRIPPERS])
 
 
 def request_margin(value: float, default: float) -> float:

@@ -32,6 +32,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
+from svip.action_layout import GRIPPERS
 from svip.learning.policy import BimanualPolicy, PolicyRunner
 from svip.perception.labels import Label
 from svip_msgs.action import RunSkill, WaitForSubgoal
@@ -40,8 +41,6 @@ from svip_policy.switching_condition_service import skill_names
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
-
-GRIPPERS = [6, 13]  # the normalized (0..1) gripper commands in the 14-number action layout
 
 
 @dataclass
