@@ -7,8 +7,8 @@ import time
 import pytest
 
 from svip.planning.focused import FocusedPlanner, Problem
-from svip.planning.symbolic import ActionSchema, Literal
 from svip.skills.operators import DomainModel, StreamDecl
+from svip.strips.task import ActionSchema, Literal
 
 L = Literal
 

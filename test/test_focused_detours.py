@@ -8,8 +8,8 @@ import pytest
 from test_focused import SAMPLE_POSE
 
 from svip.planning.focused import FocusedPlanner, Problem
-from svip.planning.symbolic import ActionSchema, Literal
 from svip.skills.operators import DomainModel, StreamDecl
+from svip.strips.task import ActionSchema, Literal
 
 L = Literal
 B, P, G, Q, R = ("?b", "block"), ("?p", "pose"), ("?g", "grasp"), ("?q", "conf"), ("?r", "region")

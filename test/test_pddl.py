@@ -14,7 +14,6 @@ from pddl.parser.domain import DomainParser
 from pddl.parser.plan import PlanParser
 from pddl.parser.problem import ProblemParser
 
-from svip.planning import from_pddl, solve, validate_plan
 from svip.scene_graph import (
     AT_CONF,
     AT_GRASP,
@@ -41,6 +40,8 @@ from svip.skills import (
     streams_as_domain,
     write_domain_files,
 )
+from svip.strips.search import solve, validate_plan
+from svip.strips.task import from_pddl
 
 CFG = load_scene_graph_config()
 PAPER_STREAMS = {

@@ -298,8 +298,8 @@ def test_lost_frames_hold_the_state():
 
 
 def test_graph_satisfies_for_a_sub_goal_monitor():
-    from svip.planning import lit, neg
     from svip.skills import graph_satisfies
+    from svip.strips.task import lit, neg
 
     g = make_graph(0.1)
     assert graph_satisfies(g, [("AtGrasp", "left", "socket", "?g"), ("On", "peg", "table")])

@@ -9,17 +9,8 @@ import pytest
 from pddl.parser.domain import DomainParser
 from pddl.parser.problem import ProblemParser
 
-from svip.planning import (
-    ActionSchema,
-    Axiom,
-    PlanningTask,
-    from_pddl,
-    lit,
-    neg,
-    plan,
-    solve,
-    validate_plan,
-)
+from svip.strips.search import plan, solve, validate_plan
+from svip.strips.task import ActionSchema, Axiom, PlanningTask, from_pddl, lit, neg
 
 ROBOT = (
     ActionSchema(

@@ -32,7 +32,9 @@ from collections.abc import Callable, Iterable, Iterator, Sequence, Sized
 from dataclasses import dataclass, field
 from typing import Any
 
-from svip.planning.symbolic import (
+from svip.skills.operators import DomainModel, StreamDecl, stream_variable_types
+from svip.strips.search import solve, validate_plan
+from svip.strips.task import (
     ActionSchema,
     Atom,
     GroundAction,
@@ -40,10 +42,7 @@ from svip.planning.symbolic import (
     PlanningTask,
     format_atom,
     is_variable,
-    solve,
-    validate_plan,
 )
-from svip.skills.operators import DomainModel, StreamDecl, stream_variable_types
 
 OPTIMISTIC = "#"
 STREAM_PREFIX = "stream:"

@@ -21,7 +21,6 @@ from svip.planning.focused import FocusedPlanner, Problem, TampResult
 from svip.planning.scene import PlanningScene, pose_matrix
 from svip.planning.skill_grasps import SkillGrasps, load_skill_grasps
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
-from svip.planning.symbolic import GroundAction, format_atom, from_pddl
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.settings import Region, load_scene_graph_config
 from svip.skills.operators import (
@@ -32,6 +31,7 @@ from svip.skills.operators import (
     start_grasp_roles,
 )
 from svip.skills.pddl import UnknownObjectError, parse_goal, parse_streams, problem_from_graph
+from svip.strips.task import GroundAction, format_atom, from_pddl
 
 MOTION_PRIMITIVE, LEARNED_SKILL = "motion_primitive", "learned_skill"
 

@@ -36,11 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from svip.planning.symbolic import ActionSchema, Atom, Axiom, Literal, format_atom, is_variable
 from svip.scene_graph.graph import Edge
 from svip.scene_graph.settings import OperatorParams
 from svip.skills.predicates import GroundedGraph, Symbols, default_symbol, pr
 from svip.skills.skill import Skill
+from svip.strips.task import ActionSchema, Atom, Axiom, Literal, format_atom, is_variable
 
 TYPES: dict[str, str | None] = {
     t: None for t in ("gripper", "obj", "region", "conf", "pose", "grasp", "traj", "skill")

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.planning.symbolic import Atom, Literal, PlanningTask, format_atom, is_variable
 from svip.scene_graph.graph import SceneGraph
 from svip.skills.operators import (
     DomainModel,
@@ -23,6 +22,7 @@ from svip.skills.operators import (
     stream_variable_types,
 )
 from svip.skills.predicates import Symbols, check_name, pr
+from svip.strips.task import Atom, Literal, PlanningTask, format_atom, is_variable
 
 REQUIREMENTS = (
     ":strips",

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from svip.planning.symbolic import Atom
 from svip.scene_graph.graph import (
     AT_CONF,
     AT_GRASP,
@@ -31,6 +30,7 @@ from svip.scene_graph.graph import (
     SceneGraph,
 )
 from svip.scene_graph.poses import compose, make_pose
+from svip.strips.task import Atom, Literal
 
 PDDL_NAME = re.compile(r"^[a-zA-Z][a-zA-Z0-9_-]*$")
 KIND_TYPES = {"gripper": "gripper", "object": "obj", "region": "region"}
@@ -147,11 +147,9 @@ def graph_satisfies(
 ) -> bool:
     """Whether a conjunction holds in a scene graph (for a sub-goal monitor).
 
-    `literals` are atoms (predicate, args...) or svip.planning Literals; an argument starting
+    `literals` are atoms (predicate, args...) or svip.strips Literals; an argument starting
     with '?' matches anything (the continuous symbols of Pr(G) are named by the graph).
     """
-    from svip.planning.symbolic import Literal
-
     atoms = pr(graph, containers=containers).atoms
     for item in literals:
         lit_ = item if isinstance(item, Literal) else Literal(tuple(item))

@@ -19,11 +19,11 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from svip.planning.symbolic import Literal, is_variable
 from svip.scene_graph.graph import SceneGraph
 from svip.skills.operators import PREDICATES
 from svip.skills.pddl import conjunction, parse_sexpr
 from svip.skills.predicates import KIND_TYPES, graph_satisfies
+from svip.strips.task import Literal, is_variable
 
 # The predicates Pr(G) grounds, and the PDDL types of continuous values.
 OBSERVABLE = ("AtConf", "AtGrasp", "AtPose", "On", "In", "Contact", "HandEmpty")
