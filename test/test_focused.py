@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from svip.planning.focused import FocusedPlanner, Problem
+from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem
 from svip.skills.operators import DomainModel, StreamDecl
 from svip.strips.task import ActionSchema, Literal
 
@@ -114,14 +114,14 @@ def test_eager_tests_answer_every_combination_of_real_values() -> None:
         return x > 0.5
 
     streams = {"sample-pose": lambda b, r: iter([(0.1,), (0.9,)]), "test-clear": clear}
-    planner = FocusedPlanner(toy_domain(), streams, eager_tests=("test-clear",))
+    planner = FocusedPlanner(toy_domain(), streams, FocusedSettings(eager_tests=("test-clear",)))
     result = planner.solve(problem("goal"), time_limit=10.0)
     assert result.solved, result.reason
     # the initial pose, which no skeleton needs, was tested as soon as the loop began
     assert tested[0] == -1.0 and sorted(tested) == [-1.0, 0.1, 0.9]
     assert len(tested) == len(set(tested))  # each answered once
     with pytest.raises(ValueError, match="sample-pose"):
-        FocusedPlanner(toy_domain(), streams, eager_tests=("sample-pose",))
+        FocusedPlanner(toy_domain(), streams, FocusedSettings(eager_tests=("sample-pose",)))
 
 
 def test_a_batched_generator_gives_known_values_for_the_next_skeletons() -> None:
@@ -139,8 +139,7 @@ def test_a_batched_generator_gives_known_values_for_the_next_skeletons() -> None
     planner = FocusedPlanner(
         toy_domain(),
         {"sample-pose": sample_pose, "test-clear": clear},
-        eager_tests=("test-clear",),
-        batch={"sample-pose": 3},
+        FocusedSettings(eager_tests=("test-clear",), batch={"sample-pose": 3}),
     )
     result = planner.solve(problem("goal"), time_limit=10.0)
     assert result.solved, result.reason
@@ -160,9 +159,47 @@ def test_a_failure_generalizes_only_over_values_of_the_named_origin() -> None:
     planner = FocusedPlanner(
         toy_domain(),
         streams,
-        generalize={"test-clear": ("?b", "?p:sample-pose")},
-        generalize_after_of={"test-clear": 1},
+        FocusedSettings(
+            generalize={"test-clear": ("?b", "?p:sample-pose")},
+            generalize_after_of={"test-clear": 1},
+        ),
     )
     result = planner.solve(problem("goal"), time_limit=5.0)
     # one sampled pose failed: every sampled pose of b1 is assumed to fail, 0.9 is never tried
     assert not result.solved and tested == [0.1]
+
+
+def test_two_solves_with_one_planner_share_no_state() -> None:
+    """Each solve keeps its state in a FocusedRun of its own: a second solve with the same
+    planner answers as a fresh planner does (failures, generalized ones included, and disabled
+    generators do not carry over), and the planner itself is left as it was."""
+
+    def sample_pose(_b, region):
+        lo, hi = region
+        for x in (0.1, 0.2, 0.6, 0.9):
+            yield (lo + (hi - lo) * x,)
+
+    def streams():
+        return {"sample-pose": sample_pose, "test-clear": lambda _b, x: x > 0.5}
+
+    settings = FocusedSettings(
+        eager_tests=("test-clear",), generalize={"test-clear": ("?b",)}, generalize_after=4
+    )
+
+    def outcome(result):
+        return (
+            result.plan,
+            result.values,
+            result.iterations,
+            result.stream_calls,
+            result.stream_failures,
+        )
+
+    planner = FocusedPlanner(toy_domain(), streams(), settings)
+    before = {k: (id(v), repr(v)) for k, v in vars(planner).items()}
+    first = planner.solve(problem("goal"), time_limit=10.0)
+    second = planner.solve(problem("goal"), time_limit=10.0)
+    fresh = FocusedPlanner(toy_domain(), streams(), settings).solve(problem("goal"), 10.0)
+    assert first.solved and first.stream_failures["test-clear"] == 3  # -1.0, 0.1, 0.2
+    assert outcome(second) == outcome(first) == outcome(fresh)
+    assert {k: (id(v), repr(v)) for k, v in vars(planner).items()} == before

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from test_focused import SAMPLE_POSE
 
-from svip.planning.focused import FocusedPlanner, Problem
+from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem
 from svip.skills.operators import DomainModel, StreamDecl
 from svip.strips.task import ActionSchema, Literal
 
@@ -99,7 +99,7 @@ def problem() -> Problem:
 
 @pytest.mark.parametrize("max_detours", [0, 2])
 def test_a_failed_ik_is_resampled_rather_than_gone_around(max_detours) -> None:
-    planner = FocusedPlanner(domain(), streams(), max_detours=max_detours)
+    planner = FocusedPlanner(domain(), streams(), FocusedSettings(max_detours=max_detours))
     result = planner.solve(problem(), time_limit=20.0)
     assert result.solved, result.reason
     names = [a.name for a in result.plan]

@@ -1,5 +1,5 @@
 """The focused TAMP algorithm (Garrett et al., "Sampling-based methods for factored task and
-motion planning", 2018; "PDDLStream", 2020), reimplemented over the project's symbolic search.
+motion planning", 2018; "PDDLStream", 2020), reimplemented over the STRIPS search of svip.strips.
 
 Streams bind the continuous parameters: a generator stream maps input objects to new output
 objects and certifies facts about them (a grasp, an IK configuration, a motion); a test stream
@@ -28,7 +28,7 @@ from __future__ import annotations
 import itertools
 import time
 from collections import defaultdict
-from collections.abc import Callable, Iterable, Iterator, Sequence, Sized
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence, Sized
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -106,6 +106,72 @@ class TampResult:
         return self.plan is not None
 
 
+@dataclass(frozen=True)
+class FocusedSettings:
+    """How the focused loop searches and samples (planner.yaml's `search`: svip.planning.tamp
+    builds these)."""
+
+    max_depth: int = 3  # how many optimistic stream levels may feed each other
+    stream_cost: float = 0.01  # the cost of one stream action before effort
+    effort_weight: float = 1.0  # scales the effort
+    algorithm: str = "astar"  # the skeleton search (svip.strips.search.solve)
+    heuristic: str = "ff"
+    weight: float = 2.0
+    max_generator_failures: int = 20  # a generator on the same inputs is dropped after these
+    compile_streams: bool = False  # stream actions in the search, not retraced after it
+    # A test that failed `generalize_after` times with the same values of these variables
+    # (and others varying) is assumed to fail for them: e.g. SafeBiOp against an obstacle
+    # at a pose that blocks every sampled start configuration.
+    generalize: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    generalize_after: int = 3
+    generalize_after_of: Mapping[str, int] = field(default_factory=dict)  # per test, else above
+    # A search with instances disabled (FocusedRun.disabled) gives up after this many expanded
+    # states (proving that no plan exists without new samples can take long; asking for them is
+    # cheaper).
+    disabled_max_expanded: int = 500
+    # Cheap tests evaluated on every binding of real objects as soon as their domain holds
+    # (PDDLStream's eager streams): no skeleton relies on what real values already answer.
+    eager_tests: tuple[str, ...] = ()
+    expensive: frozenset[str] = frozenset()  # generators bound last (motion planning)
+    batch: Mapping[str, int] = field(default_factory=dict)  # outputs per binding (default 1)
+    # A skeleton found while generators are disabled may go around a generator that gave
+    # nothing (a peg whose sampled grasp had no IK where it lies, handed to the other arm
+    # and back over the table) where one new sample would do: after a binding that failed
+    # at a generator, a skeleton longer than the shortest found with every generator
+    # enabled is passed over, and the generators sample again, at most this often per
+    # solve. (After a failed test, e.g. an obstacle in the skill's way, the detour is what
+    # is needed.)
+    max_detours: int = 0
+
+    def __post_init__(self) -> None:  # copies: a caller's later changes do not reach them
+        object.__setattr__(self, "generalize", dict(self.generalize))
+        object.__setattr__(self, "generalize_after_of", dict(self.generalize_after_of))
+        object.__setattr__(self, "eager_tests", tuple(self.eager_tests))
+        object.__setattr__(self, "expensive", frozenset(self.expensive))
+        object.__setattr__(self, "batch", dict(self.batch))
+
+
+@dataclass
+class FocusedRun:
+    """The state of one FocusedPlanner.solve, made afresh by each: what it has learned (facts,
+    objects and their values, stream instances) and what its iterations pass to each other."""
+
+    deadline: float
+    facts: set[Atom]
+    objects: dict[str, str]
+    values: dict[str, Any]
+    instances: dict[tuple[str, tuple[str, ...]], StreamInstance] = field(default_factory=dict)
+    counter: Iterator[int] = field(default_factory=itertools.count)  # optimistic objects' names
+    failed_on: dict[tuple, int] = field(default_factory=dict)  # generalization key -> failures
+    origin: dict[str, str] = field(default_factory=dict)  # object -> the stream that produced it
+    # Generator instances called since the last search without a plan: they get no new
+    # optimistic outputs until then (PDDLStream's focused algorithm disables them likewise),
+    # so the skeletons use the values they produced before asking for more.
+    disabled: set[tuple[str, tuple[str, ...]]] = field(default_factory=set)
+    generator_failed: bool = False  # the last binding failed at a generator
+    last_failed: str = ""  # the stream instance the last binding failed at
+
+
 def _substitute(atom: Atom, binding: dict[str, str]) -> Atom:
     return (atom[0], *(binding.get(t, t) for t in atom[1:]))
 
@@ -154,106 +220,54 @@ def _bindings(pattern: Sequence[Atom], index: _FactIndex) -> Iterator[dict[str, 
 
 
 class FocusedPlanner:
-    """Plans over a DomainModel whose streams are implemented by `streams` (name -> callable).
-
-    `stream_cost` is the cost of one stream action before effort; `effort_weight` scales the
-    effort; `max_depth` bounds how many optimistic stream levels may feed each other.
-    """
+    """Plans over a DomainModel whose streams are implemented by `streams` (name -> callable),
+    as `settings` say. It holds only these (and `trace`): each solve keeps its state in a
+    FocusedRun of its own."""
 
     def __init__(
         self,
         domain: DomainModel,
         streams: dict[str, StreamFn],
-        max_depth: int = 3,
-        stream_cost: float = 0.01,
-        effort_weight: float = 1.0,
-        algorithm: str = "astar",
-        heuristic: str = "ff",
-        weight: float = 2.0,
-        max_generator_failures: int = 20,
-        compile_streams: bool = False,
-        generalize: dict[str, tuple[str, ...]] | None = None,
-        generalize_after: int = 3,
-        generalize_after_of: dict[str, int] | None = None,
+        settings: FocusedSettings | None = None,
         trace: Callable[[str], None] | None = None,
-        disabled_max_expanded: int = 500,
-        eager_tests: Sequence[str] = (),
-        expensive: Sequence[str] = (),
-        batch: dict[str, int] | None = None,
-        max_detours: int = 0,
     ) -> None:
         missing = [s.name for s in domain.streams if s.name not in streams]
         if missing:
             raise ValueError(f"no implementation for streams {missing}")
         self.domain = domain
         self.streams = streams
+        self.settings = settings or FocusedSettings()
         self.decls = {s.name: s for s in domain.streams}
         self.types = {s.name: stream_variable_types(s, domain) for s in domain.streams}
-        self.max_depth = max_depth
-        self.stream_cost = stream_cost
-        self.effort_weight = effort_weight
-        self.search = {"algorithm": algorithm, "heuristic": heuristic, "weight": weight}
-        self.max_generator_failures = max_generator_failures
-        self.compile_streams = compile_streams
-        # A test that failed `generalize_after` times with the same values of these variables
-        # (and others varying) is assumed to fail for them: e.g. SafeBiOp against an obstacle
-        # at a pose that blocks every sampled start configuration.
-        self.generalize = dict(generalize or {})
-        self.generalize_after = generalize_after
-        self.generalize_after_of = dict(generalize_after_of or {})  # per test, else the above
-        self._failed_on: dict[tuple, int] = {}
-        self._origin: dict[str, str] = {}  # object -> the stream that produced it
-        # Generator instances called since the last search without a plan: they get no new
-        # optimistic outputs until then (PDDLStream's focused algorithm disables them likewise),
-        # so the skeletons use the values they produced before asking for more.
-        self._disabled: set[tuple[str, tuple[str, ...]]] = set()
-        # A search with instances disabled gives up after this many expanded states (proving
-        # that no plan exists without new samples can take long; asking for them is cheaper).
-        self.disabled_max_expanded = disabled_max_expanded
-        # Cheap tests evaluated on every binding of real objects as soon as their domain holds
-        # (PDDLStream's eager streams): no skeleton relies on what real values already answer.
-        unknown = [t for t in eager_tests if t not in self.decls or not self.decls[t].is_test]
+        eager = self.settings.eager_tests
+        unknown = [t for t in eager if t not in self.decls or not self.decls[t].is_test]
         if unknown:
             raise ValueError(f"eager_tests: {unknown} are not test streams of the domain")
-        self.eager_tests = tuple(eager_tests)
-        self.expensive = frozenset(expensive)  # generators bound last (motion planning)
-        self.batch = dict(batch or {})  # outputs a generator gives per binding (default 1)
-        # A skeleton found while generators are disabled may go around a generator that gave
-        # nothing (a peg whose sampled grasp had no IK where it lies, handed to the other arm
-        # and back over the table) where one new sample would do: after a binding that failed
-        # at a generator, a skeleton longer than the shortest found with every generator
-        # enabled is passed over, and the generators sample again, at most this often per
-        # solve. (After a failed test, e.g. an obstacle in the skill's way, the detour is what
-        # is needed.)
-        self.max_detours = max_detours
         self.derived = {ax.head[0] for ax in domain.axioms}
         self.trace = trace or (lambda _text: None)
-        self._last_failed = ""
 
     # -- the loop ---------------------------------------------------------------------------
     def solve(self, problem: Problem, time_limit: float = 30.0) -> TampResult:
         t0 = time.perf_counter()
-        deadline = t0 + time_limit
-        facts = set(problem.init)
-        objects = {**self.domain.constants, **problem.objects}
-        values = dict(problem.values)
-        instances: dict[tuple[str, tuple[str, ...]], StreamInstance] = {}
-        self._failed_on = {}
-        self._origin = {}
-        self._disabled = set()
-        counter = itertools.count()
+        settings = self.settings
+        run = FocusedRun(
+            deadline=t0 + time_limit,
+            facts=set(problem.init),
+            objects={**self.domain.constants, **problem.objects},
+            values=dict(problem.values),
+        )
+        facts, objects, values, instances = run.facts, run.objects, run.values, run.instances
         iterations = 0
         search_time = 0.0
         depth = 1
         result: TampResult | None = None
         shortest: int | None = None  # actions of the shortest skeleton with nothing disabled
         detours = 0
-        self._generator_failed = False  # the last binding failed at a generator
-        while time.perf_counter() < deadline:
+        while time.perf_counter() < run.deadline:
             iterations += 1
-            self._evaluate_eager(facts, values, instances, deadline)
-            stream_actions, optimistic_objects = self._optimistic(facts, instances, counter, depth)
-            if self.compile_streams:
+            self._evaluate_eager(run)
+            stream_actions, optimistic_objects = self._optimistic(run, depth)
+            if settings.compile_streams:
                 init = frozenset(facts)
                 actions = self.domain.actions + tuple(
                     self._schema(a, instances) for a in stream_actions
@@ -269,12 +283,14 @@ class FocusedPlanner:
                 types=self.domain.types,
                 axioms=self.domain.axioms,
             )
-            remaining = deadline - time.perf_counter()
+            remaining = run.deadline - time.perf_counter()
             found = solve(
                 task,
                 time_limit=max(0.05, remaining),
-                max_expanded=self.disabled_max_expanded if self._disabled else None,
-                **self.search,
+                max_expanded=settings.disabled_max_expanded if run.disabled else None,
+                algorithm=settings.algorithm,
+                heuristic=settings.heuristic,
+                weight=settings.weight,
             )
             search_time += found.time_s
             self.trace(
@@ -290,10 +306,10 @@ class FocusedPlanner:
                 )
             )
             if found.plan is None:
-                if self._disabled and found.status != "timeout":
-                    self._disabled.clear()  # let the generators already called sample again
+                if run.disabled and found.status != "timeout":
+                    run.disabled.clear()  # let the generators already called sample again
                     continue
-                if found.status == "timeout" or depth >= self.max_depth:
+                if found.status == "timeout" or depth >= settings.max_depth:
                     result = TampResult(
                         None,
                         f"no plan ({found.reason}; depth {depth})",
@@ -306,26 +322,26 @@ class FocusedPlanner:
                 depth += 1
                 continue
             length = sum(not a.name.startswith(STREAM_PREFIX) for a in found.plan)
-            if not self._disabled:
+            if not run.disabled:
                 shortest = length if shortest is None else min(shortest, length)
             elif (
-                self._generator_failed
+                run.generator_failed
                 and shortest is not None
                 and length > shortest
-                and detours < self.max_detours
+                and detours < settings.max_detours
             ):
                 detours += 1
                 self.trace(f"  a detour ({length} > {shortest} actions): sampling again")
-                self._disabled.clear()
+                run.disabled.clear()
                 continue
             by_name = {a.name: a for a in stream_actions}
-            if self.compile_streams:
+            if settings.compile_streams:
                 used = [by_name[step.name] for step in found.plan if step.name in by_name]
             else:
                 used = self._retrace(found.plan, facts, stream_actions, instances)
-            mapping = self._bind(used, facts, objects, values, instances, deadline)
+            mapping = self._bind(run, used)
             if mapping is None:
-                self.trace(f"  binding failed at {self._last_failed}")
+                self.trace(f"  binding failed at {run.last_failed}")
                 continue
             plan = [
                 self._bound_action(step, mapping) for step in found.plan if step.name not in by_name
@@ -366,8 +382,9 @@ class FocusedPlanner:
         return result
 
     # -- optimistic instantiation -----------------------------------------------------------
-    def _optimistic(self, facts, instances, counter, depth):
-        index = _FactIndex(facts)
+    def _optimistic(self, run: FocusedRun, depth: int):
+        instances = run.instances
+        index = _FactIndex(run.facts)
         optimistic_objects: dict[str, str] = {}
         actions: list[_StreamAction] = []
         seen: set[tuple[str, tuple[str, ...]]] = set()
@@ -380,19 +397,19 @@ class FocusedPlanner:
                     if key in seen:
                         continue
                     seen.add(key)
-                    if self._generalized_failure(decl, binding):
+                    if self._generalized_failure(run, decl, binding):
                         continue
                     real = not any(i.startswith(OPTIMISTIC) for i in inputs)
                     inst = instances.get(key) if real else None
                     if inst is not None and (inst.exhausted or inst.result is not None):
                         continue  # a test already answered (true facts are known) / no more samples
-                    if real and key in self._disabled:
+                    if real and key in run.disabled:
                         continue  # called since the last reset: its real outputs stand for it
                     outputs = []
                     for var in decl.outputs:
-                        name = f"{OPTIMISTIC}{var.lstrip('?')}{next(counter)}"
+                        name = f"{OPTIMISTIC}{var.lstrip('?')}{next(run.counter)}"
                         optimistic_objects[name] = self.types[decl.name][var]
-                        self._origin[name] = decl.name
+                        run.origin[name] = decl.name
                         binding[var] = name
                         outputs.append(name)
                     certified = tuple(_substitute(a, binding) for a in decl.certified)
@@ -413,10 +430,12 @@ class FocusedPlanner:
                 break
         return actions, optimistic_objects
 
-    def _generalization_key(self, decl: StreamDecl, binding: dict[str, str]) -> tuple | None:
+    def _generalization_key(
+        self, run: FocusedRun, decl: StreamDecl, binding: dict[str, str]
+    ) -> tuple | None:
         """The values a generalized failure is keyed on: each named variable's object; '?x:S'
         restricts the generalization to objects ?x that stream S produced (None otherwise)."""
-        variables = self.generalize.get(decl.name)
+        variables = self.settings.generalize.get(decl.name)
         if not variables:
             return None
         key: list[str | None] = [decl.name]
@@ -424,16 +443,19 @@ class FocusedPlanner:
             name, _, origin = v.partition(":")
             obj = binding.get(name)
             if origin:
-                if self._origin.get(obj or "") != origin:
+                if run.origin.get(obj or "") != origin:
                     return None
                 continue
             key.append(obj)
         return tuple(key)
 
-    def _generalized_failure(self, decl: StreamDecl, binding: dict[str, str]) -> bool:
-        key = self._generalization_key(decl, binding)
-        after = self.generalize_after_of.get(decl.name, self.generalize_after)
-        return key is not None and self._failed_on.get(key, 0) >= after
+    def _generalized_failure(
+        self, run: FocusedRun, decl: StreamDecl, binding: dict[str, str]
+    ) -> bool:
+        key = self._generalization_key(run, decl, binding)
+        settings = self.settings
+        after = settings.generalize_after_of.get(decl.name, settings.generalize_after)
+        return key is not None and run.failed_on.get(key, 0) >= after
 
     def _schema(self, action: _StreamAction, instances) -> ActionSchema:
         inputs = tuple(action.binding[v] for v in action.decl.inputs)
@@ -445,7 +467,7 @@ class FocusedPlanner:
             tuple(Literal(a) for a in action.domain),
             action.certified,
             (),
-            cost=self.stream_cost * (1.0 + self.effort_weight * effort),
+            cost=self.settings.stream_cost * (1.0 + self.settings.effort_weight * effort),
         )
 
     # -- retracing the stream plan of a skeleton ---------------------------------------------
@@ -528,56 +550,56 @@ class FocusedPlanner:
         return out
 
     # -- binding ----------------------------------------------------------------------------
-    def _bind(self, used, facts, objects, values, instances, deadline) -> dict[str, str] | None:
+    def _bind(self, run: FocusedRun, used) -> dict[str, str] | None:
         """Evaluate the stream actions of a skeleton in order; the optimistic -> real mapping,
         or None when one failed (its effort grew) or time ran out."""
         mapping: dict[str, str] = {}
-        self._last_failed = "the time limit"
-        self._generator_failed = False
+        run.last_failed = "the time limit"
+        run.generator_failed = False
         for action in self._binding_order(used):
-            if time.perf_counter() > deadline:
+            if time.perf_counter() > run.deadline:
                 return None
             decl = action.decl
             inputs = tuple(mapping.get(action.binding[v], action.binding[v]) for v in decl.inputs)
-            self._last_failed = format_atom((decl.name, *inputs))
+            run.last_failed = format_atom((decl.name, *inputs))
             if any(i.startswith(OPTIMISTIC) for i in inputs):
                 return None
             key = (decl.name, inputs)
-            inst = instances.setdefault(key, StreamInstance(decl, inputs))
-            args = [values.get(i, i) for i in inputs]
+            inst = run.instances.setdefault(key, StreamInstance(decl, inputs))
+            args = [run.values.get(i, i) for i in inputs]
             binding = dict(zip(decl.inputs, inputs, strict=True))
             if decl.is_test:
-                if not self._run_test(inst, binding, facts, values):
+                if not self._run_test(run, inst, binding):
                     return None
                 continue
             outputs = self._next_output(inst, args)
-            self._disabled.add(key)
+            run.disabled.add(key)
             if outputs is None:
-                self._generator_failed = True
+                run.generator_failed = True
                 return None
-            bound = self._add_outputs(decl, binding, outputs, facts, objects, values)
+            bound = self._add_outputs(run, decl, binding, outputs)
             for placeholder, var in zip(action.outputs, decl.outputs, strict=True):
                 mapping[placeholder] = bound[var]
             # a batched generator's further outputs join the known values (eager tests answer
             # for them; the next skeleton may use them instead of asking for more)
-            for _ in range(self.batch.get(decl.name, 1) - 1):
+            for _ in range(self.settings.batch.get(decl.name, 1) - 1):
                 more = None if inst.exhausted else self._next_output(inst, args)
                 if more is None:
                     break
-                self._add_outputs(decl, binding, more, facts, objects, values)
+                self._add_outputs(run, decl, binding, more)
         return mapping
 
-    def _add_outputs(self, decl, binding, outputs, facts, objects, values) -> dict[str, str]:
+    def _add_outputs(self, run: FocusedRun, decl, binding, outputs) -> dict[str, str]:
         """New real objects for a generator's output values, and the facts it certifies."""
         bound = dict(binding)
         for var, value in zip(decl.outputs, outputs, strict=True):
-            name = f"{var.lstrip('?')}{len(values)}"
-            values[name] = value
-            self._origin[name] = decl.name
-            objects[name] = self.types[decl.name][var]
+            name = f"{var.lstrip('?')}{len(run.values)}"
+            run.values[name] = value
+            run.origin[name] = decl.name
+            run.objects[name] = self.types[decl.name][var]
             bound[var] = name
         for atom in decl.certified:
-            facts.add(_substitute(atom, bound))
+            run.facts.add(_substitute(atom, bound))
         return bound
 
     def _binding_order(self, used: Sequence[_StreamAction]) -> list[_StreamAction]:
@@ -599,43 +621,45 @@ class FocusedPlanner:
             if not ready:  # a cycle cannot happen in a retraced skeleton; keep the given order
                 order += pending
                 break
-            ready.sort(key=lambda a: (not a.decl.is_test, a.decl.name in self.expensive))
+            ready.sort(key=lambda a: (not a.decl.is_test, a.decl.name in self.settings.expensive))
             order.append(ready[0])
             done.add(ready[0].name)
             pending.remove(ready[0])
         return order
 
-    def _run_test(self, inst: StreamInstance, binding: dict[str, str], facts, values) -> bool:
-        """A test's answer (evaluated once); its certified facts join `facts` when true, and a
-        failure counts towards its generalization."""
+    def _run_test(self, run: FocusedRun, inst: StreamInstance, binding: dict[str, str]) -> bool:
+        """A test's answer (evaluated once); its certified facts join the run's facts when true,
+        and a failure counts towards its generalization."""
         decl = inst.decl
+        values = run.values
         if inst.result is None:
             inst.calls += 1
             inst.result = bool(self.streams[decl.name](*(values.get(i, i) for i in inst.inputs)))
             if not inst.result:
                 inst.failures += 1
-                key = self._generalization_key(decl, binding)
+                key = self._generalization_key(run, decl, binding)
                 if key is not None:
-                    self._failed_on[key] = self._failed_on.get(key, 0) + 1
+                    run.failed_on[key] = run.failed_on.get(key, 0) + 1
         if inst.result:
             for atom in decl.certified:
-                facts.add(_substitute(atom, binding))
+                run.facts.add(_substitute(atom, binding))
         return inst.result
 
-    def _evaluate_eager(self, facts, values, instances, deadline) -> None:
+    def _evaluate_eager(self, run: FocusedRun) -> None:
         """Every eager test on real objects whose domain holds and that has no answer yet."""
-        index = _FactIndex(facts)
-        for name in self.eager_tests:
+        instances = run.instances
+        index = _FactIndex(run.facts)
+        for name in self.settings.eager_tests:
             decl = self.decls[name]
             for binding in list(_bindings(decl.domain, index)):
                 inputs = tuple(binding[v] for v in decl.inputs)
                 inst = instances.get((name, inputs))
                 if inst is not None and inst.result is not None:
                     continue
-                if time.perf_counter() > deadline:
+                if time.perf_counter() > run.deadline:
                     return
                 inst = instances.setdefault((name, inputs), StreamInstance(decl, inputs))
-                self._run_test(inst, binding, facts, values)
+                self._run_test(run, inst, binding)
 
     def _next_output(self, inst: StreamInstance, args: list[Any]) -> tuple[Any, ...] | None:
         if inst.exhausted:
@@ -659,7 +683,7 @@ class FocusedPlanner:
             return None
         if out is None:  # this attempt failed; the generator may succeed on a later call
             inst.failures += 1
-            if inst.failures >= self.max_generator_failures:
+            if inst.failures >= self.settings.max_generator_failures:
                 inst.exhausted = True
             return None
         out = tuple(out)

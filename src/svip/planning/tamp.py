@@ -17,7 +17,7 @@ from pddl.parser.domain import DomainParser
 from pddl.parser.problem import ProblemParser
 
 from svip.config import config_path, load_yaml
-from svip.planning.focused import FocusedPlanner, Problem, TampResult
+from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem, TampResult
 from svip.planning.scene import PlanningScene, pose_matrix
 from svip.planning.skill_grasps import SkillGrasps, load_skill_grasps
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
@@ -183,6 +183,31 @@ def _generalization(spec: dict) -> tuple[dict[str, tuple[str, ...]], dict[str, i
     return variables, after
 
 
+def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
+    """The focused loop's settings from planner.yaml's `search` (eager tests the domain has no
+    stream for are left out)."""
+    generalize, generalize_after_of = _generalization(search.get("generalize") or {})
+    return FocusedSettings(
+        max_depth=int(search["max_depth"]),
+        stream_cost=float(search["stream_cost"]),
+        effort_weight=float(search["effort_weight"]),
+        algorithm=search["algorithm"],
+        heuristic=search["heuristic"],
+        weight=float(search["weight"]),
+        max_generator_failures=int(search["max_generator_failures"]),
+        generalize=generalize,
+        generalize_after=int(search.get("generalize_after", 3)),
+        generalize_after_of=generalize_after_of,
+        disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
+        eager_tests=tuple(
+            t for t in search.get("eager_tests") or () if t in {d.name for d in domain.streams}
+        ),
+        expensive=frozenset(search.get("expensive_streams") or ()),
+        batch={k: int(v) for k, v in (search.get("batch") or {}).items()},
+        max_detours=int(search.get("max_detours", 0)),
+    )
+
+
 class SViPPlanner:
     def __init__(
         self,
@@ -319,32 +344,8 @@ class SViPPlanner:
 
         implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], keep)
         implementations["test-biop-grasp"] = biop_grasp
-        search = self.config["search"]
-        generalize, generalize_after_of = _generalization(search.get("generalize") or {})
-        planner = FocusedPlanner(
-            self.domain,
-            implementations,
-            max_depth=int(search["max_depth"]),
-            stream_cost=float(search["stream_cost"]),
-            effort_weight=float(search["effort_weight"]),
-            algorithm=search["algorithm"],
-            heuristic=search["heuristic"],
-            weight=float(search["weight"]),
-            max_generator_failures=int(search["max_generator_failures"]),
-            generalize=generalize,
-            generalize_after=int(search.get("generalize_after", 3)),
-            generalize_after_of=generalize_after_of,
-            trace=self.trace,
-            disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
-            eager_tests=tuple(
-                t
-                for t in search.get("eager_tests") or ()
-                if t in {d.name for d in self.domain.streams}
-            ),
-            expensive=tuple(search.get("expensive_streams") or ()),
-            batch={k: int(v) for k, v in (search.get("batch") or {}).items()},
-            max_detours=int(search.get("max_detours", 0)),
-        )
+        settings = focused_settings(self.config["search"], self.domain)
+        planner = FocusedPlanner(self.domain, implementations, settings, trace=self.trace)
         init, objects = set(problem.init), dict(problem.objects)
         self._held_grasp_trajectories(init, objects, values, scene)
         tamp = Problem(init, objects, values, tuple(problem.goal))
