@@ -45,9 +45,11 @@ def test_plans_around_an_obstacle_and_every_state_is_free(planner: MotionPlanner
     path = result.path
     np.testing.assert_allclose(path[0], START[:6])
     np.testing.assert_allclose(path[-1], goal[:6])
-    # check the whole path densely, independently of OMPL
+    # the planner's promise, checked here on its own: every configuration of the path at
+    # most check_step_rad apart in any joint is free
     for a, b in itertools.pairwise(path):
-        for s in np.linspace(0, 1, 50):
+        count = int(np.ceil(np.max(np.abs(b - a)) / planner.check_step_rad)) + 1
+        for s in np.linspace(0, 1, count):
             q = START.copy()
             q[:6] = a + (b - a) * s
             assert not world.in_collision(q)

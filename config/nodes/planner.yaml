@@ -12,8 +12,7 @@
     executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
     regions: [""]                    # named table regions goals may use, "NAME:X,Y,HALF_X,HALF_Y" (metres)
     plan_timeout_s: 0.0              # plan_task's limit when a request gives 0 (0: planner.yaml's)
-    skills_run_by_runner: [insert]   # learned skills (PDDL actions) run by the policy runner
-    policy_objects: [peg, socket]    # the objects those skills act on
+    skills_run_by_runner: [""]       # learned skills (PDDL actions) the policy runner runs, each on its effect's objects; [""]: every skill with an effect in the planner's skill folder
     camera_period_s: 0.1             # 1 / the bridge's camera_rate_hz: how old a frame may be
     observe_timeout_s: 20.0          # wall seconds to wait for a joint state and a perception frame
     service_timeout_s: 20.0          # wall seconds to wait for a service reply or an action acceptance

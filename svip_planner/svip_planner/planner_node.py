@@ -36,11 +36,11 @@ from rclpy.node import Node
 
 from svip.cell.cell_config import cell_config
 from svip.commands.eval_svip import parse_region
-from svip.config import config_dir, config_path
+from svip.config import config_dir
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
 from svip.execution.remote import RemoteSkill, summarize
+from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
-from svip.skills.effects import load_effects
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
@@ -49,30 +49,12 @@ from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded_service, run
 from svip_ros.qos import LATCHED
 
-SWITCHING = ("demonstrations", "learned")
 CACHED_PLANS = 8
 
 
 def project_path(path: str, base: Path) -> Path:
     p = Path(path)
     return p if p.is_absolute() else base / p
-
-
-def load_models(switching: str, models_dir: str, skills: str):
-    """The SkillModels the planner's streams sample switching conditions from."""
-    if switching == "learned":
-        from svip.learning.skill_models import LearnedSkillModels
-
-        return LearnedSkillModels.load(project_path(models_dir, config_dir()))
-    if switching == "demonstrations":
-        from svip.planning.demonstration_models import DemonstrationModels
-
-        folder = project_path(skills, config_dir().parent)
-        if not (folder / "skill_dataset.npz").is_file():
-            raise ValueError(f"switching 'demonstrations': no skill dataset in {folder} "
-                             "(make it with `svip segment`)")  # fmt: skip
-        return DemonstrationModels.load(folder)
-    raise ValueError(f"parameter switching must be one of {SWITCHING}, got {switching!r}")
 
 
 class ObservedPlanner:
@@ -132,17 +114,19 @@ class ReportingExecutive(Executive):
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
-        switching = declare(self, "switching", "demonstrations", "demonstrations or learned")
-        models_dir = declare(self, "models_dir", "skills/insertion/models", "svip train folder")
-        skills = declare(self, "skills", "data/skills", "svip segment dataset (demonstrations)")
+        defaults = PlannerSources()
+        switching = declare(self, "switching", defaults.switching, "learned or demonstrations")
+        models_dir = declare(self, "models_dir", "", "svip train folder; '': train.yaml's")
+        skills = declare(self, "skills", "", "svip segment dataset; '': train.yaml's")
         planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
         executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
         self.default_timeout = float(declare(self, "plan_timeout_s", 0.0, "0: planner.yaml's"))
         self.subgoal_timeout_s = float(
             declare(self, "subgoal_timeout_s", 5.0, "wait for the monitor's report; 0: off")
         )
-        skill_names = list(declare(self, "skills_run_by_runner", ["insert"], "learned skills"))
-        objects = tuple(declare(self, "policy_objects", ["peg", "socket"], "policy's objects"))
+        skill_names = [
+            n for n in declare(self, "skills_run_by_runner", [""], "'': all with effects") if n
+        ]
         cell = cell_config()
         self.cell_settings = RosCellSettings(
             control_dt=cell.control_dt,
@@ -160,16 +144,31 @@ class PlannerNode(Node):
 
         torch.set_num_threads(int(declare(self, "threads", 1, "torch threads")))
         self.velocity = cell.velocity_limits
-        self.planner = SViPPlanner.from_config(
-            load_models(switching, models_dir, skills), planner_yaml
+        sources = PlannerSources(
+            switching=switching,
+            # the node's paths: models_dir under config/, skills under the project root
+            models_dir=project_path(models_dir, config_dir()) if models_dir else None,
+            skills=project_path(skills, config_dir().parent) if skills else None,
+            planner_config=planner_yaml,
         )
+        self.planner = build_planner(sources)
         regions = list(declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y"))
         self.planner.regions = tuple(parse_region(r) for r in regions if r)
         self.exec_settings = ExecutiveSettings.load(executive_yaml)
         # the learned skills' observable effects: the executive needs one per skill it runs
         # (the policy runner asks the scene graph monitor for it; nothing asks the simulator)
-        self.effects = load_effects([config_path(self.planner.config["skills"])])
-        self.policies = {name: RemoteSkill(name, objects) for name in skill_names}
+        self.effects = planner_effects(self.planner)
+        unknown = sorted(set(skill_names) - set(self.effects))
+        if unknown:
+            raise ValueError(
+                f"skills_run_by_runner: no observable effect of {unknown} in the planner's "
+                f"skill folder (has {sorted(self.effects)})"
+            )
+        self.policies = {
+            name: RemoteSkill(name, effect.objects)
+            for name, effect in self.effects.items()
+            if not skill_names or name in skill_names
+        }
         self.cell = RosCell(self, self.cell_settings)
         self.busy = threading.Lock()
         self.plans: OrderedDict[tuple[int, int], PlanResult] = OrderedDict()

@@ -17,12 +17,12 @@ import numpy as np
 from tqdm import tqdm
 
 from svip.cell.setups import SETUP_NAMES
-from svip.commands.eval_svip import SWITCHING
 from svip.config import load_yaml
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
 from svip.perception.profiles import PROFILE_NAMES
 from svip.planning.ablation import ABLATIONS
+from svip.planning.assembly import SWITCHING
 
 SKILLS = ("insertion",)
 AGENTS = ("svip", "dp", "act")  # svip.baselines.BASELINES after SViP

@@ -8,12 +8,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from svip.config import config_path, load_yaml
 from svip.evaluation.harness import markdown, run_trials, write_json
 from svip.files import write_text_atomic
-from svip.planning.ablation import ablate, parse_ablations
-
-SWITCHING = ("learned", "demonstrations")  # where the switching conditions come from
+from svip.planning.ablation import parse_ablations
 
 
 def parse_region(text: str):
@@ -31,7 +28,10 @@ def _ros_agent(args: argparse.Namespace):
     svip_planner package (ROS) does."""
     import importlib
 
-    skills = Path(args.skills)
+    from svip.planning.assembly import PlannerSources
+
+    given = Path(args.skills) if args.skills else None
+    skills = PlannerSources(args.switching, skills=given).skills
     if args.switching == "demonstrations" and not (skills / "skill_dataset.npz").is_file():
         raise ValueError(f"no skill dataset in {skills} (make it with `svip segment`)")
     agent = importlib.import_module("svip_planner.ros_agent").RosAgent(
@@ -102,27 +102,23 @@ def build_agent(args: argparse.Namespace):
     if getattr(args, "ros", False):
         return _ros_agent(args)
     from svip.evaluation.svip_agent import SViPAgent
-
-    models_dir = args.models or load_yaml("train.yaml")["models_dir"]
     from svip.learning.fitting import use_configured_threads
     from svip.learning.skill_models import LearnedSkillModels
+    from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 
     use_configured_threads()  # the generators and the policy sample in this process
-
-    learned = LearnedSkillModels.load(models_dir)
-    policies = {"insert": learned.policy("insert")}
-    if args.switching == "learned":
-        models = learned
-    else:
-        from svip.planning.demonstration_models import DemonstrationModels
-
-        models = DemonstrationModels.load(args.skills)
-    models = ablate(models, ablations)
-    from svip.skills.effects import load_effects
-
-    effects = load_effects([config_path(load_yaml("planner.yaml")["skills"])])
-    agent = SViPAgent.from_models(
-        models,
+    sources = PlannerSources(
+        switching=args.switching,
+        models_dir=Path(args.models) if args.models else None,
+        skills=Path(args.skills) if args.skills else None,
+        ablations=ablations,
+    )
+    planner = build_planner(sources)
+    effects = planner_effects(planner)
+    learned = LearnedSkillModels.load(sources.models_dir)
+    policies = {skill: learned.policy(skill) for skill in effects}
+    agent = SViPAgent(
+        planner,
         policies,
         effects,
         goal=getattr(args, "goal", None),

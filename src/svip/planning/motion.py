@@ -11,6 +11,7 @@ carried upright instead of swung over on its side and dropped where it falls."""
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -59,11 +60,25 @@ class MotionPlanner:
     """Plans motions of one arm (6 joints) or both (12) with the other joints held fixed.
 
     `resolution` is OMPL's validity-checking resolution as a fraction of the space's extent.
+    Every path it returns is free at configurations at most `check_step_rad` apart in any
+    joint: the path is checked again after OMPL, whose checks at `resolution` are that far
+    apart along the path's length but not in each joint (a simplified path clipped a 4 cm
+    ball between two of them), and planned again when it fails. Checking finer costs every
+    motion as much more: OMPL at 0.01 rad failed 1 s motions on two loaded cores.
     """
 
-    def __init__(self, world: CollisionWorld, resolution: float = 0.005, seed: int = 0) -> None:
+    def __init__(
+        self,
+        world: CollisionWorld,
+        resolution: float = 0.005,
+        seed: int = 0,
+        check_step_rad: float = 0.05,
+    ) -> None:
+        if not check_step_rad > 0:
+            raise ValueError(f"check_step_rad must be > 0, got {check_step_rad}")
         self.world = world
         self.resolution = resolution
+        self.check_step_rad = check_step_rad
         self.rng = np.random.default_rng(seed)
         model, cfg = world.robot.model, world.robot.cfg
         self.bounds: dict[str, np.ndarray] = {}
@@ -147,10 +162,14 @@ class MotionPlanner:
             if ends[name] is None:
                 return MotionResult(None, f"{name} in collision", elapsed(), arm)
         a, b = ends["start"], ends["goal"]
-        if self._segment_free(arm, free, a, b):
+        if self._segment_free(arm, free, a, b) and self.path_free(free, np.stack([a, b])):
             path, how = np.stack([a, b]), "direct"
         else:
-            path, how = self._rrt_connect(arm, free, a, b, time_limit), "planned"
+            path, how = None, "planned"
+            while path is None and elapsed() < time_limit:
+                path = self._rrt_connect(arm, free, a, b, time_limit - elapsed())
+                if path is not None and not self.path_free(free, path):
+                    path = None  # clipped between OMPL's checks: plan again
         if path is None:
             return MotionResult(None, f"no path within {time_limit:.1f} s", elapsed(), arm)
         if a is not q_start:
@@ -191,6 +210,15 @@ class MotionPlanner:
         extent = np.linalg.norm(self.bounds[arm][:, 1] - self.bounds[arm][:, 0])
         steps = max(2, int(np.ceil(np.linalg.norm(b - a) / (self.resolution * extent))) + 1)
         return all(free(a + (b - a) * s) for s in np.linspace(0.0, 1.0, steps))
+
+    def path_free(self, free, path: np.ndarray) -> bool:
+        """Every configuration of the path, check_step_rad apart in the joint that moves most
+        along each segment (its corners included), is free."""
+        for a, b in itertools.pairwise(path):
+            steps = max(1, int(np.ceil(np.max(np.abs(b - a)) / self.check_step_rad)))
+            if not all(free(a + (b - a) * s) for s in np.linspace(0.0, 1.0, steps + 1)[1:]):
+                return False
+        return bool(free(path[0]))
 
     def _rrt_connect(self, arm, free, q_start, q_goal, time_limit) -> np.ndarray | None:
         dof = len(q_start)
