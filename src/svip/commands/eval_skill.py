@@ -38,7 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--skill", choices=SKILLS, default=None, help="evaluate this skill")
     parser.add_argument("--trials", type=int, default=50, help="seeded trials (50)")
-    parser.add_argument("--seed", type=int, default=1000, help="first seed (1000); seeds count up")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="first seed; seeds count up (default: 1000 with --skill, 0 with --setup; reported "
+        "figures use held-out seeds from 100000, docs/evaluation.md)",
+    )
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument("--models", default=cfg["models_dir"], help=f"({cfg['models_dir']})")
     parser.add_argument(
@@ -229,11 +235,13 @@ def run(args: argparse.Namespace) -> int:
         if args.setup not in SETUP_NAMES:
             print(f"svip eval: unknown setup {args.setup!r}", file=sys.stderr)
             return 2
-        if args.seed == 1000:  # the skill evaluation's default; SViP rollouts count from 0
+        if args.seed is None:
             args.seed = 0
         return eval_svip.run(args)
     if args.setup is None:
         args.setup = load_yaml("train.yaml")["eval"]["setup"]
+    if args.seed is None:
+        args.seed = 1000
     try:
         result = evaluate(args)
     except ValueError as exc:
