@@ -199,4 +199,5 @@ def test_a_whole_trial_succeeds_with_the_truth_only_the_referees(truth_guarded) 
     assert not truth_guarded, truth_guarded
     assert record.success, record.message
     assert record.sequence_length == 7 and record.control_steps > 0
+    assert record.plans and record.plans[-1] == record.plan  # every plan, the last one too
     assert record.sim_time == pytest.approx(record.control_steps * 0.02)

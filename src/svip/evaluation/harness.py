@@ -35,6 +35,9 @@ class TrialRecord:
     # the agent's own verdict, from what it perceived (None: an agent that judges nothing);
     # the referee's `success` may differ: an insertion done but not seen as done, or the reverse
     agent_verdict: bool | None = None
+    # every plan of the trial in order (the first and each replan's), as action labels; `plan`
+    # is the last of them (e.g. whether a replan moved the pole shows only here)
+    plans: list[list[str]] = field(default_factory=list)
 
 
 class Agent(Protocol):

@@ -68,6 +68,7 @@ class SViPAgent:
                 sim_time=verdict.sim_time_s,
                 obstacle_contacts=verdict.obstacle_contacts,
                 agent_verdict=bool(result.success),
+                plans=[p.skeleton() for p in result.plans],
             )
         finally:
             referee.close()
