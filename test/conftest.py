@@ -178,14 +178,26 @@ def answered_action_client(node, action_type, name: str, probe, timeout: float =
     pytest.fail(f"action {name} never answered a goal within {timeout:.0f} s")
 
 
+SERVICE_MATCH_S = 1.0  # a fresh client waits this long before its first request (see below)
+
+
 def call_service(node, srv_type, name: str, request, timeout: float = 30.0):
-    """Call a service from the test node (waiting for it to appear); return the response."""
-    client = node.create_client(srv_type, name)
-    try:
+    """Call a service from the test node (waiting for it to appear); return the response.
+    The node keeps one client per service. A fresh one waits SERVICE_MATCH_S after the service
+    appears before its first request: Fast DDS drops a response when the server has not yet
+    matched the client's response reader (it waits 100 ms for it), as happened on a loaded
+    machine to a reset_cell call through a client made for it."""
+    clients = node.__dict__.setdefault("_service_clients", {})
+    client = clients.get((srv_type, name))
+    if client is None:
+        client = node.create_client(srv_type, name)
         if not client.wait_for_service(timeout_sec=timeout):
+            node.destroy_client(client)
             pytest.fail(f"service {name} did not appear within {timeout:.0f} s")
-        future = client.call_async(request)
-        wait_for(future.done, timeout, f"a reply from {name}")
-        return future.result()
-    finally:
-        node.destroy_client(client)
+        time.sleep(SERVICE_MATCH_S)
+        clients[(srv_type, name)] = client
+    elif not client.wait_for_service(timeout_sec=timeout):
+        pytest.fail(f"service {name} did not appear within {timeout:.0f} s")
+    future = client.call_async(request)
+    wait_for(future.done, timeout, f"a reply from {name}")
+    return future.result()

@@ -14,12 +14,6 @@ from svip.skills.effects import load_effects
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="known gap (issue #10): under realistic masks the held peg's perceived frame is off "
-    "by centimetres in most frames, so the insertion's effect is not seen and the executive "
-    "replans until the episode limit (held-out xyh-ood: 0 of 10 insertions seen done)",
-    strict=False,
-)
 def test_a_trial_succeeds_under_realistic_perception() -> None:
     use_configured_threads()
     learned = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"])
@@ -29,4 +23,8 @@ def test_a_trial_succeeds_under_realistic_perception() -> None:
     agent = SViPAgent.from_models(learned, policies, effects, perception=profile)
     record = agent.run_trial("id", 2001)
     assert record.success, record.message
+    # the robot saw it done too: held objects carried by their grippers' kinematics through
+    # the frames whose masks perception rules out (before, under realistic masks, the
+    # insertion was never seen done)
+    assert record.agent_verdict, record.message
     assert record.sequence_length >= 7
