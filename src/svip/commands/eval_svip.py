@@ -30,10 +30,8 @@ def _ros_agent(args: argparse.Namespace):
 
     from svip.planning.assembly import PlannerSources
 
-    given = Path(args.skills) if args.skills else None
-    skills = PlannerSources(args.switching, skills=given).skills
-    if args.switching == "demonstrations" and not (skills / "skill_dataset.npz").is_file():
-        raise ValueError(f"no skill dataset in {skills} (make it with `svip segment`)")
+    sources = PlannerSources(args.switching, skills=Path(args.skills) if args.skills else None)
+    skills = sources.skill_dataset() if args.switching == "demonstrations" else sources.skills
     agent = importlib.import_module("svip_planner.ros_agent").RosAgent(
         switching=args.switching,
         skills=str(skills.resolve()),

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from svip.perception.clouds import Perception
-from svip.perception.models import ObjectModel
+from svip.perception.models import ObjectModel, wrap_yaw
 
 
 @dataclass(frozen=True)
@@ -88,9 +88,7 @@ class Measurement:
 def axis_median(yaws: list[float], reference: float) -> float:
     """The median of box-axis yaws (defined modulo pi), each taken nearest `reference`."""
     near = [reference + ((y - reference + math.pi / 2) % math.pi - math.pi / 2) for y in yaws]
-    yaw = float(np.median(near))
-    yaw = (yaw + math.pi / 2) % math.pi - math.pi / 2
-    return yaw + math.pi if yaw <= -math.pi / 2 else yaw
+    return wrap_yaw(float(np.median(near)))
 
 
 class ObjectEvidence:
@@ -215,14 +213,11 @@ def _moved(m: Measurement, then: Any, now: Any, stamp: float) -> Measurement:
     rotation = np.asarray(now.rotation) @ np.asarray(then.rotation).T
     shift = np.asarray(now.position) - rotation @ np.asarray(then.position)
     axis = rotation @ np.array([math.cos(m.yaw), math.sin(m.yaw), 0.0])
-    yaw = (math.atan2(axis[1], axis[0]) + math.pi / 2) % math.pi - math.pi / 2
     return dataclasses.replace(
         m,
-        stamp=m.stamp,
         centre=rotation @ m.centre + shift,
-        yaw=yaw + math.pi if yaw <= -math.pi / 2 else yaw,
+        yaw=wrap_yaw(math.atan2(axis[1], axis[0])),
         cloud=m.cloud @ rotation.T + shift,
-        carrier_pose=m.carrier_pose,
     )
 
 

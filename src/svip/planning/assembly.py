@@ -44,6 +44,16 @@ class PlannerSources:
         object.__setattr__(self, "skills", Path(skills))
         object.__setattr__(self, "ablations", parse_ablations(self.ablations))
 
+    def skill_dataset(self) -> Path:
+        """The skill dataset folder of `svip segment`; a ValueError names the command that
+        makes it when it has none."""
+        if not (self.skills / "skill_dataset.npz").is_file():
+            raise ValueError(
+                f"switching 'demonstrations': no skill dataset in {self.skills} "
+                "(make it with `svip segment DEMOS --out DIR`)"
+            )
+        return self.skills
+
 
 def switching_models(sources: PlannerSources) -> Any:
     """The SkillModels the planner's streams sample switching conditions from (ablated)."""
@@ -54,12 +64,7 @@ def switching_models(sources: PlannerSources) -> Any:
     else:
         from svip.planning.demonstration_models import DemonstrationModels
 
-        if not (sources.skills / "skill_dataset.npz").is_file():
-            raise ValueError(
-                f"switching 'demonstrations': no skill dataset in {sources.skills} "
-                "(make it with `svip segment DEMOS --out DIR`)"
-            )
-        models = DemonstrationModels.load(sources.skills)
+        models = DemonstrationModels.load(sources.skill_dataset())
     return ablate(models, sources.ablations)
 
 
