@@ -153,15 +153,17 @@ def answered_action_client(node, action_type, name: str, probe, timeout: float =
     server refuses or ends at once) is sent until a goal response comes back. Fast DDS drops a
     response when the server has not matched the client's response reader within 100 ms
     (rmw_fastrtps: "client will not receive response"), which happens to a fresh client on a
-    loaded machine; once matched, later responses arrive."""
-    from rclpy.action import ActionClient
+    loaded machine; once matched, later responses arrive. Then the server's feedback publisher
+    is waited for (the feedback topic's matching is separate from the services')."""
+    from svip_ros.actions import LockedActionClient
 
     clients = node.__dict__.setdefault("_answered_action_clients", {})
     if name in clients:
         return clients[name]
-    client = ActionClient(node, action_type, name)
+    client = LockedActionClient(node, action_type, name)
     if not client.wait_for_server(timeout_sec=timeout):
         pytest.fail(f"action {name} did not appear within {timeout:.0f} s")
+    feedback = f"{name}/_action/feedback"
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         sent = client.send_goal_async(probe)
@@ -173,6 +175,8 @@ def answered_action_client(node, action_type, name: str, probe, timeout: float =
             if handle.accepted:
                 result = handle.get_result_async()
                 wait_for(result.done, timeout, f"the probe's result from {name}")
+            # feedback is a topic of its own, discovered apart from the request's services
+            wait_for(lambda: node.count_publishers(feedback) > 0, timeout, feedback)
             clients[name] = client
             return client
     pytest.fail(f"action {name} never answered a goal within {timeout:.0f} s")

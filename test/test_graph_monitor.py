@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import pytest
 from conftest import Inbox, launched, wait_for
-from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from recorded_demos import record_demos
 
@@ -19,6 +18,7 @@ from svip.scene_graph.sequence import build_sequence
 from svip_msgs.action import WaitForSubgoal
 from svip_msgs.msg import MonitorProgress, SceneGraph
 from svip_ros import conversions as conv
+from svip_ros.actions import LockedActionClient
 from svip_ros.qos import RELIABLE
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
@@ -47,7 +47,7 @@ def bag(tmp_path_factory):
     return record_demos(tmp_path_factory.getbasetemp(), 2) / "episode_0000"
 
 
-def send_goal(client: ActionClient, condition: str = "", any_change=False, timeout_s=10.0):
+def send_goal(client: LockedActionClient, condition: str = "", any_change=False, timeout_s=10.0):
     """Send a sub-goal; returns the future of its result (GetResult response)."""
     goal = WaitForSubgoal.Goal(
         condition=condition, any_change=any_change, timeout_s=float(timeout_s)
@@ -64,11 +64,11 @@ def result_of(future, timeout: float = 30.0):
     return future.result().result
 
 
-def monitor_clients(ros_node, tmp_path) -> tuple[Inbox, ActionClient]:
+def monitor_clients(ros_node, tmp_path) -> tuple[Inbox, LockedActionClient]:
     """The monitor's progress inbox and a sub-goal client; tmp_path/replay for the replay."""
     progress = Inbox(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
     (tmp_path / "replay").mkdir()
-    return progress, ActionClient(ros_node, WaitForSubgoal, "wait_for_subgoal")
+    return progress, LockedActionClient(ros_node, WaitForSubgoal, "wait_for_subgoal")
 
 
 def replay_into_monitor(bag, folder, progress: Inbox, steps: int) -> None:

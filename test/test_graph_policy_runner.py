@@ -135,7 +135,7 @@ def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
         assert 0 < result.steps <= 105, result.steps
         wait_for(lambda: cell.count() >= result.steps, 5, "all actions delivered")
         assert all(len(a) == 14 and np.all(np.isfinite(a)) for a in cell.actions)
-        assert feedback and feedback[-1].steps <= result.steps
+        assert feedback and feedback[-1].steps <= result.steps, (result.steps, result.elapsed_s)
         print(f"runner: {result.steps} actions in {result.elapsed_s:.2f} s")
     finally:
         cell.stop.set()

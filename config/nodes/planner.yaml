@@ -19,6 +19,7 @@
     trajectory_timeout_s: 60.0       # wall seconds beyond 2x a trajectory's duration before giving up
     policy_timeout_scale: 1.0        # the runner's (wall-clock) deadline = executive.yaml's policy_timeout_s x this
     effect_grace_s: 2.0              # after that deadline, wall seconds the monitor has to report the skill's effect (perception lags the cell)
+    hold_retry_s: 0.2                # after a policy, a hold the bridge refused (the policy's last actions still on their way) is made again this long after, twice at most
     reset_settle_s: 0.5              # after a reset is seen, frames received this soon are dropped (in flight)
     min_points: 8                    # fewer points: the object is not seen
     threads: 1                       # torch threads (learned switching)

@@ -20,6 +20,6 @@
     monitor_action: wait_for_subgoal
     min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
     clip_grippers: true              # gripper commands into [0, 1] (joint limits: the bridge's on_limit)
-    feedback_steps: 10               # feedback (steps, elapsed) every this many actions
+    feedback_period_s: 0.2           # feedback (steps, elapsed) this often (wall seconds), also while no action goes out
     threads: 1                       # torch threads: 1 keeps chunk latency low (2 threads on a busy
                                      # 2-core machine: ~300 ms per diffusion chunk instead of ~15 ms)

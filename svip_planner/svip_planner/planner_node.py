@@ -136,6 +136,7 @@ class PlannerNode(Node):
             trajectory_timeout_s=float(declare(self, "trajectory_timeout_s", 60.0, "extra wait")),
             policy_timeout_scale=float(declare(self, "policy_timeout_scale", 1.0, "runner x")),
             effect_grace_s=float(declare(self, "effect_grace_s", 2.0, "effect report after")),
+            hold_retry_s=float(declare(self, "hold_retry_s", 0.2, "refused hold made again")),
             min_points=int(declare(self, "min_points", 8, "points of a perceived object")),
             reset_settle_s=float(declare(self, "reset_settle_s", 0.5, "frames dropped after")),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),

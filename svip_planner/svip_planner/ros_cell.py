@@ -28,7 +28,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
@@ -46,6 +45,7 @@ from svip_msgs.action import RunSkill, WaitForSubgoal
 from svip_msgs.msg import DetectedObjects
 from svip_msgs.srv import GetCellStatus
 from svip_ros import conversions as conv
+from svip_ros.actions import LockedActionClient
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 EPS = 1e-6
@@ -57,6 +57,11 @@ class CellError(RuntimeError):
 
 class Cancelled(CellError):
     """The caller asked to stop."""
+
+
+class TrajectoryRejected(StepFailed):
+    """The bridge refused a trajectory (out of range, too fast, a jump from its command):
+    nothing moved."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,7 @@ class RosCellSettings:
     # holds: perception and the monitor lag the cell (more on a loaded host), so an effect
     # reached just before the deadline is reported just after it.
     effect_grace_s: float = 2.0
+    hold_retry_s: float = 0.2  # a refused hold is made again this long after (see `hold`)
     poll_s: float = 0.01
     reset_settle_s: float = 0.5  # frames received this soon after a reset is seen are dropped
     min_points: int = 8
@@ -109,10 +115,10 @@ class RosCell:
         self.status_client = node.create_client(
             GetCellStatus, settings.status_service, callback_group=group
         )
-        self.skill_client = ActionClient(
+        self.skill_client = LockedActionClient(
             node, RunSkill, settings.run_skill_action, callback_group=group
         )
-        self.subgoal_client = ActionClient(
+        self.subgoal_client = LockedActionClient(
             node, WaitForSubgoal, settings.subgoal_action, callback_group=group
         )
 
@@ -252,7 +258,7 @@ class RosCell:
             with self.lock:
                 new = [r for r in self.rejected[seen_rejections:] if r.startswith(arm)]
             if new:  # nothing moved: a failed step (the executive replans)
-                raise StepFailed(f"the bridge rejected the trajectory: {new[0]}")
+                raise TrajectoryRejected(f"the bridge rejected the trajectory: {new[0]}")
             status = self.status()
             with self.lock:
                 command = None if self.command is None else self.command[layout]
@@ -289,19 +295,32 @@ class RosCell:
             return seen
         return False
 
-    def hold(self, tolerance: float = 1e-3) -> None:
+    def hold(self, tolerance: float = 1e-3, attempts: int = 3) -> None:
         """After a policy (or a contact that held an arm back): the bridge's command brought
         onto the measured joints of arms more than `tolerance` rad off, so that the next
-        trajectory (which starts at the measured joints) is not refused as a jump."""
-        q = self.joint_positions()
-        with self.lock:
-            command = None if self.command is None else self.command.copy()
-        if command is None:
-            return
-        for arm, trajectory in hold_trajectories(
-            command, q, self.s.velocity_limits, tolerance=tolerance
-        ):
-            self.run_trajectory(arm, trajectory)
+        trajectory (which starts at the measured joints) is not refused as a jump.
+
+        The hold starts at the command this node last heard the bridge apply; the policy's
+        last actions may still be on their way, and the bridge then refuses the hold as a jump
+        from its newer command. Refused, it is made again from the command heard by then, up
+        to `attempts` times (a refusal moved nothing)."""
+        for attempt in range(attempts):
+            q = self.joint_positions()
+            with self.lock:
+                command = None if self.command is None else self.command.copy()
+            if command is None:
+                return
+            try:
+                for arm, trajectory in hold_trajectories(
+                    command, q, self.s.velocity_limits, tolerance=tolerance
+                ):
+                    self.run_trajectory(arm, trajectory)
+                return
+            except TrajectoryRejected as exc:
+                if attempt + 1 == attempts:
+                    raise
+                self.node.get_logger().warning(f"hold: {exc}; again from the newer command")
+                time.sleep(self.s.hold_retry_s)
 
     def wait_subgoal(self, condition: str, timeout_s: float) -> tuple[bool, str]:
         """Whether `condition` (PDDL literals over Pr(G)) holds in the monitor's scene graph
@@ -314,7 +333,9 @@ class RosCell:
             raise CellError(f"monitor: {outcome.message}")
         return bool(outcome.success), outcome.message
 
-    def _run_action(self, client: ActionClient, name: str, goal, deadline_s: float, what: str):
+    def _run_action(
+        self, client: LockedActionClient, name: str, goal, deadline_s: float, what: str
+    ):
         """Send `goal`, wait for its result (its own deadline plus the service timeout), and
         cancel it when the caller cancels; the action's result message."""
         if not client.wait_for_server(timeout_sec=self.s.service_timeout_s):

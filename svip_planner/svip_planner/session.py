@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import rclpy
-from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 
 from svip.launch import GraphSpec, Supervisor, load_graph
 from svip_msgs.action import ExecutePlan
 from svip_msgs.srv import GetCellStatus, JudgeTrial, PlanTask, ResetCell, SaveSnapshot
+from svip_ros.actions import LockedActionClient
 
 
 def with_parameters(spec: GraphSpec, overrides: dict[str, dict[str, Any]]) -> GraphSpec:
@@ -65,7 +65,7 @@ class GraphSession:
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self.executor.spin, daemon=True)
         self._thread.start()
-        self.execute_client = ActionClient(self.node, ExecutePlan, "execute_plan")
+        self.execute_client = LockedActionClient(self.node, ExecutePlan, "execute_plan")
 
     def close(self) -> None:
         if self.context is not None:

@@ -13,7 +13,8 @@ the latest cloud keeps its last seen points. It stops when
 Like the executive, it never asks the simulator whether the task succeeded (a real cell cannot
 say): the bridge's referee is the evaluation's alone.
 Gripper commands are clipped into [0, 1] (clip_grippers); joint targets are the bridge's to check.
-Feedback (steps, elapsed) every feedback_steps actions. One run at a time (another goal is
+Feedback (steps, elapsed) every feedback_period_s, after the action then due (by the clock,
+not by actions: a slow chunk inference still shows progress). One run at a time (another goal is
 rejected). A bad goal (unknown skill, negative or too long timeout) is aborted with a message;
 the node keeps serving. A missing checkpoint stops the node at start-up with an error naming it.
 """
@@ -26,7 +27,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
@@ -39,6 +40,7 @@ from svip_msgs.action import RunSkill, WaitForSubgoal
 from svip_policy.models import load_checkpoint, set_threads
 from svip_policy.switching_condition_service import skill_names
 from svip_ros import conversions as conv
+from svip_ros.actions import LockedActionClient
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
@@ -87,11 +89,11 @@ class PolicyRunnerNode(Node):
         )
         monitor_action = declare(self, "monitor_action", "wait_for_subgoal", "monitor's action")
         self.min_points = int(declare(self, "min_cloud_points", 10, "points for an object cloud"))
-        self.feedback_steps = int(declare(self, "feedback_steps", 10, "feedback every N steps"))
+        self.feedback_period = float(declare(self, "feedback_period_s", 0.2, "feedback period"))
         self.clip_grippers = bool(declare(self, "clip_grippers", True, "grippers into [0, 1]"))
         set_threads(int(declare(self, "threads", 1, "torch threads")))
-        if not self.rate_hz > 0 or not self.default_timeout > 0 or self.feedback_steps < 1:
-            raise ValueError("rate_hz and default_timeout_s must be positive, feedback_steps >= 1")
+        if not self.rate_hz > 0 or not self.default_timeout > 0 or not self.feedback_period > 0:
+            raise ValueError("rate_hz, default_timeout_s and feedback_period_s must be positive")
         self.labels = {name: int(Label.from_key(name)) for name in self.objects}
         self.skills = skill_names(self.skill, list(aliases))
         policy, path = load_checkpoint(models_dir, file, BimanualPolicy.kind)
@@ -114,7 +116,9 @@ class PolicyRunnerNode(Node):
         sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR,
             callback_group=inputs)  # fmt: skip
         clients = ReentrantCallbackGroup()
-        self.monitor = ActionClient(self, WaitForSubgoal, monitor_action, callback_group=clients)
+        self.monitor = LockedActionClient(
+            self, WaitForSubgoal, monitor_action, callback_group=clients
+        )
         self.server = ActionServer(
             self,
             RunSkill,
@@ -200,6 +204,7 @@ class PolicyRunnerNode(Node):
 
     def _stream(self, goal_handle, started: float, deadline: float, flags: StopFlags):
         period, steps, next_tick = 1.0 / self.rate_hz, 0, time.monotonic()
+        next_feedback = started + self.feedback_period
         while True:
             now = time.monotonic()
             if goal_handle.is_cancel_requested:
@@ -217,10 +222,12 @@ class PolicyRunnerNode(Node):
                     action[GRIPPERS] = np.clip(action[GRIPPERS], 0.0, 1.0)
                 self.pub_action.publish(Float64MultiArray(data=action.tolist()))
                 steps += 1
-                if steps % self.feedback_steps == 0:
-                    goal_handle.publish_feedback(
-                        RunSkill.Feedback(steps=steps, elapsed_s=time.monotonic() - started)
-                    )
+            now = time.monotonic()
+            if now >= next_feedback:
+                goal_handle.publish_feedback(
+                    RunSkill.Feedback(steps=steps, elapsed_s=now - started)
+                )
+                next_feedback = max(next_feedback + self.feedback_period, now)
             next_tick = max(next_tick + period, time.monotonic())  # late: do not catch up
             time.sleep(max(0.0, min(next_tick, deadline) - time.monotonic()))
 
