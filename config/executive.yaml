@@ -26,3 +26,8 @@ at_conf_tolerance_rad: 0.05  # an arm this close in every joint is at a configur
 # brought onto it before its next motion (that motion starts where the arm is)
 command_lag_tolerance_rad: 0.03
 place_tolerance_m: 0.04      # a placed object seen farther than this (xy) from its pose failed
+# After a verified pick the object moves with the gripper at the grasp the pick made (the
+# object seen resting before it, the gripper by forward kinematics), while it is seen within this
+# of where that grasp puts it (svip.execution.held): the camera reads held objects badly (a held
+# socket's box 85 deg and 44 mm off under the realistic profile); farther, perception stands.
+held_agreement_m: 0.05

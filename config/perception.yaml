@@ -174,8 +174,9 @@ profiles:
 # footprint_tolerance of each half-extent (footprint_floor_m at least), is replaced by the
 # object's last good one, moved with the gripper that carries it by forward kinematics
 # (realistic frames: a 3 px erosion leaves 8-60 points of the held peg, a box 0.8-3.4 cm long).
-# An object is carried when its centre is within carry_distance_m of a gripper's centre frame
-# (the peg and socket are held 6-9 cm from their centres); a carried stand-in serves for
+# An object off the table is carried when its centre is within carry_distance_m of a gripper's
+# centre frame (the peg and socket are held 6-9 cm from their centres; one resting on the table
+# is carried by nothing, whatever hovers over it); a carried stand-in serves for
 # carry_max_age_s, a still one for max_age_s. (A check of a carried object's top against its
 # carried stand-in was tried and dropped: one tall box taken as good made every good frame
 # after it look wrong.)

@@ -9,6 +9,7 @@ import pytest
 from recorded_demos import segmented_skills
 
 from svip.cell.bridge import CellBridge
+from svip.cell.kinematics import gripper_poses
 from svip.cell.setups import ObjectPose
 from svip.config import load_yaml
 from svip.execution.cell import InProcessCell
@@ -54,9 +55,21 @@ def test_a_slipped_grasp_is_noticed_and_the_object_picked_again(executive_parts)
     try:
         cell = SlippingCell(bridge, "peg")
         events: list[str] = []
-        result = Executive(planner, cell, policies, on_event=events.append).run(seed=0)
+        executive = Executive(planner, cell, policies, on_event=events.append)
+        result = executive.run(seed=0)
+        # the executive's own account of what it holds (its picks and the joints) puts each
+        # held object where the simulator has it (read here by the test, never by the robot)
+        grippers = gripper_poses(cell.joint_positions())
+        account = {
+            obj: held.at(grippers[arm]).centre
+            for arm, (obj, held) in executive.holding.held.items()
+        }
+        truth = {obj: bridge.cell.data.body(obj).xpos.copy() for obj in account}
     finally:
         bridge.close()
+    assert sorted(account) == ["peg", "socket"], (account, events)
+    for obj in account:
+        assert np.linalg.norm(account[obj] - truth[obj]) < 0.015, (obj, account[obj], truth[obj])
     assert cell.slipped_at is not None and cell.slipped_at[2] < 0.03  # it did slip
     failed = [e for e in events if e.startswith("step failed")]
     assert failed and "peg" in failed[0], events

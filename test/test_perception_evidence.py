@@ -117,6 +117,19 @@ def test_a_carried_object_measured_badly_is_where_its_gripper_carried_it() -> No
     assert late.object_centres["peg"][0] == pytest.approx(0.3)
 
 
+def test_a_gripper_over_a_resting_object_does_not_carry_it() -> None:
+    """A gripper hovering 9 cm over a peg on the table (about to pick it) carries nothing: a
+    bad measurement after it went down and up again is not its stand-in moved with it."""
+    evidence = ObjectEvidence(EvidenceParams(max_age_s=0.5, carry_max_age_s=2.0), PEG)
+    over = {"right": _gripper(0.1, 0.5, 0.1)}
+    evidence.update(_seen(0.0, (0.1, 0.5, 0.0)), over)  # resting under the gripper
+    lifted = {"right": _gripper(0.1, 0.5, 0.1)}  # down, closed, up: the same pose again
+    stub = _seen(1.0, (0.1, 0.5, 0.0), held=True, half=(0.01, 0.01, 0.01))
+    out = evidence.update(stub, lifted)
+    assert out.object_centres["peg"][2] == pytest.approx(0.11)  # the measurement stands
+    assert evidence.rejected == {}
+
+
 def test_an_object_nothing_carries_measured_badly_keeps_its_last_good_measurement() -> None:
     evidence = ObjectEvidence(EvidenceParams(max_age_s=0.3), PEG)
     far = {"left": _gripper(0.5, 0.0, 0.3)}  # no gripper near the peg

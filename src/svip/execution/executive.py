@@ -29,10 +29,11 @@ import numpy as np
 
 from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.cell_config import cell_config
-from svip.cell.kinematics import Pose
+from svip.cell.kinematics import Pose, gripper_poses
 from svip.collision import CollisionWorld
 from svip.config import load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
+from svip.execution.held import HeldObject, HeldObjects
 from svip.planning.motion import MotionPlanner
 from svip.planning.scene import PlanningScene, pose_matrix
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
@@ -66,6 +67,7 @@ class ExecutiveSettings:
     at_conf_tolerance: float
     command_lag_tolerance: float
     place_tolerance: float
+    held_agreement: float
 
     @classmethod
     def load(cls, name: str = "executive.yaml") -> ExecutiveSettings:
@@ -86,6 +88,7 @@ class ExecutiveSettings:
             at_conf_tolerance=float(raw["at_conf_tolerance_rad"]),
             command_lag_tolerance=float(raw["command_lag_tolerance_rad"]),
             place_tolerance=float(raw["place_tolerance_m"]),
+            held_agreement=float(raw["held_agreement_m"]),
         )
 
 
@@ -125,6 +128,8 @@ class Executive:
         self.effects = dict(effects)  # PDDL skill name -> its observable effect
         self.done: set[str] = set()  # skills whose effect was observed (DoneBiOp)
         self.settings = settings or ExecutiveSettings.load()
+        # what the arms hold by the executive's own account (its verified picks)
+        self.holding = HeldObjects(self.settings.held_agreement, self.settings.grasp_min_opening)
         self.say = on_event or (lambda _text: None)
         self.velocity = None
         self.heights: dict[str, float] = {}  # objects' heights, seen while they rested
@@ -133,8 +138,10 @@ class Executive:
         self.unchecked: dict[str, np.ndarray] = {}  # placed, not seen since: where they should be
 
     def observe(self) -> PlanningScene:
-        """The scene now; lifted objects get the heights they were seen with on the table."""
+        """The scene now, held objects where their grasps put them (svip.execution.held);
+        lifted objects get the heights they were seen with on the table."""
         scene, _ = self.cell.observe()
+        scene = self.holding.apply(scene, self.say)
         self.heights.update(scene.heights())
         return scene.with_heights(self.heights)
 
@@ -390,6 +397,7 @@ class Executive:
     def _pick(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
         self.unchecked.pop(obj, None)  # picking it checks that it is there
+        before = self.observe().objects.get(obj)
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
         try:
             trajectory, _ = pick_trajectory(
@@ -408,8 +416,22 @@ class Executive:
             raise StepFailed(f"pick {obj}: the {arm} gripper closed on nothing")
         scene = self.observe()
         seen = scene.objects.get(obj)
-        if seen is not None and seen.resting:
+        if seen is not None and not self._lifted(before, seen):
             raise StepFailed(f"pick {obj}: still on the table after the lift")
+        if before is not None and before.resting:
+            gripper = gripper_poses(scene.q)[arm]
+            self.holding.picked(
+                arm, obj, HeldObject.picked(before, self.settings.lift_height, gripper)
+            )
+
+    def _lifted(self, before, after) -> bool:
+        """Whether a pick lifted the object: the median height of its points rose by half the
+        lift. Not its lowest point (`resting`): a mask that bled onto the table below a lifted
+        object gives it a few points at the table (a socket lifted 10 cm read as resting)."""
+        if before is None:
+            return not after.resting
+        rise = float(np.median(after.cloud[:, 2]) - np.median(before.cloud[:, 2]))
+        return rise >= 0.5 * self.settings.lift_height
 
     def _place(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
@@ -427,6 +449,7 @@ class Executive:
         except PrimitiveError as exc:
             raise StepFailed(f"place {obj}: {exc}") from exc
         self._run(arm, trajectory)
+        self.holding.released(arm)
         # back where the plan has the arm after a place (its approach start): hovering over the
         # object it let go, it would be in the way of a handover's pick by the other arm
         self._move(arm, np.asarray(step.values["?q"], dtype=np.float64), {}, 1.0)

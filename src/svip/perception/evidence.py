@@ -10,11 +10,14 @@ order and gives each with
   than footprint_tolerance of each half-extent, footprint_floor_m at least) replaced by the
   object's last good measurement: moved with the gripper that carries it (its centre within
   carry_distance_m of that gripper's centre frame, by forward kinematics, when it was
-  measured) if it is at most carry_max_age_s old, as it is if nothing carries it and it is at
-  most max_age_s old. A segmenter's mask eroded by 3 px leaves a dozen points of the 4 px
-  peg, a box a few centimetres long where the model says 12 cm, and moved the perceived peg in
-  the socket by centimetres in realistic frames. Without such a stand-in the measurement
-  stands (an object never vanishes for being measured badly);
+  measured off the table; a resting object is carried by nothing: a gripper hovering over a
+  socket before picking it, 9.5 cm from its centre, moved its stand-in down and up again, and
+  the lifted socket was read as still on the table) if it is at most carry_max_age_s old, as
+  it is if nothing carries it and it is at most max_age_s old. A segmenter's mask eroded by
+  3 px leaves a dozen points of the 4 px peg, a box a few centimetres long where the model
+  says 12 cm, and moved the perceived peg in the socket by centimetres in realistic frames.
+  Without such a stand-in the measurement stands (an object never vanishes for being measured
+  badly);
 Other held or moving objects keep this frame's measurement.
 """
 
@@ -144,7 +147,8 @@ class ObjectEvidence:
                 self.rejected[name] = self.rejected.get(name, 0) + 1
                 self._put(out, name, stand_in)
                 continue
-            now = _carried_by(now, grippers, self.params.carry_distance_m)
+            if not now.resting:  # resting, it is on the table, whatever hovers over it
+                now = _carried_by(now, grippers, self.params.carry_distance_m)
             still = [
                 m
                 for m in past

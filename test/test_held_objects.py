@@ -1,0 +1,111 @@
+"""The executive's account of held objects: an object picked at a grasp moves rigidly with the
+gripper; perception that reads it badly while held is corrected, perception that contradicts
+the account (dropped, pulled away, the gripper closed on nothing) ends it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from svip.action_layout import GRIPPER
+from svip.cell.kinematics import Pose, gripper_poses
+from svip.execution.held import HeldObject, HeldObjects
+from svip.planning.scene import PerceivedObject, PlanningScene
+
+Q = np.array([0, -0.96, 1.16, 0, -0.3, 0, 0.6, 0, -0.96, 1.16, 0, -0.3, 0, 0.6])
+HALF = np.array([0.03, 0.01, 0.01])
+
+
+def resting_box(centre, yaw: float = 0.0, name: str = "peg") -> PerceivedObject:
+    """A box's top face as a camera above sees it, its box resting on the table."""
+    xs, ys = np.meshgrid(np.linspace(-HALF[0], HALF[0], 13), np.linspace(-HALF[1], HALF[1], 5))
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.column_stack([xs.ravel(), ys.ravel()])
+    xy = local @ np.array([[c, s], [-s, c]]) + np.asarray(centre[:2])
+    cloud = np.column_stack([xy, np.full(len(xy), centre[2] + HALF[2])])
+    return PerceivedObject(name, cloud, np.asarray(centre, dtype=float), yaw, HALF.copy())
+
+
+def yawed(pose: Pose, yaw: float, shift) -> Pose:
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    return Pose(R @ pose.position + np.asarray(shift), R @ pose.rotation)
+
+
+def test_a_held_object_moves_rigidly_with_the_gripper() -> None:
+    model = resting_box([0.1, 0.5, HALF[2]], yaw=0.3)
+    gripper = Pose(np.array([0.1, 0.5, HALF[2] + 0.08]), np.diag([1.0, -1.0, -1.0]))
+    held = HeldObject.picked(model, 0.08, gripper)
+    lifted = held.at(gripper)  # where it was lifted to: straight above where it rested
+    assert np.allclose(lifted.centre, [0.1, 0.5, HALF[2] + 0.08])
+    assert lifted.yaw == pytest.approx(0.3)
+    turn, shift = 0.5, np.array([0.02, -0.03, 0.1])
+    moved = held.at(yawed(gripper, turn, shift))
+    c, s = math.cos(turn), math.sin(turn)
+    expected = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ lifted.centre + shift
+    assert np.allclose(moved.centre, expected)
+    assert moved.yaw == pytest.approx(0.3 + turn)
+    assert np.allclose(moved.cloud.mean(axis=0)[:2], moved.centre[:2], atol=1e-9)
+    assert not moved.resting
+
+
+def account(opening: float = 0.6):
+    """A scene whose left gripper holds a peg picked 8 cm below it, and the account of it."""
+    q = Q.copy()
+    q[GRIPPER["left"]] = opening
+    gripper = gripper_poses(q)["left"]
+    rest = gripper.position - np.array([0.0, 0.0, 0.08])
+    holding = HeldObjects(agreement_m=0.05, min_opening=0.08)
+    holding.picked("left", "peg", HeldObject.picked(resting_box(rest), 0.08, gripper))
+    return q, holding, holding.held["left"][1].at(gripper)
+
+
+def test_a_badly_read_held_object_is_where_its_grasp_puts_it() -> None:
+    q, holding, believed = account()
+    # perception's box of the held peg: a quarter turn off, 3 cm aside, stood on the table
+    bad = replace_pose(believed, believed.centre + np.array([0.03, 0.0, -0.05]), believed.yaw + 1.5)
+    events: list[str] = []
+    scene = holding.apply(PlanningScene(q, {"peg": bad}), events.append)
+    assert np.allclose(scene.objects["peg"].centre, believed.centre)
+    assert scene.objects["peg"].yaw == pytest.approx(believed.yaw)
+    assert holding.holding("left") == "peg" and not events
+    # hidden from the camera (under the fingers): it is still held, where the grasp puts it
+    hidden = holding.apply(PlanningScene(q, {}))
+    assert np.allclose(hidden.objects["peg"].centre, believed.centre)
+
+
+def replace_pose(obj: PerceivedObject, centre, yaw: float) -> PerceivedObject:
+    from dataclasses import replace
+
+    return replace(obj, centre=np.asarray(centre, dtype=float), yaw=float(yaw))
+
+
+@pytest.mark.parametrize(
+    "why",
+    ["seen 8 cm away", "seen fallen onto the table", "the gripper closed on nothing"],
+)
+def test_perception_that_contradicts_the_account_ends_it(why: str) -> None:
+    q, holding, believed = account(opening=0.02 if "closed" in why else 0.6)
+    if why == "seen fallen onto the table":
+        seen = resting_box([*believed.centre[:2], HALF[2]])  # dropped straight down
+    else:
+        seen = replace_pose(believed, believed.centre + np.array([0.08, 0.0, 0.0]), believed.yaw)
+    events: list[str] = []
+    scene = holding.apply(PlanningScene(q, {"peg": seen}), events.append)
+    assert holding.holding("left") is None
+    assert scene.objects["peg"] is seen  # perception stands
+    assert len(events) == 1 and "taken as perceived" in events[0], events
+    assert holding.apply(PlanningScene(q, {"peg": seen})).objects["peg"] is seen
+
+
+def test_a_place_or_a_pick_by_the_other_arm_ends_the_account() -> None:
+    _, holding, _ = account()
+    entry = holding.held["left"][1]
+    holding.picked("right", "peg", entry)  # handed over: one arm holds it
+    assert holding.holding("left") is None and holding.holding("right") == "peg"
+    holding.released("right")
+    assert not holding.held
+    with pytest.raises(ValueError, match="agreement_m"):
+        HeldObjects(agreement_m=0.0, min_opening=0.08)
