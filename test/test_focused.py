@@ -104,6 +104,12 @@ def test_exhausted_generator_gives_no_plan() -> None:
     )
     result = planner.solve(problem("goal"), time_limit=5.0)
     assert not result.solved and result.reason.startswith("no plan")
+    # the message names the stream that kept failing, not only the goal it left unreachable
+    assert "failed most: (sample-pose b1 goal) 1 of 3, (test-clear b1 " in result.reason
+    clean = FocusedPlanner(
+        toy_domain(), {"sample-pose": lambda b, r: iter([(0.5,)]), "test-clear": lambda b, p: True}
+    )
+    assert "failed most" not in clean.solve(problem("nowhere"), time_limit=5.0).reason
 
 
 def test_eager_tests_answer_every_combination_of_real_values() -> None:

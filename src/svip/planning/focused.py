@@ -70,6 +70,21 @@ class StreamInstance:
         return float(self.calls + 2 * self.failures)
 
 
+def _failing(instances: Mapping[Any, StreamInstance], shown: int = 2) -> str:
+    """The stream instances that failed most, for a "no plan" message: an unreachable goal
+    under the streams' outputs so far is often a generator that kept failing (a grasp of a
+    badly seen object), not a goal that no plan could reach."""
+    failed = sorted(
+        (i for i in instances.values() if i.failures), key=lambda i: (-i.failures, i.decl.name)
+    )[:shown]
+    if not failed:
+        return ""
+    named = ", ".join(
+        f"({i.decl.name} {' '.join(i.inputs)}) {i.failures} of {i.calls}" for i in failed
+    )
+    return f"; failed most: {named}"
+
+
 @dataclass(frozen=True)
 class _StreamAction:
     name: str
@@ -312,7 +327,7 @@ class FocusedPlanner:
                 if found.status == "timeout" or depth >= settings.max_depth:
                     result = TampResult(
                         None,
-                        f"no plan ({found.reason}; depth {depth})",
+                        f"no plan ({found.reason}; depth {depth}{_failing(instances)})",
                         values,
                         time.perf_counter() - t0,
                         iterations,
