@@ -10,4 +10,5 @@ cd "$SVIP_ROOT"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
 export ROS_LOG_DIR="$SVIP_ROOT/log/test-ros"
 echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
-exec "$VENV/bin/python" -m pytest -ra "$@"
+# the slowest tests are listed at the end: the suite must stay well inside CI's budget
+exec "$VENV/bin/python" -m pytest -ra --durations=15 "$@"
