@@ -104,7 +104,10 @@ class InProcessCell:
         effect: SkillEffect | None = None,
     ) -> bool:
         """Stream the policy's actions until `effect` is observed (True) or `timeout_s` of
-        simulated time has passed (False; without an effect it always runs to the deadline)."""
+        simulated time has passed (False; without an effect it always runs to the deadline).
+        Until every object has been seen in this run the policy gets no step and the arms hold
+        their commands (as the policy runner node waits for its observations); the camera is
+        then read every step."""
         from svip.skills.effects import EffectWatch
 
         policy.reset(seed)
@@ -112,14 +115,21 @@ class InProcessCell:
         watch = EffectWatch(effect, self.effect_frames) if effect is not None else None
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
+        seen_once: set[str] = set()
         observed = False
         for k in range(steps):
-            if k % self.camera_period_steps == 0 or not clouds:
+            ready = seen_once == set(objects)
+            if k % self.camera_period_steps == 0 or not ready:
                 scene, seen = self.observe()
                 clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in objects]
+                seen_once |= {o for o, c in zip(objects, clouds, strict=True) if len(c)}
                 if watch is not None and k > 0 and watch.update(scene):
                     observed = True
                     break
+            if seen_once != set(objects):  # nothing to act on yet: the command holds
+                self.bridge.step()
+                self.control_steps += 1
+                continue
             action = policy.step(self.bridge.joint_positions(), clouds)
             self.bridge.submit_action(action)  # checked (clipped in 'clip' mode) by the cell
             self.bridge.step()
