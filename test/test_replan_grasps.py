@@ -15,9 +15,9 @@ from test_streams import models  # noqa: F401  (the session's recorded and segme
 
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
+from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.scene import yaw_matrix
 from svip.planning.skill_grasps import GraspTolerance, SkillGrasps
-from svip.planning.tamp import _grasp_matrix
 
 
 def demonstrated() -> np.ndarray:
@@ -66,7 +66,7 @@ def held():
 
 def held_grasp(scene, obj: str) -> tuple[str, np.ndarray]:
     (edge,) = [e for e in scene.scene_graph().edges if e.predicate == "AtGrasp" and e.child == obj]
-    return edge.parent, _grasp_matrix(edge.pose)
+    return edge.parent, pose7_to_matrix(np.asarray(edge.pose, dtype=np.float64))
 
 
 def test_the_demonstrations_own_grasps_pass(planner, held) -> None:  # noqa: F811

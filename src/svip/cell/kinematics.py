@@ -49,6 +49,13 @@ class Pose:
         return cls(position, mat.reshape(3, 3))
 
     @property
+    def matrix(self) -> np.ndarray:
+        """The frame as a 4x4 homogeneous transform."""
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.rotation, self.position
+        return T
+
+    @property
     def quaternion(self) -> np.ndarray:
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, self.rotation.reshape(-1))

@@ -115,18 +115,17 @@ class InProcessCell:
         watch = EffectWatch(effect, self.effect_frames) if effect is not None else None
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
-        seen_once: set[str] = set()
+        unseen = set(objects)  # not seen yet in this run
         observed = False
         for k in range(steps):
-            ready = seen_once == set(objects)
-            if k % self.camera_period_steps == 0 or not ready:
+            if k % self.camera_period_steps == 0 or unseen:
                 scene, seen = self.observe()
                 clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in objects]
-                seen_once |= {o for o, c in zip(objects, clouds, strict=True) if len(c)}
+                unseen -= {o for o, c in zip(objects, clouds, strict=True) if len(c)}
                 if watch is not None and k > 0 and watch.update(scene):
                     observed = True
                     break
-            if seen_once != set(objects):  # nothing to act on yet: the command holds
+            if unseen:  # nothing to act on yet: the command holds
                 self.bridge.step()
                 self.control_steps += 1
                 continue

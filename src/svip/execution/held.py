@@ -27,12 +27,6 @@ from svip.cell.kinematics import Pose, gripper_poses
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 
 
-def frame_matrix(pose: Pose) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = pose.rotation, pose.position
-    return T
-
-
 @dataclass(frozen=True)
 class HeldObject:
     """An object one arm holds: the gripper's frame in the object's frame (4x4), and the
@@ -46,13 +40,13 @@ class HeldObject:
         """The grasp of a pick that lifted `model` (seen resting just before) straight up by
         `lift_m` to where the gripper is now."""
         lifted = model.pose + np.array([0.0, 0.0, lift_m, 0.0])
-        grasp = np.linalg.inv(pose_matrix(lifted)) @ frame_matrix(gripper)
+        grasp = np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix
         return cls(grasp, model)
 
     def at(self, gripper: Pose) -> PerceivedObject:
         """The object where this grasp puts it with the gripper at `gripper` (upright: the
         pose keeps the yaw of the object's axis)."""
-        T = frame_matrix(gripper) @ np.linalg.inv(self.grasp)
+        T = gripper.matrix @ np.linalg.inv(self.grasp)
         pose = np.array([*T[:3, 3], math.atan2(T[1, 0], T[0, 0])])
         return replace(self.model, cloud=self.model.cloud_at(pose), centre=pose[:3], yaw=pose[3])
 
@@ -74,9 +68,6 @@ class HeldObjects:
 
     def released(self, arm: str) -> None:
         self.held.pop(arm, None)
-
-    def clear(self) -> None:
-        self.held.clear()
 
     def holding(self, arm: str) -> str | None:
         entry = self.held.get(arm)

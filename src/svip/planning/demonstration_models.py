@@ -26,10 +26,7 @@ from svip.scene_graph.poses import make_pose
 def pose7_to_matrix(pose: np.ndarray) -> np.ndarray:
     from svip.cell.kinematics import Pose
 
-    p = Pose.from_quaternion(pose[:3], pose[3:7])
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = p.rotation, p.position
-    return T
+    return Pose.from_quaternion(pose[:3], pose[3:7]).matrix
 
 
 def cloud_frame(cloud: np.ndarray, height: float | None = None) -> np.ndarray:

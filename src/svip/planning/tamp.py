@@ -17,6 +17,7 @@ from pddl.parser.domain import DomainParser
 from pddl.parser.problem import ProblemParser
 
 from svip.config import config_path, load_yaml
+from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem, TampResult
 from svip.planning.scene import PlanningScene, pose_matrix
 from svip.planning.skill_grasps import SkillGrasps, load_skill_grasps
@@ -158,16 +159,6 @@ class PlanResult:
     @property
     def solved(self) -> bool:
         return self.plan is not None
-
-
-def _grasp_matrix(value: np.ndarray) -> np.ndarray:
-    from svip.cell.kinematics import Pose
-
-    v = np.asarray(value, dtype=np.float64)
-    pose = Pose.from_quaternion(v[:3], v[3:7])
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = pose.rotation, pose.position
-    return T
 
 
 def _generalization(spec: dict) -> tuple[dict[str, tuple[str, ...]], dict[str, int]]:
@@ -397,7 +388,7 @@ class SViPPlanner:
                 obj = pose_of.get(symbol)
                 values[symbol] = scene.objects[obj].pose if obj in scene.objects else value
             elif kind == "grasp":
-                values[symbol] = _grasp_matrix(value)
+                values[symbol] = pose7_to_matrix(np.asarray(value, dtype=np.float64))
             else:
                 values[symbol] = value
         return values
