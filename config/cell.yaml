@@ -1,5 +1,6 @@
 # The simulated ALOHA cell (see docs/evaluation.md "The cell").
-# Read by svip.cell.scene and svip.cell.env. Lengths in metres, angles in radians.
+# Read by svip.cell.scene and svip.cell.env; the objects are in objects.yaml. Lengths in metres,
+# angles in radians.
 
 # The gym-aloha MJCF, found inside the installed gym_aloha package's assets folder.
 mjcf: bimanual_viperx_insertion.xml
@@ -43,60 +44,20 @@ gripper:
   centre_site: gripper_centre
   centre_offset: [0.14, 0.0, 0.0]
 
-objects:
-  # Object name -> MJCF body, free joint, geoms (for contacts and segmentation) and the height
-  # of the body origin when the object rests flat on the table (table top at z = 0).
-  # docs/evaluation.md's z = 0.05 is ACT's drop height; the objects are placed at rest instead, so
-  # the sampled (x, y, yaw) is exactly where they lie at t = 0.
-  peg:
-    body: peg
-    joint: red_peg_joint
-    geoms: [red_peg]
-    rest_z: 0.01
-    footprint_half: [0.06, 0.01]     # half extents in the object's own x, y
-  socket:
-    body: socket
-    joint: blue_socket_joint
-    geoms: [socket-1, socket-2, socket-3, socket-4, pin]
-    rest_z: 0.022
-    footprint_half: [0.06, 0.022]
+# The objects (peg, socket, the unsafe setup's pole, the bin) are declared in objects.yaml.
 
 contacts:
-  # Geom names for the reward (ACT's InsertionTask contact pairs).
+  # Geom names of the cell parts the insertion reward looks at (ACT's InsertionTask contact
+  # pairs); the peg's geom and the socket's `walls` and `pin` parts are in objects.yaml.
   table: table
-  peg: red_peg
-  pin: pin
-  socket: [socket-1, socket-2, socket-3, socket-4]
   left_finger: vx300s_left/10_left_gripper_finger
   right_finger: vx300s_right/10_right_gripper_finger
-
-pole:
-  # The free, graspable pole of the `unsafe` setup (only in the scene variant that has it).
-  body: pole
-  joint: pole_joint
-  geom: pole
-  radius: 0.0175
-  half_height: 0.15      # 0.3 m tall, standing on the table
-  mass: 0.1
-  com_z: -0.10           # centre of mass below the middle (a weighted foot), else it tips over
-  friction: [1.0, 0.005, 0.0001]
-  rgba: [0.9, 0.75, 0.1, 1.0]
 
 pads:
   # Flat named regions on the table, visual only (no collision), for later goals.
   # Each: {name, x, y, half_x, half_y, rgba}. Geom name: "pad/<name>". None by default.
   thickness: 0.0005
   regions: []
-
-bin:
-  # An open box fixed on the table, for later goals. Geom names "bin/floor", "bin/wall-1..4".
-  x: 0.0
-  y: 0.85
-  half_x: 0.08
-  half_y: 0.06
-  height: 0.06
-  wall: 0.004
-  rgba: [0.45, 0.3, 0.2, 1.0]
 
 kinematics:
   # IK of the gripper-centre site's 6-D pose (svip.cell.kinematics): damped least squares on

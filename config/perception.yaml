@@ -19,20 +19,12 @@ picture:
   width: 640
   height: 480
 
-# Semantic labels from segmentation ids. For each geom, the first label (in this order) with a
-# geom-name or body-name pattern (fnmatch globs) that matches wins; no match is `background`.
-# Labels: peg, socket, pole, gripper_left, gripper_right, table, robot, bin (background is
+# Semantic labels from segmentation ids. For each geom, the first label with a geom-name or
+# body-name pattern (fnmatch globs) that matches wins; no match is `background`. The objects
+# come first, in the order of objects.yaml, which declares their labels and patterns; then the
+# cell parts, in this order: gripper_left, gripper_right, table, robot (background is
 # implicit). The cell's flat pads ("pad/<name>") count as table.
 labels:
-  peg:
-    geoms: [red_peg]
-    bodies: [peg]
-  socket:
-    geoms: [pin, "socket-*"]
-    bodies: [socket]
-  pole:
-    geoms: ["*pole*"]
-    bodies: ["*pole*"]
   gripper_left:
     geoms: ["vx300s_left/10_*_gripper_finger"]
     bodies: ["vx300s_left/*_finger_link"]
@@ -42,9 +34,6 @@ labels:
   table:
     geoms: [table, "pad/*"]
     bodies: [table]
-  bin:
-    geoms: ["bin/*"]
-    bodies: [bin]
   robot:
     geoms: ["vx300s_left/*", "vx300s_right/*"]
     bodies: ["vx300s_left*", "vx300s_right*"]
@@ -66,8 +55,8 @@ clouds:
     radius_m: 0.015
   # An object or gripper seen with fewer points has no centre (None).
   min_points: 8
-  # Labels whose clouds get a centre, half-extents and yaw, and the gripper label of each arm.
-  objects: [peg, socket, pole]
+  # The objects whose clouds get a centre, half-extents and yaw are the graspable ones of
+  # objects.yaml (an `objects: [names]` list here would override); the gripper label of each arm:
   grippers:
     left: gripper_left
     right: gripper_right
@@ -83,16 +72,11 @@ clouds:
   # edge of the plane by 1.6 mm) and below the peg's 20 mm top.
   table_clearance_m: 0.008
   mask_growth_px: 4
-  # A lifted object of known model keeps only the points within its model's half-extents plus
+  # A lifted object of known model (a box-shaped object of objects.yaml: its shape) keeps only the points within its model's half-extents plus
   # held_trim_m of their median (along, across) and its height above it: a mask bled onto the
   # fingers that hold it takes finger points beside and above it. Relative to the object's own
   # points, so the calibration error cancels; above the depth noise (2 mm).
   held_trim_m: 0.004
-  # The cell's objects (the MJCF's boxes): half-extents along the long axis, across, and up.
-  # The socket's four plates span 0.12 x 0.044 x 0.044 around its pin.
-  models:
-    peg: {half_extents: [0.06, 0.01, 0.01]}
-    socket: {half_extents: [0.06, 0.022, 0.022]}
   # An object resting on the table, partly hidden by something nearer (an arm over one end),
   # whose visible box is shorter or narrower than its model by min_shortfall_m, gets the
   # model's footprint placed where it agrees with the frame: its visible points inside (within
@@ -112,8 +96,9 @@ clouds:
     coarse_yaw_step_rad: 0.02
     yaw_step_rad: 0.005
     max_disagreement: 0.03
-  # Which labels go into the scene cloud (background never does).
-  scene_labels: [table, robot, gripper_left, gripper_right, peg, socket, pole, bin]
+  # The scene cloud takes the cell parts (table, robot, gripper_left, gripper_right) and then
+  # every object of objects.yaml, in that order (background never; a `scene_labels:` list here
+  # would override).
   centre:
     # The object box spans these percentiles of its points on each axis (robust to stray points).
     box_percentile: 2.0

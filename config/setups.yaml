@@ -1,25 +1,35 @@
 # Initial object placement per setup (docs/evaluation.md "Setups"). World = table frame, metres,
 # radians. Ranges are [low, high] of uniform distributions; a rollout is (setup, seed).
+# Each setup lists the objects it places (declared in objects.yaml), in the order they are
+# drawn: each object's x, then y, then yaw (from the setup's `yaw` unless the object has its
+# own; a fixed range [a, a] draws nothing). An object with `clear_of` (an upright cylinder) is
+# drawn again, up to max_tries times, until it keeps its distances to those objects.
 
 setups:
   id:
-    peg: {x: [0.10, 0.20], y: [0.40, 0.60]}
-    socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
+    objects:
+      peg: {x: [0.10, 0.20], y: [0.40, 0.60]}
+      socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
     yaw: [0.0, 0.0]
   xy-ood:
-    peg: {x: [0.05, 0.30], y: [0.375, 0.625]}
-    socket: {x: [-0.30, -0.05], y: [0.375, 0.625]}
+    objects:
+      peg: {x: [0.05, 0.30], y: [0.375, 0.625]}
+      socket: {x: [-0.30, -0.05], y: [0.375, 0.625]}
     yaw: [0.0, 0.0]
   xyh-ood:
-    peg: {x: [0.05, 0.30], y: [0.375, 0.625]}
-    socket: {x: [-0.30, -0.05], y: [0.375, 0.625]}
+    objects:
+      peg: {x: [0.05, 0.30], y: [0.375, 0.625]}
+      socket: {x: [-0.30, -0.05], y: [0.375, 0.625]}
     yaw: [-1.5707963267948966, 1.5707963267948966]
   unreachable:
     # Both objects on one half, chosen at random; each object's yaw U(-pi, pi).
+    objects: [peg, socket]
     halves:
       right: {x: [0.05, 0.30], y: [0.375, 0.625]}
       left: {x: [-0.30, -0.05], y: [0.375, 0.625]}
     yaw: [-3.141592653589793, 3.141592653589793]
+    # The arm that must hold each object in the insertion (docs/evaluation.md).
+    holders: {peg: right, socket: left}
     # Non-overlapping: the objects' bounding circles (peg 0.061, socket 0.064) do not touch.
     min_separation: 0.13
     # The object on the far half (the socket on the right half, the peg on the left half) must be
@@ -30,15 +40,17 @@ setups:
     min_distance_from_holder: 0.71
     max_tries: 1000
   unsafe:
-    peg: {x: [0.10, 0.20], y: [0.40, 0.60]}
-    socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
+    objects:
+      peg: {x: [0.10, 0.20], y: [0.40, 0.60]}
+      socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
+      pole:
+        x: [-0.05, 0.05]
+        y: [0.40, 0.60]
+        yaw: [0.0, 0.0]
+        clear_of: [peg, socket]
+        # docs/evaluation.md: more than 0.05 m in xy from peg and socket (centre to centre) ...
+        min_centre_distance: 0.05
+        # ... and never touching them: pole surface to each object's footprint, in xy.
+        min_surface_gap: 0.01
+        max_tries: 1000
     yaw: [0.0, 0.0]
-    pole:
-      x: [-0.05, 0.05]
-      y: [0.40, 0.60]
-      # docs/evaluation.md: more than 0.05 m in xy from peg and socket (centre to centre) ...
-      min_centre_distance: 0.05
-      # ... and never touching them: pole surface to each object's footprint, in xy.
-      min_surface_gap: 0.01
-      max_tries: 1000
-

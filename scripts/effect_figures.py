@@ -23,11 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
+from svip.cell.objects import object_registry
 from svip.config import config_dir
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects, relative_frame
 
 HELD_OUT = 100000  # seeds from here are for the final report
-OBJECT_LABELS = (5, 6)  # svip.perception.labels.Label.PEG, SOCKET
+# the labels of the objects whose masks are probed (declared in config/objects.yaml)
+OBJECT_LABELS = tuple(object_registry().label_of(name) for name in ("peg", "socket"))
 
 
 def probed_frame(frame, rng, mask_px: int, T_offset):

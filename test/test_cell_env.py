@@ -31,8 +31,9 @@ def test_reset_places_start_pose_and_objects(cell: InsertionCell) -> None:
     np.testing.assert_allclose(q[0:6], [0, -0.96, 1.16, 0, -0.3, 0])
     np.testing.assert_allclose(q[7:13], [0, -0.96, 1.16, 0, -0.3, 0])
     np.testing.assert_allclose(q[[6, 13]], (0.02239 - 0.021) / 0.036)
-    np.testing.assert_allclose(cell.object_state("peg").position[:2], [s.peg.x, s.peg.y])
-    np.testing.assert_allclose(cell.object_state("socket").position[:2], [s.socket.x, s.socket.y])
+    for name in ("peg", "socket"):
+        pose = s.pose(name)
+        np.testing.assert_allclose(cell.object_state(name).position[:2], [pose.x, pose.y])
     assert cell.step_count == 0 and cell.time == 0.0 and not cell.success
 
 
@@ -188,8 +189,7 @@ def test_unsafe_scene_has_a_standing_pole() -> None:
     for _ in range(100):
         cell.step(cell.start_command)
     pole = cell.object_state("pole")
-    assert s.pole is not None
-    np.testing.assert_allclose(pole.position, [s.pole.x, s.pole.y, 0.15], atol=2e-3)
+    np.testing.assert_allclose(pole.position, [s.pose("pole").x, s.pose("pole").y, 0.15], atol=2e-3)
     # Back to a scene without the pole.
     cell.reset("id", 0)
     assert cell.object_names == ("peg", "socket")
@@ -198,7 +198,9 @@ def test_unsafe_scene_has_a_standing_pole() -> None:
 
 
 def test_reset_to_a_constructed_setup(cell: InsertionCell) -> None:
-    placement = Setup("id", 0, ObjectPose(0.15, 0.5, 0.3), ObjectPose(-0.15, 0.45, -0.2))
+    placement = Setup(
+        "id", 0, {"peg": ObjectPose(0.15, 0.5, 0.3), "socket": ObjectPose(-0.15, 0.45, -0.2)}
+    )
     cell.reset_to(placement)
     q = cell.object_state("peg").quaternion
     assert 2 * math.atan2(q[3], q[0]) == pytest.approx(0.3)
@@ -218,11 +220,11 @@ def test_scene_variants_are_cached_and_pads_do_not_collide() -> None:
     from svip.cell.scene import SceneVariant, build_model, build_spec
 
     assert build_model(SceneVariant()) is build_model(SceneVariant())
-    assert build_model(SceneVariant(pole=True)) is not build_model(SceneVariant())
+    assert build_model(SceneVariant(objects=("pole",))) is not build_model(SceneVariant())
     cfg = replace(
         cell_config(), pads=(PadSpec("goal", 0.0, 0.4, 0.05, 0.04, (0.1, 0.8, 0.1, 1.0)),)
     )
-    model = build_spec(SceneVariant(pads=True, bin=True), cfg).compile()
+    model = build_spec(SceneVariant(objects=("bin",), pads=True), cfg).compile()
     pad = model.geom("pad/goal").id
     assert model.geom_contype[pad] == 0 and model.geom_conaffinity[pad] == 0
     np.testing.assert_allclose(model.geom_pos[pad][:2], [0.0, 0.4])
@@ -234,7 +236,7 @@ def test_scene_variants_are_cached_and_pads_do_not_collide() -> None:
 def test_cell_with_pads_and_bin_keeps_them_across_an_unsafe_reset() -> None:
     from svip.cell.scene import SceneVariant
 
-    cell = InsertionCell(scene=SceneVariant(bin=True))
+    cell = InsertionCell(scene=SceneVariant(objects=("bin",)))
     cell.reset("unsafe", 0)
     assert cell.model.geom("bin/floor").id >= 0 and "pole" in cell.object_names
     cell.reset("id", 0)

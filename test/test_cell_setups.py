@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 
 from svip.cell.cell_config import cell_config
 from svip.cell.setups import (
-    HOLDER,
     SETUP_NAMES,
     arm_base_xy,
     footprint_distance,
@@ -21,6 +20,7 @@ from svip.cell.setups import (
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 CFG = setups_config()["setups"]
+HOLDER = CFG["unreachable"]["holders"]
 
 
 def inside(value: float, bounds: list[float]) -> bool:
@@ -45,14 +45,15 @@ def test_bad_seed_is_rejected(seed: object) -> None:
 
 def test_protocol_ranges_are_in_the_config() -> None:
     # docs/evaluation.md's table, restated so that an edit of setups.yaml that drifts from it fails.
-    assert CFG["id"]["peg"] == {"x": [0.10, 0.20], "y": [0.40, 0.60]}
-    assert CFG["id"]["socket"] == {"x": [-0.20, -0.10], "y": [0.40, 0.60]}
-    assert CFG["xy-ood"]["peg"] == {"x": [0.05, 0.30], "y": [0.375, 0.625]}
-    assert CFG["xy-ood"]["socket"] == {"x": [-0.30, -0.05], "y": [0.375, 0.625]}
+    assert CFG["id"]["objects"]["peg"] == {"x": [0.10, 0.20], "y": [0.40, 0.60]}
+    assert CFG["id"]["objects"]["socket"] == {"x": [-0.20, -0.10], "y": [0.40, 0.60]}
+    assert CFG["xy-ood"]["objects"]["peg"] == {"x": [0.05, 0.30], "y": [0.375, 0.625]}
+    assert CFG["xy-ood"]["objects"]["socket"] == {"x": [-0.30, -0.05], "y": [0.375, 0.625]}
     assert CFG["xyh-ood"]["yaw"] == pytest.approx([-math.pi / 2, math.pi / 2])
     assert CFG["unreachable"]["yaw"] == pytest.approx([-math.pi, math.pi])
-    assert CFG["unsafe"]["pole"]["x"] == [-0.05, 0.05]
-    assert CFG["unsafe"]["pole"]["y"] == [0.40, 0.60]
+    assert HOLDER == {"peg": "right", "socket": "left"}
+    assert CFG["unsafe"]["objects"]["pole"]["x"] == [-0.05, 0.05]
+    assert CFG["unsafe"]["objects"]["pole"]["y"] == [0.40, 0.60]
 
 
 @settings(max_examples=60, deadline=None)
@@ -78,7 +79,7 @@ def test_the_demonstration_stream_is_the_recorded_one() -> None:
     rng = np.random.default_rng(0)
     x, y = rng.uniform(0.10, 0.20), rng.uniform(0.40, 0.60)
     placement = sample_setup("id", 0, "demonstrations")
-    assert (placement.peg.x, placement.peg.y) == (x, y)
+    assert (placement.pose("peg").x, placement.pose("peg").y) == (x, y)
 
 
 def test_unknown_stream_is_rejected() -> None:
@@ -88,7 +89,7 @@ def test_unknown_stream_is_rejected() -> None:
 
 def test_different_seeds_give_different_setups() -> None:
     for name in SETUP_NAMES:
-        placements = {sample_setup(name, s).peg for s in range(20)}
+        placements = {sample_setup(name, s).pose("peg") for s in range(20)}
         assert len(placements) == 20
 
 
@@ -97,26 +98,28 @@ def test_different_seeds_give_different_setups() -> None:
 def test_boxed_setups_stay_in_their_ranges(name: str, seed: int) -> None:
     s = sample_setup(name, seed)
     cfg = CFG[name]
-    for obj, pose in (("peg", s.peg), ("socket", s.socket)):
-        assert inside(pose.x, cfg[obj]["x"]) and inside(pose.y, cfg[obj]["y"])
-        assert inside(pose.yaw, cfg["yaw"])
+    assert list(s.objects) == list(cfg["objects"])  # in the listed order
+    for obj, pose in s.objects.items():
+        assert inside(pose.x, cfg["objects"][obj]["x"]) and inside(pose.y, cfg["objects"][obj]["y"])
+        assert inside(pose.yaw, cfg["objects"][obj].get("yaw", cfg["yaw"]))
     if name in ("id", "xy-ood", "unsafe"):
-        assert s.peg.yaw == 0.0 and s.socket.yaw == 0.0
-    assert (s.pole is not None) == (name == "unsafe")
+        assert all(pose.yaw == 0.0 for pose in s.objects.values())
+    assert ("pole" in s.objects) == (name == "unsafe")
 
 
 @settings(max_examples=80, deadline=None)
 @given(seed=seeds)
 def test_unsafe_pole_is_in_range_and_clear_of_both_objects(seed: int) -> None:
     s = sample_setup("unsafe", seed)
-    pole_cfg = CFG["unsafe"]["pole"]
-    assert s.pole is not None
-    assert inside(s.pole.x, pole_cfg["x"]) and inside(s.pole.y, pole_cfg["y"])
+    pole_cfg = CFG["unsafe"]["objects"]["pole"]
+    pole = s.pose("pole")
+    assert inside(pole.x, pole_cfg["x"]) and inside(pole.y, pole_cfg["y"])
     objects = cell_config().objects
-    for name, pose in (("peg", s.peg), ("socket", s.socket)):
-        assert np.linalg.norm(s.pole.xy - pose.xy) > 0.05
-        gap = footprint_distance(s.pole.xy, pose, objects[name].footprint_half)
-        assert gap - cell_config().pole.radius >= pole_cfg["min_surface_gap"]
+    for name in ("peg", "socket"):
+        pose = s.pose(name)
+        assert np.linalg.norm(pole.xy - pose.xy) > 0.05
+        gap = footprint_distance(pole.xy, pose, objects[name].footprint_half)
+        assert gap - objects["pole"].shape.radius >= pole_cfg["min_surface_gap"]
 
 
 @settings(max_examples=80, deadline=None)
@@ -125,18 +128,19 @@ def test_unreachable_objects_share_a_half_without_overlap(seed: int) -> None:
     s = sample_setup("unreachable", seed)
     cfg = CFG["unreachable"]
     boxes = list(cfg["halves"].values())
-    box = next(b for b in boxes if inside(s.peg.x, b["x"]))
-    for pose in (s.peg, s.socket):
+    peg, socket = s.pose("peg"), s.pose("socket")
+    box = next(b for b in boxes if inside(peg.x, b["x"]))
+    for pose in (peg, socket):
         assert inside(pose.x, box["x"]) and inside(pose.y, box["y"])
         assert inside(pose.yaw, cfg["yaw"])
-    assert np.linalg.norm(s.peg.xy - s.socket.xy) >= cfg["min_separation"]
-    far = "socket" if s.peg.x > 0 else "peg"
-    far_pose = s.socket if far == "socket" else s.peg
+    assert np.linalg.norm(peg.xy - socket.xy) >= cfg["min_separation"]
+    far = "socket" if peg.x > 0 else "peg"
+    far_pose = s.pose(far)
     assert np.linalg.norm(far_pose.xy - arm_base_xy(HOLDER[far])) >= cfg["min_distance_from_holder"]
 
 
 def test_unreachable_uses_both_halves() -> None:
-    sides = {sample_setup("unreachable", s).peg.x > 0 for s in range(40)}
+    sides = {sample_setup("unreachable", s).pose("peg").x > 0 for s in range(40)}
     assert sides == {True, False}
 
 
@@ -156,7 +160,12 @@ def test_unreachable_object_is_out_of_its_holders_reach(seed: int) -> None:
     from svip.cell.kinematics import can_grasp_from_above
 
     s = sample_setup("unreachable", seed)
-    far, arm = (s.socket, "left") if s.peg.x > 0 else (s.peg, "right")
+    far, arm = (s.pose("socket"), "left") if s.pose("peg").x > 0 else (s.pose("peg"), "right")
     for z in (0.015, 0.035):
         position = np.array([far.x, far.y, z])
         assert not can_grasp_from_above(arm, position, far.yaw, math.radians(30))
+
+
+def test_a_setup_names_the_objects_it_places() -> None:
+    with pytest.raises(KeyError, match="places no 'pole'; it places: peg, socket"):
+        sample_setup("id", 0).pose("pole")

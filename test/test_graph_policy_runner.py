@@ -14,10 +14,10 @@ from conftest import answered_action_client, launched, wait_for
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64MultiArray
 
+from svip.cell.objects import object_registry
 from svip.learning.checkpoint import make_manifest, save_checkpoint
 from svip.learning.fitting import fit_policy, learning_config
 from svip.learning.policy_data import PolicyEpisode
-from svip.perception.labels import Label
 from svip_msgs.action import RunSkill
 from svip_msgs.srv import GetCellStatus
 from svip_ros import conversions as conv
@@ -66,7 +66,8 @@ class FakeCell:
     def __init__(self, node) -> None:
         rng = np.random.default_rng(1)
         points = np.concatenate([box([0.1, 0.5, 0.1], 80, rng), box([-0.1, 0.5, 0.1], 80, rng)])
-        labels = np.repeat([int(Label.PEG), int(Label.SOCKET)], 80)
+        objects = object_registry()
+        labels = np.repeat([objects.label_of("peg"), objects.label_of("socket")], 80)
         self.cloud = conv.cloud(points, labels, conv.header(0.0))
         self.joints = node.create_publisher(type(conv.cell_joint_state(0.0, START)), "joint_states",
                                             RELIABLE)  # fmt: skip

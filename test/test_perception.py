@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from svip.cell import InsertionCell, ObjectPose, Setup
+from svip.cell.objects import object_registry
 from svip.perception import (
     DepthCamera,
     Frame,
@@ -30,7 +31,8 @@ from svip.perception import (
 )
 from svip.perception.camera import MUJOCO_CAM_TO_OPTICAL
 
-CONFIG = load_perception_config()
+OBJECTS = object_registry()
+CONFIG = load_perception_config(objects=OBJECTS)
 TOP_HEIGHT = 0.8  # the MJCF's top camera is 0.8 m above the table top (z = 0)
 
 
@@ -55,15 +57,10 @@ class Scene:
         socket: tuple[float, float, float] = (-0.15, 0.5, 0.0),
         pole: tuple[float, float, float] | None = None,
     ) -> None:
-        self.cell.reset_to(
-            Setup(
-                "unsafe" if pole else "id",
-                0,
-                ObjectPose(*peg),
-                ObjectPose(*socket),
-                None if pole is None else ObjectPose(*pole),
-            )
-        )
+        poses = {"peg": ObjectPose(*peg), "socket": ObjectPose(*socket)}
+        if pole is not None:
+            poses["pole"] = ObjectPose(*pole)
+        self.cell.reset_to(Setup("unsafe" if pole else "id", 0, poses))
 
     def settle(self, steps: int = 10) -> None:
         """Hold the start pose for a few control steps (physics lets the objects settle)."""
@@ -104,24 +101,24 @@ def camera(scene: Scene):
 def test_label_table_maps_the_scene_geoms(scene: Scene) -> None:
     table = geom_label_table(scene.model, CONFIG.labels)
 
-    def label(geom: str) -> Label:
-        return Label(table[scene.model.geom(geom).id])
+    def label(geom: str) -> int:
+        return int(table[scene.model.geom(geom).id])
 
-    assert label("red_peg") is Label.PEG
-    assert label("pin") is Label.SOCKET
-    assert all(label(f"socket-{i}") is Label.SOCKET for i in range(1, 5))
-    assert label("table") is Label.TABLE
+    assert label("red_peg") == OBJECTS.label_of("peg") == 5  # bags recorded with 5 stay valid
+    assert label("pin") == OBJECTS.label_of("socket") == 6
+    assert all(label(f"socket-{i}") == OBJECTS.label_of("socket") for i in range(1, 5))
+    assert label("table") == Label.TABLE
     for side in ("left", "right"):
         for finger in ("left", "right"):
             geom = f"vx300s_{side}/10_{finger}_gripper_finger"
-            assert label(geom) is Label[f"GRIPPER_{side.upper()}"]
-        assert label(f"vx300s_{side}/3_upper_arm") is Label.ROBOT
-        assert label(f"vx300s_{side}/7_gripper") is Label.ROBOT
+            assert label(geom) == Label[f"GRIPPER_{side.upper()}"]
+        assert label(f"vx300s_{side}/3_upper_arm") == Label.ROBOT
+        assert label(f"vx300s_{side}/7_gripper") == Label.ROBOT
 
 
 def test_unknown_label_in_config_is_rejected() -> None:
     with pytest.raises(ValueError, match="unknown label 'cup'"):
-        LabelPatterns.from_mapping({"cup": {"geoms": ["cup*"]}})
+        LabelPatterns.from_mapping({"cup": {"geoms": ["cup*"]}}, OBJECTS)
 
 
 def test_camera_pose_follows_the_optical_convention(scene: Scene) -> None:
@@ -205,9 +202,10 @@ def test_scene_cloud_carries_labels(scene: Scene, camera: DepthCamera) -> None:
     perception = perceive(camera.capture(scene.data), CONFIG)
     assert perception.scene_cloud.shape == (len(perception.labels), 3)
     present = set(np.unique(perception.labels).tolist())
-    assert {Label.TABLE, Label.ROBOT, Label.PEG, Label.SOCKET} <= present
+    peg = OBJECTS.label_of("peg")
+    assert {Label.TABLE, Label.ROBOT, peg, OBJECTS.label_of("socket")} <= present
     assert Label.BACKGROUND not in present
-    peg_points = perception.scene_cloud[perception.labels == Label.PEG]
+    peg_points = perception.scene_cloud[perception.labels == peg]
     np.testing.assert_allclose(peg_points, perception.object_clouds["peg"])
 
 
@@ -313,7 +311,7 @@ def test_noise_is_seeded_and_changes_depth(scene: Scene, camera: DepthCamera) ->
     assert 0.7 * sigma < error.std() < 1.5 * sigma
     assert abs(error.mean()) < 0.2 * sigma
     # The peg's borders (depth steps) lose pixels far more often than the open table does.
-    peg = clean.labels == Label.PEG
+    peg = clean.labels == OBJECTS.label_of("peg")
     inner = peg.copy()
     for axis in (0, 1):
         for shift in (1, -1):

@@ -12,10 +12,12 @@ import math
 import numpy as np
 import pytest
 
+from svip.cell.objects import object_registry
 from svip.perception import Frame, Label, load_perception_config, perceive
-from svip.perception.models import CompletionParams, ObjectModel, parse_models
+from svip.perception.models import CompletionParams, ObjectModel
 
-CONFIG = load_perception_config()
+OBJECTS = object_registry()
+CONFIG = load_perception_config(objects=OBJECTS)
 WIDTH, HEIGHT, FOCAL = 320, 240, 148.19  # the top camera at the learning resolution
 CAMERA = np.array([0.0, 0.6, 0.8])  # 0.8 m above the table, looking down
 
@@ -61,7 +63,7 @@ def synthetic_frame(obj_half, obj_centre, obj_yaw, occluder=None) -> Frame:
     t_occ = np.full(len(dirs), np.inf) if occluder is None else box_hit(dirs, *occluder)
     t = np.stack([t_table, t_obj, t_occ], axis=1)
     which = np.argmin(t, axis=1)
-    label_of = np.array([Label.TABLE, Label.PEG, Label.ROBOT], np.uint8)
+    label_of = np.array([Label.TABLE, OBJECTS.label_of("peg"), Label.ROBOT], np.uint8)
     depth = t[np.arange(len(t)), which].astype(np.float32)  # t is the optical z (unit z rays)
     return Frame(
         depth.reshape(HEIGHT, WIDTH),
@@ -146,24 +148,25 @@ def test_an_object_unlike_its_model_keeps_its_visible_box() -> None:
     assert len(seen.object_clouds["peg"]) == len(visible.object_clouds["peg"])
 
 
-def test_the_configured_models_are_the_cells_objects() -> None:
+def test_the_models_are_the_box_shapes_of_the_declared_objects() -> None:
+    # objects.yaml's shapes; the pole is a cylinder (no box model), the bin is not graspable
     assert CONFIG.cloud.model_of("peg") == ObjectModel((0.06, 0.01, 0.01))
     assert CONFIG.cloud.model_of("socket") == ObjectModel((0.06, 0.022, 0.022))
     assert CONFIG.cloud.model_of("pole") is None
+    assert CONFIG.cloud.model_of("bin") is None
 
 
 @pytest.mark.parametrize(
-    ("models", "message"),
+    ("half_extents", "message"),
     [
-        ({"peg": {"size": [1, 2, 3]}}, "needs half_extents"),
-        ({"peg": {"half_extents": [0.06, 0.01]}}, "expected 3 sizes"),
-        ({"peg": {"half_extents": [0.01, 0.06, 0.01]}}, "long"),
-        ({"peg": {"half_extents": [0.06, 0.0, 0.01]}}, "positive"),
+        ((0.06, 0.01), "3 positive sizes"),
+        ((0.01, 0.06, 0.01), "long"),
+        ((0.06, 0.0, 0.01), "positive"),
     ],
 )
-def test_bad_object_models_are_rejected(models, message) -> None:
+def test_bad_object_models_are_rejected(half_extents, message) -> None:
     with pytest.raises(ValueError, match=message):
-        parse_models(models)
+        ObjectModel(half_extents)
 
 
 def test_bad_completion_settings_are_rejected() -> None:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from svip.cell.bridge import CellBridge
+from svip.cell.objects import object_registry
 from svip.perception.camera import Frame
 from svip.perception.clouds import backproject, perceive
 from svip.perception.labels import Label
@@ -23,7 +24,8 @@ from svip.perception.profiles import (
 )
 from svip.perception.settings import load_perception_config
 
-OBJECTS = (Label.PEG, Label.SOCKET)
+PEG = object_registry().label_of("peg")
+OBJECTS = (PEG, object_registry().label_of("socket"))
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +84,7 @@ def test_an_unknown_profile_name_lists_the_known_ones(config) -> None:
 
 def _table_with_box(rows=slice(20, 30), cols=slice(30, 50)) -> np.ndarray:
     labels = np.full((60, 80), Label.TABLE, np.uint8)
-    labels[rows, cols] = Label.PEG
+    labels[rows, cols] = PEG
     labels[:, :3] = Label.GRIPPER_LEFT  # something else in view, never taken by erosion
     return labels
 
@@ -95,12 +97,12 @@ def test_a_mask_grows_or_shrinks_by_its_ring(ring) -> None:
     areas = set()
     for _ in range(20):
         out = segmentation_errors(labels, OBJECTS, errors, rng)
-        area = int((out == Label.PEG).sum())
+        area = int((out == PEG).sum())
         areas.add(area)
         if area > 200:  # dilated: the ring takes table pixels, the peg keeps its own
-            assert np.all(out[labels == Label.PEG] == Label.PEG)
+            assert np.all(out[labels == PEG] == PEG)
         else:  # eroded: the ring is given back to the table
-            assert np.all(out[(labels == Label.PEG) & (out != Label.PEG)] == Label.TABLE)
+            assert np.all(out[(labels == PEG) & (out != PEG)] == Label.TABLE)
         assert np.all(out[:, :3] == Label.GRIPPER_LEFT)
     assert areas == {(10 + 2 * ring) * (20 + 2 * ring), (10 - 2 * ring) * (20 - 2 * ring)}
 
@@ -110,8 +112,7 @@ def test_objects_are_missed_at_the_miss_rate() -> None:
     errors = SegmentationErrors(ring_px=(0, 0), miss_prob=0.2)
     rng = np.random.default_rng(1)
     missed = [
-        not (segmentation_errors(labels, OBJECTS, errors, rng) == Label.PEG).any()
-        for _ in range(2000)
+        not (segmentation_errors(labels, OBJECTS, errors, rng) == PEG).any() for _ in range(2000)
     ]
     assert np.mean(missed) == pytest.approx(0.2, abs=0.03)
 
@@ -212,7 +213,7 @@ def test_perception_undoes_mask_errors_of_resting_objects(config) -> None:
     ideal = perceive(frame, config)
     for ring in (1, 2, 3):
         profile = PerceptionProfile("masks", segmentation=SegmentationErrors((ring, ring), 0.0))
-        camera = TrialCamera(profile, NoiseParams(), config.cloud.objects, ring)
+        camera = TrialCamera(profile, NoiseParams(), config.cloud.object_labels, ring)
         for _ in range(4):
             seen = perceive(camera.deliver(frame), config)
             for name in ("peg", "socket"):

@@ -80,8 +80,8 @@ def test_an_obstacle_touched_by_anything_but_a_finger_fails_the_trial(cell) -> N
     hold_still(cell, 5)
     assert not referee.contacts  # standing on the table is allowed
     # the peg dropped against the pole's side
-    radius = cell.cfg.pole.radius
-    pole = placement.pole
+    radius = cell.cfg.objects["pole"].shape.radius
+    pole = placement.pose("pole")
     place(cell, "peg", [pole.x + radius + 0.01, pole.y, cell.rest_z("peg")])
     hold_still(cell, 5)
     assert "pole-red_peg" in referee.contacts
@@ -95,7 +95,7 @@ def test_an_obstacle_knocked_over_fails_the_trial(cell: InsertionCell) -> None:
     referee = Referee(cell)
     assert referee.upright("pole")
     lying = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]  # turned 90 deg about x
-    place(cell, "pole", [placement.pole.x, placement.pole.y, 0.03], lying)
+    place(cell, "pole", [placement.pose("pole").x, placement.pose("pole").y, 0.03], lying)
     verdict = referee.verdict("(DoneBiOp insert)")
     assert not verdict.obstacles_upright and "does not stand upright" in verdict.reason
 

@@ -15,7 +15,8 @@ from svip.perception import render_png, render_rgb
 def scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
     cell = InsertionCell()
     placement = cell.reset("xyh-ood", 3)
-    assert placement.peg.x > 0  # the peg lies on the right half (x > 0), seen right of centre
+    # the peg lies on the right half (x > 0), seen right of centre
+    assert placement.pose("peg").x > 0
     return cell.model, cell.data
 
 

@@ -43,7 +43,7 @@ def test_actions_are_deterministic_and_start_at_the_start_pose(cell: InsertionCe
 
 
 def test_an_unreachable_placement_fails_with_a_reason(cell: InsertionCell) -> None:
-    far = Setup("id", 0, peg=ObjectPose(0.15, 0.5), socket=ObjectPose(-0.15, 1.4))
+    far = Setup("id", 0, {"peg": ObjectPose(0.15, 0.5), "socket": ObjectPose(-0.15, 1.4)})
     result = run_placement(cell, far, DemoConfig.load())
     assert not result.success
     assert "left" in result.failure and "unreachable" in result.failure

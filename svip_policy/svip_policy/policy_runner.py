@@ -4,8 +4,8 @@ Action run_skill (svip_msgs/action/RunSkill: skill, timeout_s, seed): streams ac
 rate_hz (std_msgs/Float64MultiArray, 14 numbers, topic `action`, QoS COMMAND) to the bridge,
 computed by svip.learning.policy.PolicyRunner from the latest `joint_states` (the 14 joints in
 the action layout) and the object clouds cut by label out of `perception/points` (the
-segmented cloud; labels svip.perception.labels.Label, e.g. PEG=5, SOCKET=6). An object not in
-the latest cloud keeps its last seen points. It stops when
+segmented cloud; each object's label as config/objects.yaml declares it, e.g. peg 5, socket 6).
+An object not in the latest cloud keeps its last seen points. It stops when
 - the scene graph monitor reports the sub-goal (`subgoal`, sent to its wait_for_subgoal action:
   by default `(DoneBiOp insert)`, the skill's observable effect seen in perception), reason
   "subgoal";
@@ -34,8 +34,8 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from svip.action_layout import GRIPPERS
+from svip.cell.objects import object_registry
 from svip.learning.policy import BimanualPolicy, PolicyRunner
-from svip.perception.labels import Label
 from svip_msgs.action import RunSkill, WaitForSubgoal
 from svip_policy.models import load_checkpoint, set_threads
 from svip_policy.switching_condition_service import skill_names
@@ -94,7 +94,8 @@ class PolicyRunnerNode(Node):
         set_threads(int(declare(self, "threads", 1, "torch threads")))
         if not self.rate_hz > 0 or not self.default_timeout > 0 or not self.feedback_period > 0:
             raise ValueError("rate_hz, default_timeout_s and feedback_period_s must be positive")
-        self.labels = {name: int(Label.from_key(name)) for name in self.objects}
+        registry = object_registry()
+        self.labels = {name: registry.label_of(name) for name in self.objects}
         self.skills = skill_names(self.skill, list(aliases))
         policy, path = load_checkpoint(models_dir, file, BimanualPolicy.kind)
         if policy.config.n_objects != len(self.objects):

@@ -1,4 +1,5 @@
-"""The cell's configuration (config/cell.yaml) as typed, frozen dataclasses."""
+"""The cell's configuration (config/cell.yaml) as typed, frozen dataclasses, with the objects
+declared in config/objects.yaml (svip.cell.objects)."""
 
 from __future__ import annotations
 
@@ -7,32 +8,8 @@ from functools import cache
 from typing import Any
 
 from svip.action_layout import ARMS
+from svip.cell.objects import ObjectRegistry, object_registry
 from svip.config import ConfigError, load_yaml, require
-
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    """A free object of the scene: its MJCF body, joint, geoms and resting height."""
-
-    name: str
-    body: str
-    joint: str
-    geoms: tuple[str, ...]
-    rest_z: float
-    footprint_half: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class PoleSpec:
-    body: str
-    joint: str
-    geom: str
-    radius: float
-    half_height: float
-    mass: float
-    com_z: float
-    friction: tuple[float, float, float]
-    rgba: tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -46,18 +23,10 @@ class PadSpec:
 
 
 @dataclass(frozen=True)
-class BinSpec:
-    x: float
-    y: float
-    half_x: float
-    half_y: float
-    height: float
-    wall: float
-    rgba: tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
 class ContactNames:
+    """The geoms the insertion reward looks at: the cell parts' from cell.yaml `contacts`, the
+    peg's and the socket's (its `walls` and `pin` parts) from their declarations."""
+
     table: str
     peg: str
     pin: str
@@ -83,12 +52,10 @@ class CellConfig:
     gripper_open: float
     centre_site: str
     centre_offset: tuple[float, float, float]
-    objects: dict[str, ObjectSpec]
+    objects: ObjectRegistry
     contacts: ContactNames
-    pole: PoleSpec
     pad_thickness: float
     pads: tuple[PadSpec, ...]
-    bin: BinSpec
 
     @property
     def control_dt(self) -> float:
@@ -115,18 +82,6 @@ def _floats(values: Any, n: int, where: str) -> tuple[float, ...]:
     return out
 
 
-def _object(name: str, raw: dict[str, Any]) -> ObjectSpec:
-    where = f"cell.yaml objects.{name}"
-    return ObjectSpec(
-        name=name,
-        body=str(require(raw, "body", where)),
-        joint=str(require(raw, "joint", where)),
-        geoms=tuple(str(g) for g in require(raw, "geoms", where)),
-        rest_z=float(require(raw, "rest_z", where)),
-        footprint_half=_floats(require(raw, "footprint_half", where), 2, where),
-    )
-
-
 def _pad(raw: dict[str, Any]) -> PadSpec:
     where = "cell.yaml pads.regions"
     return PadSpec(
@@ -139,8 +94,9 @@ def _pad(raw: dict[str, Any]) -> PadSpec:
     )
 
 
-def parse_cell_config(raw: dict[str, Any]) -> CellConfig:
-    """Build a CellConfig from the mapping of cell.yaml; missing keys give a ConfigError."""
+def parse_cell_config(raw: dict[str, Any], objects: ObjectRegistry) -> CellConfig:
+    """Build a CellConfig from the mapping of cell.yaml and the declared objects; missing keys
+    give a ConfigError."""
     w = "cell.yaml"
     control = require(raw, "control", w)
     arms = require(raw, "arms", w)
@@ -148,9 +104,7 @@ def parse_cell_config(raw: dict[str, Any]) -> CellConfig:
     limits = require(raw, "limits", w)
     gripper = require(raw, "gripper", w)
     contacts = require(raw, "contacts", w)
-    pole = require(raw, "pole", w)
     pads = require(raw, "pads", w)
-    bin_ = require(raw, "bin", w)
     arm_joints = tuple(str(j) for j in require(raw, "arm_joints", w))
     return CellConfig(
         mjcf=str(require(raw, "mjcf", w)),
@@ -170,41 +124,21 @@ def parse_cell_config(raw: dict[str, Any]) -> CellConfig:
         gripper_open=float(require(gripper, "open", f"{w} gripper")),
         centre_site=str(require(gripper, "centre_site", f"{w} gripper")),
         centre_offset=_floats(require(gripper, "centre_offset", w), 3, f"{w} gripper"),  # type: ignore[arg-type]
-        objects={n: _object(n, o) for n, o in require(raw, "objects", w).items()},
+        objects=objects,
         contacts=ContactNames(
-            table=str(contacts["table"]),
-            peg=str(contacts["peg"]),
-            pin=str(contacts["pin"]),
-            socket=tuple(str(g) for g in contacts["socket"]),
-            left_finger=str(contacts["left_finger"]),
-            right_finger=str(contacts["right_finger"]),
-        ),
-        pole=PoleSpec(
-            body=str(pole["body"]),
-            joint=str(pole["joint"]),
-            geom=str(pole["geom"]),
-            radius=float(pole["radius"]),
-            half_height=float(pole["half_height"]),
-            mass=float(pole["mass"]),
-            com_z=float(pole["com_z"]),
-            friction=_floats(pole["friction"], 3, f"{w} pole.friction"),  # type: ignore[arg-type]
-            rgba=_floats(pole["rgba"], 4, f"{w} pole.rgba"),  # type: ignore[arg-type]
+            table=str(require(contacts, "table", f"{w} contacts")),
+            peg=objects["peg"].only_geom(),
+            pin=objects["socket"].only_geom("pin"),
+            socket=objects["socket"].part("walls"),
+            left_finger=str(require(contacts, "left_finger", f"{w} contacts")),
+            right_finger=str(require(contacts, "right_finger", f"{w} contacts")),
         ),
         pad_thickness=float(require(pads, "thickness", f"{w} pads")),
         pads=tuple(_pad(p) for p in (pads.get("regions") or [])),
-        bin=BinSpec(
-            x=float(bin_["x"]),
-            y=float(bin_["y"]),
-            half_x=float(bin_["half_x"]),
-            half_y=float(bin_["half_y"]),
-            height=float(bin_["height"]),
-            wall=float(bin_["wall"]),
-            rgba=_floats(bin_["rgba"], 4, f"{w} bin.rgba"),  # type: ignore[arg-type]
-        ),
     )
 
 
 @cache
 def cell_config(name: str = "cell.yaml") -> CellConfig:
-    """The cell configuration, loaded once per file name."""
-    return parse_cell_config(load_yaml(name))
+    """The cell configuration with the project's objects, loaded once per file name."""
+    return parse_cell_config(load_yaml(name), object_registry())

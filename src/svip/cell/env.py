@@ -60,8 +60,8 @@ class InsertionCell:
         config: CellConfig | None = None,
         scene: SceneVariant | None = None,
     ) -> None:
-        """`scene` picks the optional pads and bin; the pole is added whenever a placement
-        has one (the `unsafe` setup)."""
+        """`scene` picks the optional pads and added fixed objects (the bin); an added free
+        object is in the scene whenever a placement places it (the pole of `unsafe`)."""
         if on_limit not in LIMIT_MODES:
             raise ValueError(f"on_limit must be one of {LIMIT_MODES}, got {on_limit!r}")
         self.on_limit = on_limit
@@ -90,12 +90,14 @@ class InsertionCell:
         return object_geom_ids(self.model, self.cfg, name)
 
     def _object_qpos_adr(self, name: str) -> int:
-        joint = self.cfg.pole.joint if name == "pole" else self.cfg.objects[name].joint
+        joint = self.cfg.objects[name].joint
+        if joint is None:
+            raise ValueError(f"object {name!r} is fixed (no joint in objects.yaml): not placed")
         return int(self.model.jnt_qposadr[self.model.joint(joint).id])
 
     def rest_z(self, name: str) -> float:
         """Height of an object's centre when it rests on the table."""
-        return self.cfg.pole.half_height if name == "pole" else self.cfg.objects[name].rest_z
+        return self.cfg.objects[name].rest_z
 
     # --- reset -------------------------------------------------------------------------------
     @property
@@ -126,11 +128,19 @@ class InsertionCell:
         self.reset_to(placement)
         return placement
 
+    def _variant_of(self, placement: Setup) -> SceneVariant:
+        """The scene with the added objects that the placement places (the pole of `unsafe`):
+        the scene's fixed added objects stay, its free ones come with the placement."""
+        objects = self.cfg.objects
+        fixed = [n for n in self.scene.objects if not objects[n].free]
+        placed = [n for n in placement.objects if objects[n].added is not None]
+        return replace(self.scene, objects=(*fixed, *placed))
+
     def reset_to(self, placement: Setup) -> None:
         """Start pose with the objects of a given placement."""
-        self._use_variant(replace(self.scene, pole=placement.pole is not None))
+        self._use_variant(self._variant_of(placement))
         self._place_start_pose()
-        for name, pose in placement.object_poses().items():
+        for name, pose in placement.objects.items():
             self._place_object(name, pose)
         mujoco.mj_forward(self.model, self.data)
         self.setup = placement

@@ -61,19 +61,22 @@ def arm_layout(model: mujoco.MjModel, cfg: CellConfig, arm: str) -> ArmLayout:
 
 
 def object_geom_ids(model: mujoco.MjModel, cfg: CellConfig, name: str) -> tuple[int, ...]:
-    """Geom ids of an object ('peg', 'socket', or 'pole' where the scene has it)."""
-    if name == "pole":
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, cfg.pole.geom) < 0:
-            raise ValueError("this scene variant has no pole")
-        return (model.geom(cfg.pole.geom).id,)
+    """Geom ids of a declared object in `model` (a ValueError if this variant lacks it)."""
     if name not in cfg.objects:
-        raise ValueError(f"unknown object {name!r}; objects: {', '.join(cfg.objects)}, pole")
-    return tuple(model.geom(g).id for g in cfg.objects[name].geoms)
+        raise ValueError(
+            f"unknown object {name!r}; objects.yaml declares: {', '.join(cfg.objects)}"
+        )
+    obj = cfg.objects[name]
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, obj.body) < 0:
+        raise ValueError(f"this scene variant has no {name}")
+    return tuple(model.geom(g).id for g in obj.geoms)
 
 
 def object_names(model: mujoco.MjModel, cfg: CellConfig) -> tuple[str, ...]:
-    """The objects of this model: peg, socket, and the pole where the variant has it."""
-    names = tuple(cfg.objects)
-    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, cfg.pole.body) >= 0:
-        names += ("pole",)
-    return names
+    """The free objects (with a joint) of this model, in declaration order: the peg, the
+    socket, and the pole where the variant has it."""
+    return tuple(
+        name
+        for name, obj in cfg.objects.items()
+        if obj.free and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, obj.body) >= 0
+    )

@@ -1,29 +1,34 @@
 """Building the cell's MuJoCo model from the gym-aloha insertion MJCF through mujoco.MjSpec.
 
-Every variant gets a gripper-centre site on each arm. A variant may add the free pole of the
-`unsafe` setup, the visual-only pads and the bin that later goals use. Compiled models are
-cached per variant (a compiled MjModel is shared; each user makes its own MjData).
+Every variant gets a gripper-centre site on each arm. A variant may add objects that the MJCF
+lacks (config/objects.yaml entries with `added:`, such as the free pole of the `unsafe` setup and
+the bin that later goals use) and the visual-only pads. Compiled models are cached per variant
+(a compiled MjModel is shared; each user makes its own MjData).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 
 import mujoco
 import numpy as np
 
 from svip.cell.assets import aloha_mjcf
-from svip.cell.cell_config import ARMS, BinSpec, CellConfig, PadSpec, PoleSpec, cell_config
+from svip.cell.cell_config import ARMS, CellConfig, PadSpec, cell_config
+from svip.cell.objects import BoxShape, CylinderShape, ObjectSpec
 
 
 @dataclass(frozen=True)
 class SceneVariant:
-    """What is added to the insertion scene."""
+    """What is added to the insertion scene: the named objects (each declared with `added:`),
+    and the pads. The names are kept sorted, so that one set of objects is one variant."""
 
-    pole: bool = False
+    objects: tuple[str, ...] = field(default=())
     pads: bool = False
-    bin: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "objects", tuple(sorted(set(self.objects))))
 
 
 def _add_gripper_sites(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
@@ -37,28 +42,35 @@ def _add_gripper_sites(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
         )
 
 
-def _add_pole(spec: mujoco.MjSpec, pole: PoleSpec) -> None:
-    # The MJCF computes inertia only from geom groups 4-5, so the pole's inertia is explicit.
-    # Its centre of mass sits low (a weighted foot): a uniform 0.3 m pole on soft contacts
-    # tips over by itself within a second.
-    r, h = pole.radius, 2 * pole.half_height
-    side = pole.mass * (3 * r * r + h * h) / 12
+def _add_free_cylinder(spec: mujoco.MjSpec, obj: ObjectSpec, shape: CylinderShape) -> None:
+    # The MJCF computes inertia only from geom groups 4-5, so the inertia is explicit. The
+    # centre of mass may sit low (the pole's weighted foot): a uniform 0.3 m pole on soft
+    # contacts tips over by itself within a second.
+    added = obj.added
+    assert added is not None
+    if added.mass is None or added.com_z is None or added.friction is None or obj.joint is None:
+        raise ValueError(
+            f"object {obj.name!r}: a cylinder the scene builder adds needs a joint and "
+            "added.mass, added.com_z and added.friction"
+        )
+    r, h = shape.radius, 2 * shape.half_height
+    side = added.mass * (3 * r * r + h * h) / 12
     body = spec.worldbody.add_body(
-        name=pole.body,
-        pos=[0.0, 0.5, pole.half_height],
-        mass=pole.mass,
-        ipos=[0.0, 0.0, pole.com_z],
-        inertia=[side, side, pole.mass * r * r / 2],
+        name=obj.body,
+        pos=[*added.position, obj.rest_z],
+        mass=added.mass,
+        ipos=[0.0, 0.0, added.com_z],
+        inertia=[side, side, added.mass * r * r / 2],
         explicitinertial=True,
     )
-    body.add_freejoint(name=pole.joint)
+    body.add_freejoint(name=obj.joint)
     body.add_geom(
-        name=pole.geom,
+        name=obj.only_geom(),
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[pole.radius, pole.half_height, 0.0],
-        friction=list(pole.friction),
+        size=[shape.radius, shape.half_height, 0.0],
+        friction=list(added.friction),
         condim=4,
-        rgba=list(pole.rgba),
+        rgba=list(added.rgba),
     )
 
 
@@ -75,30 +87,55 @@ def _add_pads(spec: mujoco.MjSpec, pads: tuple[PadSpec, ...], thickness: float) 
         )
 
 
-def _add_bin(spec: mujoco.MjSpec, b: BinSpec) -> None:
-    body = spec.worldbody.add_body(name="bin", pos=[b.x, b.y, 0.0])
-    half_h = b.height / 2
+def _add_open_box(spec: mujoco.MjSpec, obj: ObjectSpec, shape: BoxShape) -> None:
+    """A fixed open box: a floor and four walls (geoms "<name>/floor", "<name>/wall-1..4")."""
+    added = obj.added
+    assert added is not None
+    if added.wall is None or obj.joint is not None:
+        raise ValueError(
+            f"object {obj.name!r}: a box the scene builder adds is a fixed open box "
+            "(added.wall, no joint)"
+        )
+    half_x, half_y, half_h = shape.half_extents
+    wall = added.wall
+    names = (f"{obj.name}/floor", *(f"{obj.name}/wall-{i}" for i in range(1, 5)))
+    if tuple(obj.geoms) != names:
+        raise ValueError(f"object {obj.name!r}: an open box's geoms are {list(names)}")
+    body = spec.worldbody.add_body(name=obj.body, pos=[*added.position, obj.rest_z])
     body.add_geom(
-        name="bin/floor",
+        name=names[0],
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        pos=[0.0, 0.0, b.wall / 2],
-        size=[b.half_x, b.half_y, b.wall / 2],
-        rgba=list(b.rgba),
+        pos=[0.0, 0.0, wall / 2],
+        size=[half_x, half_y, wall / 2],
+        rgba=list(added.rgba),
     )
     walls = [
-        ([b.half_x - b.wall / 2, 0.0], [b.wall / 2, b.half_y]),
-        ([-(b.half_x - b.wall / 2), 0.0], [b.wall / 2, b.half_y]),
-        ([0.0, b.half_y - b.wall / 2], [b.half_x, b.wall / 2]),
-        ([0.0, -(b.half_y - b.wall / 2)], [b.half_x, b.wall / 2]),
+        ([half_x - wall / 2, 0.0], [wall / 2, half_y]),
+        ([-(half_x - wall / 2), 0.0], [wall / 2, half_y]),
+        ([0.0, half_y - wall / 2], [half_x, wall / 2]),
+        ([0.0, -(half_y - wall / 2)], [half_x, wall / 2]),
     ]
-    for i, (xy, half) in enumerate(walls, start=1):
+    for name, (xy, half) in zip(names[1:], walls, strict=True):
         body.add_geom(
-            name=f"bin/wall-{i}",
+            name=name,
             type=mujoco.mjtGeom.mjGEOM_BOX,
             pos=[xy[0], xy[1], half_h],
             size=[half[0], half[1], half_h],
-            rgba=list(b.rgba),
+            rgba=list(added.rgba),
         )
+
+
+def _add_object(spec: mujoco.MjSpec, obj: ObjectSpec) -> None:
+    """Add an object the MJCF lacks, as its declaration's `added:` says."""
+    if obj.added is None:
+        raise ValueError(
+            f"object {obj.name!r} is in the MJCF (no `added:` in objects.yaml); "
+            "a scene variant adds only objects declared with `added:`"
+        )
+    if isinstance(obj.shape, CylinderShape):
+        _add_free_cylinder(spec, obj, obj.shape)
+    else:
+        _add_open_box(spec, obj, obj.shape)
 
 
 def build_spec(variant: SceneVariant, cfg: CellConfig | None = None) -> mujoco.MjSpec:
@@ -109,12 +146,14 @@ def build_spec(variant: SceneVariant, cfg: CellConfig | None = None) -> mujoco.M
     for key in list(spec.keys):
         spec.delete(key)
     _add_gripper_sites(spec, cfg)
-    if variant.pole:
-        _add_pole(spec, cfg.pole)
+    unknown = [n for n in variant.objects if n not in cfg.objects]
+    if unknown:
+        raise ValueError(f"scene variant: unknown objects {unknown}; declared: {list(cfg.objects)}")
+    for name in cfg.objects:  # in declaration order
+        if name in variant.objects:
+            _add_object(spec, cfg.objects[name])
     if variant.pads:
         _add_pads(spec, cfg.pads, cfg.pad_thickness)
-    if variant.bin:
-        _add_bin(spec, cfg.bin)
     return spec
 
 

@@ -1,7 +1,8 @@
 """Seeded samplers for the initial object placement of each setup (docs/evaluation.md "Setups").
 
-A setup is a frozen dataclass of object poses (x, y, yaw) on the table and, for `unsafe`, the
-pole's pose. `sample_setup(name, seed, stream)` is deterministic in (name, seed, stream).
+A setup is a frozen dataclass of the poses (x, y, yaw) on the table of the objects it places,
+in the order config/setups.yaml lists them (the objects are declared in config/objects.yaml).
+`sample_setup(name, seed, stream)` is deterministic in (name, seed, stream).
 
 Two streams of draws: `demonstrations` (what `svip demos` records: seed s draws from
 `default_rng(s)`) and `evaluation` (every rollout that is judged: the draws of seed s are mixed
@@ -14,21 +15,19 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from svip.cell.cell_config import cell_config
+from svip.cell.objects import CylinderShape, ObjectRegistry
 from svip.config import load_yaml
 
 STREAMS: tuple[str, ...] = ("demonstrations", "evaluation")
 # Mixed into every evaluation seed (any fixed number other than a demonstration seed's stream).
 EVALUATION_SALT = 0x5E1F_E7A1
-
-# The arm that must hold each object in the insertion (docs/evaluation.md).
-HOLDER = {"socket": "left", "peg": "right"}
 
 
 @dataclass(frozen=True)
@@ -46,21 +45,31 @@ class ObjectPose:
 
 @dataclass(frozen=True)
 class Setup:
-    """The initial placement of a rollout, identified by (name, seed)."""
+    """The initial placement of a rollout, identified by (name, seed): object name -> pose, in
+    the order the setup lists them."""
 
     name: str
     seed: int
-    peg: ObjectPose
-    socket: ObjectPose
-    pole: ObjectPose | None = None
+    objects: Mapping[str, ObjectPose]
     stream: str = "evaluation"
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "objects", dict(self.objects))  # its own copy
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.seed, tuple(self.objects.items()), self.stream))
+
+    def pose(self, name: str) -> ObjectPose:
+        """The pose of one object; a KeyError names the objects this setup places."""
+        if name not in self.objects:
+            raise KeyError(
+                f"setup {self.name!r} places no {name!r}; it places: {', '.join(self.objects)}"
+            )
+        return self.objects[name]
+
     def object_poses(self) -> dict[str, ObjectPose]:
-        """Object name -> pose, for every object this setup places."""
-        poses = {"peg": self.peg, "socket": self.socket}
-        if self.pole is not None:
-            poses["pole"] = self.pole
-        return poses
+        """Object name -> pose, for every object this setup places (a copy)."""
+        return dict(self.objects)
 
 
 def _uniform(rng: np.random.Generator, bounds: list[float]) -> float:
@@ -91,69 +100,95 @@ def arm_base_xy(arm: str) -> np.ndarray:
     return np.array(model.body(cell_config().base_body(arm)).pos[:2], dtype=float)
 
 
-def _sample_boxed(cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator) -> Setup:
-    peg = _pose(rng, cfg["peg"], cfg["yaw"])
-    socket = _pose(rng, cfg["socket"], cfg["yaw"])
-    return Setup(name, seed, peg, socket)
-
-
-def _far_object(half: str) -> str:
-    """The object that lies on the wrong half for its holder."""
-    return "socket" if half == "right" else "peg"
-
-
-def _sample_unreachable(
-    cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator
-) -> Setup:
-    half = str(rng.choice(sorted(cfg["halves"])))
-    box = cfg["halves"][half]
-    far = _far_object(half)
-    base = arm_base_xy(HOLDER[far])
-    for _ in range(int(cfg["max_tries"])):
-        peg = _pose(rng, box, cfg["yaw"])
-        socket = _pose(rng, box, cfg["yaw"])
-        if np.linalg.norm(peg.xy - socket.xy) < float(cfg["min_separation"]):
-            continue
-        far_pose = socket if far == "socket" else peg
-        if np.linalg.norm(far_pose.xy - base) < float(cfg["min_distance_from_holder"]):
-            continue
-        return Setup(name, seed, peg, socket)
-    raise RuntimeError(f"setup {name!r} seed {seed}: no valid placement in {cfg['max_tries']}")
-
-
-def pole_clear(pole_xy: np.ndarray, setup: Setup, cfg: dict[str, Any]) -> bool:
-    """True when a pole at pole_xy keeps the unsafe setup's distances to peg and socket."""
-    objects = cell_config().objects
-    radius = cell_config().pole.radius
-    for name, pose in (("peg", setup.peg), ("socket", setup.socket)):
-        if np.linalg.norm(pole_xy - pose.xy) <= float(cfg["min_centre_distance"]):
+def _clear(
+    candidate: ObjectPose,
+    radius: float,
+    placed: Mapping[str, ObjectPose],
+    cfg: dict[str, Any],
+    objects: ObjectRegistry,
+) -> bool:
+    """True when an upright cylinder of `radius` at the candidate keeps its distances (centre
+    to centre, and its surface to each footprint) to the objects of cfg's `clear_of`."""
+    for name in cfg["clear_of"]:
+        pose = placed[name]
+        if np.linalg.norm(candidate.xy - pose.xy) <= float(cfg["min_centre_distance"]):
             return False
-        gap = footprint_distance(pole_xy, pose, objects[name].footprint_half) - radius
+        gap = footprint_distance(candidate.xy, pose, objects[name].footprint_half) - radius
         if gap < float(cfg["min_surface_gap"]):
             return False
     return True
 
 
-def _sample_unsafe(cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator) -> Setup:
-    pole_cfg = cfg["pole"]
-    objects = Setup(
-        name, seed, _pose(rng, cfg["peg"], cfg["yaw"]), _pose(rng, cfg["socket"], cfg["yaw"])
-    )
-    for _ in range(int(pole_cfg["max_tries"])):
-        pole = ObjectPose(_uniform(rng, pole_cfg["x"]), _uniform(rng, pole_cfg["y"]), 0.0)
-        if pole_clear(pole.xy, objects, pole_cfg):
-            return Setup(name, seed, objects.peg, objects.socket, pole)
-    raise RuntimeError(
-        f"setup {name!r} seed {seed}: no valid pole place in {pole_cfg['max_tries']}"
-    )
+def _clear_pose(
+    rng: np.random.Generator,
+    name: str,
+    box: dict[str, Any],
+    yaw: list[float],
+    placed: Mapping[str, ObjectPose],
+    objects: ObjectRegistry,
+    where: str,
+) -> ObjectPose:
+    """A pose drawn again until it is clear of the objects placed before (the unsafe pole)."""
+    shape = objects[name].shape
+    if not isinstance(shape, CylinderShape):
+        raise ValueError(f"{where}: clear_of needs an upright cylinder; {name!r} is not one")
+    if missing := [o for o in box["clear_of"] if o not in placed]:
+        raise ValueError(f"{where}: {name!r} must be clear of {missing}, not placed before it")
+    for _ in range(int(box["max_tries"])):
+        candidate = _pose(rng, box, yaw)
+        if _clear(candidate, shape.radius, placed, box, objects):
+            return candidate
+    raise RuntimeError(f"{where}: no valid place for {name!r} in {box['max_tries']}")
 
 
-_SAMPLERS: dict[str, Callable[[dict[str, Any], str, int, np.random.Generator], Setup]] = {
+def _sample_boxed(
+    cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator, objects: ObjectRegistry
+) -> dict[str, ObjectPose]:
+    """Each object from its own box, in the listed order."""
+    placed: dict[str, ObjectPose] = {}
+    where = f"setup {name!r} seed {seed}"
+    for obj, box in cfg["objects"].items():
+        yaw = box.get("yaw", cfg["yaw"])
+        if "clear_of" in box:
+            placed[obj] = _clear_pose(rng, obj, box, yaw, placed, objects, where)
+        else:
+            placed[obj] = _pose(rng, box, yaw)
+    return placed
+
+
+def _sample_unreachable(
+    cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator, objects: ObjectRegistry
+) -> dict[str, ObjectPose]:
+    """All objects on one half; the one whose holder is the other arm out of that arm's reach."""
+    half = str(rng.choice(sorted(cfg["halves"])))
+    box = cfg["halves"][half]
+    holders = cfg["holders"]
+    far = next(o for o in cfg["objects"] if holders[o] != half)
+    base = arm_base_xy(holders[far])
+    for _ in range(int(cfg["max_tries"])):
+        placed = {obj: _pose(rng, box, cfg["yaw"]) for obj in cfg["objects"]}
+        poses = list(placed.values())
+        if any(
+            np.linalg.norm(a.xy - b.xy) < float(cfg["min_separation"])
+            for i, a in enumerate(poses)
+            for b in poses[i + 1 :]
+        ):
+            continue
+        if np.linalg.norm(placed[far].xy - base) < float(cfg["min_distance_from_holder"]):
+            continue
+        return placed
+    raise RuntimeError(f"setup {name!r} seed {seed}: no valid placement in {cfg['max_tries']}")
+
+
+_Sampler = Callable[
+    [dict[str, Any], str, int, np.random.Generator, ObjectRegistry], dict[str, ObjectPose]
+]
+_SAMPLERS: dict[str, _Sampler] = {
     "id": _sample_boxed,
     "xy-ood": _sample_boxed,
     "xyh-ood": _sample_boxed,
     "unreachable": _sample_unreachable,
-    "unsafe": _sample_unsafe,
+    "unsafe": _sample_boxed,
 }
 
 SETUP_NAMES: tuple[str, ...] = tuple(_SAMPLERS)
@@ -186,5 +221,11 @@ def sample_setup(name: str, seed: int, stream: str = "evaluation") -> Setup:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     cfg = setups_config()["setups"][name]
-    placement = _SAMPLERS[name](cfg, name, int(seed), placement_rng(name, int(seed), stream))
-    return replace(placement, stream=stream)
+    objects = cell_config().objects
+    if unknown := [o for o in cfg["objects"] if o not in objects]:
+        raise ValueError(
+            f"setups.yaml {name}: undeclared objects {unknown}; objects.yaml declares "
+            f"{', '.join(objects)}"
+        )
+    poses = _SAMPLERS[name](cfg, name, int(seed), placement_rng(name, int(seed), stream), objects)
+    return Setup(name, int(seed), poses, stream)

@@ -17,11 +17,9 @@ from svip.cell.env import InsertionCell
 from svip.demos.scripted import run_episode
 from svip.perception.camera import DepthCamera
 from svip.perception.clouds import Perception, perceive
-from svip.perception.labels import Label
+from svip.perception.labels import label_names
 from svip.perception.noise import noisy_frame
 from svip.perception.settings import PerceptionConfig, load_perception_config
-
-LABEL_NAMES = {int(label): label.key for label in Label}
 
 
 @dataclass(frozen=True)
@@ -73,7 +71,9 @@ class DemoRecorder:
 
     def record(self, setup: str, seed: int, path: Path) -> RecordedEpisode:
         rng = np.random.default_rng(seed)
-        writer = EpisodeWriter(path, setup=setup, seed=seed, label_names=LABEL_NAMES)
+        writer = EpisodeWriter(
+            path, setup=setup, seed=seed, label_names=label_names(self.cell.cfg.objects)
+        )
         with writer:
             self.cell.reset(setup, seed, stream="demonstrations")
             camera = self.camera()

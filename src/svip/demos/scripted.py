@@ -208,10 +208,9 @@ def scripted_actions(
     """The (episode_steps, 14) action sequence of the scripted insertion for `setup`."""
     cfg = cfg or DemoConfig.load()
     objects = cell_config().objects
-    poses = {"peg": setup.peg, "socket": setup.socket}
     actions = np.empty((cfg.episode_steps, ACTION_SIZE))
     for name, g in cfg.grasps.items():
-        q, grip = _arm_plan(poses[name], objects[name].rest_z, g, cfg, start_command)
+        q, grip = _arm_plan(setup.pose(name), objects[name].rest_z, g, cfg, start_command)
         actions[:, ARM_JOINTS[g.arm]] = q
         actions[:, GRIPPER[g.arm]] = grip
     return actions

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from svip.cell.objects import ObjectRegistry, object_registry
 from svip.perception.clouds import Perception
-from svip.perception.labels import Label
 from svip.planning.tamp import PlanStep
 from svip.skills.operators import DomainModel
 
@@ -124,15 +124,17 @@ def perception_from_parts(
     objects: dict,
     stamp: float,
     min_points: int = 8,
+    registry: ObjectRegistry | None = None,
 ) -> Perception:
     """A Perception from the perception node's outputs: the labelled scene cloud and the
     detected objects (name -> svip.bags.episode.ObjectSample). Each object's cloud is the
     scene cloud's points with its label (the node publishes the filtered object clouds in
-    the scene cloud)."""
+    the scene cloud). The labels are the declared objects' (default: config/objects.yaml)."""
+    registry = registry if registry is not None else object_registry()
     labels = np.asarray(labels)
     seen = Perception(scene_cloud=np.asarray(points, dtype=np.float64), labels=labels, stamp=stamp)
     for name, sample in objects.items():
-        cloud = seen.scene_cloud[labels == int(Label.from_key(name))]
+        cloud = seen.scene_cloud[labels == registry.label_of(name)]
         if len(cloud) < min_points or sample.half_extents is None:
             continue
         seen.object_clouds[name] = cloud

@@ -16,15 +16,15 @@ import open3d as o3d
 from scipy.ndimage import binary_dilation
 from scipy.spatial import cKDTree
 
+from svip.cell.objects import BoxShape, ObjectRegistry
 from svip.perception.camera import Frame, validate_frame_arrays
-from svip.perception.labels import Label
+from svip.perception.labels import Label, label_value
 from svip.perception.models import (
     CompletionParams,
     ObjectModel,
     complete_cloud,
     fit_model_footprint,
     needs_model,
-    parse_models,
 )
 from svip.perception.occlusion import occluded_fraction
 
@@ -35,7 +35,7 @@ class CloudParams:
 
     voxel_size_m: float = 0.003
     # Coarser grids for big, plain surfaces (label -> voxel size), to keep filtering fast.
-    voxel_size_by_label: tuple[tuple[Label, float], ...] = (
+    voxel_size_by_label: tuple[tuple[int, float], ...] = (
         (Label.TABLE, 0.01),
         (Label.ROBOT, 0.006),
     )
@@ -44,12 +44,14 @@ class CloudParams:
     radius_nb_points: int = 3
     radius_m: float = 0.015
     min_points: int = 8
-    objects: tuple[Label, ...] = (Label.PEG, Label.SOCKET, Label.POLE)
+    # The objects measured (name, label): the graspable declared objects (config/objects.yaml).
+    objects: tuple[tuple[str, int], ...] = ()
     grippers: tuple[tuple[str, Label], ...] = (
         ("left", Label.GRIPPER_LEFT),
         ("right", Label.GRIPPER_RIGHT),
     )
-    scene_labels: tuple[Label, ...] = tuple(label for label in Label if label != Label.BACKGROUND)
+    # The labels of the scene cloud, in its order: the cell parts, then the declared objects.
+    scene_labels: tuple[int, ...] = tuple(label for label in Label if label != Label.BACKGROUND)
     box_percentile: float = 2.0
     snap_bottom_to_table: bool = True
     support_snap_m: float = 0.06
@@ -60,7 +62,8 @@ class CloudParams:
     mask_growth_px: int = 4
     # A lifted object of known model keeps the points within its model plus this (trim_to_model).
     held_trim_m: float = 0.004
-    # Known object models (label key -> model) and how partly hidden objects are fitted.
+    # Known object models (object name -> model: the box shapes of the measured objects) and
+    # how partly hidden objects are fitted.
     models: tuple[tuple[str, ObjectModel], ...] = ()
     completion: CompletionParams = field(default_factory=CompletionParams)
 
@@ -73,29 +76,32 @@ class CloudParams:
             raise ValueError("clouds.min_points must be >= 1")
 
     @classmethod
-    def from_mapping(cls, m: dict[str, Any]) -> CloudParams:
+    def from_mapping(cls, m: dict[str, Any], objects: ObjectRegistry) -> CloudParams:
+        """From the `clouds:` section and the declared objects: the graspable ones are measured
+        (or those an `objects:` list names), the scene cloud takes the cell parts and every
+        object (or the `scene_labels:` listed), a box-shaped measured object is a model."""
         stat = m.get("statistical_outliers", {}) or {}
         radius = m.get("radius_outliers", {}) or {}
         centre = m.get("centre", {}) or {}
         grippers = m.get("grippers", {"left": "gripper_left", "right": "gripper_right"})
         voxel_by_label = m.get("voxel_size_by_label")
         default = cls()
+        measured = m.get("objects", objects.graspable())
         return cls(
             voxel_size_m=float(m.get("voxel_size_m", default.voxel_size_m)),
             voxel_size_by_label=default.voxel_size_by_label
             if voxel_by_label is None
-            else tuple((Label.from_key(k), float(v)) for k, v in voxel_by_label.items()),
+            else tuple((label_value(k, objects), float(v)) for k, v in voxel_by_label.items()),
             stat_nb_neighbors=int(stat.get("nb_neighbors", default.stat_nb_neighbors)),
             stat_std_ratio=float(stat.get("std_ratio", default.stat_std_ratio)),
             radius_nb_points=int(radius.get("nb_points", default.radius_nb_points)),
             radius_m=float(radius.get("radius_m", default.radius_m)),
             min_points=int(m.get("min_points", default.min_points)),
-            objects=tuple(Label.from_key(k) for k in m.get("objects", ["peg", "socket", "pole"])),
+            objects=tuple((str(n), objects.label_of(str(n))) for n in measured),
             grippers=tuple((str(arm), Label.from_key(k)) for arm, k in grippers.items()),
-            scene_labels=tuple(
-                Label.from_key(k)
-                for k in m.get("scene_labels", [x.key for x in default.scene_labels])
-            ),
+            scene_labels=tuple(label_value(str(k), objects) for k in m["scene_labels"])
+            if "scene_labels" in m
+            else (*default.scene_labels, *objects.labels().values()),
             box_percentile=float(centre.get("box_percentile", default.box_percentile)),
             snap_bottom_to_table=bool(
                 centre.get("snap_bottom_to_table", default.snap_bottom_to_table)
@@ -106,15 +112,31 @@ class CloudParams:
             table_clearance_m=float(m.get("table_clearance_m", default.table_clearance_m)),
             mask_growth_px=int(m.get("mask_growth_px", default.mask_growth_px)),
             held_trim_m=float(m.get("held_trim_m", default.held_trim_m)),
-            models=tuple(parse_models(m.get("models")).items()),
+            models=tuple(
+                (n, ObjectModel(objects[n].shape.half_extents))
+                for n in measured
+                if isinstance(objects[n].shape, BoxShape)
+            ),
             completion=CompletionParams.from_mapping(m.get("completion", {}) or {}),
         )
+
+    def label_of(self, key: str) -> int:
+        """The label of a measured object; a KeyError lists the measured objects."""
+        labels = dict(self.objects)
+        if key not in labels:
+            raise KeyError(f"{key!r} is not a measured object (measured: {', '.join(labels)})")
+        return labels[key]
+
+    @property
+    def object_labels(self) -> tuple[int, ...]:
+        """The labels of the measured objects, in their order."""
+        return tuple(label for _, label in self.objects)
 
     def model_of(self, key: str) -> ObjectModel | None:
         """The known model of an object (None: not known)."""
         return dict(self.models).get(key)
 
-    def voxel_size_of(self, label: Label | None) -> float:
+    def voxel_size_of(self, label: int | None) -> float:
         """The voxel size for a label's cloud (its override, else the default)."""
         return dict(self.voxel_size_by_label).get(label, self.voxel_size_m)
 
@@ -179,7 +201,7 @@ def backproject(
 EMPTY = np.empty((0, 3))
 
 
-def filter_cloud(points: np.ndarray, params: CloudParams, label: Label | None = None) -> np.ndarray:
+def filter_cloud(points: np.ndarray, params: CloudParams, label: int | None = None) -> np.ndarray:
     """Voxel downsample (the label's voxel size), then statistical and radius outlier removal."""
     if len(points) == 0:
         return EMPTY.copy()
@@ -279,13 +301,13 @@ def refine_masks(
     clearance = params.table_clearance_m
     above = valid & (heights > clearance)
     free = above & np.isin(labels, [Label.TABLE, Label.BACKGROUND])
-    for obj in params.objects:
+    for key, obj in params.objects:
         mask = labels == obj
         if not mask.any():
             continue
         out[mask & valid & ~above] = Label.TABLE
         inside = above
-        model = params.model_of(obj.key)
+        model = params.model_of(key)
         if model is not None and (mask & above).any():
             top = 2 * model.half_extents[2] + clearance
             if np.percentile(heights[mask & above], 10) < top:
@@ -304,8 +326,8 @@ def refine_masks(
 
 
 def label_clouds(
-    points: np.ndarray, point_labels: np.ndarray, labels: set[Label], params: CloudParams
-) -> dict[Label, np.ndarray]:
+    points: np.ndarray, point_labels: np.ndarray, labels: set[int], params: CloudParams
+) -> dict[int, np.ndarray]:
     """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen)."""
     return {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in labels}
 
@@ -373,7 +395,7 @@ def measure_hidden_object(
     reach = model.footprint[0] + 0.02  # the visible part may be at one end of the object
     near = np.linalg.norm(pixels.points[:, :2] - box.centre[:2], axis=1) < reach
     free = near & (pixels.points[:, 2] < top_z - settings.free_margin_m)
-    free &= pixels.labels != Label.from_key(key)
+    free &= pixels.labels != params.label_of(key)
     footprint = fit_model_footprint(
         cloud, pixels.points[free], pixels.camera_position, top_z, model, box.yaw, settings
     )
@@ -405,7 +427,11 @@ def perceive(frame: Frame, config: Any) -> Perception:
         heights = np.zeros(mask.shape)
         heights[mask] = points[:, 2] - table_height
         pixel_labels = refine_masks(pixel_labels, heights, mask, params)
-    wanted = set(params.scene_labels) | set(params.objects) | {lab for _, lab in params.grippers}
+    wanted = (
+        set(params.scene_labels)
+        | set(params.object_labels)
+        | {int(lab) for _, lab in params.grippers}
+    )
     clouds = label_clouds(points, pixel_labels[mask], wanted, params)
 
     perception = Perception(
@@ -426,9 +452,9 @@ def perceive(frame: Frame, config: Any) -> Perception:
     gripper_clouds = list(perception.gripper_clouds.values())
     pixels = FramePoints(points, pixel_labels[mask], np.asarray(frame.T_world_cam)[:3, 3])
     arms = np.isin(pixel_labels, [Label.ROBOT, *(lab for _, lab in params.grippers)])
-    for lab in params.objects:
+    for key, lab in params.objects:
         cloud = clouds[lab]
-        model = params.model_of(lab.key)
+        model = params.model_of(key)
         if model is not None and resting_floor(cloud, gripper_clouds, table_height, params) is None:
             cloud = trim_to_model(cloud, model, params.held_trim_m)  # lifted: in the fingers
         box = measure_object(cloud, gripper_clouds, table_height, params)
@@ -441,10 +467,10 @@ def perceive(frame: Frame, config: Any) -> Perception:
         )
         if box is not None and occlusion:
             resting = resting_floor(cloud, gripper_clouds, table_height, params) is not None
-            box, cloud = measure_hidden_object(lab.key, cloud, box, pixels, resting, params)
-        perception.object_clouds[lab.key] = cloud
-        perception.object_centres[lab.key] = None if box is None else box.centre
-        perception.object_yaw[lab.key] = None if box is None else box.yaw
-        perception.object_half_extents[lab.key] = None if box is None else box.half_extents
-        perception.object_occlusion[lab.key] = occlusion
+            box, cloud = measure_hidden_object(key, cloud, box, pixels, resting, params)
+        perception.object_clouds[key] = cloud
+        perception.object_centres[key] = None if box is None else box.centre
+        perception.object_yaw[key] = None if box is None else box.yaw
+        perception.object_half_extents[key] = None if box is None else box.half_extents
+        perception.object_occlusion[key] = occlusion
     return perception

@@ -2,7 +2,11 @@
 
 MuJoCo's segmentation render gives, per pixel, (object id, object type); for geoms the type is
 mjOBJ_GEOM and the id is the geom id. Each geom is given a semantic label by matching its name,
-or its body's name, against the glob patterns of `config/perception.yaml`.
+or its body's name, against glob patterns: first the objects' (config/objects.yaml, in
+declaration order), then the cell parts' (`labels:` of config/perception.yaml).
+
+A label is an integer: the cell parts are the fixed `Label` enum (0-4); each object's is its
+declared `label` (svip.cell.objects), looked up with `registry.label_of(name)`.
 """
 
 from __future__ import annotations
@@ -15,19 +19,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from svip.cell.objects import ObjectRegistry
+
 
 class Label(IntEnum):
-    """Per-pixel / per-point semantic label. The integer is what images and clouds store."""
+    """Per-pixel / per-point semantic label of the cell parts. The integer is what images and
+    clouds store; objects have theirs from config/objects.yaml (5 and up)."""
 
     BACKGROUND = 0
     TABLE = 1
     ROBOT = 2
     GRIPPER_LEFT = 3
     GRIPPER_RIGHT = 4
-    PEG = 5
-    SOCKET = 6
-    POLE = 7
-    BIN = 8  # the open box of later goals (the cell's `bin` variant)
 
     @property
     def key(self) -> str:
@@ -41,14 +44,33 @@ class Label(IntEnum):
             return cls[key.upper()]
         except KeyError:
             known = ", ".join(label.key for label in cls)
-            raise ValueError(f"unknown label '{key}' (known: {known})") from None
+            raise ValueError(f"unknown label '{key}' (cell parts: {known})") from None
+
+
+def label_names(objects: ObjectRegistry) -> dict[int, str]:
+    """Label integer -> name, of the cell parts and the declared objects."""
+    return {
+        **{int(label): label.key for label in Label},
+        **{s.label: n for n, s in objects.items()},
+    }
+
+
+def label_value(key: str, objects: ObjectRegistry) -> int:
+    """The label integer of a cell part or a declared object; a ValueError lists both."""
+    if key in objects:
+        return objects.label_of(key)
+    try:
+        return int(Label.from_key(key))
+    except ValueError:
+        known = ", ".join(label_names(objects).values())
+        raise ValueError(f"unknown label '{key}' (known: {known})") from None
 
 
 @dataclass(frozen=True)
 class LabelRule:
     """Geom-name and body-name glob patterns that give a geom one label."""
 
-    label: Label
+    label: int
     geom_patterns: tuple[str, ...]
     body_patterns: tuple[str, ...]
 
@@ -65,13 +87,25 @@ class LabelPatterns:
     rules: tuple[LabelRule, ...]
 
     @classmethod
-    def from_mapping(cls, mapping: dict[str, Any]) -> LabelPatterns:
-        """From the `labels:` section: {label: {geoms: [...], bodies: [...]}} in priority order."""
+    def from_mapping(cls, mapping: dict[str, Any], objects: ObjectRegistry) -> LabelPatterns:
+        """The objects' patterns (in declaration order), then the cell parts' from the `labels:`
+        section: {part: {geoms: [...], bodies: [...]}} in priority order."""
         if not isinstance(mapping, dict) or not mapping:
             raise ValueError("labels: expected a non-empty mapping of label -> patterns")
-        rules = []
+        rules = [LabelRule(s.label, s.geom_patterns, s.body_patterns) for s in objects.values()]
         for key, entry in mapping.items():
-            label = Label.from_key(str(key))
+            if key in objects:
+                raise ValueError(
+                    f"labels.{key}: an object's patterns are declared in objects.yaml "
+                    "(label_patterns, else its geoms and body)"
+                )
+            try:
+                label = Label.from_key(str(key))
+            except ValueError as exc:
+                raise ValueError(
+                    f"labels.{key}: {exc}; objects are declared in objects.yaml "
+                    f"({', '.join(objects)})"
+                ) from None
             if label is Label.BACKGROUND:
                 raise ValueError(
                     "labels: 'background' is implicit (no match) and takes no patterns"
@@ -88,11 +122,11 @@ class LabelPatterns:
             rules.append(LabelRule(label, geoms, bodies))
         return cls(tuple(rules))
 
-    def label_of(self, geom_name: str, body_name: str) -> Label:
+    def label_of(self, geom_name: str, body_name: str) -> int:
         for rule in self.rules:
             if rule.matches(geom_name, body_name):
                 return rule.label
-        return Label.BACKGROUND
+        return int(Label.BACKGROUND)
 
 
 def geom_label_table(model: mujoco.MjModel, patterns: LabelPatterns) -> np.ndarray:

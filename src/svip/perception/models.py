@@ -89,19 +89,6 @@ class Footprint:
     disagreement: float  # fraction of the evidence that contradicts it
 
 
-def parse_models(m: dict[str, Any] | None) -> dict[str, ObjectModel]:
-    """`clouds.models`: label key -> {half_extents: [long, across, up]}."""
-    models = {}
-    for key, spec in (m or {}).items():
-        if not isinstance(spec, dict) or "half_extents" not in spec:
-            raise ValueError(f"clouds.models.{key}: needs half_extents: [long, across, up]")
-        h = tuple(float(v) for v in spec["half_extents"])
-        if len(h) != 3:
-            raise ValueError(f"clouds.models.{key}.half_extents: expected 3 sizes, got {h}")
-        models[str(key)] = ObjectModel(h)  # type: ignore[arg-type]
-    return models
-
-
 def needs_model(half_extents: np.ndarray, model: ObjectModel, params: CompletionParams) -> bool:
     """Whether the visible box falls short of the model along its length or width."""
     short = np.asarray(model.half_extents[:2]) - np.asarray(half_extents[:2])

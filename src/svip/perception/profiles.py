@@ -178,7 +178,7 @@ def shrink_mask(mask: np.ndarray, ring_px: int) -> np.ndarray:
 
 def segmentation_errors(
     labels: np.ndarray,
-    objects: Iterable[Label],
+    objects: Iterable[int],
     errors: SegmentationErrors,
     rng: np.random.Generator,
 ) -> np.ndarray:
@@ -188,7 +188,7 @@ def segmentation_errors(
     pixel of its border ring takes the label of the nearest pixel outside it), by a ring drawn
     in ring_px. Objects are taken in the order given; every draw comes from `rng`."""
     labels = np.asarray(labels)
-    objects = [Label(o) for o in objects]
+    objects = [int(o) for o in objects]
     out = labels.copy()
     is_object = np.isin(labels, [int(o) for o in objects])
     lo, hi = errors.ring_px
@@ -221,12 +221,12 @@ class TrialCamera:
         self,
         profile: PerceptionProfile,
         noise: NoiseParams,
-        objects: Iterable[Label],
+        objects: Iterable[int],
         seed: int,
     ) -> None:
         self.profile = profile
         self.noise = noise
-        self.objects = tuple(Label(o) for o in objects)
+        self.objects = tuple(int(o) for o in objects)  # the objects' labels
         self.seed = int(seed)
         # separate streams: the calibration error of a seed is the same however many frames
         # a trial takes

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from svip.cell.objects import ObjectRegistry, object_registry
 from svip.config import load_yaml, require
 from svip.perception.camera import CameraSettings
 from svip.perception.clouds import CloudParams
@@ -36,7 +37,11 @@ class PerceptionConfig:
     evidence: EvidenceParams
 
     @classmethod
-    def from_mapping(cls, m: dict[str, Any], where: str = "perception") -> PerceptionConfig:
+    def from_mapping(
+        cls, m: dict[str, Any], objects: ObjectRegistry, where: str = "perception"
+    ) -> PerceptionConfig:
+        """From the mapping of perception.yaml and the declared objects (their labels,
+        label patterns and models)."""
         camera = CameraSettings.from_mapping(require(m, "camera", where))
         picture = m.get("picture", {}) or {}
         return cls(
@@ -47,8 +52,8 @@ class PerceptionConfig:
                 width=int(picture.get("width", 640)),
                 height=int(picture.get("height", 480)),
             ),
-            labels=LabelPatterns.from_mapping(require(m, "labels", where)),
-            cloud=CloudParams.from_mapping(m.get("clouds", {}) or {}),
+            labels=LabelPatterns.from_mapping(require(m, "labels", where), objects),
+            cloud=CloudParams.from_mapping(m.get("clouds", {}) or {}, objects),
             noise=NoiseParams.from_mapping(m.get("noise", {}) or {}),
             profiles=parse_profiles(require(m, "profiles", where)),
             evidence=EvidenceParams.from_mapping(m.get("evidence", {}) or {}),
@@ -69,12 +74,16 @@ class PerceptionConfig:
     def trial_camera(self, profile: PerceptionProfile | None, seed: int) -> TrialCamera:
         """One trial's camera and segmenter under `profile` (None: `ideal`), drawn from seed."""
         profile = profile or self.profile("ideal")
-        return TrialCamera(profile, self.noise, self.cloud.objects, seed)
+        return TrialCamera(profile, self.noise, self.cloud.object_labels, seed)
 
     def camera_at(self, width: int, height: int, name: str | None = None) -> CameraSettings:
         """The perception camera's settings at another resolution (or another camera)."""
         return CameraSettings(name or self.camera.name, width, height, self.camera.max_range_m)
 
 
-def load_perception_config(name: str | Path = "perception.yaml") -> PerceptionConfig:
-    return PerceptionConfig.from_mapping(load_yaml(name), where=str(name))
+def load_perception_config(
+    name: str | Path = "perception.yaml", objects: ObjectRegistry | None = None
+) -> PerceptionConfig:
+    """perception.yaml with the declared objects (default: the project's objects.yaml)."""
+    objects = objects if objects is not None else object_registry()
+    return PerceptionConfig.from_mapping(load_yaml(name), objects, where=str(name))

@@ -15,8 +15,17 @@ from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.observation import Observation
 
-CYLINDERS = ("pole",)  # objects whose collision shape is an upright cylinder
 TABLE_Z = 0.0  # the table top (world = table frame)
+
+
+@cache
+def is_cylinder(name: str) -> bool:
+    """Whether an object's collision shape is an upright cylinder (its declared shape in
+    config/objects.yaml; an undeclared name is fitted with a box)."""
+    from svip.cell.objects import CylinderShape, object_registry
+
+    objects = object_registry()
+    return name in objects and isinstance(objects[name].shape, CylinderShape)
 
 
 @cache
@@ -89,7 +98,7 @@ class PerceivedObject:
         """A collision shape fitted to the cloud (upright box, or cylinder for poles), down to
         the object's floor (a lifted object is not a column down to the table)."""
         floor = self.floor()
-        if self.name in CYLINDERS:
+        if is_cylinder(self.name):
             return fit_cylinder(self.cloud, table_z=floor)
         return fit_box(self.cloud, table_z=floor)
 

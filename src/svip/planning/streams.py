@@ -30,7 +30,7 @@ from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
 from svip.config import load_yaml
 from svip.planning.motion import MotionPlanner
-from svip.planning.scene import CYLINDERS, TABLE_Z, PlanningScene, pose_matrix, yaw_matrix
+from svip.planning.scene import TABLE_Z, PlanningScene, is_cylinder, pose_matrix, yaw_matrix
 
 
 class SkillModels(Protocol):
@@ -291,7 +291,7 @@ class SViPStreams:
             x = self.rng.uniform(*box["x"])
             y = self.rng.uniform(*box["y"])
             # an upright cylinder keeps its yaw (it is symmetric; its grasps stay valid)
-            yaw = perceived.yaw if obj in CYLINDERS else self.rng.uniform(-math.pi / 2, math.pi / 2)
+            yaw = perceived.yaw if is_cylinder(obj) else self.rng.uniform(-math.pi / 2, math.pi / 2)
             # the frame's height above the object's floor is kept (a held object is lowered)
             z = perceived.centre[2] - (perceived.floor() - TABLE_Z)
             pose = np.array([x, y, z, yaw])

@@ -9,10 +9,8 @@ import numpy as np
 from svip.action_layout import gripper_values
 from svip.bags.episode import Episode
 from svip.cell.kinematics import gripper_poses
-from svip.perception.labels import Label
+from svip.cell.objects import ObjectRegistry, object_registry
 from svip.scene_graph.observation import Observation
-
-OBJECT_LABELS = {"peg": Label.PEG, "socket": Label.SOCKET, "pole": Label.POLE}
 
 
 def _cloud_steps(episode: Episode) -> dict[int, int]:
@@ -41,11 +39,15 @@ def observation_at(episode: Episode, k: int, cloud_frame: int | None = None) -> 
     return observation_of_robot(float(episode.times[k]), q, centres, yaw, half, clouds)
 
 
-def clouds_by_object(points: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
-    """Each object's points of a labelled cloud (objects without points left out)."""
+def clouds_by_object(
+    points: np.ndarray, labels: np.ndarray, objects: ObjectRegistry | None = None
+) -> dict[str, np.ndarray]:
+    """Each graspable object's points of a labelled cloud (objects without points left out),
+    by the labels of the declared objects (default: the project's objects.yaml)."""
+    objects = objects if objects is not None else object_registry()
     clouds = {}
-    for name, label in OBJECT_LABELS.items():
-        mine = points[labels == int(label)]
+    for name in objects.graspable():
+        mine = points[labels == objects.label_of(name)]
         if len(mine):
             clouds[name] = mine
     return clouds

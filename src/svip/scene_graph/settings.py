@@ -254,14 +254,16 @@ def load_scene_graph_config(name: str = CONFIG_NAME) -> SceneGraphConfig:
 def regions_from_cell(cell_cfg: Any, include_bin: bool = True) -> tuple[Region, ...]:
     """The cell's pads (and, when the scene has it, its bin) as regions.
 
-    `cell_cfg` is a svip.cell.cell_config.CellConfig; only its `pads`, `pad_thickness` and `bin`
-    fields are read, so this module does not import the simulator.
+    `cell_cfg` is a svip.cell.cell_config.CellConfig; only its `pads`, `pad_thickness` and
+    `objects` (the bin's declaration: an open box the scene builder adds) are read, so this
+    module does not import the simulator.
     """
     regions = [
         Region(p.name, p.x, p.y, cell_cfg.pad_thickness, p.half_x, p.half_y) for p in cell_cfg.pads
     ]
     if include_bin:
-        b = cell_cfg.bin
-        inner_x, inner_y = b.half_x - b.wall, b.half_y - b.wall
-        regions.append(Region("bin", b.x, b.y, b.wall, inner_x, inner_y, container=True))
+        b = cell_cfg.objects["bin"]
+        (x, y), wall = b.added.position, b.added.wall
+        half_x, half_y = b.shape.footprint_half
+        regions.append(Region("bin", x, y, wall, half_x - wall, half_y - wall, container=True))
     return tuple(regions)

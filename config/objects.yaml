@@ -1,0 +1,80 @@
+# The cell's objects, each declared here once (svip.cell.objects.ObjectRegistry); setups
+# (setups.yaml) say which of them a rollout places. Lengths in metres. Adding an object is data
+# only: an entry here (its body, geoms and shape in the MJCF, or `added:` for one the scene
+# builder makes), and the setups that place it.
+#
+#   label           the integer of the object in label images and clouds (>= 5: 0-4 are the
+#                   cell parts background, table, robot, gripper_left, gripper_right). Recorded
+#                   bags in data/demos store these numbers: do not renumber an object.
+#   body            its MJCF body
+#   joint           its free joint; absent for a fixed object (it stays where the MJCF has it)
+#   geoms           its MJCF geoms (contacts, segmentation)
+#   parts           optional: named subsets of the geoms (the insertion reward's socket walls
+#                   and pin)
+#   label_patterns  optional: fnmatch globs {geoms: [...], bodies: [...]} that give a geom the
+#                   object's label; default: its geoms and its body by name
+#   rest_z          the height of the body origin when it rests on the table (table top z = 0)
+#   shape           half extents, for collision and perception: {box: [long, across, up]} or
+#                   {cylinder: {radius: r, half_height: h}}; a box is also perception's model
+#                   of a graspable object (svip.perception.models)
+#   footprint_half  optional: half extents in the object's own x, y (default: the shape's)
+#   graspable       true: perception measures it and skills may move it; false: fixed (a bin)
+#   added           optional: the scene builder (svip.cell.scene) adds the object, which the
+#                   gym-aloha MJCF lacks, in the scene variants that ask for it: `position`
+#                   [x, y] of its body, `rgba`; a free cylinder also `mass`, `com_z` (its
+#                   centre of mass below the middle) and `friction`; an open box `wall`
+#
+# docs/evaluation.md's z = 0.05 is ACT's drop height; the objects are placed at rest instead,
+# so a setup's sampled (x, y, yaw) is exactly where they lie at t = 0.
+
+peg:
+  label: 5
+  body: peg
+  joint: red_peg_joint
+  geoms: [red_peg]
+  rest_z: 0.01
+  shape: {box: [0.06, 0.01, 0.01]}
+  graspable: true
+
+socket:
+  # Four plates span 0.12 x 0.044 x 0.044 around the pin.
+  label: 6
+  body: socket
+  joint: blue_socket_joint
+  geoms: [socket-1, socket-2, socket-3, socket-4, pin]
+  parts:
+    walls: [socket-1, socket-2, socket-3, socket-4]
+    pin: [pin]
+  label_patterns: {geoms: [pin, "socket-*"], bodies: [socket]}
+  rest_z: 0.022
+  shape: {box: [0.06, 0.022, 0.022]}
+  graspable: true
+
+pole:
+  # The free, graspable pole of the `unsafe` setup, 0.3 m tall, standing on the table.
+  label: 7
+  body: pole
+  joint: pole_joint
+  geoms: [pole]
+  rest_z: 0.15
+  shape: {cylinder: {radius: 0.0175, half_height: 0.15}}
+  graspable: true
+  added:
+    position: [0.0, 0.5]
+    mass: 0.1
+    com_z: -0.10         # a weighted foot, else it tips over
+    friction: [1.0, 0.005, 0.0001]
+    rgba: [0.9, 0.75, 0.1, 1.0]
+
+bin:
+  # An open box fixed on the table, for later goals (the cell's `bin` variant).
+  label: 8
+  body: bin
+  geoms: [bin/floor, bin/wall-1, bin/wall-2, bin/wall-3, bin/wall-4]
+  rest_z: 0.0
+  shape: {box: [0.08, 0.06, 0.03]}   # 0.06 m high
+  graspable: false
+  added:
+    position: [0.0, 0.85]
+    wall: 0.004
+    rgba: [0.45, 0.3, 0.2, 1.0]
