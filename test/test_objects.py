@@ -199,3 +199,47 @@ def test_placements_are_the_ones_drawn_before(key: tuple, poses: dict) -> None:
         # exactly: the same numbers drawn in the same order
         assert (pose.x, pose.y, pose.yaw) == (x, y, yaw), (key, name)
     assert all(math.isfinite(p.x) for p in setup.objects.values())
+
+
+def test_the_scene_builder_adds_a_declared_object(tmp_path: Path) -> None:
+    """A free cylinder declared with `added:` is built into the scene and labelled: data only."""
+    from dataclasses import replace
+
+    from svip.cell.cell_config import cell_config
+    from svip.cell.scene import SceneVariant, build_spec
+    from svip.perception.labels import geom_label_table
+
+    raw = declarations()
+    raw["can"] = {
+        "label": 10,
+        "body": "can",
+        "joint": "can_joint",
+        "geoms": ["can"],
+        "rest_z": 0.05,
+        "shape": {"cylinder": {"radius": 0.03, "half_height": 0.05}},
+        "graspable": True,
+        "added": {
+            "position": [0.0, 0.3],
+            "mass": 0.2,
+            "com_z": 0.0,
+            "friction": [1.0, 0.005, 0.0001],
+            "rgba": [0.2, 0.2, 0.9, 1.0],
+        },
+    }
+    objects = load_object_registry(str(write_objects(tmp_path, raw)))
+    cfg = replace(cell_config(), objects=objects)
+    model = build_spec(SceneVariant(objects=("can",)), cfg).compile()
+    assert model.geom("can").size[:2].tolist() == [0.03, 0.05]
+    assert model.body("can").pos.tolist() == [0.0, 0.3, 0.05]
+    labels = geom_label_table(model, load_perception_config(objects=objects).labels)
+    assert labels[model.geom("can").id] == 10
+
+
+def test_a_scene_variant_adds_only_declared_added_objects() -> None:
+    from svip.cell.scene import SceneVariant, build_spec
+
+    with pytest.raises(ValueError, match=r"unknown objects \['cup'\]"):
+        build_spec(SceneVariant(objects=("cup",)))
+    with pytest.raises(ValueError, match="'peg' is in the MJCF"):
+        build_spec(SceneVariant(objects=("peg",)))
+    assert SceneVariant(objects=("pole", "bin")) == SceneVariant(objects=("bin", "pole"))

@@ -163,6 +163,7 @@ def _sample_unreachable(
     half = str(rng.choice(sorted(cfg["halves"])))
     box = cfg["halves"][half]
     holders = cfg["holders"]
+    # the halves are named after the arm on their side: the far object is the other arm's
     far = next(o for o in cfg["objects"] if holders[o] != half)
     base = arm_base_xy(holders[far])
     for _ in range(int(cfg["max_tries"])):

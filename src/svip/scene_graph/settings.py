@@ -263,6 +263,8 @@ def regions_from_cell(cell_cfg: Any, include_bin: bool = True) -> tuple[Region, 
     ]
     if include_bin:
         b = cell_cfg.objects["bin"]
+        if b.added is None or b.added.wall is None:
+            raise ValueError("objects.yaml bin: its region needs the open box's added.wall")
         (x, y), wall = b.added.position, b.added.wall
         half_x, half_y = b.shape.footprint_half
         regions.append(Region("bin", x, y, wall, half_x - wall, half_y - wall, container=True))
