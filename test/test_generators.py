@@ -77,7 +77,8 @@ def test_tau_generator_trained_upright_follows_the_object_to_new_orientations() 
     section = {
         **section,
         "model": {**section["model"], "horizon": H},
-        "train": {"full": {"steps": 500, "batch_size": 16, "lr": 2e-3, "warmup": 20}},
+        # 200 steps: measured median errors 6 mm and 2 degrees (500 gave no better)
+        "train": {"full": {"steps": 200, "batch_size": 16, "lr": 2e-3, "warmup": 20}},
     }
     model = fit_tau_generator(clouds, positions, rotations, section, progress=False).model
     pos_err, rot_err = [], []
@@ -125,7 +126,8 @@ def test_tau_generator_with_world_up_grasps_a_flat_cloud_from_above_at_any_yaw()
     section = {
         **section,
         "model": {**section["model"], "horizon": H},
-        "train": {"full": {"steps": 400, "batch_size": 16, "lr": 2e-3, "warmup": 20}},
+        # 300 steps: measured median rotation error 2 degrees at 250 steps, 34 at 150
+        "train": {"full": {"steps": 300, "batch_size": 16, "lr": 2e-3, "warmup": 20}},
     }
     model = fit_tau_generator(clouds, positions, rotations, section, progress=False).model
     assert model.uses_up
