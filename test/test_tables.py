@@ -73,11 +73,18 @@ def test_an_interrupted_run_resumes_with_the_trials_it_lacks(tmp_path) -> None:
         assert [r["seed"] for r in s["records"]] == [40, 41, 42, 43]
 
 
+# The smoke run's one real SViP trial (planning, then execution in the cell) is cut at 2 s of
+# simulated time: this test is about the command (a trial run through it, the tables written,
+# the run resumed), not about the trial's success, which `svip tables` itself measures; a whole
+# trial made it the suite's slowest test (89 s).
+QUICK = ["tables", "--quick", "--seed", "700", "--episode-limit", "2"]
+
+
 @pytest.mark.slow
 def test_svip_tables_quick_writes_the_tables(tmp_path) -> None:
     out = tmp_path / "tables"
     done = subprocess.run(
-        [sys.executable, "-m", "svip.cli", "tables", "--quick", "--seed", "700", "--out", str(out)],
+        [sys.executable, "-m", "svip.cli", *QUICK, "--out", str(out)],
         capture_output=True, text=True, timeout=900, stdin=subprocess.DEVNULL,
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
@@ -86,9 +93,13 @@ def test_svip_tables_quick_writes_the_tables(tmp_path) -> None:
     document = json.loads((out / "tables.json").read_text())
     record = document["tables"]["quick"]["id"]["svip"]["records"][0]
     assert record["seed"] == 700 and record["control_steps"] > 0
+    # a real trial: SViP planned its sequence, then ran under the command's --episode-limit,
+    # stopped at the step past 2 s at 50 Hz
+    assert record["plan"] and record["planning_time"] > 0
+    assert "episode limit of 2 s" in record["message"] and record["control_steps"] == 101
     assert (out / "tables.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     again = subprocess.run(  # resumed: nothing left to run
-        [sys.executable, "-m", "svip.cli", "tables", "--quick", "--seed", "700", "--out", str(out)],
+        [sys.executable, "-m", "svip.cli", *QUICK, "--out", str(out)],
         capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL,
     )  # fmt: skip
     assert again.returncode == 0 and "to run" not in again.stdout, again.stdout
