@@ -66,9 +66,12 @@ def test_the_skeleton_without_noise():
     assert segmented(3, noise=0.0)[2].skeleton() == SKELETON
 
 
+# 22 seeds beyond the module's 8: thirty noisy demonstrations in all, each with its own
+# placements, drop-outs and lost frames (each costs about a second to build; fifty made this
+# the module's slowest test)
 @pytest.mark.slow
-def test_fifty_demonstrations_give_the_same_skeleton():
-    for seed in range(8, 50):
+def test_thirty_demonstrations_give_the_same_skeleton():
+    for seed in range(8, 30):
         assert segmented(seed)[2].skeleton() == SKELETON, seed
 
 
