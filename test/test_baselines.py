@@ -5,6 +5,7 @@ harness on the cell, and the missing-checkpoint error."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -46,8 +47,9 @@ def demos(tmp_path_factory) -> Path:
 def test_whole_episodes_are_aligned_with_the_recording(demos) -> None:
     whole = read_whole_episodes(demos, OBJECTS, 32, seed=0, start_step=1)
     assert len(whole) == 2 and whole.objects == tuple(OBJECTS)
+    recordings = {name: read_episode(demos / name) for name in whole.names}
     for name, ep in zip(whole.names, whole.episodes, strict=True):
-        rec = read_episode(demos / name)
+        rec = recordings[name]
         T = rec.num_steps
         assert ep.proprio.shape == (T - 1, 14) and ep.actions.shape == (T - 1, 14)
         assert ep.clouds.shape == (T - 1, 2, 32, 3)
@@ -60,9 +62,17 @@ def test_whole_episodes_are_aligned_with_the_recording(demos) -> None:
             assert np.linalg.norm(ep.clouds[0, i].mean(0)[:2] - centre[:2]) < 0.03, obj
         # the whole episode: from the start pose through the insertion (reward 4)
         assert rec.reward.max() >= 4
-    assert whole.steps == sum(read_episode(demos / n).num_steps - 1 for n in whole.names)
-    assert whole.data_hash() == read_whole_episodes(demos, OBJECTS, 32, seed=0).data_hash()
-    assert whole.data_hash() != read_whole_episodes(demos, OBJECTS, 32, seed=1).data_hash()
+    assert whole.steps == sum(rec.num_steps - 1 for rec in recordings.values())
+    # reproducible and seeded, shown on the first episode alone (each read perceives every
+    # recorded frame again, the test's cost): the same seed gives the same data and hash as the
+    # whole read's first episode, another seed other clouds
+    first = read_whole_episodes(demos, OBJECTS, 32, seed=0, limit=1)
+    assert first.names == whole.names[:1]
+    head = dataclasses.replace(whole, episodes=whole.episodes[:1], names=first.names,
+                               seeds=whole.seeds[:1])  # fmt: skip
+    np.testing.assert_array_equal(first.episodes[0].clouds, whole.episodes[0].clouds)
+    assert first.data_hash() == head.data_hash()
+    assert first.data_hash() != read_whole_episodes(demos, OBJECTS, 32, seed=1, limit=1).data_hash()
 
 
 @pytest.mark.slow
