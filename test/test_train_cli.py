@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from recorded_demos import ROOT, record_demos
+from recorded_demos import ROOT, record_demos, segmented_skills
 
 from svip.learning.checkpoint import load_model, manifest_path
 from svip.learning.skill_models import LearnedSkillModels
@@ -38,10 +38,11 @@ def svip(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory) -> dict[str, Path]:
+    # the session's demonstrations and their segmentation (shared with the planner's tests;
+    # `svip segment` itself is tested by test_segment_cli), read here, never written
     demos = record_demos(tmp_path_factory.getbasetemp(), 2)
-    base = tmp_path_factory.mktemp("train")
-    skills, models = base / "skills", base / "models"
-    svip("segment", str(demos), "--out", str(skills), "--quiet")
+    skills = segmented_skills(tmp_path_factory.getbasetemp(), 2)
+    models = tmp_path_factory.mktemp("train") / "models"
     done = svip(
         "train", "--quick", "--max-steps", "40", "--demos", str(demos), "--skills", str(skills),
         "--out", str(models),
