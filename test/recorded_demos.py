@@ -8,6 +8,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# What `svip demos` printed when record_demos recorded a folder (this session: the folders live
+# in the session's base temp), for the tests of the command itself (test_demos).
+RECORDING_OUTPUT: dict[Path, str] = {}
+
 
 def record_demos(base: Path, n: int, noise: bool = False) -> Path:
     """`svip demos --n N [--noise]` into base/demos-N[-noise] (kept for the session); the
@@ -24,6 +28,7 @@ def record_demos(base: Path, n: int, noise: bool = False) -> Path:
             timeout=300,
         )
         assert done.returncode == 0, f"svip demos failed:\n{done.stdout}\n{done.stderr}"
+        RECORDING_OUTPUT[out] = done.stdout
     return out
 
 

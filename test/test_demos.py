@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from recorded_demos import RECORDING_OUTPUT, record_demos
 from rosbags.highlevel import AnyReader
 
 from svip.bags import read_episode, read_index
@@ -17,20 +18,18 @@ from svip.bags.types import bag_typestore
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("demos")
-    result = subprocess.run(
-        [sys.executable, "-m", "svip.cli", "demos", "--n", "1", "--out", str(out), "--jobs", "1"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "scripted success: 1/1 (100%)" in result.stdout
+    """The session's `svip demos --n 2` (recorded once for every module that reads
+    demonstrations, this one included: a recording of its own cost a whole scripted episode)."""
+    out = record_demos(tmp_path_factory.getbasetemp(), 2)
+    assert "scripted success: 2/2 (100%)" in RECORDING_OUTPUT[out]
     return out
 
 
-def test_bag_reads_back_with_rosbags(dataset: Path) -> None:
-    (entry,) = read_index(dataset)
+@pytest.mark.parametrize("index", [0, 1])
+def test_bag_reads_back_with_rosbags(dataset: Path, index: int) -> None:
+    entries = read_index(dataset)
+    assert len(entries) == 2
+    entry = entries[index]
     assert entry.success and entry.steps == 400 and entry.setup == "id"
     counts: dict[str, int] = {}
     with AnyReader([dataset / entry.file], default_typestore=bag_typestore()) as reader:
@@ -47,7 +46,7 @@ def test_bag_reads_back_with_rosbags(dataset: Path) -> None:
 
 
 def test_episode_holds_what_the_robot_saw(dataset: Path) -> None:
-    (entry,) = read_index(dataset)
+    entry = read_index(dataset)[0]
     episode = read_episode(dataset / entry.file)
     assert episode.meta.success and episode.num_steps == 400
     assert episode.reward.max() == 4
@@ -59,10 +58,10 @@ def test_episode_holds_what_the_robot_saw(dataset: Path) -> None:
 def test_existing_episodes_are_kept(dataset: Path) -> None:
     before = read_index(dataset)
     result = subprocess.run(
-        [sys.executable, "-m", "svip.cli", "demos", "--n", "1", "--out", str(dataset)],
+        [sys.executable, "-m", "svip.cli", "demos", "--n", "2", "--out", str(dataset)],
         capture_output=True,
         text=True,
         timeout=120,
     )
-    assert result.returncode == 0 and "1 episodes already" in result.stdout
+    assert result.returncode == 0 and "2 episodes already" in result.stdout
     assert read_index(dataset) == before
