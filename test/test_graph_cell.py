@@ -31,9 +31,19 @@ nodes:
 """
 
 
-def test_reset_then_perceived_objects_match_the_placement(ros_node, tmp_path) -> None:
-    objects = Inbox(ros_node, DetectedObjects, "perception/objects", RELIABLE)
-    with launched(GRAPH, tmp_path):
+@pytest.fixture(scope="class")
+def realtime_graph(tmp_path_factory):
+    """GRAPH launched once for the tests of TestRealtimeGraph (each resets the cell, or needs
+    no particular state): a launch costs seconds of process starts and discovery. launched()
+    still checks the clean shutdown, after the class's last test, before the module's other
+    graphs start their own bridge on this domain."""
+    with launched(GRAPH, tmp_path_factory.mktemp("graph")) as graph:
+        yield graph
+
+
+class TestRealtimeGraph:
+    def test_reset_then_perceived_objects_match_the_placement(self, ros_node, realtime_graph):
+        objects = Inbox(ros_node, DetectedObjects, "perception/objects", RELIABLE)
         reply = call_service(
             ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="xy-ood", seed=3)
         )
@@ -61,13 +71,11 @@ def test_reset_then_perceived_objects_match_the_placement(ros_node, tmp_path) ->
         status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
         assert status.success and status.setup == "xy-ood" and status.seed == 3
 
-
-def test_bad_commands_are_rejected_and_the_arms_do_not_move(ros_node, tmp_path) -> None:
-    joints = Inbox(ros_node, JointState, "joint_states", RELIABLE)
-    rejected = Inbox(ros_node, String, "sim_bridge/rejected", RELIABLE)
-    commands = Inbox(ros_node, Float64MultiArray, "command", RELIABLE)
-    action_pub = ros_node.create_publisher(Float64MultiArray, "action", COMMAND)
-    with launched(GRAPH, tmp_path):
+    def test_bad_commands_are_rejected_and_the_arms_do_not_move(self, ros_node, realtime_graph):
+        joints = Inbox(ros_node, JointState, "joint_states", RELIABLE)
+        rejected = Inbox(ros_node, String, "sim_bridge/rejected", RELIABLE)
+        commands = Inbox(ros_node, Float64MultiArray, "command", RELIABLE)
+        action_pub = ros_node.create_publisher(Float64MultiArray, "action", COMMAND)
         reply = call_service(
             ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="id", seed=0)
         )
@@ -105,13 +113,12 @@ def test_bad_commands_are_rejected_and_the_arms_do_not_move(ros_node, tmp_path) 
         verdict = call_service(ros_node, JudgeTrial, "referee/judge_trial", JudgeTrial.Request())
         assert verdict.success and verdict.max_reward == 0 and not verdict.trial_success
 
-
-def test_perception_survives_malformed_images(ros_node, tmp_path) -> None:
-    objects = Inbox(ros_node, DetectedObjects, "perception/objects", RELIABLE)
-    depth_pub = ros_node.create_publisher(Image, "top/depth/image_raw", SENSOR)
-    with launched(GRAPH, tmp_path) as graph:
+    def test_perception_survives_malformed_images(self, ros_node, realtime_graph):
+        objects = Inbox(ros_node, DetectedObjects, "perception/objects", RELIABLE)
+        depth_pub = ros_node.create_publisher(Image, "top/depth/image_raw", SENSOR)
         wait_for(objects.latest, 60, "DetectedObjects")
         wait_for(lambda: depth_pub.get_subscription_count() > 0, 30, "perception's subscription")
+        logged = len(realtime_graph.output())  # the shared graph's log before these images
         for bad in (
             Image(height=4, width=4, encoding="16UC1", step=8, data=b"\x00" * 5),  # too short
             Image(height=0, width=0, encoding="16UC1"),  # empty
@@ -119,7 +126,7 @@ def test_perception_survives_malformed_images(ros_node, tmp_path) -> None:
         ):
             depth_pub.publish(bad)
         wait_for(
-            lambda: "depth: rejected" in graph.output() or "rejected" in graph.output(),
+            lambda: "depth: rejected" in realtime_graph.output()[logged:],
             20,
             "perception to log the rejection",
         )
