@@ -77,7 +77,7 @@ def test_tau_generator_trained_upright_follows_the_object_to_new_orientations() 
     section = {
         **section,
         "model": {**section["model"], "horizon": H},
-        # 200 steps: measured median errors 6 mm and 2 degrees (500 gave no better)
+        # 200 steps: measured median errors 6 mm and 1.8 degrees (300 steps: 5 mm, 2.4 degrees)
         "train": {"full": {"steps": 200, "batch_size": 16, "lr": 2e-3, "warmup": 20}},
     }
     model = fit_tau_generator(clouds, positions, rotations, section, progress=False).model
