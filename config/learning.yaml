@@ -82,7 +82,8 @@ validator:
 
 # pi: the bimanual policy of the contact-rich segment (insertion).
 policy:
-  objects: [peg, socket]   # order of the object clouds in the observation
+  # the order of the object clouds in the observation: the skill folder's skill.yaml
+  # (policy_objects)
   model:
     head: diffusion        # or regression (deterministic, same interface)
     action_dim: 14

@@ -1,6 +1,6 @@
 # The TAMP planner (svip.planning.tamp) and its streams (svip.planning.streams).
 
-skills: skills/insertion        # folder under config/ with domain.pddl and stream.pddl (svip segment)
+skills: [insert]                # the skills planned with (config/skills/<name>/): the domain is their union
 goal: "(DoneBiOp insert)"       # the default goal: the demonstrated bimanual insertion
 time_limit_s: 60.0              # a trial whose planning exceeds this fails (docs/evaluation.md)
 
@@ -46,9 +46,9 @@ search:
 # generator's samples spread over +-5 deg), and so did one whose peg had slid 2 cm along the
 # fingers in a failed attempt; held ones from 0 to -2.8 deg, and centres 15-29 mm along the
 # axis (the demonstrated: 21-22), all succeeded.
+# The demonstrated grasps are each skill folder's skill_grasps.json (svip segment writes it).
 skill_grasps:
-  file: skills/insertion/skill_grasps.json  # the demonstrated grasps (svip segment writes it)
-  dataset: data/skills          # ... else the skill dataset's picks (svip segment)
+  dataset: data/skills          # ... without skill folders: the skill dataset's picks (svip segment)
   max_axis_deg: 2.0             # the object's long axis, in the gripper's frame
   max_offset_m: 0.008           # the object's centre, in the gripper's frame
 

@@ -2,14 +2,11 @@
 # models of a bimanual skill train on, where they go, and how the policy is evaluated. The models
 # themselves are configured in learning.yaml.
 
-skill: insert                          # the bimanual skill's name in the skill domain
-aliases: [insertion]                   # other names the loaded models answer to (svip eval --skill)
-models_dir: config/skills/insertion/models
+# The models go into the skill's folder, config/skills/<skill>/models/ (--out elsewhere); its
+# skill.yaml says which objects get a trajectory generator and the policy's cloud order.
+skill: insert                          # the bimanual skill (its PDDL action and folder name)
 demos: data/demos                      # rosbag2 episodes (svip demos)
-skills: data/skills                    # the skill dataset (svip segment)
-
-tau:
-  objects: [socket, peg]               # one object-centric generator P(tau_o | C_o) per object
+dataset: data/skills                   # the skill dataset (svip segment)
 
 policy:
   # The policy head svip train uses (learning.yaml's policy.model.head unless set here;

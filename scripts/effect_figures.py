@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.config import config_dir
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects, relative_frame
+from svip.skills.registry import find_skills
 
 HELD_OUT = 100000  # seeds from here are for the final report
 OBJECT_LABELS = (5, 6)  # svip.perception.labels.Label.PEG, SOCKET
@@ -130,8 +130,8 @@ def rollouts(args: argparse.Namespace) -> int:
     effect = load_effects([args.effects])[args.skill]
     frames = load_effect_settings().watch_frames
     train = load_yaml("train.yaml")
-    models = LearnedSkillModels.load(train["models_dir"])
-    runner = models.policy(str(train["skill"]))
+    models = LearnedSkillModels.load(find_skills().get(args.skill).trained_models_dir())
+    runner = models.policy(args.skill)
     bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=str(train["eval"]["on_limit"]))
     dt = bridge.cell.cfg.control_dt
     limit = round(args.timeout / dt)
@@ -250,8 +250,7 @@ def rollouts(args: argparse.Namespace) -> int:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--effects", default=str(config_dir() / "skills" / "insertion"))
-    parser.add_argument("--skill", default="insert")
+    parser.add_argument("--skill", default="insert", help="the skill (its folder's effect.json)")
     sub = parser.add_subparsers(dest="what", required=True)
     d = sub.add_parser("demos")
     d.add_argument("bags", nargs="+")
@@ -271,6 +270,7 @@ def main() -> int:
     r.add_argument("--json", default=None)
     r.add_argument("--verbose", action="store_true", help="every camera frame's verdict")
     args = parser.parse_args()
+    args.effects = find_skills().get(args.skill).path
     return demos(args) if args.what == "demos" else rollouts(args)
 
 

@@ -6,13 +6,13 @@
 /**:
   ros__parameters:
     switching: learned               # learned (the generators of svip train, shipped) or demonstrations (skill dataset of svip segment)
-    skills: data/skills              # skill dataset folder (relative to the project root) for demonstrations
-    models_dir: skills/insertion/models   # svip train folder (relative to config/) for learned
+    dataset: data/skills             # skill dataset folder (relative to the project root) for demonstrations
+    models_dir: ""                   # svip train folder (relative to config/) for learned; "": the skill folder's models/ of train.yaml's skill
     planner_config: planner.yaml     # domain, default goal, search and streams (under config/)
     executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
     regions: [""]                    # named table regions goals may use, "NAME:X,Y,HALF_X,HALF_Y" (metres)
     plan_timeout_s: 0.0              # plan_task's limit when a request gives 0 (0: planner.yaml's)
-    skills_run_by_runner: [""]       # learned skills (PDDL actions) the policy runner runs, each on its effect's objects; [""]: every skill with an effect in the planner's skill folder
+    skills_run_by_runner: [""]       # learned skills (PDDL actions) the policy runner runs, each on its effect's objects; [""]: every skill with an effect in the planner's skill folders (planner.yaml's skills)
     camera_period_s: 0.1             # 1 / the bridge's camera_rate_hz: how old a frame may be
     observe_timeout_s: 20.0          # wall seconds to wait for a joint state and a perception frame
     service_timeout_s: 20.0          # wall seconds to wait for a service reply or an action acceptance

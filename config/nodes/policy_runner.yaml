@@ -3,20 +3,20 @@
 # 14 numbers at rate_hz) from joint_states and perception/points, until the scene graph monitor
 # sees the sub-goal (the skill's observable effect) or the deadline passes. The checkpoint is the one `svip train`
 # writes; a relative file name is looked up in models_dir (relative to config/ unless
-# absolute). A missing checkpoint stops the node with an error naming the file.
+# absolute). A missing checkpoint stops the node with an error naming the file. Empty
+# parameters ("", [""]) are the skill folder's (config/skills/<skill>/: skill.yaml, models/).
 /**:
   ros__parameters:
-    models_dir: skills/insertion/models
-    skill: insertion                 # the skill whose policy this node runs
-    skill_aliases: [insert]          # other names accepted in goals (the PDDL action)
+    skill: insert                    # the skill (config/skills/<skill>/, its PDDL action) whose policy this node runs
+    models_dir: ""                   # "": the skill folder's models/
     policy: policy.pt                # BimanualPolicy (svip.learning.policy)
-    objects: [peg, socket]           # object clouds in the policy's order (learning.yaml policy.objects),
+    objects: [""]                    # object clouds in the policy's order ([""]: skill.yaml's policy_objects),
                                      # cut out of perception/points by label (svip.perception.labels)
     rate_hz: 50.0                    # actions per second (the cell's control rate)
     default_timeout_s: 8.0           # deadline of a goal whose timeout_s is 0 (executive.yaml)
     max_timeout_s: 120.0             # a longer timeout_s is a bad request
-    subgoal: "(DoneBiOp insert)"     # sent to the scene graph monitor's wait_for_subgoal: the
-                                     # skill's observable effect (effect.json) seen in perception
+    subgoal: ""                      # sent to the scene graph monitor's wait_for_subgoal ("": (DoneBiOp <skill>)):
+                                     # the skill's observable effect (effect.json) seen in perception
     monitor_action: wait_for_subgoal
     min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
     clip_grippers: true              # gripper commands into [0, 1] (joint limits: the bridge's on_limit)

@@ -10,4 +10,4 @@
     frame_id: world
     feedback_period_s: 0.5       # feedback of a waiting sub-goal this often
     max_goals: 6                 # sub-goals watched at the same time (more are refused)
-    skill_dirs: [skills/insertion] # skill folders whose effect.json answer (DoneBiOp skill)
+    skills: [insert]             # skills (config/skills/<name>/) whose effect.json answer (DoneBiOp skill)

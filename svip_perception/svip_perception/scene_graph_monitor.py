@@ -17,10 +17,11 @@ and a deadline in seconds of wall time; the result says whether they held
 or the deadline passed. A bad request (syntax, unknown predicate or object, bad deadline) is
 answered with success=false and a message saying what is wrong; the node keeps serving.
 
-Effects: the skills' observable effects (effect.json of the skill folders named by
-`skill_dirs`, svip.skills.effects) are checked on every observation that brings fresh
-perception of the skill's objects (the camera rate), debounced by an EffectWatch; a waiting
-(DoneBiOp skill) is answered on the observation that completes the watch, in the input thread.
+Effects: the skills' observable effects (effect.json in the skill folders, config/skills/<name>/,
+of the skills that `skills` names; svip.skills.effects) are checked on every observation that
+brings fresh perception of the skill's objects (the camera rate), debounced by an EffectWatch;
+a waiting (DoneBiOp skill) is answered on the observation that completes the watch, in the input
+thread.
 
 Threads: the inputs run on a single-threaded executor (in order, never starved); sub-goals are
 served by a second node of the same process, `scene_graph_monitor_subgoals`, on its own
@@ -44,13 +45,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState, PointCloud2
 
-from svip.config import config_path
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.settings import load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
+from svip.skills.registry import find_skills
 from svip.skills.subgoals import Subgoal, graph_entities, known_entities, parse_subgoal
 from svip_msgs.action import WaitForSubgoal
 from svip_msgs.msg import DetectedObjects, MonitorProgress
@@ -114,11 +115,11 @@ class SceneGraphMonitor(Node):
             self, "feedback_period_s", 0.5, "seconds between feedback messages of a sub-goal"
         )
         self.max_goals = declare(self, "max_goals", 6, "sub-goals watched at the same time")
-        skill_dirs = declare(
+        skills = declare(
             self,
-            "skill_dirs",
-            ["skills/insertion"],
-            "skill folders (under config/) whose effect.json give DoneBiOp sub-goals",
+            "skills",
+            ["insert"],
+            "skills (config/skills/<name>/) whose effect.json give DoneBiOp sub-goals",
         )
         if not 1 <= self.max_goals <= MAX_GOALS:
             raise ValueError(f"max_goals must be 1..{MAX_GOALS}, got {self.max_goals}")
@@ -133,7 +134,7 @@ class SceneGraphMonitor(Node):
         )
         self.containers = frozenset(r.name for r in cfg.regions if r.container)
         frames = load_effect_settings().watch_frames
-        effects = load_effects([config_path(d) for d in skill_dirs if d])
+        effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
         self.watches = {name: EffectWatch(e, frames) for name, e in effects.items()}
         self._observed: frozenset[str] = frozenset()
         self._lock = threading.Lock()

@@ -55,10 +55,10 @@ def default_switching() -> str:
 
     params = node_parameters("nodes/planner.yaml", "planner")
     switching = params.get("switching", "demonstrations")
-    skills = Path(params.get("skills", "data/skills"))
-    skills = skills if skills.is_absolute() else ROOT / skills
-    if switching == "demonstrations" and not (skills / "skill_dataset.npz").is_file():
-        print(f"[main] no skill dataset in {skills} (svip demos + svip segment make it): "
+    dataset = Path(params.get("dataset") or "data/skills")
+    dataset = dataset if dataset.is_absolute() else ROOT / dataset
+    if switching == "demonstrations" and not (dataset / "skill_dataset.npz").is_file():
+        print(f"[main] no skill dataset in {dataset} (svip demos + svip segment make it): "
               "the planner samples switching conditions from the learned generators")  # fmt: skip
         return "learned"
     return switching

@@ -117,7 +117,7 @@ class PlannerNode(Node):
         defaults = PlannerSources()
         switching = declare(self, "switching", defaults.switching, "learned or demonstrations")
         models_dir = declare(self, "models_dir", "", "svip train folder; '': train.yaml's")
-        skills = declare(self, "skills", "", "svip segment dataset; '': train.yaml's")
+        dataset = declare(self, "dataset", "", "svip segment skill dataset; '': train.yaml's")
         planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
         executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
         self.default_timeout = float(declare(self, "plan_timeout_s", 0.0, "0: planner.yaml's"))
@@ -147,9 +147,9 @@ class PlannerNode(Node):
         self.velocity = cell.velocity_limits
         sources = PlannerSources(
             switching=switching,
-            # the node's paths: models_dir under config/, skills under the project root
+            # the node's paths: models_dir under config/, dataset under the project root
             models_dir=project_path(models_dir, config_dir()) if models_dir else None,
-            skills=project_path(skills, config_dir().parent) if skills else None,
+            dataset=project_path(dataset, config_dir().parent) if dataset else None,
             planner_config=planner_yaml,
         )
         self.planner = build_planner(sources)
@@ -163,7 +163,7 @@ class PlannerNode(Node):
         if unknown:
             raise ValueError(
                 f"skills_run_by_runner: no observable effect of {unknown} in the planner's "
-                f"skill folder (has {sorted(self.effects)})"
+                f"skill folders (have {sorted(self.effects)})"
             )
         self.policies = {
             name: RemoteSkill(name, effect.objects)

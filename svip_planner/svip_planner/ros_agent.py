@@ -19,7 +19,7 @@ from svip_planner.session import GraphSession, step_label, with_parameters
 @dataclass
 class RosAgent:
     switching: str = "demonstrations"
-    skills: str = "data/skills"
+    dataset: str = "data/skills"  # the skill dataset of svip segment (switching: demonstrations)
     models_dir: str | None = None
     perception: str = "realistic"  # the bridge's perception_profile
     verbose: bool = False
@@ -31,7 +31,7 @@ class RosAgent:
     session: GraphSession | None = field(default=None, init=False)
 
     def overrides(self) -> dict[str, dict]:
-        planner = {"switching": self.switching, "skills": str(self.skills)}
+        planner = {"switching": self.switching, "dataset": str(self.dataset)}
         if self.regions:
             planner["regions"] = list(self.regions)
         if self.models_dir:

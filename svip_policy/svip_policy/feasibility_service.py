@@ -22,9 +22,10 @@ from rclpy.node import Node
 
 from svip.action_layout import ARM_JOINT_COUNT, GRIPPERS, with_grippers
 from svip.learning.validator import FeasibilityValidator, Obstacle, check_feasibility
+from svip.skills.node_parameters import skill_node_parameters
+from svip.skills.registry import find_skills
 from svip_msgs.srv import CheckFeasibility
 from svip_policy.models import load_checkpoint, set_threads
-from svip_policy.switching_condition_service import skill_names
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded_service, run
 
@@ -49,17 +50,19 @@ def request_margin(value: float, default: float) -> float:
 class FeasibilityNode(Node):
     def __init__(self) -> None:
         super().__init__("feasibility")
-        models_dir = declare(self, "models_dir", "skills/insertion/models", "checkpoint folder")
-        self.skill = declare(self, "skill", "insertion", "the skill whose validator is served")
-        aliases = declare(self, "skill_aliases", ["insert"], "other names of the skill")
+        # an empty models_dir is the skill folder's models/ (svip.skills.node_parameters)
+        self.skill = declare(self, "skill", "insert", "the skill whose validator is served")
+        params = skill_node_parameters(
+            find_skills().get(self.skill),
+            models_dir=declare(self, "models_dir", "", "checkpoint folder"),
+        )
         file = declare(self, "validator", "validator.pt", "validator checkpoint")
         self.margin = float(declare(self, "margin", 0.02, "default margin (m)"))
         self.max_queries = int(declare(self, "max_queries", 100000, "most configs x obstacles"))
         set_threads(int(declare(self, "threads", 1, "torch threads")))
         if not self.margin > 0:
             raise ValueError(f"margin must be positive, got {self.margin}")
-        self.skills = skill_names(self.skill, list(aliases))
-        self.model, path = load_checkpoint(models_dir, file, FeasibilityValidator.kind)
+        self.model, path = load_checkpoint(str(params.models_dir), file, FeasibilityValidator.kind)
         self.create_service(
             CheckFeasibility,
             "check_feasibility",
@@ -71,8 +74,8 @@ class FeasibilityNode(Node):
         )
 
     def on_request(self, request, response):
-        if request.skill not in self.skills:
-            raise ValueError(f"unknown skill '{request.skill}'; served: {sorted(self.skills)}")
+        if request.skill != self.skill:
+            raise ValueError(f"unknown skill '{request.skill}'; served: '{self.skill}'")
         margin = request_margin(request.margin, self.margin)
         q12 = conv.start_configurations(request.start_configurations, with_grippers=False)
         q = validator_configurations(self.model, q12)

@@ -36,9 +36,10 @@ from std_msgs.msg import Float64MultiArray
 from svip.action_layout import GRIPPERS
 from svip.learning.policy import BimanualPolicy, PolicyRunner
 from svip.perception.labels import Label
+from svip.skills.node_parameters import skill_node_parameters
+from svip.skills.registry import find_skills
 from svip_msgs.action import RunSkill, WaitForSubgoal
 from svip_policy.models import load_checkpoint, set_threads
-from svip_policy.switching_condition_service import skill_names
 from svip_ros import conversions as conv
 from svip_ros.actions import LockedActionClient
 from svip_ros.node import declare, guarded, run
@@ -76,17 +77,20 @@ def warm_up(runner: PolicyRunner, n_objects: int) -> None:
 class PolicyRunnerNode(Node):
     def __init__(self) -> None:
         super().__init__("policy_runner")
-        models_dir = declare(self, "models_dir", "skills/insertion/models", "checkpoint folder")
-        self.skill = declare(self, "skill", "insertion", "the skill whose policy is run")
-        aliases = declare(self, "skill_aliases", ["insert"], "other names of the skill")
+        # empty parameters ("", [""]) are the skill folder's (svip.skills.node_parameters)
+        self.skill = declare(self, "skill", "insert", "the skill whose policy is run")
+        params = skill_node_parameters(
+            find_skills().get(self.skill),
+            models_dir=declare(self, "models_dir", "", "checkpoint folder"),
+            policy_objects=declare(self, "objects", [""], "policy's object clouds"),
+            subgoal=declare(self, "subgoal", "", "the skill's effect, for the monitor"),
+        )
         file = declare(self, "policy", "policy.pt", "policy checkpoint")
-        self.objects = list(declare(self, "objects", ["peg", "socket"], "policy's object clouds"))
+        self.objects = list(params.policy_objects)
+        self.subgoal = params.subgoal
         self.rate_hz = float(declare(self, "rate_hz", 50.0, "action rate (Hz)"))
         self.default_timeout = float(declare(self, "default_timeout_s", 8.0, "deadline if 0"))
         self.max_timeout = float(declare(self, "max_timeout_s", 120.0, "longest deadline"))
-        self.subgoal = str(
-            declare(self, "subgoal", "(DoneBiOp insert)", "the skill's effect, for the monitor")
-        )
         monitor_action = declare(self, "monitor_action", "wait_for_subgoal", "monitor's action")
         self.min_points = int(declare(self, "min_cloud_points", 10, "points for an object cloud"))
         self.feedback_period = float(declare(self, "feedback_period_s", 0.2, "feedback period"))
@@ -95,8 +99,7 @@ class PolicyRunnerNode(Node):
         if not self.rate_hz > 0 or not self.default_timeout > 0 or not self.feedback_period > 0:
             raise ValueError("rate_hz, default_timeout_s and feedback_period_s must be positive")
         self.labels = {name: int(Label.from_key(name)) for name in self.objects}
-        self.skills = skill_names(self.skill, list(aliases))
-        policy, path = load_checkpoint(models_dir, file, BimanualPolicy.kind)
+        policy, path = load_checkpoint(str(params.models_dir), file, BimanualPolicy.kind)
         if policy.config.n_objects != len(self.objects):
             raise ValueError(
                 f"{path}: the policy takes {policy.config.n_objects} object clouds, "
@@ -167,8 +170,8 @@ class PolicyRunnerNode(Node):
         return GoalResponse.ACCEPT
 
     def timeout_of(self, goal) -> float:
-        if goal.skill not in self.skills:
-            raise ValueError(f"unknown skill '{goal.skill}'; this runner has {sorted(self.skills)}")
+        if goal.skill != self.skill:
+            raise ValueError(f"unknown skill '{goal.skill}'; this runner has '{self.skill}'")
         t = float(goal.timeout_s)
         if not math.isfinite(t) or t < 0 or t > self.max_timeout:
             raise ValueError(f"timeout_s must be in [0, {self.max_timeout}], got {t}")

@@ -25,6 +25,8 @@ from rclpy.node import Node
 
 from svip.learning.generators import QGenerator, TauGenerator
 from svip.learning.joint_sampler import JointSampler
+from svip.skills.node_parameters import skill_node_parameters
+from svip.skills.registry import find_skills
 from svip_msgs.srv import GetSwitchingCondition
 from svip_policy.models import load_checkpoint, set_threads
 from svip_ros import conversions as conv
@@ -35,10 +37,6 @@ from svip_ros.node import declare, guarded_service, run
 class ObjectModel:
     gripper: str
     model: TauGenerator
-
-
-def skill_names(skill: str, aliases: list[str]) -> set[str]:
-    return {skill, *(a for a in aliases if a)}
 
 
 def sample_switching_conditions(
@@ -79,32 +77,27 @@ def sample_switching_conditions(
 class SwitchingConditionNode(Node):
     def __init__(self) -> None:
         super().__init__("switching_conditions")
-        models_dir = declare(self, "models_dir", "skills/insertion/models", "checkpoint folder")
-        self.skill = declare(self, "skill", "insertion", "the skill whose generators are served")
-        aliases = declare(self, "skill_aliases", ["insert"], "other names of the skill")
-        q_file = declare(self, "q_generator", "q_generator.pt", "q generator checkpoint")
-        names = declare(self, "objects", ["peg", "socket"], "objects with a tau generator")
-        grippers = declare(self, "grippers", ["right", "left"], "gripper of each object")
-        tau_files = declare(
-            self,
-            "tau_generators",
-            ["tau_peg.pt", "tau_socket.pt"],
-            "tau generator checkpoint of each object",
+        # empty parameters ("", [""]) are the skill folder's (svip.skills.node_parameters)
+        self.skill = declare(self, "skill", "insert", "the skill whose generators are served")
+        params = skill_node_parameters(
+            find_skills().get(self.skill),
+            models_dir=declare(self, "models_dir", "", "checkpoint folder"),
+            tau_objects=declare(self, "objects", [""], "objects with a tau generator"),
+            grippers=declare(self, "grippers", [""], "gripper of each object"),
+            tau_generators=declare(self, "tau_generators", [""], "tau checkpoint of each object"),
         )
+        q_file = declare(self, "q_generator", "q_generator.pt", "q generator checkpoint")
         self.max_samples = int(declare(self, "max_samples", 64, "most samples per request"))
         self.joint = bool(declare(self, "joint_sampling", True, "one chain by Eq. 2"))
         set_threads(int(declare(self, "threads", 1, "torch threads")))
-        if not len(names) == len(grippers) == len(tau_files):
-            raise ValueError(
-                f"objects ({len(names)}), grippers ({len(grippers)}) and tau_generators "
-                f"({len(tau_files)}) must have the same length"
-            )
-        self.skills = skill_names(self.skill, list(aliases))
+        models_dir = str(params.models_dir)
         self.q_model, q_path = load_checkpoint(models_dir, q_file, QGenerator.kind)
         if self.q_model.dim != 24:
             raise ValueError(f"{q_path}: q generator of dimension {self.q_model.dim}, need 24")
         self.objects: dict[str, ObjectModel] = {}
-        for name, gripper, file in zip(names, grippers, tau_files, strict=True):
+        for name, gripper, file in zip(
+            params.tau_objects, params.grippers, params.tau_generators, strict=True
+        ):
             model, _ = load_checkpoint(models_dir, file, TauGenerator.kind)
             self.objects[name] = ObjectModel(gripper, model)
         self.min_points = min(m.model.config.model.encoder.knn + 1 for m in self.objects.values())
@@ -119,8 +112,8 @@ class SwitchingConditionNode(Node):
         )
 
     def check(self, request: GetSwitchingCondition.Request) -> dict[str, np.ndarray]:
-        if request.skill not in self.skills:
-            raise ValueError(f"unknown skill '{request.skill}'; served: {sorted(self.skills)}")
+        if request.skill != self.skill:
+            raise ValueError(f"unknown skill '{request.skill}'; served: '{self.skill}'")
         if not 1 <= request.num_samples <= self.max_samples:
             raise ValueError(
                 f"num_samples must be in 1..{self.max_samples}, got {request.num_samples}"

@@ -1,4 +1,4 @@
-"""`svip eval --skill insertion`: the learned bimanual policy's success from in-distribution
+"""`svip eval --skill insert`: the learned bimanual policy's success from in-distribution
 G_pre states. Each trial resets the cell to (setup, seed), runs the scripted demonstration up
 to the demonstrations' mean T_pre start (both objects grasped), then streams the policy through
 the in-process cell (clouds from perception at 10 Hz) until the skill's effect is seen or the
@@ -23,20 +23,21 @@ from svip.learning.training import progress_enabled
 from svip.perception.profiles import PROFILE_NAMES
 from svip.planning.ablation import ABLATIONS
 from svip.planning.assembly import SWITCHING
+from svip.skills.registry import find_skills
 
-SKILLS = ("insertion",)
 AGENTS = ("svip", "dp", "act")  # svip.baselines.BASELINES after SViP
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     cfg = load_yaml("train.yaml")
     ev = cfg["eval"]
+    skills = find_skills().names
     parser.description = (
-        "Evaluate a learned skill: with --skill insertion, the policy's success rate from "
-        "in-distribution G_pre states (the scripted demonstration up to the bimanual "
+        "Evaluate a learned skill: with --skill NAME (a skill folder's), the policy's success "
+        "rate from in-distribution G_pre states (the scripted demonstration up to the bimanual "
         "segment's start) over seeded trials."
     )
-    parser.add_argument("--skill", choices=SKILLS, default=None, help="evaluate this skill")
+    parser.add_argument("--skill", choices=skills, default=None, help="evaluate this skill")
     parser.add_argument("--trials", type=int, default=50, help="seeded trials (50)")
     parser.add_argument(
         "--seed",
@@ -46,9 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "figures use held-out seeds from 100000, docs/evaluation.md)",
     )
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
-    parser.add_argument("--models", default=cfg["models_dir"], help=f"({cfg['models_dir']})")
     parser.add_argument(
-        "--skills", default=cfg["skills"], help=f"skill dataset, for T_pre ({cfg['skills']})"
+        "--models", default=None,
+        help=f"svip train folder (the skill folder's models/: config/skills/{cfg['skill']}/models)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--skills", default=cfg["dataset"], help=f"skill dataset, for T_pre ({cfg['dataset']})"
     )
     parser.add_argument(
         "--setup",
@@ -181,14 +185,14 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
     use_configured_threads()
-    skill = str(load_yaml("train.yaml")["skill"])
-    models = LearnedSkillModels.load(args.models)
+    folder = find_skills().get(args.skill)
+    skill = folder.name
+    models = LearnedSkillModels.load(args.models or folder.trained_models_dir())
     start = args.start_step if args.start_step is not None else segment_start(args.skills, skill)
     runner = models.policy(skill)
-    from svip.config import config_path
     from svip.skills.effects import load_effects
 
-    effect = load_effects([config_path(load_yaml("planner.yaml")["skills"])])[skill]
+    effect = load_effects([folder.path])[skill]
     on_limit = str(load_yaml("train.yaml")["eval"]["on_limit"])
     bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=on_limit)
     seeds = range(args.seed, args.seed + args.trials)
@@ -228,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.skill is None:
         if args.setup is None:
-            print("svip eval: give --setup NAME (SViP) or --skill insertion", file=sys.stderr)
+            print("svip eval: give --setup NAME (SViP) or --skill NAME", file=sys.stderr)
             return 2
         from svip.commands import eval_svip
 

@@ -30,11 +30,11 @@ def _ros_agent(args: argparse.Namespace):
 
     from svip.planning.assembly import PlannerSources
 
-    sources = PlannerSources(args.switching, skills=Path(args.skills) if args.skills else None)
-    skills = sources.skill_dataset() if args.switching == "demonstrations" else sources.skills
+    sources = PlannerSources(args.switching, dataset=Path(args.skills) if args.skills else None)
+    dataset = sources.skill_dataset() if args.switching == "demonstrations" else sources.dataset
     agent = importlib.import_module("svip_planner.ros_agent").RosAgent(
         switching=args.switching,
-        skills=str(skills.resolve()),
+        dataset=str(dataset.resolve()),
         models_dir=args.models,
         perception=args.perception,
         verbose=args.verbose,
@@ -108,7 +108,7 @@ def build_agent(args: argparse.Namespace):
     sources = PlannerSources(
         switching=args.switching,
         models_dir=Path(args.models) if args.models else None,
-        skills=Path(args.skills) if args.skills else None,
+        dataset=Path(args.skills) if args.skills else None,
         ablations=ablations,
     )
     planner = build_planner(sources)

@@ -31,6 +31,7 @@ from svip.learning.fitting import (
     use_configured_threads,
 )
 from svip.learning.training import plot_loss_curve, progress_enabled
+from svip.skills.registry import SkillFolder, find_skills
 
 PARTS = ("q", "tau", "validator", "policy")
 MANIFEST = "manifest.json"
@@ -47,15 +48,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="short runs (tests, smoke checks)")
     parser.add_argument(
         "--out", default=None,
-        help=f"({cfg['models_dir']}; with --baseline the folder of <name>/ folders, "
-        "baselines.yaml's out)",
+        help=f"(config/skills/{cfg['skill']}/models/: the skill folder's; with --baseline the "
+        "folder of <name>/ folders, baselines.yaml's out)",
     )  # fmt: skip
     parser.add_argument(
         "--parts", default=",".join(PARTS), help=f"comma-separated subset of {','.join(PARTS)}"
     )
     parser.add_argument("--demos", default=None, help=f"episode bags ({cfg['demos']})")
     parser.add_argument(
-        "--skills", default=cfg["skills"], help=f"skill dataset folder ({cfg['skills']})"
+        "--skills", default=cfg["dataset"], help=f"skill dataset folder ({cfg['dataset']})"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of every training run (0)")
     parser.add_argument(
@@ -94,14 +95,19 @@ def seeded(section: dict[str, Any], seed: int, max_steps: int | None = None) -> 
 
 
 class Trainer:
-    def __init__(self, args: argparse.Namespace) -> None:
+    """Trains the parts of one skill (`train_<part>`) into args.out and writes its manifest;
+    `folder` (the skill folder) says which objects get a trajectory generator and the order of
+    the policy's clouds."""
+
+    def __init__(self, args: argparse.Namespace, folder: SkillFolder) -> None:
         from svip.scene_graph.dataset import SkillDataset
 
         self.args = args
         self.out = Path(args.out)
         self.settings = load_yaml("train.yaml")
         self.learning = learning_config()
-        self.skill = str(self.settings["skill"])
+        self.folder = folder
+        self.skill = folder.name
         self.dataset = SkillDataset.read(args.skills)
         self.command = shlex.join(["svip", "train", *(sys.argv[2:] if _from_cli() else [])])
         self.records: dict[str, dict[str, Any]] = {}
@@ -148,7 +154,7 @@ class Trainer:
         section = self.section("tau_generator")
         horizon = int(section["model"]["horizon"])
         evaluation = section["evaluation"]
-        for obj in self.settings["tau"]["objects"]:
+        for obj in self.folder.tau_objects:
             d = tau_data(self.dataset, obj, horizon)
             train, held_out = held_out_split(
                 len(d.clouds),
@@ -284,7 +290,7 @@ class Trainer:
         from svip.learning.skill_data import policy_episodes
 
         section = self.section("policy")
-        objects = list(section["objects"])
+        objects = list(self.folder.policy_objects)
         samples, episodes = self.episodes()
         pdata = self.settings["policy_data"]
         started = time.perf_counter()
@@ -324,7 +330,7 @@ class Trainer:
         manifest = make_manifest(
             self.command, self.args.seed, combined_hash(p["data_hash"] for p in parts.values()),
             {k: v["metrics"] for k, v in parts.items()},
-            skill=self.skill, aliases=list(self.settings.get("aliases", [])), parts=parts,
+            skill=self.skill, parts=parts,
             quick=bool(self.args.quick),
             seconds=round(seconds, 1), threads=torch.get_num_threads(),
         )  # fmt: skip
@@ -418,17 +424,18 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "baseline", None):
         return run_baselines(args)
     cfg = load_yaml("train.yaml")
-    args.out = args.out or cfg["models_dir"]
-    args.demos = args.demos or cfg["demos"]
     try:
+        folder = find_skills().get(str(cfg["skill"]))
         parts = parse_parts(args.parts)
     except ValueError as exc:
         print(f"svip train: {exc}", file=sys.stderr)
         return 2
+    args.out = args.out or str(folder.models_dir)
+    args.demos = args.demos or cfg["demos"]
     use_configured_threads()
     started = time.perf_counter()
     try:
-        trainer = Trainer(args)
+        trainer = Trainer(args, folder)
         for part in parts:
             getattr(trainer, f"train_{part}")()
     except (ValueError, FileNotFoundError) as exc:

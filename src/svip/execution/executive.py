@@ -120,11 +120,10 @@ class Executive:
         self.planner = planner
         self.cell = cell
         self.policies = policies
-        if effects is None:  # the skills the planner plans with: planner.yaml's skill folder
-            from svip.config import config_path
+        if effects is None:  # the skills the planner plans with: its skill folders'
             from svip.skills.effects import load_effects
 
-            effects = load_effects([config_path(planner.config["skills"])])
+            effects = load_effects([s.path for s in planner.skills])
         self.effects = dict(effects)  # PDDL skill name -> its observable effect
         self.done: set[str] = set()  # skills whose effect was observed (DoneBiOp)
         self.settings = settings or ExecutiveSettings.load()

@@ -8,8 +8,8 @@ chunk; each against a baseline timed in the same run:
   distance swept over a skill trajectory (forward kinematics of its kept steps included);
 - policy: the loaded head against the other head (fresh weights, same config).
 
-Works on the shipped models (train.yaml's models_dir) or on freshly built ones (the cost does
-not depend on the weights)."""
+Works on the shipped models (the models/ of train.yaml's skill folder) or on freshly built ones
+(the cost does not depend on the weights)."""
 
 from __future__ import annotations
 
@@ -252,9 +252,11 @@ def report(r: dict[str, Any]) -> list[str]:
 def run() -> None:
     from svip.config import load_yaml
     from svip.learning.fitting import learning_config
+    from svip.skills.registry import find_skills
 
     learning = learning_config()
     torch.set_num_threads(int(learning.get("threads", 1)))
-    models = load_models(str(load_yaml("train.yaml")["models_dir"]), learning)
+    folder = find_skills().get(str(load_yaml("train.yaml")["skill"]))
+    models = load_models(str(folder.trained_models_dir()), learning)
     for line in report(benchmark(models, learning)):
         print(line)

@@ -80,10 +80,8 @@ class LearnedSkillModels:
         policy_model: BimanualPolicy | None,
         policy_objects: Sequence[str],
         manifest: dict[str, Any],
-        aliases: Sequence[str] = (),
     ) -> None:
         self.skill = skill
-        self.names = {skill, *aliases}
         self.q_model = q_model
         self.tau_models = tau_models
         self.validator = validator
@@ -120,11 +118,10 @@ class LearnedSkillModels:
             policy_model=policy,
             policy_objects=objects,
             manifest=manifest,
-            aliases=tuple(manifest.get("aliases", ())),
         )
 
     def _check_skill(self, skill: str) -> None:
-        if skill not in self.names:
+        if skill != self.skill:
             raise ValueError(f"unknown skill '{skill}' (these models are of '{self.skill}')")
 
     # -- SkillModels ------------------------------------------------------------------------

@@ -3,19 +3,22 @@
 
 `PlannerSources` says where the parts come from: the switching conditions (`learned`: the
 generators and validator of `svip train`; `demonstrations`: sampled from the skill dataset of
-`svip segment`), the planner's YAML (its skill folder gives the domain, the streams and the
-skills' observable effects) and the ablations of `svip eval --ablate`. Defaults: train.yaml's
-models_dir and skills, planner.yaml, learned switching.
+`svip segment`), the planner's YAML (its `skills` name the skill folders, found by the
+registry, whose union gives the domain, the streams, the start grasps and the skills' observable
+effects) and the ablations of `svip eval --ablate`. Defaults: the models of train.yaml's skill
+(its skill folder's models/), train.yaml's dataset, planner.yaml, learned switching, the skill
+folders under config/skills/.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from svip.config import config_dir, config_path, load_yaml
+from svip.config import config_dir, load_yaml
 from svip.planning.ablation import ablate, parse_ablations
+from svip.skills.registry import SkillRegistry, find_skills
 
 SWITCHING = ("learned", "demonstrations")  # where the switching conditions come from
 
@@ -23,36 +26,40 @@ SWITCHING = ("learned", "demonstrations")  # where the switching conditions come
 @dataclass(frozen=True)
 class PlannerSources:
     """Where an SViP planner's parts come from (see the module doc). Paths are as given
-    (relative ones to the working directory); None: train.yaml's, under the project root."""
+    (relative ones to the working directory); models_dir None: the skill folder's models/ of
+    train.yaml's skill; dataset None: train.yaml's, under the project root."""
 
     switching: str = "learned"
     models_dir: Path | None = None
-    skills: Path | None = None
+    dataset: Path | None = None
     planner_config: str = "planner.yaml"
     ablations: tuple[str, ...] = ()
+    registry: SkillRegistry = field(default_factory=find_skills, compare=False)
 
     def __post_init__(self) -> None:
         if self.switching not in SWITCHING:
             raise ValueError(
                 f"switching must be one of {', '.join(SWITCHING)}, got {self.switching!r}"
             )
-        train = load_yaml("train.yaml") if self.models_dir is None or self.skills is None else {}
+        train = load_yaml("train.yaml") if self.models_dir is None or self.dataset is None else {}
         root = config_dir().parent  # train.yaml's paths are the project root's
-        models = self.models_dir if self.models_dir is not None else root / train["models_dir"]
-        skills = self.skills if self.skills is not None else root / train["skills"]
+        models = self.models_dir
+        if models is None:
+            models = self.registry.get(str(train["skill"])).models_dir
+        dataset = self.dataset if self.dataset is not None else root / train["dataset"]
         object.__setattr__(self, "models_dir", Path(models))
-        object.__setattr__(self, "skills", Path(skills))
+        object.__setattr__(self, "dataset", Path(dataset))
         object.__setattr__(self, "ablations", parse_ablations(self.ablations))
 
     def skill_dataset(self) -> Path:
         """The skill dataset folder of `svip segment`; a ValueError names the command that
         makes it when it has none."""
-        if not (self.skills / "skill_dataset.npz").is_file():
+        if not (self.dataset / "skill_dataset.npz").is_file():
             raise ValueError(
-                f"switching 'demonstrations': no skill dataset in {self.skills} "
+                f"switching 'demonstrations': no skill dataset in {self.dataset} "
                 "(make it with `svip segment DEMOS --out DIR`)"
             )
-        return self.skills
+        return self.dataset
 
 
 def switching_models(sources: PlannerSources) -> Any:
@@ -72,11 +79,13 @@ def build_planner(sources: PlannerSources):
     """The SViP planner of these sources."""
     from svip.planning.tamp import SViPPlanner
 
-    return SViPPlanner.from_config(switching_models(sources), sources.planner_config)
+    return SViPPlanner.from_config(
+        switching_models(sources), sources.registry, sources.planner_config
+    )
 
 
 def planner_effects(planner) -> dict:
-    """The observable effects of the skills the planner plans with (its skill folder's)."""
+    """The observable effects of the skills the planner plans with (its skill folders')."""
     from svip.skills.effects import load_effects
 
-    return load_effects([config_path(planner.config["skills"])])
+    return load_effects([s.path for s in planner.skills])

@@ -75,20 +75,19 @@ class SkillGrasps:
         return cls(demonstrated_grasps(dataset, roles), tolerance)
 
     @classmethod
-    def read(cls, path: str | Path, tolerance: GraspTolerance) -> SkillGrasps:
-        """From the JSON `svip segment` writes beside the domain (see write_skill_grasps)."""
-        path = Path(path)
-        try:
-            raw = json.loads(path.read_text())
-            grasps = {
-                (r["skill"], r["arm"], r["object"]): np.array(r["grasps"], dtype=np.float64)
-                for r in raw["roles"]
-            }
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
-        for key, stack in grasps.items():
-            if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
-                raise ValueError(f"{path}: grasps of {key} must be finite 4x4 matrices")
+    def read(
+        cls, paths: str | Path | Iterable[str | Path], tolerance: GraspTolerance
+    ) -> SkillGrasps:
+        """From the JSON files `svip segment` writes beside the domain (see
+        write_skill_grasps): one, or one per skill folder (a role in two is an error)."""
+        if isinstance(paths, str | Path):
+            paths = [paths]
+        grasps: dict[tuple[str, str, str], np.ndarray] = {}
+        for path in map(Path, paths):
+            for key, stack in _read_grasps(path).items():
+                if key in grasps:
+                    raise ValueError(f"{path}: the grasps of {key} are given by two files")
+                grasps[key] = stack
         return cls(grasps, tolerance)
 
     def deviation(
@@ -125,6 +124,21 @@ class SkillGrasps:
         return angle <= self.tolerance.max_axis_deg and offset <= self.tolerance.max_offset_m
 
 
+def _read_grasps(path: Path) -> dict[tuple[str, str, str], np.ndarray]:
+    try:
+        raw = json.loads(path.read_text())
+        grasps = {
+            (r["skill"], r["arm"], r["object"]): np.array(r["grasps"], dtype=np.float64)
+            for r in raw["roles"]
+        }
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
+    for key, stack in grasps.items():
+        if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
+            raise ValueError(f"{path}: grasps of {key} must be finite 4x4 matrices")
+    return grasps
+
+
 def demonstrated_grasps(
     dataset, roles: Iterable[tuple[str, str, str]]
 ) -> dict[tuple[str, str, str], np.ndarray]:
@@ -149,21 +163,20 @@ def write_skill_grasps(folder: str | Path, dataset, roles: Iterable[tuple[str, s
 
 
 def load_skill_grasps(
-    raw: dict, roles: Iterable[tuple[str, str, str]], dataset=None
+    raw: dict, roles: Iterable[tuple[str, str, str]], dataset=None, files: Iterable[Path] = ()
 ) -> SkillGrasps | None:
     """planner.yaml's skill_grasps: the demonstrated grasps from `dataset` (a SkillDataset),
-    else the file beside the domain (`file`, under config/: shipped, written by svip segment),
-    else the skill dataset folder it names (relative to the project root); None when there is
-    none of them (the skills' grasps are then not checked)."""
+    else the skill folders' files (`files`: each skill's skill_grasps.json, written by svip
+    segment), else the skill dataset folder planner.yaml names (relative to the project root);
+    None when there is none of them (the skills' grasps are then not checked)."""
     from svip.scene_graph.dataset import NPZ_NAME, SkillDataset
 
-    roles = set(roles)
+    roles, files = set(roles), [Path(f) for f in files]
     if not raw or not roles:
         return None
     tolerance = GraspTolerance.from_config(raw)
-    shipped = config_dir() / raw["file"] if raw.get("file") else None
-    if dataset is None and shipped is not None and shipped.is_file():
-        return SkillGrasps.read(shipped, tolerance)
+    if dataset is None and files and all(f.is_file() for f in files):
+        return SkillGrasps.read(files, tolerance)
     if dataset is None:
         folder = Path(raw["dataset"])
         folder = folder if folder.is_absolute() else config_dir().parent / folder

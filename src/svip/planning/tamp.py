@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,19 +28,31 @@ from svip.skills.operators import (
     PREDICATES,
     PRIMITIVES,
     DomainModel,
+    StreamDecl,
     check_domain,
     start_grasp_roles,
 )
 from svip.skills.pddl import UnknownObjectError, parse_goal, parse_streams, problem_from_graph
-from svip.strips.task import GroundAction, format_atom, from_pddl
+from svip.skills.registry import SkillFolder, SkillRegistry
+from svip.strips.task import ActionSchema, Axiom, GroundAction, format_atom, from_pddl
 
 MOTION_PRIMITIVE, LEARNED_SKILL = "motion_primitive", "learned_skill"
 
 
-def load_domain(folder: str | Path) -> DomainModel:
-    """The domain written by `svip segment` (domain.pddl + stream.pddl in `folder`)."""
-    folder = config_path(str(folder))
-    domain_file, stream_file = folder / "domain.pddl", folder / "stream.pddl"
+DomainSource = SkillFolder | str | Path
+
+
+def _domain_files(source: DomainSource) -> tuple[str, Path, Path, str | None]:
+    """(where, domain.pddl, stream.pddl, the skill's name or None) of a skill folder, or of a
+    plain folder with the two files (`svip segment`'s output: every skill it found)."""
+    if isinstance(source, SkillFolder):
+        return str(source.path), source.domain, source.streams, source.name
+    folder = config_path(str(source))
+    return str(folder), folder / "domain.pddl", folder / "stream.pddl", None
+
+
+def _parse_domain(source: DomainSource) -> tuple[str, DomainModel, str | None]:
+    where, domain_file, stream_file, skill = _domain_files(source)
     for f in (domain_file, stream_file):
         if not f.is_file():
             raise ValueError(f"skill domain: {f} not found (make it with `svip segment`)")
@@ -58,8 +70,77 @@ def load_domain(folder: str | Path) -> DomainModel:
         task.axioms,
         tuple(parse_streams(stream_file.read_text())),
     )
-    check_domain(model)
-    return model
+    return where, model, skill
+
+
+def _united(kind: str, mine: dict, theirs: dict, where: str, first: str) -> None:
+    """mine |= theirs, where a name in both must mean the same (else a ValueError)."""
+    for name, value in theirs.items():
+        if name in mine and mine[name] != value:
+            raise ValueError(
+                f"skill domains: {kind} '{name}' differs between {first} and {where}: "
+                f"every skill folder must declare it the same (regenerate them with `svip segment`)"
+            )
+        mine.setdefault(name, value)
+
+
+def load_domain(sources: DomainSource | Iterable[DomainSource]) -> DomainModel:
+    """The planner's domain: the union of the skills' domains (domain.pddl + stream.pddl that
+    `svip segment` wrote in each folder). Each skill's BiOperation comes from its own folder (a
+    skill folder's domain must hold its skill, and no other); the motion primitives, derived
+    predicates, streams and types that several declare must be identical (a ValueError names
+    the first that is not); constants are united. Actions keep their order: the first
+    folder's, then each later folder's skills."""
+    if isinstance(sources, SkillFolder | str | Path):
+        sources = [sources]
+    parsed = [_parse_domain(s) for s in sources]
+    if not parsed:
+        raise ValueError("skill domains: no skill folder given")
+    first, model, _ = parsed[0]
+    types, constants = dict(model.types), {}
+    actions: dict[str, ActionSchema] = {}
+    origin: dict[str, str] = {}
+    derived: dict[str, frozenset[Axiom]] = {}
+    axioms: list[Axiom] = []
+    streams: dict[str, StreamDecl] = {}
+    for where, part, skill in parsed:
+        own = [a.name for a in part.actions if a.name not in PRIMITIVES]
+        if skill is not None and own != [skill]:
+            raise ValueError(
+                f"skill domain {where}: the skill folder of '{skill}' must hold its BiOperation "
+                f"'{skill}' and no other, has {own or 'none'}"
+            )
+        _united("type", types, part.types, where, first)
+        _united("constant", constants, part.constants, where, first)
+        for action in part.actions:
+            if action.name not in PRIMITIVES and action.name in actions:
+                raise ValueError(
+                    f"skill domains: skill '{action.name}' in both {origin[action.name]} and "
+                    f"{where}; one folder per skill"
+                )
+            _united(
+                "primitive", actions, {action.name: action}, where, origin.get(action.name, first)
+            )
+            origin.setdefault(action.name, where)
+        # a derived predicate's rules, as a set (the PDDL parser gives them in no fixed order)
+        rules: dict[str, frozenset[Axiom]] = {}
+        for axiom in part.axioms:
+            rules[axiom.head[0]] = rules.get(axiom.head[0], frozenset()) | {axiom}
+        new = [a for a in part.axioms if a.head[0] not in derived]
+        _united("derived predicate", derived, rules, where, first)
+        axioms.extend(new)
+        _united("stream", streams, {s.name: s for s in part.streams}, where, first)
+    united = DomainModel(
+        model.name,
+        types,
+        constants,
+        dict(PREDICATES),
+        tuple(actions.values()),
+        tuple(axioms),
+        tuple(streams.values()),
+    )
+    check_domain(united)
+    return united
 
 
 def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
@@ -200,25 +281,33 @@ def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
 
 
 class SViPPlanner:
+    """Plans a goal from a perceived scene (`plan`), checks goals (`check_goal`, `goal_holds`).
+    `skills`: the skill folders its domain was made of (`for_skills`, `from_config`): their
+    start grasps and observable effects; a planner of a bare domain has none."""
+
     def __init__(
         self,
         domain: DomainModel,
         models: SkillModels,
         config: dict | None = None,
         skill_grasps: SkillGrasps | None = None,
+        skills: tuple[SkillFolder, ...] = (),
     ):
         self.domain = domain
         self.models = models
+        self.skills = tuple(skills)
         self.config = config or load_yaml("planner.yaml")
         self.settings = StreamSettings.load()
         self.trace: Callable[[str], None] | None = None  # the search's iterations, when set
         self.regions: tuple[Region, ...] = ()  # named regions beyond scene_graph.yaml's (pads)
         # the grasps the skills start from (test-biop-grasp): the demonstrations' (the
-        # models' own skill dataset, else planner.yaml's skill_grasps.dataset)
+        # models' own skill dataset, else the skill folders' files, else planner.yaml's
+        # skill_grasps.dataset)
         self.skill_grasps = skill_grasps or load_skill_grasps(
             self.config.get("skill_grasps") or {},
             start_grasp_roles(domain),
             getattr(models, "dataset", None),
+            [s.grasps for s in self.skills],
         )
         if self.skill_grasps is None and start_grasp_roles(domain):
             warnings.warn(
@@ -294,9 +383,23 @@ class SViPPlanner:
         return True
 
     @classmethod
-    def from_config(cls, models: SkillModels, name: str = "planner.yaml") -> SViPPlanner:
+    def for_skills(
+        cls, skills: Iterable[SkillFolder], models: SkillModels, config: dict | None = None
+    ) -> SViPPlanner:
+        """The planner of these skill folders: their union domain, grasps and effects."""
+        skills = tuple(skills)
+        return cls(load_domain(skills), models, config, skills=skills)
+
+    @classmethod
+    def from_config(
+        cls, models: SkillModels, registry: SkillRegistry, name: str = "planner.yaml"
+    ) -> SViPPlanner:
+        """The planner of a planner YAML: its `skills` (names) looked up in `registry`."""
         config = load_yaml(name)
-        return cls(load_domain(config["skills"]), models, config)
+        names = config.get("skills")
+        if not isinstance(names, list) or not names:
+            raise ValueError(f"{name}: 'skills' must list skill names, got {names!r}")
+        return cls.for_skills(registry.select(names), models, config)
 
     def check_goal(self, goal: str, scene: PlanningScene) -> None:
         """ValueError for an unknown predicate or object, or a syntax error in the goal."""
