@@ -9,11 +9,11 @@ import pytest
 import torch
 
 from svip.cell.bridge import CellBridge
-from svip.config import load_yaml
 from svip.execution.cell import InProcessCell
 from svip.learning.skill_models import LearnedSkillModels
 from svip.planning.ablation import WithoutValidator, ablate, parse_ablations
 from svip.planning.tamp import SViPPlanner
+from svip.skills.registry import find_skills
 
 UNSAFE_SEED = 1001  # a dev seed whose pole stands where the insertion runs (FCL: touching)
 
@@ -21,7 +21,7 @@ UNSAFE_SEED = 1001  # a dev seed whose pole stands where the insertion runs (FCL
 @pytest.fixture(scope="module")
 def learned() -> LearnedSkillModels:
     torch.set_num_threads(1)
-    return LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"])
+    return LearnedSkillModels.load(find_skills().get("insert").models_dir)
 
 
 def pole_picks(models, seed: int) -> list[str]:
@@ -30,7 +30,7 @@ def pole_picks(models, seed: int) -> list[str]:
         scene, _ = InProcessCell(bridge).observe()
     finally:
         bridge.close()
-    result = SViPPlanner.from_config(models).plan(scene, seed=seed, time_limit=60)
+    result = SViPPlanner.from_config(models, find_skills()).plan(scene, seed=seed, time_limit=60)
     assert result.solved, result.reason
     steps = result.plan.steps
     assert steps[-1].action == "insert"

@@ -127,9 +127,9 @@ def test_bad_effect_files_name_the_file_and_the_key(skills, tmp_path):
 
 
 def test_the_shipped_effect_is_read_from_all_fifty_demonstrations():
-    from svip.config import config_dir
+    from svip.skills.registry import find_skills
 
-    shipped = load_effects([config_dir() / "skills" / "insertion"])["insert"]
+    shipped = load_effects([find_skills().get("insert").path])["insert"]
     assert shipped.demonstrations == 50 and shipped.contact_added == (("peg", "socket"),)
 
 

@@ -11,12 +11,13 @@ from recorded_demos import segmented_skills
 from svip.cell.bridge import CellBridge
 from svip.cell.kinematics import gripper_poses
 from svip.cell.setups import ObjectPose
-from svip.config import load_yaml
 from svip.execution.cell import InProcessCell
 from svip.execution.executive import Executive
 from svip.learning.skill_models import LearnedSkillModels
 from svip.planning.demonstration_models import DemonstrationModels
 from svip.planning.tamp import SViPPlanner, load_domain
+from svip.skills.effects import load_effects
+from svip.skills.registry import find_skills
 
 
 class SlippingCell(InProcessCell):
@@ -45,17 +46,19 @@ class SlippingCell(InProcessCell):
 def executive_parts(tmp_path_factory):
     skills = segmented_skills(tmp_path_factory.getbasetemp(), 2)
     planner = SViPPlanner(load_domain(skills), DemonstrationModels.load(skills))
-    models = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"])
-    return planner, {"insert": models.policy("insert")}
+    # the shipped skill folder's policy and effect (a planner of a bare domain has no folders)
+    shipped = find_skills().get("insert")
+    models = LearnedSkillModels.load(shipped.models_dir)
+    return planner, {"insert": models.policy("insert")}, load_effects([shipped.path])
 
 
 def test_a_slipped_grasp_is_noticed_and_the_object_picked_again(executive_parts) -> None:
-    planner, policies = executive_parts
+    planner, policies, effects = executive_parts
     bridge = CellBridge("id", 0, on_limit="clip")
     try:
         cell = SlippingCell(bridge, "peg")
         events: list[str] = []
-        executive = Executive(planner, cell, policies, on_event=events.append)
+        executive = Executive(planner, cell, policies, on_event=events.append, effects=effects)
         result = executive.run(seed=0)
         # the executive's own account of what it holds (its picks and the joints) puts each
         # held object where the simulator has it (read here by the test, never by the robot)
@@ -87,11 +90,11 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
     from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
     from svip.planning.tamp import MOTION_PRIMITIVE, PlanStep
 
-    planner, policies = executive_parts
+    planner, policies, effects = executive_parts
     bridge = CellBridge("id", 0, on_limit="clip")
     try:
         cell = InProcessCell(bridge)
-        executive = Executive(planner, cell, policies)
+        executive = Executive(planner, cell, policies, effects=effects)
         spot = Pose(np.array([0.0, 0.5, 0.14]), top_down_rotation(0.0))
         goals = {}
         for arm in ("left", "right"):
@@ -124,11 +127,11 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
     from svip.action_layout import ARM_JOINTS
     from svip.cell.cell_config import cell_config
 
-    planner, policies = executive_parts
+    planner, policies, effects = executive_parts
     bridge = CellBridge("id", 0, on_limit="clip")
     try:
         cell = InProcessCell(bridge)
-        executive = Executive(planner, cell, policies)
+        executive = Executive(planner, cell, policies, effects=effects)
         env = bridge.cell
         held_at = env.data.qpos.copy()
         ahead = env.command

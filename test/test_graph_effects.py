@@ -23,10 +23,10 @@ from test_graph_monitor import (
 )
 
 from svip.bags import read_episode
-from svip.config import config_dir
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.episodes import observations_from_episode
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
+from svip.skills.registry import find_skills
 from svip_ros import conversions as conv
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
@@ -40,7 +40,7 @@ def bag(tmp_path_factory):
 def offline_first_observed(bag) -> tuple[float, int, int]:
     """(time, step) at which an EffectWatch over the bag's observations first reports the
     shipped effect, and the step at which the bag's reward first reached 4."""
-    effect = load_effects([config_dir() / "skills" / "insertion"])["insert"]
+    effect = load_effects([find_skills().get("insert").path])["insert"]
     watch = EffectWatch(effect, load_effect_settings().watch_frames)
     builder = SceneGraphBuilder()
     episode = read_episode(bag)

@@ -49,7 +49,7 @@ def graph(tmp_path_factory, skills):
       - name: planner
         module: svip_planner.planner_node
         params: nodes/planner.yaml
-        parameters: {{switching: demonstrations, skills: "{skills}"}}
+        parameters: {{switching: demonstrations, dataset: "{skills}"}}
     """
     with launched(spec, tmp_path_factory.mktemp("graph")) as handle:
         yield handle

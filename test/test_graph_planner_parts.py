@@ -14,13 +14,14 @@ from svip.execution.remote import RemoteSkill, TrajectoryWatch, summarize, traje
 from svip.perception.clouds import perceive
 from svip.planning.scene import PlanningScene
 from svip.planning.tamp import LEARNED_SKILL, MOTION_PRIMITIVE, PlanStep, load_domain
+from svip.skills.registry import find_skills
 from svip_msgs.msg import PlanStep as PlanStepMsg
 from svip_ros import conversions as conv
 
 
 @pytest.fixture(scope="module")
 def domain():
-    return load_domain("skills/insertion")
+    return load_domain(find_skills().get("insert"))
 
 
 def pick_step() -> PlanStep:

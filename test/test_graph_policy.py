@@ -144,7 +144,7 @@ def box_cloud(centre, n: int = 200, seed: int = 0) -> np.ndarray:
     return np.asarray(centre) + rng.uniform(-1, 1, (n, 3)) * [0.06, 0.01, 0.01]
 
 
-def switching_request(clouds: dict, n: int, seed: int, skill: str = "insertion"):
+def switching_request(clouds: dict, n: int, seed: int, skill: str = "insert"):
     hdr = conv.header(0.0, "world")
     return GetSwitchingCondition.Request(
         skill=skill,
@@ -230,7 +230,7 @@ def test_trajectories_follow_the_clouds_in_the_world_frame(ros_node, services) -
 )
 def test_bad_switching_requests_get_errors(ros_node, services, change, expected) -> None:
     request = switching_request(
-        change.get("clouds", SCENE), 2, seed=0, skill=change.get("skill", "insertion")
+        change.get("clouds", SCENE), 2, seed=0, skill=change.get("skill", "insert")
     )
     if "num_samples" in change:
         request.num_samples = change["num_samples"]

@@ -126,8 +126,8 @@ def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
     cell = FakeCell(ros_node)
     try:
         cell.wait_matched()
-        run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=0.5))  # matches feedback
-        result, feedback = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=2.0))
+        run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=0.5))  # matches feedback
+        result, feedback = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=2.0))
         assert result.timed_out and not result.success and result.reason == "deadline"
         # the deadline ends the run (no earlier, and not long after on a loaded machine);
         # at 50 Hz for ~2 s at most ~105 actions, fewer when chunk inference is slow
@@ -182,7 +182,7 @@ def test_the_monitors_report_of_the_effect_stops_the_run(ros_node, graph) -> Non
         assert not status_calls  # never asked the cell whether the task succeeded
         bad, _ = run_goal(ros_node, RunSkill.Goal(skill="juggling", timeout_s=1.0))
         assert not bad.success and "unknown skill" in bad.message
-        bad, _ = run_goal(ros_node, RunSkill.Goal(skill="insertion", timeout_s=-1.0))
+        bad, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=-1.0))
         assert not bad.success and "timeout_s" in bad.message
     finally:
         server.destroy()

@@ -8,15 +8,16 @@ from test_streams import models  # noqa: F401  (the session's recorded and segme
 
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
-from svip.planning.tamp import SViPPlanner, load_domain
+from svip.planning.tamp import SViPPlanner
 from svip.scene_graph.settings import Region
+from svip.skills.registry import find_skills
 
 GOAL = "(and (On pole pad) (DoneBiOp insert))"
 
 
 @pytest.fixture(scope="module")
 def planner(models) -> SViPPlanner:  # noqa: F811
-    planner = SViPPlanner(load_domain("skills/insertion"), models)
+    planner = SViPPlanner.for_skills(find_skills().select(["insert"]), models)
     planner.regions = (Region("pad", 0.0, 0.31, 0.0, 0.05, 0.04),)
     return planner
 
@@ -46,11 +47,10 @@ def test_pole_onto_the_pad_then_insert_is_executed(planner) -> None:
     import mujoco
     import numpy as np
 
-    from svip.config import load_yaml
     from svip.execution.executive import Executive
     from svip.learning.skill_models import LearnedSkillModels
 
-    policy = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"]).policy("insert")
+    policy = LearnedSkillModels.load(find_skills().get("insert").models_dir).policy("insert")
     from svip.evaluation.referee import Referee
 
     bridge = CellBridge("unsafe", 4, on_limit="clip")

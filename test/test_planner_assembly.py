@@ -11,14 +11,14 @@ from svip.config import config_dir, load_yaml
 from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 
 
-def test_the_defaults_are_train_yamls_under_the_project_root() -> None:
+def test_the_defaults_are_train_yamls_skill_folder_and_dataset() -> None:
     sources = PlannerSources()
     train, root = load_yaml("train.yaml"), config_dir().parent
     assert sources.switching == "learned"
-    assert sources.models_dir == root / train["models_dir"]
-    assert sources.skills == root / train["skills"]
+    assert sources.models_dir == config_dir() / "skills" / train["skill"] / "models"
+    assert sources.dataset == root / train["dataset"]
     given = PlannerSources(models_dir=Path("elsewhere"))
-    assert given.models_dir == Path("elsewhere") and given.skills == root / train["skills"]
+    assert given.models_dir == Path("elsewhere") and given.dataset == root / train["dataset"]
 
 
 def test_bad_sources_are_named(tmp_path) -> None:
@@ -27,7 +27,7 @@ def test_bad_sources_are_named(tmp_path) -> None:
     with pytest.raises(ValueError, match=r"--ablate: unknown \['policy'\]"):
         PlannerSources(ablations=("policy",))
     with pytest.raises(ValueError, match=r"no skill dataset in .* `svip segment DEMOS --out DIR`"):
-        build_planner(PlannerSources(switching="demonstrations", skills=tmp_path))
+        build_planner(PlannerSources(switching="demonstrations", dataset=tmp_path))
 
 
 def test_the_shipped_planner_plans_with_the_insertions_effect() -> None:
@@ -35,5 +35,6 @@ def test_the_shipped_planner_plans_with_the_insertions_effect() -> None:
     effects = planner_effects(planner)
     assert set(effects) == {"insert"} and effects["insert"].objects == ("peg", "socket")
     assert "insert" in {a.name for a in planner.domain.actions}
+    assert [s.name for s in planner.skills] == ["insert"]  # planner.yaml's skills
     # the ablated validator says every skill start is safe
     assert type(planner.models).__name__ == "WithoutValidator"

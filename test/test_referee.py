@@ -185,16 +185,17 @@ def test_a_whole_trial_succeeds_with_the_truth_only_the_referees(truth_guarded) 
     """SViP in process (learned models, shipped skill folder) on an unseen xyh-ood placement:
     it perceives, plans, executes, sees the insertion's effect and stops, and the referee alone
     judges it a success."""
-    from svip.config import config_path, load_yaml
     from svip.evaluation.svip_agent import SViPAgent
     from svip.learning.fitting import use_configured_threads
     from svip.learning.skill_models import LearnedSkillModels
     from svip.skills.effects import load_effects
+    from svip.skills.registry import find_skills
 
     use_configured_threads()  # as svip eval: one torch thread (two on two busy cores crawl)
-    learned = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"])
-    effects = load_effects([config_path(load_yaml("planner.yaml")["skills"])])
-    agent = SViPAgent.from_models(learned, {"insert": learned.policy("insert")}, effects)
+    skills = find_skills()
+    learned = LearnedSkillModels.load(skills.get("insert").models_dir)
+    effects = load_effects([skills.get("insert").path])
+    agent = SViPAgent.from_models(learned, {"insert": learned.policy("insert")}, effects, skills)
     record = agent.run_trial("xyh-ood", 7)
     assert not truth_guarded, truth_guarded
     assert record.success, record.message

@@ -9,12 +9,13 @@ from test_streams import models  # noqa: F401  (the session's recorded and segme
 from svip.cell.bridge import CellBridge
 from svip.demos.scripted import scripted_actions
 from svip.execution.cell import InProcessCell
-from svip.planning.tamp import SViPPlanner, load_domain
+from svip.planning.tamp import SViPPlanner
+from svip.skills.registry import find_skills
 
 
 @pytest.fixture(scope="module")
 def planner(models) -> SViPPlanner:  # noqa: F811
-    return SViPPlanner(load_domain("skills/insertion"), models)
+    return SViPPlanner.for_skills(find_skills().select(["insert"]), models)
 
 
 def held_scene(setup: str, seed: int, extra_steps: int = 10):

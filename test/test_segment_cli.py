@@ -94,21 +94,22 @@ def test_segment_prints_the_skeleton_and_writes_pddl_and_the_dataset(clean, tmp_
 
 
 def test_the_shipped_domain_and_grasps_are_what_svip_segment_writes(tmp_path) -> None:
-    """config/skills/insertion is `svip segment data/demos --out ...`'s output: the domain's
+    """config/skills/insert is `svip segment data/demos --out ...`'s output: the domain's
     generated parts (here: the insertion's BiHoldGrasp and its test stream) are not hand-made,
     and the planner finds the demonstrated grasps there without the skill dataset."""
-    from svip.config import config_dir
     from svip.planning.skill_grasps import load_skill_grasps
+    from svip.skills.registry import find_skills
 
-    shipped = config_dir() / "skills" / "insertion"
-    text = (shipped / "domain.pddl").read_text()
+    shipped = find_skills().get("insert")
+    text = shipped.domain.read_text()
     assert "(BiHoldGrasp insert left socket ?g_left_socket)" in text
-    raw = {"file": "skills/insertion/skill_grasps.json", "dataset": str(tmp_path / "none")}
-    raw |= {"max_axis_deg": 2.0, "max_offset_m": 0.008}
+    raw = {"dataset": str(tmp_path / "none"), "max_axis_deg": 2.0, "max_offset_m": 0.008}
     roles = {("insert", "left", "socket"), ("insert", "right", "peg")}
-    grasps = load_skill_grasps(raw, roles)
+    grasps = load_skill_grasps(raw, roles, files=[shipped.grasps])
     assert grasps is not None and grasps.roles == roles
-    assert load_skill_grasps({**raw, "file": "skills/none.json"}, roles) is None
+    assert load_skill_grasps(raw, roles, files=[tmp_path / "none.json"]) is None
+    with pytest.raises(ValueError, match="given by two files"):
+        load_skill_grasps(raw, roles, files=[shipped.grasps, shipped.grasps])
 
 
 def test_noisy_depth_gives_the_same_skeleton(noisy, tmp_path) -> None:

@@ -5,22 +5,23 @@ from __future__ import annotations
 
 import pytest
 
-from svip.config import config_path, load_yaml
 from svip.evaluation.svip_agent import SViPAgent
 from svip.learning.fitting import use_configured_threads
 from svip.learning.skill_models import LearnedSkillModels
 from svip.perception.settings import load_perception_config
 from svip.skills.effects import load_effects
+from svip.skills.registry import find_skills
 
 
 @pytest.mark.slow
 def test_a_trial_succeeds_under_realistic_perception() -> None:
     use_configured_threads()
-    learned = LearnedSkillModels.load(load_yaml("train.yaml")["models_dir"])
+    skills = find_skills()
+    learned = LearnedSkillModels.load(skills.get("insert").models_dir)
     profile = load_perception_config().profile("realistic")
-    effects = load_effects([config_path(load_yaml("planner.yaml")["skills"])])
+    effects = load_effects([skills.get("insert").path])
     policies = {"insert": learned.policy("insert")}
-    agent = SViPAgent.from_models(learned, policies, effects, perception=profile)
+    agent = SViPAgent.from_models(learned, policies, effects, skills, perception=profile)
     record = agent.run_trial("id", 2001)
     assert record.success, record.message
     # the robot saw it done too: held objects carried by their grippers' kinematics through

@@ -1,5 +1,5 @@
 """svip train --quick on freshly recorded demonstrations, the learned SkillModels over its
-checkpoints, and svip eval --skill insertion on the cell (real MuJoCo, real perception)."""
+checkpoints, and svip eval --skill insert on the cell (real MuJoCo, real perception)."""
 
 from __future__ import annotations
 
@@ -92,7 +92,7 @@ def test_learned_skill_models_answer_the_planner_interface(trained) -> None:
     assert not models.has_tau("pole")
     q = models.sample_q("insert", 4, seed=2)
     assert q.shape == (4, 24) and np.all(np.isfinite(q))
-    assert np.array_equal(q, models.sample_q("insertion", 4, seed=2))
+    assert np.array_equal(q, models.sample_q("insert", 4, seed=2))
     d = models.biop_distance("insert", q[:, :12], np.array([0.0, 0.5, 0.1]),
                              np.array([0.0, 1.0, 0.02, 0.1, 0.0]))  # fmt: skip
     assert d.shape == (4,) and np.all(d >= 0)
@@ -115,7 +115,7 @@ def test_learned_skill_models_answer_the_planner_interface(trained) -> None:
 def test_eval_skill_writes_the_trials(trained, tmp_path) -> None:
     out = tmp_path / "eval.json"
     done = svip(
-        "eval", "--skill", "insertion", "--trials", "2", "--timeout", "0.5",
+        "eval", "--skill", "insert", "--trials", "2", "--timeout", "0.5",
         "--models", str(trained["models"]), "--skills", str(trained["skills"]),
         "--json", str(out),
     )  # fmt: skip

@@ -249,12 +249,11 @@ def test_the_shipped_validator_on_held_out_labelled_cases() -> None:
     unsafe case (FCL distance at most the planner's margin) is called unsafe, and nine in ten of
     the safe ones 5 mm or more beyond the margin are called safe (an error there only moves an
     object that could have stayed)."""
-    from pathlib import Path
-
     from svip.config import load_yaml
     from svip.learning.skill_models import LearnedSkillModels
+    from svip.skills.registry import find_skills
 
-    folder = Path(load_yaml("train.yaml")["models_dir"])
+    folder = find_skills().get("insert").models_dir
     models = LearnedSkillModels.load(folder)
     cases = np.load(folder / "validator_held_out.npz")
     margin = float(load_yaml("planner.yaml")["streams"]["safety_margin_m"])

@@ -15,6 +15,7 @@ from svip.perception.profiles import PerceptionProfile
 from svip.planning.streams import SkillModels
 from svip.planning.tamp import SViPPlanner
 from svip.skills.effects import SkillEffect
+from svip.skills.registry import SkillRegistry
 
 
 @dataclass
@@ -34,9 +35,11 @@ class SViPAgent:
         models: SkillModels,
         policies: dict[str, PolicyStepper],
         effects: Mapping[str, SkillEffect],
+        registry: SkillRegistry,
         **kw,
     ) -> SViPAgent:
-        return cls(SViPPlanner.from_config(models), policies, effects, **kw)
+        """The agent of planner.yaml's planner (its skills looked up in `registry`)."""
+        return cls(SViPPlanner.from_config(models, registry), policies, effects, **kw)
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord:
         bridge = CellBridge(setup, seed, on_limit="clip")
