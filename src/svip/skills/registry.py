@@ -19,7 +19,7 @@ pass the folders down.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -64,25 +64,18 @@ class SkillFolder:
     policy_objects: tuple[str, ...]
     tau_objects: tuple[str, ...]
 
-    @property
-    def domain(self) -> Path:
-        return self.path / DOMAIN_FILE
+    # the paths of its files (from `path`)
+    domain: Path = field(init=False)
+    streams: Path = field(init=False)
+    effect: Path = field(init=False)
+    grasps: Path = field(init=False)
+    models_dir: Path = field(init=False)
 
-    @property
-    def streams(self) -> Path:
-        return self.path / STREAM_FILE
-
-    @property
-    def effect(self) -> Path:
-        return self.path / EFFECT_FILE
-
-    @property
-    def grasps(self) -> Path:
-        return self.path / GRASPS_FILE
-
-    @property
-    def models_dir(self) -> Path:
-        return self.path / MODELS_DIR
+    def __post_init__(self) -> None:
+        files = {"domain": DOMAIN_FILE, "streams": STREAM_FILE, "effect": EFFECT_FILE}
+        files |= {"grasps": GRASPS_FILE, "models_dir": MODELS_DIR}
+        for name, file in files.items():
+            object.__setattr__(self, name, self.path / file)
 
     def holder(self, obj: str) -> str:
         if obj not in self.holders:
