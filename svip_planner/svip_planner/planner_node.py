@@ -116,7 +116,7 @@ class PlannerNode(Node):
         super().__init__("planner")
         defaults = PlannerSources()
         switching = declare(self, "switching", defaults.switching, "learned or demonstrations")
-        models_dir = declare(self, "models_dir", "", "svip train folder; '': train.yaml's")
+        models_dir = declare(self, "models_dir", "", "svip train folder; '': the skill folder's")
         dataset = declare(self, "dataset", "", "svip segment skill dataset; '': train.yaml's")
         planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
         executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
