@@ -51,6 +51,12 @@ skill_grasps:
   dataset: data/skills          # ... else the skill dataset's picks (svip segment)
   max_axis_deg: 2.0             # the object's long axis, in the gripper's frame
   max_offset_m: 0.008           # the object's centre, in the gripper's frame
+  # A learned grasp outside that window but within these of a demonstrated grasp is turned
+  # onto it (the object's axis onto the demonstrated one, its centre to half the window):
+  # realistic clouds (noise, eroded masks) put the generator's grasps of a flat-lying peg
+  # 2.3-3.7 deg off the perceived box's axis, all outside the window, and the plan failed.
+  snap_axis_deg: 6.0
+  snap_offset_m: 0.01
 
 streams:
   tau_batch: 8                  # object-centric trajectories sampled per generator call

@@ -52,6 +52,69 @@ def test_the_demonstrated_grasps_and_only_those_are_admitted() -> None:
     assert grasps.handles("insert", "right", "peg", slid)  # a role with no demonstrations
 
 
+def test_a_grasp_a_few_degrees_off_is_turned_onto_the_demonstrated_one() -> None:
+    """Realistic clouds put the learned generator's grasps a few degrees off the perceived
+    axis: within the snap limits a grasp is turned onto the nearest demonstrated one (axis
+    onto its axis, centre to half the window), beyond them it is refused, and without snap
+    limits only the window's grasps pass."""
+    g = demonstrated()
+    snapping = GraspTolerance(2.0, 0.008, snap_axis_deg=6.0, snap_offset_m=0.01)
+    grasps = SkillGrasps({("insert", "left", "socket"): g[None]}, snapping)
+    fit = lambda grasp: grasps.fit("insert", "left", "socket", grasp)  # noqa: E731
+    for degrees in (3.5, -5.0):
+        off = about_gripper_x(g, degrees)
+        fitted = fit(off)
+        assert fitted is not None
+        angle, offset = grasps.deviation("insert", "left", "socket", fitted)
+        # turned about the object's centre: onto the demonstrated axis, the centre (inside
+        # the window) where the off grasp held it
+        _, off_offset = grasps.deviation("insert", "left", "socket", off)
+        assert angle < 1e-6 and offset == pytest.approx(off_offset, abs=1e-9), (degrees, angle)
+        assert 0.001 < off_offset < 0.008
+    assert fit(about_gripper_x(g, 7.0)) is None  # beyond the snap limit
+    assert fit(about_gripper_x(g, 1.0)) is not None and np.allclose(
+        fit(about_gripper_x(g, 1.0)), about_gripper_x(g, 1.0)
+    )  # inside the window: as it was
+    slid = g.copy()
+    slid[:3, 3] -= g[:3, :3] @ np.array([0.0, 0.0, 0.012])  # 12 mm along the fingers
+    fitted = fit(slid)
+    assert fitted is not None
+    _, offset = grasps.deviation("insert", "left", "socket", fitted)
+    assert offset == pytest.approx(0.004, abs=1e-9)  # half the window from the demonstrated
+    far = g.copy()
+    far[:3, 3] -= g[:3, :3] @ np.array([0.0, 0.0, 0.02])  # 20 mm: 12 beyond the window
+    assert fit(far) is None
+    strict = SkillGrasps({("insert", "left", "socket"): g[None]}, GraspTolerance(2.0, 0.008))
+    assert strict.fit("insert", "left", "socket", about_gripper_x(g, 3.5)) is None
+
+
+def test_a_turned_grasp_brings_its_approach_with_it() -> None:
+    from svip.planning.tamp import distinct_grasps
+
+    g = demonstrated()
+    off = about_gripper_x(g, 4.0)
+    above = off.copy()
+    above[:3, 3] += [0.0, 0.0, 0.05]  # the approach: 5 cm above the grasp
+    tau = np.stack([above, off])
+    snapping = GraspTolerance(2.0, 0.008, snap_axis_deg=6.0, snap_offset_m=0.01)
+    grasps = SkillGrasps({("insert", "left", "socket"): g[None]}, snapping)
+    fit = lambda arm, obj, grasp: grasps.fit("insert", arm, obj, grasp)  # noqa: E731
+    (grasp, turned), *_ = distinct_grasps(lambda *_: iter([(off, tau)]), fit)("left", "socket")
+    assert np.allclose(turned[-1], grasp)
+    assert grasps.handles("insert", "left", "socket", grasp)
+    # rigidly: the approach keeps its 5 cm to the grasp
+    assert np.linalg.norm(turned[0][:3, 3] - turned[1][:3, 3]) == pytest.approx(0.05)
+
+
+def test_snap_limits_must_be_numbers_at_least_zero() -> None:
+    raw = {"max_axis_deg": 2.0, "max_offset_m": 0.008}
+    assert GraspTolerance.from_config(raw).snap_axis_deg == 0.0
+    with pytest.raises(ValueError, match="snap_axis_deg"):
+        GraspTolerance.from_config({**raw, "snap_axis_deg": -1.0})
+    with pytest.raises(ValueError, match="snap_offset_m"):
+        GraspTolerance.from_config({**raw, "snap_offset_m": float("nan")})
+
+
 @pytest.fixture(scope="module")
 def held():
     """Both objects lifted, with the heights they were seen with on the table (as the
@@ -124,7 +187,8 @@ def test_sampled_grasps_come_without_repeats_and_as_the_skill_needs_them() -> No
 
     grasps = SkillGrasps({("insert", "left", "socket"): g[None]}, GraspTolerance(2.0, 0.008))
     keep = lambda arm, obj, grasp: grasps.handles("insert", arm, obj, grasp)  # noqa: E731
-    out = list(distinct_grasps(generator, keep, patience=64)("left", "socket"))
+    fit = lambda arm, obj, grasp: grasp if keep(arm, obj, grasp) else None  # noqa: E731
+    out = list(distinct_grasps(generator, fit, patience=64)("left", "socket"))
     assert len(out) == 3 and out[0][0] is g and out[1][0] is near and out[2] is None
     unfiltered = list(distinct_grasps(generator)("right", "peg"))
     assert all(o[0] is x for o, x in zip(unfiltered[:3], (g, off, near), strict=True))

@@ -32,12 +32,27 @@ GRASPS_NAME = "skill_grasps.json"
 
 @dataclass(frozen=True)
 class GraspTolerance:
+    """The window around the demonstrated grasps a skill can start from (`max_*`), and how far
+    a sampled grasp outside it may be turned into it (`snap_*`; 0: not at all)."""
+
     max_axis_deg: float
     max_offset_m: float
+    snap_axis_deg: float = 0.0
+    snap_offset_m: float = 0.0
 
     @classmethod
     def from_config(cls, raw: dict) -> GraspTolerance:
-        return cls(float(raw["max_axis_deg"]), float(raw["max_offset_m"]))
+        tolerance = cls(
+            float(raw["max_axis_deg"]),
+            float(raw["max_offset_m"]),
+            float(raw.get("snap_axis_deg", 0.0)),
+            float(raw.get("snap_offset_m", 0.0)),
+        )
+        for name in ("max_axis_deg", "max_offset_m", "snap_axis_deg", "snap_offset_m"):
+            value = getattr(tolerance, name)
+            if not np.isfinite(value) or value < 0.0:
+                raise ValueError(f"skill_grasps.{name} must be a finite number >= 0, got {value}")
+        return tolerance
 
 
 def held_object(grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,6 +106,24 @@ class SkillGrasps:
                 raise ValueError(f"{path}: grasps of {key} must be finite 4x4 matrices")
         return cls(grasps, tolerance)
 
+    def _differences(
+        self, key: tuple[str, str, str], grasp: np.ndarray, unseen: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """(axis angles in degrees, centre differences (demonstrated - held) in the gripper's
+        frame with the unseen direction taken out, the held axis, the unseen direction in the
+        gripper's frame) against every demonstrated grasp of `key`."""
+        centre, axis = held_object(grasp)
+        axis = axis / np.linalg.norm(axis)
+        cosine = np.clip(np.abs(self._axes[key] @ axis), 0.0, 1.0)
+        angles = np.degrees(np.arccos(cosine))
+        differences = self._centres[key] - centre
+        d = None
+        if unseen is not None:
+            d = np.linalg.inv(np.asarray(grasp, dtype=np.float64))[:3, :3] @ np.asarray(unseen)
+            d = d / np.linalg.norm(d)
+            differences = differences - np.outer(differences @ d, d)
+        return angles, differences, axis, d
+
     def deviation(
         self, skill: str, arm: str, obj: str, grasp: np.ndarray, unseen: np.ndarray | None = None
     ) -> tuple[float, float]:
@@ -99,20 +132,49 @@ class SkillGrasps:
         the object's frame along which its centre is not known (up, for a lifted object whose
         height was never seen: a top camera sees how high its top is, not how far down it
         reaches), left out of the offset."""
-        centre, axis = held_object(grasp)
-        axis = axis / np.linalg.norm(axis)
-        key = (skill, arm, obj)
-        cosine = np.clip(np.abs(self._axes[key] @ axis), 0.0, 1.0)
-        angles = np.degrees(np.arccos(cosine))
-        differences = self._centres[key] - centre
-        if unseen is not None:
-            d = np.linalg.inv(np.asarray(grasp, dtype=np.float64))[:3, :3] @ np.asarray(unseen)
-            d = d / np.linalg.norm(d)
-            differences = differences - np.outer(differences @ d, d)
+        angles, differences, _, _ = self._differences((skill, arm, obj), grasp, unseen)
         offsets = np.linalg.norm(differences, axis=1)
         t = self.tolerance
         k = int(np.argmin(np.maximum(angles / t.max_axis_deg, offsets / t.max_offset_m)))
         return float(angles[k]), float(offsets[k])
+
+    def fit(
+        self, skill: str, arm: str, obj: str, grasp: np.ndarray, unseen: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """The grasp itself where the skill can start from it (`handles`); else, where the
+        nearest demonstrated grasp is within the tolerance's snap limits, the grasp turned onto
+        that one: the object's axis in the gripper's frame turned (about the object's centre)
+        onto the demonstrated axis, and its centre, where it lies beyond `max_offset_m`, moved
+        to half of that from the demonstrated centre; else None.
+
+        The learned generator's grasps follow the object's cloud: on the noisy, partly eroded
+        clouds of a real camera they come out a few degrees off the axis the perceived box
+        gives (2.3-3.7 deg for a peg lying flat at the insertion's ID placement, every one of
+        them outside the 2 deg window), and the planner found no grasp the skill could start
+        from. Where the grasp is executed is the perceived frame's business either way; the
+        skill needs the object held as it was demonstrated, which the turned grasp is."""
+        if self.handles(skill, arm, obj, grasp, unseen):
+            return np.asarray(grasp, dtype=np.float64)
+        t = self.tolerance
+        if t.snap_axis_deg <= 0.0 and t.snap_offset_m <= 0.0:
+            return None
+        key = (skill, arm, obj)
+        angles, differences, axis, _ = self._differences(key, grasp, unseen)
+        offsets = np.linalg.norm(differences, axis=1)
+        excess = np.maximum(offsets - t.max_offset_m, 0.0)
+        axis_limit = max(t.snap_axis_deg, t.max_axis_deg)  # each limit at least the window's
+        score = np.maximum(angles / axis_limit, excess / max(t.snap_offset_m, 1e-9))
+        k = int(np.argmin(score))
+        if angles[k] > axis_limit or excess[k] > t.snap_offset_m:
+            return None
+        held = np.linalg.inv(np.asarray(grasp, dtype=np.float64))  # the object in the gripper
+        target = self._axes[key][k] * (1.0 if self._axes[key][k] @ axis >= 0.0 else -1.0)
+        turned = held.copy()
+        turned[:3, :3] = rotation_between(axis, target) @ held[:3, :3]
+        if offsets[k] > t.max_offset_m:
+            move = differences[k] * (1.0 - 0.5 * t.max_offset_m / offsets[k])
+            turned[:3, 3] = held[:3, 3] + move
+        return np.linalg.inv(turned)
 
     def handles(
         self, skill: str, arm: str, obj: str, grasp: np.ndarray, unseen: np.ndarray | None = None
@@ -123,6 +185,17 @@ class SkillGrasps:
             return True
         angle, offset = self.deviation(skill, arm, obj, grasp, unseen)
         return angle <= self.tolerance.max_axis_deg and offset <= self.tolerance.max_offset_m
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector `a` onto unit vector `b` (not opposite)."""
+    a = np.asarray(a, dtype=np.float64) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=np.float64) / np.linalg.norm(b)
+    v, c = np.cross(a, b), float(a @ b)
+    if c <= -1.0 + 1e-12:
+        raise ValueError("rotation_between: opposite vectors have no smallest rotation")
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
 
 
 def demonstrated_grasps(
@@ -180,5 +253,6 @@ __all__ = [
     "demonstrated_grasps",
     "held_object",
     "load_skill_grasps",
+    "rotation_between",
     "write_skill_grasps",
 ]

@@ -77,22 +77,24 @@ def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
 
 def distinct_grasps(
     sample_grasp: Callable,
-    keep: Callable[[str, str, np.ndarray], bool] | None = None,
+    fit: Callable[[str, str, np.ndarray], np.ndarray | None] | None = None,
     position_m: float = 5e-4,
     rotation: float = 2e-3,
     patience: int = 64,
 ):
-    """sample-grasp without repeats, and only grasps that `keep(arm, obj, g)` admits.
+    """sample-grasp without repeats, each grasp as `fit(arm, obj, g)` gives it.
 
     A grasp within `position_m` and `rotation` (matrix entries) of one it gave before is
     skipped: the learned generator samples a batch from one subset of the object's cloud, and
     its batch comes out nearly the same grasp eight times (a repeat that fails a test cost the
-    search two more iterations each). `keep`: a grasp of an object a learned skill starts
-    holding, by the arm that holds it there, that the skill cannot start from (BiHoldGrasp) is
-    skipped too: there the generator's socket grasps spread over +-10 degrees about the
-    demonstrated axis, few of them within the skill's 2, and each one the search bound and
-    tested grew every later search (xy-ood seed 12 planned for 60 s without finding one). After
-    `patience` grasps skipped in a row it reports one failed attempt (None) and goes on."""
+    search two more iterations each). `fit`: a grasp of an object a learned skill starts
+    holding, by the arm that holds it there, as the skill can start from it (BiHoldGrasp):
+    the grasp, one turned onto a demonstrated grasp (its trajectory turned with it, rigidly
+    about the object's frame), or None: skipped. There the generator's socket grasps spread
+    over +-10 degrees about the demonstrated axis, few of them within the skill's 2, and each
+    one the search bound and tested grew every later search (xy-ood seed 12 planned for 60 s
+    without finding one). After `patience` grasps skipped in a row it reports one failed
+    attempt (None) and goes on."""
 
     def sample(arm: str, obj: str):
         given: list[np.ndarray] = []
@@ -106,14 +108,19 @@ def distinct_grasps(
             )
             if not repeat:
                 given.append(g)
-            if repeat or (keep is not None and not keep(arm, obj, g)):
+            fitted = None if repeat or fit is None else fit(arm, obj, g)
+            if repeat or (fit is not None and fitted is None):
                 skipped += 1
                 if skipped >= patience:
                     skipped = 0
                     yield None
                 continue
             skipped = 0
-            yield out
+            if fitted is None or fitted is g or np.array_equal(fitted, g):
+                yield out
+            else:  # the whole approach turned as its grasp was
+                turn = fitted @ np.linalg.inv(g)
+                yield (fitted, turn @ np.asarray(out[1], dtype=np.float64), *out[2:])
 
     return sample
 
@@ -247,6 +254,28 @@ class SViPPlanner:
             g[:3, 3] -= centre
         return self.skill_grasps.handles(skill, arm, obj, g, unseen)
 
+    def skill_grasp_fit(
+        self,
+        skill: str,
+        arm: str,
+        obj: str,
+        grasp: np.ndarray,
+        centre: np.ndarray | None = None,
+        unseen: np.ndarray | None = None,
+    ) -> np.ndarray | None:
+        """A sampled grasp as skill `skill` can start from it: itself, or turned onto a
+        demonstrated one within the snap limits (SkillGrasps.fit), or None; arguments as
+        `skill_grasp_ok`'s."""
+        if self.skill_grasps is None:
+            return np.asarray(grasp, dtype=np.float64)
+        g = np.array(grasp, dtype=np.float64)
+        if centre is not None:
+            g[:3, 3] -= centre
+        fitted = self.skill_grasps.fit(skill, arm, obj, g, unseen)
+        if fitted is not None and centre is not None:
+            fitted[:3, 3] += centre
+        return fitted
+
     @staticmethod
     def object_centres(scene: PlanningScene) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
         """Each object's centre in its frame, and the direction (its frame's up) along which
@@ -330,10 +359,13 @@ class SViPPlanner:
 
         roles = start_grasp_roles(self.domain)
 
-        def keep(arm: str, obj: str, g: np.ndarray) -> bool:
-            return all(biop_grasp(a, arm, obj, g) for a, h, o in roles if (h, o) == (arm, obj))
+        def fit(arm: str, obj: str, g: np.ndarray) -> np.ndarray | None:
+            for a, h, o in roles:
+                if (h, o) == (arm, obj) and g is not None:
+                    g = self.skill_grasp_fit(a, arm, obj, g, *centres.get(obj, (None, None)))
+            return g
 
-        implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], keep)
+        implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], fit)
         implementations["test-biop-grasp"] = biop_grasp
         settings = focused_settings(self.config["search"], self.domain)
         planner = FocusedPlanner(self.domain, implementations, settings, trace=self.trace)
