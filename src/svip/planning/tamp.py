@@ -324,24 +324,12 @@ class SViPPlanner:
             )
 
     def skill_grasp_ok(
-        self,
-        skill: str,
-        arm: str,
-        obj: str,
-        grasp: np.ndarray,
-        centre: np.ndarray | None = None,
-        unseen: np.ndarray | None = None,
+        self, skill: str, arm: str, obj: str, grasp: np.ndarray, *where: np.ndarray | None
     ) -> bool:
         """test-biop-grasp: skill `skill` can start with `arm` holding `obj` at `grasp` (the
-        gripper in the object's frame). `centre`: where the object's centre lies in that frame
-        where it is not the frame's origin; `unseen`: a direction (object frame) along which
-        it is not known (see `object_centres`)."""
-        if self.skill_grasps is None:
-            return True
-        g = np.array(grasp, dtype=np.float64)
-        if centre is not None:
-            g[:3, 3] -= centre
-        return self.skill_grasps.handles(skill, arm, obj, g, unseen)
+        gripper in the object's frame) as it is, not turned; `where`: (centre, unseen) as
+        `skill_grasp_fit` takes them."""
+        return self.skill_grasp_fit(skill, arm, obj, grasp, *where, snap=False) is not None
 
     def skill_grasp_fit(
         self,
@@ -351,17 +339,24 @@ class SViPPlanner:
         grasp: np.ndarray,
         centre: np.ndarray | None = None,
         unseen: np.ndarray | None = None,
+        snap: bool = True,
     ) -> np.ndarray | None:
-        """A sampled grasp as skill `skill` can start from it: itself, or turned onto a
-        demonstrated one within the snap limits (SkillGrasps.fit), or None; arguments as
-        `skill_grasp_ok`'s."""
+        """A sampled grasp as skill `skill` can start from it: itself, or (with `snap`)
+        turned onto a demonstrated one within the snap limits (SkillGrasps.fit), or None.
+        `centre`: where the object's centre lies in its frame where it is not the frame's
+        origin; `unseen`: a direction (object frame) along which it is not known (see
+        `object_centres`)."""
         if self.skill_grasps is None:
             return np.asarray(grasp, dtype=np.float64)
         g = np.array(grasp, dtype=np.float64)
         if centre is not None:
             g[:3, 3] -= centre
-        fitted = self.skill_grasps.fit(skill, arm, obj, g, unseen)
+        if snap:
+            fitted = self.skill_grasps.fit(skill, arm, obj, g, unseen)
+        else:
+            fitted = g if self.skill_grasps.handles(skill, arm, obj, g, unseen) else None
         if fitted is not None and centre is not None:
+            fitted = fitted.copy()
             fitted[:3, 3] += centre
         return fitted
 
