@@ -2,8 +2,8 @@
 # Read by svip.cell.scene and svip.cell.env; the objects are in objects.yaml. Lengths in metres,
 # angles in radians.
 
-# The gym-aloha MJCF, found inside the installed gym_aloha package's assets folder.
-mjcf: bimanual_viperx_insertion.xml
+# The gym-aloha MJCF is the task's (tasks.yaml `mjcf`), found inside the installed gym_aloha
+# package's assets folder; every task's MJCF has the same two arms and table.
 
 control:
   rate_hz: 50            # one InsertionCell.step per 0.02 s

@@ -78,3 +78,13 @@ bin:
     position: [0.0, 0.85]
     wall: 0.004
     rgba: [0.45, 0.3, 0.2, 1.0]
+
+cube:
+  # The handoff's (ACT's Transfer Cube) red cube, in bimanual_viperx_transfer_cube.xml.
+  label: 9
+  body: box
+  joint: red_box_joint
+  geoms: [red_box]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  graspable: true

@@ -1,9 +1,11 @@
-# Initial object placement per setup (docs/evaluation.md "Setups"). World = table frame, metres,
+# The insertion task's setups (tasks.yaml `insertion`): initial object placement per setup
+# (docs/evaluation.md "Setups"). World = table frame, metres,
 # radians. Ranges are [low, high] of uniform distributions; a rollout is (setup, seed).
 # Each setup lists the objects it places (declared in objects.yaml), in the order they are
 # drawn: each object's x, then y, then yaw (from the setup's `yaw` unless the object has its
 # own; a fixed range [a, a] draws nothing). An object with `clear_of` (an upright cylinder) is
 # drawn again, up to max_tries times, until it keeps its distances to those objects.
+# `sampler:` picks how (svip.cell.setups SAMPLERS): `boxed` (default) as above, `unreachable`.
 
 setups:
   id:
@@ -23,6 +25,7 @@ setups:
     yaw: [-1.5707963267948966, 1.5707963267948966]
   unreachable:
     # Both objects on one half, chosen at random; each object's yaw U(-pi, pi).
+    sampler: unreachable
     objects: [peg, socket]
     halves:
       right: {x: [0.05, 0.30], y: [0.375, 0.625]}

@@ -46,10 +46,10 @@ def write_objects(tmp_path: Path, raw: dict) -> Path:
 
 
 def test_the_registry_reads_the_project_objects() -> None:
-    assert OBJECTS.names == ("peg", "socket", "pole", "bin")
+    assert OBJECTS.names == ("peg", "socket", "pole", "bin", "cube")
     # recorded bags in data/demos store these integers
-    assert OBJECTS.labels() == {"peg": 5, "socket": 6, "pole": 7, "bin": 8}
-    assert [OBJECTS.name_of(label) for label in (5, 6, 7, 8)] == list(OBJECTS.names)
+    assert OBJECTS.labels() == {"peg": 5, "socket": 6, "pole": 7, "bin": 8, "cube": 9}
+    assert [OBJECTS.name_of(label) for label in (5, 6, 7, 8, 9)] == list(OBJECTS.names)
     peg = OBJECTS["peg"]
     assert (peg.body, peg.joint, peg.geoms, peg.rest_z) == (
         "peg",
@@ -61,8 +61,8 @@ def test_the_registry_reads_the_project_objects() -> None:
     assert OBJECTS["socket"].footprint_half == (0.06, 0.022)
     assert OBJECTS["socket"].part("pin") == ("pin",)
     assert OBJECTS["pole"].shape == CylinderShape(0.0175, 0.15)
-    assert OBJECTS.graspable() == ("peg", "socket", "pole")  # the bin is fixed
-    assert OBJECTS.free() == ("peg", "socket", "pole")
+    assert OBJECTS.graspable() == ("peg", "socket", "pole", "cube")  # the bin is fixed
+    assert OBJECTS.free() == ("peg", "socket", "pole", "cube")
 
 
 def test_label_patterns_default_to_the_geoms_and_body() -> None:
@@ -83,6 +83,7 @@ def test_label_names_are_the_cell_parts_and_the_objects() -> None:
         6: "socket",
         7: "pole",
         8: "bin",
+        9: "cube",
     }
 
 

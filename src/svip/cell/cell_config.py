@@ -37,7 +37,6 @@ class ContactNames:
 
 @dataclass(frozen=True)
 class CellConfig:
-    mjcf: str
     rate_hz: float
     physics_substeps: int
     timestep: float
@@ -107,7 +106,6 @@ def parse_cell_config(raw: dict[str, Any], objects: ObjectRegistry) -> CellConfi
     pads = require(raw, "pads", w)
     arm_joints = tuple(str(j) for j in require(raw, "arm_joints", w))
     return CellConfig(
-        mjcf=str(require(raw, "mjcf", w)),
         rate_hz=float(require(control, "rate_hz", f"{w} control")),
         physics_substeps=int(require(control, "physics_substeps", f"{w} control")),
         timestep=float(require(control, "timestep", f"{w} control")),

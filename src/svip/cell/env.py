@@ -1,4 +1,5 @@
-"""InsertionCell: the simulated ALOHA insertion cell with 50 Hz joint-position control.
+"""Cell: the simulated ALOHA cell running one task (config/tasks.yaml: the insertion by
+default, or the handoff), with 50 Hz joint-position control.
 
 Action (14 numbers): [left 6 joint targets, left gripper, right 6 joint targets, right gripper],
 gripper 0 = closed, 1 = open (mapped onto the finger actuators' range, cell.yaml `gripper`).
@@ -11,9 +12,12 @@ reset). With `on_limit="reject"` (default) a command that breaks a limit raises
 CommandRejected (a ValueError) and nothing moves; with `on_limit="clip"` it is clipped into the
 limits and applied.
 
-`model` and `data` belong to the scene variant of the last reset (a placement with a pole, as
-in the `unsafe` setup, uses the variant with the pole): read `cell.model` / `cell.data` after
-each reset, do not keep them across resets.
+`model` and `data` belong to the scene variant of the last reset (the task's MJCF; a placement
+with a pole, as in the `unsafe` setup, uses the variant with the pole): read `cell.model` /
+`cell.data` after each reset, do not keep them across resets.
+
+`InsertionCell` is the same class under its former name, kept for the some sixty call sites
+(tests, benchmarks, bridge) that build the default task's cell.
 """
 
 from __future__ import annotations
@@ -28,9 +32,10 @@ import numpy as np
 from svip.action_layout import ACTION_SIZE, ARM_JOINTS, ARMS, GRIPPER, with_grippers
 from svip.cell.cell_config import CellConfig, cell_config
 from svip.cell.layout import ArmLayout, arm_layout, object_geom_ids, object_names
-from svip.cell.reward import MAX_REWARD, ContactIds, contact_pairs, insertion_reward
+from svip.cell.reward import MAX_REWARD, TaskReward, contact_pairs, task_reward
 from svip.cell.scene import SceneVariant, build_model
 from svip.cell.setups import ObjectPose, Setup, sample_setup
+from svip.cell.tasks import TaskSpec, task_spec
 
 LIMIT_MODES = ("reject", "clip")
 
@@ -51,22 +56,27 @@ def yaw_quaternion(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
-class InsertionCell:
-    """The bimanual insertion cell: reset to (setup, seed), step 14-number actions."""
+class Cell:
+    """The bimanual cell of one task: reset to (setup, seed) of the task's setups, step
+    14-number actions, read the task's reward and whether it has succeeded since the reset."""
 
     def __init__(
         self,
         on_limit: str = "reject",
         config: CellConfig | None = None,
         scene: SceneVariant | None = None,
+        task: str | TaskSpec | None = None,
     ) -> None:
-        """`scene` picks the optional pads and added fixed objects (the bin); an added free
-        object is in the scene whenever a placement places it (the pole of `unsafe`)."""
+        """`task` is a task of config/tasks.yaml (None: the default, the insertion); its MJCF is
+        the scene's. `scene` picks the optional pads and added fixed objects (the bin); an
+        added free object is in the scene whenever a placement places it (the pole of
+        `unsafe`)."""
         if on_limit not in LIMIT_MODES:
             raise ValueError(f"on_limit must be one of {LIMIT_MODES}, got {on_limit!r}")
         self.on_limit = on_limit
         self.cfg = config or cell_config()
-        self.scene = scene or SceneVariant()
+        self.task = task if isinstance(task, TaskSpec) else task_spec(task)
+        self.scene = replace(scene or SceneVariant(), mjcf=self.task.mjcf)
         self.velocity_limits = np.asarray(self.cfg.velocity_limits)
         self.setup: Setup | None = None
         # called after every control step (the evaluation's referee watches contacts there)
@@ -82,7 +92,7 @@ class InsertionCell:
         self.model = build_model(variant)
         self.data = mujoco.MjData(self.model)
         self.arms: dict[str, ArmLayout] = {a: arm_layout(self.model, self.cfg, a) for a in ARMS}
-        self.contact_ids = ContactIds.from_model(self.model, self.cfg.contacts)
+        self.task_reward: TaskReward = task_reward(self.model, self.cfg, self.task)
         self.object_names: tuple[str, ...] = object_names(self.model, self.cfg)
 
     def object_geom_ids(self, name: str) -> tuple[int, ...]:
@@ -115,6 +125,7 @@ class InsertionCell:
         self._apply_ctrl(self._command)
         self.step_count = 0
         self.max_reward = 0
+        self._succeeded = False
 
     def _place_object(self, name: str, pose: ObjectPose) -> None:
         adr = self._object_qpos_adr(name)
@@ -122,9 +133,9 @@ class InsertionCell:
         self.data.qpos[adr + 3 : adr + 7] = yaw_quaternion(pose.yaw)
 
     def reset(self, setup: str, seed: int, stream: str = "evaluation") -> Setup:
-        """Start pose, objects placed as setup `setup` with `seed` (of the placement `stream`,
-        svip.cell.setups); returns that placement."""
-        placement = sample_setup(setup, seed, stream)
+        """Start pose, objects placed as the task's setup `setup` with `seed` (of the placement
+        `stream`, svip.cell.setups); returns that placement."""
+        placement = sample_setup(setup, seed, stream, self.task.name)
         self.reset_to(placement)
         return placement
 
@@ -137,7 +148,12 @@ class InsertionCell:
         return replace(self.scene, objects=(*fixed, *placed))
 
     def reset_to(self, placement: Setup) -> None:
-        """Start pose with the objects of a given placement."""
+        """Start pose with the objects of a given placement (one of this cell's task)."""
+        if placement.task != self.task.name:
+            raise ValueError(
+                f"placement {placement.name!r} seed {placement.seed} is task "
+                f"{placement.task!r}'s; this cell runs task {self.task.name!r}"
+            )
         self._use_variant(self._variant_of(placement))
         self._place_start_pose()
         for name, pose in placement.objects.items():
@@ -217,6 +233,9 @@ class InsertionCell:
         self.step_count += 1
         reward = self.reward()
         self.max_reward = max(self.max_reward, reward)
+        # every task's success rule asks for reward 4 (svip.cell.reward); it latches
+        if reward >= MAX_REWARD and not self._succeeded:
+            self._succeeded = self.task_reward.succeeded(contact_pairs(self.data), reward)
         for hook in self.step_hooks:
             hook()
         return reward
@@ -263,10 +282,15 @@ class InsertionCell:
         return ObjectState(q[adr : adr + 3].copy(), q[adr + 3 : adr + 7].copy())
 
     def reward(self) -> int:
-        """The contact-pair reward 0..4 of the current state."""
-        return insertion_reward(contact_pairs(self.data), self.contact_ids)
+        """The task's contact-pair reward 0..4 of the current state."""
+        return self.task_reward.reward(contact_pairs(self.data))
 
     @property
     def success(self) -> bool:
-        """Reward 4 was reached since the last reset."""
-        return self.max_reward >= MAX_REWARD
+        """The task's success rule held at a control step since the last reset (the
+        insertion: reward 4 reached; the handoff: reward 4 with the right gripper let go)."""
+        return self._succeeded
+
+
+# The former name (see the module docstring).
+InsertionCell = Cell

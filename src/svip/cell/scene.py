@@ -1,4 +1,4 @@
-"""Building the cell's MuJoCo model from the gym-aloha insertion MJCF through mujoco.MjSpec.
+"""Building the cell's MuJoCo model from a task's gym-aloha MJCF through mujoco.MjSpec.
 
 Every variant gets a gripper-centre site on each arm. A variant may add objects that the MJCF
 lacks (config/objects.yaml entries with `added:`, such as the free pole of the `unsafe` setup and
@@ -17,18 +17,23 @@ import numpy as np
 from svip.cell.assets import aloha_mjcf
 from svip.cell.cell_config import ARMS, CellConfig, PadSpec, cell_config
 from svip.cell.objects import BoxShape, CylinderShape, ObjectSpec
+from svip.cell.tasks import task_spec
 
 
 @dataclass(frozen=True)
 class SceneVariant:
-    """What is added to the insertion scene: the named objects (each declared with `added:`),
-    and the pads. The names are kept sorted, so that one set of objects is one variant."""
+    """A task's MJCF (config/tasks.yaml `mjcf`; None: the default task's) and what is added to
+    it: the named objects (each declared with `added:`), and the pads. The names are kept
+    sorted, so that one set of objects is one variant."""
 
     objects: tuple[str, ...] = field(default=())
     pads: bool = False
+    mjcf: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", tuple(sorted(set(self.objects))))
+        if self.mjcf is None:  # one variant, one cache entry, whether named or defaulted
+            object.__setattr__(self, "mjcf", task_spec().mjcf)
 
 
 def _add_gripper_sites(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
@@ -141,7 +146,8 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectSpec) -> None:
 def build_spec(variant: SceneVariant, cfg: CellConfig | None = None) -> mujoco.MjSpec:
     """The MjSpec of a scene variant (not compiled)."""
     cfg = cfg or cell_config()
-    spec = mujoco.MjSpec.from_file(str(aloha_mjcf(cfg.mjcf)))
+    assert variant.mjcf is not None  # set by SceneVariant
+    spec = mujoco.MjSpec.from_file(str(aloha_mjcf(variant.mjcf)))
     # The MJCF's keyframe fixes nq = 30; the start pose comes from cell.yaml instead.
     for key in list(spec.keys):
         spec.delete(key)

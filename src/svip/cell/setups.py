@@ -1,8 +1,11 @@
 """Seeded samplers for the initial object placement of each setup (docs/evaluation.md "Setups").
 
-A setup is a frozen dataclass of the poses (x, y, yaw) on the table of the objects it places,
-in the order config/setups.yaml lists them (the objects are declared in config/objects.yaml).
-`sample_setup(name, seed, stream)` is deterministic in (name, seed, stream).
+Setups are per task: each task of config/tasks.yaml names its setups file (the insertion's is
+config/setups.yaml), and a setup's name is looked up among its task's. A setup is a frozen
+dataclass of the poses (x, y, yaw) on the table of the objects it places, in the order its file
+lists them (the objects are declared in config/objects.yaml and must be among the task's).
+`sample_setup(name, seed, stream, task)` is deterministic in (name, seed, stream, task). A
+setup's `sampler:` picks how its objects are drawn (SAMPLERS; default `boxed`).
 
 Two streams of draws: `demonstrations` (what `svip demos` records: seed s draws from
 `default_rng(s)`) and `evaluation` (every rollout that is judged: the draws of seed s are mixed
@@ -16,13 +19,14 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from svip.cell.cell_config import cell_config
 from svip.cell.objects import CylinderShape, ObjectRegistry
+from svip.cell.tasks import TaskSpec, default_task_name, task_spec
 from svip.config import load_yaml
 
 STREAMS: tuple[str, ...] = ("demonstrations", "evaluation")
@@ -52,12 +56,13 @@ class Setup:
     seed: int
     objects: Mapping[str, ObjectPose]
     stream: str = "evaluation"
+    task: str = field(default_factory=default_task_name)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", dict(self.objects))  # its own copy
 
     def __hash__(self) -> int:
-        return hash((self.name, self.seed, tuple(self.objects.items()), self.stream))
+        return hash((self.name, self.seed, tuple(self.objects.items()), self.stream, self.task))
 
     def pose(self, name: str) -> ObjectPose:
         """The pose of one object; a KeyError names the objects this setup places."""
@@ -184,25 +189,35 @@ def _sample_unreachable(
 _Sampler = Callable[
     [dict[str, Any], str, int, np.random.Generator, ObjectRegistry], dict[str, ObjectPose]
 ]
-_SAMPLERS: dict[str, _Sampler] = {
-    "id": _sample_boxed,
-    "xy-ood": _sample_boxed,
-    "xyh-ood": _sample_boxed,
+# A setup's `sampler:` -> how its objects are drawn (default: each from its own box).
+SAMPLERS: dict[str, _Sampler] = {
+    "boxed": _sample_boxed,
     "unreachable": _sample_unreachable,
-    "unsafe": _sample_boxed,
 }
 
-SETUP_NAMES: tuple[str, ...] = tuple(_SAMPLERS)
+
+def setups_config(task: str | None = None) -> dict[str, Any]:
+    """The mapping of a task's setups file (None: the default task's)."""
+    return load_yaml(task_spec(task).setups)
 
 
-def setups_config() -> dict[str, Any]:
-    return load_yaml("setups.yaml")
+def setup_names(task: str | None = None) -> tuple[str, ...]:
+    """The setups of a task, in file order (None: the default task)."""
+    return tuple(setups_config(task)["setups"])
 
 
-def check_setup_name(name: str) -> str:
-    """The name itself, or a ValueError listing the valid setup names."""
-    if name not in _SAMPLERS:
-        raise ValueError(f"unknown setup {name!r}; valid setups: {', '.join(SETUP_NAMES)}")
+# The default task's (the insertion's) setups.
+SETUP_NAMES: tuple[str, ...] = setup_names()
+
+
+def check_setup_name(name: str, task: str | None = None) -> str:
+    """The name itself, or a ValueError listing the valid setup names of the task."""
+    names = setup_names(task)
+    if name not in names:
+        spec = task_spec(task)
+        raise ValueError(
+            f"unknown setup {name!r} of task {spec.name!r}; valid setups: {', '.join(names)}"
+        )
     return name
 
 
@@ -215,18 +230,37 @@ def placement_rng(name: str, seed: int, stream: str) -> np.random.Generator:
     raise ValueError(f"unknown placement stream {stream!r}; valid: {', '.join(STREAMS)}")
 
 
-def sample_setup(name: str, seed: int, stream: str = "evaluation") -> Setup:
-    """The object placement of setup `name` for `seed` in `stream` (same inputs, same
-    placement); the evaluation stream unless a demonstration is being recorded."""
-    check_setup_name(name)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    cfg = setups_config()["setups"][name]
-    objects = cell_config().objects
+def _checked_objects(cfg: dict[str, Any], name: str, spec: TaskSpec, objects: ObjectRegistry):
+    where = f"{spec.setups} {name}"
     if unknown := [o for o in cfg["objects"] if o not in objects]:
         raise ValueError(
-            f"setups.yaml {name}: undeclared objects {unknown}; objects.yaml declares "
-            f"{', '.join(objects)}"
+            f"{where}: undeclared objects {unknown}; objects.yaml declares {', '.join(objects)}"
         )
-    poses = _SAMPLERS[name](cfg, name, int(seed), placement_rng(name, int(seed), stream), objects)
-    return Setup(name, int(seed), poses, stream)
+    if foreign := [o for o in cfg["objects"] if o not in spec.objects]:
+        raise ValueError(
+            f"{where}: objects {foreign} are not task {spec.name!r}'s "
+            f"(tasks.yaml: {', '.join(spec.objects)})"
+        )
+
+
+def sample_setup(
+    name: str, seed: int, stream: str = "evaluation", task: str | None = None
+) -> Setup:
+    """The object placement of setup `name` of `task` (None: the default task) for `seed` in
+    `stream` (same inputs, same placement); the evaluation stream unless a demonstration is
+    being recorded."""
+    spec = task_spec(task)
+    check_setup_name(name, spec.name)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    cfg = setups_config(spec.name)["setups"][name]
+    objects = cell_config().objects
+    _checked_objects(cfg, name, spec, objects)
+    sampler = str(cfg.get("sampler", "boxed"))
+    if sampler not in SAMPLERS:
+        raise ValueError(
+            f"{spec.setups} {name}: unknown sampler {sampler!r} (known: {', '.join(SAMPLERS)})"
+        )
+    rng = placement_rng(name, int(seed), stream)
+    poses = SAMPLERS[sampler](cfg, name, int(seed), rng, objects)
+    return Setup(name, int(seed), poses, stream, spec.name)
