@@ -1,4 +1,6 @@
-"""The scripted bimanual insertion in end-effector space (ACT-like), run through IK.
+"""The scripted bimanual insertion in end-effector space (ACT-like), run through IK, and the
+machinery every task's script shares (waypoints, their interpolation, IK into checked joint
+targets, running an episode).
 
 For each arm: from the start pose to above its object (joint-space interpolation: the start
 pose is near a wrist singularity), down, close, lift, carry to the meet point, insert. Between
@@ -6,6 +8,10 @@ waypoints the gripper-centre pose is interpolated in time (linear position, sler
 turned into joint targets by IK warm-started at the previous step's solution. The script is
 open loop: the whole action sequence follows from the setup's object poses, as ACT's scripted
 policy reads them from the initial state.
+
+A task's script is a `Script`: settings that know their episode length and turn a placement
+into the episode's actions (`DemoConfig` here, the handoff's in svip.demos.handoff; the task
+names its script in config/tasks.yaml, svip.demos.scripts finds it).
 """
 
 from __future__ import annotations
@@ -13,16 +19,16 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from svip.action_layout import ACTION_SIZE, ARM_JOINTS, GRIPPER
 from svip.cell.cell_config import ARMS, cell_config
-from svip.cell.env import InsertionCell
+from svip.cell.env import Cell
 from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
 from svip.cell.setups import ObjectPose, Setup, sample_setup
 from svip.config import load_yaml, require
@@ -30,6 +36,16 @@ from svip.config import load_yaml, require
 PHASES = ("approach", "descend", "close", "lift", "meet", "insert")
 SIDE = {"left": -1.0, "right": 1.0}  # which side of the meet point an arm's object stays on
 StepHook = Callable[[int, np.ndarray, int], None]
+
+
+class Script(Protocol):
+    """A task's scripted demonstration: its episode length and its open-loop actions."""
+
+    episode_steps: int
+
+    def actions(self, setup: Setup, start_command: np.ndarray) -> np.ndarray:
+        """The (episode_steps, 14) action sequence for a placement."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -57,11 +73,8 @@ class DemoConfig:
     def load(cls, name: str = "demos.yaml") -> DemoConfig:
         raw = load_yaml(name)
         w = name
-        phases = {p: int(require(require(raw, "phases", w), p, f"{w} phases")) for p in PHASES}
         steps = int(require(raw, "episode_steps", w))
-        times = [phases[p] for p in PHASES]
-        if times != sorted(times) or len(set(times)) != len(times) or times[-1] > steps:
-            raise ValueError(f"{w}: phases must end at increasing steps <= {steps}: {phases}")
+        phases = phase_steps(require(raw, "phases", w), PHASES, steps, f"{w} phases")
         gripper = require(raw, "gripper", w)
         return cls(
             episode_steps=steps,
@@ -75,6 +88,21 @@ class DemoConfig:
             gripper_closed=float(require(gripper, "closed", f"{w} gripper")),
             phases=phases,
         )
+
+    def actions(self, setup: Setup, start_command: np.ndarray) -> np.ndarray:
+        return scripted_actions(setup, start_command, self)
+
+
+def phase_steps(
+    raw: dict[str, Any], names: tuple[str, ...], steps: int, where: str
+) -> dict[str, int]:
+    """The step at which each named phase ends; a ValueError unless they increase and end by
+    `steps`."""
+    phases = {p: int(require(raw, p, where)) for p in names}
+    times = [phases[p] for p in names]
+    if times != sorted(times) or len(set(times)) != len(times) or times[-1] > steps:
+        raise ValueError(f"{where}: phases must end at increasing steps <= {steps}: {phases}")
+    return phases
 
 
 def _grasp(name: str, raw: dict[str, Any]) -> GraspSpec:
@@ -153,11 +181,20 @@ class ScriptError(RuntimeError):
 
 
 def arm_joint_targets(
-    arm: str, waypoints: list[Waypoint], start_q: np.ndarray, start_gripper: float, steps: int
+    arm: str,
+    waypoints: list[Waypoint],
+    start_q: np.ndarray,
+    start_gripper: float,
+    steps: int,
+    depart: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Joint targets (steps, 6) and gripper commands (steps,) for steps 1..steps."""
+    """Joint targets (steps, 6) and gripper commands (steps,) for steps 1..steps: the start
+    pose held until step `depart`, then joint-space interpolation to the first waypoint, then
+    IK along the interpolated waypoints."""
     kin = arm_kinematics(arm)
     first = waypoints[0]
+    if not 0 <= depart < first.step:
+        raise ValueError(f"{arm}: depart step {depart} must be in [0, {first.step})")
     first_q = kin.ik(first.pose, start_q)
     if not first_q.success:
         raise ScriptError(f"{arm}: approach pose unreachable ({first_q.position_error:.4f} m)")
@@ -165,7 +202,7 @@ def arm_joint_targets(
     q = start_q
     for step in range(1, steps + 1):
         if step <= first.step:
-            s = step / first.step
+            s = max(step - depart, 0) / (first.step - depart)
             q_next = start_q + s * (first_q.q - start_q)
             gripper = start_gripper + s * (first.gripper - start_gripper)
         else:
@@ -221,16 +258,29 @@ def _arm_plan(
 ) -> tuple[np.ndarray, np.ndarray]:
     """One arm's joint targets and gripper commands: the grasp yaw nearest the arm's natural
     one, else the other (e.g. when the first would unwind the wrist at its range end)."""
+    options = (arm_waypoints(obj, rest_z, g, cfg, y) for y in grasp_yaws(obj.yaw, g.natural_yaw))
+    return first_feasible(g.arm, options, start_command, cfg.episode_steps)
+
+
+def first_feasible(
+    arm: str,
+    options: Iterable[list[Waypoint]],
+    start_command: np.ndarray,
+    steps: int,
+    depart: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The joint targets and gripper commands (arm_joint_targets) of the first of the waypoint
+    lists that IK can follow within the limits; a ScriptError with every option's reason."""
     errors = []
-    for yaw in grasp_yaws(obj.yaw, g.natural_yaw):
-        waypoints = arm_waypoints(obj, rest_z, g, cfg, yaw)
+    for waypoints in options:
         try:
             return arm_joint_targets(
-                g.arm,
+                arm,
                 waypoints,
-                start_command[ARM_JOINTS[g.arm]],
-                float(start_command[GRIPPER[g.arm]]),
-                cfg.episode_steps,
+                start_command[ARM_JOINTS[arm]],
+                float(start_command[GRIPPER[arm]]),
+                steps,
+                depart,
             )
         except ScriptError as exc:
             errors.append(str(exc))
@@ -247,6 +297,7 @@ class EpisodeResult:
     wall_time: float
     failure: str = ""
     qpos: np.ndarray = field(default_factory=lambda: np.empty((0, ACTION_SIZE)))
+    succeeded: bool = False  # the cell's task success rule held (Cell.success)
 
     @property
     def max_reward(self) -> int:
@@ -254,7 +305,7 @@ class EpisodeResult:
 
     @property
     def success(self) -> bool:
-        return not self.failure and self.max_reward >= 4
+        return not self.failure and self.succeeded
 
     @property
     def first_success_step(self) -> int | None:
@@ -263,33 +314,38 @@ class EpisodeResult:
 
 
 def run_episode(
-    cell: InsertionCell,
+    cell: Cell,
     setup: str,
     seed: int,
-    cfg: DemoConfig | None = None,
+    cfg: Script | None = None,
     on_step: StepHook | None = None,
 ) -> EpisodeResult:
-    """Reset `cell` to (setup, seed) of the demonstrations' placement stream and run the
+    """Reset `cell` to (setup, seed) of its task's demonstrations' placement stream and run the
     script (see run_placement)."""
-    return run_placement(cell, sample_setup(setup, seed, "demonstrations"), cfg, on_step)
+    placement = sample_setup(setup, seed, "demonstrations", cell.task.name)
+    return run_placement(cell, placement, cfg, on_step)
 
 
 def run_placement(
-    cell: InsertionCell,
+    cell: Cell,
     placement: Setup,
-    cfg: DemoConfig | None = None,
+    cfg: Script | None = None,
     on_step: StepHook | None = None,
 ) -> EpisodeResult:
-    """Reset `cell` to `placement` and run the script for the whole episode.
+    """Reset `cell` to `placement` and run the script (default: the cell's task's, as
+    config/tasks.yaml names it) for the whole episode.
 
     `on_step(step, action, reward)` is called after every control step (e.g. by a recorder).
     An IK failure while planning gives a failed result with `failure` saying why.
     """
-    cfg = cfg or DemoConfig.load()
+    if cfg is None:
+        from svip.demos.scripts import task_script  # the registry imports this module
+
+        cfg = task_script(cell.task)
     started = time.perf_counter()
     cell.reset_to(placement)
     try:
-        actions = scripted_actions(placement, cell.start_command, cfg)
+        actions = cfg.actions(placement, cell.start_command)
     except ScriptError as exc:
         empty = np.empty((0, ACTION_SIZE))
         elapsed = time.perf_counter() - started
@@ -301,4 +357,5 @@ def run_placement(
         qpos[i] = cell.qpos()
         if on_step is not None:
             on_step(i + 1, action, int(rewards[i]))
-    return EpisodeResult(placement, actions, rewards, time.perf_counter() - started, qpos=qpos)
+    elapsed = time.perf_counter() - started
+    return EpisodeResult(placement, actions, rewards, elapsed, qpos=qpos, succeeded=cell.success)
