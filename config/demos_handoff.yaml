@@ -13,16 +13,15 @@ give:
   # further) 2.2 cm below the cube's top, so 1.8 cm of the cube stays free for the taker.
   grasp_height: 0.032
   natural_yaw: 3.141592653589793   # the top grasp's yaw that suits the right arm
+  approach_height: 0.08      # above the top grasp before descending
+  lift_height: 0.10          # lifted this much right after closing
+  withdraw_gap: 0.10         # it backs off this far after opening
 take:
   arm: left
   # The taker's gripper centre stops this far from the cube's centre, along its approach: its
   # fingertips 1.6 cm onto the cube, 2 mm short of the giver's.
   grasp_offset: 0.018
   reach_gap: 0.10            # it first stops this much further back
-
-approach_height: 0.08        # above the top grasp before descending
-lift_height: 0.10            # lifted this much right after closing
-withdraw_gap: 0.10           # the giver backs off this far after opening
 
 gripper:
   open: 1.0

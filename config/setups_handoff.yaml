@@ -12,5 +12,5 @@ setups:
     # Anywhere on the right half the right arm reaches with a top grasp, any yaw (the box is
     # checked by IK over many seeds in test/test_handoff_setups.py).
     objects:
-      cube: {x: [-0.05, 0.30], y: [0.30, 0.70]}
+      cube: {x: [0.0, 0.35], y: [0.25, 0.75]}
     yaw: [-3.141592653589793, 3.141592653589793]

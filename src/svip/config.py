@@ -61,6 +61,16 @@ def _parse(path: Path) -> dict[str, Any]:
     return data
 
 
+def checked_keys(raw: Any, known: set[str], where: str, what: str) -> dict[str, Any]:
+    """`raw` itself when it is a mapping whose keys are all `known`; else a ConfigError naming
+    `where` and the keys (`what`: what the mapping declares, for the message)."""
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{where}: expected a mapping of {what}")
+    if unknown := sorted(set(raw) - known):
+        raise ConfigError(f"{where}: unknown keys {unknown} (known: {sorted(known)})")
+    return raw
+
+
 def require(mapping: dict[str, Any], key: str, where: str) -> Any:
     """mapping[key], or a ConfigError that names `where` and the missing key."""
     if key not in mapping:

@@ -11,12 +11,13 @@ perception, scene graphs, planning) takes it from a registry built once at the e
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
 from svip.config import ConfigError, config_path, load_yaml, require
+from svip.named_registry import NamedRegistry
 
 CONFIG_NAME = "objects.yaml"
 # Labels 0-4 are the cell parts (svip.perception.labels.Label); label images are uint8.
@@ -118,23 +119,25 @@ class ObjectSpec:
         return geoms[0]
 
 
-class ObjectRegistry(Mapping[str, ObjectSpec]):
+class ObjectRegistry(NamedRegistry[ObjectSpec]):
     """The declared objects by name, in declaration order; labels are unique."""
 
+    kind = "object"
+
     def __init__(self, specs: list[ObjectSpec], source: str = CONFIG_NAME) -> None:
-        self.source = source
-        self._specs: dict[str, ObjectSpec] = {}
+        by_name: dict[str, ObjectSpec] = {}
         self._names: dict[int, str] = {}
         for spec in specs:
-            if spec.name in self._specs:
+            if spec.name in by_name:
                 raise ConfigError(f"{source}: object {spec.name!r} declared twice")
             if spec.label in self._names:
                 raise ConfigError(
                     f"{source}: {spec.name!r} and {self._names[spec.label]!r} "
                     f"both have label {spec.label}"
                 )
-            self._specs[spec.name] = spec
+            by_name[spec.name] = spec
             self._names[spec.label] = spec.name
+        super().__init__(by_name, source)
 
     @classmethod
     def from_mapping(cls, raw: Mapping[str, Any], source: str = CONFIG_NAME) -> ObjectRegistry:
@@ -142,24 +145,6 @@ class ObjectRegistry(Mapping[str, ObjectSpec]):
         if not raw:
             raise ConfigError(f"{source}: no objects declared")
         return cls([_parse_object(str(n), o, source) for n, o in raw.items()], source)
-
-    def __getitem__(self, name: str) -> ObjectSpec:
-        if name not in self._specs:
-            raise KeyError(f"unknown object {name!r}; {self.source} declares: {self._known()}")
-        return self._specs[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._specs)
-
-    def __len__(self) -> int:
-        return len(self._specs)
-
-    def _known(self) -> str:
-        return ", ".join(self._specs)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(self._specs)
 
     def label_of(self, name: str) -> int:
         """The label integer of an object; a KeyError lists the declared objects."""

@@ -9,12 +9,13 @@ file, and a reward and a script the code already provides, or one new function o
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
-from svip.config import ConfigError, config_path, load_yaml, require
+from svip.config import ConfigError, checked_keys, config_path, load_yaml, require
+from svip.named_registry import NamedRegistry
 
 CONFIG_NAME = "tasks.yaml"
 _KEYS = {"mjcf", "objects", "setups", "reward", "demo"}
@@ -37,43 +38,26 @@ class TaskSpec:
 
     name: str
     mjcf: str
-    objects: tuple[str, ...]
+    reward: str  # svip.cell.reward REWARDS
     setups: str  # the setups file, relative to config/
-    reward: str
+    objects: tuple[str, ...]
     demo: DemoSpec
 
 
-class TaskRegistry(Mapping[str, TaskSpec]):
+class TaskRegistry(NamedRegistry[TaskSpec]):
     """The declared tasks by name, in file order; the first is the default."""
+
+    kind = "task"
 
     def __init__(self, specs: list[TaskSpec], source: str = CONFIG_NAME) -> None:
         if not specs:
             raise ConfigError(f"{source}: no tasks declared")
-        self.source = source
-        self._specs = {s.name: s for s in specs}
+        super().__init__({s.name: s for s in specs}, source)
 
     @classmethod
     def from_mapping(cls, raw: Mapping[str, Any], source: str = CONFIG_NAME) -> TaskRegistry:
         """From the mapping of tasks.yaml (task name -> declaration)."""
         return cls([_parse_task(str(n), t, source) for n, t in raw.items()], source)
-
-    def __getitem__(self, name: str) -> TaskSpec:
-        if name not in self._specs:
-            raise KeyError(f"unknown task {name!r}; {self.source} declares: {self._known()}")
-        return self._specs[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._specs)
-
-    def __len__(self) -> int:
-        return len(self._specs)
-
-    def _known(self) -> str:
-        return ", ".join(self._specs)
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(self._specs)
 
     @property
     def default(self) -> TaskSpec:
@@ -89,15 +73,8 @@ def _names(values: Any, where: str) -> tuple[str, ...]:
 
 def _parse_task(name: str, raw: Any, source: str) -> TaskSpec:
     where = f"{source} {name}"
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{where}: expected a mapping of the task's keys")
-    if unknown := sorted(set(raw) - _KEYS):
-        raise ConfigError(f"{where}: unknown keys {unknown} (known: {sorted(_KEYS)})")
-    demo = require(raw, "demo", where)
-    if not isinstance(demo, dict):
-        raise ConfigError(f"{where}.demo: expected {{script, config, out}}")
-    if unknown := sorted(set(demo) - _DEMO_KEYS):
-        raise ConfigError(f"{where}.demo: unknown keys {unknown} (known: {sorted(_DEMO_KEYS)})")
+    raw = checked_keys(raw, _KEYS, where, "the task's keys")
+    demo = checked_keys(require(raw, "demo", where), _DEMO_KEYS, f"{where}.demo", "its keys")
     return TaskSpec(
         name=name,
         mjcf=str(require(raw, "mjcf", where)),

@@ -1,4 +1,5 @@
-"""`svip demos`: record scripted demonstrations as rosbag2 (mcap) episodes plus an index."""
+"""`svip demos`: record a task's scripted demonstrations as rosbag2 (mcap) episodes plus an
+index."""
 
 from __future__ import annotations
 
@@ -13,22 +14,50 @@ from tqdm import tqdm
 
 from svip.bags import index_entry, read_index, write_index
 from svip.bags.index import DatasetIndexError
-from svip.cell.setups import SETUP_NAMES
+from svip.cell.setups import setup_names
+from svip.cell.tasks import task_registry
 
 _RECORDER = None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    tasks = task_registry()
     parser.description = (
-        "Run the scripted bimanual insertion on seeded setups and record each successful "
+        "Run a task's scripted demonstration (config/tasks.yaml: the bimanual insertion by "
+        "default, or the handoff) on seeded setups of the task and record each successful "
         "episode as the robot would (joint states, commands, top-camera depth and labels, "
         "perceived object and gripper centres, segmented clouds, /clock) into DIR/episode_SSSS "
-        "(a rosbag2 folder, mcap storage), with DIR/index.json listing them. Failed episodes "
-        "are dropped and counted. Bags already in DIR are kept and not recorded again."
+        "(a rosbag2 folder, mcap storage), with DIR/index.json listing them. A seed whose "
+        "script fails is reported and not recorded; the script's success rate over the seeds "
+        "tried is printed. Bags already in DIR are kept and not recorded again."
     )
-    parser.add_argument("--n", type=int, default=50, help="successful episodes wanted (50)")
-    parser.add_argument("--out", default="data/demos", help="output folder (data/demos)")
-    parser.add_argument("--setup", default="id", choices=SETUP_NAMES, help="setup (id)")
+    parser.add_argument(
+        "--task",
+        default=tasks.default.name,
+        choices=tasks.names,
+        help=f"the task (default: {tasks.default.name})",
+    )
+    parser.add_argument(
+        "--n",
+        "--episodes",
+        dest="n",
+        type=int,
+        default=50,
+        help="successful episodes wanted (50)",
+    )
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: the task's, tasks.yaml demo.out: "
+        + ", ".join(f"{t.demo.out} for {t.name}" for t in tasks.values())
+        + ")",
+    )
+    parser.add_argument(
+        "--setup",
+        default="id",
+        help="a setup of the task (id); "
+        + "; ".join(f"{t}: {', '.join(setup_names(t))}" for t in tasks),
+    )
     parser.add_argument("--seed", type=int, default=0, help="first seed (0); seeds count up")
     parser.add_argument(
         "--max-attempts", type=int, default=None, help="give up after this many seeds (2 n)"
@@ -39,11 +68,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _init_worker(noise: bool) -> None:
+def _init_worker(noise: bool, task: str) -> None:
     global _RECORDER
     from svip.demos.record import DemoRecorder
 
-    _RECORDER = DemoRecorder(noise=noise)
+    _RECORDER = DemoRecorder(noise=noise, task=task)
 
 
 def _record(task: tuple[str, int, str]):
@@ -62,17 +91,26 @@ def run(args: argparse.Namespace) -> int:
     if args.n <= 0:
         print("svip demos: --n must be positive")
         return 2
-    out = Path(args.out)
+    task = task_registry()[args.task]
+    if args.setup not in setup_names(task.name):
+        known = ", ".join(setup_names(task.name))
+        print(f"svip demos: task {task.name} has no setup {args.setup!r} (its setups: {known})")
+        return 2
+    out = Path(args.out if args.out is not None else task.demo.out)
     out.mkdir(parents=True, exist_ok=True)
     entries = {seed: e for seed, e in _existing(out).items() if e.success}
     max_attempts = args.max_attempts or 2 * args.n
     seeds = [s for s in range(args.seed, args.seed + max_attempts) if s not in entries]
     wanted = args.n - len(entries)
-    print(f"svip demos: {len(entries)} episodes already in {out}, recording {max(wanted, 0)} more")
+    print(
+        f"svip demos: task {task.name}, setup {args.setup}: {len(entries)} episodes already "
+        f"in {out}, recording {max(wanted, 0)} more"
+    )
     attempts = failures = 0
     started = time.perf_counter()
     bar = tqdm(total=max(wanted, 0), unit="episode", disable=not sys.stderr.isatty())
-    with ProcessPoolExecutor(args.jobs, initializer=_init_worker, initargs=(args.noise,)) as pool:
+    init = (args.noise, task.name)
+    with ProcessPoolExecutor(args.jobs, initializer=_init_worker, initargs=init) as pool:
         while wanted > 0 and seeds:
             batch, seeds = seeds[: args.jobs], seeds[args.jobs :]
             tasks = [(args.setup, s, str(out / f"episode_{s:04d}")) for s in batch]
@@ -85,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
                     bar.update(1)
                 elif not result.success:
                     failures += 1
-                    print(f"seed {result.seed}: failed ({result.failure or 'no insertion'})")
+                    why = result.failure or f"the {task.name} did not succeed"
+                    print(f"seed {result.seed}: failed ({why})")
                 if not bar.disable:
                     continue
                 print(

@@ -16,16 +16,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from svip.action_layout import ACTION_SIZE, ARM_JOINTS, GRIPPER
-from svip.cell.cell_config import ARMS, cell_config
+from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose, top_down_rotation
 from svip.cell.setups import ObjectPose, Setup, arm_base_xy
-from svip.config import load_yaml, require
-from svip.demos.scripted import Waypoint, first_feasible, phase_steps
+from svip.config import require
+from svip.demos.scripted import (
+    GripperCommands,
+    Waypoint,
+    arm_setting,
+    first_feasible,
+    phase_steps,
+    script_settings,
+    settings_of,
+)
 
 GIVE_PHASES = (
     "approach",
@@ -40,6 +48,30 @@ GIVE_PHASES = (
 )
 TAKE_PHASES = ("depart", "approach", "reach", "close")
 UP = np.array([0.0, 0.0, 1.0])
+_S = TypeVar("_S")
+
+
+@dataclass(frozen=True)
+class GiveSpec:
+    """The giver: its arm, its top grasp (gripper-centre height, natural yaw), how high it
+    approaches and lifts, how far it backs off after letting go."""
+
+    arm: str
+    grasp_height: float
+    natural_yaw: float
+    approach_height: float
+    lift_height: float
+    withdraw_gap: float
+
+
+@dataclass(frozen=True)
+class TakeSpec:
+    """The taker: its arm, where its gripper centre stops short of the cube's centre, and how
+    much further back it first stops."""
+
+    arm: str
+    grasp_offset: float
+    reach_gap: float
 
 
 @dataclass(frozen=True)
@@ -49,66 +81,46 @@ class HandoffConfig:
     episode_steps: int
     object: str
     meet: np.ndarray
-    giver: str
-    taker: str
-    grasp_height: float
-    natural_yaw: float
-    take_offset: float
-    reach_gap: float
-    approach_height: float
-    lift_height: float
-    withdraw_gap: float
-    gripper_open: float
-    gripper_closed: float
+    give: GiveSpec
+    take: TakeSpec
+    gripper: GripperCommands
     give_phases: dict[str, int]
     take_phases: dict[str, int]
 
     @classmethod
     def load(cls, name: str = "demos_handoff.yaml") -> HandoffConfig:
-        raw = load_yaml(name)
-        w = name
-        steps = int(require(raw, "episode_steps", w))
-        give, take = require(raw, "give", w), require(raw, "take", w)
-        phases = require(raw, "phases", w)
-        gripper = require(raw, "gripper", w)
+        raw, steps = script_settings(name)
+        phases = require(raw, "phases", name)
         out = cls(
             episode_steps=steps,
-            object=str(require(raw, "object", w)),
-            meet=np.asarray(require(raw, "meet", w), dtype=float),
-            giver=_arm(give, f"{w} give"),
-            taker=_arm(take, f"{w} take"),
-            grasp_height=float(require(give, "grasp_height", f"{w} give")),
-            natural_yaw=float(require(give, "natural_yaw", f"{w} give")),
-            take_offset=float(require(take, "grasp_offset", f"{w} take")),
-            reach_gap=float(require(take, "reach_gap", f"{w} take")),
-            approach_height=float(require(raw, "approach_height", w)),
-            lift_height=float(require(raw, "lift_height", w)),
-            withdraw_gap=float(require(raw, "withdraw_gap", w)),
-            gripper_open=float(require(gripper, "open", f"{w} gripper")),
-            gripper_closed=float(require(gripper, "closed", f"{w} gripper")),
+            object=str(require(raw, "object", name)),
+            meet=np.asarray(require(raw, "meet", name), dtype=float),
+            give=_arm_settings(GiveSpec, raw, "give", name),
+            take=_arm_settings(TakeSpec, raw, "take", name),
+            gripper=GripperCommands.from_mapping(require(raw, "gripper", name), f"{name} gripper"),
             give_phases=phase_steps(
-                require(phases, "give", w), GIVE_PHASES, steps, f"{w} phases.give"
+                require(phases, "give", name), GIVE_PHASES, steps, f"{name} phases.give"
             ),
             take_phases=phase_steps(
-                require(phases, "take", w), TAKE_PHASES, steps, f"{w} phases.take"
+                require(phases, "take", name), TAKE_PHASES, steps, f"{name} phases.take"
             ),
         )
-        if out.giver == out.taker:
-            raise ValueError(f"{w}: the giver and the taker must be different arms")
+        if out.give.arm == out.take.arm:
+            raise ValueError(f"{name}: the giver and the taker must be different arms")
         # the giver opens only once the taker has closed
         if out.take_phases["close"] > out.give_phases["hold"]:
-            raise ValueError(f"{w}: phases.take.close must end by phases.give.hold")
+            raise ValueError(f"{name}: phases.take.close must end by phases.give.hold")
         return out
 
     def actions(self, setup: Setup, start_command: np.ndarray) -> np.ndarray:
         return handoff_actions(setup, start_command, self)
 
 
-def _arm(raw: dict[str, Any], where: str) -> str:
-    arm = str(require(raw, "arm", where))
-    if arm not in ARMS:
-        raise ValueError(f"{where}: arm must be one of {ARMS}, got {arm!r}")
-    return arm
+def _arm_settings(cls: type[_S], raw: dict[str, Any], key: str, name: str) -> _S:
+    """The giver's or the taker's settings: its `arm` and its numbers."""
+    where = f"{name} {key}"
+    section = require(raw, key, name)
+    return settings_of(cls, section, where, arm=arm_setting(section, where))
 
 
 def _wrap(angle: float) -> float:
@@ -128,7 +140,7 @@ def _frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def toward_taker(cfg: HandoffConfig) -> np.ndarray:
     """The horizontal unit vector from the giver's base to the taker's."""
-    d = arm_base_xy(cfg.taker) - arm_base_xy(cfg.giver)
+    d = arm_base_xy(cfg.take.arm) - arm_base_xy(cfg.give.arm)
     return np.array([*(d / np.linalg.norm(d)), 0.0])
 
 
@@ -136,7 +148,7 @@ def giver_waypoints(cube: ObjectPose, rest_z: float, cfg: HandoffConfig, yaw: fl
     """The giver's waypoints for the cube at `cube`, grasped from above at gripper `yaw`."""
     grip = top_down_rotation(yaw)
     centre = np.array([cube.x, cube.y, rest_z])
-    grasp_at = np.array([cube.x, cube.y, cfg.grasp_height])
+    grasp_at = np.array([cube.x, cube.y, cfg.give.grasp_height])
     in_hand = grip.T @ (centre - grasp_at)  # the cube's centre in the gripper frame
     # Level at the meet, pointing at the taker; the closing axis stays horizontal, on the side
     # of the grasp's (the smaller wrist turn). Before the turn, the same gripper centre pointing
@@ -147,13 +159,13 @@ def giver_waypoints(cube: ObjectPose, rest_z: float, cfg: HandoffConfig, yaw: fl
     level = _frame(x, y)
     at_meet = Pose(cfg.meet - level @ in_hand, level)
     over_meet = Pose(at_meet.position, _frame(-UP, y))
-    backed_off = Pose(at_meet.position - cfg.withdraw_gap * x, level)
-    p, op, cl = cfg.give_phases, cfg.gripper_open, cfg.gripper_closed
+    backed_off = Pose(at_meet.position - cfg.give.withdraw_gap * x, level)
+    p, op, cl = cfg.give_phases, cfg.gripper.open, cfg.gripper.closed
     return [
-        Waypoint(p["approach"], Pose(grasp_at + cfg.approach_height * UP, grip), op),
+        Waypoint(p["approach"], Pose(grasp_at + cfg.give.approach_height * UP, grip), op),
         Waypoint(p["descend"], Pose(grasp_at, grip), op),
         Waypoint(p["close"], Pose(grasp_at, grip), cl),
-        Waypoint(p["lift"], Pose(grasp_at + cfg.lift_height * UP, grip), cl),
+        Waypoint(p["lift"], Pose(grasp_at + cfg.give.lift_height * UP, grip), cl),
         Waypoint(p["carry"], over_meet, cl),
         Waypoint(p["turn"], at_meet, cl),
         Waypoint(p["hold"], at_meet, cl),
@@ -167,10 +179,10 @@ def taker_waypoints(cfg: HandoffConfig, closing_up: float) -> list[Waypoint]:
     (`closing_up` +1 or -1: which way its y axis points)."""
     x = -toward_taker(cfg)
     rotation = _frame(x, closing_up * UP)
-    grasp_at = cfg.meet - cfg.take_offset * x
-    p, op, cl = cfg.take_phases, cfg.gripper_open, cfg.gripper_closed
+    grasp_at = cfg.meet - cfg.take.grasp_offset * x
+    p, op, cl = cfg.take_phases, cfg.gripper.open, cfg.gripper.closed
     return [
-        Waypoint(p["approach"], Pose(grasp_at - cfg.reach_gap * x, rotation), op),
+        Waypoint(p["approach"], Pose(grasp_at - cfg.take.reach_gap * x, rotation), op),
         Waypoint(p["reach"], Pose(grasp_at, rotation), op),
         Waypoint(p["close"], Pose(grasp_at, rotation), cl),
     ]
@@ -185,14 +197,15 @@ def handoff_actions(
     rest_z = cell_config().objects[cfg.object].rest_z
     steps = cfg.episode_steps
     give = (
-        giver_waypoints(cube, rest_z, cfg, y) for y in cube_grasp_yaws(cube.yaw, cfg.natural_yaw)
+        giver_waypoints(cube, rest_z, cfg, y)
+        for y in cube_grasp_yaws(cube.yaw, cfg.give.natural_yaw)
     )
     take = (taker_waypoints(cfg, up) for up in (1.0, -1.0))
     actions = np.empty((steps, ACTION_SIZE))
     plans = {
-        cfg.giver: first_feasible(cfg.giver, give, start_command, steps),
-        cfg.taker: first_feasible(
-            cfg.taker, take, start_command, steps, depart=cfg.take_phases["depart"]
+        cfg.give.arm: first_feasible(cfg.give.arm, give, start_command, steps),
+        cfg.take.arm: first_feasible(
+            cfg.take.arm, take, start_command, steps, depart=cfg.take_phases["depart"]
         ),
     }
     for arm, (q, grip) in plans.items():

@@ -1,7 +1,7 @@
 """Recording scripted demonstrations as the robot would: joint states and commands every step,
 and at the camera rate the top camera's depth and labels plus what perception makes of them
 (object centres p_O, gripper centres p_H, segmented clouds). Nothing recorded comes from the
-simulator's object state."""
+simulator's object state. Each bag's metadata `extra` names its task (config/tasks.yaml)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ import numpy as np
 from svip.action_layout import gripper_values
 from svip.bags import EpisodeWriter
 from svip.bags.episode import GripperSample, ObjectSample
-from svip.cell.env import InsertionCell
+from svip.cell.env import Cell
+from svip.cell.tasks import TaskSpec
 from svip.demos.scripted import run_episode
 from svip.perception.camera import DepthCamera
 from svip.perception.clouds import Perception, perceive
@@ -55,12 +56,18 @@ def perceived_grippers(seen: Perception, qpos: np.ndarray) -> dict[str, GripperS
 
 
 class DemoRecorder:
-    """Runs and records scripted episodes; holds one cell and one camera (GL context)."""
+    """Runs and records scripted episodes of one task (None: the default task); holds one cell
+    and one camera (GL context)."""
 
-    def __init__(self, noise: bool = False, config: PerceptionConfig | None = None) -> None:
+    def __init__(
+        self,
+        noise: bool = False,
+        config: PerceptionConfig | None = None,
+        task: str | TaskSpec | None = None,
+    ) -> None:
         self.config = config or load_perception_config()
         self.noise = noise
-        self.cell = InsertionCell()
+        self.cell = Cell(task=task)
         self._camera: DepthCamera | None = None
 
     def camera(self) -> DepthCamera:
@@ -72,7 +79,11 @@ class DemoRecorder:
     def record(self, setup: str, seed: int, path: Path) -> RecordedEpisode:
         rng = np.random.default_rng(seed)
         writer = EpisodeWriter(
-            path, setup=setup, seed=seed, label_names=label_names(self.cell.cfg.objects)
+            path,
+            setup=setup,
+            seed=seed,
+            label_names=label_names(self.cell.cfg.objects),
+            extra={"task": self.cell.task.name},
         )
         with writer:
             self.cell.reset(setup, seed, stream="demonstrations")

@@ -20,8 +20,8 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from dataclasses import dataclass, field, fields
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -36,6 +36,7 @@ from svip.config import load_yaml, require
 PHASES = ("approach", "descend", "close", "lift", "meet", "insert")
 SIDE = {"left": -1.0, "right": 1.0}  # which side of the meet point an arm's object stays on
 StepHook = Callable[[int, np.ndarray, int], None]
+_S = TypeVar("_S")
 
 
 class Script(Protocol):
@@ -46,6 +47,19 @@ class Script(Protocol):
     def actions(self, setup: Setup, start_command: np.ndarray) -> np.ndarray:
         """The (episode_steps, 14) action sequence for a placement."""
         ...
+
+
+@dataclass(frozen=True)
+class GripperCommands:
+    """The normalized gripper commands (0 closed .. 1 open) a script gives for open and
+    closed (its settings file's `gripper: {open, closed}`)."""
+
+    open: float
+    closed: float
+
+    @classmethod
+    def from_mapping(cls, raw: dict[str, Any], where: str) -> GripperCommands:
+        return cls(float(require(raw, "open", where)), float(require(raw, "closed", where)))
 
 
 @dataclass(frozen=True)
@@ -65,17 +79,14 @@ class DemoConfig:
     lift_height: float
     pre_insert_gap: float
     insert_gap: float
-    gripper_open: float
-    gripper_closed: float
+    gripper: GripperCommands
     phases: dict[str, int]
 
     @classmethod
     def load(cls, name: str = "demos.yaml") -> DemoConfig:
-        raw = load_yaml(name)
+        raw, steps = script_settings(name)
         w = name
-        steps = int(require(raw, "episode_steps", w))
         phases = phase_steps(require(raw, "phases", w), PHASES, steps, f"{w} phases")
-        gripper = require(raw, "gripper", w)
         return cls(
             episode_steps=steps,
             meet=np.asarray(require(raw, "meet", w), dtype=float),
@@ -84,13 +95,18 @@ class DemoConfig:
             lift_height=float(require(raw, "lift_height", w)),
             pre_insert_gap=float(require(raw, "pre_insert_gap", w)),
             insert_gap=float(require(raw, "insert_gap", w)),
-            gripper_open=float(require(gripper, "open", f"{w} gripper")),
-            gripper_closed=float(require(gripper, "closed", f"{w} gripper")),
+            gripper=GripperCommands.from_mapping(require(raw, "gripper", w), f"{w} gripper"),
             phases=phases,
         )
 
     def actions(self, setup: Setup, start_command: np.ndarray) -> np.ndarray:
         return scripted_actions(setup, start_command, self)
+
+
+def script_settings(name: str) -> tuple[dict[str, Any], int]:
+    """A script's settings file as a mapping, and its `episode_steps`."""
+    raw = load_yaml(name)
+    return raw, int(require(raw, "episode_steps", name))
 
 
 def phase_steps(
@@ -107,15 +123,24 @@ def phase_steps(
 
 def _grasp(name: str, raw: dict[str, Any]) -> GraspSpec:
     w = f"demos.yaml objects.{name}"
-    arm = str(require(raw, "arm", w))
+    return settings_of(GraspSpec, raw, w, arm=arm_setting(raw, w))
+
+
+def arm_setting(raw: dict[str, Any], where: str) -> str:
+    """The `arm` of a settings mapping; a ValueError unless it names an arm."""
+    arm = str(require(raw, "arm", where))
     if arm not in ARMS:
-        raise ValueError(f"{w}: arm must be one of {ARMS}, got {arm!r}")
-    return GraspSpec(
-        arm=arm,
-        grasp_height=float(require(raw, "grasp_height", w)),
-        grasp_offset=float(require(raw, "grasp_offset", w)),
-        natural_yaw=float(require(raw, "natural_yaw", w)),
-    )
+        raise ValueError(f"{where}: arm must be one of {ARMS}, got {arm!r}")
+    return arm
+
+
+def settings_of(cls: type[_S], raw: dict[str, Any], where: str, **given: Any) -> _S:
+    """A settings dataclass from a mapping: the `given` fields, and each other field the
+    number under its own name (a ConfigError names a missing one)."""
+    numbers = {
+        f.name: float(require(raw, f.name, where)) for f in fields(cls) if f.name not in given
+    }
+    return cls(**given, **numbers)
 
 
 @dataclass(frozen=True)
@@ -156,7 +181,7 @@ def arm_waypoints(
         return Pose(target - carry @ in_hand, carry)
 
     up = np.array([0.0, 0.0, 1.0])
-    p, op, cl = cfg.phases, cfg.gripper_open, cfg.gripper_closed
+    p, op, cl = cfg.phases, cfg.gripper.open, cfg.gripper.closed
     return [
         Waypoint(p["approach"], Pose(grasp_at + cfg.approach_height * up, grip), op),
         Waypoint(p["descend"], Pose(grasp_at, grip), op),
