@@ -10,6 +10,8 @@
 #              object handed over)
 #   setups     the task's setups file (relative to config/)
 #   reward     insertion | transfer (svip.cell.reward REWARDS)
+#   skill      the BiOperation that completes the task: the referee judges (DoneBiOp <skill>)
+#              by the task's success rule
 #   demo       {script: insertion | handoff (svip.demos.scripts SCRIPTS), config: its settings
 #              file, out: the default output folder of `svip demos --task NAME`}
 
@@ -18,6 +20,7 @@ insertion:
   objects: [peg, socket, pole, bin]
   setups: setups.yaml
   reward: insertion
+  skill: insert
   demo: {script: insertion, config: demos.yaml, out: data/demos}
 
 handoff:
@@ -26,4 +29,5 @@ handoff:
   objects: [cube]
   setups: setups_handoff.yaml
   reward: transfer
+  skill: handoff
   demo: {script: handoff, config: demos_handoff.yaml, out: data/demos/handoff}

@@ -27,6 +27,7 @@ def test_the_registry_reads_the_project_tasks() -> None:
     handoff = tasks["handoff"]
     assert handoff.mjcf == "bimanual_viperx_transfer_cube.xml"
     assert handoff.objects == ("cube",) and handoff.reward == "transfer"
+    assert (handoff.skill, tasks["insertion"].skill) == ("handoff", "insert")
     assert (handoff.demo.script, handoff.demo.out) == ("handoff", "data/demos/handoff")
     assert tasks["insertion"].mjcf == "bimanual_viperx_insertion.xml"
 

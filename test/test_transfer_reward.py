@@ -104,3 +104,21 @@ def test_the_rewards_follow_acts_rules_on_the_models_geoms(cell: Cell) -> None:
     other = model.geom("vx300s_right/10_left_gripper_finger").id
     assert other in reward.right_arm
     assert not reward.succeeded(pairs("left") | {frozenset((reward.cube, other))}, 4)
+
+
+def test_the_referee_judges_the_handoff_by_its_success_rule(cell: Cell) -> None:
+    """DoneBiOp handoff holds after a scripted handoff, not before; the insertion's skill is
+    not this task's."""
+    from svip.evaluation.referee import Referee
+
+    cell.reset("id", 1, stream="demonstrations")
+    referee = Referee(cell)
+    try:
+        assert cell.task.skill == "handoff"
+        assert not referee.goal_holds("(DoneBiOp handoff)")
+        with pytest.raises(ValueError, match="it judges: handoff"):
+            referee.goal_holds("(DoneBiOp insert)")
+        assert run_episode(cell, "id", 1).success
+        assert referee.verdict("(DoneBiOp handoff)").success
+    finally:
+        referee.close()

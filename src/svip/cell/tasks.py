@@ -1,10 +1,11 @@
 """The cell's tasks as declared in config/tasks.yaml (see that file for the keys).
 
 A `TaskSpec` is one task: the gym-aloha MJCF it runs in, the declared objects it uses, its
-setups file, the name of its reward (svip.cell.reward) and its scripted demonstration (script
-name, settings file, default output folder). `TaskRegistry` offers the tasks by name in file
-order; the first is the default (`insertion`). Adding a task is data: an entry here, its setups
-file, and a reward and a script the code already provides, or one new function of each.
+setups file, the name of its reward (svip.cell.reward), the BiOperation that completes it and
+its scripted demonstration (script name, settings file, default output folder).
+`TaskRegistry` offers the tasks by name in file order; the first is the default (`insertion`).
+Adding a task is data: an entry here, its setups file, and a reward and a script the code
+already provides, or one new function of each.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from svip.config import ConfigError, checked_keys, config_path, load_yaml, requi
 from svip.named_registry import NamedRegistry
 
 CONFIG_NAME = "tasks.yaml"
-_KEYS = {"mjcf", "objects", "setups", "reward", "demo"}
+_KEYS = {"mjcf", "objects", "setups", "reward", "skill", "demo"}
 _DEMO_KEYS = {"script", "config", "out"}
 
 
@@ -39,6 +40,7 @@ class TaskSpec:
     name: str
     mjcf: str
     reward: str  # svip.cell.reward REWARDS
+    skill: str  # the BiOperation that completes it (the referee's DoneBiOp)
     setups: str  # the setups file, relative to config/
     objects: tuple[str, ...]
     demo: DemoSpec
@@ -81,6 +83,7 @@ def _parse_task(name: str, raw: Any, source: str) -> TaskSpec:
         objects=_names(require(raw, "objects", where), f"{where}.objects"),
         setups=str(require(raw, "setups", where)),
         reward=str(require(raw, "reward", where)),
+        skill=str(require(raw, "skill", where)),
         demo=DemoSpec(
             script=str(require(demo, "script", f"{where}.demo")),
             config=str(require(demo, "config", f"{where}.demo")),

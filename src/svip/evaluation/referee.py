@@ -4,8 +4,10 @@ The referee is the one reader of the simulator's truth (contacts, true poses, th
 reward) besides tests and the scripted demonstrator. Nothing that acts (executive, policies,
 planner, perception, monitor, nodes) may read it: on the real cell it does not exist. It offers
 
-- `goal_holds(goal)`: a goal formula judged on true poses and contacts: `(DoneBiOp insert)` when
-  the peg has touched the pin since the reset (reward 4, ACT's success rule), `(On o r)` when o
+- `goal_holds(goal)`: a goal formula judged on true poses and contacts: `(DoneBiOp s)` for the
+  BiOperation s that completes the cell's task (config/tasks.yaml `skill`) when the task's
+  success rule has held since the reset (`insert`: the peg has touched the pin, reward 4, ACT's
+  success rule; `handoff`: reward 4 with the right gripper let go), `(On o r)` when o
   rests inside region r's footprint (or on the table, `r` = table), `(In bin o)` when o lies in
   the bin, conjunctions and negations of these;
 - obstacle contacts: each control step (the cell's step hook), every contact of an obstacle of
@@ -23,8 +25,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from svip.cell.env import InsertionCell
-from svip.cell.reward import MAX_REWARD
+from svip.cell.env import Cell
 from svip.config import ConfigError, load_yaml
 from svip.scene_graph.settings import Region
 from svip.skills.pddl import conjunction, parse_sexpr
@@ -99,7 +100,7 @@ class Referee:
 
     def __init__(
         self,
-        cell: InsertionCell,
+        cell: Cell,
         settings: RefereeSettings | None = None,
         regions: tuple[Region, ...] = (),
         obstacles: tuple[str, ...] | None = None,
@@ -152,10 +153,12 @@ class Referee:
 
     # -- goals ------------------------------------------------------------------------------
     def done(self, skill: str) -> bool:
-        """DoneBiOp(skill) by the simulator: the insertion's reward 4 reached since the reset."""
-        if skill != "insert":
-            raise ValueError(f"the referee cannot judge DoneBiOp {skill!r} (it judges: insert)")
-        return self.cell.max_reward >= MAX_REWARD
+        """DoneBiOp(skill) by the simulator, for the skill that completes the cell's task: its
+        success rule held since the reset (svip.cell.reward)."""
+        mine = self.cell.task.skill
+        if skill != mine:
+            raise ValueError(f"the referee cannot judge DoneBiOp {skill!r} (it judges: {mine})")
+        return self.cell.success
 
     def upright(self, name: str) -> bool:
         _, x, y, _ = self.cell.object_state(name).quaternion
