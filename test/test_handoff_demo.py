@@ -1,5 +1,6 @@
-"""The scripted handoff succeeds through IK and the checked 50 Hz commands, and `svip demos
---task handoff` records it as the insertion's episodes are recorded."""
+"""The scripted handoff succeeds through IK and the checked 50 Hz commands, `svip demos
+--task handoff` records it as the insertion's episodes are recorded, and `svip segment` finds
+the BiOperation `handoff` in the recording with its observable effect, a grasp change."""
 
 from __future__ import annotations
 
@@ -39,17 +40,24 @@ def test_the_task_names_its_script() -> None:
     assert isinstance(task_script("handoff"), HandoffConfig)
 
 
-def test_svip_demos_records_a_handoff_bag(tmp_path: Path) -> None:
-    out = tmp_path / "handoff"
-    command = ["demos", "--task", "handoff", "--episodes", "1", "--out", str(out), "--jobs", "1"]
-    result = subprocess.run(
-        [sys.executable, "-m", "svip.cli", *command],
-        capture_output=True,
-        text=True,
-        timeout=300,
+def svip(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "svip.cli", *args], capture_output=True, text=True, timeout=300
     )
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> tuple[Path, str]:
+    """One recorded handoff (the folder) and what `svip demos` printed."""
+    out = tmp_path_factory.mktemp("demos") / "handoff"
+    result = svip("demos", "--task", "handoff", "--episodes", "1", "--out", str(out), "--jobs", "1")
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "scripted success: 1/1 (100%)" in result.stdout
+    return out, result.stdout
+
+
+def test_svip_demos_records_a_handoff_bag(recorded: tuple[Path, str]) -> None:
+    out, stdout = recorded
+    assert "scripted success: 1/1 (100%)" in stdout
     (entry,) = read_index(out)
     steps = HandoffConfig.load().episode_steps
     assert entry.success and entry.setup == "id" and entry.steps == steps
@@ -61,3 +69,24 @@ def test_svip_demos_records_a_handoff_bag(tmp_path: Path) -> None:
     # the perceived cube ends up high, between the grippers' meet point and the left gripper
     last = episode.objects["cube"][np.flatnonzero(seen)[-1]]
     assert last[2] > 0.2
+
+
+def test_svip_segment_finds_the_handoff_and_its_grasp_change(
+    recorded: tuple[Path, str], tmp_path: Path
+) -> None:
+    """Named as the bag's task declares its skill (tasks.yaml), not scene_graph.yaml's first
+    bimanual name (`insert`); its effect is who holds the cube, not a relative pose (one
+    object)."""
+    from svip.skills.effects import load_effects
+    from svip.skills.grasp_effect import GraspChangeEffect
+
+    folder, _ = recorded
+    skills = tmp_path / "skills"
+    result = svip("segment", str(folder), "--out", str(skills), "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "pick(right,cube) transfer(right,cube) handoff(left,right)" in result.stdout
+    assert "effect of handoff: +AtGrasp(left, cube) -AtGrasp(right, cube)" in result.stdout
+    effect = load_effects([skills])["handoff"]
+    assert isinstance(effect, GraspChangeEffect)
+    assert (effect.obj, effect.added, effect.removed) == ("cube", ("left",), ("right",))
+    assert "(:action handoff" in (skills / "domain.pddl").read_text()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from svip.bags import BagError, read_episode, read_index
@@ -57,8 +58,29 @@ def expand(paths: list[str]) -> list[Path]:
     return out
 
 
+def with_task_names(config, episode):
+    """The scene-graph settings with the bimanual skill named as the episode's task declares
+    it (config/tasks.yaml `skill`, the bag's metadata `task` as `svip demos` records it): a
+    handoff demonstration's BiOperation is `handoff`, not the first of scene_graph.yaml's
+    bimanual_names. A bag without a task, or of an undeclared one, keeps those names."""
+    from svip.cell.tasks import task_registry
+
+    task = episode.meta.extra.get("task")
+    registry = task_registry()
+    if not task or task not in registry.names:
+        return config
+    names = (registry[task].skill,)
+    if config.segmentation.bimanual_names[:1] == names:
+        return config
+    segmentation = replace(config.segmentation, bimanual_names=names)
+    return replace(config, segmentation=segmentation)
+
+
 def describe_effect(effect) -> str:
-    """One line: the effect's contact change and relative pose with its tolerance."""
+    """One line: the effect's contact change and relative pose with its tolerance (or, for a
+    one-object skill, its grasp change)."""
+    if hasattr(effect, "describe"):
+        return effect.describe()
     names = ("along", "across", "up")
     lo = [v - t for v, t in zip(effect.expected, effect.below, strict=True)]
     hi = [v + t for v, t in zip(effect.expected, effect.above, strict=True)]
@@ -90,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             episode = read_episode(bag)
             observations = observations_from_episode(episode)
             sequence = build_sequence(observations)
-            segmentation = segment(sequence, observations, config)
+            segmentation = segment(sequence, observations, with_task_names(config, episode))
             picks, bimanual = decision_variables(name, sequence, segmentation, observations, config)
             samples = [
                 effect_sample(name, seg, sequence, observations, effect_settings)

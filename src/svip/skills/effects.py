@@ -38,6 +38,13 @@ from svip.scene_graph.graph import CONTACT, SceneGraph
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.poses import invert, yaw_of
 from svip.scene_graph.sequence import BimanualSegment, GraphSequence
+from svip.skills.grasp_effect import KIND as GRASP_CHANGE
+from svip.skills.grasp_effect import (
+    GraspChangeEffect,
+    GraspChangeSample,
+    grasp_change_from_samples,
+)
+from svip.skills.grasp_effect import holders as grasp_holders
 
 FORMAT = "svip-skill-effect/1"
 EFFECT_NAME = "effect.json"
@@ -313,12 +320,12 @@ class SkillEffect:
         return effects[skill]
 
 
-def save_effects(path: str | Path, effects: Iterable[SkillEffect]) -> Path:
+def save_effects(path: str | Path, effects: Iterable[SkillEffect | GraspChangeEffect]) -> Path:
     document = {"format": FORMAT, "effects": [e.to_dict() for e in effects]}
     return write_json_atomic(Path(path), document)
 
 
-def read_effects(path: str | Path) -> dict[str, SkillEffect]:
+def read_effects(path: str | Path) -> dict[str, SkillEffect | GraspChangeEffect]:
     """Skill name -> effect, from one effect file; a ValueError names the file and the key."""
     path = Path(path)
     if not path.is_file():
@@ -333,18 +340,22 @@ def read_effects(path: str | Path) -> dict[str, SkillEffect]:
     raw = document.get("effects")
     if not isinstance(raw, list):
         raise ValueError(f"{path}: missing key 'effects' (a list)")
-    effects: dict[str, SkillEffect] = {}
+    effects: dict[str, SkillEffect | GraspChangeEffect] = {}
     for i, item in enumerate(raw):
-        effect = SkillEffect.from_dict(item, f"{path}: effects[{i}]")
+        where = f"{path}: effects[{i}]"
+        if isinstance(item, dict) and item.get("kind") == GRASP_CHANGE:
+            effect = GraspChangeEffect.from_dict(item, where)
+        else:
+            effect = SkillEffect.from_dict(item, where)
         if effect.skill in effects:
             raise ValueError(f"{path}: effects[{i}]: skill '{effect.skill}' given twice")
         effects[effect.skill] = effect
     return effects
 
 
-def load_effects(skill_dirs: Iterable[str | Path]) -> dict[str, SkillEffect]:
+def load_effects(skill_dirs: Iterable[str | Path]) -> dict[str, SkillEffect | GraspChangeEffect]:
     """Skill name -> effect over the skill folders (each with its effect.json)."""
-    out: dict[str, SkillEffect] = {}
+    out: dict[str, SkillEffect | GraspChangeEffect] = {}
     for folder in skill_dirs:
         for name, effect in read_effects(Path(folder) / EFFECT_NAME).items():
             if name in out:
@@ -362,7 +373,7 @@ class EffectWatch:
     scene graph's dwell: a segmenter dropping the peg for a frame says nothing of where it is).
     `update` returns whether it is observed now; `why` says what failed last."""
 
-    effect: SkillEffect
+    effect: SkillEffect | GraspChangeEffect
     frames: int
     streak: int = 0
     why: str = "not observed yet"
@@ -432,12 +443,22 @@ def effect_sample(
     sequence: GraphSequence,
     observations: list[Observation],
     settings: EffectSettings,
-) -> EffectSample:
-    """The effect of one bimanual segment as this demonstration shows it: its last perceived
+) -> EffectSample | GraspChangeSample:
+    """The effect of one bimanual segment as this demonstration shows it (one object: who
+    holds it before and after, svip.skills.grasp_effect); two: its last perceived
     frames when the contact-rich part runs to the end, else its first frames of T_eff. The
     frame object is the one with the larger perceived footprint during G_pre (the socket)."""
+    if len(seg.objects) == 1:  # a handoff: who holds the object changes (grasp_effect)
+        (obj,) = seg.objects
+        after = sequence.frames[seg.t_mid[1] - 1] if seg.ends_in_contact else seg.g_eff
+        return GraspChangeSample(
+            demo, seg.skill, obj, grasp_holders(seg.g_pre, obj), grasp_holders(after, obj)
+        )
     if len(seg.objects) != 2:
-        raise ValueError(f"{demo}: skill '{seg.skill}' holds {seg.objects}; an effect needs two")
+        raise ValueError(
+            f"{demo}: skill '{seg.skill}' holds {seg.objects}; an effect needs one object "
+            "(a grasp change) or two (their relative pose)"
+        )
     pre = observations[seg.t_pre[0] : seg.t_pre[1]] or observations[: seg.t_mid[0] + 1]
     a, b = seg.objects
     frame, child = (a, b) if _footprint(pre, a) >= _footprint(pre, b) else (b, a)
@@ -528,10 +549,21 @@ def effect_from_samples(
 
 
 def effects_from_samples(
-    samples: list[EffectSample], settings: EffectSettings, contact_distance_m: float
-) -> list[SkillEffect]:
+    samples: list[EffectSample | GraspChangeSample],
+    settings: EffectSettings,
+    contact_distance_m: float,
+) -> list[SkillEffect | GraspChangeEffect]:
     """One effect per skill name, in order of first appearance."""
-    by_skill: dict[str, list[EffectSample]] = {}
+    by_skill: dict[str, list] = {}
     for s in samples:
         by_skill.setdefault(s.skill, []).append(s)
-    return [effect_from_samples(v, settings, contact_distance_m) for v in by_skill.values()]
+    out: list[SkillEffect | GraspChangeEffect] = []
+    for skill, group in by_skill.items():
+        kinds = {type(s) for s in group}
+        if len(kinds) > 1:
+            raise ValueError(f"skill '{skill}': demonstrations disagree on its objects' number")
+        if kinds == {GraspChangeSample}:
+            out.append(grasp_change_from_samples(group))
+        else:
+            out.append(effect_from_samples(group, settings, contact_distance_m))
+    return out
