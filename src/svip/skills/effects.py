@@ -43,6 +43,7 @@ from svip.skills.grasp_effect import (
     GraspChangeEffect,
     GraspChangeSample,
     grasp_change_from_samples,
+    unseen_change,
 )
 from svip.skills.grasp_effect import holders as grasp_holders
 
@@ -210,13 +211,9 @@ class SkillEffect:
         return True, f"{self.child} in {self.frame}'s frame within tolerance"
 
     def _check_contacts(self, touching: set[tuple[str, str]]) -> tuple[bool, str]:
-        for pair in self.contact_added:
-            if pair not in touching:
-                return False, f"no Contact({', '.join(pair)})"
-        for pair in self.contact_removed:
-            if pair in touching:
-                return False, f"Contact({', '.join(pair)}) still there"
-        return True, ""
+        contact = lambda pair: f"Contact({', '.join(pair)})"  # noqa: E731
+        why = unseen_change(touching, self.contact_added, self.contact_removed, contact)
+        return not why, why
 
     def _check_scene(self, scene: PlanningScene) -> tuple[bool, str]:
         missing = [n for n in self.objects if n not in scene.objects]

@@ -20,6 +20,18 @@ from svip.scene_graph.graph import AT_GRASP, SceneGraph
 KIND = "grasp_change"
 
 
+def unseen_change(present: Iterable, added: Iterable, removed: Iterable, atom) -> str:
+    """Why a change of relations is not seen in `present` ("" when it is): an added one
+    missing, or a removed one still there; `atom(x)` writes a relation for the message."""
+    for x in added:
+        if x not in present:
+            return f"no {atom(x)}"
+    for x in removed:
+        if x in present:
+            return f"{atom(x)} still there"
+    return ""
+
+
 def holders(graph: SceneGraph, obj: str) -> frozenset[str]:
     """The grippers holding `obj` in a scene graph (its AtGrasp edges)."""
     return frozenset(e.parent for e in graph.edges if e.predicate == AT_GRASP and e.child == obj)
@@ -80,12 +92,11 @@ class GraspChangeEffect:
         else:
             raise TypeError(f"effect: expected a PlanningScene or a SceneGraph, got {type(scene)}")
         held_by = holders(graph, self.obj)
-        for arm in self.added:
-            if arm not in held_by:
-                return False, f"no AtGrasp({arm}, {self.obj})"
-        for arm in self.removed:
-            if arm in held_by:
-                return False, f"AtGrasp({arm}, {self.obj}) still there"
+        why = unseen_change(
+            held_by, self.added, self.removed, lambda a: f"AtGrasp({a}, {self.obj})"
+        )
+        if why:
+            return False, why
         return True, f"{self.obj} held by {', '.join(sorted(held_by)) or 'no arm'}"
 
     def holds(self, scene: Any) -> bool:
