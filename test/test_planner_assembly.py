@@ -11,14 +11,15 @@ from svip.config import config_dir, load_yaml
 from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 
 
-def test_the_defaults_are_train_yamls_skill_folder_and_dataset() -> None:
+def test_the_defaults_are_the_skill_folders_models_and_train_yamls_dataset() -> None:
     sources = PlannerSources()
     train, root = load_yaml("train.yaml"), config_dir().parent
     assert sources.switching == "learned"
-    assert sources.models_dir == config_dir() / "skills" / train["skill"] / "models"
+    assert sources.models_dirs() == {"insert": config_dir() / "skills" / "insert" / "models"}
     assert sources.dataset == root / train["dataset"]
-    given = PlannerSources(models_dir=Path("elsewhere"))
-    assert given.models_dir == Path("elsewhere") and given.dataset == root / train["dataset"]
+    given = PlannerSources(models_dir=Path("elsewhere"))  # one skill's models (--models)
+    assert given.models_dirs() == {"insert": Path("elsewhere")}
+    assert given.dataset == root / train["dataset"]
 
 
 def test_bad_sources_are_named(tmp_path) -> None:
@@ -37,4 +38,4 @@ def test_the_shipped_planner_plans_with_the_insertions_effect() -> None:
     assert "insert" in {a.name for a in planner.domain.actions}
     assert [s.name for s in planner.skills] == ["insert"]  # planner.yaml's skills
     # the ablated validator says every skill start is safe
-    assert type(planner.models).__name__ == "WithoutValidator"
+    assert type(planner.models.of("insert")).__name__ == "WithoutValidator"

@@ -14,6 +14,7 @@ from recorded_demos import segmented_skills
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
 from svip.planning.demonstration_models import DemonstrationModels
+from svip.planning.model_set import SkillModelSet
 from svip.planning.scene import pose_matrix
 from svip.planning.streams import SViPStreams
 from svip.scene_graph.settings import Region
@@ -35,7 +36,9 @@ def streams(models) -> SViPStreams:
     finally:
         bridge.close()
     assert {"peg", "socket", "pole"} <= set(scene.objects)
-    return SViPStreams(scene, models, seed=0, regions={"pad": PAD})
+    return SViPStreams(
+        scene, SkillModelSet.shared(models, ["insert"]), seed=0, regions={"pad": PAD}
+    )
 
 
 def first(iterable, n=1):

@@ -7,7 +7,8 @@
   ros__parameters:
     switching: learned               # learned (the generators of svip train, shipped) or demonstrations (skill dataset of svip segment)
     dataset: data/skills             # skill dataset folder (relative to the project root) for demonstrations
-    models_dir: ""                   # svip train folder (relative to config/) for learned; "": the skill folder's models/ of train.yaml's skill
+    skills: [""]                     # the skills planned with (config/skills/<name>/); [""]: planner_config's skills
+    models_dir: ""                   # svip train folder (relative to config/) of the one skill planned with, for learned; "": each skill folder's models/
     planner_config: planner.yaml     # domain, default goal, search and streams (under config/)
     executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
     regions: [""]                    # named table regions goals may use, "NAME:X,Y,HALF_X,HALF_Y" (metres)

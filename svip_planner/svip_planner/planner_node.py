@@ -16,9 +16,11 @@ in the goal must be one this node answered to plan_task; it runs first, and repl
 follows from the current scene.
 
 The switching conditions come from parameter `switching`: `demonstrations` (sampled from the
-skill dataset of `svip segment`) or `learned` (the generators of `svip train`). One request at
-a time: a request while another runs is answered with "busy". The node keeps serving after a
-bad request or a failed plan.
+skill dataset of `svip segment`) or `learned` (the generators of `svip train`, each skill's
+own: its skill folder's models/, or `models_dir` for a planner of one skill). The skills
+planned with are parameter `skills` (default: planner_config's), found by the skill registry.
+One request at a time: a request while another runs is answered with "busy". The node keeps
+serving after a bad request or a failed plan.
 """
 
 from __future__ import annotations
@@ -116,7 +118,8 @@ class PlannerNode(Node):
         super().__init__("planner")
         defaults = PlannerSources()
         switching = declare(self, "switching", defaults.switching, "learned or demonstrations")
-        models_dir = declare(self, "models_dir", "", "svip train folder; '': the skill folder's")
+        skills = [n for n in declare(self, "skills", [""], "[''] planner_config's skills") if n]
+        models_dir = declare(self, "models_dir", "", "one skill's svip train folder; '': each's")
         dataset = declare(self, "dataset", "", "svip segment skill dataset; '': train.yaml's")
         planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
         executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
@@ -151,6 +154,7 @@ class PlannerNode(Node):
             models_dir=project_path(models_dir, config_dir()) if models_dir else None,
             dataset=project_path(dataset, config_dir().parent) if dataset else None,
             planner_config=planner_yaml,
+            skills=tuple(skills),
         )
         self.planner = build_planner(sources)
         regions = list(declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y"))

@@ -100,8 +100,8 @@ def build_agent(args: argparse.Namespace):
     if getattr(args, "ros", False):
         return _ros_agent(args)
     from svip.evaluation.svip_agent import SViPAgent
+    from svip.execution.skill_policies import SkillPolicies
     from svip.learning.fitting import use_configured_threads
-    from svip.learning.skill_models import LearnedSkillModels
     from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 
     use_configured_threads()  # the generators and the policy sample in this process
@@ -113,8 +113,7 @@ def build_agent(args: argparse.Namespace):
     )
     planner = build_planner(sources)
     effects = planner_effects(planner)
-    learned = LearnedSkillModels.load(sources.models_dir)
-    policies = {skill: learned.policy(skill) for skill in effects}
+    policies = SkillPolicies(sources.models_dirs())  # each loaded when a plan first runs it
     agent = SViPAgent(
         planner,
         policies,

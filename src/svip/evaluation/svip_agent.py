@@ -12,6 +12,7 @@ from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSetting
 from svip.execution.cell import InProcessCell, PolicyStepper
 from svip.execution.executive import ExecutionResult, Executive
 from svip.perception.profiles import PerceptionProfile
+from svip.planning.model_set import SkillModelSet
 from svip.planning.streams import SkillModels
 from svip.planning.tamp import SViPPlanner
 from svip.skills.effects import SkillEffect
@@ -21,7 +22,7 @@ from svip.skills.registry import SkillRegistry
 @dataclass
 class SViPAgent:
     planner: SViPPlanner
-    policies: dict[str, PolicyStepper]
+    policies: Mapping[str, PolicyStepper]  # skill -> its policy (svip.execution.skill_policies)
     effects: Mapping[str, SkillEffect]
     goal: str | None = None
     perception: PerceptionProfile | None = None  # None: ideal
@@ -32,8 +33,8 @@ class SViPAgent:
     @classmethod
     def from_models(
         cls,
-        models: SkillModels,
-        policies: dict[str, PolicyStepper],
+        models: SkillModels | SkillModelSet,
+        policies: Mapping[str, PolicyStepper],
         effects: Mapping[str, SkillEffect],
         registry: SkillRegistry,
         **kw,

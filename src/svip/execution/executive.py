@@ -108,11 +108,15 @@ class ExecutionResult:
 
 
 class Executive:
+    """Runs a goal (`run`): plans, executes each step, replans. A learned skill's step runs the
+    policy and watches the effect of the skill the step names (`policies`, `effects`: skill
+    name -> its policy, its observable effect; a lazy mapping loads a policy when asked)."""
+
     def __init__(
         self,
         planner: SViPPlanner,
         cell: CellInterface,
-        policies: dict[str, PolicyStepper],
+        policies: Mapping[str, PolicyStepper],
         settings: ExecutiveSettings | None = None,
         on_event: Callable[[str], None] | None = None,
         effects: Mapping[str, SkillEffect] | None = None,

@@ -90,13 +90,19 @@ class LearnedSkillModels:
         self.manifest = manifest
 
     @classmethod
-    def load(cls, folder: str | Path) -> LearnedSkillModels:
-        """From a `svip train` folder (manifest.json and its checkpoints)."""
+    def load(cls, folder: str | Path, skill: str | None = None) -> LearnedSkillModels:
+        """From a `svip train` folder (manifest.json and its checkpoints); given `skill`, they
+        must be that skill's (a ValueError names the skill its manifest says)."""
         folder = Path(folder)
         path = folder / MANIFEST
         if not path.is_file():
             raise CheckpointError(f"{path} not found (train the models with `svip train`)")
         manifest = json.loads(path.read_text())
+        if skill is not None and str(manifest.get("skill")) != skill:
+            raise ValueError(
+                f"skill '{skill}': the models in {folder} are of skill "
+                f"'{manifest.get('skill')}' (its {MANIFEST})"
+            )
         parts = manifest.get("parts", {})
         for need in ("q_generator", "validator"):
             if need not in parts:

@@ -2,12 +2,13 @@
 (in process) and the planner node build it here, from the same defaults.
 
 `PlannerSources` says where the parts come from: the switching conditions (`learned`: the
-generators and validator of `svip train`; `demonstrations`: sampled from the skill dataset of
-`svip segment`), the planner's YAML (its `skills` name the skill folders, found by the
-registry, whose union gives the domain, the streams, the start grasps and the skills' observable
-effects) and the ablations of `svip eval --ablate`. Defaults: the models of train.yaml's skill
-(its skill folder's models/), train.yaml's dataset, planner.yaml, learned switching, the skill
-folders under config/skills/.
+generators and validator of `svip train`, each skill's own; `demonstrations`: sampled from the
+skill dataset of `svip segment`, one for every skill), the planner's YAML (its `skills` name the
+skill folders, found by the registry, whose union gives the domain, the streams, the start
+grasps and the skills' observable effects; `skills` given here replace them) and the ablations
+of `svip eval --ablate`. Defaults: each skill folder's models/, train.yaml's dataset,
+planner.yaml, learned switching, the skill folders under config/skills/. A models folder given
+(`--models`) is the models of a planner of one skill.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ from typing import Any
 
 from svip.config import config_dir, load_yaml
 from svip.planning.ablation import ablate, parse_ablations
-from svip.skills.registry import SkillRegistry, find_skills
+from svip.planning.model_set import SkillModelSet
+from svip.planning.tamp import configured_skills
+from svip.skills.registry import SkillFolder, SkillRegistry, find_skills
 
 SWITCHING = ("learned", "demonstrations")  # where the switching conditions come from
 
@@ -26,14 +29,16 @@ SWITCHING = ("learned", "demonstrations")  # where the switching conditions come
 @dataclass(frozen=True)
 class PlannerSources:
     """Where an SViP planner's parts come from (see the module doc). Paths are as given
-    (relative ones to the working directory); models_dir None: the skill folder's models/ of
-    train.yaml's skill; dataset None: train.yaml's, under the project root."""
+    (relative ones to the working directory); models_dir None: each skill folder's models/;
+    dataset None: train.yaml's, under the project root; skills (): the planner YAML's.
+    `skill_folders()` are the skills planned with, `models_dirs()` their models folders."""
 
     switching: str = "learned"
     models_dir: Path | None = None
     dataset: Path | None = None
     planner_config: str = "planner.yaml"
     ablations: tuple[str, ...] = ()
+    skills: tuple[str, ...] = ()
     registry: SkillRegistry = field(default_factory=find_skills, compare=False)
 
     def __post_init__(self) -> None:
@@ -41,15 +46,40 @@ class PlannerSources:
             raise ValueError(
                 f"switching must be one of {', '.join(SWITCHING)}, got {self.switching!r}"
             )
-        train = load_yaml("train.yaml") if self.models_dir is None or self.dataset is None else {}
-        root = config_dir().parent  # train.yaml's paths are the project root's
-        models = self.models_dir
-        if models is None:
-            models = self.registry.get(str(train["skill"])).models_dir
-        dataset = self.dataset if self.dataset is not None else root / train["dataset"]
-        object.__setattr__(self, "models_dir", Path(models))
-        object.__setattr__(self, "dataset", Path(dataset))
+        if self.dataset is None:  # train.yaml's paths are the project root's
+            dataset = config_dir().parent / load_yaml("train.yaml")["dataset"]
+            object.__setattr__(self, "dataset", dataset)
+        object.__setattr__(self, "dataset", Path(self.dataset))
+        if self.models_dir is not None:
+            object.__setattr__(self, "models_dir", Path(self.models_dir))
+        object.__setattr__(self, "skills", tuple(self.skills))
         object.__setattr__(self, "ablations", parse_ablations(self.ablations))
+
+    def planner_yaml(self) -> dict[str, Any]:
+        """The planner YAML, its `skills` those planned with (`skills` when given)."""
+        config = load_yaml(self.planner_config)
+        names = self.skills or configured_skills(config, self.planner_config)
+        return {**config, "skills": list(names)}
+
+    def skill_folders(self) -> tuple[SkillFolder, ...]:
+        """The folders of the skills planned with; an unknown name is an UnknownSkillError
+        that lists the registry's skills."""
+        return self.registry.select(self.planner_yaml()["skills"])
+
+    def models_dirs(self) -> dict[str, Path]:
+        """Each skill's models folder (learned switching): `models_dir` for a planner of one
+        skill, else each skill folder's models/ (a ValueError names `svip train` for one that
+        has none)."""
+        folders = self.skill_folders()
+        if self.models_dir is None:
+            return {f.name: f.trained_models_dir() for f in folders}
+        if len(folders) != 1:
+            raise ValueError(
+                f"models folder {self.models_dir}: one skill's models, but the planner plans "
+                f"with {', '.join(f.name for f in folders)}; leave it out to use each skill "
+                "folder's models/"
+            )
+        return {folders[0].name: self.models_dir}
 
     def skill_dataset(self) -> Path:
         """The skill dataset folder of `svip segment`; a ValueError names the command that
@@ -62,26 +92,36 @@ class PlannerSources:
         return self.dataset
 
 
-def switching_models(sources: PlannerSources) -> Any:
-    """The SkillModels the planner's streams sample switching conditions from (ablated)."""
+def switching_models(sources: PlannerSources) -> SkillModelSet:
+    """The models the planner's streams sample each skill's switching conditions from
+    (ablated): each skill's own learned models, or the demonstrations of one skill dataset
+    that holds every skill (a skill it has no demonstrations of is a ValueError)."""
     if sources.switching == "learned":
         from svip.learning.skill_models import LearnedSkillModels
 
-        models = LearnedSkillModels.load(sources.models_dir)
-    else:
-        from svip.planning.demonstration_models import DemonstrationModels
+        dirs = sources.models_dirs()
+        return SkillModelSet(
+            {n: ablate(LearnedSkillModels.load(d, n), sources.ablations) for n, d in dirs.items()}
+        )
+    from svip.planning.demonstration_models import DemonstrationModels
 
-        models = DemonstrationModels.load(sources.skill_dataset())
-    return ablate(models, sources.ablations)
+    names = [f.name for f in sources.skill_folders()]
+    models = DemonstrationModels.load(sources.skill_dataset())
+    missing = [n for n in names if n not in models.q]
+    if missing:
+        raise ValueError(
+            f"switching 'demonstrations': the skill dataset in {sources.dataset} has no "
+            f"demonstrations of {missing} (it has {', '.join(sorted(models.q)) or 'none'})"
+        )
+    return SkillModelSet.shared(ablate(models, sources.ablations), names)
 
 
 def build_planner(sources: PlannerSources):
     """The SViP planner of these sources."""
     from svip.planning.tamp import SViPPlanner
 
-    return SViPPlanner.from_config(
-        switching_models(sources), sources.registry, sources.planner_config
-    )
+    config = sources.planner_yaml()
+    return SViPPlanner.for_skills(sources.skill_folders(), switching_models(sources), config)
 
 
 def planner_effects(planner) -> dict:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import fcl
 import numpy as np
@@ -32,9 +32,13 @@ from svip.config import load_yaml
 from svip.planning.motion import MotionPlanner
 from svip.planning.scene import TABLE_Z, PlanningScene, is_cylinder, pose_matrix, yaw_matrix
 
+if TYPE_CHECKING:
+    from svip.planning.model_set import SkillModelSet
+
 
 class SkillModels(Protocol):
-    """The learned parts the streams use (see svip.learning.skill_models)."""
+    """The learned parts of one skill the streams use (see svip.learning.skill_models); the
+    streams ask a SkillModelSet (svip.planning.model_set) for the skill's."""
 
     def has_tau(self, obj: str) -> bool: ...
 
@@ -130,12 +134,13 @@ def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
 
 
 class SViPStreams:
-    """Stream implementations over one planning scene (make a new one per planning call)."""
+    """Stream implementations over one planning scene (make a new one per planning call).
+    `models`: each skill's learned models, by the skill's name."""
 
     def __init__(
         self,
         scene: PlanningScene,
-        models: SkillModels,
+        models: SkillModelSet,
         settings: StreamSettings | None = None,
         seed: int = 0,
         regions: dict[str, Any] | None = None,
@@ -184,11 +189,14 @@ class SViPStreams:
         if perceived is None:
             return
         T_inv = np.linalg.inv(pose_matrix(perceived.pose))
-        if not self.models.has_tau(obj):
+        skills = self.models.tau_skills(obj)
+        if not skills:
             yield from self._geometric_grasps(arm, obj)
             return
         for batch in range(1000):
-            taus = self.models.sample_tau(
+            # the skills with a generator for obj take turns (SkillModelSet.tau_skills)
+            generator = self.models.of(skills[batch % len(skills)])
+            taus = generator.sample_tau(
                 obj,
                 perceived.cloud,
                 self.settings.tau_batch,
@@ -314,8 +322,10 @@ class SViPStreams:
 
     # -- bimanual configurations ------------------------------------------------------------
     def sample_biop_conf(self, skill: str, _hl: str, _hr: str) -> Iterator[tuple]:
+        """<q_pre, q_eff> of skill `skill` from that skill's q generator."""
+        models = self.models.of(skill)
         for batch in range(1000):
-            qs = self.models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
+            qs = models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
             for q in qs:
                 yield q[0:6], q[6:12], q[12:18], q[18:24]
 
@@ -387,13 +397,14 @@ class SViPStreams:
             self.free_world.remove_obstacle("probe")
 
     def test_safe_biop(self, skill: str, ql: np.ndarray, qr: np.ndarray, obj: str, pose) -> bool:
-        """SafeBiOp for one object: the validator's predicted distance clears the margin."""
+        """SafeBiOp for one object: skill `skill`'s validator's predicted distance clears the
+        margin."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return True
         shape = perceived.shape_at(np.asarray(pose))
         q = np.concatenate([ql, qr])[None, :]
-        delta = self.models.biop_distance(skill, q, shape.position, shape.feature)
+        delta = self.models.of(skill).biop_distance(skill, q, shape.position, shape.feature)
         return bool(delta[0] > self.settings.safety_margin)
 
 

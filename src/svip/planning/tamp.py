@@ -19,6 +19,7 @@ from pddl.parser.problem import ProblemParser
 from svip.config import config_path, load_yaml
 from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem, TampResult
+from svip.planning.model_set import SkillModelSet, model_set
 from svip.planning.scene import PlanningScene, pose_matrix
 from svip.planning.skill_grasps import SkillGrasps, load_skill_grasps
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
@@ -156,6 +157,19 @@ def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
     return facts
 
 
+def configured_skills(config: dict, where: str) -> tuple[str, ...]:
+    """A planner YAML's `skills`: the names of the skill folders it plans with."""
+    names = config.get("skills")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"{where}: 'skills' must list skill names, got {names!r}")
+    return tuple(names)
+
+
+def skill_names(domain: DomainModel) -> tuple[str, ...]:
+    """The learned skills (BiOperations) of a domain: its actions that are no motion primitive."""
+    return tuple(a.name for a in domain.actions if a.name not in PRIMITIVES)
+
+
 def distinct_grasps(
     sample_grasp: Callable,
     fit: Callable[[str, str, np.ndarray], np.ndarray | None] | None = None,
@@ -290,18 +304,20 @@ def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
 class SViPPlanner:
     """Plans a goal from a perceived scene (`plan`), checks goals (`check_goal`, `goal_holds`).
     `skills`: the skill folders its domain was made of (`for_skills`, `from_config`): their
-    start grasps and observable effects; a planner of a bare domain has none."""
+    start grasps and observable effects; a planner of a bare domain has none. `models`: each
+    skill's learned models (a SkillModelSet with every skill of the domain), or one SkillModels
+    that serves them all (the demonstration models of a skill dataset)."""
 
     def __init__(
         self,
         domain: DomainModel,
-        models: SkillModels,
+        models: SkillModels | SkillModelSet,
         config: dict | None = None,
         skill_grasps: SkillGrasps | None = None,
         skills: tuple[SkillFolder, ...] = (),
     ):
         self.domain = domain
-        self.models = models
+        self.models = model_set(models, skill_names(domain))
         self.skills = tuple(skills)
         self.config = config or load_yaml("planner.yaml")
         self.settings = StreamSettings.load()
@@ -313,7 +329,7 @@ class SViPPlanner:
         self.skill_grasps = skill_grasps or load_skill_grasps(
             self.config.get("skill_grasps") or {},
             start_grasp_roles(domain),
-            getattr(models, "dataset", None),
+            self.models.dataset,
             [s.grasps for s in self.skills],
         )
         if self.skill_grasps is None and start_grasp_roles(domain):
@@ -408,7 +424,10 @@ class SViPPlanner:
 
     @classmethod
     def for_skills(
-        cls, skills: Iterable[SkillFolder], models: SkillModels, config: dict | None = None
+        cls,
+        skills: Iterable[SkillFolder],
+        models: SkillModels | SkillModelSet,
+        config: dict | None = None,
     ) -> SViPPlanner:
         """The planner of these skill folders: their union domain, grasps and effects."""
         skills = tuple(skills)
@@ -420,10 +439,7 @@ class SViPPlanner:
     ) -> SViPPlanner:
         """The planner of a planner YAML: its `skills` (names) looked up in `registry`."""
         config = load_yaml(name)
-        names = config.get("skills")
-        if not isinstance(names, list) or not names:
-            raise ValueError(f"{name}: 'skills' must list skill names, got {names!r}")
-        return cls.for_skills(registry.select(names), models, config)
+        return cls.for_skills(registry.select(configured_skills(config, name)), models, config)
 
     def check_goal(self, goal: str, scene: PlanningScene) -> None:
         """ValueError for an unknown predicate or object, or a syntax error in the goal."""
