@@ -474,10 +474,15 @@ class SViPPlanner:
         roles = start_grasp_roles(self.domain)
 
         def fit(arm: str, obj: str, g: np.ndarray) -> np.ndarray | None:
-            for a, h, o in roles:
-                if (h, o) == (arm, obj) and g is not None:
-                    g = self.skill_grasp_fit(a, arm, obj, g, *centres.get(obj, (None, None)))
-            return g
+            # the grasp as the first skill that starts with `arm` holding `obj` can start
+            # from it (None: none can); a grasp only one skill can start from is that skill's
+            # (each skill's own test-biop-grasp checks it), not dropped for the others
+            skills = [a for a, h, o in roles if (h, o) == (arm, obj)]
+            for skill in skills:
+                fitted = self.skill_grasp_fit(skill, arm, obj, g, *centres.get(obj, (None, None)))
+                if fitted is not None:
+                    return fitted
+            return None if skills else g
 
         implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], fit)
         implementations["test-biop-grasp"] = biop_grasp
