@@ -49,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument(
         "--models", default=None,
-        help=f"svip train folder (the skill folder's models/: config/skills/{cfg['skill']}/models)",
+        help=f"svip train folder (the skill folder's models/: config/skills/{cfg['skill']}/models; "
+        "without --skill: the models of a planner of one skill, default each skill folder's)",
     )  # fmt: skip
     parser.add_argument(
         "--skills", default=cfg["dataset"], help=f"skill dataset, for T_pre ({cfg['dataset']})"
