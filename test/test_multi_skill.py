@@ -167,3 +167,31 @@ def test_policies_are_each_skills_loaded_when_first_asked(registry) -> None:
     assert policies.loaded() == ("insert2",) and policies["insert2"] is runner
     assert runner.objects == ("peg", "socket")
     assert policies.get("fly") is None  # the executive: "no learned policy for skill 'fly'"
+
+
+def test_the_executive_runs_the_policy_and_effect_of_the_skill_a_step_names(
+    registry, planner
+) -> None:
+    """(DoneBiOp insert2) executed in the simulated cell: the plan's insert2 step loads and runs
+    insert2's policy (insert's is never loaded) and is done when insert2's effect is seen."""
+    from svip.execution.executive import Executive
+    from svip.learning.fitting import use_configured_threads
+    from svip.planning.assembly import planner_effects
+
+    use_configured_threads()
+    sources = PlannerSources(skills=("insert", "insert2"), registry=registry)
+    policies = SkillPolicies(sources.models_dirs())
+    effects = planner_effects(planner)
+    assert set(effects) == {"insert", "insert2"}
+    bridge = CellBridge("id", 3, on_limit="clip")
+    try:
+        events: list[str] = []
+        executive = Executive(
+            planner, InProcessCell(bridge), policies, on_event=events.append, effects=effects
+        )
+        result = executive.run(goal="(DoneBiOp insert2)", seed=3)
+        assert result.success, (result.message, events)
+        assert executive.done == {"insert2"} and policies.loaded() == ("insert2",)
+        assert any(e.startswith("policy insert2: effect seen") for e in events), events
+    finally:
+        bridge.close()
