@@ -224,3 +224,17 @@ def test_perception_undoes_mask_errors_of_resting_objects(config) -> None:
                 assert offset < 0.005, (name, ring, offset)
                 width = 2 * seen.object_half_extents[name][1]
                 assert width == pytest.approx(2 * ideal.object_half_extents[name][1], abs=0.006)
+
+
+def test_a_trials_segmenter_errs_on_its_tasks_objects_only() -> None:
+    """Its errors are drawn per object and frame, seen or not: an object declared for another
+    task (the handoff's cube) must not shift the insertion's draws (it did: the same seed's
+    masks came out otherwise, and a trial that had succeeded failed)."""
+    from svip.cell.bridge import CellBridge
+
+    bridge = CellBridge("id", 0, on_limit="clip")
+    registry = bridge.cell.cfg.objects
+    camera = bridge.trial_camera(bridge.perception.profile("realistic"), 0)
+    assert camera.objects == tuple(registry.label_of(o) for o in ("peg", "socket", "pole"))
+    everything = bridge.perception.trial_camera(bridge.perception.profile("realistic"), 0)
+    assert registry.label_of("cube") in everything.objects

@@ -72,7 +72,7 @@ class BridgeNode(Node):
         self.p = p
         self.bridge = CellBridge(p["setup"], int(p["seed"]), on_limit=p["on_limit"])
         self.profile = self.bridge.perception.profile(p["perception_profile"])
-        self.camera = self.bridge.perception.trial_camera(self.profile, int(p["seed"]))
+        self.camera = self.bridge.trial_camera(self.profile, int(p["seed"]))
         dt = self.bridge.cell.cfg.control_dt
         if abs(1.0 / p["rate_hz"] - dt) > 1e-9:
             raise ValueError(f"rate_hz {p['rate_hz']} differs from the cell's {1 / dt:.1f} Hz")
@@ -154,7 +154,7 @@ class BridgeNode(Node):
         placement = self.bridge.reset(request.setup, int(request.seed))
         self.referee.close()  # a new trial: a new referee (the model may be another variant)
         self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
-        self.camera = self.bridge.perception.trial_camera(self.profile, int(request.seed))
+        self.camera = self.bridge.trial_camera(self.profile, int(request.seed))
         self._pending_actions = 0
         self._last_camera_time = -np.inf
         self.publish_state()

@@ -22,6 +22,7 @@ from svip.control import CommandMux, JointTrajectory
 from svip.control.mux import check_arm_dof
 from svip.files import write_atomic
 from svip.perception.camera import DepthCamera, Frame
+from svip.perception.profiles import PerceptionProfile, TrialCamera
 from svip.perception.render import render_png
 from svip.perception.settings import PerceptionConfig, load_perception_config
 
@@ -64,6 +65,13 @@ class CellBridge:
         self.setup: Setup | None = None
         self.seed = seed
         self.reset(setup, seed)
+
+    def trial_camera(self, profile: PerceptionProfile | None, seed: int) -> TrialCamera:
+        """A trial's camera and segmenter (PerceptionConfig.trial_camera) over the objects of
+        this cell's task."""
+        registry = self.cell.cfg.objects
+        labels = [registry.label_of(name) for name in self.cell.task.objects]
+        return self.perception.trial_camera(profile, seed, labels)
 
     # -- episode ----------------------------------------------------------------------------
     def reset(self, setup: str, seed: int) -> Setup:

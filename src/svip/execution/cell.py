@@ -66,7 +66,7 @@ class InProcessCell:
     effect_frames: int = 2  # consecutive frames an effect must be seen in (one may be lucky)
 
     def __post_init__(self) -> None:
-        self.camera = self.bridge.perception.trial_camera(self.profile, self.seed)
+        self.camera = self.bridge.trial_camera(self.profile, self.seed)
         self.evidence = self.bridge.perception.object_evidence()
         self._observed = False
         self.control_steps = 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -71,10 +72,21 @@ class PerceptionConfig:
         """A fresh trial's evidence across frames, lifted objects checked against the models."""
         return ObjectEvidence(self.evidence, dict(self.cloud.models))
 
-    def trial_camera(self, profile: PerceptionProfile | None, seed: int) -> TrialCamera:
-        """One trial's camera and segmenter under `profile` (None: `ideal`), drawn from seed."""
+    def trial_camera(
+        self, profile: PerceptionProfile | None, seed: int, labels: Iterable[int] | None = None
+    ) -> TrialCamera:
+        """One trial's camera and segmenter under `profile` (None: `ideal`), drawn from seed.
+        `labels`: the labels of the objects the scene can hold (the cell's task's), in the
+        measured objects' order (None: every measured object). The segmenter draws its errors
+        per object and frame, seen or not, so an object declared for another task (the
+        handoff's cube) must not take draws from this one's: with it, the same seed's masks
+        came out otherwise, and an insertion trial that had succeeded failed."""
         profile = profile or self.profile("ideal")
-        return TrialCamera(profile, self.noise, self.cloud.object_labels, seed)
+        objects = self.cloud.object_labels
+        if labels is not None:
+            wanted = {int(label) for label in labels}
+            objects = tuple(label for label in objects if int(label) in wanted)
+        return TrialCamera(profile, self.noise, objects, seed)
 
     def camera_at(self, width: int, height: int, name: str | None = None) -> CameraSettings:
         """The perception camera's settings at another resolution (or another camera)."""
