@@ -37,3 +37,16 @@ deeper_m: 0.015
 # EffectWatch: the effect must hold in this many consecutive perceived frames (10 Hz camera)
 # before it counts as observed (one lucky noisy frame does not end a skill).
 watch_frames: 3
+
+# The held account (svip.scene_graph.held_account): where two held objects are by the grasps
+# fixed at their picks and forward kinematics; an effect whose objects are both held at the
+# skill's start (the insertion) is read from it, by `svip segment` and by the watchers alike.
+held_account:
+  # an object's resting view counts towards its grasp while no gripper centre is this near
+  # (a gripper closing over an object hides part of it from the camera)
+  clear_m: 0.10
+  rest_frames: 5     # the grasp is fixed from the median of this many resting views
+  # a held object whose seen points lie (median) this far below the box the account puts it
+  # in has fallen: the account ends (moving by a centimetre or two in the fingers is beyond
+  # what perception of a held object can tell, see svip.scene_graph.held_account)
+  agreement_m: 0.05

@@ -14,12 +14,15 @@ from recorded_demos import record_demos, segmented_skills
 
 from svip.bags import read_episode
 from svip.cell.reward import contact_pairs
+from svip.execution.held import WatchedAccount
 from svip.planning.scene import PerceivedObject, PlanningScene
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.episodes import observations_from_episode
+from svip.scene_graph.held_account import HeldAccount
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.poses import compose, make_pose, yaw_quat
 from svip.skills.effects import (
+    HELD,
     EffectSettings,
     EffectWatch,
     SkillEffect,
@@ -51,6 +54,18 @@ def bag_observations(tmp_path_factory):
     return episode, observations_from_episode(episode)
 
 
+@pytest.fixture(scope="module")
+def bag_account(bag_observations):
+    """Each frame's scene graph and the held account's poses, as the monitor keeps them."""
+    _, observations = bag_observations
+    builder, account = SceneGraphBuilder(), HeldAccount(load_effect_settings().held_account)
+    graphs, held = [], []
+    for obs in observations:
+        graphs.append(builder.update(obs))
+        held.append(account.update(obs, graphs[-1]))
+    return graphs, held
+
+
 def scene_of(obs: Observation) -> PlanningScene:
     """The PlanningScene perception gave at a recorded frame with clouds."""
     objects = {
@@ -79,6 +94,10 @@ def cloud_frames(observations: list[Observation]) -> list[int]:
 # -- the file ---------------------------------------------------------------------------------
 def test_segment_writes_the_insertions_effect_and_it_round_trips(skills, effect, tmp_path):
     assert (effect.skill, effect.child, effect.frame) == ("insert", "peg", "socket")
+    # both objects held at the skill's start: read from the held account, between the full
+    # boxes' centres (the 12 cm peg's centre 10 cm from the socket's: 2 cm of it in the tube)
+    assert effect.poses == HELD
+    assert effect.expected[0] == pytest.approx(0.10, abs=0.005)
     assert effect.contact_added == (("peg", "socket"),) and effect.contact_removed == ()
     assert (
         effect.demonstrations == 2 and effect.frames == 2 * load_effect_settings().frames_per_demo
@@ -146,45 +165,56 @@ def test_the_boxes_half_turn_changes_no_component():
 
 
 # -- recorded demonstrations ------------------------------------------------------------------
-def test_holds_at_the_end_of_a_recorded_demonstration_not_at_its_start(effect, bag_observations):
+def test_holds_at_the_end_of_a_recorded_demonstration_not_at_its_start(
+    effect, bag_observations, bag_account
+):
     episode, observations = bag_observations
+    _, held = bag_account
     frames = cloud_frames(observations)
     start, end = scene_of(observations[frames[0]]), scene_of(observations[frames[-1]])
-    assert effect.check(end) == (True, "peg in socket's frame within tolerance")
-    ok, why = effect.check(start)
+    assert effect.check(end, held[frames[-1]]) == (True, "peg in socket's frame within tolerance")
+    ok, why = effect.check(start, held[frames[0]])
     assert not ok and why == "no Contact(peg, socket)"
+    # without the account (perception alone) a held effect is not judged
+    ok, why = effect.check(end)
+    assert not ok and why == "peg, socket not held by the robot's account"
     # the peg on its way in, not at the pin yet: the last frame with clouds before reward 4
     k4 = int(np.argmax(episode.reward >= 4))
-    ok, why = effect.check(scene_of(observations[[k for k in frames if k < k4][-1]]))
+    before = [k for k in frames if k < k4][-1]
+    ok, why = effect.check(scene_of(observations[before]), held[before])
     assert not ok, why
 
 
-def test_the_watch_on_the_monitors_graphs_comes_after_the_peg_is_in(effect, bag_observations):
+def test_the_watch_on_the_monitors_graphs_comes_after_the_peg_is_in(
+    effect, bag_observations, bag_account
+):
     episode, observations = bag_observations
-    builder = SceneGraphBuilder()
+    graphs, held = bag_account
     watch = EffectWatch(effect, load_effect_settings().watch_frames)
     first = None
     for k, obs in enumerate(observations):
-        graph = builder.update(obs)
         fresh = all(obs.object_centres.get(n) is not None for n in effect.objects)
-        if fresh and watch.update(graph) and first is None:
+        if fresh and watch.update(graphs[k], held[k]) and first is None:
             first = k
     k4 = int(np.argmax(episode.reward >= 4))
     assert watch.observed and first is not None
     assert k4 <= first <= k4 + 20, (k4, first)
 
 
-def test_one_lucky_frame_is_not_an_observed_effect(effect, bag_observations):
+def test_one_lucky_frame_is_not_an_observed_effect(effect, bag_observations, bag_account):
     _, observations = bag_observations
+    _, held = bag_account
     frames = cloud_frames(observations)
-    done, not_done = scene_of(observations[frames[-1]]), scene_of(observations[frames[0]])
+    done = (scene_of(observations[frames[-1]]), held[frames[-1]])
+    not_done = (scene_of(observations[frames[0]]), held[frames[0]])
     watch = EffectWatch(effect, 3)
-    seen = [watch.update(s) for s in (done, done, not_done, done, done, done, not_done)]
+    seen = [watch.update(*s) for s in (done, done, not_done, done, done, done, not_done)]
     assert seen == [False, False, False, False, False, True, False]
     assert watch.why == "no Contact(peg, socket)"
-    # a frame that misses the peg neither counts nor resets
-    missed = PlanningScene(done.q, {"socket": done.objects["socket"]}, done.stamp)
-    seen = [watch.update(s) for s in (done, done, missed, done)]
+    # a frame that misses the peg and whose account lacks it neither counts nor resets
+    scene = done[0]
+    missed = (PlanningScene(scene.q, {"socket": scene.objects["socket"]}, scene.stamp), {})
+    seen = [watch.update(*s) for s in (done, done, missed, done)]
     assert seen == [False, False, False, True] and watch.streak == 3
     with pytest.raises(ValueError, match="frames must be >= 1"):
         EffectWatch(effect, 0)
@@ -200,9 +230,12 @@ def inserted_cell():
 
     bridge = CellBridge(setup="id", seed=0)
     bridge.reset("id", 0)
-    reach_g_pre(bridge, len(scripted_actions(bridge.setup, bridge.cell.start_command)) - 1)
+    cell = InProcessCell(bridge)
+    account = WatchedAccount(load_effect_settings().held_account)
+    steps = len(scripted_actions(bridge.setup, bridge.cell.start_command)) - 1
+    reach_g_pre(bridge, steps, lambda: account(cell.observe()[0]), cell.camera_period_steps)
     assert bridge.cell.reward() == 4  # the referee: the scripted insertion is done
-    yield bridge, InProcessCell(bridge)
+    yield bridge, cell, account
     bridge.close()
 
 
@@ -218,9 +251,12 @@ OUTSIDE = {
 
 
 def test_a_peg_touching_the_socket_from_outside_is_not_a_done_insertion(effect, inserted_cell):
-    bridge, cell = inserted_cell
+    """The peg where it touches the socket from outside, perceived there (its cloud touches the
+    socket's) and held there by the account (a grasp that puts it there)."""
+    bridge, cell, account = inserted_cell
     env = bridge.cell
-    ok, why = effect.check(cell.observe()[0])
+    scene, held = account(cell.observe()[0])
+    ok, why = effect.check(scene, held)
     assert ok, why
     peg = env._object_qpos_adr("peg")
     socket = env.object_state("socket")
@@ -235,7 +271,8 @@ def test_a_peg_touching_the_socket_from_outside_is_not_a_done_insertion(effect, 
             pairs = contact_pairs(env.data)
             touching = any(frozenset((p, s)) in pairs for p in peg_geom for s in socket_geoms)
             assert touching, f"{what}: the simulator sees no peg-socket contact"
-            ok, why = effect.check(cell.observe()[0])
+            held = {"socket": socket_pose, "peg": world}
+            ok, why = effect.check(cell.observe()[0], held)
             assert not ok, f"{what}: the effect holds"
             assert "peg in socket's frame" in why or "no Contact" in why, why
     finally:

@@ -25,6 +25,7 @@ from test_graph_monitor import (
 from svip.bags import read_episode
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.episodes import observations_from_episode
+from svip.scene_graph.held_account import HeldAccount
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
 from svip.skills.registry import find_skills
 from svip_ros import conversions as conv
@@ -38,16 +39,19 @@ def bag(tmp_path_factory):
 
 
 def offline_first_observed(bag) -> tuple[float, int, int]:
-    """(time, step) at which an EffectWatch over the bag's observations first reports the
-    shipped effect, and the step at which the bag's reward first reached 4."""
+    """(time, step) at which an EffectWatch over the bag's observations (on the held account,
+    as the monitor keeps it) first reports the shipped effect, and the step at which the bag's
+    reward first reached 4."""
     effect = load_effects([find_skills().get("insert").path])["insert"]
-    watch = EffectWatch(effect, load_effect_settings().watch_frames)
-    builder = SceneGraphBuilder()
+    settings = load_effect_settings()
+    watch = EffectWatch(effect, settings.watch_frames)
+    builder, account = SceneGraphBuilder(), HeldAccount(settings.held_account)
     episode = read_episode(bag)
     for k, obs in enumerate(observations_from_episode(episode)):
         graph = builder.update(obs)
+        held = account.update(obs, graph)
         fresh = all(obs.object_centres.get(n) is not None for n in effect.objects)
-        if fresh and watch.update(graph):
+        if fresh and watch.update(graph, held):
             return obs.time, k, int(np.argmax(episode.reward >= 4))
     raise AssertionError("the effect is never observed offline")
 

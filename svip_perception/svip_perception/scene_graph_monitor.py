@@ -37,6 +37,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -47,6 +48,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
+from svip.scene_graph.held_account import HeldAccount
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.settings import load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
@@ -133,7 +135,12 @@ class SceneGraphMonitor(Node):
             cfg.arms, [cfg.table_name, *(r.name for r in cfg.regions)], objects
         )
         self.containers = frozenset(r.name for r in cfg.regions if r.container)
-        frames = load_effect_settings().watch_frames
+        effect_settings = load_effect_settings()
+        frames = effect_settings.watch_frames
+        # the held objects' poses by the grasps fixed at their picks, what a skill's HELD
+        # effect is read from (svip.scene_graph.held_account; `svip segment` reads the
+        # demonstrations through the same account)
+        self.account = HeldAccount(effect_settings.held_account)
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
         self.watches = {name: EffectWatch(e, frames) for name, e in effects.items()}
         self._observed: frozenset[str] = frozenset()
@@ -211,13 +218,15 @@ class SceneGraphMonitor(Node):
         restarted = self._last_time is not None and obs.time <= self._last_time
         if restarted:
             self.builder.reset()
+            self.account.reset()
             for watch in self.watches.values():
                 watch.reset()
             self._resets += 1
             self.get_logger().info(f"time went back to {obs.time:.3f} s: builder reset")
         self._last_time = obs.time
         graph = self.builder.update(obs)
-        observed = self._watch_effects(obs, graph)
+        held = self.account.update(obs, graph)
+        observed = self._watch_effects(obs, graph, held)
         structure = graph.structure()
         changed = restarted or structure != self._structure
         with self._lock:
@@ -235,14 +244,16 @@ class SceneGraphMonitor(Node):
             edges = ", ".join(e.label for e in graph.edges if e.predicate != "AtConf")
             self.get_logger().info(f"G{sequence} t={obs.time:.2f}s: {edges or '(no contacts)'}")
 
-    def _watch_effects(self, obs: Observation, graph: SceneGraph) -> frozenset[str]:
+    def _watch_effects(
+        self, obs: Observation, graph: SceneGraph, held: dict[str, np.ndarray]
+    ) -> frozenset[str]:
         """The skills whose effect is observed now: each watch takes the graph of every
         observation with fresh perception of both its objects (once per camera frame; joint
         states in between repeat the last frame and would count one lucky frame many times)."""
         for name, watch in self.watches.items():
             if all(obs.object_centres.get(o) is not None for o in watch.effect.objects):
                 was = watch.observed
-                if watch.update(graph) != was:
+                if watch.update(graph, held) != was:
                     state = "observed" if watch.observed else f"lost ({watch.why})"
                     self.get_logger().info(f"effect of {name} {state} at t={obs.time:.2f}s")
         return frozenset(n for n, w in self.watches.items() if w.observed)

@@ -268,10 +268,17 @@ class RosCell:
         self._wait(done, timeout, f"end of the {arm} trajectory ({trajectory.duration:.1f} s)")
 
     def run_policy(
-        self, policy, objects: tuple[str, ...], timeout_s: float, seed: int, effect=None
+        self,
+        policy,
+        objects: tuple[str, ...],
+        timeout_s: float,
+        seed: int,
+        effect=None,
+        account=None,
     ) -> bool:
         """True when the runner saw the skill's effect (its sub-goal, reported by the scene
-        graph monitor, which watches `effect` as its skill folder declares it)."""
+        graph monitor, which watches `effect` as its skill folder declares it, on its own held
+        account; `account`, this process's, is not used)."""
         skill = getattr(policy, "name", None)
         if not skill:
             raise ValueError("run_policy: the policy must name the skill (a RemoteSkill)")

@@ -129,16 +129,22 @@ def segment_start(skills: str | Path, skill: str) -> int:
     return mean_segment_start(skill_samples(SkillDataset.read(skills), skill))
 
 
-def reach_g_pre(bridge: Any, steps: int) -> None:
-    """Run the scripted insertion for `steps` control steps from the reset state."""
+def reach_g_pre(bridge: Any, steps: int, watch: Any = None, period: int = 5) -> None:
+    """Run the scripted insertion for `steps` control steps from the reset state; `watch`
+    (a callable) is called every `period` steps and after the last one (the camera's rate
+    while the robot keeps its held account)."""
     from svip.demos.scripted import scripted_actions
 
     actions = scripted_actions(bridge.setup, bridge.cell.start_command)
     if not 0 <= steps < len(actions):
         raise ValueError(f"start step {steps} outside the script's 0..{len(actions) - 1}")
-    for action in actions[:steps]:
+    for k, action in enumerate(actions[:steps]):
+        if watch is not None and k % period == 0:
+            watch()
         bridge.submit_action(action)
         bridge.step()
+    if watch is not None:
+        watch()
 
 
 def run_trial(
@@ -153,15 +159,19 @@ def run_trial(
 ):
     from svip.evaluation.referee import Referee
     from svip.execution.cell import InProcessCell
+    from svip.execution.held import WatchedAccount
+    from svip.skills.effects import load_effect_settings
 
     bridge.reset(setup, seed)
-    reach_g_pre(bridge, start)
+    cell = InProcessCell(bridge, seed=seed, profile=profile)
+    # the robot's held account of the grasps the script made, kept from what it perceives
+    account = WatchedAccount(load_effect_settings().held_account)
+    reach_g_pre(bridge, start, lambda: account(cell.observe()[0]), cell.camera_period_steps)
     g_pre_reward = bridge.cell.reward()
     referee = Referee(bridge.cell)
-    cell = InProcessCell(bridge, seed=seed, profile=profile)
     began = time.perf_counter()
     try:
-        seen = cell.run_policy(runner, runner.objects, timeout, seed, effect)
+        seen = cell.run_policy(runner, runner.objects, timeout, seed, effect, account)
         success = referee.done(effect.skill)
     finally:
         referee.close()

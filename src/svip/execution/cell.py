@@ -9,6 +9,7 @@ simulator (its reward and success are the evaluation referee's, svip.evaluation.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
@@ -24,6 +25,11 @@ from svip.planning.scene import PlanningScene
 
 if TYPE_CHECKING:
     from svip.skills.effects import SkillEffect
+
+
+# A perceived scene -> the scene as the robot's held account corrects it, and the held objects'
+# world poses (object -> (7,)); svip.execution.held.HeldObjects.account.
+Account = Callable[[PlanningScene], tuple[PlanningScene, Mapping[str, np.ndarray]]]
 
 
 class PolicyStepper(Protocol):
@@ -46,6 +52,7 @@ class CellInterface(Protocol):
         timeout_s: float,
         seed: int,
         effect: SkillEffect | None = None,
+        account: Account | None = None,
     ) -> bool: ...
 
     def hold(self, tolerance: float = 1e-3) -> None: ...
@@ -102,9 +109,12 @@ class InProcessCell:
         timeout_s: float,
         seed: int,
         effect: SkillEffect | None = None,
+        account: Account | None = None,
     ) -> bool:
         """Stream the policy's actions until `effect` is observed (True) or `timeout_s` of
         simulated time has passed (False; without an effect it always runs to the deadline).
+        `account` gives each perceived scene the robot's held account (the corrected scene and
+        the held objects' poses, svip.execution.held) that the effect is judged on.
         Until every object has been seen in this run the policy gets no step and the arms hold
         their commands (as the policy runner node waits for its observations); the camera is
         then read every step."""
@@ -122,7 +132,10 @@ class InProcessCell:
                 scene, seen = self.observe()
                 clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in objects]
                 unseen -= {o for o, c in zip(objects, clouds, strict=True) if len(c)}
-                if watch is not None and k > 0 and watch.update(scene):
+                held = None
+                if account is not None:
+                    scene, held = account(scene)
+                if watch is not None and k > 0 and watch.update(scene, held):
                     observed = True
                     break
             if unseen:  # nothing to act on yet: the command holds

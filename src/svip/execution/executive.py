@@ -493,7 +493,14 @@ class Executive:
             )
         objects = tuple(getattr(policy, "objects", ()) or effect.objects)
         t0 = time.perf_counter()
-        seen = self.cell.run_policy(policy, objects, self.settings.policy_timeout_s, seed, effect)
+        seen = self.cell.run_policy(
+            policy,
+            objects,
+            self.settings.policy_timeout_s,
+            seed,
+            effect,
+            account=lambda scene: self.holding.account(scene, self.say),
+        )
         self.say(
             f"policy {step.action}: {'effect seen' if seen else 'timed out'} "
             f"({time.perf_counter() - t0:.1f} s wall)"

@@ -25,6 +25,8 @@ import numpy as np
 from svip.action_layout import GRIPPER
 from svip.cell.kinematics import Pose, gripper_poses
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
+from svip.scene_graph.builder import SceneGraphBuilder
+from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings
 
 
 @dataclass(frozen=True)
@@ -102,7 +104,39 @@ class HeldObjects:
             objects[obj] = believed
         return replace(scene, objects=objects)
 
+    def account(
+        self, scene: PlanningScene, say: Callable[[str], None] | None = None
+    ) -> tuple[PlanningScene, dict[str, np.ndarray]]:
+        """`apply`, and the held objects' world poses (7,: position, w-first quaternion) by
+        their grasps (what a skill's HELD effect is read from, svip.skills.effects)."""
+        scene = self.apply(scene, say)
+        poses = gripper_poses(scene.q)
+        out = {}
+        for arm, (obj, held) in self.held.items():
+            T = poses[arm].matrix @ np.linalg.inv(held.grasp)
+            out[obj] = np.concatenate([T[:3, 3], Pose(T[:3, 3], T[:3, :3]).quaternion])
+        return scene, out
+
     def _drop(self, arm: str, why: str, say) -> None:
         del self.held[arm]
         if say is not None:
             say(f"{why}; taken as perceived")
+
+
+class WatchedAccount:
+    """The held account kept from perception and joints alone, as the scene graph monitor
+    keeps it (svip.scene_graph.held_account), for a cell run without an executive's picks
+    (`svip eval --skill` from scripted G_pre states). Call it with every perceived scene, in
+    time order, from before the grasps on: it returns the scene and the held objects' poses
+    (an `svip.execution.cell.Account`)."""
+
+    def __init__(self, settings: HeldAccountSettings) -> None:
+        self.builder = SceneGraphBuilder()
+        self.account = HeldAccount(settings)
+        self._time = -math.inf
+
+    def __call__(self, scene: PlanningScene) -> tuple[PlanningScene, dict[str, np.ndarray]]:
+        # the builder needs increasing times; two scenes of one camera frame are 1 ms apart
+        self._time = max(float(scene.stamp), self._time + 1e-3)
+        obs = scene.observation(self._time)
+        return scene, self.account.update(obs, self.builder.update(obs))

@@ -35,6 +35,7 @@ from svip.files import write_json_atomic
 from svip.planning.scene import PlanningScene
 from svip.scene_graph.builder import cloud_gap
 from svip.scene_graph.graph import CONTACT, SceneGraph
+from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.poses import invert, yaw_of
 from svip.scene_graph.sequence import BimanualSegment, GraphSequence
@@ -50,6 +51,11 @@ from svip.skills.grasp_effect import holders as grasp_holders
 FORMAT = "svip-skill-effect/1"
 EFFECT_NAME = "effect.json"
 COMPONENTS = ("along_m", "across_m", "up_m", "yaw_rad")
+# Where an effect's relative pose is read: the objects' poses by the robot's held account
+# (svip.scene_graph.held_account: both objects held, the grasps fixed at the picks, forward
+# kinematics) or as perceived in the frame (a skill that ends with an object let go).
+HELD, PERCEIVED = "held", "perceived"
+Poses = Mapping[str, np.ndarray]  # object -> world pose (7,) by the held account
 
 
 # -- settings -------------------------------------------------------------------------------------
@@ -62,6 +68,7 @@ class EffectSettings:
     floor: tuple[float, float, float, float]  # along, across, up (m), yaw (rad)
     deeper_m: float  # extra tolerance below the expected `along`
     watch_frames: int
+    held_account: HeldAccountSettings = field(default_factory=HeldAccountSettings)
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> EffectSettings:
@@ -78,6 +85,7 @@ class EffectSettings:
                 ),
                 float(raw["deeper_m"]),
                 int(raw["watch_frames"]),
+                HeldAccountSettings.from_dict(raw["held_account"], where),
             )
         except KeyError as exc:
             raise ValueError(f"{where}: missing key {exc}") from exc
@@ -132,7 +140,9 @@ class SkillEffect:
     above]; spread: the demonstrations' standard deviation of each (for the record); contact_added /
     contact_removed: object pairs (sorted) whose Contact the skill makes or breaks;
     contact_distance_m: two perceived clouds this close touch (the scene graph's Contact, off
-    threshold: once on, it holds until beyond it); demonstrations / frames: how many went in.
+    threshold: once on, it holds until beyond it); demonstrations / frames: how many went in;
+    poses: where the relative pose is read (HELD: the robot's held account of both objects,
+    PERCEIVED: the perceived frame).
     """
 
     skill: str
@@ -147,8 +157,14 @@ class SkillEffect:
     spread: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     demonstrations: int = 0
     frames: int = 0
+    poses: str = PERCEIVED
 
     def __post_init__(self) -> None:
+        if self.poses not in (HELD, PERCEIVED):
+            raise ValueError(
+                f"effect '{self.skill}': poses must be '{HELD}' or '{PERCEIVED}', "
+                f"got {self.poses!r}"
+            )
         if not self.skill or not self.skill[0].isalpha():
             raise ValueError(f"effect: skill name must start with a letter, got {self.skill!r}")
         if not self.child or not self.frame or self.child == self.frame:
@@ -169,31 +185,46 @@ class SkillEffect:
         return (self.child, self.frame)
 
     # -- checks -------------------------------------------------------------------------------
-    def check(self, scene: PlanningScene | SceneGraph) -> tuple[bool, str]:
-        """Whether the effect holds in what the robot perceives, and why not.
+    def check(
+        self, scene: PlanningScene | SceneGraph, held: Poses | None = None
+    ) -> tuple[bool, str]:
+        """Whether the effect holds in what the robot perceives and knows, and why not.
 
-        A PlanningScene (one perceived frame): the objects' centres and yaws give the relative
-        pose, their clouds the contacts. A SceneGraph (the monitor's Gr(s), with hysteresis):
-        its Contact edges give the contacts, the Contact edge of the two objects their relative
-        pose (the builder's belief of both objects' frames); without that edge the relative
-        pose is unknown and the effect does not hold.
+        Contacts: a PlanningScene's (one perceived frame) from its objects' clouds, a
+        SceneGraph's (the monitor's Gr(s), with hysteresis) from its Contact edges. The
+        relative pose, for a HELD effect: from `held`, the robot's held account of both objects
+        (object -> world pose); an object it does not hold fails the check. For a PERCEIVED
+        one: the scene's centres and yaws, or the graph's Contact edge of the two objects (the
+        builder's belief of both frames; without that edge the pose is unknown).
         """
         if isinstance(scene, SceneGraph):
-            return self._check_graph(scene)
+            return self._check_graph(scene, held or {})
         if isinstance(scene, PlanningScene):
-            return self._check_scene(scene)
+            return self._check_scene(scene, held or {})
         raise TypeError(f"effect: expected a PlanningScene or a SceneGraph, got {type(scene)}")
 
-    def holds(self, scene: PlanningScene | SceneGraph) -> bool:
-        return self.check(scene)[0]
+    def holds(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
+        return self.check(scene, held)[0]
 
-    def sees(self, scene: PlanningScene | SceneGraph) -> bool:
-        """Both objects are perceived (a graph keeps every object once seen)."""
+    def sees(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
+        """Both objects are perceived (a graph keeps every object once seen) or, for a HELD
+        effect, held by the account."""
         if isinstance(scene, SceneGraph):
             names = {n.name for n in scene.nodes}
         else:
             names = set(scene.objects)
+        if self.poses == HELD:
+            names |= set(held or {})
         return all(n in names for n in self.objects)
+
+    def _check_held(self, held: Poses) -> tuple[bool, str]:
+        missing = [n for n in self.objects if n not in held]
+        if missing:
+            return False, f"{', '.join(missing)} not held by the robot's account"
+        child, frame = (np.asarray(held[n], dtype=float) for n in self.objects)
+        return self.check_relative(
+            relative_frame(child[:3], yaw_of(child[3:]), frame[:3], yaw_of(frame[3:]))
+        )
 
     def check_relative(self, relative: np.ndarray) -> tuple[bool, str]:
         """The relative-pose part alone, on (along, across, up, yaw)."""
@@ -215,8 +246,8 @@ class SkillEffect:
         why = unseen_change(touching, self.contact_added, self.contact_removed, contact)
         return not why, why
 
-    def _check_scene(self, scene: PlanningScene) -> tuple[bool, str]:
-        missing = [n for n in self.objects if n not in scene.objects]
+    def _check_scene(self, scene: PlanningScene, held: Poses) -> tuple[bool, str]:
+        missing = [n for n in self.objects if n not in scene.objects and n not in held]
         if missing:
             return False, f"{', '.join(missing)} not seen"
         touching = set()
@@ -230,14 +261,18 @@ class SkillEffect:
         ok, why = self._check_contacts(touching)
         if not ok:
             return ok, why
+        if self.poses == HELD:
+            return self._check_held(held)
         child, frame = scene.objects[self.child], scene.objects[self.frame]
         return self.check_relative(relative_frame(child.centre, child.yaw, frame.centre, frame.yaw))
 
-    def _check_graph(self, graph: SceneGraph) -> tuple[bool, str]:
+    def _check_graph(self, graph: SceneGraph, held: Poses) -> tuple[bool, str]:
         touching = {_pair(e.parent, e.child) for e in graph.edges if e.predicate == CONTACT}
         ok, why = self._check_contacts(touching)
         if not ok:
             return ok, why
+        if self.poses == HELD:
+            return self._check_held(held)
         a, b = _pair(self.child, self.frame)
         edge = graph.edge(a, b, CONTACT)
         if edge is None or edge.pose is None:
@@ -265,6 +300,7 @@ class SkillEffect:
                 "removed": [list(p) for p in self.contact_removed],
                 "distance_m": self.contact_distance_m,
             },
+            "poses": self.poses,
             "demonstrations": self.demonstrations,
             "frames": self.frames,
         }
@@ -294,6 +330,7 @@ class SkillEffect:
                 contact_distance_m=float(contact["distance_m"]),
                 demonstrations=int(raw.get("demonstrations", 0)),
                 frames=int(raw.get("frames", 0)),
+                poses=str(raw.get("poses", PERCEIVED)),
             )
         except KeyError as exc:
             raise ValueError(f"{where}: missing key {exc} (in {key})") from exc
@@ -380,12 +417,14 @@ class EffectWatch:
         if self.frames < 1:
             raise ValueError(f"EffectWatch: frames must be >= 1, got {self.frames}")
 
-    def update(self, scene: PlanningScene | SceneGraph) -> bool:
+    def update(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
+        """One observation, with the held account's poses (object -> world pose) for an
+        effect read from them."""
         self.observations += 1
-        if not self.effect.sees(scene):
+        if not self.effect.sees(scene, held):
             self.why = f"{' or '.join(self.effect.objects)} not seen"
             return self.observed
-        ok, self.why = self.effect.check(scene)
+        ok, self.why = self.effect.check(scene, held)
         self.streak = self.streak + 1 if ok else 0
         return self.observed
 
@@ -410,6 +449,7 @@ class EffectSample:
     relative: np.ndarray  # (F, 4)
     contacts_before: frozenset[tuple[str, str]]
     contacts_after: frozenset[tuple[str, str]]
+    poses: str = PERCEIVED  # where `relative` was read (HELD: the held account)
 
 
 def _contacts(graph: SceneGraph, objects: Iterable[str]) -> frozenset[tuple[str, str]]:
@@ -442,9 +482,12 @@ def effect_sample(
     settings: EffectSettings,
 ) -> EffectSample | GraspChangeSample:
     """The effect of one bimanual segment as this demonstration shows it (one object: who
-    holds it before and after, svip.skills.grasp_effect); two: its last perceived
-    frames when the contact-rich part runs to the end, else its first frames of T_eff. The
-    frame object is the one with the larger perceived footprint during G_pre (the socket)."""
+    holds it before and after, svip.skills.grasp_effect); two: its last frames when the
+    contact-rich part runs to the end, else its first frames of T_eff. The frame object is
+    the one with the larger perceived footprint during G_pre (the socket). Two objects both
+    held in G_pre (the insertion) have their relative pose read from the held account
+    (svip.scene_graph.held_account, replayed over the demonstration as the scene graph
+    monitor runs it), else from the perceived frames."""
     if len(seg.objects) == 1:  # a handoff: who holds the object changes (grasp_effect)
         (obj,) = seg.objects
         after = sequence.frames[seg.t_mid[1] - 1] if seg.ends_in_contact else seg.g_eff
@@ -465,25 +508,31 @@ def effect_sample(
     else:
         window = range(*seg.t_eff)
         after = seg.g_eff
-    picked = []
-    for k in window:
-        if _seen(observations[k], child) and _seen(observations[k], frame):
-            picked.append(k)
-            if len(picked) == settings.frames_per_demo:
-                break
-    if not picked:
-        raise ValueError(f"{demo}: skill '{seg.skill}': no frame at its end sees both objects")
-    relative = np.array(
-        [
-            relative_frame(
-                observations[k].object_centres[child],
-                observations[k].object_yaw[child],
-                observations[k].object_centres[frame],
-                observations[k].object_yaw[frame],
-            )
-            for k in sorted(picked)
-        ]
+    held_at_start = bool(grasp_holders(seg.g_pre, a)) and bool(grasp_holders(seg.g_pre, b))
+    poses = HELD if held_at_start else PERCEIVED
+    accounts = (
+        _held_poses(sequence, observations, settings, max(window) + 1) if held_at_start else {}
     )
+    relative_at: dict[int, np.ndarray] = {}
+    for k in window:
+        if poses == HELD:
+            held = accounts.get(k, {})
+            if child not in held or frame not in held or not _seen(observations[k], child):
+                continue  # camera frames only: between them the joints repeat the last frame
+            c, f = held[child], held[frame]
+            relative_at[k] = relative_frame(c[:3], yaw_of(c[3:]), f[:3], yaw_of(f[3:]))
+        elif _seen(observations[k], child) and _seen(observations[k], frame):
+            o = observations[k]
+            relative_at[k] = relative_frame(
+                o.object_centres[child], o.object_yaw[child],
+                o.object_centres[frame], o.object_yaw[frame],
+            )  # fmt: skip
+        if len(relative_at) == settings.frames_per_demo:
+            break
+    if not relative_at:
+        where = "holds both objects" if poses == HELD else "sees both objects"
+        raise ValueError(f"{demo}: skill '{seg.skill}': no frame at its end {where}")
+    relative = np.array([relative_at[k] for k in sorted(relative_at)])
     return EffectSample(
         demo,
         seg.skill,
@@ -492,7 +541,16 @@ def effect_sample(
         relative,
         _contacts(seg.g_pre, seg.objects),
         _contacts(after, seg.objects),
+        poses,
     )
+
+
+def _held_poses(
+    sequence: GraphSequence, observations: list[Observation], settings: EffectSettings, end: int
+) -> dict[int, dict[str, np.ndarray]]:
+    """Frame index -> the held account's poses, over the first `end` frames."""
+    account = HeldAccount(settings.held_account)
+    return {k: account.update(observations[k], sequence.frames[k]) for k in range(end)}
 
 
 def effect_from_samples(
@@ -518,6 +576,11 @@ def effect_from_samples(
     }
     if len(changes) > 1:
         raise ValueError(f"skill '{skill}': demonstrations disagree on the contact change")
+    sources = {s.poses for s in samples}
+    if len(sources) > 1:
+        raise ValueError(
+            f"skill '{skill}': some demonstrations hold both objects at its start, some do not"
+        )
     added, removed = changes.pop()
     frames = np.concatenate([s.relative for s in samples])
     yaw = frames[:, 3]
@@ -542,6 +605,7 @@ def effect_from_samples(
         spread=tuple(spread),
         demonstrations=len(samples),
         frames=len(frames),
+        poses=sources.pop(),
     )
 
 

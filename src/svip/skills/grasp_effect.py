@@ -79,8 +79,9 @@ class GraspChangeEffect:
     def objects(self) -> tuple[str, ...]:
         return (self.obj,)
 
-    def check(self, scene: Any) -> tuple[bool, str]:
-        """Whether the grasp change is seen, and why not."""
+    def check(self, scene: Any, held: Any = None) -> tuple[bool, str]:
+        """Whether the grasp change is seen, and why not (`held`, the held account's poses,
+        says nothing of who holds: the grasps are read from the scene)."""
         from svip.planning.scene import PlanningScene
 
         if isinstance(scene, PlanningScene):
@@ -99,10 +100,10 @@ class GraspChangeEffect:
             return False, why
         return True, f"{self.obj} held by {', '.join(sorted(held_by)) or 'no arm'}"
 
-    def holds(self, scene: Any) -> bool:
+    def holds(self, scene: Any, held: Any = None) -> bool:
         return self.check(scene)[0]
 
-    def sees(self, scene: Any) -> bool:
+    def sees(self, scene: Any, held: Any = None) -> bool:
         """The object is perceived (a graph keeps every object once seen)."""
         if isinstance(scene, SceneGraph):
             return any(n.name == self.obj for n in scene.nodes)

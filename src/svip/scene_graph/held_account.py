@@ -1,0 +1,168 @@
+"""Where held objects are by the robot's own account, read from a stream of observations and
+their scene graphs: the grasp is fixed when a gripper takes an object, and from then on the
+object moves rigidly with the gripper (forward kinematics of the measured joints).
+
+Why: a camera sees a held object badly. An inserted peg shows a top camera a fragment a few
+pixels wide between the fingers and the socket's rim, and a box of known length fitted to what
+a segmenter leaves of it can sit anywhere along its axis: under the realistic perception
+profile the peg's perceived position in the socket's frame read 17-126 mm from one frame to
+the next in a static, fully inserted scene (70 mm in every frame under ideal perception). The
+object at rest, before the gripper came near, is seen well; the gripper's pose at the grasp
+is known exactly. `svip segment` reads a skill's effect from the demonstrations through this
+account and the scene graph monitor checks it through the same one, so that both read the same
+quantity (svip.skills.effects).
+
+The grasp is the gripper's pose in the object's frame when the AtGrasp edge appears, with the
+object's frame the median of its last `rest_frames` resting views in which no gripper centre was
+within `clear_m` of it (a gripper closing over an object hides part of it). Perception can
+still say that the object has fallen: where the median height of its seen points lies more
+than `agreement_m` below the bottom of the box the account puts it in, the account is dropped
+until the object is grasped again. The account of an object ends with its AtGrasp edge.
+
+What perception cannot tell, and so the account does not check: whether a held object moved
+in the fingers by a centimetre or two. Under the realistic profile a held object's mask bleeds
+onto the gripper above it (341 of a lifted socket's 448 points lay up to 10 cm above it),
+perception keeps a stale measurement while a mask is ruled out, and a box of known length
+fitted to a fragment, or a cloud completed over its hidden part, sits anywhere along its axis
+(a held peg's cloud reached 3 cm past its tip into the socket under ideal perception).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from svip.scene_graph.graph import AT_GRASP, AT_POSE, AT_RELATIVE_POSE, SceneGraph
+from svip.scene_graph.observation import Observation
+from svip.scene_graph.poses import (
+    compose,
+    invert,
+    make_pose,
+    mean_yaw,
+    object_pose,
+    relative_pose,
+)
+
+
+@dataclass(frozen=True)
+class HeldAccountSettings:
+    """effects.yaml `held_account`: see the module docstring."""
+
+    clear_m: float = 0.10
+    rest_frames: int = 5
+    agreement_m: float = 0.05
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any], where: str) -> HeldAccountSettings:
+        try:
+            settings = cls(
+                float(raw["clear_m"]), int(raw["rest_frames"]), float(raw["agreement_m"])
+            )
+        except KeyError as exc:
+            raise ValueError(f"{where}: held_account: missing key {exc}") from exc
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: held_account: {exc}") from exc
+        if not (settings.clear_m > 0 and settings.agreement_m > 0 and settings.rest_frames >= 1):
+            raise ValueError(
+                f"{where}: held_account: clear_m and agreement_m must be > 0, rest_frames >= 1"
+            )
+        return settings
+
+
+@dataclass(frozen=True)
+class _Grasp:
+    arm: str
+    grasp: np.ndarray  # (7,) the gripper's pose in the object's frame
+    half: np.ndarray  # (3,) the box seen at rest (half extents: along its axis, across, z)
+
+
+class HeldAccount:
+    """The held objects' poses by the grasp fixed at their pick (see the module docstring).
+
+    `update(obs, graph)` takes every observation in time order with the graph the scene graph
+    builder made of it and returns object -> world pose (7,) of the objects held now; `why`
+    says for each object without an account why (no resting view before the grasp, fallen).
+    """
+
+    def __init__(self, settings: HeldAccountSettings | None = None) -> None:
+        self.settings = settings if settings is not None else HeldAccountSettings()
+        self.reset()
+
+    def reset(self) -> None:
+        self._rest: dict[str, deque[tuple[np.ndarray, float, np.ndarray]]] = {}
+        self._grasps: dict[str, _Grasp] = {}
+        self._fallen: set[str] = set()  # dropped while still grasped: no account until let go
+        self.why: dict[str, str] = {}
+
+    def update(self, obs: Observation, graph: SceneGraph) -> dict[str, np.ndarray]:
+        held = {e.child: e.parent for e in graph.edges_of(AT_GRASP)}
+        resting = {e.child for e in graph.edges if e.predicate in (AT_POSE, AT_RELATIVE_POSE)}
+        for name in list(self._grasps):
+            if held.get(name) != self._grasps[name].arm:
+                del self._grasps[name]
+        self._fallen &= set(held)
+        for name in set(self.why) - set(held):
+            del self.why[name]
+        self._remember_rest(obs, held, resting)
+        poses: dict[str, np.ndarray] = {}
+        for name, arm in held.items():
+            gripper = self._gripper(obs, arm)
+            if gripper is None or name in self._fallen:
+                continue
+            if name not in self._grasps and not self._fix(name, arm, gripper):
+                continue
+            entry = self._grasps[name]
+            pose = compose(gripper, invert(entry.grasp))
+            if self._fell(obs, name, pose, entry):
+                continue
+            poses[name] = pose
+        return poses
+
+    # -- the parts ----------------------------------------------------------------------------
+    @staticmethod
+    def _gripper(obs: Observation, arm: str) -> np.ndarray | None:
+        centre, quat = obs.gripper_centres.get(arm), obs.gripper_quats.get(arm)
+        return None if centre is None or quat is None else make_pose(centre, quat)
+
+    def _remember_rest(self, obs: Observation, held: dict[str, str], resting: set[str]) -> None:
+        """Resting views of objects no gripper is near: (centre, yaw, half extents)."""
+        grippers = [c for c in obs.gripper_centres.values() if c is not None]
+        for name in obs.object_names():
+            centre, yaw = obs.object_centres.get(name), obs.object_yaw.get(name)
+            half = obs.object_half_extents.get(name)
+            if centre is None or yaw is None or half is None:
+                continue
+            if name in held or name not in resting:
+                continue
+            if any(np.linalg.norm(centre - g) < self.settings.clear_m for g in grippers):
+                continue
+            views = self._rest.setdefault(name, deque(maxlen=self.settings.rest_frames))
+            views.append((np.asarray(centre, dtype=float), float(yaw), np.asarray(half, float)))
+
+    def _fix(self, name: str, arm: str, gripper: np.ndarray) -> bool:
+        views = self._rest.pop(name, None)  # picked: its resting views are of the old place
+        if not views:
+            self.why[name] = f"{name} was not seen resting clear of the grippers before the grasp"
+            return False
+        centre = np.median([v[0] for v in views], axis=0)
+        yaw = mean_yaw(np.array([v[1] for v in views]))
+        half = np.median([v[2] for v in views], axis=0)
+        self._grasps[name] = _Grasp(arm, relative_pose(object_pose(centre, yaw), gripper), half)
+        self.why.pop(name, None)
+        return True
+
+    def _fell(self, obs: Observation, name: str, pose: np.ndarray, entry: _Grasp) -> bool:
+        cloud = obs.object_clouds.get(name)
+        if cloud is None or not len(cloud) or obs.object_centres.get(name) is None:
+            return False  # not seen in this frame: nothing says otherwise
+        low = float(pose[2]) - float(entry.half[2]) - float(np.median(cloud[:, 2]))
+        if low <= self.settings.agreement_m:
+            return False
+        del self._grasps[name]
+        self._fallen.add(name)
+        self.why[name] = f"{name} seen {low * 100:.1f} cm below where the {entry.arm} grasp puts it"
+        return True

@@ -1,0 +1,143 @@
+"""The held account from a stream of observations and graphs (svip.scene_graph.held_account):
+the grasp is fixed from the object's resting views clear of the grippers, the object then
+moves rigidly with its gripper however badly it is seen, and an object seen fallen below it
+ends the account until the next grasp."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from svip.scene_graph.graph import AT_GRASP, AT_POSE, Edge, GraphNode, SceneGraph
+from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings
+from svip.scene_graph.observation import Observation
+from svip.scene_graph.poses import make_pose, quat_mul, yaw_of, yaw_quat
+
+HALF = np.array([0.06, 0.01, 0.01])  # a peg lying on the table
+REST = np.array([0.1, 0.5, 0.01])
+DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # a gripper pointing down (w-first)
+AXIS = np.array([math.cos(0.3), math.sin(0.3), 0.0])  # the peg's, lying at yaw 0.3
+
+
+def top_face(centre, yaw: float, half=HALF) -> np.ndarray:
+    """A box's top face as a camera above sees it."""
+    xs, ys = np.meshgrid(np.linspace(-half[0], half[0], 13), np.linspace(-half[1], half[1], 5))
+    c, s = math.cos(yaw), math.sin(yaw)
+    x = c * xs.ravel() - s * ys.ravel() + centre[0]
+    y = s * xs.ravel() + c * ys.ravel() + centre[1]
+    return np.column_stack([x, y, np.full(x.size, centre[2] + half[2])])
+
+
+class Stream:
+    """Observations and graphs in time order: one peg and the left gripper."""
+
+    def __init__(self) -> None:
+        self.account = HeldAccount(
+            HeldAccountSettings(clear_m=0.10, rest_frames=5, agreement_m=0.05)
+        )
+        self.t = 0.0
+
+    def step(self, gripper, seen=None, yaw=0.3, held=False, resting=True, cloud=None):
+        """`seen`: the peg's perceived centre (its cloud: `cloud`, else the top face of that
+        box), or None (hidden)."""
+        self.t += 0.1
+        centres, clouds, yaws, halves = {}, {}, {}, {}
+        if seen is not None:
+            centres["peg"], yaws["peg"], halves["peg"] = np.asarray(seen, float), yaw, HALF
+            clouds["peg"] = top_face(seen, yaw) if cloud is None else cloud
+        obs = Observation(
+            time=self.t,
+            object_centres=centres,
+            gripper_centres={"left": gripper[:3]},
+            gripper_openings={"left": 0.3},
+            joint_positions=np.zeros(14),
+            object_clouds=clouds,
+            object_yaw=yaws,
+            object_half_extents=halves,
+            gripper_quats={"left": gripper[3:]},
+        )
+        edges = []
+        if held:
+            edges.append(Edge("left", "peg", AT_GRASP, pose=make_pose(np.zeros(3))))
+        elif resting:
+            edges.append(Edge("table", "peg", AT_POSE, pose=make_pose(REST)))
+        nodes = (GraphNode("table", "region"), GraphNode("left", "gripper"))
+        nodes += (GraphNode("peg", "object"),)
+        return self.account.update(obs, SceneGraph(nodes, tuple(edges), stamp=self.t))
+
+
+def picked(stream: Stream):
+    """The peg seen resting (gripper far, then close), grasped 2 cm off its centre."""
+    far = make_pose(REST + np.array([0.0, 0.0, 0.3]), DOWN)
+    for k in range(6):  # resting, clear of the gripper: the median of the last 5 fixes it
+        assert stream.step(far, REST + np.array([0.001 * (k % 2), 0.0, 0.0])) == {}
+    grasp = make_pose(REST + np.array([0.02, 0.0, 0.02]), DOWN)
+    # the gripper closing over it hides half of it: a box fitted 3 cm off, not used for the grasp
+    half = top_face(REST + 0.03 * AXIS, 0.3, np.array([0.03, 0.01, 0.01]))
+    assert stream.step(grasp, REST + 0.03 * AXIS, cloud=half) == {}
+    poses = stream.step(grasp, REST + 0.03 * AXIS, held=True, cloud=half)
+    return grasp, poses
+
+
+def test_a_held_object_moves_with_its_gripper_at_the_grasp_fixed_at_rest() -> None:
+    stream = Stream()
+    grasp, poses = picked(stream)
+    assert np.allclose(poses["peg"][:3], REST + np.array([0.001, 0.0, 0.0]), atol=1e-9)
+    assert yaw_of(poses["peg"][3:]) == pytest.approx(0.3)
+    # lifted by 10 cm and turned by 0.5 rad about the vertical: the peg goes with it
+    moved = make_pose(grasp[:3] + np.array([0.0, 0.0, 0.1]), quat_mul(yaw_quat(0.5), DOWN))
+    poses = stream.step(moved, None, held=True)  # hidden by the fingers: still held
+    lever = REST + np.array([0.001, 0.0, 0.0]) - grasp[:3]
+    c, s = math.cos(0.5), math.sin(0.5)
+    expected = moved[:3] + np.array(
+        [c * lever[0] - s * lever[1], s * lever[0] + c * lever[1], lever[2]]
+    )
+    assert np.allclose(poses["peg"][:3], expected, atol=1e-9)
+    assert yaw_of(poses["peg"][3:]) == pytest.approx(0.8)
+    # a strip 8 mm wide of its top seen between the fingers, a box of its length fitted to it
+    # 4 cm off along its axis and 40 deg turned: the account stands, where it was
+    strip = top_face(poses["peg"][:3], 0.8, half=np.array([0.004, 0.01, 0.01]))
+    box_off = poses["peg"][:3] + 0.04 * np.array([math.cos(0.8), math.sin(0.8), 0.0])
+    again = stream.step(moved, box_off, yaw=0.8 + 0.7, held=True, cloud=strip)
+    assert np.allclose(again["peg"], poses["peg"])
+
+
+def test_a_held_object_seen_fallen_ends_the_account_until_the_next_grasp() -> None:
+    stream = Stream()
+    grasp, _ = picked(stream)
+    lifted = grasp.copy()
+    lifted[2] += 0.10
+    # along its axis, beside it, turned: perception of a held object cannot tell, the account
+    # stands (a box 3 cm off along its axis, with its cloud)
+    along = REST + np.array([0.001, 0.0, 0.1]) - 0.03 * AXIS
+    assert "peg" in stream.step(lifted, along, held=True)
+    # its points on the table, 10 cm below the gripper's grasp: it fell
+    assert stream.step(lifted, REST, held=True) == {}
+    assert stream.account.why["peg"] == "peg seen 8.0 cm below where the left grasp puts it"
+    # still grasped: no account (its resting views are gone), not even where it should be
+    assert stream.step(grasp, REST, held=True) == {}
+    # let go and seen resting clear of the gripper again: the next grasp has an account
+    far = make_pose(REST + np.array([0.0, 0.0, 0.3]), DOWN)
+    for _ in range(3):
+        assert stream.step(far, REST) == {}
+    assert "peg" not in stream.account.why
+    assert "peg" in stream.step(grasp, REST, held=True)
+
+
+def test_a_grasp_with_no_resting_view_clear_of_the_grippers_has_no_account() -> None:
+    stream = Stream()
+    near = make_pose(REST + np.array([0.0, 0.0, 0.05]), DOWN)
+    assert stream.step(near, REST) == {}
+    assert stream.step(near, REST, held=True) == {}
+    assert "not seen resting clear of the grippers" in stream.account.why["peg"]
+
+
+def test_bad_settings_name_the_key() -> None:
+    with pytest.raises(ValueError, match="held_account: missing key 'rest_frames'"):
+        HeldAccountSettings.from_dict({"clear_m": 0.1, "agreement_m": 0.05}, "effects.yaml")
+    with pytest.raises(ValueError, match="must be > 0"):
+        HeldAccountSettings.from_dict(
+            {"clear_m": 0.1, "rest_frames": 5, "agreement_m": 0.0}, "effects.yaml"
+        )
