@@ -2,37 +2,34 @@
 # writes as effect.json beside a skill's domain, and how a watcher debounces it.
 # Lengths in metres, angles in degrees.
 
-# The effect as a demonstration shows it: its last `frames_per_demo` perceived frames of the
+# The effect as a demonstration shows it: its last `frames_per_demo` camera frames of the
 # contact-rich part when it runs to the end of the demonstration (the insertions do), else the
-# first ones of T_eff. Only frames where perception saw both objects count.
+# first ones of T_eff. Two objects both held at the skill's start (the insertion's peg and
+# socket) are read from the held account (`held_account` below), others from the perceived
+# frames that saw both objects.
 frames_per_demo: 5
 
 # Tolerance of each component of the relative pose: std_multiple standard deviations of the
-# demonstrations' frames (pooled over all of them) plus a floor. The demonstrations are
-# scripted and agree to half a millimetre; the floor is what perception can be off by on the
-# relative pose of two objects seen in the same frame: the depth noise model moves the
-# perceived centres by a few millimetres, a segmentation mask off by 1-3 px moves a partly
-# hidden peg's centre along its axis by up to half of that, a camera pose error is common to
-# both objects (3 mm / 0.3 deg moves their relative pose by under 0.5 mm at 7 cm). A peg
-# half-way into the socket sits 9 mm further out than at the end, one beside it 3 cm to the
-# side: the floors keep both outside.
+# demonstrations' frames (pooled over all of them) plus a floor. At the end of a scripted
+# insertion the peg rests against the pin, so the true pose is the same in every
+# demonstration (along 100.3 mm); what spreads is the account's reading of it, from the
+# objects' boxes as perception fitted them at rest (50 demonstrations, ideal perception: along
+# 102.3 +- 2.2 mm, across +-1.7 mm, yaw +-0.6 deg). The floor is what the realistic profile adds
+# (its account against the truth at 8 scripted insertions, development seeds 7000-7007: along
+# -1.5..+4.7 mm, across up to 7.1 mm, up 1.3 mm, yaw up to 5.2 deg). A peg touching the socket
+# from outside is centimetres off (beside it 3 cm across, its tip on the rim 2 cm further
+# out, lying across it 90 deg).
 std_multiple: 3.0
 floor:
-  along_m: 0.005   # along the frame object's axis (the insertion's depth)
+  along_m: 0.003   # along the frame object's axis (the insertion's depth)
   across_m: 0.006  # across it, in the table plane
   up_m: 0.008      # vertical
-  # the two axes' angle, modulo a half turn: the inserted peg shows the camera some 30 px (most
-  # of it is in the socket or under the gripper) and its perceived axis swings by up to 21 deg
-  # under the depth noise model while the tube holds it within a degree (policy rollout, seed
-  # 1003, missed with 8 deg); a peg lying across the socket is 90 deg off
-  yaw_deg: 20.0
+  yaw_deg: 8.0     # the two axes' angle, modulo a half turn
 
-# A peg pushed further in than the demonstrations ended hides more of itself in the socket: the
-# centre of its visible part reads deeper (the learned policy's rollouts: along 0.061-0.062 m
-# where the demonstrations ended at 0.070). Nothing touching the socket from outside reads
-# deeper than an inserted peg (beside it: 3 cm across; its tip on the closed end or on the rim:
-# along 0.12-0.13 m), so the deep side of `along` gets this much more.
-deeper_m: 0.015
+# Extra tolerance on the deep side of `along` (the frame object's centre). A peg at the pin
+# cannot go deeper, and the held account does not read the visible part's centre (which hid
+# deeper in the socket as the peg went in), so none.
+deeper_m: 0.0
 
 # EffectWatch: the effect must hold in this many consecutive perceived frames (10 Hz camera)
 # before it counts as observed (one lucky noisy frame does not end a skill).
