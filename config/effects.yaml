@@ -35,6 +35,12 @@ deeper_m: 0.0
 # before it counts as observed (one lucky noisy frame does not end a skill).
 watch_frames: 3
 
+# ... and, for an effect read from the held account, while its relative pose moved less than
+# this between two frames (10 Hz): the demonstrations end still, the peg against the pin. The
+# learned policy brought the peg in at 21 mm a frame; on development seed 7004 it was stopped
+# on the first frame within tolerance, 4 mm short of the pin (reward 2, the account 6 mm off).
+still_m: 0.003
+
 # The held account (svip.scene_graph.held_account): where two held objects are by the grasps
 # fixed at their picks and forward kinematics; an effect whose objects are both held at the
 # skill's start (the insertion) is read from it, by `svip segment` and by the watchers alike.

@@ -27,7 +27,8 @@ at_conf_tolerance_rad: 0.05  # an arm this close in every joint is at a configur
 command_lag_tolerance_rad: 0.03
 place_tolerance_m: 0.04      # a placed object seen farther than this (xy) from its pose failed
 # After a verified pick the object moves with the gripper at the grasp the pick made (the
-# object seen resting before it, the gripper by forward kinematics), while it is seen within this
-# of where that grasp puts it (svip.execution.held): the camera reads held objects badly (a held
-# socket's box 85 deg and 44 mm off under the realistic profile); farther, perception stands.
+# object seen resting before it, the gripper by forward kinematics), while it is seen within
+# this (plus its half length, across the table) of where that grasp puts it
+# (svip.execution.held): the camera reads held objects badly (a held socket's box 85 deg and
+# 44 mm off, a held peg's 8.5 cm off, under the realistic profile); farther, perception stands.
 held_agreement_m: 0.05

@@ -58,7 +58,8 @@ def bag_observations(tmp_path_factory):
 def bag_account(bag_observations):
     """Each frame's scene graph and the held account's poses, as the monitor keeps them."""
     _, observations = bag_observations
-    builder, account = SceneGraphBuilder(), HeldAccount(load_effect_settings().held_account)
+    builder = SceneGraphBuilder()
+    account = HeldAccount(load_effect_settings().held_account, builder.config.grasp.open_off)
     graphs, held = [], []
     for obs in observations:
         graphs.append(builder.update(obs))

@@ -45,7 +45,8 @@ def offline_first_observed(bag) -> tuple[float, int, int]:
     effect = load_effects([find_skills().get("insert").path])["insert"]
     settings = load_effect_settings()
     watch = EffectWatch(effect, settings.watch_frames)
-    builder, account = SceneGraphBuilder(), HeldAccount(settings.held_account)
+    builder = SceneGraphBuilder()
+    account = HeldAccount(settings.held_account, builder.config.grasp.open_off)
     episode = read_episode(bag)
     for k, obs in enumerate(observations_from_episode(episode)):
         graph = builder.update(obs)

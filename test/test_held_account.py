@@ -39,9 +39,10 @@ class Stream:
         )
         self.t = 0.0
 
-    def step(self, gripper, seen=None, yaw=0.3, held=False, resting=True, cloud=None):
+    def step(self, gripper, seen=None, yaw=0.3, held=False, resting=True, cloud=None, opening=0.3):
         """`seen`: the peg's perceived centre (its cloud: `cloud`, else the top face of that
-        box), or None (hidden)."""
+        box), or None (hidden); `held`: the graph's AtGrasp(left, peg); `opening`: the left
+        gripper's (0 closed, 1 open)."""
         self.t += 0.1
         centres, clouds, yaws, halves = {}, {}, {}, {}
         if seen is not None:
@@ -51,7 +52,7 @@ class Stream:
             time=self.t,
             object_centres=centres,
             gripper_centres={"left": gripper[:3]},
-            gripper_openings={"left": 0.3},
+            gripper_openings={"left": opening},
             joint_positions=np.zeros(14),
             object_clouds=clouds,
             object_yaw=yaws,
@@ -102,6 +103,11 @@ def test_a_held_object_moves_with_its_gripper_at_the_grasp_fixed_at_rest() -> No
     box_off = poses["peg"][:3] + 0.04 * np.array([math.cos(0.8), math.sin(0.8), 0.0])
     again = stream.step(moved, box_off, yaw=0.8 + 0.7, held=True, cloud=strip)
     assert np.allclose(again["peg"], poses["peg"])
+    # the AtGrasp edge off (perception's box strayed from the fingers) while the gripper stays
+    # closed: the account stands; the gripper opening ends it
+    assert np.allclose(stream.step(moved, None, resting=False)["peg"], poses["peg"])
+    assert stream.step(moved, None, resting=False, opening=0.95) == {}
+    assert stream.step(moved, None, held=True) == {}  # closed again: no resting view since
 
 
 def test_a_held_object_seen_fallen_ends_the_account_until_the_next_grasp() -> None:
@@ -120,8 +126,9 @@ def test_a_held_object_seen_fallen_ends_the_account_until_the_next_grasp() -> No
     assert stream.step(grasp, REST, held=True) == {}
     # let go and seen resting clear of the gripper again: the next grasp has an account
     far = make_pose(REST + np.array([0.0, 0.0, 0.3]), DOWN)
+    assert stream.step(grasp, REST, opening=1.0) == {}
     for _ in range(3):
-        assert stream.step(far, REST) == {}
+        assert stream.step(far, REST, opening=1.0) == {}
     assert "peg" not in stream.account.why
     assert "peg" in stream.step(grasp, REST, held=True)
 

@@ -84,14 +84,14 @@ def replace_pose(obj: PerceivedObject, centre, yaw: float) -> PerceivedObject:
 
 @pytest.mark.parametrize(
     "why",
-    ["seen 8 cm away", "seen fallen onto the table", "the gripper closed on nothing"],
+    ["seen 10 cm away", "seen fallen onto the table", "the gripper closed on nothing"],
 )
 def test_perception_that_contradicts_the_account_ends_it(why: str) -> None:
     q, holding, believed = account(opening=0.02 if "closed" in why else 0.6)
     if why == "seen fallen onto the table":
         seen = resting_box([*believed.centre[:2], HALF[2]])  # dropped straight down
     else:
-        seen = replace_pose(believed, believed.centre + np.array([0.08, 0.0, 0.0]), believed.yaw)
+        seen = replace_pose(believed, believed.centre + np.array([0.10, 0.0, 0.0]), believed.yaw)
     events: list[str] = []
     scene = holding.apply(PlanningScene(q, {"peg": seen}), events.append)
     assert holding.holding("left") is None

@@ -140,9 +140,10 @@ class SceneGraphMonitor(Node):
         # the held objects' poses by the grasps fixed at their picks, what a skill's HELD
         # effect is read from (svip.scene_graph.held_account; `svip segment` reads the
         # demonstrations through the same account)
-        self.account = HeldAccount(effect_settings.held_account)
+        self.account = HeldAccount(effect_settings.held_account, self.builder.config.grasp.open_off)
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
-        self.watches = {name: EffectWatch(e, frames) for name, e in effects.items()}
+        still = effect_settings.still_m
+        self.watches = {name: EffectWatch(e, frames, still) for name, e in effects.items()}
         self._observed: frozenset[str] = frozenset()
         self._lock = threading.Lock()
         self._graph: SceneGraph | None = None

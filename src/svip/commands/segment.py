@@ -115,7 +115,9 @@ def run(args: argparse.Namespace) -> int:
             segmentation = segment(sequence, observations, with_task_names(config, episode))
             picks, bimanual = decision_variables(name, sequence, segmentation, observations, config)
             samples = [
-                effect_sample(name, seg, sequence, observations, effect_settings)
+                effect_sample(
+                    name, seg, sequence, observations, effect_settings, config.grasp.open_off
+                )
                 for seg in segmentation.bimanual
             ]
         except (BagError, SegmentationError, ValueError) as exc:

@@ -118,11 +118,12 @@ class InProcessCell:
         Until every object has been seen in this run the policy gets no step and the arms hold
         their commands (as the policy runner node waits for its observations); the camera is
         then read every step."""
-        from svip.skills.effects import EffectWatch
+        from svip.skills.effects import EffectWatch, load_effect_settings
 
         policy.reset(seed)
         self.policy_steps = 0
-        watch = EffectWatch(effect, self.effect_frames) if effect is not None else None
+        still = load_effect_settings().still_m
+        watch = EffectWatch(effect, self.effect_frames, still) if effect is not None else None
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
         unseen = set(objects)  # not seen yet in this run

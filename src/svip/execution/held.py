@@ -9,7 +9,7 @@ lift comes from forward kinematics of the measured joints. So after a verified p
 is taken to move rigidly with the gripper, at that grasp, for as long as perception does not
 contradict it: while the gripper stays closed on something, the object's top is not seen more
 than `agreement_m` below where the grasp puts it, and its centre is seen within `agreement_m`
-(across the table) of there. Otherwise (dropped, pulled out of the fingers, the gripper closed
+plus its half length (across the table) of there. Otherwise (dropped, pulled out of the fingers, the gripper closed
 on nothing) the account is dropped and perception stands.
 An object hidden from the camera while held is where the grasp puts it.
 """
@@ -95,9 +95,12 @@ class HeldObjects:
                     self._drop(arm, f"{obj} seen {believed.top - seen.top:.2f} m low", say)
                     continue
                 # across the table only: perception stands a lifted object's box on the table
-                # below its visible top, so its centre's height is not where the object is
+                # below its visible top, so its centre's height is not where the object is;
+                # and beyond its half length: a box of its known length fitted to the fragment
+                # the fingers leave of it can sit at either end (a held peg's, 8.5 cm off
+                # under the realistic profile as the policy inserted it)
                 off = float(np.linalg.norm(seen.centre[:2] - believed.centre[:2]))
-                if off > self.agreement_m:
+                if off > self.agreement_m + float(believed.half_extents[0]):
                     text = f"{obj} seen {off * 100:.1f} cm from where the {arm} grasp puts it"
                     self._drop(arm, text, say)
                     continue
@@ -132,7 +135,7 @@ class WatchedAccount:
 
     def __init__(self, settings: HeldAccountSettings) -> None:
         self.builder = SceneGraphBuilder()
-        self.account = HeldAccount(settings)
+        self.account = HeldAccount(settings, self.builder.config.grasp.open_off)
         self._time = -math.inf
 
     def __call__(self, scene: PlanningScene) -> tuple[PlanningScene, dict[str, np.ndarray]]:

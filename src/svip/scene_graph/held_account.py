@@ -17,7 +17,11 @@ object's frame the median of its last `rest_frames` resting views in which no gr
 within `clear_m` of it (a gripper closing over an object hides part of it). Perception can
 still say that the object has fallen: where the median height of its seen points lies more
 than `agreement_m` below the bottom of the box the account puts it in, the account is dropped
-until the object is grasped again. The account of an object ends with its AtGrasp edge.
+until the object is grasped again. The account ends when the gripper opens (its opening
+from the joints above `release_opening`, the scene graph's AtGrasp off threshold) or another
+gripper takes the object; not when the AtGrasp edge alone goes (under the realistic profile
+a held peg's perceived box strayed from the fingers far enough to turn it off while the
+gripper held on).
 
 What perception cannot tell, and so the account does not check: whether a held object moved
 in the fingers by a centimetre or two. Under the realistic profile a held object's mask bleeds
@@ -88,8 +92,11 @@ class HeldAccount:
     says for each object without an account why (no resting view before the grasp, fallen).
     """
 
-    def __init__(self, settings: HeldAccountSettings | None = None) -> None:
+    def __init__(
+        self, settings: HeldAccountSettings | None = None, release_opening: float = 0.93
+    ) -> None:
         self.settings = settings if settings is not None else HeldAccountSettings()
+        self.release_opening = float(release_opening)
         self.reset()
 
     def reset(self) -> None:
@@ -99,11 +106,15 @@ class HeldAccount:
         self.why: dict[str, str] = {}
 
     def update(self, obs: Observation, graph: SceneGraph) -> dict[str, np.ndarray]:
-        held = {e.child: e.parent for e in graph.edges_of(AT_GRASP)}
+        edges = {e.child: e.parent for e in graph.edges_of(AT_GRASP)}
         resting = {e.child for e in graph.edges if e.predicate in (AT_POSE, AT_RELATIVE_POSE)}
-        for name in list(self._grasps):
-            if held.get(name) != self._grasps[name].arm:
+        for name, entry in list(self._grasps.items()):
+            opening = obs.gripper_openings.get(entry.arm)
+            released = opening is not None and opening > self.release_opening
+            if released or edges.get(name, entry.arm) != entry.arm:
                 del self._grasps[name]
+        # held: by the AtGrasp edges, and by the accounts that stand without one
+        held = {**edges, **{n: e.arm for n, e in self._grasps.items()}}
         self._fallen &= set(held)
         for name in set(self.why) - set(held):
             del self.why[name]

@@ -69,6 +69,7 @@ class EffectSettings:
     deeper_m: float  # extra tolerance below the expected `along`
     watch_frames: int
     held_account: HeldAccountSettings = field(default_factory=HeldAccountSettings)
+    still_m: float = 0.003  # a held effect counts while its relative pose moves less per frame
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> EffectSettings:
@@ -86,6 +87,7 @@ class EffectSettings:
                 float(raw["deeper_m"]),
                 int(raw["watch_frames"]),
                 HeldAccountSettings.from_dict(raw["held_account"], where),
+                float(raw["still_m"]),
             )
         except KeyError as exc:
             raise ValueError(f"{where}: missing key {exc}") from exc
@@ -93,6 +95,8 @@ class EffectSettings:
             raise ValueError(f"{where}: {exc}") from exc
         if settings.frames_per_demo < 1 or settings.watch_frames < 1:
             raise ValueError(f"{where}: frames_per_demo and watch_frames must be >= 1")
+        if settings.still_m <= 0:
+            raise ValueError(f"{where}: still_m must be > 0")
         if settings.std_multiple < 0 or min(settings.floor) <= 0 or settings.deeper_m < 0:
             raise ValueError(f"{where}: std_multiple and deeper_m must be >= 0 and every floor > 0")
         return settings
@@ -217,14 +221,20 @@ class SkillEffect:
             names |= set(held or {})
         return all(n in names for n in self.objects)
 
-    def _check_held(self, held: Poses) -> tuple[bool, str]:
-        missing = [n for n in self.objects if n not in held]
-        if missing:
-            return False, f"{', '.join(missing)} not held by the robot's account"
+    def held_relative(self, held: Poses) -> np.ndarray | None:
+        """(along, across, up, yaw) of the child in the frame object's frame by the held
+        account, or None when it lacks either."""
+        if any(n not in held for n in self.objects):
+            return None
         child, frame = (np.asarray(held[n], dtype=float) for n in self.objects)
-        return self.check_relative(
-            relative_frame(child[:3], yaw_of(child[3:]), frame[:3], yaw_of(frame[3:]))
-        )
+        return relative_frame(child[:3], yaw_of(child[3:]), frame[:3], yaw_of(frame[3:]))
+
+    def _check_held(self, held: Poses) -> tuple[bool, str]:
+        relative = self.held_relative(held)
+        if relative is None:
+            missing = [n for n in self.objects if n not in held]
+            return False, f"{', '.join(missing)} not held by the robot's account"
+        return self.check_relative(relative)
 
     def check_relative(self, relative: np.ndarray) -> tuple[bool, str]:
         """The relative-pose part alone, on (along, across, up, yaw)."""
@@ -405,17 +415,24 @@ class EffectWatch:
     observations (give it one per perceived frame; one lucky noisy frame does not end a
     skill). An observation that misses one of the objects neither counts nor resets (as the
     scene graph's dwell: a segmenter dropping the peg for a frame says nothing of where it is).
-    `update` returns whether it is observed now; `why` says what failed last."""
+    A HELD effect counts only while its relative pose moved less than `still_m` since the last
+    observation (the demonstrations end still, the peg against the pin: a peg passing through
+    the tolerance on its way in is not done yet; 0 leaves that out). `update` returns whether
+    it is observed now; `why` says what failed last."""
 
     effect: SkillEffect | GraspChangeEffect
     frames: int
+    still_m: float = 0.0
     streak: int = 0
     why: str = "not observed yet"
     observations: int = field(default=0)
+    last_relative: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.frames < 1:
             raise ValueError(f"EffectWatch: frames must be >= 1, got {self.frames}")
+        if self.still_m < 0:
+            raise ValueError(f"EffectWatch: still_m must be >= 0, got {self.still_m}")
 
     def update(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
         """One observation, with the held account's poses (object -> world pose) for an
@@ -425,6 +442,20 @@ class EffectWatch:
             self.why = f"{' or '.join(self.effect.objects)} not seen"
             return self.observed
         ok, self.why = self.effect.check(scene, held)
+        if self.still_m > 0 and getattr(self.effect, "poses", None) == HELD:
+            relative = self.effect.held_relative(held or {})
+            last, self.last_relative = self.last_relative, relative
+            if ok and relative is not None and last is not None:
+                moved = float(np.max(np.abs(relative[:3] - last[:3])))
+                if moved >= self.still_m:
+                    ok = False
+                    self.why = (
+                        f"{self.effect.child} still moving in {self.effect.frame}'s frame "
+                        f"({moved * 1000:.1f} mm since the last frame)"
+                    )
+            elif ok and last is None:
+                ok = False  # stillness needs a frame before
+                self.why = f"{self.effect.child} in {self.effect.frame}'s frame: first frame"
         self.streak = self.streak + 1 if ok else 0
         return self.observed
 
@@ -434,6 +465,7 @@ class EffectWatch:
 
     def reset(self) -> None:
         self.streak, self.observations, self.why = 0, 0, "not observed yet"
+        self.last_relative = None
 
 
 # -- from demonstrations --------------------------------------------------------------------------
@@ -480,6 +512,7 @@ def effect_sample(
     sequence: GraphSequence,
     observations: list[Observation],
     settings: EffectSettings,
+    release_opening: float = 0.93,
 ) -> EffectSample | GraspChangeSample:
     """The effect of one bimanual segment as this demonstration shows it (one object: who
     holds it before and after, svip.skills.grasp_effect); two: its last frames when the
@@ -487,7 +520,8 @@ def effect_sample(
     the one with the larger perceived footprint during G_pre (the socket). Two objects both
     held in G_pre (the insertion) have their relative pose read from the held account
     (svip.scene_graph.held_account, replayed over the demonstration as the scene graph
-    monitor runs it), else from the perceived frames."""
+    monitor runs it; `release_opening`: the scene graph's AtGrasp off threshold), else from the
+    perceived frames."""
     if len(seg.objects) == 1:  # a handoff: who holds the object changes (grasp_effect)
         (obj,) = seg.objects
         after = sequence.frames[seg.t_mid[1] - 1] if seg.ends_in_contact else seg.g_eff
@@ -511,7 +545,9 @@ def effect_sample(
     held_at_start = bool(grasp_holders(seg.g_pre, a)) and bool(grasp_holders(seg.g_pre, b))
     poses = HELD if held_at_start else PERCEIVED
     accounts = (
-        _held_poses(sequence, observations, settings, max(window) + 1) if held_at_start else {}
+        _held_poses(sequence, observations, settings, release_opening, max(window) + 1)
+        if held_at_start
+        else {}
     )
     relative_at: dict[int, np.ndarray] = {}
     for k in window:
@@ -546,10 +582,14 @@ def effect_sample(
 
 
 def _held_poses(
-    sequence: GraphSequence, observations: list[Observation], settings: EffectSettings, end: int
+    sequence: GraphSequence,
+    observations: list[Observation],
+    settings: EffectSettings,
+    release_opening: float,
+    end: int,
 ) -> dict[int, dict[str, np.ndarray]]:
     """Frame index -> the held account's poses, over the first `end` frames."""
-    account = HeldAccount(settings.held_account)
+    account = HeldAccount(settings.held_account, release_opening)
     return {k: account.update(observations[k], sequence.frames[k]) for k in range(end)}
 
 
