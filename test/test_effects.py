@@ -20,7 +20,7 @@ from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.episodes import observations_from_episode
 from svip.scene_graph.held_account import HeldAccount
 from svip.scene_graph.observation import Observation
-from svip.scene_graph.poses import compose, make_pose, yaw_quat
+from svip.scene_graph.poses import compose, make_pose, yaw_of, yaw_quat
 from svip.skills.effects import (
     HELD,
     EffectSettings,
@@ -299,3 +299,30 @@ def test_done_biop_is_a_sub_goal_where_the_skill_has_an_effect(bag_observations)
     ):
         with pytest.raises(ValueError, match=error.replace("(", r"\(").replace(")", r"\)")):
             parse_subgoal(text, ENTITIES, {"insert"})
+
+
+def test_a_held_peg_passing_through_the_tolerance_is_not_done_until_it_stands_still(
+    effect, bag_observations, bag_account
+):
+    _, observations = bag_observations
+    _, held = bag_account
+    k = cloud_frames(observations)[-1]
+    scene, end = scene_of(observations[k]), held[k]
+    watch = EffectWatch(effect, 2, load_effect_settings().still_m)
+
+    def at(offset: float) -> dict[str, np.ndarray]:
+        """The held account's poses with the peg `offset` along the socket's frame."""
+        peg, yaw = end["peg"].copy(), yaw_of(end["socket"][3:])
+        socket_x = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        sign = 1.0 if float(np.dot(peg[:3] - end["socket"][:3], socket_x)) >= 0 else -1.0
+        peg[:3] += sign * offset * socket_x
+        return {"socket": end["socket"], "peg": peg}
+
+    # coming in 3.3 mm a frame, both frames within the tolerance: not done
+    coming = [watch.update(scene, at(d)) for d in (0.003, -0.0003)]
+    assert coming == [False, False] and "still moving" in watch.why, watch.why
+    assert effect.check(scene, at(0.003))[0] and effect.check(scene, at(-0.0003))[0]
+    # stopped there: done after two still frames
+    assert [watch.update(scene, at(-0.0003)) for _ in range(2)] == [False, True]
+    with pytest.raises(ValueError, match="still_m must be >= 0"):
+        EffectWatch(effect, 2, -1.0)
