@@ -26,20 +26,24 @@ floor:
   up_m: 0.008      # vertical
   yaw_deg: 8.0     # the two axes' angle, modulo a half turn
 
-# Extra tolerance on the deep side of `along` (the frame object's centre). A peg at the pin
-# cannot go deeper, and the held account does not read the visible part's centre (which hid
-# deeper in the socket as the peg went in), so none.
-deeper_m: 0.0
+# Extra tolerance on the deep side of `along` (towards the frame object's centre). Once the peg
+# is against the pin the learned policy pushes on: the objects stop, the fingers slide along
+# them, and the account (which moves the objects with the fingers) reads deeper and deeper
+# (development seed 7000: 94 down to 80 mm in 1.1 s while the truth stayed at 100.0-100.4 mm
+# with reward 4; the effect was never seen and the policy pulled the peg out). Deeper than the
+# demonstrations ended is where only a peg at the pin gets, so that side stays open this far;
+# across, up and the axes' angle still hold a peg beside the socket or on its rim out.
+deeper_m: 0.04
 
 # EffectWatch: the effect must hold in this many consecutive perceived frames (10 Hz camera)
 # before it counts as observed (one lucky noisy frame does not end a skill).
 watch_frames: 3
 
 # ... and, for an effect read from the held account, while its relative pose moved less than
-# this between two frames (10 Hz): the demonstrations end still, the peg against the pin. The
-# learned policy brought the peg in at 21 mm a frame; on development seed 7004 it was stopped
-# on the first frame within tolerance, 4 mm short of the pin (reward 2, the account 6 mm off).
-still_m: 0.003
+# this between two frames (10 Hz): the learned policy brings the peg in at 9-21 mm a frame and
+# then, against the pin, the fingers slide by 1-8 mm a frame. On development seed 7004 it was
+# stopped on the first frame within tolerance, on its way in, 4 mm short of the pin.
+still_m: 0.008
 
 # The held account (svip.scene_graph.held_account): where two held objects are by the grasps
 # fixed at their picks and forward kinematics; an effect whose objects are both held at the

@@ -318,11 +318,11 @@ def test_a_held_peg_passing_through_the_tolerance_is_not_done_until_it_stands_st
         peg[:3] += sign * offset * socket_x
         return {"socket": end["socket"], "peg": peg}
 
-    # coming in 3.3 mm a frame, both frames within the tolerance: not done
-    coming = [watch.update(scene, at(d)) for d in (0.003, -0.0003)]
+    # coming in 9 mm a frame, both frames within the tolerance: not done
+    coming = [watch.update(scene, at(d)) for d in (0.003, -0.006)]
     assert coming == [False, False] and "still moving" in watch.why, watch.why
-    assert effect.check(scene, at(0.003))[0] and effect.check(scene, at(-0.0003))[0]
-    # stopped there: done after two still frames
-    assert [watch.update(scene, at(-0.0003)) for _ in range(2)] == [False, True]
+    assert effect.check(scene, at(0.003))[0] and effect.check(scene, at(-0.006))[0]
+    # stopped there (or the fingers sliding on, 2 mm a frame): done after two such frames
+    assert [watch.update(scene, at(-0.006 - d)) for d in (0.0, 0.002)] == [False, True]
     with pytest.raises(ValueError, match="still_m must be >= 0"):
         EffectWatch(effect, 2, -1.0)

@@ -69,7 +69,7 @@ class EffectSettings:
     deeper_m: float  # extra tolerance below the expected `along`
     watch_frames: int
     held_account: HeldAccountSettings = field(default_factory=HeldAccountSettings)
-    still_m: float = 0.003  # a held effect counts while its relative pose moves less per frame
+    still_m: float = 0.008  # a held effect counts while its relative pose moves less per frame
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> EffectSettings:
