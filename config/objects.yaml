@@ -19,6 +19,10 @@
 #                   of a graspable object (svip.perception.models)
 #   footprint_half  optional: half extents in the object's own x, y (default: the shape's)
 #   graspable       true: perception measures it and skills may move it; false: fixed (a bin)
+#   yaw_symmetry    optional: n, the object looks the same turned by 360/n degrees about its
+#                   vertical axis, so its cloud tells its yaw only modulo that turn (a grasp
+#                   learned from it is judged so, svip.learning.grasp_accuracy); 0: any turn.
+#                   Default: a box 2 (its half turn), a cylinder 0; a square box says 4
 #   added           optional: the scene builder (svip.cell.scene) adds the object, which the
 #                   gym-aloha MJCF lacks, in the scene variants that ask for it: `position`
 #                   [x, y] of its body, `rgba`; a free cylinder also `mass`, `com_z` (its
@@ -87,4 +91,5 @@ cube:
   geoms: [red_box]
   rest_z: 0.02
   shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4      # a cube: its quarter turns look the same
   graspable: true

@@ -65,6 +65,19 @@ def test_the_registry_reads_the_project_objects() -> None:
     assert OBJECTS.free() == ("peg", "socket", "pole", "cube")
 
 
+def test_the_yaw_symmetry_is_the_objects() -> None:
+    # a box looks the same after a half turn, the cube after a quarter turn, an upright
+    # cylinder at any turn; the cube says so itself, the others have their shape's default
+    assert {n: OBJECTS[n].yaw_symmetry for n in OBJECTS.names} == {
+        "peg": 2, "socket": 2, "pole": 0, "bin": 2, "cube": 4,
+    }  # fmt: skip
+    assert OBJECTS["cube"].yaw_period == pytest.approx(math.pi / 2)
+    assert OBJECTS["peg"].yaw_period == pytest.approx(math.pi)
+    assert OBJECTS["pole"].yaw_period is None
+    # undeclared, a square box gets a box's default (the half turn): its declaration says 4
+    assert ObjectRegistry.from_mapping({"cube": CUBE})["cube"].yaw_symmetry == 2
+
+
 def test_label_patterns_default_to_the_geoms_and_body() -> None:
     assert (OBJECTS["peg"].geom_patterns, OBJECTS["peg"].body_patterns) == (("red_peg",), ("peg",))
     # declared explicitly where the geoms do not say it (what perception matched before)
@@ -129,6 +142,9 @@ def test_a_duplicate_label_is_an_error(tmp_path: Path) -> None:
         ({"graspable": "yes"}, "graspable must be true or false"),
         ({"parts": {"lid": ["red_lid"]}}, r"\['red_lid'\] are not among its geoms"),
         ({"added": {"position": [0, 0], "rgba": [1, 0, 0, 1], "colour": 1}}, "unknown keys"),
+        ({"yaw_symmetry": -1}, "yaw_symmetry must be an integer n >= 1"),
+        ({"yaw_symmetry": 1.5}, "yaw_symmetry must be an integer"),
+        ({"yaw_symmetry": True}, "yaw_symmetry must be an integer"),
     ],
 )
 def test_bad_declarations_are_rejected(tmp_path: Path, change: dict, message: str) -> None:

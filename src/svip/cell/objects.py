@@ -11,6 +11,7 @@ perception, scene graphs, planning) takes it from a registry built once at the e
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -35,6 +36,7 @@ _KEYS = {
     "footprint_half",
     "graspable",
     "added",
+    "yaw_symmetry",
 }
 _ADDED_KEYS = {"position", "rgba", "mass", "com_z", "friction", "wall"}
 
@@ -93,6 +95,15 @@ class ObjectSpec:
     shape: BoxShape | CylinderShape
     graspable: bool
     added: AddedBody | None = None
+    # n: the object looks the same turned by 360/n degrees about its vertical axis, so a cloud
+    # tells its yaw only modulo that turn (a box 2, a cube 4); 0: any turn (an upright cylinder)
+    yaw_symmetry: int = 2
+
+    @property
+    def yaw_period(self) -> float | None:
+        """The turn (radians) about the vertical axis that leaves the object looking the same
+        (2 pi / yaw_symmetry); None for an object that looks the same at any turn."""
+        return None if self.yaw_symmetry == 0 else 2.0 * math.pi / self.yaw_symmetry
 
     @property
     def free(self) -> bool:
@@ -248,6 +259,12 @@ def _parse_object(name: str, raw: Any, source: str) -> ObjectSpec:
     if not isinstance(graspable, bool):
         raise ConfigError(f"{where}: graspable must be true or false, got {graspable!r}")
     footprint = raw.get("footprint_half")
+    symmetry = raw.get("yaw_symmetry", _default_yaw_symmetry(shape))
+    if isinstance(symmetry, bool) or not isinstance(symmetry, int) or symmetry < 0:
+        raise ConfigError(
+            f"{where}: yaw_symmetry must be an integer n >= 1 (it looks the same turned by "
+            f"360/n degrees) or 0 (any turn), got {symmetry!r}"
+        )
     return ObjectSpec(
         name=name,
         label=label,
@@ -264,7 +281,14 @@ def _parse_object(name: str, raw: Any, source: str) -> ObjectSpec:
         shape=shape,
         graspable=graspable,
         added=None if raw.get("added") is None else _added(raw["added"], f"{where}.added"),
+        yaw_symmetry=symmetry,
     )
+
+
+def _default_yaw_symmetry(shape: BoxShape | CylinderShape) -> int:
+    """A cylinder looks the same at any turn (0); a box, whatever its sides, at least after a
+    half turn (2): a square box must say 4 itself (yaw_symmetry), as the cube does."""
+    return 0 if isinstance(shape, CylinderShape) else 2
 
 
 def load_object_registry(name: str = CONFIG_NAME) -> ObjectRegistry:

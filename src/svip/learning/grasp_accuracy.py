@@ -1,12 +1,18 @@
 """Grasp accuracy of a trajectory generator P(tau_o | C_o) against demonstrations: for each
 example's cloud, sampled final gripper poses against the demonstrated grasp.
 
-The objects (box-shaped peg and socket) look the same turned by pi about their vertical axis,
-so a cloud cannot say which end the demonstration grasped, and the planner tries every sample
-turned that way as well (svip.planning.streams). A sample is therefore scored in the better of
-its two forms, the sample itself and the sample turned by pi about the up axis through the
-centre of the object's box (fit to the cloud): the form with the smaller position error, whose
-position error (mm) and rotation error (deg, the angle of the relative rotation) are reported.
+An object that looks the same turned about its vertical axis (config/objects.yaml
+`yaw_symmetry` n: turned by 360/n degrees; a box's half turn, a cube's quarter turns) gives a
+cloud that cannot say which of those turns the demonstration grasped it in, and a grasp in any
+of them holds the object alike. A sample is therefore scored in the best of its n forms, the
+sample turned by k * 360/n degrees (k = 0..n-1) about the up axis through the centre of the
+object's box (fit to the cloud). The best form is the one nearest the demonstrated grasp by
+position error plus rotation error (radians) times the object's reach (its largest half
+extent: a rotation by a small angle moves the object's far corner in the gripper by about reach
+times the angle), so that position and rotation count alike; its position error (mm) and
+rotation error (deg, the angle of the relative rotation) are reported. Position alone cannot
+pick the form: a cube grasped at its centre is grasped at the same place in every form, and
+picking among them by position scored a right grasp 90 or 180 degrees off.
 """
 
 from __future__ import annotations
@@ -49,6 +55,18 @@ def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0)))
 
 
+# Forms scored for an object that looks the same at any turn (yaw_symmetry 0): every 5 degrees,
+# so a sample's rotation error is at most 2.5 degrees above its error modulo the turn.
+CONTINUOUS_TURNS = 72
+
+
+def symmetry_turns(yaw_symmetry: int) -> int:
+    """The number of turned forms a sample is scored in (yaw_symmetry >= 1, or 0: any turn)."""
+    if isinstance(yaw_symmetry, bool) or not isinstance(yaw_symmetry, int) or yaw_symmetry < 0:
+        raise ValueError(f"yaw_symmetry must be an integer >= 0, got {yaw_symmetry!r}")
+    return CONTINUOUS_TURNS if yaw_symmetry == 0 else yaw_symmetry
+
+
 def symmetric_grasp_errors(
     positions: np.ndarray,
     rotations: np.ndarray,
@@ -56,18 +74,25 @@ def symmetric_grasp_errors(
     demo_rotation: np.ndarray,
     centre: np.ndarray,
     up: np.ndarray,
+    yaw_symmetry: int = 2,
+    reach: float = 0.06,
 ) -> GraspErrors:
     """Sampled grasps (positions (N, 3), rotations (N, 3, 3)) against one demonstrated grasp,
-    each in its better form (itself or turned by pi about `up` through `centre`)."""
-    turn = axis_rotation(up, np.pi)
-    turned_p = (positions - centre) @ turn.T + centre
-    turned_r = turn @ rotations
-    forms = [(positions, rotations), (turned_p, turned_r)]
-    dp = np.stack([np.linalg.norm(p - demo_position, axis=1) for p, _ in forms])
-    dr = np.stack([rotation_angle_deg(demo_rotation, r) for _, r in forms])
-    best = np.argmin(dp, axis=0)
+    each in its best form (turned by k * 2 pi / n about `up` through `centre`, n from
+    yaw_symmetry; best by position error + reach * rotation error in radians)."""
+    if reach < 0:
+        raise ValueError(f"reach must be >= 0, got {reach}")
+    n = symmetry_turns(yaw_symmetry)
+    dp, dr = [], []
+    for k in range(n):
+        turn = axis_rotation(up, 2.0 * np.pi * k / n)
+        turned_p = (positions - centre) @ turn.T + centre
+        dp.append(np.linalg.norm(turned_p - demo_position, axis=1))
+        dr.append(rotation_angle_deg(demo_rotation, turn @ rotations))
+    dp_all, dr_all = np.stack(dp), np.stack(dr)
+    best = np.argmin(dp_all + reach * np.radians(dr_all), axis=0)
     cols = np.arange(len(positions))
-    return GraspErrors(dp[best, cols], dr[best, cols])
+    return GraspErrors(dp_all[best, cols], dr_all[best, cols])
 
 
 def evaluate_grasps(
@@ -77,10 +102,14 @@ def evaluate_grasps(
     demo_rotations: np.ndarray,
     samples: int,
     seed: int = 0,
+    yaw_symmetry: int = 2,
+    reach: float = 0.06,
 ) -> dict[str, float]:
     """Grasp accuracy of a TauGenerator: for each cloud (B, M, 3) (world frame, the model's
     world_up), `samples` trajectories (seed + example index), their final poses against the
-    demonstrated final grasps (positions (B, 3), rotations (B, 3, 3))."""
+    demonstrated final grasps (positions (B, 3), rotations (B, 3, 3)), each in its best form
+    under the object's yaw_symmetry (see the module docstring; reach: its largest half
+    extent, metres)."""
     if not len(clouds) == len(demo_positions) == len(demo_rotations) or not len(clouds):
         raise ValueError("grasp evaluation needs as many clouds as demonstrated grasps (>= 1)")
     up = np.asarray(model.config.world_up, dtype=np.float64)
@@ -95,8 +124,10 @@ def evaluate_grasps(
             demo_rotations[i],
             fit_box(np.asarray(cloud, dtype=np.float64)).position,
             up,
+            yaw_symmetry,
+            reach,
         )
         pos.append(errors.position_m)
         rot.append(errors.rotation_deg)
     summary = GraspErrors(np.concatenate(pos), np.concatenate(rot)).summary()
-    return {"examples": len(clouds), **summary}
+    return {"examples": len(clouds), "yaw_symmetry": int(yaw_symmetry), **summary}
