@@ -43,7 +43,8 @@ tau_generator:
     quick: {steps: 200, batch_size: 16, lr: 2.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}
   # Grasp accuracy in the manifest (svip.learning.grasp_accuracy): picks held out of training
   # (and as many training picks), `samples` per pick, errors of the final grasp pose taken in
-  # the better of the sample and the sample turned by pi about the object's vertical axis.
+  # the best of the sample's forms turned about the object's vertical axis by its symmetry
+  # (objects.yaml yaw_symmetry: a box's half turn, the cube's quarter turns).
   evaluation:
     held_out_fraction: 0.2
     samples: {full: 8, quick: 2}
@@ -80,7 +81,7 @@ validator:
     full: {steps: 4000, batch_size: 256, lr: 2.0e-3, weight_decay: 1.0e-5, ema_decay: 0.995, warmup: 100, seed: 0}
     quick: {steps: 400, batch_size: 128, lr: 2.0e-3, weight_decay: 1.0e-5, ema_decay: 0.99, warmup: 20, seed: 0}
 
-# pi: the bimanual policy of the contact-rich segment (insertion).
+# pi: the bimanual policy of the skill's segment (the insertion's, the handoff's).
 policy:
   # the order of the object clouds in the observation: the skill folder's skill.yaml
   # (policy_objects)
@@ -91,7 +92,7 @@ policy:
     obs_history: 2
     horizon: 16
     execute: 8
-    n_objects: 2
+    n_objects: 2           # replaced by the number of the skill's policy_objects (fit_policy)
     cloud_points: 64
     pointnet: [64, 128]
     feature_dim: 128

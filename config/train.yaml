@@ -4,9 +4,17 @@
 
 # The models go into the skill's folder, config/skills/<skill>/models/ (--out elsewhere); its
 # skill.yaml says which objects get a trajectory generator and the policy's cloud order.
-skill: insert                          # the bimanual skill (its PDDL action and folder name)
+skill: insert                          # the bimanual skill (its PDDL action and folder name;
+                                       # svip train --skill NAME trains another)
 demos: data/demos                      # rosbag2 episodes (svip demos)
 dataset: data/skills                   # the skill dataset (svip segment)
+
+# Where another skill's demonstrations and skill dataset are (a skill not listed: demos and
+# dataset above); --demos and --skills override.
+skill_data:
+  handoff:
+    demos: data/demos/handoff          # svip demos --task handoff
+    dataset: data/skills-handoff       # svip segment data/demos/handoff --out data/skills-handoff
 
 policy:
   # The policy head svip train uses (learning.yaml's policy.model.head unless set here;

@@ -48,3 +48,39 @@ def segmented_skills(base: Path, n: int) -> Path:
         )
         assert done.returncode == 0, done.stdout + done.stderr
     return skills
+
+
+def record_handoff_demos(base: Path, n: int) -> Path:
+    """`svip demos --task handoff --episodes N` into base/handoff-demos-N (kept for the
+    session); the folder with the bags and index.json."""
+    out = base / f"handoff-demos-{n}"
+    if not (out / "index.json").is_file():
+        command = ["demos", "--task", "handoff", "--episodes", str(n), "--out", str(out)]
+        done = subprocess.run(
+            [sys.executable, "-m", "svip.cli", *command],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, f"svip demos failed:\n{done.stdout}\n{done.stderr}"
+        RECORDING_OUTPUT[out] = done.stdout
+    return out
+
+
+def segmented_handoff(base: Path, n: int) -> Path:
+    """`svip segment` of record_handoff_demos(base, n) into base/handoff-skills-N (kept for
+    the session)."""
+    demos = record_handoff_demos(base, n)
+    skills = base / f"handoff-skills-{n}"
+    if not (skills / "domain.pddl").is_file():
+        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
+        done = subprocess.run(
+            [sys.executable, "-m", "svip.cli", *command],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+    return skills

@@ -74,7 +74,7 @@ def test_quick_training_writes_loadable_checkpoints_with_manifests(trained) -> N
         assert grasp["train"]["examples"] == 2 and grasp["train"]["samples"] == 4
         assert 0 <= grasp["train"]["rotation_deg_median"] <= 180
         assert grasp["train"]["position_mm_mean"] >= 0
-    assert "grasps (2 picks x 2 samples, symmetry-aware)" in trained["stdout"]
+    assert "grasps (2 picks x 2 samples, symmetry-aware, yaw modulo 360/2 deg)" in trained["stdout"]
 
 
 def test_learned_skill_models_answer_the_planner_interface(trained) -> None:

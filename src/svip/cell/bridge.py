@@ -51,11 +51,14 @@ class CellBridge:
         settle_s: float = 1.0,
         settle_tolerance: float = 0.005,
         limit_slack: float = 0.02,
+        task: str | None = None,
     ) -> None:
+        """`task`: the cell task of config/tasks.yaml it runs (None: the default, the
+        insertion); `setup` is one of that task's setups."""
         self.limit_slack = limit_slack
         self.settle_s = settle_s
         self.settle_tolerance = settle_tolerance
-        self.cell = InsertionCell(on_limit=on_limit)
+        self.cell = InsertionCell(on_limit=on_limit, task=task)
         self.perception = perception or load_perception_config()
         self._camera: DepthCamera | None = None
         self._camera_model = None

@@ -1,9 +1,12 @@
-"""`svip eval --skill insert`: the learned bimanual policy's success from in-distribution
-G_pre states. Each trial resets the cell to (setup, seed), runs the scripted demonstration up
-to the demonstrations' mean T_pre start (both objects grasped), then streams the policy through
-the in-process cell (clouds from perception at 10 Hz) until the skill's effect is seen or the
-timeout. The referee's verdict (reward 4 reached) is the trial's success; `effect_seen` says
-whether the robot saw it done, so the two can be compared."""
+"""`svip eval --skill NAME`: the learned bimanual policy's success from in-distribution G_pre
+states. Each trial resets the cell of the skill's task (skill.yaml `task`: the insertion for
+`insert`, the transfer cube for `handoff`) to (setup, seed), runs the task's scripted
+demonstration up to the demonstrations' mean T_pre start (the skill's objects grasped as its
+demonstrations held them), then streams the policy through the in-process cell (clouds from
+perception at 10 Hz) until the skill's effect is seen or the timeout. The referee's verdict
+(the task's success rule: reward 4 reached; the handoff's also asks that the right gripper has
+let go) is the trial's success; `effect_seen` says whether the robot saw it done, so the two
+can be compared."""
 
 from __future__ import annotations
 
@@ -53,8 +56,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "without --skill: the models of a planner of one skill, default each skill folder's)",
     )  # fmt: skip
     parser.add_argument(
-        "--skills", default=cfg["dataset"], help=f"skill dataset, for T_pre ({cfg['dataset']})"
-    )
+        "--skills", default=None,
+        help=f"skill dataset, for T_pre (the skill's in train.yaml's skill_data, else "
+        f"{cfg['dataset']})",
+    )  # fmt: skip
     parser.add_argument(
         "--setup",
         default=None,
@@ -130,10 +135,11 @@ def segment_start(skills: str | Path, skill: str) -> int:
 
 
 def reach_g_pre(bridge: Any, steps: int) -> None:
-    """Run the scripted insertion for `steps` control steps from the reset state."""
-    from svip.demos.scripted import scripted_actions
+    """Run the scripted demonstration of the bridge's cell task (the insertion, the handoff)
+    for `steps` control steps from the reset state."""
+    from svip.demos.scripts import task_script
 
-    actions = scripted_actions(bridge.setup, bridge.cell.start_command)
+    actions = task_script(bridge.cell.task).actions(bridge.setup, bridge.cell.start_command)
     if not 0 <= steps < len(actions):
         raise ValueError(f"start step {steps} outside the script's 0..{len(actions) - 1}")
     for action in actions[:steps]:
@@ -186,16 +192,20 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     if args.trials < 1:
         raise ValueError(f"--trials must be >= 1, got {args.trials}")
     use_configured_threads()
+    from svip.commands.train import skill_data_paths
+
     folder = find_skills().get(args.skill)
     skill = folder.name
-    models = LearnedSkillModels.load(args.models or folder.trained_models_dir())
-    start = args.start_step if args.start_step is not None else segment_start(args.skills, skill)
+    dataset = args.skills or skill_data_paths(skill)[1]
+    models = LearnedSkillModels.load(args.models or folder.trained_models_dir(), skill)
+    start = args.start_step if args.start_step is not None else segment_start(dataset, skill)
     runner = models.policy(skill)
     from svip.skills.effects import load_effects
 
     effect = load_effects([folder.path])[skill]
     on_limit = str(load_yaml("train.yaml")["eval"]["on_limit"])
-    bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=on_limit)
+    # the cell of the skill's task (its MJCF, objects, setups and success rule)
+    bridge = CellBridge(setup=args.setup, seed=args.seed, on_limit=on_limit, task=folder.task)
     seeds = range(args.seed, args.seed + args.trials)
     from svip.perception.settings import load_perception_config
 
@@ -210,6 +220,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     succeeded = [r for r in records if r["success"]]
     return {
         "skill": args.skill,
+        "task": folder.task,
         "setup": args.setup,
         "perception": args.perception,
         "trials": len(records),

@@ -37,27 +37,48 @@ PARTS = ("q", "tau", "validator", "policy")
 MANIFEST = "manifest.json"
 
 
+def skill_data_paths(skill: str, cfg: dict[str, Any] | None = None) -> tuple[str, str]:
+    """(demonstrations, skill dataset) of a skill: train.yaml's `skill_data` entry for it, else
+    train.yaml's `demos` and `dataset` (the default skill's)."""
+    cfg = cfg if cfg is not None else load_yaml("train.yaml")
+    entry = (cfg.get("skill_data") or {}).get(skill) or {}
+    return str(entry.get("demos", cfg["demos"])), str(entry.get("dataset", cfg["dataset"]))
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     cfg = load_yaml("train.yaml")
     parser.description = (
-        "Train the learned models of the bimanual skill (config/learning.yaml) from the "
+        "Train the learned models of a bimanual skill (config/learning.yaml) from the "
         "demonstrations (svip demos) and their skill dataset (svip segment): the q and tau "
         "generators, the feasibility validator and the policy. Writes <part>.pt checkpoints "
         "with manifests, <part>_loss.png and manifest.json into --out."
     )
     parser.add_argument("--quick", action="store_true", help="short runs (tests, smoke checks)")
     parser.add_argument(
+        "--skill", default=None, metavar="NAME",
+        help=f"the skill to train, a skill folder's name (config/skills/NAME/: "
+        f"{', '.join(find_skills().names)}; default train.yaml's skill: {cfg['skill']}); "
+        "its skill.yaml says which "
+        "objects get a trajectory generator and who holds them, train.yaml's skill_data "
+        "where its demonstrations and dataset are",
+    )  # fmt: skip
+    parser.add_argument(
         "--out", default=None,
-        help=f"(config/skills/{cfg['skill']}/models/: the skill folder's; with --baseline the "
+        help="(config/skills/SKILL/models/: the skill folder's; with --baseline the "
         "folder of <name>/ folders, baselines.yaml's out)",
     )  # fmt: skip
     parser.add_argument(
         "--parts", default=",".join(PARTS), help=f"comma-separated subset of {','.join(PARTS)}"
     )
-    parser.add_argument("--demos", default=None, help=f"episode bags ({cfg['demos']})")
     parser.add_argument(
-        "--skills", default=cfg["dataset"], help=f"skill dataset folder ({cfg['dataset']})"
-    )
+        "--demos", default=None,
+        help=f"episode bags (the skill's in train.yaml's skill_data, else {cfg['demos']})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--skills", default=None,
+        help=f"skill dataset folder (the skill's in train.yaml's skill_data, else "
+        f"{cfg['dataset']})",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="seed of every training run (0)")
     parser.add_argument(
         "--head", default=None, help="policy head (diffusion, regression; train.yaml's default)"
@@ -155,6 +176,7 @@ class Trainer:
         horizon = int(section["model"]["horizon"])
         evaluation = section["evaluation"]
         for obj in self.folder.tau_objects:
+            print(f"tau_{obj}: training the trajectory generator", flush=True)
             d = tau_data(self.dataset, obj, horizon)
             train, held_out = held_out_split(
                 len(d.clouds),
@@ -164,7 +186,7 @@ class Trainer:
             fitted = fit_tau_generator(
                 d.clouds[train], d.positions[train], d.rotations[train], section, self.args.quick
             )
-            grasp = self.grasp_accuracy(fitted, d, train, held_out, evaluation)
+            grasp = self.grasp_accuracy(fitted, d, train, held_out, evaluation, obj)
             digest = data_hash(d.clouds[train], d.positions[train], d.rotations[train])
             metrics = {
                 "examples": len(train),
@@ -174,11 +196,19 @@ class Trainer:
             }
             self.save(f"tau_{obj}", fitted, digest, metrics)
 
-    def grasp_accuracy(self, fitted, d, train, held_out, evaluation) -> dict[str, Any]:
-        """Symmetry-aware final-grasp errors (svip.learning.grasp_accuracy) on the held-out
-        picks and on as many training picks (all of them when none is held out)."""
+    def grasp_accuracy(self, fitted, d, train, held_out, evaluation, obj: str) -> dict[str, Any]:
+        """Final-grasp errors (svip.learning.grasp_accuracy) on the held-out picks and on as
+        many training picks (all of them when none is held out), each sample in its best form
+        under the object's yaw symmetry (config/objects.yaml: a box's half turn, a cube's
+        quarter turns)."""
+        from svip.cell.objects import object_registry
         from svip.learning.grasp_accuracy import evaluate_grasps
 
+        spec = object_registry()[obj]
+        shape = spec.shape
+        reach = (
+            max(shape.radius, shape.half_height) if spec.is_cylinder else max(shape.half_extents)
+        )
         samples = int(evaluation["samples"]["quick" if self.args.quick else "full"])
         seed = int(evaluation["seed"]) + self.args.seed
         sets = {"held_out": held_out, "train": train[: len(held_out) or len(train)]}
@@ -187,11 +217,13 @@ class Trainer:
             if len(idx):
                 out[name] = evaluate_grasps(
                     fitted.model, d.clouds[idx], d.positions[idx, -1], d.rotations[idx, -1],
-                    samples, seed,
+                    samples, seed, spec.yaw_symmetry, reach,
                 )  # fmt: skip
                 s = out[name]
+                turns = f"modulo 360/{spec.yaw_symmetry} deg" if spec.yaw_symmetry else "any turn"
                 print(
-                    f"{name} grasps ({s['examples']} picks x {samples} samples, symmetry-aware): "
+                    f"{name} grasps ({s['examples']} picks x {samples} samples, symmetry-aware, "
+                    f"yaw {turns}): "
                     f"position mean {s['position_mm_mean']:.1f} mm median "
                     f"{s['position_mm_median']:.1f} mm, rotation mean {s['rotation_deg_mean']:.1f} "
                     f"deg median {s['rotation_deg_median']:.1f} deg"
@@ -214,7 +246,7 @@ class Trainer:
         mode = "quick" if self.args.quick else "full"
         seed = int(ds_cfg["seed"]) + self.args.seed
         samples, episodes = self.episodes()
-        demonstrated = skill_trajectories(samples, episodes)
+        demonstrated = skill_trajectories(samples, episodes, self.folder.holders)
         starts = self.validator_starts(demonstrated, int(ds_cfg["sampled_starts"][mode]), seed)
         trajectories = moved_trajectories(starts, demonstrated)
         per = int(ds_cfg["obstacles_per_start"][mode])
@@ -425,13 +457,17 @@ def run(args: argparse.Namespace) -> int:
         return run_baselines(args)
     cfg = load_yaml("train.yaml")
     try:
-        folder = find_skills().get(str(cfg["skill"]))
+        # --skill, else train.yaml's; an unknown name is an error listing the skill folders
+        folder = find_skills().get(str(getattr(args, "skill", None) or cfg["skill"]))
         parts = parse_parts(args.parts)
     except ValueError as exc:
         print(f"svip train: {exc}", file=sys.stderr)
         return 2
+    demos, dataset = skill_data_paths(folder.name, cfg)
     args.out = args.out or str(folder.models_dir)
-    args.demos = args.demos or cfg["demos"]
+    args.demos = args.demos or demos
+    args.skills = args.skills or dataset
+    print(f"svip train: skill '{folder.name}' from {args.demos} and {args.skills} -> {args.out}")
     use_configured_threads()
     started = time.perf_counter()
     try:

@@ -173,10 +173,18 @@ def fit_policy(
     progress: bool | None = None,
     head: str | None = None,
 ) -> Fitted:
-    """Episodes of the contact-rich segment; `head` overrides the configured policy head."""
+    """Episodes of the contact-rich segment; `head` overrides the configured policy head. The
+    policy takes as many object clouds as the episodes hold (the skill's policy_objects: two
+    for the insertion, one for the handoff), whatever learning.yaml's n_objects says."""
     raw = dict(require(section, "model", "policy"))
     if head is not None:
         raw["head"] = head
+    if not episodes:
+        raise ValueError("no policy episodes to train on")
+    counts = {int(ep.clouds.shape[1]) for ep in episodes}
+    if len(counts) != 1:
+        raise ValueError(f"policy episodes with different numbers of object clouds: {counts}")
+    raw["n_objects"] = counts.pop()
     cfg = train_config(section, quick, "policy")
     torch.manual_seed(cfg.seed)
     model = BimanualPolicy(PolicyConfig.from_dict(raw))

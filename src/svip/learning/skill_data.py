@@ -3,8 +3,8 @@
 - q = <q_pre, q_eff> (N, 24) of the skill (SkillDataset.bimanual);
 - tau_o with C_o: each pick's gripper poses and the object's cloud, both in the world frame,
   the poses resampled to the generator's horizon (first and last kept);
-- the skill's joint trajectories from its start with the objects the arms hold (validator
-  data set);
+- the skill's joint trajectories from its start with the objects the arms hold, each on the
+  arm the skill's holders name (validator data set);
 - the policy's episodes: from T_pre's start (both objects held) to the episode's end, the
   joint positions before each recorded command, that command, and the objects' clouds as
   perception gives them from the last top-camera frame taken by then (10 Hz, held between).
@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,20 +112,37 @@ def perceived_box(episode: Episode, obj: str, step: int) -> Shape:
 
 
 def skill_trajectories(
-    samples: Sequence[BimanualVariables], episodes: Sequence[Episode]
+    samples: Sequence[BimanualVariables],
+    episodes: Sequence[Episode],
+    holders: Mapping[str, str],
 ) -> list[SkillTrajectory]:
     """The joints from the skill's start (T_mid's first step, where q_pre is taken) to the
     episode's end, holding the skill's objects: their boxes as perceived at T_pre's start
-    (both held, before the arms come together and hide them), attached there."""
+    (held, before the arms come together and hide them), attached there, each to the arm the
+    skill says holds it (skill.yaml `holders`, G_pre's grasps: `insert` peg right, socket
+    left; `handoff` the cube right). The rule and its reason: a skill's objects and its arms
+    are not paired one to one (the handoff has two arms and one object), and an arm that holds
+    nothing at the start (the handoff's taker) carries nothing. A held object stays on its
+    start arm to the end (after a handoff it rides on the giver's open gripper, beside the
+    taker's fingers that close on it): the validator's data set attaches objects once."""
     out = []
     for b, e in zip(samples, episodes, strict=True):
         measured, start = b.t_pre[0], b.t_mid[0]
         if not measured <= start < e.num_steps:
             raise ValueError(f"{b.demo}: skill start {start} outside {measured}..{e.num_steps - 1}")
-        held = tuple(
-            HeldObject(arm, perceived_box(e, obj, measured))
-            for arm, obj in zip(b.arms, b.objects, strict=True)
-        )
+        unheld = [o for o in b.objects if o not in holders]
+        if unheld:
+            raise ValueError(
+                f"{b.demo}: skill '{b.skill}' objects {unheld} have no arm in the skill's "
+                f"holders {dict(holders)} (skill.yaml)"
+            )
+        arms = [holders[o] for o in b.objects]
+        if len(set(arms)) != len(arms):
+            raise ValueError(
+                f"{b.demo}: skill '{b.skill}': an arm holds two objects {dict(holders)}; "
+                "a gripper holds one object at a time"
+            )
+        held = tuple(HeldObject(holders[o], perceived_box(e, o, measured)) for o in b.objects)
         out.append(SkillTrajectory(e.qpos[start:], held, held_q=e.qpos[measured]))
     return out
 
