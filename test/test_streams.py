@@ -6,6 +6,7 @@ SafeBiOp and the configuration clearance (a few mm, at a skill's start too)."""
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -116,3 +117,12 @@ def test_bimanual_confs_motions_and_safety(streams) -> None:
     assert not streams.test_cfree_conf("left", ql, "pole", touching[0])
     assert all(streams.test_cfree_conf("left", ql, "pole", p) for p in nearby)
     assert streams.test_cfree_conf("left", q0_left, "pole", pole.pose)
+
+
+def test_a_learned_grasp_is_also_tried_at_each_turn_the_object_looks_the_same() -> None:
+    from svip.planning.streams import symmetry_turns
+
+    # the box-shaped peg and socket: the half turn (as before); the cube: its quarter turns
+    assert symmetry_turns("peg") == symmetry_turns("socket") == (0.0, math.pi)
+    assert symmetry_turns("cube") == pytest.approx((0.0, math.pi / 2, math.pi, 3 * math.pi / 2))
+    assert symmetry_turns("pole") == (0.0,)  # the same at any turn: turning finds nothing new

@@ -126,6 +126,14 @@ def approach_in_object_frame(
     return T_inv @ poses
 
 
+def symmetry_turns(obj: str) -> tuple[float, ...]:
+    """The turns about an object's vertical axis (radians, 0 first) that leave it looking the
+    same (config/objects.yaml yaw_symmetry n: k * 2 pi / n; a box (0, pi)); (0,) for one that
+    looks the same at any turn (turning a grasp of it finds nothing new) or at none."""
+    n = cell_config().objects[obj].yaw_symmetry
+    return tuple(2.0 * math.pi * k / n for k in range(n)) if n > 1 else (0.0,)
+
+
 def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
     """Gripper poses (K, 4, 4) in an object's frame turned by `angle` about the object's z."""
     R = np.eye(4)
@@ -183,8 +191,10 @@ class SViPStreams:
     # -- grasps -----------------------------------------------------------------------------
     def sample_grasp(self, arm: str, obj: str) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """(g, tau) in the object's frame: from the learned generator conditioned on the
-        object's cloud, each sample also turned by pi about the object's z (the perceived box
-        is symmetric), or geometric top-down grasps for objects no demonstration grasped."""
+        object's cloud, each sample also turned about the object's z by each turn that leaves
+        it looking the same (objects.yaml yaw_symmetry: a box's half turn, a cube's quarter
+        turns; its cloud cannot tell them apart), or geometric top-down grasps for objects no
+        demonstration grasped."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return
@@ -193,6 +203,7 @@ class SViPStreams:
         if not skills:
             yield from self._geometric_grasps(arm, obj)
             return
+        turns = symmetry_turns(obj)
         for batch in range(1000):
             # the skills with a generator for obj take turns (SkillModelSet.tau_skills)
             generator = self.models.of(skills[batch % len(skills)])
@@ -205,7 +216,7 @@ class SViPStreams:
             )
             for tau_world in taus:
                 tau = T_inv @ tau_world
-                for angle in (0.0, math.pi):
+                for angle in turns:
                     turned = rotate_about_object_z(tau, angle)
                     yield turned[-1], turned
 
