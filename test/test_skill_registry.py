@@ -156,3 +156,14 @@ def test_skill_node_parameters_default_to_the_skill_folder() -> None:
         skill_node_parameters(insert, tau_objects=["peg", "socket"], grippers=["right"])
     with pytest.raises(ValueError, match="no arm holds 'pole'"):
         skill_node_parameters(insert, tau_objects=["pole"])
+
+
+def test_the_registry_finds_the_shipped_handoff() -> None:
+    """The second skill is data only: the segment's files and a skill.yaml (one object, held
+    by the right arm at the start; the left takes it)."""
+    handoff = find_skills().get("handoff")
+    assert handoff.task == "handoff" and handoff.path == SHIPPED.parent / "handoff"
+    assert handoff.holders == {"cube": "right"}
+    assert handoff.policy_objects == handoff.tau_objects == ("cube",)
+    assert "(:action handoff" in handoff.domain.read_text()
+    assert handoff.subgoal == "(DoneBiOp handoff)"
