@@ -9,9 +9,9 @@ lift comes from forward kinematics of the measured joints. So after a verified p
 is taken to move rigidly with the gripper, at that grasp, for as long as perception does not
 contradict it: while the gripper stays closed on something, the object's top is not seen more
 than `agreement_m` below where the grasp puts it, and its centre is seen within `agreement_m`
-plus its half length (across the table) of there. Otherwise (dropped, pulled out of the fingers, the gripper closed
-on nothing) the account is dropped and perception stands.
-An object hidden from the camera while held is where the grasp puts it.
+plus its half length (across the table) of there. Otherwise (dropped, pulled out of the
+fingers, the gripper closed on nothing) the account is dropped and perception stands. An object
+hidden from the camera while held is where the grasp puts it.
 """
 
 from __future__ import annotations
