@@ -64,3 +64,20 @@ def test_eval_rejects_bad_arguments_before_any_trial() -> None:
     bad_region = svip("eval", "--setup", "id", "--trials", "1", "--region", "pad:0.1,0.2")
     assert bad_region.returncode == 2
     assert "NAME:X,Y,HALF_X,HALF_Y" in bad_region.stdout + bad_region.stderr
+
+
+def test_eval_takes_a_task_and_checks_its_setups_and_agents() -> None:
+    """--task names the cell: a setup of another task is named with the task's own."""
+    wrong_task = svip("eval", "--task", "handoff", "--setup", "xy-ood", "--trials", "1")
+    assert wrong_task.returncode == 2
+    assert "unknown setup 'xy-ood' of task 'handoff'; valid setups: id, ood" in wrong_task.stderr
+    unknown = svip("eval", "--task", "stack", "--setup", "id", "--trials", "1")
+    assert unknown.returncode == 2 and "invalid choice: 'stack'" in unknown.stderr
+    baseline = svip("eval", "--task", "handoff", "--setup", "id", "--agent", "dp", "--trials", "1")
+    assert baseline.returncode == 2
+    assert "the baselines are trained on insertion only" in baseline.stdout
+    graph = svip("eval", "--task", "handoff", "--setup", "id", "--ros", "--trials", "1")
+    assert graph.returncode == 2 and "leave --ros out" in graph.stdout
+    with_skill = svip("eval", "--task", "handoff", "--skill", "handoff", "--trials", "1")
+    assert with_skill.returncode == 2 and "leave --task out" in with_skill.stderr
+    assert "--task {insertion,handoff}" in svip("eval", "--help").stdout

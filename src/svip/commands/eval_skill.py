@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from svip.cell.setups import SETUP_NAMES
+from svip.cell.setups import check_setup_name
+from svip.cell.tasks import task_registry
 from svip.config import load_yaml
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
@@ -41,6 +42,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "segment's start) over seeded trials."
     )
     parser.add_argument("--skill", choices=skills, default=None, help="evaluate this skill")
+    tasks = task_registry()
+    parser.add_argument(
+        "--task", choices=tasks.names, default=None,
+        help=f"with --setup: the cell task SViP runs (tasks.yaml; default {tasks.default.name}): "
+        "its MJCF, objects and setups; the planner plans with the task's skill and the goal is "
+        "(DoneBiOp <skill>) unless --goal says otherwise",
+    )  # fmt: skip
     parser.add_argument("--trials", type=int, default=50, help="seeded trials (50)")
     parser.add_argument(
         "--seed",
@@ -63,8 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--setup",
         default=None,
-        help="without --skill: run SViP on this setup (id, xy-ood, xyh-ood, unreachable, "
-        f"unsafe); with --skill: the cell setup of the G_pre states ({ev['setup']})",
+        help="without --skill: run SViP on this setup of the task (insertion: id, xy-ood, "
+        "xyh-ood, unreachable, unsafe; handoff: id, ood); with --skill: the cell setup of the "
+        f"G_pre states ({ev['setup']})",
     )
     parser.add_argument(
         "--agent", choices=AGENTS, default="svip",
@@ -252,14 +261,20 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "agent", "svip") != "svip" and args.skill is not None:
         print("svip eval: --agent is for --setup runs, not --skill", file=sys.stderr)
         return 2
+    if args.task is not None and args.skill is not None:
+        print("svip eval: --skill runs in its own task's cell (skill.yaml task); leave --task "
+              "out", file=sys.stderr)  # fmt: skip
+        return 2
     if args.skill is None:
         if args.setup is None:
             print("svip eval: give --setup NAME (SViP) or --skill NAME", file=sys.stderr)
             return 2
         from svip.commands import eval_svip
 
-        if args.setup not in SETUP_NAMES:
-            print(f"svip eval: unknown setup {args.setup!r}", file=sys.stderr)
+        try:
+            check_setup_name(args.setup, args.task)
+        except ValueError as exc:
+            print(f"svip eval: {exc}", file=sys.stderr)
             return 2
         if args.seed is None:
             args.seed = 0

@@ -90,11 +90,31 @@ def referee_settings(args: argparse.Namespace):
     return dataclasses.replace(settings, episode_limit_s=float(limit))
 
 
+def task_of(args: argparse.Namespace):
+    """The cell task of --task (tasks.yaml; None: the default task, the insertion)."""
+    from svip.cell.tasks import task_spec
+
+    return task_spec(getattr(args, "task", None))
+
+
 def build_agent(args: argparse.Namespace):
     """The agent `svip eval` runs: SViP in process or through the graph (--ros), or a baseline."""
+    from svip.cell.tasks import default_task_name
+
     ablations = parse_ablations(getattr(args, "ablate", None) or ())
     if ablations and (getattr(args, "agent", "svip") != "svip" or getattr(args, "ros", False)):
         raise ValueError("--ablate takes parts out of SViP run in process (not --ros, --agent)")
+    task = task_of(args)
+    if task.name != default_task_name():
+        if getattr(args, "agent", "svip") != "svip":
+            raise ValueError(
+                f"--task {task.name}: the baselines are trained on {default_task_name()} only"
+            )
+        if getattr(args, "ros", False):
+            raise ValueError(
+                f"--task {task.name}: the node graph runs the {default_task_name()} cell "
+                "only; run it in process (leave --ros out)"
+            )
     if getattr(args, "agent", "svip") != "svip":
         return _baseline_agent(args)
     if getattr(args, "ros", False):
@@ -110,6 +130,8 @@ def build_agent(args: argparse.Namespace):
         models_dir=Path(args.models) if args.models else None,
         dataset=Path(args.skills) if args.skills else None,
         ablations=ablations,
+        # a task named: the planner plans with the skill that completes it
+        skills=(task.skill,) if getattr(args, "task", None) else (),
     )
     planner = build_planner(sources)
     effects = planner_effects(planner)
@@ -118,10 +140,12 @@ def build_agent(args: argparse.Namespace):
         planner,
         policies,
         effects,
-        goal=getattr(args, "goal", None),
+        goal=getattr(args, "goal", None)
+        or (f"(DoneBiOp {task.skill})" if getattr(args, "task", None) else None),
         perception=_profile(args),
         verbose=args.verbose,
         referee=referee_settings(args),
+        task=task.name,
     )
     agent.planner.regions = tuple(parse_region(r) for r in getattr(args, "region", []))
     return agent
@@ -137,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
             from svip.cell.bridge import CellBridge
             from svip.execution.cell import InProcessCell
 
-            bridge = CellBridge(args.setup, args.seed, on_limit="clip")
+            bridge = CellBridge(args.setup, args.seed, on_limit="clip", task=task_of(args).name)
             try:
                 agent.planner.check_goal(args.goal, InProcessCell(bridge).observe()[0])
             finally:
@@ -150,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
         summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
         summary["episode_limit_s"] = referee_settings(args).episode_limit_s
         summary["perception"] = args.perception
+        summary["task"] = task_of(args).name
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
         summary["ablate"] = list(parse_ablations(getattr(args, "ablate", None) or ()))

@@ -29,6 +29,7 @@ class SViPAgent:
     verbose: bool = False
     name: str = "SViP"
     referee: RefereeSettings = field(default_factory=RefereeSettings.load)
+    task: str | None = None  # the cell task of tasks.yaml (None: the default, the insertion)
 
     @classmethod
     def from_models(
@@ -43,7 +44,7 @@ class SViPAgent:
         return cls(SViPPlanner.from_config(models, registry), policies, effects, **kw)
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord:
-        bridge = CellBridge(setup, seed, on_limit="clip")
+        bridge = CellBridge(setup, seed, on_limit="clip", task=self.task)
         referee = Referee(bridge.cell, self.referee, self.planner.all_regions())
         goal = self.goal or self.planner.config["goal"]
         try:
