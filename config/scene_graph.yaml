@@ -86,6 +86,9 @@ decision_variables:
   # C_o is subsampled (or repeated) to this many points, with this seed.
   cloud_points: 512
   seed: 0
+  # The grasps a skill ends with (the handoff's taker) are measured over the last this many
+  # frames of T_eff, where the taker alone holds the object.
+  end_grasp_frames: 10
 
 operators:
   # An edge that is in both G_pre and G_eff keeps its symbol in EffGeom when its value moved less

@@ -190,8 +190,11 @@ def test_handoff_effect_geometry():
     }
     pre = {str(x) for x in a.precondition}
     assert "(AtGrasp right o1 ?g_right_o1)" in pre and "(HandEmpty left)" in pre
-    # the right arm did not move: its end configuration is its start one
-    assert "(BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right)" in pre
+    # the right arm did not move: it stays at its start configuration, but BiConf takes an end
+    # configuration of its own (sample-biop-conf certifies four new ones; with ?q_right twice
+    # the precondition could never hold)
+    assert "(BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right_eff)" in pre
+    assert not any(a[0] == "AtConf" and a[1] == "right" for a in (*a.add, *a.delete))
     assert "(BiGrasp handoff left o1 ?g_left_o1_eff)" in pre
     assert "sample-biop-grasp" in {s.name for s in m.streams}
     DomainParser()(render_domain(m))

@@ -3,6 +3,7 @@ the bimanual segment's graphs and time sets, decision variables and the SkillDat
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 
@@ -180,6 +181,13 @@ def test_skill_dataset_round_trip_and_corruption(demos, tmp_path):
     for a, b in zip(data.bimanual, back.bimanual, strict=True):
         assert np.allclose(a.q_pre_window, b.q_pre_window) and a.t_mid == b.t_mid
         assert a.structures == b.structures
+        assert a.end_grasps == b.end_grasps == {}  # the insertion ends holding nothing new
+    # a grasp a skill ends with (the handoff's taker) is kept, as "arm/object"
+    taker = np.array([0.01, -0.018, 0.0, 1.0, 0.0, 0.0, 0.0])
+    data.bimanual[0] = dataclasses.replace(data.bimanual[0], end_grasps={"left/o1": taker})
+    data.write(tmp_path / "taker")
+    back = SkillDataset.read(tmp_path / "taker")
+    assert np.allclose(back.bimanual[0].end_grasps["left/o1"], taker)
     meta = json.loads((tmp_path / JSON_NAME).read_text())
     assert meta["skeletons"]["demo00"] == SKELETON
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind

@@ -13,6 +13,10 @@ axis, which moves neither the centre nor the axis's line).
 Grasps are gripper poses in the object's frame (4x4), as the streams and the scene graph give
 them; the demonstrated ones are the skill dataset's picks (svip segment) by the arm that holds
 the object at the skill's start.
+
+The grasps a skill ends with (BiGrasp a h o g, from the stream sample-biop-grasp: the handoff's
+taker) are the demonstrations' too: the taker's gripper in the object's frame at the end of
+each demonstration's T_eff (`end_grasps`, the file's `end_roles`).
 """
 
 from __future__ import annotations
@@ -225,14 +229,50 @@ def demonstrated_grasps(
     return grasps
 
 
+def demonstrated_end_grasps(dataset) -> dict[tuple[str, str, str], np.ndarray]:
+    """The grasps each skill ends with in a SkillDataset, per (skill, arm, object): a stack of
+    4x4 gripper poses in the object's frame, one per demonstration."""
+    from svip.planning.demonstration_models import pose7_to_matrix
+
+    grasps: dict[tuple[str, str, str], list[np.ndarray]] = {}
+    for b in dataset.bimanual:
+        for key, pose in b.end_grasps.items():
+            arm, obj = key.split("/", 1)
+            grasps.setdefault((b.skill, arm, obj), []).append(pose7_to_matrix(pose))
+    return {k: np.array(v) for k, v in grasps.items()}
+
+
+def read_end_grasps(paths: Iterable[str | Path]) -> dict[tuple[str, str, str], np.ndarray]:
+    """The `end_roles` of skill grasps files (absent in a skill that ends holding nothing new)."""
+    out: dict[tuple[str, str, str], np.ndarray] = {}
+    for path in map(Path, paths):
+        try:
+            raw = json.loads(path.read_text())
+            for r in raw.get("end_roles", []):
+                stack = np.array(r["grasps"], dtype=np.float64)
+                if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
+                    raise ValueError(f"end grasps of {r['skill']}/{r['arm']}/{r['object']}")
+                out[(r["skill"], r["arm"], r["object"])] = stack
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
+    return out
+
+
 def write_skill_grasps(folder: str | Path, dataset, roles: Iterable[tuple[str, str, str]]) -> Path:
     """skill_grasps.json in `folder` (beside the domain svip segment writes): the demonstrated
-    start grasps of each role, so that a checkout without the skill dataset checks them too."""
-    records = [
-        {"skill": a, "arm": h, "object": o, "grasps": np.round(g, 6).tolist()}
-        for (a, h, o), g in sorted(demonstrated_grasps(dataset, roles).items())
-    ]
-    return write_json_atomic(Path(folder) / GRASPS_NAME, {"roles": records})
+    start grasps of each role, so that a checkout without the skill dataset checks them too, and
+    the grasps the skills end with (`end_roles`, where a skill has any)."""
+
+    def records(grasps: dict) -> list[dict]:
+        return [
+            {"skill": a, "arm": h, "object": o, "grasps": np.round(g, 6).tolist()}
+            for (a, h, o), g in sorted(grasps.items())
+        ]
+
+    document: dict = {"roles": records(demonstrated_grasps(dataset, roles))}
+    if end := demonstrated_end_grasps(dataset):
+        document["end_roles"] = records(end)
+    return write_json_atomic(Path(folder) / GRASPS_NAME, document)
 
 
 def load_skill_grasps(
@@ -263,9 +303,11 @@ __all__ = [
     "GRASPS_NAME",
     "GraspTolerance",
     "SkillGrasps",
+    "demonstrated_end_grasps",
     "demonstrated_grasps",
     "held_object",
     "load_skill_grasps",
+    "read_end_grasps",
     "rotation_between",
     "write_skill_grasps",
 ]

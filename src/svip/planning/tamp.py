@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +21,12 @@ from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem, TampResult
 from svip.planning.model_set import SkillModelSet, model_set
 from svip.planning.scene import PlanningScene, pose_matrix
-from svip.planning.skill_grasps import SkillGrasps, load_skill_grasps
+from svip.planning.skill_grasps import (
+    SkillGrasps,
+    demonstrated_end_grasps,
+    load_skill_grasps,
+    read_end_grasps,
+)
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.settings import Region, load_scene_graph_config
@@ -145,15 +150,23 @@ def load_domain(sources: DomainSource | Iterable[DomainSource]) -> DomainModel:
 
 
 def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
-    """BiArms(a, h_l, h_r) of every skill, read off its SafeBiOp precondition, and BiHolds(a,
-    h, o) of each object it starts holding, off its BiHoldGrasp preconditions."""
+    """The skills' role facts, read off their actions' preconditions (a domain read from the
+    skill folders' PDDL has no segmented skills to take them from): BiArms(a, h_l, h_r) off
+    SafeBiOp, BiHolds(a, h, o) of each object it starts holding off BiHoldGrasp, BiObject(a,
+    h, o) of each object it ends holding off BiGrasp, BiPlaced(a, o) off BiPose."""
     facts = set()
     for action in domain.actions:
         for x in action.precondition:
-            if x.atom[0] == "SafeBiOp" and x.positive:
+            if not x.positive:
+                continue
+            if x.atom[0] == "SafeBiOp":
                 facts.add(("BiArms", x.atom[1], x.atom[2], x.atom[3]))
-            elif x.atom[0] == "BiHoldGrasp" and x.positive:
+            elif x.atom[0] == "BiHoldGrasp":
                 facts.add(("BiHolds", x.atom[1], x.atom[2], x.atom[3]))
+            elif x.atom[0] == "BiGrasp":
+                facts.add(("BiObject", x.atom[1], x.atom[2], x.atom[3]))
+            elif x.atom[0] == "BiPose":
+                facts.add(("BiPlaced", x.atom[1], x.atom[2]))
     return facts
 
 
@@ -332,12 +345,23 @@ class SViPPlanner:
             self.models.dataset,
             [s.grasps for s in self.skills],
         )
+        # the grasps the skills end with (sample-biop-grasp): the demonstrations' as well (the
+        # skill folders' files, and the models' own skill dataset where it has them)
+        self.end_grasps = read_end_grasps([s.grasps for s in self.skills if s.grasps.is_file()])
+        if self.models.dataset is not None:
+            self.end_grasps.update(demonstrated_end_grasps(self.models.dataset))
         if self.skill_grasps is None and start_grasp_roles(domain):
             warnings.warn(
                 "no skill dataset for planner.yaml's skill_grasps: the grasps learned skills "
                 "start from are not checked",
                 stacklevel=2,
             )
+
+    def sample_end_grasp(self, skill: str, arm: str, obj: str) -> Iterator[tuple[np.ndarray]]:
+        """sample-biop-grasp: the grasps skill `skill` ends with `arm` holding `obj` at, the
+        demonstrated ones in turn (none: the demonstrations never ended so)."""
+        for g in self.end_grasps.get((skill, arm, obj), ()):
+            yield (np.array(g, dtype=np.float64),)
 
     def skill_grasp_ok(
         self, skill: str, arm: str, obj: str, grasp: np.ndarray, *where: np.ndarray | None
@@ -486,6 +510,7 @@ class SViPPlanner:
 
         implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], fit)
         implementations["test-biop-grasp"] = biop_grasp
+        implementations["sample-biop-grasp"] = self.sample_end_grasp
         settings = focused_settings(self.config["search"], self.domain)
         planner = FocusedPlanner(self.domain, implementations, settings, trace=self.trace)
         init, objects = set(problem.init), dict(problem.objects)

@@ -7,7 +7,8 @@ Layout of a dataset folder:
       biop_q_pre (B, 12), biop_q_eff (B, 12), biop_q_pre_window (sum M, 12) with
       biop_q_pre_window_offsets (B + 1,) (sample i owns rows offsets[i]:offsets[i+1]).
   skill_dataset.json  format version, the npz's sha256, per-sample metadata (demo, arm, object,
-      frames; skill, arms, objects, T_pre / T_mid / T_eff, ends_in_contact, graph structures) and
+      frames; skill, arms, objects, T_pre / T_mid / T_eff, ends_in_contact, graph structures, the
+      grasps the skill ends with as "arm/object" -> 7 numbers) and
       each demonstration's skeleton.
 Both files are written to a temporary name and renamed into place (the .npz first), so a reader
 never sees half a file; the sha256 ties the pair together.
@@ -93,6 +94,7 @@ class SkillDataset:
                     "times": list(b.times),
                     "ends_in_contact": b.ends_in_contact,
                     "structures": b.structures,
+                    "end_grasps": {k: np.round(v, 6).tolist() for k, v in b.end_grasps.items()},
                 }
                 for b in self.bimanual
             ],
@@ -168,6 +170,9 @@ class SkillDataset:
                 q_pre_window=a["biop_q_pre_window"][off[i] : off[i + 1]],
                 ends_in_contact=bool(m["ends_in_contact"]),
                 structures=m["structures"],
+                end_grasps={
+                    k: np.array(v, dtype=np.float64) for k, v in m.get("end_grasps", {}).items()
+                },
             )
             for i, m in enumerate(bi_meta)
         ]

@@ -4,12 +4,14 @@ Per pick: the object-centric trajectory tau_o (gripper poses in the object's fra
 of the approach through the grasp), the contacting pose g_o (tau_o where the gripper is closest
 to the object), the object's frame and its cloud C_o at the start of the pick.
 Per bimanual segment: q_pre and q_eff (12 joints: left 6 then right 6) at the start and at the end
-of the contact-rich part, and the joints over T_pre (start candidates for the validator).
+of the contact-rich part, the joints over T_pre (start candidates for the validator), and the
+grasps the skill ends with (a gripper that holds an object in G_eff and did not in G_pre: the
+handoff's taker), in the object's frame over the last frames of T_eff.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -62,6 +64,9 @@ class BimanualVariables:
     q_pre_window: np.ndarray  # (M, 12) joints over T_pre
     ends_in_contact: bool
     structures: dict[str, list[list[str]]]  # 'pre' / 'mid' / 'eff' -> [parent, child, predicate]
+    # "arm/object" -> (7,) the gripper pose in the object's frame at the end of T_eff, for each
+    # grasp G_eff has that G_pre does not
+    end_grasps: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _gripper_poses(
@@ -168,8 +173,38 @@ def _structure(graph) -> list[list[str]]:
     return [list(k) for k in sorted(graph.structure())] if graph is not None else []
 
 
+def _new_grasps(seg: BimanualSegment) -> list[tuple[str, str]]:
+    """(arm, object) of every AtGrasp edge of G_eff that G_pre lacks."""
+    pre, eff = ({tuple(edge) for edge in _structure(g)} for g in (seg.g_pre, seg.g_eff))
+    return sorted((a, o) for a, o, kind in eff - pre if kind == "AtGrasp")
+
+
+def end_grasps(
+    seg: BimanualSegment, seq: GraphSequence, obs: list[Observation], cfg: SceneGraphConfig
+) -> dict[str, np.ndarray]:
+    """The grasps the skill ends with (see the module docstring). The object's frame and the
+    gripper's pose are taken over the last `end_grasp_frames` frames of T_eff, where the taker
+    alone holds it; the grasp is their relative pose at the frame the object is seen best."""
+    start, stop = seg.t_eff
+    stop = min(stop, len(obs))
+    frames = range(max(start, stop - cfg.decision_variables.end_grasp_frames), stop)
+    out: dict[str, np.ndarray] = {}
+    if not len(frames):
+        return out
+    for arm, name in _new_grasps(seg):
+        seen = _least_occluded(obs, name, frames)
+        frame_o = _object_frame(seq, obs, name, seen)
+        gripper = _gripper_poses(seq, obs, arm, range(seen[-1], seen[-1] + 1))[0]
+        out[f"{arm}/{name}"] = relative_pose(frame_o, gripper)
+    return out
+
+
 def bimanual_variables(
-    demo: str, seg: BimanualSegment, obs: list[Observation], cfg: SceneGraphConfig
+    demo: str,
+    seg: BimanualSegment,
+    obs: list[Observation],
+    cfg: SceneGraphConfig,
+    seq: GraphSequence | None = None,
 ) -> BimanualVariables:
     def joints(t: int) -> np.ndarray:
         return obs[t].both_arm_joints(cfg.joints_per_arm, cfg.arm_joints)
@@ -200,6 +235,7 @@ def bimanual_variables(
             "mid": _structure(seg.g_mid),
             "eff": _structure(seg.g_eff),
         },
+        end_grasps=end_grasps(seg, seq, obs, cfg) if seq is not None else {},
     )
 
 
@@ -220,5 +256,7 @@ def decision_variables(
         for op in segmentation.operations
         if op.kind == PICK
     ]
-    bimanual = [bimanual_variables(demo, s, observations, config) for s in segmentation.bimanual]
+    bimanual = [
+        bimanual_variables(demo, s, observations, config, seq) for s in segmentation.bimanual
+    ]
     return picks, bimanual

@@ -100,6 +100,7 @@ class DecisionVariableParams:
     frames_after_grasp: int
     cloud_points: int
     seed: int
+    end_grasp_frames: int = 10
 
 
 @dataclass(frozen=True)
@@ -214,10 +215,14 @@ def parse_scene_graph_config(raw: dict[str, Any]) -> SceneGraphConfig:
         **{
             k: int(require(dv, k, "decision_variables"))
             for k in ("trajectory_length", "frames_after_grasp", "cloud_points", "seed")
-        }
+        },
+        end_grasp_frames=int(dv.get("end_grasp_frames", 10)),
     )
-    if decision.trajectory_length < 2 or decision.cloud_points < 1:
-        raise ConfigError(f"{CONFIG_NAME}: trajectory_length >= 2 and cloud_points >= 1 needed")
+    if decision.trajectory_length < 2 or decision.cloud_points < 1 or decision.end_grasp_frames < 1:
+        raise ConfigError(
+            f"{CONFIG_NAME}: trajectory_length >= 2, cloud_points >= 1 and end_grasp_frames >= 1 "
+            "needed"
+        )
     ops = OperatorParams(
         **_floats(
             _section(raw, "operators"), "operators", "same_position_m", "same_configuration_rad"

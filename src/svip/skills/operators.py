@@ -294,6 +294,15 @@ def bimanual_operator(
     else:
         eff = _eff_grounding(skill, pre, tol)
         ql2, qr2 = _arm_conf(eff, hl, "G_eff"), _arm_conf(eff, hr, "G_eff")
+        # sample-biop-conf certifies BiConf with four new configurations, so BiConf takes an
+        # end configuration of its own for an arm that G_eff leaves where it was (the handoff's
+        # taker only closes its fingers); that arm's AtConf does not change
+        if ql2 == ql:
+            ql2 = f"?q_{hl}_eff"
+            params[ql2] = "conf"
+        if qr2 == qr:
+            qr2 = f"?q_{hr}_eff"
+            params[qr2] = "conf"
         add |= eff.atoms - pre.atoms
         delete |= pre.atoms - eff.atoms
         for sym, (kind, _) in eff.values.items():
