@@ -13,22 +13,28 @@ ROOT = Path(__file__).resolve().parents[1]
 RECORDING_OUTPUT: dict[Path, str] = {}
 
 
+def svip(*command: str) -> str:
+    """Run `svip COMMAND...` from the project root (5 min at most); its stdout, or a failed
+    assertion with what it printed."""
+    done = subprocess.run(
+        [sys.executable, "-m", "svip.cli", *command],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, f"svip {command[0]} failed:\n{done.stdout}\n{done.stderr}"
+    return done.stdout
+
+
 def record_demos(base: Path, n: int, noise: bool = False) -> Path:
     """`svip demos --n N [--noise]` into base/demos-N[-noise] (kept for the session); the
     folder with the bags and index.json. svip demos is resumable, so this is cheap the second
     time."""
     out = base / f"demos-{n}{'-noise' if noise else ''}"
     if not (out / "index.json").is_file():
-        command = [sys.executable, "-m", "svip.cli", "demos", "--n", str(n), "--out", str(out)]
-        done = subprocess.run(
-            command + (["--noise"] if noise else []),
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, f"svip demos failed:\n{done.stdout}\n{done.stderr}"
-        RECORDING_OUTPUT[out] = done.stdout
+        command = ["demos", "--n", str(n), "--out", str(out)] + (["--noise"] if noise else [])
+        RECORDING_OUTPUT[out] = svip(*command)
     return out
 
 
@@ -38,15 +44,7 @@ def segmented_skills(base: Path, n: int) -> Path:
     demos = record_demos(base, n)
     skills = base / f"skills-{n}"
     if not (skills / "domain.pddl").is_file():
-        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
-        done = subprocess.run(
-            [sys.executable, "-m", "svip.cli", *command],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, done.stdout + done.stderr
+        svip("segment", str(demos), "--out", str(skills), "--quiet")
     return skills
 
 
@@ -56,15 +54,7 @@ def record_handoff_demos(base: Path, n: int) -> Path:
     out = base / f"handoff-demos-{n}"
     if not (out / "index.json").is_file():
         command = ["demos", "--task", "handoff", "--episodes", str(n), "--out", str(out)]
-        done = subprocess.run(
-            [sys.executable, "-m", "svip.cli", *command],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, f"svip demos failed:\n{done.stdout}\n{done.stderr}"
-        RECORDING_OUTPUT[out] = done.stdout
+        RECORDING_OUTPUT[out] = svip(*command)
     return out
 
 
@@ -74,13 +64,5 @@ def segmented_handoff(base: Path, n: int) -> Path:
     demos = record_handoff_demos(base, n)
     skills = base / f"handoff-skills-{n}"
     if not (skills / "domain.pddl").is_file():
-        command = ["segment", str(demos), "--out", str(skills), "--quiet"]
-        done = subprocess.run(
-            [sys.executable, "-m", "svip.cli", *command],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert done.returncode == 0, done.stdout + done.stderr
+        svip("segment", str(demos), "--out", str(skills), "--quiet")
     return skills
