@@ -10,6 +10,8 @@
 #              object handed over)
 #   setups     the task's setups file (relative to config/)
 #   reward     insertion | transfer (svip.cell.reward REWARDS)
+#   success_hold_s  optional: the success rule must hold this long, consecutively, to count
+#              (simulated seconds; default 0, one control step)
 #   skill      the BiOperation that completes the task: the referee judges (DoneBiOp <skill>)
 #              by the task's success rule
 #   demo       {script: insertion | handoff (svip.demos.scripts SCRIPTS), config: its settings
@@ -29,5 +31,8 @@ handoff:
   objects: [cube]
   setups: setups_handoff.yaml
   reward: transfer
+  # the left holds the cube in the air, the right off it, for 0.5 s: a cube the left finger
+  # brushes as it falls from the opened right gripper is not handed over
+  success_hold_s: 0.5
   skill: handoff
   demo: {script: handoff, config: demos_handoff.yaml, out: data/demos/handoff}

@@ -73,6 +73,12 @@ def test_the_rewards_of_the_handoff_phases(trace: Trace) -> None:
     first = trace.success.index(True)
     assert give["hold"] < first + 1 <= give["withdraw"]
     assert all(trace.success[first:])
+    # it counts once the rule held for the task's success_hold_s (0.5 s, 25 steps): the steps
+    # before it all had reward 4 with the right off the cube, and the one before those did not
+    held = range(first - 24, first + 1)
+    assert all(trace.rewards[k] == 4 and not trace.right_touches[k] for k in held)
+    k = first - 25
+    assert trace.rewards[k] < 4 or trace.right_touches[k]
 
 
 def test_the_rewards_follow_acts_rules_on_the_models_geoms(cell: Cell) -> None:

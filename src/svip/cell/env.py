@@ -126,6 +126,7 @@ class Cell:
         self.step_count = 0
         self.max_reward = 0
         self._succeeded = False
+        self._success_streak = 0
 
     def _place_object(self, name: str, pose: ObjectPose) -> None:
         adr = self._object_qpos_adr(name)
@@ -233,9 +234,16 @@ class Cell:
         self.step_count += 1
         reward = self.reward()
         self.max_reward = max(self.max_reward, reward)
-        # every task's success rule asks for reward 4 (svip.cell.reward); it latches
-        if reward >= MAX_REWARD and not self._succeeded:
-            self._succeeded = self.task_reward.succeeded(contact_pairs(self.data), reward)
+        # every task's success rule asks for reward 4 (svip.cell.reward); it latches once it
+        # held for the task's success_hold_s (the handoff: a cube the left finger brushes as it
+        # falls from the opened right gripper is not handed over)
+        if not self._succeeded:
+            holds = reward >= MAX_REWARD and self.task_reward.succeeded(
+                contact_pairs(self.data), reward
+            )
+            self._success_streak = self._success_streak + 1 if holds else 0
+            needed = max(1, round(self.task.success_hold_s / self.cfg.control_dt))
+            self._succeeded = self._success_streak >= needed
         for hook in self.step_hooks:
             hook()
         return reward
@@ -287,8 +295,9 @@ class Cell:
 
     @property
     def success(self) -> bool:
-        """The task's success rule held at a control step since the last reset (the
-        insertion: reward 4 reached; the handoff: reward 4 with the right gripper let go)."""
+        """The task's success rule held since the last reset, for the task's success_hold_s
+        (the insertion: reward 4 reached; the handoff: reward 4 with the right gripper let go,
+        for 0.5 s)."""
         return self._succeeded
 
 

@@ -19,7 +19,7 @@ from svip.config import ConfigError, checked_keys, config_path, load_yaml, requi
 from svip.named_registry import NamedRegistry
 
 CONFIG_NAME = "tasks.yaml"
-_KEYS = {"mjcf", "objects", "setups", "reward", "skill", "demo"}
+_KEYS = {"mjcf", "objects", "setups", "reward", "skill", "demo", "success_hold_s"}
 _DEMO_KEYS = {"script", "config", "out"}
 
 
@@ -44,6 +44,8 @@ class TaskSpec:
     setups: str  # the setups file, relative to config/
     objects: tuple[str, ...]
     demo: DemoSpec
+    # the success rule must hold this long, consecutively (simulated seconds; 0: one step)
+    success_hold_s: float = 0.0
 
 
 class TaskRegistry(NamedRegistry[TaskSpec]):
@@ -89,7 +91,18 @@ def _parse_task(name: str, raw: Any, source: str) -> TaskSpec:
             config=str(require(demo, "config", f"{where}.demo")),
             out=str(require(demo, "out", f"{where}.demo")),
         ),
+        success_hold_s=_hold(raw.get("success_hold_s", 0.0), f"{where}.success_hold_s"),
     )
+
+
+def _hold(value: Any, where: str) -> float:
+    try:
+        hold = float(value)
+    except (TypeError, ValueError):
+        hold = float("nan")
+    if not hold >= 0.0:
+        raise ConfigError(f"{where}: a duration in seconds >= 0, got {value!r}")
+    return hold
 
 
 def load_task_registry(name: str = CONFIG_NAME) -> TaskRegistry:
