@@ -200,9 +200,13 @@ def _read_grasps(path: Path) -> dict[tuple[str, str, str], np.ndarray]:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
     for key, stack in grasps.items():
-        if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
-            raise ValueError(f"{path}: grasps of {key} must be finite 4x4 matrices")
+        _check_stack(stack, f"{path}: grasps of {key}")
     return grasps
+
+
+def _check_stack(stack: np.ndarray, where: str) -> None:
+    if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
+        raise ValueError(f"{where} must be finite 4x4 matrices")
 
 
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -249,10 +253,10 @@ def read_end_grasps(paths: Iterable[str | Path]) -> dict[tuple[str, str, str], n
         try:
             raw = json.loads(path.read_text())
             for r in raw.get("end_roles", []):
+                key = (r["skill"], r["arm"], r["object"])
                 stack = np.array(r["grasps"], dtype=np.float64)
-                if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
-                    raise ValueError(f"end grasps of {r['skill']}/{r['arm']}/{r['object']}")
-                out[(r["skill"], r["arm"], r["object"])] = stack
+                _check_stack(stack, f"{path}: end grasps of {key}")
+                out[key] = stack
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
     return out
