@@ -202,3 +202,17 @@ def test_a_whole_trial_succeeds_with_the_truth_only_the_referees(truth_guarded) 
     assert record.sequence_length == 7 and record.control_steps > 0
     assert record.plans and record.plans[-1] == record.plan  # every plan, the last one too
     assert record.sim_time == pytest.approx(record.control_steps * 0.02)
+
+
+def test_the_verdict_line_reports_the_referee_as_evaluation_only():
+    from types import SimpleNamespace
+
+    from svip.evaluation.referee import verdict_line
+
+    reply = SimpleNamespace(
+        trial_success=False, reason="goal not reached", reward=2, max_reward=3,
+        control_steps=410, time=8.2,
+    )  # fmt: skip
+    line = verdict_line(reply, 12.34)
+    assert line.startswith("referee (simulator truth, evaluation only): FAILURE: goal not reached")
+    assert "reward 2 (max 3), 410 control steps (8.2 s simulated, 12.3 s wall)" in line

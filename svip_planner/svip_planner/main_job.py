@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from svip.evaluation.referee import verdict_line
 from svip.launch import load_graph
 from svip_msgs.msg import DetectedObjects
 from svip_planner.session import GraphSession, step_label, with_parameters
@@ -110,10 +111,7 @@ def run_task(session: GraphSession, args: argparse.Namespace, out: Path) -> bool
           f"{result.message}")  # fmt: skip
     print(f"[main] executed {result.steps_executed} steps, {result.replans} replans, planning "
           f"{result.planning_time:.2f} s; last plan: {executed}")  # fmt: skip
-    print(f"[main] referee (simulator truth, evaluation only): "
-          f"{'SUCCESS' if verdict.trial_success else 'FAILURE'}: {verdict.reason}; reward "
-          f"{verdict.reward} (max {verdict.max_reward}), {verdict.control_steps} control steps "
-          f"({verdict.time:.1f} s simulated, {time.monotonic() - t0:.1f} s wall)")  # fmt: skip
+    print(f"[main] {verdict_line(verdict, time.monotonic() - t0)}")
     picture = out / f"{args.setup}-{args.seed}-final.png"
     shot = session.snapshot(picture.resolve())
     print(f"[main] picture of the final scene: {shot.message}")

@@ -94,6 +94,17 @@ class Verdict:
         }
 
 
+def verdict_line(verdict: Any, wall_s: float) -> str:
+    """One report line of a judged trial: `verdict` is a JudgeTrial reply (or anything with its
+    fields). For reports of evaluation runs only; nothing that acts reads the referee."""
+    outcome = "SUCCESS" if verdict.trial_success else "FAILURE"
+    return (
+        f"referee (simulator truth, evaluation only): {outcome}: {verdict.reason}; reward "
+        f"{verdict.reward} (max {verdict.max_reward}), {verdict.control_steps} control steps "
+        f"({verdict.time:.1f} s simulated, {wall_s:.1f} s wall)"
+    )
+
+
 class Referee:
     """Judges one trial of `cell` (reset already) against a goal; see the module docstring.
     `regions` are the named regions a goal may use (the scene graph's and `--region`'s)."""
