@@ -56,6 +56,8 @@ def test_bad_requests_are_rejected(scene, tmp_path) -> None:
         render_png(model, data, "roof", tmp_path / "a.png")
     with pytest.raises(ValueError, match=r"\.png"):
         render_png(model, data, "top", tmp_path / "a.jpg")
-    with pytest.raises(ValueError, match="positive"):
+    with pytest.raises(ValueError, match="picture size"):
         render_rgb(model, data, "top", 0, 240)
+    with pytest.raises(ValueError, match="picture size"):  # beyond any framebuffer
+        render_rgb(model, data, "top", 100_000, 240)
     assert not any(tmp_path.iterdir())

@@ -23,7 +23,7 @@ from svip.control.mux import check_arm_dof
 from svip.files import write_atomic
 from svip.perception.camera import DepthCamera, Frame
 from svip.perception.profiles import PerceptionProfile, TrialCamera
-from svip.perception.render import render_png
+from svip.perception.render import check_picture, render_png
 from svip.perception.settings import PerceptionConfig, load_perception_config
 
 
@@ -204,16 +204,24 @@ class CellBridge:
         width: int | None = None,
         height: int | None = None,
     ) -> Path:
-        """A PNG of the scene now (written to a temporary file, then renamed into place)."""
+        """A PNG of the scene now (written to a temporary file, then renamed into place).
+        ValueError for an empty path or one not ending in .png, an unknown camera, a size
+        beyond MAX_PICTURE_SIDE, or a path that cannot be written (a folder, no permission)."""
         picture = self.perception.picture
         if not path:
             raise ValueError("snapshot: empty path")
+        if Path(path).suffix.lower() != ".png":
+            raise ValueError(f"snapshot: the file must end in .png, got '{Path(path).name}'")
         camera = camera or picture.camera
         width, height = width or picture.width, height or picture.height
-        return write_atomic(
-            path,
-            lambda tmp: render_png(self.cell.model, self.cell.data, camera, tmp, width, height),
-        )
+        check_picture(self.cell.model, camera, width, height)  # before any folder is made
+        try:
+            return write_atomic(
+                path,
+                lambda tmp: render_png(self.cell.model, self.cell.data, camera, tmp, width, height),
+            )
+        except OSError as exc:
+            raise ValueError(f"snapshot: cannot write '{path}': {exc.strerror or exc}") from exc
 
     def close(self) -> None:
         if self._camera is not None:

@@ -10,6 +10,21 @@ from PIL import Image
 
 from svip.perception.camera import camera_id, make_renderer
 
+# The largest picture side: far above any picture asked for (640x480), within every GL's
+# framebuffer limit (a 100000-pixel side failed in MuJoCo with a FatalError, not a ValueError).
+MAX_PICTURE_SIDE = 4096
+
+
+def check_picture(model: mujoco.MjModel, camera: str | int, width: int, height: int) -> int:
+    """The camera's id; ValueError for an unknown camera or a size outside 1..MAX_PICTURE_SIDE
+    pixels a side."""
+    cam = camera_id(model, camera)
+    if not (0 < width <= MAX_PICTURE_SIDE and 0 < height <= MAX_PICTURE_SIDE):
+        raise ValueError(
+            f"picture size must be 1..{MAX_PICTURE_SIDE} pixels a side, got {width}x{height}"
+        )
+    return cam
+
 
 def render_rgb(
     model: mujoco.MjModel, data: mujoco.MjData, camera: str | int, width: int, height: int
@@ -18,9 +33,7 @@ def render_rgb(
 
     `data` must be forward-computed (mj_forward or a physics step).
     """
-    cam = camera_id(model, camera)
-    if width <= 0 or height <= 0:
-        raise ValueError(f"picture size must be positive, got {width}x{height}")
+    cam = check_picture(model, camera, width, height)
     renderer = make_renderer(model, width, height)
     try:
         renderer.update_scene(data, camera=cam)
