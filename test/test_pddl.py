@@ -453,6 +453,8 @@ def test_goal_formulas(model):
         ("(On peg)", "takes 2 arguments"),
         ("(and (DoneBiOp insert)", "unbalanced"),
         ("(On ?x pad1)", "variables"),
+        ("((DoneBiOp insert))", "nested expression"),
+        ("(" * 3000 + "DoneBiOp insert" + ")" * 3000, "nested deeper than 64"),  # no recursion
     ]:
         with pytest.raises(ValueError, match=message):
             parse_goal(text, model, objects)

@@ -43,8 +43,14 @@ class UnknownObjectError(ValueError):
     """A goal names an object that is not in the scene (unknown, or no longer seen)."""
 
 
+# The deepest nesting parse_sexpr reads: a goal is 3 deep, a domain's formulas about 8; far
+# deeper text (a request of 3000 parentheses) is refused before a repr of it recurses too deep.
+MAX_SEXPR_DEPTH = 64
+
+
 def parse_sexpr(text: str) -> list:
-    """Nested lists of names from PDDL-like text (';' comments); one top-level expression."""
+    """Nested lists of names from PDDL-like text (';' comments); one top-level expression,
+    nested at most MAX_SEXPR_DEPTH deep."""
     tokens: list[tuple[str, int]] = []
     i = 0
     while i < len(text):
@@ -66,6 +72,10 @@ def parse_sexpr(text: str) -> list:
     stack: list[list] = [[]]
     for tok, pos in tokens:
         if tok == "(":
+            if len(stack) > MAX_SEXPR_DEPTH:
+                raise PddlSyntaxError(
+                    f"nested deeper than {MAX_SEXPR_DEPTH} parentheses at character {pos}"
+                )
             stack.append([])
         elif tok == ")":
             if len(stack) == 1:
