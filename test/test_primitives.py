@@ -67,3 +67,22 @@ def test_unreachable_path_is_an_error() -> None:
     far = [Pose(np.array([0.9, 0.5, 0.05]), top_down_rotation(0.0))]
     with pytest.raises(PrimitiveError, match="unreachable"):
         cartesian_path(kin, far, kin.start_q)
+
+
+def test_a_trajectory_is_checked_at_once_and_may_not_last_for_ever() -> None:
+    """Every tick of a trajectory is checked before it is accepted: a 600 s hold at once, one
+    of 2^31 s refused by its length (it asked for 800 GiB of ticks), nothing moved."""
+    import time
+
+    from svip.cell.bridge import MAX_TRAJECTORY_S
+    from svip.control import JointTrajectory
+
+    bridge = CellBridge("id", 0)
+    q = bridge.cell.arm_qpos("right")
+    started = time.perf_counter()
+    bridge.submit_trajectory("right", JointTrajectory([0.0, MAX_TRAJECTORY_S], [q, q]))
+    assert time.perf_counter() - started < 1.0 and bridge.busy() == ["right"]
+    bridge.reset("id", 0)
+    with pytest.raises(ValueError, match="longer than 600 s"):
+        bridge.submit_trajectory("right", JointTrajectory([0.0, 2.0**31 - 1], [q, q]))
+    assert not bridge.busy() and bridge.cell.step_count == 0

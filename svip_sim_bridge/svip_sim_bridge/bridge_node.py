@@ -23,6 +23,7 @@ back to back while a trajectory runs; simulated time (/clock) advances only then
 from __future__ import annotations
 
 import time
+import traceback
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -132,14 +133,20 @@ class BridgeNode(Node):
 
     # -- commands ---------------------------------------------------------------------------
     def reject(self, what: str, exc: Exception) -> None:
-        text = f"{what} rejected: {exc}"
+        """Log and report (~/rejected) a command that was not applied; a bug is reported as
+        an internal error, its traceback logged, so that its sender is never left waiting."""
+        if isinstance(exc, ValueError):
+            text = f"{what} rejected: {exc}"
+        else:
+            text = f"{what} rejected: internal error: {type(exc).__name__}: {exc}"
+            self.get_logger().error(f"{what}: internal error:\n{traceback.format_exc()}")
         self.get_logger().error(text)
         self.pub_rejected.publish(String(data=text))
 
     def on_action(self, msg: Float64MultiArray) -> None:
         try:
             self.bridge.submit_action(np.asarray(msg.data, dtype=np.float64))
-        except ValueError as exc:
+        except Exception as exc:  # reported, nothing moves
             self.reject("action", exc)
             return
         self._pending_actions += 1
@@ -147,7 +154,7 @@ class BridgeNode(Node):
     def on_trajectory(self, arm: str, msg: JointTrajectory) -> None:
         try:
             self.bridge.submit_trajectory(arm, conv.from_joint_trajectory(msg, arm))
-        except ValueError as exc:
+        except Exception as exc:  # reported, nothing moves
             self.reject(f"{arm} trajectory", exc)
 
     def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):

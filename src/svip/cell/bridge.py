@@ -39,6 +39,9 @@ class CellStatus:
 
 
 HISTORY_STEPS = 100  # control steps of states kept for delayed frames (2 s at 50 Hz)
+# The longest trajectory accepted: far longer than any planned motion (a few seconds), short
+# enough to check step by step at once (a trajectory of 2^31 s asked for 800 GiB of ticks).
+MAX_TRAJECTORY_S = 600.0
 
 
 class CellBridge:
@@ -104,12 +107,18 @@ class CellBridge:
         """Queue a trajectory (6 joints, or 6 joints + gripper) for `arm`, starting now.
 
         Every waypoint must lie within the joint limits (waypoints at most `limit_slack` rad
-        beyond are clipped onto them), and the timing must respect the
-        velocity limits: the sampled targets are checked step by step before it is accepted.
+        beyond are clipped onto them), the timing must respect the velocity limits (the
+        sampled targets are checked step by step before it is accepted), and it may last at
+        most MAX_TRAJECTORY_S.
         """
         if arm not in ARM_JOINTS:
             raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
         check_arm_dof(arm, trajectory)
+        if trajectory.duration > MAX_TRAJECTORY_S:
+            raise ValueError(
+                f"trajectory for {arm}: lasts {trajectory.duration:.6g} s, longer than "
+                f"{MAX_TRAJECTORY_S:.0f} s"
+            )
         layout = self.cell.arms[arm]
         joints = trajectory.positions[:, :ARM_DOF]
         slack = self.limit_slack  # e.g. a start taken from measured positions, just past a limit
@@ -128,7 +137,13 @@ class CellBridge:
                 raise ValueError(f"trajectory for {arm}: gripper values must lie in [0, 1]")
         dt = self.cell.cfg.control_dt
         ticks = np.arange(0.0, trajectory.duration + dt, dt)
-        samples = np.array([trajectory.sample(t)[:ARM_DOF] for t in ticks])
+        samples = np.stack(
+            [
+                np.interp(ticks, trajectory.times, trajectory.positions[:, j])
+                for j in range(ARM_DOF)
+            ],
+            axis=1,
+        )  # trajectory.sample at every tick
         previous = self.cell.command[ARM_JOINTS[arm]]
         steps = np.abs(np.diff(np.vstack([previous, samples]), axis=0))
         allowed = self.cell.velocity_limits * dt + self.cell.cfg.limit_tolerance
