@@ -105,3 +105,6 @@ policy:
   train:
     full: {steps: 6000, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 200, seed: 0}
     quick: {steps: 300, batch_size: 32, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.99, warmup: 20, seed: 0}
+  # Training augmentation (a skill's skill.yaml policy_augment overrides it): proprio_noise, the
+  # std (rad; gripper 0..1) of one offset added to a window's joints (svip.learning.policy_data).
+  augment: {proprio_noise: 0.0}

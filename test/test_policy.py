@@ -89,6 +89,24 @@ def test_windows_shapes_and_padding() -> None:
         resample_cloud(np.full((4, 3), np.nan), 8, np.random.default_rng(0))
 
 
+def test_proprio_noise_moves_a_windows_joints_by_one_shared_offset() -> None:
+    ep = synthetic_episode(10)
+    idx = torch.arange(10).repeat(50)
+    clean = PolicyDataset([ep], obs_history=2, horizon=8, points=16)
+    noisy = PolicyDataset([ep], obs_history=2, horizon=8, points=16, proprio_noise=0.01)
+    (obs0, act0), (obs1, act1) = (
+        d.batch(idx, torch.Generator().manual_seed(0)) for d in (clean, noisy)
+    )
+    offset = obs1.proprio - obs0.proprio
+    assert torch.allclose(offset[:, 0], offset[:, 1], atol=1e-6)  # the motion between the frames is kept
+    assert 0.008 < float(offset.std()) < 0.012  # about the std asked for
+    assert torch.equal(act0, act1)  # the commands to learn are the recorded ones
+    with pytest.raises(ValueError, match="proprio_noise must be >= 0"):
+        PolicyDataset([ep], obs_history=2, horizon=8, points=16, proprio_noise=-1.0)
+    with pytest.raises(ValueError, match=r"unknown keys \['jitter'\]"):
+        fit_policy([ep], {**section("regression", 5), "augment": {"jitter": 1.0}})
+
+
 def test_runner_executes_chunks_receding_horizon() -> None:
     policy = BimanualPolicy(PolicyConfig.from_dict({**TINY, "head": "regression"}))
     policy.fit_normalization(PolicyDataset([synthetic_episode(10)], 2, 8, 16))

@@ -125,6 +125,12 @@ def test_bad_skill_folders_are_named(tmp_path) -> None:
     )
     with pytest.raises(ConfigError, match=r"'tau_objects' \['pole'\] have no arm"):
         SkillFolder.read(folder)
+    (folder / "skill.yaml").write_text(yaml + "policy_augment: {proprio_noise: -0.1}\n")
+    with pytest.raises(ConfigError, match=r"'policy_augment' must map names to numbers >= 0"):
+        SkillFolder.read(folder)
+    (folder / "skill.yaml").write_text(yaml + "policy_augment: {proprio_noise: 0.02}\n")
+    assert SkillFolder.read(folder).policy_augment == {"proprio_noise": 0.02}
+    assert SkillFolder.read(SHIPPED).policy_augment == {}  # learning.yaml's alone
     (folder / "skill.yaml").write_text(yaml)
     (folder / "domain.pddl").unlink()
     with pytest.raises(ConfigError, match=r"domain.pddl not found .*`svip segment"):

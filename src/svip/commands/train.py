@@ -322,6 +322,8 @@ class Trainer:
         from svip.learning.skill_data import policy_episodes
 
         section = self.section("policy")
+        # the skill's own augmentation (skill.yaml policy_augment) over learning.yaml's
+        section["augment"] = {**(section.get("augment") or {}), **self.folder.policy_augment}
         objects = list(self.folder.policy_objects)
         samples, episodes = self.episodes()
         pdata = self.settings["policy_data"]

@@ -189,7 +189,11 @@ def fit_policy(
     torch.manual_seed(cfg.seed)
     model = BimanualPolicy(PolicyConfig.from_dict(raw))
     c = model.config
-    data = PolicyDataset(episodes, c.obs_history, c.horizon, c.cloud_points)
+    augment = dict(section.get("augment") or {})
+    if unknown := sorted(set(augment) - {"proprio_noise"}):
+        raise ConfigError(f"policy.augment: unknown keys {unknown} (known: proprio_noise)")
+    noise = float(augment.get("proprio_noise", 0.0))
+    data = PolicyDataset(episodes, c.obs_history, c.horizon, c.cloud_points, noise)
     model.fit_normalization(data)
 
     def loss(g: torch.Generator) -> torch.Tensor:

@@ -68,7 +68,12 @@ class PolicyDataset:
     """All windows of a set of episodes, as tensors, with random batches."""
 
     def __init__(
-        self, episodes: Sequence[PolicyEpisode], obs_history: int, horizon: int, points: int
+        self,
+        episodes: Sequence[PolicyEpisode],
+        obs_history: int,
+        horizon: int,
+        points: int,
+        proprio_noise: float = 0.0,
     ) -> None:
         if not episodes:
             raise ValueError("policy dataset: no episodes")
@@ -79,7 +84,10 @@ class PolicyDataset:
             )
         if episodes[0].clouds.shape[2] < points:
             raise ValueError(f"episodes have {episodes[0].clouds.shape[2]} points, need {points}")
+        if not proprio_noise >= 0:
+            raise ValueError(f"policy dataset: proprio_noise must be >= 0, got {proprio_noise}")
         self.points = points
+        self.proprio_noise = float(proprio_noise)
         prop, acts, clouds = [], [], []
         for e in episodes:
             t = np.arange(len(e))
@@ -99,8 +107,16 @@ class PolicyDataset:
         self, idx: torch.Tensor, generator: torch.Generator | None = None
     ) -> tuple[PolicyObservation, torch.Tensor]:
         """Observations and target chunks for window indices; clouds with more points than
-        needed get a random subset (augmentation)."""
+        needed get a random subset, and the joints an offset of std `proprio_noise`, one per
+        window (augmentation). The offset is shared by the window's history frames: the
+        joints' motion between them stays as recorded, only where the arms are is blurred,
+        so that the policy's map from joints to commands is smooth near the demonstrations'
+        states and not a memorised thread through them."""
         clouds = self.clouds[idx]
+        proprio = self.proprio[idx]
+        if self.proprio_noise > 0:
+            shape = (len(idx), 1, proprio.shape[-1])
+            proprio = proprio + self.proprio_noise * torch.randn(shape, generator=generator)
         n_all = clouds.shape[2]
         if n_all > self.points:
             keep = torch.rand(len(idx), 1, n_all, generator=generator).argsort(-1)[
@@ -108,4 +124,4 @@ class PolicyDataset:
             ]
             keep = keep.expand(-1, clouds.shape[1], -1)
             clouds = torch.gather(clouds, 2, keep.unsqueeze(-1).expand(-1, -1, -1, 3))
-        return PolicyObservation(self.proprio[idx], clouds), self.actions[idx]
+        return PolicyObservation(proprio, clouds), self.actions[idx]

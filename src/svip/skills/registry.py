@@ -31,8 +31,9 @@ DOMAIN_FILE, STREAM_FILE = "domain.pddl", "stream.pddl"
 EFFECT_FILE, GRASPS_FILE = "effect.json", "skill_grasps.json"
 MODELS_DIR, MODELS_MANIFEST = "models", "manifest.json"
 
-# skill.yaml's keys, each required
+# skill.yaml's keys, each required, and the optional ones
 KEYS = ("name", "task", "holders", "policy_objects", "tau_objects")
+OPTIONAL_KEYS = ("policy_augment",)
 # the files `svip segment` writes that a skill folder must have
 SEGMENT_FILES = (DOMAIN_FILE, STREAM_FILE, EFFECT_FILE, GRASPS_FILE)
 
@@ -63,6 +64,8 @@ class SkillFolder:
     holders: Mapping[str, str]
     policy_objects: tuple[str, ...]
     tau_objects: tuple[str, ...]
+    # the skill's policy training augmentation, over learning.yaml's policy.augment
+    policy_augment: Mapping[str, float] = field(default_factory=dict)
 
     # the paths of its files (from `path`)
     domain: Path = field(init=False)
@@ -103,9 +106,10 @@ class SkillFolder:
         folder = Path(folder)
         where = folder / SKILL_FILE
         raw = load_yaml(where)
-        unknown = sorted(set(raw) - set(KEYS))
+        unknown = sorted(set(raw) - set(KEYS) - set(OPTIONAL_KEYS))
         if unknown:
-            raise ConfigError(f"{where}: unknown keys {unknown} (known: {', '.join(KEYS)})")
+            known = ", ".join(KEYS + OPTIONAL_KEYS)
+            raise ConfigError(f"{where}: unknown keys {unknown} (known: {known})")
         missing = [k for k in KEYS if k not in raw]
         if missing:
             raise ConfigError(f"{where}: missing keys {missing}")
@@ -136,7 +140,18 @@ class SkillFolder:
                     f"skill '{name}': {folder / file} not found (make it with `svip segment "
                     f"DEMOS --out DIR` and copy the skill's files into {folder})"
                 )
-        return cls(name, folder, task, dict(holders), policy_objects, tau_objects)
+        augment = raw.get("policy_augment") or {}
+        if not isinstance(augment, dict) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and v >= 0
+            for v in augment.values()
+        ):
+            raise ConfigError(
+                f"{where}: 'policy_augment' must map names to numbers >= 0, got {augment!r}"
+            )
+        return cls(
+            name, folder, task, dict(holders), policy_objects, tau_objects,
+            {str(k): float(v) for k, v in augment.items()},
+        )  # fmt: skip
 
 
 class UnknownSkillError(ValueError):
