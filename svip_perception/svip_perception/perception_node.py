@@ -8,8 +8,10 @@ keeps its last measurement a while, a still resting object is its frames' median
 Subscribes: top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
 labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings).
 Publishes: perception/points (PointCloud2 with a per-point `label`), perception/objects
-(svip_msgs/DetectedObjects), perception/grippers (svip_msgs/GripperStates).
-A malformed or mismatched message is logged and dropped; the node keeps serving.
+(svip_msgs/DetectedObjects), perception/grippers (svip_msgs/GripperStates), in frame `world`.
+A malformed or mismatched message is logged and dropped; the node keeps serving. Depth and
+labels pair by stamp; a pair must be of one size, the camera info's, and of its frame; the
+camera pose must be in `world` (the frame the outputs are in).
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import RELIABLE, SENSOR
 
+WORLD = "world"  # the frame of the outputs, and of the camera pose
+
 
 class PerceptionNode(Node):
     def __init__(self) -> None:
@@ -37,9 +41,10 @@ class PerceptionNode(Node):
         self.config = load_perception_config(config_name)
         self.evidence = self.config.object_evidence()
         self._last_stamp = -np.inf
-        self._depth: tuple | None = None  # (stamp, depth in metres)
-        self._labels: tuple | None = None  # (stamp, labels)
+        self._depth: tuple | None = None  # (stamp, frame id, depth in metres)
+        self._labels: tuple | None = None  # (stamp, frame id, labels)
         self._K: np.ndarray | None = None
+        self._info: tuple[str, int, int] | None = None  # the camera info's frame id, height, width
         self._T: np.ndarray | None = None
         self._openings: dict[str, float] = {}
         self._joints: np.ndarray | None = None  # the cell's 14 joint positions, latest
@@ -57,16 +62,26 @@ class PerceptionNode(Node):
         self.get_logger().info(f"perceiving through '{self.config.camera.name}'")
 
     def on_info(self, msg: CameraInfo) -> None:
-        self._K = conv.from_camera_info(msg)
+        K = conv.from_camera_info(msg)
+        if msg.width == 0 or msg.height == 0:
+            raise ValueError(f"CameraInfo: image size {msg.width}x{msg.height}")
+        self._K, self._info = K, (msg.header.frame_id, int(msg.height), int(msg.width))
 
     def on_pose(self, msg: PoseStamped) -> None:
+        if msg.header.frame_id != WORLD:
+            raise ValueError(f"camera pose in frame '{msg.header.frame_id}', not '{WORLD}'")
         self._T = conv.matrix_from_pose(msg.pose, "camera pose")
 
     def on_joints(self, msg: JointState) -> None:
+        if len(msg.name) != len(msg.position):
+            raise ValueError(f"{len(msg.name)} names but {len(msg.position)} positions")
         for arm in ("left", "right"):
             name = f"{arm}_gripper"
             if name in msg.name:
-                self._openings[arm] = float(msg.position[msg.name.index(name)])
+                opening = float(msg.position[msg.name.index(name)])
+                if not np.isfinite(opening):
+                    raise ValueError(f"{name} opening {opening}")
+                self._openings[arm] = opening
         if set(conv.JOINT_NAMES) <= set(msg.name):  # the whole cell: the grippers' frames
             self._joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
 
@@ -76,27 +91,38 @@ class PerceptionNode(Node):
             depth = depth.astype(np.float32) * self.depth_scale
         elif msg.encoding != "32FC1":
             raise ValueError(f"depth: encoding must be 16UC1 or 32FC1, got {msg.encoding!r}")
-        self._depth = (msg.header.stamp, depth)
+        self._depth = (msg.header.stamp, msg.header.frame_id, depth)
         self.try_perceive()
 
     def on_labels(self, msg: Image) -> None:
         if msg.encoding not in ("mono8", "16UC1", "mono16"):
             raise ValueError(f"labels: encoding must be mono8 or 16UC1, got {msg.encoding!r}")
-        self._labels = (msg.header.stamp, conv.from_image(msg, "labels"))
+        self._labels = (msg.header.stamp, msg.header.frame_id, conv.from_image(msg, "labels"))
         self.try_perceive()
 
     def try_perceive(self) -> None:
         if self._depth is None or self._labels is None or self._K is None or self._T is None:
             return
-        (stamp, depth), (label_stamp, labels) = self._depth, self._labels
+        (stamp, frame_id, depth), (label_stamp, label_frame, labels) = self._depth, self._labels
         if stamp != label_stamp:
             return  # wait for the matching half of the pair
         self._depth = self._labels = None
         if labels.shape != depth.shape:
             raise ValueError(f"labels {labels.shape} and depth {depth.shape} differ in size")
+        camera_frame, height, width = self._info
+        if frame_id != camera_frame or label_frame != camera_frame:
+            raise ValueError(
+                f"depth in frame '{frame_id}' and labels in '{label_frame}': the camera info's "
+                f"frame is '{camera_frame}'"
+            )
         frame = Frame(
             depth=depth, labels=labels, K=self._K, T_world_cam=self._T, stamp=conv.from_stamp(stamp)
         )
+        if depth.shape != (height, width):
+            raise ValueError(
+                f"images of {depth.shape[1]}x{depth.shape[0]}, the camera_info's of "
+                f"{width}x{height}"
+            )
         if frame.stamp < self._last_stamp:  # time went back: a cell reset, a new trial
             self.evidence = self.config.object_evidence()
         self._last_stamp = frame.stamp
@@ -105,7 +131,7 @@ class PerceptionNode(Node):
         self.publish(self.evidence.update(perceive(frame, self.config), grippers), stamp)
 
     def publish(self, seen, stamp) -> None:
-        hdr = conv.header(0.0, "world")
+        hdr = conv.header(0.0, WORLD)
         hdr.stamp = stamp
         self.pub_points.publish(conv.cloud(seen.scene_cloud, seen.labels, hdr))
         objects = DetectedObjects(header=hdr)
