@@ -44,6 +44,20 @@ def test_malformed_cloud_gives_clear_error(mutate, message) -> None:
         conv.from_cloud(msg)
 
 
+def test_each_cloud_has_fields_of_its_own() -> None:
+    """A field edited in one cloud (a test making a malformed one) is not every cloud's."""
+    first = conv.cloud(np.zeros((2, 3)), None, conv.header(0))
+    first.fields[0].datatype = 8  # FLOAT64
+    second = conv.cloud(np.zeros((2, 3)), None, conv.header(0))
+    assert conv.from_cloud(second)[0].shape == (2, 3)
+
+
+def test_frames_are_checked() -> None:
+    conv.check_frame(conv.header(0), "world", "perception/points")
+    with pytest.raises(ValueError, match="perception/points: in frame 'map', expected 'world'"):
+        conv.check_frame(conv.header(0, "map"), "world", "perception/points")
+
+
 def test_empty_cloud_is_empty_not_an_error() -> None:
     points, _labels = conv.from_cloud(
         PointCloud2(fields=conv.cloud(np.zeros((0, 3)), None, conv.header(0)).fields, point_step=16)

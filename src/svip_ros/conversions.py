@@ -6,6 +6,7 @@ answer a bad message with an error instead of crashing.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
@@ -56,6 +57,13 @@ def from_stamp(stamp: Time) -> float:
 
 def header(seconds: float, frame_id: str = "world") -> Header:
     return Header(stamp=to_stamp(seconds), frame_id=frame_id)
+
+
+def check_frame(hdr: Header, expected: str, what: str) -> None:
+    """ValueError unless the message is in frame `expected` (positions in another frame would
+    be read as if they were in this one)."""
+    if hdr.frame_id != expected:
+        raise ValueError(f"{what}: in frame '{hdr.frame_id}', expected '{expected}'")
 
 
 # -- arrays ---------------------------------------------------------------------------------
@@ -136,7 +144,7 @@ def cloud(points: np.ndarray, labels: np.ndarray | None, hdr: Header) -> PointCl
         header=hdr,
         height=1,
         width=len(points),
-        fields=_CLOUD_FIELDS,
+        fields=[copy.copy(f) for f in _CLOUD_FIELDS],  # the message's own: it may be edited
         is_bigendian=False,
         point_step=_CLOUD_DTYPE.itemsize,
         row_step=_CLOUD_DTYPE.itemsize * len(points),

@@ -3,7 +3,8 @@ contact mode, and sub-goals watched for clients.
 
 Subscribes: joint_states (the 14 joints: gripper openings, and p_H by forward kinematics),
 perception/objects (svip_msgs/DetectedObjects: p_O and boxes), perception/points (PointCloud2
-with a per-point `label`: the object clouds). Messages are put back in time order by
+with a per-point `label`: the object clouds), both in frame `frame_id` (another frame is
+refused). A malformed message is logged and dropped. Messages are put back in time order by
 svip.scene_graph.streaming.ObservationStream (one observation per joint state, perception
 attached by stamp) and fed to one SceneGraphBuilder (hysteresis on every edge). Joint stamps
 going backwards (a new episode, a cell reset) reset the builder.
@@ -188,12 +189,14 @@ class SceneGraphMonitor(Node):
         self._consume(self.stream.add_joints(conv.stamp_ns(msg.header.stamp), q, time.monotonic()))
 
     def on_objects(self, msg: DetectedObjects) -> None:
+        conv.check_frame(msg.header, self.frame_id, "perception/objects")
         objects = conv.from_detected_objects(msg)
         self._stamps["objects"] = msg.header.stamp
         stamp = conv.stamp_ns(msg.header.stamp)
         self._consume(self.stream.add_objects(stamp, objects, time.monotonic()))
 
     def on_points(self, msg: PointCloud2) -> None:
+        conv.check_frame(msg.header, self.frame_id, "perception/points")
         points, labels = conv.from_cloud(msg, "perception/points")
         if labels is None:
             raise ValueError("perception/points: the cloud has no 'label' field")

@@ -136,6 +136,11 @@ class RosCell:
             self.joints = (stamp, q)
 
     def _on_frame(self, part: str, msg) -> None:
+        try:
+            conv.check_frame(msg.header, "world", f"perception/{part}")
+        except ValueError as exc:
+            self.node.get_logger().error(f"{exc}: rejected")
+            return
         ns = conv.stamp_ns(msg.header.stamp)
         with self.lock:
             if time.monotonic() < self.accept_after:

@@ -4,7 +4,8 @@ Action run_skill (svip_msgs/action/RunSkill: skill, timeout_s, seed): streams ac
 rate_hz (std_msgs/Float64MultiArray, 14 numbers, topic `action`, QoS COMMAND) to the bridge,
 computed by svip.learning.policy.PolicyRunner from the latest `joint_states` (the 14 joints in
 the action layout) and the object clouds cut by label out of `perception/points` (the
-segmented cloud; each object's label as config/objects.yaml declares it, e.g. peg 5, socket 6).
+segmented cloud, in frame `world`; each object's label as config/objects.yaml declares it, e.g.
+peg 5, socket 6).
 An object not in the latest cloud keeps its last seen points. It stops when
 - the scene graph monitor reports the sub-goal (`subgoal`, sent to its wait_for_subgoal action:
   by default `(DoneBiOp insert)`, the skill's observable effect seen in perception), reason
@@ -144,6 +145,7 @@ class PolicyRunnerNode(Node):
             self.obs.joints = joints
 
     def on_points(self, msg: PointCloud2) -> None:
+        conv.check_frame(msg.header, "world", "perception/points")
         points, labels = conv.from_cloud(msg, "perception/points")
         if labels is None:
             raise ValueError("perception/points has no 'label' field")
