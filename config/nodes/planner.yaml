@@ -13,6 +13,7 @@
     executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
     regions: [""]                    # named table regions goals may use, "NAME:X,Y,HALF_X,HALF_Y" (metres)
     plan_timeout_s: 0.0              # plan_task's limit when a request gives 0 (0: planner.yaml's)
+    max_plan_timeout_s: 600.0        # a longer plan_task timeout is a bad request (a service cannot be cancelled)
     skills_run_by_runner: [""]       # learned skills (PDDL actions) the policy runner runs, each on its effect's objects; [""]: every skill with an effect in the planner's skill folders (planner.yaml's skills)
     camera_period_s: 0.1             # 1 / the bridge's camera_rate_hz: how old a frame may be
     observe_timeout_s: 20.0          # wall seconds to wait for a joint state and a perception frame

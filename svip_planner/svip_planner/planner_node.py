@@ -1,6 +1,7 @@
 """The planner node (node `planner`): the SViP TAMP planner and the executive over the graph.
 
-Service plan_task (svip_msgs/srv/PlanTask: goal, timeout, seed): plans for a goal formula
+Service plan_task (svip_msgs/srv/PlanTask: goal, timeout at most max_plan_timeout_s, seed
+0..svip.seeds.MAX_SEED): plans for a goal formula
 such as "(DoneBiOp insert)" or "(and (DoneBiOp insert) (On peg table))" from the scene as
 perceived now (perception/points + perception/objects, joint_states) and answers the plan's
 typed steps (kind, action, arguments, the observable sub-goal of each step, the planned joint
@@ -124,6 +125,7 @@ class PlannerNode(Node):
         planner_yaml = declare(self, "planner_config", "planner.yaml", "planner YAML (config/)")
         executive_yaml = declare(self, "executive_config", "executive.yaml", "executive YAML")
         self.default_timeout = float(declare(self, "plan_timeout_s", 0.0, "0: planner.yaml's"))
+        self.max_timeout = float(declare(self, "max_plan_timeout_s", 600.0, "longest timeout"))
         self.subgoal_timeout_s = float(
             declare(self, "subgoal_timeout_s", 5.0, "wait for the monitor's report; 0: off")
         )
@@ -220,8 +222,11 @@ class PlannerNode(Node):
         try:
             goal = request.goal.strip() or self.planner.config["goal"]
             timeout = float(request.timeout) or self.default_timeout or None
-            if timeout is not None and not 0 < timeout < float("inf"):
-                raise ValueError(f"timeout must be positive and finite, got {request.timeout}")
+            if timeout is not None and not 0 < timeout <= self.max_timeout:
+                # a service cannot be cancelled: a search of 1e308 s would hold the node for ever
+                raise ValueError(
+                    f"timeout must be in (0, {self.max_timeout:g}] s, got {request.timeout}"
+                )
             scene, _ = self.cell.observe()
             self.planner.check_goal(goal, scene)
             result = self.planner.plan(scene, goal, timeout, seed=int(request.seed))

@@ -16,7 +16,8 @@ say): the bridge's referee is the evaluation's alone.
 Gripper commands are clipped into [0, 1] (clip_grippers); joint targets are the bridge's to check.
 Feedback (steps, elapsed) every feedback_period_s, after the action then due (by the clock,
 not by actions: a slow chunk inference still shows progress). One run at a time (another goal is
-rejected). A bad goal (unknown skill, negative or too long timeout) is aborted with a message;
+rejected). A bad goal (unknown skill, negative or too long timeout, a seed outside
+0..svip.seeds.MAX_SEED: numpy's generator takes no negative one) is aborted with a message;
 the node keeps serving. A missing checkpoint stops the node at start-up with an error naming it.
 """
 
@@ -37,6 +38,7 @@ from std_msgs.msg import Float64MultiArray
 from svip.action_layout import GRIPPERS
 from svip.cell.objects import object_registry
 from svip.learning.policy import BimanualPolicy, PolicyRunner
+from svip.seeds import check_seed
 from svip.skills.node_parameters import skill_node_parameters
 from svip.skills.registry import find_skills
 from svip_msgs.action import RunSkill, WaitForSubgoal
@@ -197,7 +199,7 @@ class PolicyRunnerNode(Node):
     def _execute(self, goal_handle, started: float) -> RunSkill.Result:
         goal = goal_handle.request
         deadline = started + self.timeout_of(goal)
-        self.runner.reset(int(goal.seed))
+        self.runner.reset(check_seed(goal.seed))
         flags = StopFlags()
         monitor_goal = self._ask_monitor(deadline - time.monotonic(), flags)
         try:

@@ -30,6 +30,7 @@ from svip.planning.skill_grasps import (
 from svip.planning.streams import SkillModels, StreamSettings, SViPStreams
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.settings import Region, load_scene_graph_config
+from svip.seeds import check_seed
 from svip.skills.operators import (
     PREDICATES,
     PRIMITIVES,
@@ -480,8 +481,10 @@ class SViPPlanner:
         done: frozenset[str] | set[str] = frozenset(),
     ) -> PlanResult:
         """A plan for `goal` from `scene`; `done` names the skills already seen done (their
-        DoneBiOp holds in the initial state: a replan after them does not repeat them)."""
+        DoneBiOp holds in the initial state: a replan after them does not repeat them).
+        ValueError for a seed outside 0..MAX_SEED (svip.seeds)."""
         t0 = time.perf_counter()
+        seed = check_seed(seed)
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
         init = skill_facts(self.domain) | {("DoneBiOp", skill) for skill in done}
