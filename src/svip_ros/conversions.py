@@ -496,13 +496,13 @@ def from_scene_graph(msg: SceneGraphMsg) -> tuple[CoreSceneGraph, int]:
 
 
 def object_clouds(
-    names: Sequence[str], clouds: Sequence[PointCloud2], min_points: int = 1
+    names: Sequence[str], clouds: Sequence[PointCloud2], min_points: int = 1, frame: str = "world"
 ) -> dict[str, np.ndarray]:
     """GetSwitchingCondition's object_names / object_clouds -> name -> points (N, 3).
 
-    ValueError for a count mismatch, an empty or repeated name, a cloud with fewer than
-    min_points points, or any NaN / infinite point (rejected, not dropped: a request must say
-    exactly what the object is)."""
+    ValueError for a count mismatch, an empty or repeated name, a cloud in another frame than
+    `frame`, a cloud with fewer than min_points points, or any NaN / infinite point (rejected,
+    not dropped: a request must say exactly what the object is)."""
     names, clouds = list(names), list(clouds)
     if len(names) != len(clouds):
         raise ValueError(f"{len(names)} object names but {len(clouds)} object clouds")
@@ -514,6 +514,7 @@ def object_clouds(
             raise ValueError("an object without a name")
         if name in out:
             raise ValueError(f"object '{name}' listed twice")
+        check_frame(msg.header, frame, f"cloud of '{name}'")
         points, _ = from_cloud(msg, f"cloud of '{name}'")
         given = msg.width * msg.height
         if len(points) != given:

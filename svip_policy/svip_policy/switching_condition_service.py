@@ -8,9 +8,10 @@ world): the trajectory generator is SE(3)-equivariant. With joint_sampling, all 
 drawn in one DDPM chain by the combined score of Eq. 2 (svip.learning.joint_sampler).
 
 The request's seed seeds the torch.Generator of the call: the same request gives the same
-samples. A bad request (unknown skill or object, empty or NaN cloud, names/clouds mismatch,
-num_samples 0 or above max_samples) is answered with success=false and a message; the node
-keeps serving. Checkpoints: see config/nodes/switching_conditions.yaml; a missing one stops the
+samples. A bad request (unknown skill or object, empty or NaN cloud, a cloud in another frame
+than `world`, names/clouds mismatch, num_samples 0 or above max_samples, clouds so far away
+that the generators' samples are not finite) is answered with success=false and a message; the
+node keeps serving. Checkpoints: see config/nodes/switching_conditions.yaml; a missing one stops the
 node at start-up with an error naming the file (exit code 2).
 """
 
@@ -132,6 +133,15 @@ class SwitchingConditionNode(Node):
         q, trajectories = sample_switching_conditions(
             self.q_model, self.objects, clouds, int(request.num_samples), request.seed, self.joint
         )
+        finite = np.all(np.isfinite(q)) and all(
+            np.all(np.isfinite(p)) and np.all(np.isfinite(r)) for _, _, p, r in trajectories
+        )
+        if not finite:  # clouds far outside the cell (km away) overflow the generators
+            reach = max(float(np.abs(c).max()) for c in clouds.values())
+            raise ValueError(
+                f"the generators gave non-finite samples for these clouds (their points reach "
+                f"{reach:.3g} m from the world origin; the cell's lie within about 1 m)"
+            )
         for i in range(len(q)):
             per_object = [(o, g, p[i], r[i]) for o, g, p, r in trajectories]
             response.samples.append(conv.switching_condition(q[i, :12], q[i, 12:], per_object))
