@@ -3,9 +3,13 @@
 # (left arm) comes in level and closes on the cube's other half; the giver opens and backs off.
 # Lengths in metres, angles in radians; steps are 50 Hz control steps.
 
-episode_steps: 450
+episode_steps: 500          # the last phase ends at 400: the taker then holds the cube still
 object: cube
-meet: [0.0, 0.5, 0.25]     # the cube's centre during the handover, world frame
+meet: [0.01, 0.5, 0.24]    # the cube's centre during the handover, world frame
+# Each episode's meet point is drawn uniformly within meet +- meet_spread (x, y, z), from the
+# setup's seed (svip.demos.handoff.HandoffConfig.meet_point): the handovers then differ, so the
+# policy learns the release from what it sees, not one memorised pose.
+meet_spread: [0.02, 0.0, 0.02]
 
 give:
   arm: right
@@ -36,11 +40,15 @@ phases:
     lift: 190                # straight up
     carry: 250               # to above the meet point, still pointing down
     turn: 300                # turn level toward the taker, in the arm's vertical plane
-    hold: 365                # hold while the taker closes
-    release: 385             # open
-    withdraw: 425            # back off
+    # The giver opens at once when the taker's fingers have closed: no pause in which nothing
+    # moves (a policy cannot tell how long it has waited, and one fed such pauses kept the giver
+    # half-closed, commanding inside the fingers' dead band on the cube), and a short opening
+    # (the fingers move as soon as the command passes the cube's width).
+    hold: 352                # hold while the taker closes
+    release: 356             # open
+    withdraw: 400            # back off
   take:
     depart: 200              # the taker waits at the start pose until this step ...
     approach: 300            # ... then to reach_gap behind its grasp, in joint space
     reach: 335               # in, level, gripper open
-    close: 360               # close on the cube's free half (before the giver opens)
+    close: 350               # close on the cube's free half (before the giver opens)

@@ -36,6 +36,29 @@ def test_scripted_handoff_succeeds(cell: Cell, setup: str, seed: int) -> None:
     assert np.linalg.norm(cube - left) < 0.05
 
 
+def test_each_episode_hands_over_at_its_own_meet_point() -> None:
+    """Drawn from the setup's seed within meet_spread: the same placement gives the same point,
+    other seeds others, all inside the box; no spread gives `meet` itself (and any box the
+    arms cannot follow within their velocity limits is refused by the scripted success test
+    above and by `svip demos`)."""
+    import dataclasses
+
+    from svip.cell.setups import sample_setup
+
+    cfg = HandoffConfig.load()
+    assert np.any(cfg.meet_spread > 0)
+    points = []
+    for seed in range(20):
+        setup = sample_setup("id", seed, task="handoff")
+        point = cfg.meet_point(setup)
+        assert np.array_equal(point, cfg.meet_point(setup))
+        assert np.all(np.abs(point - cfg.meet) <= cfg.meet_spread + 1e-12)
+        points.append(point)
+    assert len({tuple(p.round(6)) for p in points}) == 20
+    fixed = dataclasses.replace(cfg, meet_spread=np.zeros(3))
+    assert np.array_equal(fixed.meet_point(setup), cfg.meet)
+
+
 def test_the_task_names_its_script() -> None:
     assert isinstance(task_script("handoff"), HandoffConfig)
 

@@ -64,7 +64,8 @@ def test_the_rewards_of_the_handoff_phases(trace: Trace) -> None:
     reward, right, success, z = at(trace, give["lift"])
     assert (reward, right, success) == (2, True, False) and z > 0.08
     # held by both in the air: ACT's 4 already, not yet a success (the right still holds it)
-    reward, right, success, z = at(trace, take["close"] + 5)
+    # (the taker has closed, the giver not yet opened: phases.give.hold ends after take.close)
+    reward, right, success, z = at(trace, give["hold"])
     assert (reward, right, success) == (4, True, False) and z > 0.2
     # held by the left only, off the table: 4 and success, which stays
     reward, right, success, z = at(trace, give["withdraw"])

@@ -9,3 +9,8 @@ task: handoff                # the cell task whose demonstrations it was cut fro
 holders: {cube: right}
 policy_objects: [cube]                 # object clouds in the policy's input order (policy.pt)
 tau_objects: [cube]                    # one object-centric generator P(tau_o | C_o) per object
+# The handover is a pause (the taker closes, the giver waits, then opens) in states the 50
+# demonstrations pass within a millimetre of each other: trained on them alone the policy opened
+# the giver when the taker's fingers were 3 steps ahead of a demonstration's. Blurring where the
+# arms are (svip.learning.policy_data; std in rad and gripper units) makes its map smooth there.
+policy_augment: {proprio_noise: 0.01}

@@ -15,6 +15,7 @@ on the free part. The giver opens and backs off. Open loop, from the placement a
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -81,6 +82,7 @@ class HandoffConfig:
     episode_steps: int
     object: str
     meet: np.ndarray
+    meet_spread: np.ndarray  # half-widths (x, y, z) of the per-episode meet point's box
     give: GiveSpec
     take: TakeSpec
     gripper: GripperCommands
@@ -95,6 +97,7 @@ class HandoffConfig:
             episode_steps=steps,
             object=str(require(raw, "object", name)),
             meet=np.asarray(require(raw, "meet", name), dtype=float),
+            meet_spread=np.asarray(raw.get("meet_spread", [0.0, 0.0, 0.0]), dtype=float),
             give=_arm_settings(GiveSpec, raw, "give", name),
             take=_arm_settings(TakeSpec, raw, "take", name),
             gripper=GripperCommands.from_mapping(require(raw, "gripper", name), f"{name} gripper"),
@@ -105,6 +108,8 @@ class HandoffConfig:
                 require(phases, "take", name), TAKE_PHASES, steps, f"{name} phases.take"
             ),
         )
+        if out.meet.shape != (3,) or out.meet_spread.shape != (3,) or np.any(out.meet_spread < 0):
+            raise ValueError(f"{name}: meet and meet_spread must be 3 numbers, the spread >= 0")
         if out.give.arm == out.take.arm:
             raise ValueError(f"{name}: the giver and the taker must be different arms")
         # the giver opens only once the taker has closed
@@ -114,6 +119,18 @@ class HandoffConfig:
 
     def actions(self, setup: Setup, start_command: np.ndarray) -> np.ndarray:
         return handoff_actions(setup, start_command, self)
+
+    def meet_point(self, setup: Setup) -> np.ndarray:
+        """This episode's meet point: `meet` moved uniformly within `meet_spread`, drawn from
+        the setup's seed and stream (the same placement gives the same episode). The rule and
+        its reason: with one meet point every demonstration passes through the same states at
+        the handover, and a policy that never saw a state a little off them releases the cube
+        at random when execution drifts there."""
+        if not np.any(self.meet_spread):
+            return self.meet.copy()
+        salt = zlib.crc32(f"handoff-meet/{setup.stream}/{setup.name}".encode())
+        rng = np.random.default_rng([salt, int(setup.seed)])
+        return self.meet + rng.uniform(-1.0, 1.0, 3) * self.meet_spread
 
 
 def _arm_settings(cls: type[_S], raw: dict[str, Any], key: str, name: str) -> _S:
@@ -144,8 +161,11 @@ def toward_taker(cfg: HandoffConfig) -> np.ndarray:
     return np.array([*(d / np.linalg.norm(d)), 0.0])
 
 
-def giver_waypoints(cube: ObjectPose, rest_z: float, cfg: HandoffConfig, yaw: float):
-    """The giver's waypoints for the cube at `cube`, grasped from above at gripper `yaw`."""
+def giver_waypoints(
+    cube: ObjectPose, rest_z: float, cfg: HandoffConfig, yaw: float, meet: np.ndarray
+):
+    """The giver's waypoints for the cube at `cube`, grasped from above at gripper `yaw`, handed
+    over with its centre at `meet`."""
     grip = top_down_rotation(yaw)
     centre = np.array([cube.x, cube.y, rest_z])
     grasp_at = np.array([cube.x, cube.y, cfg.give.grasp_height])
@@ -157,7 +177,7 @@ def giver_waypoints(cube: ObjectPose, rest_z: float, cfg: HandoffConfig, yaw: fl
     across = np.cross(UP, x)
     y = across if grip[:, 1] @ across >= 0 else -across
     level = _frame(x, y)
-    at_meet = Pose(cfg.meet - level @ in_hand, level)
+    at_meet = Pose(meet - level @ in_hand, level)
     over_meet = Pose(at_meet.position, _frame(-UP, y))
     backed_off = Pose(at_meet.position - cfg.give.withdraw_gap * x, level)
     p, op, cl = cfg.give_phases, cfg.gripper.open, cfg.gripper.closed
@@ -174,12 +194,12 @@ def giver_waypoints(cube: ObjectPose, rest_z: float, cfg: HandoffConfig, yaw: fl
     ]
 
 
-def taker_waypoints(cfg: HandoffConfig, closing_up: float) -> list[Waypoint]:
-    """The taker's waypoints: level, pointing at the giver, fingers closing vertically
-    (`closing_up` +1 or -1: which way its y axis points)."""
+def taker_waypoints(cfg: HandoffConfig, closing_up: float, meet: np.ndarray) -> list[Waypoint]:
+    """The taker's waypoints to the cube at `meet`: level, pointing at the giver, fingers
+    closing vertically (`closing_up` +1 or -1: which way its y axis points)."""
     x = -toward_taker(cfg)
     rotation = _frame(x, closing_up * UP)
-    grasp_at = cfg.meet - cfg.take.grasp_offset * x
+    grasp_at = meet - cfg.take.grasp_offset * x
     p, op, cl = cfg.take_phases, cfg.gripper.open, cfg.gripper.closed
     return [
         Waypoint(p["approach"], Pose(grasp_at - cfg.take.reach_gap * x, rotation), op),
@@ -196,11 +216,12 @@ def handoff_actions(
     cube = setup.pose(cfg.object)
     rest_z = cell_config().objects[cfg.object].rest_z
     steps = cfg.episode_steps
+    meet = cfg.meet_point(setup)
     give = (
-        giver_waypoints(cube, rest_z, cfg, y)
+        giver_waypoints(cube, rest_z, cfg, y, meet)
         for y in cube_grasp_yaws(cube.yaw, cfg.give.natural_yaw)
     )
-    take = (taker_waypoints(cfg, up) for up in (1.0, -1.0))
+    take = (taker_waypoints(cfg, up, meet) for up in (1.0, -1.0))
     actions = np.empty((steps, ACTION_SIZE))
     plans = {
         cfg.give.arm: first_feasible(cfg.give.arm, give, start_command, steps),
