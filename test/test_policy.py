@@ -98,7 +98,8 @@ def test_proprio_noise_moves_a_windows_joints_by_one_shared_offset() -> None:
         d.batch(idx, torch.Generator().manual_seed(0)) for d in (clean, noisy)
     )
     offset = obs1.proprio - obs0.proprio
-    assert torch.allclose(offset[:, 0], offset[:, 1], atol=1e-6)  # the motion between the frames is kept
+    # the motion between the history frames is kept
+    assert torch.allclose(offset[:, 0], offset[:, 1], atol=1e-6)
     assert 0.008 < float(offset.std()) < 0.012  # about the std asked for
     assert torch.equal(act0, act1)  # the commands to learn are the recorded ones
     with pytest.raises(ValueError, match="proprio_noise must be >= 0"):

@@ -57,7 +57,7 @@ def test_the_cube_on_the_table_untouched_is_zero(cell: Cell) -> None:
 
 def test_the_rewards_of_the_handoff_phases(trace: Trace) -> None:
     phases = HandoffConfig.load()
-    give, take = phases.give_phases, phases.take_phases
+    give = phases.give_phases
     # descending, open: nothing touches the cube yet
     assert at(trace, give["descend"] - 20)[:3] == (0, False, False)
     # lifted by the right gripper: 2
