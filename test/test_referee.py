@@ -216,3 +216,38 @@ def test_the_verdict_line_reports_the_referee_as_evaluation_only():
     line = verdict_line(reply, 12.34)
     assert line.startswith("referee (simulator truth, evaluation only): FAILURE: goal not reached")
     assert "reward 2 (max 3), 410 control steps (8.2 s simulated, 12.3 s wall)" in line
+
+
+def test_a_handover_the_robot_stops_at_is_watched_for_its_hold() -> None:
+    """The handoff counts once its rule held 0.5 s (25 steps). A trial that ends a few steps
+    after the right has let go is watched on, the arms holding, until the rule has held that
+    long (a success); one that ends while both hands hold the cube is judged as it stands, with
+    no step added."""
+    from svip.cell.env import Cell
+    from svip.demos.scripts import task_script
+
+    cell = Cell(on_limit="clip", task="handoff")
+    cell.reset("id", 3)
+    actions = task_script("handoff").actions(cell.setup, cell.start_command)
+    referee = Referee(cell)
+    k = 0
+    while not cell.success_steps_pending():  # both hold it, then the right lets go
+        cell.step(actions[k])
+        k += 1
+        assert k < len(actions), "the script never handed the cube over"
+    for _ in range(5):
+        cell.step(actions[k])
+        k += 1
+    pending, steps = cell.success_steps_pending(), cell.step_count
+    assert 0 < pending <= 20 and not cell.success
+    verdict = referee.verdict("(DoneBiOp handoff)")
+    assert verdict.success and verdict.goal_holds
+    assert verdict.control_steps == steps + pending and cell.success_steps_pending() == 0
+
+    cell.reset("id", 3)
+    referee = Referee(cell)
+    for action in actions[:300]:  # carried to the meet point, not handed over
+        cell.step(action)
+    steps = cell.step_count
+    verdict = referee.verdict("(DoneBiOp handoff)")
+    assert not verdict.success and verdict.control_steps == steps

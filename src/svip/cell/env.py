@@ -293,6 +293,14 @@ class Cell:
         """The task's contact-pair reward 0..4 of the current state."""
         return self.task_reward.reward(contact_pairs(self.data))
 
+    def success_steps_pending(self) -> int:
+        """Control steps the success rule must go on holding before it counts, when it holds now
+        but not yet for the task's success_hold_s; 0 when it counts already or does not hold."""
+        if self._succeeded or self._success_streak == 0:
+            return 0
+        needed = max(1, round(self.task.success_hold_s / self.cfg.control_dt))
+        return needed - self._success_streak
+
     @property
     def success(self) -> bool:
         """The task's success rule held since the last reset, for the task's success_hold_s

@@ -228,13 +228,27 @@ class Referee:
         return all(self._atom(tuple(lit.atom)) == lit.positive for lit in literals)
 
     # -- the verdict ------------------------------------------------------------------------
+    def _watch_success_hold(self) -> None:
+        """A task success rule that holds now but not yet for the task's success_hold_s is
+        watched to its end, the arms holding their last commands: the robot stops when it sees
+        the effect (the handoff: the left holds the cube, the right has opened), and whether
+        that state lasts is for the referee to see, not a race against the robot's camera. At
+        most success_hold_s more; the steps count in the trial's control steps and time."""
+        for _ in range(self.cell.success_steps_pending()):
+            self.cell.step(self.cell.command)
+            if self.cell.success or not self.cell.success_steps_pending():
+                break
+
     def verdict(self, goal: str, over: str = "") -> Verdict:
         """The trial's outcome: its goal holds, no obstacle was touched but by a finger, every
         obstacle stands upright, and it ended within the episode limit (`over`: why it did
         not end by itself, e.g. the limit's message)."""
-        holds = self.goal_holds(goal)
+        holds = self.goal_holds(goal)  # a goal the referee cannot judge fails here, untouched
         if not over and self.over_limit():
             over = self.limit_message()
+        if not over and self.cell.success_steps_pending():
+            self._watch_success_hold()
+            holds = self.goal_holds(goal)
         upright = all(self.upright(name) for name in self.obstacles)
         reasons = []
         if over:
