@@ -76,8 +76,6 @@ def test_eval_takes_a_task_and_checks_its_setups_and_agents() -> None:
     baseline = svip("eval", "--task", "handoff", "--setup", "id", "--agent", "dp", "--trials", "1")
     assert baseline.returncode == 2
     assert "the baselines are trained on insertion only" in baseline.stdout
-    graph = svip("eval", "--task", "handoff", "--setup", "id", "--ros", "--trials", "1")
-    assert graph.returncode == 2 and "leave --ros out" in graph.stdout
     with_skill = svip("eval", "--task", "handoff", "--skill", "handoff", "--trials", "1")
     assert with_skill.returncode == 2 and "leave --task out" in with_skill.stderr
     assert "--task {insertion,handoff}" in svip("eval", "--help").stdout

@@ -105,3 +105,25 @@ def test_a_trajectory_has_run_when_the_bridge_has_stepped_past_it_and_settled() 
     assert not quick.update(40, [], final + 0.05)  # commanding something else: not received
     assert not quick.update(10, [], final)  # not stepped yet
     assert quick.update(40, [], final)
+
+
+def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
+    """`svip eval --task T --ros`: the nodes of the graph are given T's cell, objects and skill
+    (tasks.yaml), over the evaluation's own parameters."""
+    from svip_planner.ros_agent import RosAgent, task_overrides
+
+    over = task_overrides("handoff")
+    assert over["sim_bridge"] == {"task": "handoff"}
+    assert over["scene_graph_monitor"] == {"objects": ["cube"], "skills": ["handoff"]}
+    assert over["policy_runner"] == {"skill": "handoff"} and over["planner"] == {
+        "skills": ["handoff"]
+    }
+    agent = RosAgent(task="handoff", perception="ideal", switching="learned")
+    params = agent.overrides()
+    assert params["sim_bridge"] == {
+        "mode": "lockstep", "on_limit": "clip", "perception_profile": "ideal", "task": "handoff"
+    }  # fmt: skip
+    assert (
+        params["planner"]["skills"] == ["handoff"] and params["planner"]["switching"] == "learned"
+    )
+    assert "policy_runner" not in RosAgent().overrides()  # the graph file's skill, the insertion

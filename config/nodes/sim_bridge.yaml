@@ -1,7 +1,8 @@
 # The MuJoCo bridge node (svip_sim_bridge.bridge_node).
 /**:
   ros__parameters:
-    setup: id                  # id, xy-ood, xyh-ood, unreachable, unsafe
+    task: ""                   # the cell task (config/tasks.yaml: insertion, handoff); "": the first
+    setup: id                  # a setup of the task (insertion: id, xy-ood, xyh-ood, unreachable, unsafe)
     seed: 0
     mode: realtime             # realtime (operators) or lockstep (evaluation)
     rate_hz: 50.0              # must match config/cell.yaml control.rate_hz

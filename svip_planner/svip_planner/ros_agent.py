@@ -16,6 +16,26 @@ from svip.launch import load_graph
 from svip_planner.session import GraphSession, step_label, with_parameters
 
 
+def task_overrides(task: str) -> dict[str, dict]:
+    """Node parameters of the graph for a cell task of tasks.yaml: the bridge runs its cell, the
+    monitor watches its objects and its skill's effect, the policy runner runs that skill and
+    the planner plans with it."""
+    from svip.cell.tasks import task_spec
+
+    spec = task_spec(task)
+    return {
+        "sim_bridge": {"task": spec.name},
+        "scene_graph_monitor": {"objects": list(spec.objects), "skills": [spec.skill]},
+        "policy_runner": {"skill": spec.skill},
+        "planner": {"skills": [spec.skill]},
+    }
+
+
+def merged(base: dict[str, dict], extra: dict[str, dict]) -> dict[str, dict]:
+    """Per-node parameter overrides, `extra`'s over `base`'s."""
+    return {n: {**base.get(n, {}), **extra.get(n, {})} for n in {*base, *extra}}
+
+
 @dataclass
 class RosAgent:
     switching: str = "demonstrations"
@@ -25,6 +45,7 @@ class RosAgent:
     verbose: bool = False
     goal: str | None = None
     regions: tuple[str, ...] = ()
+    task: str = ""  # the cell task (tasks.yaml); "": the default task, the graph file's as is
     graph: str = "graphs/cell.yaml"
     log_dir: Path = Path("runs/eval-ros")
     name: str = "SViP (ROS)"
@@ -36,7 +57,7 @@ class RosAgent:
             planner["regions"] = list(self.regions)
         if self.models_dir:
             planner["models_dir"] = str(Path(self.models_dir).resolve())
-        return {
+        out = {
             "sim_bridge": {
                 "mode": "lockstep",
                 "on_limit": "clip",
@@ -44,6 +65,9 @@ class RosAgent:
             },
             "planner": planner,
         }
+        if self.task:
+            out = merged(out, task_overrides(self.task))
+        return out
 
     def start(self) -> None:
         spec = with_parameters(load_graph(self.graph), self.overrides())

@@ -67,11 +67,14 @@ class BridgeNode(Node):
             "referee_service": declare(
                 self, "referee_service", "referee/judge_trial", "the referee (evaluation only)"
             ),
+            "task": declare(self, "task", "", "the cell task (tasks.yaml; '': the default)"),
         }
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
         self.p = p
-        self.bridge = CellBridge(p["setup"], int(p["seed"]), on_limit=p["on_limit"])
+        self.bridge = CellBridge(
+            p["setup"], int(p["seed"]), on_limit=p["on_limit"], task=p["task"] or None
+        )
         self.profile = self.bridge.perception.profile(p["perception_profile"])
         self.camera = self.bridge.trial_camera(self.profile, int(p["seed"]))
         dt = self.bridge.cell.cfg.control_dt

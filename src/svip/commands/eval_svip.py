@@ -38,8 +38,9 @@ def _ros_agent(args: argparse.Namespace):
         models_dir=args.models,
         perception=args.perception,
         verbose=args.verbose,
-        goal=getattr(args, "goal", None),
+        goal=getattr(args, "goal", None) or task_goal(args),
         regions=tuple(getattr(args, "region", None) or ()),
+        task=task_of(args).name if getattr(args, "task", None) else "",
     )
     for region in agent.regions:
         parse_region(region)  # a bad region is an error before the graph starts
@@ -97,6 +98,11 @@ def task_of(args: argparse.Namespace):
     return task_spec(getattr(args, "task", None))
 
 
+def task_goal(args: argparse.Namespace) -> str | None:
+    """The goal of a task named by --task: its skill done (None: planner.yaml's default)."""
+    return f"(DoneBiOp {task_of(args).skill})" if getattr(args, "task", None) else None
+
+
 def build_agent(args: argparse.Namespace):
     """The agent `svip eval` runs: SViP in process or through the graph (--ros), or a baseline."""
     from svip.cell.tasks import default_task_name
@@ -105,16 +111,10 @@ def build_agent(args: argparse.Namespace):
     if ablations and (getattr(args, "agent", "svip") != "svip" or getattr(args, "ros", False)):
         raise ValueError("--ablate takes parts out of SViP run in process (not --ros, --agent)")
     task = task_of(args)
-    if task.name != default_task_name():
-        if getattr(args, "agent", "svip") != "svip":
-            raise ValueError(
-                f"--task {task.name}: the baselines are trained on {default_task_name()} only"
-            )
-        if getattr(args, "ros", False):
-            raise ValueError(
-                f"--task {task.name}: the node graph runs the {default_task_name()} cell "
-                "only; run it in process (leave --ros out)"
-            )
+    if task.name != default_task_name() and getattr(args, "agent", "svip") != "svip":
+        raise ValueError(
+            f"--task {task.name}: the baselines are trained on {default_task_name()} only"
+        )
     if getattr(args, "agent", "svip") != "svip":
         return _baseline_agent(args)
     if getattr(args, "ros", False):
@@ -140,8 +140,7 @@ def build_agent(args: argparse.Namespace):
         planner,
         policies,
         effects,
-        goal=getattr(args, "goal", None)
-        or (f"(DoneBiOp {task.skill})" if getattr(args, "task", None) else None),
+        goal=getattr(args, "goal", None) or task_goal(args),
         perception=_profile(args),
         verbose=args.verbose,
         referee=referee_settings(args),
