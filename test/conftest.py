@@ -43,16 +43,16 @@ def ros_domain() -> Iterator[int]:
     os.environ["ROS_DOMAIN_ID"] = str(_FIRST_DOMAIN)
 
 
-@pytest.fixture
-def ros_node():
+@contextlib.contextmanager
+def client_node(threads: int = 2, name: str = "test_client"):
     """An rclpy node in the test process, spun by a background executor."""
     import rclpy
     from rclpy.executors import MultiThreadedExecutor
 
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = rclpy.create_node(f"test_client_{os.getpid()}", context=context)
-    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    node = rclpy.create_node(f"{name}_{os.getpid()}", context=context)
+    executor = MultiThreadedExecutor(num_threads=threads, context=context)
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
@@ -65,6 +65,21 @@ def ros_node():
         thread.join(timeout=5)
 
 
+@pytest.fixture
+def ros_node():
+    """An rclpy node in the test process, spun by a background executor."""
+    with client_node() as node:
+        yield node
+
+
+@pytest.fixture(scope="module")
+def module_ros_node(ros_domain):
+    """One client node for all the tests of a module (its clients and subscriptions are
+    discovered once), on the module's ROS domain."""
+    with client_node(threads=4) as node:
+        yield node
+
+
 class LaunchedGraph:
     def __init__(self, process: subprocess.Popen, log_path: Path) -> None:
         self.process = process
@@ -72,6 +87,20 @@ class LaunchedGraph:
 
     def output(self) -> str:
         return self.log_path.read_text() if self.log_path.exists() else ""
+
+    def node_log(self, name: str) -> str:
+        """What node `name` wrote (its stdout and stderr, ROS log lines included), so far."""
+        path = self.log_path.parent / "logs" / f"{name}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def exits(self) -> dict[str, int]:
+        """Node name -> how many times it exited while the graph ran (the launcher's lines)."""
+        counts: dict[str, int] = {}
+        for line in self.output().splitlines():
+            if line.startswith("[launch] node ") and " exited with code " in line:
+                name = line.split()[2]
+                counts[name] = counts.get(name, 0) + 1
+        return counts
 
 
 @contextlib.contextmanager
@@ -180,6 +209,19 @@ def answered_action_client(node, action_type, name: str, probe, timeout: float =
             clients[name] = client
             return client
     pytest.fail(f"action {name} never answered a goal within {timeout:.0f} s")
+
+
+def action_result(client, goal, timeout: float = 60.0, feedback: list | None = None):
+    """Send `goal` through `client`: (accepted, the result or None if refused), each waited
+    for up to `timeout` s; the goal's feedback messages are appended to `feedback`."""
+    callback = None if feedback is None else (lambda f: feedback.append(f.feedback))
+    sent = client.send_goal_async(goal, feedback_callback=callback)
+    handle = wait_for(lambda: sent.result() if sent.done() else None, timeout, "goal accepted")
+    if not handle.accepted:
+        return False, None
+    result = handle.get_result_async()
+    wait_for(result.done, timeout, "the goal's result")
+    return True, result.result().result
 
 
 SERVICE_MATCH_S = 1.0  # a fresh client waits this long before its first request (see below)

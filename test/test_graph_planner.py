@@ -8,7 +8,7 @@ import secrets
 import time
 
 import pytest
-from conftest import answered_action_client, call_service, launched, wait_for
+from conftest import action_result, answered_action_client, call_service, launched
 from recorded_demos import segmented_skills
 
 from svip_msgs.action import ExecutePlan
@@ -71,12 +71,9 @@ def execute(node, goal: ExecutePlan.Goal, timeout: float = 150.0):
     probe = ExecutePlan.Goal(goal="(Levitate peg)")
     client = answered_action_client(node, ExecutePlan, "execute_plan", probe, timeout=120)
     feedback: list[ExecutePlan.Feedback] = []
-    sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
-    handle = wait_for(lambda: sent.result() if sent.done() else None, 60, "goal accepted")
-    assert handle.accepted
-    result = handle.get_result_async()
-    wait_for(result.done, timeout, "the execution's result")
-    return result.result().result, feedback
+    accepted, result = action_result(client, goal, timeout, feedback)
+    assert accepted
+    return result, feedback
 
 
 def test_bad_goals_are_answered_with_an_error_and_the_node_keeps_serving(ros_node, graph):

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import answered_action_client, launched, wait_for
+from conftest import action_result, answered_action_client, launched, wait_for
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64MultiArray
 
@@ -115,12 +115,9 @@ def run_goal(node, goal: RunSkill.Goal, timeout: float = 60.0):
     probe = RunSkill.Goal(skill="no_such_skill", timeout_s=0.5)  # aborted at once
     client = answered_action_client(node, RunSkill, "run_skill", probe)
     feedback = []
-    sent = client.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
-    handle = wait_for(lambda: sent.result() if sent.done() else None, timeout, "goal accepted")
-    assert handle.accepted
-    result = handle.get_result_async()
-    wait_for(result.done, timeout, "the run's result")
-    return result.result().result, feedback
+    accepted, result = action_result(client, goal, timeout, feedback)
+    assert accepted
+    return result, feedback
 
 
 def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
