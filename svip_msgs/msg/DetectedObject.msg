@@ -2,8 +2,8 @@
 std_msgs/Header header
 string name
 geometry_msgs/Point position
-# Axis-aligned half-extents of the object's cloud, metres.
+# Half-extents of the object's box, metres: along its principal axis (yaw), across it in xy, and z.
 geometry_msgs/Vector3 half_extents
-# Yaw of the cloud's principal axis about world z, radians (0 when undetermined).
+# Yaw of the cloud's principal axis about world z, radians, in (-pi/2, pi/2] (0 when undetermined).
 float64 yaw
 uint32 num_points
