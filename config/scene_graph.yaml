@@ -31,6 +31,10 @@ grasp:
   # demonstrations, from about 1.0 open, so close_on sits just below open.
   close_on: 0.85
   open_off: 0.93
+  # Below this opening the fingers have closed past every object's width (they stop at 0.32 on
+  # the peg, 0.53-0.59 on the cube, 0.65 on the socket) and hold nothing: no AtGrasp, and the
+  # held account ends. A taker that closed on no cube (at 0.18) was taken to hold it.
+  empty_below: 0.2
   distance_on_m: 0.03
   distance_off_m: 0.05
 

@@ -21,7 +21,7 @@ MEET = np.array([0.0, 0.5, 0.15])
 START = {"left": np.array([-0.317, 0.5, 0.295]), "right": np.array([0.317, 0.5, 0.295])}
 HALF = {"peg": np.array([0.06, 0.01, 0.01]), "socket": np.array([0.06, 0.022, 0.022])}
 HOLDER = {"left": "socket", "right": "peg"}
-GRASPED_OPENING = 0.15  # the fingers stop on the object
+GRASPED_OPENING = 0.35  # the fingers stop on the object (0.32 on the recorded peg)
 
 
 def _waypoints(arm: str, obj: np.ndarray) -> list[tuple[int, np.ndarray, float]]:

@@ -33,9 +33,10 @@ def top_face(centre, yaw: float, half=HALF) -> np.ndarray:
 class Stream:
     """Observations and graphs in time order: one peg and the left gripper."""
 
-    def __init__(self) -> None:
+    def __init__(self, empty_opening: float = 0.0) -> None:
         self.account = HeldAccount(
-            HeldAccountSettings(clear_m=0.10, rest_frames=5, agreement_m=0.05)
+            HeldAccountSettings(clear_m=0.10, rest_frames=5, agreement_m=0.05),
+            empty_opening=empty_opening,
         )
         self.t = 0.0
 
@@ -108,6 +109,16 @@ def test_a_held_object_moves_with_its_gripper_at_the_grasp_fixed_at_rest() -> No
     assert np.allclose(stream.step(moved, None, resting=False)["peg"], poses["peg"])
     assert stream.step(moved, None, resting=False, opening=0.95) == {}
     assert stream.step(moved, None, held=True) == {}  # closed again: no resting view since
+
+
+def test_fingers_closed_past_every_object_end_the_account() -> None:
+    """Below empty_opening (scene_graph.yaml grasp.empty_below) the fingers met on nothing: a
+    cube the taker never closed on, a peg that slipped out; the account of the grasp ends."""
+    stream = Stream(empty_opening=0.2)
+    grasp, poses = picked(stream)
+    assert "peg" in poses
+    assert "peg" in stream.step(grasp, None, resting=False, opening=0.25)  # on the peg still
+    assert stream.step(grasp, None, resting=False, opening=0.1) == {}
 
 
 def test_a_held_object_seen_fallen_ends_the_account_until_the_next_grasp() -> None:

@@ -145,7 +145,7 @@ def test_objects_on_the_table_rest_and_grippers_have_confs():
 def test_grasp_needs_a_closed_gripper_at_the_object():
     at_peg = {"right": PEG + np.array([0.0, 0.0, 0.005])}
     frames = [observe(0.02 * i, grippers=at_peg, openings={"right": 1.0}) for i in range(5)]
-    frames += [observe(0.1 + 0.02 * i, grippers=at_peg, openings={"right": 0.1}) for i in range(6)]
+    frames += [observe(0.1 + 0.02 * i, grippers=at_peg, openings={"right": 0.35}) for i in range(6)]
     seq = run(frames)
     assert seq.frames[4].held_by("right") is None  # open at the object: no grasp
     last = seq.frames[-1]
@@ -157,6 +157,10 @@ def test_grasp_needs_a_closed_gripper_at_the_object():
     # closed far from every object: nothing grasped
     far = run([observe(0.02 * i, openings={"left": 0.0}) for i in range(6)])
     assert far.frames[-1].held_by("left") is None
+    # closed at the object past every object's width (grasp.empty_below): the fingers met on
+    # nothing, the peg slipped out or was never between them; the grasp ends
+    frames += [observe(0.3 + 0.02 * i, grippers=at_peg, openings={"right": 0.1}) for i in range(6)]
+    assert run(frames).frames[-1].held_by("right") is None
 
 
 def test_lifted_and_released_objects():
@@ -274,7 +278,7 @@ def test_noisy_distance_around_the_grasp_threshold_makes_no_spurious_events():
         dz = gap + HALF["peg"][2] + rng.normal(0.0, (th.distance_off_m - th.distance_on_m) / 6)
         frames.append(
             observe(
-                0.02 * i, grippers={"right": PEG + np.array([0, 0, dz])}, openings={"right": 0.1}
+                0.02 * i, grippers={"right": PEG + np.array([0, 0, dz])}, openings={"right": 0.35}
             )
         )
     seq = run(frames)
@@ -284,7 +288,7 @@ def test_noisy_distance_around_the_grasp_threshold_makes_no_spurious_events():
 
 def test_lost_frames_hold_the_state():
     at_peg = {"right": PEG + np.array([0.0, 0.0, 0.005])}
-    frames = [observe(0.02 * i, grippers=at_peg, openings={"right": 0.1}) for i in range(6)]
+    frames = [observe(0.02 * i, grippers=at_peg, openings={"right": 0.35}) for i in range(6)]
     blind = Observation(
         time=0.2,
         object_centres={"peg": None, "socket": None},
@@ -314,7 +318,7 @@ def test_graph_satisfies_for_a_sub_goal_monitor():
 def test_sequence_description():
     at_peg = {"right": PEG + np.array([0.0, 0.0, 0.005])}
     frames = [
-        observe(0.02 * i, grippers=at_peg, openings={"right": 1.0 if i < 3 else 0.1})
+        observe(0.02 * i, grippers=at_peg, openings={"right": 1.0 if i < 3 else 0.35})
         for i in range(8)
     ]
     text = run(frames).describe()

@@ -141,7 +141,8 @@ class SceneGraphMonitor(Node):
         # the held objects' poses by the grasps fixed at their picks, what a skill's HELD
         # effect is read from (svip.scene_graph.held_account; `svip segment` reads the
         # demonstrations through the same account)
-        self.account = HeldAccount(effect_settings.held_account, self.builder.config.grasp.open_off)
+        grasp = self.builder.config.grasp
+        self.account = HeldAccount(effect_settings.held_account, grasp.open_off, grasp.empty_below)
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
         still = effect_settings.still_m
         self.watches = {name: EffectWatch(e, frames, still) for name, e in effects.items()}

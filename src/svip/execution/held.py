@@ -135,7 +135,8 @@ class WatchedAccount:
 
     def __init__(self, settings: HeldAccountSettings) -> None:
         self.builder = SceneGraphBuilder()
-        self.account = HeldAccount(settings, self.builder.config.grasp.open_off)
+        grasp = self.builder.config.grasp
+        self.account = HeldAccount(settings, grasp.open_off, grasp.empty_below)
         self._time = -math.inf
 
     def __call__(self, scene: PlanningScene) -> tuple[PlanningScene, dict[str, np.ndarray]]:

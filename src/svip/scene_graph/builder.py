@@ -245,6 +245,8 @@ class SceneGraphBuilder:
         g, view, th = self._grippers[arm], self._objects[name], self.config.grasp
         if g.centre is None or g.opening is None:
             return None
+        if g.opening < th.empty_below:
+            return False  # closed past every object's width: the fingers met on nothing
         distance = view.distance_to(g.centre)
         closed = band(g.opening, th.close_on, th.open_off)
         near = band(distance, th.distance_on_m, th.distance_off_m)

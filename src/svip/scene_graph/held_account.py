@@ -18,10 +18,11 @@ within `clear_m` of it (a gripper closing over an object hides part of it). Perc
 still say that the object has fallen: where the median height of its seen points lies more
 than `agreement_m` below the bottom of the box the account puts it in, the account is dropped
 until the object is grasped again. The account ends when the gripper opens (its opening
-from the joints above `release_opening`, the scene graph's AtGrasp off threshold) or another
-gripper takes the object; not when the AtGrasp edge alone goes (under the realistic profile
-a held peg's perceived box strayed from the fingers far enough to turn it off while the
-gripper held on).
+from the joints above `release_opening`, the scene graph's AtGrasp off threshold), when it
+closes past every object's width (below `empty_opening`, the scene graph's `empty_below`: the
+fingers met on nothing) or when another gripper takes the object; not when the AtGrasp edge
+alone goes (under the realistic profile a held peg's perceived box strayed from the fingers far
+enough to turn it off while the gripper held on).
 
 What perception cannot tell, and so the account does not check: whether a held object moved
 in the fingers by a centimetre or two. Under the realistic profile a held object's mask bleeds
@@ -93,10 +94,16 @@ class HeldAccount:
     """
 
     def __init__(
-        self, settings: HeldAccountSettings | None = None, release_opening: float = 0.93
+        self,
+        settings: HeldAccountSettings | None = None,
+        release_opening: float = 0.93,
+        empty_opening: float = 0.0,
     ) -> None:
         self.settings = settings if settings is not None else HeldAccountSettings()
         self.release_opening = float(release_opening)
+        # fingers closed below this hold nothing (scene_graph.yaml grasp.empty_below): a grasp
+        # that closed on nothing, or whose object slipped out, has no account
+        self.empty_opening = float(empty_opening)
         self.reset()
 
     def reset(self) -> None:
@@ -110,7 +117,9 @@ class HeldAccount:
         resting = {e.child for e in graph.edges if e.predicate in (AT_POSE, AT_RELATIVE_POSE)}
         for name, entry in list(self._grasps.items()):
             opening = obs.gripper_openings.get(entry.arm)
-            released = opening is not None and opening > self.release_opening
+            released = opening is not None and not (
+                self.empty_opening <= opening <= self.release_opening
+            )
             if released or edges.get(name, entry.arm) != entry.arm:
                 del self._grasps[name]
         # held: by the AtGrasp edges, and by the accounts that stand without one

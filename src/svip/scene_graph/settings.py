@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -61,6 +62,8 @@ class GraspThresholds:
     open_off: float
     distance_on_m: float
     distance_off_m: float
+    # fingers closed below this opening hold nothing (closed past every object's width); 0: off
+    empty_below: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -181,6 +184,15 @@ def parse_scene_graph_config(raw: dict[str, Any]) -> SceneGraphConfig:
             "distance_off_m",
         )
     )
+    empty = _section(raw, "grasp").get("empty_below", 0.0)
+    try:
+        grasp = dataclasses.replace(grasp, empty_below=float(empty))
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{CONFIG_NAME}: grasp: empty_below must be a number ({exc})") from exc
+    if not 0.0 <= grasp.empty_below < grasp.close_on:
+        raise ConfigError(
+            f"{CONFIG_NAME}: grasp: empty_below must lie in [0, close_on), got {grasp.empty_below}"
+        )
     _check_band("grasp opening", grasp.close_on, grasp.open_off, on_below=True)
     _check_band("grasp distance", grasp.distance_on_m, grasp.distance_off_m, on_below=True)
     rest = RestThresholds(
