@@ -109,10 +109,22 @@ def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_part
         assert np.allclose(q[ARM_JOINTS["right"]], goals["right"], atol=0.02)
         assert np.allclose(q[ARM_JOINTS["left"]], cell_config().start_arm, atol=0.02)
         assert "left" in executive.displaced
+        # a learned skill starts with both arms at its switching condition: the left cannot
+        # come back past the right, and the right is not moved aside for it (it is where the
+        # skill starts); the step fails, and the executive would replan
+        from svip.execution.executive import StepFailed
+        from svip.planning.tamp import LEARNED_SKILL
+
+        skill = PlanStep(LEARNED_SKILL, "insert", {"?h1": "left", "?h2": "right"}, {})
+        with pytest.raises(StepFailed, match="no motion"):
+            executive._return_displaced(skill)
+        assert np.allclose(cell.joint_positions()[ARM_JOINTS["right"]], goals["right"], atol=0.02)
+        assert not executive.displaced
         # the right arm leaves; the left one's next step (here a transit) plans from where
         # it is; a learned skill would first bring it back to where the plan had it
         executive._move("right", np.asarray(cell_config().start_arm), {}, 1.0)
         step = PlanStep(MOTION_PRIMITIVE, "transit", {"?h": "left"}, {"?q2": goals["left"]})
+        executive.displaced["left"] = np.asarray(cell_config().start_arm)
         executive.execute(step, 0)
         assert not executive.displaced
         assert np.allclose(cell.joint_positions()[ARM_JOINTS["left"]], goals["left"], atol=0.02)

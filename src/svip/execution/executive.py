@@ -371,7 +371,13 @@ class Executive:
             if step.kind != LEARNED_SKILL and "?q" in step.values:
                 target = np.asarray(step.values["?q"], dtype=np.float64)
             self.say(f"{arm} returns to where the plan has it")
-            self._move(arm, target, {}, *self._grip(arm in held))
+            # A learned skill starts with both arms at its switching condition: the other arm
+            # is there already (a transfer took it) and must not be moved out of the way; a
+            # return that cannot be made past it fails the step, and the executive replans.
+            # (One that moved the handoff's giver, cube in hand, back to its start pose had
+            # the policy start 19 cm from the taker.)
+            make_way = step.kind != LEARNED_SKILL
+            self._move(arm, target, {}, *self._grip(arm in held), make_way=make_way)
 
     def _run(self, arm: str, trajectory) -> None:
         """Run a trajectory; one the cell refuses (too fast from where the arm is commanded,
