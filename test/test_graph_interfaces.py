@@ -163,7 +163,8 @@ def test_the_shape_feature_table_is_the_code(reference):
 
 
 def test_every_service_and_action_has_a_client_example(reference):
-    scripts = {p.name for p in EXAMPLES.glob("*.py")}
+    # example_client.py is the module the examples share, not an example
+    scripts = {p.name for p in EXAMPLES.glob("*.py")} - {"example_client.py"}
     assert set(reference.examples) == scripts
     assert set(EXAMPLE_RUNS) == scripts
     served = {r.name for r in reference.rows if r.role in ("service", "action")}

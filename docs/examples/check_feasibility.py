@@ -18,31 +18,17 @@ answered); 1: no joint state or no answer in time. ROS arguments may follow --ro
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 
-import rclpy
+from example_client import NO_ANSWER, answered, call, first_message, parser, print_fields, ros_node
 from geometry_msgs.msg import Point
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 
 from svip_msgs.msg import Obstacle
 from svip_msgs.srv import CheckFeasibility
 
-MATCH_S = 1.0  # a fresh client's wait before its first request (Fast DDS reply matching)
 ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
 JOINTS = [f"{arm}_{j}" for arm in ("left", "right") for j in ARM_JOINTS]
-
-
-def current_joints(node, timeout: float) -> JointState | None:
-    got: list[JointState] = []
-    sub = node.create_subscription(JointState, "joint_states", got.append, 10)
-    deadline = time.monotonic() + timeout
-    while not got and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    node.destroy_subscription(sub)
-    return got[-1] if got else None
 
 
 def obstacle(text: str, kind: str) -> Obstacle:
@@ -60,63 +46,46 @@ def obstacle(text: str, kind: str) -> Obstacle:
     )
 
 
+def print_reply(reply, obstacles: list[Obstacle]) -> None:
+    print_fields(reply, "success", "message")
+    m = len(obstacles)
+    for i, safe in enumerate(reply.safe):
+        row = reply.predicted_distance[i * m : (i + 1) * m]
+        distances = ", ".join(f"{o.name} {d:.3f} m" for o, d in zip(obstacles, row, strict=True))
+        print(f"configuration {i}: safe {safe}; predicted closest distance: {distances}")
+
+
 def main() -> int:
-    parser = argparse.ArgumentParser(
-        description="SafeBiOp of start configurations (/check_feasibility)."
-    )
-    parser.add_argument("--skill", default="insert", help="the node's skill (default insert)")
-    parser.add_argument(
+    options = parser("SafeBiOp of start configurations (/check_feasibility).")
+    options.add_argument("--skill", default="insert", help="the node's skill (default insert)")
+    options.add_argument(
         "--joints",
         type=float,
         nargs=12,
         metavar="Q",
         help="a start configuration, rad: left 6 then right 6 (default: /joint_states)",
     )
-    parser.add_argument("--cylinder", action="append", default=[], metavar="NAME,X,Y,Z,R,HALF_H")
-    parser.add_argument("--box", action="append", default=[], metavar="NAME,X,Y,Z,HX,HY,HZ")
-    parser.add_argument("--margin", type=float, default=0.0, help="m (0: the node's margin)")
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait (30)")
-    args = parser.parse_args(remove_ros_args(sys.argv)[1:])
+    options.add_argument("--cylinder", action="append", default=[], metavar="NAME,X,Y,Z,R,HALF_H")
+    options.add_argument("--box", action="append", default=[], metavar="NAME,X,Y,Z,HX,HY,HZ")
+    options.add_argument("--margin", type=float, default=0.0, help="m (0: the node's margin)")
+    args = options.parse()
     obstacles = [
         obstacle(c, "cylinder") for c in args.cylinder or ["pole,0.0,0.5,0.15,0.0175,0.15"]
     ]
     obstacles += [obstacle(b, "box") for b in args.box]
-    rclpy.init(args=sys.argv)
-    node = rclpy.create_node("check_feasibility_example")
-    try:
+    with ros_node("check_feasibility_example") as node:
         if args.joints:
             start = JointState(name=JOINTS, position=list(args.joints))
-        else:
-            start = current_joints(node, args.timeout)  # 14 joints: the 12 arm joints are used
+        else:  # 14 joints: the 12 arm joints are used
+            start = first_message(node, JointState, "joint_states", 10, args.timeout)
             if start is None:
                 print("no /joint_states in time", file=sys.stderr)
-                return 1
+                return NO_ANSWER
         request = CheckFeasibility.Request(
             skill=args.skill, start_configurations=[start], obstacles=obstacles, margin=args.margin
         )
-        client = node.create_client(CheckFeasibility, "check_feasibility")
-        if not client.wait_for_service(timeout_sec=args.timeout):
-            print("no service check_feasibility", file=sys.stderr)
-            return 1
-        time.sleep(MATCH_S)
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-        if not future.done():
-            print("no reply from check_feasibility", file=sys.stderr)
-            return 1
-        reply = future.result()
-        print(f"success: {reply.success}\nmessage: {reply.message}")
-        m = len(obstacles)
-        for i, safe in enumerate(reply.safe):
-            row = reply.predicted_distance[i * m : (i + 1) * m]
-            distances = ", ".join(
-                f"{o.name} {d:.3f} m" for o, d in zip(obstacles, row, strict=True)
-            )
-            print(f"configuration {i}: safe {safe}; predicted closest distance: {distances}")
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        reply = call(node, CheckFeasibility, "check_feasibility", request, args.timeout)
+        return answered(reply, lambda r: print_reply(r, obstacles))
 
 
 if __name__ == "__main__":

@@ -14,19 +14,15 @@ time. ROS arguments may follow --ros-args.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 
 import numpy as np
-import rclpy
+from example_client import NO_ANSWER, answered, call, first_message, parser, print_fields, ros_node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import PointCloud2, PointField
 
 from svip_msgs.srv import GetSwitchingCondition
 
-MATCH_S = 1.0  # a fresh client's wait before its first request (Fast DDS reply matching)
 MIN_POINTS = 20  # per object; the service needs its encoder's k neighbours + 1 (9 shipped)
 
 
@@ -67,52 +63,61 @@ def xyz_cloud(points: np.ndarray, header) -> PointCloud2:
 
 def object_clouds(node, labels: dict[str, int], timeout: float):
     """(header, name -> points) of the first /perception/points that shows every object."""
-    got: list = []
 
-    def keep(msg: PointCloud2) -> None:
+    def cut(msg: PointCloud2):
         points, label = points_and_labels(msg)
         clouds = {name: points[label == value] for name, value in labels.items()}
         if all(len(c) >= MIN_POINTS for c in clouds.values()):
-            got.append((msg.header, clouds))
+            return msg.header, clouds
+        return None
 
     # perception publishes best effort: a reliable subscription would receive nothing
-    sub = node.create_subscription(PointCloud2, "perception/points", keep, qos_profile_sensor_data)
-    deadline = time.monotonic() + timeout
-    while not got and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    node.destroy_subscription(sub)
-    return got[0] if got else None
+    return first_message(
+        node, PointCloud2, "perception/points", qos_profile_sensor_data, timeout, keep=cut
+    )
+
+
+def print_reply(reply, clouds: dict[str, np.ndarray]) -> None:
+    print_fields(reply, "success", "message")
+    print("clouds sent: " + ", ".join(f"{n} {len(c)} points" for n, c in clouds.items()))
+    for i, s in enumerate(reply.samples):
+        print(f"sample {i}: q_pre {np.round(s.q_pre, 3).tolist()} (rad, left 6 then right 6)")
+        print(f"    q_eff {np.round(s.q_eff, 3).tolist()}")
+        for t in s.trajectories:
+            first, last = t.poses[0].position, t.poses[-1].position
+            print(
+                f"    tau {t.object} by {t.gripper}: {len(t.poses)} gripper poses, "
+                f"({first.x:.3f}, {first.y:.3f}, {first.z:.3f}) -> "
+                f"({last.x:.3f}, {last.y:.3f}, {last.z:.3f}) m"
+            )
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description="Switching conditions (/get_switching_condition).")
-    parser.add_argument("--skill", default="insert", help="the node's skill (default insert)")
-    parser.add_argument(
+    options = parser("Switching conditions (/get_switching_condition).")
+    options.add_argument("--skill", default="insert", help="the node's skill (default insert)")
+    options.add_argument(
         "--object",
         action="append",
         default=[],
         metavar="NAME=LABEL",
         help="an object and its label (default peg=5 socket=6; repeatable)",
     )
-    parser.add_argument("--samples", type=int, default=4, help="1..max_samples (default 4)")
-    parser.add_argument(
+    options.add_argument("--samples", type=int, default=4, help="1..max_samples (default 4)")
+    options.add_argument(
         "--seed", type=int, default=0, help="sampler seed: same request, same samples"
     )
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait (30)")
-    args = parser.parse_args(remove_ros_args(sys.argv)[1:])
+    args = options.parse()
     labels = dict(
         (n, int(v)) for n, v in (o.split("=", 1) for o in args.object or ["peg=5", "socket=6"])
     )
-    rclpy.init(args=sys.argv)
-    node = rclpy.create_node("get_switching_condition_example")
-    try:
+    with ros_node("get_switching_condition_example") as node:
         seen = object_clouds(node, labels, args.timeout)
         if seen is None:
             print(
                 f"no /perception/points showing {sorted(labels)} within {args.timeout:.0f} s",
                 file=sys.stderr,
             )
-            return 1
+            return NO_ANSWER
         header, clouds = seen  # header.frame_id is 'world': the service takes no other frame
         request = GetSwitchingCondition.Request(
             skill=args.skill,
@@ -121,33 +126,8 @@ def main() -> int:
             num_samples=args.samples,
             seed=args.seed,
         )
-        client = node.create_client(GetSwitchingCondition, "get_switching_condition")
-        if not client.wait_for_service(timeout_sec=args.timeout):
-            print("no service get_switching_condition", file=sys.stderr)
-            return 1
-        time.sleep(MATCH_S)
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-        if not future.done():
-            print("no reply from get_switching_condition", file=sys.stderr)
-            return 1
-        reply = future.result()
-        print(f"success: {reply.success}\nmessage: {reply.message}")
-        print("clouds sent: " + ", ".join(f"{n} {len(c)} points" for n, c in clouds.items()))
-        for i, s in enumerate(reply.samples):
-            print(f"sample {i}: q_pre {np.round(s.q_pre, 3).tolist()} (rad, left 6 then right 6)")
-            print(f"    q_eff {np.round(s.q_eff, 3).tolist()}")
-            for t in s.trajectories:
-                first, last = t.poses[0].position, t.poses[-1].position
-                print(
-                    f"    tau {t.object} by {t.gripper}: {len(t.poses)} gripper poses, "
-                    f"({first.x:.3f}, {first.y:.3f}, {first.z:.3f}) -> "
-                    f"({last.x:.3f}, {last.y:.3f}, {last.z:.3f}) m"
-                )
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        reply = call(node, GetSwitchingCondition, "get_switching_condition", request, args.timeout)
+        return answered(reply, lambda r: print_reply(r, clouds))
 
 
 if __name__ == "__main__":

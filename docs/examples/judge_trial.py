@@ -12,64 +12,36 @@ time. ROS arguments may follow --ros-args.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 
-import rclpy
-from rclpy.utilities import remove_ros_args
+from example_client import answered, call, parser, print_fields, ros_node
 
 from svip_msgs.srv import JudgeTrial
 
-MATCH_S = 1.0  # a fresh client's wait before its first request (Fast DDS reply matching)
 
-
-def call(node, srv_type, name: str, request, timeout: float):
-    """The service's reply, or None when it is not there or does not answer within timeout."""
-    client = node.create_client(srv_type, name)
-    if not client.wait_for_service(timeout_sec=timeout):
-        print(f"no service {name} within {timeout:.0f} s", file=sys.stderr)
-        return None
-    time.sleep(MATCH_S)
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    if not future.done():
-        print(f"no reply from {name} within {timeout:.0f} s", file=sys.stderr)
-        return None
-    return future.result()
+def print_reply(reply) -> None:
+    print_fields(reply, "success", "message", "trial_success", "reason", "goal_holds")
+    print(f"reward: {reply.reward} (best since the reset {reply.max_reward})")
+    print_fields(reply, "obstacle_contacts", "obstacles_upright", "control_steps")
+    print(f"time: {reply.time:.3f} s")
+    print_fields(reply, "episode_limit_s")
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description="The referee's verdict (/referee/judge_trial).")
-    parser.add_argument("--goal", default="", help="PDDL goal ('': (DoneBiOp insert))")
-    parser.add_argument(
+    options = parser("The referee's verdict (/referee/judge_trial).")
+    options.add_argument("--goal", default="", help="PDDL goal ('': (DoneBiOp insert))")
+    options.add_argument(
         "--region",
         action="append",
         default=[],
         help="a region the goal names, NAME:X,Y,HALF_X,HALF_Y (m; repeatable)",
     )
-    parser.add_argument("--service", default="referee/judge_trial", help="the referee's name")
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait (30)")
-    args = parser.parse_args(remove_ros_args(sys.argv)[1:])
-    rclpy.init(args=sys.argv)
-    node = rclpy.create_node("judge_trial_example")
-    try:
+    options.add_argument("--service", default="referee/judge_trial", help="the referee's name")
+    args = options.parse()
+    with ros_node("judge_trial_example") as node:
         request = JudgeTrial.Request(goal=args.goal, regions=args.region)
         reply = call(node, JudgeTrial, args.service, request, args.timeout)
-        if reply is None:
-            return 1
-        print(f"success: {reply.success}\nmessage: {reply.message}")
-        print(f"trial_success: {reply.trial_success}\nreason: {reply.reason}")
-        print(f"goal_holds: {reply.goal_holds}")
-        print(f"reward: {reply.reward} (best since the reset {reply.max_reward})")
-        print(f"obstacle_contacts: {list(reply.obstacle_contacts)}")
-        print(f"obstacles_upright: {reply.obstacles_upright}")
-        print(f"control_steps: {reply.control_steps}\ntime: {reply.time:.3f} s")
-        print(f"episode_limit_s: {reply.episode_limit_s}")
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        return answered(reply, print_reply)
 
 
 if __name__ == "__main__":

@@ -13,69 +13,42 @@ no result in time. ROS arguments may follow --ros-args.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 
-import rclpy
-from rclpy.action import ActionClient
-from rclpy.utilities import remove_ros_args
+from example_client import answered, parser, print_fields, ros_node, send_goal
 
 from svip_msgs.action import RunSkill
 
-MATCH_S = 1.0  # a fresh client's wait before its first request (Fast DDS reply matching)
+
+def print_result(r) -> None:
+    print_fields(r, "success", "timed_out", "reason", "message", "steps")
+    print(f"elapsed_s: {r.elapsed_s:.2f}")
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description="Run a learned skill (/run_skill).")
-    parser.add_argument("--skill", default="insert", help="the runner's skill (default insert)")
-    parser.add_argument(
+    options = parser("Run a learned skill (/run_skill).")
+    options.add_argument("--skill", default="insert", help="the runner's skill (default insert)")
+    options.add_argument(
         "--deadline",
         type=float,
         default=0.0,
         help="wall seconds (0: the runner's default_timeout_s)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="policy seed, 0..2^53-1")
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for nodes")
-    args = parser.parse_args(remove_ros_args(sys.argv)[1:])
-    rclpy.init(args=sys.argv)
-    node = rclpy.create_node("run_skill_example")
-    try:
-        client = ActionClient(node, RunSkill, "run_skill")
-        if not client.wait_for_server(timeout_sec=args.timeout):
-            print(f"no action run_skill within {args.timeout:.0f} s", file=sys.stderr)
-            return 1
-        time.sleep(MATCH_S)
+    options.add_argument("--seed", type=int, default=0, help="policy seed, 0..2^53-1")
+    args = options.parse(timeout_help="seconds to wait for nodes")
+    with ros_node("run_skill_example") as node:
         goal = RunSkill.Goal(skill=args.skill, timeout_s=args.deadline, seed=args.seed)
-
-        def feedback(message) -> None:
-            f = message.feedback
-            print(f"feedback: {f.steps} actions, {f.elapsed_s:.2f} s", flush=True)
-
-        sent = client.send_goal_async(goal, feedback_callback=feedback)
-        rclpy.spin_until_future_complete(node, sent, timeout_sec=args.timeout)
-        if not sent.done() or not sent.result().accepted:
-            print("the goal was not accepted (is a skill already running?)", file=sys.stderr)
-            return 1
-        handle = sent.result()
-        result = handle.get_result_async()
-        wait = (args.deadline or 120.0) + args.timeout  # 120 s: the runner's max_timeout_s
-        try:
-            rclpy.spin_until_future_complete(node, result, timeout_sec=wait)
-        except KeyboardInterrupt:
-            cancel = handle.cancel_goal_async()
-            rclpy.spin_until_future_complete(node, cancel, timeout_sec=args.timeout)
-            rclpy.spin_until_future_complete(node, result, timeout_sec=args.timeout)
-        if not result.done():
-            print("no result in time", file=sys.stderr)
-            return 1
-        r = result.result().result
-        print(f"success: {r.success}\ntimed_out: {r.timed_out}\nreason: {r.reason}")
-        print(f"message: {r.message}\nsteps: {r.steps}\nelapsed_s: {r.elapsed_s:.2f}")
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        result = send_goal(
+            node,
+            RunSkill,
+            "run_skill",
+            goal,
+            args.timeout,
+            (args.deadline or 120.0) + args.timeout,  # 120 s: the runner's max_timeout_s
+            feedback=lambda f: f"{f.steps} actions, {f.elapsed_s:.2f} s",
+            refused="the goal was not accepted (is a skill already running?)",
+        )
+        return answered(result, print_result)
 
 
 if __name__ == "__main__":

@@ -10,45 +10,22 @@ time. ROS arguments may follow --ros-args.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 from pathlib import Path
 
-import rclpy
-from rclpy.utilities import remove_ros_args
+from example_client import answered, call, parser, print_fields, ros_node
 
 from svip_msgs.srv import SaveSnapshot
 
-MATCH_S = 1.0  # a fresh client's wait before its first request (Fast DDS reply matching)
-
-
-def call(node, srv_type, name: str, request, timeout: float):
-    """The service's reply, or None when it is not there or does not answer within timeout."""
-    client = node.create_client(srv_type, name)
-    if not client.wait_for_service(timeout_sec=timeout):
-        print(f"no service {name} within {timeout:.0f} s", file=sys.stderr)
-        return None
-    time.sleep(MATCH_S)
-    future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-    if not future.done():
-        print(f"no reply from {name} within {timeout:.0f} s", file=sys.stderr)
-        return None
-    return future.result()
-
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description="A picture of the cell (/save_snapshot).")
-    parser.add_argument("--path", default="snapshot.png", help="PNG file (made absolute here)")
-    parser.add_argument("--camera", default="", help="MJCF camera ('': perception.yaml's picture)")
-    parser.add_argument("--width", type=int, default=0, help="pixels (0: the configured size)")
-    parser.add_argument("--height", type=int, default=0, help="pixels (0: the configured size)")
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait (30)")
-    args = parser.parse_args(remove_ros_args(sys.argv)[1:])
-    rclpy.init(args=sys.argv)
-    node = rclpy.create_node("save_snapshot_example")
-    try:
+    options = parser("A picture of the cell (/save_snapshot).")
+    options.add_argument("--path", default="snapshot.png", help="PNG file (made absolute here)")
+    options.add_argument("--camera", default="", help="MJCF camera ('': perception.yaml's picture)")
+    options.add_argument("--width", type=int, default=0, help="pixels (0: the configured size)")
+    options.add_argument("--height", type=int, default=0, help="pixels (0: the configured size)")
+    args = options.parse()
+    with ros_node("save_snapshot_example") as node:
         request = SaveSnapshot.Request(
             path=str(Path(args.path).resolve()),  # the bridge's working folder is not ours
             camera=args.camera,
@@ -56,13 +33,7 @@ def main() -> int:
             height=args.height,
         )
         reply = call(node, SaveSnapshot, "save_snapshot", request, args.timeout)
-        if reply is None:
-            return 1
-        print(f"success: {reply.success}\nmessage: {reply.message}")
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        return answered(reply, lambda r: print_fields(r, "success", "message"))
 
 
 if __name__ == "__main__":
