@@ -170,3 +170,37 @@ def test_a_goal_touching_the_other_arm_is_not_excused_by_endpoint_slack(
     home = START.copy()
     home[0:6] = reach[0:6]
     assert planner.plan("left", START, home, endpoint_slack=0.3, time_limit=5.0).success
+
+
+def test_a_learned_skills_start_may_end_with_the_held_object_in_the_other_arms_fingers() -> None:
+    """The handoff's demonstrated start (step 344 of the scripted handover): the taker's open
+    fingers around the cube the giver holds. The collision model counts that as the arms
+    touching, so a motion there is refused unless `held_contact_goal` excuses a contact of
+    the held object alone; the arms' own links touching stays refused either way."""
+    from svip.cell.bridge import CellBridge
+    from svip.commands.eval_skill import reach_g_pre
+    from svip.execution.cell import InProcessCell
+
+    bridge = CellBridge(setup="id", seed=1005, on_limit="clip", task="handoff")
+    try:
+        bridge.reset("id", 1005)
+        reach_g_pre(bridge, 344)
+        scene, _ = InProcessCell(bridge, seed=1005).observe()
+    finally:
+        bridge.close()
+    world = CollisionWorld(build_model(), padding=0.005)
+    for name, obj in scene.objects.items():
+        world.set_obstacle(name, obj.shape())
+    goal = scene.q.copy()
+    world.attach("right", "cube", goal)
+    assert world.arms_touch(goal) and not world.links_touch(goal)
+    start = goal.copy()
+    start[0:6] = START[0:6]  # the taker at home, the giver at the handover
+    planner = MotionPlanner(world)
+    refused = planner.plan("left", start, goal, endpoint_slack=0.08, time_limit=5.0)
+    assert not refused.success and refused.reason == "goal touches the other arm"
+    excused = planner.plan(
+        "left", start, goal, endpoint_slack=0.08, time_limit=10.0, held_contact_goal=True
+    )
+    assert excused.success, excused.reason
+    assert np.allclose(excused.path[-1], goal[0:6]) and "to a goal in contact" in excused.reason

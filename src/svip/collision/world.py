@@ -141,10 +141,14 @@ class CollisionWorld:
 
     def arms_touch(self, q: np.ndarray) -> bool:
         """Whether the two arms at q, or what they hold, touch each other."""
-        self._pose(q)
-        if _collide(self._arm_managers["left"], self._arm_managers["right"]):
+        if self.links_touch(q):
             return True
         return self._held_touch([])
+
+    def links_touch(self, q: np.ndarray) -> bool:
+        """Whether the two arms' own links at q touch each other (what they hold left out)."""
+        self._pose(q)
+        return _collide(self._arm_managers["left"], self._arm_managers["right"])
 
     def _held_touch(self, world: list[fcl.CollisionObject]) -> bool:
         """Whether a held object (as last posed) touches `world`, the other arm or what the

@@ -282,6 +282,7 @@ class Executive:
         gripper: float,
         speed: float | None = None,
         make_way: bool = True,
+        held_contact_goal: bool = False,
     ):
         """Plan `arm`'s motion from the measured scene and run it; when it is blocked and would
         not be with the other arm at its start pose, move the other arm there first."""
@@ -289,7 +290,7 @@ class Executive:
         # start with a jump the cell refuses, so the command is first brought onto the arm
         self.cell.hold(tolerance=self.settings.command_lag_tolerance)
         scene = self.observe()
-        result = self._plan_motion(arm, goal_joints, held, gripper, scene)
+        result = self._plan_motion(arm, goal_joints, held, gripper, scene, None, held_contact_goal)
         if not result.success and make_way and self._make_way(arm, goal_joints, held, gripper):
             result = self._plan_motion(arm, goal_joints, held, gripper, self.observe())
         if not result.success:
@@ -304,8 +305,10 @@ class Executive:
         gripper: float,
         scene: PlanningScene,
         q: np.ndarray | None = None,
+        held_contact_goal: bool = False,
     ):
-        """OMPL from the arms at q (default: as measured in `scene`) to `goal_joints`."""
+        """OMPL from the arms at q (default: as measured in `scene`) to `goal_joints`
+        (`held_contact_goal`: see MotionPlanner.plan)."""
         held = {**self._held(scene), **held}
         q = (scene.q if q is None else q).copy()
         goal = q.copy()
@@ -320,6 +323,7 @@ class Executive:
             time_limit=self.settings.motion_time_limit,
             endpoint_slack=self.settings.endpoint_slack,
             max_held_tilt=self.settings.carry_max_tilt,
+            held_contact_goal=held_contact_goal,
         )
 
     def _make_way(
@@ -376,8 +380,13 @@ class Executive:
             # return that cannot be made past it fails the step, and the executive replans.
             # (One that moved the handoff's giver, cube in hand, back to its start pose had
             # the policy start 19 cm from the taker.)
-            make_way = step.kind != LEARNED_SKILL
-            self._move(arm, target, {}, *self._grip(arm in held), make_way=make_way)
+            # Its demonstrated start may have what one arm holds inside the other's open
+            # fingers (the handoff's cube at the taker): that contact ends the return.
+            learned = step.kind == LEARNED_SKILL
+            self._move(
+                arm, target, {}, *self._grip(arm in held),
+                make_way=not learned, held_contact_goal=learned,
+            )  # fmt: skip
 
     def _run(self, arm: str, trajectory) -> None:
         """Run a trajectory; one the cell refuses (too fast from where the arm is commanded,

@@ -114,6 +114,7 @@ class MotionPlanner:
         time_limit: float = 1.0,
         endpoint_slack: float = 0.0,
         max_held_tilt: float | None = None,
+        held_contact_goal: bool = False,
     ) -> MotionResult:
         """Plan `arm`'s joints from start to goal (both 14-number configurations; the joints
         that do not move are taken from start).
@@ -121,7 +122,10 @@ class MotionPlanner:
         With endpoint_slack > 0 (rad), a start or goal in collision is joined by a straight
         segment to the nearest free configuration at most that far in every joint (a short
         retreat out of a touching contact), and the path is planned between the free ones; an
-        goal where the two arms (or what they hold) touch each other is never excused.
+        goal where the two arms (or what they hold) touch each other is never excused, but with
+        held_contact_goal one where only what an arm holds touches the other arm is (a learned
+        skill's demonstrated start: the handoff's taker's open fingers around the held cube),
+        joined by such a segment too; the arms' own links touching never are.
         With max_held_tilt (rad), what the moving arm holds is kept within that tilt."""
         t0 = time.perf_counter()
         self._check(arm, start)
@@ -159,7 +163,11 @@ class MotionPlanner:
                 return MotionResult(None, f"{name} outside joint limits", elapsed(), arm)
             if free(joints):
                 ends[name] = joints
-            elif name == "goal" and self.world.arms_touch(configuration(joints)):
+            elif (
+                name == "goal"
+                and self.world.arms_touch(configuration(joints))
+                and (not held_contact_goal or self.world.links_touch(configuration(joints)))
+            ):
                 return MotionResult(None, "goal touches the other arm", elapsed(), arm)
             else:
                 ends[name] = self.free_nearby(arm, free, joints, endpoint_slack)
