@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 from conftest import action_result, answered_action_client, launched, wait_for
+from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64MultiArray
 
@@ -74,8 +75,14 @@ class FakeCell:
         self.points = node.create_publisher(PointCloud2, "perception/points", SENSOR)
         self.actions: list[list[float]] = []
         self.lock = threading.Lock()
+        # The count must see every action: the reader keeps far more than the runner's COMMAND
+        # depth (50), so a test executor starved for a second on a loaded machine (as in a
+        # clean-clone run beside two evaluations: 1 s of 50 Hz actions overwritten) loses none.
+        deep = QoSProfile(
+            reliability=COMMAND.reliability, history=HistoryPolicy.KEEP_LAST, depth=2000
+        )
         self.action_sub = node.create_subscription(
-            Float64MultiArray, "action", self.on_action, COMMAND
+            Float64MultiArray, "action", self.on_action, deep
         )
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.loop, daemon=True)
