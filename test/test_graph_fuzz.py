@@ -400,7 +400,12 @@ def test_save_snapshot(module_ros_node, graphs, tally, tmp_path) -> None:
 
 
 REFEREE_VALID = ["(DoneBiOp insert)", "(On peg table)", "(not (DoneBiOp insert))"]
-REFEREE_BAD = [*COMMON_BAD, ("", None), ("(and)", None), ("(On ?x table)", ("?x",))]
+REFEREE_BAD = [
+    *COMMON_BAD,
+    ("", None),
+    ("(and)", ("empty conjunction",)),  # refused, as the planner refuses it
+    ("(On ?x table)", ("?x",)),
+]
 REGIONS = st.one_of(
     st.just("pad:0.1,0.5,0.05,0.05"),
     st.sampled_from(["", ":", "pad", "pad:1,2", "pad:nan,0,1,1", "pad:0,0,-1,1", "pad:inf,0,1,1"]),

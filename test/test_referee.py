@@ -65,6 +65,7 @@ def test_on_and_in_are_judged_on_true_poses(cell: InsertionCell) -> None:
         ("(On cube table)", "no object 'cube'"),
         ("(AtGrasp left peg)", "cannot judge"),
         ("(On peg", "unbalanced"),
+        ("(and)", "empty conjunction"),  # as the planner refuses it
     ],
 )
 def test_what_the_referee_cannot_judge_is_an_error(cell: InsertionCell, goal, error) -> None:

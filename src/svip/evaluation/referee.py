@@ -225,6 +225,8 @@ class Referee:
         """Every literal of `goal` (PDDL) in the simulated state; ValueError for what the
         referee cannot judge."""
         literals = conjunction(parse_sexpr(goal), "goal")
+        if not literals:  # as the planner: "(and)" asks for nothing, and judges nothing
+            raise ValueError("goal: empty conjunction")
         return all(self._atom(tuple(lit.atom)) == lit.positive for lit in literals)
 
     # -- the verdict ------------------------------------------------------------------------
