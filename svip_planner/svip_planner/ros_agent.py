@@ -31,11 +31,6 @@ def task_overrides(task: str) -> dict[str, dict]:
     }
 
 
-def merged(base: dict[str, dict], extra: dict[str, dict]) -> dict[str, dict]:
-    """Per-node parameter overrides, `extra`'s over `base`'s."""
-    return {n: {**base.get(n, {}), **extra.get(n, {})} for n in {*base, *extra}}
-
-
 @dataclass
 class RosAgent:
     switching: str = "demonstrations"
@@ -65,8 +60,8 @@ class RosAgent:
             },
             "planner": planner,
         }
-        if self.task:
-            out = merged(out, task_overrides(self.task))
+        for node, params in (task_overrides(self.task) if self.task else {}).items():
+            out.setdefault(node, {}).update(params)
         return out
 
     def start(self) -> None:

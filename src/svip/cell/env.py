@@ -93,6 +93,8 @@ class Cell:
         self.data = mujoco.MjData(self.model)
         self.arms: dict[str, ArmLayout] = {a: arm_layout(self.model, self.cfg, a) for a in ARMS}
         self.task_reward: TaskReward = task_reward(self.model, self.cfg, self.task)
+        # control steps the success rule must hold in a row (the task's success_hold_s)
+        self._hold_steps = max(1, round(self.task.success_hold_s / self.cfg.control_dt))
         self.object_names: tuple[str, ...] = object_names(self.model, self.cfg)
 
     def object_geom_ids(self, name: str) -> tuple[int, ...]:
@@ -242,8 +244,7 @@ class Cell:
                 contact_pairs(self.data), reward
             )
             self._success_streak = self._success_streak + 1 if holds else 0
-            needed = max(1, round(self.task.success_hold_s / self.cfg.control_dt))
-            self._succeeded = self._success_streak >= needed
+            self._succeeded = self._success_streak >= self._hold_steps
         for hook in self.step_hooks:
             hook()
         return reward
@@ -298,8 +299,7 @@ class Cell:
         but not yet for the task's success_hold_s; 0 when it counts already or does not hold."""
         if self._succeeded or self._success_streak == 0:
             return 0
-        needed = max(1, round(self.task.success_hold_s / self.cfg.control_dt))
-        return needed - self._success_streak
+        return self._hold_steps - self._success_streak
 
     @property
     def success(self) -> bool:

@@ -238,7 +238,7 @@ class Referee:
         most success_hold_s more; the steps count in the trial's control steps and time."""
         for _ in range(self.cell.success_steps_pending()):
             self.cell.step(self.cell.command)
-            if self.cell.success or not self.cell.success_steps_pending():
+            if not self.cell.success_steps_pending():  # it counts now, or it broke
                 break
 
     def verdict(self, goal: str, over: str = "") -> Verdict:

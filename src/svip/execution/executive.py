@@ -290,7 +290,9 @@ class Executive:
         # start with a jump the cell refuses, so the command is first brought onto the arm
         self.cell.hold(tolerance=self.settings.command_lag_tolerance)
         scene = self.observe()
-        result = self._plan_motion(arm, goal_joints, held, gripper, scene, None, held_contact_goal)
+        result = self._plan_motion(
+            arm, goal_joints, held, gripper, scene, held_contact_goal=held_contact_goal
+        )
         if not result.success and make_way and self._make_way(arm, goal_joints, held, gripper):
             result = self._plan_motion(arm, goal_joints, held, gripper, self.observe())
         if not result.success:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -174,21 +173,15 @@ def _region(raw: dict[str, Any]) -> Region:
 
 def parse_scene_graph_config(raw: dict[str, Any]) -> SceneGraphConfig:
     """Typed configuration from the YAML mapping; a ConfigError names what is wrong."""
-    grasp = GraspThresholds(
-        **_floats(
-            _section(raw, "grasp"),
-            "grasp",
-            "close_on",
-            "open_off",
-            "distance_on_m",
-            "distance_off_m",
-        )
-    )
-    empty = _section(raw, "grasp").get("empty_below", 0.0)
+    section = _section(raw, "grasp")
     try:
-        grasp = dataclasses.replace(grasp, empty_below=float(empty))
+        empty = float(section.get("empty_below", 0.0))
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{CONFIG_NAME}: grasp: empty_below must be a number ({exc})") from exc
+    grasp = GraspThresholds(
+        **_floats(section, "grasp", "close_on", "open_off", "distance_on_m", "distance_off_m"),
+        empty_below=empty,
+    )
     if not 0.0 <= grasp.empty_below < grasp.close_on:
         raise ConfigError(
             f"{CONFIG_NAME}: grasp: empty_below must lie in [0, close_on), got {grasp.empty_below}"
