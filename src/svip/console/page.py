@@ -1,0 +1,301 @@
+"""The console page: a viser server (a 3D scene and GUI widgets in the browser, served from this
+process on a local port) that draws what the console is given and calls the controls.
+
+The 3D view: the table, the arms (the cell's meshes posed by forward kinematics), the cloud
+coloured by label, each perceived object's box, frame and name, the gripper centres, and the
+planned paths of the gripper centres. The panel: the run's status, the cell's reset (setup and
+seed), the goal (checked as it is typed), Plan, Execute and Stop, the plan's steps with their
+statuses, the current scene graph (the picture `svip graph` draws, and its edges), and, with a
+bag open, a time slider over the episode.
+
+Every `show_*` may be called from any thread (viser queues what it sends); the controls are
+called on worker threads, Stop on one of its own so that it never waits behind a plan."""
+
+from __future__ import annotations
+
+import html
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import viser
+
+from svip.bags.episode import ObjectSample
+from svip.console.arm_model import ArmModel
+from svip.console.goal_check import GoalCheck
+from svip.console.graph_view import graph_lines, graph_picture
+from svip.console.plan_progress import PlanProgress
+from svip.console.scene_view import BoxView, LabelPalette, path_segments, thinned_cloud
+from svip.console.settings import ConsoleSettings
+from svip.scene_graph.graph import SceneGraph
+
+# The view the page opens with: from in front of the table, above it, toward the arms' middle.
+CAMERA_POSITION = (0.0, -0.45, 0.85)
+CAMERA_LOOK_AT = (0.0, 0.5, 0.05)
+GRIPPER_RADIUS_M = 0.012
+FRAME_AXES_M = 0.05
+# The panel's status lines carry these data attributes, for people's scripts and the tests.
+STATUS_KEYS = ("run", "goal-check", "message", "graph", "replay")
+
+
+class Controls(Protocol):
+    """What the page's buttons do: the console node implements it over the graph."""
+
+    def reset(self, setup: str, seed: int) -> None: ...
+
+    def plan(self, goal: str) -> None: ...
+
+    def execute(self, goal: str) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def check_goal(self, text: str) -> GoalCheck: ...
+
+
+@dataclass(frozen=True)
+class PageOptions:
+    """What the page offers besides the settings: the setups of the reset and its default, the
+    page's title, and a port other than the settings'."""
+
+    setups: tuple[str, ...]
+    setup: str
+    seed: int = 0
+    title: str = "SViP console"
+    port: int | None = None  # None: the settings' port; 0: any free port
+
+
+def _status_html(key: str, text: str) -> str:
+    return f'<p data-svip="{key}" style="margin:2px 0">{html.escape(text)}</p>'
+
+
+class ConsolePage:
+    """Offers the console's page on `settings.host:port`: `show_*` draw the graph's state,
+    `progress` is the plan shown; the buttons call `controls`. `close()` stops the server."""
+
+    def __init__(
+        self,
+        settings: ConsoleSettings,
+        options: PageOptions,
+        palette: LabelPalette,
+        controls: Controls,
+        arms: ArmModel | None = None,
+    ) -> None:
+        self.settings, self.palette, self.controls = settings, palette, controls
+        self.arms = arms or ArmModel()
+        self.server = viser.ViserServer(
+            host=settings.host,
+            port=settings.port if options.port is None else options.port,
+            label=options.title,
+            verbose=False,
+        )
+        self.progress = PlanProgress()
+        self._lock = threading.Lock()
+        self._last_arms = 0.0
+        self._last_cloud = 0.0
+        self._boxes: set[str] = set()
+        self._graph_structure: frozenset | None = None
+        self._workers = ThreadPoolExecutor(1, thread_name_prefix="console-control")
+        self._stopper = ThreadPoolExecutor(1, thread_name_prefix="console-stop")
+        self._build_scene()
+        self._build_panel(options)
+
+    @property
+    def port(self) -> int:
+        return int(self.server.get_port())
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.settings.host}:{self.port}/"
+
+    # -- building -----------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        scene = self.server.scene
+        scene.set_up_direction("+z")
+        self.server.initial_camera.position = CAMERA_POSITION
+        self.server.initial_camera.look_at = CAMERA_LOOK_AT
+        scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, position=(0, 0.5, -0.031))
+        table = self.arms.table
+        if table is not None:
+            scene.add_mesh_simple(
+                "/cell/table", table.vertices, table.faces, color=table.colour, opacity=0.6
+            )
+        self._links = {
+            link.name: scene.add_mesh_simple(
+                f"/cell/arms/{link.name.replace('/', '_')}",
+                link.vertices,
+                link.faces,
+                color=link.colour,
+            )
+            for link in self.arms.links
+        }
+
+    def _build_panel(self, options: PageOptions) -> None:
+        gui = self.server.gui
+        gui.configure_theme(control_width="large")
+        gui.add_markdown(f"**{options.title}**")
+        self._status = {key: gui.add_html(_status_html(key, "")) for key in STATUS_KEYS}
+        self._set_status("run", "run: idle")
+        with gui.add_folder("Cell"):
+            self.setup = gui.add_dropdown("Setup", options.setups, initial_value=options.setup)
+            self.seed = gui.add_number("Seed", int(options.seed), min=0, step=1)
+            self.reset_button = gui.add_button("Reset cell", icon=viser.Icon.REFRESH)
+        with gui.add_folder("Goal"):
+            self.goal = gui.add_text("Goal", "(DoneBiOp insert)")
+            self.plan_button = gui.add_button("Plan", icon=viser.Icon.ROUTE)
+            self.execute_button = gui.add_button(
+                "Execute", color="green", icon=viser.Icon.PLAYER_PLAY
+            )
+            self.stop_button = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
+        with gui.add_folder("Plan"):
+            self.plan_table = gui.add_markdown(self.progress.markdown())
+        with gui.add_folder("Scene graph"):
+            self.graph_image = gui.add_image(np.full((8, 8, 3), 255, np.uint8), label=None)
+            self.graph_text = gui.add_markdown("no scene graph yet")
+        self.replay_folder = gui.add_folder("Replay", visible=False)
+        self.goal.on_update(lambda _event: self._check_goal())
+        self.reset_button.on_click(lambda _e: self._run(self._reset))
+        self.plan_button.on_click(lambda _e: self._run(lambda: self.controls.plan(self.goal.value)))
+        self.execute_button.on_click(
+            lambda _e: self._run(lambda: self.controls.execute(self.goal.value))
+        )
+        self.stop_button.on_click(
+            lambda _e: self._stopper.submit(self._guarded, self.controls.stop)
+        )
+        self._check_goal()
+
+    # -- controls -----------------------------------------------------------------------------
+    def _reset(self) -> None:
+        self.controls.reset(str(self.setup.value), int(self.seed.value))
+
+    def _run(self, action: Callable[[], None]) -> None:
+        self._workers.submit(self._guarded, action)
+
+    def _guarded(self, action: Callable[[], None]) -> None:
+        try:
+            action()
+        except Exception as exc:  # a control's failure is the operator's to read, not a crash
+            self.show_message(f"error: {type(exc).__name__}: {exc}")
+
+    def _check_goal(self) -> None:
+        verdict = self.controls.check_goal(self.goal.value)
+        self._set_status("goal-check", f"goal: {verdict.message}")
+
+    def recheck_goal(self) -> None:
+        """Check the goal text again (the objects seen changed)."""
+        self._check_goal()
+
+    def _set_status(self, key: str, text: str) -> None:
+        self._status[key].content = _status_html(key, text)
+
+    # -- what the graph says ------------------------------------------------------------------
+    def show_message(self, text: str) -> None:
+        self._set_status("message", text)
+
+    def show_progress(self) -> None:
+        """Redraw the plan's table and the run's status from `progress`."""
+        with self._lock:
+            self.plan_table.content = self.progress.markdown()
+            self._set_status("run", f"run: {self.progress.status}")
+            self.show_message(self.progress.message)
+
+    def show_joints(self, q: np.ndarray, force: bool = False) -> bool:
+        """Pose the arms at joints q (14); at most every arms_period_s unless forced. True when
+        drawn."""
+        now = time.monotonic()
+        if not force and now - self._last_arms < self.settings.arms_period_s:
+            return False
+        self._last_arms = now
+        poses = self.arms.link_poses(q)
+        with self.server.atomic():
+            for name, (position, quaternion) in poses.items():
+                handle = self._links[name]
+                handle.position, handle.wxyz = position, quaternion
+        return True
+
+    def show_cloud(self, points: np.ndarray, labels: np.ndarray, force: bool = False) -> bool:
+        """Draw the labelled cloud (world frame); at most every cloud_period_s unless forced."""
+        now = time.monotonic()
+        if not force and now - self._last_cloud < self.settings.cloud_period_s:
+            return False
+        self._last_cloud = now
+        points, labels = thinned_cloud(points, labels, self.settings.max_points)
+        self.server.scene.add_point_cloud(
+            "/perception/cloud",
+            points,
+            self.palette.colours(labels),
+            point_size=self.settings.point_size_m,
+            point_shape="square",
+            precision="float32",
+        )
+        return True
+
+    def show_objects(self, objects: dict[str, ObjectSample]) -> None:
+        """Each perceived object's box (translucent), frame and name; the others removed."""
+        scene = self.server.scene
+        with self.server.atomic():
+            for name, sample in objects.items():
+                box = BoxView.of(name, sample)
+                base = f"/perception/objects/{name}"
+                scene.add_frame(
+                    base, axes_length=FRAME_AXES_M, axes_radius=0.003,
+                    position=box.centre, wxyz=box.quaternion,
+                )  # fmt: skip
+                scene.add_box(
+                    f"{base}/box", color=self.palette.colour(name), dimensions=box.dimensions,
+                    opacity=0.35, wireframe=False,
+                )  # fmt: skip
+                scene.add_label(f"{base}/name", name, position=(0.0, 0.0, box.dimensions[2]))
+            for name in self._boxes - set(objects):
+                scene.remove_by_name(f"/perception/objects/{name}")
+        self._boxes = set(objects)
+
+    def show_grippers(self, centres: dict[str, np.ndarray]) -> None:
+        """The perceived gripper centres p_H, each in its gripper's label colour."""
+        with self.server.atomic():
+            for name, centre in centres.items():
+                self.server.scene.add_icosphere(
+                    f"/perception/grippers/{name}",
+                    radius=GRIPPER_RADIUS_M,
+                    color=self.palette.colour(f"gripper_{name}"),
+                    position=np.asarray(centre, float),
+                )
+
+    def show_paths(self, paths: list[tuple[str, np.ndarray]]) -> None:
+        """The planned paths of the gripper centres: (arm, (K, 3)) per motion; [] clears."""
+        segments, colours = [], []
+        for arm, path in paths:
+            s = path_segments(path)
+            segments.append(s)
+            colour = np.array(self.settings.path_colours.get(arm, self.settings.other_colour))
+            colours.append(np.broadcast_to(colour, (*s.shape[:2], 3)))
+        if not segments or not sum(len(s) for s in segments):
+            self.server.scene.remove_by_name("/plan/paths")
+            return
+        self.server.scene.add_line_segments(
+            "/plan/paths",
+            np.concatenate(segments),
+            np.concatenate(colours).astype(np.uint8),
+            thickness=3.0,
+            thickness_units="screen",
+        )
+
+    def show_graph(self, graph: SceneGraph, sequence: int, title: str = "") -> None:
+        """The scene graph: its picture when its structure changed, its edges as text."""
+        structure = graph.structure() | {("node", n.name, n.kind) for n in graph.nodes}
+        label = title or f"G{sequence}   t = {graph.stamp:.2f} s"
+        if structure != self._graph_structure:
+            self._graph_structure = structure
+            self.graph_image.image = graph_picture(graph, label)
+        lines = graph_lines(graph)
+        self.graph_text.content = "\n".join(f"- {line}" for line in lines) or "no edges"
+        summary = f"graph: G{sequence}, {len(lines)} edges, t = {graph.stamp:.2f} s"
+        self._set_status("graph", summary)
+
+    def close(self) -> None:
+        self._workers.shutdown(wait=False, cancel_futures=True)
+        self._stopper.shutdown(wait=False, cancel_futures=True)
+        self.server.stop()

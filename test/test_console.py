@@ -1,0 +1,191 @@
+"""The console's core (svip.console, no ROS, no browser): goals checked as typed, the plan's
+progress from execute_plan feedback, label colours, the arms posed by forward kinematics, the
+stop's hold, the settings."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from svip.bags.episode import ObjectSample
+from svip.cell.cell_config import cell_config
+from svip.cell.kinematics import fk
+from svip.cell.objects import object_registry
+from svip.config import ConfigError, load_yaml
+from svip.console.arm_model import ArmModel
+from svip.console.goal_check import GoalChecker
+from svip.console.graph_view import graph_lines, graph_picture
+from svip.console.plan_progress import Feedback, PlanProgress, StepView
+from svip.console.scene_view import BoxView, LabelPalette, thinned_cloud
+from svip.console.settings import ConsoleSettings
+from svip.console.stop import hold_here
+from svip.planning.assembly import PlannerSources
+from svip.planning.tamp import load_domain
+from svip.scene_graph.graph import Edge, GraphNode, SceneGraph
+
+
+@pytest.fixture(scope="module")
+def checker():
+    domain = load_domain(PlannerSources().skill_folders())
+    return GoalChecker(domain, ["table", "pad"], "(DoneBiOp insert)")
+
+
+def start_q(grippers: float = 1.0) -> np.ndarray:
+    arm = list(cell_config().start_arm)
+    return np.array([*arm, grippers, *arm, grippers])
+
+
+def test_goal_check_names_every_unknown_predicate_and_object(checker):
+    verdict = checker.check("(and (Levitate peg) (On peg moon) (Fly cat))", ["peg", "socket"])
+    assert not verdict.ok
+    assert verdict.unknown_predicates == ("Levitate", "Fly")
+    assert verdict.unknown_objects == ("moon", "cat")
+    assert "'Levitate', 'Fly'" in verdict.message and "'moon', 'cat'" in verdict.message
+    # a syntax error, a wrong argument count and a variable are the planner's own messages
+    assert "missing ')'" in checker.check("(DoneBiOp insert", []).message
+    assert "takes 2 arguments" in checker.check("(On peg)", []).message
+    assert "variables" in checker.check("(On ?x table)", []).message
+    # what the planner accepts: seen objects, the regions, negations; empty is the default goal
+    assert checker.check("(and (On peg pad) (not (HandEmpty left)))", ["peg"]).ok
+    assert checker.check("(On pole table)", ["pole"]).ok
+    assert not checker.check("(On pole table)", ["peg"]).ok  # the pole is not seen
+    empty = checker.check("  ", [])
+    assert empty.ok and "(DoneBiOp insert)" in empty.message
+
+
+def test_plan_progress_follows_feedback_and_replans():
+    progress = PlanProgress()
+    step = StepView.from_arguments("pick", ["?h=left", "?o=socket", "?g=g4"], False, ["(x)"])
+    assert step.label == "pick(left,socket)"
+    with pytest.raises(ValueError, match="'left'"):
+        StepView.from_arguments("pick", ["left"], False, [])
+    progress.show_plan("(G)", [StepView("transit(left)"), step])
+    assert progress.status == "planned" and progress.statuses == ["pending", "pending"]
+    progress.start_run("(G)")
+    for fb in (
+        Feedback("planning", 0, 2, "", "plan: transit(left) pick(left,socket)"),
+        Feedback("executing", 0, 2, "transit(left)"),
+        Feedback("confirmed", 0, 2, "transit(left)", "sub-goal (AtConf left)"),
+        Feedback("executing", 1, 2, "pick(left,socket)"),
+    ):
+        progress.on_feedback(fb)
+    assert progress.steps[1] is step  # the plan shown is the one run: its details are kept
+    assert progress.statuses == ["done", "running"] and progress.status == "executing"
+    progress.on_feedback(Feedback("failed", 1, 2, "pick(left,socket)", "step failed: x"))
+    progress.on_feedback(Feedback("replanning", 1, 2, "", "replanning"))
+    progress.on_feedback(Feedback("planning", 0, 1, "", "plan: pick(left,socket)"))
+    assert [s.label for s in progress.steps] == ["pick(left,socket)"] and progress.replans == 1
+    progress.on_feedback(Feedback("succeeded", 0, 1, "", "goal reached"))
+    progress.finish(True, False, "goal reached")
+    assert progress.status == "succeeded" and progress.statuses == ["done"]
+    assert "| 1 | pick(left,socket) | motion | done |" in progress.markdown()
+    with pytest.raises(ValueError, match="'dancing'"):
+        progress.on_feedback(Feedback("dancing"))
+    progress.start_run("(G)")
+    progress.on_feedback(Feedback("planning", 0, 1, "", "plan: insert"))
+    progress.on_feedback(Feedback("waiting", 0, 1, "insert", "policy insert"))
+    progress.finish(False, True, "canceled")
+    assert progress.status == "stopped" and progress.statuses == ["failed"]
+
+
+def test_palette_colours_labels_and_refuses_unknown_names():
+    objects = object_registry()
+    palette = LabelPalette({"peg": (255, 0, 0), "table": (1, 2, 3)}, (9, 9, 9), objects)
+    colours = palette.colours(np.array([objects.label_of("peg"), 1, 250, -1]))
+    assert colours.tolist() == [[255, 0, 0], [1, 2, 3], [9, 9, 9], [9, 9, 9]]
+    assert palette.colour("peg") == (255, 0, 0) and palette.colour("moon") == (9, 9, 9)
+    with pytest.raises(ValueError, match="'moon'"):
+        LabelPalette({"moon": (1, 1, 1)}, (0, 0, 0), objects)
+
+
+def test_thinned_cloud_keeps_at_most_max_points_the_same_each_time():
+    points = np.random.default_rng(0).normal(size=(10_001, 3))
+    points[5] = np.nan
+    labels = np.arange(len(points))
+    a, kept = thinned_cloud(points, labels, 3000)
+    b, _ = thinned_cloud(points, labels, 3000)
+    assert len(a) <= 3000 and np.array_equal(a, b) and np.isfinite(a).all()
+    assert 5 not in kept  # the point without a position is dropped
+    assert len(thinned_cloud(points[:10], labels[:10], 3000)[0]) == 9
+    with pytest.raises(ValueError, match="labels"):
+        thinned_cloud(points, labels[:5], 10)
+
+
+def test_box_view_is_the_objects_box_turned_by_its_yaw():
+    box = BoxView.of("peg", ObjectSample(np.zeros(3), np.array([0.06, 0.01, 0.01]), np.pi / 2))
+    assert np.allclose(box.dimensions, [0.12, 0.02, 0.02])
+    assert np.allclose(box.quaternion, [np.sqrt(0.5), 0, 0, np.sqrt(0.5)])
+    unknown = BoxView.of("peg", ObjectSample(np.zeros(3)))
+    assert np.allclose(unknown.dimensions, 0.02) and np.allclose(unknown.quaternion, [1, 0, 0, 0])
+
+
+def test_arm_links_are_posed_as_the_cells_forward_kinematics():
+    arms = ArmModel()
+    assert len(arms.links) >= 16 and arms.table is not None
+    assert all(len(link.faces) and link.faces.max() < len(link.vertices) for link in arms.links)
+    model = arms.model
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        q = start_q() + np.r_[rng.uniform(-0.3, 0.3, 6), 0, rng.uniform(-0.3, 0.3, 6), 0]
+        poses = arms.link_poses(q)
+        for arm, offset in (("left", 0), ("right", 7)):
+            site = model.site(cell_config().site_name(arm))
+            body = model.body(int(model.site_bodyid[site.id])).name
+            position, quat = poses[body]
+            rotation = np.zeros(9)
+            mujoco.mju_quat2Mat(rotation, quat)
+            centre = position + rotation.reshape(3, 3) @ model.site_pos[site.id]
+            assert np.allclose(centre, fk(arm, q[offset : offset + 6]).position, atol=1e-9)
+    fingers = [n for n in poses if n.endswith("left/left_finger_link")]
+    opened = arms.link_poses(start_q(1.0))[fingers[0]][0]
+    closed = arms.link_poses(start_q(0.0))[fingers[0]][0]
+    assert np.linalg.norm(opened - closed) > 0.01  # the fingers follow the gripper value
+    with pytest.raises(ValueError, match="14 finite"):
+        arms.link_poses(np.zeros(12))
+
+
+def test_hold_here_replaces_both_arms_motion_with_one_onto_the_joints():
+    limits = np.array(cell_config().velocity_limits)
+    command = start_q(0.3)
+    q = command.copy()
+    q[1] += 0.2  # the left arm lags its command
+    holds = dict(hold_here(command, q, limits, speed=0.5))
+    assert set(holds) == {"left", "right"}  # the right arm's running motion is replaced too
+    left, right = holds["left"], holds["right"]
+    assert np.allclose(left.positions[0, :6], command[:6])
+    assert np.allclose(left.positions[-1, :6], q[:6]) and np.allclose(left.positions[:, 6], 0.3)
+    speed = np.abs(np.diff(left.positions[:, :6], axis=0)) / np.diff(left.times)[:, None]
+    assert np.all(speed <= 0.5 * limits + 1e-9)
+    assert np.allclose(right.positions[:, :6], command[7:13])
+    with pytest.raises(ValueError, match="command"):
+        hold_here(np.full(14, np.nan), q, limits, 0.5)
+
+
+def test_settings_load_and_name_a_bad_value(tmp_path):
+    settings = ConsoleSettings.load()
+    assert settings.host == "127.0.0.1" and settings.stop.hold_attempts >= 1
+    raw = load_yaml("console.yaml")
+    raw["label_colours"]["peg"] = "red"
+    bad = tmp_path / "console.yaml"
+    bad.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match=r"label_colours\.peg"):
+        ConsoleSettings.load(str(bad))
+    raw = load_yaml("console.yaml")
+    raw["colour_of_the_day"] = 1
+    bad.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match="colour_of_the_day"):
+        ConsoleSettings.load(str(bad))
+
+
+def test_graph_view_draws_the_graph_and_lists_its_edges():
+    graph = SceneGraph(
+        (GraphNode("left", "gripper"), GraphNode("peg", "object"), GraphNode("table", "region")),
+        (Edge("table", "left", "AtConf"), Edge("left", "peg", "AtGrasp")),
+        stamp=2.0,
+    )
+    assert graph_lines(graph) == ["AtGrasp(left, peg)", "AtConf(table, left)"]
+    image = graph_picture(graph, "G1")
+    assert image.ndim == 3 and image.shape[2] == 3
+    assert (image < 128).any() and (image > 200).any()  # drawn nodes on a white page
