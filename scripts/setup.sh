@@ -8,7 +8,9 @@ source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$SVIP_ROOT"
 
 STAMPS="$VENV/.svip-stamps"
-APT_PACKAGES=(libusb-1.0-0 libegl1 libgl1 libgles2)
+# chromium: the browser the console's test drives headless (Playwright's own browser download is
+# not used)
+APT_PACKAGES=(libusb-1.0-0 libegl1 libgl1 libgles2 chromium)
 GYM_ALOHA="gym-aloha==0.1.5"
 ROS_PY_PACKAGES=(svip_sim_bridge svip_perception svip_policy svip_planner)
 
