@@ -226,6 +226,8 @@ def test_trajectories_follow_the_clouds_in_the_world_frame(ros_node, services) -
         ({"clouds": {"peg": np.full((50, 3), np.nan)}}, "NaN"),
         ({"clouds": {"pole": SCENE["peg"]}}, "unknown objects"),
         ({"drop_cloud": True}, "object names but"),
+        ({"variables": 3}, "variables must be one of"),
+        ({"variables": GetSwitchingCondition.Request.SAMPLE_Q}, "SAMPLE_Q draws q alone"),
     ],
 )
 def test_bad_switching_requests_get_errors(ros_node, services, change, expected) -> None:
@@ -234,6 +236,7 @@ def test_bad_switching_requests_get_errors(ros_node, services, change, expected)
     )
     if "num_samples" in change:
         request.num_samples = change["num_samples"]
+    request.variables = change.get("variables", request.variables)
     if change.get("drop_cloud"):
         request.object_clouds = request.object_clouds[:1]
     reply = call_service(ros_node, GetSwitchingCondition, "get_switching_condition", request, 60)

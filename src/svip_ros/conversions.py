@@ -552,27 +552,34 @@ def from_object_trajectory(msg: ObjectTrajectory) -> tuple[str, str, np.ndarray,
 
 
 def switching_condition(
-    q_pre: Sequence[float],
-    q_eff: Sequence[float],
+    q_pre: Sequence[float] | None,
+    q_eff: Sequence[float] | None,
     trajectories: Sequence[tuple[str, str, np.ndarray, np.ndarray]] = (),
 ) -> SwitchingCondition:
-    """q_pre, q_eff (12 each: left 6, right 6) and (object, gripper, positions, rotations)
-    per object -> svip_msgs/SwitchingCondition."""
+    """q_pre, q_eff (12 each: left 6, right 6; None for a sample without q, a SAMPLE_TAU
+    reply's) and (object, gripper, positions, rotations) per object ->
+    svip_msgs/SwitchingCondition."""
+    if (q_pre is None) != (q_eff is None):
+        raise ValueError("a switching condition has both q_pre and q_eff or neither")
     return SwitchingCondition(
-        q_pre=finite_vector(q_pre, 12, "q_pre").tolist(),
-        q_eff=finite_vector(q_eff, 12, "q_eff").tolist(),
+        q_pre=[] if q_pre is None else finite_vector(q_pre, 12, "q_pre").tolist(),
+        q_eff=[] if q_eff is None else finite_vector(q_eff, 12, "q_eff").tolist(),
         trajectories=[object_trajectory(*t) for t in trajectories],
     )
 
 
 def from_switching_condition(
     msg: SwitchingCondition,
-) -> tuple[np.ndarray, np.ndarray, list[tuple[str, str, np.ndarray, np.ndarray]]]:
-    """-> (q_pre (12,), q_eff (12,), [(object, gripper, positions, rotations)])."""
+) -> tuple[np.ndarray | None, np.ndarray | None, list[tuple[str, str, np.ndarray, np.ndarray]]]:
+    """-> (q_pre (12,), q_eff (12,), [(object, gripper, positions, rotations)]); q_pre and
+    q_eff None when both are empty (a SAMPLE_TAU reply's samples)."""
+    trajectories = [from_object_trajectory(t) for t in msg.trajectories]
+    if len(msg.q_pre) == 0 and len(msg.q_eff) == 0:
+        return None, None, trajectories
     return (
         finite_vector(msg.q_pre, 12, "q_pre"),
         finite_vector(msg.q_eff, 12, "q_eff"),
-        [from_object_trajectory(t) for t in msg.trajectories],
+        trajectories,
     )
 
 

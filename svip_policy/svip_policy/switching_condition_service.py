@@ -7,10 +7,17 @@ request, from the learned generators. Trajectory poses come out in the clouds' f
 world): the trajectory generator is SE(3)-equivariant. With joint_sampling, all variables are
 drawn in one DDPM chain by the combined score of Eq. 2 (svip.learning.joint_sampler).
 
-The request's seed seeds the torch.Generator of the call: the same request gives the same
-samples. A bad request (unknown skill or object, empty or NaN cloud, a cloud in another frame
-than `world`, names/clouds mismatch, num_samples 0 or above max_samples, clouds so far away
-that the generators' samples are not finite) is answered with success=false and a message; the
+The request's `variables` says what is drawn: SAMPLE_ALL (0, the default) as above; SAMPLE_Q,
+q alone; SAMPLE_TAU, each object's tau_o alone. The last two are the planner's own draws
+(svip.learning.skill_models q_samples and tau_samples, the same code the planner runs in
+process), so that a planner whose streams call this node (svip_planner.service_models) plans
+exactly what it would plan with the models in its own process.
+
+The request's seed seeds the torch.Generator of the call (SAMPLE_TAU: of each object's draw):
+the same request gives the same samples. A bad request (unknown skill or object, empty or NaN
+cloud, a cloud in another frame than `world`, names/clouds mismatch, num_samples 0 or above
+max_samples, an unknown `variables`, clouds with SAMPLE_Q, clouds so far away that the
+generators' samples are not finite) is answered with success=false and a message; the
 node keeps serving. Checkpoints: see config/nodes/switching_conditions.yaml; a missing one stops the
 node at start-up with an error naming the file (exit code 2).
 """
@@ -26,12 +33,20 @@ from rclpy.node import Node
 
 from svip.learning.generators import QGenerator, TauGenerator
 from svip.learning.joint_sampler import JointSampler
+from svip.learning.skill_models import q_samples, tau_samples
 from svip.skills.node_parameters import skill_node_parameters
 from svip.skills.registry import find_skills
 from svip_msgs.srv import GetSwitchingCondition
 from svip_policy.models import load_checkpoint, set_threads
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded_service, run
+
+Request = GetSwitchingCondition.Request
+VARIABLES = {
+    Request.SAMPLE_ALL: "SAMPLE_ALL",
+    Request.SAMPLE_Q: "SAMPLE_Q",
+    Request.SAMPLE_TAU: "SAMPLE_TAU",
+}
 
 
 @dataclass(frozen=True)
@@ -119,6 +134,15 @@ class SwitchingConditionNode(Node):
             raise ValueError(
                 f"num_samples must be in 1..{self.max_samples}, got {request.num_samples}"
             )
+        if request.variables not in VARIABLES:
+            raise ValueError(
+                f"variables must be one of {', '.join(f'{v} ({n})' for v, n in VARIABLES.items())}"
+                f", got {request.variables}"
+            )
+        if request.variables == Request.SAMPLE_Q:
+            if request.object_names or request.object_clouds:
+                raise ValueError("variables SAMPLE_Q draws q alone: give no objects nor clouds")
+            return {}
         clouds = conv.object_clouds(request.object_names, request.object_clouds, self.min_points)
         unknown = [name for name in clouds if name not in self.objects]
         if unknown:
@@ -127,13 +151,26 @@ class SwitchingConditionNode(Node):
             )
         return clouds
 
+    def draw(self, request, clouds: dict[str, np.ndarray]):
+        """q (n, 24) or None and the trajectories per object, as the request's variables say."""
+        n, seed = int(request.num_samples), int(request.seed)
+        if request.variables == Request.SAMPLE_Q:
+            return q_samples(self.q_model, n, seed), []
+        if request.variables == Request.SAMPLE_TAU:
+            trajectories = []
+            for name, cloud in clouds.items():
+                tau = tau_samples(self.objects[name].model, name, cloud, n, seed)
+                trajectories.append(
+                    (name, self.objects[name].gripper, tau[..., :3, 3], tau[..., :3, :3])
+                )
+            return None, trajectories
+        return sample_switching_conditions(self.q_model, self.objects, clouds, n, seed, self.joint)
+
     def on_request(self, request, response):
         clouds = self.check(request)
         start = time.perf_counter()
-        q, trajectories = sample_switching_conditions(
-            self.q_model, self.objects, clouds, int(request.num_samples), request.seed, self.joint
-        )
-        finite = np.all(np.isfinite(q)) and all(
+        q, trajectories = self.draw(request, clouds)
+        finite = (q is None or np.all(np.isfinite(q))) and all(
             np.all(np.isfinite(p)) and np.all(np.isfinite(r)) for _, _, p, r in trajectories
         )
         if not finite:  # clouds far outside the cell (km away) overflow the generators
@@ -142,11 +179,12 @@ class SwitchingConditionNode(Node):
                 f"the generators gave non-finite samples for these clouds (their points reach "
                 f"{reach:.3g} m from the world origin; the cell's lie within about 1 m)"
             )
-        for i in range(len(q)):
+        for i in range(int(request.num_samples)):
             per_object = [(o, g, p[i], r[i]) for o, g, p, r in trajectories]
-            response.samples.append(conv.switching_condition(q[i, :12], q[i, 12:], per_object))
+            q_pre, q_eff = (None, None) if q is None else (q[i, :12], q[i, 12:])
+            response.samples.append(conv.switching_condition(q_pre, q_eff, per_object))
         response.success = True
-        response.message = f"{len(q)} samples in {time.perf_counter() - start:.3f} s"
+        response.message = f"{len(response.samples)} samples in {time.perf_counter() - start:.3f} s"
         return response
 
 

@@ -8,6 +8,9 @@
 - biop_distance: the feasibility validator's predicted closest robot-obstacle distance;
 - policy(skill): a runner of the bimanual policy that states the order of the object clouds
   it takes (`objects`) and keeps an object's last cloud while perception does not see it.
+
+The draws themselves are the module functions tau_samples, q_samples and validator_distances,
+which the learned services (svip_policy) call too.
 """
 
 from __future__ import annotations
@@ -70,7 +73,82 @@ def _generator(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(int(seed))
 
 
+# The three draws below are the whole of what the planner's streams ask of a skill's models.
+# They are module functions so that the planner in process (LearnedSkillModels) and the
+# learned services of svip_policy (the switching-condition and feasibility nodes) compute them
+# by the same code: the same seed gives the same numbers either way, hence the same plans.
+
+
+def check_skill(asked: str, served: str) -> None:
+    """A ValueError when a skill's models are asked about another skill."""
+    if asked != served:
+        raise ValueError(f"unknown skill '{asked}' (these models are of '{served}')")
+
+
+def tau_samples(
+    model: TauGenerator,
+    obj: str,
+    cloud: np.ndarray,
+    n: int,
+    seed: int,
+    up: Sequence[float] | None = None,
+) -> np.ndarray:
+    """(n, K, 4, 4) world gripper poses of `model` (the generator of `obj`) for its world cloud
+    (M, 3), drawn from a generator seeded with `seed` alone; rotations projected onto SO(3).
+    Non-finite points are dropped. `up`: the world-up direction (default: the generator's
+    world_up, the up of the world frame it was trained in; a generator trained without the up
+    input takes none)."""
+    cloud = np.asarray(cloud, dtype=np.float32)
+    if cloud.ndim != 2 or cloud.shape[1] != 3:
+        raise ValueError(f"cloud of '{obj}' must be (M, 3), got {cloud.shape}")
+    cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
+    if len(cloud) <= model.config.model.encoder.knn:
+        raise ValueError(f"cloud of '{obj}' has {len(cloud)} finite points; too few")
+    if model.uses_up:
+        up = torch.as_tensor(model.config.world_up if up is None else up)
+    elif up is not None:
+        raise ValueError(f"the tau generator of '{obj}' was trained without the up input")
+    traj = model.sample(torch.from_numpy(cloud), int(n), _generator(seed), up=up)
+    out = np.zeros((int(n), model.horizon, 4, 4))
+    out[..., :3, :3] = nearest_rotations(traj.rotations.double().numpy())
+    out[..., :3, 3] = traj.positions.double().numpy()
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def q_samples(model: QGenerator, n: int, seed: int) -> np.ndarray:
+    """(n, 24) of the q generator, drawn from a generator seeded with `seed`: q_pre (left 6,
+    right 6) then q_eff (left 6, right 6)."""
+    return model.sample(int(n), _generator(seed)).double().numpy()
+
+
+def validator_distances(
+    validator: FeasibilityValidator,
+    q_start: np.ndarray,
+    position: np.ndarray,
+    feature: np.ndarray,
+) -> np.ndarray:
+    """Predicted closest robot-obstacle distance (N,) over the skill started at each of
+    q_start (N, 12) (left 6, right 6), for one obstacle (position (3,), feature (5,)).
+    A 14-number validator gets the grippers' mean value of its training starts."""
+    q = np.atleast_2d(np.asarray(q_start, dtype=np.float64))
+    if q.shape[1] != ARM_JOINT_COUNT:
+        raise ValueError(f"q_start must be (N, {ARM_JOINT_COUNT}), got {q.shape}")
+    p = np.asarray(position, dtype=np.float64).reshape(-1)
+    f = np.asarray(feature, dtype=np.float64).reshape(-1)
+    if p.shape != (3,) or f.shape != (5,):
+        raise ValueError(f"obstacle: position (3,) and feature (5,), got {p.shape}, {f.shape}")
+    if validator.config.q_dim == ACTION_SIZE:
+        q = with_grippers(q, validator.input_mean.double().numpy()[GRIPPERS])
+    n = len(q)
+    return validator.predict(q, np.tile(p, (n, 1)), np.tile(f, (n, 1))).astype(np.float64)
+
+
 class LearnedSkillModels:
+    """One skill's trained models in this process, as the planner's SkillModels (has_tau,
+    sample_tau, sample_q, biop_distance) plus `policy(skill)`; `load(folder)` reads a
+    `svip train` folder."""
+
     def __init__(
         self,
         skill: str,
@@ -126,10 +204,6 @@ class LearnedSkillModels:
             manifest=manifest,
         )
 
-    def _check_skill(self, skill: str) -> None:
-        if skill != self.skill:
-            raise ValueError(f"unknown skill '{skill}' (these models are of '{self.skill}')")
-
     # -- SkillModels ------------------------------------------------------------------------
     def has_tau(self, obj: str) -> bool:
         return obj in self.tau_models
@@ -143,60 +217,29 @@ class LearnedSkillModels:
         frame: np.ndarray | None = None,
         up: Sequence[float] | None = None,
     ) -> np.ndarray:
-        """(n, K, 4, 4) world gripper poses approaching and grasping `obj`, for its world
-        cloud (M, 3) and the world-up direction `up` (default: the generator's world_up, the
-        up of the world frame it was trained in; a generator trained without the up input
-        takes none). `frame` (the perceived object frame) is not used: the generator is
-        conditioned on the cloud alone."""
+        """(n, K, 4, 4) world gripper poses approaching and grasping `obj` (tau_samples);
+        `frame` (the perceived object frame) is not used: the generator is conditioned on the
+        cloud alone."""
         if obj not in self.tau_models:
             raise ValueError(f"no tau generator for '{obj}' (have {sorted(self.tau_models)})")
-        cloud = np.asarray(cloud, dtype=np.float32)
-        if cloud.ndim != 2 or cloud.shape[1] != 3:
-            raise ValueError(f"cloud of '{obj}' must be (M, 3), got {cloud.shape}")
-        cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
-        model = self.tau_models[obj]
-        if len(cloud) <= model.config.model.encoder.knn:
-            raise ValueError(f"cloud of '{obj}' has {len(cloud)} finite points; too few")
-        if model.uses_up:
-            up = torch.as_tensor(model.config.world_up if up is None else up)
-        elif up is not None:
-            raise ValueError(f"the tau generator of '{obj}' was trained without the up input")
-        traj = model.sample(torch.from_numpy(cloud), int(n), _generator(seed), up=up)
-        out = np.zeros((int(n), model.horizon, 4, 4))
-        out[..., :3, :3] = nearest_rotations(traj.rotations.double().numpy())
-        out[..., :3, 3] = traj.positions.double().numpy()
-        out[..., 3, 3] = 1.0
-        return out
+        return tau_samples(self.tau_models[obj], obj, cloud, n, seed, up)
 
     def sample_q(self, skill: str, n: int, seed: int) -> np.ndarray:
-        """(n, 24): q_pre (left 6, right 6) then q_eff (left 6, right 6)."""
-        self._check_skill(skill)
-        return self.q_model.sample(int(n), _generator(seed)).double().numpy()
+        """(n, 24): q_pre (left 6, right 6) then q_eff (left 6, right 6) (q_samples)."""
+        check_skill(skill, self.skill)
+        return q_samples(self.q_model, n, seed)
 
     def biop_distance(
         self, skill: str, q_start: np.ndarray, position: np.ndarray, feature: np.ndarray
     ) -> np.ndarray:
-        """Predicted closest robot-obstacle distance (N,) over the skill started at each of
-        q_start (N, 12) (left 6, right 6), for one obstacle (position (3,), feature (5,)).
-        A 14-number validator gets the grippers' mean value of its training starts."""
-        self._check_skill(skill)
-        q = np.atleast_2d(np.asarray(q_start, dtype=np.float64))
-        if q.shape[1] != ARM_JOINT_COUNT:
-            raise ValueError(f"q_start must be (N, {ARM_JOINT_COUNT}), got {q.shape}")
-        p = np.asarray(position, dtype=np.float64).reshape(-1)
-        f = np.asarray(feature, dtype=np.float64).reshape(-1)
-        if p.shape != (3,) or f.shape != (5,):
-            raise ValueError(f"obstacle: position (3,) and feature (5,), got {p.shape}, {f.shape}")
-        v = self.validator
-        if v.config.q_dim == ACTION_SIZE:
-            q = with_grippers(q, v.input_mean.double().numpy()[GRIPPERS])
-        n = len(q)
-        return v.predict(q, np.tile(p, (n, 1)), np.tile(f, (n, 1))).astype(np.float64)
+        """Predicted closest robot-obstacle distance (N,) (validator_distances)."""
+        check_skill(skill, self.skill)
+        return validator_distances(self.validator, q_start, position, feature)
 
     # -- the policy -------------------------------------------------------------------------
     def policy(self, skill: str, seed: int = 0) -> SkillPolicyRunner:
         """A runner of the skill's policy; `runner.objects` is the order of its clouds."""
-        self._check_skill(skill)
+        check_skill(skill, self.skill)
         if self.policy_model is None:
             raise ValueError(f"no policy trained for '{self.skill}' (svip train --parts policy)")
         return SkillPolicyRunner(self.policy_model, self.policy_objects, seed)

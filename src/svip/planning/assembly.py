@@ -116,12 +116,16 @@ def switching_models(sources: PlannerSources) -> SkillModelSet:
     return SkillModelSet.shared(ablate(models, sources.ablations), names)
 
 
-def build_planner(sources: PlannerSources):
-    """The SViP planner of these sources."""
+def build_planner(sources: PlannerSources, models: SkillModelSet | None = None):
+    """The SViP planner of these sources; `models`: the skills' models when the entry point
+    made them (the planner node's clients of the learned services), used as they are; None:
+    switching_models(sources)."""
     from svip.planning.tamp import SViPPlanner
 
     config = sources.planner_yaml()
-    return SViPPlanner.for_skills(sources.skill_folders(), switching_models(sources), config)
+    if models is None:
+        models = switching_models(sources)
+    return SViPPlanner.for_skills(sources.skill_folders(), models, config)
 
 
 def planner_effects(planner) -> dict:
