@@ -3,13 +3,13 @@ service, action and subscribed topic of the cell's nodes, each node its own proc
 `svip launch` and reached over DDS from a client in the test process.
 
 The graph is config/graphs/cell.yaml with the bridge lock-stepped (nothing moves unless a
-command is accepted) and, in a small graph of their own, the two services cell.yaml does not
-run (switching conditions and feasibility, on the shipped checkpoints). Every request must get
-an answer that says what was wrong: a service reply or an action result with success false and
-a message naming it, or, for a topic, the node's logged reason (the bridge's ~/rejected). A
-good request is still served after each barrage, no node dies, and no command beyond the joint
-or velocity limits reaches the arms: every /command the bridge publishes is checked against the
-model's joint ranges, and each action it accepts against the velocity limit from the one before.
+command is accepted), its learned services (switching conditions and feasibility) on the
+shipped checkpoints. Every request must get an answer that says what was wrong: a service
+reply or an action result with success false and a message naming it, or, for a topic, the
+node's logged reason (the bridge's ~/rejected). A good request is still served after each
+barrage, no node dies, and no command beyond the joint or velocity limits reaches the arms:
+every /command the bridge publishes is checked against the model's joint ranges, and each
+action it accepts against the velocity limit from the one before.
 
 Hypothesis runs derandomized (the same examples every run) without shrinking. The counts
 (requests, answers, refusals per interface; node processes that died) are printed by the last
@@ -18,7 +18,6 @@ test and written to fuzz_counts.txt in pytest's temporary folder.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import itertools
 import math
@@ -110,43 +109,22 @@ def cell_graph() -> str:
     return yaml.safe_dump(spec)
 
 
-SERVICE_MODULES = {  # node -> module of the two services cell.yaml does not run
-    "switching_conditions": "svip_policy.switching_condition_service",
-    "feasibility": "svip_policy.feasibility_service",
-}
-
-
-def services_graph() -> str:
-    """The two services, each on its shipped parameters (and checkpoints)."""
-    nodes = [
-        {"name": name, "module": module, "params": f"nodes/{name}.yaml"}
-        for name, module in SERVICE_MODULES.items()
-    ]
-    return yaml.safe_dump({"graph": {"name": "fuzz-services"}, "nodes": nodes})
-
-
 @dataclass
 class Graphs:
     cell: LaunchedGraph
-    services: LaunchedGraph
 
     def log(self, node: str) -> str:
-        graph = self.services if node in SERVICE_MODULES else self.cell
-        return graph.node_log(node)
+        return self.cell.node_log(node)
 
     def exits(self) -> dict[str, int]:
-        return {**self.cell.exits(), **self.services.exits()}
+        return self.cell.exits()
 
 
 @pytest.fixture(scope="module")
 def graphs(tmp_path_factory):
-    """Both graphs, started together (their nodes boot side by side)."""
-    with contextlib.ExitStack() as stack:
-        cell = stack.enter_context(launched(cell_graph(), tmp_path_factory.mktemp("cell")))
-        services = stack.enter_context(
-            launched(services_graph(), tmp_path_factory.mktemp("services"))
-        )
-        yield Graphs(cell, services)
+    """config/graphs/cell.yaml, the learned services among its nodes."""
+    with launched(cell_graph(), tmp_path_factory.mktemp("cell")) as cell:
+        yield Graphs(cell)
 
 
 # -- the counts ---------------------------------------------------------------------------

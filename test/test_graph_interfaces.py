@@ -1,7 +1,8 @@
 """Graph test: docs/interfaces.md, the integrator's reference, against the running graph.
 
-The graph is config/graphs/cell.yaml with the bridge lock-stepped (as the main job runs it)
-plus config/graphs/learned_services.yaml, each node its own process started by `svip launch`.
+The graph is config/graphs/cell.yaml, its learned services included, with the bridge
+lock-stepped (as the main job runs it), each node its own process started by `svip launch`;
+config/graphs/learned_services.yaml runs two of its nodes alone.
 The node tables of the reference (role, name, type, QoS) are compared with rclpy's graph
 introspection in both directions: every documented interface exists on its node with that
 type (and, for a topic, that reliability and durability), and every interface of the graph's
@@ -37,7 +38,7 @@ pytestmark = pytest.mark.graph
 
 DOC = ROOT / "docs" / "interfaces.md"
 EXAMPLES = ROOT / "docs" / "examples"
-GRAPHS = ("cell.yaml", "learned_services.yaml")
+GRAPHS = ("cell.yaml", "learned_services.yaml")  # the first runs every node of both
 ROLES = ("publisher", "subscriber", "service", "action", "service client", "action client")
 BUILTIN_TOPICS = {"/rosout", "/parameter_events"}
 BUILTIN_SERVICES = {
@@ -133,6 +134,7 @@ def reference() -> Reference:
 def test_the_reference_parses_and_names_every_node_of_the_graph_files(reference):
     assert len(reference.rows) > 40 and set(reference.qos) >= {"SENSOR", "RELIABLE", "COMMAND"}
     graph_nodes = {n["name"] for g in GRAPHS for n in graph_spec(g)["nodes"]}
+    assert graph_nodes == {n["name"] for n in graph_spec(GRAPHS[0])["nodes"]}
     # the monitor's process has a second node, its sub-goal server
     assert reference.nodes() == graph_nodes | {"scene_graph_monitor_subgoals"}
     for row in reference.rows:
@@ -180,9 +182,9 @@ def graph_spec(name: str) -> dict:
 
 
 def interfaces_graph() -> str:
-    """cell.yaml (its bridge lock-stepped, commands clipped: as the main job runs it) and the
-    learned services, in one graph."""
-    nodes = [n for g in GRAPHS for n in graph_spec(g)["nodes"]]
+    """cell.yaml, the learned services among its nodes, its bridge lock-stepped and commands
+    clipped (as the main job runs it)."""
+    nodes = graph_spec(GRAPHS[0])["nodes"]
     for n in nodes:
         if n["name"] == "sim_bridge":
             n["parameters"] = {**n.get("parameters", {}), "mode": "lockstep", "on_limit": "clip"}

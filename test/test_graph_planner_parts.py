@@ -118,6 +118,7 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
     assert over["policy_runner"] == {"skill": "handoff"} and over["planner"] == {
         "skills": ["handoff"]
     }
+    assert over["switching_conditions"] == over["feasibility"] == {"skill": "handoff"}
     agent = RosAgent(task="handoff", perception="ideal", switching="learned")
     params = agent.overrides()
     assert params["sim_bridge"] == {
@@ -127,3 +128,6 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
         params["planner"]["skills"] == ["handoff"] and params["planner"]["switching"] == "learned"
     )
     assert "policy_runner" not in RosAgent().overrides()  # the graph file's skill, the insertion
+    models = RosAgent(models_dir="runs/m").overrides()  # the services serve the planner's models
+    assert models["switching_conditions"]["models_dir"] == models["planner"]["models_dir"]
+    assert models["feasibility"]["models_dir"] == models["planner"]["models_dir"]

@@ -1,5 +1,7 @@
 # The simulated cell: the MuJoCo bridge, perception, the scene graph monitor, the learned
-# policy runner and the planner (plan_task, execute_plan).
+# policy runner, the learned services (get_switching_condition, check_feasibility: the
+# planner's streams call them when config/nodes/planner.yaml's learned_models is `service`)
+# and the planner (plan_task, execute_plan).
 graph:
   name: cell
   on_node_exit: shutdown
@@ -19,6 +21,14 @@ nodes:
   - name: policy_runner
     module: svip_policy.policy_runner
     params: nodes/policy_runner.yaml
+  - name: switching_conditions
+    module: svip_policy.switching_condition_service
+    params: nodes/switching_conditions.yaml
+    on_exit: restart
+  - name: feasibility
+    module: svip_policy.feasibility_service
+    params: nodes/feasibility.yaml
+    on_exit: restart
   - name: planner
     module: svip_planner.planner_node
     params: nodes/planner.yaml

@@ -1,7 +1,8 @@
-# The learned services of svip_policy that config/graphs/cell.yaml does not run (the planner
-# node loads the same models in process): switching conditions (get_switching_condition) and
-# the feasibility validator (check_feasibility), each on the shipped checkpoints of its skill.
-# Run beside the cell graph on the same ROS domain, or alone (the services need no other node).
+# The learned services of svip_policy alone, as config/graphs/cell.yaml runs them: switching
+# conditions (get_switching_condition) and the feasibility validator (check_feasibility), each
+# on the shipped checkpoints of its skill. To run them apart from the cell: alone (they need no
+# other node) or beside a graph without them (not beside cell.yaml on its ROS domain: each
+# service would have two servers).
 graph:
   name: learned_services
   on_node_exit: shutdown

@@ -26,3 +26,6 @@
     min_points: 8                    # fewer points: the object is not seen
     threads: 1                       # torch threads (learned switching)
     subgoal_timeout_s: 5.0           # a step counts once the scene graph monitor reports its observable effects within this (wall s); 0: off
+    learned_models: in_process       # learned switching: where the streams get the models: in_process (loaded in this node from each skill's models/) or service (the graph's switching_conditions and feasibility nodes, one request per stream call; the same plans for the same seeds)
+    switching_service: get_switching_condition  # learned_models service: the switching-condition service ({skill}: the skill's name, one service per skill)
+    feasibility_service: check_feasibility      # learned_models service: the feasibility service ({skill} as above)

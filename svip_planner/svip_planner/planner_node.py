@@ -18,7 +18,10 @@ follows from the current scene.
 
 The switching conditions come from parameter `switching`: `demonstrations` (sampled from the
 skill dataset of `svip segment`) or `learned` (the generators of `svip train`, each skill's
-own: its skill folder's models/, or `models_dir` for a planner of one skill). The skills
+own: its skill folder's models/, or `models_dir` for a planner of one skill). Learned ones are
+loaded in this process, or, with parameter `learned_models` `service`, asked of the graph's
+learned services (get_switching_condition, check_feasibility; svip_planner.service_models):
+one request per stream call, the same plans for the same seeds. The skills
 planned with are parameter `skills` (default: planner_config's), found by the skill registry.
 One request at a time: a request while another runs is answered with "busy". The node keeps
 serving after a bad request or a failed plan.
@@ -48,6 +51,12 @@ from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
 from svip_planner.ros_cell import CellError, RosCell, RosCellSettings
+from svip_planner.service_models import (
+    LEARNED_MODELS,
+    LearnedServiceError,
+    ServiceModelSettings,
+    service_model_set,
+)
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded_service, run
 from svip_ros.qos import LATCHED
@@ -158,7 +167,25 @@ class PlannerNode(Node):
             planner_config=planner_yaml,
             skills=tuple(skills),
         )
-        self.planner = build_planner(sources)
+        learned_models = declare(self, "learned_models", "in_process", "in_process or service")
+        services = ServiceModelSettings(
+            switching_service=declare(
+                self, "switching_service", "get_switching_condition", "learned_models service"
+            ),
+            feasibility_service=declare(
+                self, "feasibility_service", "check_feasibility", "learned_models service"
+            ),
+            timeout_s=self.cell_settings.service_timeout_s,
+        )
+        if learned_models not in LEARNED_MODELS:
+            raise ValueError(
+                f"learned_models must be one of {', '.join(LEARNED_MODELS)}, got {learned_models!r}"
+            )
+        self.learned_models = learned_models if switching == "learned" else "in_process"
+        models = None  # the planner's own: loaded in this process
+        if self.learned_models == "service":
+            models = service_model_set(self, sources.skill_folders(), services)
+        self.planner = build_planner(sources, models)
         regions = list(declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y"))
         self.planner.regions = tuple(parse_region(r) for r in regions if r)
         self.exec_settings = ExecutiveSettings.load(executive_yaml)
@@ -195,7 +222,8 @@ class PlannerNode(Node):
             callback_group=group,
         )
         self.get_logger().info(
-            f"planner ready: switching {switching}, domain {self.planner.domain.name}, "
+            f"planner ready: switching {switching} ({self.learned_models}), domain "
+            f"{self.planner.domain.name}, "
             f"default goal {self.planner.config['goal']}"
         )
 
@@ -246,6 +274,9 @@ class PlannerNode(Node):
         except CellError as exc:
             response.success, response.message = False, f"cell: {exc}"
             return response
+        except LearnedServiceError as exc:
+            response.success, response.message = False, f"learned services: {exc}"
+            return response
         finally:
             self.busy.release()
 
@@ -256,7 +287,7 @@ class PlannerNode(Node):
             return ExecutePlan.Result(success=False, message="busy: another request is running")
         try:
             return self._execute(goal_handle)
-        except (ValueError, CellError) as exc:
+        except (ValueError, CellError, LearnedServiceError) as exc:
             self.get_logger().warning(f"execute_plan: {exc}")
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()

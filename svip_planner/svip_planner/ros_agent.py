@@ -19,7 +19,7 @@ from svip_planner.session import GraphSession, step_label, with_parameters
 def task_overrides(task: str) -> dict[str, dict]:
     """Node parameters of the graph for a cell task of tasks.yaml: the bridge runs its cell, the
     monitor watches its objects and its skill's effect, the policy runner runs that skill and
-    the planner plans with it."""
+    the planner plans with it and the learned services serve its models."""
     from svip.cell.tasks import task_spec
 
     spec = task_spec(task)
@@ -28,6 +28,8 @@ def task_overrides(task: str) -> dict[str, dict]:
         "scene_graph_monitor": {"objects": list(spec.objects), "skills": [spec.skill]},
         "policy_runner": {"skill": spec.skill},
         "planner": {"skills": [spec.skill]},
+        "switching_conditions": {"skill": spec.skill},
+        "feasibility": {"skill": spec.skill},
     }
 
 
@@ -50,8 +52,10 @@ class RosAgent:
         planner = {"switching": self.switching, "dataset": str(self.dataset)}
         if self.regions:
             planner["regions"] = list(self.regions)
+        services = {}  # the learned services serve the planner's models
         if self.models_dir:
             planner["models_dir"] = str(Path(self.models_dir).resolve())
+            services["models_dir"] = planner["models_dir"]
         out = {
             "sim_bridge": {
                 "mode": "lockstep",
@@ -59,6 +63,8 @@ class RosAgent:
                 "perception_profile": self.perception,
             },
             "planner": planner,
+            "switching_conditions": dict(services),
+            "feasibility": dict(services),
         }
         for node, params in (task_overrides(self.task) if self.task else {}).items():
             out.setdefault(node, {}).update(params)

@@ -16,6 +16,11 @@ BENCHMARKS = {
         "generator latency for 16 samples (q, tau, joint), validator queries/s (against FCL), "
         "policy time per action chunk, on CPU, each with its baseline",
     ),
+    "plan-services": (
+        "svip_planner.plan_benchmark",
+        "plan_task's planning time on the lock-stepped cell graph with the learned models in "
+        "the planner's process and through the learned services, and the ratio",
+    ),
 }
 
 
