@@ -92,4 +92,14 @@ cube:
   rest_z: 0.02
   shape: {box: [0.02, 0.02, 0.02]}
   yaw_symmetry: 4      # a cube: its quarter turns look the same
+  # In another task's scene (the combined task's insertion MJCF) the scene builder adds it as
+  # the Transfer Cube MJCF has it: 50 g, its inertia, friction and contact softness.
+  added:
+    position: [0.2, 0.5]
+    mass: 0.05
+    inertia: [0.002, 0.002, 0.002]
+    friction: [1.0, 0.005, 0.0001]
+    solref: [0.01, 1.0]
+    solimp: [2.0, 1.0, 0.01]
+    rgba: [1.0, 0.0, 0.0, 1.0]
   graspable: true

@@ -70,6 +70,7 @@ streams:
     - {x: [-0.30, 0.30], y: [0.62, 0.72]}
   placement_attempts: 200
   placement_clearance_m: 0.02   # free space kept around a placed object
+  drop_height_m: 0.08           # into a container (the bin, 6 cm walls) an object is let go of this high
   reach_max_tilt_deg: 10.0      # IsReachable: a grasp from above within this tilt exists (at 30 it
                                 # let placements through that no generated grasp reached by IK)
   safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this

@@ -36,3 +36,18 @@ handoff:
   success_hold_s: 0.5
   skill: handoff
   demo: {script: handoff, config: demos_handoff.yaml, out: data/demos/handoff}
+
+combined:
+  # One cell, several skills: the insertion's scene with the handoff's cube and the bin, for
+  # goals that chain both learned skills with primitives (setups_combined.yaml; each setup
+  # brings its goal). No scripted demonstration: its skills were learned in their own tasks.
+  mjcf: bimanual_viperx_insertion.xml
+  objects: [peg, socket, cube, bin]
+  fixtures: [bin]
+  setups: setups_combined.yaml
+  # the referee judges each skill's DoneBiOp by the success rule of the task it was learned in
+  skills:
+    insert: {reward: insertion}
+    handoff: {reward: transfer, objects: [cube], success_hold_s: 0.5}
+  # a handoff, a drop into the bin and an insertion, each with its transits
+  episode_limit_s: 120.0

@@ -182,21 +182,33 @@ def test_handoff_effect_geometry():
         ("HandEmpty", "right"),
         ("AtConf", "left", "?q_left_eff"),
         ("DoneBiOp", "handoff"),
+        # the taker may put o1 down afterwards (place and drop need PickedBy), and either arm
+        # may move on
+        ("PickedBy", "left", "o1", "?p_o1_picked"),
+        ("CanMove", "left"),
+        ("CanMove", "right"),
     }
     assert set(a.delete) == {
         ("AtGrasp", "right", "o1", "?g_right_o1"),
         ("HandEmpty", "left"),
         ("AtConf", "left", "?q_left"),
+        ("PickedBy", "right", "o1", "?p_o1_picked"),
     }
     pre = {str(x) for x in a.precondition}
     assert "(AtGrasp right o1 ?g_right_o1)" in pre and "(HandEmpty left)" in pre
+    assert "(PickedBy right o1 ?p_o1_picked)" in pre
     # the right arm did not move: it stays at its start configuration, but BiConf takes an end
     # configuration of its own (sample-biop-conf certifies four new ones; with ?q_right twice
     # the precondition could never hold)
     assert "(BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right_eff)" in pre
     assert not any(a[0] == "AtConf" and a[1] == "right" for a in (*a.add, *a.delete))
     assert "(BiGrasp handoff left o1 ?g_left_o1_eff)" in pre
-    assert "sample-biop-grasp" in {s.name for s in m.streams}
+    end_grasp = next(s for s in m.streams if s.name == "sample-biop-grasp")
+    # the end grasp comes with an approach and a GraspConf where the skill leaves the taker,
+    # so that the taker can carry o1 on and put it down
+    assert end_grasp.outputs == ("?g", "?tau")
+    assert ("GraspConf", "?h", "?o", "?g", "?ql") in end_grasp.certified
+    assert ("GraspTraj", "?h", "?o", "?g", "?tau") in end_grasp.certified
     DomainParser()(render_domain(m))
     DomainParser()(streams_as_domain(m))
 

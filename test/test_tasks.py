@@ -22,7 +22,7 @@ from svip.demos.scripts import SCRIPTS
 
 def test_the_registry_reads_the_project_tasks() -> None:
     tasks = task_registry()
-    assert tasks.names == ("insertion", "handoff")
+    assert tasks.names == ("insertion", "handoff", "combined")
     assert tasks.default.name == "insertion" and task_spec().name == "insertion"
     handoff = tasks["handoff"]
     assert handoff.mjcf == "bimanual_viperx_transfer_cube.xml"
@@ -30,6 +30,34 @@ def test_the_registry_reads_the_project_tasks() -> None:
     assert (handoff.skill, tasks["insertion"].skill) == ("handoff", "insert")
     assert (handoff.demo.script, handoff.demo.out) == ("handoff", "data/demos/handoff")
     assert tasks["insertion"].mjcf == "bimanual_viperx_insertion.xml"
+    combined = tasks["combined"]
+    assert combined.skills == ("insert", "handoff") and combined.demo is None
+    assert combined.rule("handoff").objects == ("cube",) and combined.fixtures == ("bin",)
+    with pytest.raises(ValueError, match="judges no DoneBiOp 'stack'"):
+        combined.rule("stack")
+
+
+def test_the_combined_scene_has_both_skills_objects_and_the_bin() -> None:
+    """The cube the Transfer Cube MJCF has is added to the insertion's scene as declared once
+    (objects.yaml `added:`), the bin is a fixture there; each judged skill has its rule, and
+    neither holds at the start."""
+    cell = Cell(task="combined", on_limit="clip")
+    placement = cell.reset("multiple-instructions", 0)
+    assert set(placement.objects) == {"peg", "socket", "cube"}
+    assert set(cell.object_names) == {"peg", "socket", "cube"} and "bin" in cell.variant.objects
+    assert set(cell.skill_rewards) == {"insert", "handoff"}
+    for _ in range(25):
+        cell.step(cell.command)
+    cube = cell.object_state("cube").position
+    assert np.allclose(cube[:2], [placement.pose("cube").x, placement.pose("cube").y], atol=1e-3)
+    assert abs(cube[2] - 0.02) < 2e-3  # at rest on the table, as in its own MJCF
+    assert not cell.skill_done("handoff") and not cell.skill_done("insert")
+    with pytest.raises(ValueError, match="judges no DoneBiOp"):
+        cell.skill_done("stack")
+    # the handoff's own scene keeps its own cube (not a second one)
+    handoff = Cell(task="handoff")
+    handoff.reset("id", 0)
+    assert "cube" not in handoff.variant.objects and "cube" in handoff.object_names
 
 
 def test_an_unknown_task_names_the_known_ones() -> None:
@@ -37,14 +65,15 @@ def test_an_unknown_task_names_the_known_ones() -> None:
         task_spec("stack")
 
 
-@pytest.mark.parametrize("name", ["insertion", "handoff"])
+@pytest.mark.parametrize("name", ["insertion", "handoff", "combined"])
 def test_every_task_refers_to_what_the_code_and_data_provide(name: str) -> None:
     task = task_spec(name)
     objects = object_registry()
     assert all(o in objects for o in task.objects)
-    assert task.reward in REWARDS and task.demo.script in SCRIPTS
-    assert config_path(task.demo.config).is_file()
-    assert "id" in setup_names(name)  # `id` exists for every task
+    assert all(r.reward in REWARDS for r in task.rules)
+    if task.demo is not None:
+        assert task.demo.script in SCRIPTS and config_path(task.demo.config).is_file()
+        assert "id" in setup_names(name)  # `id` exists for every demonstrated task
     for setup, cfg in setups_config(name)["setups"].items():
         assert set(cfg["objects"]) <= set(task.objects), setup
 

@@ -72,7 +72,7 @@
     :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (Container ?r) (PickedBy ?h ?o ?p0))
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (In ?r ?o) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
   (:action handoff
-    :parameters (?g_left_cube_eff - grasp ?g_right_cube - grasp ?q_left - conf ?q_left_eff - conf ?q_right - conf ?q_right_eff - conf)
-    :precondition (and (AtConf left ?q_left) (AtConf right ?q_right) (AtGrasp right cube ?g_right_cube) (HandEmpty left) (BiHoldGrasp handoff right cube ?g_right_cube) (BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right_eff) (SafeBiOp handoff left right ?q_left ?q_right) (BiGrasp handoff left cube ?g_left_cube_eff))
-    :effect (and (AtConf right ?q_right_eff) (AtGrasp left cube ?g_left_cube_eff) (DoneBiOp handoff) (HandEmpty right) (not (AtConf right ?q_right)) (not (AtGrasp right cube ?g_right_cube)) (not (HandEmpty left))))
+    :parameters (?g_left_cube_eff - grasp ?g_right_cube - grasp ?p_cube_picked - pose ?q_left - conf ?q_left_eff - conf ?q_right - conf ?q_right_eff - conf)
+    :precondition (and (AtConf left ?q_left) (AtConf right ?q_right) (AtGrasp right cube ?g_right_cube) (HandEmpty left) (BiHoldGrasp handoff right cube ?g_right_cube) (BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right_eff) (SafeBiOp handoff left right ?q_left ?q_right) (BiGrasp handoff left cube ?g_left_cube_eff) (PickedBy right cube ?p_cube_picked))
+    :effect (and (AtConf right ?q_right_eff) (AtGrasp left cube ?g_left_cube_eff) (CanMove left) (CanMove right) (DoneBiOp handoff) (HandEmpty right) (PickedBy left cube ?p_cube_picked) (not (AtConf right ?q_right)) (not (AtGrasp right cube ?g_right_cube)) (not (HandEmpty left)) (not (PickedBy right cube ?p_cube_picked))))
 )

@@ -32,8 +32,8 @@ import numpy as np
 from svip.action_layout import ACTION_SIZE, ARM_JOINTS, ARMS, GRIPPER, with_grippers
 from svip.cell.cell_config import CellConfig, cell_config
 from svip.cell.layout import ArmLayout, arm_layout, object_geom_ids, object_names
-from svip.cell.reward import MAX_REWARD, TaskReward, contact_pairs, task_reward
-from svip.cell.scene import SceneVariant, build_model
+from svip.cell.reward import MAX_REWARD, TaskReward, contact_pairs, rule_reward
+from svip.cell.scene import SceneVariant, build_model, mjcf_bodies
 from svip.cell.setups import ObjectPose, Setup, sample_setup
 from svip.cell.tasks import TaskSpec, task_spec
 
@@ -76,7 +76,10 @@ class Cell:
         self.on_limit = on_limit
         self.cfg = config or cell_config()
         self.task = task if isinstance(task, TaskSpec) else task_spec(task)
-        self.scene = replace(scene or SceneVariant(), mjcf=self.task.mjcf)
+        scene = scene or SceneVariant()
+        self.scene = replace(
+            scene, mjcf=self.task.mjcf, objects=(*scene.objects, *self.task.fixtures)
+        )
         self.velocity_limits = np.asarray(self.cfg.velocity_limits)
         self.setup: Setup | None = None
         # called after every control step (the evaluation's referee watches contacts there)
@@ -92,10 +95,21 @@ class Cell:
         self.model = build_model(variant)
         self.data = mujoco.MjData(self.model)
         self.arms: dict[str, ArmLayout] = {a: arm_layout(self.model, self.cfg, a) for a in ARMS}
-        self.task_reward: TaskReward = task_reward(self.model, self.cfg, self.task)
-        # control steps the success rule must hold in a row (the task's success_hold_s)
-        self._hold_steps = max(1, round(self.task.success_hold_s / self.cfg.control_dt))
         self.object_names: tuple[str, ...] = object_names(self.model, self.cfg)
+        # each judged skill's reward (tasks.yaml), the completing skill's first; a rule whose
+        # geoms this scene lacks (the combined task's cube before a placement adds it) holds
+        # nowhere in it
+        self.skill_rewards: dict[str, TaskReward] = {}
+        for rule in self.task.rules:
+            try:
+                self.skill_rewards[rule.skill] = rule_reward(self.model, self.cfg, rule)
+            except KeyError:  # mujoco: no geom of that name in this model
+                continue
+        self.task_reward: TaskReward | None = self.skill_rewards.get(self.task.skill)
+        # control steps each success rule must hold in a row (its success_hold_s)
+        self._hold_steps = {
+            r.skill: max(1, round(r.success_hold_s / self.cfg.control_dt)) for r in self.task.rules
+        }
 
     def object_geom_ids(self, name: str) -> tuple[int, ...]:
         """Geom ids of an object of the current scene ('peg', 'socket', 'pole')."""
@@ -127,8 +141,8 @@ class Cell:
         self._apply_ctrl(self._command)
         self.step_count = 0
         self.max_reward = 0
-        self._succeeded = False
-        self._success_streak = 0
+        self._done: set[str] = set()  # skills whose success rule has held since the reset
+        self._streak = dict.fromkeys(self._hold_steps, 0)
 
     def _place_object(self, name: str, pose: ObjectPose) -> None:
         adr = self._object_qpos_adr(name)
@@ -146,8 +160,13 @@ class Cell:
         """The scene with the added objects that the placement places (the pole of `unsafe`):
         the scene's fixed added objects stay, its free ones come with the placement."""
         objects = self.cfg.objects
+        own = mjcf_bodies(self.task.mjcf)
         fixed = [n for n in self.scene.objects if not objects[n].free]
-        placed = [n for n in placement.objects if objects[n].added is not None]
+        placed = [
+            n
+            for n in placement.objects
+            if objects[n].added is not None and objects[n].body not in own
+        ]
         return replace(self.scene, objects=(*fixed, *placed))
 
     def reset_to(self, placement: Setup) -> None:
@@ -234,17 +253,20 @@ class Cell:
         self._apply_ctrl(command)
         mujoco.mj_step(self.model, self.data, nstep=self.cfg.physics_substeps)
         self.step_count += 1
-        reward = self.reward()
+        pairs = contact_pairs(self.data)
+        reward = 0 if self.task_reward is None else self.task_reward.reward(pairs)
         self.max_reward = max(self.max_reward, reward)
-        # every task's success rule asks for reward 4 (svip.cell.reward); it latches once it
-        # held for the task's success_hold_s (the handoff: a cube the left finger brushes as it
-        # falls from the opened right gripper is not handed over)
-        if not self._succeeded:
-            holds = reward >= MAX_REWARD and self.task_reward.succeeded(
-                contact_pairs(self.data), reward
-            )
-            self._success_streak = self._success_streak + 1 if holds else 0
-            self._succeeded = self._success_streak >= self._hold_steps
+        # every success rule asks for its reward's 4 (svip.cell.reward); it latches once it held
+        # for its success_hold_s (the handoff: a cube the left finger brushes as it falls from
+        # the opened right gripper is not handed over)
+        for skill, rule in self.skill_rewards.items():
+            if skill in self._done:
+                continue
+            r = reward if rule is self.task_reward else rule.reward(pairs)
+            holds = r >= MAX_REWARD and rule.succeeded(pairs, r)
+            self._streak[skill] = self._streak[skill] + 1 if holds else 0
+            if self._streak[skill] >= self._hold_steps[skill]:
+                self._done.add(skill)
         for hook in self.step_hooks:
             hook()
         return reward
@@ -292,21 +314,30 @@ class Cell:
 
     def reward(self) -> int:
         """The task's contact-pair reward 0..4 of the current state."""
+        if self.task_reward is None:
+            return 0
         return self.task_reward.reward(contact_pairs(self.data))
 
     def success_steps_pending(self) -> int:
-        """Control steps the success rule must go on holding before it counts, when it holds now
-        but not yet for the task's success_hold_s; 0 when it counts already or does not hold."""
-        if self._succeeded or self._success_streak == 0:
-            return 0
-        return self._hold_steps - self._success_streak
+        """Control steps a success rule must go on holding before it counts, when it holds now
+        but not yet for its success_hold_s (the most of any rule); 0 when none is pending."""
+        pending = [
+            self._hold_steps[s] - n for s, n in self._streak.items() if n and s not in self._done
+        ]
+        return max(pending, default=0)
+
+    def skill_done(self, skill: str) -> bool:
+        """Whether a judged skill's success rule held since the last reset, for its
+        success_hold_s; a ValueError names the skills the task judges."""
+        self.task.rule(skill)  # a skill the task does not judge is an error
+        return skill in self._done
 
     @property
     def success(self) -> bool:
-        """The task's success rule held since the last reset, for the task's success_hold_s
-        (the insertion: reward 4 reached; the handoff: reward 4 with the right gripper let go,
-        for 0.5 s)."""
-        return self._succeeded
+        """Every judged skill's success rule held since the last reset, each for its
+        success_hold_s (the insertion: reward 4 reached; the handoff: reward 4 with the right
+        gripper let go, for 0.5 s)."""
+        return len(self._done) == len(self._hold_steps)
 
 
 # The former name (see the module docstring).

@@ -38,7 +38,17 @@ _KEYS = {
     "added",
     "yaw_symmetry",
 }
-_ADDED_KEYS = {"position", "rgba", "mass", "com_z", "friction", "wall"}
+_ADDED_KEYS = {
+    "position",
+    "rgba",
+    "mass",
+    "com_z",
+    "friction",
+    "wall",
+    "inertia",
+    "solref",
+    "solimp",
+}
 
 
 @dataclass(frozen=True)
@@ -68,7 +78,8 @@ class CylinderShape:
 class AddedBody:
     """How the scene builder makes an object that the gym-aloha MJCF lacks: where its body
     stands, its colour, and per kind the mass, centre-of-mass height and friction of a free
-    cylinder, or the wall thickness of an open box (None where the kind takes none)."""
+    cylinder or box (a box may give its inertia and contact softness, as an MJCF geom's
+    solref and solimp), or the wall thickness of an open box (None where the kind takes none)."""
 
     position: tuple[float, float]
     rgba: tuple[float, float, float, float]
@@ -76,6 +87,9 @@ class AddedBody:
     com_z: float | None = None
     friction: tuple[float, float, float] | None = None
     wall: float | None = None
+    inertia: tuple[float, float, float] | None = None  # diagonal; None: a solid body's
+    solref: tuple[float, float] | None = None
+    solimp: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -228,7 +242,14 @@ def _added(raw: Any, where: str) -> AddedBody:
         if "friction" not in raw
         else _floats(raw["friction"], 3, f"{where}.friction"),  # type: ignore[arg-type]
         wall=None if "wall" not in raw else float(raw["wall"]),
+        inertia=_optional_floats(raw, "inertia", 3, where),  # type: ignore[arg-type]
+        solref=_optional_floats(raw, "solref", 2, where),  # type: ignore[arg-type]
+        solimp=_optional_floats(raw, "solimp", 3, where),  # type: ignore[arg-type]
     )
+
+
+def _optional_floats(raw: dict, key: str, n: int, where: str) -> tuple[float, ...] | None:
+    return None if key not in raw else _floats(raw[key], n, f"{where}.{key}")
 
 
 def _parse_object(name: str, raw: Any, source: str) -> ObjectSpec:

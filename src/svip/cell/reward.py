@@ -1,7 +1,8 @@
 """The cell tasks' rewards from contact pairs (ACT's rules, reimplemented), and each task's
-success rule. A task names its reward in config/tasks.yaml; `task_reward` builds it for a
-compiled model (REWARDS). A `TaskReward` offers `reward(pairs)` (0..4) and `succeeded(pairs,
-reward)`, the success rule of one state; a rollout succeeds once a state does.
+success rule. A task names the reward of each skill it judges in config/tasks.yaml;
+`rule_reward` builds one for a compiled model (REWARDS), `task_reward` the completing skill's.
+A `TaskReward` offers `reward(pairs)` (0..4) and `succeeded(pairs, reward)`, the success rule
+of one state; a rollout succeeds once a state does.
 
 insertion: 0 nothing; 1 the left finger touches the socket and the right finger touches the
 peg; 2 both of those and neither object touches the table; 3 the peg touches the socket while
@@ -22,7 +23,7 @@ from typing import Protocol
 import mujoco
 
 from svip.cell.cell_config import CellConfig, ContactNames
-from svip.cell.tasks import TaskSpec
+from svip.cell.tasks import SuccessRule, TaskSpec
 
 MAX_REWARD = 4
 
@@ -101,7 +102,9 @@ class InsertionReward:
     ids: ContactIds
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, cfg: CellConfig, task: TaskSpec) -> InsertionReward:
+    def from_model(
+        cls, model: mujoco.MjModel, cfg: CellConfig, rule: SuccessRule
+    ) -> InsertionReward:
         return cls(ContactIds.from_model(model, cfg.contacts))
 
     def reward(self, pairs: set[frozenset[int]]) -> int:
@@ -124,9 +127,11 @@ class TransferReward:
     right_arm: frozenset[int]
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, cfg: CellConfig, task: TaskSpec) -> TransferReward:
-        # the object handed over is the task's first (tasks.yaml)
-        cube = cfg.objects[task.objects[0]].only_geom()
+    def from_model(
+        cls, model: mujoco.MjModel, cfg: CellConfig, rule: SuccessRule
+    ) -> TransferReward:
+        # the object handed over is the rule's first (tasks.yaml)
+        cube = cfg.objects[rule.objects[0]].only_geom()
         prefix = f"{cfg.arm_prefix['right']}/"
         right = frozenset(
             g for g in range(model.ngeom) if (model.geom(g).name or "").startswith(prefix)
@@ -162,7 +167,7 @@ class TransferReward:
         return reward >= MAX_REWARD and not self.right_touches(pairs)
 
 
-_RewardBuilder = Callable[[mujoco.MjModel, CellConfig, TaskSpec], TaskReward]
+_RewardBuilder = Callable[[mujoco.MjModel, CellConfig, SuccessRule], TaskReward]
 # tasks.yaml `reward:` -> its builder
 REWARDS: dict[str, _RewardBuilder] = {
     "insertion": InsertionReward.from_model,
@@ -170,11 +175,19 @@ REWARDS: dict[str, _RewardBuilder] = {
 }
 
 
-def task_reward(model: mujoco.MjModel, cfg: CellConfig, task: TaskSpec) -> TaskReward:
-    """The reward of `task` for a compiled model of its scene; a ValueError names the known
-    rewards."""
-    if task.reward not in REWARDS:
+def rule_reward(model: mujoco.MjModel, cfg: CellConfig, rule: SuccessRule) -> TaskReward:
+    """The reward of one success rule for a compiled model of its task's scene; a ValueError
+    names the known rewards."""
+    if rule.reward not in REWARDS:
         raise ValueError(
-            f"task {task.name!r}: unknown reward {task.reward!r} (known: {', '.join(REWARDS)})"
+            f"skill {rule.skill!r}: unknown reward {rule.reward!r} (known: {', '.join(REWARDS)})"
         )
-    return REWARDS[task.reward](model, cfg, task)
+    return REWARDS[rule.reward](model, cfg, rule)
+
+
+def task_reward(model: mujoco.MjModel, cfg: CellConfig, task: TaskSpec) -> TaskReward:
+    """The reward of the skill that completes `task`."""
+    try:
+        return rule_reward(model, cfg, task.rules[0])
+    except ValueError as exc:
+        raise ValueError(f"task {task.name!r}: {exc}") from None

@@ -79,6 +79,41 @@ def _add_free_cylinder(spec: mujoco.MjSpec, obj: ObjectSpec, shape: CylinderShap
     )
 
 
+def _add_free_box(spec: mujoco.MjSpec, obj: ObjectSpec, shape: BoxShape) -> None:
+    """A free box (the handoff's cube in another task's scene), one geom."""
+    added = obj.added
+    assert added is not None
+    if added.mass is None or added.friction is None or obj.joint is None:
+        raise ValueError(
+            f"object {obj.name!r}: a free box the scene builder adds needs a joint and "
+            "added.mass and added.friction"
+        )
+    hx, hy, hz = shape.half_extents
+    m = added.mass
+    solid = (m * (hy * hy + hz * hz) / 3, m * (hx * hx + hz * hz) / 3, m * (hx * hx + hy * hy) / 3)
+    body = spec.worldbody.add_body(
+        name=obj.body,
+        pos=[*added.position, obj.rest_z],
+        mass=m,
+        ipos=[0.0, 0.0, added.com_z or 0.0],
+        inertia=list(added.inertia or solid),
+        explicitinertial=True,
+    )
+    body.add_freejoint(name=obj.joint)
+    geom = body.add_geom(
+        name=obj.only_geom(),
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, hz],
+        friction=list(added.friction),
+        condim=4,
+        rgba=list(added.rgba),
+    )
+    if added.solref is not None:
+        geom.solref = list(added.solref)
+    if added.solimp is not None:
+        geom.solimp = [*added.solimp, 0.5, 2.0]  # dmin, dmax, width; midpoint, power as MuJoCo
+
+
 def _add_pads(spec: mujoco.MjSpec, pads: tuple[PadSpec, ...], thickness: float) -> None:
     for pad in pads:
         spec.worldbody.add_geom(
@@ -139,8 +174,18 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectSpec) -> None:
         )
     if isinstance(obj.shape, CylinderShape):
         _add_free_cylinder(spec, obj, obj.shape)
+    elif obj.free:
+        _add_free_box(spec, obj, obj.shape)
     else:
         _add_open_box(spec, obj, obj.shape)
+
+
+@cache
+def mjcf_bodies(mjcf: str) -> frozenset[str]:
+    """The body names of a gym-aloha MJCF as shipped (an object declared with `added:` that the
+    MJCF has already, the cube in the Transfer Cube scene, is the MJCF's own there)."""
+    spec = mujoco.MjSpec.from_file(str(aloha_mjcf(mjcf)))
+    return frozenset(b.name for b in spec.bodies)
 
 
 def build_spec(variant: SceneVariant, cfg: CellConfig | None = None) -> mujoco.MjSpec:

@@ -210,6 +210,13 @@ def setup_names(task: str | None = None) -> tuple[str, ...]:
 SETUP_NAMES: tuple[str, ...] = setup_names()
 
 
+def setup_goal(name: str, task: str | None = None) -> str | None:
+    """The goal a setup brings (its `goal:`, the combined task's), or None."""
+    check_setup_name(name, task)
+    goal = setups_config(task)["setups"][name].get("goal")
+    return None if goal is None else str(goal)
+
+
 def check_setup_name(name: str, task: str | None = None) -> str:
     """The name itself, or a ValueError listing the valid setup names of the task."""
     names = setup_names(task)

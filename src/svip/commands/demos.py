@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out",
         default=None,
         help="output folder (default: the task's, tasks.yaml demo.out: "
-        + ", ".join(f"{t.demo.out} for {t.name}" for t in tasks.values())
+        + ", ".join(f"{t.demo.out} for {t.name}" for t in tasks.values() if t.demo)
         + ")",
     )
     parser.add_argument(
@@ -92,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
         print("svip demos: --n must be positive")
         return 2
     task = task_registry()[args.task]
+    if task.demo is None:
+        print(f"svip demos: task {task.name} has no scripted demonstration (tasks.yaml)")
+        return 2
     if args.setup not in setup_names(task.name):
         known = ", ".join(setup_names(task.name))
         print(f"svip demos: task {task.name} has no setup {args.setup!r} (its setups: {known})")

@@ -72,7 +72,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--setup",
         default=None,
         help="without --skill: run SViP on this setup of the task (insertion: id, xy-ood, "
-        "xyh-ood, unreachable, unsafe; handoff: id, ood); with --skill: the cell setup of the "
+        "xyh-ood, unreachable, unsafe; handoff: id, ood; combined: multiple-instructions, each "
+        "bringing its goal); with --skill: the cell setup of the "
         f"G_pre states ({ev['setup']})",
     )
     parser.add_argument(

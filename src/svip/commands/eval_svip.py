@@ -84,8 +84,9 @@ def referee_settings(args: argparse.Namespace):
 
     settings = RefereeSettings.load()
     limit = getattr(args, "episode_limit", None)
-    if limit is None:
-        return settings
+    if limit is None:  # the task's own limit (tasks.yaml), else evaluation.yaml's
+        own = task_of(args).episode_limit_s
+        return settings if own is None else dataclasses.replace(settings, episode_limit_s=own)
     if not limit > 0:
         raise ValueError(f"--episode-limit must be > 0 seconds, got {limit}")
     return dataclasses.replace(settings, episode_limit_s=float(limit))
@@ -99,8 +100,27 @@ def task_of(args: argparse.Namespace):
 
 
 def task_goal(args: argparse.Namespace) -> str | None:
-    """The goal of a task named by --task: its skill done (None: planner.yaml's default)."""
-    return f"(DoneBiOp {task_of(args).skill})" if getattr(args, "task", None) else None
+    """The goal of a task named by --task: the goal its setup brings (setups_combined.yaml),
+    else its skills done (None without --task: planner.yaml's default)."""
+    from svip.cell.setups import setup_goal
+
+    if not getattr(args, "task", None):
+        return None
+    task = task_of(args)
+    goal = setup_goal(args.setup, task.name)
+    if goal is not None:
+        return goal
+    done = [f"(DoneBiOp {s})" for s in task.skills]
+    return done[0] if len(done) == 1 else f"(and {' '.join(done)})"
+
+
+def task_regions(args: argparse.Namespace) -> tuple:
+    """The named regions of the run: --region's, then the task's fixtures' (the bin)."""
+    from svip.cell.cell_config import cell_config
+    from svip.scene_graph.settings import fixture_regions
+
+    given = tuple(parse_region(r) for r in getattr(args, "region", None) or ())
+    return (*given, *fixture_regions(cell_config(), task_of(args).fixtures))
 
 
 def build_agent(args: argparse.Namespace):
@@ -130,8 +150,8 @@ def build_agent(args: argparse.Namespace):
         models_dir=Path(args.models) if args.models else None,
         dataset=Path(args.skills) if args.skills else None,
         ablations=ablations,
-        # a task named: the planner plans with the skill that completes it
-        skills=(task.skill,) if getattr(args, "task", None) else (),
+        # a task named: the planner plans with the skills it judges
+        skills=task.skills if getattr(args, "task", None) else (),
     )
     planner = build_planner(sources)
     effects = planner_effects(planner)
@@ -146,7 +166,7 @@ def build_agent(args: argparse.Namespace):
         referee=referee_settings(args),
         task=task.name,
     )
-    agent.planner.regions = tuple(parse_region(r) for r in getattr(args, "region", []))
+    agent.planner.regions = task_regions(args)
     return agent
 
 

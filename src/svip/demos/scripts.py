@@ -20,9 +20,10 @@ def task_script(task: str | TaskSpec | None = None) -> Script:
     """The scripted demonstration of a task (None: the default task) with its settings; a
     ValueError names the known scripts."""
     spec = task if isinstance(task, TaskSpec) else task_spec(task)
-    name = spec.demo.script
+    demo = spec.demo_spec()
+    name = demo.script
     if name not in SCRIPTS:
         raise ValueError(
             f"task {spec.name!r}: unknown demo script {name!r} (known: {', '.join(SCRIPTS)})"
         )
-    return SCRIPTS[name](spec.demo.config)
+    return SCRIPTS[name](demo.config)

@@ -4,9 +4,9 @@ The referee is the one reader of the simulator's truth (contacts, true poses, th
 reward) besides tests and the scripted demonstrator. Nothing that acts (executive, policies,
 planner, perception, monitor, nodes) may read it: on the real cell it does not exist. It offers
 
-- `goal_holds(goal)`: a goal formula judged on true poses and contacts: `(DoneBiOp s)` for the
-  BiOperation s that completes the cell's task (config/tasks.yaml `skill`) when the task's
-  success rule has held since the reset (`insert`: the peg has touched the pin, reward 4, ACT's
+- `goal_holds(goal)`: a goal formula judged on true poses and contacts: `(DoneBiOp s)` for a
+  BiOperation s the cell's task judges (config/tasks.yaml) when its success rule has held
+  since the reset (`insert`: the peg has touched the pin, reward 4, ACT's
   success rule; `handoff`: reward 4 with the right gripper let go), `(On o r)` when o
   rests inside region r's footprint (or on the table, `r` = table), `(In bin o)` when o lies in
   the bin, conjunctions and negations of these;
@@ -164,12 +164,12 @@ class Referee:
 
     # -- goals ------------------------------------------------------------------------------
     def done(self, skill: str) -> bool:
-        """DoneBiOp(skill) by the simulator, for the skill that completes the cell's task: its
-        success rule held since the reset (svip.cell.reward)."""
-        mine = self.cell.task.skill
-        if skill != mine:
-            raise ValueError(f"the referee cannot judge DoneBiOp {skill!r} (it judges: {mine})")
-        return self.cell.success
+        """DoneBiOp(skill) by the simulator, for a skill the cell's task judges (tasks.yaml):
+        its success rule held since the reset (svip.cell.reward)."""
+        if skill not in self.cell.task.skills:
+            judged = ", ".join(self.cell.task.skills)
+            raise ValueError(f"the referee cannot judge DoneBiOp {skill!r} (it judges: {judged})")
+        return self.cell.skill_done(skill)
 
     def upright(self, name: str) -> bool:
         _, x, y, _ = self.cell.object_state(name).quaternion

@@ -67,6 +67,7 @@ class StreamSettings:
     placement_boxes: tuple[dict[str, tuple[float, float]], ...]
     placement_attempts: int
     placement_clearance: float
+    drop_height: float  # a container's drop: the object's floor this far above the container's
     reach_max_tilt: float
     safety_margin: float
     motion_time_limit: float
@@ -88,6 +89,7 @@ class StreamSettings:
             placement_boxes=boxes,
             placement_attempts=int(raw["placement_attempts"]),
             placement_clearance=float(raw["placement_clearance_m"]),
+            drop_height=float(raw["drop_height_m"]),
             reach_max_tilt=math.radians(float(raw["reach_max_tilt_deg"])),
             safety_margin=float(raw["safety_margin_m"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
@@ -311,8 +313,11 @@ class SViPStreams:
             y = self.rng.uniform(*box["y"])
             # an upright cylinder keeps its yaw (it is symmetric; its grasps stay valid)
             yaw = perceived.yaw if is_cylinder(obj) else self.rng.uniform(-math.pi / 2, math.pi / 2)
-            # the frame's height above the object's floor is kept (a held object is lowered)
+            # the frame's height above the object's floor is kept (a held object is lowered);
+            # into a container it is let go of above the walls, onto the container's floor
             z = perceived.centre[2] - (perceived.floor() - TABLE_Z)
+            if region in self.regions and self.regions[region].container:
+                z += self.regions[region].z + self.settings.drop_height
             pose = np.array([x, y, z, yaw])
             if self._placement_clear(obj, pose):
                 yield (pose,)

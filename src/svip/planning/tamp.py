@@ -290,12 +290,30 @@ def _generalization(spec: dict) -> tuple[dict[str, tuple[str, ...]], dict[str, i
     return variables, after
 
 
+def stream_chain_depth(domain: DomainModel) -> int:
+    """The longest chain of generators whose outputs feed each other in `domain` (a generator
+    certifying a predicate that another's domain asks for feeds it): the levels of optimistic
+    outputs a plan may need. The insertion's: sample-grasp, ik, plan-holding-motion (3); a
+    handoff's taker carrying on: sample-biop-conf, sample-biop-grasp, ik, plan-holding-motion
+    (4). A cycle counts once around (it stops at the number of generators)."""
+    generators = [d for d in domain.streams if d.outputs]
+    makes = {d.name: {a[0] for a in d.certified} for d in generators}
+    needs = {d.name: {a[0] for a in d.domain} for d in generators}
+    depth = dict.fromkeys(makes, 1)
+    for _ in range(len(generators)):
+        for name in depth:
+            feeders = [depth[f] for f in depth if f != name and makes[f] & needs[name]]
+            depth[name] = min(len(generators), 1 + max(feeders, default=0))
+    return max(depth.values(), default=0)
+
+
 def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
     """The focused loop's settings from planner.yaml's `search` (eager tests the domain has no
-    stream for are left out)."""
+    stream for are left out; the levels of optimistic outputs at least the domain's longest
+    chain of generators)."""
     generalize, generalize_after_of = _generalization(search.get("generalize") or {})
     return FocusedSettings(
-        max_depth=int(search["max_depth"]),
+        max_depth=max(int(search["max_depth"]), stream_chain_depth(domain)),
         stream_cost=float(search["stream_cost"]),
         effort_weight=float(search["effort_weight"]),
         algorithm=search["algorithm"],
@@ -358,11 +376,29 @@ class SViPPlanner:
                 stacklevel=2,
             )
 
-    def sample_end_grasp(self, skill: str, arm: str, obj: str) -> Iterator[tuple[np.ndarray]]:
+    def sample_end_grasp(
+        self, skill: str, arm: str, obj: str, *_confs: np.ndarray
+    ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """sample-biop-grasp: the grasps skill `skill` ends with `arm` holding `obj` at, the
-        demonstrated ones in turn (none: the demonstrations never ended so)."""
+        demonstrated ones in turn (none: the demonstrations never ended so), each with a
+        straight approach onto it (for putting the object down afterwards). The skill's
+        configurations (`_confs`) only say where the arm holds it (GraspConf)."""
         for g in self.end_grasps.get((skill, arm, obj), ()):
-            yield (np.array(g, dtype=np.float64),)
+            g = np.array(g, dtype=np.float64)
+            yield g, self.straight_approach(g)
+
+    def straight_approach(self, grasp: np.ndarray) -> np.ndarray:
+        """An object-centric trajectory onto `grasp` (the gripper in the object's frame)
+        straight down from the geometric grasp's approach height: how a grasp that no
+        generator sampled (one a skill ended with, one held at planning time) is let go of
+        and taken again."""
+        rise = float(self.settings.geometric_grasp["approach_m"])
+        poses = []
+        for h in np.linspace(rise, 0.0, 5):
+            T = np.eye(4)
+            T[2, 3] = h
+            poses.append(T @ grasp)
+        return np.array(poses)
 
     def skill_grasp_ok(
         self, skill: str, arm: str, obj: str, grasp: np.ndarray, *where: np.ndarray | None
@@ -428,6 +464,10 @@ class SViPPlanner:
         """The named regions a goal may use: the scene graph's and the planner's own."""
         return (*load_scene_graph_config().regions, *self.regions)
 
+    def containers(self) -> frozenset[str]:
+        """The named regions objects are dropped into (a bin: In(bin, o)), not placed on."""
+        return frozenset(r.name for r in self.all_regions() if r.container)
+
     def scene_graph(self, scene: PlanningScene):
         """Gr(s) of a scene with the planner's named regions."""
         config = load_scene_graph_config().with_regions(self.all_regions())
@@ -438,7 +478,9 @@ class SViPPlanner:
         (DoneBiOp a) as `done(a)` says (the skill's own success check). A goal about an object
         that is not seen (knocked off the table) does not hold."""
         try:
-            problem = problem_from_graph(self.scene_graph(scene), self.domain, goal)
+            problem = problem_from_graph(
+                self.scene_graph(scene), self.domain, goal, containers=self.containers()
+            )
         except UnknownObjectError:
             return False
         for x in problem.goal:
@@ -488,7 +530,13 @@ class SViPPlanner:
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
         init = skill_facts(self.domain) | {("DoneBiOp", skill) for skill in done}
-        problem = problem_from_graph(self.scene_graph(scene), self.domain, goal, extra_init=init)
+        problem = problem_from_graph(
+            self.scene_graph(scene),
+            self.domain,
+            goal,
+            extra_init=init,
+            containers=self.containers(),
+        )
         values = self._initial_values(problem, scene)
         regions = {r.name: r for r in self.all_regions()}
         streams = SViPStreams(scene, self.models, self.settings, seed, regions)
@@ -537,7 +585,6 @@ class SViPPlanner:
         other arm's configurations are tested against it there), and the
         arm's configuration now is one that holds it at that grasp (GraspConf: the arm may
         carry it from there)."""
-        rise = float(self.settings.geometric_grasp["approach_m"])
         conf_of = {a[1]: a[2] for a in init if a[0] == "AtConf"}
         for atom in [a for a in init if a[0] == "AtGrasp"]:
             arm, obj, g = atom[1:]
@@ -548,12 +595,7 @@ class SViPPlanner:
                 values[held], objects[held] = scene.objects[obj].pose, "pose"
                 init |= {("PickedBy", arm, obj, held), ("Pose", obj, held)}
             tau = f"tau_{arm}_{obj}_held"
-            poses = []
-            for h in np.linspace(rise, 0.0, 5):
-                T = np.eye(4)
-                T[2, 3] = h
-                poses.append(T @ values[g])
-            values[tau] = np.array(poses)
+            values[tau] = self.straight_approach(values[g])
             objects[tau] = "traj"
             init.add(("GraspTraj", arm, obj, g, tau))
 

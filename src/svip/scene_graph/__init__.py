@@ -32,6 +32,7 @@ from svip.scene_graph.sequence import (
 from svip.scene_graph.settings import (
     Region,
     SceneGraphConfig,
+    fixture_regions,
     load_scene_graph_config,
     regions_from_cell,
 )
@@ -61,6 +62,7 @@ __all__ = [
     "SkillDataset",
     "build_sequence",
     "decision_variables",
+    "fixture_regions",
     "load_scene_graph_config",
     "regions_from_cell",
     "segment",

@@ -271,11 +271,22 @@ def regions_from_cell(cell_cfg: Any, include_bin: bool = True) -> tuple[Region, 
     regions = [
         Region(p.name, p.x, p.y, cell_cfg.pad_thickness, p.half_x, p.half_y) for p in cell_cfg.pads
     ]
-    if include_bin:
-        b = cell_cfg.objects["bin"]
+    return (*regions, *(fixture_regions(cell_cfg, ("bin",)) if include_bin else ()))
+
+
+def fixture_regions(cell_cfg: Any, fixtures: tuple[str, ...]) -> tuple[Region, ...]:
+    """The container regions of a task's fixtures (tasks.yaml `fixtures`): each an open box
+    the scene builder adds where objects.yaml puts it, its inside (walls off) the region an
+    object dropped in lies In. A fixture's pose is the cell's layout, known as a real cell's
+    fixtures are, not perceived."""
+    regions = []
+    for name in fixtures:
+        b = cell_cfg.objects[name]
         if b.added is None or b.added.wall is None:
-            raise ValueError("objects.yaml bin: its region needs the open box's added.wall")
+            raise ValueError(
+                f"objects.yaml {name}: a fixture's region needs the open box's added.wall"
+            )
         (x, y), wall = b.added.position, b.added.wall
         half_x, half_y = b.shape.footprint_half
-        regions.append(Region("bin", x, y, wall, half_x - wall, half_y - wall, container=True))
+        regions.append(Region(name, x, y, wall, half_x - wall, half_y - wall, container=True))
     return tuple(regions)

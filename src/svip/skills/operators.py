@@ -25,9 +25,10 @@ container). A handover through the table is place on a region + pick by the othe
 need Reachable); clearing an obstacle is pick + transfer + place elsewhere.
 Motions are sampled only between configurations that can follow each other: an empty hand
 moves to a ReachConf (an IK approach, or a skill's start), a holding arm moves from the
-GraspConf where it picked its object (IK certifies both). This keeps the optimistic problem
-small: not every pair of configurations gets a motion. (A skill that ends with a new grasp
-would need its end configuration certified as a GraspConf to transfer from it.)
+GraspConf where it picked its object (IK certifies both), or from where a skill that ends with
+a new grasp left it (sample-biop-grasp certifies that GraspConf, and the grasp's straight
+approach for putting the object down). This keeps the optimistic problem small: not every pair
+of configurations gets a motion.
 """
 
 from __future__ import annotations
@@ -308,6 +309,19 @@ def bimanual_operator(
         for sym, (kind, _) in eff.values.items():
             params.setdefault(sym, kind)
         extra = _new_value_facts(skill, pre, eff)
+        # a skill is not a motion of one arm: after it either arm may move (CanMove alternates
+        # with the motions, and the arm that moved into the skill's start had spent it). A
+        # skill that ends in contact leaves the arms joined, and neither moves alone after it.
+        add |= {("CanMove", hl), ("CanMove", hr)}
+        # an object handed from one arm to the other is PickedBy the taker from then on (where
+        # the giver picked it): the taker may put it down (place and drop need it), and the
+        # giver's arm no longer keeps clear of where it was
+        for giver, taker, obj in _handovers(pre, eff):
+            picked = f"?p_{obj}_picked"
+            params[picked] = "pose"
+            extra.append(L("PickedBy", giver, obj, picked))
+            add.add(("PickedBy", taker, obj, picked))
+            delete.add(("PickedBy", giver, obj, picked))
     # the skill starts only with its objects held as its demonstrations held them (its policy
     # saw no other grasps): certified by test-biop-grasp
     held = [
@@ -328,6 +342,16 @@ def bimanual_operator(
         precondition,
         tuple(sorted(add)),
         tuple(sorted(delete)),
+    )
+
+
+def _handovers(pre: GroundedGraph, eff: GroundedGraph) -> list[tuple[str, str, str]]:
+    """(giver, taker, object) of each object that G_pre has one arm hold and G_eff the other."""
+    held_before = {a[2]: a[1] for a in pre.atoms if a[0] == "AtGrasp"}
+    return sorted(
+        (held_before[a[2]], a[1], a[2])
+        for a in eff.atoms
+        if a[0] == "AtGrasp" and a[2] in held_before and held_before[a[2]] != a[1]
     )
 
 
@@ -454,11 +478,19 @@ def stream_declarations(
         streams.append(
             S(
                 "sample-biop-grasp",
-                ("?a", "?h", "?o"),
-                (("BiObject", "?a", "?h", "?o"),),
-                ("?g",),
-                (("BiGrasp", "?a", "?h", "?o", "?g"), ("Grasp", "?h", "?o", "?g")),
-                "the grasp a skill ends with (a handoff's receiving gripper)",
+                ("?a", "?h", "?o", "?ql", "?qr", "?ql2", "?qr2"),
+                (("BiObject", "?a", "?h", "?o"), ("BiConf", "?a", "?ql", "?qr", "?ql2", "?qr2")),
+                ("?g", "?tau"),
+                (
+                    ("BiGrasp", "?a", "?h", "?o", "?g"),
+                    ("Grasp", "?h", "?o", "?g"),
+                    ("GraspTraj", "?h", "?o", "?g", "?tau"),
+                    *(("GraspConf", "?h", "?o", "?g", q) for q in ("?ql", "?qr", "?ql2", "?qr2")),
+                ),
+                "the grasp g a skill ends with (a handoff's receiving gripper) and a straight "
+                "approach tau onto it, held at the skill's configurations (GraspConf: the arm "
+                "may carry the object from where the skill leaves it; a GraspConf at the other "
+                "arm's configuration never meets an AtConf of h)",
             )
         )
     if "BiHoldGrasp" in precondition_preds:
