@@ -1,7 +1,8 @@
 # The simulated cell: the MuJoCo bridge, perception, the scene graph monitor, the learned
 # policy runner, the learned services (get_switching_condition, check_feasibility: the
 # planner's streams call them when config/nodes/planner.yaml's learned_models is `service`)
-# and the planner (plan_task, execute_plan).
+# and the planner (plan_task, execute_plan). Every node is restarted when it dies: the
+# planner replans past a lost runner or monitor, a lost bridge ends its plan (svip_planner.ros_cell).
 graph:
   name: cell
   on_node_exit: shutdown
@@ -10,6 +11,7 @@ nodes:
   - name: sim_bridge
     module: svip_sim_bridge.bridge_node
     params: nodes/sim_bridge.yaml
+    on_exit: restart
   - name: perception
     module: svip_perception.perception_node
     params: nodes/perception.yaml
@@ -21,6 +23,7 @@ nodes:
   - name: policy_runner
     module: svip_policy.policy_runner
     params: nodes/policy_runner.yaml
+    on_exit: restart
   - name: switching_conditions
     module: svip_policy.switching_condition_service
     params: nodes/switching_conditions.yaml
@@ -32,3 +35,4 @@ nodes:
   - name: planner
     module: svip_planner.planner_node
     params: nodes/planner.yaml
+    on_exit: restart

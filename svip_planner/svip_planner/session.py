@@ -1,6 +1,11 @@
 """A node graph started through the launcher plus a client node that talks to it: reset the
-cell, plan, execute, read the cell's status, save a picture. Used by the main job and by
-`svip eval --ros`."""
+cell, plan, execute, read the cell's status, save a picture. Used by the main job, by
+`svip eval --ros` and by `svip bench faults`.
+
+The session applies the graph's exit policies while it runs (a thread of the supervisor's: a
+node with `on_exit: restart` comes back; one whose death stops the graph makes every later call
+fail naming it). A node restarted while execute_plan runs on the planner ends the call: the goal
+was the dead planner's and no result of it will come."""
 
 from __future__ import annotations
 
@@ -20,6 +25,9 @@ from svip.launch import GraphSpec, Supervisor, load_graph
 from svip_msgs.action import ExecutePlan
 from svip_msgs.srv import GetCellStatus, JudgeTrial, PlanTask, ResetCell, SaveSnapshot
 from svip_ros.actions import LockedActionClient
+
+RETRY_S = 10.0  # an idempotent request (reset, status, referee) unanswered this long is resent
+PROBE_GOAL = "(Levitate peg)"  # a goal the planner refuses at once (an unknown predicate)
 
 
 def with_parameters(spec: GraphSpec, overrides: dict[str, dict[str, Any]]) -> GraphSpec:
@@ -47,6 +55,8 @@ class GraphSession:
         self.timeout = timeout_s
         self.supervisor = Supervisor(self.spec, log_dir, output=output)
         self.context = None
+        self._closing = threading.Event()
+        self._watcher: threading.Thread | None = None
 
     # -- life cycle -------------------------------------------------------------------------
     def __enter__(self) -> GraphSession:
@@ -58,6 +68,12 @@ class GraphSession:
 
     def start(self) -> None:
         self.supervisor.start()
+        # the nodes it restarts die with this thread (parent-death signal): it lives until close
+        self._closing.clear()
+        self._watcher = threading.Thread(
+            target=self.supervisor.watch, args=(self._closing,), daemon=True
+        )
+        self._watcher.start()
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(f"svip_client_{os.getpid()}", context=self.context)
@@ -74,16 +90,30 @@ class GraphSession:
             self.context.try_shutdown()
             self._thread.join(timeout=5)
             self.context = None
+        self._closing.set()
+        if self._watcher is not None:
+            self._watcher.join(timeout=5)
+            self._watcher = None
         self.supervisor.stop()
 
     def exit_codes(self) -> list[str]:
         return [f"{name} {p.exit_code}" for name, p in self.supervisor.nodes.items()]
 
     def check_alive(self) -> None:
-        """RuntimeError naming the nodes that died (the graph cannot serve without them)."""
-        dead = [name for name, p in self.supervisor.nodes.items() if p.process.poll() is not None]
-        if dead:
-            raise RuntimeError(f"nodes exited: {', '.join(dead)} (see {self.supervisor.log_dir})")
+        """RuntimeError naming the node whose death stopped the graph (by its exit policy); a
+        node being restarted is not an error (its calls wait for it)."""
+        failed = self.supervisor.failed_node
+        if failed is not None:
+            code = self.supervisor.nodes[failed].exit_code
+            raise RuntimeError(
+                f"node {failed} exited (code {code}) and the graph cannot serve without it "
+                f"(see {self.supervisor.log_dir})"
+            )
+
+    def pid(self, name: str) -> int | None:
+        """The process id of node `name` now (None while it is down)."""
+        process = self.supervisor.nodes[name].process
+        return process.pid if process is not None and process.poll() is None else None
 
     def wait_ready(self) -> None:
         """Until the bridge's reset_cell and the planner's execute_plan answer."""
@@ -94,6 +124,33 @@ class GraphSession:
             self.node.destroy_client(client)
         self._wait(self.execute_client.server_is_ready, self.timeout, "action execute_plan")
 
+    def wait_serving(self, timeout: float | None = None) -> None:
+        """Until every node runs and the bridge and the planner answer: reset_cell's service is
+        seen and an execute_plan goal the planner refuses at once (PROBE_GOAL) is answered,
+        sent again every RETRY_S (the first requests to a restarted node may be lost)."""
+        timeout = timeout or self.timeout
+        deadline = time.monotonic() + timeout
+
+        def down() -> list[str]:
+            return [n for n in self.supervisor.nodes if self.pid(n) is None]
+
+        self._wait(lambda: not down(), timeout, "every node running again")
+        self.wait_ready()
+        while True:
+            sent = self.execute_client.send_goal_async(ExecutePlan.Goal(goal=PROBE_GOAL))
+            left = deadline - time.monotonic()
+            try:
+                self._wait(sent.done, max(0.1, min(RETRY_S, left)), "execute_plan's answer")
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise
+                continue
+            handle = sent.result()
+            if handle.accepted:
+                result = handle.get_result_async()
+                self._wait(result.done, max(0.1, deadline - time.monotonic()), "probe result")
+            return
+
     # -- calls ------------------------------------------------------------------------------
     def _wait(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
@@ -103,27 +160,47 @@ class GraphSession:
                 raise TimeoutError(f"no {what} within {timeout:.0f} s")
             time.sleep(0.02)
 
-    def call(self, srv_type, name: str, request, timeout: float | None = None):
+    def call(
+        self,
+        srv_type,
+        name: str,
+        request,
+        timeout: float | None = None,
+        attempt_s: float | None = None,
+    ):
+        """The service's reply within `timeout`. With `attempt_s` (idempotent services only) a
+        request unanswered that long is sent again: a server that has just (re)started drops
+        the reply to a client it has not matched yet."""
         timeout = timeout or self.timeout
+        deadline = time.monotonic() + timeout
         client = self.node.create_client(srv_type, name)
         try:
             self._wait(client.service_is_ready, timeout, f"service {name}")
-            future = client.call_async(request)
-            self._wait(future.done, timeout, f"reply from {name}")
-            return future.result()
+            while True:
+                future = client.call_async(request)
+                left = max(0.0, deadline - time.monotonic())
+                try:
+                    self._wait(future.done, min(attempt_s or left, left), f"reply from {name}")
+                    return future.result()
+                except TimeoutError:
+                    if time.monotonic() >= deadline:
+                        raise TimeoutError(f"no reply from {name} within {timeout:.0f} s") from None
+                    client.remove_pending_request(future)
         finally:
             self.node.destroy_client(client)
 
     def reset(self, setup: str, seed: int) -> ResetCell.Response:
-        return self.call(ResetCell, "reset_cell", ResetCell.Request(setup=setup, seed=seed))
+        request = ResetCell.Request(setup=setup, seed=seed)
+        return self.call(ResetCell, "reset_cell", request, attempt_s=RETRY_S)
 
     def status(self) -> GetCellStatus.Response:
-        return self.call(GetCellStatus, "get_cell_status", GetCellStatus.Request())
+        request = GetCellStatus.Request()
+        return self.call(GetCellStatus, "get_cell_status", request, attempt_s=RETRY_S)
 
     def judge(self, goal: str = "", regions: tuple[str, ...] = ()) -> JudgeTrial.Response:
         """The bridge's referee on the trial since the last reset (evaluation only)."""
         request = JudgeTrial.Request(goal=goal, regions=list(regions))
-        reply = self.call(JudgeTrial, "referee/judge_trial", request)
+        reply = self.call(JudgeTrial, "referee/judge_trial", request, attempt_s=RETRY_S)
         if reply is None or not reply.success:
             raise RuntimeError(f"referee/judge_trial: {getattr(reply, 'message', 'no reply')}")
         return reply
@@ -148,13 +225,25 @@ class GraphSession:
         if plan is not None:
             request.plan = plan
         callback = (lambda f: on_feedback(f.feedback)) if on_feedback else None
+        planner = self.supervisor.nodes.get("planner")
+        served_by = planner.process if planner is not None else None
+
+        def planner_gone() -> bool:
+            # the goal is the planner process's: restarted, it will never answer
+            if served_by is not None and served_by.poll() is not None:
+                raise RuntimeError(
+                    f"the planner exited (code {served_by.returncode}) during execute_plan: "
+                    "its goal is lost"
+                )
+            return False
+
         sent = self.execute_client.send_goal_async(request, feedback_callback=callback)
-        self._wait(sent.done, self.timeout, "execute_plan acceptance")
+        self._wait(lambda: sent.done() or planner_gone(), self.timeout, "execute_plan acceptance")
         handle = sent.result()
         if not handle.accepted:
             raise RuntimeError("execute_plan refused the goal")
         result = handle.get_result_async()
-        self._wait(result.done, timeout, "execute_plan result")
+        self._wait(lambda: result.done() or planner_gone(), timeout, "execute_plan result")
         return result.result().result
 
 

@@ -1,4 +1,5 @@
-"""Run a GraphSpec: one OS process per node, prefixed logs, clean shutdown, restart policies."""
+"""Run a GraphSpec: one OS process per node, prefixed logs, clean shutdown, restart policies,
+and the shared-memory files of nodes that died removed (svip.launch.shm)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from typing import TextIO
 import yaml
 
 from svip.files import write_text_atomic
+from svip.launch import shm
 from svip.launch.spec import GraphSpec, NodeSpec
 
 
@@ -34,7 +36,9 @@ class Supervisor:
     """Starts every node of a graph as its own process and watches them.
 
     Each output line of a node is printed as `[name] line` and appended to `<log_dir>/<name>.log`.
-    ROS logs go to `<log_dir>/ros` (ROS_LOG_DIR), never to the home directory.
+    ROS logs go to `<log_dir>/ros` (ROS_LOG_DIR), never to the home directory. `run` supervises
+    in the calling thread (`svip launch`); `watch` does it in a thread of a process that does
+    other work meanwhile (GraphSession). `kill` sends a signal to one node (fault injection).
     """
 
     def __init__(
@@ -52,6 +56,7 @@ class Supervisor:
         self._lock = threading.Lock()
         self._stop_requested = threading.Event()
         self.failed_node: str | None = None
+        self.started_at = time.time()  # shared-memory files older than this are not ours
 
     # -- output -----------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -108,6 +113,7 @@ class Supervisor:
         self.say(f"started {proc.spec.name} ({proc.spec.module}) pid {proc.process.pid}")
 
     def start(self) -> None:
+        self.started_at = time.time()
         (self.log_dir / "ros").mkdir(parents=True, exist_ok=True)
         self.say(f"graph '{self.spec.name}': {len(self.nodes)} nodes, logs in {self.log_dir}")
         for proc in self.nodes.values():
@@ -125,6 +131,7 @@ class Supervisor:
         proc.exit_code = code
         name = proc.spec.name
         self.say(f"node {name} exited with code {code}")
+        self.remove_stale_shm()
         policy = proc.spec.on_exit
         if policy == "ignore":
             return False
@@ -150,6 +157,33 @@ class Supervisor:
             if code is not None and self._handle_exit(proc, code):
                 return True
         return False
+
+    def watch(self, stop: threading.Event, period_s: float = 0.1) -> None:
+        """Apply the nodes' exit policies until `stop` is set (for a thread of its own). After a
+        death that stops the graph (`failed_node` set) nothing more is restarted, but the
+        thread runs on until `stop`: the nodes it restarted get SIGTERM when the thread that
+        started them ends (see `_die_with`)."""
+        while not stop.is_set():
+            if self.failed_node is None:
+                self.poll()
+            stop.wait(period_s)
+
+    def kill(self, name: str, sig: signal.Signals = signal.SIGKILL) -> int:
+        """Send `sig` to node `name`'s process group; its pid (ValueError: no such node running)."""
+        proc = self.nodes.get(name)
+        if proc is None:
+            raise ValueError(f"graph {self.spec.name}: no node {name!r} (has {sorted(self.nodes)})")
+        if proc.process is None or proc.process.poll() is not None:
+            raise ValueError(f"node {name} is not running")
+        self.say(f"sending {sig.name} to {name} (pid {proc.process.pid})")
+        _signal_group(proc.process, sig)
+        return proc.process.pid
+
+    def remove_stale_shm(self) -> None:
+        """Remove the Fast DDS shared-memory files of this graph's processes that are gone."""
+        removed = shm.remove_stale(self.started_at)
+        if removed:
+            self.say(f"removed {len(removed)} shared-memory files of exited processes")
 
     def run(self, duration_s: float | None = None) -> int:
         """Start, supervise until a stop request, a fatal node exit or duration_s; then stop.
@@ -198,6 +232,7 @@ class Supervisor:
                 reader.join(timeout=2.0)
             if p.process is not None and p.exit_code is None:
                 p.exit_code = p.process.poll()
+        self.remove_stale_shm()
         self.say("all nodes stopped")
 
 
