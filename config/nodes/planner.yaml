@@ -29,3 +29,7 @@
     learned_models: in_process       # learned switching: where the streams get the models: in_process (loaded in this node from each skill's models/) or service (the graph's switching_conditions and feasibility nodes, one request per stream call; the same plans for the same seeds)
     switching_service: get_switching_condition  # learned_models service: the switching-condition service ({skill}: the skill's name, one service per skill)
     feasibility_service: check_feasibility      # learned_models service: the feasibility service ({skill} as above)
+    status_attempt_s: 3.0            # a get_cell_status request unanswered this long is sent again (a restarted bridge may not have matched this client yet), up to service_timeout_s: then the bridge is lost
+    accept_timeout_s: 5.0            # an action goal (run_skill, wait_for_subgoal) unanswered this long is sent again
+    peer_silence_s: 5.0              # an action server with no feedback this long while it runs a goal is lost (runner: every 0.2 s, monitor: 0.5 s): the step fails and the executive replans
+    peer_return_s: 30.0              # how long a lost action server has to be back (restarted by the launcher) before the step fails

@@ -20,6 +20,7 @@
     monitor_action: wait_for_subgoal
     min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
     clip_grippers: true              # gripper commands into [0, 1] (joint limits: the bridge's on_limit)
+    max_joint_age_s: 2.0             # joint_states silent this long during a run (the bridge lost): the run ends (reason error), no more actions
     feedback_period_s: 0.2           # feedback (steps, elapsed) this often (wall seconds), also while no action goes out
     threads: 1                       # torch threads: 1 keeps chunk latency low (2 threads on a busy
                                      # 2-core machine: ~300 ms per diffusion chunk instead of ~15 ms)

@@ -25,10 +25,16 @@ one request per stream call, the same plans for the same seeds. The skills
 planned with are parameter `skills` (default: planner_config's), found by the skill registry.
 One request at a time: a request while another runs is answered with "busy". The node keeps
 serving after a bad request or a failed plan.
+
+Nodes that die mid-plan (svip_planner.ros_cell): a policy runner or monitor that stops answering
+fails its step and the executive replans once the launcher has it back; a bridge that is lost,
+or comes back in another episode, ends the execution with a result naming it (with the steps,
+replans and planning time so far). SIGINT and SIGTERM end any wait at once.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 import traceback
@@ -50,7 +56,7 @@ from svip.planning.tamp import Plan, PlanResult, SViPPlanner
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
-from svip_planner.ros_cell import CellError, RosCell, RosCellSettings
+from svip_planner.ros_cell import Cancelled, CellError, RosCell, RosCellSettings
 from svip_planner.service_models import (
     LEARNED_MODELS,
     LearnedServiceError,
@@ -153,6 +159,10 @@ class PlannerNode(Node):
             hold_retry_s=float(declare(self, "hold_retry_s", 0.2, "refused hold made again")),
             min_points=int(declare(self, "min_points", 8, "points of a perceived object")),
             reset_settle_s=float(declare(self, "reset_settle_s", 0.5, "frames dropped after")),
+            status_attempt_s=float(declare(self, "status_attempt_s", 3.0, "status sent again")),
+            accept_timeout_s=float(declare(self, "accept_timeout_s", 5.0, "goal sent again")),
+            peer_silence_s=float(declare(self, "peer_silence_s", 5.0, "no feedback: lost")),
+            peer_return_s=float(declare(self, "peer_return_s", 30.0, "wait for a lost server")),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),
         )
         import torch
@@ -289,10 +299,11 @@ class PlannerNode(Node):
             return self._execute(goal_handle)
         except (ValueError, CellError, LearnedServiceError) as exc:
             self.get_logger().warning(f"execute_plan: {exc}")
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-            else:
-                goal_handle.abort()
+            with contextlib.suppress(Exception):  # a node shutting down cannot send it
+                if goal_handle.is_cancel_requested:
+                    goal_handle.canceled()
+                else:
+                    goal_handle.abort()
             return ExecutePlan.Result(success=False, message=str(exc))
         except Exception as exc:  # a bug must not take the node down
             self.get_logger().error(f"execute_plan: internal error:\n{traceback.format_exc()}")
@@ -330,7 +341,18 @@ class PlannerNode(Node):
             subgoal_timeout_s=self.subgoal_timeout_s,
             effects=self.effects,
         )
-        result = executive.run(goal, seed=int(request.seed))
+        # what was done so far stays in `result` when the graph ends the run (a lost bridge)
+        result = ExecutionResult(False, "")
+        self.cell.hold_episode()
+        try:
+            executive.run(goal, seed=int(request.seed), result=result)
+        except CellError as exc:
+            if isinstance(exc, Cancelled) and not self.context.ok():
+                raise  # shutting down: nothing will carry a result
+            result.success, result.message = False, str(exc)
+            self.get_logger().warning(f"execute_plan: {exc}")
+        finally:
+            self.cell.hold_episode(False)
         return self._finish(goal_handle, result, feedback)
 
     def _finish(self, goal_handle, result: ExecutionResult, feedback) -> ExecutePlan.Result:

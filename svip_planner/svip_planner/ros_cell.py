@@ -17,14 +17,26 @@
 
 Messages from before a reset of the cell are dropped: a reset is seen in get_cell_status (another
 setup or seed, or the step counter going back) and in joint_states (time going backwards).
-Every wait has a wall-clock deadline and ends early when `cancelled()` says so.
+While an execution holds the episode (`hold_episode`), a new one ends it instead (CellLost:
+the cell was reset under the plan, or its bridge died and came back in a state of its own).
+
+Peers that die: every wait has a wall-clock deadline and ends early when `cancelled()` says
+so or the node shuts down (SIGINT, SIGTERM). What is decided is from what the graph shows, never
+from the simulator: a get_cell_status request or an action goal that is not answered within its
+attempt time is sent again (one sent to a server that has just restarted may reach its dead
+predecessor only), up to the service timeout; an action server that sends no feedback for
+`peer_silence_s` while it runs a goal is lost (the policy runner sends it every 0.2 s, the
+monitor every 0.5 s). A lost policy runner or monitor fails the step (PeerLost, a StepFailed:
+nothing moves while the executive replans from the scene as then perceived, by which time the
+launcher has restarted it); a lost bridge ends the execution (CellLost).
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +68,17 @@ class CellError(RuntimeError):
 
 
 class Cancelled(CellError):
-    """The caller asked to stop."""
+    """The caller asked to stop, or the node is shutting down."""
+
+
+class CellLost(CellError):
+    """The bridge stopped answering, or came back (restarted, or the cell reset) in another
+    episode than the one the execution holds: the plan's cell is gone."""
+
+
+class PeerLost(StepFailed, CellError):
+    """A node the step needs (the policy runner, the scene graph monitor) stopped answering or
+    went silent mid-goal: the step failed; nothing moved since."""
 
 
 class TrajectoryRejected(StepFailed):
@@ -78,6 +100,11 @@ class RosCellSettings:
     effect_grace_s: float = 2.0
     hold_retry_s: float = 0.2  # a refused hold is made again this long after (see `hold`)
     poll_s: float = 0.01
+    # a get_cell_status request / an action goal unanswered this long is sent again
+    status_attempt_s: float = 3.0
+    accept_timeout_s: float = 5.0
+    peer_silence_s: float = 5.0  # an action server with no feedback this long (running) is lost
+    peer_return_s: float = 30.0  # wait this long for a lost action server to be back (restarted)
     reset_settle_s: float = 0.5  # frames received this soon after a reset is seen are dropped
     min_points: int = 8
     status_service: str = "get_cell_status"
@@ -98,6 +125,7 @@ class RosCell:
         self.episode: tuple | None = None  # (setup, seed, control steps, time) last reported
         self.accept_after = 0.0  # wall time before which frames are dropped (after a reset)
         self.cancelled: Callable[[], bool] = lambda: False
+        self.held_episode: tuple | None = None  # (setup, seed) an execution runs in
         group = ReentrantCallbackGroup()
         sub = node.create_subscription
         sub(JointState, "joint_states", self._on_joints, RELIABLE, callback_group=group)
@@ -161,33 +189,72 @@ class RosCell:
             self.rejected.append(msg.data)
 
     # -- waiting ----------------------------------------------------------------------------
-    def _wait(self, ready: Callable[[], object], timeout: float, what: str):
+    def _until(self, ready: Callable[[], object], timeout: float, what: str):
+        """ready()'s first truthy value within `timeout` s, else None; Cancelled when the caller
+        cancels or the node shuts down (its executor stops: nothing would answer)."""
         deadline = time.monotonic() + timeout
         while True:
             if self.cancelled():
                 raise Cancelled(f"cancelled while waiting for {what}")
+            if not self.node.context.ok():
+                raise Cancelled(f"the planner is shutting down (while waiting for {what})")
             value = ready()
             if value is not None and value is not False:
                 return value
             if time.monotonic() > deadline:
-                raise CellError(f"no {what} within {timeout:.0f} s")
+                return None
             time.sleep(self.s.poll_s)
 
-    def status(self) -> GetCellStatus.Response:
-        if not self.status_client.wait_for_service(timeout_sec=self.s.service_timeout_s):
-            raise CellError(f"service {self.s.status_service} is not available")
-        future = self.status_client.call_async(GetCellStatus.Request())
-        self._wait(future.done, self.s.service_timeout_s, f"reply from {self.s.status_service}")
-        reply = future.result()
-        if reply is None or not reply.success:
-            raise CellError(f"{self.s.status_service} failed: {getattr(reply, 'message', '')}")
-        self._check_episode(reply)
-        return reply
+    def _wait(self, ready: Callable[[], object], timeout: float, what: str):
+        value = self._until(ready, timeout, what)
+        if value is None:
+            raise CellError(f"no {what} within {timeout:.0f} s")
+        return value
 
-    def _check_episode(self, reply: GetCellStatus.Response) -> None:
+    def _attempts(self, budget_s: float, lost: Callable[[], Exception]) -> Iterator[float]:
+        """The seconds left of `budget_s` before each attempt; `lost()` is raised once none are
+        left. Each attempt waits for its server first (a lost one is not there to send to)."""
+        started = time.monotonic()
+        while (left := budget_s - (time.monotonic() - started)) > 0:
+            yield left
+        raise lost()
+
+    def status(self) -> GetCellStatus.Response:
+        """The bridge's status; each request unanswered for status_attempt_s is sent again, up
+        to service_timeout_s (CellLost after that: the bridge is gone)."""
+        name, budget = self.s.status_service, self.s.service_timeout_s
+        unanswered = 0
+
+        def lost() -> CellLost:
+            return CellLost(f"the bridge is lost: {name} unanswered for {budget:.0f} s")
+
+        for left in self._attempts(budget, lost):
+            if self._until(self.status_client.service_is_ready, left, f"service {name}") is None:
+                continue
+            future = self.status_client.call_async(GetCellStatus.Request())
+            attempt = min(self.s.status_attempt_s, max(left, self.s.poll_s))
+            if self._until(future.done, attempt, f"reply from {name}") is None:
+                self.status_client.remove_pending_request(future)
+                unanswered += 1
+                continue
+            reply = future.result()
+            if reply is None or not reply.success:
+                raise CellError(f"{name} failed: {getattr(reply, 'message', '')}")
+            self._check_episode(reply, unanswered)
+            return reply
+        raise AssertionError("unreachable: _attempts raises when the time is up")
+
+    def hold_episode(self, hold: bool = True) -> None:
+        """From now on (hold) a new episode of the cell ends the execution (CellLost) instead of
+        being followed; the episode held is the last one seen."""
+        with self.lock:
+            self.held_episode = self.episode[:2] if hold and self.episode else None
+
+    def _check_episode(self, reply: GetCellStatus.Response, unanswered: int = 0) -> None:
         """A new episode (the first status, another setup or seed, the step counter or the
         time going back): forget what was perceived; frames in flight are dropped for
-        `reset_settle_s` (a reset keeps the time stamps of the episode before, 0)."""
+        `reset_settle_s` (a reset keeps the time stamps of the episode before, 0). Under a
+        held episode it is CellLost."""
         now = (reply.setup, int(reply.seed), int(reply.control_steps), float(reply.time))
         with self.lock:
             last, self.episode = self.episode, now
@@ -196,7 +263,20 @@ class RosCell:
             self.frames.clear()
             self.joints = None
             self.accept_after = time.monotonic() + self.s.reset_settle_s
+            held = self.held_episode
         self.node.get_logger().info(f"new episode: {now[0]} seed {now[1]}, t={now[3]:.2f} s")
+        if held is not None:
+            where = f"setup {now[0]} seed {now[1]} at t={now[3]:.2f} s"
+            if unanswered:
+                raise CellLost(
+                    f"the bridge was lost ({unanswered} {self.s.status_service} requests "
+                    f"unanswered) and came back in a new episode ({where}): the plan's cell "
+                    "state is gone"
+                )
+            raise CellLost(
+                f"the cell's episode changed under the plan (now {where}: reset, or its bridge "
+                f"restarted): held {held[0]} seed {held[1]}"
+            )
 
     def _joints_at(self, t_ref: float, asked: float) -> tuple[float, np.ndarray] | None:
         """The latest joint state if it is of the cell's time t_ref (read at wall time
@@ -348,19 +428,73 @@ class RosCell:
     def _run_action(
         self, client: LockedActionClient, name: str, goal, deadline_s: float, what: str
     ):
-        """Send `goal`, wait for its result (its own deadline plus the service timeout), and
-        cancel it when the caller cancels; the action's result message."""
-        if not client.wait_for_server(timeout_sec=self.s.service_timeout_s):
-            raise CellError(f"action {name} is not available (for {what})")
-        sent = client.send_goal_async(goal)
-        self._wait(sent.done, self.s.service_timeout_s, f"{what} accepted")
-        handle = sent.result()
-        if handle is None or not handle.accepted:
-            raise CellError(f"{what} was refused by {name}")
+        """Send `goal` (`_send`), wait for its result (its own deadline plus the service
+        timeout) while the server keeps sending feedback, and cancel it when the wait ends
+        any other way (the caller cancels, the server went silent, the node shuts down); the
+        action's result message."""
+        heard = [time.monotonic()]
+
+        def on_feedback(_msg) -> None:
+            heard[0] = time.monotonic()
+
+        handle = self._send(client, name, goal, what, on_feedback)
+        heard[0] = time.monotonic()
         result = handle.get_result_async()
+
+        def done() -> bool:
+            if result.done():
+                return True
+            silent = time.monotonic() - heard[0]
+            if silent > self.s.peer_silence_s:
+                raise PeerLost(
+                    f"{name} is lost: no feedback for {silent:.1f} s while running {what}"
+                )
+            return False
+
         try:
-            self._wait(result.done, deadline_s + self.s.service_timeout_s, f"result of {what}")
-        except Cancelled:
-            handle.cancel_goal_async()
+            self._wait(done, deadline_s + self.s.service_timeout_s, f"result of {what}")
+        except BaseException:
+            with contextlib.suppress(Exception):  # a node shutting down cannot send it
+                handle.cancel_goal_async()
             raise
         return result.result().result
+
+    def _send(self, client: LockedActionClient, name: str, goal, what: str, on_feedback):
+        """The goal's accepted handle. A goal unanswered for accept_timeout_s is sent again
+        (and cancelled should its answer come late) while the server comes back, up to
+        peer_return_s (PeerLost: its node is gone); a goal refused is a CellError, unless an
+        earlier attempt may still hold the server (refused as busy: tried again)."""
+        attempts = 0
+
+        def lost() -> PeerLost:
+            return PeerLost(
+                f"{name} is lost: no server answered {what} within "
+                f"{self.s.peer_return_s:.0f} s ({attempts} goals sent)"
+            )
+
+        for left in self._attempts(self.s.peer_return_s, lost):
+            if self._until(client.server_is_ready, left, f"action {name}") is None:
+                continue
+            attempts += 1
+            sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+            timeout = min(self.s.accept_timeout_s, max(left, self.s.poll_s))
+            if self._until(sent.done, timeout, f"{what} accepted") is None:
+                sent.add_done_callback(_cancel_if_accepted)
+                self.node.get_logger().warning(
+                    f"{name}: {what} not accepted within {timeout:.1f} s: sending it again"
+                )
+                continue
+            handle = sent.result()
+            if handle is not None and handle.accepted:
+                return handle
+            if attempts == 1:
+                raise CellError(f"{what} was refused by {name}")
+            time.sleep(self.s.accept_timeout_s / 10)  # an abandoned goal is being cancelled
+        raise AssertionError("unreachable: _attempts raises when the time is up")
+
+
+def _cancel_if_accepted(future) -> None:
+    """An abandoned goal's late answer: cancel it if it was accepted."""
+    handle = future.result()
+    if handle is not None and handle.accepted:
+        handle.cancel_goal_async()

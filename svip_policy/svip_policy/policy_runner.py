@@ -10,7 +10,10 @@ An object not in the latest cloud keeps its last seen points. It stops when
 - the scene graph monitor reports the sub-goal (`subgoal`, sent to its wait_for_subgoal action:
   by default `(DoneBiOp insert)`, the skill's observable effect seen in perception), reason
   "subgoal";
-- the deadline passes (reason "deadline", timed_out), or the goal is canceled.
+- the deadline passes (reason "deadline", timed_out), or the goal is canceled;
+- joint_states stop coming for max_joint_age_s (reason "error": the bridge is lost; actions
+  from the last joints seen would reach a bridge that comes back in another state, so none go
+  out and the arms hold their last command).
 Like the executive, it never asks the simulator whether the task succeeded (a real cell cannot
 say): the bridge's referee is the evaluation's alone.
 Gripper commands are clipped into [0, 1] (clip_grippers); joint targets are the bridge's to check.
@@ -55,6 +58,7 @@ class Observations:
 
     joints: np.ndarray | None = None
     clouds: dict[str, np.ndarray] | None = None
+    joints_at: float | None = None  # monotonic time the latest joint state came
 
     def ready(self, objects: list[str]) -> bool:
         return (
@@ -98,9 +102,15 @@ class PolicyRunnerNode(Node):
         self.min_points = int(declare(self, "min_cloud_points", 10, "points for an object cloud"))
         self.feedback_period = float(declare(self, "feedback_period_s", 0.2, "feedback period"))
         self.clip_grippers = bool(declare(self, "clip_grippers", True, "grippers into [0, 1]"))
+        self.max_joint_age = float(
+            declare(self, "max_joint_age_s", 2.0, "joint_states silent this long: stop")
+        )
         set_threads(int(declare(self, "threads", 1, "torch threads")))
-        if not self.rate_hz > 0 or not self.default_timeout > 0 or not self.feedback_period > 0:
-            raise ValueError("rate_hz, default_timeout_s and feedback_period_s must be positive")
+        positive = (self.rate_hz, self.default_timeout, self.feedback_period, self.max_joint_age)
+        if not min(positive) > 0:
+            raise ValueError(
+                "rate_hz, default_timeout_s, feedback_period_s and max_joint_age_s must be positive"
+            )
         objects = object_registry()
         self.labels = {name: objects.label_of(name) for name in self.objects}
         policy, path = load_checkpoint(str(params.models_dir), file, BimanualPolicy.kind)
@@ -145,6 +155,7 @@ class PolicyRunnerNode(Node):
         joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
         with self.lock:
             self.obs.joints = joints
+            self.obs.joints_at = time.monotonic()
 
     def on_points(self, msg: PointCloud2) -> None:
         conv.check_frame(msg.header, "world", "perception/points")
@@ -158,6 +169,12 @@ class PolicyRunnerNode(Node):
                 seen[name] = points[mask]
         with self.lock:
             self.obs.clouds = {**(self.obs.clouds or {}), **seen}
+
+    def joints_silence(self, now: float) -> float | None:
+        """Seconds since the latest joint state when more than max_joint_age_s, else None."""
+        with self.lock:
+            at = self.obs.joints_at
+        return None if at is None or now - at <= self.max_joint_age else now - at
 
     def observation(self) -> tuple[np.ndarray, list[np.ndarray]] | None:
         with self.lock:
@@ -223,6 +240,13 @@ class PolicyRunnerNode(Node):
                 waiting = "" if steps else " (no observations: joint_states and object clouds)"
                 text = f"deadline passed after {now - started:.2f} s, {steps} actions{waiting}"
                 return self._finish(goal_handle, started, steps, "deadline", text)
+            silent = self.joints_silence(now)
+            if silent is not None:
+                text = (
+                    f"joint_states silent for {silent:.1f} s (the bridge lost?): stopped after "
+                    f"{steps} actions, the arms hold their last command"
+                )
+                return self._finish(goal_handle, started, steps, "error", text)
             obs = self.observation()
             if obs is not None:
                 action = self.runner.step(*obs)
