@@ -8,7 +8,7 @@ limit), which no node of the graph reads."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from svip.evaluation.harness import TrialRecord
@@ -46,6 +46,7 @@ class RosAgent:
     graph: str = "graphs/cell.yaml"
     log_dir: Path = Path("runs/eval-ros")
     name: str = "SViP (ROS)"
+    max_restarts: int | None = None  # per node over the graph's life (None: the graph file's)
     session: GraphSession | None = field(default=None, init=False)
 
     def overrides(self) -> dict[str, dict]:
@@ -72,6 +73,8 @@ class RosAgent:
 
     def start(self) -> None:
         spec = with_parameters(load_graph(self.graph), self.overrides())
+        if self.max_restarts is not None:
+            spec = replace(spec, max_restarts=self.max_restarts)
         log_dir = Path(self.log_dir) / time.strftime("%Y%m%d-%H%M%S")
         log_dir.mkdir(parents=True, exist_ok=True)
         self.output = (log_dir / "graph.out").open("w")
