@@ -37,6 +37,9 @@ from svip.scene_graph.graph import SceneGraph
 CAMERA_POSITION = (0.0, -0.45, 0.85)
 CAMERA_LOOK_AT = (0.0, 0.5, 0.05)
 GRIPPER_RADIUS_M = 0.012
+# Shadows would double the cost of every frame, which a browser without a GPU (software WebGL)
+# pays on the CPU the graph runs on.
+NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
 FRAME_AXES_M = 0.05
 # The panel's status lines carry these data attributes, for people's scripts and the tests.
 STATUS_KEYS = ("run", "goal-check", "message", "graph", "replay")
@@ -95,6 +98,7 @@ class ConsolePage:
         self.progress = PlanProgress()
         self._lock = threading.Lock()
         self._last_arms = 0.0
+        self._shown_q: np.ndarray | None = None
         self._last_cloud = 0.0
         self._boxes: set[str] = set()
         self._graph_structure: frozenset | None = None
@@ -121,14 +125,16 @@ class ConsolePage:
         table = self.arms.table
         if table is not None:
             scene.add_mesh_simple(
-                "/cell/table", table.vertices, table.faces, color=table.colour, opacity=0.6
-            )
+                "/cell/table", table.vertices, table.faces, color=table.colour, opacity=0.6,
+                **NO_SHADOWS,
+            )  # fmt: skip
         self._links = {
             link.name: scene.add_mesh_simple(
                 f"/cell/arms/{link.name.replace('/', '_')}",
                 link.vertices,
                 link.faces,
                 color=link.colour,
+                **NO_SHADOWS,
             )
             for link in self.arms.links
         }
@@ -206,9 +212,13 @@ class ConsolePage:
         """Pose the arms at joints q (14); at most every arms_period_s unless forced. True when
         drawn."""
         now = time.monotonic()
-        if not force and now - self._last_arms < self.settings.arms_period_s:
-            return False
-        self._last_arms = now
+        q = np.asarray(q, dtype=float)
+        if not force and (
+            now - self._last_arms < self.settings.arms_period_s
+            or (self._shown_q is not None and np.allclose(q, self._shown_q, rtol=0, atol=1e-6))
+        ):
+            return False  # each redraw costs the browser a frame: none for arms at rest
+        self._last_arms, self._shown_q = now, q.copy()
         poses = self.arms.link_poses(q)
         with self.server.atomic():
             for name, (position, quaternion) in poses.items():
@@ -246,7 +256,7 @@ class ConsolePage:
                 )  # fmt: skip
                 scene.add_box(
                     f"{base}/box", color=self.palette.colour(name), dimensions=box.dimensions,
-                    opacity=0.35, wireframe=False,
+                    opacity=0.35, **NO_SHADOWS,
                 )  # fmt: skip
                 scene.add_label(f"{base}/name", name, position=(0.0, 0.0, box.dimensions[2]))
             for name in self._boxes - set(objects):
@@ -262,6 +272,7 @@ class ConsolePage:
                     radius=GRIPPER_RADIUS_M,
                     color=self.palette.colour(f"gripper_{name}"),
                     position=np.asarray(centre, float),
+                    **NO_SHADOWS,
                 )
 
     def show_paths(self, paths: list[tuple[str, np.ndarray]]) -> None:

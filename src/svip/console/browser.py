@@ -1,0 +1,62 @@
+"""A headless browser on the console's page (Playwright driving the system's Chromium), for the
+console's screenshot (`svip console --screenshot`) and its browser test.
+
+Playwright's own browser download is not used: the browser is Debian's `chromium` (installed by
+scripts/setup.sh), found on PATH. WebGL runs on SwiftShader, Chromium's software renderer, so
+the 3D view draws on a machine without a GPU."""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+# SwiftShader gives WebGL without a GPU (headless Chromium has no GL otherwise).
+CHROMIUM_ARGS = ("--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox")
+CHROMIUM_NAMES = ("chromium", "chromium-browser")
+VIEWPORT = {"width": 1280, "height": 800}
+
+
+def chromium_path() -> Path:
+    """The system Chromium; a FileNotFoundError that says how to install it."""
+    for name in CHROMIUM_NAMES:
+        found = shutil.which(name)
+        if found:
+            return Path(found)
+    raise FileNotFoundError(
+        "no chromium on PATH (scripts/setup.sh installs Debian's chromium package)"
+    )
+
+
+@contextlib.contextmanager
+def console_page(url: str, timeout_s: float = 60.0) -> Iterator:
+    """A Playwright page of a headless Chromium on `url`, its 3D canvas shown and the page
+    connected to the console (viser's client shows 'Connected')."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(
+            executable_path=str(chromium_path()), args=list(CHROMIUM_ARGS), headless=True
+        )
+        try:
+            page = browser.new_page(viewport=VIEWPORT)
+            page.set_default_timeout(timeout_s * 1000)
+            page.goto(url)
+            page.wait_for_selector("canvas")
+            page.wait_for_selector('[data-svip="run"]')
+            yield page
+        finally:
+            browser.close()
+
+
+def status_text(page, key: str) -> str:
+    """The text of one of the panel's status lines (svip.console.page.STATUS_KEYS)."""
+    return page.locator(f'[data-svip="{key}"]').inner_text()
+
+
+def field(page, label: str):
+    """The input of the panel's widget labelled `label` (viser's labels are not bound to their
+    inputs, so it is found as the input of the label's row)."""
+    row = f"//label[normalize-space()='{label}']/ancestor::div[.//input][1]"
+    return page.locator(f"xpath={row}//input[not(@type='hidden')]").first
