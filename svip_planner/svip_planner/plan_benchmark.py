@@ -4,22 +4,27 @@ planner node's process and through the graph's learned services.
 config/graphs/cell.yaml is started twice, its bridge lock-stepped (as the main job runs it) and
 the planner's switching learned, once per `learned_models` (in_process, service); each time
 the cell is reset to each setup and seed of SCENES and plan_task plans its default goal with
-that seed, after one warm-up plan (the first inference of a process is slow, and the service
-clients' first request waits for the services to be matched). Printed per scene and mode: the
-planner's own planning time and plan_task's round trip; then the medians and their ratio
-(service / in process). The same seed must give the same skeleton both ways; a difference is
-printed.
+that seed REPEATS times, after one warm-up plan (the first inference of a process is slow,
+and the service clients' first request waits for the services to be matched). Printed per plan:
+the planner's own planning time and plan_task's round trip; then the medians per mode and their
+ratio (service / in process). The same seed must give the same skeleton both ways; a difference
+is printed. Both graphs run with one PYTHONHASHSEED (HASH_SEED): the search visits sets of
+names in their hash order, so two planner processes with different hash seeds may find
+different plans for the same seed and scene, whichever way their models are served.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from svip.launch import load_graph
+from svip_msgs.srv import PlanTask
 from svip_planner.main_job import perceived
+from svip_planner.service_models import ServiceClient
 from svip_planner.session import GraphSession, step_label, with_parameters
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,6 +32,8 @@ MODES = ("in_process", "service")
 # setups and seeds planned: no obstacle (7 steps), and the pole in the skill's way (the
 # validator is asked, the pole moved: 11 steps)
 SCENES = (("xyh-ood", 3), ("xyh-ood", 4), ("unsafe", 0), ("unsafe", 1))
+REPEATS = 3  # plans of each scene (the cell as reset, the same seed)
+HASH_SEED = "0"  # PYTHONHASHSEED of both graphs' nodes
 
 
 @dataclass(frozen=True)
@@ -44,31 +51,38 @@ def plan_scenes(mode: str, log_root: Path, timeout: float = 180.0) -> list[Timin
         "planner": {"switching": "learned", "learned_models": mode},
     }
     spec = with_parameters(load_graph("graphs/cell.yaml"), overrides)
+    os.environ["PYTHONHASHSEED"] = HASH_SEED  # the nodes' (the launcher passes it on)
     log_dir = log_root / f"{mode}-{time.strftime('%Y%m%d-%H%M%S')}"
     log_dir.mkdir(parents=True, exist_ok=True)
     timings = []
     with (log_dir / "graph.out").open("w") as out, GraphSession(spec, log_dir, out, timeout) as g:
         g.wait_ready()
+        # one client, matched before its first plan (a probe answered at once: a timeout out of
+        # range), kept for all: a fresh client's first reply can be dropped by Fast DDS
+        probe = PlanTask.Request(timeout=-1.0)
+        plan_task = ServiceClient(g.node, PlanTask, "plan_task", probe, timeout)
         for k, (setup, seed) in enumerate((SCENES[0], *SCENES)):
             reply = g.reset(setup, seed)
             if not reply.success:
                 raise RuntimeError(f"reset_cell {setup} {seed}: {reply.message}")
             perceived(g, timeout)
-            start = time.perf_counter()
-            planned = g.plan("", seed)
-            round_trip = time.perf_counter() - start
-            if not planned.success:
-                raise RuntimeError(f"plan_task on {setup} {seed} ({mode}): {planned.message}")
-            if k == 0:
-                continue  # the warm-up plan
-            skeleton = tuple(step_label(s) for s in planned.plan.steps)
-            timing = Timing((setup, seed), planned.plan.planning_time, round_trip, skeleton)
-            timings.append(timing)
-            print(
-                f"  {mode:10s} {setup:8s} seed {seed}: planning {timing.planning_s:.3f} s, "
-                f"plan_task {round_trip:.3f} s, {len(skeleton)} steps",
-                flush=True,
-            )
+            for _ in range(1 if k == 0 else REPEATS):
+                start = time.perf_counter()
+                try:
+                    planned = plan_task.call(PlanTask.Request(seed=seed))
+                except ValueError as exc:  # answered: no plan
+                    raise RuntimeError(f"plan_task on {setup} {seed} ({mode}): {exc}") from None
+                round_trip = time.perf_counter() - start
+                if k == 0:
+                    continue  # the warm-up plan
+                skeleton = tuple(step_label(s) for s in planned.plan.steps)
+                timing = Timing((setup, seed), planned.plan.planning_time, round_trip, skeleton)
+                timings.append(timing)
+                print(
+                    f"  {mode:10s} {setup:8s} seed {seed}: planning {timing.planning_s:.3f} s, "
+                    f"plan_task {round_trip:.3f} s, {len(skeleton)} steps",
+                    flush=True,
+                )
     return timings
 
 
