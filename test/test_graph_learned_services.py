@@ -2,15 +2,17 @@
 planner's own process plan.
 
 The two services run as config/graphs/cell.yaml starts them (its switching_conditions and
-feasibility entries: the shipped checkpoints), each its own process started by `svip launch`.
-In this process two planners plan the same perceived scene with the same seed: one with the
-skill's models loaded here (the planner node's learned_models `in_process`), one whose models
-are svip_planner.service_models clients of the services (learned_models `service`). Every draw
-the streams made (sample_tau, sample_q, biop_distance), recorded on both, must agree in order
-and value, each one a single request to the services; the plans must agree in skeleton,
-arguments and every value of their steps. OMPL's random generator is seeded once per process
-(svip.planning.motion), so the joint paths of the free and holding motions of two plans made in
-one process differ: those paths are compared by their ends.
+feasibility entries: the shipped checkpoints), each its own process started by `svip launch`,
+beside cell.yaml's bridge (lock-stepped), perception and planner node, the planner's
+learned_models `service`: plan_task plans through the services. In this process two planners
+plan the same perceived scene with the same seed: one with the skill's models loaded here (the
+planner node's learned_models `in_process`), one whose models are svip_planner.service_models
+clients of the services (learned_models `service`). Every draw the streams made (sample_tau,
+sample_q, biop_distance), recorded on both, must agree in order and value, each one a single
+request to the services; the plans must agree in skeleton, arguments and every value of their
+steps. OMPL's random generator is seeded once per process (svip.planning.motion), so the joint
+paths of the free and holding motions of two plans made in one process differ: those paths are
+compared by their ends.
 """
 
 from __future__ import annotations
@@ -21,26 +23,35 @@ from collections import defaultdict
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT, launched
+from conftest import ROOT, call_service, launched
 from svip_planner.service_models import ServiceModelSettings, service_model_set
 
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
 from svip.planning.assembly import PlannerSources, build_planner
+from svip_msgs.srv import PlanTask, ResetCell
 
 pytestmark = pytest.mark.graph
 
 SERVICES = ("switching_conditions", "feasibility")
+NODES = ("sim_bridge", "perception", *SERVICES, "planner")  # what plan_task needs
+OVERRIDES = {
+    "sim_bridge": {"mode": "lockstep", "on_limit": "clip"},
+    "planner": {"switching": "learned", "learned_models": "service"},
+}
 DRAWS = ("sample_tau", "sample_q", "biop_distance")
 DRAW_ATOL = 1e-9  # poses travel as quaternions: their rotations move by about 1e-16
 VALUE_ATOL = 1e-6  # IK from those poses
 
 
 def services_graph() -> str:
-    """The learned services of config/graphs/cell.yaml, as it configures them."""
+    """The learned services of config/graphs/cell.yaml, as it configures them, and the nodes
+    of it that plan_task needs, the planner's models served by the services."""
     cell = yaml.safe_load((ROOT / "config" / "graphs" / "cell.yaml").read_text())
-    nodes = [n for n in cell["nodes"] if n["name"] in SERVICES]
-    assert [n["name"] for n in nodes] == list(SERVICES), "cell.yaml runs both learned services"
+    nodes = [n for n in cell["nodes"] if n["name"] in NODES]
+    assert [n["name"] for n in nodes] == list(NODES), "cell.yaml runs both learned services"
+    for n in nodes:
+        n["parameters"] = {**n.get("parameters", {}), **OVERRIDES.get(n["name"], {})}
     return yaml.safe_dump({"graph": {"name": "learned-services-test"}, "nodes": nodes})
 
 
@@ -159,3 +170,18 @@ def test_a_bad_cloud_is_the_same_error_either_way(planners) -> None:
         messages[name] = str(raised.value)
     assert "too few" in messages["in process"]
     assert "at least" in messages["service"], messages["service"]
+
+
+def test_the_planner_node_plans_through_the_services(module_ros_node, services, planners):
+    """plan_task of the node whose learned_models is `service`: its plan is the skeleton the
+    planner in this process finds for the cell as reset (xyh-ood 3: the same for any hash
+    order of the search)."""
+    (local, _), _ = planners
+    node = module_ros_node
+    reset = call_service(node, ResetCell, "reset_cell", ResetCell.Request(setup="xyh-ood", seed=3))
+    assert reset.success, reset.message
+    reply = call_service(node, PlanTask, "plan_task", PlanTask.Request(seed=3), timeout=120)
+    assert reply.success, reply.message
+    expected = local.plan(perceived_scene("xyh-ood", 3), None, None, seed=3).plan.skeleton()
+    assert reply.message.endswith(" ".join(expected)), (reply.message, expected)
+    assert "planner ready: switching learned (service)" in services.node_log("planner")
