@@ -1594,17 +1594,25 @@ def test_get_switching_condition(module_ros_node, graphs, tally) -> None:
         objects=cloud_cases(),
         n=st.one_of(st.integers(1, 4), st.sampled_from([0, 65, 2**32 - 1])),
         seed=INT64,
+        variables=st.one_of(st.just(0), st.integers(3, 255)),  # 0: SAMPLE_ALL; 3..: unknown
     )
-    @example(skill="insert", objects=FAR_CLOUD, n=2, seed=0)
-    @example(skill="insert", objects=CAMERA_CLOUD, n=2, seed=0)
-    def fuzz(skill: str, objects, n: int, seed: int) -> None:
+    @example(skill="insert", objects=FAR_CLOUD, n=2, seed=0, variables=0)
+    @example(skill="insert", objects=CAMERA_CLOUD, n=2, seed=0, variables=0)
+    def fuzz(skill: str, objects, n: int, seed: int, variables: int) -> None:
         names, clouds, expected = objects
         if skill != "insert":
             expected = "unknown skill"
         elif not 1 <= n <= 64:
             expected = "num_samples"
+        elif variables:
+            expected = "variables must be one of"
         request = GetSwitchingCondition.Request(
-            skill=skill, object_names=names, object_clouds=clouds, num_samples=n, seed=seed
+            skill=skill,
+            object_names=names,
+            object_clouds=clouds,
+            num_samples=n,
+            seed=seed,
+            variables=variables,
         )
         reply = ask(
             node,
