@@ -1607,13 +1607,9 @@ def test_get_switching_condition(module_ros_node, graphs, tally) -> None:
         elif variables:
             expected = "variables must be one of"
         request = GetSwitchingCondition.Request(
-            skill=skill,
-            object_names=names,
-            object_clouds=clouds,
-            num_samples=n,
-            seed=seed,
-            variables=variables,
+            skill=skill, object_names=names, object_clouds=clouds, num_samples=n, seed=seed
         )
+        request.variables = variables
         reply = ask(
             node,
             tally,
