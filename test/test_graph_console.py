@@ -15,12 +15,14 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from conftest import Inbox, launched, wait_for
 from PIL import Image
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from svip.console.browser import console_page, field, status_text
+from svip.config import load_yaml
+from svip.console.browser import console_page, field, panel_box, status_text
 from svip.console.settings import ConsoleSettings
 from svip_ros import conversions as conv
 from svip_ros.qos import COMMAND, RELIABLE
@@ -29,38 +31,42 @@ pytestmark = pytest.mark.graph
 
 # No node may ask the simulator: the referee's service under a name none of them knows.
 REFEREE = f"referee_{secrets.token_hex(4)}/judge_trial"
-GRAPH = f"""
-graph: {{name: console-test}}
-nodes:
-  - name: sim_bridge
-    module: svip_sim_bridge.bridge_node
-    params: nodes/sim_bridge.yaml
-    parameters: {{mode: lockstep, on_limit: clip, setup: id, seed: 0,
-                  referee_service: {REFEREE}}}
-  - name: perception
-    module: svip_perception.perception_node
-    params: nodes/perception.yaml
-  - name: scene_graph_monitor
-    module: svip_perception.scene_graph_monitor
-    params: nodes/scene_graph_monitor.yaml
-  - name: policy_runner
-    module: svip_policy.policy_runner
-    params: nodes/policy_runner.yaml
-  - name: planner
-    module: svip_planner.planner_node
-    params: nodes/planner.yaml
-  - name: console
-    module: svip_planner.console_node
-    params: nodes/console.yaml
-    parameters: {{port: 0}}
-"""
+
+
+# The planner runs its learned models in process (planner.yaml's learned_models): the
+# services' nodes would only add load.
+UNUSED = ("switching_conditions", "feasibility")
+
+
+def console_graph_yaml() -> str:
+    """config/graphs/cell.yaml, the bridge lock-stepped (and its referee renamed), the
+    learned services left out, with the console on a free port."""
+    graph = load_yaml("graphs/cell.yaml")
+    graph["graph"]["name"] = "console-test"
+    graph["nodes"] = [n for n in graph["nodes"] if n["name"] not in UNUSED]
+    for node in graph["nodes"]:
+        if node["name"] == "sim_bridge":
+            node["parameters"] = {
+                "mode": "lockstep", "on_limit": "clip", "referee_service": REFEREE,
+            }  # fmt: skip
+    graph["nodes"].append(
+        {"name": "console", "module": "svip_planner.console_node",
+         "params": "nodes/console.yaml", "parameters": {"port": 0}}
+    )  # fmt: skip
+    return yaml.safe_dump(graph, sort_keys=False)
+
+
+# Smaller than a screenshot's: a browser without a GPU draws every frame on the CPU.
+VIEWPORT = {"width": 960, "height": 600}
 # A pick: two planned motions, seconds to plan and run lock-stepped.
 PICK = "(not (HandEmpty left))"
+# Both arms pick: four motions, each confirmed by the monitor; Stop comes during the first.
+BOTH_PICKS = "(and (not (HandEmpty left)) (not (HandEmpty right)))"
 
 
 @pytest.fixture(scope="module")
 def console_graph(tmp_path_factory):
-    with launched(GRAPH, tmp_path_factory.mktemp("graph")) as graph:
+    with launched(console_graph_yaml(), tmp_path_factory.mktemp("graph")) as graph:
         yield graph
 
 
@@ -83,9 +89,24 @@ def wait_status(page, key: str, accept, timeout: float, what: str) -> str:
     )
 
 
+def press(page, button: str) -> None:
+    """Click a panel button at once: Playwright's click first waits for the page to be still
+    for two frames, which a browser drawing in software on a loaded machine makes seconds."""
+    page.get_by_role("button", name=button).dispatch_event("click")
+    print(f"{time.monotonic():.1f} pressed {button}")
+
+
 def canvas_pixels(page) -> np.ndarray:
-    """The 3D view as an (H, W, 3) uint8 array."""
-    return np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())))[..., :3]
+    """The 3D view as an (H, W, 3) uint8 array, left of the panel that floats over it (its
+    buttons are blue) and inside the corners (the axes gizmo is red, green and blue): a page
+    screenshot cut to the canvas (an element's screenshot first waits for it to be still, see
+    press)."""
+    box = page.locator("canvas").first.bounding_box()
+    pixels = np.asarray(Image.open(io.BytesIO(page.screenshot(clip=box))))[..., :3]
+    height, width = pixels.shape[:2]
+    panel = panel_box(page)
+    right = width if panel is None else max(round(panel[0] - box["x"]), 1)
+    return pixels[height // 10 : height * 9 // 10, width // 10 : right]
 
 
 def near(pixels: np.ndarray, colour: tuple[int, int, int], tolerance: int = 40) -> int:
@@ -98,7 +119,7 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
     joints = Inbox(ros_node, JointState, "joint_states", RELIABLE)
     holds = Inbox(ros_node, JointTrajectory, "left/joint_trajectory", COMMAND)
     url = page_url(console_graph)
-    with console_page(url, timeout_s=90) as page:
+    with console_page(url, timeout_s=90, viewport=VIEWPORT) as page:
         started = time.monotonic()
         wait_status(page, "graph", lambda t: t.startswith("graph: G"), 90, "a scene graph")
         print(f"page up after {time.monotonic() - started:.1f} s")
@@ -109,6 +130,7 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
             pixels = canvas_pixels(page)
             peg = near(pixels, settings.label_colours["peg"])
             socket = near(pixels, settings.label_colours["socket"])
+            print(f"{time.monotonic() - started:.1f} s: {peg} peg and {socket} socket pixels")
             return [pixels] if peg > 20 and socket > 20 else []
 
         (pixels,) = wait_for(coloured, 60, "the peg's and the socket's points on the canvas")
@@ -125,24 +147,27 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         wait_status(page, "goal-check", lambda t: "ok" in t, 20, "the goal accepted")
 
         # Plan shows the plan's steps; Execute runs it until the planner reports success
-        page.get_by_role("button", name="Plan").click()
+        press(page, "Plan")
         wait_status(page, "run", lambda t: t == "run: planned", 60, "the plan")
         assert page.get_by_text("pick(left,socket)").count() >= 1
-        page.get_by_role("button", name="Execute").click()
+        press(page, "Execute")
         wait_status(page, "run", lambda t: t in ("run: succeeded", "run: failed"), 90, "the end")
         assert status_text(page, "run") == "run: succeeded", status_text(page, "message")
         print(f"plan and execute through the page: {time.monotonic() - started:.1f} s")
 
         # Stop during a run: the plan is cancelled and both arms are held where they are
-        page.get_by_role("button", name="Reset cell").click()
+        press(page, "Reset cell")
         wait_status(page, "message", lambda t: t.startswith("reset to id"), 30, "the reset")
-        goal.fill("(DoneBiOp insert)")
-        page.get_by_role("button", name="Execute").click()
+        print(f"reset after {time.monotonic() - started:.1f} s")
+        goal.fill(BOTH_PICKS)
+        press(page, "Execute")
         wait_status(page, "run", lambda t: t == "run: executing", 60, "a running step")
         holds.clear()
-        page.get_by_role("button", name="Stop").click()
+        press(page, "Stop")
         wait_status(page, "message", lambda t: t.startswith("stopped: the arms"), 60, "the hold")
         assert status_text(page, "run") == "run: stopped"
+        unfinished = sum(page.get_by_text(s, exact=True).count() for s in ("failed", "pending"))
+        assert unfinished >= 1  # the plan's steps did not all run
         hold = wait_for(holds.latest, 10, "the console's hold on the bridge's trajectory topic")
         assert len(hold.points) >= 2
         seen = len(joints.all())

@@ -278,13 +278,23 @@ class ConsoleNode(Node):
 
     def stop(self) -> None:
         """Cancel the running plan, then hold both arms where they are."""
+        try:
+            self._stop()
+        except Exception as exc:  # the page shows it too; the log keeps it
+            self.get_logger().error(f"stop: {type(exc).__name__}: {exc}")
+            raise
+
+    def _stop(self) -> None:
         s = self.stop_settings
-        with self.lock:
-            handle = self.run_handle
-        if handle is not None:
-            self.page.show_message("stopping: cancelling the plan")
-            handle.cancel_goal_async()
-            self._wait(self.run_done.is_set, s.result_timeout_s, "end of the cancelled plan")
+        if not self.run_done.is_set():
+            # a run being started: its goal is cancelled once the planner has accepted it
+            handle = self._wait(lambda: self.run_handle or self.run_done.is_set(),
+                                s.result_timeout_s, "the running plan's acceptance")  # fmt: skip
+            if handle is not True:
+                self.get_logger().info("stop: cancelling the plan")
+                self.page.show_message("stopping: cancelling the plan")
+                handle.cancel_goal_async()
+                self._wait(self.run_done.is_set, s.result_timeout_s, "end of the cancelled plan")
         # a policy's last actions may still be on their way: an action replaces a hold
         self._wait(
             lambda: time.monotonic() - self.last_action >= s.quiet_s,
@@ -311,6 +321,7 @@ class ConsoleNode(Node):
             )
             if outcome == "held":
                 self.page.show_message("stopped: the arms are held where they are")
+                self.get_logger().info("stop: the arms are held where they are")
                 return
             self.get_logger().warning(f"stop: hold {outcome}; again from the newer command")
         raise ConsoleError(f"stop: the bridge refused the hold {s.hold_attempts} times")

@@ -30,9 +30,11 @@ def chromium_path() -> Path:
 
 
 @contextlib.contextmanager
-def console_page(url: str, timeout_s: float = 60.0) -> Iterator:
-    """A Playwright page of a headless Chromium on `url`, its 3D canvas shown and the page
-    connected to the console (viser's client shows 'Connected')."""
+def console_page(
+    url: str, timeout_s: float = 60.0, viewport: dict[str, int] | None = None
+) -> Iterator:
+    """A Playwright page of a headless Chromium on `url` (`viewport` pixels, default VIEWPORT),
+    once its 3D canvas and the console's panel are shown."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
@@ -40,7 +42,7 @@ def console_page(url: str, timeout_s: float = 60.0) -> Iterator:
             executable_path=str(chromium_path()), args=list(CHROMIUM_ARGS), headless=True
         )
         try:
-            page = browser.new_page(viewport=VIEWPORT)
+            page = browser.new_page(viewport=viewport or VIEWPORT)
             page.set_default_timeout(timeout_s * 1000)
             page.goto(url)
             page.wait_for_selector("canvas")
@@ -60,3 +62,21 @@ def field(page, label: str):
     inputs, so it is found as the input of the label's row)."""
     row = f"//label[normalize-space()='{label}']/ancestor::div[.//input][1]"
     return page.locator(f"xpath={row}//input[not(@type='hidden')]").first
+
+
+# The panel floats over the 3D canvas: the element holding the status lines that is placed
+# over the page (absolute or fixed).
+_PANEL_BOX = """() => {
+  let e = document.querySelector('[data-svip="run"]');
+  while (e && !['absolute', 'fixed'].includes(getComputedStyle(e).position)) e = e.parentElement;
+  if (!e) return null;
+  const r = e.getBoundingClientRect();
+  return [r.left, r.top, r.right, r.bottom];
+}"""
+
+
+def panel_box(page) -> tuple[float, float, float, float] | None:
+    """(left, top, right, bottom) pixels of the console's panel over the canvas, None if it
+    is not found."""
+    box = page.evaluate(_PANEL_BOX)
+    return None if box is None else tuple(float(v) for v in box)

@@ -33,9 +33,10 @@ from svip.console.scene_view import BoxView, LabelPalette, path_segments, thinne
 from svip.console.settings import ConsoleSettings
 from svip.scene_graph.graph import SceneGraph
 
-# The view the page opens with: from in front of the table, above it, toward the arms' middle.
-CAMERA_POSITION = (0.0, -0.45, 0.85)
-CAMERA_LOOK_AT = (0.0, 0.5, 0.05)
+# The view the page opens with: from in front of the table and above it, toward the arms'
+# middle a little to the right, so that the cell lies left of the panel over the view's right.
+CAMERA_POSITION = (0.15, -0.4, 0.85)
+CAMERA_LOOK_AT = (0.15, 0.5, 0.0)
 GRIPPER_RADIUS_M = 0.012
 # Shadows would double the cost of every frame, which a browser without a GPU (software WebGL)
 # pays on the CPU the graph runs on.
