@@ -1,19 +1,22 @@
 # The executive (svip.execution.executive): runs plans on the cell and replans on failure.
-max_replans: 2              # replans after a failed step (from the scene as then perceived)
-speed: 0.5                  # fraction of the joint velocity limits for primitive motions
+max_replans: 2  # replans after a failed step (from the scene as then perceived)
+speed: 0.5  # fraction of the joint velocity limits for primitive motions
 # ... while carrying an object: a fast carry swings an object held off its centre in the grasp
 # (the peg, held 2 cm from its centre, pitched 6-8 deg at 0.5 and missed the socket)
 holding_speed: 0.15
-lift_height_m: 0.08         # straight up after closing on an object (= the approach height)
+lift_height_m: 0.08  # straight up after closing on an object (= the approach height)
 # After opening on a placed object the gripper backs off along its own axis this far: up from a
 # grasp from above, out sideways from a side grasp (reversing the approach slid the open
 # fingers up a standing pole and swept it over)
 release_retreat_m: 0.08
-release_settle_s: 0.4       # ... after the fingers were commanded open (they lag ~0.5 s)
-grasp_min_opening: 0.08     # a gripper that closed below this holds nothing (0 = closed)
-policy_timeout_s: 8.0       # a learned skill that has not succeeded by then failed
-motion_time_limit_s: 1.0    # OMPL per re-planned motion
-carry_max_tilt_deg: 20.0    # a carried object tilts at most this far from how it was picked
+release_settle_s: 0.4  # ... after the fingers were commanded open (they lag ~0.5 s)
+# A drop into a container from fingers that close vertically (one below the object) turns the
+# open gripper this far about its axis first: the object lay on the lower finger and was dragged out
+drop_tip_deg: 90.0
+grasp_min_opening: 0.08  # a gripper that closed below this holds nothing (0 = closed)
+policy_timeout_s: 8.0  # a learned skill that has not succeeded by then failed
+motion_time_limit_s: 1.0  # OMPL per re-planned motion
+carry_max_tilt_deg: 20.0  # a carried object tilts at most this far from how it was picked
 # A measured start or a demonstrated goal that touches a padded object shape (a held peg at a
 # skill's start, 1 cm from the socket) is left or reached by a straight move from the nearest
 # free configuration within this joint distance.
@@ -25,7 +28,7 @@ at_conf_tolerance_rad: 0.05  # an arm this close in every joint is at a configur
 # An arm this far from its command in some joint (held back by a contact) gets its command
 # brought onto it before its next motion (that motion starts where the arm is)
 command_lag_tolerance_rad: 0.03
-place_tolerance_m: 0.04      # a placed object seen farther than this (xy) from its pose failed
+place_tolerance_m: 0.04  # a placed object seen farther than this (xy) from its pose failed
 # After a verified pick the object moves with the gripper at the grasp the pick made (the
 # object seen resting before it, the gripper by forward kinematics), while it is seen within
 # this (plus its half length, across the table) of where that grasp puts it

@@ -203,12 +203,14 @@ def test_handoff_effect_geometry():
     assert "(BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right_eff)" in pre
     assert not any(a[0] == "AtConf" and a[1] == "right" for a in (*a.add, *a.delete))
     assert "(BiGrasp handoff left o1 ?g_left_o1_eff)" in pre
-    end_grasp = next(s for s in m.streams if s.name == "sample-biop-grasp")
-    # the end grasp comes with an approach and a GraspConf where the skill leaves the taker,
-    # so that the taker can carry o1 on and put it down
-    assert end_grasp.outputs == ("?g", "?tau")
-    assert ("GraspConf", "?h", "?o", "?g", "?ql") in end_grasp.certified
+    streams = {s.name: s for s in m.streams}
+    # the end grasp comes with an approach (to put o1 down), and a test certifies it held at
+    # the skill's configurations (GraspConf: the taker may carry o1 on from where it is left);
+    # a test, so that no level of optimistic outputs is added to the search
+    end_grasp, end_conf = streams["sample-biop-grasp"], streams["test-biop-end-conf"]
+    assert end_grasp.outputs == ("?g", "?tau") and end_conf.is_test
     assert ("GraspTraj", "?h", "?o", "?g", "?tau") in end_grasp.certified
+    assert ("GraspConf", "?h", "?o", "?g", "?ql") in end_conf.certified
     DomainParser()(render_domain(m))
     DomainParser()(streams_as_domain(m))
 

@@ -86,3 +86,21 @@ def test_a_trajectory_is_checked_at_once_and_may_not_last_for_ever() -> None:
     with pytest.raises(ValueError, match="longer than 600 s"):
         bridge.submit_trajectory("right", JointTrajectory([0.0, 2.0**31 - 1], [q, q]))
     assert not bridge.busy() and bridge.cell.step_count == 0
+
+
+def test_a_tipped_release_turns_the_wrist_before_backing_off() -> None:
+    """A drop from fingers that close vertically turns the open gripper a quarter about its own
+    axis (the wrist's last joint), whichever way stays in its range, then backs off along the
+    turned axis; without the turn the release is as before."""
+    kin = arm_kinematics("left")
+    above = Pose(np.array([-0.05, 0.55, 0.15]), top_down_rotation(0.0))
+    release = Pose(np.array([-0.05, 0.55, 0.10]), above.rotation)
+    q0 = kin.ik(above, kin.start_q).q
+    velocity = np.full(6, 3.0)
+    plain, q_plain = place_trajectory("left", [above, release], q0, velocity)
+    tipped, q_tipped = place_trajectory("left", [above, release], q0, velocity, tip_turn=np.pi / 2)
+    assert abs(abs(q_tipped[5] - q_plain[5]) - np.pi / 2) < 0.05
+    assert np.allclose(q_tipped[:5], q_plain[:5], atol=0.05)
+    assert tipped.duration > plain.duration  # the turn takes time
+    # the gripper backed off up (a grasp from above) in both
+    assert kin.fk(q_tipped).position[2] > release.position[2] + 0.05

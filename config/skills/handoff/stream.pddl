@@ -53,12 +53,18 @@
     :domain (and (BiStart ?a ?ql ?qr) (Pose ?o ?p))
     :outputs ()
     :certified (BiOpClear ?a ?ql ?qr ?o ?p))
-  ; the grasp g a skill ends with (a handoff's receiving gripper) and a straight approach tau onto it, held at the skill's configurations (GraspConf: the arm may carry the object from where the skill leaves it; a GraspConf at the other arm's configuration never meets an AtConf of h)
+  ; the grasp g a skill ends with (a handoff's receiving gripper) and a straight approach tau onto it (to put the object down afterwards)
   (:stream sample-biop-grasp
-    :inputs (?a ?h ?o ?ql ?qr ?ql2 ?qr2)
-    :domain (and (BiObject ?a ?h ?o) (BiConf ?a ?ql ?qr ?ql2 ?qr2))
+    :inputs (?a ?h ?o)
+    :domain (BiObject ?a ?h ?o)
     :outputs (?g ?tau)
-    :certified (and (BiGrasp ?a ?h ?o ?g) (Grasp ?h ?o ?g) (GraspTraj ?h ?o ?g ?tau) (GraspConf ?h ?o ?g ?ql) (GraspConf ?h ?o ?g ?qr) (GraspConf ?h ?o ?g ?ql2) (GraspConf ?h ?o ?g ?qr2)))
+    :certified (and (BiGrasp ?a ?h ?o ?g) (Grasp ?h ?o ?g) (GraspTraj ?h ?o ?g ?tau)))
+  ; h holds o at its end grasp g at the skill's configurations, so it may carry o on from where the skill leaves it (a GraspConf at the other arm's configuration never meets an AtConf of h)
+  (:stream test-biop-end-conf
+    :inputs (?a ?h ?o ?g ?ql ?qr ?ql2 ?qr2)
+    :domain (and (BiGrasp ?a ?h ?o ?g) (BiConf ?a ?ql ?qr ?ql2 ?qr2))
+    :outputs ()
+    :certified (and (GraspConf ?h ?o ?g ?ql) (GraspConf ?h ?o ?g ?qr) (GraspConf ?h ?o ?g ?ql2) (GraspConf ?h ?o ?g ?qr2)))
   ; skill a can start with h holding o at grasp g: as its demonstrations held o
   (:stream test-biop-grasp
     :inputs (?a ?h ?o ?g)

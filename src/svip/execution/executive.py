@@ -58,6 +58,7 @@ class ExecutiveSettings:
     lift_height: float
     release_retreat: float
     release_settle_s: float
+    drop_tip: float  # rad: a drop from fingers that close vertically turns them this far open
     grasp_min_opening: float
     policy_timeout_s: float
     motion_time_limit: float
@@ -79,6 +80,7 @@ class ExecutiveSettings:
             lift_height=float(raw["lift_height_m"]),
             release_retreat=float(raw["release_retreat_m"]),
             release_settle_s=float(raw["release_settle_s"]),
+            drop_tip=math.radians(float(raw["drop_tip_deg"])),
             grasp_min_opening=float(raw["grasp_min_opening"]),
             policy_timeout_s=float(raw["policy_timeout_s"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
@@ -453,18 +455,29 @@ class Executive:
         rise = float(np.median(after.cloud[:, 2]) - np.median(before.cloud[:, 2]))
         return rise >= 0.5 * self.settings.lift_height
 
+    def _tip_turn(self, step: PlanStep, approach: list) -> float:
+        """A drop's turn of the open gripper: fingers that close vertically (the handoff's
+        taker holds the cube between a finger above and one below) leave the object lying on
+        the lower finger when they open, and backing off drags it out over the wall."""
+        if step.action != "drop" or not approach:
+            return 0.0
+        closing = approach[-1].rotation[:, 1]  # the fingers' closing axis, world frame
+        return self.settings.drop_tip if abs(closing[2]) > math.cos(math.pi / 4) else 0.0
+
     def _place(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
+        approach = self._approach_poses(step)
         try:
             trajectory, _ = place_trajectory(
                 arm,
-                self._approach_poses(step),
+                approach,
                 q_arm,
                 self._velocity(),
                 retreat=self.settings.release_retreat,
                 settle_s=self.settings.release_settle_s,
                 speed=self.settings.holding_speed,  # lowered slowly; backed off gently
+                tip_turn=self._tip_turn(step, approach),
             )
         except PrimitiveError as exc:
             raise StepFailed(f"place {obj}: {exc}") from exc

@@ -377,12 +377,11 @@ class SViPPlanner:
             )
 
     def sample_end_grasp(
-        self, skill: str, arm: str, obj: str, *_confs: np.ndarray
+        self, skill: str, arm: str, obj: str
     ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """sample-biop-grasp: the grasps skill `skill` ends with `arm` holding `obj` at, the
         demonstrated ones in turn (none: the demonstrations never ended so), each with a
-        straight approach onto it (for putting the object down afterwards). The skill's
-        configurations (`_confs`) only say where the arm holds it (GraspConf)."""
+        straight approach onto it (for putting the object down afterwards)."""
         for g in self.end_grasps.get((skill, arm, obj), ()):
             g = np.array(g, dtype=np.float64)
             yield g, self.straight_approach(g)
@@ -562,6 +561,9 @@ class SViPPlanner:
         implementations["sample-grasp"] = distinct_grasps(implementations["sample-grasp"], fit)
         implementations["test-biop-grasp"] = biop_grasp
         implementations["sample-biop-grasp"] = self.sample_end_grasp
+        # the arm holds the object at the grasp the skill ends with where the skill leaves it:
+        # true of every end grasp by construction (the executive measures the real one)
+        implementations["test-biop-end-conf"] = lambda *_values: True
         settings = focused_settings(self.config["search"], self.domain)
         planner = FocusedPlanner(self.domain, implementations, settings, trace=self.trace)
         init, objects = set(problem.init), dict(problem.objects)

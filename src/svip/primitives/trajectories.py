@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -62,6 +63,20 @@ def cartesian_path(
         q = result.q
         out.append(q)
     return np.array(out)
+
+
+def _wrist_turn(kin: ArmKinematics, q: np.ndarray, turn: float) -> list[np.ndarray]:
+    """Joint positions from q that turn the wrist's last joint by `turn` rad, whichever way
+    stays inside its range (0.05 rad apart); PrimitiveError when neither does."""
+    for signed in (turn, -turn):
+        if kin.lower[-1] <= q[-1] + signed <= kin.upper[-1]:
+            out = []
+            for a in np.linspace(0.0, signed, max(2, int(np.ceil(abs(signed) / 0.05)) + 1)):
+                step = np.array(q, dtype=np.float64)
+                step[-1] += a
+                out.append(step)
+            return out
+    raise PrimitiveError(f"place: the wrist cannot turn {math.degrees(turn):.0f} deg either way")
 
 
 def _straight(start: Pose, end: Pose, spacing: float = 0.01) -> list[Pose]:
@@ -140,20 +155,27 @@ def place_trajectory(
     open_s: float = 0.3,
     speed: float = 0.3,
     settle_s: float = 0.4,
+    tip_turn: float = 0.0,
 ) -> tuple[JointTrajectory, np.ndarray]:
     """Follow `approach` (the grasp's approach moved to the placement: its last pose is the
     gripper where the object rests) holding the object, open, and back off straight along the
     gripper's own axis by `retreat` (up from a grasp from above, out sideways from a side grasp:
     the open fingers leave an upright pole without sweeping it over). q_start: the arm at the
     first pose; the gripper opens over open_s and the arm waits settle_s more before it backs
-    off (fingers still closing on the object would drag it along). Returns the trajectory and
-    the final 6 joint positions."""
+    off (fingers still closing on the object would drag it along). `tip_turn` (rad): before
+    backing off, the open gripper turns this far about its own axis (a drop from fingers that
+    close vertically: the object stays on the lower finger until it is tipped off). Returns
+    the trajectory and the final 6 joint positions."""
     if len(approach) < 1:
         raise PrimitiveError("place: empty approach trajectory")
     kin = arm_kinematics(arm)
     down = cartesian_path(kin, _densify(list(approach)), q_start)
-    release = approach[-1]
-    back = Pose(release.position - retreat * release.rotation[:, 0], release.rotation)
-    away = cartesian_path(kin, _straight(release, back)[1:], down[-1])
+    release, q_release = approach[-1], down[-1]
+    start, end = [q_release], release
+    if tip_turn:  # the wrist's last joint turns the gripper about its own axis
+        start = _wrist_turn(kin, q_release, tip_turn)
+        end = kin.fk(start[-1])
+    back = Pose(end.position - retreat * end.rotation[:, 0], end.rotation)
+    away = np.vstack([*start[1:], cartesian_path(kin, _straight(end, back)[1:], start[-1])])
     trajectory = _move_actuate_move(down, away, 0.0, 1.0, open_s, velocity_limits, speed, settle_s)
     return trajectory, away[-1]

@@ -478,19 +478,34 @@ def stream_declarations(
         streams.append(
             S(
                 "sample-biop-grasp",
-                ("?a", "?h", "?o", "?ql", "?qr", "?ql2", "?qr2"),
-                (("BiObject", "?a", "?h", "?o"), ("BiConf", "?a", "?ql", "?qr", "?ql2", "?qr2")),
+                ("?a", "?h", "?o"),
+                (("BiObject", "?a", "?h", "?o"),),
                 ("?g", "?tau"),
                 (
                     ("BiGrasp", "?a", "?h", "?o", "?g"),
                     ("Grasp", "?h", "?o", "?g"),
                     ("GraspTraj", "?h", "?o", "?g", "?tau"),
-                    *(("GraspConf", "?h", "?o", "?g", q) for q in ("?ql", "?qr", "?ql2", "?qr2")),
                 ),
                 "the grasp g a skill ends with (a handoff's receiving gripper) and a straight "
-                "approach tau onto it, held at the skill's configurations (GraspConf: the arm "
-                "may carry the object from where the skill leaves it; a GraspConf at the other "
-                "arm's configuration never meets an AtConf of h)",
+                "approach tau onto it (to put the object down afterwards)",
+            )
+        )
+        # A test, not a generator, so that no level of optimistic outputs is added: the chain
+        # sample-biop-conf, sample-biop-grasp, ik, plan-holding-motion would need four, and
+        # the search over the optimistic problem grew tenfold with them.
+        streams.append(
+            S(
+                "test-biop-end-conf",
+                ("?a", "?h", "?o", "?g", "?ql", "?qr", "?ql2", "?qr2"),
+                (
+                    ("BiGrasp", "?a", "?h", "?o", "?g"),
+                    ("BiConf", "?a", "?ql", "?qr", "?ql2", "?qr2"),
+                ),
+                (),
+                tuple(("GraspConf", "?h", "?o", "?g", q) for q in ("?ql", "?qr", "?ql2", "?qr2")),
+                "h holds o at its end grasp g at the skill's configurations, so it may carry o "
+                "on from where the skill leaves it (a GraspConf at the other arm's "
+                "configuration never meets an AtConf of h)",
             )
         )
     if "BiHoldGrasp" in precondition_preds:
