@@ -10,6 +10,7 @@ import sys
 # `svip --help` stays fast and a broken optional part does not break the others.
 COMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("launch", "start a node graph from a YAML file, each node its own process"),
+    "console": ("console", "the operator's console in the browser: live view, plan, stop, replay"),
     "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
     "demos": ("demos", "record scripted demonstrations as rosbag2 (mcap) episodes"),
     "segment": ("segment", "scene graph sequences, skeletons, PDDL and the skill dataset"),

@@ -43,7 +43,7 @@ GRIPPER_RADIUS_M = 0.012
 NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
 FRAME_AXES_M = 0.05
 # The panel's status lines carry these data attributes, for people's scripts and the tests.
-STATUS_KEYS = ("run", "goal-check", "message", "graph", "replay")
+STATUS_KEYS = ("run", "goal-check", "message", "scene", "graph", "replay")
 
 
 class Controls(Protocol):
@@ -102,6 +102,7 @@ class ConsolePage:
         self._shown_q: np.ndarray | None = None
         self._last_cloud = 0.0
         self._boxes: set[str] = set()
+        self._scene_counts: dict = {"points": (0, 0), "objects": 0}
         self._graph_structure: frozenset | None = None
         self._workers = ThreadPoolExecutor(1, thread_name_prefix="console-control")
         self._stopper = ThreadPoolExecutor(1, thread_name_prefix="console-stop")
@@ -233,6 +234,7 @@ class ConsolePage:
         if not force and now - self._last_cloud < self.settings.cloud_period_s:
             return False
         self._last_cloud = now
+        total = len(points)
         points, labels = thinned_cloud(points, labels, self.settings.max_points)
         self.server.scene.add_point_cloud(
             "/perception/cloud",
@@ -242,7 +244,15 @@ class ConsolePage:
             point_shape="square",
             precision="float32",
         )
+        self._scene_counts["points"] = (len(points), total)
+        self._show_scene()
         return True
+
+    def _show_scene(self) -> None:
+        shown, total = self._scene_counts["points"]
+        self._set_status(
+            "scene", f"scene: {shown} of {total} points, {self._scene_counts['objects']} objects"
+        )
 
     def show_objects(self, objects: dict[str, ObjectSample]) -> None:
         """Each perceived object's box (translucent), frame and name; the others removed."""
@@ -263,6 +273,8 @@ class ConsolePage:
             for name in self._boxes - set(objects):
                 scene.remove_by_name(f"/perception/objects/{name}")
         self._boxes = set(objects)
+        self._scene_counts["objects"] = len(objects)
+        self._show_scene()
 
     def show_grippers(self, centres: dict[str, np.ndarray]) -> None:
         """The perceived gripper centres p_H, each in its gripper's label colour."""

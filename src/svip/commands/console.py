@@ -1,0 +1,179 @@
+"""`svip console`: the operator's console in the browser, over a running graph or one it starts."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import re
+import signal
+import threading
+import time
+from pathlib import Path
+
+from svip.launch import LaunchError, Supervisor, load_graph
+from svip.launch.spec import GraphSpec, NodeSpec, node_parameters
+
+CONSOLE_NODE = NodeSpec("console", "svip_planner.console_node")
+CONSOLE_PARAMS = "nodes/console.yaml"
+DEFAULT_GRAPH = "graphs/cell.yaml"
+URL_LINE = re.compile(r"console at (http://\S+/)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Serve the operator's console on a local port (config/console.yaml: "
+        "http://127.0.0.1:8080/; open it in a browser): the live 3D view of the cell (the cloud "
+        "coloured by label, object boxes and frames, gripper centres, the arms posed by forward "
+        "kinematics, the planned gripper paths), the scene graph, the plan's steps and their "
+        "statuses, and the controls: reset the cell, a goal checked as you type, Plan, Execute "
+        "and Stop (cancels the plan and holds the arms where they are). By default it joins "
+        "the graph already running on this ROS_DOMAIN_ID (`svip launch graphs/cell.yaml`); "
+        "--with-graph starts that graph with it, and stops both on Ctrl-C."
+    )
+    parser.add_argument(
+        "--with-graph",
+        nargs="?",
+        const=DEFAULT_GRAPH,
+        default=None,
+        metavar="GRAPH",
+        help=f"also start a graph file through the launcher (default {DEFAULT_GRAPH})",
+    )
+    parser.add_argument(
+        "--port", type=int, default=None, help="the page's port (default: console.yaml's; 0: any)"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NODE.PARAM=VALUE",
+        help="a node parameter of the started graph or the console, e.g. sim_bridge.mode=lockstep",
+    )
+    parser.add_argument(
+        "--screenshot",
+        default=None,
+        metavar="PNG",
+        help="open the page in a headless browser once it shows the cell, write it to PNG, stop",
+    )
+    parser.add_argument(
+        "--plan",
+        default=None,
+        metavar="GOAL",
+        help="with --screenshot: press Plan for GOAL first, the shot shows the plan",
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=180.0, help="with --screenshot: give up after (s)"
+    )
+    parser.add_argument("--log-dir", default=None, help="node logs (default: log/console/<time>)")
+
+
+def parse_setting(text: str) -> tuple[str, str, object]:
+    """'node.param=value' -> (node, param, value as YAML reads it); a ValueError names it."""
+    import yaml
+
+    key, sep, value = text.partition("=")
+    node, dot, param = key.partition(".")
+    if not sep or not dot or not node or not param:
+        raise ValueError(f"--set {text!r}: expected NODE.PARAM=VALUE")
+    return node, param, yaml.safe_load(value)
+
+
+def console_spec(args: argparse.Namespace) -> GraphSpec:
+    """The console node, after the nodes of --with-graph's graph, with --port and --set."""
+    nodes: list[NodeSpec] = []
+    name, shutdown = "console", 10.0
+    if args.with_graph:
+        graph = load_graph(args.with_graph)
+        nodes, name, shutdown = list(graph.nodes), graph.name, graph.shutdown_timeout_s
+    parameters = node_parameters(CONSOLE_PARAMS, CONSOLE_NODE.name)
+    if args.port is not None:
+        parameters["port"] = int(args.port)
+    nodes.append(NodeSpec(CONSOLE_NODE.name, CONSOLE_NODE.module, parameters))
+    by_name = {n.name: n for n in nodes}
+    for text in args.set:
+        node, param, value = parse_setting(text)
+        if node not in by_name:
+            raise ValueError(f"--set {text!r}: no node {node!r} (nodes: {', '.join(by_name)})")
+        by_name[node].parameters[param] = value
+    return GraphSpec(name=f"{name}+console", nodes=tuple(nodes), shutdown_timeout_s=shutdown)
+
+
+def console_url(log: Path, timeout_s: float, offset: int = 0) -> str:
+    """The page's address, from the console node's log past `offset` (what an earlier run in
+    the same folder wrote), within timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if log.is_file():
+            with log.open("rb") as f:
+                f.seek(offset)
+                found = URL_LINE.search(f.read().decode(errors="replace"))
+            if found:
+                return found.group(1)
+        time.sleep(0.2)
+    raise TimeoutError(f"the console did not start within {timeout_s:.0f} s (log: {log})")
+
+
+def take_screenshot(url: str, path: Path, goal: str | None, timeout_s: float) -> Path:
+    """Open the page, wait until it shows a scene graph and a cloud (and GOAL's plan), save."""
+    from PIL import Image
+
+    from svip.console.browser import console_page, field, status_text
+    from svip.files import write_atomic
+
+    with console_page(url, timeout_s=timeout_s) as page:
+        deadline = time.monotonic() + timeout_s
+
+        def wait(key: str, accept) -> None:
+            while not accept(status_text(page, key)):
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"the page's {key} is still {status_text(page, key)!r}")
+                time.sleep(0.2)
+
+        wait("graph", lambda t: t.startswith("graph: G"))
+        wait("scene", lambda t: " points" in t and not t.startswith("scene: 0 "))
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.dispatch_event("click")  # the browser's own notices (software WebGL)
+        if goal:
+            field(page, "Goal").fill(goal)
+            page.get_by_role("button", name="Plan").dispatch_event("click")
+            wait("run", lambda t: t in ("run: planned",))
+        shot = Image.open(io.BytesIO(page.screenshot(type="png"))).convert("RGB")
+        # a palette of 256 colours: a third of the size, the same picture to the eye
+        small = shot.quantize(256, method=Image.Quantize.MEDIANCUT)
+        return write_atomic(path, lambda tmp: small.save(tmp, format="PNG", optimize=True))
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        spec = console_spec(args)
+    except (LaunchError, ValueError) as exc:
+        print(f"svip console: {exc}")
+        return 2
+    if args.screenshot and Path(args.screenshot).suffix.lower() != ".png":
+        print(f"svip console: --screenshot must name a .png file, got {args.screenshot}")
+        return 2
+    root = Path(__file__).resolve().parents[3]
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    log_dir = Path(args.log_dir) if args.log_dir else root / "log" / "console" / stamp
+    supervisor = Supervisor(spec, log_dir)
+    if not args.screenshot:
+        signal.signal(signal.SIGINT, supervisor.request_stop)
+        signal.signal(signal.SIGTERM, supervisor.request_stop)
+        return supervisor.run()
+    log = log_dir / f"{CONSOLE_NODE.name}.log"
+    offset = log.stat().st_size if log.is_file() else 0
+    supervisor.start()
+    stop = threading.Event()
+    watcher = threading.Thread(target=supervisor.watch, args=(stop,), daemon=True)
+    watcher.start()
+    try:
+        url = console_url(log, args.timeout, offset)
+        path = take_screenshot(url, Path(args.screenshot), args.plan, args.timeout)
+        print(f"wrote {path}")
+        return 0
+    except (TimeoutError, FileNotFoundError) as exc:
+        print(f"svip console: {exc}")
+        return 1
+    finally:
+        stop.set()
+        watcher.join(timeout=5)
+        supervisor.stop()
