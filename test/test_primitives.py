@@ -97,10 +97,13 @@ def test_a_tipped_release_turns_the_wrist_before_backing_off() -> None:
     release = Pose(np.array([-0.05, 0.55, 0.10]), above.rotation)
     q0 = kin.ik(above, kin.start_q).q
     velocity = np.full(6, 3.0)
-    plain, q_plain = place_trajectory("left", [above, release], q0, velocity)
-    tipped, q_tipped = place_trajectory("left", [above, release], q0, velocity, tip_turn=np.pi / 2)
-    assert abs(abs(q_tipped[5] - q_plain[5]) - np.pi / 2) < 0.05
-    assert np.allclose(q_tipped[:5], q_plain[:5], atol=0.05)
-    assert tipped.duration > plain.duration  # the turn takes time
-    # the gripper backed off up (a grasp from above) in both
-    assert kin.fk(q_tipped).position[2] > release.position[2] + 0.05
+    q_release = kin.ik(release, q0).q
+    _, q_plain = place_trajectory("left", [above, release], q0, velocity)
+    _, q_tipped = place_trajectory("left", [above, release], q0, velocity, tip_turn=np.pi / 2)
+    # the turn is the wrist's last joint alone, a quarter either way
+    assert abs(abs(q_tipped[5] - q_release[5]) - np.pi / 2) < 0.05
+    assert np.allclose(q_tipped[:5], q_release[:5], atol=0.02)
+    # without the turn it backs off up (a grasp from above); after the turn it stays where it
+    # let go (the executive's next motion is planned)
+    assert kin.fk(q_plain).position[2] > release.position[2] + 0.05
+    assert np.linalg.norm(kin.fk(q_tipped).position - release.position) < 0.01

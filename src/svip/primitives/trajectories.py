@@ -163,19 +163,21 @@ def place_trajectory(
     the open fingers leave an upright pole without sweeping it over). q_start: the arm at the
     first pose; the gripper opens over open_s and the arm waits settle_s more before it backs
     off (fingers still closing on the object would drag it along). `tip_turn` (rad): before
-    backing off, the open gripper turns this far about its own axis (a drop from fingers that
-    close vertically: the object stays on the lower finger until it is tipped off). Returns
+    backing off, the open gripper turns this far about its own axis instead (a drop from fingers
+    that close vertically: the object stays on the lower finger until it is tipped off). Returns
     the trajectory and the final 6 joint positions."""
     if len(approach) < 1:
         raise PrimitiveError("place: empty approach trajectory")
     kin = arm_kinematics(arm)
     down = cartesian_path(kin, _densify(list(approach)), q_start)
     release, q_release = approach[-1], down[-1]
-    start, end = [q_release], release
-    if tip_turn:  # the wrist's last joint turns the gripper about its own axis
-        start = _wrist_turn(kin, q_release, tip_turn)
-        end = kin.fk(start[-1])
-    back = Pose(end.position - retreat * end.rotation[:, 0], end.rotation)
-    away = np.vstack([*start[1:], cartesian_path(kin, _straight(end, back)[1:], start[-1])])
+    if tip_turn:
+        # the wrist's last joint turns the open gripper about its own axis; the object has
+        # fallen off then, and the arm leaves by a planned motion (no straight back-off from
+        # a turned wrist: its IK flipped the wrist half a turn)
+        away = np.stack(_wrist_turn(kin, q_release, tip_turn)[1:])
+    else:
+        back = Pose(release.position - retreat * release.rotation[:, 0], release.rotation)
+        away = cartesian_path(kin, _straight(release, back)[1:], q_release)
     trajectory = _move_actuate_move(down, away, 0.0, 1.0, open_s, velocity_limits, speed, settle_s)
     return trajectory, away[-1]
