@@ -28,7 +28,7 @@ from svip.benchmarks.faults import (
     write_report,
 )
 from svip.config import ConfigError
-from svip.launch import Supervisor, load_graph
+from svip.launch import LaunchError, Supervisor, load_graph
 from svip.launch.shm import remove_stale, stale_files
 
 HOLDER = textwrap.dedent(
@@ -152,12 +152,21 @@ def test_the_shipped_fault_settings_load_and_bad_ones_name_the_entry(tmp_path: P
 
 WORKER = textwrap.dedent(
     """
-    import time
-    print("up", flush=True)
+    import os, time
+    print("up", os.environ.get("FASTDDS_BUILTIN_TRANSPORTS"), flush=True)
     while True:
         time.sleep(0.05)
     """
 )
+
+
+def test_a_graph_names_its_transport(tmp_path: Path) -> None:
+    graph = tmp_path / "graph.yaml"
+    graph.write_text("graph: {transport: pigeons}\nnodes: [{name: a, module: m}]\n")
+    with pytest.raises(LaunchError, match="transport must be one of"):
+        load_graph(graph)
+    graph.write_text("graph: {transport: shared_memory}\nnodes: [{name: a, module: m}]\n")
+    assert load_graph(graph).transport == "shared_memory"
 
 
 def test_a_watching_supervisor_restarts_a_killed_node(tmp_path: Path) -> None:
@@ -179,6 +188,8 @@ def test_a_watching_supervisor_restarts_a_killed_node(tmp_path: Path) -> None:
     watcher = threading.Thread(target=sup.watch, args=(stop,), daemon=True)
     watcher.start()
     try:
+        # a `transport: udp` graph (the default): its nodes' DDS data never in shared memory
+        wait_for(lambda: "[keeper] up UDPv4" in out.getvalue(), 30, "keeper up, on UDP")
         first = sup.kill("keeper")
 
         def restarted() -> bool:
@@ -187,6 +198,7 @@ def test_a_watching_supervisor_restarts_a_killed_node(tmp_path: Path) -> None:
 
         wait_for(restarted, 30, "keeper restarted")
         assert sup.failed_node is None and sorted(sup.alive()) == ["keeper", "vital"]
+        wait_for(lambda: out.getvalue().count("[keeper] up") == 2, 30, "the restarted keeper up")
         with pytest.raises(ValueError, match="no node 'ghost'"):
             sup.kill("ghost")
         sup.kill("vital")  # on_exit: shutdown

@@ -8,6 +8,7 @@ A graph file is YAML:
       max_restarts: 3            # per node, for the restart policy
       restart_delay_s: 1.0
       shutdown_timeout_s: 10.0   # grace period after SIGINT before SIGTERM, then SIGKILL
+      transport: udp             # udp | shared_memory: how the nodes' DDS data goes (below)
     nodes:
       - name: sim_bridge                      # the ROS node name (remapped with __node:=)
         module: svip_sim_bridge.bridge_node   # run as `python -m MODULE`
@@ -17,6 +18,14 @@ A graph file is YAML:
         args: []                              # extra command-line arguments (optional)
 
 Parameter files use the ROS form `{node_name or /**: {ros__parameters: {...}}}`.
+
+`transport: udp` (the default) has the nodes send their data over UDP, never Fast DDS's shared
+memory: a subscriber killed with SIGKILL left the shared-memory publisher of a large topic
+undelivered to every other subscriber for good (Fast DDS 2.14: perception/points stopped for
+the planner and the restarted monitor after the monitor's death, in 4 of 5 runs; over UDP in
+none). rmw_fastrtps always adds shared memory under the LOCALHOST discovery range, so such a
+node discovers its peers by the default (SUBNET) range, on the graph's own ROS domain; clients
+under LOCALHOST still find it (its unicast discovery ports are the ones they probe).
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ from typing import Any
 from svip.config import ConfigError, config_path, load_yaml
 
 POLICIES = ("shutdown", "restart", "ignore")
+TRANSPORTS = ("udp", "shared_memory")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _MODULE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -53,6 +63,7 @@ class GraphSpec:
     max_restarts: int = 3
     restart_delay_s: float = 1.0
     shutdown_timeout_s: float = 10.0
+    transport: str = "udp"
     source: Path | None = None
 
 
@@ -119,6 +130,9 @@ def load_graph(path: str | Path) -> GraphSpec:
     default_policy = graph.get("on_node_exit", "shutdown")
     if default_policy not in POLICIES:
         raise LaunchError(f"{where}: graph.on_node_exit must be one of {POLICIES}")
+    transport = graph.get("transport", "udp")
+    if transport not in TRANSPORTS:
+        raise LaunchError(f"{where}: graph.transport must be one of {TRANSPORTS}: {transport!r}")
     entries = data.get("nodes")
     if not isinstance(entries, list) or not entries:
         raise LaunchError(f"{where}: 'nodes' must be a non-empty list")
@@ -134,6 +148,7 @@ def load_graph(path: str | Path) -> GraphSpec:
             max_restarts=int(graph.get("max_restarts", 3)),
             restart_delay_s=float(graph.get("restart_delay_s", 1.0)),
             shutdown_timeout_s=float(graph.get("shutdown_timeout_s", 10.0)),
+            transport=transport,
             source=source,
         )
     except (TypeError, ValueError) as exc:

@@ -22,6 +22,10 @@ from svip.files import write_text_atomic
 from svip.launch import shm
 from svip.launch.spec import GraphSpec, NodeSpec
 
+# a node of a `transport: udp` graph: Fast DDS's UDP alone, with the discovery range under which
+# rmw_fastrtps adds no shared memory (svip.launch.spec says why)
+UDP_NODE_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+
 
 @dataclass
 class NodeProcess:
@@ -91,6 +95,8 @@ class Supervisor:
 
     def _start(self, proc: NodeProcess) -> None:
         env = dict(self.env)
+        if self.spec.transport == "udp":  # why: svip.launch.spec
+            env.update(UDP_NODE_ENV)
         env["PYTHONUNBUFFERED"] = "1"
         env["ROS_LOG_DIR"] = str(self.log_dir / "ros")
         env.setdefault("ROS_HOME", str(self.log_dir / "ros"))

@@ -1,0 +1,153 @@
+"""Graph test: nodes SIGKILLed while execute_plan runs (issue #13 item 3), on the bridge
+(lock-stepped), perception, the scene graph monitor and the planner, each its own process
+started by `svip launch` with `on_exit: restart`. A restarted monitor serves the next sub-goal
+and the plan goes on; a lost bridge ends the plan with a failure naming it, within a bound, and
+nothing moves the bridge that came back. The planner never needs more than SIGINT to stop."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import threading
+import time
+
+import pytest
+from conftest import action_result, answered_action_client, launched, wait_for
+
+from svip_msgs.action import ExecutePlan
+from svip_msgs.srv import GetCellStatus, ResetCell
+
+pytestmark = pytest.mark.graph
+
+GRAPH = """
+graph: {name: faults-test, restart_delay_s: 0.2}
+nodes:
+  - name: sim_bridge
+    module: svip_sim_bridge.bridge_node
+    params: nodes/sim_bridge.yaml
+    parameters: {mode: lockstep, on_limit: clip}
+    on_exit: restart
+  - name: perception
+    module: svip_perception.perception_node
+    params: nodes/perception.yaml
+    on_exit: restart
+  - name: scene_graph_monitor
+    module: svip_perception.scene_graph_monitor
+    params: nodes/scene_graph_monitor.yaml
+    on_exit: restart
+  - name: planner
+    module: svip_planner.planner_node
+    params: nodes/planner.yaml
+    on_exit: restart
+"""
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    with launched(GRAPH, tmp_path_factory.mktemp("graph")) as handle:
+        yield handle
+    # the planner stopped on the launcher's SIGINT: no wait of its own held it
+    assert "sending SIGTERM" not in handle.output(), handle.output()[-3000:]
+
+
+def pid_of(graph, node: str) -> int | None:
+    """The node's process id as the launcher last started it."""
+    found = re.findall(rf"\[launch\] started {node} \(\S+\) pid (\d+)", graph.output())
+    return int(found[-1]) if found else None
+
+
+def call(node, srv_type, name: str, request, timeout: float = 60.0):
+    """A service's reply, the request sent again every 5 s: a restarted server drops replies
+    to clients it has not matched yet."""
+    client = node.create_client(srv_type, name)
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            if not client.wait_for_service(timeout_sec=1.0):
+                continue
+            future = client.call_async(request)
+            attempt = time.monotonic() + 5.0
+            while not future.done() and time.monotonic() < min(attempt, deadline):
+                time.sleep(0.05)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        pytest.fail(f"no reply from {name} within {timeout:.0f} s")
+    finally:
+        node.destroy_client(client)
+
+
+class KillAtStep:
+    """Feedback that SIGKILLs `node` `delay_s` into the first step executed."""
+
+    def __init__(self, graph, node: str, delay_s: float) -> None:
+        self.graph, self.node, self.delay_s = graph, node, delay_s
+        self.feedback: list[ExecutePlan.Feedback] = []
+        self.killed_at: float | None = None
+        self.after_kill: list[ExecutePlan.Feedback] = []
+        self._timer: threading.Timer | None = None
+
+    def __call__(self, msg) -> None:
+        f = msg.feedback
+        self.feedback.append(f)
+        if self.killed_at is not None:
+            self.after_kill.append(f)
+        if f.status == "executing" and self._timer is None:
+            self._timer = threading.Timer(self.delay_s, self.kill)
+            self._timer.start()
+
+    def kill(self) -> None:
+        pid = pid_of(self.graph, self.node)
+        self.killed_at = time.monotonic()
+        os.kill(pid, signal.SIGKILL)
+
+
+def insertion_with_a_kill(node, graph, victim: str, delay_s: float):
+    """The insertion's execute_plan on id seed 0, `victim` SIGKILLed `delay_s` into its first
+    step: (the client, the goal's result future, the killer with the feedback)."""
+    reply = call(node, ResetCell, "reset_cell", ResetCell.Request(setup="id", seed=0))
+    assert reply.success, reply.message
+    killer = KillAtStep(graph, victim, delay_s)
+    probe = ExecutePlan.Goal(goal="(Levitate peg)")
+    client = answered_action_client(node, ExecutePlan, "execute_plan", probe, timeout=120)
+    goal = ExecutePlan.Goal(goal="(DoneBiOp insert)", seed=0)
+    sent = client.send_goal_async(goal, feedback_callback=killer)
+    handle = wait_for(lambda: sent.result() if sent.done() else None, 60, "goal accepted")
+    assert handle.accepted
+    return client, handle, handle.get_result_async(), killer
+
+
+def test_a_lost_bridge_ends_the_plan_naming_it_and_nothing_moves_after(ros_node, graph):
+    _, _, result, killer = insertion_with_a_kill(ros_node, graph, "sim_bridge", 0.3)
+    # bounded: the status requests go unanswered, the restarted bridge answers in a new episode
+    wait_for(result.done, 90, "execute_plan's result after the bridge's death")
+    outcome = result.result().result
+    assert killer.killed_at is not None and not outcome.success
+    assert "bridge" in outcome.message, outcome.message
+    print(f"{time.monotonic() - killer.killed_at:.1f} s after the kill: {outcome.message}")
+    assert graph.exits().get("sim_bridge") == 1 and "restarting sim_bridge" in graph.output()
+    # the planner sent nothing to the bridge that came back (its arms never moved)
+    status = call(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+    assert status.success and status.control_steps == 0, status.message
+
+
+def test_a_restarted_monitor_confirms_the_next_sub_goal_and_the_plan_goes_on(ros_node, graph):
+    client, handle, result, killer = insertion_with_a_kill(
+        ros_node, graph, "scene_graph_monitor", 0.2
+    )
+
+    def confirmed_after_kill():
+        if result.done():  # the plan ended: it must not have been the kill that ended it
+            pytest.fail(f"execute_plan ended: {result.result().result.message}")
+        return any(f.status == "confirmed" for f in killer.after_kill)
+
+    wait_for(confirmed_after_kill, 90, "a sub-goal confirmed after the monitor's death")
+    assert graph.exits().get("scene_graph_monitor") == 1
+    print([f"{f.status} {f.message}" for f in killer.after_kill])
+    handle.cancel_goal_async()
+    wait_for(result.done, 60, "the cancelled goal's result")
+    assert not result.result().result.success
+    # still serving
+    accepted, answer = action_result(client, ExecutePlan.Goal(goal="(Levitate peg)"), 60)
+    assert accepted and "Levitate" in answer.message
