@@ -466,7 +466,14 @@ class Executive:
 
     def _place(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
+        q = np.asarray(step.values["?q"], dtype=np.float64)
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
+        if np.max(np.abs(q_arm - q)) > self.settings.at_conf_tolerance:
+            # a place straight after a pick (the plan puts back what it just picked: CanMove
+            # lets no arm move twice in a row) starts where the pick lifted the object, not at
+            # the approach's start: carried there first, else its first tick is a jump
+            self._move(arm, q, {arm: obj}, 0.0, self.settings.holding_speed)
+            q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
         approach = self._approach_poses(step)
         try:
             trajectory, _ = place_trajectory(
