@@ -122,19 +122,22 @@ class ConsoleNode(Node):
         q = conv.from_joint_state(msg, conv.JOINT_NAMES)
         with self.lock:
             self.joints = q
-        self.page.show_joints(q)
+        if not self.page.replaying:  # an open bag pauses the live view
+            self.page.show_joints(q)
 
     def on_cloud(self, msg: PointCloud2) -> None:
         conv.check_frame(msg.header, "world", "perception/points")
         points, labels = conv.from_cloud(msg, "perception/points")
         if labels is None:
             raise ValueError("perception/points: needs the 'label' field")
-        self.page.show_cloud(points, labels)
+        if not self.page.replaying:
+            self.page.show_cloud(points, labels)
 
     def on_objects(self, msg: DetectedObjects) -> None:
         conv.check_frame(msg.header, "world", "perception/objects")
         objects = conv.from_detected_objects(msg)
-        self.page.show_objects(objects)
+        if not self.page.replaying:
+            self.page.show_objects(objects)
         seen = tuple(sorted(objects))
         if seen != self.seen:
             self.seen = seen
@@ -146,11 +149,13 @@ class ConsoleNode(Node):
             for g in msg.grippers
             if np.all(np.isfinite([g.position.x, g.position.y, g.position.z]))
         }
-        self.page.show_grippers(centres)
+        if not self.page.replaying:
+            self.page.show_grippers(centres)
 
     def on_graph(self, msg: SceneGraph) -> None:
         graph, sequence = conv.from_scene_graph(msg)
-        self.page.show_graph(graph, sequence)
+        if not self.page.replaying:
+            self.page.show_graph(graph, sequence)
 
     def on_plan(self, msg: Plan) -> None:
         steps = [

@@ -63,6 +63,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--timeout", type=float, default=180.0, help="with --screenshot: give up after (s)"
     )
+    parser.add_argument(
+        "--bag",
+        default=None,
+        help="replay a recorded episode (a bag folder of svip demos) instead: no graph, a time "
+        "slider over the episode, the scene graph at each time",
+    )
+    parser.add_argument(
+        "--at", type=float, default=None, help="with --bag --screenshot: the episode's time (s)"
+    )
     parser.add_argument("--log-dir", default=None, help="node logs (default: log/console/<time>)")
 
 
@@ -112,8 +121,11 @@ def console_url(log: Path, timeout_s: float, offset: int = 0) -> str:
     raise TimeoutError(f"the console did not start within {timeout_s:.0f} s (log: {log})")
 
 
-def take_screenshot(url: str, path: Path, goal: str | None, timeout_s: float) -> Path:
-    """Open the page, wait until it shows a scene graph and a cloud (and GOAL's plan), save."""
+def take_screenshot(
+    url: str, path: Path, goal: str | None, timeout_s: float, live: bool = True
+) -> Path:
+    """Open the page, wait until it shows a scene graph and a cloud (and GOAL's plan; a
+    replay: the episode), save it."""
     from PIL import Image
 
     from svip.console.browser import console_page, field, status_text
@@ -130,6 +142,8 @@ def take_screenshot(url: str, path: Path, goal: str | None, timeout_s: float) ->
 
         wait("graph", lambda t: t.startswith("graph: G"))
         wait("scene", lambda t: " points" in t and not t.startswith("scene: 0 "))
+        if not live:
+            wait("replay", lambda t: t.startswith("replay: "))
         for close in page.locator(".mantine-Notification-closeButton").all():
             close.dispatch_event("click")  # the browser's own notices (software WebGL)
         if goal:
@@ -142,14 +156,52 @@ def take_screenshot(url: str, path: Path, goal: str | None, timeout_s: float) ->
         return write_atomic(path, lambda tmp: small.save(tmp, format="PNG", optimize=True))
 
 
+def replay(args: argparse.Namespace) -> int:
+    """The console page of a recorded episode, served from this process (no ROS)."""
+    from svip.cell.objects import object_registry
+    from svip.console.page import ConsolePage, PageOptions
+    from svip.console.scene_view import LabelPalette
+    from svip.console.settings import ConsoleSettings
+
+    settings = ConsoleSettings.load()
+    palette = LabelPalette(settings.label_colours, settings.other_colour, object_registry())
+    options = PageOptions((), "", title="SViP console: replay", port=args.port, bag=args.bag)
+    page = ConsolePage(settings, options, palette, controls=None)
+    try:
+        page.open_bag(args.bag)
+        if page.replay is None:
+            print(f"svip console: {page.status('message')}")
+            return 2
+        if args.at is not None:
+            page.replay_slider.value = float(args.at)
+            page.show_replay(float(args.at))
+        print(f"replaying {args.bag} at {page.url} (Ctrl-C stops)", flush=True)
+        if args.screenshot:
+            path = take_screenshot(page.url, Path(args.screenshot), None, args.timeout, live=False)
+            print(f"wrote {path}")
+            return 0
+        stop = threading.Event()
+        signal.signal(signal.SIGINT, lambda *_: stop.set())
+        signal.signal(signal.SIGTERM, lambda *_: stop.set())
+        stop.wait()
+        return 0
+    finally:
+        page.close()
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.screenshot and Path(args.screenshot).suffix.lower() != ".png":
+        print(f"svip console: --screenshot must name a .png file, got {args.screenshot}")
+        return 2
+    if args.bag:
+        if args.with_graph:
+            print("svip console: --bag replays a recorded episode; leave --with-graph out")
+            return 2
+        return replay(args)
     try:
         spec = console_spec(args)
     except (LaunchError, ValueError) as exc:
         print(f"svip console: {exc}")
-        return 2
-    if args.screenshot and Path(args.screenshot).suffix.lower() != ".png":
-        print(f"svip console: --screenshot must name a .png file, got {args.screenshot}")
         return 2
     root = Path(__file__).resolve().parents[3]
     stamp = time.strftime("%Y%m%d-%H%M%S")

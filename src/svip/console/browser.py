@@ -46,7 +46,7 @@ def console_page(
             page.set_default_timeout(timeout_s * 1000)
             page.goto(url)
             page.wait_for_selector("canvas")
-            page.wait_for_selector('[data-svip="run"]')
+            page.wait_for_selector('[data-svip="run"]', state="attached")
             yield page
         finally:
             browser.close()

@@ -24,14 +24,17 @@ from typing import Protocol
 import numpy as np
 import viser
 
+from svip.bags import BagError
 from svip.bags.episode import ObjectSample
 from svip.console.arm_model import ArmModel
 from svip.console.goal_check import GoalCheck
 from svip.console.graph_view import graph_lines, graph_picture
 from svip.console.plan_progress import PlanProgress
+from svip.console.replay import EpisodeReplay
 from svip.console.scene_view import BoxView, LabelPalette, path_segments, thinned_cloud
 from svip.console.settings import ConsoleSettings
 from svip.scene_graph.graph import SceneGraph
+from svip.scene_graph.sequence import SegmentationError
 
 # The view the page opens with: from in front of the table and above it, toward the arms'
 # middle a little to the right, so that the cell lies left of the panel over the view's right.
@@ -69,6 +72,7 @@ class PageOptions:
     setup: str
     seed: int = 0
     title: str = "SViP console"
+    bag: str = ""  # the Replay folder's bag path at the start
     port: int | None = None  # None: the settings' port; 0: any free port
 
 
@@ -78,14 +82,15 @@ def _status_html(key: str, text: str) -> str:
 
 class ConsolePage:
     """Offers the console's page on `settings.host:port`: `show_*` draw the graph's state,
-    `progress` is the plan shown; the buttons call `controls`. `close()` stops the server."""
+    `progress` is the plan shown; the buttons call `controls` (None: a replay page, no
+    controls); `open_bag` replays a recorded episode. `close()` stops the server."""
 
     def __init__(
         self,
         settings: ConsoleSettings,
         options: PageOptions,
         palette: LabelPalette,
-        controls: Controls,
+        controls: Controls | None,
         arms: ArmModel | None = None,
     ) -> None:
         self.settings, self.palette, self.controls = settings, palette, controls
@@ -106,6 +111,7 @@ class ConsolePage:
         self._graph_structure: frozenset | None = None
         self._workers = ThreadPoolExecutor(1, thread_name_prefix="console-control")
         self._stopper = ThreadPoolExecutor(1, thread_name_prefix="console-stop")
+        self._options = options
         self._build_scene()
         self._build_panel(options)
 
@@ -146,6 +152,16 @@ class ConsolePage:
         gui.configure_theme(control_width="large")
         gui.add_markdown(f"**{options.title}**")
         self._status = {key: gui.add_html(_status_html(key, "")) for key in STATUS_KEYS}
+        self._status_text: dict[str, str] = {}
+        if self.controls is not None:
+            self._build_controls()
+        with gui.add_folder("Scene graph"):
+            self.graph_image = gui.add_image(np.full((8, 8, 3), 255, np.uint8), label=None)
+            self.graph_text = gui.add_markdown("no scene graph yet")
+        self._build_replay(options)
+
+    def _build_controls(self) -> None:
+        gui, options = self.server.gui, self._options
         self._set_status("run", "run: idle")
         with gui.add_folder("Cell"):
             self.setup = gui.add_dropdown("Setup", options.setups, initial_value=options.setup)
@@ -160,23 +176,88 @@ class ConsolePage:
             self.stop_button = gui.add_button("Stop", color="red", icon=viser.Icon.PLAYER_STOP)
         with gui.add_folder("Plan"):
             self.plan_table = gui.add_markdown(self.progress.markdown())
-        with gui.add_folder("Scene graph"):
-            self.graph_image = gui.add_image(np.full((8, 8, 3), 255, np.uint8), label=None)
-            self.graph_text = gui.add_markdown("no scene graph yet")
-        self.replay_folder = gui.add_folder("Replay", visible=False)
+        controls = self.controls
         self.goal.on_update(lambda _event: self._check_goal())
         self.reset_button.on_click(lambda _e: self._run(self._reset))
-        self.plan_button.on_click(lambda _e: self._run(lambda: self.controls.plan(self.goal.value)))
+        self.plan_button.on_click(lambda _e: self._run(lambda: controls.plan(self.goal.value)))
         self.execute_button.on_click(
-            lambda _e: self._run(lambda: self.controls.execute(self.goal.value))
+            lambda _e: self._run(lambda: controls.execute(self.goal.value))
         )
-        self.stop_button.on_click(
-            lambda _e: self._stopper.submit(self._guarded, self.controls.stop)
-        )
+        self.stop_button.on_click(lambda _e: self._stopper.submit(self._guarded, controls.stop))
         self._check_goal()
+
+    def _build_replay(self, options: PageOptions) -> None:
+        """The Replay folder: a bag's path, Open, and (once open) the episode's time slider."""
+        gui = self.server.gui
+        self.replay: EpisodeReplay | None = None
+        self.replay_slider = None
+        self.replay_folder = gui.add_folder("Replay", expand_by_default=self.controls is None)
+        with self.replay_folder:
+            self.bag_path = gui.add_text("Bag", options.bag)
+            self.open_button = gui.add_button("Open bag", icon=viser.Icon.FOLDER_OPEN)
+            if self.controls is not None:  # a live page: back to what the graph publishes
+                self.live_button = gui.add_button("Back to live", icon=viser.Icon.PLAYER_PLAY)
+                self.live_button.on_click(lambda _e: self.close_replay())
+        self.open_button.on_click(lambda _e: self._run(lambda: self.open_bag(self.bag_path.value)))
+
+    @property
+    def replaying(self) -> bool:
+        """Whether a bag is open: the live view is paused (the graph's messages not drawn)."""
+        return self.replay is not None
+
+    def close_replay(self) -> None:
+        if self.replay_slider is not None:
+            self.replay_slider.remove()
+        self.replay, self.replay_slider = None, None
+        self._set_status("replay", "")
+        self.show_message("live")
+
+    def open_bag(self, path: str) -> None:
+        """Replay the episode of a bag: the view shows it at the slider's time."""
+        self.show_message(f"opening {path}")
+        try:
+            replay = EpisodeReplay.open(path)
+        except (BagError, SegmentationError, ValueError) as exc:
+            self.show_message(f"replay: {exc}")
+            return
+        self.open_replay(replay)
+
+    def open_replay(self, replay: EpisodeReplay) -> None:
+        self.close_replay()
+        self.replay = replay
+        with self.replay_folder:
+            self.replay_slider = self.server.gui.add_slider(
+                "Time (s)", min=replay.start, max=replay.end, step=replay.step_s,
+                initial_value=replay.start,
+            )  # fmt: skip
+        self.replay_slider.on_update(lambda _e: self.show_replay(float(self.replay_slider.value)))
+        self.show_message(
+            f"replaying {replay.name}: {replay.end - replay.start:.1f} s, "
+            f"{len(replay.sequence.events)} scene graphs"
+        )
+        self.show_replay(replay.start)
+
+    def show_replay(self, t: float) -> None:
+        """The open episode at time t: arms, objects, grippers, cloud, scene graph."""
+        replay = self.replay
+        if replay is None:
+            return
+        frame = replay.at(t)
+        self.show_joints(frame.joints, force=True)
+        if frame.cloud is not None:
+            self.show_cloud(*frame.cloud, force=True)
+        self.show_objects(frame.objects)
+        self.show_grippers(frame.grippers)
+        count = len(replay.sequence.events)
+        self.show_graph(frame.graph, frame.event, f"G{frame.event}   t = {frame.time:.2f} s")
+        self._set_status(
+            "replay",
+            f"replay: {replay.name} t = {frame.time:.2f} s, G{frame.event} of {count}",
+        )
 
     # -- controls -----------------------------------------------------------------------------
     def _reset(self) -> None:
+        assert self.controls is not None
         self.controls.reset(str(self.setup.value), int(self.seed.value))
 
     def _run(self, action: Callable[[], None]) -> None:
@@ -189,6 +270,8 @@ class ConsolePage:
             self.show_message(f"error: {type(exc).__name__}: {exc}")
 
     def _check_goal(self) -> None:
+        if self.controls is None:
+            return
         verdict = self.controls.check_goal(self.goal.value)
         self._set_status("goal-check", f"goal: {verdict.message}")
 
@@ -196,7 +279,12 @@ class ConsolePage:
         """Check the goal text again (the objects seen changed)."""
         self._check_goal()
 
+    def status(self, key: str) -> str:
+        """The text of a status line (STATUS_KEYS)."""
+        return self._status_text.get(key, "")
+
     def _set_status(self, key: str, text: str) -> None:
+        self._status_text[key] = text
         self._status[key].content = _status_html(key, text)
 
     # -- what the graph says ------------------------------------------------------------------
