@@ -109,3 +109,33 @@ def test_a_place_or_a_pick_by_the_other_arm_ends_the_account() -> None:
     assert not holding.held
     with pytest.raises(ValueError, match="agreement_m"):
         HeldObjects(agreement_m=0.0, min_opening=0.08)
+
+
+def test_an_untouched_object_seen_in_the_air_rests_where_it_was_seen_resting() -> None:
+    """A socket no pick or skill has moved, seen 25 cm up (its mask bled onto the arm that
+    hovers over it), is where it was last seen resting; one that was picked is as seen."""
+    from svip.execution.executive import rest_untouched
+    from svip.planning.scene import PerceivedObject, PlanningScene
+
+    def box(z: float) -> PerceivedObject:
+        centre = np.array([-0.15, 0.5, z])
+        half = np.array([0.06, 0.022, 0.022])
+        cloud = centre + np.array(
+            [
+                [dx, dy, half[2] * (1 if z > 0.1 else -1)]
+                for dx in (-0.05, 0.05)
+                for dy in (-0.02, 0.02)
+            ]
+        )
+        return PerceivedObject("socket", cloud, centre, 0.0, half, height=0.044)
+
+    q = np.zeros(14)
+    resting: dict = {}
+    on_table = PlanningScene(q, {"socket": box(0.022)})
+    scene, floating = rest_untouched(on_table, resting, set())
+    assert floating == [] and "socket" in resting
+    in_the_air = PlanningScene(q, {"socket": box(0.25)})
+    scene, floating = rest_untouched(in_the_air, resting, set())
+    assert floating == ["socket"] and scene.objects["socket"].centre[2] == 0.022
+    scene, floating = rest_untouched(in_the_air, resting, {"socket"})  # picked: as seen
+    assert floating == [] and scene.objects["socket"].centre[2] == 0.25

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,7 +35,7 @@ from svip.config import load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
 from svip.execution.held import HeldObject, HeldObjects
 from svip.planning.motion import MotionPlanner
-from svip.planning.scene import PlanningScene, pose_matrix
+from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import PrimitiveError, pick_trajectory, place_trajectory, timed
 from svip.skills.pddl import UnknownObjectError
@@ -94,6 +94,30 @@ class ExecutiveSettings:
         )
 
 
+def rest_untouched(
+    scene: PlanningScene,
+    resting: dict[str, PerceivedObject],
+    touched: set[str],
+    rise_m: float = 0.03,
+) -> tuple[PlanningScene, list[str]]:
+    """An object that no pick or skill has moved (not in `touched`, or put down since) rests
+    where it was last seen resting: seen with its floor more than `rise_m` above that (an arm
+    hovering over it hides it, and its mask bled onto the arm: a socket seen 25 cm up, at the
+    taker's gripper, made every motion start in collision), its last resting view stands.
+    `resting` is updated with the objects seen resting now. Returns the scene and the objects
+    whose resting view stood in."""
+    objects, floating = dict(scene.objects), []
+    for name, seen in scene.objects.items():
+        if name in touched:
+            continue
+        if seen.resting:
+            resting[name] = seen
+        elif name in resting and seen.floor() - resting[name].floor() > rise_m:
+            objects[name] = resting[name]
+            floating.append(name)
+    return replace(scene, objects=objects), floating
+
+
 @dataclass
 class ExecutionResult:
     success: bool
@@ -141,14 +165,26 @@ class Executive:
         # arms moved out of the other's way: where the plan had them (6 joints)
         self.displaced: dict[str, np.ndarray] = {}
         self.unchecked: dict[str, np.ndarray] = {}  # placed, not seen since: where they should be
+        # objects as last seen resting, and those a pick or skill has moved and no place has
+        # put down since: nothing lifts the others, so seen in the air they are seen through
+        # what is nearer (see `_untouched`)
+        self.resting: dict[str, PerceivedObject] = {}
+        self.touched: set[str] = set()
 
     def observe(self) -> PlanningScene:
         """The scene now, held objects where their grasps put them (svip.execution.held);
         lifted objects get the heights they were seen with on the table."""
         scene, _ = self.cell.observe()
         scene = self.holding.apply(scene, self.say)
+        scene = self._untouched(scene)
         self.heights.update(scene.heights())
         return scene.with_heights(self.heights)
+
+    def _untouched(self, scene: PlanningScene) -> PlanningScene:
+        scene, floating = rest_untouched(scene, self.resting, self.touched)
+        for name in floating:
+            self.say(f"{name} seen in the air, untouched: as it rested")
+        return scene
 
     # -- the loop ---------------------------------------------------------------------------
     def run(
@@ -418,6 +454,7 @@ class Executive:
 
     def _pick(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
+        self.touched.add(obj)
         self.unchecked.pop(obj, None)  # picking it checks that it is there
         before = self.observe().objects.get(obj)
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
@@ -490,6 +527,7 @@ class Executive:
             raise StepFailed(f"place {obj}: {exc}") from exc
         self._run(arm, trajectory)
         self.holding.released(arm)
+        self.touched.discard(obj)  # let go of: it rests where it is next seen resting
         # back where the plan has the arm after a place (its approach start): hovering over the
         # object it let go, it would be in the way of a handover's pick by the other arm
         self._move(arm, np.asarray(step.values["?q"], dtype=np.float64), {}, 1.0)
@@ -529,6 +567,7 @@ class Executive:
                 "`svip segment`): the executive could not tell when it is done"
             )
         objects = tuple(getattr(policy, "objects", ()) or effect.objects)
+        self.touched.update(objects)
         t0 = time.perf_counter()
         seen = self.cell.run_policy(
             policy,
