@@ -31,6 +31,8 @@ from svip.bags.ros_time import ns_to_seconds
 from svip.bags.types import bag_typestore
 
 Stamped = list[tuple[int, Any]]
+MCAP_SUFFIX = ".mcap"
+ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record rosbag2 keeps the bag's metadata in
 
 
 class BagError(ValueError):
@@ -38,7 +40,8 @@ class BagError(ValueError):
 
 
 def read_episode(path: str | Path) -> Episode:
-    """Read the episode recorded in the rosbag2 folder `path`."""
+    """Read the episode recorded in `path`: a rosbag2 folder, or a bare .mcap file (one of
+    ours copied out of its folder, or one another tool wrote with the same topics)."""
     bag = Path(path)
     custom = read_custom_data(bag)
     topics = _recorded_topics(bag, custom)
@@ -46,25 +49,89 @@ def read_episode(path: str | Path) -> Episode:
     return _assemble(bag, custom, stamped)
 
 
+def is_mcap_file(path: Path) -> bool:
+    return path.is_file() and path.suffix == MCAP_SUFFIX
+
+
 def read_custom_data(bag: Path) -> dict[str, str]:
-    """The svip custom data of a bag's metadata.yaml (checks that the folder is a bag)."""
+    """The svip custom data of a bag: its metadata.yaml's (checks that the folder is a bag),
+    or a bare .mcap file's (see mcap_custom_data)."""
     if not bag.exists():
         raise BagError(f"{bag}: does not exist")
     if bag.name.endswith(PART_SUFFIX):
         raise BagError(f"{bag}: an unfinished recording (a '{PART_SUFFIX}' folder), not a bag")
+    if is_mcap_file(bag):
+        return _checked_custom(bag, mcap_custom_data(bag), "its rosbag2 metadata record")
     metadata_file = bag / "metadata.yaml"
     if not bag.is_dir() or not metadata_file.is_file():
-        raise BagError(f"{bag}: not a rosbag2 folder (no metadata.yaml)")
+        raise BagError(f"{bag}: not a rosbag2 folder (no metadata.yaml) nor an .mcap file")
     try:
         info = yaml.safe_load(metadata_file.read_text())["rosbag2_bagfile_information"]
     except (yaml.YAMLError, OSError, UnicodeDecodeError, TypeError, KeyError) as exc:
         raise BagError(f"{bag}: unreadable metadata.yaml ({type(exc).__name__}: {exc})") from exc
-    custom = info.get("custom_data") or {}
+    return _checked_custom(bag, info.get("custom_data") or {}, "metadata.yaml")
+
+
+def _checked_custom(bag: Path, custom: dict[str, str], source: str) -> dict[str, str]:
     if custom.get(META_KEYS["format"]) != BAG_FORMAT:
         raise BagError(f"{bag}: not an svip episode bag (custom data lacks {BAG_FORMAT!r})")
     if missing := [key for key in META_KEYS.values() if key not in custom]:
-        raise BagError(f"{bag}: metadata.yaml lacks the custom data {missing}")
+        raise BagError(f"{bag}: {source} lacks the custom data {missing}")
     return custom
+
+
+def mcap_custom_data(bag: Path) -> dict[str, str]:
+    """A bare .mcap file's svip custom data. rosbag2 (and rosbags, which writes our bags) keeps
+    the bag's metadata inside the file too, as the metadata record 'rosbag2'; a file another
+    tool wrote has none, and is read as a recording of config/recording.yaml's topics (its
+    steps counted, setup and seed unknown, the project's labels and depth scale)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    try:
+        with bag.open("rb") as f:
+            records = {r.name: r.metadata for r in make_reader(f).iter_metadata()}
+    except (McapError, OSError, ValueError, EOFError) as exc:
+        raise BagError(f"{bag}: cannot read the .mcap file ({type(exc).__name__}: {exc})") from exc
+    serialized = records.get(ROSBAG2_RECORD, {}).get("serialized_metadata")
+    if serialized:
+        try:
+            info = yaml.safe_load(serialized)
+        except yaml.YAMLError as exc:
+            raise BagError(f"{bag}: unreadable rosbag2 metadata record ({exc})") from exc
+        custom = (info or {}).get("custom_data") or {}
+        if custom.get(META_KEYS["format"]) == BAG_FORMAT:
+            return custom
+    return _foreign_custom(bag)
+
+
+def _foreign_custom(bag: Path) -> dict[str, str]:
+    """The custom data of a recording without ours: recording.yaml's topics, the steps its
+    /joint_states messages count, the project's labels and depth scale."""
+    from svip.bags.settings import RecordingConfig
+    from svip.cell.objects import object_registry
+    from svip.perception.labels import label_names
+
+    config = RecordingConfig.load()
+    try:
+        with Reader(bag) as reader:
+            steps = sum(
+                c.msgcount for c in reader.connections if c.topic == config.topics["joint_states"]
+            )
+    except Exception as exc:  # a file rosbags cannot index is damaged
+        raise BagError(f"{bag}: cannot read the .mcap file ({type(exc).__name__}: {exc})") from exc
+    names = label_names(object_registry())
+    return {
+        META_KEYS["format"]: BAG_FORMAT,
+        META_KEYS["setup"]: "",
+        META_KEYS["seed"]: "0",
+        META_KEYS["success"]: "false",
+        META_KEYS["steps"]: str(steps),
+        META_KEYS["depth_scale"]: repr(config.depth_scale),
+        META_KEYS["label_names"]: json.dumps({str(k): v for k, v in names.items()}),
+        META_KEYS["extra"]: json.dumps({"source": "a recording without svip metadata"}),
+        META_KEYS["topics"]: json.dumps(config.topics),
+    }
 
 
 def _recorded_topics(bag: Path, custom: dict[str, str]) -> dict[str, str]:
@@ -92,7 +159,8 @@ def _read_messages(bag: Path, topics: dict[str, str]) -> dict[str, Stamped]:
     except BagError:
         raise
     except Exception as exc:  # any failure to decode means the bag is damaged
-        files = ", ".join(sorted(p.name for p in bag.glob("*.mcap"))) or "no .mcap file"
+        files = bag.name if bag.is_file() else ", ".join(sorted(p.name for p in bag.glob("*.mcap")))
+        files = files or "no .mcap file"
         raise BagError(f"{bag}: cannot read {files} ({type(exc).__name__}: {exc})") from exc
     for key, count in expected.items():
         if len(stamped[key]) != count:

@@ -15,18 +15,20 @@ from svip.scene_graph.settings import load_scene_graph_config
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Draw the event-driven scene graph sequence of one demonstration (a rosbag2 episode "
-        "folder) into a PNG: one panel per contact-mode change, grippers, objects and regions "
-        "as nodes, edges labelled with their predicate and continuous variable (q, g, p), the "
-        "edges that changed, and the operations of its segmentation (G_pre / G_mid / G_eff)."
+        "folder, or a bare .mcap file) into a PNG: one panel per contact-mode change, "
+        "grippers, objects and regions as nodes, edges labelled with their predicate and "
+        "continuous variable (q, g, p), the edges that changed, and the operations of its "
+        "segmentation (G_pre / G_mid / G_eff)."
     )
-    parser.add_argument("bag", help="episode bag folder")
+    parser.add_argument("bag", help="episode bag: a rosbag2 folder or a bare .mcap file")
     parser.add_argument("--out", default=None, help="PNG file (default: <bag name>_graphs.png)")
     parser.add_argument("--columns", type=int, default=4, help="panels per row (4)")
 
 
 def run(args: argparse.Namespace) -> int:
     bag = Path(args.bag)
-    out = Path(args.out) if args.out else Path(f"{bag.name}_graphs.png")
+    name = bag.stem if bag.is_file() else bag.name  # a bare file's name without '.mcap'
+    out = Path(args.out) if args.out else Path(f"{name}_graphs.png")
     if out.suffix.lower() != ".png":
         print(f"svip graph: --out must name a .png file, got {out}")
         return 2
@@ -47,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     except (SegmentationError, ValueError) as exc:
         segmentation, skeleton = None, f"not segmented ({exc})"
     title = (
-        f"{bag.name} ({episode.meta.setup}, seed {episode.meta.seed}): "
+        f"{name} ({episode.meta.setup or 'setup unknown'}, seed {episode.meta.seed}): "
         f"{len(sequence.events)} scene graphs; skeleton: {skeleton}"
     )
     print(sequence.describe())

@@ -31,13 +31,15 @@ from svip.skills.skill import collect_skills
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = (
-        "Segment demonstrations (rosbag2 episode folders, or dataset folders with an "
-        "index.json) into event-driven scene graph sequences and operation skeletons; print "
-        "them; write the skills' PDDL domain and streams (domain.pddl, stream.pddl) and the "
-        "dataset of decision variables (skill_dataset.npz/.json) and each bimanual skill's "
-        "observable effect (effect.json) into --out."
+        "Segment demonstrations (rosbag2 episode folders or bare .mcap files, or dataset "
+        "folders with an index.json) into event-driven scene graph sequences and operation "
+        "skeletons; print them; write the skills' PDDL domain and streams (domain.pddl, "
+        "stream.pddl) and the dataset of decision variables (skill_dataset.npz/.json) and each "
+        "bimanual skill's observable effect (effect.json) into --out."
     )
-    parser.add_argument("bags", nargs="+", help="episode bags or dataset folders")
+    parser.add_argument(
+        "bags", nargs="+", help="episode bags (rosbag2 folders, .mcap files) or dataset folders"
+    )
     parser.add_argument("--out", default=None, help="folder for the PDDL files and the dataset")
     parser.add_argument("--json", default=None, help="JSON file: per bag, its skeleton")
     parser.add_argument("--quiet", action="store_true", help="print only the skeletons")

@@ -52,7 +52,7 @@ class EpisodeReplay:
     def open(cls, bag: str | Path) -> EpisodeReplay:
         """The replay of a bag (a BagError names what keeps it from being read)."""
         path = Path(bag)
-        return cls(read_episode(path), path.name)
+        return cls(read_episode(path), path.stem if path.is_file() else path.name)
 
     @property
     def start(self) -> float:
