@@ -189,3 +189,56 @@ def test_graph_view_draws_the_graph_and_lists_its_edges():
     image = graph_picture(graph, "G1")
     assert image.ndim == 3 and image.shape[2] == 3
     assert (image < 128).any() and (image > 200).any()  # drawn nodes on a white page
+
+
+def test_skill_starts_are_where_each_arm_ends_before_the_learned_step():
+    from svip.console.scene_view import PlannedStep, skill_starts
+
+    a, b, c = np.eye(3)
+    steps = [
+        PlannedStep("transit(left)", False, (("left", np.array([c, a])),)),
+        PlannedStep("transit(right)", False, (("right", np.array([c, b])),)),
+        PlannedStep("transfer(left,socket)", False, (("left", np.array([a, c])),)),
+        PlannedStep("insert", True),
+        PlannedStep("transit(left)", False, (("left", np.array([a, b])),)),
+    ]
+    starts = skill_starts(steps)
+    assert [name for name, _ in starts] == ["insert start (left)", "insert start (right)"]
+    assert np.allclose(starts[0][1], c) and np.allclose(starts[1][1], b)
+    assert skill_starts(steps[:3]) == []  # no learned step, no switching condition
+
+
+def test_the_console_command_builds_its_graph_and_names_bad_arguments(tmp_path, capsys):
+    import argparse
+
+    from svip.commands import console as command
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    args = parser.parse_args(
+        [
+            "--with-graph",
+            "--port",
+            "0",
+            "--set",
+            "sim_bridge.mode=lockstep",
+            "--set",
+            "console.seed=3",
+        ]
+    )
+    spec = command.console_spec(args)
+    nodes = {n.name: n for n in spec.nodes}
+    assert list(nodes)[-1] == "console" and "planner" in nodes
+    assert nodes["sim_bridge"].parameters["mode"] == "lockstep"
+    assert nodes["console"].parameters["port"] == 0 and nodes["console"].parameters["seed"] == 3
+    alone = command.console_spec(parser.parse_args([]))
+    assert [n.name for n in alone.nodes] == ["console"]
+    for bad, says in (
+        (["--set", "planner.goal"], "NODE.PARAM=VALUE"),
+        (["--set", "moon.x=1"], "no node 'moon'"),
+        (["--screenshot", "shot.jpg"], ".png"),
+        (["--bag", str(tmp_path / "none"), "--with-graph"], "leave --with-graph out"),
+        (["--bag", str(tmp_path / "none"), "--port", "0"], "does not exist"),
+    ):
+        assert command.run(parser.parse_args(bad)) == 2, bad
+        assert says in capsys.readouterr().out, bad

@@ -36,7 +36,7 @@ from svip.commands.eval_svip import parse_region
 from svip.console.goal_check import GoalCheck, GoalChecker
 from svip.console.page import ConsolePage, PageOptions
 from svip.console.plan_progress import Feedback, StepView
-from svip.console.scene_view import LabelPalette, gripper_path
+from svip.console.scene_view import LabelPalette, PlannedStep, gripper_path, skill_starts
 from svip.console.settings import ConsoleSettings
 from svip.console.stop import hold_here
 from svip.planning.assembly import PlannerSources
@@ -164,14 +164,15 @@ class ConsoleNode(Node):
             )
             for s in msg.steps
         ]
-        paths = []
-        for step in msg.steps:
+        planned = []
+        for view, step in zip(steps, msg.steps, strict=True):
+            paths = []
             for trajectory in step.trajectories:
                 arm = trajectory.joint_names[0].split("_")[0] if trajectory.joint_names else ""
                 if arm in ARMS:
-                    paths.append(
-                        (arm, gripper_path(arm, conv.from_joint_trajectory(trajectory, arm)))
-                    )
+                    path = gripper_path(arm, conv.from_joint_trajectory(trajectory, arm))
+                    paths.append((arm, path))
+            planned.append(PlannedStep(view.label, view.learned, tuple(paths)))
         with self.lock:
             running = not self.run_done.is_set()
         if not running:  # a run's own plans come as its feedback
@@ -179,7 +180,8 @@ class ConsoleNode(Node):
                 msg.goal, steps, f"plan: {len(steps)} steps for {msg.goal}"
             )
             self.page.show_progress()
-        self.page.show_paths(paths)
+        self.page.show_paths([p for step in planned for p in step.paths])
+        self.page.show_skill_starts(skill_starts(planned))
 
     def on_command(self, msg: Float64MultiArray) -> None:
         command = conv.finite_vector(msg.data, len(conv.JOINT_NAMES), "command")

@@ -41,6 +41,8 @@ from svip.scene_graph.sequence import SegmentationError
 CAMERA_POSITION = (0.15, -0.4, 0.85)
 CAMERA_LOOK_AT = (0.15, 0.5, 0.0)
 GRIPPER_RADIUS_M = 0.012
+SKILL_START_RADIUS_M = 0.025
+SKILL_START_COLOUR = (20, 160, 80)
 # Shadows would double the cost of every frame, which a browser without a GPU (software WebGL)
 # pays on the CPU the graph runs on.
 NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
@@ -394,6 +396,20 @@ class ConsolePage:
             thickness=3.0,
             thickness_units="screen",
         )
+
+    def show_skill_starts(self, starts: list[tuple[str, np.ndarray]]) -> None:
+        """The gripper centres where the plan's learned skills start (their sampled switching
+        conditions), each a ring-like sphere with its name; [] clears."""
+        scene = self.server.scene
+        with self.server.atomic():
+            scene.remove_by_name("/plan/skill_starts")
+            for i, (name, centre) in enumerate(starts):
+                base = f"/plan/skill_starts/{i}"
+                scene.add_icosphere(
+                    base, radius=SKILL_START_RADIUS_M, color=SKILL_START_COLOUR,
+                    wireframe=True, position=np.asarray(centre, float), **NO_SHADOWS,
+                )  # fmt: skip
+                scene.add_label(f"{base}/name", name)
 
     def show_graph(self, graph: SceneGraph, sequence: int, title: str = "") -> None:
         """The scene graph: its picture when its structure changed, its edges as text."""

@@ -109,3 +109,30 @@ def path_segments(path: np.ndarray) -> np.ndarray:
     if len(path) < 2:
         return np.zeros((0, 2, 3), dtype=np.float32)
     return np.stack([path[:-1], path[1:]], axis=1)
+
+
+@dataclass(frozen=True)
+class PlannedStep:
+    """A plan step as the view draws it: its label, whether a learned policy runs it, and the
+    planned gripper-centre path of each arm it moves ((arm, (K, 3)) pairs)."""
+
+    label: str
+    learned: bool
+    paths: tuple[tuple[str, np.ndarray], ...] = ()
+
+
+def skill_starts(steps: list[PlannedStep]) -> list[tuple[str, np.ndarray]]:
+    """(name, gripper centre) where each arm is to be when a learned skill starts: the end of
+    that arm's last planned path before the skill, i.e. the switching condition q_pre the
+    planner sampled for it."""
+    out = []
+    ends: dict[str, np.ndarray] = {}
+    for step in steps:
+        if step.learned:
+            out += [(f"{step.label} start ({arm})", end) for arm, end in sorted(ends.items())]
+            ends = {}
+            continue
+        for arm, path in step.paths:
+            if len(path):
+                ends[arm] = np.asarray(path[-1], dtype=float)
+    return out
