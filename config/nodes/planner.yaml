@@ -33,3 +33,4 @@
     accept_timeout_s: 5.0            # an action goal (run_skill, wait_for_subgoal) unanswered this long is sent again
     peer_silence_s: 5.0              # an action server with no feedback this long while it runs a goal is lost (runner: every 0.2 s, monitor: 0.5 s): the step fails and the executive replans
     peer_return_s: 30.0              # how long a lost action server has to be back (restarted by the launcher) before the step fails
+    skill_resumes: 1                 # a learned skill whose policy runner was lost goes on this often once the runner is back (from where the cell is: the policy is closed-loop)

@@ -56,7 +56,7 @@ from svip.planning.tamp import Plan, PlanResult, SViPPlanner
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
-from svip_planner.ros_cell import Cancelled, CellError, RosCell, RosCellSettings
+from svip_planner.ros_cell import Cancelled, CellError, PeerLost, RosCell, RosCellSettings
 from svip_planner.service_models import (
     LEARNED_MODELS,
     LearnedServiceError,
@@ -120,7 +120,11 @@ class ReportingExecutive(Executive):
         if not atoms:
             return
         condition = atoms[0] if len(atoms) == 1 else f"(and {' '.join(atoms)})"
-        held, message = self.cell.wait_subgoal(condition, self.subgoal_timeout_s)
+        try:
+            held, message = self.cell.wait_subgoal(condition, self.subgoal_timeout_s)
+        except PeerLost as exc:  # the step was done; the monitor that was to see it is back
+            self.say(f"{exc}: asking the restarted monitor")
+            held, message = self.cell.wait_subgoal(condition, self.subgoal_timeout_s)
         if not held:
             raise StepFailed(
                 f"{step.label}: the scene graph monitor did not report {condition} within "
@@ -163,6 +167,7 @@ class PlannerNode(Node):
             accept_timeout_s=float(declare(self, "accept_timeout_s", 5.0, "goal sent again")),
             peer_silence_s=float(declare(self, "peer_silence_s", 5.0, "no feedback: lost")),
             peer_return_s=float(declare(self, "peer_return_s", 30.0, "wait for a lost server")),
+            skill_resumes=int(declare(self, "skill_resumes", 1, "goes on past a lost runner")),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),
         )
         import torch

@@ -26,7 +26,8 @@ from the simulator: a get_cell_status request or an action goal that is not answ
 attempt time is sent again (one sent to a server that has just restarted may reach its dead
 predecessor only), up to the service timeout; an action server that sends no feedback for
 `peer_silence_s` while it runs a goal is lost (the policy runner sends it every 0.2 s, the
-monitor every 0.5 s). A lost policy runner or monitor fails the step (PeerLost, a StepFailed:
+monitor every 0.5 s). A skill whose policy runner was lost goes on once the runner is back
+(`skill_resumes`); a runner or monitor lost beyond that fails the step (PeerLost, a StepFailed:
 nothing moves while the executive replans from the scene as then perceived, by which time the
 launcher has restarted it); a lost bridge ends the execution (CellLost).
 """
@@ -105,6 +106,7 @@ class RosCellSettings:
     accept_timeout_s: float = 5.0
     peer_silence_s: float = 5.0  # an action server with no feedback this long (running) is lost
     peer_return_s: float = 30.0  # wait this long for a lost action server to be back (restarted)
+    skill_resumes: int = 1  # a learned skill whose runner was lost goes on this often (run_policy)
     reset_settle_s: float = 0.5  # frames received this soon after a reset is seen are dropped
     min_points: int = 8
     status_service: str = "get_cell_status"
@@ -369,9 +371,20 @@ class RosCell:
             raise ValueError("run_policy: the policy must name the skill (a RemoteSkill)")
         deadline = float(timeout_s) * self.s.policy_timeout_scale
         goal = RunSkill.Goal(skill=skill, timeout_s=deadline, seed=int(seed))
-        outcome = self._run_action(
-            self.skill_client, self.s.run_skill_action, goal, deadline, f"the {skill} skill"
-        )
+        # A runner lost mid-skill left the arms holding its last command (nothing streams);
+        # the policy closes the loop on what it observes, so once the runner is back the skill
+        # goes on from where the cell is (the planner's grasp and switching-condition streams
+        # plan nothing from the middle of a skill: a replan from there found no plan)
+        for resume in range(self.s.skill_resumes + 1):
+            try:
+                outcome = self._run_action(
+                    self.skill_client, self.s.run_skill_action, goal, deadline, f"the {skill} skill"
+                )
+                break
+            except PeerLost as exc:
+                if resume == self.s.skill_resumes:
+                    raise
+                self.node.get_logger().warning(f"{exc}: the skill goes on once it is back")
         self.node.get_logger().info(f"run_skill {skill}: {outcome.reason}: {outcome.message}")
         if outcome.reason == "error":
             raise CellError(f"policy runner: {outcome.message}")
