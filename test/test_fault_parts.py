@@ -128,6 +128,11 @@ def test_outcomes_are_counted_and_reported_with_exactly_the_keys(tmp_path: Path)
     assert set(entry) == {"node", "trials", "succeeded", "failed_cleanly", "hung"}
     assert entry == {"node": "scene_graph_monitor", "trials": 4, "succeeded": 2,
                      "failed_cleanly": 1, "hung": 1}  # fmt: skip
+    control = FaultTally("no fault")
+    control.add("succeeded")
+    path = write_report(tmp_path / "f.json", "node", 910000, "xyh-ood", [tally], control)
+    document = json.loads(path.read_text())
+    assert len(document["faults"]) == 1 and document["control"]["succeeded"] == 1
 
 
 def test_the_shipped_fault_settings_load_and_bad_ones_name_the_entry(tmp_path: Path) -> None:

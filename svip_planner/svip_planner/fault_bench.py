@@ -19,13 +19,14 @@ from svip_planner.session import GraphSession
 
 # A trial runs at most this long before its fault is due (wall s): a longer one is cut off
 TRIAL_BEFORE_FAULT_S = 300.0
+CONTROL = "no fault"  # the control trials' tally (--control): the same seeds, nothing killed
 
 
 @dataclass
 class Injection:
     """One trial's fault as it went: armed at the step it strikes in, then fired (or not)."""
 
-    strike: Strike
+    strike: Strike | None  # None: a control trial, nothing killed
     session: GraphSession
     where: str = ""
     killed_at: float | None = None
@@ -37,7 +38,7 @@ class Injection:
         self.lock = threading.Lock()
 
     def on_feedback(self, feedback) -> None:
-        if feedback.status != "executing" or self.timer is not None:
+        if self.strike is None or feedback.status != "executing" or self.timer is not None:
             return
         if not self.strike.due(int(feedback.step_index), feedback.step_action):
             return
@@ -94,11 +95,12 @@ class FaultBench:
         self.start()
 
     # -- trials -----------------------------------------------------------------------------
-    def trial(self, node: str, seed: int) -> tuple[str | None, str, int | None]:
+    def trial(self, node: str | None, seed: int) -> tuple[str | None, str, int | None]:
         """(outcome, or None when the fault was not injected; what happened, one line; the
-        killed process's id)."""
+        killed process's id). Node None: a control trial, no fault."""
         session, settings = self.session, self.settings
-        strike = Strike.draw(settings.fault(node), seed)
+        strike = Strike.draw(settings.fault(node), seed) if node else None
+        started = time.monotonic()
         reply = session.reset(settings.setup, seed)
         if not reply.success:
             raise RuntimeError(f"reset_cell: {reply.message}")
@@ -122,10 +124,14 @@ class FaultBench:
         finally:
             injection.end()
         ended = time.monotonic()
-        if injection.killed_at is None:
+        if strike is None:
+            after, limit, where = ended - started, TRIAL_BEFORE_FAULT_S, "no fault"
+        elif injection.killed_at is None:
             return None, f"ended before the fault was due ({message})", None
-        after = ended - injection.killed_at
-        answered = answered and after <= settings.hang_after_s
+        else:
+            after, limit = ended - injection.killed_at, settings.hang_after_s
+            where = f"killed in step {injection.where} +{strike.delay_s:.2f} s"
+        answered = answered and after <= limit
         referee = False
         if answered and claimed:
             try:
@@ -135,37 +141,41 @@ class FaultBench:
         outcome = classify(answered, claimed, referee)
         if claimed and not referee:
             message += " [claimed; the referee denies it]"
-        where = f"killed in step {injection.where} +{strike.delay_s:.2f} s"
-        line = f"{where}: {outcome} {after:.1f} s after the fault: {message}"
+        since = "after the fault" if strike is not None else "after the start"
+        line = f"{where}: {outcome} {after:.1f} s {since}: {message}"
         return outcome, line, injection.pid
 
-    def serve_again(self, node: str, killed_pid: int | None) -> str | None:
+    def serve_again(self, node: str | None, killed_pid: int | None) -> str | None:
         """None once the graph serves again (the killed node restarted); else why not."""
         session = self.session
         try:
-            session._wait(
-                lambda: session.pid(node) not in (None, killed_pid),
-                self.settings.serve_again_s,
-                f"{node} restarted",
-            )
+            if node is not None:
+                session._wait(
+                    lambda: session.pid(node) not in (None, killed_pid),
+                    self.settings.serve_again_s,
+                    f"{node} restarted",
+                )
             session.wait_serving(self.settings.serve_again_s)
         except (TimeoutError, RuntimeError) as exc:
             return str(exc)
         return None
 
-    def run(self, nodes: list[str], trials: int, seed: int) -> list[FaultTally]:
+    def run(self, nodes: list[str], trials: int, seed: int, control: bool) -> list[FaultTally]:
+        """Per node (and first, with `control`, no fault) `trials` trials with the fault
+        injected, on seeds from `seed` (a trial that ended before its fault was due takes the
+        next seed, up to twice as many)."""
         self.restarts = trials * 2 + 3
-        tallies = [FaultTally(node) for node in nodes]
+        tallies = ([FaultTally(CONTROL)] if control else []) + [FaultTally(n) for n in nodes]
         self.start()
         try:
             for tally in tallies:
-                self.settings.fault(tally.node)  # a node without a fault is an error up front
+                node = None if tally.node == CONTROL else tally.node
                 print(f"{tally.node}: {trials} trials, seeds from {seed}", flush=True)
                 k = 0
                 while tally.trials < trials and k < 2 * trials:
                     trial_seed = seed + k
                     k += 1
-                    line = self._one(tally, trial_seed)
+                    line = self._one(tally, node, trial_seed)
                     print(f"  [{tally.node} seed {trial_seed}] {line}", flush=True)
                     tally.lines.append(line)
                 print(tally.summary(), flush=True)
@@ -173,15 +183,15 @@ class FaultBench:
             self.close()
         return tallies
 
-    def _one(self, tally: FaultTally, seed: int) -> str:
+    def _one(self, tally: FaultTally, node: str | None, seed: int) -> str:
         """Run one trial into `tally` (the graph relaunched if it hung); its line."""
         started = time.monotonic()
-        outcome, line, killed_pid = self.trial(tally.node, seed)
+        outcome, line, killed_pid = self.trial(node, seed)
         line += f" ({time.monotonic() - started:.0f} s trial)"
         if outcome is None:
             tally.not_injected += 1
             return line
-        why = "the trial hung" if outcome == "hung" else self.serve_again(tally.node, killed_pid)
+        why = "the trial hung" if outcome == "hung" else self.serve_again(node, killed_pid)
         if why is not None and outcome != "hung":
             line += f"; the graph did not serve again: {why}"
             outcome = "hung"
@@ -191,8 +201,15 @@ class FaultBench:
         return line
 
 
-def run(kind: str, nodes: list[str] | None, trials: int, seed: int, json_path: str | None,
-        verbose: bool = False) -> int:  # fmt: skip
+def run(
+    kind: str,
+    nodes: list[str] | None,
+    trials: int,
+    seed: int,
+    json_path: str | None,
+    verbose: bool = False,
+    control: bool = False,
+) -> int:
     settings = FaultSettings.load()
     names = nodes or [f.node for f in settings.nodes]
     for name in names:
@@ -204,11 +221,13 @@ def run(kind: str, nodes: list[str] | None, trials: int, seed: int, json_path: s
         f"nodes {', '.join(names)}, {trials} trials each from seed {seed}",
         flush=True,
     )
-    tallies = bench.run(names, trials, seed)
+    tallies = bench.run(names, trials, seed, control)
     print("node faults (SIGKILL during execute_plan):")
     for tally in tallies:
         print(f"  {tally.summary()}")
     if json_path:
-        path = write_report(json_path, kind, seed, settings.setup, tallies)
+        faults = [t for t in tallies if t.node != CONTROL]
+        baseline = next((t for t in tallies if t.node == CONTROL), None)
+        path = write_report(json_path, kind, seed, settings.setup, faults, baseline)
         print(f"wrote {path}")
     return 0

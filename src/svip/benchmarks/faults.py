@@ -167,12 +167,17 @@ def classify(answered: bool, claimed: bool, referee_success: bool) -> str:
     return "succeeded" if claimed and referee_success else "failed_cleanly"
 
 
-def write_report(path: str | Path, kind: str, seed: int, setup: str, tallies) -> Path:
-    """The JSON report: one entry per fault (node, trials, succeeded, failed_cleanly, hung)."""
+def write_report(
+    path: str | Path, kind: str, seed: int, setup: str, tallies, control: FaultTally | None = None
+) -> Path:
+    """The JSON report: one entry per fault (node, trials, succeeded, failed_cleanly, hung);
+    `control`: the same counts of trials on the same seeds with no fault, beside them."""
     document = {
         "kind": kind,
         "setup": setup,
         "seed": int(seed),
         "faults": [t.entry() for t in tallies],
     }
+    if control is not None:
+        document["control"] = {k: v for k, v in control.entry().items() if k != "node"}
     return write_json_atomic(path, document, indent=2)

@@ -53,6 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comma-separated nodes to kill (default: every node with a fault in faults.yaml)",
     )  # fmt: skip
     faults.add_argument("--verbose", action="store_true", help="print execute_plan's feedback")
+    faults.add_argument(
+        "--control", action="store_true",
+        help="first the same seeds with no fault (JSON: `control`), the rates to compare with",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(BENCHMARKS[args.name][0])
     nodes = [n.strip() for n in args.nodes.split(",") if n.strip()] if args.nodes else None
     try:
-        return module.run(args.kind, nodes, args.trials, args.seed, args.json, args.verbose)
+        return module.run(
+            args.kind, nodes, args.trials, args.seed, args.json, args.verbose, args.control
+        )
     except ValueError as exc:  # a node without a fault, a bad faults.yaml
         print(f"svip bench faults: {exc}")
         return 2
