@@ -12,6 +12,7 @@
     planner_config: planner.yaml     # domain, default goal, search and streams (under config/)
     executive_config: executive.yaml # replans, speeds, policy timeout (under config/)
     regions: [""]                    # named table regions goals may use, "NAME:X,Y,HALF_X,HALF_Y" (metres)
+    fixtures: [""]                   # the task's fixtures (tasks.yaml `fixtures`: the combined task's bin), regions where objects.yaml puts them
     plan_timeout_s: 0.0              # plan_task's limit when a request gives 0 (0: planner.yaml's)
     max_plan_timeout_s: 600.0        # a longer plan_task timeout is a bad request (a service cannot be cancelled)
     skills_run_by_runner: [""]       # learned skills (PDDL actions) the policy runner runs, each on its effect's objects; [""]: every skill with an effect in the planner's skill folders (planner.yaml's skills)

@@ -8,6 +8,7 @@
 /**:
   ros__parameters:
     skill: insert                    # the skill (config/skills/<skill>/, its PDDL action) whose policy this node runs
+    skills: [""]                     # several skills run by this node, each from its own folder ([""]: `skill` alone; the combined task's [insert, handoff])
     models_dir: ""                   # "": the skill folder's models/
     policy: policy.pt                # BimanualPolicy (svip.learning.policy)
     objects: [""]                    # object clouds in the policy's order ([""]: skill.yaml's policy_objects),

@@ -53,6 +53,7 @@ from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettin
 from svip.execution.remote import RemoteSkill, summarize
 from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
+from svip.scene_graph.settings import fixture_regions
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
@@ -202,7 +203,13 @@ class PlannerNode(Node):
             models = service_model_set(self, sources.skill_folders(), services)
         self.planner = build_planner(sources, models)
         regions = list(declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y"))
-        self.planner.regions = tuple(parse_region(r) for r in regions if r)
+        fixtures = [f for f in declare(self, "fixtures", [""], "fixtures (the bin)") if f]
+        # a task's fixtures (tasks.yaml, objects.yaml: the bin) are regions where the cell's
+        # layout puts them, containers a goal's In asks about
+        self.planner.regions = (
+            *(parse_region(r) for r in regions if r),
+            *fixture_regions(cell_config(), tuple(fixtures)),
+        )
         self.exec_settings = ExecutiveSettings.load(executive_yaml)
         # the learned skills' observable effects: the executive needs one per skill it runs
         # (the policy runner asks the scene graph monitor for it; nothing asks the simulator)

@@ -18,16 +18,21 @@ from svip_planner.session import GraphSession, step_label, with_parameters
 
 def task_overrides(task: str) -> dict[str, dict]:
     """Node parameters of the graph for a cell task of tasks.yaml: the bridge runs its cell, the
-    monitor watches its objects and its skill's effect, the policy runner runs that skill and
-    the planner plans with it and the learned services serve its models."""
+    monitor watches its objects and its skills' effects, the policy runner runs those skills,
+    the planner plans with them and knows the task's fixtures (the bin), and the learned
+    services serve the completing skill's models (the planner's own are in process)."""
     from svip.cell.tasks import task_spec
 
+    from svip.cell.setups import setup_names
+
     spec = task_spec(task)
+    several = len(spec.skills) > 1  # the combined task: one runner for both skills' policies
     return {
-        "sim_bridge": {"task": spec.name},
-        "scene_graph_monitor": {"objects": list(spec.objects), "skills": [spec.skill]},
-        "policy_runner": {"skill": spec.skill},
-        "planner": {"skills": [spec.skill]},
+        # it starts in the task's first setup (each trial resets it to its own)
+        "sim_bridge": {"task": spec.name, "setup": setup_names(spec.name)[0]},
+        "scene_graph_monitor": {"objects": list(spec.objects), "skills": list(spec.skills)},
+        "policy_runner": {"skills": list(spec.skills)} if several else {"skill": spec.skill},
+        "planner": {"skills": list(spec.skills), "fixtures": list(spec.fixtures) or [""]},
         "switching_conditions": {"skill": spec.skill},
         "feasibility": {"skill": spec.skill},
     }

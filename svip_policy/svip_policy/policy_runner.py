@@ -1,4 +1,6 @@
-"""The policy runner (node `policy_runner`): runs the learned bimanual policy pi of a skill.
+"""The policy runner (node `policy_runner`): runs the learned bimanual policy pi of a skill
+(`skill`), or of several (`skills`, each from its own folder: the combined task's insert and
+handoff), one run at a time.
 
 Action run_skill (svip_msgs/action/RunSkill: skill, timeout_s, seed): streams actions at
 rate_hz (std_msgs/Float64MultiArray, 14 numbers, topic `action`, QoS COMMAND) to the bridge,
@@ -81,20 +83,33 @@ def warm_up(runner: PolicyRunner, n_objects: int) -> None:
     runner.reset()
 
 
+@dataclass
+class LoadedSkill:
+    """One skill this node runs: its policy's runner, the object clouds it takes (in order) and
+    their labels, and the sub-goal the monitor is asked for (its observable effect)."""
+
+    name: str
+    runner: PolicyRunner
+    objects: list[str]
+    labels: dict[str, int]
+    subgoal: str
+
+
 class PolicyRunnerNode(Node):
     def __init__(self) -> None:
         super().__init__("policy_runner")
         # empty parameters ("", [""]) are the skill folder's (svip.skills.node_parameters)
-        self.skill = declare(self, "skill", "insert", "the skill whose policy is run")
-        params = skill_node_parameters(
-            find_skills().get(self.skill),
-            models_dir=declare(self, "models_dir", "", "checkpoint folder"),
-            policy_objects=declare(self, "objects", [""], "policy's object clouds"),
-            subgoal=declare(self, "subgoal", "", "the skill's effect, for the monitor"),
-        )
+        skill = declare(self, "skill", "insert", "the skill whose policy is run")
+        more = [s for s in declare(self, "skills", [""], "several skills' policies") if s]
+        models_dir = declare(self, "models_dir", "", "checkpoint folder")
+        policy_objects = declare(self, "objects", [""], "policy's object clouds")
+        subgoal = declare(self, "subgoal", "", "the skill's effect, for the monitor")
         file = declare(self, "policy", "policy.pt", "policy checkpoint")
-        self.objects = list(params.policy_objects)
-        self.subgoal = params.subgoal
+        if more and (models_dir or any(policy_objects) or subgoal):
+            raise ValueError(
+                "skills: each skill runs from its own folder (models/, skill.yaml's objects, "
+                "its effect); models_dir, objects and subgoal are for one skill alone"
+            )
         self.rate_hz = float(declare(self, "rate_hz", 50.0, "action rate (Hz)"))
         self.default_timeout = float(declare(self, "default_timeout_s", 8.0, "deadline if 0"))
         self.max_timeout = float(declare(self, "max_timeout_s", 120.0, "longest deadline"))
@@ -111,16 +126,18 @@ class PolicyRunnerNode(Node):
             raise ValueError(
                 "rate_hz, default_timeout_s, feedback_period_s and max_joint_age_s must be positive"
             )
-        objects = object_registry()
-        self.labels = {name: objects.label_of(name) for name in self.objects}
-        policy, path = load_checkpoint(str(params.models_dir), file, BimanualPolicy.kind)
-        if policy.config.n_objects != len(self.objects):
-            raise ValueError(
-                f"{path}: the policy takes {policy.config.n_objects} object clouds, "
-                f"objects lists {len(self.objects)}"
+        registry = find_skills()
+        self.skills: dict[str, LoadedSkill] = {}
+        for name in more or [skill]:
+            own = not more  # one skill: the node's parameters may override its folder's
+            params = skill_node_parameters(
+                registry.get(name),
+                models_dir=models_dir if own else "",
+                policy_objects=policy_objects if own else [""],
+                subgoal=subgoal if own else "",
             )
-        self.runner = PolicyRunner(policy)
-        warm_up(self.runner, len(self.objects))
+            self.skills[name] = self._load(name, params, file)
+        self.labels = {n: lab for s in self.skills.values() for n, lab in s.labels.items()}
         self.obs = Observations()
         self.lock = threading.Lock()
         self.running = False
@@ -145,10 +162,24 @@ class PolicyRunnerNode(Node):
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=ReentrantCallbackGroup(),
         )
+
+    def _load(self, name: str, params, file: str) -> LoadedSkill:
+        objects = list(params.policy_objects)
+        policy, path = load_checkpoint(str(params.models_dir), file, BimanualPolicy.kind)
+        if policy.config.n_objects != len(objects):
+            raise ValueError(
+                f"{path}: the policy takes {policy.config.n_objects} object clouds, "
+                f"objects lists {len(objects)}"
+            )
+        runner = PolicyRunner(policy)
+        warm_up(runner, len(objects))
+        registry = object_registry()
+        labels = {o: registry.label_of(o) for o in objects}
         self.get_logger().info(
-            f"policy runner for '{self.skill}' ({path.name}, {policy.config.head} head), "
-            f"{self.rate_hz:.0f} Hz, objects {self.objects}"
+            f"policy runner for '{name}' ({path.name}, {policy.config.head} head), "
+            f"{self.rate_hz:.0f} Hz, objects {objects}"
         )
+        return LoadedSkill(name, runner, objects, labels, params.subgoal)
 
     # -- inputs -----------------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
@@ -176,11 +207,11 @@ class PolicyRunnerNode(Node):
             at = self.obs.joints_at
         return None if at is None or now - at <= self.max_joint_age else now - at
 
-    def observation(self) -> tuple[np.ndarray, list[np.ndarray]] | None:
+    def observation(self, objects: list[str]) -> tuple[np.ndarray, list[np.ndarray]] | None:
         with self.lock:
-            if not self.obs.ready(self.objects):
+            if not self.obs.ready(objects):
                 return None
-            return self.obs.joints.copy(), [self.obs.clouds[n] for n in self.objects]
+            return self.obs.joints.copy(), [self.obs.clouds[n] for n in objects]
 
     # -- the action -------------------------------------------------------------------------
     def on_goal(self, _request) -> GoalResponse:
@@ -191,9 +222,14 @@ class PolicyRunnerNode(Node):
             self.running = True
         return GoalResponse.ACCEPT
 
+    def skill_of(self, goal) -> LoadedSkill:
+        if goal.skill not in self.skills:
+            have = ", ".join(f"'{s}'" for s in self.skills)
+            raise ValueError(f"unknown skill '{goal.skill}'; this runner has {have}")
+        return self.skills[goal.skill]
+
     def timeout_of(self, goal) -> float:
-        if goal.skill != self.skill:
-            raise ValueError(f"unknown skill '{goal.skill}'; this runner has '{self.skill}'")
+        self.skill_of(goal)
         t = float(goal.timeout_s)
         if not math.isfinite(t) or t < 0 or t > self.max_timeout:
             raise ValueError(f"timeout_s must be in [0, {self.max_timeout}], got {t}")
@@ -216,18 +252,21 @@ class PolicyRunnerNode(Node):
     def _execute(self, goal_handle, started: float) -> RunSkill.Result:
         goal = goal_handle.request
         deadline = started + self.timeout_of(goal)
-        self.runner.reset(check_seed(goal.seed))
+        skill = self.skill_of(goal)
+        skill.runner.reset(check_seed(goal.seed))
         flags = StopFlags()
-        monitor_goal = self._ask_monitor(deadline - time.monotonic(), flags)
+        monitor_goal = self._ask_monitor(skill.subgoal, deadline - time.monotonic(), flags)
         try:
-            return self._stream(goal_handle, started, deadline, flags)
+            return self._stream(goal_handle, skill, started, deadline, flags)
         finally:
             if monitor_goal is not None and monitor_goal.done():
                 handle = monitor_goal.result()
                 if handle is not None and handle.accepted:
                     handle.cancel_goal_async()
 
-    def _stream(self, goal_handle, started: float, deadline: float, flags: StopFlags):
+    def _stream(
+        self, goal_handle, skill: LoadedSkill, started: float, deadline: float, flags: StopFlags
+    ):
         period, steps, next_tick = 1.0 / self.rate_hz, 0, time.monotonic()
         next_feedback = started + self.feedback_period
         while True:
@@ -247,9 +286,9 @@ class PolicyRunnerNode(Node):
                     f"{steps} actions, the arms hold their last command"
                 )
                 return self._finish(goal_handle, started, steps, "error", text)
-            obs = self.observation()
+            obs = self.observation(skill.objects)
             if obs is not None:
-                action = self.runner.step(*obs)
+                action = skill.runner.step(*obs)
                 if self.clip_grippers:
                     action[GRIPPERS] = np.clip(action[GRIPPERS], 0.0, 1.0)
                 self.pub_action.publish(Float64MultiArray(data=action.tolist()))
@@ -263,19 +302,19 @@ class PolicyRunnerNode(Node):
             next_tick = max(next_tick + period, time.monotonic())  # late: do not catch up
             time.sleep(max(0.0, min(next_tick, deadline) - time.monotonic()))
 
-    def _ask_monitor(self, timeout: float, flags: StopFlags):
-        if not self.subgoal:
+    def _ask_monitor(self, subgoal: str, timeout: float, flags: StopFlags):
+        if not subgoal:
             return None
         if not self.monitor.server_is_ready():
             self.get_logger().warning("scene graph monitor not available: sub-goal not watched")
             return None
-        request = WaitForSubgoal.Goal(condition=self.subgoal, timeout_s=max(0.0, timeout))
+        request = WaitForSubgoal.Goal(condition=subgoal, timeout_s=max(0.0, timeout))
         sent = self.monitor.send_goal_async(request)
 
         def on_result(future) -> None:
             result = future.result().result
             if result.success:
-                flags.note = f"sub-goal {self.subgoal} holds"
+                flags.note = f"sub-goal {subgoal} holds"
                 flags.subgoal = True
             elif not result.timed_out:
                 self.get_logger().warning(f"monitor: {result.message}")
@@ -283,7 +322,7 @@ class PolicyRunnerNode(Node):
         def on_accepted(future) -> None:
             handle = future.result()
             if handle is None or not handle.accepted:
-                self.get_logger().warning(f"monitor refused the sub-goal {self.subgoal}")
+                self.get_logger().warning(f"monitor refused the sub-goal {subgoal}")
                 return
             handle.get_result_async().add_done_callback(on_result)
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 import traceback
+from dataclasses import replace
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -35,7 +36,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from svip.cell.bridge import CellBridge
 from svip.evaluation.referee import Referee, RefereeSettings
-from svip.scene_graph.settings import Region, load_scene_graph_config
+from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, guarded_service, run
@@ -83,6 +84,11 @@ class BridgeNode(Node):
         self._pending_actions = 0
         self._last_camera_time = -np.inf
         self.referee_settings = RefereeSettings.load()
+        task = self.bridge.cell.task
+        if task.episode_limit_s is not None:  # the task's own limit (tasks.yaml)
+            self.referee_settings = replace(
+                self.referee_settings, episode_limit_s=task.episode_limit_s
+            )
         self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
 
         self.pub_joints = self.create_publisher(JointState, "joint_states", RELIABLE)
@@ -185,9 +191,14 @@ class BridgeNode(Node):
 
     def on_judge(self, request: JudgeTrial.Request, response: JudgeTrial.Response):
         """The referee's verdict (evaluation only); a goal it cannot judge is a bad request."""
-        regions = (*load_scene_graph_config().regions, *(Region.parse(r) for r in request.regions))
+        task = self.bridge.cell.task
+        regions = (
+            *load_scene_graph_config().regions,
+            *(Region.parse(r) for r in request.regions),
+            *fixture_regions(self.bridge.cell.cfg, task.fixtures),  # the task's bin
+        )
         self.referee.regions = {r.name: r for r in regions}
-        verdict = self.referee.verdict(request.goal or "(DoneBiOp insert)")
+        verdict = self.referee.verdict(request.goal or f"(DoneBiOp {task.skill})")
         response.success, response.message = True, verdict.reason
         response.trial_success, response.reason = verdict.success, verdict.reason
         response.goal_holds = verdict.goal_holds
