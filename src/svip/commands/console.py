@@ -92,7 +92,8 @@ def console_spec(args: argparse.Namespace) -> GraphSpec:
     name, shutdown = "console", 10.0
     if args.with_graph:
         graph = load_graph(args.with_graph)
-        nodes, name, shutdown = list(graph.nodes), graph.name, graph.shutdown_timeout_s
+        nodes, shutdown = list(graph.nodes), graph.shutdown_timeout_s
+        name = f"{graph.name}+console"
     parameters = node_parameters(CONSOLE_PARAMS, CONSOLE_NODE.name)
     if args.port is not None:
         parameters["port"] = int(args.port)
@@ -103,7 +104,7 @@ def console_spec(args: argparse.Namespace) -> GraphSpec:
         if node not in by_name:
             raise ValueError(f"--set {text!r}: no node {node!r} (nodes: {', '.join(by_name)})")
         by_name[node].parameters[param] = value
-    return GraphSpec(name=f"{name}+console", nodes=tuple(nodes), shutdown_timeout_s=shutdown)
+    return GraphSpec(name=name, nodes=tuple(nodes), shutdown_timeout_s=shutdown)
 
 
 def console_url(log: Path, timeout_s: float, offset: int = 0) -> str:
