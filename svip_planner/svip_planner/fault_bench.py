@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from svip.benchmarks.faults import FaultSettings, FaultTally, Strike, classify, write_report
@@ -33,11 +33,14 @@ class Injection:
     pid: int | None = None
     ended: bool = False
     timer: threading.Timer | None = None
+    failures: list[str] = field(default_factory=list)  # the executive's failed steps, in order
 
     def __post_init__(self) -> None:
         self.lock = threading.Lock()
 
     def on_feedback(self, feedback) -> None:
+        if feedback.status == "failed" and feedback.message.startswith("step failed"):
+            self.failures.append(feedback.message.removeprefix("step failed: ")[:100])
         if self.strike is None or feedback.status != "executing" or self.timer is not None:
             return
         if not self.strike.due(int(feedback.step_index), feedback.step_action):
@@ -143,6 +146,8 @@ class FaultBench:
             message += " [claimed; the referee denies it]"
         since = "after the fault" if strike is not None else "after the start"
         line = f"{where}: {outcome} {after:.1f} s {since}: {message}"
+        if outcome != "succeeded" and injection.failures:
+            line += f" | steps failed: {'; '.join(injection.failures)}"
         return outcome, line, injection.pid
 
     def serve_again(self, node: str | None, killed_pid: int | None) -> str | None:
