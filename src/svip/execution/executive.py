@@ -538,7 +538,18 @@ class Executive:
             self.say(f"place {obj}: hidden after the release; checked when it is seen")
             self.unchecked[obj] = target
             return
+        if step.action == "drop":
+            self._check_dropped(obj, step.arguments["?r"], seen)
+            return
         self._check_placed(obj, target, seen)
+
+    def _check_dropped(self, obj: str, container: str, seen) -> None:
+        """A drop lets go above the container: the object falls (and a tipped release pushes
+        it a few centimetres), so it is checked inside the container, not at the release."""
+        regions = {r.name: r for r in self.planner.all_regions()}
+        region = regions.get(container)
+        if region is not None and not region.contains_xy(seen.centre):
+            raise StepFailed(f"drop {obj}: seen outside {container}")
 
     def _check_placed(self, obj: str, target: np.ndarray, seen) -> None:
         off = float(np.linalg.norm(seen.centre[:2] - target[:2]))
