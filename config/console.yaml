@@ -28,10 +28,11 @@ path_colours: {left: "#2f80ed", right: "#f2994a"}
 box_colour: "#31c48d"
 # Stop: after the running plan is cancelled, the arms are held where they are by a short
 # trajectory per arm from the bridge's command onto the measured joints (the bridge refuses a
-# hold that starts off its newer command; it is made again then).
+# hold that starts off its newer command, as it does while a trajectory still runs on; it is
+# made again from the next command heard).
 stop:
   result_timeout_s: 20.0   # wait this long for the cancelled plan to end
   quiet_s: 0.2             # a policy's action stream counts as stopped after this silence
   hold_speed: 0.5          # fraction of the joint velocity limits for the hold
-  hold_attempts: 3
-  hold_timeout_s: 10.0     # each hold's wait for the bridge to apply it
+  hold_attempts: 20
+  hold_timeout_s: 10.0     # each hold's wait for the bridge to apply it (or the next command)

@@ -18,14 +18,15 @@ import pytest
 import yaml
 from conftest import Inbox, launched, wait_for
 from PIL import Image
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, PointCloud2
 from trajectory_msgs.msg import JointTrajectory
 
 from svip.config import load_yaml
 from svip.console.browser import console_page, field, panel_box, status_text
 from svip.console.settings import ConsoleSettings
+from svip_msgs.msg import SceneGraph, SceneGraphNode
 from svip_ros import conversions as conv
-from svip_ros.qos import COMMAND, RELIABLE
+from svip_ros.qos import COMMAND, LATCHED, RELIABLE, SENSOR
 
 pytestmark = pytest.mark.graph
 
@@ -137,6 +138,26 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         print(f"the scene drawn after {time.monotonic() - started:.1f} s")
         assert pixels.shape[0] > 200 and pixels.std() > 20  # a scene, not a blank canvas
         assert len(np.unique(pixels.reshape(-1, 3) // 16, axis=0)) > 30
+
+        # bad messages are logged and dropped: the console keeps drawing
+        cloud_pub = ros_node.create_publisher(PointCloud2, "perception/points", SENSOR)
+        graph_pub = ros_node.create_publisher(SceneGraph, "scene_graph", LATCHED)
+        wait_for(lambda: cloud_pub.get_subscription_count() > 0, 30, "the console's cloud reader")
+        log = console_graph.node_log
+        bad_cloud = conv.cloud(np.zeros((4, 3)), None, conv.header(0.0, "map"))
+        bad_graph = SceneGraph(nodes=[SceneGraphNode(name="peg", kind=7)])
+
+        def rejected() -> bool:
+            # published until the console has logged both: the first may go out before its
+            # reader has matched the test's writer
+            cloud_pub.publish(bad_cloud)
+            graph_pub.publish(bad_graph)
+            text = log("console")
+            return "perception/points: rejected" in text and "scene_graph: rejected" in text
+
+        wait_for(rejected, 30, "the console's rejections of the bad messages", interval=0.2)
+        assert "'map'" in log("console") and "unknown kind 7" in log("console")
+        # and it keeps serving: what follows runs through it
 
         # the goal is checked as it is typed: every unknown predicate and object named
         goal = field(page, "Goal")

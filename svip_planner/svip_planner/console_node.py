@@ -82,6 +82,7 @@ class ConsoleNode(Node):
         self.lock = threading.Lock()
         self.joints: np.ndarray | None = None
         self.command: np.ndarray | None = None
+        self.commands_heard = 0
         self.last_action = 0.0
         self.rejected: list[str] = []
         self.seen: tuple[str, ...] = ()
@@ -187,6 +188,7 @@ class ConsoleNode(Node):
         command = conv.finite_vector(msg.data, len(conv.JOINT_NAMES), "command")
         with self.lock:
             self.command = command
+            self.commands_heard += 1
 
     def on_action(self, _msg: Float64MultiArray) -> None:
         with self.lock:
@@ -311,12 +313,15 @@ class ConsoleNode(Node):
         self.hold()
 
     def hold(self) -> None:
-        """Both arms held at the measured joints; made again from the bridge's newer command
-        when it refuses a hold (its start was not the command it applies by then)."""
+        """Both arms held at the measured joints; made again from the bridge's next command
+        when it refuses a hold (its start was not the command it applies by then: a trajectory
+        still ran on, which a lock-stepped bridge runs faster than its commands are heard, so
+        there the arms stop where that trajectory ends)."""
         s = self.stop_settings
         for _ in range(s.hold_attempts):
             with self.lock:
                 joints, command, seen = self.joints, self.command, len(self.rejected)
+                heard = self.commands_heard
             if joints is None or command is None:
                 raise ConsoleError("stop: no joint state or applied command heard yet")
             for arm, trajectory in hold_here(command, joints, self.velocity_limits, s.hold_speed):
@@ -330,8 +335,17 @@ class ConsoleNode(Node):
                 self.page.show_message("stopped: the arms are held where they are")
                 self.get_logger().info("stop: the arms are held where they are")
                 return
-            self.get_logger().warning(f"stop: hold {outcome}; again from the newer command")
+            self.get_logger().warning(f"stop: hold {outcome}; again from the next command")
+            self._wait(
+                functools.partial(self._heard_since, heard),
+                s.hold_timeout_s,
+                "the bridge's next command",
+            )
         raise ConsoleError(f"stop: the bridge refused the hold {s.hold_attempts} times")
+
+    def _heard_since(self, count: int) -> bool:
+        with self.lock:
+            return self.commands_heard > count
 
     def _hold_outcome(self, target: np.ndarray, seen_rejections: int) -> str | None:
         """'held' once the applied command is the hold's end, 'refused: ...' when the bridge
