@@ -242,3 +242,38 @@ def test_the_console_command_builds_its_graph_and_names_bad_arguments(tmp_path, 
     ):
         assert command.run(parser.parse_args(bad)) == 2, bad
         assert says in capsys.readouterr().out, bad
+
+
+def test_a_hold_stops_a_running_trajectory_on_the_bridge_and_a_stale_one_is_refused():
+    """The stop's hold against the real bridge core: sent from the command the bridge applies
+    now it replaces the arm's running trajectory and the arm stops short of its end; sent from
+    a command some steps old (what a console hears while a trajectory runs on) it is refused,
+    which is why the console makes it again from the next command."""
+    from svip.cell.bridge import CellBridge
+    from svip.primitives import timed
+
+    bridge = CellBridge("id", 0)
+    limits = np.array(cell_config().velocity_limits)
+    start = bridge.cell.command.copy()
+    goal = start[:6] + np.array([0.6, -0.3, 0.3, 0.0, 0.2, 0.0])
+    # at a tenth of the limits: about 2 s, 95 control steps
+    bridge.submit_trajectory("left", timed(np.vstack([start[:6], goal]), 1.0, limits, 0.1))
+    stale = None
+    for step in range(40):
+        if step == 20:
+            stale = bridge.cell.command.copy()  # 20 steps behind: twice a step's limit
+        bridge.step()
+    assert bridge.busy() == ["left"]
+    holds = dict(hold_here(stale, bridge.joint_positions(), limits, 0.5))
+    with pytest.raises(ValueError, match="in one step"):
+        bridge.submit_trajectory("left", holds["left"])
+    now = bridge.cell.command.copy()
+    for arm, trajectory in hold_here(now, bridge.joint_positions(), limits, 0.5):
+        bridge.submit_trajectory(arm, trajectory)
+    held = bridge.joint_positions()
+    for _ in range(100):
+        bridge.step()
+    final = bridge.joint_positions()
+    assert np.abs(final[:6] - goal).max() > 0.2  # not where the trajectory was going
+    assert np.abs(final[:6] - held[:6]).max() < 0.02  # where the arm was when held
+    bridge.close()
