@@ -225,6 +225,11 @@ class ConsoleNode(Node):
             self.reset_client, ResetCell.Request(setup=setup, seed=int(seed)),
             self.service_timeout_s, "reset",
         )  # fmt: skip
+        if reply.success:  # a plan of the scene before is no plan of this one
+            with self.lock:
+                self.shown_plan = None
+            self.page.show_paths([])
+            self.page.show_skill_starts([])
         self.page.show_message(reply.message if reply.success else f"reset: {reply.message}")
 
     def plan(self, goal: str) -> None:
