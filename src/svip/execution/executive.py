@@ -446,8 +446,31 @@ class Executive:
         self._move(step.arm, step.values["?q2"], {}, 1.0)
 
     def _transfer(self, step: PlanStep) -> None:
-        held = {step.arm: step.arguments["?o"]}
-        self._move(step.arm, step.values["?q2"], held, 0.0, self.settings.holding_speed)
+        arm, obj = step.arm, step.arguments["?o"]
+        self._check_in_hand(arm, obj, self.observe())
+        self._move(arm, step.values["?q2"], {arm: obj}, 0.0, self.settings.holding_speed)
+
+    def _check_in_hand(self, arm: str, obj: str, scene: PlanningScene) -> None:
+        """Before carrying `obj`: the gripper has not closed on nothing, and the object, where
+        it is seen, is at the gripper (xy within held_agreement plus its half length, its top
+        no lower than the gripper less that and its height). A handover that dropped the cube
+        was taken for done, the taker then carried nothing and swept the cube off the table."""
+        if scene.q[GRIPPER[arm]] < self.settings.grasp_min_opening:
+            raise StepFailed(f"transfer {obj}: the {arm} gripper closed on nothing")
+        seen = scene.objects.get(obj)
+        if seen is None:  # hidden in the hand, or out of view: the motion goes on
+            return
+        centre = gripper_poses(scene.q)[arm].position
+        tolerance = self.settings.held_agreement
+        off = float(np.linalg.norm(seen.centre[:2] - centre[:2]))
+        low = float(centre[2] - seen.top)
+        if off > tolerance + float(seen.half_extents[0]) or low > tolerance + 2 * float(
+            seen.half_extents[2]
+        ):
+            raise StepFailed(
+                f"transfer {obj}: not in the {arm} gripper (seen {off * 100:.0f} cm beside "
+                f"and {low * 100:.0f} cm below it)"
+            )
 
     def _approach_poses(self, step: PlanStep) -> list[Pose]:
         return list(step.values["?t"]["approach"])

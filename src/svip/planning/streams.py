@@ -304,6 +304,8 @@ class SViPStreams:
         if region in self.regions:  # centres inside the named region (as the scene graph reads On)
             r = self.regions[region]
             inset = self.settings.placement_clearance
+            if r.container:  # let go of above it, the object must land inside its walls
+                inset += float(np.max(perceived.half_extents[:2]))
             hx, hy = max(r.half_x - inset, 1e-3), max(r.half_y - inset, 1e-3)
             boxes = ({"x": (r.x - hx, r.x + hx), "y": (r.y - hy, r.y + hy)},)
         areas = np.array([(b["x"][1] - b["x"][0]) * (b["y"][1] - b["y"][0]) for b in boxes])
