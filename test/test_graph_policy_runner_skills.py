@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from conftest import launched, wait_for
 from sensor_msgs.msg import PointCloud2
 from test_graph_policy_runner import START, box, run_goal
@@ -23,14 +24,13 @@ pytestmark = pytest.mark.graph
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
-    spec = """
-    graph: {name: runner-skills-test}
-    nodes:
-      - name: policy_runner
-        module: svip_policy.policy_runner
-        params: nodes/policy_runner.yaml
-        parameters: {skills: [insert, handoff], threads: 1}
-    """
+    runner = {
+        "name": "policy_runner",
+        "module": "svip_policy.policy_runner",
+        "params": "nodes/policy_runner.yaml",
+        "parameters": {"skills": ["insert", "handoff"], "threads": 1},
+    }
+    spec = yaml.safe_dump({"graph": {"name": "runner-skills-test"}, "nodes": [runner]})
     with launched(spec, tmp_path_factory.mktemp("graph")) as handle:
         yield handle
 

@@ -21,9 +21,8 @@ def task_overrides(task: str) -> dict[str, dict]:
     monitor watches its objects and its skills' effects, the policy runner runs those skills,
     the planner plans with them and knows the task's fixtures (the bin), and the learned
     services serve the completing skill's models (the planner's own are in process)."""
-    from svip.cell.tasks import task_spec
-
     from svip.cell.setups import setup_names
+    from svip.cell.tasks import task_spec
 
     spec = task_spec(task)
     several = len(spec.skills) > 1  # the combined task: one runner for both skills' policies
