@@ -113,16 +113,22 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
     from svip_planner.ros_agent import RosAgent, task_overrides
 
     over = task_overrides("handoff")
-    assert over["sim_bridge"] == {"task": "handoff"}
+    assert over["sim_bridge"] == {"task": "handoff", "setup": "id"}  # the task's first setup
     assert over["scene_graph_monitor"] == {"objects": ["cube"], "skills": ["handoff"]}
     assert over["policy_runner"] == {"skill": "handoff"} and over["planner"] == {
-        "skills": ["handoff"]
-    }
+        "skills": ["handoff"], "fixtures": [""]
+    }  # fmt: skip
     assert over["switching_conditions"] == over["feasibility"] == {"skill": "handoff"}
+    # a task of several skills: one runner runs both policies, the planner knows the bin
+    combined = task_overrides("combined")
+    assert combined["policy_runner"] == {"skills": ["insert", "handoff"]}
+    assert combined["planner"] == {"skills": ["insert", "handoff"], "fixtures": ["bin"]}
+    assert combined["sim_bridge"] == {"task": "combined", "setup": "multiple-instructions"}
     agent = RosAgent(task="handoff", perception="ideal", switching="learned")
     params = agent.overrides()
     assert params["sim_bridge"] == {
-        "mode": "lockstep", "on_limit": "clip", "perception_profile": "ideal", "task": "handoff"
+        "mode": "lockstep", "on_limit": "clip", "perception_profile": "ideal", "task": "handoff",
+        "setup": "id",
     }  # fmt: skip
     assert (
         params["planner"]["skills"] == ["handoff"] and params["planner"]["switching"] == "learned"
