@@ -114,7 +114,9 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
 
     over = task_overrides("handoff")
     assert over["sim_bridge"] == {"task": "handoff", "setup": "id"}  # the task's first setup
-    assert over["scene_graph_monitor"] == {"objects": ["cube"], "skills": ["handoff"]}
+    assert over["scene_graph_monitor"] == {
+        "objects": ["cube"], "skills": ["handoff"], "fixtures": [""]
+    }  # fmt: skip
     assert over["policy_runner"] == {"skill": "handoff"} and over["planner"] == {
         "skills": ["handoff"], "fixtures": [""]
     }  # fmt: skip
@@ -124,6 +126,9 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
     assert combined["policy_runner"] == {"skills": ["insert", "handoff"]}
     assert combined["planner"] == {"skills": ["insert", "handoff"], "fixtures": ["bin"]}
     assert combined["sim_bridge"] == {"task": "combined", "setup": "multiple-instructions"}
+    # the monitor reads the bin as a region (a drop's sub-goal (In bin cube)), not an object
+    assert combined["scene_graph_monitor"]["fixtures"] == ["bin"]
+    assert "bin" not in combined["scene_graph_monitor"]["objects"]
     agent = RosAgent(task="handoff", perception="ideal", switching="learned")
     params = agent.overrides()
     assert params["sim_bridge"] == {

@@ -47,11 +47,12 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState, PointCloud2
 
+from svip.cell.cell_config import cell_config
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.held_account import HeldAccount
 from svip.scene_graph.observation import Observation
-from svip.scene_graph.settings import load_scene_graph_config
+from svip.scene_graph.settings import fixture_regions, load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
 from svip.skills.registry import find_skills
@@ -129,7 +130,14 @@ class SceneGraphMonitor(Node):
         if self.rate_hz < 0 or self.feedback_period <= 0 or depth < 1:
             raise ValueError("publish_rate_hz >= 0, feedback_period_s > 0, publish_depth >= 1")
 
-        self.builder = SceneGraphBuilder(load_scene_graph_config(config_name))
+        fixtures = tuple(f for f in declare(self, "fixtures", [""], "fixtures (the bin)") if f)
+        config = load_scene_graph_config(config_name)
+        if fixtures:  # a task's fixtures are regions where the cell's layout puts them
+            config = config.with_regions(
+                (*config.regions, *fixture_regions(cell_config(), fixtures))
+            )
+            objects = [o for o in objects if o not in fixtures]
+        self.builder = SceneGraphBuilder(config)
         self.stream = ObservationStream(wait_for_objects=wait, max_wait_s=max_wait)
         cfg = self.builder.config
         self.entities = known_entities(

@@ -29,7 +29,11 @@ def task_overrides(task: str) -> dict[str, dict]:
     return {
         # it starts in the task's first setup (each trial resets it to its own)
         "sim_bridge": {"task": spec.name, "setup": setup_names(spec.name)[0]},
-        "scene_graph_monitor": {"objects": list(spec.objects), "skills": list(spec.skills)},
+        "scene_graph_monitor": {
+            "objects": [o for o in spec.objects if o not in spec.fixtures],
+            "skills": list(spec.skills),
+            "fixtures": list(spec.fixtures) or [""],  # the bin is a region there, not an object
+        },
         "policy_runner": {"skills": list(spec.skills)} if several else {"skill": spec.skill},
         "planner": {"skills": list(spec.skills), "fixtures": list(spec.fixtures) or [""]},
         "switching_conditions": {"skill": spec.skill},
