@@ -68,9 +68,10 @@ class Cell:
         task: str | TaskSpec | None = None,
     ) -> None:
         """`task` is a task of config/tasks.yaml (None: the default, the insertion); its MJCF is
-        the scene's. `scene` picks the optional pads and added fixed objects (the bin); an
-        added free object is in the scene whenever a placement places it (the pole of
-        `unsafe`)."""
+        the scene's, and its fixtures (the combined task's bin) are in every scene of it.
+        `scene` picks the optional pads and added fixed objects; an added free object is in
+        the scene whenever a placement places it (the pole of `unsafe`, the cube of
+        `combined`)."""
         if on_limit not in LIMIT_MODES:
             raise ValueError(f"on_limit must be one of {LIMIT_MODES}, got {on_limit!r}")
         self.on_limit = on_limit
