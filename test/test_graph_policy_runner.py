@@ -55,8 +55,11 @@ def graph(tmp_path_factory):
       - name: policy_runner
         module: svip_policy.policy_runner
         params: nodes/policy_runner.yaml
-        parameters: {{models_dir: "{folder}", threads: 1}}
+        parameters: {{models_dir: "{folder}", threads: 1, max_joint_age_s: 30.0}}
     """
+    # max_joint_age_s: the runner stops when joint_states are silent that long (a lost bridge);
+    # the test's fake cell publishes from a thread, which a loaded 2-core machine can starve for
+    # 2 s (a clean-clone run: "joint_states silent for 2.1 s ... stopped after 6 actions")
     with launched(spec, tmp_path_factory.mktemp("graph")) as handle:
         yield handle
 
