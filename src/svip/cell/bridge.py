@@ -9,17 +9,17 @@ has the wrong size or holds NaN raises ValueError before anything moves.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from svip.action_layout import ARM_BLOCK_SIZE, ARM_DOF, ARM_JOINTS
 from svip.cell.env import InsertionCell
 from svip.cell.setups import Setup
-from svip.control import CommandMux, JointTrajectory
-from svip.control.mux import check_arm_dof
+from svip.control import JointTrajectory
+from svip.control.commands import ArmCommands
+from svip.control.limits import MAX_TRAJECTORY_S as MAX_TRAJECTORY_S  # its callers import it here
 from svip.files import write_atomic
 from svip.perception.camera import DepthCamera, Frame
 from svip.perception.profiles import PerceptionProfile, TrialCamera
@@ -39,9 +39,6 @@ class CellStatus:
 
 
 HISTORY_STEPS = 100  # control steps of states kept for delayed frames (2 s at 50 Hz)
-# The longest trajectory accepted: far longer than any planned motion (a few seconds), short
-# enough to check step by step at once (a trajectory of 2^31 s asked for 800 GiB of ticks).
-MAX_TRAJECTORY_S = 600.0
 
 
 class CellBridge:
@@ -84,8 +81,9 @@ class CellBridge:
         """Reset to a seeded setup (ValueError for an unknown setup name)."""
         placement = self.cell.reset(setup, int(seed))
         self.setup, self.seed = placement, int(seed)
-        self.mux = CommandMux(self.cell.command)
-        self._settling: dict[str, float] = {}
+        # the model's limits (a reset may change the model), trajectories' slack the bridge's
+        limits = replace(self.cell.limits, trajectory_slack=self.limit_slack)
+        self.commands = ArmCommands(limits, self.cell.command, self.settle_s, self.settle_tolerance)
         self._history.clear()
         self._remember()
         return placement
@@ -101,80 +99,22 @@ class CellBridge:
     # -- commands ---------------------------------------------------------------------------
     def submit_action(self, action: np.ndarray) -> None:
         """Queue a 14-number action for the next step (checked against the limits now)."""
-        self.mux.set_action(self.cell.checked_command(action))
+        self.commands.submit_action(action, self.cell.command)
 
     def submit_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
-        """Queue a trajectory (6 joints, or 6 joints + gripper) for `arm`, starting now.
-
-        Every waypoint must lie within the joint limits (waypoints at most `limit_slack` rad
-        beyond are clipped onto them), the timing must respect the velocity limits (the
-        sampled targets are checked step by step before it is accepted), and it may last at
-        most MAX_TRAJECTORY_S.
-        """
-        if arm not in ARM_JOINTS:
-            raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
-        check_arm_dof(arm, trajectory)
-        if trajectory.duration > MAX_TRAJECTORY_S:
-            raise ValueError(
-                f"trajectory for {arm}: lasts {trajectory.duration:.6g} s, longer than "
-                f"{MAX_TRAJECTORY_S:.0f} s"
-            )
-        layout = self.cell.arms[arm]
-        joints = trajectory.positions[:, :ARM_DOF]
-        slack = self.limit_slack  # e.g. a start taken from measured positions, just past a limit
-        beyond = (joints < layout.lower - slack) | (joints > layout.upper + slack)
-        outside = np.flatnonzero(np.any(beyond, axis=0))
-        if outside.size:
-            name = self.cell.cfg.arm_joints[int(outside[0])]
-            raise ValueError(f"trajectory for {arm}: {name} leaves its joint range")
-        if np.any((joints < layout.lower) | (joints > layout.upper)):
-            positions = trajectory.positions.copy()
-            positions[:, :ARM_DOF] = np.clip(joints, layout.lower, layout.upper)
-            trajectory = JointTrajectory(trajectory.times, positions)
-        if trajectory.dof == ARM_BLOCK_SIZE:
-            g = trajectory.positions[:, ARM_DOF]
-            if np.any((g < 0) | (g > 1)):
-                raise ValueError(f"trajectory for {arm}: gripper values must lie in [0, 1]")
-        dt = self.cell.cfg.control_dt
-        ticks = np.arange(0.0, trajectory.duration + dt, dt)
-        samples = np.stack(
-            [
-                np.interp(ticks, trajectory.times, trajectory.positions[:, j])
-                for j in range(ARM_DOF)
-            ],
-            axis=1,
-        )  # trajectory.sample at every tick
-        previous = self.cell.command[ARM_JOINTS[arm]]
-        steps = np.abs(np.diff(np.vstack([previous, samples]), axis=0))
-        allowed = self.cell.velocity_limits * dt + self.cell.cfg.limit_tolerance
-        if np.any(steps > allowed):
-            k, j = np.argwhere(steps > allowed)[0]
-            raise ValueError(
-                f"trajectory for {arm}: {self.cell.cfg.arm_joints[j]} would move "
-                f"{steps[k, j]:.4f} rad in one step at t={ticks[k]:.2f} s "
-                f"(limit {allowed[j]:.4f}); slow it down"
-            )
-        self.mux.set_trajectory(arm, trajectory, self.cell.time)
-        self._settling[arm] = self.cell.time + trajectory.duration + self.settle_s
+        """Queue a trajectory (6 joints, or 6 joints + gripper) for `arm`, starting now,
+        checked as a whole against the limits (svip.control.limits: joint ranges, waypoints
+        just past them clipped, velocity limits step by step, at most MAX_TRAJECTORY_S)."""
+        self.commands.submit_trajectory(arm, trajectory, self.cell.time, self.cell.command)
 
     def busy(self) -> list[str]:
         """Arms with a trajectory still running, or still settling onto its last point
         (at most `settle_s` after it ended, until within `settle_tolerance` rad)."""
-        t = self.cell.time
-        running = self.mux.busy(t)
-        for arm in running:
-            self._settling[arm] = t + self.settle_s
-        for arm, until in list(self._settling.items()):
-            if arm in running:
-                continue
-            error = np.abs(self.cell.qpos()[ARM_JOINTS[arm]] - self.cell.command[ARM_JOINTS[arm]])
-            if t >= until or error.max() < self.settle_tolerance:
-                del self._settling[arm]
-        return sorted(set(running) | set(self._settling))
+        return self.commands.busy(self.cell.time, self.cell.qpos(), self.cell.command)
 
     def step(self) -> int:
         """One control step toward the multiplexer's target; returns the reward."""
-        reward = self.cell.step(self.mux.target(self.cell.time + self.cell.cfg.control_dt))
+        reward = self.cell.step(self.commands.target(self.cell.time + self.cell.cfg.control_dt))
         self._remember()
         return reward
 

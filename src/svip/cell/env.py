@@ -31,17 +31,19 @@ import numpy as np
 
 from svip.action_layout import ACTION_SIZE, ARM_JOINTS, ARMS, GRIPPER, with_grippers
 from svip.cell.cell_config import CellConfig, cell_config
-from svip.cell.layout import ArmLayout, arm_layout, object_geom_ids, object_names
+from svip.cell.layout import (
+    ArmLayout,
+    arm_layout,
+    command_limits,
+    object_geom_ids,
+    object_names,
+)
 from svip.cell.reward import MAX_REWARD, TaskReward, contact_pairs, rule_reward
 from svip.cell.scene import SceneVariant, build_model, mjcf_bodies
 from svip.cell.setups import ObjectPose, Setup, sample_setup
 from svip.cell.tasks import TaskSpec, task_spec
-
-LIMIT_MODES = ("reject", "clip")
-
-
-class CommandRejected(ValueError):
-    """A command broke a joint position or velocity limit; the arms were not moved."""
+from svip.control.limits import LIMIT_MODES
+from svip.control.limits import CommandRejected as CommandRejected  # its callers import it here
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,7 @@ class Cell:
         self.model = build_model(variant)
         self.data = mujoco.MjData(self.model)
         self.arms: dict[str, ArmLayout] = {a: arm_layout(self.model, self.cfg, a) for a in ARMS}
+        self.limits = command_limits(self.arms, self.cfg, self.on_limit)
         self.object_names: tuple[str, ...] = object_names(self.model, self.cfg)
         # each judged skill's reward (tasks.yaml), the completing skill's first; a rule whose
         # geoms this scene lacks (the combined task's cube before a placement adds it) holds
@@ -200,52 +203,9 @@ class Cell:
             self.data.ctrl[arm.finger_actuator_ids] = [finger, -finger]
 
     def checked_command(self, action: np.ndarray) -> np.ndarray:
-        """The command to apply for `action`, after every check (see the module docstring)."""
-        try:
-            a = np.asarray(action, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be {ACTION_SIZE} numbers: {exc}") from exc
-        if np.ndim(action) != 1 or a.size != ACTION_SIZE:
-            raise ValueError(f"action must be {ACTION_SIZE} numbers, got shape {np.shape(action)}")
-        bad = np.flatnonzero(~np.isfinite(a))
-        if bad.size:
-            raise ValueError(f"action has non-finite values at indices {bad.tolist()}")
-        out = a.copy()
-        for name, arm in self.arms.items():
-            out[ARM_JOINTS[name]] = self._checked_arm(name, arm, a[ARM_JOINTS[name]])
-            out[GRIPPER[name]] = self._checked_gripper(name, a[GRIPPER[name]])
-        return out
-
-    def _checked_arm(self, name: str, arm: ArmLayout, q: np.ndarray) -> np.ndarray:
-        tol = self.cfg.limit_tolerance
-        step = self.velocity_limits * self.cfg.control_dt
-        previous = self._command[ARM_JOINTS[name]]
-        if self.on_limit == "clip":
-            q = np.clip(q, arm.lower, arm.upper)
-            return np.clip(q, previous - step, previous + step)
-        outside = np.flatnonzero((q < arm.lower - tol) | (q > arm.upper + tol))
-        if outside.size:
-            j = int(outside[0])
-            raise CommandRejected(
-                f"{name} {self.cfg.arm_joints[j]} target {q[j]:.4f} outside "
-                f"[{arm.lower[j]:.4f}, {arm.upper[j]:.4f}]"
-            )
-        too_fast = np.flatnonzero(np.abs(q - previous) > step + tol)
-        if too_fast.size:
-            j = int(too_fast[0])
-            raise CommandRejected(
-                f"{name} {self.cfg.arm_joints[j]} target moves {abs(q[j] - previous[j]):.4f} rad "
-                f"in one step; the velocity limit allows {step[j]:.4f}"
-            )
-        return q
-
-    def _checked_gripper(self, name: str, g: float) -> float:
-        tol = self.cfg.limit_tolerance
-        if self.on_limit == "clip":
-            return float(np.clip(g, 0.0, 1.0))
-        if not -tol <= g <= 1.0 + tol:
-            raise CommandRejected(f"{name} gripper command {g:.4f} outside [0, 1]")
-        return float(np.clip(g, 0.0, 1.0))
+        """The command to apply for `action`, after every check (see the module docstring;
+        the checks are svip.control.limits', the real cell's adapter applies the same)."""
+        return self.limits.checked_command(action, self._command)
 
     def step(self, action: np.ndarray) -> int:
         """Check and hold one command for a control period; returns the reward after it."""

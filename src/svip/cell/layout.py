@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from svip.cell.cell_config import ARMS, CellConfig
+from svip.control.limits import CommandLimits
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,20 @@ def arm_layout(model: mujoco.MjModel, cfg: CellConfig, arm: str) -> ArmLayout:
         upper=model.jnt_range[joints, 1].copy(),
         site_id=model.site(cfg.site_name(arm)).id,
         base_body_id=model.body(cfg.base_body(arm)).id,
+    )
+
+
+def command_limits(arms: dict[str, ArmLayout], cfg: CellConfig, on_limit: str) -> CommandLimits:
+    """The limits every command of the cell is checked against: the model's joint ranges,
+    cell.yaml's velocity limits and tolerance at the control period."""
+    return CommandLimits(
+        joint_names=tuple(cfg.arm_joints),
+        lower={a: layout.lower for a, layout in arms.items()},
+        upper={a: layout.upper for a, layout in arms.items()},
+        velocity=np.asarray(cfg.velocity_limits, dtype=np.float64),
+        dt=cfg.control_dt,
+        tolerance=cfg.limit_tolerance,
+        on_limit=on_limit,
     )
 
 
