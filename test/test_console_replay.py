@@ -40,16 +40,24 @@ def test_replay_gives_the_episode_and_its_scene_graph_at_each_time(bag):
         EpisodeReplay.open(bag.parent / "index.json")
 
 
+def fill(page: ConsolePage, browser, label: str, text: str) -> None:
+    """Type into a panel field and wait until the server holds the text: viser's client sends
+    a field's value throttled, apart from clicks, so a click sent at once may reach the server
+    before the value it depends on (on a loaded machine, many seconds before)."""
+    field(browser, label).fill(text)
+    wait_for(lambda: page.bag_path.value == text, 30, f"the server's copy of {label!r}")
+
+
 def test_the_page_scrubs_through_the_episode(bag):
     settings = ConsoleSettings.load()
     palette = LabelPalette(settings.label_colours, settings.other_colour, object_registry())
     page = ConsolePage(settings, PageOptions((), "", port=0, bag=str(bag)), palette, None)
     try:
         with console_page(page.url, viewport={"width": 960, "height": 600}) as browser:
-            field(browser, "Bag").fill(str(bag.parent / "nothing-here"))
+            fill(page, browser, "Bag", str(bag.parent / "nothing-here"))
             browser.get_by_role("button", name="Open bag").dispatch_event("click")
             wait_for(lambda: "does not exist" in status_text(browser, "message"), 30, "the error")
-            field(browser, "Bag").fill(str(bag))
+            fill(page, browser, "Bag", str(bag))
             browser.get_by_role("button", name="Open bag").dispatch_event("click")
             wait_for(lambda: status_text(browser, "replay").startswith("replay: "), 60, "replay")
             assert " G0 of " in status_text(browser, "replay")

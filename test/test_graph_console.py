@@ -165,7 +165,9 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         text = wait_status(page, "goal-check", lambda t: "Levitate" in t, 20, "the goal check")
         assert "'moon'" in text
         goal.fill(PICK)
-        wait_status(page, "goal-check", lambda t: "ok" in t, 20, "the goal accepted")
+        # the check's text is the server's copy of the goal: viser sends a field's value
+        # throttled, apart from clicks, so a button must wait for it (see test_console_replay)
+        wait_status(page, "goal-check", lambda t: "ok: 1 literal" in t, 20, "the goal accepted")
 
         # Plan shows the plan's steps; Execute runs it until the planner reports success
         press(page, "Plan")
@@ -181,6 +183,7 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         wait_status(page, "message", lambda t: t.startswith("reset to id"), 30, "the reset")
         print(f"reset after {time.monotonic() - started:.1f} s")
         goal.fill(BOTH_PICKS)
+        wait_status(page, "goal-check", lambda t: "ok: 2 literals" in t, 20, "the new goal")
         press(page, "Execute")
         wait_status(page, "run", lambda t: t == "run: executing", 60, "a running step")
         holds.clear()
