@@ -142,7 +142,7 @@ def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
         # how late is no test's business); at 50 Hz for ~2 s at most ~105 actions
         assert 1.9 < result.elapsed_s < 60.0
         assert 0 < result.steps <= 105, result.steps
-        wait_for(lambda: cell.count() >= result.steps, 5, "all actions delivered")
+        wait_for(lambda: cell.count() >= result.steps, 30, "all actions delivered")
         assert all(len(a) == 14 and np.all(np.isfinite(a)) for a in cell.actions)
         assert feedback and feedback[-1].steps <= result.steps, (result.steps, result.elapsed_s)
         print(f"runner: {result.steps} actions in {result.elapsed_s:.2f} s")
@@ -182,12 +182,14 @@ def test_the_monitors_report_of_the_effect_stops_the_run(ros_node, graph) -> Non
     )
     try:
         cell.wait_matched()
-        result, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=10.0, seed=3))
+        # the goal's own timeout is far beyond the report's 1.5 s: one chunk's inference took
+        # ~10 s on a loaded 2-core machine (see the deadline test)
+        result, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=40.0, seed=3), 90)
         assert result.success and result.reason == "subgoal", result.message
         assert asked == ["(DoneBiOp insert)"]
-        # stopped by the monitor's report, well before the goal's own 10 s timeout
+        # stopped by the monitor's report, before the goal's own timeout
         assert not result.timed_out and result.steps > 0
-        assert result.elapsed_s < 10.0
+        assert result.elapsed_s < 40.0
         assert not status_calls  # never asked the cell whether the task succeeded
         bad, _ = run_goal(ros_node, RunSkill.Goal(skill="juggling", timeout_s=1.0))
         assert not bad.success and "unknown skill" in bad.message
