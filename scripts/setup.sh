@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent set-up: apt packages, the venv at .venv/, pinned Python dependencies, the gym-aloha
-# assets, the CMake path fix for the ROS wheels, the project packages and svip_msgs.
+# assets, the CMake path fix for the ROS wheels, the project packages, svip_msgs and the
+# Interbotix driver's command messages (interbotix_xs_msgs, where not installed).
 # Each step keeps a stamp (a hash of its inputs) in .venv/.svip-stamps and is skipped when its
 # inputs are unchanged, so a second run takes seconds.
 set -euo pipefail
@@ -12,7 +13,7 @@ STAMPS="$VENV/.svip-stamps"
 # not used)
 APT_PACKAGES=(libusb-1.0-0 libegl1 libgl1 libgles2 chromium)
 GYM_ALOHA="gym-aloha==0.1.5"
-ROS_PY_PACKAGES=(svip_sim_bridge svip_perception svip_policy svip_planner)
+ROS_PY_PACKAGES=(svip_sim_bridge svip_perception svip_policy svip_planner svip_real_cell svip_standin)
 
 say() { printf '[setup] %s\n' "$*"; }
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -c1-16; }
@@ -49,7 +50,7 @@ pip_step() {
       && "$VENV/bin/python" -m pip install --disable-pip-version-check --no-deps "$GYM_ALOHA"
   } >"$SVIP_ROOT/build/pip-install.log" 2>&1 \
     || { tail -40 "$SVIP_ROOT/build/pip-install.log"; say "pip install failed"; exit 1; }
-  rm -f "$STAMPS/cmake-fix" "$STAMPS/msgs"
+  rm -f "$STAMPS/cmake-fix" "$STAMPS/msgs" "$STAMPS/interbotix-msgs"
   stamp_set requirements "$h"
 }
 
@@ -93,22 +94,39 @@ project_step() {
   stamp_set project "$h"
 }
 
+# One rosidl message package into the venv: $1 the folder, $2 a Python import that proves it.
+build_msgs() {
+  local pkg="$1" probe="$2"
+  say "building $pkg into the venv"
+  local build="$SVIP_ROOT/build/$pkg" log="$SVIP_ROOT/build/$pkg.log"
+  rm -rf "$build"
+  CMAKE_PREFIX_PATH="$VENV" cmake -S "$pkg" -B "$build" -G Ninja \
+    -DCMAKE_INSTALL_PREFIX="$VENV" -DPython3_EXECUTABLE="$VENV/bin/python" \
+    -DBUILD_TESTING=OFF >"$log" 2>&1 \
+    && cmake --build "$build" >>"$log" 2>&1 \
+    && cmake --install "$build" >>"$log" 2>&1 \
+    || { tail -40 "$log"; say "$pkg build failed (log: build/$pkg.log)"; exit 1; }
+  "$VENV/bin/python" -c "$probe" || { say "$pkg built but does not import"; exit 1; }
+}
+
 msgs_step() {
   local h
   h=$(find svip_msgs -type f | sort | xargs cat | sha256sum | cut -c1-16)
-  stamp_ok msgs "$h" && return 0
-  say "building svip_msgs into the venv"
-  local build="$SVIP_ROOT/build/svip_msgs"
-  rm -rf "$build"
-  CMAKE_PREFIX_PATH="$VENV" cmake -S svip_msgs -B "$build" -G Ninja \
-    -DCMAKE_INSTALL_PREFIX="$VENV" -DPython3_EXECUTABLE="$VENV/bin/python" \
-    -DBUILD_TESTING=OFF >"$SVIP_ROOT/build/svip_msgs.log" 2>&1 \
-    && cmake --build "$build" >>"$SVIP_ROOT/build/svip_msgs.log" 2>&1 \
-    && cmake --install "$build" >>"$SVIP_ROOT/build/svip_msgs.log" 2>&1 \
-    || { tail -40 "$SVIP_ROOT/build/svip_msgs.log"; say "svip_msgs build failed (log: build/svip_msgs.log)"; exit 1; }
-  "$VENV/bin/python" -c "from svip_msgs.msg import SceneGraph" \
-    || { say "svip_msgs built but does not import"; exit 1; }
-  stamp_set msgs "$h"
+  if ! stamp_ok msgs "$h"; then
+    build_msgs svip_msgs "from svip_msgs.msg import SceneGraph"
+    stamp_set msgs "$h"
+  fi
+  # The Interbotix driver's two command messages (the real cell's adapter): ours only where
+  # Interbotix's own interbotix_xs_msgs is not installed.
+  h=$(find interbotix_xs_msgs -type f | sort | xargs cat | sha256sum | cut -c1-16)
+  stamp_ok interbotix-msgs "$h" && return 0
+  if "$VENV/bin/python" -c "import sys, interbotix_xs_msgs as m; sys.exit(m.__file__.startswith(sys.prefix))" \
+    >/dev/null 2>&1; then
+    say "interbotix_xs_msgs is installed outside the venv: not building ours"
+    return 0
+  fi
+  build_msgs interbotix_xs_msgs "from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand"
+  stamp_set interbotix-msgs "$h"
 }
 
 mkdir -p "$SVIP_ROOT/build" "$ROS_LOG_DIR"

@@ -35,3 +35,4 @@
     peer_silence_s: 5.0              # an action server with no feedback this long while it runs a goal is lost (runner: every 0.2 s, monitor: 0.5 s): the step fails and the executive replans
     peer_return_s: 30.0              # how long a lost action server has to be back (restarted by the launcher) before the step fails
     skill_resumes: 1                 # a learned skill whose policy runner was lost goes on this often once the runner is back (from where the cell is: the policy is closed-loop)
+    rejected_topic: sim_bridge/rejected  # where the cell reports a refused trajectory (std_msgs/String): the bridge's; the real cell's adapter's is cell_adapter/rejected

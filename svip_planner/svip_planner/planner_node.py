@@ -169,6 +169,9 @@ class PlannerNode(Node):
             peer_silence_s=float(declare(self, "peer_silence_s", 5.0, "no feedback: lost")),
             peer_return_s=float(declare(self, "peer_return_s", 30.0, "wait for a lost server")),
             skill_resumes=int(declare(self, "skill_resumes", 1, "goes on past a lost runner")),
+            rejected_topic=str(
+                declare(self, "rejected_topic", "sim_bridge/rejected", "the cell's refusals")
+            ),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),
         )
         import torch

@@ -128,21 +128,19 @@ class CellBridge:
     def joint_velocities(self) -> np.ndarray:
         return self.cell.qvel()
 
+    def capture_color(self) -> np.ndarray:
+        """The perception camera's colour image of the scene now (H, W, 3) uint8 RGB."""
+        return self._perception_camera().render_color(self.cell.data)
+
     def capture(self, age_s: float = 0.0) -> Frame:
         """Depth and labels from the perception camera (its renderer follows model changes):
         of the scene now, or as it was `age_s` ago (the last control step at or before then;
         the reset state for times before the reset), stamped with that time."""
-        if self._camera is None or self._camera_model is not self.cell.model:
-            self.close()
-            self._camera = DepthCamera(
-                self.cell.model, self.perception.camera, self.perception.labels
-            )
-            self._camera_model = self.cell.model
-            self._camera_data = mujoco.MjData(self.cell.model)
+        camera = self._perception_camera()
         if age_s < 0:
             raise ValueError(f"capture: age_s must be >= 0, got {age_s}")
         if age_s == 0:
-            return self._camera.capture(self.cell.data)
+            return camera.capture(self.cell.data)
         # the past state is posed in a data of its own: the simulation's is never touched
         when = self.cell.time - age_s + 1e-9
         t, qpos = next(((t, q) for t, q in reversed(self._history) if t <= when), self._history[0])
@@ -150,7 +148,18 @@ class CellBridge:
         past.qpos[:], past.time = qpos, t
         mujoco.mj_kinematics(self.cell.model, past)
         mujoco.mj_camlight(self.cell.model, past)
-        return self._camera.capture(past)
+        return camera.capture(past)
+
+    def _perception_camera(self) -> DepthCamera:
+        """The perception camera of the current model (remade after a reset changed it)."""
+        if self._camera is None or self._camera_model is not self.cell.model:
+            self.close()
+            self._camera = DepthCamera(
+                self.cell.model, self.perception.camera, self.perception.labels
+            )
+            self._camera_model = self.cell.model
+            self._camera_data = mujoco.MjData(self.cell.model)
+        return self._camera
 
     def snapshot(
         self,

@@ -175,6 +175,11 @@ class DepthCamera:
         self._renderer.update_scene(data, camera=self.camera_id)
         return self._render_segmentation_of_scene()
 
+    def render_color(self, data: mujoco.MjData) -> np.ndarray:
+        """The camera's colour image (H, W, 3) uint8 RGB."""
+        self._renderer.update_scene(data, camera=self.camera_id)
+        return np.asarray(self._renderer.render(), dtype=np.uint8).copy()
+
     def capture(self, data: mujoco.MjData, stamp: float | None = None) -> Frame:
         """Depth and labels of one scene update, with the camera's K and current pose."""
         self._renderer.update_scene(data, camera=self.camera_id)

@@ -1,0 +1,1 @@
+"""SViP: the real ALOHA cell's driver adapter (ROS 2 node over svip.real_cell)."""

@@ -1,0 +1,264 @@
+"""The real cell's adapter node: the puppet arms' Interbotix drivers, the RealSense top camera
+and the operator's segmentation model mapped onto the graph's own interfaces, the ones the
+MuJoCo bridge serves in the simulated cell (docs/interfaces.md, "The real cell's adapter").
+
+From the drivers (config/real_cell.yaml): each arm's <namespace>/joint_states, the camera's
+aligned depth and its camera info, the segmentation model's labels. To the graph:
+/joint_states (14 joints, grippers 0..1), /clock and /command, /top/depth/image_raw (16UC1
+mm), /top/segmentation/image_raw, /top/depth/camera_info, /top/camera_pose (the calibration
+given as parameters), get_cell_status. From the graph: /action and {left,right}/joint_trajectory,
+checked against the cell's limits as the bridge checks them (svip.real_cell.adapter), then sent
+each control step as the arm's JointGroupCommand and the gripper's JointSingleCommand. A refused
+command is logged, reported on ~/rejected, and nothing moves; a malformed message is logged and
+dropped. reset_cell is answered, always with success false: the graph cannot reset a real cell.
+"""
+
+from __future__ import annotations
+
+import traceback
+
+import numpy as np
+from geometry_msgs.msg import Pose, PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
+
+from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand
+from svip.action_layout import ARM_BLOCK, ARMS
+from svip.cell.env import Cell
+from svip.real_cell.adapter import DriverAdapter
+from svip.real_cell.frames import FramePairing, graph_depth
+from svip.real_cell.interbotix import arm_state, driver_command
+from svip.real_cell.settings import load_real_cell_config
+from svip_msgs.srv import GetCellStatus, ResetCell
+from svip_ros import conversions as conv
+from svip_ros.node import declare, guarded, guarded_service, run
+from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+
+SETUP = "real"  # what get_cell_status names the episode: the cell as it stands
+
+
+def cell_limits(on_limit: str):
+    """The cell's command limits (its model's joint ranges, cell.yaml's velocity limits): the
+    very ones the simulated cell checks. The cell is only read for them, never stepped."""
+    return Cell(on_limit=on_limit).limits
+
+
+class AdapterNode(Node):
+    def __init__(self) -> None:
+        super().__init__("cell_adapter")
+        p = {
+            "config": declare(self, "config", "real_cell.yaml", "driver conventions (config/)"),
+            "rate_hz": declare(self, "rate_hz", 50.0, "control rate (must match the cell)"),
+            "on_limit": declare(self, "on_limit", "reject", "reject or clip commands at limits"),
+            "camera_position": declare(
+                self, "camera_position", [0.0, 0.0, 0.0], "calibration: optical frame in world (m)"
+            ),
+            "camera_orientation": declare(
+                self, "camera_orientation", [0.0, 0.0, 0.0, 1.0], "calibration: quaternion xyzw"
+            ),
+        }
+        self.cfg = load_real_cell_config(p["config"])
+        limits = cell_limits(p["on_limit"])
+        if abs(1.0 / p["rate_hz"] - limits.dt) > 1e-9:
+            raise ValueError(f"rate_hz {p['rate_hz']} differs from the cell's {1 / limits.dt} Hz")
+        self.camera_pose = self._calibration(p["camera_position"], p["camera_orientation"])
+        self.adapter = DriverAdapter(limits, epoch=self.now())
+        self.frames = FramePairing(self.cfg.pair_tolerance_s, self.cfg.camera.frame_rate_hz)
+        self.info: CameraInfo | None = None
+        self._published_joints = -1.0
+
+        self.pub_joints = self.create_publisher(JointState, "joint_states", RELIABLE)
+        self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
+        self.pub_command = self.create_publisher(Float64MultiArray, "command", RELIABLE)
+        self.pub_depth = self.create_publisher(Image, "top/depth/image_raw", SENSOR)
+        self.pub_labels = self.create_publisher(Image, "top/segmentation/image_raw", SENSOR)
+        self.pub_info = self.create_publisher(CameraInfo, "top/depth/camera_info", SENSOR)
+        self.pub_pose = self.create_publisher(PoseStamped, "top/camera_pose", RELIABLE)
+        self.pub_rejected = self.create_publisher(String, "~/rejected", RELIABLE)
+        self.pub_group = {
+            arm: self.create_publisher(
+                JointGroupCommand, self.cfg.topic(arm, "commands/joint_group"), COMMAND
+            )
+            for arm in ARMS
+        }
+        self.pub_single = {
+            arm: self.create_publisher(
+                JointSingleCommand, self.cfg.topic(arm, "commands/joint_single"), COMMAND
+            )
+            for arm in ARMS
+        }
+
+        sub = self.create_subscription
+        for arm in ARMS:
+            sub(
+                JointState,
+                self.cfg.topic(arm, "joint_states"),
+                guarded(self, f"{arm} driver joint_states")(
+                    lambda msg, a=arm: self.on_driver_joints(a, msg)
+                ),
+                SENSOR,
+            )
+            sub(
+                JointTrajectory,
+                f"{arm}/joint_trajectory",
+                guarded(self, f"{arm} trajectory")(lambda msg, a=arm: self.on_trajectory(a, msg)),
+                COMMAND,
+            )
+        sub(Float64MultiArray, "action", guarded(self, "action")(self.on_action), COMMAND)
+        camera = self.cfg.camera
+        sub(Image, camera.depth, guarded(self, "camera depth")(self.on_depth), SENSOR)
+        sub(CameraInfo, camera.depth_info, guarded(self, "camera info")(self.on_info), SENSOR)
+        sub(Image, self.cfg.labels_topic, guarded(self, "labels")(self.on_labels), SENSOR)
+        self.create_service(
+            GetCellStatus,
+            "get_cell_status",
+            guarded_service(self, "get_cell_status")(self.on_status),
+        )
+        self.create_service(
+            ResetCell, "reset_cell", guarded_service(self, "reset_cell")(self.on_reset)
+        )
+        self.create_timer(limits.dt, guarded(self, "control step")(self.on_tick))
+        self.get_logger().info(
+            f"adapting arms {self.cfg.namespaces} and camera {camera.depth} at {p['rate_hz']} Hz "
+            f"(on_limit {p['on_limit']}); waiting for both arms' joint states"
+        )
+
+    @staticmethod
+    def _calibration(position, orientation) -> Pose:
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
+        q = pose.orientation
+        q.x, q.y, q.z, q.w = (float(v) for v in orientation)
+        conv.matrix_from_pose(pose, "camera calibration")  # a ValueError unless a proper pose
+        return pose
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- the drivers --------------------------------------------------------------------------
+    def on_driver_joints(self, arm: str, msg: JointState) -> None:
+        state = arm_state(msg.name, msg.position, msg.velocity, self.cfg)
+        first = not self.adapter.ready
+        self.adapter.on_arm_state(arm, conv.from_stamp(msg.header.stamp), state)
+        if first and self.adapter.ready:
+            self.get_logger().info("both arms heard: holding them where they are")
+
+    def on_depth(self, msg: Image) -> None:
+        if msg.encoding != "16UC1":
+            raise ValueError(f"depth: expected 16UC1, got {msg.encoding!r}")
+        t = self.adapter.graph_time(conv.from_stamp(msg.header.stamp))
+        depth = graph_depth(conv.from_image(msg, "depth"), self.cfg.camera.depth_scale)
+        self.frames.add_depth(t, msg.header.frame_id, depth)
+
+    def on_info(self, msg: CameraInfo) -> None:
+        conv.from_camera_info(msg)  # a ValueError for a K without focal lengths
+        if msg.width == 0 or msg.height == 0:
+            raise ValueError(f"camera info: image size {msg.width}x{msg.height}")
+        self.info = msg
+
+    def on_labels(self, msg: Image) -> None:
+        if msg.encoding != "mono8":
+            raise ValueError(f"labels: expected mono8, got {msg.encoding!r}")
+        t = self.adapter.graph_time(conv.from_stamp(msg.header.stamp))
+        pair = self.frames.add_labels(t, msg.header.frame_id, conv.from_image(msg, "labels"))
+        if pair is None:
+            return
+        info = self.info
+        if info is None:
+            raise ValueError("no camera info yet: the frame is dropped")
+        h, w = pair.depth.shape
+        if (info.height, info.width) != (h, w) or info.header.frame_id != pair.frame_id:
+            raise ValueError(
+                f"camera info of {info.width}x{info.height} in '{info.header.frame_id}' for "
+                f"frames of {w}x{h} in '{pair.frame_id}'"
+            )
+        hdr = conv.header(pair.stamp, pair.frame_id)
+        self.pub_depth.publish(conv.image(pair.depth, "16UC1", hdr))
+        self.pub_labels.publish(conv.image(pair.labels, "mono8", hdr))
+        out = CameraInfo(
+            header=hdr,
+            height=info.height,
+            width=info.width,
+            distortion_model=info.distortion_model,
+            d=list(info.d),
+            k=list(info.k),
+            r=list(info.r),
+            p=list(info.p),
+        )
+        self.pub_info.publish(out)
+        self.pub_pose.publish(PoseStamped(header=conv.header(pair.stamp), pose=self.camera_pose))
+
+    # -- the graph's commands -------------------------------------------------------------------
+    def reject(self, what: str, exc: Exception) -> None:
+        """Log and report (~/rejected) a command that was not applied (as the bridge does)."""
+        if isinstance(exc, ValueError):
+            text = f"{what} rejected: {exc}"
+        else:
+            text = f"{what} rejected: internal error: {type(exc).__name__}: {exc}"
+            self.get_logger().error(f"{what}: internal error:\n{traceback.format_exc()}")
+        self.get_logger().error(text)
+        self.pub_rejected.publish(String(data=text))
+
+    def on_action(self, msg: Float64MultiArray) -> None:
+        try:
+            self.adapter.submit_action(np.asarray(msg.data, dtype=np.float64))
+        except Exception as exc:  # reported, nothing moves
+            self.reject("action", exc)
+
+    def on_trajectory(self, arm: str, msg: JointTrajectory) -> None:
+        try:
+            self.adapter.submit_trajectory(arm, conv.from_joint_trajectory(msg, arm))
+        except Exception as exc:  # reported, nothing moves
+            self.reject(f"{arm} trajectory", exc)
+
+    def on_tick(self) -> None:
+        try:
+            command = self.adapter.tick()
+        except ValueError as exc:  # the arms hold the command sent last
+            self.reject("command", exc)
+            return
+        if command is None:
+            return
+        for arm in ARMS:
+            joints, motor = driver_command(command[ARM_BLOCK[arm]], self.cfg)
+            self.pub_group[arm].publish(JointGroupCommand(name=self.cfg.arm_group, cmd=joints))
+            self.pub_single[arm].publish(JointSingleCommand(name=self.cfg.gripper_joint, cmd=motor))
+        self.pub_command.publish(Float64MultiArray(data=command.tolist()))
+        self.pub_clock.publish(Clock(clock=conv.to_stamp(self.adapter.status(self.now()).time)))
+        state = self.adapter.joint_state()
+        if state is not None and state[0] > self._published_joints:
+            self._published_joints = state[0]
+            self.pub_joints.publish(conv.cell_joint_state(*state))
+
+    # -- services -----------------------------------------------------------------------------
+    def on_status(self, _request, response: GetCellStatus.Response):
+        s = self.adapter.status(self.now())
+        response.success = True
+        response.setup, response.seed = SETUP, 0
+        response.control_steps, response.time, response.busy_arms = (
+            s.control_steps,
+            s.time,
+            s.busy_arms,
+        )
+        response.message = f"t={s.time:.2f} s" + ("" if self.adapter.ready else ", no arms yet")
+        return response
+
+    def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
+        response.success = False
+        response.message = (
+            f"the real cell is not reset by the graph (asked for setup '{request.setup}' seed "
+            f"{request.seed}): place the objects by hand; the arms hold where they are"
+        )
+        self.get_logger().warning(response.message)
+        return response
+
+
+def main() -> int:
+    return run(AdapterNode, threads=1)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
