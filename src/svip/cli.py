@@ -6,6 +6,8 @@ import argparse
 import importlib
 import sys
 
+from svip.files import FileError, one_line
+
 # name -> (module under svip.commands, one-line help). Modules are imported only when used, so
 # `svip --help` stays fast and a broken optional part does not break the others.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -46,9 +48,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown command '{name}' (choose from {', '.join(COMMANDS)})")
     module = importlib.import_module(f"svip.commands.{COMMANDS[name][0]}")
     sub_parser = argparse.ArgumentParser(prog=f"svip {name}", description=COMMANDS[name][1])
-    module.add_arguments(sub_parser)
-    args = sub_parser.parse_args(argv[1:])
-    return int(module.run(args) or 0)
+    # a file that cannot be used (a corrupt bag, a truncated checkpoint, a malformed config,
+    # read while building the options or running) is one line naming it, not a traceback
+    try:
+        module.add_arguments(sub_parser)
+        args = sub_parser.parse_args(argv[1:])
+        return int(module.run(args) or 0)
+    except FileError as exc:
+        print(f"svip {name}: {one_line(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

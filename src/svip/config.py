@@ -9,13 +9,53 @@ from typing import Any
 
 import yaml
 
+from svip.files import FileError
+
 # libyaml's loader where it is built in (some ten times faster than the pure-Python one)
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _CACHE: dict[Path, tuple[tuple[int, int], dict[str, Any]]] = {}
 
 
-class ConfigError(ValueError):
+class ConfigError(FileError):
     """A configuration file is missing or malformed; the message names the file and the key."""
+
+
+class MissingKey(ConfigError, KeyError):
+    """A key the code needs is not in a configuration mapping (also a KeyError, for callers
+    that look a key up and fall back)."""
+
+    __str__ = ConfigError.__str__
+
+
+class ConfigMapping(dict):
+    """A mapping read from a configuration file: a key it lacks is a MissingKey naming the file
+    and the key's place in it (`streams.safety_margin_m`), not a bare KeyError deep inside the
+    code that wanted it."""
+
+    where: str = "configuration"
+    key_path: str = ""
+
+    def __missing__(self, key: object) -> Any:
+        place = f"{self.key_path}.{key}" if self.key_path else str(key)
+        raise MissingKey(f"{self.where}: missing key '{place}'")
+
+
+def _mapped(value: Any, where: str, key_path: str) -> Any:
+    """A copy of parsed YAML whose mappings are ConfigMappings."""
+    if isinstance(value, dict):
+        out = ConfigMapping()
+        out.where, out.key_path = where, key_path
+        for k, v in value.items():
+            out[k] = _mapped(v, where, f"{key_path}.{k}" if key_path else str(k))
+        return out
+    if isinstance(value, list):
+        return [_mapped(v, where, f"{key_path}[{i}]") for i, v in enumerate(value)]
+    return copy.deepcopy(value) if not isinstance(value, str | int | float | bool) else value
+
+
+# written back as plain YAML mappings (node parameter files are made from them)
+for _dumper in {yaml.SafeDumper, yaml.Dumper, getattr(yaml, "CSafeDumper", yaml.SafeDumper)}:
+    _dumper.add_representer(ConfigMapping, yaml.representer.SafeRepresenter.represent_dict)
 
 
 def config_dir() -> Path:
@@ -35,8 +75,10 @@ def config_path(name: str) -> Path:
 
 
 def load_yaml(name: str | Path) -> dict[str, Any]:
-    """Load a YAML mapping; a missing file or a non-mapping gives a ConfigError naming the file.
-    Each file is parsed once while it is unchanged (size and mtime); callers get their own copy."""
+    """Load a YAML mapping; a missing, unreadable or non-YAML file or a non-mapping gives a
+    ConfigError naming the file, and so does a key the caller wants that it lacks (the mappings
+    are ConfigMappings). Each file is parsed once while it is unchanged (size and mtime);
+    callers get their own copy."""
     path = config_path(str(name))
     if not path.is_file():
         raise ConfigError(f"configuration file not found: {path}")
@@ -45,13 +87,18 @@ def load_yaml(name: str | Path) -> dict[str, Any]:
     if cached is None or cached[0] != key:
         cached = (key, _parse(path))
         _CACHE[path] = cached
-    return copy.deepcopy(cached[1])
+    return _mapped(cached[1], str(path), "")
 
 
 def _parse(path: Path) -> dict[str, Any]:
     try:
-        with path.open() as f:
-            data = yaml.load(f, Loader=_LOADER)
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read it ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a YAML text file (byte {exc.start} is not UTF-8)") from exc
+    try:
+        data = yaml.load(text, Loader=_LOADER)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     if data is None:

@@ -10,12 +10,12 @@ from pathlib import Path
 from svip.bags.layout import META_KEYS
 from svip.bags.reader import read_custom_data
 from svip.bags.settings import RecordingConfig
-from svip.files import write_json_atomic
+from svip.files import FileError, write_json_atomic
 
 INDEX_FORMAT = "svip-dataset-index/1"
 
 
-class DatasetIndexError(ValueError):
+class DatasetIndexError(FileError):
     """An index file is missing or malformed; the message names the file and the problem."""
 
 

@@ -29,13 +29,14 @@ from svip.bags.layout import (
 )
 from svip.bags.ros_time import ns_to_seconds
 from svip.bags.types import bag_typestore
+from svip.files import FileError
 
 Stamped = list[tuple[int, Any]]
 MCAP_SUFFIX = ".mcap"
 ROSBAG2_RECORD = "rosbag2"  # the MCAP metadata record rosbag2 keeps the bag's metadata in
 
 
-class BagError(ValueError):
+class BagError(FileError):
     """A bag cannot be read as an episode; the message names the bag and the problem."""
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 import time
 from dataclasses import dataclass
@@ -22,10 +21,12 @@ import numpy as np
 import torch
 from torch import nn
 
+from svip.files import FileError, write_atomic, write_text_atomic
+
 FORMAT = "svip-learning-checkpoint/1"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(FileError):
     """A checkpoint is missing, unreadable, or does not hold what was asked for."""
 
 
@@ -70,17 +71,6 @@ def manifest_path(path: str | Path) -> Path:
     return path.with_name(path.name + ".manifest.json")
 
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def save_checkpoint(path: str | Path, model: nn.Module, manifest: dict[str, Any]) -> Path:
     """Save a model that has `kind` and `config_dict()` (the svip.learning models)."""
     path = Path(path)
@@ -99,9 +89,9 @@ def save_checkpoint(path: str | Path, model: nn.Module, manifest: dict[str, Any]
         "state_dict": state,
         "manifest": manifest,
     }
-    _atomic_write(path, lambda tmp: torch.save(payload, tmp))
+    write_atomic(path, lambda tmp: torch.save(payload, tmp))
     text = json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n"
-    _atomic_write(manifest_path(path), lambda tmp: tmp.write_text(text))
+    write_text_atomic(manifest_path(path), text)
     return path
 
 
