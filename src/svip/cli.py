@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "console": ("console", "the operator's console in the browser: live view, plan, stop, replay"),
     "render": ("render", "draw a seeded setup of the simulated cell into a PNG"),
     "demos": ("demos", "record scripted demonstrations as rosbag2 (mcap) episodes"),
+    "teleop": ("teleop", "teach by teleoperation: drive the grippers by keys, record episodes"),
     "segment": ("segment", "scene graph sequences, skeletons, PDDL and the skill dataset"),
     "graph": ("graph", "draw a demonstration's event-driven scene graph sequence into a PNG"),
     "bench": ("bench", "run a benchmark that prints figures (cell, ...)"),

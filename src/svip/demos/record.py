@@ -55,6 +55,43 @@ def perceived_grippers(seen: Perception, qpos: np.ndarray) -> dict[str, GripperS
     }
 
 
+class StepRecorder:
+    """Records the cell's state after each control step into an open EpisodeWriter, as a
+    step hook (`on_step(step, action, reward)`): joint states, the command and the reward
+    every step, and when the writer's rates want them the top camera's frame (with the depth
+    noise model when `noise`, drawn from `seed`) and what perception makes of it. `seen` is
+    the latest perception."""
+
+    def __init__(
+        self,
+        cell: Cell,
+        camera: DepthCamera,
+        writer: EpisodeWriter,
+        config: PerceptionConfig,
+        noise: bool,
+        seed: int,
+    ) -> None:
+        self.cell, self.camera, self.writer = cell, camera, writer
+        self.config, self.noise = config, noise
+        self.rng = np.random.default_rng(seed)
+        self.seen: Perception | None = None
+
+    def __call__(self, _step: int, action: np.ndarray, reward: int) -> None:
+        cell, writer = self.cell, self.writer
+        t, qpos = cell.time, cell.qpos()
+        objects, grippers = {}, {}
+        if writer.camera_due(t) or writer.cloud_due(t):
+            frame = self.camera.capture(cell.data)
+            if self.noise:
+                frame = noisy_frame(frame, self.config.noise, self.rng)
+            seen = self.seen = perceive(frame, self.config)
+            objects, grippers = perceived_objects(seen), perceived_grippers(seen, qpos)
+            writer.write_camera(t, frame.depth, frame.labels, frame.K, frame.T_world_cam)
+            if writer.cloud_due(t):
+                writer.write_cloud(t, seen.scene_cloud, seen.labels)
+        writer.write_step(t, qpos, action, objects, grippers, float(reward), cell.qvel())
+
+
 class DemoRecorder:
     """Runs and records scripted episodes of one task (None: the default task); holds one cell
     and one camera (GL context)."""
@@ -77,7 +114,6 @@ class DemoRecorder:
         return self._camera
 
     def record(self, setup: str, seed: int, path: Path) -> RecordedEpisode:
-        rng = np.random.default_rng(seed)
         writer = EpisodeWriter(
             path,
             setup=setup,
@@ -87,24 +123,7 @@ class DemoRecorder:
         )
         with writer:
             self.cell.reset(setup, seed, stream="demonstrations")
-            camera = self.camera()
-
-            def on_step(_step: int, action: np.ndarray, reward: int) -> None:
-                t, qpos = self.cell.time, self.cell.qpos()
-                objects, grippers = {}, {}
-                if writer.camera_due(t) or writer.cloud_due(t):
-                    frame = camera.capture(self.cell.data)
-                    if self.noise:
-                        frame = noisy_frame(frame, self.config.noise, rng)
-                    seen = perceive(frame, self.config)
-                    objects, grippers = perceived_objects(seen), perceived_grippers(seen, qpos)
-                    writer.write_camera(t, frame.depth, frame.labels, frame.K, frame.T_world_cam)
-                    if writer.cloud_due(t):
-                        writer.write_cloud(t, seen.scene_cloud, seen.labels)
-                writer.write_step(
-                    t, qpos, action, objects, grippers, float(reward), self.cell.qvel()
-                )
-
+            on_step = StepRecorder(self.cell, self.camera(), writer, self.config, self.noise, seed)
             result = run_episode(self.cell, setup, seed, on_step=on_step)
             writer.set_success(result.success)
             if not result.success:

@@ -1,0 +1,114 @@
+"""Recording a teleoperated episode as `svip demos` records a scripted one (svip.demos.record):
+the same bag, its metadata naming the task and, in `extra`, that an operator drove it
+(`"source": "teleop"`) and how many presses it took."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from svip.bags import EpisodeWriter
+from svip.cell.env import Cell
+from svip.cell.tasks import TaskSpec
+from svip.demos.record import StepRecorder
+from svip.perception.camera import DepthCamera
+from svip.perception.labels import label_names
+from svip.perception.settings import PerceptionConfig, load_perception_config
+from svip.teleop.session import PressOutcome, TeleopSession
+from svip.teleop.settings import TeleopSettings
+
+SOURCE = "teleop"
+# what drives a session: given it (its latest perception through `seen()`), it presses keys
+Driver = Callable[[TeleopSession, Callable[[], object]], None]
+
+
+@dataclass(frozen=True)
+class TeleopEpisode:
+    """One teleoperated episode: its placement, whether the task succeeded (the simulator's
+    verdict, as `svip demos` keeps only successful episodes), the bag (None when not kept),
+    the presses and the refused ones."""
+
+    setup: str
+    seed: int
+    success: bool
+    path: Path | None
+    presses: int
+    refusals: tuple[PressOutcome, ...]
+    steps: int
+    seconds: float
+
+
+class TeleopRecorder:
+    """Teleoperated episodes of one task on one cell and camera (GL context)."""
+
+    def __init__(
+        self,
+        task: str | TaskSpec | None = None,
+        settings: TeleopSettings | None = None,
+        noise: bool = False,
+        config: PerceptionConfig | None = None,
+    ) -> None:
+        self.settings = settings or TeleopSettings.load()
+        self.config = config or load_perception_config()
+        self.noise = noise
+        self.cell = Cell(task=task)  # reject mode: a command past a limit moves nothing
+        self._camera: DepthCamera | None = None
+
+    def camera(self) -> DepthCamera:
+        if self._camera is None or self._camera.model is not self.cell.model:
+            self.close()
+            self._camera = DepthCamera(self.cell.model, self.config.camera, self.config.labels)
+        return self._camera
+
+    def record(
+        self,
+        setup: str,
+        seed: int,
+        path: Path,
+        drive: Driver | Iterable[str],
+        keep_failed: bool = False,
+    ) -> TeleopEpisode:
+        """Reset the cell to (setup, seed) of the task's demonstrations' stream, let `drive`
+        press keys (a callable, or the presses of a key script), hold still for the settle
+        ticks, and keep the bag at `path` when the task succeeded (or `keep_failed`)."""
+        started = time.perf_counter()
+        writer = EpisodeWriter(
+            path,
+            setup=setup,
+            seed=seed,
+            label_names=label_names(self.cell.cfg.objects),
+            extra={"task": self.cell.task.name, "source": SOURCE},
+        )
+        with writer:
+            self.cell.reset(setup, seed, stream="demonstrations")
+            recorder = StepRecorder(self.cell, self.camera(), writer, self.config, self.noise, seed)
+            session = TeleopSession(self.cell, self.settings, on_step=recorder)
+            if callable(drive):
+                drive(session, lambda: recorder.seen)
+            else:
+                session.run(drive)
+            session.settle()
+            presses = session.presses
+            writer.extra["presses"] = str(presses)
+            success = self.cell.success
+            writer.set_success(success)
+            kept = success or keep_failed
+            if not kept:
+                writer.discard()
+        return TeleopEpisode(
+            setup=setup,
+            seed=seed,
+            success=success,
+            path=path if kept else None,
+            presses=presses,
+            refusals=tuple(session.refusals),
+            steps=session.steps,
+            seconds=time.perf_counter() - started,
+        )
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
