@@ -13,16 +13,22 @@ ROOT = Path(__file__).resolve().parents[1]
 RECORDING_OUTPUT: dict[Path, str] = {}
 
 
-def svip(*command: str) -> str:
-    """Run `svip COMMAND...` from the project root (5 min at most); its stdout, or a failed
-    assertion with what it printed."""
-    done = subprocess.run(
+def run_svip(*command: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
+    """Run `svip COMMAND...` from the project root (5 min at most), its output captured."""
+    return subprocess.run(
         [sys.executable, "-m", "svip.cli", *command],
         cwd=ROOT,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=timeout,
+        **kwargs,
     )
+
+
+def svip(*command: str) -> str:
+    """Run `svip COMMAND...` (run_svip); its stdout, or a failed assertion with what it
+    printed."""
+    done = run_svip(*command)
     assert done.returncode == 0, f"svip {command[0]} failed:\n{done.stdout}\n{done.stderr}"
     return done.stdout
 

@@ -11,10 +11,10 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from recorded_demos import ROOT, run_svip
 
 from svip.action_layout import ARM_JOINTS, GRIPPER
 from svip.bags import read_episode, read_index
@@ -25,18 +25,9 @@ from svip.teleop.keys import KeyMap, format_key_script, parse_key_script
 from svip.teleop.session import TeleopSession
 from svip.teleop.settings import TeleopSettings
 
-ROOT = Path(__file__).resolve().parents[1]
 
-
-def svip(*args: str, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "svip.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=ROOT,
-        **kwargs,
-    )
+def svip(*args: str) -> subprocess.CompletedProcess:
+    return run_svip(*args, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -92,9 +92,9 @@ class StepRecorder:
         writer.write_step(t, qpos, action, objects, grippers, float(reward), cell.qvel())
 
 
-class DemoRecorder:
-    """Runs and records scripted episodes of one task (None: the default task); holds one cell
-    and one camera (GL context)."""
+class CellRecorder:
+    """One cell of a task (None: the default task) in reject mode, and its top camera (one GL
+    context, made again when a reset changed the cell's model), for recording episodes."""
 
     def __init__(
         self,
@@ -112,6 +112,15 @@ class DemoRecorder:
             self.close()
             self._camera = DepthCamera(self.cell.model, self.config.camera, self.config.labels)
         return self._camera
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
+
+
+class DemoRecorder(CellRecorder):
+    """Runs and records scripted episodes of one task."""
 
     def record(self, setup: str, seed: int, path: Path) -> RecordedEpisode:
         writer = EpisodeWriter(
@@ -136,8 +145,3 @@ class DemoRecorder:
             steps=len(result.actions),
             seconds=result.wall_time,
         )
-
-    def close(self) -> None:
-        if self._camera is not None:
-            self._camera.close()
-            self._camera = None

@@ -10,12 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from svip.bags import EpisodeWriter
-from svip.cell.env import Cell
 from svip.cell.tasks import TaskSpec
-from svip.demos.record import StepRecorder
-from svip.perception.camera import DepthCamera
+from svip.demos.record import CellRecorder, StepRecorder
 from svip.perception.labels import label_names
-from svip.perception.settings import PerceptionConfig, load_perception_config
+from svip.perception.settings import PerceptionConfig
 from svip.teleop.session import PressOutcome, TeleopSession
 from svip.teleop.settings import TeleopSettings
 
@@ -40,8 +38,9 @@ class TeleopEpisode:
     seconds: float
 
 
-class TeleopRecorder:
-    """Teleoperated episodes of one task on one cell and camera (GL context)."""
+class TeleopRecorder(CellRecorder):
+    """Teleoperated episodes of one task (reject mode: a command past a limit moves
+    nothing)."""
 
     def __init__(
         self,
@@ -50,17 +49,8 @@ class TeleopRecorder:
         noise: bool = False,
         config: PerceptionConfig | None = None,
     ) -> None:
+        super().__init__(noise=noise, config=config, task=task)
         self.settings = settings or TeleopSettings.load()
-        self.config = config or load_perception_config()
-        self.noise = noise
-        self.cell = Cell(task=task)  # reject mode: a command past a limit moves nothing
-        self._camera: DepthCamera | None = None
-
-    def camera(self) -> DepthCamera:
-        if self._camera is None or self._camera.model is not self.cell.model:
-            self.close()
-            self._camera = DepthCamera(self.cell.model, self.config.camera, self.config.labels)
-        return self._camera
 
     def record(
         self,
@@ -107,8 +97,3 @@ class TeleopRecorder:
             steps=session.steps,
             seconds=time.perf_counter() - started,
         )
-
-    def close(self) -> None:
-        if self._camera is not None:
-            self._camera.close()
-            self._camera = None
