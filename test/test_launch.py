@@ -65,6 +65,10 @@ def test_graph_file_parses_parameters_and_overrides(tmp_path: Path) -> None:
     assert spec.nodes[1].on_exit == "restart"
 
 
+HOSTS = "hosts: {a: {address: 10.0.0.1}, b: {address: 10.0.0.2, netns: ns-b}}\n"
+NODES = "nodes: [{name: n, module: m, host: a}]"
+
+
 @pytest.mark.parametrize(
     ("body", "message"),
     [
@@ -76,6 +80,19 @@ def test_graph_file_parses_parameters_and_overrides(tmp_path: Path) -> None:
         ("nodes: [{name: a, module: m, colour: red}]", "unknown keys"),
         ("nodes: [{name: a, module: m, params: missing.yaml}]", "not found"),
         ("nodes: [", "not valid YAML"),
+        ("nodes: [{name: a, module: m, host: cell}]", "there is no 'hosts'"),
+        ("graph: {discovery: static_peers}\nnodes: [{name: a, module: m}]", "needs a 'hosts'"),
+        (f"{HOSTS}nodes: [{{name: a, module: m}}]", "node a has no 'host'"),
+        (f"{HOSTS}nodes: [{{name: a, module: m, host: moon}}]", "no host 'moon'"),
+        (f"{HOSTS}graph: {{discovery: mdns}}\n{NODES}", "graph.discovery must be one of"),
+        (f"{HOSTS}graph: {{discovery: server}}\n{NODES}", "needs graph.discovery_server"),
+        (
+            f"{HOSTS}graph: {{discovery: server, discovery_server: {{host: b, port: 0}}}}\n{NODES}",
+            "bad entry",
+        ),
+        ("hosts: {a: {address: 10.0.0.1}, b: {address: 10.0.0.1}}\n" + NODES, "share the addr"),
+        ("hosts: {a: {address: 'two words'}}\n" + NODES, "'address' must be"),
+        ("hosts: {a: {address: 10.0.0.1, port: 5}}\n" + NODES, "unknown keys"),
     ],
 )
 def test_bad_graph_files_are_rejected_with_a_clear_error(
@@ -83,6 +100,52 @@ def test_bad_graph_files_are_rejected_with_a_clear_error(
 ) -> None:
     with pytest.raises(LaunchError, match=message):
         load_graph(write_graph(tmp_path, body))
+
+
+def test_nodes_are_placed_on_hosts_and_discover_each_other_alike(tmp_path: Path) -> None:
+    graph = write_graph(
+        tmp_path,
+        """
+        graph: {name: two, discovery: server, discovery_server: {host: b, port: 11900}}
+        hosts: {a: {address: 10.0.0.1}, b: {address: 10.0.0.2, netns: ns-b}}
+        nodes:
+          - {name: here, module: pkg.here, host: b}
+          - {name: there, module: pkg.there, host: a}
+        """,
+    )
+    spec = load_graph(graph)
+    # the launcher's discovery server comes first, on its host, restarted when it dies
+    assert [(n.name, n.host) for n in spec.nodes] == [
+        ("discovery_server", "b"), ("here", "b"), ("there", "a"),
+    ]  # fmt: skip
+    assert spec.nodes[0].args == ("--address", "10.0.0.2", "--port", "11900")
+    assert spec.discovery_env() == {"ROS_DISCOVERY_SERVER": "10.0.0.2:11900"}
+    # a machine's nodes are started there: by default only a namespace's nodes are started
+    with pytest.raises(LaunchError, match=r"machines \['a'\]"):
+        spec.on_hosts()
+    with pytest.raises(LaunchError, match="no host"):
+        spec.on_hosts(["c"])
+    local = spec.on_hosts(["b"])
+    assert [n.name for n in local.nodes] == ["discovery_server", "here"]
+    assert local.discovery_env() == spec.discovery_env()  # every part of the graph alike
+    supervisor = Supervisor(local, tmp_path / "logs")
+    command = supervisor.command(local.nodes[1])
+    assert command[:4] == ["ip", "netns", "exec", "ns-b"] and "__node:=here" in command
+    there = supervisor.command(spec.nodes[2])
+    assert there[0] == sys.executable  # a machine's node is run as is, on it
+    peers = load_graph(
+        write_graph(
+            tmp_path,
+            """
+            graph: {discovery: static_peers}
+            hosts: {a: {address: 10.0.0.1}, b: {address: 'fd00::2'}}
+            nodes: [{name: n, module: m, host: a}]
+            """,
+        )
+    )
+    assert peers.discovery_env() == {"ROS_STATIC_PEERS": "10.0.0.1;fd00::2"}
+    with pytest.raises(LaunchError, match="no hosts section"):
+        load_graph(write_graph(tmp_path, "nodes: [{name: n, module: m}]")).on_hosts(["a"])
 
 
 def test_logs_are_prefixed_and_sigint_stops_everything(tmp_path: Path, worker_env) -> None:

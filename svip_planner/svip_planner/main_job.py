@@ -33,6 +33,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "outcome, save a picture of the final scene and shut down.",
     )
     parser.add_argument("--graph", default="graphs/cell.yaml", help="graph file under config/")
+    parser.add_argument(
+        "--host",
+        default=None,
+        help="comma-separated hosts of a graph with hosts whose nodes this job starts (the "
+        "others started on their machines by `svip launch GRAPH --host NAME`); default: every "
+        "node of a graph without hosts, else those of its network namespaces",
+    )
     parser.add_argument("--setup", default="xyh-ood", help="setup to reset to (default xyh-ood)")
     parser.add_argument("--seed", type=int, default=3, help="seed of the setup (default 3)")
     parser.add_argument("--goal", default="(DoneBiOp insert)", help="goal formula")
@@ -134,8 +141,14 @@ def main(argv: list[str] | None = None) -> int:
     log_dir = out / "logs" / time.strftime("%Y%m%d-%H%M%S")
     log_dir.mkdir(parents=True, exist_ok=True)
     graph_out = (log_dir / "graph.out").open("w")
-    session = GraphSession(spec, log_dir, output=graph_out, timeout_s=args.timeout)
+    hosts = [h.strip() for h in args.host.split(",") if h.strip()] if args.host else None
     ok = False
+    try:
+        session = GraphSession(spec, log_dir, output=graph_out, timeout_s=args.timeout, hosts=hosts)
+    except ValueError as exc:  # svip.launch.LaunchError: a host the graph has not
+        print(f"[main] failed: {exc}")
+        graph_out.close()
+        return 2
     try:
         print(f"[main] starting graph {spec.name} ({', '.join(n.name for n in spec.nodes)}); "
               f"node output in {log_dir}/", flush=True)  # fmt: skip

@@ -49,9 +49,14 @@ class GraphSession:
         log_dir: Path,
         output: TextIO | None = None,
         timeout_s: float = 120.0,
+        hosts: list[str] | None = None,
     ) -> None:
         os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
-        self.spec = load_graph(spec) if isinstance(spec, str) else spec
+        spec = load_graph(spec) if isinstance(spec, str) else spec
+        # the nodes started here (`hosts`: svip.launch.spec's GraphSpec.on_hosts); the client
+        # node of this process discovers the graph as its nodes do
+        self.spec = spec.on_hosts(hosts)
+        os.environ.update(self.spec.discovery_env())
         self.timeout = timeout_s
         self.supervisor = Supervisor(self.spec, log_dir, output=output)
         self.context = None

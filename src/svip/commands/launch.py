@@ -37,11 +37,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, help="stop the graph after this many seconds"
     )
+    parser.add_argument(
+        "--host",
+        default=None,
+        help="comma-separated hosts of the graph's `hosts` section whose nodes to start here "
+        "(default: every node of a graph without hosts, else those of its network namespaces)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    hosts = [h.strip() for h in args.host.split(",") if h.strip()] if args.host else None
     try:
-        spec = load_graph(args.graph)
+        spec = load_graph(args.graph).on_hosts(hosts)
     except LaunchError as exc:
         print(f"svip launch: {exc}")
         return 2

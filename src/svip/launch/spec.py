@@ -26,12 +26,32 @@ the planner and the restarted monitor after the monitor's death, in 4 of 5 runs;
 none). rmw_fastrtps always adds shared memory under the LOCALHOST discovery range, so such a
 node discovers its peers by the default (SUBNET) range, on the graph's own ROS domain; clients
 under LOCALHOST still find it (its unicast discovery ports are the ones they probe).
+
+A graph may place its nodes on named hosts (docs/decisions.md: the graph across hosts):
+
+    graph:
+      discovery: static_peers    # multicast (default) | static_peers | server
+      discovery_server: {host: planner, port: 11811}   # for `server` (port default 11811)
+    hosts:
+      cell: {address: 192.168.10.11}                    # a machine
+      models: {address: 10.250.3.2, netns: svip-models} # or a network namespace of this one
+    nodes:
+      - {name: sim_bridge, module: svip_sim_bridge.bridge_node, host: cell}
+
+With a `hosts` section every node names its host, and none without one. A host with `netns`
+is a network namespace of the machine the launcher runs on (`ip netns exec`, root only): its
+nodes are started from here. A host without one is a machine: its nodes are started on it
+(`svip launch GRAPH --host NAME`). Discovery, the same for every node and client of the graph
+(`discovery_env`): `multicast` changes nothing (Fast DDS's multicast discovery on the
+subnet); `static_peers` lists every host's address in ROS_STATIC_PEERS (unicast discovery,
+each participant probing each host); `server` points ROS_DISCOVERY_SERVER at a Fast DDS
+discovery server that the launcher of the server's host runs as the node `discovery_server`.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +59,10 @@ from svip.config import ConfigError, config_path, load_yaml
 
 POLICIES = ("shutdown", "restart", "ignore")
 TRANSPORTS = ("udp", "shared_memory")
+DISCOVERIES = ("multicast", "static_peers", "server")
+DISCOVERY_SERVER_NODE = "discovery_server"  # the node the launcher adds for `server`
+DISCOVERY_SERVER_PORT = 11811  # Fast DDS's default discovery server port
+_ADDRESS = re.compile(r"^[A-Za-z0-9][A-Za-z0-9.:-]*$")  # an IPv4/IPv6 address or a host name
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _MODULE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -54,6 +78,14 @@ class NodeSpec:
     parameters: dict[str, Any] = field(default_factory=dict)
     on_exit: str = "shutdown"
     args: tuple[str, ...] = ()
+    host: str | None = None
+
+
+@dataclass(frozen=True)
+class HostSpec:
+    name: str
+    address: str
+    netns: str | None = None  # a network namespace of this machine, else a machine of its own
 
 
 @dataclass(frozen=True)
@@ -65,6 +97,48 @@ class GraphSpec:
     shutdown_timeout_s: float = 10.0
     transport: str = "udp"
     source: Path | None = None
+    hosts: dict[str, HostSpec] = field(default_factory=dict)
+    discovery: str = "multicast"
+    discovery_server: tuple[str, int] | None = None  # (host, port) for `server`
+
+    def discovery_env(self) -> dict[str, str]:
+        """The environment every participant of the graph needs to discover the others, its
+        nodes and its clients alike, on whichever host (see the module docstring)."""
+        if self.discovery == "static_peers":
+            return {"ROS_STATIC_PEERS": ";".join(h.address for h in self.hosts.values())}
+        if self.discovery == "server":
+            host, port = self.discovery_server
+            return {"ROS_DISCOVERY_SERVER": f"{_url_host(self.hosts[host].address)}:{port}"}
+        return {}
+
+    def on_hosts(self, names: list[str] | tuple[str, ...] | None = None) -> GraphSpec:
+        """The part of the graph a launcher starts here: the nodes on the hosts `names`, or by
+        default (None) every node of a graph without hosts and, in a graph with hosts, the
+        nodes of its network namespaces (a LaunchError when some are on machines: they are
+        started there, each machine given its own --host)."""
+        if not self.hosts:
+            if names:
+                raise LaunchError(f"graph {self.name}: it has no hosts section, --host {names}")
+            return self
+        if names is None:
+            remote = sorted({n.host for n in self.nodes if self.hosts[n.host].netns is None})
+            if remote:
+                raise LaunchError(
+                    f"graph {self.name}: nodes on the machines {remote} are started on each of "
+                    f"them (svip launch GRAPH --host NAME); name the hosts started here"
+                )
+            return self
+        unknown = sorted(set(names) - set(self.hosts))
+        if unknown:
+            raise LaunchError(f"graph {self.name}: no host {unknown} (has {sorted(self.hosts)})")
+        nodes = tuple(n for n in self.nodes if n.host in names)
+        if not nodes:
+            raise LaunchError(f"graph {self.name}: no node on the hosts {list(names)}")
+        return replace(self, nodes=nodes)
+
+
+def _url_host(address: str) -> str:
+    return f"[{address}]" if ":" in address else address
 
 
 def node_parameters(params_file: str | Path, node_name: str) -> dict[str, Any]:
@@ -87,7 +161,7 @@ def _node(entry: Any, index: int, where: str, default_policy: str) -> NodeSpec:
     here = f"{where}: nodes[{index}]"
     if not isinstance(entry, dict):
         raise LaunchError(f"{here}: expected a mapping")
-    unknown = set(entry) - {"name", "module", "params", "parameters", "on_exit", "args"}
+    unknown = set(entry) - {"name", "module", "params", "parameters", "on_exit", "args", "host"}
     if unknown:
         raise LaunchError(f"{here}: unknown keys {sorted(unknown)}")
     name, module = entry.get("name"), entry.get("module")
@@ -113,7 +187,84 @@ def _node(entry: Any, index: int, where: str, default_policy: str) -> NodeSpec:
     args = entry.get("args") or []
     if not isinstance(args, list) or not all(isinstance(a, str) for a in args):
         raise LaunchError(f"{here} ({name}): 'args' must be a list of strings")
-    return NodeSpec(name, module, parameters, policy, tuple(args))
+    host = entry.get("host")
+    if host is not None and not isinstance(host, str):
+        raise LaunchError(f"{here} ({name}): 'host' must be a host name, got {host!r}")
+    return NodeSpec(name, module, parameters, policy, tuple(args), host)
+
+
+def _hosts(data: Any, where: str) -> dict[str, HostSpec]:
+    if data is None:
+        return {}
+    if not isinstance(data, dict) or not data:
+        raise LaunchError(f"{where}: 'hosts' must be a mapping of host names to entries")
+    hosts = {}
+    for name, entry in data.items():
+        here = f"{where}: hosts.{name}"
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise LaunchError(f"{here}: a host name is a letter then letters, digits or _")
+        if not isinstance(entry, dict):
+            raise LaunchError(f"{here}: expected a mapping with 'address' (and 'netns')")
+        unknown = set(entry) - {"address", "netns"}
+        if unknown:
+            raise LaunchError(f"{here}: unknown keys {sorted(unknown)}")
+        address, netns = entry.get("address"), entry.get("netns")
+        if not isinstance(address, str) or not _ADDRESS.match(address):
+            raise LaunchError(f"{here}: 'address' must be an IP address or a host name")
+        if netns is not None and (not isinstance(netns, str) or not _ADDRESS.match(netns)):
+            raise LaunchError(f"{here}: 'netns' must be a network namespace name, got {netns!r}")
+        hosts[name] = HostSpec(name, address, netns)
+    addresses = [h.address for h in hosts.values()]
+    repeated = sorted({a for a in addresses if addresses.count(a) > 1})
+    if repeated:
+        raise LaunchError(f"{where}: hosts share the addresses {repeated}")
+    return hosts
+
+
+def _placed(
+    nodes: tuple[NodeSpec, ...], hosts: dict[str, HostSpec], graph: dict, where: str
+) -> tuple[tuple[NodeSpec, ...], str, tuple[str, int] | None]:
+    """The nodes checked against the hosts, with the discovery server's node added; the
+    discovery mode and the server's (host, port)."""
+    discovery = graph.get("discovery", "multicast")
+    if discovery not in DISCOVERIES:
+        raise LaunchError(f"{where}: graph.discovery must be one of {DISCOVERIES}: {discovery!r}")
+    if not hosts:
+        placed = sorted(n.name for n in nodes if n.host is not None)
+        if placed:
+            raise LaunchError(f"{where}: nodes {placed} name a host, and there is no 'hosts'")
+        if discovery != "multicast" or graph.get("discovery_server") is not None:
+            raise LaunchError(f"{where}: graph.discovery {discovery!r} needs a 'hosts' section")
+        return nodes, discovery, None
+    for n in nodes:
+        if n.host is None:
+            raise LaunchError(f"{where}: node {n.name} has no 'host' (the graph has hosts)")
+        if n.host not in hosts:
+            raise LaunchError(f"{where}: node {n.name}: no host {n.host!r} (has {sorted(hosts)})")
+    server = graph.get("discovery_server")
+    if discovery != "server":
+        if server is not None:
+            raise LaunchError(f"{where}: graph.discovery_server without discovery: server")
+        return nodes, discovery, None
+    if not isinstance(server, dict) or server.get("host") not in hosts:
+        raise LaunchError(
+            f"{where}: discovery: server needs graph.discovery_server: {{host: one of "
+            f"{sorted(hosts)}, port: {DISCOVERY_SERVER_PORT}}}, got {server!r}"
+        )
+    port = server.get("port", DISCOVERY_SERVER_PORT)
+    if not isinstance(port, int) or not 1 <= port <= 65535 or set(server) - {"host", "port"}:
+        raise LaunchError(f"{where}: graph.discovery_server: bad entry {server!r}")
+    if any(n.name == DISCOVERY_SERVER_NODE for n in nodes):
+        raise LaunchError(f"{where}: the node name {DISCOVERY_SERVER_NODE} is the launcher's")
+    address = hosts[server["host"]].address
+    node = NodeSpec(
+        DISCOVERY_SERVER_NODE,
+        "svip.launch.discovery_server",
+        on_exit="restart",  # clients that lost it find it again at the same address
+        args=("--address", address, "--port", str(port)),
+        host=server["host"],
+    )
+    return (node, *nodes), discovery, (server["host"], port)
 
 
 def load_graph(path: str | Path) -> GraphSpec:
@@ -137,6 +288,8 @@ def load_graph(path: str | Path) -> GraphSpec:
     if not isinstance(entries, list) or not entries:
         raise LaunchError(f"{where}: 'nodes' must be a non-empty list")
     nodes = tuple(_node(e, i, where, default_policy) for i, e in enumerate(entries))
+    hosts = _hosts(data.get("hosts"), where)
+    nodes, discovery, server = _placed(nodes, hosts, graph, where)
     names = [n.name for n in nodes]
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
@@ -150,6 +303,9 @@ def load_graph(path: str | Path) -> GraphSpec:
             shutdown_timeout_s=float(graph.get("shutdown_timeout_s", 10.0)),
             transport=transport,
             source=source,
+            hosts=hosts,
+            discovery=discovery,
+            discovery_server=server,
         )
     except (TypeError, ValueError) as exc:
         raise LaunchError(f"{where}: bad value in 'graph': {exc}") from exc

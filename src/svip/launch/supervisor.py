@@ -91,12 +91,18 @@ class Supervisor:
         cmd += ["-r", f"__node:={node.name}"]
         if node.parameters:
             cmd += ["--params-file", str(self._params_file(node))]
+        host = self.spec.hosts.get(node.host) if node.host else None
+        if host is not None and host.netns:
+            # `ip netns exec` execs the node in the namespace: the pid, its process group and
+            # the parent-death signal stay the node's
+            cmd = ["ip", "netns", "exec", host.netns, *cmd]
         return cmd
 
     def _start(self, proc: NodeProcess) -> None:
         env = dict(self.env)
         if self.spec.transport == "udp":  # why: svip.launch.spec
             env.update(UDP_NODE_ENV)
+        env.update(self.spec.discovery_env())
         env["PYTHONUNBUFFERED"] = "1"
         env["ROS_LOG_DIR"] = str(self.log_dir / "ros")
         env.setdefault("ROS_HOME", str(self.log_dir / "ros"))
@@ -122,6 +128,10 @@ class Supervisor:
         self.started_at = time.time()
         (self.log_dir / "ros").mkdir(parents=True, exist_ok=True)
         self.say(f"graph '{self.spec.name}': {len(self.nodes)} nodes, logs in {self.log_dir}")
+        if self.spec.hosts:
+            places = ", ".join(f"{n.name}@{n.host}" for n in self.spec.nodes)
+            shown = " ".join(f"{k}={v}" for k, v in self.spec.discovery_env().items())
+            self.say(f"discovery {self.spec.discovery} {shown}; {places}")
         for proc in self.nodes.values():
             self._start(proc)
 
