@@ -37,7 +37,6 @@ nodes:
   - name: planner
     module: svip_planner.planner_node
     params: nodes/planner.yaml
-    # the adapter's refusals (the bridge's are sim_bridge/rejected); frames come a camera
-    # period and the segmentation model's time late
-    parameters: {rejected_topic: cell_adapter/rejected, camera_period_s: 0.3}
+    # the adapter's refusals (the bridge's are sim_bridge/rejected)
+    parameters: {rejected_topic: cell_adapter/rejected}
     on_exit: restart

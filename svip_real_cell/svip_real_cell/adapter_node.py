@@ -154,9 +154,9 @@ class AdapterNode(Node):
         self.frames.add_depth(t, msg.header.frame_id, depth)
 
     def on_info(self, msg: CameraInfo) -> None:
-        conv.from_camera_info(msg)  # a ValueError for a K without focal lengths
         if msg.width == 0 or msg.height == 0:
             raise ValueError(f"camera info: image size {msg.width}x{msg.height}")
+        conv.from_camera_info(msg)  # a ValueError for a K without focal lengths
         self.info = msg
 
     def on_labels(self, msg: Image) -> None:

@@ -37,6 +37,8 @@ from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import RELIABLE, SENSOR
 
+MAX_CATCH_UP = 10  # control steps run at most per tick (0.2 s of the cell)
+
 
 class StandInDriver(Node):
     def __init__(self) -> None:
@@ -60,6 +62,8 @@ class StandInDriver(Node):
         self.target = self.bridge.cell.command  # the arms' last commands (14)
         self.depth_scale = self.cfg.camera.depth_scale
         self._last_frame = -np.inf
+        self.dt = self.bridge.cell.cfg.control_dt
+        self._started, self._steps = self.now(), 0
 
         self.pub_joints = {
             arm: self.create_publisher(JointState, self.cfg.topic(arm, "joint_states"), RELIABLE)
@@ -84,7 +88,7 @@ class StandInDriver(Node):
                 guarded(self, f"{arm} joint_single")(lambda m, a=arm: self.on_single(a, m)),
                 RELIABLE,
             )
-        self.create_timer(self.bridge.cell.cfg.control_dt, guarded(self, "step")(self.on_tick))
+        self.create_timer(self.dt, guarded(self, "step")(self.on_tick))
         self.get_logger().info(
             f"standing in for arms {self.cfg.namespaces} and camera {camera.depth}: "
             f"setup {p['setup']} seed {p['seed']}"
@@ -106,10 +110,21 @@ class StandInDriver(Node):
         self.target[GRIPPER[arm]] = opening_from_motor(float(motor), self.cfg.gripper)
 
     def on_tick(self) -> None:
-        # a servo follows its command as fast as it may: clipped to the ranges and velocities
-        self.bridge.submit_action(self.target)
-        self.bridge.step()
+        # the cell keeps to the wall clock: the control steps due since the last tick (a late
+        # timer on a loaded machine), each with the servos following their commands as fast
+        # as they may, clipped to the ranges and velocities; a backlog beyond MAX_CATCH_UP
+        # steps is dropped (the cell then runs behind the clock)
         stamp = self.now()
+        due = int((stamp - self._started) / self.dt) - self._steps
+        if due > MAX_CATCH_UP:
+            self._started += (due - MAX_CATCH_UP) * self.dt
+            due = MAX_CATCH_UP
+        for _ in range(max(due, 0)):
+            self.bridge.submit_action(self.target)
+            self.bridge.step()
+            self._steps += 1
+        if due <= 0:
+            return
         q, v = self.bridge.joint_positions(), self.bridge.joint_velocities()
         applied = self.bridge.cell.command
         for arm in ARMS:
