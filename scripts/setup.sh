@@ -10,8 +10,8 @@ cd "$SVIP_ROOT"
 
 STAMPS="$VENV/.svip-stamps"
 # chromium: the browser the console's test drives headless (Playwright's own browser download is
-# not used)
-APT_PACKAGES=(libusb-1.0-0 libegl1 libgl1 libgles2 chromium)
+# not used); iproute2: `ip netns`, the hosts of test_graph_hosts and `svip bench cloud-latency`
+APT_PACKAGES=(libusb-1.0-0 libegl1 libgl1 libgles2 chromium iproute2)
 GYM_ALOHA="gym-aloha==0.1.5"
 ROS_PY_PACKAGES=(svip_sim_bridge svip_perception svip_policy svip_planner svip_real_cell svip_standin)
 

@@ -93,6 +93,11 @@ NODES = "nodes: [{name: n, module: m, host: a}]"
         ("hosts: {a: {address: 10.0.0.1}, b: {address: 10.0.0.1}}\n" + NODES, "share the addr"),
         ("hosts: {a: {address: 'two words'}}\n" + NODES, "'address' must be"),
         ("hosts: {a: {address: 10.0.0.1, port: 5}}\n" + NODES, "unknown keys"),
+        ("graph: {socket_buffer_mb: 0}\nnodes: [{name: a, module: m}]", "socket_buffer_mb"),
+        (
+            "graph: {transport: shared_memory, socket_buffer_mb: 4}\nnodes: [{name: a, module: m}]",
+            "with transport udp",
+        ),
     ],
 )
 def test_bad_graph_files_are_rejected_with_a_clear_error(
@@ -146,6 +151,34 @@ def test_nodes_are_placed_on_hosts_and_discover_each_other_alike(tmp_path: Path)
     assert peers.discovery_env() == {"ROS_STATIC_PEERS": "10.0.0.1;fd00::2"}
     with pytest.raises(LaunchError, match="no hosts section"):
         load_graph(write_graph(tmp_path, "nodes: [{name: n, module: m}]")).on_hosts(["a"])
+
+
+def test_nodes_get_the_graphs_discovery_and_socket_buffers(tmp_path: Path, worker_env) -> None:
+    (tmp_path / "env_mod.py").write_text(
+        "import os\n"
+        "names = 'ROS_STATIC_PEERS FASTDDS_BUILTIN_TRANSPORTS ROS_AUTOMATIC_DISCOVERY_RANGE'\n"
+        "for k in names.split():\n"
+        "    print(k, os.environ.get(k), flush=True)\n"
+    )
+    graph = write_graph(
+        tmp_path,
+        """
+        graph: {discovery: static_peers, socket_buffer_mb: 4, on_node_exit: ignore}
+        hosts: {a: {address: 10.0.0.1}, b: {address: 10.0.0.2}}
+        nodes: [{name: n, module: env_mod, host: a}]
+        """,
+    )
+    out = io.StringIO()
+    sup = Supervisor(load_graph(graph).on_hosts(["a"]), tmp_path / "logs", worker_env, out)
+    sup.start()
+    deadline = time.monotonic() + 60
+    while sup.alive() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    sup.stop()
+    text = out.getvalue()
+    assert "[n] ROS_STATIC_PEERS 10.0.0.1;10.0.0.2" in text, text
+    assert "[n] FASTDDS_BUILTIN_TRANSPORTS UDPv4?sockets_size=4MB" in text, text
+    assert "[n] ROS_AUTOMATIC_DISCOVERY_RANGE SUBNET" in text, text  # udp: no shared memory
 
 
 def test_logs_are_prefixed_and_sigint_stops_everything(tmp_path: Path, worker_env) -> None:

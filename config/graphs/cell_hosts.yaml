@@ -12,6 +12,8 @@ graph:
   on_node_exit: shutdown
   shutdown_timeout_s: 10.0
   discovery: static_peers
+  # the clouds cross a network: socket buffers for a burst of them (README: large data)
+  socket_buffer_mb: 4
 hosts:
   cell: {address: 192.168.10.11}
   models: {address: 192.168.10.12}

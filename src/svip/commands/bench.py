@@ -24,6 +24,11 @@ BENCHMARKS = {
         "plan_task's planning time on the lock-stepped cell graph with the learned models in "
         "the planner's process and through the learned services, and the ratio",
     ),
+    "cloud-latency": (
+        "svip_ros.cloud_latency",
+        "a labelled point cloud's latency from one process to another within one network "
+        "namespace and across two (as the graph across hosts), default and large socket buffers",
+    ),
     "faults": (
         "svip_planner.fault_bench",
         "per node of graphs/cell.yaml SIGKILLed during execute_plan (config/faults.yaml: when), "

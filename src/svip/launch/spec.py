@@ -9,6 +9,7 @@ A graph file is YAML:
       restart_delay_s: 1.0
       shutdown_timeout_s: 10.0   # grace period after SIGINT before SIGTERM, then SIGKILL
       transport: udp             # udp | shared_memory: how the nodes' DDS data goes (below)
+      socket_buffer_mb: 4        # udp: the nodes' socket buffers (default: the system's)
     nodes:
       - name: sim_bridge                      # the ROS node name (remapped with __node:=)
         module: svip_sim_bridge.bridge_node   # run as `python -m MODULE`
@@ -26,6 +27,9 @@ the planner and the restarted monitor after the monitor's death, in 4 of 5 runs;
 none). rmw_fastrtps always adds shared memory under the LOCALHOST discovery range, so such a
 node discovers its peers by the default (SUBNET) range, on the graph's own ROS domain; clients
 under LOCALHOST still find it (its unicast discovery ports are the ones they probe).
+`socket_buffer_mb` sizes the send and receive buffers of the nodes' UDP sockets (Fast DDS's
+`sockets_size`; the kernel caps them at net.core.rmem_max / wmem_max): with the system's
+default (208 KB on Debian) a burst of large clouds overflows them (`svip bench cloud-latency`).
 
 A graph may place its nodes on named hosts (docs/decisions.md: the graph across hosts):
 
@@ -96,6 +100,7 @@ class GraphSpec:
     restart_delay_s: float = 1.0
     shutdown_timeout_s: float = 10.0
     transport: str = "udp"
+    socket_buffer_mb: int | None = None
     source: Path | None = None
     hosts: dict[str, HostSpec] = field(default_factory=dict)
     discovery: str = "multicast"
@@ -284,6 +289,13 @@ def load_graph(path: str | Path) -> GraphSpec:
     transport = graph.get("transport", "udp")
     if transport not in TRANSPORTS:
         raise LaunchError(f"{where}: graph.transport must be one of {TRANSPORTS}: {transport!r}")
+    buffer_mb = graph.get("socket_buffer_mb")
+    if buffer_mb is not None and (
+        transport != "udp" or not isinstance(buffer_mb, int) or not 1 <= buffer_mb <= 1024
+    ):
+        raise LaunchError(
+            f"{where}: graph.socket_buffer_mb is 1-1024 (MB) with transport udp, got {buffer_mb!r}"
+        )
     entries = data.get("nodes")
     if not isinstance(entries, list) or not entries:
         raise LaunchError(f"{where}: 'nodes' must be a non-empty list")
@@ -302,6 +314,7 @@ def load_graph(path: str | Path) -> GraphSpec:
             restart_delay_s=float(graph.get("restart_delay_s", 1.0)),
             shutdown_timeout_s=float(graph.get("shutdown_timeout_s", 10.0)),
             transport=transport,
+            socket_buffer_mb=buffer_mb,
             source=source,
             hosts=hosts,
             discovery=discovery,

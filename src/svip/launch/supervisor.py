@@ -102,6 +102,9 @@ class Supervisor:
         env = dict(self.env)
         if self.spec.transport == "udp":  # why: svip.launch.spec
             env.update(UDP_NODE_ENV)
+            if self.spec.socket_buffer_mb:
+                sockets = f"UDPv4?sockets_size={self.spec.socket_buffer_mb}MB"
+                env["FASTDDS_BUILTIN_TRANSPORTS"] = sockets
         env.update(self.spec.discovery_env())
         env["PYTHONUNBUFFERED"] = "1"
         env["ROS_LOG_DIR"] = str(self.log_dir / "ros")
