@@ -23,6 +23,15 @@ from conftest import (
 )
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray, String
+from test_graph_interfaces import (
+    DOC,
+    Row,
+    cells,
+    parse_reference,
+    settled,
+    ticked,
+    untyped,
+)
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand
@@ -104,6 +113,41 @@ def test_the_adapter_serves_the_cell_from_the_drivers(module_ros_node, graph, dr
     # the graph cannot reset a real cell: it says so, and the cell goes on
     reply = call_service(module_ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="id"))
     assert not reply.success and "not reset" in reply.message
+
+
+def adapter_reference() -> list[Row]:
+    """The rows of docs/interfaces.md's `cell_adapter` table."""
+    section = DOC.read_text().split("### `cell_adapter`", 1)[1].split("\n## ", 1)[0]
+    rows = []
+    for line in section.splitlines():
+        if not line.startswith("|") or line.startswith("|---") or cells(line)[0] == "role":
+            continue
+        row = cells(line)
+        (name,), (kind,), profile = ticked(row[1]), ticked(row[2]), ticked(row[3])
+        rows.append(Row("cell_adapter", row[0], name, kind, profile[0] if profile else ""))
+    return rows
+
+
+def test_the_adapter_has_every_documented_interface_and_no_other(module_ros_node, graph):
+    reference = adapter_reference()
+    qos = parse_reference(DOC.read_text()).qos
+    expected = untyped(reference)
+    assert len(expected) > 20
+    rows, _ = settled(module_ros_node, expected, {"cell_adapter"}, timeout=120)
+    problems = [f"documented, not in the graph: {r}" for r in sorted(expected - rows, key=str)]
+    problems += [f"in the graph, not documented: {r}" for r in sorted(rows - expected, key=str)]
+    for row in reference:
+        if row.role == "publisher":
+            infos = module_ros_node.get_publishers_info_by_topic(row.name)
+        elif row.role == "subscriber":
+            infos = module_ros_node.get_subscriptions_info_by_topic(row.name)
+        else:
+            continue
+        for info in (i for i in infos if i.node_name == "cell_adapter"):
+            got = (info.qos_profile.reliability, info.qos_profile.durability)
+            if got != qos[row.qos]:
+                problems.append(f"QoS of {row}: the graph has {got[0].name}, {got[1].name}")
+    assert not problems, "docs/interfaces.md and the adapter differ:\n" + "\n".join(problems)
 
 
 def test_commands_beyond_the_limits_are_refused_and_nothing_moves(module_ros_node, graph):
