@@ -72,6 +72,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--at", type=float, default=None, help="with --bag --screenshot: the episode's time (s)"
     )
+    parser.add_argument(
+        "--teleop", default=None, metavar="DIR",
+        help="teach by teleoperation instead (no graph): the cell of --task in this process, "
+        "the Teleop folder's buttons drive its grippers, each saved episode recorded into DIR "
+        "as svip teleop records it",
+    )  # fmt: skip
+    parser.add_argument("--task", default=None, help="with --teleop: the cell task (tasks.yaml)")
+    parser.add_argument("--setup", default="id", help="with --teleop: the task's setup (id)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="with --teleop: the first episode's seed (0)"
+    )
+    parser.add_argument(
+        "--keep-failed", action="store_true",
+        help="with --teleop: keep an episode whose task did not succeed",
+    )  # fmt: skip
     parser.add_argument("--log-dir", default=None, help="node logs (default: log/console/<time>)")
 
 
@@ -190,7 +205,71 @@ def replay(args: argparse.Namespace) -> int:
         page.close()
 
 
+def teleop(args: argparse.Namespace) -> int:
+    """The console page of a teleoperation session, served from this process (no ROS): one
+    episode after another, at seeds counting up from --seed, until Ctrl-C."""
+    from svip.cell.objects import object_registry
+    from svip.cell.setups import setup_names
+    from svip.cell.tasks import task_spec
+    from svip.console.page import ConsolePage, PageOptions
+    from svip.console.scene_view import LabelPalette
+    from svip.console.settings import ConsoleSettings
+    from svip.console.teleop_panel import TeleopPanel
+    from svip.teleop.record import TeleopRecorder, add_to_index
+    from svip.teleop.terminal import Aborted
+
+    task = task_spec(args.task)
+    if args.setup not in setup_names(task.name):
+        known = ", ".join(setup_names(task.name))
+        print(f"svip console: task {task.name} has no setup {args.setup!r} (its setups: {known})")
+        return 2
+    out = Path(args.teleop)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = ConsoleSettings.load()
+    palette = LabelPalette(settings.label_colours, settings.other_colour, object_registry())
+    options = PageOptions((), "", title="SViP console: teleoperation", port=args.port)
+    page = ConsolePage(settings, options, palette, controls=None)
+    recorder = TeleopRecorder(task.name)
+    panel = TeleopPanel(page, recorder.settings.keys)
+    stop = threading.Event()
+
+    def stopping(*_: object) -> None:
+        stop.set()
+        panel.events.put("discard")
+
+    signal.signal(signal.SIGINT, stopping)
+    signal.signal(signal.SIGTERM, stopping)
+    print(f"teleoperation console at {page.url} (Ctrl-C stops)", flush=True)
+    seed = args.seed
+    try:
+        while not stop.is_set():
+            path = out / f"episode_{seed:04d}"
+            if path.exists():
+                seed += 1
+                continue
+            page.show_message(f"episode {task.name} {args.setup} seed {seed}")
+            try:
+                episode = recorder.record(args.setup, seed, path, panel.drive, args.keep_failed)
+            except Aborted:
+                if not stop.is_set():
+                    page.show_message(f"seed {seed}: discarded")
+                continue
+            add_to_index(out, episode)
+            page.show_message(episode.describe(task.name))
+            print(episode.describe(task.name), flush=True)
+            seed += 1
+        return 0
+    finally:
+        recorder.close()
+        page.close()
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.teleop:
+        if args.with_graph or args.bag:
+            print("svip console: --teleop drives a cell of its own; leave --with-graph, --bag out")
+            return 2
+        return teleop(args)
     if args.screenshot and Path(args.screenshot).suffix.lower() != ".png":
         print(f"svip console: --screenshot must name a .png file, got {args.screenshot}")
         return 2

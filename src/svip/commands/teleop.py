@@ -11,8 +11,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from svip.bags import index_entry, read_index, write_index
-from svip.bags.index import DatasetIndexError
 from svip.cell.setups import sample_setup, setup_names
 from svip.cell.tasks import task_registry
 
@@ -50,44 +48,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", action="store_true", help="apply the depth noise model")
 
 
-def _entries(out: Path) -> dict[int, object]:
-    try:
-        return {e.seed: e for e in read_index(out)}
-    except DatasetIndexError:
-        return {}
-
-
-def _report(episode, task: str) -> str:
-    refused = len(episode.refusals)
-    why = "; ".join(sorted({r.refused for r in episode.refusals}))[:300]
-    state = "ok" if episode.success else f"failed (the {task} did not succeed)"
-    kept = "recorded" if episode.path is not None else "not recorded"
-    line = (
-        f"seed {episode.seed}: {state}, {kept}; {episode.presses} presses ({refused} refused), "
-        f"{episode.steps} steps, {episode.seconds:.1f} s"
-    )
-    return line + (f"; refused: {why}" if refused else "")
-
-
-def _keep(out: Path, entries: dict, episode) -> None:
-    if episode.path is not None:
-        entries[episode.seed] = index_entry(episode.path)
-        write_index(out, sorted(entries.values(), key=lambda e: e.seed))
-
-
-def _typed(args, task, recorder, out: Path, entries: dict) -> int:
+def _typed(args, task, recorder, out: Path, done: set[int]) -> int:
     from svip.teleop.keys import format_key_script, parse_key_script
+    from svip.teleop.record import add_to_index
     from svip.teleop.typed_handoff import describe, handoff_presses
 
     keys_dir = out / "keys"
     keys_dir.mkdir(parents=True, exist_ok=True)
-    wanted = args.typed - sum(1 for e in entries.values() if e.success)
+    ok = add_to_index(out)
+    wanted = args.typed - ok
     attempts = failures = 0
     limit = args.max_attempts or 2 * args.typed
     for seed in range(args.seed, args.seed + limit):
         if wanted <= 0:
             break
-        if seed in entries:
+        if seed in done:
             continue
         placement = sample_setup(args.setup, seed, "demonstrations", task.name)
         presses = handoff_presses(placement, recorder.cell.start_command, recorder.settings)
@@ -103,9 +78,8 @@ def _typed(args, task, recorder, out: Path, entries: dict) -> int:
         attempts += 1
         failures += not episode.success
         wanted -= episode.success
-        _keep(out, entries, episode)
-        print(_report(episode, task.name), flush=True)
-    ok = sum(1 for e in entries.values() if e.success)
+        ok = add_to_index(out, episode)
+        print(episode.describe(task.name), flush=True)
     rate = 100.0 * (attempts - failures) / attempts if attempts else 100.0
     print(
         f"typed teleoperation: {attempts - failures}/{attempts} succeeded ({rate:.0f}%); "
@@ -130,18 +104,19 @@ def run(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    entries = _entries(out)
+    done = {int(p.name.split("_")[1]) for p in out.glob("episode_[0-9]*") if p.is_dir()}
     recorder = TeleopRecorder(task.name, noise=args.noise)
     try:
         if args.typed is not None:
-            return _typed(args, task, recorder, out, entries)
-        return _one(args, task, recorder, out, entries)
+            return _typed(args, task, recorder, out, done)
+        return _one(args, recorder, out)
     finally:
         recorder.close()
 
 
-def _one(args, task, recorder, out: Path, entries: dict) -> int:
+def _one(args, recorder, out: Path) -> int:
     from svip.teleop.keys import parse_key_script
+    from svip.teleop.record import add_to_index
     from svip.teleop.terminal import Aborted, drive_from_terminal
 
     path = out / f"episode_{args.seed:04d}"
@@ -166,6 +141,6 @@ def _one(args, task, recorder, out: Path, entries: dict) -> int:
     except Aborted as exc:
         print(f"svip teleop: {exc}; nothing recorded")
         return 1
-    _keep(out, entries, episode)
-    print(_report(episode, task.name))
+    add_to_index(out, episode)
+    print(episode.describe(recorder.cell.task.name))
     return 0 if episode.success else 1

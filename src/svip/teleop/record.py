@@ -9,7 +9,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from svip.bags import EpisodeWriter
+from svip.bags import EpisodeWriter, index_entry, read_index, write_index
+from svip.bags.index import DatasetIndexError
 from svip.cell.tasks import TaskSpec
 from svip.demos.record import CellRecorder, StepRecorder
 from svip.perception.labels import label_names
@@ -36,6 +37,32 @@ class TeleopEpisode:
     refusals: tuple[PressOutcome, ...]
     steps: int
     seconds: float
+
+    def describe(self, task: str) -> str:
+        """One line: how it ended, whether it was kept, its presses and why any was refused."""
+        refused = len(self.refusals)
+        state = "ok" if self.success else f"failed (the {task} did not succeed)"
+        kept = "recorded" if self.path is not None else "not recorded"
+        line = (
+            f"seed {self.seed}: {state}, {kept}; {self.presses} presses ({refused} refused), "
+            f"{self.steps} steps, {self.seconds:.1f} s"
+        )
+        why = "; ".join(sorted({r.refused for r in self.refusals}))[:300]
+        return line + (f"; refused: {why}" if refused else "")
+
+
+def add_to_index(folder: Path, episode: TeleopEpisode | None = None) -> int:
+    """Enter a kept episode (if given) in its dataset folder's index.json (as `svip demos`
+    keeps its own, so `svip segment FOLDER` takes every bag); the number of successful
+    episodes it lists."""
+    try:
+        entries = {e.seed: e for e in read_index(folder)}
+    except DatasetIndexError:
+        entries = {}
+    if episode is not None and episode.path is not None:
+        entries[episode.seed] = index_entry(episode.path)
+        write_index(folder, sorted(entries.values(), key=lambda e: e.seed))
+    return sum(1 for e in entries.values() if e.success)
 
 
 class TeleopRecorder(CellRecorder):
