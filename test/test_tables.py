@@ -12,6 +12,7 @@ import pytest
 
 from svip.evaluation.harness import TrialRecord
 from svip.evaluation.tables import TablesSettings, TrialLog, run_tables, wilson_interval
+from svip.files import FileError
 
 
 def test_wilson_interval_matches_known_values() -> None:
@@ -34,7 +35,7 @@ def test_a_torn_last_line_is_dropped_and_the_log_goes_on(tmp_path) -> None:
 def test_a_bad_line_names_the_file(tmp_path) -> None:
     path = tmp_path / "id.jsonl"
     path.write_text('{"seed": 1}\nnot json\n')
-    with pytest.raises(ValueError, match=r"id\.jsonl: bad trial line"):
+    with pytest.raises(FileError, match=r"id\.jsonl: line 2 is not a trial record .*; delete the"):
         TrialLog(path).records()
 
 

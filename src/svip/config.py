@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import copy
+import functools
+import inspect
 import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
@@ -14,6 +18,7 @@ from svip.files import FileError
 # libyaml's loader where it is built in (some ten times faster than the pure-Python one)
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _CACHE: dict[Path, tuple[tuple[int, int], dict[str, Any]]] = {}
+T = TypeVar("T")
 
 
 class ConfigError(FileError):
@@ -90,6 +95,51 @@ def load_yaml(name: str | Path) -> dict[str, Any]:
     return _mapped(cached[1], str(path), "")
 
 
+@contextmanager
+def naming_file(name: str | Path) -> Iterator[None]:
+    """Inside, an error of parsing the configuration file `name` (a KeyError, TypeError or
+    ValueError from a typed loader's conversions) is a ConfigError naming the file's path."""
+    path = config_path(str(name))
+    try:
+        yield
+    except ConfigError as exc:
+        head = exc.reason.split(":", 1)[0].split(" ", 1)[0]
+        other = head.endswith((".yaml", ".yml", ".json")) and Path(head).name != path.name
+        if str(path) in str(exc) or other:  # names this file already, or another one
+            raise
+        raise ConfigError(f"{path}: {_without_name(exc.reason, path)}", exc.hint) from exc
+    except FileError:
+        raise  # another file's (a bag, a checkpoint): it names itself
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        if isinstance(exc, KeyError):
+            text = f"missing key {text}"
+        raise ConfigError(f"{path}: {_without_name(text, path)}") from exc
+
+
+def config_loader(load: Callable[..., T]) -> Callable[..., T]:
+    """Decorates a typed loader whose argument `name` is its configuration file: the errors of
+    its parsing name the file (see naming_file)."""
+    signature = inspect.signature(load)
+
+    @functools.wraps(load)
+    def loader(*args: Any, **kwargs: Any) -> T:
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        with naming_file(bound.arguments["name"]):
+            return load(*args, **kwargs)
+
+    return loader
+
+
+def _without_name(text: str, path: Path) -> str:
+    """A message that names the file by its bare name ('cell.yaml: ...'), without the name."""
+    for lead in (f"{path}: ", f"{path} ", f"{path.name}: ", f"{path.name} "):
+        if text.startswith(lead):
+            return text[len(lead) :]
+    return text
+
+
 def _parse(path: Path) -> dict[str, Any]:
     try:
         text = path.read_bytes().decode("utf-8")
@@ -100,7 +150,8 @@ def _parse(path: Path) -> dict[str, Any]:
     try:
         data = yaml.load(text, Loader=_LOADER)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        said = " ".join(str(exc).split()).replace(' in "<unicode string>",', " at")
+        raise ConfigError(f"{path}: not valid YAML: {said}") from exc
     if data is None:
         return {}
     if not isinstance(data, dict):

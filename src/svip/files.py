@@ -192,9 +192,18 @@ def read_json(path: str | Path, what: str, hint: str | None = None) -> Any:
     except UnicodeDecodeError as exc:
         raise FileError(f"{path}: not text, so not {what} (byte {exc.start})", hint) from exc
     except json.JSONDecodeError as exc:
-        problem = "truncated" if exc.pos >= len(exc.doc.rstrip()) else "not valid JSON"
-        where = f"{exc.msg} at line {exc.lineno}"
-        raise FileError(f"{path}: {problem} ({where}), not {what}", hint) from exc
+        early = ", the text ends early: truncated" if exc.pos >= len(exc.doc.rstrip()) else ""
+        where = f"{exc.msg}, line {exc.lineno}{early}"
+        raise FileError(f"{path}: not valid JSON ({where}), so not {what}", hint) from exc
+
+
+def reraised_naming(path: str | Path, exc: Exception, hint: str | None = None) -> FileError:
+    """A FileError for a parser's error while reading `path`: its message, preceded by the file
+    where the message does not already name it."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, KeyError) and not isinstance(exc, FileError):
+        text = f"missing key {text}"
+    return FileError(text if str(path) in text else f"{path}: {text}", hint)
 
 
 def one_line(exc: BaseException) -> str:

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-from svip.bags.layout import META_KEYS
+from svip.bags.layout import META_KEYS, PART_SUFFIX
 from svip.bags.reader import read_custom_data
 from svip.bags.settings import RecordingConfig
-from svip.files import FileError, write_json_atomic
+from svip.files import FileError, read_json, write_json_atomic
 
 INDEX_FORMAT = "svip-dataset-index/1"
+REINDEX_HINT = "run `svip demos --out DIR` on its folder: it indexes the bags there anew"
 
 
 class DatasetIndexError(FileError):
@@ -67,19 +67,36 @@ def write_index(
     return write_json_atomic(target, document)
 
 
+def entries_of_bags(directory: str | Path) -> tuple[list[IndexEntry], list[str]]:
+    """The index entries of the finished bags in `directory` (from their metadata, in name
+    order), and the problem of each folder that is not a readable bag (an unfinished '.part'
+    recording is neither)."""
+    entries, problems = [], []
+    for folder in sorted(p for p in Path(directory).iterdir() if p.is_dir()):
+        if folder.name.endswith(PART_SUFFIX) or folder.name.startswith("."):
+            continue
+        try:
+            entries.append(index_entry(folder))
+        except FileError as exc:
+            problems.append(str(exc))
+    return entries, problems
+
+
 def read_index(
     directory: str | Path, *, check_files: bool = True, config: RecordingConfig | None = None
 ) -> list[IndexEntry]:
     """The entries of a dataset's index; with check_files, every listed bag must exist."""
     path = index_path(directory, config)
     if not path.is_file():
-        raise DatasetIndexError(f"{path}: no dataset index")
+        raise DatasetIndexError(f"{path}: no dataset index", REINDEX_HINT)
     try:
-        document = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetIndexError(f"{path}: not valid JSON: {exc}") from exc
+        document = read_json(path, "a dataset index")
+    except FileError as exc:
+        raise DatasetIndexError(exc.reason, REINDEX_HINT) from exc
     if not isinstance(document, dict) or document.get("format") != INDEX_FORMAT:
-        raise DatasetIndexError(f"{path}: not a dataset index (format {INDEX_FORMAT!r} expected)")
+        raise DatasetIndexError(
+            f"{path}: not a dataset index (format {INDEX_FORMAT!r} expected)", REINDEX_HINT
+        )
     entries = [_entry(path, i, raw) for i, raw in enumerate(document.get("episodes", []))]
     if check_files and (
         missing := [e.file for e in entries if not (path.parent / e.file).is_dir()]

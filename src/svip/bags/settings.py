@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from svip.config import ConfigError, load_yaml, require
+from svip.config import ConfigError, config_loader, load_yaml, require
 
 CONFIG_FILE = "recording.yaml"
 TOPIC_KEYS = (
@@ -103,6 +103,7 @@ class RecordingConfig:
         )
 
     @classmethod
+    @config_loader
     def load(cls, name: str = CONFIG_FILE) -> RecordingConfig:
         """Load and validate the recording configuration file."""
         return cls.from_mapping(load_yaml(name), where=name)

@@ -28,10 +28,14 @@ def load_baseline(folder: str | Path, name: str) -> tuple[nn.Module, dict[str, A
         raise CheckpointError(
             f"no {name} checkpoint at {path}: train it with `svip train --baseline {name}`"
         )
-    ckpt = read_checkpoint(path)
+    hint = f"run `svip train --baseline {name}`"
+    try:
+        ckpt = read_checkpoint(path)
+    except CheckpointError as exc:
+        raise CheckpointError(exc.reason, hint) from exc
     cls = KINDS[name]
     if ckpt.kind != cls.kind:
-        raise CheckpointError(f"{path}: holds a {ckpt.kind!r} model, not a {name} baseline")
+        raise CheckpointError(f"{path}: holds a {ckpt.kind!r} model, not a {name} baseline", hint)
     try:
         model = cls.from_config_dict(ckpt.config)
         model.load_state_dict(ckpt.state_dict)

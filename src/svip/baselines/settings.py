@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from svip.baselines import BASELINES
-from svip.config import ConfigError, load_yaml, require
+from svip.config import ConfigError, config_loader, load_yaml, require
 
 CONFIG = "baselines.yaml"
 
@@ -24,6 +24,7 @@ class BaselineSettings:
     models: dict[str, dict[str, Any]]  # name -> section (model, train)
 
     @classmethod
+    @config_loader
     def load(cls, name: str = CONFIG) -> BaselineSettings:
         raw = load_yaml(name)
         data = require(raw, "data", name)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.config import ConfigError, checked_keys, load_yaml, require
+from svip.config import ConfigError, checked_keys, config_loader, load_yaml, require
 from svip.files import write_json_atomic
 from svip.skills.operators import PRIMITIVES
 
@@ -51,6 +51,7 @@ class FaultSettings:
     nodes: tuple[NodeFault, ...]
 
     @classmethod
+    @config_loader
     def load(cls, name: str = "faults.yaml") -> FaultSettings:
         raw = load_yaml(name)
         where = str(name)

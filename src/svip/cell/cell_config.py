@@ -9,7 +9,7 @@ from typing import Any
 
 from svip.action_layout import ARMS
 from svip.cell.objects import ObjectRegistry, object_registry
-from svip.config import ConfigError, load_yaml, require
+from svip.config import ConfigError, config_loader, load_yaml, require
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,7 @@ def parse_cell_config(raw: dict[str, Any], objects: ObjectRegistry) -> CellConfi
 
 
 @cache
+@config_loader
 def cell_config(name: str = "cell.yaml") -> CellConfig:
     """The cell configuration with the project's objects, loaded once per file name."""
     return parse_cell_config(load_yaml(name), object_registry())

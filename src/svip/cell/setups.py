@@ -27,7 +27,7 @@ import numpy as np
 from svip.cell.cell_config import cell_config
 from svip.cell.objects import CylinderShape, ObjectRegistry
 from svip.cell.tasks import TaskSpec, default_task_name, task_spec
-from svip.config import load_yaml
+from svip.config import load_yaml, naming_file
 
 STREAMS: tuple[str, ...] = ("demonstrations", "evaluation")
 # Mixed into every evaluation seed (any fixed number other than a demonstration seed's stream).
@@ -269,5 +269,6 @@ def sample_setup(
             f"{spec.setups} {name}: unknown sampler {sampler!r} (known: {', '.join(SAMPLERS)})"
         )
     rng = placement_rng(name, int(seed), stream)
-    poses = SAMPLERS[sampler](cfg, name, int(seed), rng, objects)
+    with naming_file(spec.setups):  # a value of the wrong type in the setups file names it
+        poses = SAMPLERS[sampler](cfg, name, int(seed), rng, objects)
     return Setup(name, int(seed), poses, stream, spec.name)

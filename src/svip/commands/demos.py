@@ -13,7 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from svip.bags import index_entry, read_index, write_index
-from svip.bags.index import DatasetIndexError
+from svip.bags.index import DatasetIndexError, entries_of_bags, index_path
 from svip.cell.setups import setup_names
 from svip.cell.tasks import task_registry
 
@@ -81,10 +81,20 @@ def _record(task: tuple[str, int, str]):
 
 
 def _existing(out: Path) -> dict[int, object]:
+    """The episodes already in `out`: its index's, or where the index is missing or cannot be
+    read, those of the bags there (the index is rewritten from them; a bag is never recorded
+    over)."""
     try:
         return {e.seed: e for e in read_index(out)}
-    except DatasetIndexError:
-        return {}
+    except DatasetIndexError as exc:
+        entries, problems = entries_of_bags(out)
+        if entries or index_path(out).is_file():
+            print(f"svip demos: {exc.reason}; indexing the {len(entries)} bags in {out} anew")
+        for problem in problems:
+            print(f"svip demos: skipped {problem}")
+        if entries:
+            write_index(out, sorted(entries, key=lambda e: e.seed))
+        return {e.seed: e for e in entries}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -103,7 +113,11 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     entries = {seed: e for seed, e in _existing(out).items() if e.success}
     max_attempts = args.max_attempts or 2 * args.n
-    seeds = [s for s in range(args.seed, args.seed + max_attempts) if s not in entries]
+    seeds = [
+        s
+        for s in range(args.seed, args.seed + max_attempts)
+        if s not in entries and not (out / f"episode_{s:04d}").exists()
+    ]
     wanted = args.n - len(entries)
     print(
         f"svip demos: task {task.name}, setup {args.setup}: {len(entries)} episodes already "

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
-import os
 import shlex
 import sys
 import time
@@ -19,6 +17,7 @@ import torch
 from tqdm import tqdm
 
 from svip.config import load_yaml
+from svip.files import write_atomic, write_json_atomic
 from svip.learning.checkpoint import data_hash, make_manifest, save_checkpoint
 from svip.learning.fitting import (
     Fitted,
@@ -30,11 +29,11 @@ from svip.learning.fitting import (
     learning_config,
     use_configured_threads,
 )
+from svip.learning.models_manifest import MANIFEST, ManifestError, read_models_manifest
 from svip.learning.training import plot_loss_curve, progress_enabled
 from svip.skills.registry import SkillFolder, find_skills
 
 PARTS = ("q", "tau", "validator", "policy")
-MANIFEST = "manifest.json"
 
 
 def skill_data_paths(skill: str, cfg: dict[str, Any] | None = None) -> tuple[str, str]:
@@ -132,7 +131,20 @@ class Trainer:
         self.dataset = SkillDataset.read(args.skills)
         self.command = shlex.join(["svip", "train", *(sys.argv[2:] if _from_cli() else [])])
         self.records: dict[str, dict[str, Any]] = {}
+        self.kept = self.previous_parts()
+        self.started = time.perf_counter()
         self._episodes = None
+
+    def previous_parts(self) -> dict[str, dict[str, Any]]:
+        """The parts already in --out (kept where not trained again), read before any training
+        so that a manifest that cannot be read stops the run before it replaces a file."""
+        if not (self.out / MANIFEST).is_file():
+            return {}
+        try:
+            return read_models_manifest(self.out, self.skill)["parts"]
+        except ManifestError as exc:
+            hint = f"move it away and run `svip train --skill {self.skill}` (every part)"
+            raise ManifestError(exc.reason, hint) from exc
 
     def section(self, name: str) -> dict[str, Any]:
         return seeded(self.learning[name], self.args.seed, self.args.max_steps)
@@ -159,6 +171,9 @@ class Trainer:
         path = save_checkpoint(self.out / f"{name}.pt", fitted.model, manifest)
         plot_loss_curve(fitted.result.losses, self.out / f"{name}_loss.png", f"{name} loss")
         self.records[name] = {"checkpoint": path.name, "data_hash": digest, "metrics": metrics}
+        # the manifest follows each checkpoint, so that a later part's failure leaves a folder
+        # whose manifest says what each file holds
+        self.write_manifest(time.perf_counter() - self.started)
         print(f"{name}: final loss {metrics['final_loss']:.4g} in {metrics['train_seconds']} s")
 
     # -- the parts ----------------------------------------------------------------------------
@@ -285,8 +300,6 @@ class Trainer:
         """A few held-out labelled cases beside the checkpoint (n / 2 each side of the margin,
         drawn at random), so that a checkout without the data can check the checkpoint's
         verdicts (test/test_validator.py)."""
-        from svip.files import write_atomic
-
         rng = np.random.default_rng(seed)
         unsafe = np.flatnonzero(held_out.delta <= margin)
         safe = np.flatnonzero(held_out.delta > margin)
@@ -354,13 +367,7 @@ class Trainer:
     # -- the folder manifest ------------------------------------------------------------------
     def write_manifest(self, seconds: float) -> Path:
         path = self.out / MANIFEST
-        parts: dict[str, Any] = {}
-        if path.is_file():  # keep the parts not retrained this time
-            try:
-                parts = json.loads(path.read_text()).get("parts", {})
-            except json.JSONDecodeError:
-                parts = {}
-        parts.update(self.records)
+        parts = {**self.kept, **self.records}  # the parts not retrained this time are kept
         manifest = make_manifest(
             self.command, self.args.seed, combined_hash(p["data_hash"] for p in parts.values()),
             {k: v["metrics"] for k, v in parts.items()},
@@ -368,10 +375,7 @@ class Trainer:
             quick=bool(self.args.quick),
             seconds=round(seconds, 1), threads=torch.get_num_threads(),
         )  # fmt: skip
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n")
-        os.replace(tmp, path)
-        return path
+        return write_json_atomic(path, manifest, indent=2, sort_keys=True, default=str)
 
 
 def held_out_split(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

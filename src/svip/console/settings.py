@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from svip.config import ConfigError, checked_keys, load_yaml, require
+from svip.config import ConfigError, checked_keys, config_loader, load_yaml, require
 
 CONFIG_NAME = "console.yaml"
 
@@ -52,6 +52,7 @@ class ConsoleSettings:
     stop: StopSettings
 
     @classmethod
+    @config_loader
     def load(cls, name: str = CONFIG_NAME) -> ConsoleSettings:
         raw = load_yaml(name)
         w = name

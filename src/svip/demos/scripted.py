@@ -31,7 +31,7 @@ from svip.cell.cell_config import ARMS, cell_config
 from svip.cell.env import Cell
 from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
 from svip.cell.setups import ObjectPose, Setup, sample_setup
-from svip.config import load_yaml, require
+from svip.config import config_loader, load_yaml, require
 
 PHASES = ("approach", "descend", "close", "lift", "meet", "insert")
 SIDE = {"left": -1.0, "right": 1.0}  # which side of the meet point an arm's object stays on
@@ -103,6 +103,7 @@ class DemoConfig:
         return scripted_actions(setup, start_command, self)
 
 
+@config_loader
 def script_settings(name: str) -> tuple[dict[str, Any], int]:
     """A script's settings file as a mapping, and its `episode_steps`."""
     raw = load_yaml(name)

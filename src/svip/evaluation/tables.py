@@ -21,7 +21,7 @@ from typing import Any
 
 from svip.config import ConfigError, load_yaml
 from svip.evaluation.harness import Agent, TrialRecord, run_trials, summarize
-from svip.files import write_atomic, write_json_atomic, write_text_atomic
+from svip.files import FileError, write_atomic, write_json_atomic, write_text_atomic
 
 AGENT_NAMES = {"svip": "SViP", "dp": "DP", "act": "ACT"}  # the tables' column names
 
@@ -103,15 +103,17 @@ class TrialLog:
         if not self.path.is_file():
             return {}
         out, good = {}, 0
-        for line in self.path.read_bytes().splitlines(keepends=True):
+        for number, line in enumerate(self.path.read_bytes().splitlines(keepends=True), 1):
             if not line.endswith(b"\n"):
                 break
             try:
                 record = json.loads(line)
                 seed = int(record["seed"])
             except (ValueError, KeyError, TypeError) as exc:
-                raise ValueError(
-                    f"{self.path}: bad trial line ({exc}); delete it to rerun"
+                problem = f"no {exc}" if isinstance(exc, KeyError) else f"{exc}"
+                raise FileError(
+                    f"{self.path}: line {number} is not a trial record ({problem})",
+                    "delete the file to run its trials again",
                 ) from exc
             out[seed] = record
             good += len(line)

@@ -31,7 +31,7 @@ from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose, gripper_poses
 from svip.collision import CollisionWorld
-from svip.config import load_yaml
+from svip.config import config_loader, load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
 from svip.execution.held import HeldObject, HeldObjects
 from svip.planning.motion import MotionPlanner
@@ -71,6 +71,7 @@ class ExecutiveSettings:
     held_agreement: float
 
     @classmethod
+    @config_loader
     def load(cls, name: str = "executive.yaml") -> ExecutiveSettings:
         raw = load_yaml(name)
         return cls(

@@ -4,13 +4,11 @@ never runs a skill never loads its policy."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 from svip.execution.cell import PolicyStepper
-
-MANIFEST = "manifest.json"
+from svip.learning.models_manifest import MANIFEST, read_models_manifest
 
 
 class SkillPolicies(Mapping[str, PolicyStepper]):
@@ -22,7 +20,7 @@ class SkillPolicies(Mapping[str, PolicyStepper]):
         self.models_dirs = {name: Path(d) for name, d in models_dirs.items()}
         for name, folder in self.models_dirs.items():
             path = folder / MANIFEST
-            parts = json.loads(path.read_text()).get("parts", {}) if path.is_file() else {}
+            parts = read_models_manifest(folder, name)["parts"] if path.is_file() else {}
             if "policy" not in parts:
                 raise ValueError(
                     f"skill '{name}': no trained policy in {folder} "

@@ -102,7 +102,11 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for truncated / foreign files
-        raise CheckpointError(f"{path}: not a readable checkpoint ({exc})") from exc
+        # torch's first sentence says what it met; the rest is advice on other loaders
+        said = " ".join(str(exc).split()).split(". ")[0][:160]
+        raise CheckpointError(
+            f"{path}: not a readable checkpoint, truncated or not a torch file ({said})"
+        ) from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not an svip learning checkpoint (format {FORMAT})")
     for key in ("kind", "config", "state_dict", "manifest"):

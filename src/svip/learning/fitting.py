@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from svip.config import ConfigError, load_yaml, require
+from svip.config import ConfigError, config_loader, load_yaml, require
 from svip.learning.generators import (
     PoseTrajectories,
     QGenerator,
@@ -40,6 +40,7 @@ class Fitted:
     result: TrainResult
 
 
+@config_loader
 def learning_config(name: str = "learning.yaml") -> dict[str, Any]:
     raw = load_yaml(name)
     for s in SECTIONS:

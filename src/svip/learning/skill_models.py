@@ -15,7 +15,6 @@ which the learned services (svip_policy) call too.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,11 +25,15 @@ import torch
 from svip.action_layout import ACTION_SIZE, ARM_JOINT_COUNT, GRIPPERS, with_grippers
 from svip.learning.checkpoint import CheckpointError, load_model
 from svip.learning.generators import QGenerator, TauGenerator
+from svip.learning.models_manifest import (
+    MANIFEST,
+    ManifestError,
+    read_models_manifest,
+    train_hint,
+)
 from svip.learning.policy import BimanualPolicy, PolicyRunner
 from svip.learning.skill_data import HeldClouds
 from svip.learning.validator import FeasibilityValidator
-
-MANIFEST = "manifest.json"
 
 
 class SkillPolicyRunner(PolicyRunner):
@@ -172,19 +175,22 @@ class LearnedSkillModels:
         """From a `svip train` folder (manifest.json and its checkpoints); given `skill`, they
         must be that skill's (a ValueError names the skill its manifest says)."""
         folder = Path(folder)
-        path = folder / MANIFEST
-        if not path.is_file():
-            raise CheckpointError(f"{path} not found (train the models with `svip train`)")
-        manifest = json.loads(path.read_text())
-        if skill is not None and str(manifest.get("skill")) != skill:
-            raise ValueError(
-                f"skill '{skill}': the models in {folder} are of skill "
-                f"'{manifest.get('skill')}' (its {MANIFEST})"
-            )
-        parts = manifest.get("parts", {})
+        manifest = read_models_manifest(folder, skill)
+        try:
+            return cls._load(folder, manifest)
+        except CheckpointError as exc:
+            hint = train_hint(manifest.get("skill"))
+            raise CheckpointError(exc.reason, exc.hint or hint) from exc
+
+    @classmethod
+    def _load(cls, folder: Path, manifest: dict[str, Any]) -> LearnedSkillModels:
+        parts = manifest["parts"]
         for need in ("q_generator", "validator"):
             if need not in parts:
-                raise CheckpointError(f"{path}: no '{need}' part (run svip train --parts ...)")
+                raise ManifestError(
+                    f"{folder / MANIFEST}: no '{need}' part",
+                    f"run `svip train --skill {manifest.get('skill')} --parts {need}`",
+                )
         taus = {
             rec["metrics"]["object"]: load_model(folder / rec["checkpoint"], "tau_generator")[0]
             for name, rec in parts.items()

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from svip.cell.objects import ObjectRegistry, object_registry
-from svip.config import load_yaml, require
+from svip.config import config_loader, load_yaml, require
 from svip.perception.camera import CameraSettings
 from svip.perception.clouds import CloudParams
 from svip.perception.evidence import EvidenceParams, ObjectEvidence
@@ -93,6 +93,7 @@ class PerceptionConfig:
         return CameraSettings(name or self.camera.name, width, height, self.camera.max_range_m)
 
 
+@config_loader
 def load_perception_config(
     name: str | Path = "perception.yaml", objects: ObjectRegistry | None = None
 ) -> PerceptionConfig:

@@ -21,7 +21,6 @@ each demonstration's T_eff (`end_grasps`, the file's `end_roles`).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from svip.config import config_dir
-from svip.files import write_json_atomic
+from svip.files import FileError, read_json, reraised_naming, write_json_atomic
 
 GRASPS_NAME = "skill_grasps.json"
 
@@ -190,23 +189,34 @@ class SkillGrasps:
         return angle <= self.tolerance.max_axis_deg and offset <= self.tolerance.max_offset_m
 
 
-def _read_grasps(path: Path) -> dict[tuple[str, str, str], np.ndarray]:
+GRASPS_HINT = "run `svip segment DEMOS --out DIR` and copy the skill's skill_grasps.json"
+
+
+def _read_grasps(path: Path, key: str = "roles") -> dict[tuple[str, str, str], np.ndarray]:
+    """The grasps of each (skill, arm, object) under `key` of a skill grasps file ('roles': the
+    start grasps, 'end_roles': those a skill ends with; absent, none)."""
+    raw = read_json(path, "a skill grasps file", GRASPS_HINT)
     try:
-        raw = json.loads(path.read_text())
         grasps = {
             (r["skill"], r["arm"], r["object"]): np.array(r["grasps"], dtype=np.float64)
-            for r in raw["roles"]
+            for r in (raw[key] if key == "roles" else raw.get(key, []))
         }
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
-    for key, stack in grasps.items():
-        _check_stack(stack, f"{path}: grasps of {key}")
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise reraised_naming(path, _described(exc), GRASPS_HINT) from exc
+    for role, stack in grasps.items():
+        _check_stack(stack, f"{path}: grasps of {role}")
     return grasps
+
+
+def _described(exc: Exception) -> Exception:
+    if isinstance(exc, KeyError):
+        return ValueError(f"not a skill grasps file (no key {exc})")
+    return ValueError(f"not a skill grasps file ({type(exc).__name__}: {exc})")
 
 
 def _check_stack(stack: np.ndarray, where: str) -> None:
     if stack.ndim != 3 or stack.shape[1:] != (4, 4) or not np.all(np.isfinite(stack)):
-        raise ValueError(f"{where} must be finite 4x4 matrices")
+        raise FileError(f"{where} must be finite 4x4 matrices", GRASPS_HINT)
 
 
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -250,15 +260,7 @@ def read_end_grasps(paths: Iterable[str | Path]) -> dict[tuple[str, str, str], n
     """The `end_roles` of skill grasps files (absent in a skill that ends holding nothing new)."""
     out: dict[tuple[str, str, str], np.ndarray] = {}
     for path in map(Path, paths):
-        try:
-            raw = json.loads(path.read_text())
-            for r in raw.get("end_roles", []):
-                key = (r["skill"], r["arm"], r["object"])
-                stack = np.array(r["grasps"], dtype=np.float64)
-                _check_stack(stack, f"{path}: end grasps of {key}")
-                out[key] = stack
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{path}: not a skill grasps file ({exc})") from exc
+        out.update(_read_grasps(path, "end_roles"))
     return out
 
 

@@ -28,7 +28,7 @@ from svip.cell.kinematics import Pose, arm_kinematics, can_grasp_from_above
 from svip.cell.layout import arm_layout
 from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
-from svip.config import load_yaml
+from svip.config import config_loader, load_yaml
 from svip.planning.motion import MotionPlanner
 from svip.planning.scene import TABLE_Z, PlanningScene, is_cylinder, pose_matrix, yaw_matrix
 
@@ -77,6 +77,7 @@ class StreamSettings:
     geometric_grasp: dict[str, Any]
 
     @classmethod
+    @config_loader
     def load(cls, name: str = "planner.yaml") -> StreamSettings:
         raw = load_yaml(name)["streams"]
         boxes = tuple(

@@ -17,6 +17,7 @@ from pddl.parser.domain import DomainParser
 from pddl.parser.problem import ProblemParser
 
 from svip.config import config_path, load_yaml
+from svip.files import FileError
 from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem, TampResult
 from svip.planning.model_set import SkillModelSet, model_set
@@ -58,12 +59,29 @@ def _domain_files(source: DomainSource) -> tuple[str, Path, Path, str | None]:
     return str(folder), folder / "domain.pddl", folder / "stream.pddl", None
 
 
+SEGMENT_HINT = "run `svip segment DEMOS --out DIR` and copy the skill's PDDL files"
+
+
+def _parsed_file(path: Path, parse: Callable[[str], Any], what: str) -> Any:
+    """parse(text of `path`); whatever the parser raises on a truncated, garbled or foreign
+    file is a FileError naming it."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FileError(f"{path}: not a text file, so not {what}", SEGMENT_HINT) from exc
+    try:
+        return parse(text)
+    except Exception as exc:  # the PDDL parser's errors have no common type
+        problem = " ".join(str(exc).split())[:300] or type(exc).__name__
+        raise FileError(f"{path}: not {what} ({problem})", SEGMENT_HINT) from exc
+
+
 def _parse_domain(source: DomainSource) -> tuple[str, DomainModel, str | None]:
     where, domain_file, stream_file, skill = _domain_files(source)
     for f in (domain_file, stream_file):
         if not f.is_file():
-            raise ValueError(f"skill domain: {f} not found (make it with `svip segment`)")
-    domain = DomainParser()(domain_file.read_text())
+            raise FileError(f"skill domain: {f} not found", SEGMENT_HINT)
+    domain = _parsed_file(domain_file, DomainParser(), "a PDDL domain")
     probe = ProblemParser()(
         f"(define (problem probe) (:domain {domain.name}) (:init) (:goal (and)))"
     )
@@ -75,7 +93,7 @@ def _parse_domain(source: DomainSource) -> tuple[str, DomainModel, str | None]:
         dict(PREDICATES),
         task.actions,
         task.axioms,
-        tuple(parse_streams(stream_file.read_text())),
+        tuple(_parsed_file(stream_file, parse_streams, "a PDDL stream file")),
     )
     return where, model, skill
 
@@ -113,9 +131,10 @@ def load_domain(sources: DomainSource | Iterable[DomainSource]) -> DomainModel:
     for where, part, skill in parsed:
         own = [a.name for a in part.actions if a.name not in PRIMITIVES]
         if skill is not None and own != [skill]:
-            raise ValueError(
-                f"skill domain {where}: the skill folder of '{skill}' must hold its BiOperation "
-                f"'{skill}' and no other, has {own or 'none'}"
+            raise FileError(
+                f"{Path(where) / 'domain.pddl'}: the skill folder of '{skill}' must hold its "
+                f"BiOperation '{skill}' and no other, has {own or 'none'}",
+                SEGMENT_HINT,
             )
         _united("type", types, part.types, where, first)
         _united("constant", constants, part.constants, where, first)

@@ -18,18 +18,18 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from svip.files import write_bytes_atomic, write_json_atomic
+from svip.files import FileError, read_json, reraised_naming, write_bytes_atomic, write_json_atomic
 from svip.scene_graph.decision_variables import BimanualVariables, PickVariables
 
 FORMAT = "svip-skill-dataset/1"
 NPZ_NAME = "skill_dataset.npz"
 JSON_NAME = "skill_dataset.json"
+SEGMENT_HINT = "run `svip segment DEMOS --out DIR` (it writes the dataset)"
 
 
 def _stack(arrays: list[np.ndarray], empty_shape: tuple[int, ...]) -> np.ndarray:
@@ -120,19 +120,24 @@ class SkillDataset:
         json_path, npz_path = folder / JSON_NAME, folder / NPZ_NAME
         for path in (json_path, npz_path):
             if not path.is_file():
-                raise ValueError(f"skill dataset: {path} not found")
-        try:
-            meta = json.loads(json_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{json_path}: not valid JSON: {exc}") from exc
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{json_path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+                raise FileError(f"skill dataset: {path} not found", SEGMENT_HINT)
+        meta = read_json(json_path, "a skill dataset's description", SEGMENT_HINT)
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise FileError(f"{json_path}: format {got!r}, expected {FORMAT!r}", SEGMENT_HINT)
         data = npz_path.read_bytes()
         if hashlib.sha256(data).hexdigest() != meta.get("npz_sha256"):
-            raise ValueError(f"{npz_path}: does not match {json_path} (sha256 differs)")
-        with np.load(io.BytesIO(data)) as z:
-            arrays = {k: z[k] for k in z.files}
-        return cls._from(meta, arrays, json_path)
+            raise FileError(
+                f"{npz_path}: does not match {json_path} (sha256 differs: truncated, changed "
+                "or of another dataset)",
+                SEGMENT_HINT,
+            )
+        try:
+            with np.load(io.BytesIO(data)) as z:
+                arrays = {k: z[k] for k in z.files}
+            return cls._from(meta, arrays, json_path)
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise reraised_naming(json_path, exc, SEGMENT_HINT) from exc
 
     @classmethod
     def _from(cls, meta: dict, a: dict[str, np.ndarray], where: Path) -> SkillDataset:

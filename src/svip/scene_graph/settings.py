@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from svip.config import ConfigError, load_yaml, require
+from svip.config import ConfigError, config_loader, load_yaml, require
 
 CONFIG_NAME = "scene_graph.yaml"
 
@@ -256,6 +256,7 @@ def parse_scene_graph_config(raw: dict[str, Any]) -> SceneGraphConfig:
     )
 
 
+@config_loader
 def load_scene_graph_config(name: str = CONFIG_NAME) -> SceneGraphConfig:
     """config/scene_graph.yaml (or another file of the same layout)."""
     return parse_scene_graph_config(load_yaml(name))

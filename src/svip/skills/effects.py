@@ -21,7 +21,6 @@ or by the axes' angle, far beyond the tolerances.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -30,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from svip.config import load_yaml
-from svip.files import write_json_atomic
+from svip.config import ConfigError, config_loader, load_yaml
+from svip.files import FileError, read_json, reraised_naming, write_json_atomic
 from svip.planning.scene import PlanningScene
 from svip.scene_graph.builder import cloud_gap
 from svip.scene_graph.graph import CONTACT, SceneGraph
@@ -89,6 +88,8 @@ class EffectSettings:
                 HeldAccountSettings.from_dict(raw["held_account"], where),
                 float(raw["still_m"]),
             )
+        except ConfigError:
+            raise
         except KeyError as exc:
             raise ValueError(f"{where}: missing key {exc}") from exc
         except (TypeError, ValueError) as exc:
@@ -102,6 +103,7 @@ class EffectSettings:
         return settings
 
 
+@config_loader
 def load_effect_settings(name: str = "effects.yaml") -> EffectSettings:
     return EffectSettings.from_dict(load_yaml(name), name)
 
@@ -372,27 +374,26 @@ def save_effects(path: str | Path, effects: Iterable[SkillEffect | GraspChangeEf
 def read_effects(path: str | Path) -> dict[str, SkillEffect | GraspChangeEffect]:
     """Skill name -> effect, from one effect file; a ValueError names the file and the key."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path} not found (`svip segment DEMOS --out DIR` writes it)")
-    try:
-        document = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON: {exc}") from exc
+    hint = "run `svip segment DEMOS --out DIR` and copy the skill's effect.json"
+    document = read_json(path, "a skill effect file", hint)
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         got = document.get("format") if isinstance(document, dict) else type(document).__name__
-        raise ValueError(f"{path}: format {got!r}, expected {FORMAT!r}")
+        raise FileError(f"{path}: format {got!r}, expected {FORMAT!r}", hint)
     raw = document.get("effects")
     if not isinstance(raw, list):
-        raise ValueError(f"{path}: missing key 'effects' (a list)")
+        raise FileError(f"{path}: missing key 'effects' (a list)", hint)
     effects: dict[str, SkillEffect | GraspChangeEffect] = {}
     for i, item in enumerate(raw):
         where = f"{path}: effects[{i}]"
-        if isinstance(item, dict) and item.get("kind") == GRASP_CHANGE:
-            effect = GraspChangeEffect.from_dict(item, where)
-        else:
-            effect = SkillEffect.from_dict(item, where)
+        try:
+            if isinstance(item, dict) and item.get("kind") == GRASP_CHANGE:
+                effect = GraspChangeEffect.from_dict(item, where)
+            else:
+                effect = SkillEffect.from_dict(item, where)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise reraised_naming(where, exc, hint) from exc
         if effect.skill in effects:
-            raise ValueError(f"{path}: effects[{i}]: skill '{effect.skill}' given twice")
+            raise FileError(f"{path}: effects[{i}]: skill '{effect.skill}' given twice", hint)
         effects[effect.skill] = effect
     return effects
 
