@@ -254,6 +254,8 @@ def test_a_plan_runs_on_the_real_cells_graph(module_ros_node, graph, driver_comm
     accepted, result = action_result(client, goal, 400, feedback)
     assert accepted
     print(f"execute_plan: {result.message}; feedback {[f.status for f in feedback]}")
+    print(f"executed: {[s.action for s in result.executed_plan.steps]}")
+    print(f"failed steps: {[f.message for f in feedback if f.status == 'failed']}")
     assert result.success, result.message
     assert result.steps_executed >= 2
     assert any(f.status == "confirmed" for f in feedback)  # the monitor saw each step done
