@@ -94,6 +94,41 @@ class Placement:
         self._thread.join(timeout=10)
 
 
+def test_a_lab_is_hosts_apart_and_leaves_nothing_behind() -> None:
+    """Two hosts reach each other by their addresses (the namespace the lab was made from has
+    none of them); closing the lab ends what runs in it, even what ignores SIGTERM, and
+    deletes its namespaces."""
+    # a UDP echo on host b (it ignores SIGTERM), asked from host a
+    probe = (
+        "import socket, sys; s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); "
+        "s.settimeout(3); s.sendto(b'ping', (sys.argv[1], 9)); print(s.recvfrom(16)[0].decode())"
+    )
+    echo = (
+        "import signal, socket, sys; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
+        "s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind((sys.argv[1], 9)); "
+        "print('up', flush=True)\n"
+        "while True:\n    data, peer = s.recvfrom(16); s.sendto(data, peer)"
+    )
+    with NetnsLab(("a", "b")) as made:
+        b = made.hosts["b"].address
+        server = subprocess.Popen(
+            [*made.exec_prefix("b"), sys.executable, "-c", echo, b],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert server.stdout.readline().strip() == "up"
+        there = subprocess.run(
+            [*made.exec_prefix("a"), sys.executable, "-c", probe, b], capture_output=True, text=True
+        )
+        assert there.stdout.strip() == "ping", there  # from host a to host b's address
+        here = subprocess.run(["ip", "-o", "addr"], capture_output=True, text=True).stdout
+        assert made.subnet not in here  # the machine's own namespace got no address of the lab
+        made.close(grace_s=1.0)
+        assert server.wait(timeout=10) != 0 and made.pids() == []
+        names = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+        assert made.tag not in names, names
+
+
 def test_the_main_job_executes_the_insertion_across_three_hosts(lab, tmp_path) -> None:
     shipped = load_graph("graphs/cell_hosts.yaml")
     assert shipped.discovery == "static_peers"
