@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from svip.cell.objects import object_registry
+from svip.files import write_json_atomic
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects, relative_frame
 from svip.skills.registry import find_skills
 
@@ -246,7 +247,7 @@ def rollouts(args: argparse.Namespace) -> int:
             f"{(np.mean(lat) if lat else float('nan')):.1f} max {max(lat, default=None)}"
         )
     if args.json:
-        Path(args.json).write_text(json.dumps(records, indent=1) + "\n")
+        write_json_atomic(Path(args.json), records)
     return 0
 
 

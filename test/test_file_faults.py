@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +23,15 @@ import torch
 import yaml
 
 from svip.config import config_dir
-from svip.files import FileError
+from svip.files import (
+    FileError,
+    stale_temporaries,
+    write_atomic,
+    write_bytes_atomic,
+    write_folder_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
 
 CONFIG = config_dir()
 SKILL = CONFIG / "skills" / "insert"
@@ -405,3 +416,197 @@ def test_a_trial_log_cut_mid_line_keeps_its_whole_lines(tmp_path: Path) -> None:
     path.write_bytes(whole + b'{"seed": 7, "succ')  # a crash while appending seed 7
     assert sorted(read()) == [5, 6]
     assert path.read_bytes() == whole  # the torn line is cut, so the next append starts clean
+
+
+# -- writers --------------------------------------------------------------------------------------
+class _Unpicklable:
+    def __reduce__(self):
+        raise RuntimeError("injected: the data ran out mid-write")
+
+
+def _failing_writers(tmp: Path) -> dict[str, Callable[[Path], object]]:
+    """Writers of each sort (text, JSON, a torch file, a folder), each failing part way."""
+
+    def half_then_raise(target: Path) -> None:
+        with target.open("wb") as f:
+            f.write(b"x" * 100_000)
+            raise RuntimeError("injected: the data ran out mid-write")
+
+    def torch_file(target: Path) -> None:
+        torch.save({"weights": torch.zeros(50_000), "then": _Unpicklable()}, target)
+
+    def folder(target: Path) -> None:
+        (target / "metadata.yaml").write_text("half a bag\n")
+        raise RuntimeError("injected: the recording died")
+
+    return {
+        "bytes": lambda p: write_atomic(p, half_then_raise),
+        "json": lambda p: write_json_atomic(p, {"good": [1, 2], "bad": object()}),
+        "torch": lambda p: write_atomic(p, torch_file),
+        "folder": lambda p: write_folder_atomic(p, folder),
+    }
+
+
+@pytest.mark.parametrize("writer", ["bytes", "json", "torch", "folder"])
+def test_a_writer_that_fails_leaves_the_previous_file_and_no_temporary(
+    writer: str, tmp_path: Path
+) -> None:
+    target = tmp_path / ("bag" if writer == "folder" else f"out.{writer}")
+    if writer == "folder":
+        write_folder_atomic(target, lambda t: (t / "metadata.yaml").write_text("the old bag\n"))
+    else:
+        write_text_atomic(target, "the old content\n")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with pytest.raises((RuntimeError, TypeError)):
+        _failing_writers(tmp_path)[writer](target)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no temporary left
+    old = (target / "metadata.yaml") if writer == "folder" else target
+    assert old.read_text() in ("the old bag\n", "the old content\n")
+
+
+_KILLED_WRITER = """
+import sys
+from pathlib import Path
+from svip.files import write_atomic, write_folder_atomic
+
+def chunks(f):
+    for i in range(64):
+        f.write(bytes([i]) * 1_000_000)
+        if i == 3:
+            f.flush()
+            print("writing", flush=True)
+            sys.stdin.readline()  # blocks: the test kills this process here
+
+def file(tmp):
+    with tmp.open("wb") as f:
+        chunks(f)
+
+def folder(tmp):
+    with (tmp / "data.bin").open("wb") as f:
+        chunks(f)
+
+target = Path(sys.argv[2])
+if sys.argv[1] == "file":
+    write_atomic(target, file)
+else:
+    write_folder_atomic(target, folder)
+"""
+
+
+@pytest.mark.parametrize("what", ["file", "folder"])
+def test_a_writer_killed_mid_write_leaves_the_previous_file(what: str, tmp_path: Path) -> None:
+    """SIGKILL while a 64 MB file is half written: the target keeps its old content; the dead
+    writer's temporary file is hidden, known as stale, and the next write removes it."""
+    target = tmp_path / ("data" if what == "folder" else "data.bin")
+    old = target / "data.bin" if what == "folder" else target
+    if what == "folder":
+        write_folder_atomic(target, lambda t: (t / "data.bin").write_bytes(b"old"))
+    else:
+        write_bytes_atomic(target, b"old")
+    child = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_WRITER, what, str(target)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert child.stdout.readline().strip() == "writing"
+    finally:
+        child.kill()
+        child.wait(timeout=60)
+    assert child.returncode == -signal.SIGKILL
+    assert old.read_bytes() == b"old"
+    leftovers = [p for p in tmp_path.iterdir() if p != target]
+    assert leftovers and all(p.name.startswith(".") for p in leftovers)
+    assert stale_temporaries(target) == leftovers
+    if what == "folder":
+        write_folder_atomic(target, lambda t: (t / "data.bin").write_bytes(b"new"))
+    else:
+        write_bytes_atomic(target, b"new")
+    assert old.read_bytes() == b"new"
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
+
+
+def test_a_checkpoint_that_fails_to_save_keeps_the_previous_one(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """torch.save dies half way through the file (the disk filled, say)."""
+    import io
+
+    from svip.learning.checkpoint import load_model, manifest_path, save_checkpoint
+
+    path = _copy(SKILL / "models" / "validator.pt", tmp_path)
+    model, manifest = load_model(path, "validator")
+    before = path.read_bytes()
+    real_save = torch.save
+
+    def half_save(obj: object, f: Path) -> None:
+        whole = io.BytesIO()
+        real_save(obj, whole)
+        Path(f).write_bytes(whole.getvalue()[: len(whole.getvalue()) // 2])
+        raise OSError(28, "No space left on device (injected)")
+
+    monkeypatch.setattr(torch, "save", half_save)
+    with pytest.raises(OSError, match="injected"):
+        save_checkpoint(path, model, manifest)
+    assert path.read_bytes() == before and not manifest_path(path).exists()
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
+
+
+# -- the command line -----------------------------------------------------------------------------
+def svip(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    import os
+
+    return subprocess.run(
+        [sys.executable, "-m", "svip.cli", *args], capture_output=True, text=True,
+        timeout=600, env={**os.environ, **(env or {})},
+    )  # fmt: skip
+
+
+def _one_clear_line(result: subprocess.CompletedProcess, path: Path) -> str:
+    """The line of the command's output that names `path`; there is no traceback."""
+    text = result.stdout + result.stderr
+    assert result.returncode != 0, text
+    assert "Traceback" not in text, text
+    lines = [line for line in text.splitlines() if str(path) in line]
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+def test_svip_on_a_corrupt_config_file_says_which_in_one_line(tmp_path: Path) -> None:
+    copy = tmp_path / "config"
+    shutil.copytree(CONFIG, copy, ignore=shutil.ignore_patterns("skills", "baselines"))
+    (copy / "objects.yaml").write_bytes(GARBAGE)
+    result = svip("render", "--out", str(tmp_path / "x.png"), env={"SVIP_CONFIG_DIR": str(copy)})
+    line = _one_clear_line(result, copy / "objects.yaml")
+    assert line.startswith("svip render: ") and "not a YAML text file" in line
+    assert result.returncode == 2
+
+
+def test_svip_segment_on_a_corrupt_bag_says_which_in_one_line(tmp_path: Path) -> None:
+    bag = _bag(tmp_path)
+    damage(next(bag.glob("*.mcap")), "truncated", "binary")
+    line = _one_clear_line(svip("segment", str(bag), "--quiet"), bag)
+    assert "cannot read" in line
+
+
+def test_svip_launch_on_a_corrupt_graph_says_which_in_one_line(tmp_path: Path) -> None:
+    graph, _ = _graph(tmp_path)
+    damage(graph, "wrong_schema", "yaml")
+    line = _one_clear_line(svip("launch", str(graph)), graph)
+    assert "'nodes' must be a non-empty list" in line
+
+
+def test_svip_train_on_a_corrupt_manifest_stops_before_training(tmp_path: Path) -> None:
+    """The manifest is read before any part is trained, so nothing in the folder is replaced."""
+    from svip.scene_graph.dataset import SkillDataset
+
+    manifest, _ = _models_manifest(tmp_path)
+    damage(manifest, "truncated", "json")
+    SkillDataset().write(tmp_path / "dataset")
+    before = {p.name: p.read_bytes() for p in manifest.parent.iterdir()}
+    result = svip(
+        "train", "--skill", "insert", "--parts", "q", "--quick",
+        "--out", str(manifest.parent), "--skills", str(tmp_path / "dataset"),
+    )  # fmt: skip
+    line = _one_clear_line(result, manifest)
+    assert "not valid JSON" in line and "svip train --skill insert" in line
+    assert {p.name: p.read_bytes() for p in manifest.parent.iterdir()} == before

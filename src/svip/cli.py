@@ -47,11 +47,12 @@ def main(argv: list[str] | None = None) -> int:
     name = argv[0]
     if name not in COMMANDS:
         parser.error(f"unknown command '{name}' (choose from {', '.join(COMMANDS)})")
-    module = importlib.import_module(f"svip.commands.{COMMANDS[name][0]}")
     sub_parser = argparse.ArgumentParser(prog=f"svip {name}", description=COMMANDS[name][1])
     # a file that cannot be used (a corrupt bag, a truncated checkpoint, a malformed config,
-    # read while building the options or running) is one line naming it, not a traceback
+    # read on import, while building the options or running) is one line naming it, not a
+    # traceback
     try:
+        module = importlib.import_module(f"svip.commands.{COMMANDS[name][0]}")
         module.add_arguments(sub_parser)
         args = sub_parser.parse_args(argv[1:])
         return int(module.run(args) or 0)

@@ -29,6 +29,7 @@ from svip.bags.layout import BAG_FORMAT, META_KEYS, PART_SUFFIX, TOPIC_TYPES
 from svip.bags.ros_time import seconds_to_ns
 from svip.bags.settings import RecordingConfig
 from svip.bags.types import bag_typestore
+from svip.files import fsync_tree
 
 TIME_TOLERANCE_S = 1e-6
 
@@ -87,12 +88,6 @@ def _intrinsics(K: ArrayLike) -> np.ndarray:
     if matrix[0, 0] <= 0 or matrix[1, 1] <= 0 or not np.allclose(matrix[2], (0, 0, 1)):
         raise ValueError(f"camera K: not a pinhole intrinsic matrix:\n{matrix}")
     return matrix
-
-
-def _fsync_tree(folder: Path) -> None:
-    for path in folder.iterdir():
-        with path.open("rb") as f:
-            os.fsync(f.fileno())
 
 
 class EpisodeWriter:
@@ -176,7 +171,7 @@ class EpisodeWriter:
         writer.close()
         self._writer = None
         inner = self.part_dir / self.path.name
-        _fsync_tree(inner)
+        fsync_tree(inner)
         os.rename(inner, self.path)
         self.part_dir.rmdir()
         return self.path

@@ -18,6 +18,8 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from svip.files import write_atomic
+
 LossFn = Callable[[torch.Generator], torch.Tensor]
 
 
@@ -175,6 +177,6 @@ def plot_loss_curve(losses: list[float], path: str | Path, title: str = "trainin
     ax.set_title(title)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path)
+    path = write_atomic(path, fig.savefig)
     plt.close(fig)
     return path

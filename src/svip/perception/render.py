@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 from PIL import Image
 
+from svip.files import write_atomic
 from svip.perception.camera import camera_id, make_renderer
 
 # The largest picture side: far above any picture asked for (640x480), within every GL's
@@ -55,6 +56,4 @@ def render_png(
     if path.suffix.lower() != ".png":
         raise ValueError(f"render_png: the output file must end in .png, got '{path.name}'")
     image = render_rgb(model, data, camera, width, height)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(image, mode="RGB").save(path)
-    return path
+    return write_atomic(path, lambda tmp: Image.fromarray(image, mode="RGB").save(tmp, "PNG"))

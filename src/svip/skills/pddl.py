@@ -6,14 +6,13 @@ parse their :domain / :certified formulas as well.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from svip.files import write_text_atomic
 from svip.scene_graph.graph import SceneGraph
 from svip.skills.operators import (
     DomainModel,
@@ -391,19 +390,6 @@ def render_problem(problem: ProblemModel) -> str:
 
 
 # -- files ----------------------------------------------------------------------------------------
-def write_text_atomic(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_domain_files(model: DomainModel, folder: str | Path) -> tuple[Path, Path]:
     """domain.pddl and stream.pddl in `folder`."""
     folder = Path(folder)
