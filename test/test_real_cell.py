@@ -162,6 +162,13 @@ def test_labels_pair_with_the_depth_frame_of_their_stamp():
     assert pairing.add_labels(1.0 + 3 / 30, "cam", labels) is None
     pair = pairing.add_labels(1.0 + 4 / 30, "cam", labels)  # a frame period after the first
     assert pair.stamp == pytest.approx(1.0 + 4 / 30) and pair.depth[0, 0] == 804
+    # a 30 fps stream comes out at 10 Hz: every third frame
+    pairing = FramePairing(pair_tolerance_s=0.02, frame_rate_hz=10.0)
+    out = []
+    for k in range(30):
+        pairing.add_depth(k / 30, "cam", depth)
+        out.append(pairing.add_labels(k / 30, "cam", labels) is not None)
+    assert sum(out) == 10 and out[::3] == [True] * 10
     pairing.add_depth(2.0, "cam", depth)
     assert pairing.add_labels(2.5, "cam", labels) is None  # too far from any depth frame
     with pytest.raises(ValueError, match="labels of 3x4 for a depth frame of 6x4"):

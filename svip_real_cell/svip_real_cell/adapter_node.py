@@ -15,15 +15,11 @@ dropped. reset_cell is answered, always with success false: the graph cannot res
 
 from __future__ import annotations
 
-import traceback
-
-import numpy as np
 from geometry_msgs.msg import Pose, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray, String
-from trajectory_msgs.msg import JointTrajectory
+from std_msgs.msg import Float64MultiArray
 
 from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand
 from svip.action_layout import ARM_BLOCK, ARMS
@@ -34,6 +30,7 @@ from svip.real_cell.interbotix import arm_state, driver_command
 from svip.real_cell.settings import load_real_cell_config
 from svip_msgs.srv import GetCellStatus, ResetCell
 from svip_ros import conversions as conv
+from svip_ros.arm_commands import ArmCommandInputs
 from svip_ros.node import declare, guarded, guarded_service, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
@@ -53,6 +50,12 @@ class AdapterNode(Node):
             "config": declare(self, "config", "real_cell.yaml", "driver conventions (config/)"),
             "rate_hz": declare(self, "rate_hz", 50.0, "control rate (must match the cell)"),
             "on_limit": declare(self, "on_limit", "reject", "reject or clip commands at limits"),
+            "settle_s": declare(
+                self, "settle_s", 1.0, "an arm is busy at most this long after its trajectory"
+            ),
+            "settle_tolerance": declare(
+                self, "settle_tolerance", 0.005, "... or until this close to its command (rad)"
+            ),
             "camera_position": declare(
                 self, "camera_position", [0.0, 0.0, 0.0], "calibration: optical frame in world (m)"
             ),
@@ -65,7 +68,9 @@ class AdapterNode(Node):
         if abs(1.0 / p["rate_hz"] - limits.dt) > 1e-9:
             raise ValueError(f"rate_hz {p['rate_hz']} differs from the cell's {1 / limits.dt} Hz")
         self.camera_pose = self._calibration(p["camera_position"], p["camera_orientation"])
-        self.adapter = DriverAdapter(limits, epoch=self.now())
+        self.adapter = DriverAdapter(
+            limits, self.now(), float(p["settle_s"]), float(p["settle_tolerance"])
+        )
         self.frames = FramePairing(self.cfg.pair_tolerance_s, self.cfg.camera.frame_rate_hz)
         self.info: CameraInfo | None = None
         self._published_joints = -1.0
@@ -77,7 +82,6 @@ class AdapterNode(Node):
         self.pub_labels = self.create_publisher(Image, "top/segmentation/image_raw", SENSOR)
         self.pub_info = self.create_publisher(CameraInfo, "top/depth/camera_info", SENSOR)
         self.pub_pose = self.create_publisher(PoseStamped, "top/camera_pose", RELIABLE)
-        self.pub_rejected = self.create_publisher(String, "~/rejected", RELIABLE)
         self.pub_group = {
             arm: self.create_publisher(
                 JointGroupCommand, self.cfg.topic(arm, "commands/joint_group"), COMMAND
@@ -101,13 +105,10 @@ class AdapterNode(Node):
                 ),
                 SENSOR,
             )
-            sub(
-                JointTrajectory,
-                f"{arm}/joint_trajectory",
-                guarded(self, f"{arm} trajectory")(lambda msg, a=arm: self.on_trajectory(a, msg)),
-                COMMAND,
-            )
-        sub(Float64MultiArray, "action", guarded(self, "action")(self.on_action), COMMAND)
+        # action and {left,right}/joint_trajectory in, checked; a refused one on ~/rejected
+        self.commands = ArmCommandInputs(
+            self, self.adapter.submit_action, self.adapter.submit_trajectory
+        )
         camera = self.cfg.camera
         sub(Image, camera.depth, guarded(self, "camera depth")(self.on_depth), SENSOR)
         sub(CameraInfo, camera.depth_info, guarded(self, "camera info")(self.on_info), SENSOR)
@@ -191,34 +192,12 @@ class AdapterNode(Node):
         self.pub_info.publish(out)
         self.pub_pose.publish(PoseStamped(header=conv.header(pair.stamp), pose=self.camera_pose))
 
-    # -- the graph's commands -------------------------------------------------------------------
-    def reject(self, what: str, exc: Exception) -> None:
-        """Log and report (~/rejected) a command that was not applied (as the bridge does)."""
-        if isinstance(exc, ValueError):
-            text = f"{what} rejected: {exc}"
-        else:
-            text = f"{what} rejected: internal error: {type(exc).__name__}: {exc}"
-            self.get_logger().error(f"{what}: internal error:\n{traceback.format_exc()}")
-        self.get_logger().error(text)
-        self.pub_rejected.publish(String(data=text))
-
-    def on_action(self, msg: Float64MultiArray) -> None:
-        try:
-            self.adapter.submit_action(np.asarray(msg.data, dtype=np.float64))
-        except Exception as exc:  # reported, nothing moves
-            self.reject("action", exc)
-
-    def on_trajectory(self, arm: str, msg: JointTrajectory) -> None:
-        try:
-            self.adapter.submit_trajectory(arm, conv.from_joint_trajectory(msg, arm))
-        except Exception as exc:  # reported, nothing moves
-            self.reject(f"{arm} trajectory", exc)
-
+    # -- the graph's commands (ArmCommandInputs takes them in) --------------------------------
     def on_tick(self) -> None:
         try:
             command = self.adapter.tick()
         except ValueError as exc:  # the arms hold the command sent last
-            self.reject("command", exc)
+            self.commands.reject("command", exc)
             return
         if command is None:
             return

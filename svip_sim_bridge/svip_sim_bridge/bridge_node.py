@@ -23,7 +23,6 @@ back to back while a trajectory runs; simulated time (/clock) advances only then
 from __future__ import annotations
 
 import time
-import traceback
 from dataclasses import replace
 
 import numpy as np
@@ -31,16 +30,16 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray, String
-from trajectory_msgs.msg import JointTrajectory
+from std_msgs.msg import Float64MultiArray
 
 from svip.cell.bridge import CellBridge
 from svip.evaluation.referee import Referee, RefereeSettings
 from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
+from svip_ros.arm_commands import ArmCommandInputs
 from svip_ros.node import declare, guarded, guarded_service, run
-from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+from svip_ros.qos import RELIABLE, SENSOR
 
 MODES = ("realtime", "lockstep")
 
@@ -98,18 +97,8 @@ class BridgeNode(Node):
         self.pub_labels = self.create_publisher(Image, "top/segmentation/image_raw", SENSOR)
         self.pub_info = self.create_publisher(CameraInfo, "top/depth/camera_info", SENSOR)
         self.pub_pose = self.create_publisher(PoseStamped, "top/camera_pose", RELIABLE)
-        self.pub_rejected = self.create_publisher(String, "~/rejected", RELIABLE)
-
-        self.create_subscription(
-            Float64MultiArray, "action", guarded(self, "action")(self.on_action), COMMAND
-        )
-        for arm in ("left", "right"):
-            self.create_subscription(
-                JointTrajectory,
-                f"{arm}/joint_trajectory",
-                guarded(self, f"{arm} trajectory")(lambda msg, a=arm: self.on_trajectory(a, msg)),
-                COMMAND,
-            )
+        # action and {left,right}/joint_trajectory in; a refused one on ~/rejected
+        self.commands = ArmCommandInputs(self, self.submit_action, self.bridge.submit_trajectory)
         self.create_service(
             ResetCell, "reset_cell", guarded_service(self, "reset_cell")(self.on_reset)
         )
@@ -141,30 +130,9 @@ class BridgeNode(Node):
         )
 
     # -- commands ---------------------------------------------------------------------------
-    def reject(self, what: str, exc: Exception) -> None:
-        """Log and report (~/rejected) a command that was not applied; a bug is reported as
-        an internal error, its traceback logged, so that its sender is never left waiting."""
-        if isinstance(exc, ValueError):
-            text = f"{what} rejected: {exc}"
-        else:
-            text = f"{what} rejected: internal error: {type(exc).__name__}: {exc}"
-            self.get_logger().error(f"{what}: internal error:\n{traceback.format_exc()}")
-        self.get_logger().error(text)
-        self.pub_rejected.publish(String(data=text))
-
-    def on_action(self, msg: Float64MultiArray) -> None:
-        try:
-            self.bridge.submit_action(np.asarray(msg.data, dtype=np.float64))
-        except Exception as exc:  # reported, nothing moves
-            self.reject("action", exc)
-            return
+    def submit_action(self, action: np.ndarray) -> None:
+        self.bridge.submit_action(action)
         self._pending_actions += 1
-
-    def on_trajectory(self, arm: str, msg: JointTrajectory) -> None:
-        try:
-            self.bridge.submit_trajectory(arm, conv.from_joint_trajectory(msg, arm))
-        except Exception as exc:  # reported, nothing moves
-            self.reject(f"{arm} trajectory", exc)
 
     def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
         placement = self.bridge.reset(request.setup, int(request.seed))

@@ -37,7 +37,7 @@ from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import RELIABLE, SENSOR
 
-MAX_CATCH_UP = 10  # control steps run at most per tick (0.2 s of the cell)
+MAX_CATCH_UP = 50  # control steps run at most per tick (1 s of the cell)
 
 
 class StandInDriver(Node):
@@ -63,6 +63,7 @@ class StandInDriver(Node):
         self.depth_scale = self.cfg.camera.depth_scale
         self._last_frame = -np.inf
         self.dt = self.bridge.cell.cfg.control_dt
+        self.bridge.capture()  # the camera's renderer made now, not in the first steps' time
         self._started, self._steps = self.now(), 0
 
         self.pub_joints = {
@@ -113,11 +114,14 @@ class StandInDriver(Node):
         # the cell keeps to the wall clock: the control steps due since the last tick (a late
         # timer on a loaded machine), each with the servos following their commands as fast
         # as they may, clipped to the ranges and velocities; a backlog beyond MAX_CATCH_UP
-        # steps is dropped (the cell then runs behind the clock)
+        # steps is dropped (the cell then runs behind the clock, and says so)
         stamp = self.now()
         due = int((stamp - self._started) / self.dt) - self._steps
         if due > MAX_CATCH_UP:
             self._started += (due - MAX_CATCH_UP) * self.dt
+            self.get_logger().warning(
+                f"{due - MAX_CATCH_UP} control steps dropped: the cell runs behind the clock"
+            )
             due = MAX_CATCH_UP
         for _ in range(max(due, 0)):
             self.bridge.submit_action(self.target)

@@ -5,7 +5,8 @@ The camera and the segmentation model publish on their own; a pair is made when 
 whose stamp lies within `pair_tolerance_s` of a depth frame's (the depth aligned to colour
 carries its frameset's stamp, the labels the colour frame's), and both are then stamped with the
 depth's. Depth and labels of one pair must be of one size. Frames come out at most
-`frame_rate_hz` often (perception's work per frame is the cost, not the camera's rate).
+`frame_rate_hz` often, within the pairing tolerance (perception's work per frame is the cost,
+not the camera's rate).
 
 The graph's depth is 16UC1 millimetres (`GRAPH_DEPTH_SCALE` m per unit); a camera of another
 depth unit is rescaled, values beyond 16 bits are left out (0, no return).
@@ -72,7 +73,9 @@ class FramePairing:
         # this depth frame and the older ones are done with
         while self._depth and self._depth[0][0] <= depth_stamp:
             self._depth.popleft()
-        if depth_stamp - self._last_out < self.period - 1e-9:
+        # at most one pair a period, give or take the pairing's tolerance (a 30 fps camera's
+        # third frame comes 0.0999 s after the first: it is the next of a 10 Hz stream)
+        if depth_stamp - self._last_out < self.period - self.tolerance - 1e-9:
             return None
         self._last_out = depth_stamp
         return FramePair(depth_stamp, depth_frame, depth, np.asarray(labels, dtype=np.uint8))
