@@ -17,3 +17,12 @@ referee:
   allowed_obstacle_contacts: [gripper_finger, table, "pad/"]
   # On(o, r): o's centre within this of its resting height on r's surface.
   rest_height_tolerance_m: 0.02
+# Trials fanned out over Ray (svip eval --workers N, svip tables --workers N;
+# svip.evaluation.workers).
+workers:
+  # A local Ray's object store: a trial's record is a few kB (Ray's default takes 30 % of the
+  # memory; its floor is 75).
+  object_store_mib: 80
+  # PYTHONHASHSEED of every worker when the driver has none: the planner's search visits sets of
+  # names in hash order, so the workers' plans equal those of a serial run on this hash seed.
+  hash_seed: "0"

@@ -22,6 +22,7 @@ from tqdm import tqdm
 from svip.cell.setups import check_setup_name
 from svip.cell.tasks import task_registry
 from svip.config import load_yaml
+from svip.evaluation.workers import add_worker_arguments
 from svip.files import write_json_atomic
 from svip.learning.training import progress_enabled
 from svip.perception.profiles import PROFILE_NAMES
@@ -131,6 +132,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--region", action="append", default=[], metavar="NAME:X,Y,HALF_X,HALF_Y",
         help="SViP: a named region on the table (metres) that goals may use; repeatable",
     )  # fmt: skip
+    add_worker_arguments(parser, "with --setup: the trials")
     parser.add_argument(
         "--start-step", type=int, default=None,
         help="scripted steps before the policy (default: the dataset's mean T_pre start)",
@@ -265,6 +267,10 @@ def run(args: argparse.Namespace) -> int:
     if args.task is not None and args.skill is not None:
         print("svip eval: --skill runs in its own task's cell (skill.yaml task); leave --task "
               "out", file=sys.stderr)  # fmt: skip
+        return 2
+    if args.skill is not None and (args.workers != 1 or args.address is not None):
+        print("svip eval: --workers and --address fan out --setup runs, not --skill",
+              file=sys.stderr)  # fmt: skip
         return 2
     if args.skill is None:
         if args.setup is None:

@@ -5,6 +5,8 @@ simulated cell, with the metrics of docs/evaluation.md. The options are `svip ev
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import sys
 from pathlib import Path
 
@@ -170,42 +172,120 @@ def build_agent(args: argparse.Namespace):
     return agent
 
 
+def prepared_agent(args: argparse.Namespace):
+    """build_agent's agent, a --goal checked against the setup's first scene before any trial."""
+    agent = build_agent(args)
+    if not (getattr(args, "goal", None) and hasattr(agent, "planner")):
+        return agent
+    from svip.cell.bridge import CellBridge
+    from svip.execution.cell import InProcessCell
+
+    bridge = CellBridge(args.setup, args.seed, on_limit="clip", task=task_of(args).name)
+    try:
+        agent.planner.check_goal(args.goal, InProcessCell(bridge).observe()[0])
+    except ValueError:
+        if hasattr(agent, "close"):
+            agent.close()
+        raise
+    finally:
+        bridge.close()
+    return agent
+
+
+def worker_args(args: argparse.Namespace) -> argparse.Namespace:
+    """The options as a worker gets them: the paths made absolute (a worker's folder is not
+    this one's)."""
+    copy = argparse.Namespace(**vars(args))
+    for key in ("models", "skills", "baselines"):
+        if getattr(copy, key, None):
+            setattr(copy, key, str(Path(getattr(copy, key)).resolve()))
+    return copy
+
+
+# options that change no trial's record: a run resumed with other values of these goes on
+NOT_DECIDING = ("json", "md", "verbose", "workers", "address", "trials", "seed")
+
+
+def trial_log(args: argparse.Namespace):
+    """With --json F: the run's trials as they end, beside F, so that the same command
+    interrupted resumes from them; named by a hash of the options that decide the trials (a
+    run with other ones starts a log of its own), removed once F is written."""
+    import hashlib
+    import json
+
+    from svip.evaluation.tables import TrialLog
+
+    if not args.json:
+        return None
+    deciding = {k: v for k, v in sorted(vars(args).items()) if k not in NOT_DECIDING}
+    key = hashlib.sha256(json.dumps(deciding, default=str).encode()).hexdigest()[:10]
+    path = Path(args.json)
+    return TrialLog(path.with_name(f"{path.stem}.trials-{key}.jsonl"))
+
+
+def _agent_of_run(args: argparse.Namespace, stack: contextlib.ExitStack):
+    """The agent in this process, or with --workers N a pool of N on Ray (closed by `stack`)."""
+    if args.workers == 1:
+        agent = prepared_agent(args)
+    else:
+        from svip.evaluation.workers import ray_session
+
+        if getattr(args, "ros", False):
+            raise ValueError("--workers runs SViP in process or a baseline, not --ros's graph")
+        session = stack.enter_context(ray_session(args.workers, args.address))
+        agent = session.pool(functools.partial(prepared_agent, worker_args(args)))
+    if hasattr(agent, "close"):  # the node graph of --ros, the workers
+        stack.callback(agent.close)
+    return agent
+
+
 def run(args: argparse.Namespace) -> int:
+    from svip.evaluation.harness import TrialRecord, summarize
+    from svip.evaluation.workers import check_workers
+
     if args.trials <= 0:
         print("svip eval: --trials must be positive")
         return 2
-    try:
-        agent = build_agent(args)
-        if getattr(args, "goal", None) and hasattr(agent, "planner"):  # checked before any trial
-            from svip.cell.bridge import CellBridge
-            from svip.execution.cell import InProcessCell
-
-            bridge = CellBridge(args.setup, args.seed, on_limit="clip", task=task_of(args).name)
-            try:
-                agent.planner.check_goal(args.goal, InProcessCell(bridge).observe()[0])
-            finally:
-                bridge.close()
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"svip eval: {exc}")
-        return 2
-    try:
-        seeds = range(args.seed, args.seed + args.trials)
-        summary = run_trials(agent, args.setup, seeds, progress=sys.stderr.isatty())
+    seeds = list(range(args.seed, args.seed + args.trials))
+    with contextlib.ExitStack() as stack:
+        try:
+            check_workers(args.workers, args.address)
+            log = trial_log(args)
+            done = log.records() if log else {}
+            agent = _agent_of_run(args, stack)
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"svip eval: {exc}")
+            return 2
+        todo = [s for s in seeds if s not in done]
+        if len(todo) < len(seeds):
+            print(f"{log.path}: {len(seeds) - len(todo)} trials on file, {len(todo)} to run")
+        try:
+            ran = run_trials(
+                agent,
+                args.setup,
+                todo,
+                progress=sys.stderr.isatty(),
+                on_record=log.append if log else None,
+            )
+        except RuntimeError as exc:  # a worker died
+            print(f"svip eval: {exc}" + (f" (the trials ended are in {log.path})" if log else ""))
+            return 1
+        new = {r["seed"]: r for r in ran["records"]}
+        records = [TrialRecord.from_dict(done[s] if s in done else new[s]) for s in seeds]
+        summary = summarize(agent.name, args.setup, records)
         summary["episode_limit_s"] = referee_settings(args).episode_limit_s
         summary["perception"] = args.perception
         summary["task"] = task_of(args).name
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
         summary["ablate"] = list(parse_ablations(getattr(args, "ablate", None) or ()))
-    finally:
-        if hasattr(agent, "close"):  # the node graph of --ros
-            agent.close()
     table = markdown([summary])
     print(table, end="")
     if args.json:
         write_json(args.json, summary)
         md = args.md or str(Path(args.json).with_suffix(".md"))
         write_text_atomic(md, table)
+        log.path.unlink(missing_ok=True)  # the run is whole in F
         print(f"wrote {args.json} and {md}")
     elif args.md:
         write_text_atomic(args.md, table)

@@ -5,11 +5,14 @@ config/tables.yaml."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import functools
 import sys
 import time
 
 from svip.config import ConfigError
+from svip.evaluation.workers import add_worker_arguments, check_workers
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "same held-out seeds, judged by the referee with one episode limit, and write "
         "tables.md (Wilson 95% intervals beside the paper's figures), tables.json (every "
         "trial) and tables.png into --out. Interrupted, the same command resumes: trials on "
-        "file are not run again (OUT/<agent>/<setup>.jsonl)."
+        "file are not run again (OUT/<agent>/<setup>.jsonl), with or without --workers."
     )
     parser.add_argument("--quick", action="store_true", help="a smoke run (tables.yaml quick)")
     parser.add_argument("--out", default=None, help="output folder (tables.yaml out)")
@@ -30,18 +33,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--episode-limit", type=float, default=None, metavar="SECONDS",
         help="simulated seconds per trial, every agent (evaluation.yaml's)",
     )  # fmt: skip
+    add_worker_arguments(parser, "every agent's trials")
 
 
-def _agent_factory(episode_limit: float | None):
-    """Agents built as `svip eval` builds them (its defaults), once per agent name."""
+def build_agent(name: str, episode_limit: float | None):
+    """The agent `name` as `svip eval --agent NAME` builds it (its defaults)."""
     from svip.commands import eval_skill, eval_svip
 
+    parser = argparse.ArgumentParser()
+    eval_skill.add_arguments(parser)
+    args = parser.parse_args(["--agent", name])
+    args.episode_limit = episode_limit
+    return eval_svip.build_agent(args)
+
+
+def _agent_factory(episode_limit: float | None, session=None):
+    """Agents built once per agent name: in this process, or as a pool of a Ray session's
+    workers (svip.evaluation.workers), each worker building its own."""
+
     def make(name: str):
-        parser = argparse.ArgumentParser()
-        eval_skill.add_arguments(parser)
-        args = parser.parse_args(["--agent", name])
-        args.episode_limit = episode_limit
-        return eval_svip.build_agent(args)
+        if session is None:
+            return build_agent(name, episode_limit)
+        return session.pool(functools.partial(build_agent, name, episode_limit))
 
     return make
 
@@ -69,23 +82,33 @@ def run(args: argparse.Namespace) -> int:
             )
         if args.episode_limit is not None and not args.episode_limit > 0:
             raise ValueError(f"--episode-limit must be > 0, got {args.episode_limit}")
+        check_workers(args.workers, args.address)
     except (ValueError, ConfigError) as exc:
         print(f"svip tables: {exc}", file=sys.stderr)
         return 2
     out = args.out or settings.out
     started = time.perf_counter()
     try:
-        summaries = run_tables(
-            settings,
-            _agent_factory(args.episode_limit),
-            out,
-            quick=args.quick,
-            agents=agents,
-            progress=sys.stderr.isatty(),
-        )
+        with contextlib.ExitStack() as stack:
+            session = None
+            if args.workers > 1:
+                from svip.evaluation.workers import ray_session
+
+                session = stack.enter_context(ray_session(args.workers, args.address))
+            summaries = run_tables(
+                settings,
+                _agent_factory(args.episode_limit, session),
+                out,
+                quick=args.quick,
+                agents=agents,
+                progress=sys.stderr.isatty(),
+            )
     except (ValueError, FileNotFoundError) as exc:
         print(f"svip tables: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # a worker died; the trials ended are on file
+        print(f"svip tables: {exc} (run it again to resume)", file=sys.stderr)
+        return 1
     written = write_tables(summaries, settings, out)
     print(written["text"], end="")
     print(

@@ -7,7 +7,7 @@ baselines, so that all run on the same seeds, referee and episode limit in one r
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -39,11 +39,27 @@ class TrialRecord:
     # is the last of them (e.g. whether a replan moved the pole shows only here)
     plans: list[list[str]] = field(default_factory=list)
 
+    @classmethod
+    def from_dict(cls, row: dict) -> TrialRecord:
+        """A record from its asdict() form (a trial log's line, a summary's `records`)."""
+        return cls(**{k: v for k, v in row.items() if k in cls.__dataclass_fields__})
+
 
 class Agent(Protocol):
     name: str
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord: ...
+
+
+class Pool(Protocol):
+    """Agents on several workers (svip.evaluation.workers.TrialPool): `trials` yields each
+    seed's record (run_one's) as its trial ends, in any order."""
+
+    name: str
+
+    def trials(
+        self, setup: str, seeds: list[int], planning_limit_s: float
+    ) -> Iterator[TrialRecord]: ...
 
 
 def summarize(agent: str, setup: str, records: list[TrialRecord]) -> dict:
@@ -67,44 +83,59 @@ def summarize(agent: str, setup: str, records: list[TrialRecord]) -> dict:
     }
 
 
+def run_one(agent: Agent, setup: str, seed: int, planning_limit_s: float) -> TrialRecord:
+    """One trial: a crash fails it, planning past `planning_limit_s` fails it too."""
+    t0 = time.perf_counter()
+    try:
+        record = agent.run_trial(setup, seed)
+    except Exception as exc:  # a crash of one trial is a failed trial, not a lost run
+        record = TrialRecord(setup, seed, False, 0, 0.0, message=f"crashed: {exc!r}")
+    record.wall_time = time.perf_counter() - t0
+    if record.planning_time > planning_limit_s:
+        record.success = False
+        record.message = f"planning took {record.planning_time:.1f} s > {planning_limit_s} s"
+    return record
+
+
 def run_trials(
-    agent: Agent,
+    agent: Agent | Pool,
     setup: str,
     seeds: Iterable[int],
     progress: bool = True,
     planning_limit_s: float | None = None,
     on_record: Callable[[TrialRecord], None] | None = None,
 ) -> dict:
-    """Run one trial per seed; a crash fails its trial, planning past `planning_limit_s`
-    (default: the referee's) fails it too. `on_record` gets each record as its trial ends."""
+    """Run one trial per seed (run_one), in this process or, given a Pool
+    (svip.evaluation.workers), on its workers; the summary's records are in seed order either
+    way. `on_record` gets each record as its trial ends."""
     if planning_limit_s is None:
         planning_limit_s = RefereeSettings.load().planning_limit_s
     seeds = list(seeds)
+    if hasattr(agent, "trials"):
+        ended = agent.trials(setup, seeds, planning_limit_s)
+    else:
+        ended = (run_one(agent, setup, seed, planning_limit_s) for seed in seeds)
     records = []
-    bar = tqdm(seeds, desc=f"{agent.name} {setup}", unit="trial", disable=not progress)
-    for seed in bar:
-        t0 = time.perf_counter()
-        try:
-            record = agent.run_trial(setup, seed)
-        except Exception as exc:  # a crash of one trial is a failed trial, not a lost run
-            record = TrialRecord(setup, seed, False, 0, 0.0, message=f"crashed: {exc!r}")
-        record.wall_time = time.perf_counter() - t0
-        if record.planning_time > planning_limit_s:
-            record.success = False
-            record.message = f"planning took {record.planning_time:.1f} s > {planning_limit_s} s"
-        records.append(record)
-        if on_record is not None:
-            on_record(record)
-        done = sum(r.success for r in records)
-        bar.set_postfix(success=f"{done}/{len(records)}")
-        if not progress:
-            print(
-                f"{setup} seed {seed}: {'ok' if record.success else 'FAIL'} "
-                f"({record.sequence_length} steps, plan {record.planning_time:.2f} s, "
-                f"{record.sim_time:.1f} s simulated) "
-                f"{record.message}",
-                flush=True,
-            )
+    bar = tqdm(total=len(seeds), desc=f"{agent.name} {setup}", unit="trial", disable=not progress)
+    try:
+        for record in ended:
+            records.append(record)
+            if on_record is not None:
+                on_record(record)
+            bar.update(1)
+            bar.set_postfix(success=f"{sum(r.success for r in records)}/{len(records)}")
+            if not progress:
+                print(
+                    f"{setup} seed {record.seed}: {'ok' if record.success else 'FAIL'} "
+                    f"({record.sequence_length} steps, plan {record.planning_time:.2f} s, "
+                    f"{record.sim_time:.1f} s simulated) "
+                    f"{record.message}",
+                    flush=True,
+                )
+    finally:
+        bar.close()
+    order = {seed: i for i, seed in enumerate(seeds)}
+    records.sort(key=lambda r: order[r.seed])
     return summarize(agent.name, setup, records)
 
 

@@ -133,11 +133,6 @@ class TrialLog:
             os.fsync(f.fileno())
 
 
-def _record(row: dict[str, Any]) -> TrialRecord:
-    fields = TrialRecord.__dataclass_fields__
-    return TrialRecord(**{k: v for k, v in row.items() if k in fields})
-
-
 def run_tables(
     settings: TablesSettings,
     make_agent: Callable[[str], Agent],
@@ -166,7 +161,7 @@ def run_tables(
                           f"{len(todo)} to run", flush=True)  # fmt: skip
                     run_trials(agent, setup, todo, progress, on_record=log.append)
                     done = log.records()
-                records = [_record(done[s]) for s in seeds_of[setup] if s in done]
+                records = [TrialRecord.from_dict(done[s]) for s in seeds_of[setup] if s in done]
                 summary = summarize(AGENT_NAMES[name], setup, records)
                 summaries.setdefault(table, {}).setdefault(setup, {})[name] = summary
         finally:
