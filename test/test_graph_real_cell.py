@@ -250,10 +250,9 @@ def test_a_plan_runs_on_the_real_cells_graph(module_ros_node, graph, driver_comm
     )
     before = status(module_ros_node).control_steps
     feedback: list = []
-    # replans allowed beyond executive.yaml's 2: at a load average of 13-17 a place was seen
-    # 4.9-11.6 cm off the spot in 4 of 8 runs (the socket was 12 cm from it before the pick),
-    # and the replan that followed saw the goal hold or placed it again; once the third attempt
-    # failed too
+    # replans allowed beyond executive.yaml's 2: before the adapter's longer settle, at a load
+    # average of 13-17, a place was seen 5-12 cm off the spot in 3 of 8 runs and replanned (once
+    # the third attempt failed too); in the 3 runs since, none
     goal = ExecutePlan.Goal(goal="(On socket spot)", seed=0, max_replans=5)
     accepted, result = action_result(client, goal, 400, feedback)
     assert accepted
