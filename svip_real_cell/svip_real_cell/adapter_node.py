@@ -15,11 +15,9 @@ dropped. reset_cell is answered, always with success false: the graph cannot res
 
 from __future__ import annotations
 
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import Pose
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray
 
 from interbotix_xs_msgs.msg import JointGroupCommand, JointSingleCommand
 from svip.action_layout import ARM_BLOCK, ARMS
@@ -31,8 +29,9 @@ from svip.real_cell.settings import load_real_cell_config
 from svip_msgs.srv import GetCellStatus, ResetCell
 from svip_ros import conversions as conv
 from svip_ros.arm_commands import ArmCommandInputs
+from svip_ros.cell_topics import CellTopics
 from svip_ros.node import declare, guarded, guarded_service, run
-from svip_ros.qos import COMMAND, RELIABLE, SENSOR
+from svip_ros.qos import COMMAND, SENSOR
 
 SETUP = "real"  # what get_cell_status names the episode: the cell as it stands
 
@@ -75,13 +74,7 @@ class AdapterNode(Node):
         self.info: CameraInfo | None = None
         self._published_joints = -1.0
 
-        self.pub_joints = self.create_publisher(JointState, "joint_states", RELIABLE)
-        self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
-        self.pub_command = self.create_publisher(Float64MultiArray, "command", RELIABLE)
-        self.pub_depth = self.create_publisher(Image, "top/depth/image_raw", SENSOR)
-        self.pub_labels = self.create_publisher(Image, "top/segmentation/image_raw", SENSOR)
-        self.pub_info = self.create_publisher(CameraInfo, "top/depth/camera_info", SENSOR)
-        self.pub_pose = self.create_publisher(PoseStamped, "top/camera_pose", RELIABLE)
+        self.topics = CellTopics(self)  # the graph's side: what the bridge publishes
         self.pub_group = {
             arm: self.create_publisher(
                 JointGroupCommand, self.cfg.topic(arm, "commands/joint_group"), COMMAND
@@ -176,11 +169,7 @@ class AdapterNode(Node):
                 f"camera info of {info.width}x{info.height} in '{info.header.frame_id}' for "
                 f"frames of {w}x{h} in '{pair.frame_id}'"
             )
-        hdr = conv.header(pair.stamp, pair.frame_id)
-        self.pub_depth.publish(conv.image(pair.depth, "16UC1", hdr))
-        self.pub_labels.publish(conv.image(pair.labels, "mono8", hdr))
-        out = CameraInfo(
-            header=hdr,
+        info = CameraInfo(
             height=info.height,
             width=info.width,
             distortion_model=info.distortion_model,
@@ -189,8 +178,8 @@ class AdapterNode(Node):
             r=list(info.r),
             p=list(info.p),
         )
-        self.pub_info.publish(out)
-        self.pub_pose.publish(PoseStamped(header=conv.header(pair.stamp), pose=self.camera_pose))
+        hdr = conv.header(pair.stamp, pair.frame_id)
+        self.topics.frame(hdr, pair.depth, pair.labels, info, self.camera_pose)
 
     # -- the graph's commands (ArmCommandInputs takes them in) --------------------------------
     def on_tick(self) -> None:
@@ -205,12 +194,12 @@ class AdapterNode(Node):
             joints, motor = driver_command(command[ARM_BLOCK[arm]], self.cfg)
             self.pub_group[arm].publish(JointGroupCommand(name=self.cfg.arm_group, cmd=joints))
             self.pub_single[arm].publish(JointSingleCommand(name=self.cfg.gripper_joint, cmd=motor))
-        self.pub_command.publish(Float64MultiArray(data=command.tolist()))
-        self.pub_clock.publish(Clock(clock=conv.to_stamp(self.adapter.status(self.now()).time)))
+        self.topics.command(command)
+        self.topics.clock(self.adapter.status(self.now()).time)
         state = self.adapter.joint_state()
         if state is not None and state[0] > self._published_joints:
             self._published_joints = state[0]
-            self.pub_joints.publish(conv.cell_joint_state(*state))
+            self.topics.joints(*state)
 
     # -- services -----------------------------------------------------------------------------
     def on_status(self, _request, response: GetCellStatus.Response):

@@ -26,11 +26,7 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray
 
 from svip.cell.bridge import CellBridge
 from svip.evaluation.referee import Referee, RefereeSettings
@@ -38,8 +34,8 @@ from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_
 from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
 from svip_ros.arm_commands import ArmCommandInputs
+from svip_ros.cell_topics import CellTopics
 from svip_ros.node import declare, guarded, guarded_service, run
-from svip_ros.qos import RELIABLE, SENSOR
 
 MODES = ("realtime", "lockstep")
 
@@ -90,13 +86,7 @@ class BridgeNode(Node):
             )
         self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
 
-        self.pub_joints = self.create_publisher(JointState, "joint_states", RELIABLE)
-        self.pub_clock = self.create_publisher(Clock, "clock", RELIABLE)
-        self.pub_command = self.create_publisher(Float64MultiArray, "command", RELIABLE)
-        self.pub_depth = self.create_publisher(Image, "top/depth/image_raw", SENSOR)
-        self.pub_labels = self.create_publisher(Image, "top/segmentation/image_raw", SENSOR)
-        self.pub_info = self.create_publisher(CameraInfo, "top/depth/camera_info", SENSOR)
-        self.pub_pose = self.create_publisher(PoseStamped, "top/camera_pose", RELIABLE)
+        self.topics = CellTopics(self)  # the cell's state and camera frames
         # action and {left,right}/joint_trajectory in; a refused one on ~/rejected
         self.commands = ArmCommandInputs(self, self.submit_action, self.bridge.submit_trajectory)
         self.create_service(
@@ -202,11 +192,9 @@ class BridgeNode(Node):
 
     def publish_state(self) -> None:
         t = self.bridge.cell.time
-        self.pub_clock.publish(Clock(clock=conv.to_stamp(t)))
-        self.pub_joints.publish(
-            conv.cell_joint_state(t, self.bridge.joint_positions(), self.bridge.joint_velocities())
-        )
-        self.pub_command.publish(Float64MultiArray(data=self.bridge.cell.command.tolist()))
+        self.topics.clock(t)
+        self.topics.joints(t, self.bridge.joint_positions(), self.bridge.joint_velocities())
+        self.topics.command(self.bridge.cell.command)
 
     def republish_camera(self) -> None:
         """Lock-stepped and idle: the camera's view again, for nodes that joined late."""
@@ -222,16 +210,9 @@ class BridgeNode(Node):
         hdr = conv.header(frame.stamp, self.p["camera_frame"])
         depth_units = np.round(frame.depth / self.p["depth_scale"])
         depth = np.clip(depth_units, 0, 65535).astype(np.uint16)
-        self.pub_depth.publish(conv.image(depth, "16UC1", hdr))
-        self.pub_labels.publish(conv.image(frame.labels, "mono8", hdr))
         h, w = frame.shape
-        self.pub_info.publish(conv.camera_info(frame.K, w, h, hdr))
-        self.pub_pose.publish(
-            PoseStamped(
-                header=conv.header(frame.stamp, "world"),
-                pose=conv.pose_from_matrix(frame.T_world_cam),
-            )
-        )
+        info = conv.camera_info(frame.K, w, h, hdr)
+        self.topics.frame(hdr, depth, frame.labels, info, conv.pose_from_matrix(frame.T_world_cam))
 
     def destroy_node(self) -> None:
         self.bridge.close()
