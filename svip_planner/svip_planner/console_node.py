@@ -71,6 +71,9 @@ class ConsoleNode(Node):
         regions = [r for r in declare(self, "regions", [""], "NAME:X,Y,HALF_X,HALF_Y") if r]
         self.service_timeout_s = float(declare(self, "service_timeout_s", 20.0, "reply wait"))
         self.plan_timeout_s = float(declare(self, "plan_timeout_s", 120.0, "plan_task wait"))
+        rejected_topic = str(
+            declare(self, "rejected_topic", "sim_bridge/rejected", "the cell's refusals")
+        )
         self.stop_settings = settings.stop
         sources = PlannerSources(planner_config=planner_yaml, skills=tuple(skills))
         region_names = [r.name for r in load_scene_graph_config().regions]
@@ -112,7 +115,7 @@ class ConsoleNode(Node):
             (Plan, "planner/plan", self.on_plan, LATCHED),
             (Float64MultiArray, "command", self.on_command, RELIABLE),
             (Float64MultiArray, "action", self.on_action, COMMAND),
-            (String, "sim_bridge/rejected", self.on_rejected, RELIABLE),
+            (String, rejected_topic, self.on_rejected, RELIABLE),
         ]
         for msg_type, topic, callback, qos in subscriptions:
             self.create_subscription(msg_type, topic, guarded(self, topic)(callback), qos)
