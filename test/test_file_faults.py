@@ -610,3 +610,20 @@ def test_svip_train_on_a_corrupt_manifest_stops_before_training(tmp_path: Path) 
     line = _one_clear_line(result, manifest)
     assert "not valid JSON" in line and "svip train --skill insert" in line
     assert {p.name: p.read_bytes() for p in manifest.parent.iterdir()} == before
+
+
+def test_svip_demos_indexes_its_bags_anew_when_the_index_is_corrupt(tmp_path: Path) -> None:
+    """The index is derived from the bags: a corrupt one is rebuilt from them, and the bag it
+    lost track of is neither recorded over nor recorded again."""
+    from svip.bags import read_index
+
+    index, _ = _demos_index(tmp_path)
+    bag = tmp_path / "episode_0003"
+    before = {p.name: p.read_bytes() for p in bag.iterdir()}
+    damage(index, "garbage", "json")
+    result = svip("demos", "--n", "1", "--seed", "3", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"{index}: not text" in result.stdout and "indexing the 1 bags" in result.stdout
+    assert "1 episodes already" in result.stdout
+    assert [e.file for e in read_index(tmp_path)] == ["episode_0003"]
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
