@@ -54,6 +54,7 @@ discovery server that the launcher of the server's host runs as the node `discov
 
 from __future__ import annotations
 
+import importlib.util
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -162,6 +163,19 @@ def node_parameters(params_file: str | Path, node_name: str) -> dict[str, Any]:
     return merged
 
 
+def _findable(module: str) -> bool:
+    """False only where the module's top package is here and the module is not in it (a name
+    cut short, as in a truncated graph file); a package only the node's host or environment has
+    is not checked."""
+    top = module.split(".", 1)[0]
+    try:
+        if importlib.util.find_spec(top) is None or top == module:
+            return True
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a parent package that does not import here
+        return True
+
+
 def _node(entry: Any, index: int, where: str, default_policy: str) -> NodeSpec:
     here = f"{where}: nodes[{index}]"
     if not isinstance(entry, dict):
@@ -174,6 +188,8 @@ def _node(entry: Any, index: int, where: str, default_policy: str) -> NodeSpec:
         raise LaunchError(f"{here}: 'name' must be a ROS node name, got {name!r}")
     if not isinstance(module, str) or not _MODULE.match(module):
         raise LaunchError(f"{here} ({name}): 'module' must be a Python module path, got {module!r}")
+    if not _findable(module):
+        raise LaunchError(f"{here} ({name}): no module {module!r} in its package")
     parameters: dict[str, Any] = {}
     if entry.get("params") is not None:
         try:
