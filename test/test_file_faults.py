@@ -311,13 +311,11 @@ KINDS = {k.name: k for k in _kinds()}
 # (A graph file's half names a module cut short, which load_graph finds missing.) A trial log
 # cut short is a crash while appending: its torn line is dropped (below).
 # Numbers written as words: a node's parameters are typed by the node that declares them (rclpy
-# refuses the wrong type when the node starts); learning.yaml's sections are read by the part
-# being trained; a models manifest's numbers (seed, metrics) are a record no reader uses;
-# skill.yaml and an empty skill dataset's JSON hold no number.
+# refuses the wrong type when the node starts); a models manifest's numbers (seed, metrics) are
+# a record no reader uses; skill.yaml and an empty skill dataset's JSON hold no number.
 UNTELLABLE = {
     ("node parameters", "truncated"),
     ("node parameters", "wrong_type"),
-    ("config/learning.yaml", "wrong_type"),
     ("models manifest.json", "wrong_type"),
     ("models manifest.json (policies)", "wrong_type"),
     ("skill.yaml", "wrong_type"),

@@ -42,9 +42,17 @@ class Fitted:
 
 @config_loader
 def learning_config(name: str = "learning.yaml") -> dict[str, Any]:
+    """learning.yaml, each section's model and training runs parsed once here (what the fits
+    parse again), so that a value of the wrong type names the file before any training."""
     raw = load_yaml(name)
     for s in SECTIONS:
         require(raw, s, name)
+        for quick in (True, False):
+            train_config(raw[s], quick, s)
+    QGeneratorConfig.from_dict(raw["q_generator"])
+    TauGeneratorConfig.from_dict(raw["tau_generator"])
+    ValidatorConfig.from_dict(raw["validator"].get("model", {}))
+    PolicyConfig.from_dict(dict(require(raw["policy"], "model", "policy")))
     return raw
 
 
