@@ -23,6 +23,8 @@
 #                   vertical axis, so its cloud tells its yaw only modulo that turn (a grasp
 #                   learned from it is judged so, svip.learning.grasp_accuracy); 0: any turn.
 #                   Default: a box 2 (its half turn), a cylinder 0; a square box says 4
+#   copy_of         optional: the declared object this one is a copy of (the same shape); what
+#                   was learned on that one (its grasp generators) serves this one too
 #   added           optional: the scene builder (svip.cell.scene) adds the object, which the
 #                   gym-aloha MJCF lacks, in the scene variants that ask for it: `position`
 #                   [x, y] of its body, `rgba`; a free cylinder also `mass`, `com_z` (its
@@ -94,7 +96,7 @@ cube:
   yaw_symmetry: 4      # a cube: its quarter turns look the same
   # In another task's scene (the combined task's insertion MJCF) the scene builder adds it as
   # the Transfer Cube MJCF has it: 50 g, its inertia, friction and contact softness.
-  added:
+  added: &cube_body
     position: [0.2, 0.5]
     mass: 0.05
     inertia: [0.002, 0.002, 0.002]
@@ -103,3 +105,106 @@ cube:
     solimp: [2.0, 1.0, 0.01]
     rgba: [1.0, 0.0, 0.0, 1.0]
   graspable: true
+
+# Table-to-Bin Clearance's other cubes (tasks.yaml `clearance`): the handoff's cube again, in
+# other colours, each its own object and label (the scene builder adds those a placement places).
+
+cube_2:
+  label: 10
+  body: box_2
+  joint: box_2_joint
+  geoms: [box_2]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.0, 0.6, 0.2, 1.0]}
+  graspable: true
+
+cube_3:
+  label: 11
+  body: box_3
+  joint: box_3_joint
+  geoms: [box_3]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.1, 0.3, 0.9, 1.0]}
+  graspable: true
+
+cube_4:
+  label: 12
+  body: box_4
+  joint: box_4_joint
+  geoms: [box_4]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.9, 0.5, 0.0, 1.0]}
+  graspable: true
+
+cube_5:
+  label: 13
+  body: box_5
+  joint: box_5_joint
+  geoms: [box_5]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.6, 0.1, 0.7, 1.0]}
+  graspable: true
+
+cube_6:
+  label: 14
+  body: box_6
+  joint: box_6_joint
+  geoms: [box_6]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.0, 0.7, 0.7, 1.0]}
+  graspable: true
+
+cube_7:
+  label: 15
+  body: box_7
+  joint: box_7_joint
+  geoms: [box_7]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.9, 0.2, 0.5, 1.0]}
+  graspable: true
+
+cube_8:
+  label: 16
+  body: box_8
+  joint: box_8_joint
+  geoms: [box_8]
+  rest_z: 0.02
+  shape: {box: [0.02, 0.02, 0.02]}
+  yaw_symmetry: 4
+  copy_of: cube
+  added: {<<: *cube_body, rgba: [0.5, 0.5, 0.1, 1.0]}
+  graspable: true
+
+corner_bin:
+  # Table-to-Bin Clearance's bin (the paper's: at the table's top-left corner), larger than
+  # `bin` so that eight cubes lie in it side by side. Out of the right arm's reach (its inside
+  # is 0.75 m or more from the right arm's base; grasps from above end near 0.71 m,
+  # setups.yaml `unreachable`), so cubes only the right arm reaches go to the left arm first.
+  label: 17
+  body: corner_bin
+  geoms: [corner_bin/floor, corner_bin/wall-1, corner_bin/wall-2, corner_bin/wall-3, corner_bin/wall-4]
+  rest_z: 0.0
+  shape: {box: [0.11, 0.08, 0.03]}   # 0.06 m high
+  graspable: false
+  added:
+    position: [-0.34, 0.84]
+    wall: 0.004
+    rgba: [0.45, 0.3, 0.2, 1.0]

@@ -46,10 +46,19 @@ def write_objects(tmp_path: Path, raw: dict) -> Path:
 
 
 def test_the_registry_reads_the_project_objects() -> None:
-    assert OBJECTS.names == ("peg", "socket", "pole", "bin", "cube")
+    cubes = tuple(f"cube_{k}" for k in range(2, 9))  # Table-to-Bin's (tasks.yaml clearance)
+    assert OBJECTS.names == ("peg", "socket", "pole", "bin", "cube", *cubes, "corner_bin")
     # recorded bags in data/demos store these integers
-    assert OBJECTS.labels() == {"peg": 5, "socket": 6, "pole": 7, "bin": 8, "cube": 9}
-    assert [OBJECTS.name_of(label) for label in (5, 6, 7, 8, 9)] == list(OBJECTS.names)
+    assert OBJECTS.labels() == {
+        "peg": 5,
+        "socket": 6,
+        "pole": 7,
+        "bin": 8,
+        "cube": 9,
+        **{c: 10 + k for k, c in enumerate(cubes)},
+        "corner_bin": 17,
+    }
+    assert [OBJECTS.name_of(label) for label in range(5, 18)] == list(OBJECTS.names)
     peg = OBJECTS["peg"]
     assert (peg.body, peg.joint, peg.geoms, peg.rest_z) == (
         "peg",
@@ -61,8 +70,8 @@ def test_the_registry_reads_the_project_objects() -> None:
     assert OBJECTS["socket"].footprint_half == (0.06, 0.022)
     assert OBJECTS["socket"].part("pin") == ("pin",)
     assert OBJECTS["pole"].shape == CylinderShape(0.0175, 0.15)
-    assert OBJECTS.graspable() == ("peg", "socket", "pole", "cube")  # the bin is fixed
-    assert OBJECTS.free() == ("peg", "socket", "pole", "cube")
+    assert OBJECTS.graspable() == ("peg", "socket", "pole", "cube", *cubes)  # the bins are fixed
+    assert OBJECTS.free() == ("peg", "socket", "pole", "cube", *cubes)
 
 
 def test_the_yaw_symmetry_is_the_objects() -> None:
@@ -70,6 +79,7 @@ def test_the_yaw_symmetry_is_the_objects() -> None:
     # cylinder at any turn; the cube says so itself, the others have their shape's default
     assert {n: OBJECTS[n].yaw_symmetry for n in OBJECTS.names} == {
         "peg": 2, "socket": 2, "pole": 0, "bin": 2, "cube": 4,
+        **{f"cube_{k}": 4 for k in range(2, 9)}, "corner_bin": 2,
     }  # fmt: skip
     assert OBJECTS["cube"].yaw_period == pytest.approx(math.pi / 2)
     assert OBJECTS["peg"].yaw_period == pytest.approx(math.pi)
@@ -97,6 +107,8 @@ def test_label_names_are_the_cell_parts_and_the_objects() -> None:
         7: "pole",
         8: "bin",
         9: "cube",
+        **{8 + k: f"cube_{k}" for k in range(2, 9)},
+        17: "corner_bin",
     }
 
 
@@ -228,7 +240,7 @@ def test_the_scene_builder_adds_a_declared_object(tmp_path: Path) -> None:
 
     raw = declarations()
     raw["can"] = {
-        "label": 10,
+        "label": 30,
         "body": "can",
         "joint": "can_joint",
         "geoms": ["can"],
@@ -249,7 +261,7 @@ def test_the_scene_builder_adds_a_declared_object(tmp_path: Path) -> None:
     assert model.geom("can").size[:2].tolist() == [0.03, 0.05]
     assert model.body("can").pos.tolist() == [0.0, 0.3, 0.05]
     labels = geom_label_table(model, load_perception_config(objects=objects).labels)
-    assert labels[model.geom("can").id] == 10
+    assert labels[model.geom("can").id] == 30
 
 
 def test_a_scene_variant_adds_only_declared_added_objects() -> None:
@@ -260,3 +272,17 @@ def test_a_scene_variant_adds_only_declared_added_objects() -> None:
     with pytest.raises(ValueError, match="'peg' is in the MJCF"):
         build_spec(SceneVariant(objects=("peg",)))
     assert SceneVariant(objects=("pole", "bin")) == SceneVariant(objects=("bin", "pole"))
+
+
+def test_a_copy_is_learned_as_its_original_and_has_its_shape() -> None:
+    objects = object_registry()
+    assert objects["cube_5"].learned_as == "cube" and objects["cube"].learned_as == "cube"
+    assert objects["cube_5"].shape == objects["cube"].shape
+    twin = {**CUBE, "label": 11, "copy_of": "cube"}
+    registry = ObjectRegistry.from_mapping({"cube": CUBE, "twin": twin})
+    assert registry["twin"].learned_as == "cube"
+    with pytest.raises(ConfigError, match="copy_of 'ghost' is not an object declared"):
+        ObjectRegistry.from_mapping({"cube": CUBE, "twin": {**twin, "copy_of": "ghost"}})
+    with pytest.raises(ConfigError, match="a copy of 'cube' has its shape"):
+        bigger = {**twin, "shape": {"box": [0.03, 0.03, 0.03]}}
+        ObjectRegistry.from_mapping({"cube": CUBE, "twin": bigger})

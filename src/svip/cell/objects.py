@@ -37,6 +37,7 @@ _KEYS = {
     "graspable",
     "added",
     "yaw_symmetry",
+    "copy_of",
 }
 _ADDED_KEYS = {
     "position",
@@ -112,6 +113,14 @@ class ObjectSpec:
     # n: the object looks the same turned by 360/n degrees about its vertical axis, so a cloud
     # tells its yaw only modulo that turn (a box 2, a cube 4); 0: any turn (an upright cylinder)
     yaw_symmetry: int = 2
+    # the declared object this one is a copy of (the same shape): what was learned on that one
+    # (its grasp generators) serves this one; None: an object of its own
+    copy_of: str | None = None
+
+    @property
+    def learned_as(self) -> str:
+        """The object whose learned models serve this one: the one it is a copy of, or itself."""
+        return self.copy_of or self.name
 
     @property
     def yaw_period(self) -> float | None:
@@ -162,6 +171,18 @@ class ObjectRegistry(NamedRegistry[ObjectSpec]):
                 )
             by_name[spec.name] = spec
             self._names[spec.label] = spec.name
+        for spec in specs:
+            original = by_name.get(spec.copy_of) if spec.copy_of else None
+            if spec.copy_of and (original is None or original.copy_of):
+                raise ConfigError(
+                    f"{source} {spec.name}: copy_of {spec.copy_of!r} is not an object declared "
+                    "on its own"
+                )
+            if original is not None and original.shape != spec.shape:
+                raise ConfigError(
+                    f"{source} {spec.name}: a copy of {spec.copy_of!r} has its shape "
+                    f"({original.shape}), not {spec.shape}"
+                )
         super().__init__(by_name, source)
 
     @classmethod
@@ -303,6 +324,7 @@ def _parse_object(name: str, raw: Any, source: str) -> ObjectSpec:
         graspable=graspable,
         added=None if raw.get("added") is None else _added(raw["added"], f"{where}.added"),
         yaw_symmetry=symmetry,
+        copy_of=None if raw.get("copy_of") is None else str(raw["copy_of"]),
     )
 
 

@@ -197,12 +197,15 @@ class SViPStreams:
         object's cloud, each sample also turned about the object's z by each turn that leaves
         it looking the same (objects.yaml yaw_symmetry: a box's half turn, a cube's quarter
         turns; its cloud cannot tell them apart), or geometric top-down grasps for objects no
-        demonstration grasped."""
+        demonstration grasped. An object declared a copy of another (objects.yaml copy_of:
+        Table-to-Bin's cubes of the handoff's) takes that one's generators, conditioned on its
+        own cloud."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return
         T_inv = np.linalg.inv(pose_matrix(perceived.pose))
-        skills = self.models.tau_skills(obj)
+        learned_as = cell_config().objects[obj].learned_as
+        skills = self.models.tau_skills(learned_as)
         if not skills:
             yield from self._geometric_grasps(arm, obj)
             return
@@ -211,7 +214,7 @@ class SViPStreams:
             # the skills with a generator for obj take turns (SkillModelSet.tau_skills)
             generator = self.models.of(skills[batch % len(skills)])
             taus = generator.sample_tau(
-                obj,
+                learned_as,
                 perceived.cloud,
                 self.settings.tau_batch,
                 self.seed * 1000 + batch,
