@@ -14,6 +14,8 @@
 #              (simulated seconds; default 0, one control step)
 #   skill      the BiOperation that completes the task: the referee judges (DoneBiOp <skill>)
 #              by the task's success rule
+#   episode_limit_s, planning_limit_s  optional: the task's own limits of a trial's simulated
+#              time and planning time (default: evaluation.yaml's referee's)
 #   demo       {script: insertion | handoff (svip.demos.scripts SCRIPTS), config: its settings
 #              file, out: the default output folder of `svip demos --task NAME`}
 
@@ -51,3 +53,21 @@ combined:
     handoff: {reward: transfer, objects: [cube], success_hold_s: 0.5}
   # a handoff, a drop into the bin and an insertion, each with its transits
   episode_limit_s: 120.0
+
+clearance:
+  # The paper's Table-to-Bin Clearance: the Object Handoff scene with more cubes and a bin at
+  # the table's top-left corner, the goal every cube in the bin (setups_clearance.yaml). The
+  # bin is out of the right arm's reach and the cubes far right out of the left's, so those go
+  # from hand to hand: by the learned handoff (the cube it was learned on) or a place where both
+  # arms reach. No scripted demonstration.
+  mjcf: bimanual_viperx_transfer_cube.xml
+  objects: [cube, cube_2, cube_3, cube_4, cube_5, cube_6, cube_7, cube_8, corner_bin]
+  fixtures: [corner_bin]
+  setups: setups_clearance.yaml
+  skills:
+    handoff: {reward: transfer, objects: [cube], success_hold_s: 0.5}
+  # eight cubes, each a pick and a drop with their transits, some relayed through the other hand
+  episode_limit_s: 300.0
+  # a plan for each cube (the executive's agenda, executive.yaml agenda_min_literals), each
+  # within the 30 s that the other tasks' plans take at most
+  planning_limit_s: 240.0

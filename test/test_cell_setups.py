@@ -169,3 +169,44 @@ def test_unreachable_object_is_out_of_its_holders_reach(seed: int) -> None:
 def test_a_setup_names_the_objects_it_places() -> None:
     with pytest.raises(KeyError, match="places no 'pole'; it places: peg, socket"):
         sample_setup("id", 0).pose("pole")
+
+
+def test_a_counted_setup_places_the_first_n_objects_apart_and_brings_a_goal_for_each() -> None:
+    """Table-to-Bin (tasks.yaml clearance): `table-to-bin:N` places N cubes, the first beyond
+    the left arm's reach, each centre at least min_separation from the others; its goal has a
+    literal per placed object; without a count it is the least."""
+    from svip.cell.kinematics import can_grasp_from_above
+    from svip.cell.setups import setup_goal, split_setup_name
+
+    entry = setups_config("clearance")["setups"]["table-to-bin"]
+    gap = entry["min_separation"]
+    for n in range(3, 9):
+        for seed in (0, 1, 2):
+            s = sample_setup(f"table-to-bin:{n}", seed, task="clearance")
+            assert s.name == f"table-to-bin:{n}" and list(s.objects) == list(entry["objects"])[:n]
+            poses = list(s.objects.values())
+            assert all(
+                np.linalg.norm(a.xy - b.xy) >= gap
+                for i, a in enumerate(poses)
+                for b in poses[i + 1 :]
+            )
+            far = s.pose("cube")
+            assert not can_grasp_from_above("left", np.array([far.x, far.y, 0.02]), far.yaw, 0.2)
+    assert sample_setup("table-to-bin", 5, task="clearance") == sample_setup(
+        "table-to-bin:3", 5, task="clearance"
+    )
+    assert setup_goal("table-to-bin:4", "clearance") == (
+        "(and (In corner_bin cube) (In corner_bin cube_2) (In corner_bin cube_3) "
+        "(In corner_bin cube_4))"
+    )
+    assert split_setup_name("id") == ("id", None)
+    for bad, message in [
+        ("table-to-bin:9", "places 3 to 8 objects, not 9"),
+        ("table-to-bin:2", "places 3 to 8 objects, not 2"),
+        ("table-to-bin:x", "must be a positive integer"),
+        ("shelf:4", "unknown setup 'shelf:4'"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            sample_setup(bad, 0, task="clearance")
+    with pytest.raises(ValueError, match="has a fixed set of objects"):
+        sample_setup("id:3", 0)

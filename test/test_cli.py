@@ -78,4 +78,4 @@ def test_eval_takes_a_task_and_checks_its_setups_and_agents() -> None:
     assert "the baselines are trained on insertion only" in baseline.stdout
     with_skill = svip("eval", "--task", "handoff", "--skill", "handoff", "--trials", "1")
     assert with_skill.returncode == 2 and "leave --task out" in with_skill.stderr
-    assert "--task {insertion,handoff,combined}" in svip("eval", "--help").stdout
+    assert "--task {insertion,handoff,combined,clearance}" in svip("eval", "--help").stdout

@@ -22,7 +22,7 @@ from svip.demos.scripts import SCRIPTS
 
 def test_the_registry_reads_the_project_tasks() -> None:
     tasks = task_registry()
-    assert tasks.names == ("insertion", "handoff", "combined")
+    assert tasks.names == ("insertion", "handoff", "combined", "clearance")
     assert tasks.default.name == "insertion" and task_spec().name == "insertion"
     handoff = tasks["handoff"]
     assert handoff.mjcf == "bimanual_viperx_transfer_cube.xml"

@@ -186,6 +186,30 @@ def _sample_unreachable(
     raise RuntimeError(f"setup {name!r} seed {seed}: no valid placement in {cfg['max_tries']}")
 
 
+def _sample_scattered(
+    cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator, objects: ObjectRegistry
+) -> dict[str, ObjectPose]:
+    """Objects in the listed order, each from its own box (keys x, y) or else the setup's `area`,
+    every one's centre at least `min_separation` from those placed before it (all drawn again
+    after `max_tries` draws of one object, up to `max_tries` times)."""
+    gap = float(cfg["min_separation"])
+    tries = int(cfg["max_tries"])
+    for _ in range(tries):
+        placed: dict[str, ObjectPose] = {}
+        for obj, own in cfg["objects"].items():
+            box = {**cfg["area"], **(own or {})}
+            for _ in range(tries):
+                pose = _pose(rng, box, box.get("yaw", cfg["yaw"]))
+                if all(np.linalg.norm(pose.xy - p.xy) >= gap for p in placed.values()):
+                    placed[obj] = pose
+                    break
+            else:
+                break
+        else:
+            return placed
+    raise RuntimeError(f"setup {name!r} seed {seed}: no valid placement in {tries} tries")
+
+
 _Sampler = Callable[
     [dict[str, Any], str, int, np.random.Generator, ObjectRegistry], dict[str, ObjectPose]
 ]
@@ -193,6 +217,7 @@ _Sampler = Callable[
 SAMPLERS: dict[str, _Sampler] = {
     "boxed": _sample_boxed,
     "unreachable": _sample_unreachable,
+    "scattered": _sample_scattered,
 }
 
 
@@ -210,17 +235,54 @@ def setup_names(task: str | None = None) -> tuple[str, ...]:
 SETUP_NAMES: tuple[str, ...] = setup_names()
 
 
-def setup_goal(name: str, task: str | None = None) -> str | None:
-    """The goal a setup brings (its `goal:`, the combined task's), or None."""
+def split_setup_name(name: str) -> tuple[str, int | None]:
+    """A setup name and its object count: `table-to-bin:5` -> ('table-to-bin', 5), a plain name
+    -> (name, None). The count is part of the name so that it travels wherever a setup name
+    does (a trial's JSON, the bridge's reset_cell)."""
+    base, sep, count = str(name).partition(":")
+    if not sep:
+        return base, None
+    if not count.isdigit():
+        raise ValueError(f"setup {name!r}: the count after ':' must be a positive integer")
+    return base, int(count)
+
+
+def setup_entry(name: str, task: str | None = None) -> dict[str, Any]:
+    """The setups file's entry of a setup name (a count in the name keeps the first that many of
+    its objects; see split_setup_name); a ValueError for an unknown name or a bad count."""
     check_setup_name(name, task)
-    goal = setups_config(task)["setups"][name].get("goal")
+    base, count = split_setup_name(name)
+    entry = dict(setups_config(task)["setups"][base])
+    bounds = entry.get("counts")
+    if bounds is None:
+        if count is not None:
+            raise ValueError(f"setup {base!r} has a fixed set of objects: no count ({name!r})")
+        return entry
+    low, high = int(bounds[0]), int(bounds[1])
+    count = low if count is None else count
+    if not low <= count <= high:
+        raise ValueError(f"setup {base!r} places {low} to {high} objects, not {count}")
+    listed = entry["objects"]
+    entry["objects"] = {o: listed[o] for o in list(listed)[:count]}
+    return entry
+
+
+def setup_goal(name: str, task: str | None = None) -> str | None:
+    """The goal a setup brings (its `goal:`, or `goal_each:` written for each object it
+    places, `{object}` standing for the object), or None."""
+    entry = setup_entry(name, task)
+    if "goal_each" in entry:
+        each = [str(entry["goal_each"]).format(object=o) for o in entry["objects"]]
+        return each[0] if len(each) == 1 else f"(and {' '.join(each)})"
+    goal = entry.get("goal")
     return None if goal is None else str(goal)
 
 
 def check_setup_name(name: str, task: str | None = None) -> str:
     """The name itself, or a ValueError listing the valid setup names of the task."""
     names = setup_names(task)
-    if name not in names:
+    base, _count = split_setup_name(name)
+    if base not in names:
         spec = task_spec(task)
         raise ValueError(
             f"unknown setup {name!r} of task {spec.name!r}; valid setups: {', '.join(names)}"
@@ -260,7 +322,9 @@ def sample_setup(
     check_setup_name(name, spec.name)
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    cfg = setups_config(spec.name)["setups"][name]
+    cfg = setup_entry(name, spec.name)
+    if "counts" in cfg:  # one name per count: table-to-bin is table-to-bin:3, drawn as that
+        name = f"{split_setup_name(name)[0]}:{len(cfg['objects'])}"
     objects = cell_config().objects
     _checked_objects(cfg, name, spec, objects)
     sampler = str(cfg.get("sampler", "boxed"))

@@ -30,6 +30,7 @@ _KEYS = {
     "demo",
     "success_hold_s",
     "episode_limit_s",
+    "planning_limit_s",
     "fixtures",
 }
 _DEMO_KEYS = {"script", "config", "out"}
@@ -69,6 +70,7 @@ class TaskSpec:
     rules: tuple[SuccessRule, ...]  # the BiOperations the referee judges; the first completes it
     demo: DemoSpec | None = None  # None: no scripted demonstration (the combined task)
     episode_limit_s: float | None = None  # None: evaluation.yaml's referee limit
+    planning_limit_s: float | None = None  # None: evaluation.yaml's referee limit
     # fixed objects (objects.yaml, `added:`) in every scene of the task, where the cell's
     # layout has them (the bin): known to the planner as fixtures, as a real cell's are
     fixtures: tuple[str, ...] = ()
@@ -136,6 +138,7 @@ def _parse_task(name: str, raw: Any, source: str) -> TaskSpec:
     raw = checked_keys(raw, _KEYS, where, "the task's keys")
     objects = _names(require(raw, "objects", where), f"{where}.objects")
     limit = raw.get("episode_limit_s")
+    planning = raw.get("planning_limit_s")
     return TaskSpec(
         name=name,
         mjcf=str(require(raw, "mjcf", where)),
@@ -144,6 +147,9 @@ def _parse_task(name: str, raw: Any, source: str) -> TaskSpec:
         rules=_rules(raw, objects, where),
         demo=None if raw.get("demo") is None else _demo(raw["demo"], f"{where}.demo"),
         episode_limit_s=None if limit is None else _seconds(limit, f"{where}.episode_limit_s"),
+        planning_limit_s=None
+        if planning is None
+        else _seconds(planning, f"{where}.planning_limit_s"),
         fixtures=_fixtures(raw.get("fixtures", []), objects, f"{where}.fixtures"),
     )
 

@@ -85,6 +85,9 @@ def referee_settings(args: argparse.Namespace):
     from svip.evaluation.referee import RefereeSettings
 
     settings = RefereeSettings.load()
+    planning = task_of(args).planning_limit_s  # the task's own (tasks.yaml), else evaluation.yaml's
+    if planning is not None:
+        settings = dataclasses.replace(settings, planning_limit_s=planning)
     limit = getattr(args, "episode_limit", None)
     if limit is None:  # the task's own limit (tasks.yaml), else evaluation.yaml's
         own = task_of(args).episode_limit_s
@@ -264,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
                 agent,
                 args.setup,
                 todo,
+                planning_limit_s=referee_settings(args).planning_limit_s,
                 progress=sys.stderr.isatty(),
                 on_record=log.append if log else None,
             )

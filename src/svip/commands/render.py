@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from svip.cell.env import InsertionCell
-from svip.cell.setups import SETUP_NAMES
+from svip.cell.env import Cell
+from svip.cell.setups import check_setup_name
+from svip.cell.tasks import task_registry
 from svip.perception.render import render_png
 from svip.perception.settings import load_perception_config
 
@@ -15,7 +16,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "Draw the simulated cell reset to a seeded setup, as seen from one of its cameras, "
         "into a PNG file, so that a person can look at a setup."
     )
-    parser.add_argument("--setup", default="id", choices=SETUP_NAMES, help="setup (default: id)")
+    parser.add_argument(
+        "--task",
+        default=None,
+        choices=task_registry().names,
+        help="cell task of config/tasks.yaml (default: the first, the insertion)",
+    )
+    parser.add_argument(
+        "--setup",
+        default="id",
+        help="a setup of the task (setups.yaml and the task's setups file; default: id); a "
+        "setup with a count of objects takes NAME:N (table-to-bin:8)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the setup sampler")
     parser.add_argument("--out", default="scene.png", help="output PNG (default: scene.png)")
     parser.add_argument(
@@ -30,7 +42,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     picture = load_perception_config().picture
-    cell = InsertionCell()
+    try:
+        check_setup_name(args.setup, args.task)
+    except ValueError as exc:
+        print(f"svip render: {exc}")
+        return 2
+    cell = Cell(task=args.task)
     placement = cell.reset(args.setup, args.seed)
     try:
         path = render_png(

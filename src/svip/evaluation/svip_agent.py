@@ -55,7 +55,13 @@ class SViPAgent:
             )
             result, over = ExecutionResult(False, ""), ""
             try:
-                executive.run(goal=self.goal, seed=seed, result=result)
+                # the executive plans within the referee's planning limit (the task's own)
+                executive.run(
+                    goal=self.goal,
+                    seed=seed,
+                    time_limit=self.referee.planning_limit_s,
+                    result=result,
+                )
             except EpisodeLimitReached as exc:  # the referee stopped the clock
                 over = str(exc)
             verdict = referee.verdict(goal, over)
