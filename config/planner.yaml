@@ -20,6 +20,10 @@ search:
   generalize:
     test-safe-biop: ["?o", "?p"]
     test-cfree-conf: {vars: ["?h", "?q:sample-biop-conf", "?o", "?p"], after: 2}
+    # '?p@S': poses S sampled for the same inputs. An arm that reached none of three placements
+    # of an object in a region (the right arm, Table-to-Bin's corner bin) reaches none there;
+    # one it reached (a placement on the table) keeps the region open to it.
+    test-reachable: {vars: ["?h", "?p@sample-placement"], after: 3, unless_passed: true}
   generalize_after: 1
   # A generator called since the last failed search gets no new optimistic outputs (its real
   # ones stand for it); a search in that state gives up after this many expanded states, then

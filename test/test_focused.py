@@ -209,3 +209,55 @@ def test_two_solves_with_one_planner_share_no_state() -> None:
     assert first.solved and first.stream_failures["test-clear"] == 3  # -1.0, 0.1, 0.2
     assert outcome(second) == outcome(first) == outcome(fresh)
     assert {k: (id(v), repr(v)) for k, v in vars(planner).items()} == before
+
+
+def test_a_failure_generalizes_over_the_samples_of_the_same_stream_inputs() -> None:
+    """'?p@S': every value stream S gave for the same inputs (a placement's object and region)
+    stands for the others; values it gave for other inputs are not touched, and with
+    unless_passed one binding of the key that passed keeps it open."""
+    from svip.planning.focused import FocusedRun
+
+    tested = []
+    order = [0.1, 0.2, 0.3, 0.9]
+
+    def sample_pose(_b, region):
+        lo, hi = region
+        for x in order:
+            yield (lo + (hi - lo) * x,)
+
+    def clear(_b, x):
+        tested.append(x)
+        return 0.5 < x <= 1.0  # 'nowhere' made a region at (10, 11) never is
+
+    def planner(unless_passed: frozenset[str] = frozenset()) -> FocusedPlanner:
+        settings = FocusedSettings(
+            generalize={"test-clear": ("?p@sample-pose",)},
+            generalize_after_of={"test-clear": 2},
+            generalize_unless_passed=unless_passed,
+        )
+        return FocusedPlanner(
+            toy_domain(), {"sample-pose": sample_pose, "test-clear": clear}, settings
+        )
+
+    far = problem("nowhere")
+    far.values["nowhere"] = (10.0, 11.0)
+    far.init.add(("Region", "nowhere"))
+    result = planner().solve(far, time_limit=5.0)
+    assert not result.solved and tested == pytest.approx([10.1, 10.2])  # two failed: no more
+    tested.clear()
+    order[1] = 0.8  # in 'goal' one failure, then a pass: under the two its key needs
+    assert planner().solve(problem("goal"), time_limit=5.0).solved
+    assert tested == pytest.approx([0.1, 0.8])
+
+    p = planner(frozenset({"test-clear"}))
+    run = FocusedRun(deadline=0.0, facts=set(), objects={}, values={})
+    run.origin.update(pa="sample-pose", pb="sample-pose", pc="sample-pose")
+    run.source.update(pa=("b1", "far"), pb=("b1", "far"), pc=("b1", "goal"))
+    decl = p.decls["test-clear"]
+    key = p._generalization_key(run, decl, {"?b": "b1", "?p": "pa"})
+    assert key == p._generalization_key(run, decl, {"?b": "b1", "?p": "pb"})
+    assert key != p._generalization_key(run, decl, {"?b": "b1", "?p": "pc"})
+    run.failed_on[key] = 2
+    assert p._generalized_failure(run, decl, {"?b": "b1", "?p": "pb"})
+    run.passed_on.add(key)
+    assert not p._generalized_failure(run, decl, {"?b": "b1", "?p": "pb"})

@@ -140,6 +140,9 @@ class FocusedSettings:
     generalize: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     generalize_after: int = 3
     generalize_after_of: Mapping[str, int] = field(default_factory=dict)  # per test, else above
+    # Tests whose generalized failure stands only while no binding with the same key passed:
+    # an arm that reached one placement a stream sampled on the table may reach others there.
+    generalize_unless_passed: frozenset[str] = frozenset()
     # A search with instances disabled (FocusedRun.disabled) gives up after this many expanded
     # states (proving that no plan exists without new samples can take long; asking for them is
     # cheaper).
@@ -161,6 +164,9 @@ class FocusedSettings:
     def __post_init__(self) -> None:  # copies: a caller's later changes do not reach them
         object.__setattr__(self, "generalize", dict(self.generalize))
         object.__setattr__(self, "generalize_after_of", dict(self.generalize_after_of))
+        object.__setattr__(
+            self, "generalize_unless_passed", frozenset(self.generalize_unless_passed)
+        )
         object.__setattr__(self, "eager_tests", tuple(self.eager_tests))
         object.__setattr__(self, "expensive", frozenset(self.expensive))
         object.__setattr__(self, "batch", dict(self.batch))
@@ -179,6 +185,10 @@ class FocusedRun:
     counter: Iterator[int] = field(default_factory=itertools.count)  # optimistic objects' names
     failed_on: dict[tuple, int] = field(default_factory=dict)  # generalization key -> failures
     origin: dict[str, str] = field(default_factory=dict)  # object -> the stream that produced it
+    # object -> the inputs of the stream instance that produced it (a placement's object, region)
+    source: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    passed_on: set[tuple] = field(default_factory=set)  # generalization keys a test passed for
+    generalized: int = 0  # how many keys reached their generalization so far
     # Generator instances called since the last search without a plan: they get no new
     # optimistic outputs until then (PDDLStream's focused algorithm disables them likewise),
     # so the skeletons use the values they produced before asking for more.
@@ -277,6 +287,9 @@ class FocusedPlanner:
         depth = 1
         result: TampResult | None = None
         shortest: int | None = None  # actions of the shortest skeleton with nothing disabled
+        shortest_at = 0  # run.generalized when it was found: a skeleton a generalized failure
+        # has ruled out since (the right arm dropping into a bin it reaches nowhere) is no
+        # measure of a detour
         detours = 0
         while time.perf_counter() < run.deadline:
             iterations += 1
@@ -337,6 +350,8 @@ class FocusedPlanner:
                 depth += 1
                 continue
             length = sum(not a.name.startswith(STREAM_PREFIX) for a in found.plan)
+            if run.generalized != shortest_at:
+                shortest, shortest_at = None, run.generalized
             if not run.disabled:
                 shortest = length if shortest is None else min(shortest, length)
             elif (
@@ -425,6 +440,7 @@ class FocusedPlanner:
                         name = f"{OPTIMISTIC}{var.lstrip('?')}{next(run.counter)}"
                         optimistic_objects[name] = self.types[decl.name][var]
                         run.origin[name] = decl.name
+                        run.source[name] = inputs
                         binding[var] = name
                         outputs.append(name)
                     certified = tuple(_substitute(a, binding) for a in decl.certified)
@@ -449,17 +465,22 @@ class FocusedPlanner:
         self, run: FocusedRun, decl: StreamDecl, binding: dict[str, str]
     ) -> tuple | None:
         """The values a generalized failure is keyed on: each named variable's object; '?x:S'
-        restricts the generalization to objects ?x that stream S produced (None otherwise)."""
+        restricts the generalization to objects ?x that stream S produced (None otherwise);
+        '?x@S' too, keyed on the inputs S was called with (every placement sampled for the same
+        object and region stands for the others)."""
         variables = self.settings.generalize.get(decl.name)
         if not variables:
             return None
-        key: list[str | None] = [decl.name]
+        key: list[Any] = [decl.name]
         for v in variables:
-            name, _, origin = v.partition(":")
+            by_inputs = "@" in v
+            name, _, origin = v.partition("@" if by_inputs else ":")
             obj = binding.get(name)
             if origin:
                 if run.origin.get(obj or "") != origin:
                     return None
+                if by_inputs:
+                    key.append((origin, run.source.get(obj or "")))
                 continue
             key.append(obj)
         return tuple(key)
@@ -470,7 +491,9 @@ class FocusedPlanner:
         key = self._generalization_key(run, decl, binding)
         settings = self.settings
         after = settings.generalize_after_of.get(decl.name, settings.generalize_after)
-        return key is not None and run.failed_on.get(key, 0) >= after
+        if key is None or run.failed_on.get(key, 0) < after:
+            return False
+        return decl.name not in settings.generalize_unless_passed or key not in run.passed_on
 
     def _schema(self, action: _StreamAction, instances) -> ActionSchema:
         inputs = tuple(action.binding[v] for v in action.decl.inputs)
@@ -611,6 +634,7 @@ class FocusedPlanner:
             name = f"{var.lstrip('?')}{len(run.values)}"
             run.values[name] = value
             run.origin[name] = decl.name
+            run.source[name] = tuple(binding[v] for v in decl.inputs)
             run.objects[name] = self.types[decl.name][var]
             bound[var] = name
         for atom in decl.certified:
@@ -650,11 +674,19 @@ class FocusedPlanner:
         if inst.result is None:
             inst.calls += 1
             inst.result = bool(self.streams[decl.name](*(values.get(i, i) for i in inst.inputs)))
+            key = self._generalization_key(run, decl, binding)
             if not inst.result:
                 inst.failures += 1
-                key = self._generalization_key(run, decl, binding)
                 if key is not None:
                     run.failed_on[key] = run.failed_on.get(key, 0) + 1
+                    run.generalized += self._generalized_failure(run, decl, binding) and (
+                        run.failed_on[key]
+                        == self.settings.generalize_after_of.get(
+                            decl.name, self.settings.generalize_after
+                        )
+                    )
+            elif key is not None:
+                run.passed_on.add(key)
         if inst.result:
             for atom in decl.certified:
                 run.facts.add(_substitute(atom, binding))

@@ -296,17 +296,22 @@ class PlanResult:
         return self.plan is not None
 
 
-def _generalization(spec: dict) -> tuple[dict[str, tuple[str, ...]], dict[str, int]]:
-    """planner.yaml search.generalize: test -> [variables] or {vars: [...], after: N}."""
-    variables, after = {}, {}
+def _generalization(
+    spec: dict,
+) -> tuple[dict[str, tuple[str, ...]], dict[str, int], frozenset[str]]:
+    """planner.yaml search.generalize: test -> [variables] or {vars: [...], after: N,
+    unless_passed: bool}."""
+    variables, after, unless_passed = {}, {}, set()
     for test, entry in spec.items():
         if isinstance(entry, dict):
             variables[test] = tuple(entry["vars"])
             if "after" in entry:
                 after[test] = int(entry["after"])
+            if entry.get("unless_passed"):
+                unless_passed.add(test)
         else:
             variables[test] = tuple(entry)
-    return variables, after
+    return variables, after, frozenset(unless_passed)
 
 
 def stream_chain_depth(domain: DomainModel) -> int:
@@ -330,7 +335,9 @@ def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
     """The focused loop's settings from planner.yaml's `search` (eager tests the domain has no
     stream for are left out; the levels of optimistic outputs at least the domain's longest
     chain of generators)."""
-    generalize, generalize_after_of = _generalization(search.get("generalize") or {})
+    generalize, generalize_after_of, unless_passed = _generalization(
+        search.get("generalize") or {}
+    )
     return FocusedSettings(
         max_depth=max(int(search["max_depth"]), stream_chain_depth(domain)),
         stream_cost=float(search["stream_cost"]),
@@ -342,6 +349,7 @@ def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
         generalize=generalize,
         generalize_after=int(search.get("generalize_after", 3)),
         generalize_after_of=generalize_after_of,
+        generalize_unless_passed=unless_passed,
         disabled_max_expanded=int(search.get("disabled_max_expanded", 500)),
         eager_tests=tuple(
             t for t in search.get("eager_tests") or () if t in {d.name for d in domain.streams}
