@@ -35,3 +35,9 @@ place_tolerance_m: 0.04  # a placed object seen farther than this (xy) from its 
 # (svip.execution.held): the camera reads held objects badly (a held socket's box 85 deg and
 # 44 mm off, a held peg's 8.5 cm off, under the realistic profile); farther, perception stands.
 held_agreement_m: 0.05
+# A goal of this many placements (On, In) of different objects or more, and nothing else
+# (Table-to-Bin's cubes in the bin), is planned a placement at a time, in the goal's order,
+# each from the scene as then seen with those before it kept (svip.execution.executive
+# goal_agenda): planned whole, the search's stream instances grew past 20 000 at three cubes
+# and it found no plan in 120 s; a placement at a time took 2-15 s each at eight.
+agenda_min_literals: 3

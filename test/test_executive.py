@@ -148,7 +148,7 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
         held_at = env.data.qpos.copy()
         ahead = env.command
         ahead[3] += 0.15
-        bridge.mux.set_action(ahead)
+        bridge.commands.mux.set_action(ahead)  # as a held-back arm leaves it, unchecked
         for _ in range(3):  # the cell moves a command by one step's velocity limit at most
             bridge.step()
             env.data.qpos[:] = held_at  # ... and the arm does not follow it
@@ -161,3 +161,21 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
         assert np.allclose(cell.joint_positions()[ARM_JOINTS["left"]], goal, atol=0.02)
     finally:
         bridge.close()
+
+
+def test_a_goal_of_placements_of_different_objects_is_planned_by_agenda() -> None:
+    from svip.execution.executive import goal_agenda
+
+    bins = "(and (In corner_bin cube) (In corner_bin cube_2) (On cube_3 table))"
+    assert goal_agenda(bins, 3) == (
+        "(In corner_bin cube)",
+        "(In corner_bin cube_2)",
+        "(On cube_3 table)",
+    )
+    assert goal_agenda(bins, 4) is None  # fewer placements than the agenda asks for
+    # anything but placements of different objects is planned whole (a skill's effect, a
+    # negative literal, one object twice)
+    assert goal_agenda("(and (DoneBiOp handoff) (DoneBiOp insert) (In bin cube))", 3) is None
+    assert goal_agenda("(and (In bin cube) (not (On peg table)) (In bin peg))", 3) is None
+    assert goal_agenda("(and (In bin cube) (On cube table) (In bin peg))", 3) is None
+    assert goal_agenda("(In bin cube)", 1) is None

@@ -38,7 +38,7 @@ from svip.planning.motion import MotionPlanner
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import PrimitiveError, pick_trajectory, place_trajectory, timed
-from svip.skills.pddl import UnknownObjectError
+from svip.skills.pddl import UnknownObjectError, conjunction, parse_sexpr
 
 if TYPE_CHECKING:
     from svip.skills.effects import SkillEffect
@@ -69,6 +69,7 @@ class ExecutiveSettings:
     command_lag_tolerance: float
     place_tolerance: float
     held_agreement: float
+    agenda_min_literals: int  # a goal of this many placements or more is planned by agenda
 
     @classmethod
     @config_loader
@@ -92,7 +93,30 @@ class ExecutiveSettings:
             command_lag_tolerance=float(raw["command_lag_tolerance_rad"]),
             place_tolerance=float(raw["place_tolerance_m"]),
             held_agreement=float(raw["held_agreement_m"]),
+            agenda_min_literals=int(raw["agenda_min_literals"]),
         )
+
+
+# The predicates of a placement goal's literals (an object on a region, in a container).
+PLACEMENTS = ("On", "In")
+
+
+def goal_agenda(goal: str, min_literals: int) -> tuple[str, ...] | None:
+    """The literals of a goal planned one at a time, in the goal's order: a conjunction of
+    `min_literals` or more placements (On, In) of different objects (Table-to-Bin's cubes in the
+    bin); None for any other goal (planned whole). Each placement is planned from the scene
+    as then seen, with those before it kept: the search grows with the objects a plan moves,
+    and a goal of independent placements needs none of them planned together."""
+    literals = conjunction(parse_sexpr(goal), "goal")
+    placements = [
+        lit for lit in literals if lit.positive and lit.atom[0] in PLACEMENTS and len(lit.atom) == 3
+    ]
+    objects = {lit.atom[2] if lit.atom[0] == "In" else lit.atom[1] for lit in placements}
+    if len(literals) < max(min_literals, 2) or len(placements) < len(literals):
+        return None
+    if len(objects) < len(placements):
+        return None
+    return tuple(f"({' '.join(lit.atom)})" for lit in literals)
 
 
 def rest_untouched(
@@ -201,18 +225,22 @@ class Executive:
         result = result if result is not None else ExecutionResult(False, "")
         goal = goal or self.planner.config["goal"]
         budget = float(time_limit or self.planner.config["time_limit_s"])
-        for attempt in range(self.settings.max_replans + 1):
+        agenda = goal_agenda(goal, self.settings.agenda_min_literals)
+        attempt = failures = 0
+        while failures <= self.settings.max_replans:
             self.displaced.clear()  # a new plan starts from where the arms are
             self.unchecked.clear()
             scene = self._look_for_hidden(self.observe())
+            target = goal if agenda is None else self._agenda_target(goal, agenda, scene)
             left = budget - result.planning_time
             if left <= 0:
                 result.message = f"planning time of {budget:.0f} s used up"
                 return result
             try:
                 planned = self.planner.plan(
-                    scene, goal, left, seed=seed + 1000 * attempt, done=self.done
+                    scene, target, left, seed=seed + 1000 * attempt, done=self.done
                 )
+                attempt += 1
             except UnknownObjectError as exc:  # e.g. knocked off the table: nothing to plan on
                 result.message = f"planning failed: {exc} in the scene as now perceived"
                 self.say(result.message)
@@ -233,20 +261,34 @@ class Executive:
             except StepFailed as exc:
                 self.say(f"step failed: {exc}")
                 result.message = str(exc)
-                if attempt < self.settings.max_replans:
+                failures += 1
+                if failures <= self.settings.max_replans:
                     result.replans += 1
                     self.say("replanning from the current scene")
                 continue
             if self.goal_holds(goal):
                 result.success, result.message = True, "goal reached"
                 return result
-            result.message = f"the plan ran, but {goal} is not seen to hold"
+            if target != goal and self.goal_holds(target):
+                continue  # the agenda's next placement: a new plan, not a replan
+            result.message = f"the plan ran, but {target} is not seen to hold"
             self.say(result.message)
-            if attempt < self.settings.max_replans:
+            failures += 1
+            if failures <= self.settings.max_replans:
                 result.replans += 1
                 self.say("replanning from the current scene")
         result.message = f"gave up after {result.replans} replans: {result.message}"
         return result
+
+    def _agenda_target(self, goal: str, agenda: tuple[str, ...], scene: PlanningScene) -> str:
+        """The agenda's placements up to the first one not seen to hold in `scene` (those
+        before it must keep holding); the whole goal once all are seen to."""
+        for k, literal in enumerate(agenda):
+            if not self.planner.goal_holds(literal, scene, self.done.__contains__):
+                target = agenda[: k + 1]
+                self.say(f"agenda: {literal} ({k + 1} of {len(agenda)})")
+                return target[0] if len(target) == 1 else f"(and {' '.join(target)})"
+        return goal
 
     def goal_holds(self, goal: str) -> bool:
         """The goal in the scene as perceived now, (DoneBiOp a) for skills seen done."""
