@@ -124,7 +124,7 @@ class RosCell:
         self.joints: tuple[float, np.ndarray] | None = None
         self.frames: dict[int, dict[str, object]] = {}  # stamp (ns) -> points / objects msgs
         self.rejected: list[str] = []
-        self.episode: tuple | None = None  # (setup, seed, control steps, time) last reported
+        self.episode: tuple | None = None  # (setup, seed, control steps, time, token) last reported
         self.accept_after = 0.0  # wall time before which frames are dropped (after a reset)
         self.cancelled: Callable[[], bool] = lambda: False
         self.held_episode: tuple | None = None  # (setup, seed) an execution runs in
@@ -253,14 +253,28 @@ class RosCell:
             self.held_episode = self.episode[:2] if hold and self.episode else None
 
     def _check_episode(self, reply: GetCellStatus.Response, unanswered: int = 0) -> None:
-        """A new episode (the first status, another setup or seed, the step counter or the
-        time going back): forget what was perceived; frames in flight are dropped for
+        """A new episode (the first status, another setup, seed or episode token, the step
+        counter or the time going back): forget what was perceived; frames in flight are dropped for
         `reset_settle_s` (a reset keeps the time stamps of the episode before, 0). Under a
         held episode it is CellLost."""
-        now = (reply.setup, int(reply.seed), int(reply.control_steps), float(reply.time))
+        now = (
+            reply.setup,
+            int(reply.seed),
+            int(reply.control_steps),
+            float(reply.time),
+            reply.episode,
+        )
         with self.lock:
             last, self.episode = self.episode, now
-            if last is not None and last[:2] == now[:2] and now[2] >= last[2] and now[3] >= last[3]:
+            # the same episode: its token (a bridge restarted in the same setup and seed at step
+            # 0, before the plan's first step had moved the clock, looked like it without one)
+            # and a clock that did not go back
+            if (
+                last is not None
+                and (last[0], last[1], last[4]) == (now[0], now[1], now[4])
+                and now[2] >= last[2]
+                and now[3] >= last[3]
+            ):
                 return
             self.frames.clear()
             self.joints = None

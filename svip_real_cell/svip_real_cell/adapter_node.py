@@ -15,6 +15,8 @@ dropped. reset_cell is answered, always with success false: the graph cannot res
 
 from __future__ import annotations
 
+import uuid
+
 from geometry_msgs.msg import Pose
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -45,6 +47,7 @@ def cell_limits(on_limit: str):
 class AdapterNode(Node):
     def __init__(self) -> None:
         super().__init__("cell_adapter")
+        self.episode = uuid.uuid4().hex  # GetCellStatus.episode
         p = {
             "config": declare(self, "config", "real_cell.yaml", "driver conventions (config/)"),
             "rate_hz": declare(self, "rate_hz", 50.0, "control rate (must match the cell)"),
@@ -211,6 +214,7 @@ class AdapterNode(Node):
             s.time,
             s.busy_arms,
         )
+        response.episode = self.episode  # one per start of the adapter: a real cell has no reset
         response.message = f"t={s.time:.2f} s" + ("" if self.adapter.ready else ", no arms yet")
         return response
 

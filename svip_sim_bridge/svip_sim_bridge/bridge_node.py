@@ -23,6 +23,7 @@ back to back while a trajectory runs; simulated time (/clock) advances only then
 from __future__ import annotations
 
 import time
+import uuid
 from dataclasses import replace
 
 import numpy as np
@@ -43,6 +44,7 @@ MODES = ("realtime", "lockstep")
 class BridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_bridge")
+        self.episode = uuid.uuid4().hex  # GetCellStatus.episode: another at every reset
         p = {
             "setup": declare(self, "setup", "id", "setup of the first reset"),
             "seed": declare(self, "seed", 0, "seed of the first reset"),
@@ -126,6 +128,7 @@ class BridgeNode(Node):
 
     def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
         placement = self.bridge.reset(request.setup, int(request.seed))
+        self.episode = uuid.uuid4().hex
         self.referee.close()  # a new trial: a new referee (the model may be another variant)
         self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
         self.camera = self.bridge.trial_camera(self.profile, int(request.seed))
@@ -144,6 +147,7 @@ class BridgeNode(Node):
         response.setup, response.seed = s.setup, s.seed
         response.control_steps = s.control_steps
         response.time, response.busy_arms = s.time, self.bridge.busy()
+        response.episode = self.episode
         response.message = f"t={s.time:.2f} s"
         return response
 
