@@ -74,8 +74,8 @@ def ray_tmp():
 def test_bad_worker_options_are_errors_before_any_trial(capsys) -> None:
     assert main([*RUN, "--workers", "0"]) == 2
     assert "--workers must be >= 1, got 0" in capsys.readouterr().out
-    assert main([*RUN, "--address", "127.0.0.1:6379"]) == 2
-    assert "--address needs --workers N >= 2" in capsys.readouterr().out
+    assert main([*RUN, "--workers", "2", "--address", "127.0.0.1:9"]) == 2  # nothing listens
+    assert "--address 127.0.0.1:9: no Ray cluster answers there" in capsys.readouterr().out
     assert main(["eval", "--skill", "insert", "--workers", "2"]) == 2
     assert "not --skill" in capsys.readouterr().err
     assert main(["tables", "--quick", "--workers", "0"]) == 2

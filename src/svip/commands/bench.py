@@ -7,6 +7,7 @@ import argparse
 import importlib
 
 from svip.benchmarks.faults import KINDS
+from svip.perception.profiles import PROFILE_NAMES
 
 # name -> (module with run(), what it prints)
 BENCHMARKS = {
@@ -29,6 +30,12 @@ BENCHMARKS = {
         "a labelled point cloud's latency from one process to another within one network "
         "namespace and across two (as the graph across hosts), default and large socket buffers",
     ),
+    "eval-workers": (
+        "svip.benchmarks.eval_workers",
+        "svip eval's trials serially, on a local Ray with 2 workers and on a local Ray cluster "
+        "of one-CPU nodes with 1..N workers (--address): wall time, start-up, trials/min, "
+        "speed-up, records equal to the serial run's, load average",
+    ),
     "faults": (
         "svip_planner.fault_bench",
         "per node of graphs/cell.yaml SIGKILLed during execute_plan (config/faults.yaml: when), "
@@ -47,15 +54,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--kind", choices=KINDS, default="node",
         help="node: each node killed in turn mid-plan (world faults are not implemented yet)",
     )  # fmt: skip
-    faults.add_argument("--trials", type=int, default=3, help="trials per fault (default 3)")
+    faults.add_argument(
+        "--trials", type=int, default=None,
+        help="trials per fault (default 3); eval-workers: trials per leg (default 20)",
+    )  # fmt: skip
     faults.add_argument(
         "--seed", type=int, default=None,
-        help="first trial seed (one trial a seed, the same seeds for every fault); required",
+        help="first trial seed (one trial a seed, the same seeds for every fault or leg); "
+        "required",
     )  # fmt: skip
     faults.add_argument("--json", default=None, help="write the figures as JSON here")
     faults.add_argument(
         "--nodes", default=None,
         help="comma-separated nodes to kill (default: every node with a fault in faults.yaml)",
+    )  # fmt: skip
+    workers = parser.add_argument_group("eval-workers (also --trials, --seed, --json)")
+    workers.add_argument("--setup", default="id", help="the setup of every leg (id)")
+    workers.add_argument(
+        "--perception", choices=PROFILE_NAMES, default="realistic",
+        help="the perception profile of every leg (realistic)",
+    )  # fmt: skip
+    workers.add_argument(
+        "--cluster-nodes", type=int, default=4, metavar="N",
+        help="one-CPU nodes of the local cluster; its legs run 1..N workers (4)",
     )  # fmt: skip
     faults.add_argument("--verbose", action="store_true", help="print execute_plan's feedback")
     faults.add_argument(
@@ -69,6 +90,10 @@ def run(args: argparse.Namespace) -> int:
     import platform
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
+    if args.name == "eval-workers":
+        return _eval_workers(args)
+    if args.trials is None:
+        args.trials = 3
     if args.name != "faults":
         importlib.import_module(BENCHMARKS[args.name][0]).run()
         return 0
@@ -85,6 +110,17 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # a node without a fault, a bad faults.yaml
         print(f"svip bench faults: {exc}")
         return 2
+
+
+def _eval_workers(args: argparse.Namespace) -> int:
+    from svip.benchmarks.eval_workers import run
+
+    trials = 20 if args.trials is None else args.trials
+    if args.seed is None or args.seed < 0 or trials < 1 or args.cluster_nodes < 1:
+        print("svip bench eval-workers: --seed (a fresh block, >= 0) is required; --trials and "
+              "--cluster-nodes must be >= 1")  # fmt: skip
+        return 2
+    return run(args.setup, trials, args.seed, args.perception, args.cluster_nodes, args.json)
 
 
 def _faults_problem(args: argparse.Namespace) -> str | None:

@@ -8,6 +8,7 @@ import argparse
 import contextlib
 import functools
 import sys
+import time
 from pathlib import Path
 
 from svip.evaluation.harness import markdown, run_trials, write_json
@@ -228,11 +229,11 @@ def trial_log(args: argparse.Namespace):
 
 def _agent_of_run(args: argparse.Namespace, stack: contextlib.ExitStack):
     """The agent in this process, or with --workers N a pool of N on Ray (closed by `stack`)."""
-    if args.workers == 1:
+    from svip.evaluation.workers import ray_session, uses_ray
+
+    if not uses_ray(args.workers, args.address):
         agent = prepared_agent(args)
     else:
-        from svip.evaluation.workers import ray_session
-
         if getattr(args, "ros", False):
             raise ValueError("--workers runs SViP in process or a baseline, not --ros's graph")
         session = stack.enter_context(ray_session(args.workers, args.address))
@@ -252,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
     seeds = list(range(args.seed, args.seed + args.trials))
     with contextlib.ExitStack() as stack:
         try:
-            check_workers(args.workers, args.address)
+            check_workers(args.workers)
             log = trial_log(args)
             done = log.records() if log else {}
             agent = _agent_of_run(args, stack)
@@ -262,6 +263,7 @@ def run(args: argparse.Namespace) -> int:
         todo = [s for s in seeds if s not in done]
         if len(todo) < len(seeds):
             print(f"{log.path}: {len(seeds) - len(todo)} trials on file, {len(todo)} to run")
+        started = time.perf_counter()
         try:
             ran = run_trials(
                 agent,
@@ -274,6 +276,7 @@ def run(args: argparse.Namespace) -> int:
         except RuntimeError as exc:  # a worker died
             print(f"svip eval: {exc}" + (f" (the trials ended are in {log.path})" if log else ""))
             return 1
+        trials_wall_s = time.perf_counter() - started
         new = {r["seed"]: r for r in ran["records"]}
         records = [TrialRecord.from_dict(done[s] if s in done else new[s]) for s in seeds]
         summary = summarize(agent.name, args.setup, records)
@@ -283,6 +286,9 @@ def run(args: argparse.Namespace) -> int:
         if getattr(agent, "info", None):  # a baseline's checkpoint and episode limit
             summary["agent_info"] = agent.info
         summary["ablate"] = list(parse_ablations(getattr(args, "ablate", None) or ()))
+        # how this run went (start-up excluded): its trials' wall time, on how many workers
+        summary["run"] = {"workers": args.workers, "trials_run": len(todo),
+                          "trials_wall_s": trials_wall_s}  # fmt: skip
     table = markdown([summary])
     print(table, end="")
     if args.json:

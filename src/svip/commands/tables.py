@@ -12,7 +12,7 @@ import sys
 import time
 
 from svip.config import ConfigError
-from svip.evaluation.workers import add_worker_arguments, check_workers
+from svip.evaluation.workers import add_worker_arguments, check_workers, uses_ray
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             )
         if args.episode_limit is not None and not args.episode_limit > 0:
             raise ValueError(f"--episode-limit must be > 0, got {args.episode_limit}")
-        check_workers(args.workers, args.address)
+        check_workers(args.workers)
     except (ValueError, ConfigError) as exc:
         print(f"svip tables: {exc}", file=sys.stderr)
         return 2
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with contextlib.ExitStack() as stack:
             session = None
-            if args.workers > 1:
+            if uses_ray(args.workers, args.address):
                 from svip.evaluation.workers import ray_session
 
                 session = stack.enter_context(ray_session(args.workers, args.address))

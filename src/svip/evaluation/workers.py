@@ -65,20 +65,39 @@ def add_worker_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument(
         "--workers", type=int, default=1, metavar="N",
         help=f"{what} on N Ray workers, each keeping its models loaded (default 1: in this "
-        "process, without Ray); a private local Ray unless --address",
+        "process, without Ray, unless --address); a private local Ray unless --address",
     )  # fmt: skip
     parser.add_argument(
         "--address", default=None,
-        help="with --workers: the Ray cluster to run on (as `ray start --head` prints it, "
-        "e.g. HOST:6379); it must have N CPUs and this checkout installed on every node",
+        help="the Ray cluster to run the workers on (as `ray start --head` prints it, e.g. "
+        "HOST:6379); it needs N CPUs and this checkout installed on every node",
     )  # fmt: skip
 
 
-def check_workers(workers: int, address: str | None) -> None:
+def check_workers(workers: int) -> None:
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
-    if address is not None and workers < 2:
-        raise ValueError("--address needs --workers N >= 2 (one worker runs in this process)")
+
+
+def uses_ray(workers: int, address: str | None) -> bool:
+    """Whether a run goes to Ray: several workers, or a cluster named (even for one worker);
+    else it runs in this process, without Ray."""
+    return workers > 1 or address is not None
+
+
+def check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A HOST:PORT address must answer a TCP connection: ray.init waits on one that does not
+    for ever (a typo hung the run, deaf even to SIGTERM). Other forms (auto, ray://) go as they
+    are."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "://" in address:
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ValueError(f"--address {address}: no Ray cluster answers there ({exc})") from exc
 
 
 class TrialWorker:
@@ -171,7 +190,7 @@ def ray_session(
     """Ray up for the block, a local one unless `address` names a cluster; shut down after it."""
     import ray
 
-    check_workers(workers, address)
+    check_workers(workers)
     settings = settings or WorkerSettings.load()
     runtime_env = {"env_vars": settings.worker_env()}
     if address is None:
@@ -184,6 +203,7 @@ def ray_session(
             logging_level="WARNING",
         )
     else:
+        check_reachable(address)
         try:
             ray.init(address=address, runtime_env=runtime_env, logging_level="WARNING")
         except ConnectionError as exc:
