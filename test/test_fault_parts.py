@@ -214,3 +214,29 @@ def test_a_watching_supervisor_restarts_a_killed_node(tmp_path: Path) -> None:
         watcher.join(timeout=5)
         sup.stop()
     assert sup.alive() == []
+
+
+def test_a_bridge_back_at_step_zero_is_another_episode_by_its_token(ros_node) -> None:
+    """RosCell follows the cell's episode: a status of the same setup and seed with a clock that
+    went on is the same one; one whose token changed (a bridge restarted before the plan's first
+    step had moved its clock: step 0 again) is another, and under a held episode it ends the run."""
+    from svip_planner.ros_cell import CellLost, RosCell, RosCellSettings
+
+    from svip_msgs.srv import GetCellStatus
+
+    cell = RosCell(ros_node, RosCellSettings())
+
+    def reply(steps: int, token: str) -> GetCellStatus.Response:
+        return GetCellStatus.Response(
+            success=True, setup="id", seed=0, control_steps=steps, time=steps * 0.02, episode=token
+        )
+
+    cell._check_episode(reply(0, "a"))
+    cell.hold_episode()
+    cell._check_episode(reply(0, "a"))  # the same: nothing moved yet
+    cell._check_episode(reply(5, "a"))  # the same, later
+    with pytest.raises(CellLost, match="episode changed under the plan"):
+        cell._check_episode(reply(5, "b"))
+    cell.hold_episode(False)
+    cell._check_episode(reply(0, "c"))  # not held: followed
+    assert cell.episode[4] == "c" and cell.joints is None  # what was perceived is forgotten
