@@ -36,6 +36,12 @@ BENCHMARKS = {
         "of one-CPU nodes with 1..N workers (--address): wall time, start-up, trials/min, "
         "speed-up, records equal to the serial run's, load average",
     ),
+    "clearance-planning": (
+        "svip.benchmarks.clearance_planning",
+        "Table-to-Bin's planning time against 3..8 cubes: each placement planned alone (the "
+        "executive's agenda) and the whole goal at once (--seed, --trials scenes per count, "
+        "--json F also writes F's PNG plot)",
+    ),
     "faults": (
         "svip_planner.fault_bench",
         "per node of graphs/cell.yaml SIGKILLed during execute_plan (config/faults.yaml: when), "
@@ -90,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
     import platform
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
+    if args.name == "clearance-planning":
+        return _clearance_planning(args)
     if args.name == "eval-workers":
         return _eval_workers(args)
     if args.trials is None:
@@ -121,6 +129,18 @@ def _eval_workers(args: argparse.Namespace) -> int:
               "--cluster-nodes must be >= 1")  # fmt: skip
         return 2
     return run(args.setup, trials, args.seed, args.perception, args.cluster_nodes, args.json)
+
+
+def _clearance_planning(args: argparse.Namespace) -> int:
+    from svip.benchmarks.clearance_planning import run
+
+    scenes = 2 if args.trials is None else args.trials
+    if args.seed is None or args.seed < 0 or scenes < 1:
+        print("svip bench clearance-planning: --seed (>= 0) is required; --trials (scenes per "
+              "count) must be >= 1")  # fmt: skip
+        return 2
+    perception = getattr(args, "perception", "realistic")
+    return run(args.seed, scenes, args.json, perception, whole_limit_s=30.0)
 
 
 def _faults_problem(args: argparse.Namespace) -> str | None:
