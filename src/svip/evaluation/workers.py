@@ -207,7 +207,8 @@ def ray_session(
         try:
             ray.init(address=address, runtime_env=runtime_env, logging_level="WARNING")
         except ConnectionError as exc:
-            raise ValueError(f"--address {address}: {exc}") from exc
+            hint = "a cluster that authenticates by token needs RAY_AUTH_MODE=token and its token"
+            raise ValueError(f"--address {address}: {exc} ({hint})") from exc
     try:
         cpus = ray.cluster_resources().get("CPU", 0)
         if cpus < workers:  # the actors would wait for CPUs for ever
