@@ -22,6 +22,14 @@ setups:
     area: {x: [-0.30, 0.32], y: [0.36, 0.64]}
     yaw: [-0.7853981633974483, 0.7853981633974483]   # a cube: a quarter turn is all turns
     counts: [3, 8]
+    # No cube under an arm at the start pose: the arms reach over the table from their bases
+    # (x +-0.47) to the grippers at (+-0.18, 0.5), 31 cm up, and the top camera sees a cube
+    # beneath a forearm mostly hidden; realistic segmentation's bleeding then gave it the
+    # forearm's points (development seeds 7010 and 7015: the first cube at x 0.31-0.32,
+    # y 0.45 seen 31 cm up at the gripper; 2 of 100 cubes, all beside the right forearm).
+    keep_out:
+      - {x: [0.24, 0.50], y: [0.43, 0.57]}
+      - {x: [-0.50, -0.24], y: [0.43, 0.57]}
     # centre to centre: a cube's diagonal (0.057) and a gripper's fingers around it
     min_separation: 0.10
     max_tries: 1000

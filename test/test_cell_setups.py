@@ -190,6 +190,8 @@ def test_a_counted_setup_places_the_first_n_objects_apart_and_brings_a_goal_for_
                 for i, a in enumerate(poses)
                 for b in poses[i + 1 :]
             )
+            for x, y in [(k["x"], k["y"]) for k in entry["keep_out"]]:  # under the arms
+                assert not any(inside(p.x, x) and inside(p.y, y) for p in poses)
             far = s.pose("cube")
             assert not can_grasp_from_above("left", np.array([far.x, far.y, 0.02]), far.yaw, 0.2)
     assert sample_setup("table-to-bin", 5, task="clearance") == sample_setup(

@@ -190,16 +190,26 @@ def _sample_scattered(
     cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator, objects: ObjectRegistry
 ) -> dict[str, ObjectPose]:
     """Objects in the listed order, each from its own box (keys x, y) or else the setup's `area`,
-    every one's centre at least `min_separation` from those placed before it (all drawn again
-    after `max_tries` draws of one object, up to `max_tries` times)."""
+    outside every box of `keep_out`, every one's centre at least `min_separation` from those
+    placed before it (all drawn again after `max_tries` draws of one object, up to `max_tries`
+    times)."""
     gap = float(cfg["min_separation"])
     tries = int(cfg["max_tries"])
+    keep_out = [
+        (tuple(map(float, k["x"])), tuple(map(float, k["y"]))) for k in cfg.get("keep_out", ())
+    ]
+
+    def allowed(pose: ObjectPose) -> bool:
+        return not any(x[0] <= pose.x <= x[1] and y[0] <= pose.y <= y[1] for x, y in keep_out)
+
     for _ in range(tries):
         placed: dict[str, ObjectPose] = {}
         for obj, own in cfg["objects"].items():
             box = {**cfg["area"], **(own or {})}
             for _ in range(tries):
                 pose = _pose(rng, box, box.get("yaw", cfg["yaw"]))
+                if not allowed(pose):
+                    continue
                 if all(np.linalg.norm(pose.xy - p.xy) >= gap for p in placed.values()):
                     placed[obj] = pose
                     break

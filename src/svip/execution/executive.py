@@ -236,6 +236,8 @@ class Executive:
             if left <= 0:
                 result.message = f"planning time of {budget:.0f} s used up"
                 return result
+            if agenda is not None:  # one placement's plan within the planner's own limit
+                left = min(left, float(self.planner.config["time_limit_s"]))
             try:
                 planned = self.planner.plan(
                     scene, target, left, seed=seed + 1000 * attempt, done=self.done
