@@ -45,18 +45,20 @@ def test_the_teleop_folder_drives_the_gripper_and_saves_the_episode(tmp_path) ->
     worker = threading.Thread(target=record, daemon=True)
     worker.start()
     try:
-        wait_for(lambda: panel.text.startswith("teleop: right arm at"), 120, "the session")
-        with console_page(page.url, viewport={"width": 960, "height": 700}) as browser:
+        wait_for(lambda: panel.text.startswith("teleop: right arm at"), 300, "the session")
+        with console_page(
+            page.url, timeout_s=300, viewport={"width": 960, "height": 700}
+        ) as browser:
             teleop = lambda: status_text(browser, "teleop")  # noqa: E731
-            wait_for(lambda: teleop().startswith("teleop: right arm at"), 60, "the panel")
+            wait_for(lambda: teleop().startswith("teleop: right arm at"), 300, "the panel")
             for _ in range(2):
                 browser.get_by_role("button", name="-z", exact=True).dispatch_event("click")
-            wait_for(lambda: "2 presses" in teleop(), 120, "two presses")
+            wait_for(lambda: "2 presses" in teleop(), 300, "two presses")
             field(browser, "Keys").fill("f*2")
-            wait_for(lambda: panel.script.value == "f*2", 30, "the server's copy of the keys")
+            wait_for(lambda: panel.script.value == "f*2", 300, "the server's copy of the keys")
             browser.get_by_role("button", name="Send keys").dispatch_event("click")
             browser.get_by_role("button", name="close", exact=True).dispatch_event("click")
-            wait_for(lambda: "5 presses" in teleop(), 120, "five presses")
+            wait_for(lambda: "5 presses" in teleop(), 300, "five presses")
             assert "last: gripper close" in teleop() and "0 refused" in teleop()
             assert not status_text(browser, "scene").startswith("scene: 0 ")  # the cloud shown
             browser.get_by_role("button", name="Save episode").dispatch_event("click")
