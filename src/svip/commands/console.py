@@ -72,21 +72,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--at", type=float, default=None, help="with --bag --screenshot: the episode's time (s)"
     )
-    parser.add_argument(
-        "--teleop", default=None, metavar="DIR",
-        help="teach by teleoperation instead (no graph): the cell of --task in this process, "
-        "the Teleop folder's buttons drive its grippers, each saved episode recorded into DIR "
-        "as svip teleop records it",
-    )  # fmt: skip
-    parser.add_argument("--task", default=None, help="with --teleop: the cell task (tasks.yaml)")
-    parser.add_argument("--setup", default="id", help="with --teleop: the task's setup (id)")
-    parser.add_argument(
-        "--seed", type=int, default=0, help="with --teleop: the first episode's seed (0)"
+    teleop = parser.add_argument_group(
+        "teaching by teleoperation",
+        "no graph: the cell of --task in this process, the Teleop folder's buttons drive its "
+        "grippers, each saved episode is recorded as svip teleop records it",
     )
-    parser.add_argument(
-        "--keep-failed", action="store_true",
-        help="with --teleop: keep an episode whose task did not succeed",
-    )  # fmt: skip
+    teleop.add_argument("--teleop", metavar="DIR", help="record the episodes into DIR")
+    teleop.add_argument("--task", help="the cell task (tasks.yaml; default the first)")
+    teleop.add_argument("--setup", default="id", help="the task's setup (id)")
+    teleop.add_argument("--seed", type=int, default=0, help="the first episode's seed (0)")
+    teleop.add_argument("--keep-failed", action="store_true", help="keep failed episodes too")
     parser.add_argument("--log-dir", default=None, help="node logs (default: log/console/<time>)")
 
 
