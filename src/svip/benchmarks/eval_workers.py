@@ -29,13 +29,17 @@ def _load() -> str:
     return "/".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def _untimed(records: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in TIMED} for r in records]
+def differences(leg: dict, serial: dict) -> list[str]:
+    """'seed: field a != b' for every record field (but the times) that differs."""
+    out = []
+    for a, b in zip(serial["records"], leg["records"], strict=True):
+        out += [f"{a['seed']}: {k} {a[k]!r:.60} != {b.get(k)!r:.60}"
+                for k in a if k not in TIMED and a[k] != b.get(k)]  # fmt: skip
+    return out
 
 
-def run_leg(name: str, eval_args: list[str], extra: list[str], env: dict, folder: Path) -> dict:
-    """One `svip eval` command, timed; its summary's figures."""
-    path = folder / f"{name.replace(' ', '_')}.json"
+def run_leg(name: str, eval_args: list[str], extra: list[str], env: dict, path: Path) -> dict:
+    """One `svip eval` command writing `path`, timed; its summary's figures."""
     load_before = _load()
     t0 = time.perf_counter()
     done = subprocess.run(
@@ -63,8 +67,7 @@ def run_leg(name: str, eval_args: list[str], extra: list[str], env: dict, folder
 
 
 def _row(leg: dict, serial: dict | None) -> str:
-    same = "-" if serial is None else ("yes" if _untimed(leg["records"]) ==
-                                       _untimed(serial["records"]) else "NO")  # fmt: skip
+    same = "-" if serial is None else ("yes" if not differences(leg, serial) else "NO")
     whole = 1.0 if serial is None else serial["wall_s"] / leg["wall_s"]
     trials = 1.0 if serial is None else serial["trials_wall_s"] / leg["trials_wall_s"]
     return (
@@ -94,10 +97,10 @@ def run(
     legs = []
     with tempfile.TemporaryDirectory(prefix="svip-bench-workers-") as tmp:
         folder = Path(tmp)
-        serial = run_leg("serial", eval_args, [], {**env, "PYTHONHASHSEED": "0"}, folder)
+        serial = run_leg("serial", eval_args, [], {**env, "PYTHONHASHSEED": "0"}, folder / "0.json")
         print(_row(serial, None), flush=True)
         legs.append(serial)
-        local = run_leg("local Ray", eval_args, ["--workers", "2"], env, folder)
+        local = run_leg("local Ray", eval_args, ["--workers", "2"], env, folder / "1.json")
         print(_row(local, serial), flush=True)
         legs.append(local)
         node_args = {"num_cpus": 1, "object_store_memory": 80 * 2**20}
@@ -109,7 +112,8 @@ def run(
             cluster.wait_for_nodes()
             for k in range(1, nodes + 1):
                 extra = ["--workers", str(k), "--address", cluster.address]
-                leg = run_leg(f"cluster {nodes}x1 CPU", eval_args, extra, env, folder)
+                path = folder / f"{len(legs)}.json"
+                leg = run_leg(f"cluster {nodes}x1 CPU", eval_args, extra, env, path)
                 print(_row(leg, serial), flush=True)
                 legs.append(leg)
         finally:
@@ -117,9 +121,11 @@ def run(
     print("speed-up: the serial leg's wall time over the leg's (the whole command; the trials "
           "alone); = serial: the records equal the serial leg's but for wall and planning "
           "times")  # fmt: skip
+    for leg in legs[1:]:
+        for line in differences(leg, serial):
+            print(f"  {leg['leg']}, {leg['workers']} workers: seed {line}")
     if json_path:
-        figures = [{k: v for k, v in leg.items() if k != "records"} for leg in legs]
-        write_json_atomic(json_path, {"eval": eval_args, "nodes": nodes, "legs": figures,
+        write_json_atomic(json_path, {"eval": eval_args, "nodes": nodes, "legs": legs,
                                       "cpus": os.cpu_count()})  # fmt: skip
         print(f"wrote {json_path}")
     return 0

@@ -194,6 +194,8 @@ def ray_session(
     settings = settings or WorkerSettings.load()
     runtime_env = {"env_vars": settings.worker_env()}
     if address is None:
+        # a private Ray reports no usage statistics unless the user asked it to
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         ray.init(
             address="local",
             num_cpus=workers,
