@@ -260,6 +260,9 @@ def run(args: argparse.Namespace) -> int:
         except (ValueError, FileNotFoundError) as exc:
             print(f"svip eval: {exc}")
             return 2
+        except RuntimeError as exc:  # a worker's process died while it started
+            print(f"svip eval: {exc}")
+            return 1
         todo = [s for s in seeds if s not in done]
         if len(todo) < len(seeds):
             print(f"{log.path}: {len(seeds) - len(todo)} trials on file, {len(todo)} to run")
