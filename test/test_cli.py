@@ -53,7 +53,9 @@ def test_render_reports_bad_input(tmp_path) -> None:
     result = svip("render", "--camera", "nope", "--out", str(tmp_path / "x.png"))
     assert result.returncode == 2 and "unknown camera 'nope'" in result.stdout
     result = svip("render", "--setup", "moon")
-    assert result.returncode != 0 and "invalid choice" in result.stderr
+    assert result.returncode == 2 and "unknown setup 'moon' of task 'insertion'" in result.stdout
+    result = svip("render", "--task", "clearance", "--setup", "table-to-bin:9")
+    assert result.returncode == 2 and "places 3 to 8 objects, not 9" in result.stdout
 
 
 def test_eval_rejects_bad_arguments_before_any_trial() -> None:

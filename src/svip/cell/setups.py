@@ -265,13 +265,8 @@ def setup_entry(name: str, task: str | None = None) -> dict[str, Any]:
     entry = dict(setups_config(task)["setups"][base])
     bounds = entry.get("counts")
     if bounds is None:
-        if count is not None:
-            raise ValueError(f"setup {base!r} has a fixed set of objects: no count ({name!r})")
         return entry
-    low, high = int(bounds[0]), int(bounds[1])
-    count = low if count is None else count
-    if not low <= count <= high:
-        raise ValueError(f"setup {base!r} places {low} to {high} objects, not {count}")
+    count = int(bounds[0]) if count is None else count  # checked by check_setup_name
     listed = entry["objects"]
     entry["objects"] = {o: listed[o] for o in list(listed)[:count]}
     return entry
@@ -291,12 +286,17 @@ def setup_goal(name: str, task: str | None = None) -> str | None:
 def check_setup_name(name: str, task: str | None = None) -> str:
     """The name itself, or a ValueError listing the valid setup names of the task."""
     names = setup_names(task)
-    base, _count = split_setup_name(name)
+    base, count = split_setup_name(name)
     if base not in names:
         spec = task_spec(task)
         raise ValueError(
             f"unknown setup {name!r} of task {spec.name!r}; valid setups: {', '.join(names)}"
         )
+    bounds = setups_config(task)["setups"][base].get("counts")
+    if count is not None and bounds is None:
+        raise ValueError(f"setup {base!r} has a fixed set of objects: no count ({name!r})")
+    if count is not None and not int(bounds[0]) <= count <= int(bounds[1]):
+        raise ValueError(f"setup {base!r} places {bounds[0]} to {bounds[1]} objects, not {count}")
     return name
 
 
