@@ -98,7 +98,11 @@ def test_each_skill_has_its_own_models(registry, planner) -> None:
     with pytest.raises(ValueError, match=r"one skill's models.*insert, insert2"):
         two.models_dirs()
     # the models in a skill's folder must be that skill's
-    with pytest.raises(ValueError, match=r"skill 'insert2': the models in .* of skill 'insert'"):
+    with pytest.raises(
+        ValueError,
+        match=r"manifest.json: the models are of skill 'insert', not 'insert2'; run `svip train "
+        r"--skill insert2`",
+    ):
         LearnedSkillModels.load(SHIPPED / "models", "insert2")
 
 
