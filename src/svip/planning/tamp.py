@@ -335,9 +335,7 @@ def focused_settings(search: dict, domain: DomainModel) -> FocusedSettings:
     """The focused loop's settings from planner.yaml's `search` (eager tests the domain has no
     stream for are left out; the levels of optimistic outputs at least the domain's longest
     chain of generators)."""
-    generalize, generalize_after_of, unless_passed = _generalization(
-        search.get("generalize") or {}
-    )
+    generalize, generalize_after_of, unless_passed = _generalization(search.get("generalize") or {})
     return FocusedSettings(
         max_depth=max(int(search["max_depth"]), stream_chain_depth(domain)),
         stream_cost=float(search["stream_cost"]),
