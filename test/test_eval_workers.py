@@ -83,6 +83,7 @@ def test_bad_worker_options_are_errors_before_any_trial(capsys) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # three runs of the command, each of 4 trials: 65 s at load 7
 def test_workers_give_the_serial_records_and_an_interrupted_run_resumes(tmp_path, ray_tmp) -> None:
     """The serial run on PYTHONHASHSEED=0; the runs with workers from a driver on a random hash
     seed (the workers get 0, evaluation.yaml's hash_seed). The first run with workers is
