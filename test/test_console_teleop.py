@@ -23,6 +23,7 @@ from svip.console.teleop_panel import TeleopPanel
 from svip.teleop.record import TeleopRecorder
 
 
+@pytest.mark.timeout(900)  # a headless browser drawing in software on 2 loaded cores
 def test_the_teleop_folder_drives_the_gripper_and_saves_the_episode(tmp_path) -> None:
     settings = ConsoleSettings.load()
     palette = LabelPalette(settings.label_colours, settings.other_colour, object_registry())
@@ -57,6 +58,9 @@ def test_the_teleop_folder_drives_the_gripper_and_saves_the_episode(tmp_path) ->
             field(browser, "Keys").fill("f*2")
             wait_for(lambda: panel.script.value == "f*2", 300, "the server's copy of the keys")
             browser.get_by_role("button", name="Send keys").dispatch_event("click")
+            # the script's presses first: viser runs click handlers on a pool, so a click sent
+            # at once may be queued before them (a clean-clone run never saw five presses)
+            wait_for(lambda: "4 presses" in teleop(), 300, "the script's two presses")
             browser.get_by_role("button", name="close", exact=True).dispatch_event("click")
             wait_for(lambda: "5 presses" in teleop(), 300, "five presses")
             assert "last: gripper close" in teleop() and "0 refused" in teleop()

@@ -61,8 +61,11 @@ def console_graph_yaml() -> str:
 VIEWPORT = {"width": 960, "height": 600}
 # A pick: two planned motions, seconds to plan and run lock-stepped.
 PICK = "(not (HandEmpty left))"
-# Both arms pick: four motions, each confirmed by the monitor; Stop comes during the first.
-BOTH_PICKS = "(and (not (HandEmpty left)) (not (HandEmpty right)))"
+# The insertion and the socket held: four motions, each confirmed by the monitor, then the
+# learned policy. Stop must come before its end: with four motions alone (both arms pick) the
+# lock-stepped plan ended 10 ms before a clean-clone run's Stop (the page showed "executing"
+# 5 s after Execute).
+LONG_RUN = "(and (DoneBiOp insert) (not (HandEmpty left)))"
 
 
 @pytest.fixture(scope="module")
@@ -182,7 +185,7 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         press(page, "Reset cell")
         wait_status(page, "message", lambda t: t.startswith("reset to id"), 30, "the reset")
         print(f"reset after {time.monotonic() - started:.1f} s")
-        goal.fill(BOTH_PICKS)
+        goal.fill(LONG_RUN)
         wait_status(page, "goal-check", lambda t: "ok: 2 literals" in t, 20, "the new goal")
         press(page, "Execute")
         wait_status(page, "run", lambda t: t == "run: executing", 60, "a running step")
