@@ -22,8 +22,10 @@ from svip.evaluation.harness import run_one, run_trials
 # Four trials of the insertion from `id` with ideal perception, each cut at 2 s of simulated
 # time: the records (plans, control steps, the referee's verdict) are what is compared, not the
 # insertion's success; whole trials made this test take 4 minutes on the loaded 2 cores.
+# 8 trials: the run with workers is interrupted once one is on file, and with 4 a clean-clone
+# run had the other three done before the interrupt landed (the JSON written, nothing to resume)
 RUN = ["eval", "--setup", "id", "--perception", "ideal", "--episode-limit", "2", "--seed", "0",
-       "--trials", "4"]  # fmt: skip
+       "--trials", "8"]  # fmt: skip
 # what differs between runs of the same trials: how long they took
 TIMED = ("wall_time", "planning_time")
 
@@ -83,7 +85,7 @@ def test_bad_worker_options_are_errors_before_any_trial(capsys) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)  # three runs of the command, each of 4 trials: 65 s at load 7
+@pytest.mark.timeout(900)  # three runs of the command, each of 8 trials
 def test_workers_give_the_serial_records_and_an_interrupted_run_resumes(tmp_path, ray_tmp) -> None:
     """The serial run on PYTHONHASHSEED=0; the runs with workers from a driver on a random hash
     seed (the workers get 0, evaluation.yaml's hash_seed). The first run with workers is
@@ -92,7 +94,7 @@ def test_workers_give_the_serial_records_and_an_interrupted_run_resumes(tmp_path
     serial = svip(*RUN, "--json", str(tmp_path / "serial.json"), env=svip_env(PYTHONHASHSEED="0"))
     assert serial.returncode == 0, serial.stdout + serial.stderr
     expected = json.loads((tmp_path / "serial.json").read_text())["records"]
-    assert [r["seed"] for r in expected] == [0, 1, 2, 3]
+    assert [r["seed"] for r in expected] == list(range(8))
 
     out = tmp_path / "workers.json"
     command = [sys.executable, "-m", "svip.cli", *RUN, "--workers", "2", "--json", str(out)]
@@ -120,7 +122,7 @@ def test_workers_give_the_serial_records_and_an_interrupted_run_resumes(tmp_path
 
     again = svip(*command[3:], env=env)
     assert again.returncode == 0, again.stdout + again.stderr
-    assert f"{on_file} trials on file, {4 - on_file} to run" in again.stdout, again.stdout
+    assert f"{on_file} trials on file, {8 - on_file} to run" in again.stdout, again.stdout
     got = json.loads(out.read_text())["records"]
     assert untimed(got) == untimed(expected)
     assert not trial_log.exists()  # the run is whole in its JSON
