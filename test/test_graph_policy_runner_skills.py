@@ -61,7 +61,9 @@ def test_each_goal_runs_the_policy_of_the_skill_it_names(ros_node, graph) -> Non
             60,
             "the runner's subscriptions",
         )
-        handoff, _ = run_goal(ros_node, RunSkill.Goal(skill="handoff", timeout_s=1.5))
+        # a deadline long enough that the first observations reach the runner (matched is not
+        # delivered: a clean-clone run's 1.5 s passed with none, 0 actions)
+        handoff, _ = run_goal(ros_node, RunSkill.Goal(skill="handoff", timeout_s=10.0))
         assert handoff.reason == "deadline" and handoff.steps > 0, handoff.message
         insert, _ = run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=1.0))
         assert insert.reason == "deadline" and insert.steps == 0  # no peg or socket seen
