@@ -28,7 +28,10 @@ def graph(tmp_path_factory):
         "name": "policy_runner",
         "module": "svip_policy.policy_runner",
         "params": "nodes/policy_runner.yaml",
-        "parameters": {"skills": ["insert", "handoff"], "threads": 1},
+        # max_joint_age_s as in test_graph_policy_runner: the fake cell's publishing thread can
+        # be starved 2 s on a loaded machine (a CI run: "joint_states silent for 2.0 s ...
+        # stopped after 47 actions", 6 s into the run), which is not what this test is about
+        "parameters": {"skills": ["insert", "handoff"], "threads": 1, "max_joint_age_s": 30.0},
     }
     spec = yaml.safe_dump({"graph": {"name": "runner-skills-test"}, "nodes": [runner]})
     with launched(spec, tmp_path_factory.mktemp("graph")) as handle:
