@@ -42,6 +42,11 @@ BENCHMARKS = {
         "executive's agenda) and the whole goal at once (--seed, --trials scenes per count, "
         "--json F also writes F's PNG plot)",
     ),
+    "idle-cpu": (
+        "svip_planner.idle_cpu_bench",
+        "the idle default graph's CPU per node and in all, % of one core, the bridge real-time "
+        "and lock-stepped (--seconds of sampling, 30; --json)",
+    ),
     "faults": (
         "svip_planner.fault_bench",
         "per node of graphs/cell.yaml SIGKILLed during execute_plan (config/faults.yaml: when), "
@@ -84,6 +89,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--cluster-nodes", type=int, default=4, metavar="N",
         help="one-CPU nodes of the local cluster; its legs run 1..N workers (4)",
     )  # fmt: skip
+    idle = parser.add_argument_group("idle-cpu (also --json)")
+    idle.add_argument(
+        "--seconds", type=float, default=30.0, help="the sampling window per bridge mode (30)"
+    )
     faults.add_argument("--verbose", action="store_true", help="print execute_plan's feedback")
     faults.add_argument(
         "--control", action="store_true",
@@ -100,6 +109,13 @@ def run(args: argparse.Namespace) -> int:
         return _clearance_planning(args)
     if args.name == "eval-workers":
         return _eval_workers(args)
+    if args.name == "idle-cpu":
+        if args.seconds <= 0:
+            print("svip bench idle-cpu: --seconds must be > 0")
+            return 2
+        return importlib.import_module(BENCHMARKS[args.name][0]).run(
+            args.seconds, json_path=args.json
+        )
     if args.trials is None:
         args.trials = 3
     if args.name != "faults":
