@@ -22,8 +22,8 @@ from svip.evaluation.harness import run_one, run_trials
 # Four trials of the insertion from `id` with ideal perception, each cut at 2 s of simulated
 # time: the records (plans, control steps, the referee's verdict) are what is compared, not the
 # insertion's success; whole trials made this test take 4 minutes on the loaded 2 cores.
-# 8 trials: the run with workers is interrupted once one is on file, and with 4 a clean-clone
-# run had the other three done before the interrupt landed (the JSON written, nothing to resume)
+# 8 trials: the run with workers interrupted once one is on file has several left to resume,
+# however loaded the machine
 RUN = ["eval", "--setup", "id", "--perception", "ideal", "--episode-limit", "2", "--seed", "0",
        "--trials", "8"]  # fmt: skip
 # what differs between runs of the same trials: how long they took
@@ -106,23 +106,26 @@ def test_workers_give_the_serial_records(tmp_path, ray_tmp) -> None:
     assert not list(tmp_path.glob("workers.trials-*.jsonl"))  # the run is whole in its JSON
 
 
-@pytest.mark.skip(
-    reason="known bug (#14 note, stop 22): on an idle machine a Ctrl-C (SIGINT to the process "
-    "group) sent once a trial is on file did not stop the run with workers: all 8 trials ended "
-    "and the JSON was written, in two clean-clone runs; it passed under load"
-)
+@pytest.mark.slow
+@pytest.mark.timeout(900)  # two runs of the command, of 8 trials in all
 def test_an_interrupted_run_with_workers_resumes(tmp_path, ray_tmp) -> None:
-    """A run with workers stopped as Ctrl-C stops it once a trial is on file; the same command
-    again runs only the trials it lacks."""
+    """A run with workers started as a shell without job control starts a background job
+    (SIGINT ignored: the test suite itself may run so) and stopped as Ctrl-C stops it, by
+    SIGINT to its process group, once a trial is on file: it ends at once, without its JSON,
+    and leaves no Ray process; the same command again runs only the trials it lacks."""
     out = tmp_path / "workers.json"
     command = [sys.executable, "-m", "svip.cli", *RUN, "--workers", "2", "--json", str(out)]
     env = svip_env(RAY_TMPDIR=ray_tmp)
     log_path = tmp_path / "first.log"
-    with log_path.open("w") as log:
-        first = subprocess.Popen(
-            command, stdout=log, stderr=subprocess.STDOUT, env=env,
-            stdin=subprocess.DEVNULL, start_new_session=True,
-        )  # fmt: skip
+    ignored = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child inherits it ignored
+    try:
+        with log_path.open("w") as log:
+            first = subprocess.Popen(
+                command, stdout=log, stderr=subprocess.STDOUT, env=env,
+                stdin=subprocess.DEVNULL, start_new_session=True,
+            )  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, ignored)
     try:
         trial_log = wait_for(
             lambda: next((p for p in tmp_path.glob("workers.trials-*.jsonl") if p.stat().st_size),
@@ -130,16 +133,21 @@ def test_an_interrupted_run_with_workers_resumes(tmp_path, ray_tmp) -> None:
             300, "a trial on file", interval=0.2,
         )  # fmt: skip
         os.killpg(first.pid, signal.SIGINT)
-        first.wait(timeout=120)
+        code = first.wait(timeout=120)
     finally:
         if first.poll() is None:
             os.killpg(first.pid, signal.SIGKILL)
-    assert not out.exists(), log_path.read_text()
+    output = log_path.read_text()
+    assert code == 130, output
+    assert f"svip eval: interrupted (the trials ended are in {trial_log}" in output, output
+    assert not out.exists(), output
     wait_for_no_ray(ray_tmp)
-    on_file = len(trial_log.read_text().splitlines())
+    on_file = trial_log.read_text().count("\n")  # complete lines: the records kept
+    assert 1 <= on_file < 8, output
     again = svip(*command[3:], env=env)
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"{on_file} trials on file, {8 - on_file} to run" in again.stdout, again.stdout
+    assert [r["seed"] for r in json.loads(out.read_text())["records"]] == list(range(8))
     assert not trial_log.exists()
 
 

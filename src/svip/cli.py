@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from svip.files import FileError, one_line
@@ -39,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # this process is the svip program (not a caller's in-process main(...))
+        # SIGINT stops every command, as Ctrl-C does, even one started where SIGINT is
+        # ignored (a background job of a shell without job control inherits it ignored): a
+        # run would go on to its end, deaf to the interrupt a user or a supervisor sends
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     if not argv or argv[0] in ("-h", "--help"):

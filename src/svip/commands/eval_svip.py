@@ -279,6 +279,10 @@ def run(args: argparse.Namespace) -> int:
         except RuntimeError as exc:  # a worker died
             print(f"svip eval: {exc}" + (f" (the trials ended are in {log.path})" if log else ""))
             return 1
+        except KeyboardInterrupt:  # Ctrl-C: the stack shuts the workers down
+            kept = f"the trials ended are in {log.path}; the same command resumes from them"
+            print(f"svip eval: interrupted ({kept if log else 'no --json: none kept'})")
+            return 130  # as a shell reports a command that SIGINT ended
         trials_wall_s = time.perf_counter() - started
         new = {r["seed"]: r for r in ran["records"]}
         records = [TrialRecord.from_dict(done[s] if s in done else new[s]) for s in seeds]

@@ -109,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
     except RuntimeError as exc:  # a worker died; the trials ended are on file
         print(f"svip tables: {exc} (run it again to resume)", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: the trials ended are on file, Ray is shut down
+        print("svip tables: interrupted (run it again to resume)", file=sys.stderr)
+        return 130  # as a shell reports a command that SIGINT ended
     written = write_tables(summaries, settings, out)
     print(written["text"], end="")
     print(
