@@ -139,3 +139,33 @@ def test_an_untouched_object_seen_in_the_air_rests_where_it_was_seen_resting() -
     assert floating == ["socket"] and scene.objects["socket"].centre[2] == 0.022
     scene, floating = rest_untouched(in_the_air, resting, {"socket"})  # picked: as seen
     assert floating == [] and scene.objects["socket"].centre[2] == 0.25
+
+
+def test_an_untouched_object_seen_only_on_the_arm_above_it_is_no_pillar() -> None:
+    """A cube whose visible points are all on the arm above it (20-31 cm up, its mask bled
+    there), which perception stood on the table as a 31 cm pillar (floor on the table, no known
+    height yet), rests where it was seen resting; seen from above with its top face only (the
+    sides hidden), it is as seen."""
+    from svip.execution.executive import rest_untouched
+    from svip.planning.scene import PerceivedObject, PlanningScene
+
+    def cube(low: float, high: float) -> PerceivedObject:
+        rng = np.random.default_rng(0)
+        cloud = np.column_stack(
+            [rng.uniform(-0.1, -0.07, 40), rng.uniform(0.47, 0.51, 40), rng.uniform(low, high, 40)]
+        )
+        half = np.array([0.02, 0.02, high / 2])  # perception's box, stood on the table
+        centre = np.array([-0.086, 0.488, high / 2])
+        return PerceivedObject("cube_2", cloud, centre, 0.0, half)
+
+    q = np.zeros(14)
+    resting: dict = {}
+    scene, floating = rest_untouched(PlanningScene(q, {"cube_2": cube(0.0, 0.046)}), resting, set())
+    assert floating == [] and "cube_2" in resting
+    pillar = cube(0.20, 0.31)
+    assert pillar.standing and pillar.floor() == 0.0  # the old rule (floors) saw no rise
+    scene, floating = rest_untouched(PlanningScene(q, {"cube_2": pillar}), resting, set())
+    assert floating == ["cube_2"] and scene.objects["cube_2"].top < 0.05
+    top_face = cube(0.044, 0.046)
+    scene, floating = rest_untouched(PlanningScene(q, {"cube_2": top_face}), resting, set())
+    assert floating == [] and scene.objects["cube_2"] is top_face

@@ -69,6 +69,7 @@ class ExecutiveSettings:
     command_lag_tolerance: float
     place_tolerance: float
     held_agreement: float
+    plan_drift: float  # an object to be picked seen this far (xy) from where the plan has it
     agenda_min_literals: int  # a goal of this many placements or more is planned by agenda
 
     @classmethod
@@ -93,6 +94,7 @@ class ExecutiveSettings:
             command_lag_tolerance=float(raw["command_lag_tolerance_rad"]),
             place_tolerance=float(raw["place_tolerance_m"]),
             held_agreement=float(raw["held_agreement_m"]),
+            plan_drift=float(raw["plan_drift_m"]),
             agenda_min_literals=int(raw["agenda_min_literals"]),
         )
 
@@ -126,9 +128,12 @@ def rest_untouched(
     rise_m: float = 0.03,
 ) -> tuple[PlanningScene, list[str]]:
     """An object that no pick or skill has moved (not in `touched`, or put down since) rests
-    where it was last seen resting: seen with its floor more than `rise_m` above that (an arm
-    hovering over it hides it, and its mask bled onto the arm: a socket seen 25 cm up, at the
-    taker's gripper, made every motion start in collision), its last resting view stands.
+    where it was last seen resting: seen in the air, its last resting view stands. In the air
+    is its floor more than `rise_m` above the resting view's, or all of its visible points more
+    than `rise_m` above the resting view's top (an arm hovering over it hides it, and its mask
+    bled onto the arm: a socket seen 25 cm up, at the taker's gripper, made every motion start
+    in collision; a cube seen only on the arm above it, 20-31 cm up, which perception stood on
+    the table as a 31 cm pillar, floor on the table, blocked the handoff's taker).
     `resting` is updated with the objects seen resting now. Returns the scene and the objects
     whose resting view stood in."""
     objects, floating = dict(scene.objects), []
@@ -137,7 +142,10 @@ def rest_untouched(
             continue
         if seen.resting:
             resting[name] = seen
-        elif name in resting and seen.floor() - resting[name].floor() > rise_m:
+        elif name in resting and (
+            seen.floor() - resting[name].floor() > rise_m
+            or float(seen.cloud[:, 2].min()) - resting[name].top > rise_m
+        ):
             objects[name] = resting[name]
             floating.append(name)
     return replace(scene, objects=objects), floating
@@ -256,7 +264,8 @@ class Executive:
             result.plans.append(plan)
             self.say(f"plan ({planned.planning_time:.2f} s): {' '.join(plan.skeleton())}")
             try:
-                for step in plan.steps:
+                for index, step in enumerate(plan.steps):
+                    self._check_plan_poses(plan, index)
                     self.say(f"executing {step.label}")
                     self.execute(step, seed)
                     result.steps_executed += 1
@@ -494,6 +503,35 @@ class Executive:
         arm, obj = step.arm, step.arguments["?o"]
         self._check_in_hand(arm, obj, self.observe())
         self._move(arm, step.values["?q2"], {arm: obj}, 0.0, self.settings.holding_speed)
+        # lost on the way (knocked out, slipped): the fingers closed on nothing
+        if self.cell.joint_positions()[GRIPPER[arm]] < self.settings.grasp_min_opening:
+            raise StepFailed(f"transfer {obj}: the {arm} gripper closed on nothing on the way")
+
+    def _check_plan_poses(self, plan: Plan, index: int) -> None:
+        """Before step `index`: each object that a later step of the plan picks from where it
+        rested at planning (its first pick in the plan) is still seen resting there, within
+        plan_drift (xy); one moved since (pushed, knocked) fails the step: the plan's grasps
+        and motions were made for where it was."""
+        picked: set[str] = set()
+        scene = None
+        for k, step in enumerate(plan.steps):
+            obj = step.arguments.get("?o")
+            if step.action != "pick" or obj in picked:
+                continue
+            picked.add(obj)
+            if k < index or "?p" not in step.values:
+                continue
+            scene = scene or self.observe()
+            seen = scene.objects.get(obj)
+            if seen is None or not seen.resting:  # hidden, or in hand: nothing to compare
+                continue
+            planned = np.asarray(step.values["?p"], dtype=np.float64)[:2]
+            off = float(np.linalg.norm(seen.centre[:2] - planned))
+            if off > self.settings.plan_drift:
+                raise StepFailed(
+                    f"{obj} seen {off * 100:.1f} cm from where the plan picks it "
+                    f"(step {k + 1}, {step.label}): moved since the plan was made"
+                )
 
     def _check_in_hand(self, arm: str, obj: str, scene: PlanningScene) -> None:
         """Before carrying `obj`: the gripper has not closed on nothing, and the object, where
