@@ -16,6 +16,9 @@ drop_tip_deg: 90.0
 grasp_min_opening: 0.08  # a gripper that closed below this holds nothing (0 = closed)
 policy_timeout_s: 8.0  # a learned skill that has not succeeded by then failed
 motion_time_limit_s: 1.0  # OMPL per re-planned motion
+# A motion not found within motion_time_limit_s is sought once more this long before its step
+# fails: a failed step costs a replan (seconds to a minute), a longer search a few seconds.
+motion_retry_time_limit_s: 5.0
 carry_max_tilt_deg: 20.0  # a carried object tilts at most this far from how it was picked
 # A measured start or a demonstrated goal that touches a padded object shape (a held peg at a
 # skill's start, 1 cm from the socket) is left or reached by a straight move from the nearest
@@ -35,6 +38,10 @@ place_tolerance_m: 0.04  # a placed object seen farther than this (xy) from its 
 # (svip.execution.held): the camera reads held objects badly (a held socket's box 85 deg and
 # 44 mm off, a held peg's 8.5 cm off, under the realistic profile); farther, perception stands.
 held_agreement_m: 0.05
+# Before each step, an object that a later step picks from where it rested when the plan was
+# made, seen farther (xy) than this from there, fails the step and the executive replans: the
+# plan's grasp and motions were made for where it was (a pushed object is missed or knocked).
+plan_drift_m: 0.03
 # A goal of this many placements (On, In) of different objects or more, and nothing else
 # (Table-to-Bin's cubes in the bin), is planned a placement at a time, in the goal's order,
 # each from the scene as then seen with those before it kept (svip.execution.executive

@@ -62,6 +62,7 @@ class ExecutiveSettings:
     grasp_min_opening: float
     policy_timeout_s: float
     motion_time_limit: float
+    motion_retry_time_limit: float  # a motion not found in motion_time_limit: once more, this long
     carry_max_tilt: float
     endpoint_slack: float
     make_way: bool
@@ -87,6 +88,7 @@ class ExecutiveSettings:
             grasp_min_opening=float(raw["grasp_min_opening"]),
             policy_timeout_s=float(raw["policy_timeout_s"]),
             motion_time_limit=float(raw["motion_time_limit_s"]),
+            motion_retry_time_limit=float(raw["motion_retry_time_limit_s"]),
             carry_max_tilt=math.radians(float(raw["carry_max_tilt_deg"])),
             endpoint_slack=float(raw["motion_endpoint_slack_rad"]),
             make_way=bool(raw["make_way"]),
@@ -387,6 +389,12 @@ class Executive:
         )
         if not result.success and make_way and self._make_way(arm, goal_joints, held, gripper):
             result = self._plan_motion(arm, goal_joints, held, gripper, self.observe())
+        if not result.success and result.timed_out:
+            result = self._plan_motion(
+                arm, goal_joints, held, gripper, self.observe(),
+                held_contact_goal=held_contact_goal,
+                time_limit=self.settings.motion_retry_time_limit,
+            )  # fmt: skip
         if not result.success:
             raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
         self._run(arm, timed(result.path, gripper, self._velocity(), speed or self.settings.speed))
@@ -400,9 +408,11 @@ class Executive:
         scene: PlanningScene,
         q: np.ndarray | None = None,
         held_contact_goal: bool = False,
+        time_limit: float | None = None,
     ):
         """OMPL from the arms at q (default: as measured in `scene`) to `goal_joints`
-        (`held_contact_goal`: see MotionPlanner.plan)."""
+        (`held_contact_goal`: see MotionPlanner.plan), within `time_limit` (default: the
+        settings' motion_time_limit)."""
         held = {**self._held(scene), **held}
         q = (scene.q if q is None else q).copy()
         goal = q.copy()
@@ -414,7 +424,7 @@ class Executive:
             q,
             goal,
             ignore=("table",) if held else (),
-            time_limit=self.settings.motion_time_limit,
+            time_limit=time_limit or self.settings.motion_time_limit,
             endpoint_slack=self.settings.endpoint_slack,
             max_held_tilt=self.settings.carry_max_tilt,
             held_contact_goal=held_contact_goal,
@@ -704,3 +714,18 @@ class Executive:
                 f"{self.settings.policy_timeout_s:.0f} s"
             )
         self.done.add(step.action)
+        self._open_released(effect)
+
+    def _open_released(self, effect) -> None:
+        """The arms a skill's effect frees (the handoff's giver) open their grippers where they
+        are. A policy stopped when its effect is seen leaves each gripper at its last command:
+        a giver that closed again (to 0.41) around the cube the taker held was AtGrasp by the
+        scene graph once more, both arms held the cube for the planner, and the taker's next
+        motion found no path."""
+        q = self.cell.joint_positions()
+        for arm in getattr(effect, "removed", ()):
+            if q[GRIPPER[arm]] >= 1.0 - 1e-3:
+                continue
+            path = np.vstack([q[ARM_JOINTS[arm]]] * 2)
+            opening = np.array([q[GRIPPER[arm]], 1.0])
+            self._run(arm, timed(path, opening, self._velocity(), self.settings.speed))

@@ -57,6 +57,11 @@ class MotionResult:
     def success(self) -> bool:
         return self.path is not None
 
+    @property
+    def timed_out(self) -> bool:
+        """Failed for want of time (no path found within the limit), not proven blocked."""
+        return self.path is None and self.reason.startswith("no path within")
+
 
 class MotionPlanner:
     """Plans motions of one arm (6 joints) or both (12) with the other joints held fixed.
