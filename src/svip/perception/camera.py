@@ -36,6 +36,10 @@ class CameraSettings:
     width: int
     height: int
     max_range_m: float = 3.0
+    # A capture of a scene whose geoms and camera moved no more than this (metres, and the
+    # same number for the entries of their rotation matrices) since the last render gives
+    # that render again, re-stamped: a still scene costs no rendering. 0: every capture renders.
+    still_tolerance_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
@@ -44,6 +48,8 @@ class CameraSettings:
             )
         if not self.max_range_m > 0:
             raise ValueError(f"camera '{self.name}': max_range_m must be > 0")
+        if not self.still_tolerance_m >= 0:
+            raise ValueError(f"camera '{self.name}': still_tolerance_m must be >= 0")
 
     @classmethod
     def from_mapping(cls, mapping: dict[str, Any]) -> CameraSettings:
@@ -147,6 +153,18 @@ def camera_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str | int) -
     return T
 
 
+def _scene_pose(data: mujoco.MjData) -> np.ndarray:
+    """Everything a render of `data` depends on that moves: the geoms' and cameras' poses."""
+    return np.concatenate(
+        [
+            data.geom_xpos.ravel(),
+            data.geom_xmat.ravel(),
+            data.cam_xpos.ravel(),
+            data.cam_xmat.ravel(),
+        ]
+    )
+
+
 def far_plane_m(model: mujoco.MjModel) -> float:
     """Distance of the far clipping plane in metres (where nothing was drawn)."""
     return float(model.vis.map.zfar * model.stat.extent)
@@ -164,6 +182,8 @@ class DepthCamera:
         self.K = intrinsics(model, self.camera_id, settings.width, settings.height)
         self.geom_labels = geom_label_table(model, patterns)
         self._renderer = make_renderer(model, settings.width, settings.height)
+        self._still: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # pose, depth, labels
+        self.renders = 0  # captures that rendered (the others were of a still scene)
 
     def render_depth(self, data: mujoco.MjData) -> np.ndarray:
         """Depth (H, W) float32 metres, 0 where nothing is within range."""
@@ -182,9 +202,20 @@ class DepthCamera:
 
     def capture(self, data: mujoco.MjData, stamp: float | None = None) -> Frame:
         """Depth and labels of one scene update, with the camera's K and current pose."""
-        self._renderer.update_scene(data, camera=self.camera_id)
-        depth = self._render_depth_of_scene()
-        labels = labels_from_segmentation(self._render_segmentation_of_scene(), self.geom_labels)
+        tolerance = self.settings.still_tolerance_m
+        pose = _scene_pose(data) if tolerance > 0 else None
+        still = self._still
+        if pose is not None and still is not None and np.abs(pose - still[0]).max() <= tolerance:
+            depth, labels = still[1].copy(), still[2].copy()
+        else:
+            self._renderer.update_scene(data, camera=self.camera_id)
+            depth = self._render_depth_of_scene()
+            segmentation = self._render_segmentation_of_scene()
+            labels = labels_from_segmentation(segmentation, self.geom_labels)
+            self.renders += 1
+            # compared with the pose of this render, not the latest capture's: a scene that
+            # creeps is rendered again once it has crept the tolerance
+            self._still = None if pose is None else (pose, depth.copy(), labels.copy())
         return Frame(
             depth=depth,
             labels=labels,

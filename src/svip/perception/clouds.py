@@ -7,6 +7,7 @@ object poses from the simulator.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -178,11 +179,24 @@ def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndar
     """
     depth = np.asarray(depth, dtype=np.float64)
     mask = depth > 0
-    v, u = np.nonzero(mask)
-    z = depth[v, u]
-    x = (u - K[0, 2]) * z / K[0, 0]
-    y = (v - K[1, 2]) * z / K[1, 1]
+    du, dv = _pixel_offsets(depth.shape, K)
+    z = depth[mask]
+    x = du[mask] * z / K[0, 0]
+    y = dv[mask] * z / K[1, 1]
     return np.column_stack([x, y, z]), mask
+
+
+@functools.lru_cache(maxsize=8)
+def _offsets(height: int, width: int, cx: float, cy: float) -> tuple[np.ndarray, np.ndarray]:
+    du = np.broadcast_to(np.arange(width, dtype=np.float64) - cx, (height, width))
+    dv = np.broadcast_to((np.arange(height, dtype=np.float64) - cy)[:, None], (height, width))
+    return du, dv
+
+
+def _pixel_offsets(shape: tuple[int, ...], K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u - cx, v - cy) of every pixel (H, W), kept per image size and principal point: the
+    rays of a camera are the same every frame."""
+    return _offsets(int(shape[0]), int(shape[1]), float(K[0, 2]), float(K[1, 2]))
 
 
 def backproject(
@@ -193,6 +207,12 @@ def backproject(
     validate_frame_arrays(
         depth, np.zeros(depth.shape, np.uint8) if depth.ndim == 2 else depth, K, T_world_cam
     )
+    return _world_points(depth, K, T_world_cam)
+
+
+def _world_points(
+    depth: np.ndarray, K: np.ndarray, T_world_cam: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     points, mask = camera_points(depth, np.asarray(K, dtype=float))
     T = np.asarray(T_world_cam, dtype=float)
     return points @ T[:3, :3].T + T[:3, 3], mask
@@ -202,18 +222,68 @@ EMPTY = np.empty((0, 3))
 
 
 def filter_cloud(points: np.ndarray, params: CloudParams, label: int | None = None) -> np.ndarray:
-    """Voxel downsample (the label's voxel size), then statistical and radius outlier removal."""
+    """Voxel downsample (the label's voxel size), then statistical and radius outlier removal
+    (the points open3d's remove_statistical_outlier and remove_radius_outlier keep)."""
     if len(points) == 0:
         return EMPTY.copy()
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    cloud = np.asarray(points, np.float64)
     voxel = params.voxel_size_of(label)
     if voxel > 0:
-        cloud = cloud.voxel_down_sample(voxel)
-    if params.stat_nb_neighbors > 0 and len(cloud.points) > params.stat_nb_neighbors:
-        cloud, _ = cloud.remove_statistical_outlier(params.stat_nb_neighbors, params.stat_std_ratio)
-    if params.radius_nb_points > 0 and len(cloud.points) > 0:
-        cloud, _ = cloud.remove_radius_outlier(params.radius_nb_points, params.radius_m)
-    return np.asarray(cloud.points).reshape(-1, 3)
+        o3d_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
+        cloud = np.asarray(o3d_cloud.voxel_down_sample(voxel).points).reshape(-1, 3)
+    neighbours = None
+    if params.stat_nb_neighbors > 0 and len(cloud) > params.stat_nb_neighbors:
+        neighbours = cKDTree(cloud).query(cloud, k=params.stat_nb_neighbors)
+        keep = statistical_inliers(neighbours[0], params.stat_std_ratio)
+    else:
+        keep = np.ones(len(cloud), bool)
+    if params.radius_nb_points > 0 and keep.any():
+        keep &= radius_inliers(cloud, keep, params.radius_nb_points, params.radius_m, neighbours)
+    return cloud[keep]
+
+
+def statistical_inliers(distances: np.ndarray, std_ratio: float) -> np.ndarray:
+    """Of points with the distances (N, k) to their k nearest (themselves among them): those
+    whose mean distance is below the mean of those means plus std_ratio sample deviations; a
+    point with no distance (all its neighbours on it) is out."""
+    mean_distance = distances.reshape(len(distances), -1).mean(axis=1)
+    valid = mean_distance > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = mean_distance[valid].mean() if valid.any() else np.nan
+        spread = np.sqrt(((mean_distance[valid] - mean) ** 2).sum() / (valid.sum() - 1))
+    return valid & (mean_distance < mean + std_ratio * spread)
+
+
+def radius_inliers(
+    points: np.ndarray,
+    kept: np.ndarray,
+    min_points: int,
+    radius_m: float,
+    neighbours: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """Which of the `kept` points have more than `min_points` kept points (themselves among
+    them) within radius_m (the others and those not kept: False).
+
+    `neighbours` (distances, indices (N, k)) of each point's k nearest among all `points`
+    decide most points at once: one with more such kept neighbours within the radius is in,
+    and one whose list reaches beyond the radius has them all in it. Only the rest are
+    searched for, among the kept points, as whether the (min_points + 1)-th nearest is
+    within the radius (a search that stops there)."""
+    out = np.zeros(len(points), bool)
+    undecided = kept.copy()
+    if neighbours is not None:
+        distances, indices = (a.reshape(len(points), -1) for a in neighbours)
+        within = (distances <= radius_m) & kept[indices]
+        count = within.sum(axis=1)
+        out = kept & (count > min_points)
+        undecided = kept & ~out & ~(distances[:, -1] > radius_m)
+    if undecided.any():
+        k = min_points + 1
+        bound = np.nextafter(radius_m, np.inf)  # within: at most radius_m, as a ball query
+        tree = cKDTree(points[kept])
+        nearest, _ = tree.query(points[undecided], k=k, distance_upper_bound=bound)
+        out[undecided] = nearest.reshape(-1, k)[:, -1] <= radius_m
+    return out
 
 
 def principal_yaw(points: np.ndarray) -> float:
@@ -299,37 +369,61 @@ def refine_masks(
     is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
     out = labels.copy()
     clearance = params.table_clearance_m
-    above = valid & (heights > clearance)
-    free = above & np.isin(labels, [Label.TABLE, Label.BACKGROUND])
+    above_image = valid & (heights > clearance)
+    free_image = above_image & ((labels == Label.TABLE) | (labels == Label.BACKGROUND))
+    present = set(np.flatnonzero(np.bincount(labels.ravel())).tolist())
     for key, obj in params.objects:
-        mask = labels == obj
-        if not mask.any():
+        if obj not in present:
             continue
-        out[mask & valid & ~above] = Label.TABLE
+        # the mask's bounding box and a frame of mask_growth_px + 1: all it may grow into
+        window = _window(labels == obj, params.mask_growth_px + 1)
+        mask, above, free = labels[window] == obj, above_image[window], free_image[window]
+        heights_w, out_w = heights[window], out[window]  # out_w: a view, written through
+        out_w[mask & valid[window] & ~above] = Label.TABLE
         inside = above
         model = params.model_of(key)
         if model is not None and (mask & above).any():
             top = 2 * model.half_extents[2] + clearance
-            if np.percentile(heights[mask & above], 10) < top:
+            if np.percentile(heights_w[mask & above], 10) < top:
                 # it rests on the table (most of it is no higher than its model): what the
                 # mask holds higher up is an arm or gripper above it that it bled onto
-                inside = above & (heights <= top)
-                out[mask & above & ~inside] = Label.BACKGROUND
+                inside = above & (heights_w <= top)
+                out_w[mask & above & ~inside] = Label.BACKGROUND
         grown = mask & inside
         for _ in range(params.mask_growth_px):
             ring = binary_dilation(grown, structure=_SQUARE) & free & inside & ~grown
             if not ring.any():
                 break
             grown |= ring
-        out[grown & ~mask] = obj
+        out_w[grown & ~mask] = obj
     return out
+
+
+def _window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    """The bounding box of a non-empty mask with `margin` pixels more each side, within the
+    image."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    height, width = mask.shape
+    return (
+        slice(max(rows[0] - margin, 0), min(rows[-1] + 1 + margin, height)),
+        slice(max(cols[0] - margin, 0), min(cols[-1] + 1 + margin, width)),
+    )
 
 
 def label_clouds(
     points: np.ndarray, point_labels: np.ndarray, labels: set[int], params: CloudParams
 ) -> dict[int, np.ndarray]:
     """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen)."""
-    return {lab: filter_cloud(points[point_labels == lab], params, lab) for lab in labels}
+    # one stable sort groups the points by label in their order, as points[point_labels ==
+    # lab] would give each group, without a pass over every point per label
+    order = np.argsort(point_labels, kind="stable")
+    counts = np.bincount(point_labels, minlength=max(labels, default=0) + 1)
+    ends = np.cumsum(counts)
+    return {
+        lab: filter_cloud(points[order[ends[lab] - counts[lab] : ends[lab]]], params, lab)
+        for lab in labels
+    }
 
 
 def trim_to_model(points: np.ndarray, model: ObjectModel, tolerance_m: float) -> np.ndarray:
