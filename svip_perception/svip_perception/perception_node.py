@@ -16,6 +16,8 @@ camera pose must be in `world` (the frame the outputs are in).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3
 from rclpy.node import Node
@@ -48,6 +50,9 @@ class PerceptionNode(Node):
         self._T: np.ndarray | None = None
         self._openings: dict[str, float] = {}
         self._joints: np.ndarray | None = None  # the cell's 14 joint positions, latest
+        # the last frame perceived and what perceive made of it: a frame of the same images,
+        # K and pose (a still cell, a re-published frame) is not perceived again
+        self._last: tuple[tuple[bytes, ...], object] | None = None
         self.frames = 0
 
         self.pub_points = self.create_publisher(PointCloud2, "perception/points", SENSOR)
@@ -128,7 +133,18 @@ class PerceptionNode(Node):
         self._last_stamp = frame.stamp
         # the grippers' frames by forward kinematics carry held objects through bad masks
         grippers = None if self._joints is None else gripper_poses(self._joints)
-        self.publish(self.evidence.update(perceive(frame, self.config), grippers), stamp)
+        self.publish(self.evidence.update(self.perceive(frame), grippers), stamp)
+
+    def perceive(self, frame: Frame):
+        """perceive(frame), or the last frame's result re-stamped when the frame shows the
+        same (perceive reads nothing else of it: its output is the same)."""
+        key = tuple(np.ascontiguousarray(a).tobytes() for a in (frame.depth, frame.labels))
+        key += (frame.K.tobytes(), np.asarray(frame.T_world_cam, dtype=float).tobytes())
+        if self._last is not None and self._last[0] == key:
+            return replace(self._last[1], stamp=frame.stamp)
+        seen = perceive(frame, self.config)
+        self._last = (key, seen)
+        return seen
 
     def publish(self, seen, stamp) -> None:
         hdr = conv.header(0.0, WORLD)

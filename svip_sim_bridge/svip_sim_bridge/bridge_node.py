@@ -30,7 +30,9 @@ import numpy as np
 from rclpy.node import Node
 
 from svip.cell.bridge import CellBridge
+from svip.control import JointTrajectory
 from svip.evaluation.referee import Referee, RefereeSettings
+from svip.perception.settings import load_perception_config
 from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
@@ -39,6 +41,10 @@ from svip_ros.cell_topics import CellTopics
 from svip_ros.node import declare, guarded, guarded_service, run
 
 MODES = ("realtime", "lockstep")
+# A camera frame of a scene whose geoms moved less than this since the last render is that
+# render again (svip.perception.camera.CameraSettings): the published depth is in whole
+# millimetres, 10^4 times coarser, and a still cell (idle, holding) costs no rendering.
+STILL_TOLERANCE_M = 1e-7
 
 
 class BridgeNode(Node):
@@ -70,8 +76,14 @@ class BridgeNode(Node):
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
         self.p = p
+        perception = load_perception_config()
+        camera = replace(perception.camera, still_tolerance_m=STILL_TOLERANCE_M)
         self.bridge = CellBridge(
-            p["setup"], int(p["seed"]), on_limit=p["on_limit"], task=p["task"] or None
+            p["setup"],
+            int(p["seed"]),
+            on_limit=p["on_limit"],
+            perception=replace(perception, camera=camera),
+            task=p["task"] or None,
         )
         self.profile = self.bridge.perception.profile(p["perception_profile"])
         self.camera = self.bridge.trial_camera(self.profile, int(p["seed"]))
@@ -90,7 +102,7 @@ class BridgeNode(Node):
 
         self.topics = CellTopics(self)  # the cell's state and camera frames
         # action and {left,right}/joint_trajectory in; a refused one on ~/rejected
-        self.commands = ArmCommandInputs(self, self.submit_action, self.bridge.submit_trajectory)
+        self.commands = ArmCommandInputs(self, self.submit_action, self.submit_trajectory)
         self.create_service(
             ResetCell, "reset_cell", guarded_service(self, "reset_cell")(self.on_reset)
         )
@@ -108,7 +120,7 @@ class BridgeNode(Node):
             SaveSnapshot, "save_snapshot", guarded_service(self, "save_snapshot")(self.on_snapshot)
         )
         period = dt if p["mode"] == "realtime" else 0.001
-        self.create_timer(period, guarded(self, "control step")(self.on_tick))
+        self.step_timer = self.create_timer(period, guarded(self, "control step")(self.on_tick))
         if p["mode"] == "lockstep":  # idle, the state is still re-published for late joiners
             self.create_timer(0.2, guarded(self, "state")(self.publish_state))
             idle_camera = float(p["idle_camera_period_s"])
@@ -125,6 +137,17 @@ class BridgeNode(Node):
     def submit_action(self, action: np.ndarray) -> None:
         self.bridge.submit_action(action)
         self._pending_actions += 1
+        self._resume()
+
+    def submit_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
+        self.bridge.submit_trajectory(arm, trajectory)
+        self._resume()
+
+    def _resume(self) -> None:
+        """Lockstep: the step timer runs again (on_tick stops it when there is nothing to do).
+        Only a stopped timer is reset: resetting a running one would put its next tick off."""
+        if self.step_timer.is_canceled():
+            self.step_timer.reset()
 
     def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
         placement = self.bridge.reset(request.setup, int(request.seed))
@@ -188,6 +211,10 @@ class BridgeNode(Node):
         while (self._pending_actions > 0 or self.bridge.busy()) and time.monotonic() < deadline:
             self._pending_actions = max(0, self._pending_actions - 1)
             self.step_once()
+        if self._pending_actions == 0 and not self.bridge.busy():
+            # nothing queued: the 1 ms timer stops (it kept the executor spinning, about half a
+            # core idle) until an action or a trajectory comes (submit_*)
+            self.step_timer.cancel()
 
     def step_once(self) -> None:
         self.bridge.step()
@@ -210,6 +237,8 @@ class BridgeNode(Node):
         if not force and t - self._last_camera_time < 1.0 / self.p["camera_rate_hz"] - 1e-9:
             return
         self._last_camera_time = t
+        if self.bridge.frames_lost():  # a world fault of the simulated cell: no frame goes out
+            return
         frame = self.camera.capture(self.bridge.capture)
         hdr = conv.header(frame.stamp, self.p["camera_frame"])
         depth_units = np.round(frame.depth / self.p["depth_scale"])
