@@ -17,6 +17,7 @@ import numpy as np
 
 from svip.cell.env import InsertionCell
 from svip.cell.setups import Setup
+from svip.cell.world_faults import WorldFaults
 from svip.control import JointTrajectory
 from svip.control.commands import ArmCommands
 from svip.control.limits import MAX_TRAJECTORY_S as MAX_TRAJECTORY_S  # its callers import it here
@@ -67,6 +68,8 @@ class CellBridge:
         self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=HISTORY_STEPS)
         self.setup: Setup | None = None
         self.seed = seed
+        # world faults scheduled for this episode (the fault benchmark's; None: none)
+        self.faults: WorldFaults | None = None
         self.reset(setup, seed)
 
     def trial_camera(self, profile: PerceptionProfile | None, seed: int) -> TrialCamera:
@@ -99,6 +102,8 @@ class CellBridge:
     # -- commands ---------------------------------------------------------------------------
     def submit_action(self, action: np.ndarray) -> None:
         """Queue a 14-number action for the next step (checked against the limits now)."""
+        if self.faults is not None:  # a stalled stream: the arms hold still
+            action = self.faults.action(self.cell.time, action, self.cell.command)
         self.commands.submit_action(action, self.cell.command)
 
     def submit_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
@@ -115,6 +120,8 @@ class CellBridge:
     def step(self) -> int:
         """One control step toward the multiplexer's target; returns the reward."""
         reward = self.cell.step(self.commands.target(self.cell.time + self.cell.cfg.control_dt))
+        if self.faults is not None:
+            self.faults.after_step(self.cell)
         self._remember()
         return reward
 
@@ -127,6 +134,11 @@ class CellBridge:
 
     def joint_velocities(self) -> np.ndarray:
         return self.cell.qvel()
+
+    def frames_lost(self) -> bool:
+        """Whether the camera delivers no frame now (a world fault): nothing is published,
+        and the in-process cell waits for one."""
+        return self.faults is not None and self.faults.frames_lost(self.cell.time)
 
     def capture_color(self) -> np.ndarray:
         """The perception camera's colour image of the scene now (H, W, 3) uint8 RGB."""

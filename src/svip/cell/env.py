@@ -153,6 +153,15 @@ class Cell:
         self.data.qpos[adr : adr + 3] = [pose.x, pose.y, self.rest_z(name)]
         self.data.qpos[adr + 3 : adr + 7] = yaw_quaternion(pose.yaw)
 
+    def set_down(self, name: str, pose: ObjectPose) -> None:
+        """Set a free object down on the table at `pose`, at rest (a world fault's doing:
+        svip.cell.world_faults)."""
+        self._place_object(name, pose)
+        joint = self.model.joint(self.cfg.objects[name].joint).id
+        dof = int(self.model.jnt_dofadr[joint])
+        self.data.qvel[dof : dof + 6] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
     def reset(self, setup: str, seed: int, stream: str = "evaluation") -> Setup:
         """Start pose, objects placed as the task's setup `setup` with `seed` (of the placement
         `stream`, svip.cell.setups); returns that placement."""

@@ -3,7 +3,7 @@ by the referee (svip.evaluation.referee), which alone reads the simulator's trut
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from svip.cell.bridge import CellBridge
@@ -30,6 +30,10 @@ class SViPAgent:
     name: str = "SViP"
     referee: RefereeSettings = field(default_factory=RefereeSettings.load)
     task: str | None = None  # the cell task of tasks.yaml (None: the default, the insertion)
+    # The fault benchmark's: given each trial's cell and seed (before anything runs), it may
+    # schedule world faults in the cell (svip.cell.world_faults) and returns what hears the
+    # executive's event log (when to strike is read there, as the node faults' from feedback)
+    inject: Callable[[CellBridge, int], Callable[[str], None]] | None = None
 
     @classmethod
     def from_models(
@@ -48,8 +52,16 @@ class SViPAgent:
         referee = Referee(bridge.cell, self.referee, self.planner.all_regions())
         goal = self.goal or self.planner.config["goal"]
         try:
-            cell = InProcessCell(bridge, profile=self.perception, seed=seed)
-            say = (lambda t: print(f"  [{setup} {seed}] {t}", flush=True)) if self.verbose else None
+            hears = [] if self.inject is None else [self.inject(bridge, seed)]
+            if self.verbose:
+                hears.append(lambda t: print(f"  [{setup} {seed}] {t}", flush=True))
+
+            def tell(text: str) -> None:
+                for hear in hears:
+                    hear(text)
+
+            say = tell if hears else None
+            cell = InProcessCell(bridge, profile=self.perception, seed=seed, on_event=say)
             executive = Executive(
                 self.planner, cell, self.policies, on_event=say, effects=self.effects
             )

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
+from svip.action_layout import ARM_JOINT_INDICES, ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.bridge import CellBridge
 from svip.cell.kinematics import gripper_poses
 from svip.control import JointTrajectory
@@ -71,6 +71,14 @@ class InProcessCell:
     seed: int = 0
     camera_period_steps: int = 5  # perception at 10 Hz while a policy runs
     effect_frames: int = 2  # consecutive frames an effect must be seen in (one may be lucky)
+    # An observation waits this long (simulated s, the arms holding) for a camera frame that
+    # does not come; then the cell is lost (CellLost). The graph's cell waits 20 s (wall).
+    frame_wait_s: float = 10.0
+    # Arms that move less than still_rad (every joint) over still_s while a policy runs stood
+    # still: said once per run (a stalled policy; its deadline stands)
+    still_s: float = 1.0
+    still_rad: float = 0.002
+    on_event: Callable[[str], None] | None = None  # what the cell noticed (the executive's log)
 
     def __post_init__(self) -> None:
         self.camera = self.bridge.trial_camera(self.profile, self.seed)
@@ -80,6 +88,7 @@ class InProcessCell:
         self.policy_steps = 0  # of the last run_policy (without bringing the command back)
 
     def observe(self) -> tuple[PlanningScene, Perception]:
+        self._wait_for_frames()
         # frames fused with the trial's earlier ones; more frames at the trial's first
         # observation and while an object seen before is missed (the cell stands still)
         config = self.bridge.perception
@@ -92,6 +101,23 @@ class InProcessCell:
             if k + 1 >= frames and not self.evidence.missing(raw):
                 break
         return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen
+
+    def _wait_for_frames(self) -> None:
+        """No camera frame now: the arms hold their commands while the cell steps on, until
+        one comes (said, with how long it took) or frame_wait_s has passed (CellLost)."""
+        if not self.bridge.frames_lost():
+            return
+        start = self.bridge.cell.time
+        while self.bridge.frames_lost():
+            if self.bridge.cell.time - start >= self.frame_wait_s:
+                raise CellLost(f"no camera frame for {self.frame_wait_s:.0f} s")
+            self.bridge.step()
+            self.control_steps += 1
+        self._say(f"no camera frame: waited {self.bridge.cell.time - start:.1f} s for one")
+
+    def _say(self, text: str) -> None:
+        if self.on_event is not None:
+            self.on_event(text)
 
     def joint_positions(self) -> np.ndarray:
         return self.bridge.joint_positions()
@@ -128,8 +154,18 @@ class InProcessCell:
         clouds: list[np.ndarray] = []
         unseen = set(objects)  # not seen yet in this run
         observed = False
+        still = StillWatch(round(self.still_s / self.bridge.cell.cfg.control_dt), self.still_rad)
+        blind = None  # when the camera's frames stopped in this run (simulated s)
         for k in range(steps):
-            if k % self.camera_period_steps == 0 or unseen:
+            if still.update(self.bridge.joint_positions()):
+                self._say(f"the arms stood still {self.still_s:.1f} s while the policy ran")
+            lost = self.bridge.frames_lost()
+            if lost and blind is None:
+                blind = self.bridge.cell.time
+            elif not lost and blind is not None:  # the policy acted on its last view meanwhile
+                self._say(f"no camera frame for {self.bridge.cell.time - blind:.1f} s mid-skill")
+                blind = None
+            if (k % self.camera_period_steps == 0 or unseen) and not lost:
                 scene, seen = self.observe()
                 clouds = [seen.object_clouds.get(o, np.zeros((0, 3))) for o in objects]
                 unseen -= {o for o, c in zip(objects, clouds, strict=True) if len(c)}
@@ -158,6 +194,32 @@ class InProcessCell:
         limits = np.asarray(self.bridge.cell.velocity_limits)
         for arm, trajectory in hold_trajectories(command, q, limits, speed, tolerance):
             self.run_trajectory(arm, trajectory)
+
+
+class CellLost(RuntimeError):
+    """The cell stopped delivering what the executive senses by (camera frames)."""
+
+
+class StillWatch:
+    """Whether the arms have stood still: every joint within `rad` of where it was `steps`
+    updates ago. True once per stillness (again only after the arms moved)."""
+
+    def __init__(self, steps: int, rad: float) -> None:
+        self.steps, self.rad = max(1, int(steps)), float(rad)
+        self.since: np.ndarray | None = None
+        self.count = 0
+        self.said = False
+
+    def update(self, q: np.ndarray) -> bool:
+        q = np.asarray(q, dtype=np.float64)[ARM_JOINT_INDICES]
+        if self.since is None or np.max(np.abs(q - self.since)) > self.rad:
+            self.since, self.count, self.said = q, 0, False
+            return False
+        self.count += 1
+        if self.count >= self.steps and not self.said:
+            self.said = True
+            return True
+        return False
 
 
 def hold_trajectories(
