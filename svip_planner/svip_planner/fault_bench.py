@@ -214,11 +214,18 @@ def run(
     json_path: str | None,
     verbose: bool = False,
     control: bool = False,
+    world: list[str] | None = None,
 ) -> int:
+    """`svip bench faults --kind node|all`: the node faults through the graph; with `all`, then
+    the world faults in process (svip.benchmarks.world_faults, `world`: those named), one
+    report."""
     settings = FaultSettings.load()
     names = nodes or [f.node for f in settings.nodes]
     for name in names:
         settings.fault(name)  # ValueError naming the node
+    if kind == "all":
+        for name in world or ():
+            settings.world_fault(name)  # ... or the world fault, before any trial
     root = Path(__file__).resolve().parents[2]
     bench = FaultBench(settings, root / "runs" / "bench-faults", verbose)
     print(
@@ -230,8 +237,17 @@ def run(
     print("node faults (SIGKILL during execute_plan):")
     for tally in tallies:
         print(f"  {tally.summary()}")
+    faults = [t for t in tallies if t.node != CONTROL]
+    if kind == "all":
+        from svip.benchmarks import world_faults
+
+        world_tallies = world_faults.run(trials, seed, world, verbose)
+        print("node faults (SIGKILL during execute_plan):")
+        for tally in faults:
+            print(f"  {tally.summary()}")
+        world_faults.print_tallies(world_tallies)
+        faults += world_tallies
     if json_path:
-        faults = [t for t in tallies if t.node != CONTROL]
         baseline = next((t for t in tallies if t.node == CONTROL), None)
         path = write_report(json_path, kind, seed, settings.setup, faults, baseline)
         print(f"wrote {path}")

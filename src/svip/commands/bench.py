@@ -1,5 +1,6 @@
 """`svip bench NAME`: run a benchmark that prints its figures. `svip bench faults` runs the node
-graph (svip_planner.fault_bench, imported only then: the core imports no ROS)."""
+graph (svip_planner.fault_bench, imported only then: the core imports no ROS) for node faults,
+SViP in process (svip.benchmarks.world_faults) for world faults."""
 
 from __future__ import annotations
 
@@ -49,8 +50,9 @@ BENCHMARKS = {
     ),
     "faults": (
         "svip_planner.fault_bench",
-        "per node of graphs/cell.yaml SIGKILLed during execute_plan (config/faults.yaml: when), "
-        "trials, succeeded (the referee agreeing), failed cleanly, hung",
+        "per node of graphs/cell.yaml SIGKILLed during execute_plan, and per world fault "
+        "injected by the simulated cell (--kind; config/faults.yaml: when), trials, succeeded "
+        "(the referee agreeing), failed cleanly, hung",
     ),
 }
 
@@ -63,7 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     faults = parser.add_argument_group("faults")
     faults.add_argument(
         "--kind", choices=KINDS, default="node",
-        help="node: each node killed in turn mid-plan (world faults are not implemented yet)",
+        help="node: each node killed in turn mid-plan (the graph); world: each world fault in "
+        "turn (in process); all: both, one report",
     )  # fmt: skip
     faults.add_argument(
         "--trials", type=int, default=None,
@@ -78,6 +81,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     faults.add_argument(
         "--nodes", default=None,
         help="comma-separated nodes to kill (default: every node with a fault in faults.yaml)",
+    )  # fmt: skip
+    faults.add_argument(
+        "--world-faults", default=None, metavar="NAMES",
+        help="comma-separated world faults (default: every one in faults.yaml's world:)",
     )  # fmt: skip
     workers = parser.add_argument_group("eval-workers (also --trials, --seed, --json)")
     workers.add_argument("--setup", default="id", help="the setup of every leg (id)")
@@ -125,13 +132,18 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         print(f"svip bench faults: {problem}")
         return 2
-    module = importlib.import_module(BENCHMARKS[args.name][0])
     nodes = [n.strip() for n in args.nodes.split(",") if n.strip()] if args.nodes else None
+    world = _names(args.world_faults)
     try:
+        if args.kind == "world":
+            from svip.benchmarks.world_faults import main
+
+            return main(args.trials, args.seed, args.json, world, args.verbose)
+        module = importlib.import_module(BENCHMARKS[args.name][0])
         return module.run(
-            args.kind, nodes, args.trials, args.seed, args.json, args.verbose, args.control
+            args.kind, nodes, args.trials, args.seed, args.json, args.verbose, args.control, world
         )
-    except ValueError as exc:  # a node without a fault, a bad faults.yaml
+    except ValueError as exc:  # a node or world fault not in faults.yaml, a bad faults.yaml
         print(f"svip bench faults: {exc}")
         return 2
 
@@ -159,9 +171,13 @@ def _clearance_planning(args: argparse.Namespace) -> int:
     return run(args.seed, scenes, args.json, perception, whole_limit_s=30.0)
 
 
+def _names(text: str | None) -> list[str] | None:
+    return [n.strip() for n in text.split(",") if n.strip()] if text else None
+
+
 def _faults_problem(args: argparse.Namespace) -> str | None:
-    if args.kind != "node":
-        return f"--kind {args.kind}: only node faults are implemented yet"
+    if args.kind == "world" and (args.control or args.nodes):
+        return "--control and --nodes are the node faults' (--kind node or all)"
     if args.seed is None or args.seed < 0:
         return "--seed: the first trial seed (>= 0) is required"
     if args.trials < 1:
