@@ -30,6 +30,7 @@ from svip.learning.fitting import (
     use_configured_threads,
 )
 from svip.learning.models_manifest import MANIFEST, ManifestError, read_models_manifest
+from svip.learning.overrides import RunOverride, apply_overrides
 from svip.learning.training import plot_loss_curve, progress_enabled
 from svip.skills.registry import SkillFolder, find_skills
 
@@ -86,6 +87,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--max-steps", type=int, default=None, help="cap every part's training steps (smoke tests)"
     )
     parser.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+        help="change a value of a learning.yaml section's training run for this training "
+        "(e.g. policy.lr=3e-4, q_generator.steps=500); repeatable",
+    )  # fmt: skip
+    sweep = parser.add_argument_group("sweeps")
+    sweep.add_argument(
+        "--sweep", action="append", default=[], metavar="NAME=V1,V2",
+        help="train once per combination of the values, each run a Ray task into "
+        "--out/NAME-V[_NAME-V]/ with its manifest and train.log, and --out/sweep.json over "
+        "them; NAME: seed, head, max-steps or a --set key (SECTION.KEY); repeatable",
+    )  # fmt: skip
+    sweep.add_argument(
+        "--workers", type=int, default=1, metavar="N",
+        help="runs of a sweep at once, one CPU each (1); a private local Ray unless --address",
+    )  # fmt: skip
+    sweep.add_argument(
+        "--address", default=None,
+        help="the Ray cluster to run a sweep on (HOST:6379, as `ray start --head` prints it); "
+        "it needs N CPUs, this checkout and the data at the same paths on every node",
+    )  # fmt: skip
+    parser.add_argument(
         "--baseline", default=None, metavar="NAME[,NAME]",
         help="train end-to-end baselines instead (dp: Diffusion Policy, act: ACT; "
         "config/baselines.yaml) on the whole demonstration episodes",
@@ -129,7 +151,11 @@ class Trainer:
         self.folder = folder
         self.skill = folder.name
         self.dataset = SkillDataset.read(args.skills)
-        self.command = shlex.join(["svip", "train", *(sys.argv[2:] if _from_cli() else [])])
+        # a sweep's run names the command that trains its folder alone
+        self.command = getattr(args, "command", None) or shlex.join(
+            ["svip", "train", *(sys.argv[2:] if _from_cli() else [])]
+        )
+        self.overrides = tuple(RunOverride.parse(t, self.learning) for t in args.set or ())
         self.records: dict[str, dict[str, Any]] = {}
         self.kept = self.previous_parts()
         self.started = time.perf_counter()
@@ -147,7 +173,8 @@ class Trainer:
             raise ManifestError(exc.reason, hint) from exc
 
     def section(self, name: str) -> dict[str, Any]:
-        return seeded(self.learning[name], self.args.seed, self.args.max_steps)
+        section = seeded(self.learning[name], self.args.seed, self.args.max_steps)
+        return apply_overrides(section, name, self.overrides)
 
     def episodes(self):
         from svip.learning.skill_data import read_skill_episodes, skill_samples
@@ -458,21 +485,36 @@ def run_baselines(args: argparse.Namespace) -> int:
     return 0
 
 
-def run(args: argparse.Namespace) -> int:
-    if getattr(args, "baseline", None):
-        return run_baselines(args)
+def resolve(args: argparse.Namespace) -> tuple[SkillFolder, list[str]]:
+    """The skill folder and parts of the options; --out, --demos and --skills filled in from
+    the skill folder and train.yaml where not given."""
     cfg = load_yaml("train.yaml")
-    try:
-        # --skill, else train.yaml's; an unknown name is an error listing the skill folders
-        folder = find_skills().get(str(getattr(args, "skill", None) or cfg["skill"]))
-        parts = parse_parts(args.parts)
-    except ValueError as exc:
-        print(f"svip train: {exc}", file=sys.stderr)
-        return 2
+    # --skill, else train.yaml's; an unknown name is an error listing the skill folders
+    folder = find_skills().get(str(getattr(args, "skill", None) or cfg["skill"]))
+    parts = parse_parts(args.parts)
     demos, dataset = skill_data_paths(folder.name, cfg)
     args.out = args.out or str(folder.models_dir)
     args.demos = args.demos or demos
     args.skills = args.skills or dataset
+    return folder, parts
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "baseline", None):
+        if getattr(args, "set", None) or getattr(args, "sweep", None):
+            print("svip train: --set and --sweep change SViP's parts, not --baseline's",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        return run_baselines(args)
+    if getattr(args, "sweep", None):
+        from svip.commands.train_sweep import run_sweep_command
+
+        return run_sweep_command(args)
+    try:
+        folder, parts = resolve(args)
+    except ValueError as exc:
+        print(f"svip train: {exc}", file=sys.stderr)
+        return 2
     print(f"svip train: skill '{folder.name}' from {args.demos} and {args.skills} -> {args.out}")
     use_configured_threads()
     started = time.perf_counter()
