@@ -17,6 +17,7 @@ import torch
 from tqdm import tqdm
 
 from svip.config import load_yaml
+from svip.evaluation.workers import add_worker_arguments
 from svip.files import write_atomic, write_json_atomic
 from svip.learning.checkpoint import data_hash, make_manifest, save_checkpoint
 from svip.learning.fitting import (
@@ -98,14 +99,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out/NAME-V[_NAME-V]/ with its manifest and train.log, and --out/sweep.json over "
         "them; NAME: seed, head, max-steps or a --set key (SECTION.KEY); repeatable",
     )  # fmt: skip
-    sweep.add_argument(
-        "--workers", type=int, default=1, metavar="N",
-        help="runs of a sweep at once, one CPU each (1); a private local Ray unless --address",
-    )  # fmt: skip
-    sweep.add_argument(
-        "--address", default=None,
-        help="the Ray cluster to run a sweep on (HOST:6379, as `ray start --head` prints it); "
-        "it needs N CPUs, this checkout and the data at the same paths on every node",
+    add_worker_arguments(
+        sweep, "a sweep's runs",
+        workers_help="runs of a sweep at once, one CPU each (1); a private local Ray unless "
+        "--address",
+        address_help="the Ray cluster to run a sweep on (HOST:6379, as `ray start --head` "
+        "prints it); it needs N CPUs, this checkout and the data at the same paths on every node",
     )  # fmt: skip
     parser.add_argument(
         "--baseline", default=None, metavar="NAME[,NAME]",

@@ -60,17 +60,21 @@ class WorkerSettings:
         return env
 
 
-def add_worker_arguments(parser: argparse.ArgumentParser, what: str) -> None:
-    """--workers and --address, as `svip eval` and `svip tables` take them."""
+def add_worker_arguments(
+    parser: argparse.ArgumentParser, what: str, workers_help: str = "", address_help: str = ""
+) -> None:
+    """--workers and --address, as `svip eval` and `svip tables` take them (`svip train
+    --sweep` with help of its own)."""
     parser.add_argument(
         "--workers", type=int, default=1, metavar="N",
-        help=f"{what} on N Ray workers, each keeping its models loaded (default 1: in this "
-        "process, without Ray, unless --address); a private local Ray unless --address",
+        help=workers_help or f"{what} on N Ray workers, each keeping its models loaded "
+        "(default 1: in this process, without Ray, unless --address); a private local Ray "
+        "unless --address",
     )  # fmt: skip
     parser.add_argument(
         "--address", default=None,
-        help="the Ray cluster to run the workers on (as `ray start --head` prints it, e.g. "
-        "HOST:6379); it needs N CPUs and this checkout installed on every node",
+        help=address_help or "the Ray cluster to run the workers on (as `ray start --head` "
+        "prints it, e.g. HOST:6379); it needs N CPUs and this checkout installed on every node",
     )  # fmt: skip
 
 
