@@ -33,6 +33,8 @@ NOTICED = (
     "replanning",
     "no camera frame",
     "the arms stood still",
+    "the cell holds",
+    "the cell takes",
     "closed on nothing",
     "taken as perceived",
     "not seen",

@@ -78,6 +78,13 @@ class InProcessCell:
     # still: said once per run (a stalled policy; its deadline stands)
     still_s: float = 1.0
     still_rad: float = 0.002
+    # The cell's command held while the policy's action is this far from it (rad, some arm
+    # joint): the cell is not taking the actions (a stalled stream). The policy waits, its
+    # action offered again each step (once taken it goes on from there: resumed at its own
+    # later actions, the arms jumped and both objects dropped), and an effect seen meanwhile
+    # is not counted (the arms stopped short: a stall mid-insertion had the peg, within the
+    # held account's margin of inserted, taken for inserted)
+    ignored_rad: float = 0.001
     on_event: Callable[[str], None] | None = None  # what the cell noticed (the executive's log)
 
     def __post_init__(self) -> None:
@@ -156,6 +163,8 @@ class InProcessCell:
         observed = False
         still = StillWatch(round(self.still_s / self.bridge.cell.cfg.control_dt), self.still_rad)
         blind = None  # when the camera's frames stopped in this run (simulated s)
+        ignored = False  # the cell did not take the policy's last action (`pending`)
+        pending = None
         for k in range(steps):
             if still.update(self.bridge.joint_positions()):
                 self._say(f"the arms stood still {self.still_s:.1f} s while the policy ran")
@@ -172,18 +181,36 @@ class InProcessCell:
                 held = None
                 if account is not None:
                     scene, held = account(scene)
-                if watch is not None and k > 0 and watch.update(scene, held):
+                if watch is not None and ignored:
+                    watch.streak = 0
+                elif watch is not None and k > 0 and watch.update(scene, held):
                     observed = True
                     break
             if unseen:  # nothing to act on yet: the command holds
                 self.bridge.step()
                 self.control_steps += 1
                 continue
-            action = policy.step(self.bridge.joint_positions(), clouds)
+            if ignored:  # not taken: offered again, the policy waits (no jump once taken)
+                action = pending
+            else:
+                action = policy.step(self.bridge.joint_positions(), clouds)
+                self.policy_steps += 1
+            before = self.bridge.cell.command.copy()
             self.bridge.submit_action(action)  # checked (clipped in 'clip' mode) by the cell
             self.bridge.step()
             self.control_steps += 1
-            self.policy_steps += 1
+            now = self.bridge.cell.command
+            off = np.abs(np.asarray(action, dtype=np.float64) - now)[ARM_JOINT_INDICES]
+            was = ignored
+            ignored = bool(np.array_equal(now, before) and off.max() > self.ignored_rad)
+            pending = action
+            if ignored != was:
+                self._say(
+                    "the cell holds its command against the policy's actions: the policy waits, "
+                    "no effect counted meanwhile"
+                    if ignored
+                    else "the cell takes the policy's actions again"
+                )
         self.hold()
         return observed
 

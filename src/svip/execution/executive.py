@@ -153,6 +153,20 @@ def rest_untouched(
     return replace(scene, objects=objects), floating
 
 
+def outside_footprint(seen: PerceivedObject, pose: np.ndarray, margin_m: float = 0.01) -> float:
+    """The fraction of `seen`'s points (xy) outside the object's footprint (its declared
+    shape's, objects.yaml; a fragment's fitted box is shorter) placed at `pose` (x, y, z, yaw),
+    grown by `margin_m`."""
+    if not len(seen.cloud):
+        return 0.0
+    T = pose_matrix(pose)
+    local = (seen.cloud - T[:3, 3]) @ T[:3, :3]  # world -> the pose's frame
+    footprint = cell_config().objects[seen.name].shape.footprint_half
+    half = np.asarray(footprint, dtype=np.float64) + margin_m
+    inside = np.all(np.abs(local[:, :2]) <= half, axis=1)
+    return 1.0 - float(np.mean(inside))
+
+
 @dataclass
 class ExecutionResult:
     success: bool
@@ -519,9 +533,12 @@ class Executive:
 
     def _check_plan_poses(self, plan: Plan, index: int) -> None:
         """Before step `index`: each object that a later step of the plan picks from where it
-        rested at planning (its first pick in the plan) is still seen resting there, within
-        plan_drift (xy); one moved since (pushed, knocked) fails the step: the plan's grasps
-        and motions were made for where it was."""
+        rested at planning (its first pick in the plan) is still seen resting there; one moved
+        since (pushed, knocked) fails the step: the plan's grasps and motions were made for
+        where it was. Moved: its centre seen more than plan_drift (xy) from the planned pose
+        and a fifth of its points or more outside the footprint there (grown by a centimetre).
+        A centre alone misleads: the peg under the arm that hovers to pick it, half hidden,
+        was seen 5.3 cm along its length from where it lay, its points all within it."""
         picked: set[str] = set()
         scene = None
         for k, step in enumerate(plan.steps):
@@ -535,9 +552,9 @@ class Executive:
             seen = scene.objects.get(obj)
             if seen is None or not seen.resting:  # hidden, or in hand: nothing to compare
                 continue
-            planned = np.asarray(step.values["?p"], dtype=np.float64)[:2]
-            off = float(np.linalg.norm(seen.centre[:2] - planned))
-            if off > self.settings.plan_drift:
+            planned = np.asarray(step.values["?p"], dtype=np.float64)
+            off = float(np.linalg.norm(seen.centre[:2] - planned[:2]))
+            if off > self.settings.plan_drift and outside_footprint(seen, planned) >= 0.2:
                 raise StepFailed(
                     f"{obj} seen {off * 100:.1f} cm from where the plan picks it "
                     f"(step {k + 1}, {step.label}): moved since the plan was made"
