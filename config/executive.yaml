@@ -1,5 +1,9 @@
 # The executive (svip.execution.executive): runs plans on the cell and replans on failure.
 max_replans: 2  # replans after a failed step (from the scene as then perceived)
+# After a failed step, before the replan, the arms that hold nothing go to their start poses
+# (gripper open): the plan's motions start from where the arms are, and one left beside the
+# other arm after a failed skill had no path out that the planner found
+home_empty_arms: true
 speed: 0.5  # fraction of the joint velocity limits for primitive motions
 # ... while carrying an object: a fast carry swings an object held off its centre in the grasp
 # (the peg, held 2 cm from its centre, pitched 6-8 deg at 0.5 and missed the socket)

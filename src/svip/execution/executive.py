@@ -72,6 +72,7 @@ class ExecutiveSettings:
     held_agreement: float
     plan_drift: float  # an object to be picked seen this far (xy) from where the plan has it
     agenda_min_literals: int  # a goal of this many placements or more is planned by agenda
+    home_empty_arms: bool  # after a failed step the arms that hold nothing go to start first
 
     @classmethod
     @config_loader
@@ -98,6 +99,7 @@ class ExecutiveSettings:
             held_agreement=float(raw["held_agreement_m"]),
             plan_drift=float(raw["plan_drift_m"]),
             agenda_min_literals=int(raw["agenda_min_literals"]),
+            home_empty_arms=bool(raw["home_empty_arms"]),
         )
 
 
@@ -292,6 +294,7 @@ class Executive:
                 if failures <= self.settings.max_replans:
                     result.replans += 1
                     self.say("replanning from the current scene")
+                    self._clear_empty_arms()
                 continue
             if self.goal_holds(goal):
                 result.success, result.message = True, "goal reached"
@@ -320,6 +323,28 @@ class Executive:
     def goal_holds(self, goal: str) -> bool:
         """The goal in the scene as perceived now, (DoneBiOp a) for skills seen done."""
         return self.planner.goal_holds(goal, self.observe(), lambda skill: skill in self.done)
+
+    def _clear_empty_arms(self) -> None:
+        """After a failed step, each arm that holds nothing goes to its start pose, gripper
+        open, before the replan: a failed handoff left the taker's gripper closed on nothing
+        beside the giver, and the planner's motions, which start from where the arms are, found
+        no path from there (60 s of planning without a plan). The executive's own motion
+        leaves a start in contact (motion_endpoint_slack_rad); an arm that cannot stays."""
+        if not self.settings.home_empty_arms:
+            return
+        scene = self.observe()
+        held = self._held(scene)
+        start = np.asarray(cell_config().start_arm, dtype=np.float64)
+        for arm in ARMS:
+            if arm in held:
+                continue
+            if np.max(np.abs(scene.q[ARM_JOINTS[arm]] - start)) < self.settings.at_conf_tolerance:
+                continue
+            self.say(f"the {arm} arm, empty, goes to its start pose")
+            try:
+                self._move(arm, start, {}, *self._grip(False), make_way=False)
+            except StepFailed as exc:
+                self.say(f"{arm} stays ({exc})")
 
     def _look_for_hidden(self, scene: PlanningScene) -> PlanningScene:
         """Objects seen before that are not seen now (under an arm that a failed skill left
