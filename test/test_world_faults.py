@@ -27,7 +27,7 @@ def bridge():
     bridge.close()
 
 
-def test_world_settings_load_and_bad_ones_name_the_entry(tmp_path: Path) -> None:
+def test_the_world_settings_load() -> None:
     settings = FaultSettings.load()
     names = [f.name for f in settings.world]
     assert names == ["knocked_out", "moved_after_planning", "frames_lost", "policy_stall"]
@@ -41,17 +41,23 @@ def test_world_settings_load_and_bad_ones_name_the_entry(tmp_path: Path) -> None
     assert strike.due(3, "transit(right)") and not strike.due(4, "pick(right,peg)")
     with pytest.raises(ValueError, match="no world fault 'meteor'"):
         settings.world_fault("meteor")
-    good = (Path(__file__).resolve().parents[1] / "config" / "faults.yaml").read_text()
-    for old, new, message in (
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
         ("{during: transfer", "{during: juggle", "world.knocked_out: during"),
         ("lasting_s: [1.5, 3.0]", "lasting_s: [3.0, 1.5]", "policy_stall.lasting_s"),
         ("lasting_s: [1.0, 1.0]", "lasting: [1.0, 1.0]", "unknown keys"),
         ("clearance_m: 0.03", "clearance_m: -1", "clearance_m"),
-    ):
-        bad = tmp_path / "faults.yaml"
-        bad.write_text(good.replace(old, new))
-        with pytest.raises(ConfigError, match=message):
-            FaultSettings.load(str(bad))
+    ],
+)
+def test_a_bad_world_entry_is_named(tmp_path: Path, old: str, new: str, message: str) -> None:
+    good = (Path(__file__).resolve().parents[1] / "config" / "faults.yaml").read_text()
+    assert old in good
+    (tmp_path / "faults.yaml").write_text(good.replace(old, new))
+    with pytest.raises(ConfigError, match=message):
+        FaultSettings.load(str(tmp_path / "faults.yaml"))
 
 
 def test_the_cell_sets_an_object_down_where_the_fault_says(bridge: CellBridge) -> None:
