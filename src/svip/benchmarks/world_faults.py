@@ -102,9 +102,7 @@ class Injection:
     def injected(self) -> bool:
         """Whether the cell did what the fault says (not: it ended before it was due, or found
         nothing to knock or no spot to set down)."""
-        return any(
-            not line.endswith(("not knocked", "not moved")) for line in self.applied
-        ) and bool(self.applied)
+        return any(not line.endswith(("not knocked", "not moved")) for line in self.applied)
 
     def noticed(self) -> list[str]:
         return [e for e in self.events if any(k in e for k in NOTICED)]
