@@ -45,6 +45,15 @@ def test_a_bad_sweep_is_an_error_before_any_run(tmp_path, capsys, options, error
     assert not out.exists()
 
 
+def test_a_bad_set_is_an_error_before_any_training(tmp_path, capsys) -> None:
+    out = tmp_path / "models"
+    assert main([*QUICK, "--set", "q_generator.lr=fast", "--out", str(out)]) == 2
+    assert "--set q_generator.lr=fast: must be a number" in capsys.readouterr().err
+    assert main([*QUICK, "--set", "lr=1e-3", "--out", str(out)]) == 2
+    assert "--set 'lr=1e-3': expected SECTION.KEY=VALUE" in capsys.readouterr().err
+    assert not out.exists()
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(900)  # demonstrations recorded and segmented (once per session), 5 trainings
 def test_a_sweep_trains_each_run_into_its_folder(tmp_path_factory, tmp_path, ray_tmp) -> None:  # noqa: F811

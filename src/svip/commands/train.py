@@ -511,6 +511,8 @@ def run(args: argparse.Namespace) -> int:
         return run_sweep_command(args)
     try:
         folder, parts = resolve(args)
+        for text in args.set:  # checked before any training (the Trainer applies them)
+            RunOverride.parse(text, learning_config())
     except ValueError as exc:
         print(f"svip train: {exc}", file=sys.stderr)
         return 2
