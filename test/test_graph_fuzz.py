@@ -1570,7 +1570,9 @@ def cloud_cases():
         st.sampled_from(["short", "no z", "big-endian"]).map(
             lambda k: (["peg"], [broken(k)], "cloud of 'peg'")
         ),
-        st.sampled_from(["", "map", "top_camera_optical_frame"]).map(
+        # unknown frames (the camera's optical frame is known: its clouds are brought into the
+        # world by /top/camera_pose, svip_ros.frames)
+        st.sampled_from(["", "map", "top_camera"]).map(
             lambda fr: (["peg"], clouds({"peg": SCENE["peg"]}, fr), "frame")
         ),
         st.just((["peg"], [conv.cloud(box_cloud([0.1, 0.5, 0.0], 200_000), None, world)], None)),

@@ -135,8 +135,10 @@ def test_the_reference_parses_and_names_every_node_of_the_graph_files(reference)
     assert len(reference.rows) > 40 and set(reference.qos) >= {"SENSOR", "RELIABLE", "COMMAND"}
     graph_nodes = {n["name"] for g in GRAPHS for n in graph_spec(g)["nodes"]}
     assert graph_nodes == {n["name"] for n in graph_spec(GRAPHS[0])["nodes"]}
-    # the monitor's process has a second node, its sub-goal server
-    assert reference.nodes() == graph_nodes | {"scene_graph_monitor_subgoals"}
+    # the monitor's process has a second node, its sub-goal server; the runner's and the
+    # planner's, their inputs (svip_ros.input_node)
+    inputs = {"scene_graph_monitor_subgoals", "policy_runner_inputs", "planner_inputs"}
+    assert reference.nodes() == graph_nodes | inputs
     for row in reference.rows:
         assert row.name.startswith("/"), row
         assert row.role not in ("publisher", "subscriber") or row.qos in reference.qos, row

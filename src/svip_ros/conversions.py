@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -496,13 +496,19 @@ def from_scene_graph(msg: SceneGraphMsg) -> tuple[CoreSceneGraph, int]:
 
 
 def object_clouds(
-    names: Sequence[str], clouds: Sequence[PointCloud2], min_points: int = 1, frame: str = "world"
+    names: Sequence[str],
+    clouds: Sequence[PointCloud2],
+    min_points: int = 1,
+    frame: str = "world",
+    to_world: Callable[[Header, np.ndarray, str], np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
-    """GetSwitchingCondition's object_names / object_clouds -> name -> points (N, 3).
+    """GetSwitchingCondition's object_names / object_clouds -> name -> points (N, 3), in the
+    world when `to_world` (svip_ros.frames.KnownFrames.to_world) brings each cloud there.
 
     ValueError for a count mismatch, an empty or repeated name, a cloud in another frame than
-    `frame`, a cloud with fewer than min_points points, or any NaN / infinite point (rejected,
-    not dropped: a request must say exactly what the object is)."""
+    `frame` (with to_world: in a frame it does not know), a cloud with fewer than min_points
+    points, or any NaN / infinite point (rejected, not dropped: a request must say exactly
+    what the object is)."""
     names, clouds = list(names), list(clouds)
     if len(names) != len(clouds):
         raise ValueError(f"{len(names)} object names but {len(clouds)} object clouds")
@@ -514,7 +520,8 @@ def object_clouds(
             raise ValueError("an object without a name")
         if name in out:
             raise ValueError(f"object '{name}' listed twice")
-        check_frame(msg.header, frame, f"cloud of '{name}'")
+        if to_world is None:
+            check_frame(msg.header, frame, f"cloud of '{name}'")
         points, _ = from_cloud(msg, f"cloud of '{name}'")
         given = msg.width * msg.height
         if len(points) != given:
@@ -523,7 +530,9 @@ def object_clouds(
             raise ValueError(
                 f"cloud of '{name}': {len(points)} points, at least {min_points} needed"
             )
-        out[name] = points
+        out[name] = (
+            points if to_world is None else to_world(msg.header, points, f"cloud of '{name}'")
+        )
     return out
 
 

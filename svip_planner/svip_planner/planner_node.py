@@ -394,6 +394,10 @@ class PlannerNode(Node):
             goal_handle.abort()
         return out
 
+    def destroy_node(self) -> None:
+        self.cell.inputs.close()
+        super().destroy_node()
+
 
 class Feedback:
     """ExecutePlan feedback from the executive's plans, steps and events."""

@@ -59,6 +59,7 @@ from svip_msgs.msg import DetectedObjects
 from svip_msgs.srv import GetCellStatus
 from svip_ros import conversions as conv
 from svip_ros.actions import LockedActionClient
+from svip_ros.input_node import InputNode
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 EPS = 1e-6
@@ -129,15 +130,18 @@ class RosCell:
         self.cancelled: Callable[[], bool] = lambda: False
         self.held_episode: tuple | None = None  # (setup, seed) an execution runs in
         group = ReentrantCallbackGroup()
-        sub = node.create_subscription
-        sub(JointState, "joint_states", self._on_joints, RELIABLE, callback_group=group)
-        sub(PointCloud2, "perception/points", lambda m: self._on_frame("points", m), SENSOR,
-            callback_group=group)  # fmt: skip
+        # the cell's streams (50 Hz joint states and commands, camera-rate frames) on a node of
+        # their own (svip_ros.input_node: waking the planner's executor for each cost a fifth
+        # of a core idle); their callbacks take self.lock
+        self.inputs = InputNode(node)
+        sub = self.inputs.create_subscription
+        sub(JointState, "joint_states", self._on_joints, RELIABLE)
+        sub(PointCloud2, "perception/points", lambda m: self._on_frame("points", m), SENSOR)
         sub(DetectedObjects, "perception/objects", lambda m: self._on_frame("objects", m),
-            RELIABLE, callback_group=group)  # fmt: skip
-        sub(String, settings.rejected_topic, self._on_rejected, RELIABLE, callback_group=group)
+            RELIABLE)  # fmt: skip
+        sub(String, settings.rejected_topic, self._on_rejected, RELIABLE)
         self.command: np.ndarray | None = None  # the bridge's last applied command (14)
-        sub(Float64MultiArray, "command", self._on_command, RELIABLE, callback_group=group)
+        sub(Float64MultiArray, "command", self._on_command, RELIABLE)
         self.trajectory_pubs = {
             arm: node.create_publisher(JointTrajectoryMsg, f"{arm}/joint_trajectory", COMMAND)
             for arm in ("left", "right")

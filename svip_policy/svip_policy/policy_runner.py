@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
@@ -50,6 +50,8 @@ from svip_msgs.action import RunSkill, WaitForSubgoal
 from svip_policy.models import load_checkpoint, set_threads
 from svip_ros import conversions as conv
 from svip_ros.actions import LockedActionClient
+from svip_ros.frames import CAMERA_FRAME, KnownFrames
+from svip_ros.input_node import InputNode
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
@@ -143,12 +145,15 @@ class PolicyRunnerNode(Node):
         self.running = False
 
         self.pub_action = self.create_publisher(Float64MultiArray, "action", COMMAND)
-        inputs = MutuallyExclusiveCallbackGroup()
-        sub = self.create_subscription
-        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE,
-            callback_group=inputs)  # fmt: skip
-        sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR,
-            callback_group=inputs)  # fmt: skip
+        # the 50 Hz joint states and the clouds on a node of their own (svip_ros.input_node:
+        # waking this node's executor for each cost a fifth of a core idle); they take self.lock
+        self.inputs = InputNode(self)
+        sub = self.inputs.create_subscription
+        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE)
+        sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR)
+        # a cloud in the camera's optical frame is brought into the world by its pose
+        camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
+        self.frames = KnownFrames(self.inputs.node, camera_frame)
         clients = ReentrantCallbackGroup()
         self.monitor = LockedActionClient(
             self, WaitForSubgoal, monitor_action, callback_group=clients
@@ -181,6 +186,10 @@ class PolicyRunnerNode(Node):
         )
         return LoadedSkill(name, runner, objects, labels, params.subgoal)
 
+    def destroy_node(self) -> None:
+        self.inputs.close()
+        super().destroy_node()
+
     # -- inputs -----------------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
         joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
@@ -189,10 +198,10 @@ class PolicyRunnerNode(Node):
             self.obs.joints_at = time.monotonic()
 
     def on_points(self, msg: PointCloud2) -> None:
-        conv.check_frame(msg.header, "world", "perception/points")
         points, labels = conv.from_cloud(msg, "perception/points")
         if labels is None:
             raise ValueError("perception/points has no 'label' field")
+        points = self.frames.to_world(msg.header, points, "perception/points")
         seen = {}
         for name, label in self.labels.items():
             mask = labels == label

@@ -14,12 +14,14 @@ process), so that a planner whose streams call this node (svip_planner.service_m
 exactly what it would plan with the models in its own process.
 
 The request's seed seeds the torch.Generator of the call (SAMPLE_TAU: of each object's draw):
-the same request gives the same samples. A bad request (unknown skill or object, empty or NaN
-cloud, a cloud in another frame than `world`, names/clouds mismatch, num_samples 0 or above
-max_samples, an unknown `variables`, clouds with SAMPLE_Q, clouds so far away that the
-generators' samples are not finite) is answered with success=false and a message; the
-node keeps serving. Checkpoints: see config/nodes/switching_conditions.yaml; a missing one stops the
-node at start-up with an error naming the file (exit code 2).
+the same request gives the same samples. Clouds may be in `world` or in the camera's optical
+frame (parameter `camera_frame`), brought into the world by the latest /top/camera_pose
+(svip_ros.frames). A bad request (unknown skill or object, empty or NaN cloud, a cloud in
+another frame, or in the camera's before its pose has come, names/clouds mismatch,
+num_samples 0 or above max_samples, an unknown `variables`, clouds with SAMPLE_Q, clouds so far
+away that the generators' samples are not finite) is answered with success=false and a
+message; the node keeps serving. Checkpoints: see config/nodes/switching_conditions.yaml; a
+missing one stops the node at start-up with an error naming the file (exit code 2).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from svip.skills.registry import find_skills
 from svip_msgs.srv import GetSwitchingCondition
 from svip_policy.models import load_checkpoint, set_threads
 from svip_ros import conversions as conv
+from svip_ros.frames import CAMERA_FRAME, KnownFrames
 from svip_ros.node import declare, guarded_service, run
 
 Request = GetSwitchingCondition.Request
@@ -117,6 +120,9 @@ class SwitchingConditionNode(Node):
             model, _ = load_checkpoint(models_dir, file, TauGenerator.kind)
             self.objects[name] = ObjectModel(gripper, model)
         self.min_points = min(m.model.config.model.encoder.knn + 1 for m in self.objects.values())
+        # clouds in the camera's optical frame are brought into the world by its pose
+        camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
+        self.frames = KnownFrames(self, camera_frame)
         self.create_service(
             GetSwitchingCondition,
             "get_switching_condition",
@@ -143,7 +149,12 @@ class SwitchingConditionNode(Node):
             if request.object_names or request.object_clouds:
                 raise ValueError("variables SAMPLE_Q draws q alone: give no objects nor clouds")
             return {}
-        clouds = conv.object_clouds(request.object_names, request.object_clouds, self.min_points)
+        clouds = conv.object_clouds(
+            request.object_names,
+            request.object_clouds,
+            self.min_points,
+            to_world=self.frames.to_world,
+        )
         unknown = [name for name in clouds if name not in self.objects]
         if unknown:
             raise ValueError(
