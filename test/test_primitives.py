@@ -11,7 +11,14 @@ from svip.cell.bridge import CellBridge
 from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
 from svip.collision import CollisionWorld
 from svip.planning.motion import MotionPlanner
-from svip.primitives import PrimitiveError, cartesian_path, pick_trajectory, place_trajectory, timed
+from svip.primitives import (
+    PrimitiveError,
+    back_off_trajectory,
+    cartesian_path,
+    pick_trajectory,
+    place_trajectory,
+    timed,
+)
 
 
 def run(bridge: CellBridge, arm: str, trajectory) -> None:
@@ -107,3 +114,18 @@ def test_a_tipped_release_turns_the_wrist_before_backing_off() -> None:
     # let go (the executive's next motion is planned)
     assert kin.fk(q_plain).position[2] > release.position[2] + 0.05
     assert np.linalg.norm(kin.fk(q_tipped).position - release.position) < 0.01
+
+
+def test_an_open_gripper_backs_off_along_its_own_axis() -> None:
+    """The way out of a contact (the handoff taker's fingers at the giver's): the gripper
+    moves straight back along its axis by the distance asked, its attitude kept, open."""
+    kin = arm_kinematics("left")
+    q = np.array([0.0, -0.18, 1.01, -0.02, -0.75, 1.28])  # the left gripper at the handover
+    trajectory = back_off_trajectory("left", q, np.full(6, 3.0), distance=0.08, speed=0.5)
+    start, end = kin.fk(trajectory.positions[0, :6]), kin.fk(trajectory.positions[-1, :6])
+    axis = start.rotation[:, 0]
+    moved = end.position - start.position
+    assert np.linalg.norm(moved) == pytest.approx(0.08, abs=2e-3)
+    assert float(np.dot(moved, axis)) == pytest.approx(-0.08, abs=2e-3)  # backwards, straight
+    assert np.allclose(end.rotation, start.rotation, atol=1e-2)
+    assert np.all(trajectory.positions[:, 6] == 1.0)  # the gripper stays open

@@ -37,7 +37,13 @@ from svip.execution.held import HeldObject, HeldObjects
 from svip.planning.motion import MotionPlanner
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
-from svip.primitives import PrimitiveError, pick_trajectory, place_trajectory, timed
+from svip.primitives import (
+    PrimitiveError,
+    back_off_trajectory,
+    pick_trajectory,
+    place_trajectory,
+    timed,
+)
 from svip.skills.pddl import UnknownObjectError, conjunction, parse_sexpr
 
 if TYPE_CHECKING:
@@ -329,7 +335,9 @@ class Executive:
         open, before the replan: a failed handoff left the taker's gripper closed on nothing
         beside the giver, and the planner's motions, which start from where the arms are, found
         no path from there (60 s of planning without a plan). The executive's own motion
-        leaves a start in contact (motion_endpoint_slack_rad); an arm that cannot stays."""
+        leaves a start in contact (motion_endpoint_slack_rad); one whose start is deeper in
+        contact (the taker's fingers at the giver's) first backs off along its gripper's axis
+        (release_retreat_m); an arm that still cannot move stays."""
         if not self.settings.home_empty_arms:
             return
         scene = self.observe()
@@ -343,7 +351,23 @@ class Executive:
             self.say(f"the {arm} arm, empty, goes to its start pose")
             try:
                 self._move(arm, start, {}, *self._grip(False), make_way=False)
+                continue
             except StepFailed as exc:
+                if "in collision" not in str(exc):
+                    self.say(f"{arm} stays ({exc})")
+                    continue
+            try:
+                q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
+                self.say(f"the {arm} gripper backs off out of the contact")
+                self._run(
+                    arm,
+                    back_off_trajectory(
+                        arm, q_arm, self._velocity(), self.settings.release_retreat,
+                        self.settings.speed,
+                    ),
+                )  # fmt: skip
+                self._move(arm, start, {}, *self._grip(False), make_way=False)
+            except (StepFailed, PrimitiveError) as exc:
                 self.say(f"{arm} stays ({exc})")
 
     def _look_for_hidden(self, scene: PlanningScene) -> PlanningScene:

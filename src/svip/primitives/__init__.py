@@ -3,10 +3,18 @@ built from IK, OMPL motions and the generators' object-centric trajectories."""
 
 from svip.primitives.trajectories import (
     PrimitiveError,
+    back_off_trajectory,
     cartesian_path,
     pick_trajectory,
     place_trajectory,
     timed,
 )
 
-__all__ = ["PrimitiveError", "cartesian_path", "pick_trajectory", "place_trajectory", "timed"]
+__all__ = [
+    "PrimitiveError",
+    "back_off_trajectory",
+    "cartesian_path",
+    "pick_trajectory",
+    "place_trajectory",
+    "timed",
+]

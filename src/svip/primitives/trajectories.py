@@ -181,3 +181,20 @@ def place_trajectory(
         away = cartesian_path(kin, _straight(release, back)[1:], q_release)
     trajectory = _move_actuate_move(down, away, 0.0, 1.0, open_s, velocity_limits, speed, settle_s)
     return trajectory, away[-1]
+
+
+def back_off_trajectory(
+    arm: str,
+    q_start: np.ndarray,
+    velocity_limits: np.ndarray,
+    distance: float = 0.08,
+    speed: float = 0.3,
+) -> JointTrajectory:
+    """The open gripper backs off straight along its own axis by `distance` (m) from the arm
+    at q_start (6): the way out of a contact the arm ended in (a failed skill's fingers beside
+    the other gripper), which a motion planner cannot start from."""
+    kin = arm_kinematics(arm)
+    here = kin.fk(np.asarray(q_start, dtype=np.float64))
+    back = Pose(here.position - distance * here.rotation[:, 0], here.rotation)
+    path = cartesian_path(kin, _straight(here, back), q_start)
+    return timed(path, 1.0, velocity_limits, speed)
