@@ -107,6 +107,10 @@ class Supervisor:
                 env["FASTDDS_BUILTIN_TRANSPORTS"] = sockets
         env.update(self.spec.discovery_env())
         env["PYTHONUNBUFFERED"] = "1"
+        # one thread per OpenMP / OpenBLAS pool unless the caller says otherwise: the graph's
+        # nodes share the cores, and pools that spin waiting for each other cost more than
+        # they give (docs/decisions.md, "One thread a node")
+        env.setdefault("OMP_NUM_THREADS", "1")
         env["ROS_LOG_DIR"] = str(self.log_dir / "ros")
         env.setdefault("ROS_HOME", str(self.log_dir / "ros"))
         proc.process = subprocess.Popen(
