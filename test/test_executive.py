@@ -179,3 +179,35 @@ def test_a_goal_of_placements_of_different_objects_is_planned_by_agenda() -> Non
     assert goal_agenda("(and (In bin cube) (not (On peg table)) (In bin peg))", 3) is None
     assert goal_agenda("(and (In bin cube) (On cube table) (In bin peg))", 3) is None
     assert goal_agenda("(In bin cube)", 1) is None
+
+
+def test_after_a_failed_step_the_empty_arms_go_to_their_start_poses(executive_parts) -> None:
+    """Before a replan the arms that hold nothing go to their start poses, grippers open (the
+    plan's motions start from where the arms are: a failed handoff left the taker beside the
+    giver, and no path out was found); an arm at its start pose is left alone."""
+    from svip.action_layout import ARM_JOINTS, GRIPPER
+    from svip.cell.cell_config import cell_config
+    from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
+
+    planner, policies, effects = executive_parts
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        events: list[str] = []
+        executive = Executive(planner, cell, policies, on_event=events.append, effects=effects)
+        start = np.asarray(cell_config().start_arm, dtype=np.float64)
+        executive._clear_empty_arms()
+        assert events == []  # both at their start poses already: nothing moves
+        spot = Pose(np.array([0.0, 0.5, 0.16]), top_down_rotation(0.0))
+        solved = arm_kinematics("left").ik(spot, cell.joint_positions()[ARM_JOINTS["left"]])
+        assert solved.success
+        executive._move("left", solved.q, {}, 0.3)  # the gripper half closed, over the table
+        assert np.max(np.abs(cell.joint_positions()[ARM_JOINTS["left"]] - start)) > 0.3
+        executive._clear_empty_arms()
+        q = cell.joint_positions()
+        assert np.allclose(q[ARM_JOINTS["left"]], start, atol=0.02), events
+        assert q[GRIPPER["left"]] > 0.9  # opened on the way
+        assert "the left arm, empty, goes to its start pose" in events
+        assert not any("right" in e for e in events)
+    finally:
+        bridge.close()

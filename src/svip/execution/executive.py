@@ -337,38 +337,53 @@ class Executive:
         no path from there (60 s of planning without a plan). The executive's own motion
         leaves a start in contact (motion_endpoint_slack_rad); one whose start is deeper in
         contact (the taker's fingers at the giver's) first backs off along its gripper's axis
-        (release_retreat_m); an arm that still cannot move stays."""
+        (release_retreat_m). An arm that cannot move tries again once the other has moved
+        (it may have been the contact); one that still cannot stays."""
         if not self.settings.home_empty_arms:
             return
-        scene = self.observe()
-        held = self._held(scene)
         start = np.asarray(cell_config().start_arm, dtype=np.float64)
-        for arm in ARMS:
-            if arm in held:
-                continue
-            if np.max(np.abs(scene.q[ARM_JOINTS[arm]] - start)) < self.settings.at_conf_tolerance:
-                continue
-            self.say(f"the {arm} arm, empty, goes to its start pose")
-            try:
-                self._move(arm, start, {}, *self._grip(False), make_way=False)
-                continue
-            except StepFailed as exc:
-                if "in collision" not in str(exc):
-                    self.say(f"{arm} stays ({exc})")
-                    continue
-            try:
-                q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
-                self.say(f"the {arm} gripper backs off out of the contact")
-                self._run(
-                    arm,
-                    back_off_trajectory(
-                        arm, q_arm, self._velocity(), self.settings.release_retreat,
-                        self.settings.speed,
-                    ),
-                )  # fmt: skip
-                self._move(arm, start, {}, *self._grip(False), make_way=False)
-            except (StepFailed, PrimitiveError) as exc:
-                self.say(f"{arm} stays ({exc})")
+        waiting = list(ARMS)
+        for _ in range(2):
+            scene = self.observe()
+            held = self._held(scene)
+            tolerance = self.settings.at_conf_tolerance
+            waiting = [
+                arm
+                for arm in waiting
+                if arm not in held and np.max(np.abs(scene.q[ARM_JOINTS[arm]] - start)) >= tolerance
+            ]
+            stuck = [arm for arm in waiting if not self._go_home(arm, start)]
+            if len(stuck) == len(waiting):
+                break
+            waiting = stuck
+        for arm in waiting:
+            self.say(f"{arm} stays where it is")
+
+    def _go_home(self, arm: str, start: np.ndarray) -> bool:
+        """`arm` (holding nothing) to `start`, backing off first from a start in collision."""
+        self.say(f"the {arm} arm, empty, goes to its start pose")
+        try:
+            self._move(arm, start, {}, *self._grip(False), make_way=False)
+            return True
+        except StepFailed as exc:
+            if "in collision" not in str(exc):
+                self.say(f"{arm}: {exc}")
+                return False
+        try:
+            q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
+            self.say(f"the {arm} gripper backs off out of the contact")
+            self._run(
+                arm,
+                back_off_trajectory(
+                    arm, q_arm, self._velocity(), self.settings.release_retreat,
+                    self.settings.speed,
+                ),
+            )  # fmt: skip
+            self._move(arm, start, {}, *self._grip(False), make_way=False)
+            return True
+        except (StepFailed, PrimitiveError) as exc:
+            self.say(f"{arm}: {exc}")
+            return False
 
     def _look_for_hidden(self, scene: PlanningScene) -> PlanningScene:
         """Objects seen before that are not seen now (under an arm that a failed skill left
