@@ -1,5 +1,8 @@
 # The executive (svip.execution.executive): runs plans on the cell and replans on failure.
-max_replans: 2  # replans after a failed step (from the scene as then perceived)
+# Replans after a failed step (from the scene as then perceived), per goal; a goal planned by
+# agenda has them per placement (a run of three cubes failed twice on the first, which it then
+# put in the bin, and gave up at the third's first failed pick)
+max_replans: 2
 # After a failed step, before the replan, the arms that hold nothing go to their start poses
 # (gripper open): the plan's motions start from where the arms are, and one left beside the
 # other arm after a failed skill had no path out that the planner found

@@ -251,8 +251,9 @@ class Executive:
         time_limit: float | None = None,
         result: ExecutionResult | None = None,
     ) -> ExecutionResult:
-        """Plan, execute, replan on failure; `time_limit` bounds the planning of all attempts
-        together (default: the planner's time_limit_s). The outcome is written into `result`
+        """Plan, execute, replan on failure (max_replans times, per placement of a goal
+        planned by agenda); `time_limit` bounds the planning of all attempts together
+        (default: the planner's time_limit_s). The outcome is written into `result`
         as the run goes (a caller that stops the run midway still has what was done)."""
         result = result if result is not None else ExecutionResult(False, "")
         goal = goal or self.planner.config["goal"]
@@ -306,7 +307,10 @@ class Executive:
                 result.success, result.message = True, "goal reached"
                 return result
             if target != goal and self.goal_holds(target):
-                continue  # the agenda's next placement: a new plan, not a replan
+                # the agenda's next placement: a new plan, not a replan, and max_replans
+                # counts again for it (the planning time and the episode limit bound the run)
+                failures = 0
+                continue
             result.message = f"the plan ran, but {target} is not seen to hold"
             self.say(result.message)
             failures += 1
