@@ -44,15 +44,18 @@ class Timing:
     skeleton: tuple[str, ...]
 
 
-def plan_scenes(mode: str, log_root: Path, timeout: float = 180.0) -> list[Timing]:
-    """plan_task on each of SCENES in a graph whose planner has `learned_models` `mode`."""
+def plan_scenes(
+    mode: str, log_root: Path, timeout: float = 180.0, bridge_mode: str = "lockstep"
+) -> list[Timing]:
+    """plan_task on each of SCENES in a graph whose planner has `learned_models` `mode`, its
+    bridge stepping `bridge_mode`."""
     overrides = {
-        "sim_bridge": {"mode": "lockstep", "on_limit": "clip"},
+        "sim_bridge": {"mode": bridge_mode, "on_limit": "clip"},
         "planner": {"switching": "learned", "learned_models": mode},
     }
     spec = with_parameters(load_graph("graphs/cell.yaml"), overrides)
     os.environ["PYTHONHASHSEED"] = HASH_SEED  # the nodes' (the launcher passes it on)
-    log_dir = log_root / f"{mode}-{time.strftime('%Y%m%d-%H%M%S')}"
+    log_dir = log_root / f"{mode}-{bridge_mode}-{time.strftime('%Y%m%d-%H%M%S')}"
     log_dir.mkdir(parents=True, exist_ok=True)
     timings = []
     with (log_dir / "graph.out").open("w") as out, GraphSession(spec, log_dir, out, timeout) as g:

@@ -3,6 +3,7 @@ core's real-time factor when lock-stepped (as fast as it can go) with the camera
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -27,22 +28,25 @@ def physics_steps_per_second(seconds: float = 2.0) -> tuple[float, float]:
     return control * cell.cfg.physics_substeps, control
 
 
-def render_to_cloud(width: int, height: int, frames: int = 10) -> tuple[float, float]:
-    """(capture ms, perceive ms) per frame, medians."""
+def render_to_cloud(width: int, height: int, frames: int = 10) -> tuple[float, float, float]:
+    """(capture ms, perceive ms, perceive CPU ms) per frame, medians. The CPU time is this
+    process's (all its threads): on a machine shared with other jobs it varies less than the
+    wall time, which waits for a core."""
     config = load_perception_config()
     cell = InsertionCell()
     cell.reset("xyh-ood", 1)
-    capture_ms, perceive_ms = [], []
+    capture_ms, perceive_ms, cpu_ms = [], [], []
     with DepthCamera(cell.model, config.camera_at(width, height), config.labels) as camera:
         for _ in range(frames):
             t0 = time.perf_counter()
             frame = camera.capture(cell.data)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             perceive(frame, config)
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             capture_ms.append((t1 - t0) * 1e3)
             perceive_ms.append((t2 - t1) * 1e3)
-    return float(np.median(capture_ms)), float(np.median(perceive_ms))
+            cpu_ms.append((c2 - c1) * 1e3)
+    return float(np.median(capture_ms)), float(np.median(perceive_ms)), float(np.median(cpu_ms))
 
 
 def lockstep_real_time_factor(sim_seconds: float = 4.0, camera_rate_hz: float = 10.0) -> float:
@@ -63,13 +67,14 @@ def lockstep_real_time_factor(sim_seconds: float = 4.0, camera_rate_hz: float = 
 
 
 def run() -> None:
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} (1, 5, 15 min)")
     phys, control = physics_steps_per_second()
     print(f"physics: {phys:,.0f} MuJoCo steps/s ({control:,.0f} control steps/s at 10 substeps)")
     for width, height in ((320, 240), (640, 480)):
-        cap, per = render_to_cloud(width, height)
+        cap, per, cpu = render_to_cloud(width, height)
         print(
             f"render-to-cloud {width}x{height}: capture {cap:.1f} ms + perceive {per:.1f} ms "
-            f"= {cap + per:.1f} ms per frame"
+            f"= {cap + per:.1f} ms per frame (perceive's CPU time {cpu:.1f} ms)"
         )
     for rate in (0.0001, 10.0):
         rtf = lockstep_real_time_factor(camera_rate_hz=rate)

@@ -26,6 +26,11 @@ BENCHMARKS = {
         "plan_task's planning time on the lock-stepped cell graph with the learned models in "
         "the planner's process and through the learned services, and the ratio",
     ),
+    "plan-graph": (
+        "svip_planner.plan_graph_bench",
+        "plan_task's planning time on graphs/cell.yaml (the bridge real-time, then lock-stepped) "
+        "against the same planner and scenes in one process, and the ratios",
+    ),
     "cloud-latency": (
         "svip_ros.cloud_latency",
         "a labelled point cloud's latency from one process to another within one network "
