@@ -6,7 +6,8 @@ Action run_skill (svip_msgs/action/RunSkill: skill, timeout_s, seed): streams ac
 rate_hz (std_msgs/Float64MultiArray, 14 numbers, topic `action`, QoS COMMAND) to the bridge,
 computed by svip.learning.policy.PolicyRunner from the latest `joint_states` (the 14 joints in
 the action layout) and the object clouds cut by label out of `perception/points` (the
-segmented cloud, in frame `world`; each object's label as config/objects.yaml declares it, e.g.
+segmented cloud, in frame `world`, or in the camera's optical frame, brought into the world by
+/top/camera_pose: svip_ros.frames; each object's label as config/objects.yaml declares it, e.g.
 peg 5, socket 6).
 An object not in the latest cloud keeps its last seen points. It stops when
 - the scene graph monitor reports the sub-goal (`subgoal`, sent to its wait_for_subgoal action:
