@@ -3,9 +3,10 @@
 # agenda has them per placement (a run of three cubes failed twice on the first, which it then
 # put in the bin, and gave up at the third's first failed pick)
 max_replans: 2
-# After a failed step, before the replan, the arms that hold nothing go to their start poses
-# (gripper open): the plan's motions start from where the arms are, and one left beside the
-# other arm after a failed skill had no path out that the planner found
+# After a failed step, before the replan, and before the next placement of a goal planned by
+# agenda, the arms that hold nothing go to their start poses (gripper open): the plan's motions
+# start from where the arms are, and one left beside the other arm after a failed skill had no
+# path out that the planner found
 home_empty_arms: true
 speed: 0.5  # fraction of the joint velocity limits for primitive motions
 # ... while carrying an object: a fast carry swings an object held off its centre in the grasp

@@ -310,6 +310,7 @@ class Executive:
                 # the agenda's next placement: a new plan, not a replan, and max_replans
                 # counts again for it (the planning time and the episode limit bound the run)
                 failures = 0
+                self._clear_empty_arms()
                 continue
             result.message = f"the plan ran, but {target} is not seen to hold"
             self.say(result.message)
@@ -335,14 +336,16 @@ class Executive:
         return self.planner.goal_holds(goal, self.observe(), lambda skill: skill in self.done)
 
     def _clear_empty_arms(self) -> None:
-        """After a failed step, each arm that holds nothing goes to its start pose, gripper
-        open, before the replan: a failed handoff left the taker's gripper closed on nothing
-        beside the giver, and the planner's motions, which start from where the arms are, found
-        no path from there (60 s of planning without a plan). The executive's own motion
-        leaves a start in contact (motion_endpoint_slack_rad); one whose start is deeper in
-        contact (the taker's fingers at the giver's) first backs off along its gripper's axis
-        (release_retreat_m). An arm that cannot move tries again once the other has moved
-        (it may have been the contact); one that still cannot stays."""
+        """After a failed step, and before the next placement of an agenda, each arm that
+        holds nothing goes to its start pose, gripper open: a failed handoff left the taker's
+        gripper closed on nothing beside the giver, and the planner's motions, which start from
+        where the arms are, found no path from there (60 s of planning without a plan); the
+        second cube's plan from the arms where the first one's ended (the taker over the bin,
+        the giver at the handover) ran out of its 60 s in 2 of 10 trials (block 300000). The
+        executive's own motion leaves a start in contact (motion_endpoint_slack_rad); one whose
+        start is deeper in contact (the taker's fingers at the giver's) first backs off along
+        its gripper's axis (release_retreat_m). An arm that cannot move tries again once the
+        other has moved (it may have been the contact); one that still cannot stays."""
         if not self.settings.home_empty_arms:
             return
         start = np.asarray(cell_config().start_arm, dtype=np.float64)
