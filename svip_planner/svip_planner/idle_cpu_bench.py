@@ -10,6 +10,7 @@ process subscribes to nothing while the window runs.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -46,7 +47,9 @@ def run(seconds: float, modes: tuple[str, ...] = MODES, json_path: str | None = 
     samples = []
     for mode in modes:
         samples.append(idle_sample(mode, seconds, log_root))
-        print(f"  {mode}: {samples[-1].total:.1f} % of a core in all", flush=True)
+        load = " ".join(f"{x:.1f}" for x in os.getloadavg())
+        print(f"  {mode}: {samples[-1].total:.1f} % of a core in all (load average {load})",
+              flush=True)  # fmt: skip
     report(samples, json_path)
     return 0
 
