@@ -11,14 +11,8 @@ from svip.cell.bridge import CellBridge
 from svip.cell.kinematics import Pose, arm_kinematics, top_down_rotation
 from svip.collision import CollisionWorld
 from svip.planning.motion import MotionPlanner
-from svip.primitives import (
-    PrimitiveError,
-    back_off_trajectory,
-    cartesian_path,
-    pick_trajectory,
-    place_trajectory,
-    timed,
-)
+from svip.primitives import PrimitiveError, cartesian_path, pick_trajectory, place_trajectory, timed
+from svip.primitives.trajectories import back_off_trajectory
 
 
 def run(bridge: CellBridge, arm: str, trajectory) -> None:
