@@ -329,10 +329,9 @@ def sample_setup(
     `stream` (same inputs, same placement); the evaluation stream unless a demonstration is
     being recorded."""
     spec = task_spec(task)
-    check_setup_name(name, spec.name)
+    cfg = setup_entry(name, spec.name)  # checks the name first
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    cfg = setup_entry(name, spec.name)
     if "counts" in cfg:  # one name per count: table-to-bin is table-to-bin:3, drawn as that
         name = f"{split_setup_name(name)[0]}:{len(cfg['objects'])}"
     objects = cell_config().objects
