@@ -169,3 +169,31 @@ def test_an_untouched_object_seen_only_on_the_arm_above_it_is_no_pillar() -> Non
     top_face = cube(0.044, 0.046)
     scene, floating = rest_untouched(PlanningScene(q, {"cube_2": top_face}), resting, set())
     assert floating == [] and scene.objects["cube_2"] is top_face
+
+
+def test_an_untouched_object_unseen_in_its_container_is_kept_there() -> None:
+    """The first cube dropped in the bin, covered by the next ones from the camera above, is
+    where it was last seen resting; one unseen on the table, or one picked since, is not."""
+    from svip.execution.executive import rest_covered, rest_untouched
+    from svip.planning.scene import PerceivedObject, PlanningScene
+    from svip.scene_graph.settings import Region
+
+    def cube(name: str, x: float, y: float) -> PerceivedObject:
+        centre = np.array([x, y, 0.022])
+        cloud = centre + np.array(
+            [[dx, dy, 0.02] for dx in (-0.015, 0.015) for dy in (-0.015, 0.015)]
+        )
+        return PerceivedObject(name, cloud, centre, 0.0, np.array([0.02, 0.02, 0.022]))
+
+    bin_region = Region("corner_bin", -0.34, 0.84, 0.0, 0.11, 0.08, container=True)
+    q, resting = np.zeros(14), {}
+    first = PlanningScene(
+        q, {"cube": cube("cube", -0.34, 0.84), "cube_2": cube("cube_2", 0.1, 0.5)}
+    )
+    rest_untouched(first, resting, set())
+    assert set(resting) == {"cube", "cube_2"}
+    neither = PlanningScene(q, {})
+    scene, covered = rest_covered(neither, resting, set(), [bin_region])
+    assert covered == ["cube"] and set(scene.objects) == {"cube"}  # the table's cube_2 is not
+    scene, covered = rest_covered(neither, resting, {"cube"}, [bin_region])  # picked since
+    assert covered == [] and not scene.objects

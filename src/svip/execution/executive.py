@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -47,6 +47,7 @@ from svip.primitives import (
 from svip.skills.pddl import UnknownObjectError, conjunction, parse_sexpr
 
 if TYPE_CHECKING:
+    from svip.scene_graph.settings import Region
     from svip.skills.effects import SkillEffect
 
 OTHER = {"left": "right", "right": "left"}
@@ -161,6 +162,26 @@ def rest_untouched(
     return replace(scene, objects=objects), floating
 
 
+def rest_covered(
+    scene: PlanningScene,
+    resting: dict[str, PerceivedObject],
+    touched: set[str],
+    containers: Sequence[Region],
+) -> tuple[PlanningScene, list[str]]:
+    """An object that no pick or skill has moved since it was last seen resting inside a
+    container (a bin), and that is not seen now, is there still: the objects dropped in after
+    it cover it from the camera above (the first of eight cubes, under the next four, was
+    "unknown" and its placement "can never hold"). Returns the scene and the objects so kept."""
+    objects, covered = dict(scene.objects), []
+    for name, seen in resting.items():
+        if name in objects or name in touched:
+            continue
+        if any(region.contains_xy(seen.centre) for region in containers):
+            objects[name] = seen
+            covered.append(name)
+    return replace(scene, objects=objects), covered
+
+
 def outside_footprint(seen: PerceivedObject, pose: np.ndarray, margin_m: float = 0.01) -> float:
     """The fraction of `seen`'s points (xy) outside the object's footprint (its declared
     shape's, objects.yaml; a fragment's fitted box is shorter) placed at `pose` (x, y, z, yaw),
@@ -227,6 +248,7 @@ class Executive:
         # what is nearer (see `_untouched`)
         self.resting: dict[str, PerceivedObject] = {}
         self.touched: set[str] = set()
+        self.covered: set[str] = set()  # unseen, kept where they rest in a container
 
     def observe(self) -> PlanningScene:
         """The scene now, held objects where their grasps put them (svip.execution.held);
@@ -241,6 +263,12 @@ class Executive:
         scene, floating = rest_untouched(scene, self.resting, self.touched)
         for name in floating:
             self.say(f"{name} seen in the air, untouched: as it rested")
+        containers = [r for r in self.planner.all_regions() if r.container]
+        scene, covered = rest_covered(scene, self.resting, self.touched, containers)
+        for name in covered:
+            if name not in self.covered:
+                self.say(f"{name} not seen: covered in its container, where it was last seen")
+        self.covered = set(covered)
         return scene
 
     # -- the loop ---------------------------------------------------------------------------
