@@ -249,6 +249,7 @@ class Executive:
         self.resting: dict[str, PerceivedObject] = {}
         self.touched: set[str] = set()
         self.covered: set[str] = set()  # unseen, kept where they rest in a container
+        self.containers = tuple(r for r in planner.all_regions() if r.container)
 
     def observe(self) -> PlanningScene:
         """The scene now, held objects where their grasps put them (svip.execution.held);
@@ -263,8 +264,7 @@ class Executive:
         scene, floating = rest_untouched(scene, self.resting, self.touched)
         for name in floating:
             self.say(f"{name} seen in the air, untouched: as it rested")
-        containers = [r for r in self.planner.all_regions() if r.container]
-        scene, covered = rest_covered(scene, self.resting, self.touched, containers)
+        scene, covered = rest_covered(scene, self.resting, self.touched, self.containers)
         for name in covered:
             if name not in self.covered:
                 self.say(f"{name} not seen: covered in its container, where it was last seen")
