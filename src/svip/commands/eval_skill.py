@@ -120,6 +120,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "per trial) instead of in process",
     )  # fmt: skip
     parser.add_argument(
+        "--resources", type=int, default=None, metavar="EVERY",
+        help="with --ros: sample each node process's resident memory (RSS), threads and open "
+        "files at the start, every EVERY trials and at the end, and after the graph's "
+        "shutdown list any node process left alive and any Fast DDS shared-memory file the "
+        "nodes left in /dev/shm; printed at the end and written to --json's 'resources' "
+        "(samples kept beside F as they are taken: an interrupted run resumes them too)",
+    )  # fmt: skip
+    parser.add_argument(
         "--timeout", type=float, default=float(ev["timeout_s"]),
         help=f"policy time limit per trial, seconds ({ev['timeout_s']})",
     )  # fmt: skip

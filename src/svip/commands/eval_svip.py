@@ -207,24 +207,81 @@ def worker_args(args: argparse.Namespace) -> argparse.Namespace:
 
 
 # options that change no trial's record: a run resumed with other values of these goes on
-NOT_DECIDING = ("json", "md", "verbose", "workers", "address", "trials", "seed")
+NOT_DECIDING = ("json", "md", "verbose", "workers", "address", "trials", "seed", "resources")
+
+
+def _run_key(args: argparse.Namespace) -> str:
+    """A hash of the options that decide the trials (the resumable files' names carry it)."""
+    import hashlib
+    import json
+
+    deciding = {k: v for k, v in sorted(vars(args).items()) if k not in NOT_DECIDING}
+    return hashlib.sha256(json.dumps(deciding, default=str).encode()).hexdigest()[:10]
 
 
 def trial_log(args: argparse.Namespace):
     """With --json F: the run's trials as they end, beside F, so that the same command
     interrupted resumes from them; named by a hash of the options that decide the trials (a
     run with other ones starts a log of its own), removed once F is written."""
-    import hashlib
-    import json
-
     from svip.evaluation.tables import TrialLog
 
     if not args.json:
         return None
-    deciding = {k: v for k, v in sorted(vars(args).items()) if k not in NOT_DECIDING}
-    key = hashlib.sha256(json.dumps(deciding, default=str).encode()).hexdigest()[:10]
     path = Path(args.json)
-    return TrialLog(path.with_name(f"{path.stem}.trials-{key}.jsonl"))
+    return TrialLog(path.with_name(f"{path.stem}.trials-{_run_key(args)}.jsonl"))
+
+
+class _Resources:
+    """--resources EVERY: the graph's samples (svip.launch.resources) at the start, every
+    EVERY trials and at the end, and what its shutdown left; with --json kept beside F as
+    they are taken (one graph run per launch, so a resumed run's are added to the earlier)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        from svip.launch.resources import ResourceLog
+
+        if not args.resources > 0:
+            raise ValueError(
+                f"--resources must be a positive number of trials, got {args.resources}"
+            )
+        if not getattr(args, "ros", False):
+            raise ValueError("--resources samples the node graph's processes: give --ros too")
+        self.every = args.resources
+        self.monitor = None
+        self.log = None
+        if args.json:
+            path = Path(args.json)
+            self.log = ResourceLog(path.with_name(f"{path.stem}.resources-{_run_key(args)}.jsonl"))
+        self.shutdown: dict | None = None
+
+    def attach(self, agent) -> None:
+        from svip.launch.resources import GraphResources
+
+        self.monitor = GraphResources.of_supervisor(agent.session.supervisor)
+        self.supervisor = agent.session.supervisor
+
+    def sample(self, label: str, trials: int) -> None:
+        if self.monitor is None:
+            return
+        entry = self.monitor.sample(label, trials)
+        if self.log is not None:
+            self.log.append("sample", entry)
+
+    def after_shutdown(self) -> None:
+        if self.monitor is None:
+            return
+        self.shutdown = self.monitor.after_shutdown()
+        self.shutdown["shm_removed_by_launcher"] = len(self.supervisor.shm_removed)
+        if self.log is not None:
+            self.log.append("shutdown", self.shutdown)
+        from svip.launch.resources import summary_lines
+
+        print("\n".join(summary_lines(self.monitor.samples, self.shutdown)), flush=True)
+
+    def section(self) -> dict:
+        runs = self.log.runs() if self.log is not None else []
+        if self.log is None and self.monitor is not None:
+            runs = [{"samples": self.monitor.samples, "shutdown": self.shutdown}]
+        return {"every": self.every, "graph_runs": runs}
 
 
 def _agent_of_run(args: argparse.Namespace, stack: contextlib.ExitStack):
@@ -251,11 +308,16 @@ def run(args: argparse.Namespace) -> int:
         print("svip eval: --trials must be positive")
         return 2
     seeds = list(range(args.seed, args.seed + args.trials))
+    resources = None
     with contextlib.ExitStack() as stack:
         try:
             check_workers(args.workers)
             log = trial_log(args)
             done = log.records() if log else {}
+            if args.resources is not None:
+                resources = _Resources(args)
+                # runs after the graph is closed (the stack closes in the reverse order)
+                stack.callback(resources.after_shutdown)
             agent = _agent_of_run(args, stack)
         except (ValueError, FileNotFoundError) as exc:
             print(f"svip eval: {exc}")
@@ -266,6 +328,20 @@ def run(args: argparse.Namespace) -> int:
         todo = [s for s in seeds if s not in done]
         if len(todo) < len(seeds):
             print(f"{log.path}: {len(seeds) - len(todo)} trials on file, {len(todo)} to run")
+        ended = [len(seeds) - len(todo)]  # trials of this run on record, as they end
+
+        def on_record(record) -> None:
+            if log:
+                log.append(record)
+            ended[0] += 1
+            if resources is not None and ended[0] % resources.every == 0:
+                resources.sample(f"after {ended[0]} trials", ended[0])
+
+        if resources is not None:
+            resources.attach(agent)
+            resources.sample("start", ended[0])
+            # the last sample before the graph is closed, however the run ends
+            stack.callback(lambda: resources.sample("end", ended[0]))
         started = time.perf_counter()
         try:
             ran = run_trials(
@@ -274,7 +350,7 @@ def run(args: argparse.Namespace) -> int:
                 todo,
                 planning_limit_s=referee_settings(args).planning_limit_s,
                 progress=sys.stderr.isatty(),
-                on_record=log.append if log else None,
+                on_record=on_record,
             )
         except RuntimeError as exc:  # a worker died
             print(f"svip eval: {exc}" + (f" (the trials ended are in {log.path})" if log else ""))
@@ -296,6 +372,8 @@ def run(args: argparse.Namespace) -> int:
         # how this run went (start-up excluded): its trials' wall time, on how many workers
         summary["run"] = {"workers": args.workers, "trials_run": len(todo),
                           "trials_wall_s": trials_wall_s}  # fmt: skip
+    if resources is not None:
+        summary["resources"] = resources.section()
     table = markdown([summary])
     print(table, end="")
     if args.json:
@@ -303,6 +381,8 @@ def run(args: argparse.Namespace) -> int:
         md = args.md or str(Path(args.json).with_suffix(".md"))
         write_text_atomic(md, table)
         log.path.unlink(missing_ok=True)  # the run is whole in F
+        if resources is not None and resources.log is not None:
+            resources.log.path.unlink(missing_ok=True)
         print(f"wrote {args.json} and {md}")
     elif args.md:
         write_text_atomic(args.md, table)

@@ -61,6 +61,7 @@ class Supervisor:
         self._stop_requested = threading.Event()
         self.failed_node: str | None = None
         self.started_at = time.time()  # shared-memory files older than this are not ours
+        self.shm_removed: list[str] = []  # every file remove_stale_shm removed
 
     # -- output -----------------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -205,6 +206,7 @@ class Supervisor:
     def remove_stale_shm(self) -> None:
         """Remove the Fast DDS shared-memory files of this graph's processes that are gone."""
         removed = shm.remove_stale(self.started_at)
+        self.shm_removed += removed
         if removed:
             self.say(f"removed {len(removed)} shared-memory files of exited processes")
 
