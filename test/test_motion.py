@@ -62,6 +62,7 @@ def test_blocked_goal_and_bad_input_are_reported(planner: MotionPlanner) -> None
     world.set_obstacle("ball", Shape("sphere", (0.05,), centre(world, goal), np.eye(3)))
     result = planner.plan("left", START, goal)
     assert not result.success and result.reason == "goal in collision"
+    assert not result.start_blocked and not result.timed_out
     assert planner.plan("left", START, goal, ignore=("ball",)).success
     far = START.copy()
     far[0] = 10.0
@@ -112,6 +113,7 @@ def test_deep_collision_is_not_excused_by_endpoint_slack(planner: MotionPlanner)
     world.set_obstacle("ball", Shape("sphere", (0.1,), centre(world, START), np.eye(3)))
     result = planner.plan("left", START, goal, endpoint_slack=0.08)
     assert not result.success and result.reason == "start in collision"
+    assert result.start_blocked and not result.timed_out
 
 
 def held_tilts(world: CollisionWorld, start: np.ndarray, path: np.ndarray) -> list[float]:

@@ -34,7 +34,7 @@ from svip.collision import CollisionWorld
 from svip.config import config_loader, load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
 from svip.execution.held import HeldObject, HeldObjects
-from svip.planning.motion import MotionPlanner
+from svip.planning.motion import MotionPlanner, MotionResult
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import (
@@ -55,6 +55,14 @@ OTHER = {"left": "right", "right": "left"}
 
 class StepFailed(RuntimeError):
     """A plan step could not be run, or did not achieve what it should have."""
+
+
+class MotionFailed(StepFailed):
+    """No motion was found for an arm; `result` says why (a start in collision, no time)."""
+
+    def __init__(self, arm: str, result: MotionResult):
+        super().__init__(f"{arm}: no motion to the target ({result.reason})")
+        self.result = result
 
 
 @dataclass(frozen=True)
@@ -381,11 +389,10 @@ class Executive:
         for _ in range(2):
             scene = self.observe()
             held = self._held(scene)
-            tolerance = self.settings.at_conf_tolerance
             waiting = [
                 arm
                 for arm in waiting
-                if arm not in held and np.max(np.abs(scene.q[ARM_JOINTS[arm]] - start)) >= tolerance
+                if arm not in held and not self._at(scene.q[ARM_JOINTS[arm]], start)
             ]
             stuck = [arm for arm in waiting if not self._go_home(arm, start)]
             if len(stuck) == len(waiting):
@@ -394,6 +401,10 @@ class Executive:
         for arm in waiting:
             self.say(f"{arm} stays where it is")
 
+    def _at(self, q_arm: np.ndarray, q: np.ndarray) -> bool:
+        """An arm's joints are at `q` when no joint is `at_conf_tolerance` or more off."""
+        return bool(np.max(np.abs(q_arm - q)) < self.settings.at_conf_tolerance)
+
     def _go_home(self, arm: str, start: np.ndarray) -> bool:
         """`arm` (holding nothing) to `start`, backing off first from a start in collision."""
         self.say(f"the {arm} arm, empty, goes to its start pose")
@@ -401,7 +412,7 @@ class Executive:
             self._move(arm, start, {}, *self._grip(False), make_way=False)
             return True
         except StepFailed as exc:
-            if "in collision" not in str(exc):
+            if not (isinstance(exc, MotionFailed) and exc.result.start_blocked):
                 self.say(f"{arm}: {exc}")
                 return False
         try:
@@ -430,7 +441,7 @@ class Executive:
         start = np.asarray(cell_config().start_arm, dtype=np.float64)
         held = self._held(scene)
         for arm in sorted(ARMS, key=lambda a: a in held):
-            if np.max(np.abs(scene.q[ARM_JOINTS[arm]] - start)) < self.settings.at_conf_tolerance:
+            if self._at(scene.q[ARM_JOINTS[arm]], start):
                 continue
             self.say(f"{', '.join(missing)} not seen: the {arm} arm moves out of the view")
             try:
@@ -509,7 +520,7 @@ class Executive:
                 time_limit=self.settings.motion_retry_time_limit,
             )  # fmt: skip
         if not result.success:
-            raise StepFailed(f"{arm}: no motion to the target ({result.reason})")
+            raise MotionFailed(arm, result)
         self._run(arm, timed(result.path, gripper, self._velocity(), speed or self.settings.speed))
 
     def _plan_motion(
@@ -554,7 +565,7 @@ class Executive:
         scene = self.observe()
         here = scene.q[ARM_JOINTS[other]].copy()
         retreat = np.asarray(cell_config().start_arm, dtype=np.float64)
-        if np.max(np.abs(here - retreat)) < self.settings.at_conf_tolerance:
+        if self._at(here, retreat):
             return False
         q = scene.q.copy()
         q[ARM_JOINTS[other]] = retreat
@@ -737,7 +748,7 @@ class Executive:
         arm, obj = step.arm, step.arguments["?o"]
         q = np.asarray(step.values["?q"], dtype=np.float64)
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
-        if np.max(np.abs(q_arm - q)) > self.settings.at_conf_tolerance:
+        if not self._at(q_arm, q):
             # a place straight after a pick (the plan puts back what it just picked: CanMove
             # lets no arm move twice in a row) starts where the pick lifted the object, not at
             # the approach's start: carried there first, else its first tick is a jump

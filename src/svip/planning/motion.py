@@ -62,6 +62,11 @@ class MotionResult:
         """Failed for want of time (no path found within the limit), not proven blocked."""
         return self.path is None and self.reason.startswith("no path within")
 
+    @property
+    def start_blocked(self) -> bool:
+        """Failed because the start is in collision with no free configuration near it."""
+        return self.path is None and self.reason == "start in collision"
+
 
 class MotionPlanner:
     """Plans motions of one arm (6 joints) or both (12) with the other joints held fixed.
