@@ -18,10 +18,25 @@ the robot holds, not the true one.
 mode `realtime`: steps at rate_hz on the wall clock, holding the last target.
 mode `lockstep`: steps only when there is something to do: one step per received action, and
 back to back while a trajectory runs; simulated time (/clock) advances only then.
+
+A bridge restarted after its death goes on from the cell's state as its predecessor left it
+(svip.cell.bridge_state), not from its setup's start state: the arms do not jump. It saves the
+state in its state folder (parameter `state_dir`; '': the one the launcher gives each node,
+SVIP_STATE_DIR, a folder of the graph's run) after every reset, every `snapshot_steps` control
+steps while it steps, when a lock-stepped bridge goes idle, and every third of
+`snapshot_max_age_s` while nothing moves. On start, a saved state of its task written less than
+`snapshot_max_age_s` ago is restored (said in the log, with why not otherwise), whatever the
+`setup` and `seed` parameters say (they name the first reset's): the same episode, its token
+with the restoration's count (`<token>+<n>`, GetCellStatus.episode: the same episode, a bridge
+that came back), the arms holding the last applied command, no trajectory running. Its clock
+and step counter go on `snapshot_steps + 1` steps past the saved ones, nothing moving: past any
+time its predecessor can have published (it saved at most `snapshot_steps` steps before dying),
+so that no node sees time go back (which reads as a reset of the cell).
 """
 
 from __future__ import annotations
 
+import os
 import time
 import uuid
 from dataclasses import replace
@@ -30,8 +45,11 @@ import numpy as np
 from rclpy.node import Node
 
 from svip.cell.bridge import CellBridge
+from svip.cell.bridge_state import BridgeState, StateFile, unusable
 from svip.control import JointTrajectory
 from svip.evaluation.referee import Referee, RefereeSettings
+from svip.files import FileError
+from svip.launch.supervisor import STATE_DIR_ENV
 from svip.perception.settings import load_perception_config
 from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
@@ -51,6 +69,7 @@ class BridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_bridge")
         self.episode = uuid.uuid4().hex  # GetCellStatus.episode: another at every reset
+        self.life = 0  # how often this episode was restored by a bridge that came back
         p = {
             "setup": declare(self, "setup", "id", "setup of the first reset"),
             "seed": declare(self, "seed", 0, "seed of the first reset"),
@@ -72,6 +91,18 @@ class BridgeNode(Node):
                 self, "referee_service", "referee/judge_trial", "the referee (evaluation only)"
             ),
             "task": declare(self, "task", "", "the cell task (tasks.yaml; '': the default)"),
+            "state_dir": declare(
+                self, "state_dir", "", f"where the cell's state is saved ('': ${STATE_DIR_ENV})"
+            ),
+            "snapshot_steps": declare(
+                self, "snapshot_steps", 5, "control steps between saved states (0: none)"
+            ),
+            "snapshot_max_age_s": declare(
+                self, "snapshot_max_age_s", 30.0, "a saved state older than this is not restored"
+            ),
+            "snapshot_sync_s": declare(
+                self, "snapshot_sync_s", 1.0, "saved states are flushed to disk this often"
+            ),
         }
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
@@ -99,6 +130,14 @@ class BridgeNode(Node):
                 self.referee_settings, episode_limit_s=task.episode_limit_s
             )
         self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
+        folder = p["state_dir"] or os.environ.get(STATE_DIR_ENV, "")
+        steps = int(p["snapshot_steps"])
+        if steps < 0 or not float(p["snapshot_max_age_s"]) > 0:
+            raise ValueError("snapshot_steps must be >= 0 and snapshot_max_age_s > 0")
+        self.state_file = StateFile(folder, p["snapshot_sync_s"]) if folder and steps else None
+        self._steps_unsaved = 0
+        self._saved_at = time.monotonic()
+        restored = self._restore_saved()
 
         self.topics = CellTopics(self)  # the cell's state and camera frames
         # action and {left,right}/joint_trajectory in; a refused one on ~/rejected
@@ -126,12 +165,83 @@ class BridgeNode(Node):
             idle_camera = float(p["idle_camera_period_s"])
             if idle_camera > 0:  # ... and the camera's view, less often (rendering costs)
                 self.create_timer(idle_camera, guarded(self, "camera")(self.republish_camera))
+        if self.state_file is not None:
+            self.create_timer(
+                float(p["snapshot_max_age_s"]) / 3, guarded(self, "state")(self._save_if_still)
+            )
+            self.save_state(sync=True)
         self.publish_state()
         self.publish_camera(force=True)
+        s = self.bridge.status()
         self.get_logger().info(
-            f"cell ready: setup {p['setup']} seed {p['seed']}, mode {p['mode']}, {1 / dt:.0f} Hz, "
-            f"perception {self.profile.name}"
+            f"cell ready: setup {s.setup} seed {s.seed}{restored}, mode {p['mode']}, "
+            f"{1 / dt:.0f} Hz, perception {self.profile.name}"
         )
+
+    # -- the saved state (svip.cell.bridge_state) -------------------------------------------
+    def _restore_saved(self) -> str:
+        """The predecessor's saved state restored when it may be (see the module docstring);
+        what was done, for the log line."""
+        if self.state_file is None:
+            return ""
+        log = self.get_logger()
+        task = self.bridge.cell.task.name
+        try:
+            state = self.state_file.read()
+        except FileError as exc:
+            log.warning(f"the saved cell state cannot be restored: {exc}; starting anew")
+            return ""
+        if state is None:
+            return ""
+        why = unusable(state, task, float(self.p["snapshot_max_age_s"]))
+        if why:
+            log.info(f"not restoring the saved cell state ({self.state_file.path}): {why}")
+            return ""
+        advance = int(self.p["snapshot_steps"]) + 1
+        try:
+            self.bridge.restore(state.setup, state.seed, state.physics, state.record, advance)
+        except (ValueError, KeyError, TypeError) as exc:
+            log.warning(f"the saved cell state ({self.state_file.path}) does not fit: {exc}")
+            self.bridge.reset(self.p["setup"], int(self.p["seed"]))
+            return ""
+        self._new_trial(state.seed)
+        self.referee.contacts.update(state.contacts)
+        self.episode, self.life = state.episode, state.life + 1
+        age = time.time() - state.written_at
+        log.info(
+            f"restored the saved cell state: its predecessor saved it {age:.1f} s ago at "
+            f"t={state.time:.2f} s (episode {self.episode}, restoration {self.life}); the arms "
+            "hold where they were"
+        )
+        return f", restored (restoration {self.life})"
+
+    def state(self) -> BridgeState:
+        status = self.bridge.status()
+        return BridgeState(
+            task=self.bridge.cell.task.name,
+            setup=status.setup,
+            seed=status.seed,
+            episode=self.episode,
+            life=self.life,
+            time=status.time,
+            physics=self.bridge.cell.physics_state(),
+            record=self.bridge.cell.episode_record(),
+            contacts=dict(self.referee.contacts),
+            written_at=time.time(),
+        )
+
+    def save_state(self, sync: bool = False) -> None:
+        if self.state_file is None:
+            return
+        self.state_file.write(self.state(), sync)
+        self._steps_unsaved = 0
+        self._saved_at = time.monotonic()
+
+    def _save_if_still(self) -> None:
+        """Nothing moved for a third of snapshot_max_age_s: saved again, so that a restart
+        then finds it fresh."""
+        if time.monotonic() - self._saved_at >= float(self.p["snapshot_max_age_s"]) / 3:
+            self.save_state()
 
     # -- commands ---------------------------------------------------------------------------
     def submit_action(self, action: np.ndarray) -> None:
@@ -149,14 +259,20 @@ class BridgeNode(Node):
         if self.step_timer.is_canceled():
             self.step_timer.reset()
 
-    def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
-        placement = self.bridge.reset(request.setup, int(request.seed))
-        self.episode = uuid.uuid4().hex
-        self.referee.close()  # a new trial: a new referee (the model may be another variant)
+    def _new_trial(self, seed: int) -> None:
+        """After a reset or a restore: a new referee (the model may be another variant), the
+        trial's camera, nothing queued."""
+        self.referee.close()
         self.referee = Referee(self.bridge.cell, self.referee_settings, stop_at_limit=False)
-        self.camera = self.bridge.trial_camera(self.profile, int(request.seed))
+        self.camera = self.bridge.trial_camera(self.profile, int(seed))
         self._pending_actions = 0
         self._last_camera_time = -np.inf
+
+    def on_reset(self, request: ResetCell.Request, response: ResetCell.Response):
+        placement = self.bridge.reset(request.setup, int(request.seed))
+        self.episode, self.life = uuid.uuid4().hex, 0
+        self._new_trial(int(request.seed))
+        self.save_state(sync=True)
         self.publish_state()
         self.publish_camera(force=True)
         response.success = True
@@ -170,7 +286,7 @@ class BridgeNode(Node):
         response.setup, response.seed = s.setup, s.seed
         response.control_steps = s.control_steps
         response.time, response.busy_arms = s.time, self.bridge.busy()
-        response.episode = self.episode
+        response.episode = self.episode if self.life == 0 else f"{self.episode}+{self.life}"
         response.message = f"t={s.time:.2f} s"
         return response
 
@@ -215,9 +331,14 @@ class BridgeNode(Node):
             # nothing queued: the 1 ms timer stops (it kept the executor spinning, about half a
             # core idle) until an action or a trajectory comes (submit_*)
             self.step_timer.cancel()
+            if self._steps_unsaved:  # the state the cell rests in
+                self.save_state()
 
     def step_once(self) -> None:
         self.bridge.step()
+        self._steps_unsaved += 1
+        if self.state_file is not None and self._steps_unsaved >= self.p["snapshot_steps"]:
+            self.save_state()
         self.publish_state()
         self.publish_camera()
 
@@ -248,6 +369,8 @@ class BridgeNode(Node):
         self.topics.frame(hdr, depth, frame.labels, info, conv.pose_from_matrix(frame.T_world_cam))
 
     def destroy_node(self) -> None:
+        if self.state_file is not None:
+            self.state_file.close()
         self.bridge.close()
         super().destroy_node()
 

@@ -84,12 +84,27 @@ class CellBridge:
         """Reset to a seeded setup (ValueError for an unknown setup name)."""
         placement = self.cell.reset(setup, int(seed))
         self.setup, self.seed = placement, int(seed)
+        self._hold_command()
+        return placement
+
+    def restore(
+        self, setup: str, seed: int, physics: np.ndarray, record: dict, advance_steps: int = 0
+    ) -> Setup:
+        """The episode (setup, seed) as a saved state left it (Cell.restore: its physics, step
+        counter, last applied command), the arms holding that command; no trajectory runs.
+        ValueError for an unknown setup or a state not of this cell's model."""
+        placement = self.reset(setup, seed)
+        self.cell.restore(physics, record, advance_steps)
+        self._hold_command()
+        return placement
+
+    def _hold_command(self) -> None:
+        """A new multiplexer holding the cell's applied command; the frames' history anew."""
         # the model's limits (a reset may change the model), trajectories' slack the bridge's
         limits = replace(self.cell.limits, trajectory_slack=self.limit_slack)
         self.commands = ArmCommands(limits, self.cell.command, self.settle_s, self.settle_tolerance)
         self._history.clear()
         self._remember()
-        return placement
 
     def status(self) -> CellStatus:
         return CellStatus(

@@ -196,6 +196,49 @@ class Cell:
         mujoco.mj_forward(self.model, self.data)
         self.setup = placement
 
+    # --- a state saved and restored (svip.cell.bridge_state) ----------------------------------
+    def physics_state(self) -> np.ndarray:
+        """The simulation's integration state (MuJoCo's mjSTATE_INTEGRATION: time, qpos, qvel,
+        act, warm start, ctrl, applied forces, mocap, ...), enough to go on from it exactly."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def episode_record(self) -> dict:
+        """What the episode counted so far besides the physics: the control steps, the last
+        applied command, the success rules' latches (the referee's; only a restored bridge
+        reads them back)."""
+        return {
+            "control_steps": self.step_count,
+            "command": self._command.tolist(),
+            "max_reward": self.max_reward,
+            "done": sorted(self._done),
+            "streak": dict(self._streak),
+        }
+
+    def restore(self, physics: np.ndarray, record: dict, advance_steps: int = 0) -> None:
+        """Go on from a saved `physics_state` and `episode_record` of this cell's current scene
+        variant (reset to the same placement first), the clock and the step counter then moved
+        on by `advance_steps` control steps with nothing moving. ValueError when the state's
+        size is not this model's."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        size = mujoco.mj_stateSize(self.model, spec)
+        physics = np.asarray(physics, dtype=np.float64)
+        if physics.shape != (size,):
+            raise ValueError(f"a physics state of {physics.size} numbers, this model's has {size}")
+        command = np.asarray(record["command"], dtype=np.float64)
+        if command.shape != (ACTION_SIZE,) or not np.all(np.isfinite(command)):
+            raise ValueError(f"the saved command must be {ACTION_SIZE} finite numbers")
+        mujoco.mj_setState(self.model, self.data, physics, spec)
+        self.data.time += advance_steps * self.cfg.control_dt
+        mujoco.mj_forward(self.model, self.data)
+        self._command = command
+        self.step_count = int(record["control_steps"]) + int(advance_steps)
+        self.max_reward = int(record["max_reward"])
+        self._done = {s for s in record["done"] if s in self._hold_steps}
+        self._streak = {s: int(record["streak"].get(s, 0)) for s in self._hold_steps}
+
     # --- commands ----------------------------------------------------------------------------
     def normalize_gripper(self, finger_position: float) -> float:
         closed, opened = self.cfg.gripper_closed, self.cfg.gripper_open

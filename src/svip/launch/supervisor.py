@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -22,6 +23,7 @@ from svip.files import write_text_atomic
 from svip.launch import shm
 from svip.launch.spec import GraphSpec, NodeSpec
 
+STATE_DIR_ENV = "SVIP_STATE_DIR"  # a node's state folder (see Supervisor._start)
 # a node of a `transport: udp` graph: Fast DDS's UDP alone, with the discovery range under which
 # rmw_fastrtps adds no shared memory (svip.launch.spec says why)
 UDP_NODE_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
@@ -40,7 +42,9 @@ class Supervisor:
     """Starts every node of a graph as its own process and watches them.
 
     Each output line of a node is printed as `[name] line` and appended to `<log_dir>/<name>.log`.
-    ROS logs go to `<log_dir>/ros` (ROS_LOG_DIR), never to the home directory. `run` supervises
+    ROS logs go to `<log_dir>/ros` (ROS_LOG_DIR), never to the home directory. Each node has a
+    state folder, `<log_dir>/state/<name>` (SVIP_STATE_DIR), that outlives its process and is
+    emptied at each start of the graph. `run` supervises
     in the calling thread (`svip launch`); `watch` does it in a thread of a process that does
     other work meanwhile (GraphSession). `kill` sends a signal to one node (fault injection).
     """
@@ -113,6 +117,9 @@ class Supervisor:
         # they give (docs/decisions.md, "One thread a node")
         env.setdefault("OMP_NUM_THREADS", "1")
         env["ROS_LOG_DIR"] = str(self.log_dir / "ros")
+        # a folder of its own that outlives the node's process (the bridge saves the cell's
+        # state there, for the node restarted after its death): anew at each start of the graph
+        env[STATE_DIR_ENV] = str(self.log_dir / "state" / proc.spec.name)
         env.setdefault("ROS_HOME", str(self.log_dir / "ros"))
         proc.process = subprocess.Popen(
             self.command(proc.spec),
@@ -135,6 +142,8 @@ class Supervisor:
     def start(self) -> None:
         self.started_at = time.time()
         (self.log_dir / "ros").mkdir(parents=True, exist_ok=True)
+        # what the nodes of an earlier start saved is not this graph's (a fresh start)
+        shutil.rmtree(self.log_dir / "state", ignore_errors=True)
         self.say(f"graph '{self.spec.name}': {len(self.nodes)} nodes, logs in {self.log_dir}")
         if self.spec.hosts:
             places = ", ".join(f"{n.name}@{n.host}" for n in self.spec.nodes)
