@@ -240,3 +240,38 @@ def test_a_bridge_back_at_step_zero_is_another_episode_by_its_token(ros_node) ->
     cell.hold_episode(False)
     cell._check_episode(reply(0, "c"))  # not held: followed
     assert cell.episode[4] == "c" and cell.joints is None  # what was perceived is forgotten
+
+
+def test_a_bridge_back_with_the_episodes_state_lets_the_held_plan_go_on(ros_node) -> None:
+    """A bridge that restored the episode's state reports its token as `<token>+<n>`: under a
+    held episode that is the same episode (no CellLost), what was perceived is forgotten and the
+    restart is counted (a trajectory in flight then fails its step); a token of its own is
+    another episode, as before."""
+    from svip_planner.ros_cell import CellLost, RosCell, RosCellSettings, episode_token
+
+    from svip_msgs.srv import GetCellStatus
+
+    assert episode_token("a1b2") == ("a1b2", 0) and episode_token("a1b2+3") == ("a1b2", 3)
+    cell = RosCell(ros_node, RosCellSettings())
+
+    def reply(steps: int, token: str, seed: int = 0) -> GetCellStatus.Response:
+        return GetCellStatus.Response(
+            success=True, setup="id", seed=seed, control_steps=steps, time=steps * 0.02,
+            episode=token,
+        )  # fmt: skip
+
+    cell._check_episode(reply(10, "a"))
+    cell.hold_episode()
+    cell.joints = (0.2, None)
+    cell._check_episode(reply(16, "a+1"), unanswered=2)  # came back with its state
+    assert cell.bridge_restarts == 1 and cell.joints is None
+    cell._check_episode(reply(20, "a+1"))  # the same episode from then on
+    cell._check_episode(reply(30, "a+2"))
+    assert cell.bridge_restarts == 2
+    with pytest.raises(CellLost, match="came back in a new episode"):
+        cell._check_episode(reply(0, "b"), unanswered=1)  # restarted at its start state
+    cell.hold_episode(False)
+    cell._check_episode(reply(0, "c"))
+    with pytest.raises(CellLost):  # another seed is another episode, whatever the token
+        cell.hold_episode()
+        cell._check_episode(reply(40, "c+1", seed=5))

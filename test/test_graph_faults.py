@@ -1,8 +1,9 @@
 """Graph test: nodes SIGKILLed while execute_plan runs (issue #13 item 3), on the bridge
 (lock-stepped), perception, the scene graph monitor and the planner, each its own process
 started by `svip launch` with `on_exit: restart`. A restarted monitor serves the next sub-goal
-and the plan goes on; a lost bridge ends the plan with a failure naming it, within a bound, and
-nothing moves the bridge that came back. The planner never needs more than SIGINT to stop."""
+and the plan goes on; a bridge that comes back with the cell's state fails the step whose
+trajectory died with it, within a bound, and the plan goes on by replanning. The planner never
+needs more than SIGINT to stop."""
 
 from __future__ import annotations
 
@@ -118,18 +119,29 @@ def insertion_with_a_kill(node, graph, victim: str, delay_s: float):
     return client, handle, handle.get_result_async(), killer
 
 
-def test_a_lost_bridge_ends_the_plan_naming_it_and_nothing_moves_after(ros_node, graph):
-    _, _, result, killer = insertion_with_a_kill(ros_node, graph, "sim_bridge", 0.3)
-    # bounded: the status requests go unanswered, the restarted bridge answers in a new episode
-    wait_for(result.done, 90, "execute_plan's result after the bridge's death")
-    outcome = result.result().result
-    assert killer.killed_at is not None and not outcome.success
-    assert "bridge" in outcome.message, outcome.message
-    print(f"{time.monotonic() - killer.killed_at:.1f} s after the kill: {outcome.message}")
+def test_a_bridge_back_with_its_state_fails_the_step_in_flight_and_the_plan_goes_on(
+    ros_node, graph
+):
+    client, handle, result, killer = insertion_with_a_kill(ros_node, graph, "sim_bridge", 0.3)
+
+    def executing_again():
+        if result.done():  # the plan ended: it must not have been the bridge's death
+            pytest.fail(f"execute_plan ended: {result.result().result.message}")
+        failed = [i for i, f in enumerate(killer.after_kill) if "bridge died" in f.message]
+        return failed and any(f.status == "executing" for f in killer.after_kill[failed[0] :])
+
+    # bounded: the status requests go unanswered until the restarted bridge answers, in the same
+    # episode (restored): the trajectory in flight failed its step, and the executive replanned
+    wait_for(executing_again, 120, "a step executed after the bridge's death failed its step")
+    print([f"{f.status} {f.message}" for f in killer.after_kill])
     assert graph.exits().get("sim_bridge") == 1 and "restarting sim_bridge" in graph.output()
-    # the planner sent nothing to the bridge that came back (its arms never moved)
+    assert "restored the saved cell state" in graph.node_log("sim_bridge")
     status = call(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
-    assert status.success and status.control_steps == 0, status.message
+    assert status.success and status.episode.endswith("+1"), status.episode
+    handle.cancel_goal_async()
+    wait_for(result.done, 60, "the cancelled goal's result")
+    accepted, answer = action_result(client, ExecutePlan.Goal(goal="(Levitate peg)"), 60)
+    assert accepted and "Levitate" in answer.message
 
 
 def test_a_restarted_monitor_confirms_the_next_sub_goal_and_the_plan_goes_on(ros_node, graph):

@@ -29,7 +29,13 @@ predecessor only), up to the service timeout; an action server that sends no fee
 monitor every 0.5 s). A skill whose policy runner was lost goes on once the runner is back
 (`skill_resumes`); a runner or monitor lost beyond that fails the step (PeerLost, a StepFailed:
 nothing moves while the executive replans from the scene as then perceived, by which time the
-launcher has restarted it); a lost bridge ends the execution (CellLost).
+launcher has restarted it); a lost bridge ends the execution (CellLost), unless it comes back
+within the service timeout with the episode's state (the sim bridge restores what it saved:
+its episode token then reads `<token>+<n>`, the n-th restoration of the episode `<token>`).
+Then the plan goes on: the perceived state of before is forgotten, and a trajectory that was
+running when it died, which died with it, fails its step (BridgeRestarted, a StepFailed: the
+executive replans from the scene as then perceived); a step that had nothing in flight on the
+bridge is not disturbed.
 """
 
 from __future__ import annotations
@@ -60,6 +66,7 @@ from svip_msgs.srv import GetCellStatus
 from svip_ros import conversions as conv
 from svip_ros.actions import LockedActionClient
 from svip_ros.input_node import InputNode
+from svip_ros.on_demand import OnDemand
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 EPS = 1e-6
@@ -81,6 +88,11 @@ class CellLost(CellError):
 class PeerLost(StepFailed, CellError):
     """A node the step needs (the policy runner, the scene graph monitor) stopped answering or
     went silent mid-goal: the step failed; nothing moved since."""
+
+
+class BridgeRestarted(StepFailed, CellError):
+    """The bridge died while a trajectory ran and came back with the cell's state: the
+    trajectory died with it, the arms hold where the restored cell has them."""
 
 
 class TrajectoryRejected(StepFailed):
@@ -129,19 +141,22 @@ class RosCell:
         self.accept_after = 0.0  # wall time before which frames are dropped (after a reset)
         self.cancelled: Callable[[], bool] = lambda: False
         self.held_episode: tuple | None = None  # (setup, seed) an execution runs in
+        self.bridge_restarts = 0  # bridges seen back with the episode's state (restored)
         group = ReentrantCallbackGroup()
-        # the cell's streams (50 Hz joint states and commands, camera-rate frames) on a node of
-        # their own (svip_ros.input_node: waking the planner's executor for each cost a fifth
-        # of a core idle); their callbacks take self.lock
+        # the camera-rate frames on a node of their own (svip_ros.input_node: waking the
+        # planner's executor for each cost a fifth of a core idle); their callbacks take
+        # self.lock. The 50 Hz joint states and commands are read when they are asked for
+        # (svip_ros.on_demand, `_read`: the newest then), so that they wake nothing idle.
+        self.on_demand = OnDemand(node)
+        self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
+        self.commands = self.on_demand.subscribe(Float64MultiArray, "command", RELIABLE)
         self.inputs = InputNode(node)
         sub = self.inputs.create_subscription
-        sub(JointState, "joint_states", self._on_joints, RELIABLE)
         sub(PointCloud2, "perception/points", lambda m: self._on_frame("points", m), SENSOR)
         sub(DetectedObjects, "perception/objects", lambda m: self._on_frame("objects", m),
             RELIABLE)  # fmt: skip
         sub(String, settings.rejected_topic, self._on_rejected, RELIABLE)
         self.command: np.ndarray | None = None  # the bridge's last applied command (14)
-        sub(Float64MultiArray, "command", self._on_command, RELIABLE)
         self.trajectory_pubs = {
             arm: node.create_publisher(JointTrajectoryMsg, f"{arm}/joint_trajectory", COMMAND)
             for arm in ("left", "right")
@@ -169,7 +184,17 @@ class RosCell:
                 self.frames.clear()  # the cell was reset: older frames are of another episode
             self.joints = (stamp, q)
 
+    def _read(self) -> None:
+        """The joint states and commands come since the last read, in order (the newest of
+        each is kept). Called before self.joints or self.command is looked at, outside
+        self.lock (the handlers take it)."""
+        for taken in self.joint_states.take():
+            self._on_joints(taken.msg)
+        for taken in self.commands.take():
+            self._on_command(taken.msg)
+
     def _on_frame(self, part: str, msg) -> None:
+        self._read()  # a frame newer than the cell's time is from before a reset
         try:
             conv.check_frame(msg.header, "world", f"perception/{part}")
         except ValueError as exc:
@@ -284,6 +309,21 @@ class RosCell:
             self.joints = None
             self.accept_after = time.monotonic() + self.s.reset_settle_s
             held = self.held_episode
+            restored = (
+                last is not None
+                and (last[0], last[1]) == (now[0], now[1])
+                and episode_token(last[4])[0] == episode_token(now[4])[0]
+                and episode_token(now[4])[1] > episode_token(last[4])[1]
+            )
+            if restored:
+                self.bridge_restarts += 1
+        if restored:  # the same episode, its state kept: the plan goes on (see the docstring)
+            self.node.get_logger().warning(
+                f"the bridge came back with the episode's state (restoration "
+                f"{episode_token(now[4])[1]}, t={now[3]:.2f} s, {unanswered} "
+                f"{self.s.status_service} requests unanswered): what was perceived is forgotten"
+            )
+            return
         self.node.get_logger().info(f"new episode: {now[0]} seed {now[1]}, t={now[3]:.2f} s")
         if held is not None:
             where = f"setup {now[0]} seed {now[1]} at t={now[3]:.2f} s"
@@ -301,6 +341,7 @@ class RosCell:
     def _joints_at(self, t_ref: float, asked: float) -> tuple[float, np.ndarray] | None:
         """The latest joint state if it is of the cell's time t_ref (read at wall time
         `asked`) or later, and not from before a reset."""
+        self._read()
         with self.lock:
             joints = self.joints
         if joints is None:
@@ -309,6 +350,7 @@ class RosCell:
         return joints if t_ref - EPS <= joints[0] <= t_ref + slack else None
 
     def _latest(self, floor: float) -> float:
+        self._read()
         with self.lock:
             return max(floor, self.joints[0] if self.joints is not None else floor)
 
@@ -347,6 +389,7 @@ class RosCell:
         if arm not in self.trajectory_pubs:
             raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
         start = self.status()
+        restarts = self.bridge_restarts  # a bridge back before it was sent: it runs there
         final = trajectory.positions[-1]
         watch = TrajectoryWatch(
             arm,
@@ -365,6 +408,12 @@ class RosCell:
             if new:  # nothing moved: a failed step (the executive replans)
                 raise TrajectoryRejected(f"the bridge rejected the trajectory: {new[0]}")
             status = self.status()
+            if self.bridge_restarts != restarts:
+                raise BridgeRestarted(
+                    f"the bridge died during the {arm} trajectory and came back with the cell's "
+                    f"state at t={status.time:.2f} s: the trajectory died with it"
+                )
+            self._read()
             with self.lock:
                 command = None if self.command is None else self.command[layout]
             return watch.update(int(status.control_steps), list(status.busy_arms), command)
@@ -429,6 +478,7 @@ class RosCell:
         to `attempts` times (a refusal moved nothing)."""
         for attempt in range(attempts):
             q = self.joint_positions()
+            self._read()
             with self.lock:
                 command = None if self.command is None else self.command.copy()
             if command is None:
@@ -522,6 +572,13 @@ class RosCell:
                 raise CellError(f"{what} was refused by {name}")
             time.sleep(self.s.accept_timeout_s / 10)  # an abandoned goal is being cancelled
         raise AssertionError("unreachable: _attempts raises when the time is up")
+
+
+def episode_token(token: str) -> tuple[str, int]:
+    """GetCellStatus.episode as (the episode's token, its restorations): `<token>+<n>` from a
+    bridge that restored the episode's state n times, `<token>` (0) from one that began it."""
+    base, _, life = token.partition("+")
+    return (base, int(life)) if life.isdigit() else (token, 0)
 
 
 def _cancel_if_accepted(future) -> None:
