@@ -53,6 +53,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="how the bridge steps the cell (default lockstep)")  # fmt: skip
     parser.add_argument("--out", default="runs/main", help="output folder (default runs/main)")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for nodes")
+    parser.add_argument("--resubmits", type=int, default=1, metavar="N",
+                        help="execute_plan's goal sent again up to N times to the planner "
+                        "restarted after its death (default 1; 0: never)")  # fmt: skip
     return parser.parse_args(argv)
 
 
@@ -144,7 +147,10 @@ def main(argv: list[str] | None = None) -> int:
     hosts = [h.strip() for h in args.host.split(",") if h.strip()] if args.host else None
     ok = False
     try:
-        session = GraphSession(spec, log_dir, output=graph_out, timeout_s=args.timeout, hosts=hosts)
+        session = GraphSession(
+            spec, log_dir, output=graph_out, timeout_s=args.timeout, hosts=hosts,
+            resubmits=args.resubmits,
+        )  # fmt: skip
     except ValueError as exc:  # svip.launch.LaunchError: a host the graph has not
         print(f"[main] failed: {exc}")
         graph_out.close()

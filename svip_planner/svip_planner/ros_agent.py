@@ -55,6 +55,7 @@ class RosAgent:
     log_dir: Path = Path("runs/eval-ros")
     name: str = "SViP (ROS)"
     max_restarts: int | None = None  # per node over the graph's life (None: the graph file's)
+    resubmits: int = 1  # a goal sent again after the planner's death (svip_planner.session)
     session: GraphSession | None = field(default=None, init=False)
 
     def overrides(self) -> dict[str, dict]:
@@ -86,7 +87,7 @@ class RosAgent:
         log_dir = Path(self.log_dir) / time.strftime("%Y%m%d-%H%M%S")
         log_dir.mkdir(parents=True, exist_ok=True)
         self.output = (log_dir / "graph.out").open("w")
-        self.session = GraphSession(spec, log_dir, output=self.output)
+        self.session = GraphSession(spec, log_dir, output=self.output, resubmits=self.resubmits)
         self.session.start()
         self.session.wait_ready()
         print(f"node graph up (logs in {log_dir})", flush=True)

@@ -4,8 +4,14 @@ cell, plan, execute, read the cell's status, save a picture. Used by the main jo
 
 The session applies the graph's exit policies while it runs (a thread of the supervisor's: a
 node with `on_exit: restart` comes back; one whose death stops the graph makes every later call
-fail naming it). A node restarted while execute_plan runs on the planner ends the call: the goal
-was the dead planner's and no result of it will come."""
+fail naming it). A planner that dies while execute_plan runs takes its goal with it (no result
+of it will come): the session sends the same goal again to the restarted planner, up to
+`resubmits` times per call (default once; 0: the call ends at once, PlannerLost), once the
+planner serves again and the bridge runs no trajectory; the restarted planner plans from the
+scene as it sees it then. The result is the last goal's (its steps, replans and planning time
+are its own), its message saying the goal was sent again. A goal sent with its plan (the main
+job's, planned by plan_task) is sent again without it: the plan's first steps may have run.
+"""
 
 from __future__ import annotations
 
@@ -42,6 +48,10 @@ def with_parameters(spec: GraphSpec, overrides: dict[str, dict[str, Any]]) -> Gr
     return replace(spec, nodes=nodes)
 
 
+class PlannerLost(RuntimeError):
+    """The planner exited while execute_plan ran, and its goal is not sent again."""
+
+
 class GraphSession:
     def __init__(
         self,
@@ -50,6 +60,7 @@ class GraphSession:
         output: TextIO | None = None,
         timeout_s: float = 120.0,
         hosts: list[str] | None = None,
+        resubmits: int = 1,
     ) -> None:
         os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
         spec = load_graph(spec) if isinstance(spec, str) else spec
@@ -58,6 +69,9 @@ class GraphSession:
         self.spec = spec.on_hosts(hosts)
         os.environ.update(self.spec.discovery_env())
         self.timeout = timeout_s
+        if resubmits < 0:
+            raise ValueError(f"resubmits must be >= 0, got {resubmits}")
+        self.resubmits = resubmits  # execute_plan goals sent again after the planner's death
         self.supervisor = Supervisor(self.spec, log_dir, output=output)
         self.context = None
         self._closing = threading.Event()
@@ -225,6 +239,38 @@ class GraphSession:
         timeout: float = 600.0,
         plan=None,
     ) -> ExecutePlan.Result:
+        """execute_plan's result within `timeout` (for every goal sent together); the goal
+        sent again after the planner's death (see the module docstring)."""
+        deadline = time.monotonic() + timeout
+        sent_again = 0
+        while True:
+            try:
+                result = self._execute_once(goal, seed, on_feedback, deadline, plan)
+                break
+            except PlannerLost as exc:
+                if sent_again >= self.resubmits:
+                    raise
+                sent_again += 1
+                plan = None  # its first steps may have run: the restarted planner plans anew
+                self.supervisor.say(
+                    f"{exc}: sending it again to the restarted planner "
+                    f"({sent_again} of {self.resubmits})"
+                )
+                self._wait_planner_back(deadline)
+        if sent_again:
+            times = "once" if sent_again == 1 else f"{sent_again} times"
+            result.message += f" (the goal sent again {times} after the planner's death)"
+        return result
+
+    def _wait_planner_back(self, deadline: float) -> None:
+        """Until the restarted planner serves (wait_serving) and the bridge runs no trajectory
+        (one the dead planner sent runs to its end: a plan from the arms moving under it
+        would start where they no longer are)."""
+        left = max(1.0, deadline - time.monotonic())
+        self.wait_serving(min(self.timeout, left))
+        self._wait(lambda: not self.status().busy_arms, min(self.timeout, left), "arms at rest")
+
+    def _execute_once(self, goal, seed, on_feedback, deadline: float, plan) -> ExecutePlan.Result:
         self._wait(self.execute_client.server_is_ready, self.timeout, "action execute_plan")
         request = ExecutePlan.Goal(goal=goal, seed=seed)
         if plan is not None:
@@ -236,7 +282,7 @@ class GraphSession:
         def planner_gone() -> bool:
             # the goal is the planner process's: restarted, it will never answer
             if served_by is not None and served_by.poll() is not None:
-                raise RuntimeError(
+                raise PlannerLost(
                     f"the planner exited (code {served_by.returncode}) during execute_plan: "
                     "its goal is lost"
                 )
@@ -248,7 +294,8 @@ class GraphSession:
         if not handle.accepted:
             raise RuntimeError("execute_plan refused the goal")
         result = handle.get_result_async()
-        self._wait(lambda: result.done() or planner_gone(), timeout, "execute_plan result")
+        left = deadline - time.monotonic()
+        self._wait(lambda: result.done() or planner_gone(), left, "execute_plan result")
         return result.result().result
 
 

@@ -120,6 +120,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "per trial) instead of in process",
     )  # fmt: skip
     parser.add_argument(
+        "--resubmits", type=int, default=1, metavar="N",
+        help="with --ros: a trial's execute_plan goal is sent again up to N times to the "
+        "planner restarted after its death, which plans from the scene as it sees it then "
+        "(default 1; 0: the trial fails, naming the planner's death)",
+    )  # fmt: skip
+    parser.add_argument(
         "--resources", type=int, default=None, metavar="EVERY",
         help="with --ros: sample each node process's resident memory (RSS), threads and open "
         "files at the start, every EVERY trials and at the end, and after the graph's "

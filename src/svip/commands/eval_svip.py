@@ -44,6 +44,7 @@ def _ros_agent(args: argparse.Namespace):
         goal=getattr(args, "goal", None) or task_goal(args),
         regions=tuple(getattr(args, "region", None) or ()),
         task=task_of(args).name if getattr(args, "task", None) else "",
+        resubmits=getattr(args, "resubmits", 1),
     )
     for region in agent.regions:
         parse_region(region)  # a bad region is an error before the graph starts
