@@ -53,6 +53,14 @@ BENCHMARKS = {
         "the idle default graph's CPU per node and in all, % of one core, the bridge real-time "
         "and lock-stepped (--seconds of sampling, 30; --json)",
     ),
+    "operator-session": (
+        "svip_planner.operator_session",
+        "an operator's session on the lock-stepped cell graph through its services: "
+        "reset_cell (--setup, the next seed from --seed), plan_task, execute_plan with the "
+        "plan, in a loop for --minutes; per cycle the outcome, call times and the referee's "
+        "verdict; each node's RSS and threads at the start, every --resources-every cycles and "
+        "at the end; after shutdown the processes and shared-memory files left",
+    ),
     "faults": (
         "svip_planner.fault_bench",
         "per node of graphs/cell.yaml SIGKILLed during execute_plan, and per world fault "
@@ -101,6 +109,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--cluster-nodes", type=int, default=4, metavar="N",
         help="one-CPU nodes of the local cluster; its legs run 1..N workers (4)",
     )  # fmt: skip
+    session = parser.add_argument_group(
+        "operator-session (also --seed, required, --setup, --perception, --json, --verbose)"
+    )
+    session.add_argument(
+        "--minutes", type=float, default=30.0,
+        help="no new cycle starts after this many minutes (30); the one under way finishes",
+    )  # fmt: skip
+    session.add_argument("--cycles", type=int, default=None, help="at most this many cycles")
+    session.add_argument(
+        "--task", default=None, help="the cell task of tasks.yaml (default: the insertion)"
+    )
+    session.add_argument(
+        "--resources-every", type=int, default=5, metavar="N",
+        help="a resource sample every N cycles (5), besides the start and the end",
+    )  # fmt: skip
     idle = parser.add_argument_group("idle-cpu (also --json)")
     idle.add_argument(
         "--seconds", type=float, default=30.0, help="the sampling window per bridge mode (30)"
@@ -121,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
         return _clearance_planning(args)
     if args.name == "eval-workers":
         return _eval_workers(args)
+    if args.name == "operator-session":
+        return _operator_session(args)
     if args.name == "idle-cpu":
         if args.seconds <= 0:
             print("svip bench idle-cpu: --seconds must be > 0")
@@ -162,6 +187,37 @@ def _eval_workers(args: argparse.Namespace) -> int:
               "--cluster-nodes must be >= 1")  # fmt: skip
         return 2
     return run(args.setup, trials, args.seed, args.perception, args.cluster_nodes, args.json)
+
+
+def _operator_session(args: argparse.Namespace) -> int:
+    from svip.cell.setups import check_setup_name
+
+    name = "svip bench operator-session"
+    if args.seed is None or args.seed < 0:
+        print(f"{name}: --seed (the first seed of a fresh block, >= 0) is required")
+        return 2
+    if not args.minutes > 0 or (args.cycles is not None and args.cycles < 1):
+        print(f"{name}: --minutes must be > 0 and --cycles >= 1")
+        return 2
+    if args.resources_every < 1:
+        print(f"{name}: --resources-every must be >= 1 cycles, got {args.resources_every}")
+        return 2
+    try:
+        check_setup_name(args.setup, args.task)
+    except ValueError as exc:
+        print(f"{name}: {exc}")
+        return 2
+    # the agent of `svip eval --ros` (its graph and goal), SViP's defaults otherwise
+    defaults = dict(ros=True, agent="svip", ablate=[], switching="learned", skills=None,
+                    models=None, goal=None, region=None)  # fmt: skip
+    for key, value in defaults.items():
+        setattr(args, key, value)
+    module = importlib.import_module(BENCHMARKS[args.name][0])
+    try:
+        return module.run(args)
+    except ValueError as exc:  # the graph did not start
+        print(f"{name}: {exc}")
+        return 2
 
 
 def _clearance_planning(args: argparse.Namespace) -> int:
