@@ -2,7 +2,9 @@
 # policy runner, the learned services (get_switching_condition, check_feasibility: the
 # planner's streams call them when config/nodes/planner.yaml's learned_models is `service`)
 # and the planner (plan_task, execute_plan). Every node is restarted when it dies: the
-# planner replans past a lost runner or monitor, a lost bridge ends its plan (svip_planner.ros_cell).
+# planner replans past a lost runner or monitor and past a bridge that came back with the cell's
+# state (svip_planner.ros_cell); a session sends its goal again to a restarted planner
+# (svip_planner.session).
 graph:
   name: cell
   on_node_exit: shutdown

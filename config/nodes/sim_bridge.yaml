@@ -15,3 +15,9 @@
     # The referee's service (svip_msgs/JudgeTrial, evaluation only: the simulator's verdict on a
     # trial). No node of the graph calls it; svip eval --ros and the main job's report do.
     referee_service: referee/judge_trial
+    # The cell's state saved for a bridge restarted after its death (svip.cell.bridge_state):
+    # it goes on from there, the arms where they were, instead of the setup's start state.
+    state_dir: ""              # where ('': the folder svip launch gives the node, SVIP_STATE_DIR)
+    snapshot_steps: 5          # control steps between saved states while stepping (0: none saved)
+    snapshot_max_age_s: 30.0   # a saved state older than this (wall s) is not restored
+    snapshot_sync_s: 1.0       # saved states are flushed to disk (fsync) at most this often
