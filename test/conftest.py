@@ -227,6 +227,27 @@ def action_result(client, goal, timeout: float = 60.0, feedback: list | None = N
 SERVICE_MATCH_S = 1.0  # a fresh client waits this long before its first request (see below)
 
 
+def call_resent(node, srv_type, name: str, request, timeout: float = 60.0, attempt_s: float = 5.0):
+    """A service's reply, the request sent again every `attempt_s` (idempotent services only):
+    a server that has just restarted drops replies to clients it has not matched yet."""
+    client = node.create_client(srv_type, name)
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            if not client.wait_for_service(timeout_sec=1.0):
+                continue
+            future = client.call_async(request)
+            attempt = time.monotonic() + attempt_s
+            while not future.done() and time.monotonic() < min(attempt, deadline):
+                time.sleep(0.05)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        pytest.fail(f"no reply from {name} within {timeout:.0f} s")
+    finally:
+        node.destroy_client(client)
+
+
 def call_service(node, srv_type, name: str, request, timeout: float = 30.0):
     """Call a service from the test node (waiting for it to appear); return the response.
     The node keeps one client per service. A fresh one waits SERVICE_MATCH_S after the service

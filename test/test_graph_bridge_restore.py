@@ -10,11 +10,10 @@ import json
 import os
 import re
 import signal
-import time
 
 import numpy as np
 import pytest
-from conftest import Inbox, launched, wait_for
+from conftest import Inbox, call_resent, launched, wait_for
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory as TrajectoryMsg
 
@@ -40,33 +39,12 @@ nodes:
 TOLERANCE = 1e-3  # rad (normalized for the grippers): the arms held still across the restart
 
 
-def call(node, srv_type, name: str, request, timeout: float = 60.0):
-    """A service's reply, the request sent again every 5 s: a restarted server drops replies
-    to clients it has not matched yet."""
-    client = node.create_client(srv_type, name)
-    deadline = time.monotonic() + timeout
-    try:
-        while time.monotonic() < deadline:
-            if not client.wait_for_service(timeout_sec=1.0):
-                continue
-            future = client.call_async(request)
-            attempt = time.monotonic() + 5.0
-            while not future.done() and time.monotonic() < min(attempt, deadline):
-                time.sleep(0.05)
-            if future.done():
-                return future.result()
-            client.remove_pending_request(future)
-        pytest.fail(f"no reply from {name} within {timeout:.0f} s")
-    finally:
-        node.destroy_client(client)
-
-
 def bridge_pid(graph) -> int:
     return int(re.findall(r"\[launch\] started sim_bridge \(\S+\) pid (\d+)", graph.output())[-1])
 
 
 def status(node) -> GetCellStatus.Response:
-    reply = call(node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+    reply = call_resent(node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
     assert reply.success, reply.message
     return reply
 
@@ -96,7 +74,7 @@ def test_a_restarted_bridge_comes_back_where_its_arms_were(ros_node, tmp_path):
     with launched(GRAPH, tmp_path) as graph:
         joints = Inbox(ros_node, JointState, "joint_states", RELIABLE)
         pub = ros_node.create_publisher(TrajectoryMsg, "left/joint_trajectory", COMMAND)
-        reply = call(
+        reply = call_resent(
             ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="xyh-ood", seed=7003)
         )
         assert reply.success, reply.message

@@ -14,7 +14,7 @@ import threading
 import time
 
 import pytest
-from conftest import action_result, answered_action_client, launched, wait_for
+from conftest import action_result, answered_action_client, call_resent, launched, wait_for
 
 from svip_msgs.action import ExecutePlan
 from svip_msgs.srv import GetCellStatus, ResetCell
@@ -58,27 +58,6 @@ def pid_of(graph, node: str) -> int | None:
     return int(found[-1]) if found else None
 
 
-def call(node, srv_type, name: str, request, timeout: float = 60.0):
-    """A service's reply, the request sent again every 5 s: a restarted server drops replies
-    to clients it has not matched yet."""
-    client = node.create_client(srv_type, name)
-    deadline = time.monotonic() + timeout
-    try:
-        while time.monotonic() < deadline:
-            if not client.wait_for_service(timeout_sec=1.0):
-                continue
-            future = client.call_async(request)
-            attempt = time.monotonic() + 5.0
-            while not future.done() and time.monotonic() < min(attempt, deadline):
-                time.sleep(0.05)
-            if future.done():
-                return future.result()
-            client.remove_pending_request(future)
-        pytest.fail(f"no reply from {name} within {timeout:.0f} s")
-    finally:
-        node.destroy_client(client)
-
-
 class KillAtStep:
     """Feedback that SIGKILLs `node` `delay_s` into the first step executed."""
 
@@ -107,7 +86,7 @@ class KillAtStep:
 def insertion_with_a_kill(node, graph, victim: str, delay_s: float):
     """The insertion's execute_plan on id seed 0, `victim` SIGKILLed `delay_s` into its first
     step: (the client, the goal's result future, the killer with the feedback)."""
-    reply = call(node, ResetCell, "reset_cell", ResetCell.Request(setup="id", seed=0))
+    reply = call_resent(node, ResetCell, "reset_cell", ResetCell.Request(setup="id", seed=0))
     assert reply.success, reply.message
     killer = KillAtStep(graph, victim, delay_s)
     probe = ExecutePlan.Goal(goal="(Levitate peg)")
@@ -136,7 +115,7 @@ def test_a_bridge_back_with_its_state_fails_the_step_in_flight_and_the_plan_goes
     print([f"{f.status} {f.message}" for f in killer.after_kill])
     assert graph.exits().get("sim_bridge") == 1 and "restarting sim_bridge" in graph.output()
     assert "restored the saved cell state" in graph.node_log("sim_bridge")
-    status = call(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
+    status = call_resent(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
     assert status.success and status.episode.endswith("+1"), status.episode
     handle.cancel_goal_async()
     wait_for(result.done, 60, "the cancelled goal's result")

@@ -36,6 +36,8 @@ FORMAT = "svip-bridge-state/1"
 FILE_NAME = "cell_state.json"
 _KEYS = {"format", "task", "setup", "seed", "episode", "life", "time", "physics", "record",
          "contacts", "written_at"}  # fmt: skip
+# the scalar entries and their types
+_SCALARS = {"task": str, "setup": str, "seed": int, "episode": str, "life": int, "time": float}
 _RECORD_KEYS = {"control_steps", "command", "max_reward", "done", "streak"}
 
 
@@ -86,12 +88,7 @@ class BridgeState:
         try:
             physics = np.asarray(doc["physics"], dtype=np.float64)
             state = cls(
-                task=str(doc["task"]),
-                setup=str(doc["setup"]),
-                seed=int(doc["seed"]),
-                episode=str(doc["episode"]),
-                life=int(doc["life"]),
-                time=float(doc["time"]),
+                **{key: kind(doc[key]) for key, kind in _SCALARS.items()},
                 physics=physics,
                 record=dict(record),
                 contacts={str(k): float(v) for k, v in dict(doc["contacts"]).items()},
