@@ -6,7 +6,8 @@ is fused with the trial's earlier ones (svip.perception.evidence: an object miss
 keeps its last measurement a while, a still resting object is its frames' median).
 
 Subscribes: top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
-labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings).
+labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings; read when a
+frame is perceived, svip_ros.on_demand: the 50 Hz stream wakes nothing here).
 Publishes: perception/points (PointCloud2 with a per-point `label`), perception/objects
 (svip_msgs/DetectedObjects), perception/grippers (svip_msgs/GripperStates), in frame `world`.
 A malformed or mismatched message is logged and dropped; the node keeps serving. Depth and
@@ -30,6 +31,7 @@ from svip.perception.settings import load_perception_config
 from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded, run
+from svip_ros.on_demand import OnDemand
 from svip_ros.qos import RELIABLE, SENSOR
 
 WORLD = "world"  # the frame of the outputs, and of the camera pose
@@ -63,7 +65,11 @@ class PerceptionNode(Node):
         sub(Image, "top/segmentation/image_raw", guarded(self, "labels")(self.on_labels), SENSOR)
         sub(CameraInfo, "top/depth/camera_info", guarded(self, "camera_info")(self.on_info), SENSOR)
         sub(PoseStamped, "top/camera_pose", guarded(self, "camera_pose")(self.on_pose), RELIABLE)
-        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE)
+        # the joints matter once a frame: read then, the newest the reader holds (waking this
+        # node for each of the 50 Hz messages cost more than perceiving a still scene)
+        self.on_demand = OnDemand(self)
+        self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
+        self._joints_in = guarded(self, "joint_states")(self.on_joints)
         self.get_logger().info(f"perceiving through '{self.config.camera.name}'")
 
     def on_info(self, msg: CameraInfo) -> None:
@@ -131,6 +137,8 @@ class PerceptionNode(Node):
         if frame.stamp < self._last_stamp:  # time went back: a cell reset, a new trial
             self.evidence = self.config.object_evidence()
         self._last_stamp = frame.stamp
+        for taken in self.joint_states.take():
+            self._joints_in(taken.msg)
         # the grippers' frames by forward kinematics carry held objects through bad masks
         grippers = None if self._joints is None else gripper_poses(self._joints)
         self.publish(self.evidence.update(self.perceive(frame), grippers), stamp)
@@ -179,6 +187,10 @@ class PerceptionNode(Node):
                 )
         self.pub_grippers.publish(grippers)
         self.frames += 1
+
+    def destroy_node(self) -> None:
+        self.on_demand.close()
+        super().destroy_node()
 
 
 def main() -> int:

@@ -54,6 +54,7 @@ from svip_ros.actions import LockedActionClient
 from svip_ros.frames import CAMERA_FRAME, KnownFrames
 from svip_ros.input_node import InputNode
 from svip_ros.node import declare, guarded, run
+from svip_ros.on_demand import OnDemand
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
 
 
@@ -146,11 +147,15 @@ class PolicyRunnerNode(Node):
         self.running = False
 
         self.pub_action = self.create_publisher(Float64MultiArray, "action", COMMAND)
-        # the 50 Hz joint states and the clouds on a node of their own (svip_ros.input_node:
-        # waking this node's executor for each cost a fifth of a core idle); they take self.lock
+        # the clouds on a node of their own (svip_ros.input_node: waking this node's executor
+        # for each cost a fifth of a core idle; they take self.lock); the 50 Hz joint states
+        # are read when an action is computed (svip_ros.on_demand), the newest then, so that
+        # an idle runner is woken by none of them
+        self.on_demand = OnDemand(self)
+        self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
+        self._joints_in = guarded(self, "joint_states")(self.on_joints)
         self.inputs = InputNode(self)
         sub = self.inputs.create_subscription
-        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE)
         sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR)
         # a cloud in the camera's optical frame is brought into the world by its pose
         camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
@@ -189,14 +194,20 @@ class PolicyRunnerNode(Node):
 
     def destroy_node(self) -> None:
         self.inputs.close()
+        self.on_demand.close()
         super().destroy_node()
 
     # -- inputs -----------------------------------------------------------------------------
-    def on_joints(self, msg: JointState) -> None:
+    def on_joints(self, msg: JointState, received: float) -> None:
         joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
         with self.lock:
             self.obs.joints = joints
-            self.obs.joints_at = time.monotonic()
+            self.obs.joints_at = received
+
+    def read_joints(self) -> None:
+        """The joint states come since the last read (the newest one is kept)."""
+        for taken in self.joint_states.take():
+            self._joints_in(taken.msg, taken.received)
 
     def on_points(self, msg: PointCloud2) -> None:
         points, labels = conv.from_cloud(msg, "perception/points")
@@ -213,11 +224,13 @@ class PolicyRunnerNode(Node):
 
     def joints_silence(self, now: float) -> float | None:
         """Seconds since the latest joint state when more than max_joint_age_s, else None."""
+        self.read_joints()
         with self.lock:
             at = self.obs.joints_at
         return None if at is None or now - at <= self.max_joint_age else now - at
 
     def observation(self, objects: list[str]) -> tuple[np.ndarray, list[np.ndarray]] | None:
+        self.read_joints()
         with self.lock:
             if not self.obs.ready(objects):
                 return None
