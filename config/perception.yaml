@@ -77,6 +77,14 @@ clouds:
   # fingers that hold it takes finger points beside and above it. Relative to the object's own
   # points, so the calibration error cancels; above the depth noise (2 mm).
   held_trim_m: 0.004
+  # An object resting on the table whose points spread past its declared footprint (its
+  # shape in objects.yaml, box or cylinder) by more than overflow_m loses the points beyond
+  # the footprint (plus held_trim_m, from their median) that lie overflow_m or more below
+  # the median height of those within it: its mask bled onto a lower neighbour (the unsafe
+  # pole's onto the socket's top beside it stood a 9 cm wide pole box over the socket, and no
+  # grasp of the socket was free of it). Above the depth noise and the side faces' few
+  # millimetres; 0: off.
+  overflow_m: 0.01
   # An object resting on the table, partly hidden by something nearer (an arm over one end),
   # whose visible box is shorter or narrower than its model by min_shortfall_m, gets the
   # model's footprint placed where it agrees with the frame: its visible points inside (within

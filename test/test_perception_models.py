@@ -176,3 +176,57 @@ def test_bad_completion_settings_are_rejected() -> None:
         CompletionParams.from_mapping({"search_step_m": 0})
     with pytest.raises(ValueError, match="max_disagreement"):
         CompletionParams.from_mapping({"max_disagreement": 1.5})
+
+
+def boxes_frame(boxes) -> Frame:
+    """A frame of the table and labelled boxes, each (object name, centre, yaw, half)."""
+    dirs = ray_directions()
+    hits = [CAMERA[2] / -dirs[:, 2]] + [box_hit(dirs, c, yaw, h) for _, c, yaw, h in boxes]
+    t = np.stack(hits, axis=1)
+    which = np.argmin(t, axis=1)
+    label_of = np.array([Label.TABLE] + [OBJECTS.label_of(n) for n, *_ in boxes], np.uint8)
+    depth = t[np.arange(len(t)), which].astype(np.float32)
+    return Frame(
+        depth.reshape(HEIGHT, WIDTH), label_of[which].reshape(HEIGHT, WIDTH), intrinsics(),
+        camera_pose(),
+    )  # fmt: skip
+
+
+def bleed(frame: Frame, name: str, onto: str, px: int) -> Frame:
+    """The frame with `name`'s mask dilated by px pixels over `onto`'s, as a segmenter errs."""
+    from scipy.ndimage import binary_dilation
+
+    labels = frame.labels.copy()
+    grown = binary_dilation(labels == OBJECTS.label_of(name), iterations=px)
+    labels[grown & (labels == OBJECTS.label_of(onto))] = OBJECTS.label_of(name)
+    return dataclasses.replace(frame, labels=labels)
+
+
+POLE = ("pole", (-0.03, 0.5, 0.15), 0.0, (0.0175, 0.0175, 0.15))  # 1.25 cm clear of the socket
+SOCKET = ("socket", (-0.12, 0.5, 0.025), 0.0, (0.06, 0.022, 0.025))
+
+
+def test_a_pole_bled_onto_the_socket_beside_it_keeps_its_footprint() -> None:
+    frame = bleed(boxes_frame([POLE, SOCKET]), "pole", "socket", 3)
+    off = dataclasses.replace(CONFIG, cloud=dataclasses.replace(CONFIG.cloud, overflow_m=0.0))
+    spread, seen = perceive(frame, off), perceive(frame, CONFIG)
+    # the bled mask takes points on the socket's top: the pole's box reaches over the socket
+    assert spread.object_half_extents["pole"][0] > 0.0175 + 0.01
+    # trimmed, the pole is its own footprint where it stands, and keeps its height
+    assert np.all(seen.object_half_extents["pole"][:2] <= 0.0175 + 0.004)
+    assert np.linalg.norm(seen.object_centres["pole"][:2] - (-0.03, 0.5)) < 0.004
+    assert seen.object_half_extents["pole"][2] == pytest.approx(0.15, abs=0.01)
+    # none of the socket's top is left in its cloud
+    beyond = np.abs(seen.object_clouds["pole"][:, :2] - (-0.03, 0.5)) > 0.0175 + 0.004
+    assert not beyond.any()
+    # the socket, which the bleed only took from, is measured as before
+    np.testing.assert_array_equal(seen.object_centres["socket"], spread.object_centres["socket"])
+
+
+def test_an_object_wider_than_declared_at_its_own_height_is_not_cut_down() -> None:
+    wide = ("peg", (0.2, 0.5, 0.01), 0.3, (0.06, 0.03, 0.01))  # three times the peg's width
+    frame = boxes_frame([wide])
+    off = dataclasses.replace(CONFIG, cloud=dataclasses.replace(CONFIG.cloud, overflow_m=0.0))
+    seen, plain = perceive(frame, CONFIG), perceive(frame, off)
+    assert seen.object_half_extents["peg"][1] > 0.025
+    np.testing.assert_array_equal(seen.object_clouds["peg"], plain.object_clouds["peg"])

@@ -63,6 +63,13 @@ class CloudParams:
     mask_growth_px: int = 4
     # A lifted object of known model keeps the points within its model plus this (trim_to_model).
     held_trim_m: float = 0.004
+    # A resting object whose points spread past its footprint by more than this loses those
+    # beyond it (plus held_trim_m) that lie this much lower than its own (trim_to_footprint);
+    # 0: off.
+    overflow_m: float = 0.01
+    # The footprint's half-sizes (along, across; from the declared shape) of each measured
+    # object whose shape is known, box or cylinder.
+    footprints: tuple[tuple[str, tuple[float, float]], ...] = ()
     # Known object models (object name -> model: the box shapes of the measured objects) and
     # how partly hidden objects are fitted.
     models: tuple[tuple[str, ObjectModel], ...] = ()
@@ -113,6 +120,10 @@ class CloudParams:
             table_clearance_m=float(m.get("table_clearance_m", default.table_clearance_m)),
             mask_growth_px=int(m.get("mask_growth_px", default.mask_growth_px)),
             held_trim_m=float(m.get("held_trim_m", default.held_trim_m)),
+            overflow_m=float(m.get("overflow_m", default.overflow_m)),
+            footprints=tuple(
+                (n, tuple(float(h) for h in objects[n].shape.footprint_half)) for n in measured
+            ),
             models=tuple(
                 (n, ObjectModel(objects[n].shape.half_extents))
                 for n in measured
@@ -136,6 +147,10 @@ class CloudParams:
     def model_of(self, key: str) -> ObjectModel | None:
         """The known model of an object (None: not known)."""
         return dict(self.models).get(key)
+
+    def footprint_of(self, key: str) -> tuple[float, float] | None:
+        """The half-sizes (along, across) of an object's declared footprint (None: unknown)."""
+        return dict(self.footprints).get(key)
 
     def voxel_size_of(self, label: int | None) -> float:
         """The voxel size for a label's cloud (its override, else the default)."""
@@ -445,6 +460,42 @@ def trim_to_model(points: np.ndarray, model: ObjectModel, tolerance_m: float) ->
     return points[keep] if keep.sum() >= 3 else points
 
 
+def trim_to_footprint(
+    points: np.ndarray, footprint: tuple[float, float], tolerance_m: float, lower_m: float
+) -> np.ndarray:
+    """The points of a resting object less those its mask took from a lower neighbour: beyond
+    its footprint (half-sizes along and across, plus tolerance_m) of the median of its points,
+    along and across their principal axis, and lower than the median height of the points
+    within it by more than lower_m. A mask that bled onto a neighbour (a pole's onto the
+    socket beside it: a third of its points on the socket's top, 5 cm away and 20 cm below
+    its own) spreads the points past the footprint; its own points are most of them, so the
+    median lies near its own, and is taken again from the points within (twice), which the
+    bled part no longer pulls aside. Points beyond it at the object's own height are kept: an
+    object wider than declared is not cut down to its declaration, and a mask bled onto a
+    taller neighbour lost those pixels already (refine_masks)."""
+    if len(points) < 3:
+        return points
+    inside = np.ones(len(points), dtype=bool)
+    for _ in range(3):
+        kept = points[inside]
+        if len(kept) < 3:
+            return points
+        yaw = principal_yaw(kept)
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = (points[:, :2] - np.median(kept[:, :2], axis=0)) @ np.array([[c, -s], [s, c]])
+        inside = np.all(np.abs(local) <= np.asarray(footprint) + tolerance_m, axis=1)
+    if inside.sum() < 3:
+        return points
+    lower = points[:, 2] < np.median(points[inside, 2]) - lower_m
+    return points[inside | ~lower]
+
+
+def overflows(half_extents: np.ndarray, footprint: tuple[float, float], margin_m: float) -> bool:
+    """Whether a box (half-extents along, across its principal axis) is larger than a
+    footprint by more than margin_m on either axis."""
+    return bool(np.any(np.asarray(half_extents[:2]) > np.asarray(footprint) + margin_m))
+
+
 def measure_object(
     cloud: np.ndarray,
     gripper_clouds: list[np.ndarray],
@@ -552,6 +603,16 @@ def perceive(frame: Frame, config: Any) -> Perception:
         if model is not None and resting_floor(cloud, gripper_clouds, table_height, params) is None:
             cloud = trim_to_model(cloud, model, params.held_trim_m)  # lifted: in the fingers
         box = measure_object(cloud, gripper_clouds, table_height, params)
+        footprint = params.footprint_of(key)
+        if (
+            box is not None
+            and footprint is not None
+            and params.overflow_m > 0
+            and overflows(box.half_extents, footprint, params.overflow_m)
+            and resting_floor(cloud, gripper_clouds, table_height, params) is not None
+        ):  # resting, spread past its footprint: its mask bled onto a neighbour
+            cloud = trim_to_footprint(cloud, footprint, params.held_trim_m, params.overflow_m)
+            box = measure_object(cloud, gripper_clouds, table_height, params)
         occlusion = (
             None
             if box is None
