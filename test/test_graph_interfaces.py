@@ -139,7 +139,8 @@ def test_the_reference_parses_and_names_every_node_of_the_graph_files(reference)
     # planner's, their inputs (svip_ros.input_node); perception's, the runner's and the
     # planner's, their readers on demand (svip_ros.on_demand)
     inputs = {"scene_graph_monitor_subgoals", "policy_runner_inputs", "planner_inputs"}
-    inputs |= {f"{n}_on_demand" for n in ("perception", "policy_runner", "planner")}
+    on_demand = ("perception", "scene_graph_monitor", "policy_runner", "planner")
+    inputs |= {f"{n}_on_demand" for n in on_demand}
     assert reference.nodes() == graph_nodes | inputs
     for row in reference.rows:
         assert row.name.startswith("/"), row

@@ -24,6 +24,11 @@ brings fresh perception of the skill's objects (the camera rate), debounced by a
 a waiting (DoneBiOp skill) is answered on the observation that completes the watch, in the input
 thread.
 
+The joint states are read on demand (svip_ros.on_demand, node `scene_graph_monitor_on_demand`,
+the newest JOINT_DEPTH kept): every one that came, in order, before perception output is
+handled and at each flush (every 50 ms), so that the 50 Hz stream wakes nothing in between;
+an observation is made of each, as before, up to 50 ms later.
+
 Threads: the inputs run on a single-threaded executor (in order, never starved); sub-goals are
 served by a second node of the same process, `scene_graph_monitor_subgoals`, on its own
 executor with one thread per waiting goal (max_goals).
@@ -62,9 +67,13 @@ from svip_msgs.msg import DetectedObjects, MonitorProgress
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 from svip_ros import conversions as conv
 from svip_ros.node import declare, guarded
+from svip_ros.on_demand import OnDemand
 from svip_ros.qos import LATCHED, RELIABLE, SENSOR
 
 MAX_GOALS = 16  # the most sub-goals one monitor may watch at the same time
+# joint states kept between two reads (2 s at 50 Hz; a read comes every 50 ms): more would be
+# lost, the oldest first, on a host that starved the monitor that long
+JOINT_DEPTH = 100
 
 
 @dataclass
@@ -175,7 +184,12 @@ class SceneGraphMonitor(Node):
             MonitorProgress, "scene_graph_monitor/progress", RELIABLE
         )
         sub = self.create_subscription
-        sub(JointState, "joint_states", guarded(self, "joint_states")(self.on_joints), RELIABLE)
+        # read on demand (the module's docstring): before perception output, and at each flush
+        self.on_demand = OnDemand(self)
+        self.joint_states = self.on_demand.subscribe(
+            JointState, "joint_states", RELIABLE, depth=JOINT_DEPTH
+        )
+        self._joints_in = guarded(self, "joint_states")(self.on_joints)
         sub(
             DetectedObjects,
             "perception/objects",
@@ -191,13 +205,23 @@ class SceneGraphMonitor(Node):
             f"sub-goals on 'wait_for_subgoal'; effects of {', '.join(self.watches) or 'no skill'}"
         )
 
+    def destroy_node(self) -> None:
+        self.on_demand.close()
+        super().destroy_node()
+
     # -- inputs -----------------------------------------------------------------------------
-    def on_joints(self, msg: JointState) -> None:
+    def read_joints(self) -> None:
+        """Every joint state that came since the last read, in order."""
+        for taken in self.joint_states.take():
+            self._joints_in(taken.msg, taken.received)
+
+    def on_joints(self, msg: JointState, received: float) -> None:
         q = conv.from_joint_state(msg, conv.JOINT_NAMES)
         self._stamps["joints"] = msg.header.stamp
-        self._consume(self.stream.add_joints(conv.stamp_ns(msg.header.stamp), q, time.monotonic()))
+        self._consume(self.stream.add_joints(conv.stamp_ns(msg.header.stamp), q, received))
 
     def on_objects(self, msg: DetectedObjects) -> None:
+        self.read_joints()  # those that came before it go first, as they came
         conv.check_frame(msg.header, self.frame_id, "perception/objects")
         objects = conv.from_detected_objects(msg)
         self._stamps["objects"] = msg.header.stamp
@@ -205,6 +229,7 @@ class SceneGraphMonitor(Node):
         self._consume(self.stream.add_objects(stamp, objects, time.monotonic()))
 
     def on_points(self, msg: PointCloud2) -> None:
+        self.read_joints()
         conv.check_frame(msg.header, self.frame_id, "perception/points")
         points, labels = conv.from_cloud(msg, "perception/points")
         if labels is None:
@@ -214,6 +239,7 @@ class SceneGraphMonitor(Node):
         self._consume(self.stream.add_cloud(stamp, points, labels, time.monotonic()))
 
     def on_flush(self) -> None:
+        self.read_joints()
         if self.stream.waiting:
             self._consume(self.stream.flush(time.monotonic()), progress=False)
 
