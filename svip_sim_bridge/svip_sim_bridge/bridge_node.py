@@ -167,7 +167,7 @@ class BridgeNode(Node):
                 self.create_timer(idle_camera, guarded(self, "camera")(self.republish_camera))
         if self.state_file is not None:
             self.create_timer(
-                float(p["snapshot_max_age_s"]) / 3, guarded(self, "state")(self._save_if_still)
+                float(p["snapshot_max_age_s"]) / 6, guarded(self, "state")(self._save_if_still)
             )
             self.save_state(sync=True)
         self.publish_state()
@@ -203,6 +203,7 @@ class BridgeNode(Node):
         except (ValueError, KeyError, TypeError) as exc:
             log.warning(f"the saved cell state ({self.state_file.path}) does not fit: {exc}")
             self.bridge.reset(self.p["setup"], int(self.p["seed"]))
+            self._new_trial(int(self.p["seed"]))
             return ""
         self._new_trial(state.seed)
         self.referee.contacts.update(state.contacts)
@@ -238,8 +239,8 @@ class BridgeNode(Node):
         self._saved_at = time.monotonic()
 
     def _save_if_still(self) -> None:
-        """Nothing moved for a third of snapshot_max_age_s: saved again, so that a restart
-        then finds it fresh."""
+        """Nothing saved for a third of snapshot_max_age_s (nothing moved): saved again, so
+        that a restart finds it fresh (checked every sixth: at most half of it old)."""
         if time.monotonic() - self._saved_at >= float(self.p["snapshot_max_age_s"]) / 3:
             self.save_state()
 
