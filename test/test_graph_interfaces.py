@@ -136,11 +136,11 @@ def test_the_reference_parses_and_names_every_node_of_the_graph_files(reference)
     graph_nodes = {n["name"] for g in GRAPHS for n in graph_spec(g)["nodes"]}
     assert graph_nodes == {n["name"] for n in graph_spec(GRAPHS[0])["nodes"]}
     # the monitor's process has a second node, its sub-goal server; the runner's and the
-    # planner's, their inputs (svip_ros.input_node); perception's, the runner's and the
-    # planner's, their readers on demand (svip_ros.on_demand)
+    # planner's, their inputs (svip_ros.input_node); these, their readers on demand
+    # (svip_ros.on_demand)
     inputs = {"scene_graph_monitor_subgoals", "policy_runner_inputs", "planner_inputs"}
-    on_demand = ("perception", "scene_graph_monitor", "policy_runner", "planner")
-    inputs |= {f"{n}_on_demand" for n in on_demand}
+    on_demand = ("perception", "scene_graph_monitor", "policy_runner", "switching_conditions")
+    inputs |= {f"{n}_on_demand" for n in (*on_demand, "planner")}
     assert reference.nodes() == graph_nodes | inputs
     for row in reference.rows:
         assert row.name.startswith("/"), row

@@ -2,9 +2,10 @@
 optical frame (the bridge's `camera_frame`) by the calibrated camera pose the cell publishes on
 `top/camera_pose` (geometry_msgs/PoseStamped in `world`, the pose the robot holds, as perception
 uses it). There is no tf tree: these are the only frames of the cell. The latest pose is used
-(the camera is fixed; a pose arrives with every frame). Points in another frame, or in the
-camera's before its pose has come, are refused naming the frame: read as world positions they
-would be wrong.
+(the camera is fixed; a pose arrives with every frame), read when points are brought over
+(svip_ros.on_demand: the camera's 10 Hz poses wake nothing in between). Points in another
+frame, or in the camera's before its pose has come, are refused naming the frame: read as
+world positions they would be wrong.
 """
 
 from __future__ import annotations
@@ -13,11 +14,10 @@ import threading
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
-from rclpy.node import Node
 from std_msgs.msg import Header
 
 from svip_ros import conversions as conv
-from svip_ros.node import guarded
+from svip_ros.on_demand import OnDemand
 from svip_ros.qos import RELIABLE
 
 WORLD = "world"
@@ -26,25 +26,26 @@ CAMERA_POSE_TOPIC = "top/camera_pose"
 
 
 class KnownFrames:
-    def __init__(self, node: Node, camera_frame: str = CAMERA_FRAME, **subscription) -> None:
-        """Subscribes `node` to the camera pose (`subscription`: create_subscription's keyword
-        arguments, e.g. a callback group)."""
+    def __init__(self, on_demand: OnDemand, camera_frame: str = CAMERA_FRAME) -> None:
+        """Reads the camera pose through `on_demand`'s node (the newest when asked)."""
         self.camera_frame = camera_frame
         self._lock = threading.Lock()
         self._camera: np.ndarray | None = None  # T_world_cam (4, 4)
-        node.create_subscription(
-            PoseStamped,
-            CAMERA_POSE_TOPIC,
-            guarded(node, "camera_pose")(self._on_pose),
-            RELIABLE,
-            **subscription,
-        )
+        self._logger = on_demand.node.get_logger()
+        self._poses = on_demand.subscribe(PoseStamped, CAMERA_POSE_TOPIC, RELIABLE)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        conv.check_frame(msg.header, WORLD, CAMERA_POSE_TOPIC)
-        T = conv.matrix_from_pose(msg.pose, "camera pose")
-        with self._lock:
-            self._camera = T
+    def _read(self) -> None:
+        """The newest camera pose come since the last read; a bad one is logged and dropped
+        (the last good one stays)."""
+        for taken in self._poses.take():
+            try:
+                conv.check_frame(taken.msg.header, WORLD, CAMERA_POSE_TOPIC)
+                T = conv.matrix_from_pose(taken.msg.pose, "camera pose")
+            except ValueError as exc:
+                self._logger.error(f"camera_pose: rejected: {exc}")
+                continue
+            with self._lock:
+                self._camera = T
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -59,6 +60,7 @@ class KnownFrames:
         if frame != self.camera_frame:
             known = ", ".join(f"'{n}'" for n in self.names)
             raise ValueError(f"{what}: in frame '{frame}', not a known frame ({known})")
+        self._read()
         with self._lock:
             T = self._camera
         if T is None:

@@ -148,9 +148,10 @@ class PolicyRunnerNode(Node):
 
         self.pub_action = self.create_publisher(Float64MultiArray, "action", COMMAND)
         # the clouds on a node of their own (svip_ros.input_node: waking this node's executor
-        # for each cost a fifth of a core idle; they take self.lock); the 50 Hz joint states
-        # are read when an action is computed (svip_ros.on_demand), the newest then, so that
-        # an idle runner is woken by none of them
+        # for each cost a fifth of a core idle; they take self.lock), each checked as it comes
+        # (a cloud of an unknown frame is refused then); the 50 Hz joint states and the camera
+        # pose are read when they are needed (svip_ros.on_demand), the newest then, so that an
+        # idle runner is woken by neither
         self.on_demand = OnDemand(self)
         self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
         self._joints_in = guarded(self, "joint_states")(self.on_joints)
@@ -159,7 +160,7 @@ class PolicyRunnerNode(Node):
         sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR)
         # a cloud in the camera's optical frame is brought into the world by its pose
         camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
-        self.frames = KnownFrames(self.inputs.node, camera_frame)
+        self.frames = KnownFrames(self.on_demand, camera_frame)
         clients = ReentrantCallbackGroup()
         self.monitor = LockedActionClient(
             self, WaitForSubgoal, monitor_action, callback_group=clients
@@ -205,7 +206,7 @@ class PolicyRunnerNode(Node):
             self.obs.joints_at = received
 
     def read_joints(self) -> None:
-        """The joint states come since the last read (the newest one is kept)."""
+        """The joint states come since the last read (the newest is kept)."""
         for taken in self.joint_states.take():
             self._joints_in(taken.msg, taken.received)
 

@@ -43,6 +43,7 @@ from svip_policy.models import load_checkpoint, set_threads
 from svip_ros import conversions as conv
 from svip_ros.frames import CAMERA_FRAME, KnownFrames
 from svip_ros.node import declare, guarded_service, run
+from svip_ros.on_demand import OnDemand
 
 Request = GetSwitchingCondition.Request
 VARIABLES = {
@@ -120,9 +121,11 @@ class SwitchingConditionNode(Node):
             model, _ = load_checkpoint(models_dir, file, TauGenerator.kind)
             self.objects[name] = ObjectModel(gripper, model)
         self.min_points = min(m.model.config.model.encoder.knn + 1 for m in self.objects.values())
-        # clouds in the camera's optical frame are brought into the world by its pose
+        # clouds in the camera's optical frame are brought into the world by its pose, read
+        # when a request needs it (svip_ros.on_demand: the 10 Hz poses wake nothing idle)
         camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
-        self.frames = KnownFrames(self, camera_frame)
+        self.on_demand = OnDemand(self)
+        self.frames = KnownFrames(self.on_demand, camera_frame)
         self.create_service(
             GetSwitchingCondition,
             "get_switching_condition",
