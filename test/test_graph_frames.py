@@ -2,9 +2,9 @@
 world by the calibrated camera pose the bridge publishes (/top/camera_pose), an unknown frame
 is refused naming it: get_switching_condition answers the same samples for the same clouds
 given in the world and in the camera's frame (and other samples for camera-frame points read
-as world ones), and the policy runner takes camera-frame clouds and logs a cloud of an unknown
-frame as refused. The bridge (lock-stepped), the learned service and the runner run as
-config/graphs/cell.yaml starts them."""
+as world ones), and the policy runner and the scene graph monitor take camera-frame clouds and
+log a cloud of an unknown frame as refused. The bridge (lock-stepped), the monitor, the learned
+service and the runner run as config/graphs/cell.yaml starts them."""
 
 from __future__ import annotations
 
@@ -15,13 +15,15 @@ from conftest import ROOT, Inbox, call_service, launched, wait_for
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import PointCloud2
 
+from svip_msgs.msg import MonitorProgress
 from svip_msgs.srv import GetSwitchingCondition
 from svip_ros import conversions as conv
 from svip_ros.qos import RELIABLE, SENSOR
 
 pytestmark = pytest.mark.graph
 
-NODES = ("sim_bridge", "policy_runner", "switching_conditions")  # in cell.yaml's order
+# in cell.yaml's order
+NODES = ("sim_bridge", "scene_graph_monitor", "policy_runner", "switching_conditions")
 CAMERA = "top_camera_optical_frame"
 TIMEOUT = 300.0  # generous: the CI machine has 2 loaded cores
 
@@ -131,3 +133,29 @@ def test_the_runner_takes_camera_frame_clouds_and_refuses_unknown_ones(ros_node,
     wait_for(lambda: publish("banana_2"), TIMEOUT, "a refusal after the camera clouds", 0.5)
     assert not refused(CAMERA), graph.node_log("policy_runner")[-2000:]
     assert "internal error" not in graph.node_log("policy_runner")
+
+
+def test_the_monitor_takes_camera_frame_clouds_and_refuses_unknown_ones(ros_node, graph) -> None:
+    T = camera_pose(ros_node)
+    progress = Inbox(ros_node, MonitorProgress, "scene_graph_monitor/progress", RELIABLE)
+    pub = ros_node.create_publisher(PointCloud2, "perception/points", SENSOR)
+    peg = in_camera(SCENE["peg"], T)
+    labels = np.full(len(peg), 5, np.uint32)  # peg (config/objects.yaml)
+
+    def refused(frame: str) -> bool:
+        return f"perception/points: in frame '{frame}'" in graph.node_log("scene_graph_monitor")
+
+    def send(frame: str, t: float) -> None:
+        pub.publish(conv.cloud(peg, labels, conv.header(t, frame)))
+
+    def last_cloud() -> float | None:
+        p = progress.latest()
+        return None if p is None else conv.from_stamp(p.last_cloud)
+
+    # best effort: sent until the refusal is logged; a refused cloud is not taken
+    wait_for(lambda: send("banana", 7.0) or refused("banana"), TIMEOUT, "the refusal", 0.5)
+    assert last_cloud() != 7.0
+    # the camera's frame: taken (the monitor's progress names the cloud's stamp), not refused
+    wait_for(lambda: send(CAMERA, 9.0) or last_cloud() == 9.0, TIMEOUT, "the camera cloud", 0.5)
+    assert not refused(CAMERA), graph.node_log("scene_graph_monitor")[-2000:]
+    assert "internal error" not in graph.node_log("scene_graph_monitor")

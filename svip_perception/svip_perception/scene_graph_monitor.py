@@ -2,9 +2,11 @@
 contact mode, and sub-goals watched for clients.
 
 Subscribes: joint_states (the 14 joints: gripper openings, and p_H by forward kinematics),
-perception/objects (svip_msgs/DetectedObjects: p_O and boxes), perception/points (PointCloud2
-with a per-point `label`: the object clouds), both in frame `frame_id` (another frame is
-refused). A malformed message is logged and dropped. Messages are put back in time order by
+perception/objects (svip_msgs/DetectedObjects: p_O and boxes) in frame `frame_id` (another
+frame is refused: boxes and yaws are about its z), perception/points (PointCloud2 with a
+per-point `label`: the object clouds) in `frame_id`, or, with `frame_id` world, in the camera's
+optical frame (brought into the world by the latest top/camera_pose, svip_ros.frames). A
+malformed message is logged and dropped. Messages are put back in time order by
 svip.scene_graph.streaming.ObservationStream (one observation per joint state, perception
 attached by stamp) and fed to one SceneGraphBuilder (hysteresis on every edge). Joint stamps
 going backwards (a new episode, a cell reset) reset the builder.
@@ -66,6 +68,7 @@ from svip_msgs.action import WaitForSubgoal
 from svip_msgs.msg import DetectedObjects, MonitorProgress
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 from svip_ros import conversions as conv
+from svip_ros.frames import CAMERA_FRAME, WORLD, KnownFrames
 from svip_ros.node import declare, guarded
 from svip_ros.on_demand import OnDemand
 from svip_ros.qos import LATCHED, RELIABLE, SENSOR
@@ -190,6 +193,8 @@ class SceneGraphMonitor(Node):
             JointState, "joint_states", RELIABLE, depth=JOINT_DEPTH
         )
         self._joints_in = guarded(self, "joint_states")(self.on_joints)
+        camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
+        self.frames = KnownFrames(self.on_demand, camera_frame)
         sub(
             DetectedObjects,
             "perception/objects",
@@ -230,10 +235,14 @@ class SceneGraphMonitor(Node):
 
     def on_points(self, msg: PointCloud2) -> None:
         self.read_joints()
-        conv.check_frame(msg.header, self.frame_id, "perception/points")
+        if self.frame_id != WORLD:  # no pose of the camera in another frame is known
+            conv.check_frame(msg.header, self.frame_id, "perception/points")
         points, labels = conv.from_cloud(msg, "perception/points")
         if labels is None:
             raise ValueError("perception/points: the cloud has no 'label' field")
+        # a cloud in the camera's optical frame is brought into the world by the latest camera
+        # pose (svip_ros.frames); any other frame is refused, naming it
+        points = self.frames.to_world(msg.header, points, "perception/points")
         self._stamps["cloud"] = msg.header.stamp
         stamp = conv.stamp_ns(msg.header.stamp)
         self._consume(self.stream.add_cloud(stamp, points, labels, time.monotonic()))
