@@ -24,8 +24,8 @@ def peg(centre_z: float, height: float | None = None) -> PerceivedObject:
 
 
 def bottom(obj: PerceivedObject) -> float:
-    shape = obj.shape()
-    return float(shape.position[2] - shape.size[2])
+    shape = obj.shape()  # a box's size ends with its half-height, a cylinder's (r, half-height)
+    return float(shape.position[2] - shape.size[-1])
 
 
 def test_resting_object_reaches_down_to_the_table() -> None:
@@ -45,3 +45,24 @@ def test_lifted_object_keeps_its_height() -> None:
     assert known.height == 0.02
     assert abs(bottom(known) - (0.16 - 0.02 - 0.005)) < 1e-6  # top - height - fit margin
     assert PlanningScene(Q, {"peg": lifted}).heights() == {}
+
+
+def test_a_pole_stood_on_a_table_measured_off_its_height_reaches_down_to_the_table() -> None:
+    """Seen from above, a 30 cm pole shows its top 8 cm; perception stood its box on the
+    table plane it measured 2 mm up (the camera's calibration error). Its collision shape is
+    the whole pole, not the visible stub (which let SafeBiOp pass a skill through its foot)."""
+    rng = np.random.default_rng(0)
+    angle, r = rng.uniform(-np.pi, np.pi, 60), rng.uniform(0.0, 0.0175, 60)
+    cloud = np.column_stack([0.03 * np.ones(60), 0.46 * np.ones(60), rng.uniform(0.22, 0.3, 60)])
+    cloud[:, 0] += r * np.cos(angle)
+    cloud[:, 1] += r * np.sin(angle)
+    for table in (0.0, 0.002, -0.003):
+        half = np.array([0.016, 0.014, (0.3 - table) / 2])
+        centre = np.array([0.03, 0.46, table + half[2]])
+        pole = PerceivedObject("pole", cloud, centre, 0.0, half)
+        assert not pole.resting and pole.standing and pole.floor() == 0.0
+        assert bottom(pole) <= 0.0 and pole.shape().kind == "cylinder"
+    lifted = PerceivedObject(  # held: perception's box spans its visible points only
+        "pole", cloud, np.array([0.03, 0.46, 0.26]), 0.0, np.array([0.016, 0.014, 0.04])
+    )
+    assert not lifted.standing and bottom(lifted) > 0.15

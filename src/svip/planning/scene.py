@@ -16,6 +16,10 @@ from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.observation import Observation
 
 TABLE_Z = 0.0  # the table top (world = table frame)
+# Perception stands a box on the table plane it measures, which the camera's calibration error
+# puts a few millimetres off TABLE_Z (realistic: up to 3 mm and 0.3 deg, the plane measured
+# 1-2 mm up); a box whose bottom lies this close to TABLE_Z was stood there.
+STOOD_TOLERANCE_M = 0.01
 
 
 @cache
@@ -69,7 +73,7 @@ class PerceivedObject:
     def standing(self) -> bool:
         """Perception stood its box on the table: it judged that no gripper holds it (a tall
         pole, of which a camera above sees the top only)."""
-        return float(self.centre[2] - self.half_extents[2]) - TABLE_Z < 1e-3
+        return abs(float(self.centre[2] - self.half_extents[2]) - TABLE_Z) < STOOD_TOLERANCE_M
 
     @property
     def top(self) -> float:
