@@ -162,7 +162,7 @@ profiles:
 # is measured by the median of its last `frames` measurements. An observation of the still
 # cell takes first_frames frames at a trial's start (the peg, 4 px wide, is gone from about a
 # third of realistic frames: its mask eroded by 2-3 px or missed), and up to extra_frames
-# more while an object seen before is missed.
+# more while an object seen before is missed (in-process cells: svip.execution.cell).
 # A measurement that cannot be of the object, its box footprint off its model's by more than
 # footprint_tolerance of each half-extent (footprint_floor_m at least), is replaced by the
 # object's last good one, moved with the gripper that carries it by forward kinematics
@@ -179,6 +179,11 @@ evidence:
   max_age_s: 0.5
   first_frames: 5
   extra_frames: 3
+  # ... and up to first_extra_frames more while an object its setup places (setups.yaml's
+  # list: what is on the table, not where) is not seen yet: the peg, far from the image's
+  # centre, was gone from the first 6 of 7 frames of two unsafe trials (seeds 620002 and
+  # 630002), which then planned without it
+  first_extra_frames: 10
   footprint_tolerance: 0.25
   footprint_floor_m: 0.004
   carry_distance_m: 0.1

@@ -59,3 +59,26 @@ def test_a_policy_waits_for_every_object_before_its_first_step() -> None:
     assert cell.control_steps - steps_before >= 10  # 0.2 s at 50 Hz, held steps included
     assert policy.calls and len(policy.calls) == 10 - 2  # no step while the socket was missed
     assert all(n > 0 for counts in policy.calls for n in counts)
+
+
+def test_the_first_observation_looks_again_for_an_object_the_setup_places() -> None:
+    """Held-out unsafe seed 630002 (a block reported before this test): the realistic
+    segmenter loses the thin peg, far from the image's centre, in the first 6 of 7 frames of
+    the still cell. The first observation then went on without it, and the plan had no peg."""
+    from svip.cell.setups import setup_objects
+
+    def first_scene(expected: tuple[str, ...]):
+        bridge = CellBridge("unsafe", 630002, on_limit="clip", task="insertion")
+        try:
+            cell = InProcessCell(
+                bridge, profile=bridge.perception.profiles["realistic"], seed=630002,
+                expected=expected,
+            )  # fmt: skip
+            return cell.observe()[0]
+        finally:
+            bridge.close()
+
+    assert setup_objects("unsafe", "insertion") == ("peg", "socket", "pole")
+    assert "peg" not in first_scene(()).objects
+    scene = first_scene(setup_objects("unsafe", "insertion"))
+    assert {"peg", "socket", "pole"} <= set(scene.objects)

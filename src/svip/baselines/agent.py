@@ -20,6 +20,7 @@ from svip.baselines.checkpoints import load_baseline
 from svip.baselines.runners import make_runner
 from svip.baselines.settings import BaselineSettings
 from svip.cell.bridge import CellBridge
+from svip.cell.setups import setup_objects
 from svip.evaluation.harness import TrialRecord
 from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
 from svip.execution.cell import InProcessCell
@@ -75,7 +76,9 @@ class BaselineAgent:
         goal = "(DoneBiOp insert)"  # what the baselines were trained to do
         try:
             # perceived as SViP perceives (evidence across frames: an object a frame missed)
-            cell = InProcessCell(bridge, profile=self.perception, seed=seed)
+            cell = InProcessCell(
+                bridge, profile=self.perception, seed=seed, expected=setup_objects(setup)
+            )
             self.runner.reset(seed)
             clouds: list[np.ndarray] = []
             steps, over = 0, ""

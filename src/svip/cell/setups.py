@@ -272,6 +272,12 @@ def setup_entry(name: str, task: str | None = None) -> dict[str, Any]:
     return entry
 
 
+def setup_objects(name: str, task: str | None = None) -> tuple[str, ...]:
+    """The names of the objects a setup places (what an operator knows is on the table, not
+    where), in its file's order."""
+    return tuple(setup_entry(name, task)["objects"])
+
+
 def setup_goal(name: str, task: str | None = None) -> str | None:
     """The goal a setup brings (its `goal:`, or `goal_each:` written for each object it
     places, `{object}` standing for the object), or None."""

@@ -7,6 +7,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 from svip.cell.bridge import CellBridge
+from svip.cell.setups import setup_objects
 from svip.evaluation.harness import TrialRecord
 from svip.evaluation.referee import EpisodeLimitReached, Referee, RefereeSettings
 from svip.execution.cell import InProcessCell, PolicyStepper
@@ -61,7 +62,10 @@ class SViPAgent:
                     hear(text)
 
             say = tell if hears else None
-            cell = InProcessCell(bridge, profile=self.perception, seed=seed, on_event=say)
+            cell = InProcessCell(
+                bridge, profile=self.perception, seed=seed, on_event=say,
+                expected=setup_objects(setup, self.task),
+            )  # fmt: skip
             executive = Executive(
                 self.planner, cell, self.policies, on_event=say, effects=self.effects
             )

@@ -86,6 +86,9 @@ class InProcessCell:
     # held account's margin of inserted, taken for inserted)
     ignored_rad: float = 0.001
     on_event: Callable[[str], None] | None = None  # what the cell noticed (the executive's log)
+    # The objects the trial's setup places (its list, as an operator knows what is on the
+    # table, not where): the first observation takes more frames while one is not seen
+    expected: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.camera = self.bridge.trial_camera(self.profile, self.seed)
@@ -97,15 +100,21 @@ class InProcessCell:
     def observe(self) -> tuple[PlanningScene, Perception]:
         self._wait_for_frames()
         # frames fused with the trial's earlier ones; more frames at the trial's first
-        # observation and while an object seen before is missed (the cell stands still)
+        # observation, while an object seen before is missed (the cell stands still), and at
+        # the first while an expected object is not seen yet (the realistic segmenter lost a
+        # thin peg far from the image's centre in the first 6 of 7 frames of a still cell,
+        # and the plan had no peg); one seen in none of them is left out of the scene
         config = self.bridge.perception
-        frames = 1 if self._observed else config.evidence.first_frames
+        first = not self._observed
+        frames = config.evidence.first_frames if first else 1
+        extra = config.evidence.extra_frames + (config.evidence.first_extra_frames if first else 0)
         self._observed = True
         grippers = gripper_poses(self.bridge.joint_positions())
-        for k in range(frames + config.evidence.extra_frames):
+        for k in range(frames + extra):
             raw = perceive(self.camera.capture(self.bridge.capture), config)
             seen = self.evidence.update(raw, grippers)
-            if k + 1 >= frames and not self.evidence.missing(raw):
+            unseen = first and any(seen.object_centres.get(n) is None for n in self.expected)
+            if k + 1 >= frames and not self.evidence.missing(raw) and not unseen:
                 break
         return PlanningScene.from_perception(seen, self.bridge.joint_positions()), seen
 

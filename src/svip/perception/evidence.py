@@ -45,8 +45,10 @@ class EvidenceParams:
     # an observation takes up to this many more frames while an object seen before is missed
     # (the cell stands still while it is observed)
     extra_frames: int = 2
-    # the first observation of a trial fuses this many frames
+    # the first observation of a trial fuses this many frames, and takes up to
+    # first_extra_frames more while an object the setup places is not seen yet
     first_frames: int = 3
+    first_extra_frames: int = 0
     # a lifted object's measurement that cannot be of it is taken as missed (module doc)
     footprint_tolerance: float = 0.25
     footprint_floor_m: float = 0.004
@@ -54,8 +56,15 @@ class EvidenceParams:
     carry_max_age_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if self.frames < 1 or self.first_frames < 1 or self.extra_frames < 0:
-            raise ValueError("evidence: frames and first_frames must be >= 1, extra_frames >= 0")
+        if (
+            self.frames < 1
+            or self.first_frames < 1
+            or min(self.extra_frames, self.first_extra_frames) < 0
+        ):
+            raise ValueError(
+                "evidence: frames and first_frames must be >= 1, "
+                "extra_frames and first_extra_frames >= 0"
+            )
         if not (self.still_m >= 0 and self.max_age_s >= 0):
             raise ValueError("evidence: still_m and max_age_s must be >= 0")
         gate = (self.footprint_tolerance, self.footprint_floor_m)
