@@ -37,14 +37,14 @@ class KnownFrames:
     def _read(self) -> None:
         """The newest camera pose come since the last read; a bad one is logged and dropped
         (the last good one stays)."""
-        for taken in self._poses.take():
-            try:
-                conv.check_frame(taken.msg.header, WORLD, CAMERA_POSE_TOPIC)
-                T = conv.matrix_from_pose(taken.msg.pose, "camera pose")
-            except ValueError as exc:
-                self._logger.error(f"camera_pose: rejected: {exc}")
-                continue
-            with self._lock:
+        with self._lock:  # one read at a time: poses are applied in the order they came
+            for taken in self._poses.take():
+                try:
+                    conv.check_frame(taken.msg.header, WORLD, CAMERA_POSE_TOPIC)
+                    T = conv.matrix_from_pose(taken.msg.pose, "camera pose")
+                except ValueError as exc:
+                    self._logger.error(f"camera_pose: rejected: {exc}")
+                    continue
                 self._camera = T
 
     @property

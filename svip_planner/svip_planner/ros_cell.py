@@ -148,6 +148,7 @@ class RosCell:
         # self.lock. The 50 Hz joint states and commands are read when they are asked for
         # (svip_ros.on_demand, `_read`: the newest then), so that they wake nothing idle.
         self.on_demand = OnDemand(node)
+        self._read_lock = threading.Lock()  # taken before self.lock, never inside it
         self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
         self.commands = self.on_demand.subscribe(Float64MultiArray, "command", RELIABLE)
         self.inputs = InputNode(node)
@@ -187,11 +188,14 @@ class RosCell:
     def _read(self) -> None:
         """The joint states and commands come since the last read, in order (the newest of
         each is kept). Called before self.joints or self.command is looked at, outside
-        self.lock (the handlers take it)."""
-        for taken in self.joint_states.take():
-            self._on_joints(taken.msg)
-        for taken in self.commands.take():
-            self._on_command(taken.msg)
+        self.lock (the handlers take it). One read at a time: two threads' reads handled
+        interleaved could apply an older joint state after a newer one, which reads as a reset
+        (the frames would be cleared)."""
+        with self._read_lock:
+            for taken in self.joint_states.take():
+                self._on_joints(taken.msg)
+            for taken in self.commands.take():
+                self._on_command(taken.msg)
 
     def _on_frame(self, part: str, msg) -> None:
         self._read()  # a frame newer than the cell's time is from before a reset
