@@ -1097,8 +1097,8 @@ def monitor_cases():
                 )
             elif kind == "huge width":
                 msg.width = 2**32 - 1
-            elif kind == "frame":
-                msg.header.frame_id = "top_camera_optical_frame"
+            elif kind == "frame":  # the camera's optical frame is known (test_graph_frames)
+                msg.header.frame_id = "elsewhere"
             return [("perception/points", msg)]
 
         return make
