@@ -306,15 +306,18 @@ def _kinds() -> list[Kind]:
 
 
 KINDS = {k.name: k for k in _kinds()}
-# The first half of this is a well-formed file of the right shape, which no reader can tell
-# from a shorter file: a node's parameters with fewer keys (the node's defaults for the rest).
-# (A graph file's half names a module cut short, which load_graph finds missing.) A trial log
-# cut short is a crash while appending: its torn line is dropped (below).
+# The first half of these is a well-formed file of the right shape, which no reader can tell
+# from a shorter file: a node's parameters with fewer keys (the node's defaults for the rest),
+# and cell.yaml, whose half ends after its first node's entry: a graph of the bridge alone (its
+# half once ended inside a module name, which load_graph found missing; a comment added above
+# moved the cut). A trial log cut short is a crash while appending: its torn line is dropped
+# (below).
 # Numbers written as words: a node's parameters are typed by the node that declares them (rclpy
 # refuses the wrong type when the node starts); a models manifest's numbers (seed, metrics) are
 # a record no reader uses; skill.yaml and an empty skill dataset's JSON hold no number.
 UNTELLABLE = {
     ("node parameters", "truncated"),
+    ("graph file", "truncated"),
     ("node parameters", "wrong_type"),
     ("models manifest.json", "wrong_type"),
     ("models manifest.json (policies)", "wrong_type"),
