@@ -107,8 +107,12 @@ def test_a_bridge_back_with_its_state_fails_the_step_in_flight_and_the_plan_goes
         failed = [i for i, f in enumerate(killer.after_kill) if "bridge died" in f.message]
         if failed and any(f.status == "replanning" for f in killer.after_kill[failed[0] :]):
             return True
-        if result.done():  # the plan ended before it replanned: not on the bridge's death
-            pytest.fail(f"execute_plan ended: {result.result().result.message}")
+        if result.done():  # ended: after a replan (whose feedback may come after the result,
+            # a replan that finds no plan ends at once), not on the bridge's death
+            ended = result.result().result
+            if ended.replans < 1:
+                pytest.fail(f"execute_plan ended without a replan: {ended.message}")
+            return True
         return False
 
     # bounded: the status requests go unanswered until the restarted bridge answers, in the same
