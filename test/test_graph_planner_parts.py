@@ -118,13 +118,15 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
         "objects": ["cube"], "skills": ["handoff"], "fixtures": [""]
     }  # fmt: skip
     assert over["policy_runner"] == {"skill": "handoff"} and over["planner"] == {
-        "skills": ["handoff"], "fixtures": [""]
+        "task": "handoff", "skills": ["handoff"], "fixtures": [""]
     }  # fmt: skip
     assert over["switching_conditions"] == over["feasibility"] == {"skill": "handoff"}
     # a task of several skills: one runner runs both policies, the planner knows the bin
     combined = task_overrides("combined")
     assert combined["policy_runner"] == {"skills": ["insert", "handoff"]}
-    assert combined["planner"] == {"skills": ["insert", "handoff"], "fixtures": ["bin"]}
+    assert combined["planner"] == {
+        "task": "combined", "skills": ["insert", "handoff"], "fixtures": ["bin"]
+    }  # fmt: skip
     assert combined["sim_bridge"] == {"task": "combined", "setup": "multiple-instructions"}
     # the monitor reads the bin as a region (a drop's sub-goal (In bin cube)), not an object
     assert combined["scene_graph_monitor"]["fixtures"] == ["bin"]

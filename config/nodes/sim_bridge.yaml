@@ -12,6 +12,7 @@
     camera_frame: top_camera_optical_frame
     perception_profile: ideal  # what the camera delivers (perception.yaml profiles: ideal, realistic)
     idle_camera_period_s: 1.0  # lockstep and idle: the camera is re-published this often (0: never)
+    reset_camera_frames: 20    # lockstep: after a reset (and the start), this many frames at camera_rate_hz of wall time (0: none)
     # The referee's service (svip_msgs/JudgeTrial, evaluation only: the simulator's verdict on a
     # trial). No node of the graph calls it; svip eval --ros and the main job's report do.
     referee_service: referee/judge_trial

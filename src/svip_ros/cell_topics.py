@@ -1,5 +1,7 @@
 """What a cell node publishes for the graph, the simulated cell's bridge or the real cell's
-adapter alike (docs/interfaces.md): the cell's state on /joint_states, /clock and /command, and
+adapter alike (docs/interfaces.md): the cell's episode on /cell/episode (std_msgs/String,
+latched: its token, another at every reset of the simulated cell; what was perceived before
+one is of another scene), the cell's state on /joint_states, /clock and /command, and
 each camera frame on /top/depth/image_raw (16UC1 mm), /top/segmentation/image_raw (mono8
 labels), /top/depth/camera_info and /top/camera_pose (the optical frame in `world`), the images
 and the info under one header.
@@ -12,10 +14,19 @@ from geometry_msgs.msg import Pose, PoseStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray, Header, String
 
 from svip_ros import conversions as conv
-from svip_ros.qos import RELIABLE, SENSOR
+from svip_ros.qos import LATCHED, RELIABLE, SENSOR
+
+EPISODE_TOPIC = "cell/episode"
+
+
+def episode_token(token: str) -> tuple[str, int]:
+    """GetCellStatus.episode as (the episode's token, its restorations): `<token>+<n>` from a
+    bridge that restored the episode's state n times, `<token>` (0) from one that began it."""
+    base, _, life = token.partition("+")
+    return (base, int(life)) if life.isdigit() else (token, 0)
 
 
 class CellTopics:
@@ -28,6 +39,11 @@ class CellTopics:
         self.pub_labels = pub(Image, "top/segmentation/image_raw", SENSOR)
         self.pub_info = pub(CameraInfo, "top/depth/camera_info", SENSOR)
         self.pub_pose = pub(PoseStamped, "top/camera_pose", RELIABLE)
+        self.pub_episode = pub(String, EPISODE_TOPIC, LATCHED)
+
+    def episode(self, token: str) -> None:
+        """The cell's episode token (GetCellStatus.episode), published when it changes."""
+        self.pub_episode.publish(String(data=token))
 
     def clock(self, t: float) -> None:
         self.pub_clock.publish(Clock(clock=conv.to_stamp(t)))
@@ -54,4 +70,4 @@ class CellTopics:
         )
 
 
-__all__ = ["CellTopics"]
+__all__ = ["EPISODE_TOPIC", "CellTopics"]

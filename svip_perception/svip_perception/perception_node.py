@@ -5,7 +5,8 @@ segmentation errors, latency, the calibrated camera pose); nothing is added here
 is fused with the trial's earlier ones (svip.perception.evidence: an object missed in a frame
 keeps its last measurement a while, a still resting object is its frames' median).
 
-Subscribes: top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
+Subscribes: cell/episode (the cell's episode token: a new one resets the evidence),
+top/depth/image_raw (16UC1 mm or 32FC1 m), top/segmentation/image_raw (mono8
 labels), top/depth/camera_info, top/camera_pose, joint_states (gripper openings; read when a
 frame is perceived, svip_ros.on_demand: the 50 Hz stream wakes nothing here).
 Publishes: perception/points (PointCloud2 with a per-point `label`), perception/objects
@@ -23,6 +24,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
+from std_msgs.msg import String
 
 from svip.cell.kinematics import gripper_poses
 from svip.perception.camera import Frame
@@ -30,9 +32,10 @@ from svip.perception.clouds import perceive
 from svip.perception.settings import load_perception_config
 from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
 from svip_ros import conversions as conv
+from svip_ros.cell_topics import EPISODE_TOPIC, episode_token
 from svip_ros.node import declare, guarded, run
 from svip_ros.on_demand import OnDemand
-from svip_ros.qos import RELIABLE, SENSOR
+from svip_ros.qos import LATCHED, RELIABLE, SENSOR
 
 WORLD = "world"  # the frame of the outputs, and of the camera pose
 
@@ -60,7 +63,10 @@ class PerceptionNode(Node):
         self.pub_points = self.create_publisher(PointCloud2, "perception/points", SENSOR)
         self.pub_objects = self.create_publisher(DetectedObjects, "perception/objects", RELIABLE)
         self.pub_grippers = self.create_publisher(GripperStates, "perception/grippers", RELIABLE)
+        self._episode: str | None = None  # the cell's episode (its token, restorations apart)
         sub = self.create_subscription
+        # first, so that a reset's token is handled before the frames that follow it
+        sub(String, EPISODE_TOPIC, guarded(self, "cell/episode")(self.on_episode), LATCHED)
         sub(Image, "top/depth/image_raw", guarded(self, "depth")(self.on_depth), SENSOR)
         sub(Image, "top/segmentation/image_raw", guarded(self, "labels")(self.on_labels), SENSOR)
         sub(CameraInfo, "top/depth/camera_info", guarded(self, "camera_info")(self.on_info), SENSOR)
@@ -71,6 +77,21 @@ class PerceptionNode(Node):
         self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
         self._joints_in = guarded(self, "joint_states")(self.on_joints)
         self.get_logger().info(f"perceiving through '{self.config.camera.name}'")
+
+    def on_episode(self, msg: String) -> None:
+        """A new episode of the cell (a reset): the evidence of the last one is of another
+        scene. A reset keeps the clock where the episode before began when it never stepped
+        (both at 0 s), so the frames' time does not tell it; a bridge that came back with the
+        episode's state (`<token>+<n>`) is the same episode."""
+        episode = episode_token(msg.data)[0]
+        if self._episode is not None and episode != self._episode:
+            self._new_episode()
+            self.get_logger().info(f"new episode {episode[:8]}: evidence reset")
+        self._episode = episode
+
+    def _new_episode(self) -> None:
+        self.evidence = self.config.object_evidence()
+        self._last = None
 
     def on_info(self, msg: CameraInfo) -> None:
         K = conv.from_camera_info(msg)
@@ -135,7 +156,7 @@ class PerceptionNode(Node):
                 f"{width}x{height}"
             )
         if frame.stamp < self._last_stamp:  # time went back: a cell reset, a new trial
-            self.evidence = self.config.object_evidence()
+            self._new_episode()
         self._last_stamp = frame.stamp
         for taken in self.joint_states.take():
             self._joints_in(taken.msg)

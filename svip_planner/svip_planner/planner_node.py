@@ -47,6 +47,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from svip.cell.cell_config import cell_config
+from svip.cell.setups import setup_objects
 from svip.commands.eval_svip import parse_region
 from svip.config import config_dir
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
@@ -65,6 +66,7 @@ from svip_planner.service_models import (
     service_model_set,
 )
 from svip_ros import conversions as conv
+from svip_ros.liveness import announce_alive
 from svip_ros.node import declare, guarded_service, run
 from svip_ros.qos import LATCHED
 
@@ -173,7 +175,12 @@ class PlannerNode(Node):
                 declare(self, "rejected_topic", "sim_bridge/rejected", "the cell's refusals")
             ),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),
+            first_frames=int(declare(self, "first_frames", 3, "frames before a trial's plan")),
+            first_extra_frames=int(
+                declare(self, "first_extra_frames", 10, "more while a setup's object is unseen")
+            ),
         )
+        self.task = declare(self, "task", "", "the cell task (tasks.yaml; '': the default)")
         import torch
 
         torch.set_num_threads(int(declare(self, "threads", 1, "torch threads")))
@@ -228,7 +235,7 @@ class PlannerNode(Node):
             for name, effect in self.effects.items()
             if not skill_names or name in skill_names
         }
-        self.cell = RosCell(self, self.cell_settings)
+        self.cell = RosCell(self, self.cell_settings, self.setup_objects)
         self.busy = threading.Lock()
         self.plans: OrderedDict[tuple[int, int], PlanResult] = OrderedDict()
         self.pub_plan = self.create_publisher(PlanMsg, "~/plan", LATCHED)
@@ -246,6 +253,7 @@ class PlannerNode(Node):
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=group,
         )
+        self.alive = announce_alive(self)  # serving: the console watches it (svip_ros.liveness)
         self.get_logger().info(
             f"planner ready: switching {switching} ({self.learned_models}), domain "
             f"{self.planner.domain.name}, "
@@ -266,6 +274,14 @@ class PlannerNode(Node):
         self.plans[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = result
         while len(self.plans) > CACHED_PLANS:
             self.plans.popitem(last=False)
+
+    def setup_objects(self, setup: str) -> tuple[str, ...]:
+        """The objects the cell's setup places (setups of the task's file; none for a setup not
+        there, e.g. the real cell's)."""
+        try:
+            return setup_objects(setup, self.task or None)
+        except (ValueError, KeyError):
+            return ()
 
     # -- plan_task --------------------------------------------------------------------------
     def on_plan_task(self, request: PlanTask.Request, response: PlanTask.Response):

@@ -35,7 +35,11 @@ def task_overrides(task: str) -> dict[str, dict]:
             "fixtures": list(spec.fixtures) or [""],  # the bin is a region there, not an object
         },
         "policy_runner": {"skills": list(spec.skills)} if several else {"skill": spec.skill},
-        "planner": {"skills": list(spec.skills), "fixtures": list(spec.fixtures) or [""]},
+        "planner": {
+            "task": spec.name,
+            "skills": list(spec.skills),
+            "fixtures": list(spec.fixtures) or [""],
+        },
         "switching_conditions": {"skill": spec.skill},
         "feasibility": {"skill": spec.skill},
     }

@@ -65,6 +65,7 @@ from svip_msgs.msg import DetectedObjects
 from svip_msgs.srv import GetCellStatus
 from svip_ros import conversions as conv
 from svip_ros.actions import LockedActionClient
+from svip_ros.cell_topics import episode_token
 from svip_ros.input_node import InputNode
 from svip_ros.on_demand import OnDemand
 from svip_ros.qos import COMMAND, RELIABLE, SENSOR
@@ -121,6 +122,14 @@ class RosCellSettings:
     peer_return_s: float = 30.0  # wait this long for a lost action server to be back (restarted)
     skill_resumes: int = 1  # a learned skill whose runner was lost goes on this often (run_policy)
     reset_settle_s: float = 0.5  # frames received this soon after a reset is seen are dropped
+    # The first observation of an episode takes a frame received after first_frames frames
+    # of it, and waits up to first_extra_frames frames more while an object its setup places
+    # (`expected`) is not in it; perception fuses every frame since the episode began. The
+    # realistic segmenter loses the 4 px peg in a third of the frames: planned from the first
+    # frame alone, a third of the graph's trials had no peg and no plan (in-process cells:
+    # perception.yaml's evidence.first_frames and first_extra_frames).
+    first_frames: int = 3
+    first_extra_frames: int = 10
     min_points: int = 8
     status_service: str = "get_cell_status"
     run_skill_action: str = "run_skill"
@@ -130,15 +139,25 @@ class RosCellSettings:
 
 
 class RosCell:
-    def __init__(self, node: Node, settings: RosCellSettings) -> None:
+    def __init__(
+        self,
+        node: Node,
+        settings: RosCellSettings,
+        expected: Callable[[str], tuple[str, ...]] = lambda setup: (),
+    ) -> None:
+        """`expected(setup)`: the objects a setup (GetCellStatus.setup) places, what an operator
+        knows is on the table, not where (none for a setup it does not know)."""
         self.node = node
         self.s = settings
+        self.expected = expected
         self.lock = threading.Lock()
         self.joints: tuple[float, np.ndarray] | None = None
         self.frames: dict[int, dict[str, object]] = {}  # stamp (ns) -> points / objects msgs
         self.rejected: list[str] = []
         self.episode: tuple | None = None  # (setup, seed, control steps, time, token) last reported
         self.accept_after = 0.0  # wall time before which frames are dropped (after a reset)
+        self.frames_taken = 0  # frames (their objects) accepted since the episode began
+        self.first_observed = False  # the episode's first observation was made
         self.cancelled: Callable[[], bool] = lambda: False
         self.held_episode: tuple | None = None  # (setup, seed) an execution runs in
         self.bridge_restarts = 0  # bridges seen back with the episode's state (restored)
@@ -211,6 +230,7 @@ class RosCell:
             if self.joints is not None and ns * 1e-9 > self.joints[0] + EPS:
                 return  # newer than the cell's time: from before a reset
             self.frames.setdefault(ns, {})[part] = msg
+            self.frames_taken += part == "objects"
             for old in sorted(self.frames)[:-12]:
                 del self.frames[old]
 
@@ -312,6 +332,7 @@ class RosCell:
             self.frames.clear()
             self.joints = None
             self.accept_after = time.monotonic() + self.s.reset_settle_s
+            self.frames_taken = 0
             held = self.held_episode
             restored = (
                 last is not None
@@ -321,6 +342,8 @@ class RosCell:
             )
             if restored:
                 self.bridge_restarts += 1
+            else:
+                self.first_observed = False
         if restored:  # the same episode, its state kept: the plan goes on (see the docstring)
             self.node.get_logger().warning(
                 f"the bridge came back with the episode's state (restoration "
@@ -368,18 +391,58 @@ class RosCell:
 
     # -- CellInterface ----------------------------------------------------------------------
     def observe(self) -> tuple[PlanningScene, Perception]:
+        timeout = self.s.observe_timeout_s
         asked = time.monotonic()
         t_ref = self.status().time
         t_joints, q = self._wait(
             lambda: self._joints_at(t_ref, asked), self.s.observe_timeout_s, "joint state"
         )
+        what = f"perception frame of t={t_ref:.2f} s (perception/points + perception/objects)"
+        with self.lock:
+            first, setup = not self.first_observed, self.episode[0] if self.episode else ""
+        if first:
+            self._wait(lambda: self.frames_taken >= self.s.first_frames, timeout, what)
         points, objects = self._wait(
             lambda: self._frame_since(t_ref - self.s.camera_period_s, self._latest(t_joints)),
             self.s.observe_timeout_s,
-            f"perception frame of t={t_ref:.2f} s (perception/points + perception/objects)",
+            what,
         )
         seen = conv.perception(points, objects, self.s.min_points)
+        if first:
+            seen, points, objects = self._first_frames(seen, points, objects, setup)
+        with self.lock:
+            self.first_observed = True
         return PlanningScene.from_perception(seen, q, self.s.min_points), seen
+
+    def _first_frames(self, seen: Perception, points, objects, setup: str):
+        """The episode's first observation: newer frames, up to first_extra_frames of them,
+        while an object the setup places is not seen (the first frame that has them all, or
+        the last one; an object seen in none is left out of the scene, said in the log)."""
+        expected = self.expected(setup)
+        unseen = [n for n in expected if seen.object_centres.get(n) is None]
+        with self.lock:
+            last = self.frames_taken
+        limit = self.s.first_frames + self.s.first_extra_frames
+        while unseen and last < limit:
+            more = self._until(
+                lambda n=last: self.frames_taken > n, self.s.observe_timeout_s, "another frame"
+            )
+            if more is None:
+                break
+            with self.lock:
+                last = self.frames_taken
+                newest = max(self.frames) if self.frames else None
+                parts = self.frames.get(newest, {}) if newest is not None else {}
+            if len(parts) < 2:
+                continue
+            points, objects = parts["points"], parts["objects"]
+            seen = conv.perception(points, objects, self.s.min_points)
+            unseen = [n for n in expected if seen.object_centres.get(n) is None]
+        if unseen:
+            self.node.get_logger().warning(
+                f"first observation of {setup}: {', '.join(unseen)} not seen in {last} frames"
+            )
+        return seen, points, objects
 
     def joint_positions(self) -> np.ndarray:
         asked = time.monotonic()
@@ -576,13 +639,6 @@ class RosCell:
                 raise CellError(f"{what} was refused by {name}")
             time.sleep(self.s.accept_timeout_s / 10)  # an abandoned goal is being cancelled
         raise AssertionError("unreachable: _attempts raises when the time is up")
-
-
-def episode_token(token: str) -> tuple[str, int]:
-    """GetCellStatus.episode as (the episode's token, its restorations): `<token>+<n>` from a
-    bridge that restored the episode's state n times, `<token>` (0) from one that began it."""
-    base, _, life = token.partition("+")
-    return (base, int(life)) if life.isdigit() else (token, 0)
 
 
 def _cancel_if_accepted(future) -> None:

@@ -78,6 +78,7 @@ class AdapterNode(Node):
         self._published_joints = -1.0
 
         self.topics = CellTopics(self)  # the graph's side: what the bridge publishes
+        self.topics.episode(self.episode)  # one per start: a real cell has no reset
         self.pub_group = {
             arm: self.create_publisher(
                 JointGroupCommand, self.cfg.topic(arm, "commands/joint_group"), COMMAND

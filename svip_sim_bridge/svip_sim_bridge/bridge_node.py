@@ -87,6 +87,9 @@ class BridgeNode(Node):
             "idle_camera_period_s": declare(
                 self, "idle_camera_period_s", 1.0, "lockstep: camera re-published idle (0: off)"
             ),
+            "reset_camera_frames": declare(
+                self, "reset_camera_frames", 20, "lockstep: frames at the camera rate after a reset"
+            ),
             "referee_service": declare(
                 self, "referee_service", "referee/judge_trial", "the referee (evaluation only)"
             ),
@@ -165,13 +168,25 @@ class BridgeNode(Node):
             idle_camera = float(p["idle_camera_period_s"])
             if idle_camera > 0:  # ... and the camera's view, less often (rendering costs)
                 self.create_timer(idle_camera, guarded(self, "camera")(self.republish_camera))
+        # After a reset a still, lock-stepped cell's camera streams at its rate (wall time) for
+        # reset_camera_frames frames, as a real camera does: the first observation of a trial
+        # fuses several frames (a realistic segmenter loses the thin peg in a third of them;
+        # planned from the one frame of the reset, a third of the graph's trials found no peg
+        # and no plan), and waits for the idle re-publishing of one a second otherwise.
+        self._fresh_frames = 0
+        self.fresh_timer = self.create_timer(
+            1.0 / p["camera_rate_hz"], guarded(self, "camera")(self.on_fresh_frame)
+        )
+        self.fresh_timer.cancel()
         if self.state_file is not None:
             self.create_timer(
                 float(p["snapshot_max_age_s"]) / 6, guarded(self, "state")(self._save_if_still)
             )
             self.save_state(sync=True)
+        self.topics.episode(self.episode_token())
         self.publish_state()
         self.publish_camera(force=True)
+        self._stream_fresh_frames()
         s = self.bridge.status()
         self.get_logger().info(
             f"cell ready: setup {s.setup} seed {s.seed}{restored}, mode {p['mode']}, "
@@ -274,8 +289,10 @@ class BridgeNode(Node):
         self.episode, self.life = uuid.uuid4().hex, 0
         self._new_trial(int(request.seed))
         self.save_state(sync=True)
+        self.topics.episode(self.episode_token())
         self.publish_state()
         self.publish_camera(force=True)
+        self._stream_fresh_frames()
         response.success = True
         response.message = f"reset to {placement.name} seed {request.seed}"
         self.get_logger().info(response.message)
@@ -287,7 +304,7 @@ class BridgeNode(Node):
         response.setup, response.seed = s.setup, s.seed
         response.control_steps = s.control_steps
         response.time, response.busy_arms = s.time, self.bridge.busy()
-        response.episode = self.episode if self.life == 0 else f"{self.episode}+{self.life}"
+        response.episode = self.episode_token()
         response.message = f"t={s.time:.2f} s"
         return response
 
@@ -342,6 +359,24 @@ class BridgeNode(Node):
             self.save_state()
         self.publish_state()
         self.publish_camera()
+
+    def episode_token(self) -> str:
+        """GetCellStatus.episode and cell/episode: the episode's token, with the count of its
+        restorations by bridges that came back (`<token>+<n>`)."""
+        return self.episode if self.life == 0 else f"{self.episode}+{self.life}"
+
+    def _stream_fresh_frames(self) -> None:
+        if self.p["mode"] == "lockstep" and int(self.p["reset_camera_frames"]) > 0:
+            self._fresh_frames = int(self.p["reset_camera_frames"])
+            self.fresh_timer.reset()
+
+    def on_fresh_frame(self) -> None:
+        """One of the frames after a reset (see reset_camera_frames); a stepping cell
+        publishes its own."""
+        self._fresh_frames -= 1
+        if self._fresh_frames <= 0:
+            self.fresh_timer.cancel()
+        self.republish_camera()
 
     def publish_state(self) -> None:
         t = self.bridge.cell.time
