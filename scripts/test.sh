@@ -6,9 +6,8 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 bash "$here/setup.sh"
 source "$here/env.sh"
 cd "$SVIP_ROOT"
-# A random ROS domain per test session, so parallel runs never cross-talk.
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
+# test/conftest.py puts each test module on a free ROS domain of this host (no participant
+# there, none another run holds: svip.launch.domains), so parallel runs never cross-talk
 export ROS_LOG_DIR="$SVIP_ROOT/log/test-ros"
-echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
 # the slowest tests are listed at the end: the suite must stay well inside CI's budget
 exec "$VENV/bin/python" -m pytest -ra --durations=15 "$@"

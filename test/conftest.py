@@ -1,11 +1,11 @@
-"""Shared fixtures: a random ROS domain, an in-process ROS client node, graphs started through
-the real launcher (`svip launch`, one OS process per node)."""
+"""Shared fixtures: a free ROS domain per test module, an in-process ROS client node, graphs
+started through the real launcher (`svip launch`, one OS process per node)."""
 
 from __future__ import annotations
 
 import contextlib
 import os
-import random
+import re
 import signal
 import subprocess
 import sys
@@ -18,29 +18,34 @@ from pathlib import Path
 
 import pytest
 
+from svip.launch import domains
+
 ROOT = Path(__file__).resolve().parents[1]
 
-# Before anything imports rclpy: a random domain unless the caller chose one, ROS logs out of $HOME.
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+# Before anything imports rclpy: a free domain of this host held for the session unless the
+# caller chose one (svip.launch.domains), ROS logs out of $HOME.
+if not os.environ.get("ROS_DOMAIN_ID", "").strip():
+    os.environ["ROS_DOMAIN_ID"] = str(domains.hold_free_domain())
 os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "svip-test-ros-log"))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 
-_FIRST_DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
-_modules = iter(range(1_000_000))
+_SESSION_DOMAIN = os.environ["ROS_DOMAIN_ID"]
 
 
 @pytest.fixture(scope="module", autouse=True)
 def ros_domain() -> Iterator[int]:
-    """Each test module on a ROS domain of its own (the session's, then the next ones): a graph
-    of a finished module that is still shutting down can never answer a later module's
-    clients (it did once: "more than one action server for the action 'run_skill'")."""
-    domain = 1 + (_FIRST_DOMAIN - 1 + next(_modules)) % 100
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    yield domain
-    os.environ["ROS_DOMAIN_ID"] = str(_FIRST_DOMAIN)
+    """Each test module on a free ROS domain of this host, held until the module ends (a
+    domain no participant here uses, none another picker holds: svip.launch.domains): a graph
+    of a finished module that is still shutting down, or another run's graph, can never answer
+    this module's clients (one did: "more than one action server for the action
+    'run_skill'")."""
+    with domains.claim_free_domain() as lease:
+        os.environ["ROS_DOMAIN_ID"] = str(lease.domain)
+        yield lease.domain
+    os.environ["ROS_DOMAIN_ID"] = _SESSION_DOMAIN
 
 
 @contextlib.contextmanager
@@ -92,6 +97,11 @@ class LaunchedGraph:
         """What node `name` wrote (its stdout and stderr, ROS log lines included), so far."""
         path = self.log_path.parent / "logs" / f"{name}.log"
         return path.read_text(errors="replace") if path.exists() else ""
+
+    def pid(self, name: str) -> int | None:
+        """Node `name`'s process id as the launcher last started it."""
+        found = re.findall(rf"\[launch\] started {name} \(\S+\) pid (\d+)", self.output())
+        return int(found[-1]) if found else None
 
     def exits(self) -> dict[str, int]:
         """Node name -> how many times it exited while the graph ran (the launcher's lines)."""

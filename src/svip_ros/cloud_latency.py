@@ -20,12 +20,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import random
 import subprocess
 import sys
 import time
 
 import numpy as np
+
+from svip.launch import domains
 
 SIZES = (11650, 100_000, 640 * 480)
 WARMUP = 5  # clouds of each size sent first, not counted (matching, first allocations)
@@ -116,8 +117,14 @@ def _last_json(text: str, key: str) -> dict:
 
 
 def measure(pub_prefix: list[str], sub_prefix: list[str], env: dict[str, str]) -> dict:
-    """One case: {size: (latencies in ms, sent)}."""
-    env = {**os.environ, **env, "ROS_DOMAIN_ID": str(random.randint(101, 200))}
+    """One case: {size: (latencies in ms, sent)}, on a free domain of this host (held while
+    it runs; svip.launch.domains)."""
+    with domains.claim_free_domain() as lease:
+        return _measure(pub_prefix, sub_prefix, {**env, "ROS_DOMAIN_ID": str(lease.domain)})
+
+
+def _measure(pub_prefix: list[str], sub_prefix: list[str], env: dict[str, str]) -> dict:
+    env = {**os.environ, **env}
     me = [sys.executable, "-m", "svip_ros.cloud_latency"]
     seconds = 60.0 + len(SIZES) * (WARMUP + COUNT) / RATE_HZ + DONE_S
     sub = subprocess.Popen(

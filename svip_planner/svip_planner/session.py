@@ -16,7 +16,6 @@ job's, planned by plan_task) is sent again without it: the plan's first steps ma
 from __future__ import annotations
 
 import os
-import random
 import threading
 import time
 from collections.abc import Callable
@@ -27,7 +26,7 @@ from typing import Any, TextIO
 import rclpy
 from rclpy.executors import MultiThreadedExecutor
 
-from svip.launch import GraphSpec, Supervisor, load_graph
+from svip.launch import GraphSpec, Supervisor, domains, load_graph
 from svip_msgs.action import ExecutePlan
 from svip_msgs.srv import GetCellStatus, JudgeTrial, PlanTask, ResetCell, SaveSnapshot
 from svip_ros.actions import LockedActionClient
@@ -62,7 +61,16 @@ class GraphSession:
         hosts: list[str] | None = None,
         resubmits: int = 1,
     ) -> None:
-        os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+        # a free domain of this host, held while this process lives (later sessions of it reuse
+        # it); one set in the environment is taken as given, with a warning when in use
+        warning = None
+        if os.environ.get("ROS_DOMAIN_ID", "").strip():
+            given = os.environ["ROS_DOMAIN_ID"].strip()
+            if given.isdigit():
+                remedy = "unset ROS_DOMAIN_ID to have a free one picked"
+                warning = domains.hold_given_domain(int(given), remedy)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = str(domains.hold_free_domain())
         spec = load_graph(spec) if isinstance(spec, str) else spec
         # the nodes started here (`hosts`: svip.launch.spec's GraphSpec.on_hosts); the client
         # node of this process discovers the graph as its nodes do
@@ -73,6 +81,8 @@ class GraphSession:
             raise ValueError(f"resubmits must be >= 0, got {resubmits}")
         self.resubmits = resubmits  # execute_plan goals sent again after the planner's death
         self.supervisor = Supervisor(self.spec, log_dir, output=output)
+        if warning:
+            self.supervisor.say(warning)
         self.context = None
         self._closing = threading.Event()
         self._watcher: threading.Thread | None = None
