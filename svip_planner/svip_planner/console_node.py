@@ -12,6 +12,11 @@ fall silent, then hold both arms where they are (svip.console.stop: one trajecto
 from a newer command when the bridge refuses it on /sim_bridge/rejected). Nothing it reads is
 the simulator's truth. Parameters: config/nodes/console.yaml; the page's own settings:
 config/console.yaml.
+
+It watches the planner's sign of life (/planner/alive, svip_ros.liveness): the page's "nodes"
+line says "planner lost" within 2 s of its death, Plan and Execute are refused while it is
+lost, a run it was executing ends failed (its goal died with it), and the line says "planner
+up" again once a restarted planner serves.
 """
 
 from __future__ import annotations
@@ -47,11 +52,13 @@ from svip_msgs.msg import DetectedObjects, GripperStates, Plan, SceneGraph
 from svip_msgs.srv import PlanTask, ResetCell
 from svip_ros import conversions as conv
 from svip_ros.actions import LockedActionClient
+from svip_ros.liveness import LOST, PeerWatch
 from svip_ros.node import declare, guarded, run
 from svip_ros.qos import COMMAND, LATCHED, RELIABLE, SENSOR
 
 # How close (rad) the bridge's applied command must come to a hold's end for it to count.
 HOLD_TOLERANCE = 1e-3
+PLANNER = "planner"  # the node Plan and Execute need
 
 
 class ConsoleError(RuntimeError):
@@ -91,6 +98,7 @@ class ConsoleNode(Node):
         self.seen: tuple[str, ...] = ()
         self.shown_plan: tuple[str, Plan] | None = None  # (goal, plan) of the last plan_task
         self.run_handle = None
+        self.run_token = 0  # which Execute the running goal is (a lost one's result is ignored)
         self.run_done = threading.Event()
         self.run_done.set()
         setups = setup_names(task or None)
@@ -119,6 +127,8 @@ class ConsoleNode(Node):
         ]
         for msg_type, topic, callback, qos in subscriptions:
             self.create_subscription(msg_type, topic, guarded(self, topic)(callback), qos)
+        self.peers = PeerWatch(self, (PLANNER,), self.on_peer)
+        self.page.show_nodes(self.peers.summary())
         self.get_logger().info(f"console at {self.page.url}")
 
     # -- what the graph publishes ---------------------------------------------------------------
@@ -202,6 +212,34 @@ class ConsoleNode(Node):
             self.rejected.append(msg.data)
         self.page.show_message(f"bridge: {msg.data}")
 
+    def on_peer(self, peer: str, state: str) -> None:
+        """A watched node came up or was lost: the page says so; a run of a lost planner ends."""
+        self.page.show_nodes(self.peers.summary())
+        self.get_logger().info(f"{peer} {state}")
+        if state != LOST or peer != PLANNER:
+            return
+        with self.lock:
+            running = not self.run_done.is_set()
+            if running:
+                self.run_token += 1  # the goal died with the planner: no result of it will come
+                self.run_handle = None
+        if running:
+            self.page.progress.finish(
+                False, False, "the planner was lost during the run: its goal is lost"
+            )
+            self.page.show_progress()
+            self.run_done.set()
+
+    def _need(self, peer: str, what: str) -> None:
+        """ConsoleError when `peer` is lost (one not seen yet is waited for, as before)."""
+        state, since = self.peers.state(peer)
+        if state == LOST:
+            at = time.strftime("%H:%M:%S", time.localtime(since))
+            raise ConsoleError(
+                f"{what}: the {peer} is lost (no sign of life since {at}); wait until the page "
+                f"shows it up again"
+            )
+
     # -- the controls (svip.console.page.Controls) ----------------------------------------------
     def check_goal(self, text: str) -> GoalCheck:
         return self.checker.check(text, self.seen)
@@ -215,11 +253,20 @@ class ConsoleNode(Node):
             time.sleep(0.02)
         raise ConsoleError(f"no {what} within {timeout:.0f} s")
 
-    def _call(self, client, request, timeout: float, what: str):
+    def _call(self, client, request, timeout: float, what: str, peer: str | None = None):
+        """The reply; a ConsoleError when none comes in time, or when `peer` (the server's
+        node) is lost before it answers."""
         if not client.wait_for_service(timeout_sec=self.service_timeout_s):
             raise ConsoleError(f"{what}: the service {client.srv_name} is not available")
         future = client.call_async(request)
-        self._wait(future.done, timeout, f"reply from {client.srv_name}")
+
+        def lost() -> bool:
+            return peer is not None and self.peers.state(peer)[0] == LOST
+
+        self._wait(lambda: future.done() or lost(), timeout, f"reply from {client.srv_name}")
+        if not future.done():
+            client.remove_pending_request(future)
+            raise ConsoleError(f"{what}: the {peer} was lost before it answered")
         return future.result()
 
     def reset(self, setup: str, seed: int) -> None:
@@ -236,9 +283,10 @@ class ConsoleNode(Node):
         self.page.show_message(reply.message if reply.success else f"reset: {reply.message}")
 
     def plan(self, goal: str) -> None:
+        self._need(PLANNER, "plan")
         self.page.show_message(f"planning {goal}")
         request = PlanTask.Request(goal=goal, seed=self.seed)
-        reply = self._call(self.plan_client, request, self.plan_timeout_s, "plan")
+        reply = self._call(self.plan_client, request, self.plan_timeout_s, "plan", PLANNER)
         if not reply.success:
             self.page.show_message(f"plan: {reply.message}")
             return
@@ -248,11 +296,13 @@ class ConsoleNode(Node):
         self.page.show_message(reply.message)
 
     def execute(self, goal: str) -> None:
+        self._need(PLANNER, "execute")
         with self.lock:
             if not self.run_done.is_set():
                 raise ConsoleError("a plan is running: stop it first")
             self.run_done.clear()
-            shown = self.shown_plan
+            self.run_token += 1
+            token, shown = self.run_token, self.shown_plan
         request = ExecutePlan.Goal(goal=goal, seed=self.seed)
         if shown is not None and shown[0] == goal.strip():
             request.plan = shown[1]  # the plan the operator looked at runs first
@@ -262,26 +312,39 @@ class ConsoleNode(Node):
         try:
             if not self.execute_client.wait_for_server(timeout_sec=self.service_timeout_s):
                 raise ConsoleError("execute: the action execute_plan is not available")
-            sent = self.execute_client.send_goal_async(request, feedback_callback=self._feedback)
+            feedback = functools.partial(self._feedback, token)
+            sent = self.execute_client.send_goal_async(request, feedback_callback=feedback)
             self._wait(sent.done, self.service_timeout_s, "answer from execute_plan")
             handle = sent.result()
             if not handle.accepted:
                 raise ConsoleError("execute: the planner refused the goal")
         except Exception:
-            self.run_done.set()
+            with self.lock:
+                if token == self.run_token:
+                    self.run_done.set()
             raise
         with self.lock:
+            if token != self.run_token:  # the planner was lost meanwhile
+                return
             self.run_handle = handle
-        handle.get_result_async().add_done_callback(self._finished)
+        handle.get_result_async().add_done_callback(functools.partial(self._finished, token))
 
-    def _feedback(self, msg) -> None:
+    def _current(self, token: int) -> bool:
+        with self.lock:
+            return token == self.run_token
+
+    def _feedback(self, token: int, msg) -> None:
+        if not self._current(token):
+            return
         fb = msg.feedback
         self.page.progress.on_feedback(
             Feedback(fb.status, int(fb.step_index), int(fb.step_count), fb.step_action, fb.message)
         )
         self.page.show_progress()
 
-    def _finished(self, future) -> None:
+    def _finished(self, token: int, future) -> None:
+        if not self._current(token):
+            return
         try:
             answer = future.result()
             result = answer.result

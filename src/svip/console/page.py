@@ -48,7 +48,7 @@ SKILL_START_COLOUR = (20, 160, 80)
 NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
 FRAME_AXES_M = 0.05
 # The panel's status lines carry these data attributes, for people's scripts and the tests.
-STATUS_KEYS = ("run", "goal-check", "message", "scene", "graph", "replay")
+STATUS_KEYS = ("run", "nodes", "goal-check", "message", "scene", "graph", "replay")
 
 
 class Controls(Protocol):
@@ -292,6 +292,10 @@ class ConsolePage:
     # -- what the graph says ------------------------------------------------------------------
     def show_message(self, text: str) -> None:
         self._set_status("message", text)
+
+    def show_nodes(self, text: str) -> None:
+        """The nodes the controls need, up or lost (the console node's watch)."""
+        self._set_status("nodes", f"nodes: {text}")
 
     def show_progress(self) -> None:
         """Redraw the plan's table and the run's status from `progress`."""
