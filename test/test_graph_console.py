@@ -4,13 +4,16 @@ policy runner, the planner and the console node, each its own process started by
 launch`). The page loads, the 3D view shows the cell with the label colours of the cloud, the
 goal is checked as it is typed, Plan and Execute through the buttons reach "succeeded", and
 Stop cancels a running plan and holds the arms: the console's hold reaches the bridge and the
-joints stop changing."""
+joints stop changing. The planner SIGKILLed during a run: the page says it is lost and the run
+failed, refuses Plan, and says it is up once the launcher has restarted it."""
 
 from __future__ import annotations
 
 import io
+import os
 import re
 import secrets
+import signal
 import time
 
 import numpy as np
@@ -204,4 +207,26 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         assert drift < 1e-3, f"the arms moved {drift:.4f} rad after the stop"
         held = after[0][:6]
         assert np.allclose([p for p in hold.points[-1].positions[:6]], held, atol=1e-2)
+        print(f"stop after {time.monotonic() - started:.1f} s")
+
+        # the planner SIGKILLed during a run: lost on the page, the run failed, Plan refused,
+        # then up again once the launcher has restarted it (on this page: a second page's run
+        # line stayed 'run: stopped' through a whole run, twice in three tries at load 8-10)
+        assert status_text(page, "nodes") == "nodes: planner up"
+        press(page, "Reset cell")  # from where the stop left the cell, plans take long
+        wait_status(page, "message", lambda t: t.startswith("reset to id"), 30, "the reset")
+        press(page, "Execute")
+        wait_status(page, "run", lambda t: t == "run: executing", 60, "a running step")
+        pid = console_graph.pid("planner")
+        os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
+        wait_status(page, "nodes", lambda t: "planner lost" in t, 10, "the planner lost")
+        print(f"the planner lost on the page {time.monotonic() - killed:.1f} s after its death")
+        wait_status(page, "run", lambda t: t == "run: failed", 5, "the run ended")
+        assert "the planner was lost during the run" in status_text(page, "message")
+        press(page, "Plan")
+        wait_status(page, "message", lambda t: "plan: the planner is lost" in t, 10, "a refusal")
+        wait_status(page, "nodes", lambda t: t == "nodes: planner up", 120, "the planner back")
+        assert console_graph.pid("planner") not in (None, pid)  # the launcher restarted it
+        print(f"the planner up again {time.monotonic() - killed:.1f} s after its death")
         print(f"console test: {time.monotonic() - started:.1f} s")
