@@ -113,11 +113,32 @@ def free_space_samples(
     return np.concatenate(samples)
 
 
-def _hits(coords: np.ndarray, starts: np.ndarray, length: float, grow: float) -> np.ndarray:
-    """(len(starts), N) floats: 1 where coords lie in [start - grow, start + length + grow]."""
-    c = coords[None, :]
-    s = starts[:, None]
-    return ((c >= s - grow) & (c <= s + length + grow)).astype(np.float32)
+def _spans(coords: np.ndarray, starts: np.ndarray, length: float, grow: float) -> np.ndarray:
+    """(2, N) ints: the placements i in [first, end) whose interval [starts[i] - grow,
+    starts[i] + length + grow] holds each coordinate. `starts` increase, so both bounds do
+    (rounding is monotonic): those whose low bound is at most the coordinate are a prefix,
+    those whose high bound is at least it a suffix."""
+    end = np.searchsorted(starts - grow, coords, side="right")
+    first = np.searchsorted(starts + length + grow, coords, side="left")
+    return np.stack([first, end])
+
+
+def _counts(along: np.ndarray, across: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(na, nb) float32: how many points each placement (i, j) holds, from their spans along
+    and across (_spans): a +1 -1 -1 +1 corner stamp per point summed up both axes, the count
+    a (na, N) @ (N, nb) product of the hits would give in O(N + na nb)."""
+    (i0, i1), (j0, j1) = along, across
+    held = (i0 < i1) & (j0 < j1)
+    i0, i1, j0, j1 = i0[held], i1[held], j0[held], j1[held]
+    width = shape[1] + 1
+    size = (shape[0] + 1) * width
+    stamps = (
+        np.bincount(i0 * width + j0, minlength=size)
+        - np.bincount(i1 * width + j0, minlength=size)
+        - np.bincount(i0 * width + j1, minlength=size)
+        + np.bincount(i1 * width + j1, minlength=size)
+    ).reshape(shape[0] + 1, width)
+    return stamps.cumsum(axis=0).cumsum(axis=1)[: shape[0], : shape[1]].astype(np.float32)
 
 
 def _costs_at_yaw(
@@ -131,7 +152,6 @@ def _costs_at_yaw(
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, s], [-s, c]])  # world xy -> (along, across)
     obj = inside_xy @ R.T
-    free = free_xy @ R.T
     length, width = size
     slack = 2 * params.inside_tolerance_m
     lo, hi = obj.min(axis=0), obj.max(axis=0)
@@ -140,6 +160,7 @@ def _costs_at_yaw(
     b = np.arange(hi[1] - width - slack, lo[1] + slack + step / 2, step)
     if len(a) == 0 or len(b) == 0:
         return np.full((1, 1), np.inf), a[:1], b[:1]
+    free = free_xy @ R.T
     # keep only the free samples near the placements (the rest cannot fall inside any)
     near = (
         (free[:, 0] > a[0] - step)
@@ -149,9 +170,25 @@ def _costs_at_yaw(
     )
     free = free[near]
     g, f = params.inside_tolerance_m, -params.free_tolerance_m
-    inside = _hits(obj[:, 0], a, length, g) @ _hits(obj[:, 1], b, width, g).T
-    blocked = _hits(free[:, 0], a, length, f) @ _hits(free[:, 1], b, width, f).T
+    shape = (len(a), len(b))
+    inside = _counts(_spans(obj[:, 0], a, length, g), _spans(obj[:, 1], b, width, g), shape)
+    blocked = _counts(_spans(free[:, 0], a, length, f), _spans(free[:, 1], b, width, f), shape)
     return (len(obj) - inside) + blocked, a, b
+
+
+def _within_reach(
+    free_xy: np.ndarray, inside_xy: np.ndarray, size: tuple[float, float], params: CompletionParams
+) -> np.ndarray:
+    """The free samples that a placement at some yaw can hold, in their order: those nearer
+    the visible points' centroid than hypot(length + m, width + m), m = 2 inside tolerances
+    plus 1.5 search steps (and 1 mm for rounding). At any yaw _costs_at_yaw keeps only samples
+    within length + m along and width + m across of every visible point (its placements start
+    no lower than the highest point less the length and slack, and end no higher than the
+    lowest plus them), so within that distance of each point and of their centroid."""
+    margin = 2 * params.inside_tolerance_m + 1.5 * params.search_step_m
+    reach = math.hypot(size[0] + margin, size[1] + margin) + 0.001
+    offsets = free_xy - inside_xy.mean(axis=0)
+    return free_xy[(offsets**2).sum(axis=1) < reach**2]
 
 
 def fit_model_footprint(
@@ -177,9 +214,10 @@ def fit_model_footprint(
     bottom_z = top_z - 2 * model.half_extents[2]
     free_xy = free_space_samples(free_points, camera_position, top_z, bottom_z)
     size = model.footprint
+    near = _within_reach(free_xy, inside_xy, size, params)
 
     def search(yaws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        return [_costs_at_yaw(float(y), inside_xy, free_xy, size, params) for y in yaws]
+        return [_costs_at_yaw(float(y), inside_xy, near, size, params) for y in yaws]
 
     # every axis direction coarsely (the visible part's own axis may be far off), then finely
     # around the coarse yaws with the fewest disagreements

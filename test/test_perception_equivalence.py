@@ -1,0 +1,98 @@
+"""Perception's faster parts compute what the slower forms did, on frames rendered mid-task
+(arms over the objects, so the footprint fit runs) and on random inputs: the model fit is the
+former exhaustive search (every free sample at every yaw, placements counted as the product of
+the per-axis hits)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import svip.perception.clouds as clouds
+import svip.perception.models as models
+from svip.cell.env import InsertionCell
+from svip.demos.scripts import task_script
+from svip.perception.camera import DepthCamera
+from svip.perception.clouds import perceive
+from svip.perception.settings import load_perception_config
+
+CONFIG = load_perception_config()
+
+
+@pytest.fixture(scope="module")
+def frames():
+    """640x480 frames of the scripted insertion while the grippers reach down over the objects
+    and close on them (steps 60, 110, 160 of setup id seed 0), ideal and realistic."""
+    cell = InsertionCell()
+    placement = cell.reset("id", 0)
+    actions = task_script(cell.task).actions(placement, cell.start_command)
+    trial = CONFIG.trial_camera(CONFIG.profile("realistic"), 0)
+    out = []
+    with DepthCamera(cell.model, CONFIG.camera_at(640, 480), CONFIG.labels) as camera:
+        for step, action in enumerate(actions[:160], start=1):
+            cell.step(action)
+            if step in (60, 110, 160):
+                true = camera.capture(cell.data)
+                out += [true, trial.deliver(true)]
+    return out
+
+
+def hits(coords: np.ndarray, starts: np.ndarray, length: float, grow: float) -> np.ndarray:
+    """(len(starts), N) float32: 1 where coords lie in [start - grow, start + length + grow]."""
+    c, s = coords[None, :], starts[:, None]
+    return ((c >= s - grow) & (c <= s + length + grow)).astype(np.float32)
+
+
+def hits_product(along: tuple, across: tuple, shape: tuple[int, int]) -> np.ndarray:
+    """The placement counts as the (na, N) @ (N, nb) product of the hits (the former count)."""
+    return hits(*along) @ hits(*across).T
+
+
+def assert_counts_are_the_hits_product(along: tuple, across: tuple) -> None:
+    shape = (len(along[1]), len(across[1]))
+    counts = models._counts(models._spans(*along), models._spans(*across), shape)
+    expected = hits_product(along, across, shape)
+    assert counts.dtype == expected.dtype
+    np.testing.assert_array_equal(counts, expected)
+
+
+def test_model_fits_of_rendered_frames_are_the_former_searchs(frames, monkeypatch) -> None:
+    """Every footprint fit of the frames, as fitted and with every free sample searched at
+    every yaw, counted by the hits product: the same centre, yaw and disagreement."""
+    fits = []
+    fit = clouds.fit_model_footprint
+    monkeypatch.setattr(clouds, "fit_model_footprint", lambda *a: fits.append(a) or fit(*a))
+    for frame in frames:
+        perceive(frame, CONFIG)
+    assert len(fits) >= 8  # the fit ran on both objects of most frames
+    ours = [fit(*a) for a in fits]
+    monkeypatch.setattr(models, "_within_reach", lambda free_xy, *_: free_xy)
+    monkeypatch.setattr(models, "_spans", lambda *axis: axis)
+    monkeypatch.setattr(models, "_counts", hits_product)
+    for args, footprint in zip(fits, ours, strict=True):
+        former = fit(*args)
+        assert (footprint is None) == (former is None)
+        if footprint is not None:
+            np.testing.assert_array_equal(footprint.centre_xy, former.centre_xy)
+            assert (footprint.yaw, footprint.disagreement) == (former.yaw, former.disagreement)
+
+
+def test_placement_counts_of_random_coordinates_are_the_hits_product() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        axes = []
+        for _ in range(2):
+            step = float(rng.choice([0.001, 0.0007]))
+            starts = np.arange(rng.uniform(-0.3, 0.3), rng.uniform(0.3, 0.4), step)
+            starts = starts[: int(rng.integers(0, 60))]
+            length, grow = float(rng.uniform(0.0, 0.15)), float(rng.choice([0.002, -0.001, 0.0]))
+            coords = rng.uniform(-0.4, 0.6, int(rng.integers(0, 300)))
+            if len(starts):  # coordinates on the interval bounds themselves
+                on = rng.integers(0, len(starts), len(coords) // 3)
+                coords[: len(on)] = np.where(
+                    rng.random(len(on)) < 0.5, starts[on] - grow, starts[on] + length + grow
+                )
+            axes.append((coords, starts, length, grow))
+        n = min(len(axes[0][0]), len(axes[1][0]))
+        along, across = ((a[0][:n], *a[1:]) for a in axes)
+        assert_counts_are_the_hits_product(along, across)
