@@ -1,9 +1,12 @@
 """Perception's faster parts compute what the slower forms did, on frames rendered mid-task
 (arms over the objects, so the footprint fit runs) and on random inputs: the model fit is the
 former exhaustive search (every free sample at every yaw, placements counted as the product of
-the per-axis hits)."""
+the per-axis hits); the scene cloud's table and arms are voxelled only, while every object's
+and gripper's cloud, box and centre is as with every label filtered."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -14,6 +17,7 @@ from svip.cell.env import InsertionCell
 from svip.demos.scripts import task_script
 from svip.perception.camera import DepthCamera
 from svip.perception.clouds import perceive
+from svip.perception.labels import Label
 from svip.perception.settings import load_perception_config
 
 CONFIG = load_perception_config()
@@ -96,3 +100,29 @@ def test_placement_counts_of_random_coordinates_are_the_hits_product() -> None:
         n = min(len(axes[0][0]), len(axes[1][0]))
         along, across = ((a[0][:n], *a[1:]) for a in axes)
         assert_counts_are_the_hits_product(along, across)
+
+
+def test_the_table_and_arms_are_voxelled_only_and_the_rest_is_filtered_as_before(frames) -> None:
+    assert set(CONFIG.cloud.unfiltered_labels) == {Label.TABLE, Label.ROBOT}
+    every = dataclasses.replace(CONFIG.cloud, unfiltered_labels=())
+    added = []
+    for frame in frames:
+        seen, filtered = perceive(frame, CONFIG), perceive(frame, every)
+        assert seen.table_height == filtered.table_height
+        for part in ("object_centres", "object_yaw", "object_half_extents", "object_occlusion"):
+            assert getattr(seen, part).keys() == getattr(filtered, part).keys()
+            for key, value in getattr(seen, part).items():
+                np.testing.assert_array_equal(value, getattr(filtered, part)[key])
+        for part in ("object_clouds", "gripper_clouds", "gripper_centres"):
+            for key, value in getattr(seen, part).items():
+                np.testing.assert_array_equal(value, getattr(filtered, part)[key])
+        for label in np.unique(np.concatenate([seen.labels, filtered.labels])).tolist():
+            ours = seen.scene_cloud[seen.labels == label]
+            theirs = filtered.scene_cloud[filtered.labels == label]
+            if label not in (Label.TABLE, Label.ROBOT):
+                np.testing.assert_array_equal(ours, theirs)
+                continue
+            # the voxels the outlier filters would keep are all there, and a few more
+            assert {tuple(p) for p in theirs} <= {tuple(p) for p in ours}
+            added.append((len(ours) - len(theirs)) / len(theirs))
+    assert 0 < np.mean(added) < 0.05

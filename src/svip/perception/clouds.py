@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,6 +45,11 @@ class CloudParams:
     stat_std_ratio: float = 2.5
     radius_nb_points: int = 3
     radius_m: float = 0.015
+    # The labels whose clouds perceive only voxel-downsamples (no outlier filters): the cell
+    # parts, whose points nothing reads but a view of the scene cloud (the table's height is
+    # the median of its pixels' points; the planner's table and arms are the model's). A
+    # measured object's or a gripper's cloud is always filtered.
+    unfiltered_labels: tuple[int, ...] = (Label.TABLE, Label.ROBOT)
     min_points: int = 8
     # The objects measured (name, label): the graspable declared objects (config/objects.yaml).
     objects: tuple[tuple[str, int], ...] = ()
@@ -104,6 +110,9 @@ class CloudParams:
             stat_std_ratio=float(stat.get("std_ratio", default.stat_std_ratio)),
             radius_nb_points=int(radius.get("nb_points", default.radius_nb_points)),
             radius_m=float(radius.get("radius_m", default.radius_m)),
+            unfiltered_labels=tuple(label_value(str(k), objects) for k in m["unfiltered_labels"])
+            if "unfiltered_labels" in m
+            else default.unfiltered_labels,
             min_points=int(m.get("min_points", default.min_points)),
             objects=tuple((str(n), objects.label_of(str(n))) for n in measured),
             grippers=tuple((str(arm), Label.from_key(k)) for arm, k in grippers.items()),
@@ -236,9 +245,12 @@ def _world_points(
 EMPTY = np.empty((0, 3))
 
 
-def filter_cloud(points: np.ndarray, params: CloudParams, label: int | None = None) -> np.ndarray:
+def filter_cloud(
+    points: np.ndarray, params: CloudParams, label: int | None = None, outliers: bool = True
+) -> np.ndarray:
     """Voxel downsample (the label's voxel size), then statistical and radius outlier removal
-    (the points open3d's remove_statistical_outlier and remove_radius_outlier keep)."""
+    (the points open3d's remove_statistical_outlier and remove_radius_outlier keep);
+    `outliers` False: the voxel downsampling only."""
     if len(points) == 0:
         return EMPTY.copy()
     cloud = np.asarray(points, np.float64)
@@ -246,6 +258,8 @@ def filter_cloud(points: np.ndarray, params: CloudParams, label: int | None = No
     if voxel > 0:
         o3d_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
         cloud = np.asarray(o3d_cloud.voxel_down_sample(voxel).points).reshape(-1, 3)
+    if not outliers:
+        return cloud
     neighbours = None
     if params.stat_nb_neighbors > 0 and len(cloud) > params.stat_nb_neighbors:
         neighbours = cKDTree(cloud).query(cloud, k=params.stat_nb_neighbors)
@@ -427,16 +441,23 @@ def _window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
 
 
 def label_clouds(
-    points: np.ndarray, point_labels: np.ndarray, labels: set[int], params: CloudParams
+    points: np.ndarray,
+    point_labels: np.ndarray,
+    labels: set[int],
+    params: CloudParams,
+    unfiltered: Collection[int] = (),
 ) -> dict[int, np.ndarray]:
-    """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen)."""
+    """The filtered cloud of each label in `labels` (empty (0, 3) where it is not seen); those
+    of the labels in `unfiltered` voxel-downsampled only."""
     # one stable sort groups the points by label in their order, as points[point_labels ==
     # lab] would give each group, without a pass over every point per label
     order = np.argsort(point_labels, kind="stable")
     counts = np.bincount(point_labels, minlength=max(labels, default=0) + 1)
     ends = np.cumsum(counts)
     return {
-        lab: filter_cloud(points[order[ends[lab] - counts[lab] : ends[lab]]], params, lab)
+        lab: filter_cloud(
+            points[order[ends[lab] - counts[lab] : ends[lab]]], params, lab, lab not in unfiltered
+        )
         for lab in labels
     }
 
@@ -577,7 +598,9 @@ def perceive(frame: Frame, config: Any) -> Perception:
         | set(params.object_labels)
         | {int(lab) for _, lab in params.grippers}
     )
-    clouds = label_clouds(points, pixel_labels[mask], wanted, params)
+    measured = {*params.object_labels, *(int(lab) for _, lab in params.grippers)}
+    unfiltered = set(params.unfiltered_labels) - measured
+    clouds = label_clouds(points, pixel_labels[mask], wanted, params, unfiltered)
 
     perception = Perception(
         scene_cloud=np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY]),
