@@ -85,6 +85,26 @@ def module_ros_node(ros_domain):
         yield node
 
 
+def bridge_graph(name: str, perception: bool = False, **parameters) -> str:
+    """A graph file of the bridge (its node file and `parameters`) and, with `perception`,
+    the perception node."""
+    params = ", ".join(f"{k}: {v}" for k, v in parameters.items())
+    text = f"""
+graph: {{name: {name}}}
+nodes:
+  - name: sim_bridge
+    module: svip_sim_bridge.bridge_node
+    params: nodes/sim_bridge.yaml
+    parameters: {{{params}}}
+"""
+    if perception:
+        text += """  - name: perception
+    module: svip_perception.perception_node
+    params: nodes/perception.yaml
+"""
+    return text
+
+
 class LaunchedGraph:
     def __init__(self, process: subprocess.Popen, log_path: Path) -> None:
         self.process = process

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import Inbox, call_service, launched, wait_for
+from conftest import Inbox, bridge_graph, call_service, launched, wait_for
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -188,14 +188,9 @@ def test_lockstep_bridge_follows_a_trajectory_and_counts_actions(ros_node, tmp_p
         assert after.control_steps == steps.control_steps + 5
 
 
-REALISTIC_GRAPH = """
-graph: {name: cell-realistic-test}
-nodes:
-  - name: sim_bridge
-    module: svip_sim_bridge.bridge_node
-    params: nodes/sim_bridge.yaml
-    parameters: {mode: lockstep, perception_profile: realistic}
-"""
+REALISTIC_GRAPH = bridge_graph(
+    "cell-realistic-test", mode="lockstep", perception_profile="realistic"
+)
 
 
 def test_a_realistic_bridge_publishes_the_calibrated_camera_pose(ros_node, tmp_path) -> None:

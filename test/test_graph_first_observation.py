@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import Inbox, call_service, launched, wait_for
+from conftest import Inbox, bridge_graph, call_service, launched, wait_for
 from std_msgs.msg import String
 
 from svip.cell.setups import sample_setup
@@ -20,17 +20,13 @@ from svip_ros.qos import LATCHED, RELIABLE
 
 pytestmark = pytest.mark.graph
 
-GRAPH = """
-graph: {name: first-observation-test}
-nodes:
-  - name: sim_bridge
-    module: svip_sim_bridge.bridge_node
-    params: nodes/sim_bridge.yaml
-    parameters: {mode: lockstep, perception_profile: ideal, reset_camera_frames: 20}
-  - name: perception
-    module: svip_perception.perception_node
-    params: nodes/perception.yaml
-"""
+GRAPH = bridge_graph(
+    "first-observation-test",
+    perception=True,
+    mode="lockstep",
+    perception_profile="ideal",
+    reset_camera_frames=20,
+)
 
 
 @pytest.fixture(scope="module")
