@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import open3d as o3d
-from scipy.ndimage import binary_dilation
+from scipy.ndimage import binary_dilation, find_objects
 from scipy.spatial import cKDTree
 
 from svip.cell.objects import BoxShape, ObjectRegistry
@@ -201,10 +201,10 @@ def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndar
 
     Points come in row-major pixel order, so `labels[mask]` gives each point's label.
     """
-    depth = np.asarray(depth, dtype=np.float64)
+    depth = np.asarray(depth)
     mask = depth > 0
     du, dv = _pixel_offsets(depth.shape, K)
-    z = depth[mask]
+    z = depth[mask].astype(np.float64)  # only the valid pixels, cast (exactly) after the cut
     x = du[mask] * z / K[0, 0]
     y = dv[mask] * z / K[1, 1]
     return np.column_stack([x, y, z]), mask
@@ -212,8 +212,9 @@ def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 @functools.lru_cache(maxsize=8)
 def _offsets(height: int, width: int, cx: float, cy: float) -> tuple[np.ndarray, np.ndarray]:
-    du = np.broadcast_to(np.arange(width, dtype=np.float64) - cx, (height, width))
-    dv = np.broadcast_to((np.arange(height, dtype=np.float64) - cy)[:, None], (height, width))
+    # whole images, not broadcast views: a mask cuts a contiguous image faster
+    du = np.tile(np.arange(width, dtype=np.float64) - cx, (height, 1))
+    dv = np.repeat((np.arange(height, dtype=np.float64) - cy)[:, None], width, axis=1)
     return du, dv
 
 
@@ -239,7 +240,9 @@ def _world_points(
 ) -> tuple[np.ndarray, np.ndarray]:
     points, mask = camera_points(depth, np.asarray(K, dtype=float))
     T = np.asarray(T_world_cam, dtype=float)
-    return points @ T[:3, :3].T + T[:3, 3], mask
+    world = points @ T[:3, :3].T
+    world += T[:3, 3]
+    return world, mask
 
 
 EMPTY = np.empty((0, 3))
@@ -398,16 +401,16 @@ def refine_masks(
     is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
     out = labels.copy()
     clearance = params.table_clearance_m
-    above_image = valid & (heights > clearance)
-    free_image = above_image & ((labels == Label.TABLE) | (labels == Label.BACKGROUND))
-    present = set(np.flatnonzero(np.bincount(labels.ravel())).tolist())
+    boxes = find_objects(labels)  # each label's bounding box (None: no pixel), in one pass
     for key, obj in params.objects:
-        if obj not in present:
+        if obj > len(boxes) or boxes[obj - 1] is None:
             continue
         # the mask's bounding box and a frame of mask_growth_px + 1: all it may grow into
-        window = _window(labels == obj, params.mask_growth_px + 1)
-        mask, above, free = labels[window] == obj, above_image[window], free_image[window]
-        heights_w, out_w = heights[window], out[window]  # out_w: a view, written through
+        window = _framed(boxes[obj - 1], params.mask_growth_px + 1, labels.shape)
+        labels_w, heights_w, out_w = labels[window], heights[window], out[window]  # out_w: a
+        above = valid[window] & (heights_w > clearance)  # view, written through
+        free = above & ((labels_w == Label.TABLE) | (labels_w == Label.BACKGROUND))
+        mask = labels_w == obj
         out_w[mask & valid[window] & ~above] = Label.TABLE
         inside = above
         model = params.model_of(key)
@@ -428,15 +431,12 @@ def refine_masks(
     return out
 
 
-def _window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    """The bounding box of a non-empty mask with `margin` pixels more each side, within the
-    image."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    height, width = mask.shape
+def _framed(box: tuple[slice, slice], margin: int, shape: tuple[int, ...]) -> tuple[slice, slice]:
+    """A bounding box (find_objects') with `margin` pixels more each side, within the image."""
+    rows, cols = box
     return (
-        slice(max(rows[0] - margin, 0), min(rows[-1] + 1 + margin, height)),
-        slice(max(cols[0] - margin, 0), min(cols[-1] + 1 + margin, width)),
+        slice(max(rows.start - margin, 0), min(rows.stop + margin, shape[0])),
+        slice(max(cols.start - margin, 0), min(cols.stop + margin, shape[1])),
     )
 
 
@@ -587,8 +587,8 @@ def perceive(frame: Frame, config: Any) -> Perception:
     if len(points) == 0:
         raise ValueError("depth: no valid pixel in the frame (all missing)")
     pixel_labels = np.asarray(frame.labels)
-    table_points = points[pixel_labels[mask] == Label.TABLE]
-    table_height = float(np.median(table_points[:, 2])) if len(table_points) else None
+    table_z = points[:, 2][pixel_labels[mask] == Label.TABLE]
+    table_height = float(np.median(table_z)) if len(table_z) else None
     if table_height is not None and params.table_clearance_m > 0:
         heights = np.zeros(mask.shape)
         heights[mask] = points[:, 2] - table_height
@@ -600,7 +600,8 @@ def perceive(frame: Frame, config: Any) -> Perception:
     )
     measured = {*params.object_labels, *(int(lab) for _, lab in params.grippers)}
     unfiltered = set(params.unfiltered_labels) - measured
-    clouds = label_clouds(points, pixel_labels[mask], wanted, params, unfiltered)
+    point_labels = pixel_labels[mask]
+    clouds = label_clouds(points, point_labels, wanted, params, unfiltered)
 
     perception = Perception(
         scene_cloud=np.concatenate([clouds[lab] for lab in params.scene_labels] or [EMPTY]),
@@ -618,7 +619,7 @@ def perceive(frame: Frame, config: Any) -> Perception:
             cloud.mean(axis=0) if len(cloud) >= params.min_points else None
         )
     gripper_clouds = list(perception.gripper_clouds.values())
-    pixels = FramePoints(points, pixel_labels[mask], np.asarray(frame.T_world_cam)[:3, 3])
+    pixels = FramePoints(points, point_labels, np.asarray(frame.T_world_cam)[:3, 3])
     arms = np.isin(pixel_labels, [Label.ROBOT, *(lab for _, lab in params.grippers)])
     for key, lab in params.objects:
         cloud = clouds[lab]
