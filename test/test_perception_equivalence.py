@@ -60,9 +60,21 @@ def assert_counts_are_the_hits_product(along: tuple, across: tuple) -> None:
     np.testing.assert_array_equal(counts, expected)
 
 
+def exhaustive_search(yaws, inside_xy, free_xy, size, params) -> list:
+    """Every placement counted at every yaw (the former search)."""
+    out = []
+    for yaw in yaws:
+        p = models._placements(float(yaw), inside_xy, size, params)
+        if p is None:
+            out.append((np.full((1, 1), np.inf), np.empty(0), np.empty(0)))
+        else:
+            out.append((p.outside + models._blocked(p, free_xy, size, params), p.a, p.b))
+    return out
+
+
 def test_model_fits_of_rendered_frames_are_the_former_searchs(frames, monkeypatch) -> None:
-    """Every footprint fit of the frames, as fitted and with every free sample searched at
-    every yaw, counted by the hits product: the same centre, yaw and disagreement."""
+    """Every footprint fit of the frames, as fitted and with every free sample counted at
+    every yaw by the hits product: the same centre, yaw and disagreement."""
     fits = []
     fit = clouds.fit_model_footprint
     monkeypatch.setattr(clouds, "fit_model_footprint", lambda *a: fits.append(a) or fit(*a))
@@ -71,6 +83,7 @@ def test_model_fits_of_rendered_frames_are_the_former_searchs(frames, monkeypatc
     assert len(fits) >= 8  # the fit ran on both objects of most frames
     ours = [fit(*a) for a in fits]
     monkeypatch.setattr(models, "_within_reach", lambda free_xy, *_: free_xy)
+    monkeypatch.setattr(models, "_search", exhaustive_search)
     monkeypatch.setattr(models, "_spans", lambda *axis: axis)
     monkeypatch.setattr(models, "_counts", hits_product)
     for args, footprint in zip(fits, ours, strict=True):

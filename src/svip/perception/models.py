@@ -141,14 +141,21 @@ def _counts(along: np.ndarray, across: np.ndarray, shape: tuple[int, int]) -> np
     return stamps.cumsum(axis=0).cumsum(axis=1)[: shape[0], : shape[1]].astype(np.float32)
 
 
-def _costs_at_yaw(
-    yaw: float,
-    inside_xy: np.ndarray,
-    free_xy: np.ndarray,
-    size: tuple[float, float],
-    params: CompletionParams,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Disagreement counts over footprint placements (lower corners a, b) at one yaw."""
+@dataclass(frozen=True)
+class _Placements:
+    """The footprint's placements at one yaw: lower corners a (along) and b (across), the
+    rotation from world xy to (along, across), and how many visible points each leaves out."""
+
+    rotation: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    outside: np.ndarray  # (len(a), len(b)) float32
+
+
+def _placements(
+    yaw: float, inside_xy: np.ndarray, size: tuple[float, float], params: CompletionParams
+) -> _Placements | None:
+    """The placements at one yaw; None when the visible points span more than the model."""
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, s], [-s, c]])  # world xy -> (along, across)
     obj = inside_xy @ R.T
@@ -159,8 +166,21 @@ def _costs_at_yaw(
     a = np.arange(hi[0] - length - slack, lo[0] + slack + step / 2, step)
     b = np.arange(hi[1] - width - slack, lo[1] + slack + step / 2, step)
     if len(a) == 0 or len(b) == 0:
-        return np.full((1, 1), np.inf), a[:1], b[:1]
-    free = free_xy @ R.T
+        return None
+    g = params.inside_tolerance_m
+    shape = (len(a), len(b))
+    inside = _counts(_spans(obj[:, 0], a, length, g), _spans(obj[:, 1], b, width, g), shape)
+    return _Placements(R, a, b, len(obj) - inside)
+
+
+def _blocked(
+    p: _Placements, free_xy: np.ndarray, size: tuple[float, float], params: CompletionParams
+) -> np.ndarray:
+    """(len(a), len(b)) float32: the free samples inside each placement (by the free
+    tolerance)."""
+    free = free_xy @ p.rotation.T
+    length, width = size
+    a, b, step = p.a, p.b, params.search_step_m
     # keep only the free samples near the placements (the rest cannot fall inside any)
     near = (
         (free[:, 0] > a[0] - step)
@@ -169,11 +189,43 @@ def _costs_at_yaw(
         & (free[:, 1] < b[-1] + width + step)
     )
     free = free[near]
-    g, f = params.inside_tolerance_m, -params.free_tolerance_m
+    f = -params.free_tolerance_m
     shape = (len(a), len(b))
-    inside = _counts(_spans(obj[:, 0], a, length, g), _spans(obj[:, 1], b, width, g), shape)
-    blocked = _counts(_spans(free[:, 0], a, length, f), _spans(free[:, 1], b, width, f), shape)
-    return (len(obj) - inside) + blocked, a, b
+    return _counts(_spans(free[:, 0], a, length, f), _spans(free[:, 1], b, width, f), shape)
+
+
+Costs = tuple[np.ndarray, np.ndarray, np.ndarray]  # disagreements (len(a), len(b)), a, b
+
+
+def _search(
+    yaws: np.ndarray,
+    inside_xy: np.ndarray,
+    free_xy: np.ndarray,
+    size: tuple[float, float],
+    params: CompletionParams,
+) -> list[Costs | None]:
+    """The disagreement counts over the placements at each yaw (an infinite one where the
+    visible points span more than the model), None at the yaws that cannot hold the fewest
+    disagreements of them all: the visible points a placement leaves out are a lower bound of
+    its count (free samples only add), so the yaws are counted in ascending bound, and those
+    whose bound exceeds the fewest found are left."""
+    placements = [_placements(float(y), inside_xy, size, params) for y in yaws]
+    bounds = [math.inf if p is None else float(p.outside.min()) for p in placements]
+    results: list[Costs | None] = [None] * len(yaws)
+    best = math.inf
+    for k in np.argsort(bounds, kind="stable").tolist():
+        p = placements[k]
+        if p is None:
+            if math.isfinite(best):
+                break  # every yaw left spans more than the model
+            results[k] = (np.full((1, 1), np.inf), np.empty(0), np.empty(0))
+            continue
+        if bounds[k] > best:
+            break
+        cost = p.outside + _blocked(p, free_xy, size, params)
+        results[k] = (cost, p.a, p.b)
+        best = min(best, float(cost.min()))
+    return results
 
 
 def _within_reach(
@@ -181,7 +233,7 @@ def _within_reach(
 ) -> np.ndarray:
     """The free samples that a placement at some yaw can hold, in their order: those nearer
     the visible points' centroid than hypot(length + m, width + m), m = 2 inside tolerances
-    plus 1.5 search steps (and 1 mm for rounding). At any yaw _costs_at_yaw keeps only samples
+    plus 1.5 search steps (and 1 mm for rounding). At any yaw _blocked keeps only samples
     within length + m along and width + m across of every visible point (its placements start
     no lower than the highest point less the length and slack, and end no higher than the
     lowest plus them), so within that distance of each point and of their centroid."""
@@ -216,13 +268,13 @@ def fit_model_footprint(
     size = model.footprint
     near = _within_reach(free_xy, inside_xy, size, params)
 
-    def search(yaws: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        return [_costs_at_yaw(float(y), inside_xy, near, size, params) for y in yaws]
+    def search(yaws: np.ndarray) -> list[Costs | None]:
+        return _search(yaws, inside_xy, near, size, params)
 
     # every axis direction coarsely (the visible part's own axis may be far off), then finely
-    # around the coarse yaws with the fewest disagreements
+    # around the coarse yaws with the fewest disagreements (a yaw left by the search has more)
     coarse = yaw_guess + np.arange(-math.pi / 2, math.pi / 2, params.coarse_yaw_step_rad)
-    coarse_best = [float(cost.min()) for cost, _, _ in search(coarse)]
+    coarse_best = [math.inf if r is None else float(r[0].min()) for r in search(coarse)]
     offsets = np.arange(
         -params.coarse_yaw_step_rad, params.coarse_yaw_step_rad + 1e-9, params.yaw_step_rad
     )
@@ -232,15 +284,15 @@ def fit_model_footprint(
     starts = [y for y, c in zip(coarse, coarse_best, strict=True) if c == low]
     yaws = np.unique(np.round(np.concatenate([y + offsets for y in starts]), 9))
     results = search(yaws)
-    best = min(float(cost.min()) for cost, _, _ in results)
+    best = min(float(r[0].min()) for r in results if r is not None)
     if not math.isfinite(best):
         return None  # the visible points span more than the model at every yaw
     # the feasible placements' mean yaw (each yaw weighted by its number of best placements)
-    weights = np.array([float((cost == best).sum()) for cost, _, _ in results])
+    weights = np.array([0.0 if r is None else float((r[0] == best).sum()) for r in results])
     i = int(np.argmin(np.abs(yaws - np.average(yaws, weights=weights))))
     if weights[i] == 0:
         i = int(np.argmax(weights))
-    cost, a, b = results[i]
+    cost, a, b = results[i]  # (counted: it holds placements with the fewest disagreements)
     rows, cols = np.nonzero(cost == best)
     along = float(a[rows].mean()) + size[0] / 2
     across = float(b[cols].mean()) + size[1] / 2
