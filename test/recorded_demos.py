@@ -11,6 +11,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # What `svip demos` printed when record_demos recorded a folder (this session: the folders live
 # in the session's base temp), for the tests of the command itself (test_demos).
 RECORDING_OUTPUT: dict[Path, str] = {}
+# What `svip segment --quiet` printed when segmented_handoff segmented a folder (for the tests of
+# the handoff's segmentation, test_handoff_demo).
+SEGMENT_OUTPUT: dict[Path, str] = {}
 
 
 def run_svip(*command: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
@@ -70,5 +73,5 @@ def segmented_handoff(base: Path, n: int) -> Path:
     demos = record_handoff_demos(base, n)
     skills = base / f"handoff-skills-{n}"
     if not (skills / "domain.pddl").is_file():
-        svip("segment", str(demos), "--out", str(skills), "--quiet")
+        SEGMENT_OUTPUT[skills] = svip("segment", str(demos), "--out", str(skills), "--quiet")
     return skills

@@ -4,12 +4,11 @@ the BiOperation `handoff` in the recording with its observable effect, a grasp c
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from recorded_demos import RECORDING_OUTPUT, SEGMENT_OUTPUT, record_handoff_demos, segmented_handoff
 
 from svip.bags import read_episode, read_index
 from svip.cell.env import Cell
@@ -63,52 +62,44 @@ def test_the_task_names_its_script() -> None:
     assert isinstance(task_script("handoff"), HandoffConfig)
 
 
-def svip(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "svip.cli", *args], capture_output=True, text=True, timeout=300
-    )
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> tuple[Path, str]:
-    """One recorded handoff (the folder) and what `svip demos` printed."""
-    out = tmp_path_factory.mktemp("demos") / "handoff"
-    result = svip("demos", "--task", "handoff", "--episodes", "1", "--out", str(out), "--jobs", "1")
-    assert result.returncode == 0, result.stdout + result.stderr
-    return out, result.stdout
+    """The session's `svip demos --task handoff --episodes 2` (the folder) and what it printed:
+    recorded once for this module and test_train_handoff, which trains on it."""
+    out = record_handoff_demos(tmp_path_factory.getbasetemp(), 2)
+    return out, RECORDING_OUTPUT[out]
 
 
 def test_svip_demos_records_a_handoff_bag(recorded: tuple[Path, str]) -> None:
     out, stdout = recorded
-    assert "scripted success: 1/1 (100%)" in stdout
-    (entry,) = read_index(out)
+    assert "scripted success: 2/2 (100%)" in stdout
+    entries = read_index(out)
+    assert len(entries) == 2
     steps = HandoffConfig.load().episode_steps
-    assert entry.success and entry.setup == "id" and entry.steps == steps
-    episode = read_episode(out / entry.file)
-    assert episode.meta.success and episode.meta.extra == {"task": "handoff"}
-    assert episode.num_steps == steps and episode.reward.max() == 4
-    seen = ~np.isnan(episode.objects["cube"][:, 0])
-    assert seen.sum() > 0  # perceived at the camera rate
-    # the perceived cube ends up high, between the grippers' meet point and the left gripper
-    last = episode.objects["cube"][np.flatnonzero(seen)[-1]]
-    assert last[2] > 0.2
+    for entry in entries:
+        assert entry.success and entry.setup == "id" and entry.steps == steps
+        episode = read_episode(out / entry.file)
+        assert episode.meta.success and episode.meta.extra == {"task": "handoff"}
+        assert episode.num_steps == steps and episode.reward.max() == 4
+        seen = ~np.isnan(episode.objects["cube"][:, 0])
+        assert seen.sum() > 0  # perceived at the camera rate
+        # the perceived cube ends up high, between the grippers' meet point and the left gripper
+        last = episode.objects["cube"][np.flatnonzero(seen)[-1]]
+        assert last[2] > 0.2
 
 
-def test_svip_segment_finds_the_handoff_and_its_grasp_change(
-    recorded: tuple[Path, str], tmp_path: Path
-) -> None:
+def test_svip_segment_finds_the_handoff_and_its_grasp_change(tmp_path_factory) -> None:
     """Named as the bag's task declares its skill (tasks.yaml), not scene_graph.yaml's first
     bimanual name (`insert`); its effect is who holds the cube, not a relative pose (one
-    object)."""
+    object). The session's segmentation of the recording (`svip segment --quiet`, shared with
+    test_train_handoff)."""
     from svip.skills.effects import load_effects
     from svip.skills.grasp_effect import GraspChangeEffect
 
-    folder, _ = recorded
-    skills = tmp_path / "skills"
-    result = svip("segment", str(folder), "--out", str(skills), "--quiet")
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "pick(right,cube) transfer(right,cube) handoff(left,right)" in result.stdout
-    assert "effect of handoff: +AtGrasp(left, cube) -AtGrasp(right, cube)" in result.stdout
+    skills = segmented_handoff(tmp_path_factory.getbasetemp(), 2)
+    stdout = SEGMENT_OUTPUT[skills]
+    assert "pick(right,cube) transfer(right,cube) handoff(left,right)" in stdout
+    assert "effect of handoff: +AtGrasp(left, cube) -AtGrasp(right, cube)" in stdout
     effect = load_effects([skills])["handoff"]
     assert isinstance(effect, GraspChangeEffect)
     assert (effect.obj, effect.added, effect.removed) == ("cube", ("left",), ("right",))
