@@ -1,8 +1,9 @@
 """Perception's faster parts compute what the slower forms did, on frames rendered mid-task
 (arms over the objects, so the footprint fit runs) and on random inputs: the model fit is the
 former exhaustive search (every free sample at every yaw, placements counted as the product of
-the per-axis hits); the scene cloud's table and arms are voxelled only, while every object's
-and gripper's cloud, box and centre is as with every label filtered."""
+the per-axis hits), given the former cut of the frame's points; the scene cloud's table and
+arms are voxelled only, while every object's and gripper's cloud, box and centre is as with
+every label filtered."""
 
 from __future__ import annotations
 
@@ -92,6 +93,32 @@ def test_model_fits_of_rendered_frames_are_the_former_searchs(frames, monkeypatc
         if footprint is not None:
             np.testing.assert_array_equal(footprint.centre_xy, former.centre_xy)
             assert (footprint.yaw, footprint.disagreement) == (former.yaw, former.disagreement)
+
+
+def test_the_free_points_of_rendered_frames_are_the_former_cut(frames, monkeypatch) -> None:
+    """The free points the fit is given are those of every frame point within reach of the
+    box's centre in xy, lower than the object's top by the margin and not of its label."""
+    given, fits = [], []
+    measure, fit = clouds.measure_hidden_object, clouds.fit_model_footprint
+
+    def measured(key, cloud, box, pixels, resting, params):
+        given.append((key, box, pixels, params))
+        return measure(key, cloud, box, pixels, resting, params)
+
+    monkeypatch.setattr(clouds, "measure_hidden_object", measured)
+    monkeypatch.setattr(
+        clouds, "fit_model_footprint", lambda *a: fits.append((given[-1], a)) or fit(*a)
+    )
+    for frame in frames:
+        perceive(frame, CONFIG)
+    assert len(fits) >= 8
+    for (key, box, pixels, params), args in fits:
+        top_z, model = args[3], args[4]
+        reach = model.footprint[0] + 0.02
+        near = np.linalg.norm(pixels.points[:, :2] - box.centre[:2], axis=1) < reach
+        free = near & (pixels.points[:, 2] < top_z - params.completion.free_margin_m)
+        free &= pixels.labels != params.label_of(key)
+        np.testing.assert_array_equal(args[1], pixels.points[free])
 
 
 def test_placement_counts_of_random_coordinates_are_the_hits_product() -> None:

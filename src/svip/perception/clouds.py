@@ -559,11 +559,16 @@ def measure_hidden_object(
         return box, cloud
     top_z = float(np.percentile(cloud[:, 2], 100 - params.box_percentile))
     reach = model.footprint[0] + 0.02  # the visible part may be at one end of the object
-    near = np.linalg.norm(pixels.points[:, :2] - box.centre[:2], axis=1) < reach
-    free = near & (pixels.points[:, 2] < top_z - settings.free_margin_m)
-    free &= pixels.labels != params.label_of(key)
+    # the points within reach of the centre in xy, among those within reach of it in x (and
+    # a margin for the distance's rounding): the same points, in their order
+    x = pixels.points[:, 0]
+    band = np.flatnonzero(np.abs(x - box.centre[0]) < reach * (1 + 1e-9))
+    points = pixels.points[band]
+    near = np.linalg.norm(points[:, :2] - box.centre[:2], axis=1) < reach
+    free = near & (points[:, 2] < top_z - settings.free_margin_m)
+    free &= pixels.labels[band] != params.label_of(key)
     footprint = fit_model_footprint(
-        cloud, pixels.points[free], pixels.camera_position, top_z, model, box.yaw, settings
+        cloud, points[free], pixels.camera_position, top_z, model, box.yaw, settings
     )
     if footprint is None or footprint.disagreement > settings.max_disagreement:
         return box, cloud
