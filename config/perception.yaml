@@ -56,8 +56,8 @@ clouds:
   # The clouds of these labels are voxel-downsampled only, not outlier-filtered: nothing reads
   # their points but a view of the scene cloud (the table's height is the median of its
   # pixels' points; the planner's table and arms are the model's). The filters kept 97-99 % of
-  # their voxels (what they drop is the table's rim and sparse bits of the arms) and took 28 of
-  # a 640x480 frame's 36 ms of perceive. Objects and grippers are always filtered.
+  # their voxels (what they drop is the table's rim and sparse bits of the arms) and took half
+  # of perceive's CPU time at 640x480. Objects and grippers are always filtered.
   unfiltered_labels: [table, robot]
   # An object or gripper seen with fewer points has no centre (None).
   min_points: 8
