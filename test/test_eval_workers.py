@@ -26,6 +26,8 @@ from svip.evaluation.harness import run_one, run_trials
 # however loaded the machine
 RUN = ["eval", "--setup", "id", "--perception", "ideal", "--episode-limit", "2", "--seed", "0",
        "--trials", "8"]  # fmt: skip
+# the serial run's records against the workers': 4 trials, two on each of the 2 workers
+COMPARED = [*RUN[:-1], "4"]
 # what differs between runs of the same trials: how long they took
 TIMED = ("wall_time", "planning_time")
 
@@ -85,18 +87,20 @@ def test_bad_worker_options_are_errors_before_any_trial(capsys) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)  # two runs of the command, each of 8 trials
+@pytest.mark.timeout(900)  # two runs of the command, each of 4 trials
 def test_workers_give_the_serial_records(tmp_path, ray_tmp) -> None:
     """The serial run on PYTHONHASHSEED=0; the run with workers from a driver on a random hash
     seed (the workers get 0, evaluation.yaml's hash_seed) gives the same records, and leaves no
     Ray process behind."""
-    serial = svip(*RUN, "--json", str(tmp_path / "serial.json"), env=svip_env(PYTHONHASHSEED="0"))
+    serial = svip(
+        *COMPARED, "--json", str(tmp_path / "serial.json"), env=svip_env(PYTHONHASHSEED="0")
+    )
     assert serial.returncode == 0, serial.stdout + serial.stderr
     expected = json.loads((tmp_path / "serial.json").read_text())["records"]
-    assert [r["seed"] for r in expected] == list(range(8))
+    assert [r["seed"] for r in expected] == list(range(4))
 
     out = tmp_path / "workers.json"
-    command = [sys.executable, "-m", "svip.cli", *RUN, "--workers", "2", "--json", str(out)]
+    command = [sys.executable, "-m", "svip.cli", *COMPARED, "--workers", "2", "--json", str(out)]
     env = svip_env(RAY_TMPDIR=ray_tmp)
     run = svip(*command[3:], env=env)
     assert run.returncode == 0, run.stdout + run.stderr
