@@ -28,13 +28,12 @@ PART_KINDS = {
 }
 
 
-def svip(*args: str, timeout: float = 600, ok: bool = True) -> subprocess.CompletedProcess:
+def svip(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     done = subprocess.run(
         [sys.executable, "-m", "svip.cli", *args],
         cwd=ROOT, capture_output=True, text=True, timeout=timeout,
     )  # fmt: skip
-    if ok:
-        assert done.returncode == 0, f"svip {args[0]} failed:\n{done.stdout}\n{done.stderr}"
+    assert done.returncode == 0, f"svip {args[0]} failed:\n{done.stdout}\n{done.stderr}"
     return done
 
 
@@ -74,12 +73,19 @@ def test_the_validators_trajectories_hold_the_cube_on_the_skills_holder(handoff_
         skill_trajectories(samples, episodes, {"peg": "right"})
 
 
-def test_an_unknown_skill_is_named_with_the_known_ones() -> None:
-    done = svip("train", "--skill", "stack", "--quick", ok=False)
-    assert done.returncode == 2
-    assert "unknown skill 'stack'" in done.stderr
-    assert "handoff" in done.stderr and "insert" in done.stderr
-    assert "--skill NAME" in svip("train", "--help").stdout
+def test_an_unknown_skill_is_named_with_the_known_ones(capsys) -> None:
+    """The command's own main, in this process (two interpreters started for an argument
+    check cost seconds of imports each)."""
+    from svip.cli import main
+
+    assert main(["train", "--skill", "stack", "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown skill 'stack'" in err
+    assert "handoff" in err and "insert" in err
+    with pytest.raises(SystemExit) as exited:
+        main(["train", "--help"])
+    assert exited.value.code == 0
+    assert "--skill NAME" in capsys.readouterr().out
 
 
 def test_quick_training_of_the_handoff_writes_every_part(trained) -> None:
