@@ -113,31 +113,35 @@ def free_space_samples(
     return np.concatenate(samples)
 
 
-def _spans(coords: np.ndarray, starts: np.ndarray, length: float, grow: float) -> np.ndarray:
-    """(2, N) ints: the placements i in [first, end) whose interval [starts[i] - grow,
-    starts[i] + length + grow] holds each coordinate. `starts` increase, so both bounds do
-    (rounding is monotonic): those whose low bound is at most the coordinate are a prefix,
-    those whose high bound is at least it a suffix."""
+def _spans(
+    coords: np.ndarray, starts: np.ndarray, length: float, grow: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(first, end), (N,) ints each: the placements i in [first, end) whose interval
+    [starts[i] - grow, starts[i] + length + grow] holds each coordinate. `starts` increase, so
+    both bounds do (rounding is monotonic): those whose low bound is at most the coordinate
+    are a prefix, those whose high bound is at least it a suffix."""
     end = np.searchsorted(starts - grow, coords, side="right")
     first = np.searchsorted(starts + length + grow, coords, side="left")
-    return np.stack([first, end])
+    return first, end
 
 
-def _counts(along: np.ndarray, across: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+def _counts(
+    along: tuple[np.ndarray, np.ndarray],
+    across: tuple[np.ndarray, np.ndarray],
+    shape: tuple[int, int],
+) -> np.ndarray:
     """(na, nb) float32: how many points each placement (i, j) holds, from their spans along
     and across (_spans): a +1 -1 -1 +1 corner stamp per point summed up both axes, the count
     a (na, N) @ (N, nb) product of the hits would give in O(N + na nb)."""
     (i0, i1), (j0, j1) = along, across
     held = (i0 < i1) & (j0 < j1)
-    i0, i1, j0, j1 = i0[held], i1[held], j0[held], j1[held]
     width = shape[1] + 1
+    first, end = i0[held] * width, i1[held] * width
+    j0, j1 = j0[held], j1[held]
     size = (shape[0] + 1) * width
-    stamps = (
-        np.bincount(i0 * width + j0, minlength=size)
-        - np.bincount(i1 * width + j0, minlength=size)
-        - np.bincount(i0 * width + j1, minlength=size)
-        + np.bincount(i1 * width + j1, minlength=size)
-    ).reshape(shape[0] + 1, width)
+    plus = np.bincount(np.concatenate([first + j0, end + j1]), minlength=size)
+    minus = np.bincount(np.concatenate([end + j0, first + j1]), minlength=size)
+    stamps = (plus - minus).reshape(shape[0] + 1, width)
     return stamps.cumsum(axis=0).cumsum(axis=1)[: shape[0], : shape[1]].astype(np.float32)
 
 
@@ -159,17 +163,19 @@ def _placements(
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, s], [-s, c]])  # world xy -> (along, across)
     obj = inside_xy @ R.T
+    # each column's extremes apart: a reduction of an (N, 2) array along its first axis costs
+    # several times theirs
+    along, across = obj[:, 0], obj[:, 1]
     length, width = size
     slack = 2 * params.inside_tolerance_m
-    lo, hi = obj.min(axis=0), obj.max(axis=0)
     step = params.search_step_m
-    a = np.arange(hi[0] - length - slack, lo[0] + slack + step / 2, step)
-    b = np.arange(hi[1] - width - slack, lo[1] + slack + step / 2, step)
+    a = np.arange(along.max() - length - slack, along.min() + slack + step / 2, step)
+    b = np.arange(across.max() - width - slack, across.min() + slack + step / 2, step)
     if len(a) == 0 or len(b) == 0:
         return None
     g = params.inside_tolerance_m
     shape = (len(a), len(b))
-    inside = _counts(_spans(obj[:, 0], a, length, g), _spans(obj[:, 1], b, width, g), shape)
+    inside = _counts(_spans(along, a, length, g), _spans(across, b, width, g), shape)
     return _Placements(R, a, b, len(obj) - inside)
 
 
