@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
+from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import AT_GRASP, AT_POSE, Edge, GraphNode, SceneGraph
-from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings
+from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings, held_graph
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.poses import make_pose, quat_mul, yaw_of, yaw_quat
 
@@ -159,3 +160,63 @@ def test_bad_settings_name_the_key() -> None:
         HeldAccountSettings.from_dict(
             {"clear_m": 0.1, "rest_frames": 5, "agreement_m": 0.0}, "effects.yaml"
         )
+
+
+def test_a_grasp_the_account_holds_stays_in_the_graph_when_the_box_strays() -> None:
+    """As recorded through the graph on dev seed 7011 (replayed through the monitor's builder
+    and account): the peg seen resting as the right gripper closed on it, then no frame during
+    the 8 cm lift, then one whose peg was perception's stand-in where it had rested (the lifted
+    peg seen badly, its last good measurement on the table; the frame's cloud came with a later
+    joint state). The builder read the gripper 7 cm from the box, dropped AtGrasp after its
+    dwell and stood the peg on the table; the monitor then reported "(AtGrasp right peg) does
+    not hold" until its deadline. The robot's own account (taken, the fingers closed on
+    something since) holds it: held_graph keeps the grasp, until the gripper opens."""
+    builder = SceneGraphBuilder()
+    account = HeldAccount(HeldAccountSettings(), release_opening=0.93, empty_opening=0.2)
+    rest = np.array([0.114, 0.488, 0.012])
+    t = [0.0]
+
+    def step(right, opening, peg=None, cloud=True):
+        """`peg`: its box's centre in /perception/objects; `cloud`: whether the observation
+        has its points from /perception/points (the top face of that box)."""
+        t[0] += 0.02
+        seen = {} if peg is None else {"peg": np.asarray(peg, float)}
+        obs = Observation(
+            time=t[0],
+            object_centres=seen,
+            gripper_centres={"left": np.array([-0.2, 0.5, 0.3]), "right": np.asarray(right)},
+            gripper_openings={"left": 1.0, "right": opening},
+            joint_positions=np.zeros(14),
+            object_clouds={n: top_face(c, 0.0) for n, c in seen.items() if cloud},
+            object_yaw=dict.fromkeys(seen, 0.0),
+            object_half_extents={n: HALF + np.array([0, 0, 0.002]) for n in seen},
+            gripper_quats={"left": DOWN, "right": DOWN},
+        )
+        graph = builder.update(obs)
+        account.update(obs, graph)
+        return graph, held_graph(graph, account.grasps())
+
+    def labels(graph) -> set[str]:
+        return {e.label for e in graph.edges if e.predicate != "AtConf"}
+
+    for k in range(30):  # resting, the gripper 30 cm above it: a frame every 5 joint states
+        step([0.137, 0.488, 0.3], 1.0, rest if k % 5 == 0 else None)
+    for k in range(20):  # down onto it and closed: the fingers stop on the peg at 0.32
+        z = max(0.3 - 0.03 * k, 0.019)
+        step([0.137, 0.488, z], 1.0 if z > 0.019 else 0.32, rest if k % 5 == 0 else None)
+    graph, kept = step([0.137, 0.488, 0.019], 0.32, rest)
+    assert "AtGrasp(right, peg)" in labels(graph)
+    for k in range(24):  # lifted 8 cm: no frame perceived on the way
+        graph, kept = step([0.137, 0.488, 0.019 + 0.08 * (k + 1) / 24], 0.317)
+    graph, kept = step([0.137, 0.488, 0.099], 0.317, rest, cloud=False)  # the stand-in
+    for _ in range(3):
+        graph, kept = step([0.137, 0.488, 0.099], 0.317)
+    # the builder lost the grasp to the stray box; the held account keeps it
+    assert "AtGrasp(right, peg)" not in labels(graph) and "AtPose(table, peg)" in labels(graph)
+    assert "AtGrasp(right, peg)" in labels(kept) and "AtPose(table, peg)" not in labels(kept)
+    (edge,) = kept.edges_of(AT_GRASP)
+    assert edge.pose is not None
+    # opened: the account ends, and the graph is the builder's
+    for _ in range(3):
+        graph, kept = step([0.137, 0.488, 0.099], 1.0)
+    assert kept is graph and "AtGrasp(right, peg)" not in labels(kept)

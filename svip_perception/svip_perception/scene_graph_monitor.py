@@ -57,7 +57,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from svip.cell.cell_config import cell_config
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
-from svip.scene_graph.held_account import HeldAccount
+from svip.scene_graph.held_account import HeldAccount, held_graph
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.settings import fixture_regions, load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
@@ -274,6 +274,9 @@ class SceneGraphMonitor(Node):
         self._last_time = obs.time
         graph = self.builder.update(obs)
         held = self.account.update(obs, graph)
+        # an object the robot's own account holds (taken, the fingers closed on something
+        # since) is AtGrasp of its gripper though its perceived box strayed from the fingers
+        graph = held_graph(graph, self.account.grasps())
         observed = self._watch_effects(obs, graph, held)
         structure = graph.structure()
         changed = restarted or structure != self._structure

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from svip.scene_graph.graph import AT_GRASP, AT_POSE, AT_RELATIVE_POSE, SceneGraph
+from svip.scene_graph.graph import AT_GRASP, AT_POSE, AT_RELATIVE_POSE, Edge, SceneGraph
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.poses import (
     compose,
@@ -142,6 +142,11 @@ class HeldAccount:
             poses[name] = pose
         return poses
 
+    def grasps(self) -> dict[str, tuple[str, np.ndarray]]:
+        """object -> (arm, the gripper's pose (7,) in the object's frame) of the grasps the
+        account stands for now (after the last `update`)."""
+        return {n: (e.arm, e.grasp.copy()) for n, e in self._grasps.items()}
+
     # -- the parts ----------------------------------------------------------------------------
     @staticmethod
     def _gripper(obs: Observation, arm: str) -> np.ndarray | None:
@@ -186,3 +191,26 @@ class HeldAccount:
         self._fallen.add(name)
         self.why[name] = f"{name} seen {low * 100:.1f} cm below where the {entry.arm} grasp puts it"
         return True
+
+
+def held_graph(graph: SceneGraph, grasps: Mapping[str, tuple[str, np.ndarray]]) -> SceneGraph:
+    """The graph with the grasps of a held account (`HeldAccount.grasps`) that it lacks: an
+    object the account holds is AtGrasp of its arm (the account's grasp as the edge's pose) and
+    rests on nothing, unless the graph has it or that arm holding something. The account stands
+    while the gripper that took the object stays closed on something (its opening, from the
+    joints) and perception has not seen the object fallen; the builder's AtGrasp also goes when
+    the object's perceived box strays from the fingers, as under the realistic profile it does
+    while they hold on (a lifted peg's stand-in left where it rested, a box of known length
+    fitted to a fragment)."""
+    held = {e.child: e.parent for e in graph.edges_of(AT_GRASP)}
+    arms = set(held.values())
+    missing = {n: g for n, g in grasps.items() if n not in held and g[0] not in arms}
+    if not missing:
+        return graph
+    edges = [
+        e
+        for e in graph.edges
+        if not (e.child in missing and e.predicate in (AT_POSE, AT_RELATIVE_POSE))
+    ]
+    edges += [Edge(arm, n, AT_GRASP, pose=np.asarray(g, float)) for n, (arm, g) in missing.items()]
+    return SceneGraph(graph.nodes, tuple(edges), stamp=graph.stamp)
