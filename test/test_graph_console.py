@@ -2,10 +2,12 @@
 Playwright) over the real graph (bridge lock-stepped, perception, the scene graph monitor, the
 policy runner, the planner and the console node, each its own process started by `svip
 launch`). The page loads, the 3D view shows the cell with the label colours of the cloud, the
-goal is checked as it is typed, Plan and Execute through the buttons reach "succeeded", and
-Stop cancels a running plan and holds the arms: the console's hold reaches the bridge and the
-joints stop changing. The planner SIGKILLed during a run: the page says it is lost and the run
-failed, refuses Plan, and says it is up once the launcher has restarted it."""
+goal is checked as it is typed, Plan and Execute through the buttons reach "succeeded" (a
+second tab, its goal the one run, follows the run to its end and its steps done), and Stop
+cancels a running plan and holds the arms: the console's hold reaches the bridge and the
+joints stop changing. The planner and the bridge SIGKILLed during a run: the page says both
+are lost and the run failed, refuses Plan, Reset and Stop's hold, and says both are up once the
+launcher has restarted them."""
 
 from __future__ import annotations
 
@@ -25,13 +27,14 @@ from sensor_msgs.msg import JointState, PointCloud2
 from trajectory_msgs.msg import JointTrajectory
 
 from svip.config import load_yaml
-from svip.console.browser import console_page, field, panel_box, status_text
+from svip.console.browser import console_page, field, open_tab, panel_box, status_text
 from svip.console.settings import ConsoleSettings
 from svip_msgs.msg import SceneGraph, SceneGraphNode
 from svip_ros import conversions as conv
 from svip_ros.qos import COMMAND, LATCHED, RELIABLE, SENSOR
 
-pytestmark = pytest.mark.graph
+# a headless browser with two tabs drawing in software on 2 loaded cores (231 s with one)
+pytestmark = [pytest.mark.graph, pytest.mark.timeout(480)]
 
 # No node may ask the simulator: the referee's service under a name none of them knows.
 REFEREE = f"referee_{secrets.token_hex(4)}/judge_trial"
@@ -62,6 +65,7 @@ def console_graph_yaml() -> str:
 
 # Smaller than a screenshot's: a browser without a GPU draws every frame on the CPU.
 VIEWPORT = {"width": 960, "height": 600}
+SECOND_TAB = {"width": 640, "height": 400}
 # A pick: two planned motions, seconds to plan and run lock-stepped.
 PICK = "(not (HandEmpty left))"
 # The insertion and the socket held: four motions, each confirmed by the monitor, then the
@@ -179,10 +183,29 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         press(page, "Plan")
         wait_status(page, "run", lambda t: t == "run: planned", 60, "the plan")
         assert page.get_by_text("pick(left,socket)").count() >= 1
+
+        # a second tab on the console: judged once it shows an update made after its load
+        # (svip.console.browser.open_tab: its first frames may take a minute), it follows the
+        # run the first starts. The goal typed there is the one the first runs
+        other = open_tab(page.context, url, 90, SECOND_TAB)
+        opened = time.monotonic()
+        field(other, "Goal").fill("(Levitate peg)")
+        wait_status(other, "goal-check", lambda t: "Levitate" in t, 90, "the second tab current")
+        print(f"the second tab current {time.monotonic() - opened:.1f} s after its load")
+        field(other, "Goal").fill(PICK)
+        wait_status(other, "goal-check", lambda t: "ok: 1 literal" in t, 30, "the goal again")
         press(page, "Execute")
         wait_status(page, "run", lambda t: t in ("run: succeeded", "run: failed"), 90, "the end")
         assert status_text(page, "run") == "run: succeeded", status_text(page, "message")
-        print(f"plan and execute through the page: {time.monotonic() - started:.1f} s")
+        ended = time.monotonic()
+        print(f"plan and execute through the page: {ended - started:.1f} s")
+        wait_status(other, "run", lambda t: t == "run: succeeded", 60, "the end in the tab")
+        print(f"the second tab showed the run's end {time.monotonic() - ended:.1f} s later")
+        assert status_text(other, "message") == "succeeded: goal reached"
+        assert other.get_by_text("pick(left,socket)").count() >= 1
+        assert other.get_by_text("done", exact=True).count() >= 2  # the plan's steps, done
+        assert other.get_by_text("pending", exact=True).count() == 0
+        other.close()
 
         # Stop during a run: the plan is cancelled and both arms are held where they are
         press(page, "Reset cell")
@@ -209,24 +232,33 @@ def test_console_drives_the_graph_from_the_browser(console_graph, ros_node):
         assert np.allclose([p for p in hold.points[-1].positions[:6]], held, atol=1e-2)
         print(f"stop after {time.monotonic() - started:.1f} s")
 
-        # the planner SIGKILLed during a run: lost on the page, the run failed, Plan refused,
-        # then up again once the launcher has restarted it (on this page: a second page's run
-        # line stayed 'run: stopped' through a whole run, twice in three tries at load 8-10)
-        assert status_text(page, "nodes") == "nodes: planner up"
+        # the planner and the bridge SIGKILLed during a run: both lost on the page, the run
+        # failed, Plan, Reset and Stop's hold refused, then both up again once the launcher has
+        # restarted them
+        assert status_text(page, "nodes") == "nodes: planner up, sim_bridge up"
         press(page, "Reset cell")  # from where the stop left the cell, plans take long
         wait_status(page, "message", lambda t: t.startswith("reset to id"), 30, "the reset")
         press(page, "Execute")
         wait_status(page, "run", lambda t: t == "run: executing", 60, "a running step")
-        pid = console_graph.pid("planner")
-        os.kill(pid, signal.SIGKILL)
+        pids = {name: console_graph.pid(name) for name in ("planner", "sim_bridge")}
+        for pid in pids.values():
+            os.kill(pid, signal.SIGKILL)
         killed = time.monotonic()
-        wait_status(page, "nodes", lambda t: "planner lost" in t, 10, "the planner lost")
-        print(f"the planner lost on the page {time.monotonic() - killed:.1f} s after its death")
+        both_lost = re.compile(r"planner lost since .*, sim_bridge lost since ")
+        wait_status(page, "nodes", both_lost.search, 10, "the planner and the bridge lost")
+        print(f"both lost on the page {time.monotonic() - killed:.1f} s after their deaths")
         wait_status(page, "run", lambda t: t == "run: failed", 5, "the run ended")
         assert "the planner was lost during the run" in status_text(page, "message")
-        press(page, "Plan")
-        wait_status(page, "message", lambda t: "plan: the planner is lost" in t, 10, "a refusal")
-        wait_status(page, "nodes", lambda t: t == "nodes: planner up", 120, "the planner back")
-        assert console_graph.pid("planner") not in (None, pid)  # the launcher restarted it
-        print(f"the planner up again {time.monotonic() - killed:.1f} s after its death")
+        for button, refusal in (
+            ("Plan", "plan: the planner is lost"),
+            ("Reset cell", "reset: the sim_bridge is lost"),
+            ("Stop", "stop: nothing holds the arms: the sim_bridge is lost"),
+        ):
+            press(page, button)
+            wait_status(page, "message", lambda t, r=refusal: r in t, 10, f"{button} refused")
+        up = "nodes: planner up, sim_bridge up"
+        wait_status(page, "nodes", lambda t: t == up, 120, "the planner and the bridge back")
+        for name, pid in pids.items():  # the launcher restarted them
+            assert console_graph.pid(name) not in (None, pid), name
+        print(f"both up again {time.monotonic() - killed:.1f} s after their deaths")
         print(f"console test: {time.monotonic() - started:.1f} s")

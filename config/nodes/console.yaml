@@ -13,3 +13,4 @@
     service_timeout_s: 20.0         # wall seconds to wait for a service or action server and a reply
     plan_timeout_s: 120.0           # wall seconds to wait for plan_task's reply
     rejected_topic: sim_bridge/rejected  # where the cell reports a refused hold (the real cell's adapter: cell_adapter/rejected)
+    bridge: sim_bridge              # the cell's node, watched by its /<bridge>/alive (the real cell's adapter: cell_adapter)

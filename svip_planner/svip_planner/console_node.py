@@ -13,10 +13,12 @@ from a newer command when the bridge refuses it on /sim_bridge/rejected). Nothin
 the simulator's truth. Parameters: config/nodes/console.yaml; the page's own settings:
 config/console.yaml.
 
-It watches the planner's sign of life (/planner/alive, svip_ros.liveness): the page's "nodes"
-line says "planner lost" within 2 s of its death, Plan and Execute are refused while it is
-lost, a run it was executing ends failed (its goal died with it), and the line says "planner
-up" again once a restarted planner serves.
+It watches the signs of life (svip_ros.liveness) of the planner (/planner/alive) and of the
+bridge (/<bridge>/alive: sim_bridge, or the real cell's cell_adapter): the page's "nodes" line
+says "planner lost" or "sim_bridge lost" within 2 s of its death, and "... up" again once the
+restarted node serves. While the planner is lost Plan and Execute are refused, and a run it was
+executing ends failed (its goal died with it); while the bridge is lost Reset and Execute are
+refused, and Stop cancels the plan but says that nothing holds the arms.
 """
 
 from __future__ import annotations
@@ -81,6 +83,8 @@ class ConsoleNode(Node):
         rejected_topic = str(
             declare(self, "rejected_topic", "sim_bridge/rejected", "the cell's refusals")
         )
+        # the node Reset, Execute and Stop's hold need: the bridge or the real cell's adapter
+        self.bridge = str(declare(self, "bridge", "sim_bridge", "the cell's node (its ~/alive)"))
         self.stop_settings = settings.stop
         sources = PlannerSources(planner_config=planner_yaml, skills=tuple(skills))
         region_names = [r.name for r in load_scene_graph_config().regions]
@@ -127,7 +131,7 @@ class ConsoleNode(Node):
         ]
         for msg_type, topic, callback, qos in subscriptions:
             self.create_subscription(msg_type, topic, guarded(self, topic)(callback), qos)
-        self.peers = PeerWatch(self, (PLANNER,), self.on_peer)
+        self.peers = PeerWatch(self, (PLANNER, self.bridge), self.on_peer)
         self.page.show_nodes(self.peers.summary())
         self.get_logger().info(f"console at {self.page.url}")
 
@@ -270,10 +274,11 @@ class ConsoleNode(Node):
         return future.result()
 
     def reset(self, setup: str, seed: int) -> None:
+        self._need(self.bridge, "reset")
         self.page.show_message(f"resetting to {setup} seed {seed}")
         reply = self._call(
             self.reset_client, ResetCell.Request(setup=setup, seed=int(seed)),
-            self.service_timeout_s, "reset",
+            self.service_timeout_s, "reset", self.bridge,
         )  # fmt: skip
         if reply.success:  # a plan of the scene before is no plan of this one
             with self.lock:
@@ -297,6 +302,7 @@ class ConsoleNode(Node):
 
     def execute(self, goal: str) -> None:
         self._need(PLANNER, "execute")
+        self._need(self.bridge, "execute")
         with self.lock:
             if not self.run_done.is_set():
                 raise ConsoleError("a plan is running: stop it first")
@@ -366,6 +372,7 @@ class ConsoleNode(Node):
 
     def _stop(self) -> None:
         s = self.stop_settings
+        cancelled = ""
         if not self.run_done.is_set():
             # a run being started: its goal is cancelled once the planner has accepted it
             handle = self._wait(lambda: self.run_handle or self.run_done.is_set(),
@@ -375,6 +382,8 @@ class ConsoleNode(Node):
                 self.page.show_message("stopping: cancelling the plan")
                 handle.cancel_goal_async()
                 self._wait(self.run_done.is_set, s.result_timeout_s, "end of the cancelled plan")
+                cancelled = " the plan is cancelled, but"
+        self._need(self.bridge, f"stop:{cancelled} nothing holds the arms")
         # a policy's last actions may still be on their way: an action replaces a hold
         self._wait(
             lambda: time.monotonic() - self.last_action >= s.quiet_s,
@@ -390,6 +399,7 @@ class ConsoleNode(Node):
         there the arms stop where that trajectory ends)."""
         s = self.stop_settings
         for _ in range(s.hold_attempts):
+            self._need(self.bridge, "stop: nothing holds the arms")
             with self.lock:
                 joints, command, seen = self.joints, self.command, len(self.rejected)
                 heard = self.commands_heard
@@ -406,6 +416,8 @@ class ConsoleNode(Node):
                 self.page.show_message("stopped: the arms are held where they are")
                 self.get_logger().info("stop: the arms are held where they are")
                 return
+            if outcome == LOST:
+                continue  # said by the next attempt's check
             self.get_logger().warning(f"stop: hold {outcome}; again from the next command")
             self._wait(
                 functools.partial(self._heard_since, heard),
@@ -420,7 +432,9 @@ class ConsoleNode(Node):
 
     def _hold_outcome(self, target: np.ndarray, seen_rejections: int) -> str | None:
         """'held' once the applied command is the hold's end, 'refused: ...' when the bridge
-        refused it, else None (not yet)."""
+        refused it, LOST when the bridge is, else None (not yet)."""
+        if self.peers.state(self.bridge)[0] == LOST:
+            return LOST
         with self.lock:
             refused = self.rejected[seen_rejections:]
             now = self.command

@@ -11,6 +11,8 @@ checked against the cell's limits as the bridge checks them (svip.real_cell.adap
 each control step as the arm's JointGroupCommand and the gripper's JointSingleCommand. A refused
 command is logged, reported on ~/rejected, and nothing moves; a malformed message is logged and
 dropped. reset_cell is answered, always with success false: the graph cannot reset a real cell.
+Once it serves it announces itself on ~/alive, as the bridge does (svip_ros.liveness: the
+console's watch).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from svip_msgs.srv import GetCellStatus, ResetCell
 from svip_ros import conversions as conv
 from svip_ros.arm_commands import ArmCommandInputs
 from svip_ros.cell_topics import CellTopics
+from svip_ros.liveness import announce_alive
 from svip_ros.node import declare, guarded, guarded_service, run
 from svip_ros.qos import COMMAND, SENSOR
 
@@ -119,6 +122,7 @@ class AdapterNode(Node):
             ResetCell, "reset_cell", guarded_service(self, "reset_cell")(self.on_reset)
         )
         self.create_timer(limits.dt, guarded(self, "control step")(self.on_tick))
+        self.alive = announce_alive(self)  # serving: the console watches it (svip_ros.liveness)
         self.get_logger().info(
             f"adapting arms {self.cfg.namespaces} and camera {camera.depth} at {p['rate_hz']} Hz "
             f"(on_limit {p['on_limit']}); waiting for both arms' joint states"

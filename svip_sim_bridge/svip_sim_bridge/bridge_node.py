@@ -8,6 +8,7 @@ seed), get_cell_status (episode, clock, busy arms) and, for the evaluation only,
 referee/judge_trial (svip_msgs/JudgeTrial: the simulator's verdict on a goal, obstacle contacts,
 the episode limit; svip.evaluation.referee). No node of the graph calls the referee: on the real
 cell it does not exist. A rejected command is logged, reported on ~/rejected, and nothing moves.
+Once it serves it announces itself on ~/alive (svip_ros.liveness: the console's watch).
 
 The camera's frames are published as the real camera and segmenter deliver them under the
 perception profile of parameter `perception_profile` (perception.yaml's `profiles`: ideal, or
@@ -56,6 +57,7 @@ from svip_msgs.srv import GetCellStatus, JudgeTrial, ResetCell, SaveSnapshot
 from svip_ros import conversions as conv
 from svip_ros.arm_commands import ArmCommandInputs
 from svip_ros.cell_topics import CellTopics
+from svip_ros.liveness import announce_alive
 from svip_ros.node import declare, guarded, guarded_service, run
 
 MODES = ("realtime", "lockstep")
@@ -187,6 +189,7 @@ class BridgeNode(Node):
         self.publish_state()
         self.publish_camera(force=True)
         self._stream_fresh_frames()
+        self.alive = announce_alive(self)  # serving: the console watches it (svip_ros.liveness)
         s = self.bridge.status()
         self.get_logger().info(
             f"cell ready: setup {s.setup} seed {s.seed}{restored}, mode {p['mode']}, "

@@ -42,14 +42,26 @@ def console_page(
             executable_path=str(chromium_path()), args=list(CHROMIUM_ARGS), headless=True
         )
         try:
-            page = browser.new_page(viewport=viewport or VIEWPORT)
-            page.set_default_timeout(timeout_s * 1000)
-            page.goto(url)
-            page.wait_for_selector("canvas")
-            page.wait_for_selector('[data-svip="run"]', state="attached")
-            yield page
+            yield open_tab(browser.new_context(), url, timeout_s, viewport)
         finally:
             browser.close()
+
+
+def open_tab(context, url: str, timeout_s: float = 60.0, viewport: dict[str, int] | None = None):
+    """A new page (tab) of a browser `context` (a page's `.context`: another tab beside it) on
+    `url`, once its 3D canvas and the console's panel are shown.
+
+    What the page shows then is the server's replay of its state at the connection: a page
+    applies what the server sends between its 3D frames, which a browser drawing in software
+    on a loaded machine makes seconds long, and the first ones after its load far longer (20 to
+    60 s seen at load 8-10). Judge it once it shows an update made after its load."""
+    page = context.new_page()
+    page.set_viewport_size(viewport or VIEWPORT)
+    page.set_default_timeout(timeout_s * 1000)
+    page.goto(url)
+    page.wait_for_selector("canvas")
+    page.wait_for_selector('[data-svip="run"]', state="attached")
+    return page
 
 
 def status_text(page, key: str) -> str:

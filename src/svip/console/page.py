@@ -47,6 +47,9 @@ SKILL_START_COLOUR = (20, 160, 80)
 # pays on the CPU the graph runs on.
 NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
 FRAME_AXES_M = 0.05
+# A perceived box or gripper centre that moved less than this (m; a box's size too) is not
+# redrawn: perception's jitter would otherwise redraw every object at every frame.
+SAME_M = 1e-3
 # The panel's status lines carry these data attributes, for people's scripts and the tests.
 STATUS_KEYS = ("run", "nodes", "goal-check", "message", "scene", "graph", "replay")
 
@@ -108,7 +111,8 @@ class ConsolePage:
         self._last_arms = 0.0
         self._shown_q: np.ndarray | None = None
         self._last_cloud = 0.0
-        self._boxes: set[str] = set()
+        self._boxes: dict[str, tuple[BoxView, object]] = {}  # drawn: the view, its frame
+        self._grippers: dict[str, tuple[np.ndarray, object]] = {}  # drawn: centre, sphere
         self._scene_counts: dict = {"points": (0, 0), "objects": 0}
         self._graph_structure: frozenset | None = None
         self._workers = ThreadPoolExecutor(1, thread_name_prefix="console-control")
@@ -349,13 +353,26 @@ class ConsolePage:
         )
 
     def show_objects(self, objects: dict[str, ObjectSample]) -> None:
-        """Each perceived object's box (translucent), frame and name; the others removed."""
+        """Each perceived object's box (translucent), frame and name; the others removed. An
+        object drawn before is moved (its frame's pose), drawn anew only when its box's size
+        changed, and left alone when it lies still: a browser drawing in software applies the
+        page's updates (the status lines too) only between frames, and nodes made anew at each
+        perception frame made those frames seconds long (README, "The operator's console")."""
         scene = self.server.scene
         with self.server.atomic():
             for name, sample in objects.items():
                 box = BoxView.of(name, sample)
+                drawn = self._boxes.get(name)
                 base = f"/perception/objects/{name}"
-                scene.add_frame(
+                if drawn is not None and np.allclose(
+                    box.dimensions, drawn[0].dimensions, rtol=0, atol=SAME_M
+                ):
+                    if not drawn[0].same_pose(box, SAME_M):
+                        frame = drawn[1]
+                        frame.position, frame.wxyz = box.centre, box.quaternion
+                        self._boxes[name] = (box, frame)
+                    continue
+                frame = scene.add_frame(
                     base, axes_length=FRAME_AXES_M, axes_radius=0.003,
                     position=box.centre, wxyz=box.quaternion,
                 )  # fmt: skip
@@ -364,23 +381,33 @@ class ConsolePage:
                     opacity=0.35, **NO_SHADOWS,
                 )  # fmt: skip
                 scene.add_label(f"{base}/name", name, position=(0.0, 0.0, box.dimensions[2]))
-            for name in self._boxes - set(objects):
+                self._boxes[name] = (box, frame)
+            for name in set(self._boxes) - set(objects):
                 scene.remove_by_name(f"/perception/objects/{name}")
-        self._boxes = set(objects)
+                del self._boxes[name]
         self._scene_counts["objects"] = len(objects)
         self._show_scene()
 
     def show_grippers(self, centres: dict[str, np.ndarray]) -> None:
-        """The perceived gripper centres p_H, each in its gripper's label colour."""
+        """The perceived gripper centres p_H, each in its gripper's label colour (moved, not
+        drawn anew, and left alone while still: see show_objects)."""
         with self.server.atomic():
             for name, centre in centres.items():
-                self.server.scene.add_icosphere(
+                centre = np.asarray(centre, float)
+                drawn = self._grippers.get(name)
+                if drawn is not None:
+                    if np.abs(centre - drawn[0]).max() > SAME_M:
+                        drawn[1].position = centre
+                        self._grippers[name] = (centre, drawn[1])
+                    continue
+                sphere = self.server.scene.add_icosphere(
                     f"/perception/grippers/{name}",
                     radius=GRIPPER_RADIUS_M,
                     color=self.palette.colour(f"gripper_{name}"),
-                    position=np.asarray(centre, float),
+                    position=centre,
                     **NO_SHADOWS,
                 )
+                self._grippers[name] = (centre, sphere)
 
     def show_paths(self, paths: list[tuple[str, np.ndarray]]) -> None:
         """The planned paths of the gripper centres: (arm, (K, 3)) per motion; [] clears."""

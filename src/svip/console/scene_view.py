@@ -95,6 +95,14 @@ class BoxView:
         quat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         return cls(name, np.asarray(sample.position, float), 2.0 * np.asarray(half, float), quat)
 
+    def same_pose(self, other: BoxView, tolerance: float) -> bool:
+        """Whether `other` lies where this box does: centres within `tolerance` (m) in each
+        axis, quaternions within it in each component (about 0.1 deg for 1 mm)."""
+        return bool(
+            np.abs(self.centre - other.centre).max() <= tolerance
+            and np.abs(self.quaternion - other.quaternion).max() <= tolerance
+        )
+
 
 def gripper_path(arm: str, trajectory: JointTrajectory) -> np.ndarray:
     """(K, 3) world positions of the gripper centre along a trajectory's waypoints (its first
