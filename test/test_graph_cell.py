@@ -3,8 +3,6 @@ talking over DDS with a client in the test process."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from conftest import Inbox, bridge_graph, call_service, launched, wait_for
@@ -48,20 +46,31 @@ class TestRealtimeGraph:
             ros_node, ResetCell, "reset_cell", ResetCell.Request(setup="xy-ood", seed=3)
         )
         assert reply.success, reply.message
-        time.sleep(1.0)  # frames of the scene before the reset may still be in flight
-        objects.clear()
-        placement = sample_setup("xy-ood", 3)
+        placement = sample_setup("xy-ood", 3).object_poses()
 
-        def seen_both():
+        def errors(msg) -> dict[str, float]:
+            return {
+                o.name: float(
+                    np.hypot(o.position.x - placement[o.name].x, o.position.y - placement[o.name].y)
+                )
+                for o in msg.objects
+                if o.name in ("peg", "socket")
+            }
+
+        def on_placement():  # frames of the scene before the reset may still be in flight
             msg = objects.latest()
-            return msg if msg and {o.name for o in msg.objects} >= {"peg", "socket"} else None
+            seen = errors(msg) if msg else {}
+            return len(seen) == 2 and max(seen.values()) < 0.01
 
-        msg = wait_for(seen_both, 60, "DetectedObjects with peg and socket")
-        for obj in msg.objects:
-            if obj.name in ("peg", "socket"):
-                true = placement.object_poses()[obj.name]
-                error = np.hypot(obj.position.x - true.x, obj.position.y - true.y)
-                assert error < 0.01, f"{obj.name}: centre {error * 100:.1f} cm from the placement"
+        wait_for(on_placement, 60, "DetectedObjects with peg and socket on the placement")
+        # and every frame since: perception does not wander off it
+        first = len(objects.all())
+        wait_for(lambda: len(objects.all()) >= first + 5, 30, "five more frames")
+        for msg in objects.all()[first:]:
+            seen = errors(msg)
+            assert set(seen) == {"peg", "socket"}, f"a frame without both objects: {sorted(seen)}"
+            for name, error in seen.items():
+                assert error < 0.01, f"{name}: centre {error * 100:.1f} cm from the placement"
 
         # a bad request is answered with an error and the bridge keeps serving
         bad = call_service(
@@ -152,7 +161,10 @@ def test_lockstep_bridge_follows_a_trajectory_and_counts_actions(ros_node, tmp_p
         ).success
         status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
         assert status.control_steps == 0
-        time.sleep(1.0)  # lock-stepped: nothing to do, so the simulation does not advance
+        # lock-stepped: nothing to do, so the simulation does not advance while the idle bridge
+        # re-publishes its state (every 0.2 s)
+        seen = len(joints.all())
+        wait_for(lambda: len(joints.all()) >= seen + 5, 30, "five idle joint states")
         status = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
         assert status.control_steps == 0
         wait_for(lambda: traj_pub.get_subscription_count() > 0, 30, "the trajectory subscription")
@@ -168,14 +180,10 @@ def test_lockstep_bridge_follows_a_trajectory_and_counts_actions(ros_node, tmp_p
         wait_for(arrived, 60, "the right arm at the trajectory's goal")
 
         def settled():  # lock-stepped: the simulation stops once the arm has settled
-            first = call_service(
+            status = call_service(
                 ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request()
             )
-            time.sleep(0.5)
-            second = call_service(
-                ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request()
-            )
-            return second if second.control_steps == first.control_steps else None
+            return None if status.busy_arms else status
 
         steps = wait_for(settled, 30, "the simulation to stop after the trajectory")
         expected = traj.duration / 0.02  # then up to 1 s of settling onto the goal
@@ -183,7 +191,16 @@ def test_lockstep_bridge_follows_a_trajectory_and_counts_actions(ros_node, tmp_p
         command = list(np.array(joints.latest().position))
         for _ in range(5):
             action_pub.publish(Float64MultiArray(data=command))
-        time.sleep(2.0)
+
+        def stepped():
+            status = call_service(
+                ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request()
+            )
+            return status if status.control_steps >= steps.control_steps + 5 else None
+
+        wait_for(stepped, 30, "five steps for the five actions")
+        seen = len(joints.all())  # ... and no more while idle
+        wait_for(lambda: len(joints.all()) >= seen + 5, 30, "five idle joint states")
         after = call_service(ros_node, GetCellStatus, "get_cell_status", GetCellStatus.Request())
         assert after.control_steps == steps.control_steps + 5
 
