@@ -208,18 +208,25 @@ def wait_for(predicate, timeout: float, what: str, interval: float = 0.05):
 
 
 def answered_action_client(node, action_type, name: str, probe, timeout: float = 60.0):
-    """The node's one client of action `name`, proven to receive answers: `probe` (a goal the
-    server refuses or ends at once) is sent until a goal response comes back. Fast DDS drops a
-    response when the server has not matched the client's response reader within 100 ms
-    (rmw_fastrtps: "client will not receive response"), which happens to a fresh client on a
-    loaded machine; once matched, later responses arrive. Then the server's feedback publisher
-    is waited for (the feedback topic's matching is separate from the services')."""
+    """The node's one client of action `name`, proven to receive answers (prove_answers)."""
     from svip_ros.actions import LockedActionClient
 
     clients = node.__dict__.setdefault("_answered_action_clients", {})
     if name in clients:
         return clients[name]
     client = LockedActionClient(node, action_type, name)
+    prove_answers(node, client, name, probe, timeout)
+    clients[name] = client
+    return client
+
+
+def prove_answers(node, client, name: str, probe, timeout: float = 60.0) -> None:
+    """Wait until a client of action `name` receives answers: `probe` (a goal the server
+    refuses or ends at once) is sent until a goal response comes back. Fast DDS drops a
+    response when the server has not matched the client's response reader within 100 ms
+    (rmw_fastrtps: "client will not receive response"), which happens to a fresh client on a
+    loaded machine; once matched, later responses arrive. Then the server's feedback publisher
+    is waited for (the feedback topic's matching is separate from the services')."""
     if not client.wait_for_server(timeout_sec=timeout):
         pytest.fail(f"action {name} did not appear within {timeout:.0f} s")
     feedback = f"{name}/_action/feedback"
@@ -236,8 +243,7 @@ def answered_action_client(node, action_type, name: str, probe, timeout: float =
                 wait_for(result.done, timeout, f"the probe's result from {name}")
             # feedback is a topic of its own, discovered apart from the request's services
             wait_for(lambda: node.count_publishers(feedback) > 0, timeout, feedback)
-            clients[name] = client
-            return client
+            return
     pytest.fail(f"action {name} never answered a goal within {timeout:.0f} s")
 
 

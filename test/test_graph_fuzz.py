@@ -38,6 +38,7 @@ from conftest import (
     call_service,
     client_node,
     launched,
+    prove_answers,
     wait_for,
 )
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
@@ -1157,9 +1158,12 @@ def _vector(values):
     return Vector3(x=float(values[0]), y=float(values[1]), z=float(values[2]))
 
 
+def monitor_probe():  # a goal the monitor ends at once
+    return WaitForSubgoal.Goal(condition="(HandEmpty left)", timeout_s=0.0)
+
+
 def monitor_client(node):
-    probe = WaitForSubgoal.Goal(condition="(HandEmpty left)", timeout_s=0.0)
-    return answered_action_client(node, WaitForSubgoal, "wait_for_subgoal", probe)
+    return answered_action_client(node, WaitForSubgoal, "wait_for_subgoal", monitor_probe())
 
 
 def test_monitor_topics(module_ros_node, graphs, tally) -> None:
@@ -1241,8 +1245,7 @@ def cancel_mid_way_and_crowd(node, client, tally) -> None:
     never = WaitForSubgoal.Goal(condition="(AtGrasp left peg)", timeout_s=60.0)
     sent = client.send_goal_async(never)
     handle = wait_for(lambda: sent.result() if sent.done() else None, 30, "goal response")
-    assert handle.accepted
-    time.sleep(0.5)
+    assert handle.accepted  # accepted: it runs until its condition, deadline or a cancel
     result = handle.get_result_async()
     handle.cancel_goal_async()
     wait_for(result.done, 30, "the cancelled wait's result")
@@ -1251,9 +1254,8 @@ def cancel_mid_way_and_crowd(node, client, tally) -> None:
     clients = [client] + [
         LockedActionClient(node, WaitForSubgoal, "wait_for_subgoal") for _ in range(7)
     ]
-    for c in clients[1:]:
-        assert c.wait_for_server(timeout_sec=30)
-    time.sleep(1.0)  # the fresh clients matched
+    for c in clients[1:]:  # each fresh client receives answers
+        prove_answers(node, c, "wait_for_subgoal", monitor_probe())
     goals = [WaitForSubgoal.Goal(condition="(AtGrasp left peg)", timeout_s=3.0)] * len(clients)
     futures = [c.send_goal_async(g) for c, g in zip(clients, goals, strict=True)]
     for _ in futures:
@@ -1327,9 +1329,12 @@ def test_plan_task(module_ros_node, graphs, tally) -> None:
     assert reply.success and reply.plan.steps, reply.message  # still serving
 
 
+def planner_probe():  # a goal the planner refuses at once
+    return ExecutePlan.Goal(goal="(Levitate peg)")
+
+
 def planner_client(node):
-    probe = ExecutePlan.Goal(goal="(Levitate peg)")
-    return answered_action_client(node, ExecutePlan, "execute_plan", probe, timeout=120)
+    return answered_action_client(node, ExecutePlan, "execute_plan", planner_probe(), timeout=120)
 
 
 def stale_plan(kind: str) -> Plan:
@@ -1410,8 +1415,7 @@ def cancel_and_two_clients(node, client, tally) -> None:
     interface = "planner execute_plan (action)"
     reset(node, "id", 0)
     second = LockedActionClient(node, ExecutePlan, "execute_plan")
-    assert second.wait_for_server(timeout_sec=30)
-    time.sleep(1.0)
+    prove_answers(node, second, "execute_plan", planner_probe(), timeout=120)
     goal = ExecutePlan.Goal(goal="(DoneBiOp insert)", seed=0)
     feedback: list = []
     tally.request(interface, "planner")
@@ -1446,9 +1450,12 @@ def cancel_and_two_clients(node, client, tally) -> None:
 # -- the policy runner ------------------------------------------------------------------------
 
 
+def runner_probe():  # a goal the runner refuses at once
+    return RunSkill.Goal(skill="no_such_skill", timeout_s=0.5)
+
+
 def runner_client(node):
-    probe = RunSkill.Goal(skill="no_such_skill", timeout_s=0.5)
-    return answered_action_client(node, RunSkill, "run_skill", probe)
+    return answered_action_client(node, RunSkill, "run_skill", runner_probe())
 
 
 def test_run_skill(module_ros_node, graphs, tally) -> None:
@@ -1502,8 +1509,7 @@ def test_run_skill(module_ros_node, graphs, tally) -> None:
     wait_for(lambda: feedback, 30, "the run's feedback")
     # a second client meanwhile: refused (one run at a time)
     second = LockedActionClient(node, RunSkill, "run_skill")
-    assert second.wait_for_server(timeout_sec=30)
-    time.sleep(1.0)
+    prove_answers(node, second, "run_skill", runner_probe())
     tally.request(interface, "policy_runner")
     refused, _ = action_result(second, RunSkill.Goal(skill="insert", timeout_s=1.0), 30)
     tally.answer(interface, True)
