@@ -6,10 +6,9 @@ window too narrow to hit on purpose here; this checks that the lock loses nothin
 from __future__ import annotations
 
 import threading
-import time
 
 import pytest
-from conftest import wait_for
+from conftest import prove_answers, wait_for
 
 from svip_msgs.action import WaitForSubgoal
 
@@ -40,7 +39,8 @@ def test_every_goal_is_answered_with_the_executor_in_another_thread(ros_node) ->
         with lock:
             feedback.append(message.feedback.sequence)
 
-    time.sleep(1.0)  # the feedback topic matched too (discovered apart from the services)
+    # answers come, and the feedback topic is there too (discovered apart from the services)
+    prove_answers(ros_node, client, "locked_client_test", WaitForSubgoal.Goal(condition="probe"))
     answer_all(client, on_feedback)
     assert feedback and set(feedback) == {7}  # a feedback may lose the race to its result
 
