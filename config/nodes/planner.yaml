@@ -24,8 +24,6 @@
     effect_grace_s: 2.0              # after that deadline, wall seconds the monitor has to report the skill's effect (perception lags the cell)
     hold_retry_s: 0.2                # after a policy, a hold the bridge refused (the policy's last actions still on their way) is made again this long after, twice at most
     reset_settle_s: 0.5              # after a reset is seen, frames received this soon are dropped (in flight)
-    first_frames: 3                  # a trial's first observation: after this many frames of the episode (perception fuses them)
-    first_extra_frames: 10           # ... and up to this many more while an object the setup places is not seen
     task: ""                         # the cell task (config/tasks.yaml) whose setups name the objects placed; "": the default
     min_points: 8                    # fewer points: the object is not seen
     threads: 1                       # torch threads (learned switching)

@@ -52,6 +52,7 @@ from svip.commands.eval_svip import parse_region
 from svip.config import config_dir
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
 from svip.execution.remote import RemoteSkill, summarize
+from svip.perception.settings import load_perception_config
 from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
 from svip.scene_graph.settings import fixture_regions
@@ -155,6 +156,7 @@ class PlannerNode(Node):
             n for n in declare(self, "skills_run_by_runner", [""], "'': all with effects") if n
         ]
         cell = cell_config()
+        evidence = load_perception_config().evidence
         self.cell_settings = RosCellSettings(
             control_dt=cell.control_dt,
             camera_period_s=float(declare(self, "camera_period_s", 0.1, "camera frame period")),
@@ -175,10 +177,9 @@ class PlannerNode(Node):
                 declare(self, "rejected_topic", "sim_bridge/rejected", "the cell's refusals")
             ),
             velocity_limits=tuple(float(v) for v in cell.velocity_limits),
-            first_frames=int(declare(self, "first_frames", 3, "frames before a trial's plan")),
-            first_extra_frames=int(
-                declare(self, "first_extra_frames", 10, "more while a setup's object is unseen")
-            ),
+            # a trial's first observation fuses as many frames as the in-process cell's
+            first_frames=evidence.first_frames,
+            first_extra_frames=evidence.first_extra_frames,
         )
         self.task = declare(self, "task", "", "the cell task (tasks.yaml; '': the default)")
         import torch

@@ -41,6 +41,7 @@ bridge is not disturbed.
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -126,9 +127,10 @@ class RosCellSettings:
     # of it, and waits up to first_extra_frames frames more while an object its setup places
     # (`expected`) is not in it; perception fuses every frame since the episode began. The
     # realistic segmenter loses the 4 px peg in a third of the frames: planned from the first
-    # frame alone, a third of the graph's trials had no peg and no plan (in-process cells:
-    # perception.yaml's evidence.first_frames and first_extra_frames).
-    first_frames: int = 3
+    # frame alone, a third of the graph's trials had no peg and no plan (the planner node
+    # gives perception.yaml's evidence.first_frames and first_extra_frames, the in-process
+    # cell's).
+    first_frames: int = 5
     first_extra_frames: int = 10
     min_points: int = 8
     status_service: str = "get_cell_status"
@@ -391,7 +393,6 @@ class RosCell:
 
     # -- CellInterface ----------------------------------------------------------------------
     def observe(self) -> tuple[PlanningScene, Perception]:
-        timeout = self.s.observe_timeout_s
         asked = time.monotonic()
         t_ref = self.status().time
         t_joints, q = self._wait(
@@ -401,7 +402,9 @@ class RosCell:
         with self.lock:
             first, setup = not self.first_observed, self.episode[0] if self.episode else ""
         if first:
-            self._wait(lambda: self.frames_taken >= self.s.first_frames, timeout, what)
+            self._wait(
+                lambda: self.frames_taken >= self.s.first_frames, self.s.observe_timeout_s, what
+            )
         points, objects = self._wait(
             lambda: self._frame_since(t_ref - self.s.camera_period_s, self._latest(t_joints)),
             self.s.observe_timeout_s,
@@ -409,12 +412,12 @@ class RosCell:
         )
         seen = conv.perception(points, objects, self.s.min_points)
         if first:
-            seen, points, objects = self._first_frames(seen, points, objects, setup)
+            seen = self._first_frames(seen, setup)
         with self.lock:
             self.first_observed = True
         return PlanningScene.from_perception(seen, q, self.s.min_points), seen
 
-    def _first_frames(self, seen: Perception, points, objects, setup: str):
+    def _first_frames(self, seen: Perception, setup: str) -> Perception:
         """The episode's first observation: newer frames, up to first_extra_frames of them,
         while an object the setup places is not seen (the first frame that has them all, or
         the last one; an object seen in none is left out of the scene, said in the log)."""
@@ -431,18 +434,16 @@ class RosCell:
                 break
             with self.lock:
                 last = self.frames_taken
-                newest = max(self.frames) if self.frames else None
-                parts = self.frames.get(newest, {}) if newest is not None else {}
-            if len(parts) < 2:
+            frame = self._frame_since(-math.inf, math.inf)  # the newest whole frame
+            if frame is None:
                 continue
-            points, objects = parts["points"], parts["objects"]
-            seen = conv.perception(points, objects, self.s.min_points)
+            seen = conv.perception(*frame, self.s.min_points)
             unseen = [n for n in expected if seen.object_centres.get(n) is None]
         if unseen:
             self.node.get_logger().warning(
                 f"first observation of {setup}: {', '.join(unseen)} not seen in {last} frames"
             )
-        return seen, points, objects
+        return seen
 
     def joint_positions(self) -> np.ndarray:
         asked = time.monotonic()
