@@ -185,10 +185,7 @@ class BridgeNode(Node):
                 float(p["snapshot_max_age_s"]) / 6, guarded(self, "state")(self._save_if_still)
             )
             self.save_state(sync=True)
-        self.topics.episode(self.episode_token())
-        self.publish_state()
-        self.publish_camera(force=True)
-        self._stream_fresh_frames()
+        self._publish_episode()
         self.alive = announce_alive(self)  # serving: the console watches it (svip_ros.liveness)
         s = self.bridge.status()
         self.get_logger().info(
@@ -292,10 +289,7 @@ class BridgeNode(Node):
         self.episode, self.life = uuid.uuid4().hex, 0
         self._new_trial(int(request.seed))
         self.save_state(sync=True)
-        self.topics.episode(self.episode_token())
-        self.publish_state()
-        self.publish_camera(force=True)
-        self._stream_fresh_frames()
+        self._publish_episode()
         response.success = True
         response.message = f"reset to {placement.name} seed {request.seed}"
         self.get_logger().info(response.message)
@@ -368,7 +362,12 @@ class BridgeNode(Node):
         restorations by bridges that came back (`<token>+<n>`)."""
         return self.episode if self.life == 0 else f"{self.episode}+{self.life}"
 
-    def _stream_fresh_frames(self) -> None:
+    def _publish_episode(self) -> None:
+        """At the start and every reset: the episode's token, the cell's state and a camera
+        frame, then (lock-stepped) reset_camera_frames frames at the camera's rate."""
+        self.topics.episode(self.episode_token())
+        self.publish_state()
+        self.publish_camera(force=True)
         if self.p["mode"] == "lockstep" and int(self.p["reset_camera_frames"]) > 0:
             self._fresh_frames = int(self.p["reset_camera_frames"])
             self.fresh_timer.reset()
