@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import wait_for
 
 from svip.launch import LaunchError, Supervisor, load_graph
 
@@ -21,10 +22,11 @@ WORKER = textwrap.dedent(
     mode = sys.argv[1]
     if mode == "stubborn":
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-    print("hello from", mode, "args", sys.argv[2:], flush=True)
-    if mode == "crash":
-        sys.exit(3)
     try:
+        # inside the try: a SIGINT sent once the hello is seen ends it cleanly
+        print("hello from", mode, "args", sys.argv[2:], flush=True)
+        if mode == "crash":
+            sys.exit(3)
         while True:
             time.sleep(0.05)
     except KeyboardInterrupt:
@@ -39,6 +41,12 @@ def worker_env(tmp_path: Path) -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = f"{tmp_path}{os.pathsep}{env.get('PYTHONPATH', '')}"
     return env
+
+
+def said(out: io.StringIO, line: str, times: int = 1, timeout: float = 60.0) -> None:
+    """Until the supervisor's output holds `line` `times` times: a worker prints its hello once
+    its SIGINT handling is set (ignored, or KeyboardInterrupt caught)."""
+    wait_for(lambda: out.getvalue().count(line) >= times, timeout, f"{times} x {line!r}")
 
 
 def write_graph(tmp_path: Path, text: str) -> Path:
@@ -193,7 +201,7 @@ def test_logs_are_prefixed_and_sigint_stops_everything(tmp_path: Path, worker_en
     out = io.StringIO()
     sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
     sup.start()
-    time.sleep(1.5)
+    said(out, "hello from idle", times=2)
     assert sorted(sup.alive()) == ["alpha", "beta"]
     sup.stop()
     text = out.getvalue()
@@ -216,7 +224,7 @@ def test_sigint_stops_nodes_started_where_it_is_ignored(tmp_path: Path, worker_e
         sup.start()
     finally:
         signal.signal(signal.SIGINT, before)
-    time.sleep(1.5)
+    said(out, "[alpha] hello from idle")
     sup.stop()
     assert "[alpha] clean exit" in out.getvalue() and "SIGTERM" not in out.getvalue()
 
@@ -232,7 +240,7 @@ def test_node_ignoring_sigint_is_terminated(tmp_path: Path, worker_env) -> None:
     out = io.StringIO()
     sup = Supervisor(load_graph(graph), tmp_path / "logs", env=worker_env, output=out)
     sup.start()
-    time.sleep(1.0)
+    said(out, "[mule] hello from stubborn")  # SIGINT ignored from here on
     sup.stop()
     assert sup.alive() == []
     assert "sending SIGTERM to mule" in out.getvalue()
@@ -288,11 +296,22 @@ def launch_idle_node(tmp_path: Path, worker_env) -> subprocess.Popen:
 
 def test_cli_stops_cleanly_on_sigterm(tmp_path: Path, worker_env) -> None:
     proc = launch_idle_node(tmp_path, worker_env)
-    time.sleep(2.0)
+    before = until_hello(proc)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=20)
+    out = before + out
     assert proc.returncode == 0, out
     assert "[alpha] clean exit" in out and "all nodes stopped" in out
+
+
+def until_hello(proc: subprocess.Popen) -> str:
+    """The launcher's output lines up to its node's hello (the node handles SIGINT then)."""
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if "hello from idle" in line:
+            return "".join(lines)
+    pytest.fail("the launcher ended before its node said hello:\n" + "".join(lines))
 
 
 def _gone(pid: int) -> bool:
