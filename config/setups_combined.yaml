@@ -15,3 +15,18 @@ setups:
       socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
       cube: {x: [0.05, 0.20], y: [0.25, 0.32]}
     yaw: [0.0, 0.0]
+  reconfiguration:
+    # Insertion and Reconfiguration: insert, then put the joined pair on a pad. The peg and
+    # socket lie as in the insertion's `id`, behind the pad (none of them starts on it); the
+    # pad is a named region on the table in front of where the insertion's demonstrations
+    # meet (0, 0.5, 0.15), long enough for the pair (socket and peg centres 0.10 m apart
+    # along their axis, 0.22 m end to end). The goal asks what the robot's scene graph can
+    # see and the referee judges on true poses: the socket resting on the pad, the peg over it
+    # (its far end on the pad; the socket holds it up by 1-2 mm), the peg touching the
+    # socket (still in it: one fallen out touches nothing of it), and the insertion done.
+    goal: (and (DoneBiOp insert) (On socket pad) (On peg pad) (Contact peg socket))
+    regions: ["pad:0.0,0.34,0.16,0.05"]
+    objects:
+      peg: {x: [0.10, 0.20], y: [0.45, 0.60]}
+      socket: {x: [-0.20, -0.10], y: [0.45, 0.60]}
+    yaw: [0.0, 0.0]

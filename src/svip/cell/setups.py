@@ -289,6 +289,13 @@ def setup_goal(name: str, task: str | None = None) -> str | None:
     return None if goal is None else str(goal)
 
 
+def setup_regions(name: str, task: str | None = None) -> tuple[str, ...]:
+    """The named regions a setup brings (its `regions:`, each NAME:X,Y,HALF_X,HALF_Y as
+    `svip eval --region` writes one: a pad its goal names), in its file's order. The text
+    travels as it is to the node graph's referee and monitor, as --region's does."""
+    return tuple(str(r) for r in setup_entry(name, task).get("regions", ()))
+
+
 def check_setup_name(name: str, task: str | None = None) -> str:
     """The name itself, or a ValueError listing the valid setup names of the task."""
     names = setup_names(task)

@@ -42,7 +42,7 @@ def _ros_agent(args: argparse.Namespace):
         perception=args.perception,
         verbose=args.verbose,
         goal=getattr(args, "goal", None) or task_goal(args),
-        regions=tuple(getattr(args, "region", None) or ()),
+        regions=run_regions(args),
         task=task_of(args).name if getattr(args, "task", None) else "",
         resubmits=getattr(args, "resubmits", 1),
     )
@@ -121,12 +121,26 @@ def task_goal(args: argparse.Namespace) -> str | None:
     return done[0] if len(done) == 1 else f"(and {' '.join(done)})"
 
 
+def run_regions(args: argparse.Namespace) -> tuple[str, ...]:
+    """The named regions given as text: --region's, then those the setup of a --task brings
+    (setups_combined.yaml `reconfiguration`'s pad); a name given twice is --region's."""
+    from svip.cell.setups import setup_regions
+
+    given = tuple(getattr(args, "region", None) or ())
+    if not getattr(args, "task", None):
+        return given
+    names = {r.partition(":")[0] for r in given}
+    brought = setup_regions(args.setup, task_of(args).name)
+    return (*given, *(r for r in brought if r.partition(":")[0] not in names))
+
+
 def task_regions(args: argparse.Namespace) -> tuple:
-    """The named regions of the run: --region's, then the task's fixtures' (the bin)."""
+    """The named regions of the run: run_regions' (--region's, the setup's), then the task's
+    fixtures' (the bin)."""
     from svip.cell.cell_config import cell_config
     from svip.scene_graph.settings import fixture_regions
 
-    given = tuple(parse_region(r) for r in getattr(args, "region", None) or ())
+    given = tuple(parse_region(r) for r in run_regions(args))
     return (*given, *fixture_regions(cell_config(), task_of(args).fixtures))
 
 

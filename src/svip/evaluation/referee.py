@@ -9,7 +9,8 @@ planner, perception, monitor, nodes) may read it: on the real cell it does not e
   since the reset (`insert`: the peg has touched the pin, reward 4, ACT's
   success rule; `handoff`: reward 4 with the right gripper let go), `(On o r)` when o
   rests inside region r's footprint (or on the table, `r` = table), `(In bin o)` when o lies in
-  the bin, conjunctions and negations of these;
+  the bin, `(Contact a b)` when a geom of a touches one of b now (the peg still in the socket
+  once the joined pair is put down), conjunctions and negations of these;
 - obstacle contacts: each control step (the cell's step hook), every contact of an obstacle of
   the setup (the pole of `unsafe`) with anything but a gripper finger (which may pick or place
   it) or the surface it stands on is recorded; a trial with one fails, as does one that leaves
@@ -185,6 +186,17 @@ class Referee:
                 return True
         return False
 
+    def _touching(self, first: str, second: str) -> bool:
+        """A geom of one object touches a geom of the other in the simulator now (a peg left in
+        its socket touches the socket's walls; one fallen out of it, nothing of it)."""
+        data = self.cell.data
+        mine, theirs = set(self.cell.object_geom_ids(first)), set(self.cell.object_geom_ids(second))
+        for k in range(data.ncon):
+            a, b = int(data.contact.geom1[k]), int(data.contact.geom2[k])
+            if (a in mine and b in theirs) or (a in theirs and b in mine):
+                return True
+        return False
+
     def _rests_on(self, name: str, region: Region | None) -> bool:
         position = self.cell.object_state(name).position
         rest_z = self.cell.rest_z(name)  # its centre's height resting on the table
@@ -207,6 +219,10 @@ class Referee:
             if region not in self.regions:
                 raise ValueError(f"the referee knows no region {region!r}")
             return self._rests_on(obj, self.regions[region])
+        if head == "Contact" and len(args) == 2:
+            for name in args:
+                self._check_object(name)
+            return self._touching(*args)
         if head == "In" and len(args) == 2:
             container, obj = args
             self._check_object(obj)
