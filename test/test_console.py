@@ -244,6 +244,56 @@ def test_the_console_command_builds_its_graph_and_names_bad_arguments(tmp_path, 
         assert says in capsys.readouterr().out, bad
 
 
+def test_the_console_starts_its_graph_on_a_free_domain_or_the_one_given(capsys):
+    """--with-graph: no domain given, a free one of this host is picked, held by this process
+    and printed; one given (--domain-id over ROS_DOMAIN_ID) is used as given, with a warning
+    naming another graph's hold; joining a running graph, the environment's is left alone."""
+    import argparse
+    import os
+    import subprocess
+    import sys
+
+    from svip.commands import console as command
+    from svip.launch import domains
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    holder = "import sys\nfrom svip.launch import domains\nlease = domains.claim_free_domain()\n"
+    holder += "print(lease.domain, flush=True)\nsys.stdin.read()\n"
+    other = subprocess.Popen(  # another graph's launcher, holding its domain
+        [sys.executable, "-c", holder], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        taken = int(other.stdout.readline())
+        env: dict[str, str] = {}
+        said = command.console_domain(parser.parse_args(["--with-graph"]), env)
+        picked = int(env["ROS_DOMAIN_ID"])
+        try:
+            assert picked in domains.DOMAINS and picked != taken
+            assert picked not in domains.ports_in_use()
+            assert domains.lock_holder(picked) == os.getpid()  # held while the console runs
+            assert said.startswith(f"ROS_DOMAIN_ID={picked}: a free domain of this host")
+        finally:
+            domains._HELD.pop().release()
+        env = {"ROS_DOMAIN_ID": str(taken)}
+        said = command.console_domain(parser.parse_args(["--with-graph"]), env)
+        assert env["ROS_DOMAIN_ID"] == str(taken)
+        assert said.startswith(f"ROS_DOMAIN_ID={taken}, as given; warning: ROS domain {taken}")
+        assert f"held by pid {other.pid}" in said
+        env = {"ROS_DOMAIN_ID": "7"}
+        args = parser.parse_args(["--with-graph", "--domain-id", str(taken)])
+        said = command.console_domain(args, env)
+        assert env["ROS_DOMAIN_ID"] == str(taken) and f"held by pid {other.pid}" in said
+    finally:
+        other.stdin.close()
+        other.wait(timeout=30)
+    env = {"ROS_DOMAIN_ID": "7"}  # joining the graph of the environment's domain
+    assert command.console_domain(parser.parse_args([]), env) is None
+    assert env == {"ROS_DOMAIN_ID": "7"}
+    assert command.run(parser.parse_args(["--domain-id", "300"])) == 2
+    assert "--domain-id must be in 0..232" in capsys.readouterr().out
+
+
 def test_a_hold_stops_a_running_trajectory_on_the_bridge_and_a_stale_one_is_refused():
     """The stop's hold against the real bridge core: sent from the command the bridge applies
     now it replaces the arm's running trajectory and the arm stops short of its end; sent from

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import re
 import signal
 import threading
 import time
 from pathlib import Path
 
-from svip.launch import LaunchError, Supervisor, load_graph
+from svip.launch import LaunchError, Supervisor, domains, load_graph
 from svip.launch.spec import GraphSpec, NodeSpec, node_parameters
 
 CONSOLE_NODE = NodeSpec("console", "svip_planner.console_node")
@@ -28,7 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "statuses, and the controls: reset the cell, a goal checked as you type, Plan, Execute "
         "and Stop (cancels the plan and holds the arms where they are). By default it joins "
         "the graph already running on this ROS_DOMAIN_ID (`svip launch graphs/cell.yaml`); "
-        "--with-graph starts that graph with it, and stops both on Ctrl-C."
+        "--with-graph starts that graph with it, on a ROS domain no other graph of this host "
+        "uses unless one is given (--domain-id, ROS_DOMAIN_ID), and stops both on Ctrl-C."
     )
     parser.add_argument(
         "--with-graph",
@@ -37,6 +39,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="GRAPH",
         help=f"also start a graph file through the launcher (default {DEFAULT_GRAPH})",
+    )
+    parser.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="the ROS domain of the console (and of --with-graph's graph), used as given, with a "
+        "warning when another graph of this host uses it (default: $ROS_DOMAIN_ID; with "
+        "--with-graph and neither, a free one is picked and printed)",
     )
     parser.add_argument(
         "--port", type=int, default=None, help="the page's port (default: console.yaml's; 0: any)"
@@ -115,6 +125,35 @@ def console_spec(args: argparse.Namespace) -> GraphSpec:
             raise ValueError(f"--set {text!r}: no node {node!r} (nodes: {', '.join(by_name)})")
         by_name[node].parameters[param] = value
     return GraphSpec(name=name, nodes=tuple(nodes), shutdown_timeout_s=shutdown)
+
+
+def console_domain(args: argparse.Namespace, env: dict[str, str]) -> str | None:
+    """Sets env's ROS_DOMAIN_ID for the console's nodes and says which (None: it joins the
+    domain it was given by the environment, ROS's 0 when unset, and nothing needs saying).
+    A graph started here goes on a free domain of this host (svip.launch.domains, held while
+    this process lives) unless one is given, as `svip launch --random-domain` and GraphSession
+    do, so that it never meets another graph's nodes; one given (--domain-id, else
+    ROS_DOMAIN_ID) is used as given, with a warning when another graph uses it. ValueError for
+    a --domain-id out of range, DomainError when no domain is free."""
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= domains.MAX_DOMAIN:
+            top = domains.MAX_DOMAIN
+            raise ValueError(f"--domain-id must be in 0..{top}, got {args.domain_id}")
+        env["ROS_DOMAIN_ID"] = str(args.domain_id)
+    given = env.get("ROS_DOMAIN_ID", "").strip()
+    if not args.with_graph:  # joins a running graph: where it was told
+        return f"ROS_DOMAIN_ID={given}" if args.domain_id is not None else None
+    if not given:
+        domain = domains.hold_free_domain()
+        env["ROS_DOMAIN_ID"] = str(domain)
+        return (
+            f"ROS_DOMAIN_ID={domain}: a free domain of this host, picked for the graph (its "
+            f"clients: ROS_DOMAIN_ID={domain}, or --domain-id {domain})"
+        )
+    warning = None
+    if given.isdigit():
+        warning = domains.hold_given_domain(int(given), "unset ROS_DOMAIN_ID to have one picked")
+    return f"ROS_DOMAIN_ID={given}, as given" + (f"; {warning}" if warning else "")
 
 
 def console_url(log: Path, timeout_s: float, offset: int = 0) -> str:
@@ -273,15 +312,19 @@ def run(args: argparse.Namespace) -> int:
             print("svip console: --bag replays a recorded episode; leave --with-graph out")
             return 2
         return replay(args)
+    env = dict(os.environ)
     try:
         spec = console_spec(args)
-    except (LaunchError, ValueError) as exc:
+        domain = console_domain(args, env)
+    except (LaunchError, ValueError, domains.DomainError) as exc:
         print(f"svip console: {exc}")
         return 2
     root = Path(__file__).resolve().parents[3]
     stamp = time.strftime("%Y%m%d-%H%M%S")
     log_dir = Path(args.log_dir) if args.log_dir else root / "log" / "console" / stamp
-    supervisor = Supervisor(spec, log_dir)
+    supervisor = Supervisor(spec, log_dir, env=env)
+    if domain:
+        supervisor.say(domain)
     if not args.screenshot:
         signal.signal(signal.SIGINT, supervisor.request_stop)
         signal.signal(signal.SIGTERM, supervisor.request_stop)
