@@ -4,6 +4,7 @@ started through the real launcher (`svip launch`, one OS process per node)."""
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import re
 import signal
@@ -304,3 +305,22 @@ def call_service(node, srv_type, name: str, request, timeout: float = 30.0):
     future = client.call_async(request)
     wait_for(future.done, timeout, f"a reply from {name}")
     return future.result()
+
+
+def svip_main(*argv: str) -> subprocess.CompletedProcess:
+    """`svip ARGV...` through svip.cli.main in this process, its exit code (SystemExit's too,
+    argparse's errors and --help) and what it printed, as subprocess.run would give them: for
+    checks of a command's arguments and messages, where the process boundary is not what is
+    tested (a fresh interpreter costs seconds of imports)."""
+    from svip.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(argv))
+        except SystemExit as exited:
+            code = exited.code
+            if not (code is None or isinstance(code, int)):  # sys.exit("message"): as Python
+                print(code, file=sys.stderr)
+                code = 1
+    return subprocess.CompletedProcess(["svip", *argv], code or 0, out.getvalue(), err.getvalue())
