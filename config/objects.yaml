@@ -28,7 +28,9 @@
 #   added           optional: the scene builder (svip.cell.scene) adds the object, which the
 #                   gym-aloha MJCF lacks, in the scene variants that ask for it: `position`
 #                   [x, y] of its body, `rgba`; a free cylinder also `mass`, `com_z` (its
-#                   centre of mass below the middle) and `friction`; an open box `wall`
+#                   centre of mass below the middle) and `friction`; an open box `wall`; a
+#                   fixed box without `wall` is a solid block (its body at its middle,
+#                   rest_z its half height), optionally turned by `yaw` and with `friction`
 #
 # docs/evaluation.md's z = 0.05 is ACT's drop height; the objects are placed at rest instead,
 # so a setup's sampled (x, y, yaw) is exactly where they lie at t = 0.
@@ -208,3 +210,41 @@ corner_bin:
     position: [-0.34, 0.84]
     wall: 0.004
     rgba: [0.45, 0.3, 0.2, 1.0]
+
+# The `tilted` setups' supports (setups_handoff.yaml, setups.yaml `tilted`): fixed solid bars
+# on the table, long along world y, that a setup leans an object on (`lean:`), its bottom face
+# on the bar's top edge. A bar's height fixes the tilts it can hold (svip.cell.setups
+# _lean_pose: the edge must touch the face between the point below the object's centre of mass
+# and its far edge, 10 % of the face to spare).
+
+wedge:
+  # The cube's (0.04 m faces): 8 mm high, so the cube leans at 15-40 deg (it touches 12-31 mm
+  # along its face).
+  label: 18
+  body: wedge
+  geoms: [wedge]
+  rest_z: 0.004
+  shape: {box: [0.10, 0.015, 0.004]}
+  graspable: false
+  added:
+    position: [0.12, 0.5]
+    yaw: 1.5707963267948966
+    friction: [1.0, 0.005, 0.0001]
+    rgba: [0.35, 0.35, 0.4, 1.0]
+
+block:
+  # The peg's (0.12 m long): 36.8 mm high, so the peg leans at 20-34 deg (it touches 66-107 mm
+  # along its length). No single bar holds a peg from 15 to 40 deg: the touch, bar height over
+  # the tilt's sine, would range over a factor of 2.5 (sin 40 / sin 15), and it may range from
+  # 72 to 108 mm only (a factor of 1.5).
+  label: 19
+  body: block
+  geoms: [block]
+  rest_z: 0.0184
+  shape: {box: [0.10, 0.015, 0.0184]}
+  graspable: false
+  added:
+    position: [0.22, 0.5]
+    yaw: 1.5707963267948966
+    friction: [1.0, 0.005, 0.0001]
+    rgba: [0.35, 0.35, 0.4, 1.0]

@@ -6,6 +6,13 @@
 # own; a fixed range [a, a] draws nothing). An object with `clear_of` (an upright cylinder) is
 # drawn again, up to max_tries times, until it keeps its distances to those objects.
 # `sampler:` picks how (svip.cell.setups SAMPLERS): `boxed` (default) as above, `unreachable`.
+# `fixtures:` fixed objects (objects.yaml: no joint, `added:`) the setup puts in the scene where
+# the cell's layout has them. An object with `lean: {support, side, tilt, along}` leans on one
+# of them (a solid bar) instead of lying flat: one bottom edge on the table, its bottom face on
+# the bar's top edge on the bar's own `side` (-1: -y, 1: +y), tilted up by `tilt` (drawn)
+# about the bar's long axis, its centre `along` (drawn) from the bar's middle; a tilt the bar's
+# height cannot hold is refused. `settle_s:` simulated seconds the cell lets the objects settle
+# after placing them (the arms holding the start pose; the episode then starts at time 0).
 
 setups:
   id:
@@ -57,3 +64,19 @@ setups:
         min_surface_gap: 0.01
         max_tries: 1000
     yaw: [0.0, 0.0]
+  tilted:
+    # The peg leaning on the fixed bar `block` (objects.yaml) at 20-34 deg, its end toward the
+    # right arm raised (yaw 0, as in `id`); the socket as in `id`. Drawn: the peg's tilt, where
+    # along the bar, then the socket's x, y.
+    fixtures: [block]
+    objects:
+      peg:
+        lean:
+          support: block
+          side: 1         # the bar's own +y side (turned by 90 deg: world -x)
+          tilt: [0.35, 0.59]                          # 20.1-33.8 deg
+          along: [-0.08, 0.08]                        # y 0.42-0.58
+      socket: {x: [-0.20, -0.10], y: [0.40, 0.60]}
+    yaw: [0.0, 0.0]
+    settle_s: 2.0
+

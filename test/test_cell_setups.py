@@ -27,8 +27,8 @@ def inside(value: float, bounds: list[float]) -> bool:
     return bounds[0] <= value <= bounds[1]
 
 
-def test_setup_names_are_the_protocol_five() -> None:
-    assert set(SETUP_NAMES) == {"id", "xy-ood", "xyh-ood", "unreachable", "unsafe"}
+def test_setup_names_are_the_protocol_five_and_tilted() -> None:
+    assert set(SETUP_NAMES) == {"id", "xy-ood", "xyh-ood", "unreachable", "unsafe", "tilted"}
 
 
 @pytest.mark.parametrize("name", ["ID", "", "xy_ood", "reachable"])

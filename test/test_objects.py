@@ -47,7 +47,10 @@ def write_objects(tmp_path: Path, raw: dict) -> Path:
 
 def test_the_registry_reads_the_project_objects() -> None:
     cubes = tuple(f"cube_{k}" for k in range(2, 9))  # Table-to-Bin's (tasks.yaml clearance)
-    assert OBJECTS.names == ("peg", "socket", "pole", "bin", "cube", *cubes, "corner_bin")
+    assert OBJECTS.names == (
+        *("peg", "socket", "pole", "bin", "cube", *cubes, "corner_bin"),
+        *("wedge", "block"),  # the tilted setups' supports
+    )
     # recorded bags in data/demos store these integers
     assert OBJECTS.labels() == {
         "peg": 5,
@@ -57,8 +60,10 @@ def test_the_registry_reads_the_project_objects() -> None:
         "cube": 9,
         **{c: 10 + k for k, c in enumerate(cubes)},
         "corner_bin": 17,
+        "wedge": 18,
+        "block": 19,
     }
-    assert [OBJECTS.name_of(label) for label in range(5, 18)] == list(OBJECTS.names)
+    assert [OBJECTS.name_of(label) for label in range(5, 20)] == list(OBJECTS.names)
     peg = OBJECTS["peg"]
     assert (peg.body, peg.joint, peg.geoms, peg.rest_z) == (
         "peg",
@@ -79,7 +84,7 @@ def test_the_yaw_symmetry_is_the_objects() -> None:
     # cylinder at any turn; the cube says so itself, the others have their shape's default
     assert {n: OBJECTS[n].yaw_symmetry for n in OBJECTS.names} == {
         "peg": 2, "socket": 2, "pole": 0, "bin": 2, "cube": 4,
-        **{f"cube_{k}": 4 for k in range(2, 9)}, "corner_bin": 2,
+        **{f"cube_{k}": 4 for k in range(2, 9)}, "corner_bin": 2, "wedge": 2, "block": 2,
     }  # fmt: skip
     assert OBJECTS["cube"].yaw_period == pytest.approx(math.pi / 2)
     assert OBJECTS["peg"].yaw_period == pytest.approx(math.pi)
@@ -109,6 +114,8 @@ def test_label_names_are_the_cell_parts_and_the_objects() -> None:
         9: "cube",
         **{8 + k: f"cube_{k}" for k in range(2, 9)},
         17: "corner_bin",
+        18: "wedge",
+        19: "block",
     }
 
 

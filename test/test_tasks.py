@@ -91,7 +91,7 @@ def test_a_bad_declaration_is_rejected(tmp_path: Path) -> None:
 
 
 def test_setup_names_are_per_task() -> None:
-    assert setup_names("handoff") == ("id", "ood")
+    assert setup_names("handoff") == ("id", "ood", "tilted")
     assert "ood" not in setup_names("insertion")
     with pytest.raises(ValueError, match=r"task 'insertion'.*valid setups: id, xy-ood"):
         sample_setup("ood", 0, task="insertion")

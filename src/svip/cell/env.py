@@ -150,8 +150,9 @@ class Cell:
 
     def _place_object(self, name: str, pose: ObjectPose) -> None:
         adr = self._object_qpos_adr(name)
-        self.data.qpos[adr : adr + 3] = [pose.x, pose.y, self.rest_z(name)]
-        self.data.qpos[adr + 3 : adr + 7] = yaw_quaternion(pose.yaw)
+        z = self.rest_z(name) if pose.z is None else pose.z
+        self.data.qpos[adr : adr + 3] = [pose.x, pose.y, z]
+        self.data.qpos[adr + 3 : adr + 7] = pose.quaternion()
 
     def set_down(self, name: str, pose: ObjectPose) -> None:
         """Set a free object down on the table at `pose`, at rest (a world fault's doing:
@@ -175,6 +176,7 @@ class Cell:
         objects = self.cfg.objects
         own = mjcf_bodies(self.task.mjcf)
         fixed = [n for n in self.scene.objects if not objects[n].free]
+        fixed += placement.fixtures  # the setup's own (the wedge of `tilted`)
         placed = [
             n
             for n in placement.objects
@@ -194,7 +196,19 @@ class Cell:
         for name, pose in placement.objects.items():
             self._place_object(name, pose)
         mujoco.mj_forward(self.model, self.data)
+        self._settle(placement.settle_s)
         self.setup = placement
+
+    def _settle(self, seconds: float) -> None:
+        """Let the placed objects come to rest (a setup's settle_s: an object leaning on a
+        fixture, placed by geometry, sinks into its soft contacts), the arms holding the start
+        command; the episode then starts at time 0 with no control step counted."""
+        steps = round(seconds / self.model.opt.timestep)
+        if steps <= 0:
+            return
+        mujoco.mj_step(self.model, self.data, nstep=steps)
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
 
     # --- a state saved and restored (svip.cell.bridge_state) ----------------------------------
     def physics_state(self) -> np.ndarray:

@@ -49,6 +49,7 @@ _ADDED_KEYS = {
     "inertia",
     "solref",
     "solimp",
+    "yaw",
 }
 
 
@@ -80,7 +81,8 @@ class AddedBody:
     """How the scene builder makes an object that the gym-aloha MJCF lacks: where its body
     stands, its colour, and per kind the mass, centre-of-mass height and friction of a free
     cylinder or box (a box may give its inertia and contact softness, as an MJCF geom's
-    solref and solimp), or the wall thickness of an open box (None where the kind takes none)."""
+    solref and solimp), the wall thickness of an open box, or the yaw of a fixed solid box
+    (None where the kind takes none)."""
 
     position: tuple[float, float]
     rgba: tuple[float, float, float, float]
@@ -91,6 +93,8 @@ class AddedBody:
     inertia: tuple[float, float, float] | None = None  # diagonal; None: a solid body's
     solref: tuple[float, float] | None = None
     solimp: tuple[float, float, float] | None = None
+    # a fixed solid box's turn about the vertical (radians; its long axis along world x at 0)
+    yaw: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -266,6 +270,7 @@ def _added(raw: Any, where: str) -> AddedBody:
         inertia=_optional_floats(raw, "inertia", 3, where),  # type: ignore[arg-type]
         solref=_optional_floats(raw, "solref", 2, where),  # type: ignore[arg-type]
         solimp=_optional_floats(raw, "solimp", 3, where),  # type: ignore[arg-type]
+        yaw=float(raw.get("yaw", 0.0)),
     )
 
 

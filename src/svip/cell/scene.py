@@ -131,10 +131,10 @@ def _add_open_box(spec: mujoco.MjSpec, obj: ObjectSpec, shape: BoxShape) -> None
     """A fixed open box: a floor and four walls (geoms "<name>/floor", "<name>/wall-1..4")."""
     added = obj.added
     assert added is not None
-    if added.wall is None or obj.joint is not None:
+    if added.wall is None or obj.joint is not None or added.yaw != 0.0:
         raise ValueError(
-            f"object {obj.name!r}: a box the scene builder adds is a fixed open box "
-            "(added.wall, no joint)"
+            f"object {obj.name!r}: a box the scene builder adds with walls is a fixed open box "
+            "(added.wall, no joint, no yaw)"
         )
     half_x, half_y, half_h = shape.half_extents
     wall = added.wall
@@ -165,6 +165,27 @@ def _add_open_box(spec: mujoco.MjSpec, obj: ObjectSpec, shape: BoxShape) -> None
         )
 
 
+def _add_fixed_block(spec: mujoco.MjSpec, obj: ObjectSpec, shape: BoxShape) -> None:
+    """A fixed solid box (a wedge that a setup leans an object on), one geom, its body at its
+    middle (rest_z: its half height), turned by added.yaw about the vertical."""
+    added = obj.added
+    assert added is not None
+    body = spec.worldbody.add_body(
+        name=obj.body,
+        pos=[*added.position, obj.rest_z],
+        quat=[np.cos(added.yaw / 2), 0.0, 0.0, np.sin(added.yaw / 2)],
+    )
+    geom = body.add_geom(
+        name=obj.only_geom(),
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(shape.half_extents),
+        condim=4,
+        rgba=list(added.rgba),
+    )
+    if added.friction is not None:
+        geom.friction = list(added.friction)
+
+
 def _add_object(spec: mujoco.MjSpec, obj: ObjectSpec) -> None:
     """Add an object the MJCF lacks, as its declaration's `added:` says."""
     if obj.added is None:
@@ -176,6 +197,8 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectSpec) -> None:
         _add_free_cylinder(spec, obj, obj.shape)
     elif obj.free:
         _add_free_box(spec, obj, obj.shape)
+    elif obj.added.wall is None:
+        _add_fixed_block(spec, obj, obj.shape)
     else:
         _add_open_box(spec, obj, obj.shape)
 

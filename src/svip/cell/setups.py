@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from svip.cell.cell_config import cell_config
-from svip.cell.objects import CylinderShape, ObjectRegistry
+from svip.cell.objects import BoxShape, CylinderShape, ObjectRegistry
 from svip.cell.tasks import TaskSpec, default_task_name, task_spec
 from svip.config import load_yaml, naming_file
 
@@ -36,15 +36,50 @@ EVALUATION_SALT = 0x5E1F_E7A1
 
 @dataclass(frozen=True)
 class ObjectPose:
-    """A pose on the table: position (x, y) of the body origin and yaw about world z."""
+    """A pose on the table: position (x, y) of the body origin and yaw about world z; for an
+    object that does not lie flat (one leaning on a fixture, `lean:`), also the height z of its
+    body origin (None: its rest_z) and its pitch and roll, the orientation being
+    Rz(yaw) Ry(pitch) Rx(roll)."""
 
     x: float
     y: float
     yaw: float = 0.0
+    z: float | None = None
+    pitch: float = 0.0
+    roll: float = 0.0
 
     @property
     def xy(self) -> np.ndarray:
         return np.array([self.x, self.y])
+
+    @property
+    def tilted(self) -> bool:
+        return self.pitch != 0.0 or self.roll != 0.0
+
+    def quaternion(self) -> np.ndarray:
+        """(w, x, y, z) of Rz(yaw) Ry(pitch) Rx(roll) (MuJoCo's order)."""
+        half = [0.5 * self.yaw, 0.5 * self.pitch, 0.5 * self.roll]
+        cy, sy = math.cos(half[0]), math.sin(half[0])
+        cp, sp = math.cos(half[1]), math.sin(half[1])
+        cr, sr = math.cos(half[2]), math.sin(half[2])
+        return np.array(
+            [
+                cy * cp * cr + sy * sp * sr,
+                cy * cp * sr - sy * sp * cr,
+                cy * sp * cr + sy * cp * sr,
+                sy * cp * cr - cy * sp * sr,
+            ]
+        )
+
+    def rotation(self) -> np.ndarray:
+        """The 3x3 rotation Rz(yaw) Ry(pitch) Rx(roll)."""
+        cy, sy = math.cos(self.yaw), math.sin(self.yaw)
+        cp, sp = math.cos(self.pitch), math.sin(self.pitch)
+        cr, sr = math.cos(self.roll), math.sin(self.roll)
+        rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+        rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+        return rz @ ry @ rx
 
 
 @dataclass(frozen=True)
@@ -57,12 +92,29 @@ class Setup:
     objects: Mapping[str, ObjectPose]
     stream: str = "evaluation"
     task: str = field(default_factory=default_task_name)
+    # fixed objects (objects.yaml: no joint, `added:`) the setup puts in the scene where the
+    # cell's layout has them (its `fixtures:`: the wedge that `tilted` leans an object on)
+    fixtures: tuple[str, ...] = ()
+    # simulated seconds the cell lets the objects settle after placing them (its `settle_s:`;
+    # a leaning object comes to rest on its support), the arms holding the start pose
+    settle_s: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "objects", dict(self.objects))  # its own copy
+        object.__setattr__(self, "fixtures", tuple(self.fixtures))
 
     def __hash__(self) -> int:
-        return hash((self.name, self.seed, tuple(self.objects.items()), self.stream, self.task))
+        return hash(
+            (
+                self.name,
+                self.seed,
+                tuple(self.objects.items()),
+                self.stream,
+                self.task,
+                self.fixtures,
+                self.settle_s,
+            )
+        )
 
     def pose(self, name: str) -> ObjectPose:
         """The pose of one object; a KeyError names the objects this setup places."""
@@ -146,15 +198,78 @@ def _clear_pose(
     raise RuntimeError(f"{where}: no valid place for {name!r} in {box['max_tries']}")
 
 
+# A leaning object's support must touch its bottom face between the point below its centre of
+# mass and its far edge, with this fraction of the face's length to spare on both sides: nearer
+# the centre it tips back flat, nearer the edge it slips off.
+LEAN_MARGIN = 0.1
+# A leaning object is placed this much into its support's top edge (metres), so that the
+# contact is there when it settles: placed touching exactly, MuJoCo found no contact, and a
+# cube at 40 deg (its centre of mass 2.5 mm past its edge on the table, ACT's inertia 0.002)
+# took seconds to tip the 0 mm onto it.
+LEAN_PRESS_M = 5e-5
+
+
+def _lean_pose(
+    rng: np.random.Generator, obj: str, lean: dict[str, Any], objects: ObjectRegistry, where: str
+) -> ObjectPose:
+    """A box object leaning on a fixed box (`lean: {support, tilt, along, side}`): one bottom
+    edge on the table, its bottom face resting on the support's top edge on `side` (-1 or 1:
+    the support's own -y or +y long side), tilted up by `tilt` (radians, drawn) about that edge's
+    direction, its centre at `along` (drawn) from the support's middle along the edge. The
+    support stands where objects.yaml's `added:` puts it (position, yaw); its top is rest_z
+    plus its half height (a solid block's body is at its middle)."""
+    support = objects[str(lean["support"])]
+    shape, below = objects[obj].shape, support.shape
+    if not isinstance(shape, BoxShape) or not isinstance(below, BoxShape):
+        raise ValueError(f"{where}: {obj!r} leans on {support.name!r}: both must be boxes")
+    if support.free or support.added is None or support.added.wall is not None:
+        raise ValueError(
+            f"{where}: {obj!r} leans on {support.name!r}, which must be a fixed solid box the "
+            "scene builder adds (objects.yaml: no joint, `added:` without `wall`)"
+        )
+    side = int(lean["side"])
+    if side not in (-1, 1):
+        raise ValueError(f"{where}: lean.side must be -1 or 1, got {side}")
+    tilt = _uniform(rng, lean["tilt"])
+    along = _uniform(rng, lean["along"])
+    hx, _, hz = shape.half_extents
+    top = support.rest_z + below.half_extents[2] - LEAN_PRESS_M
+    contact = top / math.sin(tilt)  # from the edge on the table, along the bottom face
+    com = hx * math.cos(tilt) - hz * math.sin(tilt)  # the centre of mass beyond that edge
+    face = 2.0 * hx
+    if not (com / math.cos(tilt) + LEAN_MARGIN * face <= contact <= (1 - LEAN_MARGIN) * face):
+        raise ValueError(
+            f"{where}: {obj!r} at {math.degrees(tilt):.1f} deg on {support.name!r} (top "
+            f"{top:.4f} m) would touch it {contact:.4f} m along its {face:.3f} m face: it would "
+            "tip back or slip off (choose the support's height or the tilt range)"
+        )
+    psi = support.added.yaw
+    long_axis = np.array([math.cos(psi), math.sin(psi)])
+    across = np.array([-math.sin(psi), math.cos(psi)])
+    edge = np.asarray(support.added.position) + side * below.half_extents[1] * across
+    edge = edge + along * long_axis
+    toward = -side * across  # from the object toward the support, level
+    u = -contact * math.cos(tilt) + hx * math.cos(tilt) - hz * math.sin(tilt)
+    x, y = edge + u * toward
+    z = hx * math.sin(tilt) + hz * math.cos(tilt)
+    # its x axis points at the support, raised by the tilt: a pitch of -tilt about its y axis
+    return ObjectPose(float(x), float(y), math.atan2(toward[1], toward[0]), z, -tilt)
+
+
 def _sample_boxed(
     cfg: dict[str, Any], name: str, seed: int, rng: np.random.Generator, objects: ObjectRegistry
 ) -> dict[str, ObjectPose]:
-    """Each object from its own box, in the listed order."""
+    """Each object from its own box, in the listed order (or leaning on one of the setup's
+    fixtures: `lean:`)."""
     placed: dict[str, ObjectPose] = {}
     where = f"setup {name!r} seed {seed}"
     for obj, box in cfg["objects"].items():
         yaw = box.get("yaw", cfg["yaw"])
-        if "clear_of" in box:
+        if "lean" in box:
+            if str(box["lean"]["support"]) not in cfg.get("fixtures", ()):
+                raise ValueError(f"{where}: {obj!r} leans on a fixture the setup does not list")
+            placed[obj] = _lean_pose(rng, obj, box["lean"], objects, where)
+        elif "clear_of" in box:
             placed[obj] = _clear_pose(rng, obj, box, yaw, placed, objects, where)
         else:
             placed[obj] = _pose(rng, box, yaw)
@@ -333,6 +448,12 @@ def _checked_objects(cfg: dict[str, Any], name: str, spec: TaskSpec, objects: Ob
             f"{where}: objects {foreign} are not task {spec.name!r}'s "
             f"(tasks.yaml: {', '.join(spec.objects)})"
         )
+    for fixture in cfg.get("fixtures", ()):
+        if fixture not in objects or objects[fixture].free or objects[fixture].added is None:
+            raise ValueError(
+                f"{where}: fixture {fixture!r} is not a fixed object the scene builder adds "
+                "(objects.yaml: no joint, `added:`)"
+            )
 
 
 def sample_setup(
@@ -355,6 +476,8 @@ def sample_setup(
             f"{spec.setups} {name}: unknown sampler {sampler!r} (known: {', '.join(SAMPLERS)})"
         )
     rng = placement_rng(name, int(seed), stream)
+    fixtures = tuple(str(f) for f in cfg.get("fixtures", ()))
     with naming_file(spec.setups):  # a value of the wrong type in the setups file names it
         poses = SAMPLERS[sampler](cfg, name, int(seed), rng, objects)
-    return Setup(name, int(seed), poses, stream, spec.name)
+        settle_s = float(cfg.get("settle_s", 0.0))
+    return Setup(name, int(seed), poses, stream, spec.name, fixtures, settle_s)
