@@ -81,6 +81,9 @@ streams:
   motion_time_limit_s: 0.5      # OMPL per motion
   carry_max_tilt_deg: 20.0      # a carried object tilts at most this far (a pole swung over
                                 # on its side fell when it was put down)
+  # place-joined (a pair a skill joined, the inserted peg and socket): both arms carry it
+  # straight down onto the region until its lower part's floor is this far above it, then let go
+  joined_release_m: 0.003
   collision_padding_m: 0.005    # obstacles inflated by this
   conf_clearance_m: 0.01        # test-cfree-conf: an arm (at any configuration, a skill's start
                                 # too) keeps this from objects; whether a skill's motion keeps

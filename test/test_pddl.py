@@ -93,6 +93,8 @@ def test_domain_parses_and_round_trips(model, tmp_path):
         "pick",
         "place",
         "drop",
+        # the insertion ends with its parts joined: its domain has both arms set them down
+        "place-joined",
         "insert",
     }
     assert set(dict(domain.types)) == {
@@ -106,7 +108,7 @@ def test_domain_parses_and_round_trips(model, tmp_path):
         "skill",
     }
     derived = {str(p.predicate.name) for p in domain.derived_predicates}
-    assert derived == {"UnsafeConf", "UnsafeBiOp", "SafeBiOp"}
+    assert derived == {"UnsafeConf", "UnsafeBiOp", "SafeBiOp", "Joined"}
     empty = ProblemParser()("(define (problem p) (:domain svip) (:init) (:goal (DoneBiOp insert)))")
     task = from_pddl(domain, empty)
     assert schema_set(task.actions) == schema_set(model.actions)
@@ -118,9 +120,11 @@ def test_domain_parses_and_round_trips(model, tmp_path):
 def test_streams_parse(model):
     text = render_streams(model)
     assert parse_streams(text) == list(model.streams)
-    assert {s.name for s in model.streams} == PAPER_STREAMS
+    # the insertion's parts end joined: its domain carries them down together
+    streams = PAPER_STREAMS | {"plan-joined-placement"}
+    assert {s.name for s in model.streams} == streams
     as_domain = DomainParser()(streams_as_domain(model))
-    assert {str(a.name) for a in as_domain.actions} == PAPER_STREAMS
+    assert {str(a.name) for a in as_domain.actions} == streams
     tests = {s.name for s in model.streams if s.is_test}
     assert tests == {"test-reachable", "test-safe-biop", "test-cfree-conf", "test-biop-grasp"}
     for bad in ["(define (stream s) (:stream x :inputs (?a)))", "(define (stream s)"]:
@@ -141,8 +145,16 @@ def test_insertion_bioperation(model):
         "(BiConf insert ?q_left ?q_right ?q_left_eff ?q_right_eff)",
         "(SafeBiOp insert left right ?q_left ?q_right)",
     }
-    # the demonstrations end in contact: the effect is DoneBiOp only
-    assert insert.add == (("DoneBiOp", "insert"),) and insert.delete == ()
+    # the demonstrations end in contact: the arms stay where the skill leaves them, holding
+    # the parts, which are in contact (joined: place-joined may set them down together)
+    assert set(insert.add) == {
+        ("DoneBiOp", "insert"),
+        ("AtConf", "left", "?q_left_eff"),
+        ("AtConf", "right", "?q_right_eff"),
+        ("Contact", "peg", "socket"),
+    }
+    assert set(insert.delete) == {("AtConf", "left", "?q_left"), ("AtConf", "right", "?q_right")}
+    assert not any(a[0] == "CanMove" for a in insert.add)  # neither arm moves alone after it
     assert model.constants["insert"] == "skill" and model.constants["peg"] == "obj"
 
 
@@ -472,3 +484,18 @@ def test_goal_formulas(model):
     ]:
         with pytest.raises(ValueError, match=message):
             parse_goal(text, model, objects)
+
+
+def test_the_shipped_insertion_folder_joins_its_parts_as_svip_segment_writes(model) -> None:
+    """config/skills/insert's insertion effect, place-joined, Joined and their stream are what
+    build_domain makes of the segmented demonstrations (the folder is segment's output)."""
+    from svip.planning.tamp import load_domain
+    from svip.skills.registry import find_skills
+
+    shipped = load_domain(find_skills().get("insert"))
+    for name in ("insert", "place-joined"):
+        assert schema_set([shipped.action(name)]) == schema_set([model.action(name)]), name
+    joined = {a for a in model.axioms if a.head[0] == "Joined"}
+    assert len(joined) == 2 and joined == {a for a in shipped.axioms if a.head[0] == "Joined"}
+    stream = {s.name: s for s in model.streams}["plan-joined-placement"]
+    assert stream == {s.name: s for s in shipped.streams}["plan-joined-placement"]

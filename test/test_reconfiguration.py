@@ -145,3 +145,107 @@ def test_contact_names_objects_the_referee_knows(cell: Cell) -> None:
     referee = Referee(cell, regions=(pad(),))
     with pytest.raises(ValueError, match="no object 'wheel'"):
         referee.goal_holds("(Contact peg wheel)")
+
+
+# -- the planner and the carry ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def planner():
+    from svip.cell.tasks import task_spec
+    from svip.planning.assembly import PlannerSources, build_planner
+
+    planner = build_planner(PlannerSources(skills=task_spec(TASK).skills))
+    planner.regions = task_regions(argparse.Namespace(task=TASK, setup=SETUP, region=None))
+    return planner
+
+
+def perceived(seed: int):
+    from svip.cell.bridge import CellBridge
+    from svip.execution.cell import InProcessCell
+
+    bridge = CellBridge(SETUP, seed, on_limit="clip", task=TASK)
+    try:
+        return InProcessCell(bridge).observe()[0]
+    finally:
+        bridge.close()
+
+
+def test_the_goal_plans_to_a_sequence_that_ends_with_the_pair_on_the_pad(planner) -> None:
+    """Pick both parts, insert, then both arms set the joined pair down on the pad: the
+    insertion leaves the arms where it ends, the parts in contact (Joined), and place-joined
+    is the only action that puts a held part of a joined pair down (development seed 7000)."""
+    result = planner.plan(perceived(7000), GOAL, time_limit=60, seed=7000)
+    assert result.solved, result.reason
+    skeleton = result.plan.skeleton()
+    assert skeleton[-2:] == ["insert", "place-joined(left,socket)"], skeleton
+    assert skeleton.count("pick(left,socket)") == skeleton.count("pick(right,peg)") == 1
+    last = result.plan.steps[-1]
+    assert last.arguments["?r"] == "pad" and last.arguments["?o2"] == "peg"
+    region = pad()
+    p, p2 = (np.asarray(last.values[k]) for k in ("?p", "?p2"))
+    assert region.contains_xy(p) and region.contains_xy(p2)
+    # the pair as the insertion joins it: centres about 0.10 m apart, side by side in x
+    assert 0.08 < np.linalg.norm(p2[:2] - p[:2]) < 0.12 and abs(p2[0] - p[0]) > 0.08
+    paths = last.values["?t"]["paths"]
+    assert set(paths) == {"left", "right"} and len(paths["left"]) == len(paths["right"])
+
+
+def test_the_insertion_alone_still_ends_the_insertion_plan(planner) -> None:
+    """The insertion's goal is planned as before: nothing after the insert (the new effects,
+    the arms at its end and the parts in contact, add nothing to a plan that ends there)."""
+    result = planner.plan(perceived(7000), "(DoneBiOp insert)", time_limit=60, seed=7000)
+    assert result.solved, result.reason
+    assert result.plan.skeleton()[-1] == "insert" and "place-joined" not in " ".join(
+        result.plan.skeleton()
+    )
+
+
+def test_both_arms_carry_the_inserted_pair_onto_the_pad_and_it_stays_joined() -> None:
+    """The scripted insertion (the demonstrations' script) joins the parts in the air; the
+    carry of both grippers by one shift on one clock (svip.primitives.joined_carry,
+    joined_timing) lowers the pair onto the pad, each gripper opens in turn and backs off:
+    the referee sees the insertion done, the socket on the pad, the peg over it and in it."""
+    from svip.action_layout import ARM_JOINTS, GRIPPER
+    from svip.cell.cell_config import cell_config
+    from svip.demos.scripted import DemoConfig, run_episode
+    from svip.primitives import back_off_trajectory, joined_carry, joined_timing, timed
+
+    cell = Cell(on_limit="clip", task=TASK)
+    result = run_episode(cell, SETUP, 7000, DemoConfig.load())
+    # the combined task completes no one skill: its insertion by the insertion's rule
+    assert not result.failure and cell.skill_done("insert"), result.max_reward
+    referee = Referee(cell, regions=(pad(),))
+    region = pad()
+    socket, peg = cell.object_state("socket").position, cell.object_state("peg").position
+    floor = min(socket[2] - cell.rest_z("socket"), peg[2] - cell.rest_z("peg"))
+    shift = np.r_[np.array([region.x - 0.05, region.y]) - socket[:2], 0.003 - floor]
+    q = cell.qpos()
+    arms = ("left", "right")
+    velocity = np.asarray(cell_config().velocity_limits)
+
+    def run(trajectories) -> None:
+        starts = {a: t for a, t in trajectories.items()}
+        end = max(t.duration for t in starts.values())
+        t = 0.0
+        while t < end + 0.5:
+            t += cell.cfg.control_dt
+            command = cell.command
+            for arm, trajectory in starts.items():
+                sample = trajectory.sample(min(t, trajectory.duration))
+                command[ARM_JOINTS[arm]] = sample[:6]
+                command[GRIPPER[arm]] = sample[6]
+            cell.step(command)
+
+    paths = joined_carry({a: q[ARM_JOINTS[a]] for a in arms}, shift)
+    run(joined_timing(paths, 0.0, velocity, 0.3))
+    for arm in ("right", "left"):
+        here = cell.qpos()
+        path = np.vstack([here[ARM_JOINTS[arm]]] * 2)
+        run({arm: timed(path, np.array([here[GRIPPER[arm]], 1.0]), velocity, 0.5)})
+    for arm in arms:
+        run({arm: back_off_trajectory(arm, cell.qpos()[ARM_JOINTS[arm]], velocity, 0.08, 0.5)})
+    assert referee.goal_holds(GOAL), (
+        cell.object_state("socket").position,
+        cell.object_state("peg").position,
+    )

@@ -454,9 +454,32 @@ class RosCell:
         return q.copy()
 
     def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
+        self.run_trajectories({arm: trajectory})
+
+    def run_trajectories(self, trajectories) -> None:
+        """Each arm's trajectory sent at once (both arms carrying a joined pair: the bridge
+        starts each as it arrives, a control step or two apart), each watched to its end as
+        one alone is."""
+        start = self.status()  # one status: the trajectories are sent back to back
+        pending = {arm: self._send_trajectory(arm, t, start) for arm, t in trajectories.items()}
+        longest = max(t.duration for t in trajectories.values())
+
+        def done() -> bool:
+            for arm in [a for a, ended in pending.items() if ended()]:
+                del pending[arm]
+            return not pending
+
+        timeout = self.s.trajectory_timeout_s + 2.0 * longest
+        arms = " and ".join(trajectories)
+        self._wait(done, timeout, f"end of the {arms} trajectory ({longest:.1f} s)")
+
+    def _send_trajectory(
+        self, arm: str, trajectory: JointTrajectory, start: GetCellStatus.Response
+    ) -> Callable[[], bool]:
+        """Publish `arm`'s trajectory (`start`: the bridge's status just before); returns
+        whether it has ended (raising when the bridge rejected it or died meanwhile)."""
         if arm not in self.trajectory_pubs:
             raise ValueError(f"arm must be 'left' or 'right', got {arm!r}")
-        start = self.status()
         restarts = self.bridge_restarts  # a bridge back before it was sent: it runs there
         final = trajectory.positions[-1]
         watch = TrajectoryWatch(
@@ -486,8 +509,7 @@ class RosCell:
                 command = None if self.command is None else self.command[layout]
             return watch.update(int(status.control_steps), list(status.busy_arms), command)
 
-        timeout = self.s.trajectory_timeout_s + 2.0 * trajectory.duration
-        self._wait(done, timeout, f"end of the {arm} trajectory ({trajectory.duration:.1f} s)")
+        return done
 
     def run_policy(
         self,

@@ -42,6 +42,8 @@
     (UnsafeConf ?h - gripper ?q - conf)
     (UnsafeBiOp ?a - skill ?ql - conf ?qr - conf)
     (SafeBiOp ?a - skill ?hl - gripper ?hr - gripper ?ql - conf ?qr - conf)
+    (JoinedPlacement ?h - gripper ?o - obj ?g - grasp ?q - conf ?h2 - gripper ?o2 - obj ?g2 - grasp ?q2 - conf ?r - region ?p - pose ?p2 - pose ?t - traj)
+    (Joined ?o1 - obj ?o2 - obj)
   )
   (:derived (UnsafeConf ?h - gripper ?q - conf)
     (exists (?o - obj ?p - pose) (and (ReachConf ?h ?q) (AtPose ?o ?p) (not (CFreeConf ?h ?q ?o ?p)))))
@@ -51,6 +53,10 @@
     (exists (?o - obj ?p - pose) (and (BiStart ?a ?ql ?qr) (AtPose ?o ?p) (not (BiOpClear ?a ?ql ?qr ?o ?p)))))
   (:derived (SafeBiOp ?a - skill ?hl - gripper ?hr - gripper ?ql - conf ?qr - conf)
     (and (BiArms ?a ?hl ?hr) (BiStart ?a ?ql ?qr) (not (UnsafeBiOp ?a ?ql ?qr))))
+  (:derived (Joined ?o1 - obj ?o2 - obj)
+    (Contact ?o1 ?o2))
+  (:derived (Joined ?o1 - obj ?o2 - obj)
+    (Contact ?o2 ?o1))
   (:action transit
     :parameters (?h - gripper ?q1 - conf ?q2 - conf ?t - traj)
     :precondition (and (AtConf ?h ?q1) (HandEmpty ?h) (CanMove ?h) (FreeMotion ?h ?q1 ?t ?q2) (not (UnsafeConf ?h ?q2)))
@@ -71,8 +77,12 @@
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj ?p0 - pose)
     :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (Container ?r) (PickedBy ?h ?o ?p0))
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (In ?r ?o) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
+  (:action place-joined
+    :parameters (?h - gripper ?o - obj ?g - grasp ?q - conf ?h2 - gripper ?o2 - obj ?g2 - grasp ?q2 - conf ?r - region ?p - pose ?p2 - pose ?t - traj)
+    :precondition (and (AtConf ?h ?q) (AtConf ?h2 ?q2) (AtGrasp ?h ?o ?g) (AtGrasp ?h2 ?o2 ?g2) (Joined ?o ?o2) (not (Container ?r)) (JoinedPlacement ?h ?o ?g ?q ?h2 ?o2 ?g2 ?q2 ?r ?p ?p2 ?t))
+    :effect (and (AtPose ?o ?p) (AtPose ?o2 ?p2) (On ?o ?r) (On ?o2 ?r) (HandEmpty ?h) (HandEmpty ?h2) (not (AtGrasp ?h ?o ?g)) (not (AtGrasp ?h2 ?o2 ?g2))))
   (:action insert
     :parameters (?g_left_socket - grasp ?g_right_peg - grasp ?q_left - conf ?q_left_eff - conf ?q_right - conf ?q_right_eff - conf)
     :precondition (and (AtConf left ?q_left) (AtConf right ?q_right) (AtGrasp left socket ?g_left_socket) (AtGrasp right peg ?g_right_peg) (BiHoldGrasp insert left socket ?g_left_socket) (BiHoldGrasp insert right peg ?g_right_peg) (BiConf insert ?q_left ?q_right ?q_left_eff ?q_right_eff) (SafeBiOp insert left right ?q_left ?q_right))
-    :effect (DoneBiOp insert))
+    :effect (and (AtConf left ?q_left_eff) (AtConf right ?q_right_eff) (Contact peg socket) (DoneBiOp insert) (not (AtConf left ?q_left)) (not (AtConf right ?q_right))))
 )

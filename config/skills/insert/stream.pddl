@@ -53,6 +53,12 @@
     :domain (and (BiStart ?a ?ql ?qr) (Pose ?o ?p))
     :outputs ()
     :certified (BiOpClear ?a ?ql ?qr ?o ?p))
+  ; poses p, p2 of the joined pair resting on region r and both arms' straight carry t there from where skill a leaves them (q, q2), by IK
+  (:stream plan-joined-placement
+    :inputs (?a ?h ?h2 ?ql ?qr ?q ?q2 ?o ?o2 ?g ?g2 ?r)
+    :domain (and (BiArms ?a ?h ?h2) (BiConf ?a ?ql ?qr ?q ?q2) (BiHolds ?a ?h ?o) (BiHolds ?a ?h2 ?o2) (Grasp ?h ?o ?g) (Grasp ?h2 ?o2 ?g2) (Stackable ?o ?r))
+    :outputs (?p ?p2 ?t)
+    :certified (JoinedPlacement ?h ?o ?g ?q ?h2 ?o2 ?g2 ?q2 ?r ?p ?p2 ?t))
   ; skill a can start with h holding o at grasp g: as its demonstrations held o
   (:stream test-biop-grasp
     :inputs (?a ?h ?o ?g)

@@ -45,6 +45,11 @@ class CellInterface(Protocol):
 
     def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None: ...
 
+    def run_trajectories(self, trajectories: Mapping[str, JointTrajectory]) -> None:
+        """Several arms' trajectories started together and run to their ends (both arms
+        carrying a joined pair)."""
+        ...
+
     def run_policy(
         self,
         policy: PolicyStepper,
@@ -139,7 +144,11 @@ class InProcessCell:
         return self.bridge.joint_positions()
 
     def run_trajectory(self, arm: str, trajectory: JointTrajectory) -> None:
-        self.bridge.submit_trajectory(arm, trajectory)
+        self.run_trajectories({arm: trajectory})
+
+    def run_trajectories(self, trajectories: Mapping[str, JointTrajectory]) -> None:
+        for arm, trajectory in trajectories.items():  # all start at this control step
+            self.bridge.submit_trajectory(arm, trajectory)
         while self.bridge.busy():
             self.bridge.step()
             self.control_steps += 1

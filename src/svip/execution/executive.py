@@ -40,6 +40,8 @@ from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import (
     PrimitiveError,
     back_off_trajectory,
+    joined_carry,
+    joined_timing,
     pick_trajectory,
     place_trajectory,
     timed,
@@ -471,6 +473,7 @@ class Executive:
             "pick": self._pick,
             "place": self._place,
             "drop": self._place,
+            "place-joined": self._place_joined,
         }.get(step.action)
         if handler is None:
             raise StepFailed(f"no executor for action '{step.action}'")
@@ -592,6 +595,9 @@ class Executive:
             return
         if step.kind == LEARNED_SKILL:
             arms = list(self.displaced)
+        elif step.action == "place-joined":  # carried from where both arms hold the pair
+            self.displaced.clear()
+            return
         elif step.arm in self.displaced and step.action in ("transit", "transfer"):
             self.displaced.pop(step.arm)
             return
@@ -785,6 +791,70 @@ class Executive:
             self._check_dropped(obj, step.arguments["?r"], seen)
             return
         self._check_placed(obj, target, seen)
+
+    def _place_joined(self, step: PlanStep) -> None:
+        """Both arms set a joined pair down on a region (the inserted peg and socket, each arm
+        holding one): a straight carry of both grippers on one clock by the same shift, which
+        brings the first part's centre over the plan's pose and the lower part's floor
+        joined_release above the region, from the measured joints and the parts as perceived
+        (the plan's grasps are the ones before the skill that joined them); then each gripper
+        opens in place in turn, the partner's first, and backs off along its axis. Both parts
+        must then be seen on the region."""
+        arms = (step.arguments["?h"], step.arguments["?h2"])
+        objs = (step.arguments["?o"], step.arguments["?o2"])
+        region = step.arguments["?r"]
+        self.cell.hold(tolerance=self.settings.command_lag_tolerance)
+        scene = self.observe()
+        seen = {o: scene.objects.get(o) for o in objs}
+        if missing := [o for o, v in seen.items() if v is None]:
+            raise StepFailed(f"place-joined: {', '.join(missing)} not seen")
+        for arm, obj in zip(arms, objs, strict=True):
+            if scene.q[GRIPPER[arm]] < self.settings.grasp_min_opening:
+                raise StepFailed(f"place-joined {obj}: the {arm} gripper closed on nothing")
+        regions = {r.name: r for r in self.planner.all_regions()}
+        surface = regions[region].z if region in regions else 0.0
+        objects = cell_config().objects
+        floor = min(float(seen[o].centre[2]) - objects[o].rest_z for o in objs)
+        target = np.asarray(step.values["?p"], dtype=np.float64)
+        shift = np.r_[
+            target[:2] - seen[objs[0]].centre[:2],
+            surface + self.planner.settings.joined_release - floor,
+        ]
+        q = self.cell.joint_positions()
+        try:
+            paths = joined_carry({a: q[ARM_JOINTS[a]] for a in arms}, shift)
+        except PrimitiveError as exc:
+            raise StepFailed(f"place-joined: {exc}") from exc
+        together = joined_timing(paths, 0.0, self._velocity(), self.settings.holding_speed)
+        try:
+            self.cell.run_trajectories(together)
+        except ValueError as exc:
+            raise StepFailed(f"place-joined: trajectories refused ({exc})") from exc
+        for arm in reversed(arms):  # the partner lets go first, then the arm that held the base
+            q = self.cell.joint_positions()
+            path = np.vstack([q[ARM_JOINTS[arm]]] * 2)
+            opening = np.array([q[GRIPPER[arm]], 1.0])
+            self._run(arm, timed(path, opening, self._velocity(), self.settings.speed))
+            self.holding.released(arm)
+        for arm in arms:
+            q = self.cell.joint_positions()
+            try:
+                back = back_off_trajectory(
+                    arm, q[ARM_JOINTS[arm]], self._velocity(), self.settings.release_retreat,
+                    self.settings.speed,
+                )  # fmt: skip
+            except PrimitiveError as exc:
+                raise StepFailed(f"place-joined: {arm} cannot back off ({exc})") from exc
+            self._run(arm, back)
+        self.touched.difference_update(objs)  # let go of: they rest where they are next seen
+        scene = self.observe()
+        for obj, pose in zip(objs, ("?p", "?p2"), strict=True):
+            part = scene.objects.get(obj)
+            if part is None:
+                self.say(f"place-joined {obj}: hidden after the release; checked when it is seen")
+                self.unchecked[obj] = pose_matrix(step.values[pose])[:3, 3]
+            elif region in regions and not regions[region].contains_xy(part.centre):
+                raise StepFailed(f"place-joined {obj}: seen outside {region}")
 
     def _check_dropped(self, obj: str, container: str, seen) -> None:
         """A drop lets go above the container: the object falls (and a tipped release pushes

@@ -75,6 +75,9 @@ class StreamSettings:
     collision_padding: float
     conf_clearance: float
     geometric_grasp: dict[str, Any]
+    # a joined pair is carried down until its lowest part's floor is this far above the region
+    # (both arms then let go: it drops this far)
+    joined_release: float = 0.003
 
     @classmethod
     @config_loader
@@ -98,6 +101,7 @@ class StreamSettings:
             collision_padding=float(raw["collision_padding_m"]),
             conf_clearance=float(raw["conf_clearance_m"]),
             geometric_grasp=dict(raw["geometric_grasp"]),
+            joined_release=float(raw["joined_release_m"]),
         )
 
 
@@ -189,6 +193,7 @@ class SViPStreams:
             "test-reachable": self.test_reachable,
             "test-safe-biop": self.test_safe_biop,
             "test-cfree-conf": self.test_cfree_conf,
+            "plan-joined-placement": self.plan_joined_placement,
         }
 
     # -- grasps -----------------------------------------------------------------------------
@@ -336,6 +341,72 @@ class SViPStreams:
         )
         for name, other in self.scene.objects.items():
             if name == obj:
+                continue
+            result = fcl.CollisionResult()
+            if fcl.collide(moved, other.shape().collision_object(), fcl.CollisionRequest(), result):
+                return False
+        return True
+
+    def plan_joined_placement(
+        self, _skill, arm, arm2, _ql, _qr, q, q2, obj, obj2, grasp, grasp2, region
+    ) -> Iterator[tuple]:
+        """Poses of a joined pair (obj held by `arm` at `grasp`, obj2 by arm2) resting on
+        `region`, and both arms' straight carry there from (q, q2), where a skill that joined
+        them leaves the arms: the pair keeps its orientation (a pure shift), each part's centre
+        lands inside the region (inset by the placement clearance, as sample_placement's) and
+        the lower part's floor joined_release above it, clear of the other objects, and IK
+        follows the shift for both arms (svip.primitives.joined_carry). The executive carries
+        the pair as it is held then (measured joints, the perceived parts)."""
+        from svip.primitives import PrimitiveError, joined_carry
+
+        poses = {}
+        for name, a, qa, g in ((obj, arm, q, grasp), (obj2, arm2, q2, grasp2)):
+            T = arm_kinematics(a).fk(np.asarray(qa, dtype=np.float64)).matrix @ np.linalg.inv(g)
+            poses[name] = T
+        if region in self.regions:
+            r = self.regions[region]
+            if r.container:
+                return
+            inset = self.settings.placement_clearance
+            hx, hy = r.half_x - inset, r.half_y - inset
+            boxes, surface = ({"x": (r.x - hx, r.x + hx), "y": (r.y - hy, r.y + hy)},), r.z
+        elif region == "table":
+            boxes, surface = self.settings.placement_boxes, TABLE_Z
+        else:
+            return
+        objects = cell_config().objects
+        centres = {n: T[:3, 3] for n, T in poses.items()}
+        # each part's floor as it rests (lying as it is held: its rest_z below its centre)
+        floor = min(float(centres[n][2]) - objects[n].rest_z for n in centres)
+        dz = surface + self.settings.joined_release - floor
+        offset = centres[obj2][:2] - centres[obj][:2]
+        for _ in range(self.settings.placement_attempts):
+            box = boxes[self.rng.choice(len(boxes))]
+            x, y = self.rng.uniform(*box["x"]), self.rng.uniform(*box["y"])
+            x2, y2 = x + offset[0], y + offset[1]
+            if not (box["x"][0] <= x2 <= box["x"][1] and box["y"][0] <= y2 <= box["y"][1]):
+                continue
+            shift = np.array([x - centres[obj][0], y - centres[obj][1], dz])
+            placed = {
+                n: np.r_[centres[n] + shift, math.atan2(T[1, 0], T[0, 0])] for n, T in poses.items()
+            }
+            if not all(self._clear_of_others(n, placed[n], set(placed)) for n in placed):
+                continue
+            try:
+                paths = joined_carry({arm: q, arm2: q2}, shift)
+            except PrimitiveError:
+                continue
+            yield placed[obj], placed[obj2], {"paths": paths, "shift": shift}
+
+    def _clear_of_others(self, obj: str, pose: np.ndarray, besides: set[str]) -> bool:
+        """`obj` at `pose` (its placement clearance around it) touches no perceived object but
+        those `besides` (the parts of a pair touch each other)."""
+        perceived = self.scene.objects.get(obj)
+        if perceived is None:
+            return False
+        moved = perceived.shape_at(pose).collision_object(self.settings.placement_clearance)
+        for name, other in self.scene.objects.items():
+            if name in besides:
                 continue
             result = fcl.CollisionResult()
             if fcl.collide(moved, other.shape().collision_object(), fcl.CollisionRequest(), result):

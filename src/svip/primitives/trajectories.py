@@ -198,3 +198,41 @@ def back_off_trajectory(
     back = Pose(here.position - distance * here.rotation[:, 0], here.rotation)
     path = cartesian_path(kin, _straight(here, back), q_start)
     return timed(path, 1.0, velocity_limits, speed)
+
+
+def joined_carry(
+    q_start: dict[str, np.ndarray], shift: np.ndarray, spacing: float = 0.01
+) -> dict[str, np.ndarray]:
+    """Both arms' joint paths (each (K, 6), the same K) that move both gripper centres by the
+    same `shift` (m, world) in a straight line, their rotations kept: two arms carrying the
+    two parts of a joined pair (the inserted peg and socket) as one rigid body. Waypoint k of
+    one arm goes with waypoint k of the other (run them on one clock: joined_timing)."""
+    shift = np.asarray(shift, dtype=np.float64).reshape(3)
+    paths = {}
+    for arm, q in q_start.items():
+        kin = arm_kinematics(arm)
+        here = kin.fk(np.asarray(q, dtype=np.float64))
+        there = Pose(here.position + shift, here.rotation)
+        paths[arm] = cartesian_path(kin, _straight(here, there, spacing), q)
+    return paths
+
+
+def joined_timing(
+    paths: dict[str, np.ndarray],
+    gripper: float,
+    velocity_limits: np.ndarray,
+    speed: float = 0.5,
+) -> dict[str, JointTrajectory]:
+    """One trajectory per arm on a common clock: every segment takes as long as the slower
+    arm needs for it (each joint at most speed * its limit), so that the grippers keep their
+    distance (timed alone, each arm would reach its waypoints at its own times and the pair
+    held between them be pulled apart)."""
+    arms = list(paths)
+    joined = np.hstack([paths[a] for a in arms])
+    limits = np.tile(np.asarray(velocity_limits, dtype=np.float64) * speed, len(arms))
+    timing = JointTrajectory.from_path(joined, limits)
+    out = {}
+    for k, arm in enumerate(arms):
+        positions = np.column_stack([joined[:, 6 * k : 6 * k + 6], np.full(len(joined), gripper)])
+        out[arm] = JointTrajectory(timing.times, positions)
+    return out

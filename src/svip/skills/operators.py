@@ -90,13 +90,30 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "BiPose": (_A, _O, _P),
     "BiHolds": (_A, _H, _O),
     "BiHoldGrasp": (_A, _H, _O, _G),
+    # both arms, each holding one of two joined objects, set them down together on r
+    "JoinedPlacement": (
+        _H,
+        _O,
+        _G,
+        _Q,
+        ("?h2", "gripper"),
+        ("?o2", "obj"),
+        ("?g2", "grasp"),
+        ("?q2", "conf"),
+        _R,
+        _P,
+        ("?p2", "pose"),
+        _T,
+    ),
     # derived
+    "Joined": (("?o1", "obj"), ("?o2", "obj")),
     "UnsafeConf": (_H, _Q),
     "UnsafeBiOp": (_A, ("?ql", "conf"), ("?qr", "conf")),
     "SafeBiOp": (_A, ("?hl", "gripper"), ("?hr", "gripper"), ("?ql", "conf"), ("?qr", "conf")),
 }
-DERIVED = ("UnsafeConf", "UnsafeBiOp", "SafeBiOp")
-PRIMITIVES = ("transit", "transfer", "pick", "place", "drop")
+DERIVED = ("UnsafeConf", "UnsafeBiOp", "SafeBiOp", "Joined")
+# place-joined is in the domain of a skill that ends with its objects in contact (joined_actions)
+PRIMITIVES = ("transit", "transfer", "pick", "place", "drop", "place-joined")
 
 
 @dataclass(frozen=True)
@@ -204,6 +221,59 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
     return transit, transfer, pick, put("place", False), put("drop", True)
 
 
+# place-joined's certificate's variables, in JoinedPlacement's order
+JOINED_PLACEMENT = ("?h", "?o", "?g", "?q", "?h2", "?o2", "?g2", "?q2", "?r", "?p", "?p2", "?t")
+
+
+def joined_actions() -> tuple[tuple[ActionSchema, ...], tuple[Axiom, ...]]:
+    """What a skill that ends with its two objects in contact (the insertion: the peg in the
+    socket, each arm holding one) brings to the domain: place-joined, both arms setting the
+    joined pair down on a region together (a straight carry, then both let go), and Joined,
+    Contact either way round (Pr(G) writes it in sorted order, the arms hold it in theirs).
+    Neither arm may carry its part alone: the other holds the partner (and an inserted peg let
+    go of falls out of the socket, docs/decisions.md)."""
+    h2, o2, g2, q2, p2 = (
+        ("?h2", "gripper"), ("?o2", "obj"), ("?g2", "grasp"), ("?q2", "conf"), ("?p2", "pose"),
+    )  # fmt: skip
+    place_joined = ActionSchema(
+        "place-joined",
+        (_H, _O, _G, _Q, h2, o2, g2, q2, _R, _P, p2, _T),
+        (
+            L("AtConf", "?h", "?q"),
+            L("AtConf", "?h2", "?q2"),
+            L("AtGrasp", "?h", "?o", "?g"),
+            L("AtGrasp", "?h2", "?o2", "?g2"),
+            L("Joined", "?o", "?o2"),
+            N("Container", "?r"),
+            L("JoinedPlacement", *JOINED_PLACEMENT),
+        ),
+        (
+            ("AtPose", "?o", "?p"),
+            ("AtPose", "?o2", "?p2"),
+            ("On", "?o", "?r"),
+            ("On", "?o2", "?r"),
+            ("HandEmpty", "?h"),
+            ("HandEmpty", "?h2"),
+        ),
+        (("AtGrasp", "?h", "?o", "?g"), ("AtGrasp", "?h2", "?o2", "?g2")),
+    )
+    o1 = ("?o1", "obj")
+    joined = tuple(
+        Axiom(("Joined", "?o1", "?o2"), (o1, o2), (L("Contact", *pair),))
+        for pair in (("?o1", "?o2"), ("?o2", "?o1"))
+    )
+    return (place_joined,), joined
+
+
+def joins(skill: Skill) -> tuple[str, str] | None:
+    """The two objects a skill leaves joined: those its arms hold at its start when it ends
+    with them in contact (sorted, as Pr(G) writes Contact); None for any other skill."""
+    if not skill.ends_in_contact:
+        return None
+    held = sorted(a[2] for a in pr(skill.g_pre, Symbols("?")).atoms if a[0] == "AtGrasp")
+    return (held[0], held[1]) if len(held) == 2 else None
+
+
 def safety_axioms() -> tuple[Axiom, ...]:
     ql, qr = ("?ql", "conf"), ("?qr", "conf")
     unsafe_conf = Axiom(
@@ -292,6 +362,13 @@ def bimanual_operator(
     if skill.ends_in_contact:
         ql2, qr2 = f"?q_{hl}_eff", f"?q_{hr}_eff"
         params.update({ql2: "conf", qr2: "conf"})
+        # the arms are where the skill leaves them, each still holding its part, the parts in
+        # contact (joined): neither moves alone after it, both may set the pair down together
+        # (place-joined)
+        add |= {("AtConf", hl, ql2), ("AtConf", hr, qr2)}
+        delete |= {("AtConf", hl, ql), ("AtConf", hr, qr)}
+        if (pair := joins(skill)) is not None:
+            add.add(("Contact", *pair))
     else:
         eff = _eff_grounding(skill, pre, tol)
         ql2, qr2 = _arm_conf(eff, hl, "G_eff"), _arm_conf(eff, hr, "G_eff")
@@ -508,6 +585,28 @@ def stream_declarations(
                 "configuration never meets an AtConf of h)",
             )
         )
+    if "JoinedPlacement" in precondition_preds:
+        streams.append(
+            S(
+                "plan-joined-placement",
+                ("?a", "?h", "?h2", "?ql", "?qr", "?q", "?q2", "?o", "?o2", "?g", "?g2", "?r"),
+                (
+                    ("BiArms", "?a", "?h", "?h2"),
+                    ("BiConf", "?a", "?ql", "?qr", "?q", "?q2"),
+                    ("BiHolds", "?a", "?h", "?o"),
+                    ("BiHolds", "?a", "?h2", "?o2"),
+                    ("Grasp", "?h", "?o", "?g"),
+                    ("Grasp", "?h2", "?o2", "?g2"),
+                    ("Stackable", "?o", "?r"),
+                ),
+                ("?p", "?p2", "?t"),
+                # its poses feed no other stream (no Pose fact): the chain of generators,
+                # and with it the search depth of every plan with the insertion, stays 3
+                (("JoinedPlacement", *JOINED_PLACEMENT),),
+                "poses p, p2 of the joined pair resting on region r and both arms' straight "
+                "carry t there from where skill a leaves them (q, q2), by IK",
+            )
+        )
     if "BiHoldGrasp" in precondition_preds:
         streams.append(
             S(
@@ -562,14 +661,17 @@ def build_domain(
     names = [s.name for s in skills]
     if len(set(names)) != len(names):
         raise ValueError(f"two skills with the same name: {names}")
-    actions = primitive_actions() + tuple(bimanual_operator(s, tol, containers) for s in skills)
+    joined, joined_axioms = joined_actions() if any(joins(s) for s in skills) else ((), ())
+    actions = (
+        primitive_actions() + joined + tuple(bimanual_operator(s, tol, containers) for s in skills)
+    )
     model = DomainModel(
         name,
         dict(TYPES),
         _constants(skills, table),
         dict(PREDICATES),
         actions,
-        safety_axioms(),
+        safety_axioms() + joined_axioms,
         stream_declarations(skills, actions),
         skills,
     )
