@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import os
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,42 +40,72 @@ def svip(*command: str) -> str:
     return done.stdout
 
 
+def run_base(base: Path) -> Path:
+    """The folder the recordings of this test run live in: `base` (the session's base temp),
+    or under pytest-xdist (scripts/test.sh runs the suite on workers) the run's base temp
+    above every worker's own (popen-gwN), so each recording is made once for the whole run."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    return base.parent if worker and base.name == f"popen-{worker}" else base
+
+
+@contextlib.contextmanager
+def made_once(out: Path, printed: dict[Path, str]) -> Iterator[bool]:
+    """Yields whether `out` is still to be made, holding its lock (the workers of a run wait
+    for the one making it); what the command printed is kept beside it (out.printed) and read
+    into `printed` where another worker made it."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(f"{out}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        said = Path(f"{out}.printed")
+        if said.is_file():
+            printed.setdefault(out, said.read_text())
+            yield False
+            return
+        yield True
+        if out in printed:
+            said.write_text(printed[out])
+
+
 def record_demos(base: Path, n: int, noise: bool = False) -> Path:
-    """`svip demos --n N [--noise]` into base/demos-N[-noise] (kept for the session); the
-    folder with the bags and index.json. svip demos is resumable, so this is cheap the second
-    time."""
-    out = base / f"demos-{n}{'-noise' if noise else ''}"
-    if not (out / "index.json").is_file():
-        command = ["demos", "--n", str(n), "--out", str(out)] + (["--noise"] if noise else [])
-        RECORDING_OUTPUT[out] = svip(*command)
+    """`svip demos --n N [--noise]` into base/demos-N[-noise] (kept for the session, the run's
+    under xdist: run_base); the folder with the bags and index.json."""
+    out = run_base(base) / f"demos-{n}{'-noise' if noise else ''}"
+    with made_once(out, RECORDING_OUTPUT) as to_make:
+        if to_make:
+            command = ["demos", "--n", str(n), "--out", str(out)] + (["--noise"] if noise else [])
+            RECORDING_OUTPUT[out] = svip(*command)
     return out
 
 
 def segmented_skills(base: Path, n: int) -> Path:
-    """`svip segment` of record_demos(base, n) into base/skills-N (kept for the session): the
-    folder with domain.pddl, stream.pddl and the skill dataset."""
+    """`svip segment` of record_demos(base, n) into base/skills-N (kept for the session, the
+    run's under xdist): the folder with domain.pddl, stream.pddl and the skill dataset."""
     demos = record_demos(base, n)
-    skills = base / f"skills-{n}"
-    if not (skills / "domain.pddl").is_file():
-        svip("segment", str(demos), "--out", str(skills), "--quiet")
+    skills = run_base(base) / f"skills-{n}"
+    printed: dict[Path, str] = {}
+    with made_once(skills, printed) as to_make:
+        if to_make:
+            printed[skills] = svip("segment", str(demos), "--out", str(skills), "--quiet")
     return skills
 
 
 def record_handoff_demos(base: Path, n: int) -> Path:
     """`svip demos --task handoff --episodes N` into base/handoff-demos-N (kept for the
-    session); the folder with the bags and index.json."""
-    out = base / f"handoff-demos-{n}"
-    if not (out / "index.json").is_file():
-        command = ["demos", "--task", "handoff", "--episodes", str(n), "--out", str(out)]
-        RECORDING_OUTPUT[out] = svip(*command)
+    session, the run's under xdist); the folder with the bags and index.json."""
+    out = run_base(base) / f"handoff-demos-{n}"
+    with made_once(out, RECORDING_OUTPUT) as to_make:
+        if to_make:
+            command = ["demos", "--task", "handoff", "--episodes", str(n), "--out", str(out)]
+            RECORDING_OUTPUT[out] = svip(*command)
     return out
 
 
 def segmented_handoff(base: Path, n: int) -> Path:
     """`svip segment` of record_handoff_demos(base, n) into base/handoff-skills-N (kept for
-    the session)."""
+    the session, the run's under xdist)."""
     demos = record_handoff_demos(base, n)
-    skills = base / f"handoff-skills-{n}"
-    if not (skills / "domain.pddl").is_file():
-        SEGMENT_OUTPUT[skills] = svip("segment", str(demos), "--out", str(skills), "--quiet")
+    skills = run_base(base) / f"handoff-skills-{n}"
+    with made_once(skills, SEGMENT_OUTPUT) as to_make:
+        if to_make:
+            SEGMENT_OUTPUT[skills] = svip("segment", str(demos), "--out", str(skills), "--quiet")
     return skills
