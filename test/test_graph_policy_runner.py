@@ -77,6 +77,7 @@ class FakeCell:
                                             RELIABLE)  # fmt: skip
         self.points = node.create_publisher(PointCloud2, "perception/points", SENSOR)
         self.actions: list[list[float]] = []
+        self.sent = 0  # rounds of a joint state and a cloud published
         self.lock = threading.Lock()
         # The count must see every action: the reader keeps far more than the runner's COMMAND
         # depth (50), so a test executor starved for a second on a loaded machine (as in a
@@ -102,7 +103,9 @@ class FakeCell:
             60,
             "the runner's subscriptions",
         )
-        time.sleep(0.2)  # a joint state and a cloud reach it
+        # then a few of each sent to the matched readers (joint states reliable), not a sleep
+        sent = self.sent
+        wait_for(lambda: self.sent >= sent + 5, 30, "joint states and clouds sent once matched")
 
     def on_action(self, msg) -> None:
         with self.lock:
@@ -116,6 +119,7 @@ class FakeCell:
         while not self.stop.is_set():
             self.joints.publish(conv.cell_joint_state(time.time() % 1000, START))
             self.points.publish(self.cloud)
+            self.sent += 1
             time.sleep(0.02)
 
 

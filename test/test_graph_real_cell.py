@@ -182,8 +182,11 @@ def test_commands_beyond_the_limits_are_refused_and_nothing_moves(module_ros_nod
         send()
         text = wait_for(rejected.latest, 30, f"the refusal of {why}").data
         assert words in text, text
-    time.sleep(1.0)  # the adapter's commands go on meanwhile, none of them moved
-    np.testing.assert_allclose(np.array(commands.latest().data), applied, atol=1e-9)
+    # the adapter's 50 Hz commands go on meanwhile: the next 50 after the refusals, none moved
+    since = len(commands.all())
+    wait_for(lambda: len(commands.all()) >= since + 50, 60, "50 more of the adapter's commands")
+    for command in commands.all()[since:]:
+        np.testing.assert_allclose(np.array(command.data), applied, atol=1e-9)
     assert status(module_ros_node).busy_arms == []
 
 
