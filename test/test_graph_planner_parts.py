@@ -141,6 +141,13 @@ def test_a_task_names_the_graphs_cell_objects_and_skill() -> None:
         params["planner"]["skills"] == ["handoff"] and params["planner"]["switching"] == "learned"
     )
     assert "policy_runner" not in RosAgent().overrides()  # the graph file's skill, the insertion
+    # a run's regions (the reconfiguration setup's pad) go to the planner and to the monitor,
+    # which judges the steps' sub-goals on them (place-joined's (On socket pad))
+    pad = RosAgent(task="combined", regions=("pad:0.0,0.34,0.16,0.05",)).overrides()
+    assert pad["planner"]["regions"] == pad["scene_graph_monitor"]["regions"]
+    assert pad["scene_graph_monitor"]["regions"] == ["pad:0.0,0.34,0.16,0.05"]
+    assert pad["scene_graph_monitor"]["fixtures"] == ["bin"]  # the task's, kept beside them
+    assert "regions" not in RosAgent().overrides().get("scene_graph_monitor", {})
     models = RosAgent(models_dir="runs/m").overrides()  # the services serve the planner's models
     assert models["switching_conditions"]["models_dir"] == models["planner"]["models_dir"]
     assert models["feasibility"]["models_dir"] == models["planner"]["models_dir"]

@@ -189,6 +189,14 @@ def test_the_goal_plans_to_a_sequence_that_ends_with_the_pair_on_the_pad(planner
     assert 0.08 < np.linalg.norm(p2[:2] - p[:2]) < 0.12 and abs(p2[0] - p[0]) > 0.08
     paths = last.values["?t"]["paths"]
     assert set(paths) == {"left", "right"} and len(paths["left"]) == len(paths["right"])
+    # what the graph's monitor is asked to see after it, and the console is shown of it
+    from svip.execution.remote import summarize
+
+    summary = summarize(last, planner.domain)
+    assert {"(On socket pad)", "(On peg pad)", "(HandEmpty left)", "(HandEmpty right)"} <= set(
+        summary.subgoal
+    )
+    assert set(summary.paths) == {"left", "right"}
 
 
 def test_the_insertion_alone_still_ends_the_insertion_plan(planner) -> None:

@@ -8,6 +8,7 @@
     max_wait_s: 1.0              # ... for at most this much wall time
     objects: [peg, socket, pole] # object names a sub-goal may name before they are seen
     fixtures: [""]               # the task's fixtures (tasks.yaml: the combined task's bin): regions where objects.yaml puts them, not objects
+    regions: [""]                # named table regions, "NAME:X,Y,HALF_X,HALF_Y" (metres), as the planner's: steps' sub-goals On them (a setup's pad)
     frame_id: world
     feedback_period_s: 0.5       # feedback of a waiting sub-goal this often
     max_goals: 6                 # sub-goals watched at the same time (more are refused)

@@ -59,7 +59,7 @@ from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.held_account import HeldAccount, held_graph
 from svip.scene_graph.observation import Observation
-from svip.scene_graph.settings import fixture_regions, load_scene_graph_config
+from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
 from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
 from svip.skills.registry import find_skills
@@ -143,7 +143,15 @@ class SceneGraphMonitor(Node):
             raise ValueError("publish_rate_hz >= 0, feedback_period_s > 0, publish_depth >= 1")
 
         fixtures = tuple(f for f in declare(self, "fixtures", [""], "fixtures (the bin)") if f)
+        # the run's named table regions, as the planner's (a setup's pad: its sub-goals On it)
+        regions = [
+            Region.parse(r)
+            for r in declare(self, "regions", [""], "named regions NAME:X,Y,HALF_X,HALF_Y")
+            if r
+        ]
         config = load_scene_graph_config(config_name)
+        if regions:
+            config = config.with_regions((*config.regions, *regions))
         if fixtures:  # a task's fixtures are regions where the cell's layout puts them
             config = config.with_regions(
                 (*config.regions, *fixture_regions(cell_config(), fixtures))

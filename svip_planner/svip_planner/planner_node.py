@@ -446,7 +446,8 @@ class Feedback:
         self.send("executing", step.label)
 
     def on_event(self, text: str) -> None:
-        if text.startswith("step failed"):
+        if text.startswith("step failed") or text.startswith("the plan ran"):
+            # a step, or the goal not seen at the plan's end: why the plan is made again
             self.send("failed", text)
         elif text.startswith("replanning"):
             self.send("replanning", text)

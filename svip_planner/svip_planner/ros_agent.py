@@ -77,6 +77,8 @@ class RosAgent:
                 "perception_profile": self.perception,
             },
             "planner": planner,
+            # the monitor judges the steps' sub-goals on the same regions (On socket pad)
+            "scene_graph_monitor": {"regions": list(self.regions)} if self.regions else {},
             "switching_conditions": dict(services),
             "feasibility": dict(services),
         }

@@ -73,6 +73,8 @@ def _paths(step: PlanStep) -> dict[str, np.ndarray]:
     if step.arm is None:
         return {}
     value = step.values.get("?t")
+    if isinstance(value, dict) and "paths" in value:  # place-joined: both arms' carry
+        return {arm: np.asarray(p, dtype=np.float64) for arm, p in value["paths"].items()}
     if isinstance(value, dict):
         value = value.get("path")
     if value is None:
