@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import svip_main
 from recorded_demos import ROOT, record_demos
 
 from svip.bags import read_episode
@@ -226,8 +227,8 @@ def test_eval_runs_a_baseline_through_the_harness(trained, tmp_path, name) -> No
 
 
 def test_missing_checkpoint_names_the_training_command(tmp_path) -> None:
-    done = svip("eval", "--agent", "act", "--setup", "id", "--trials", "1",
-                "--baselines", str(tmp_path / "none"), timeout=120)  # fmt: skip
+    done = svip_main("eval", "--agent", "act", "--setup", "id", "--trials", "1",
+                     "--baselines", str(tmp_path / "none"))  # fmt: skip
     assert done.returncode == 2
     assert "svip train --baseline act" in done.stdout + done.stderr
 

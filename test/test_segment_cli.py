@@ -1,4 +1,5 @@
-"""`svip segment` and `svip graph` on freshly recorded demonstrations, run as a user would."""
+"""`svip segment` and `svip graph` on freshly recorded demonstrations, run as a user would (the
+checks of their errors through svip's main in this process: conftest.svip_main)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import svip_main
 from pddl.parser.domain import DomainParser
 from recorded_demos import ROOT, record_demos
 
@@ -125,17 +127,17 @@ def test_noisy_depth_gives_the_same_skeleton(noisy, tmp_path) -> None:
 def test_damaged_bags_give_a_clear_error_naming_the_file(clean, tmp_path, how) -> None:
     good = clean / "episode_0000"
     bad = damaged(good, tmp_path, how)
-    result = svip("segment", str(bad), "--quiet")
+    result = svip_main("segment", str(bad), "--quiet")
     assert result.returncode != 0
     output = result.stdout + result.stderr
     assert "Traceback" not in output
     assert str(bad) in output and ".mcap" in output, output
     # next to a good bag: the good one is segmented, the bad one reported, exit non-zero
-    both = svip("segment", str(good), str(bad), "--quiet")
+    both = svip_main("segment", str(good), str(bad), "--quiet")
     assert both.returncode == 1 and "Traceback" not in both.stdout + both.stderr
     assert "1 demonstrations segmented, 1 failed" in both.stdout
     # svip graph says the same
-    drawn = svip("graph", str(bad), "--out", str(tmp_path / "bad.png"))
+    drawn = svip_main("graph", str(bad), "--out", str(tmp_path / "bad.png"))
     assert drawn.returncode == 2 and str(bad) in drawn.stdout
     assert "Traceback" not in drawn.stdout + drawn.stderr
     assert not (tmp_path / "bad.png").exists()
@@ -144,7 +146,7 @@ def test_damaged_bags_give_a_clear_error_naming_the_file(clean, tmp_path, how) -
 def test_missing_bag_is_a_clear_error(tmp_path) -> None:
     missing = tmp_path / "no_such_bag"
     for command in (["segment", str(missing)], ["graph", str(missing), "--out", "x.png"]):
-        result = svip(*command)
+        result = svip_main(*command)
         assert result.returncode != 0 and f"{missing}: does not exist" in result.stdout
         assert "Traceback" not in result.stdout + result.stderr
 
@@ -158,5 +160,5 @@ def test_graph_draws_the_sequence_into_a_png(clean, tmp_path) -> None:
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 30_000
     assert [p.name for p in out.parent.iterdir()] == ["seq.png"]  # no temporary left behind
-    wrong = svip("graph", str(clean / "episode_0001"), "--out", str(tmp_path / "seq.jpg"))
+    wrong = svip_main("graph", str(clean / "episode_0001"), "--out", str(tmp_path / "seq.jpg"))
     assert wrong.returncode == 2 and "must name a .png file" in wrong.stdout

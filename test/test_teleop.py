@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import svip_main
 from recorded_demos import ROOT, run_svip
 
 from svip.action_layout import ARM_JOINTS, GRIPPER
@@ -143,7 +144,7 @@ def test_svip_teleop_records_a_key_script_as_a_bag_that_reads_back(tmp_path, set
     assert np.allclose(seen, seen[0], atol=0.01) and seen[0][2] < 0.05
     bad = tmp_path / "bad.keys"
     bad.write_text("2 f*3\nq\n")
-    result = svip("teleop", "--task", "handoff", "--keys", str(bad), "--out", str(out))
+    result = svip_main("teleop", "--task", "handoff", "--keys", str(bad), "--out", str(out))
     assert result.returncode == 2 and "line 2: 'q' is not a key" in result.stdout
 
 
