@@ -9,5 +9,11 @@ cd "$SVIP_ROOT"
 # test/conftest.py puts each test module on a free ROS domain of this host (no participant
 # there, none another run holds: svip.launch.domains), so parallel runs never cross-talk
 export ROS_LOG_DIR="$SVIP_ROOT/log/test-ros"
-# the slowest tests are listed at the end: the suite must stay well inside CI's budget
-exec "$VENV/bin/python" -m pytest -ra --durations=15 "$@"
+# Two pytest-xdist workers (SVIP_TEST_WORKERS, 0: one process), whole modules each
+# (--dist loadfile: a module's graph and fixtures are started once): the graph tests wait on
+# their nodes much of the time, so two modules at once fill the two cores. The slowest tests
+# are listed at the end: the suite must stay well inside CI's budget.
+workers="${SVIP_TEST_WORKERS:-2}"
+parallel=()
+[ "$workers" != 0 ] && parallel=(-n "$workers" --dist loadfile)
+exec "$VENV/bin/python" -m pytest -ra --durations=15 "${parallel[@]}" "$@"
