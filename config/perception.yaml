@@ -78,6 +78,14 @@ clouds:
   # edge of the plane by 1.6 mm) and below the peg's 20 mm top.
   table_clearance_m: 0.008
   mask_growth_px: 4
+  # A resting object's mask pixels higher than its model are an arm or gripper above it and
+  # cut, except where they rise from its own pixels by at most ramp_step_m from one pixel to
+  # the next, away from the arms and below the model's diagonal: the raised end of an object
+  # leaning on something (the tilted setups; cut, the tilted peg's cloud kept its lowest 2 cm
+  # and its box centre lay 18-48 mm off). 0: cut them all. Above a 45 deg ramp's rise over a
+  # pixel (about 1.5 mm) and 1.5 sigma of realistic depth noise between two pixels (3.3 mm):
+  # under that noise part of a raised end may stay cut.
+  ramp_step_m: 0.005
   # A lifted object of known model (a box-shaped object of objects.yaml: its shape) keeps only the points within its model's half-extents plus
   # held_trim_m of their median (along, across) and its height above it: a mask bled onto the
   # fingers that hold it takes finger points beside and above it. Relative to the object's own

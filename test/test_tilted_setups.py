@@ -1,20 +1,27 @@
 """The `tilted` setups (handoff: the cube, insertion: the peg, leaning on a fixed bar): what they
 draw (svip.cell.setups `lean:`), that the leaning object comes to rest on its support in the
-cell (a setup's settle_s), and what the handoff's learned grasp generator does with the tilted
-cube's cloud."""
+cell (a setup's settle_s), that perception keeps a leaning object's raised end, and what the
+handoff's learned grasp generator does with the tilted cube's cloud."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import mujoco
 import numpy as np
 import pytest
 
+from svip.cell.bridge import CellBridge
 from svip.cell.env import Cell
 from svip.cell.objects import object_registry
 from svip.cell.reward import contact_pairs
 from svip.cell.setups import ObjectPose, _lean_pose, sample_setup, setup_entry
+from svip.execution.cell import InProcessCell
+from svip.learning.skill_models import LearnedSkillModels
+from svip.perception.clouds import refine_masks
+from svip.perception.labels import Label
+from svip.perception.settings import load_perception_config
 
 # (task, the leaning object, its support)
 TILTED = [("handoff", "cube", "wedge"), ("insertion", "peg", "block")]
@@ -111,3 +118,73 @@ def test_a_tilt_its_support_cannot_hold_is_refused() -> None:
         _lean_pose(rng, "cube", {**lean, "support": "bin", "tilt": [0.4, 0.4]}, objects, "t")
     with pytest.raises(ValueError, match="side must be -1 or 1"):
         _lean_pose(rng, "cube", {**lean, "side": 0, "tilt": [0.4, 0.4]}, objects, "test")
+
+
+def test_a_resting_mask_keeps_its_ramp_above_its_model_not_a_step() -> None:
+    """refine_masks: of a resting peg's mask (model 2 cm high), the pixels higher than its
+    model are kept where they rise from it pixel by pixel (a leaning peg's raised end, 2 mm a
+    pixel up to 7.5 cm), and cut where they stand a step higher (a gripper 6 cm up that the mask
+    bled onto); with ramp_step_m 0 both are cut, as before."""
+    params = load_perception_config().cloud
+    peg = object_registry().label_of("peg")
+    labels = np.full((40, 80), int(Label.TABLE), dtype=np.uint8)
+    heights = np.zeros(labels.shape)
+    labels[15:25, 10:70] = peg
+    heights[15:25, 10:40] = 0.015  # the part lying low
+    heights[15:25, 40:70] = 0.015 + 0.002 * np.arange(1, 31)  # rising to 0.075
+    labels[10:15, 20:30] = peg  # bled onto a gripper above its low part
+    heights[10:15, 20:30] = 0.06
+    valid = np.ones(labels.shape, dtype=bool)
+    out = refine_masks(labels, heights, valid, params)
+    assert (out[15:25, 10:70] == peg).all()  # the ramp kept, all of it
+    assert (out[10:15, 20:30] == Label.BACKGROUND).all()  # the step cut
+    flat = refine_masks(labels, heights, valid, replace(params, ramp_step_m=0.0))
+    top = 2 * params.model_of("peg").half_extents[2] + params.table_clearance_m
+    assert (flat[15:25][heights[15:25] > top] == Label.BACKGROUND).all()
+
+
+def test_the_tilted_peg_is_perceived_along_its_length() -> None:
+    """Ideal perception of the tilted insertion's first frames: the peg's cloud spans its
+    length (its raised end is not cut at its model's height) and its box centre lies within
+    5 mm of the true centre (45 mm off at seed 7005 before the ramp was kept)."""
+    for seed in (7000, 7005):
+        bridge = CellBridge("tilted", seed, task="insertion")
+        scene, _ = InProcessCell(bridge, seed=seed).observe()
+        peg = scene.objects["peg"]
+        state = bridge.cell.object_state("peg")
+        along = (peg.cloud - state.position) @ true_rotation(bridge.cell, "peg")[:, 0]
+        assert along.max() - along.min() > 0.1, seed
+        assert np.linalg.norm(peg.centre - state.position) < 0.005, seed
+
+
+def test_the_handoff_grasps_follow_the_tilt_given_the_cubes_up_not_the_worlds() -> None:
+    """The handoff's learned tau generator on the tilted cube's perceived cloud (ideal, seed
+    7000: 33 deg): conditioned on the world's up, as the planner's streams
+    condition it, its grasps come straight down (the approach within 5 deg of vertical, off the
+    cube's nearest face normal by about the tilt); conditioned on the cube's own up (its axis
+    nearest the vertical, the simulator's) they follow the tilt (the approach within 8 deg of
+    a face normal): SE(3) equivariance in cloud and up together, which the perceived
+    upright box frames of the planner do not use."""
+    models = LearnedSkillModels.load("config/skills/handoff/models", "handoff")
+
+    def off(a: np.ndarray, b: np.ndarray) -> float:
+        return math.degrees(math.acos(min(1.0, abs(float(a @ b)))))
+
+    for seed in (7000,):
+        bridge = CellBridge("tilted", seed, task="handoff")
+        scene, _ = InProcessCell(bridge, seed=seed).observe()
+        R = true_rotation(bridge.cell, "cube")
+        k = int(np.argmax(np.abs(R[2])))
+        up = R[:, k] * np.sign(R[2, k])
+        tilt = math.degrees(math.acos(float(up[2])))
+        assert tilt > 15.0
+        cloud = scene.objects["cube"].cloud
+        for given, vertical_deg, face_deg in ((None, (0.0, 5.0), None), (up, None, (0.0, 8.0))):
+            taus = models.sample_tau("cube", cloud, 8, seed, up=given)
+            approach = taus[:, -1, :3, 0]  # the gripper's x: out between the fingers
+            face = np.median([min(off(a, R[:, j]) for j in range(3)) for a in approach])
+            down = np.median([off(a, np.array([0.0, 0.0, 1.0])) for a in approach])
+            if vertical_deg is not None:  # the world's up: straight down, the tilt off a face
+                assert down <= vertical_deg[1] and face >= 0.7 * tilt, (seed, down, face)
+            else:  # the cube's up: along a face normal, the tilt off the vertical
+                assert face <= face_deg[1] and down >= 0.7 * tilt, (seed, down, face)

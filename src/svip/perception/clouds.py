@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import open3d as o3d
-from scipy.ndimage import binary_dilation, find_objects
+from scipy.ndimage import binary_dilation, find_objects, grey_dilation
 from scipy.spatial import cKDTree
 
 from svip.cell.objects import BoxShape, ObjectRegistry
@@ -67,6 +67,10 @@ class CloudParams:
     # Object masks made consistent with the depth (see refine_masks; clearance 0: off).
     table_clearance_m: float = 0.008
     mask_growth_px: int = 4
+    # A resting object's mask pixels higher than its model are kept where they rise from its
+    # own pixels at most this much from one pixel to the next (an object leaning on something:
+    # a ramp, not a gripper above it); 0: cut them all (see refine_masks).
+    ramp_step_m: float = 0.005
     # A lifted object of known model keeps the points within its model plus this (trim_to_model).
     held_trim_m: float = 0.004
     # A resting object whose points spread past its footprint by more than this loses those
@@ -128,6 +132,7 @@ class CloudParams:
             occlusion_margin_m=float(m.get("occlusion_margin_m", default.occlusion_margin_m)),
             table_clearance_m=float(m.get("table_clearance_m", default.table_clearance_m)),
             mask_growth_px=int(m.get("mask_growth_px", default.mask_growth_px)),
+            ramp_step_m=float(m.get("ramp_step_m", default.ramp_step_m)),
             held_trim_m=float(m.get("held_trim_m", default.held_trim_m)),
             overflow_m=float(m.get("overflow_m", default.overflow_m)),
             footprints=tuple(
@@ -194,6 +199,7 @@ class Perception:
 
 
 _SQUARE = np.ones((3, 3), dtype=bool)  # a ring of one pixel in every direction
+_ARM_LABELS = (int(Label.ROBOT), int(Label.GRIPPER_LEFT), int(Label.GRIPPER_RIGHT))
 
 
 def camera_points(depth: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -385,6 +391,21 @@ def resting_floor(
     return None if held else table_height
 
 
+def _ramp(seed: np.ndarray, candidates: np.ndarray, heights: np.ndarray, step: float) -> np.ndarray:
+    """The candidate pixels reached from the seed pixels through neighbours (8-connected), each
+    no more than `step` higher than the highest reached pixel beside it."""
+    reached = seed & candidates
+    pending = candidates & ~reached
+    while pending.any():
+        beside = grey_dilation(np.where(reached, heights, -np.inf), footprint=_SQUARE)
+        new = pending & (heights - beside <= step)
+        if not new.any():
+            break
+        reached |= new
+        pending &= ~new
+    return reached
+
+
 def refine_masks(
     labels: np.ndarray, heights: np.ndarray, valid: np.ndarray, params: CloudParams
 ) -> np.ndarray:
@@ -396,7 +417,9 @@ def refine_masks(
       object's (a mask that fell short of its border), grown up to mask_growth_px pixels;
     - for an object of known model resting on the table, pixels higher than its model (by
       more than the clearance) are not its (an arm or gripper above it), and are not grown
-      into.
+      into, unless they rise from its own pixels by less than ramp_step_m from pixel to pixel,
+      away from the arms (its raised end when it leans on something: a gripper above stands a
+      step higher, and a finger's face seen aslant lies next to the gripper's pixels).
     `heights` (H, W) are the pixels' heights above the table plane, `valid` where the depth
     is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
     out = labels.copy()
@@ -420,6 +443,16 @@ def refine_masks(
                 # it rests on the table (most of it is no higher than its model): what the
                 # mask holds higher up is an arm or gripper above it that it bled onto
                 inside = above & (heights_w <= top)
+                if params.ramp_step_m > 0 and (mask & above & ~inside).any():
+                    # no higher than the model's diagonal, and not near an arm within that
+                    # height: a finger's face seen aslant rises smoothly too (a gripper high up
+                    # that hides part of the object is no such finger)
+                    reach = 2 * float(np.linalg.norm(model.half_extents)) + clearance
+                    near = np.isin(labels_w, _ARM_LABELS) & (heights_w <= reach)
+                    if near.any():
+                        near = binary_dilation(near, _SQUARE, params.mask_growth_px)
+                    rising = mask & above & (heights_w <= reach) & ~near
+                    inside |= _ramp(mask & inside, rising, heights_w, params.ramp_step_m)
                 out_w[mask & above & ~inside] = Label.BACKGROUND
         grown = mask & inside
         for _ in range(params.mask_growth_px):
