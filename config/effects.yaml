@@ -57,3 +57,7 @@ held_account:
   # in has fallen: the account ends (moving by a centimetre or two in the fingers is beyond
   # what perception of a held object can tell, see svip.scene_graph.held_account)
   agreement_m: 0.05
+  # the grasp takes the object's axis and its centre across from the closed fingers (a level
+  # parallel gripper squares an object between them), where their closing axis is within this
+  # of level and of square to the object's axis as seen resting (svip.scene_graph.held_account)
+  pinch_within_deg: 30.0

@@ -20,6 +20,7 @@ HALF = np.array([0.06, 0.01, 0.01])  # a peg lying on the table
 REST = np.array([0.1, 0.5, 0.01])
 DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # a gripper pointing down (w-first)
 AXIS = np.array([math.cos(0.3), math.sin(0.3), 0.0])  # the peg's, lying at yaw 0.3
+GRIP = quat_mul(yaw_quat(0.3), DOWN)  # pointing down, its fingers closing across the peg
 
 
 def top_face(centre, yaw: float, half=HALF) -> np.ndarray:
@@ -76,7 +77,7 @@ def picked(stream: Stream):
     far = make_pose(REST + np.array([0.0, 0.0, 0.3]), DOWN)
     for k in range(6):  # resting, clear of the gripper: the median of the last 5 fixes it
         assert stream.step(far, REST + np.array([0.001 * (k % 2), 0.0, 0.0])) == {}
-    grasp = make_pose(REST + np.array([0.02, 0.0, 0.02]), DOWN)
+    grasp = make_pose(REST + np.array([0.001, 0.0, 0.02]) + 0.02 * AXIS, GRIP)
     # the gripper closing over it hides half of it: a box fitted 3 cm off, not used for the grasp
     half = top_face(REST + 0.03 * AXIS, 0.3, np.array([0.03, 0.01, 0.01]))
     assert stream.step(grasp, REST + 0.03 * AXIS, cloud=half) == {}
@@ -90,7 +91,7 @@ def test_a_held_object_moves_with_its_gripper_at_the_grasp_fixed_at_rest() -> No
     assert np.allclose(poses["peg"][:3], REST + np.array([0.001, 0.0, 0.0]), atol=1e-9)
     assert yaw_of(poses["peg"][3:]) == pytest.approx(0.3)
     # lifted by 10 cm and turned by 0.5 rad about the vertical: the peg goes with it
-    moved = make_pose(grasp[:3] + np.array([0.0, 0.0, 0.1]), quat_mul(yaw_quat(0.5), DOWN))
+    moved = make_pose(grasp[:3] + np.array([0.0, 0.0, 0.1]), quat_mul(yaw_quat(0.5), GRIP))
     poses = stream.step(moved, None, held=True)  # hidden by the fingers: still held
     lever = REST + np.array([0.001, 0.0, 0.0]) - grasp[:3]
     c, s = math.cos(0.5), math.sin(0.5)
@@ -110,6 +111,31 @@ def test_a_held_object_moves_with_its_gripper_at_the_grasp_fixed_at_rest() -> No
     assert np.allclose(stream.step(moved, None, resting=False)["peg"], poses["peg"])
     assert stream.step(moved, None, resting=False, opening=0.95) == {}
     assert stream.step(moved, None, held=True) == {}  # closed again: no resting view since
+
+
+@pytest.mark.parametrize("off_deg", [15.0, -25.0, 50.0])
+def test_the_grasp_takes_the_axis_and_centre_across_from_the_closed_fingers(off_deg) -> None:
+    """The peg seen resting `off_deg` off square to the fingers that close on it and 5 mm aside
+    of them (a box fitted to a mask that erred) is held as the closed fingers leave it: its
+    axis square to their closing axis, its centre between them, along its axis and in height as
+    seen (pinch_within_deg 30). 50 degrees off, the fingers did not close across it: as seen."""
+    account = HeldAccount(HeldAccountSettings(pinch_within_deg=30.0))
+    stream = Stream()
+    stream.account = account
+    yaw = 0.3 + math.radians(off_deg)
+    across = np.array([-AXIS[1], AXIS[0], 0.0])
+    seen = REST + 0.005 * across
+    far = make_pose(REST + np.array([0.0, 0.0, 0.3]), DOWN)
+    for _ in range(5):
+        assert stream.step(far, seen, yaw=yaw) == {}
+    grasp = make_pose(REST + np.array([0.0, 0.0, 0.02]) + 0.02 * AXIS, GRIP)
+    poses = stream.step(grasp, None, held=True)
+    if abs(off_deg) > 30:
+        assert np.allclose(poses["peg"][:3], seen, atol=1e-9)
+        assert yaw_of(poses["peg"][3:]) == pytest.approx(yaw)
+        return
+    assert np.allclose(poses["peg"][:3], REST, atol=1e-9)
+    assert yaw_of(poses["peg"][3:]) == pytest.approx(0.3)
 
 
 def test_fingers_closed_past_every_object_end_the_account() -> None:
@@ -156,10 +182,11 @@ def test_a_grasp_with_no_resting_view_clear_of_the_grippers_has_no_account() -> 
 def test_bad_settings_name_the_key() -> None:
     with pytest.raises(ValueError, match="held_account: missing key 'rest_frames'"):
         HeldAccountSettings.from_dict({"clear_m": 0.1, "agreement_m": 0.05}, "effects.yaml")
+    good = {"clear_m": 0.1, "rest_frames": 5, "agreement_m": 0.05, "pinch_within_deg": 30.0}
     with pytest.raises(ValueError, match="must be > 0"):
-        HeldAccountSettings.from_dict(
-            {"clear_m": 0.1, "rest_frames": 5, "agreement_m": 0.0}, "effects.yaml"
-        )
+        HeldAccountSettings.from_dict({**good, "agreement_m": 0.0}, "effects.yaml")
+    with pytest.raises(ValueError, match=r"pinch_within_deg must be in \[0, 90\)"):
+        HeldAccountSettings.from_dict({**good, "pinch_within_deg": 90.0}, "effects.yaml")
 
 
 def test_a_grasp_the_account_holds_stays_in_the_graph_when_the_box_strays() -> None:

@@ -34,9 +34,16 @@ def yawed(pose: Pose, yaw: float, shift) -> Pose:
     return Pose(R @ pose.position + np.asarray(shift), R @ pose.rotation)
 
 
+def pointing_down(position, yaw: float) -> Pose:
+    """A gripper pointing down at `position`, its fingers closing across an axis at `yaw`."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    return Pose(np.asarray(position, dtype=float), R @ np.diag([1.0, -1.0, -1.0]))
+
+
 def test_a_held_object_moves_rigidly_with_the_gripper() -> None:
     model = resting_box([0.1, 0.5, HALF[2]], yaw=0.3)
-    gripper = Pose(np.array([0.1, 0.5, HALF[2] + 0.08]), np.diag([1.0, -1.0, -1.0]))
+    gripper = pointing_down([0.1, 0.5, HALF[2] + 0.08], 0.3)  # fingers closing across it
     held = HeldObject.picked(model, 0.08, gripper)
     lifted = held.at(gripper)  # where it was lifted to: straight above where it rested
     assert np.allclose(lifted.centre, [0.1, 0.5, HALF[2] + 0.08])
@@ -49,6 +56,32 @@ def test_a_held_object_moves_rigidly_with_the_gripper() -> None:
     assert moved.yaw == pytest.approx(0.3 + turn)
     assert np.allclose(moved.cloud.mean(axis=0)[:2], moved.centre[:2], atol=1e-9)
     assert not moved.resting
+
+
+@pytest.mark.parametrize("turn_deg", [12.0, -20.0, 60.0])
+def test_the_grasp_takes_the_objects_axis_and_centre_across_from_the_fingers(turn_deg) -> None:
+    """A peg seen resting 12 or 20 degrees off square to the closing fingers and 4 mm aside
+    of them is held as the closed fingers leave it: its axis square to their closing axis, its
+    centre between them, its position along its axis and its height as seen. Seen 60 degrees
+    off, the fingers did not close across it: the account keeps the view."""
+    grip_yaw = 0.3
+    gripper = pointing_down([0.1, 0.5, HALF[2] + 0.08], grip_yaw)
+    axis = np.array([math.cos(grip_yaw), math.sin(grip_yaw), 0.0])
+    across = np.array([-axis[1], axis[0], 0.0])
+    seen_centre = np.array([0.1, 0.5, HALF[2]]) + 0.015 * axis + 0.004 * across
+    seen_yaw = grip_yaw + math.radians(turn_deg)
+    held = HeldObject.picked(resting_box(seen_centre, seen_yaw), 0.08, gripper, 30.0)
+    lifted = held.at(gripper)
+    if abs(turn_deg) > 30:
+        assert lifted.yaw == pytest.approx(seen_yaw)
+        assert np.allclose(lifted.centre, seen_centre + np.array([0, 0, 0.08]))
+        return
+    assert lifted.yaw == pytest.approx(grip_yaw)
+    offset = lifted.centre - gripper.position
+    assert np.dot(offset, across) == pytest.approx(0.0, abs=1e-9)  # between the fingers
+    assert np.dot(offset, axis) == pytest.approx(0.015)  # along: as seen
+    assert lifted.centre[2] == pytest.approx(seen_centre[2] + 0.08)
+    assert np.allclose(lifted.cloud.mean(axis=0)[:2], lifted.centre[:2], atol=1e-9)
 
 
 def account(opening: float = 0.6):

@@ -75,7 +75,10 @@ class InProcessCell:
     profile: PerceptionProfile | None = None
     seed: int = 0
     camera_period_steps: int = 5  # perception at 10 Hz while a policy runs
-    effect_frames: int = 2  # consecutive frames an effect must be seen in (one may be lucky)
+    # consecutive frames an effect must be seen in (one may be lucky); None: effects.yaml's
+    # watch_frames, the count the scene graph monitor watches with through the graph (a
+    # count of 2 set here had in-process trials judged otherwise than the graph's)
+    effect_frames: int | None = None
     # An observation waits this long (simulated s, the arms holding) for a camera frame that
     # does not come; then the cell is lost (CellLost). The graph's cell waits 20 s (wall).
     frame_wait_s: float = 10.0
@@ -173,8 +176,9 @@ class InProcessCell:
 
         policy.reset(seed)
         self.policy_steps = 0
-        still = load_effect_settings().still_m
-        watch = EffectWatch(effect, self.effect_frames, still) if effect is not None else None
+        settings = load_effect_settings()
+        frames = settings.watch_frames if self.effect_frames is None else self.effect_frames
+        watch = EffectWatch(effect, frames, settings.still_m) if effect is not None else None
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
         unseen = set(objects)  # not seen yet in this run

@@ -26,7 +26,7 @@ from svip.action_layout import GRIPPER
 from svip.cell.kinematics import Pose, gripper_poses
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 from svip.scene_graph.builder import SceneGraphBuilder
-from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings
+from svip.scene_graph.held_account import HeldAccount, HeldAccountSettings, pinched
 
 
 @dataclass(frozen=True)
@@ -38,9 +38,26 @@ class HeldObject:
     model: PerceivedObject
 
     @classmethod
-    def picked(cls, model: PerceivedObject, lift_m: float, gripper: Pose) -> HeldObject:
+    def picked(
+        cls,
+        model: PerceivedObject,
+        lift_m: float,
+        gripper: Pose,
+        pinch_within_deg: float | None = None,
+    ) -> HeldObject:
         """The grasp of a pick that lifted `model` (seen resting just before) straight up by
-        `lift_m` to where the gripper is now."""
+        `lift_m` to where the gripper is now, with the object as the closed fingers leave it
+        (svip.scene_graph.held_account.pinched: its axis square to their closing axis, its
+        centre between them; `pinch_within_deg`: None, effects.yaml's held_account's). The
+        model is moved there, its cloud with it."""
+        if pinch_within_deg is None:
+            from svip.skills.effects import load_effect_settings
+
+            pinch_within_deg = load_effect_settings().held_account.pinch_within_deg
+        gripper7 = np.concatenate([gripper.position, gripper.quaternion])
+        centre, yaw = pinched(model.centre, model.yaw, gripper7, pinch_within_deg)
+        pose = np.array([*centre, yaw])
+        model = replace(model, cloud=model.cloud_at(pose), centre=centre, yaw=yaw)
         lifted = model.pose + np.array([0.0, 0.0, lift_m, 0.0])
         grasp = np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix
         return cls(grasp, model)

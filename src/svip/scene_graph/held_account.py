@@ -13,16 +13,29 @@ account and the scene graph monitor checks it through the same one, so that both
 quantity (svip.skills.effects).
 
 The grasp is the gripper's pose in the object's frame when the AtGrasp edge appears, with the
-object's frame the median of its last `rest_frames` resting views in which no gripper centre was
-within `clear_m` of it (a gripper closing over an object hides part of it). Perception can
-still say that the object has fallen: where the median height of its seen points lies more
-than `agreement_m` below the bottom of the box the account puts it in, the account is dropped
-until the object is grasped again. The account ends when the gripper opens (its opening
-from the joints above `release_opening`, the scene graph's AtGrasp off threshold), when it
-closes past every object's width (below `empty_opening`, the scene graph's `empty_below`: the
-fingers met on nothing) or when another gripper takes the object; not when the AtGrasp edge
-alone goes (under the realistic profile a held peg's perceived box strayed from the fingers far
-enough to turn it off while the gripper held on).
+object's frame the median of its last `rest_frames` resting views in which no gripper centre
+was within `clear_m` of it (a gripper closing over an object hides part of it), pinched (see
+below). Perception can still say that the object has fallen: where the median height of its
+seen points lies more than `agreement_m` below the bottom of the box the account puts it in,
+the account is dropped until the object is grasped again. The account ends when the gripper
+opens (its opening from the joints above `release_opening`, the scene graph's AtGrasp off
+threshold), when it closes past every object's width (below `empty_opening`, the scene graph's
+`empty_below`: the fingers met on nothing) or when another gripper takes the object; not when
+the AtGrasp edge alone goes (under the realistic profile a held peg's perceived box strayed from
+the fingers far enough to turn it off while the gripper held on).
+
+The fingers then say more than the resting view: a parallel gripper closing level on an object
+centres it between its fingers and turns its axis square to their closing axis. Measured at the
+43 picks of peg and socket in 20 xyh-ood trials (realistic profile, development seeds
+7000-7019, the simulator's poses read by an analysis script): every object's centre within 0.4
+mm of the gripper's along the closing axis; that axis within 0.1 degrees of the peg's across
+axis (21 picks), within 3.0 degrees of the socket's at 20 of 22 (6.6 and 10.0 at one trial's
+two); the resting views had put them up to 9.9 mm aside and 7.7 degrees turned, and in unsafe a peg
+seen 13-19 degrees and a socket 14 degrees off made the insertion's effect unseen for 8 s while
+the peg was against the pin. So the grasp takes the object's axis and its centre across from
+the gripper (`pinched`), its position along the axis and its height from the resting views,
+where the closing axis lies within `pinch_within_deg` of level and of square to the object's
+axis as seen (farther off, the fingers did not close across it).
 
 What perception cannot tell, and so the account does not check: whether a held object moved
 in the fingers by a centimetre or two. Under the realistic profile a held object's mask bleeds
@@ -34,6 +47,7 @@ fitted to a fragment, or a cloud completed over its hidden part, sits anywhere a
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -49,6 +63,7 @@ from svip.scene_graph.poses import (
     make_pose,
     mean_yaw,
     object_pose,
+    quat_rotate,
     relative_pose,
 )
 
@@ -60,12 +75,16 @@ class HeldAccountSettings:
     clear_m: float = 0.10
     rest_frames: int = 5
     agreement_m: float = 0.05
+    pinch_within_deg: float = 30.0
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any], where: str) -> HeldAccountSettings:
         try:
             settings = cls(
-                float(raw["clear_m"]), int(raw["rest_frames"]), float(raw["agreement_m"])
+                float(raw["clear_m"]),
+                int(raw["rest_frames"]),
+                float(raw["agreement_m"]),
+                float(raw["pinch_within_deg"]),
             )
         except KeyError as exc:
             raise ValueError(f"{where}: held_account: missing key {exc}") from exc
@@ -75,7 +94,33 @@ class HeldAccountSettings:
             raise ValueError(
                 f"{where}: held_account: clear_m and agreement_m must be > 0, rest_frames >= 1"
             )
+        if not 0 <= settings.pinch_within_deg < 90:
+            raise ValueError(f"{where}: held_account: pinch_within_deg must be in [0, 90)")
         return settings
+
+
+def pinched(
+    centre: np.ndarray, yaw: float, gripper: np.ndarray, within_deg: float
+) -> tuple[np.ndarray, float]:
+    """An object's frame (centre, yaw) seen resting, as the fingers of `gripper` (its pose (7,):
+    position, w-first quaternion; the fingers close along its y axis) leave it once closed on
+    it: its axis square to the closing axis (the turn nearest its seen yaw, so that its
+    direction stays) and its centre on the gripper's along the closing axis; its position along
+    its axis and its height as seen. As seen where the closing axis is more than `within_deg`
+    off level or off square to the seen axis (see the module docstring)."""
+    closing = quat_rotate(np.asarray(gripper[3:], dtype=float), np.array([0.0, 1.0, 0.0]))
+    level = math.hypot(closing[0], closing[1])
+    limit = math.radians(within_deg)
+    if level < 1e-9 or math.atan2(abs(closing[2]), level) > limit:
+        return np.asarray(centre, dtype=float), float(yaw)
+    across = closing[:2] / level
+    square = math.atan2(across[1], across[0]) + math.pi / 2
+    turn = (square - yaw + math.pi / 2) % math.pi - math.pi / 2  # in [-pi/2, pi/2)
+    if abs(turn) > limit:
+        return np.asarray(centre, dtype=float), float(yaw)
+    out = np.array(centre, dtype=float)
+    out[:2] += float(np.dot(np.asarray(gripper[:2], dtype=float) - out[:2], across)) * across
+    return out, float(yaw + turn)
 
 
 @dataclass(frozen=True)
@@ -175,6 +220,7 @@ class HeldAccount:
             return False
         centre = np.median([v[0] for v in views], axis=0)
         yaw = mean_yaw(np.array([v[1] for v in views]))
+        centre, yaw = pinched(centre, yaw, gripper, self.settings.pinch_within_deg)
         half = np.median([v[2] for v in views], axis=0)
         self._grasps[name] = _Grasp(arm, relative_pose(object_pose(centre, yaw), gripper), half)
         self.why.pop(name, None)
