@@ -16,7 +16,13 @@ realistic: depth noise, segmentation errors, frames `latency_s` old, stamped whe
 taken), its errors drawn from the seed of each reset; /top/camera_pose is the calibrated pose
 the robot holds, not the true one.
 
-mode `realtime`: steps at rate_hz on the wall clock, holding the last target.
+mode `realtime`: steps at rate_hz on the wall clock, holding the last target. The steps run in
+a loop of the main thread, not on a ROS timer: a timer wakes the node's executor at 50 Hz, and
+each wake-up walks every entity of the node (rclpy's wait set made anew), which cost about as
+much as the step's messages (docs/decisions.md, "The real-time bridge steps on its main
+thread"). The executor spins on a thread of its own and wakes only for requests and commands;
+what renders (a reset's frame, a snapshot) is handed to the main thread, whose GL context the
+camera's is, and one lock keeps the cell to one thread at a time.
 mode `lockstep`: steps only when there is something to do: one step per received action, and
 back to back while a trajectory runs; simulated time (/clock) advances only then.
 
@@ -37,12 +43,21 @@ so that no node sees time go back (which reads as a reset of the cell).
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
+import queue
+import sys
+import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from svip.cell.bridge import CellBridge
@@ -58,7 +73,7 @@ from svip_ros import conversions as conv
 from svip_ros.arm_commands import ArmCommandInputs
 from svip_ros.cell_topics import CellTopics
 from svip_ros.liveness import announce_alive
-from svip_ros.node import declare, guarded, guarded_service, run
+from svip_ros.node import declare, guarded, guarded_service
 
 MODES = ("realtime", "lockstep")
 # A camera frame of a scene whose geoms moved less than this since the last render is that
@@ -142,30 +157,42 @@ class BridgeNode(Node):
         self.state_file = StateFile(folder, p["snapshot_sync_s"]) if folder and steps else None
         self._steps_unsaved = 0
         self._saved_at = time.monotonic()
+        # the cell is touched by one thread at a time (realtime: the step loop, the executor's)
+        self._lock = threading.RLock()
+        self._main = threading.get_ident()  # the thread of the camera's GL context
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()  # for the main thread (realtime)
+        self._closing = False  # the main thread's loop has ended
         restored = self._restore_saved()
 
         self.topics = CellTopics(self)  # the cell's state and camera frames
         # action and {left,right}/joint_trajectory in; a refused one on ~/rejected
-        self.commands = ArmCommandInputs(self, self.submit_action, self.submit_trajectory)
+        self.commands = ArmCommandInputs(
+            self, self._locked(self.submit_action), self._locked(self.submit_trajectory)
+        )
+        # what renders runs on the main thread; the rest under the cell's lock
+        on_main, locked = self._on_main, self._locked
         self.create_service(
-            ResetCell, "reset_cell", guarded_service(self, "reset_cell")(self.on_reset)
+            ResetCell, "reset_cell", guarded_service(self, "reset_cell")(on_main(self.on_reset))
         )
         self.create_service(
             GetCellStatus,
             "get_cell_status",
-            guarded_service(self, "get_cell_status")(self.on_status),
+            guarded_service(self, "get_cell_status")(locked(self.on_status)),
         )
         self.create_service(
             JudgeTrial,
             p["referee_service"],
-            guarded_service(self, "judge_trial")(self.on_judge),
+            guarded_service(self, "judge_trial")(locked(self.on_judge)),
         )
         self.create_service(
-            SaveSnapshot, "save_snapshot", guarded_service(self, "save_snapshot")(self.on_snapshot)
+            SaveSnapshot,
+            "save_snapshot",
+            guarded_service(self, "save_snapshot")(on_main(self.on_snapshot)),
         )
-        period = dt if p["mode"] == "realtime" else 0.001
-        self.step_timer = self.create_timer(period, guarded(self, "control step")(self.on_tick))
+        self.period = dt
+        self.step_timer = None  # realtime: the main thread's loop steps (serve_realtime)
         if p["mode"] == "lockstep":  # idle, the state is still re-published for late joiners
+            self.step_timer = self.create_timer(0.001, guarded(self, "control step")(self.on_tick))
             self.create_timer(0.2, guarded(self, "state")(self.publish_state))
             idle_camera = float(p["idle_camera_period_s"])
             if idle_camera > 0:  # ... and the camera's view, less often (rendering costs)
@@ -182,7 +209,8 @@ class BridgeNode(Node):
         self.fresh_timer.cancel()
         if self.state_file is not None:
             self.create_timer(
-                float(p["snapshot_max_age_s"]) / 6, guarded(self, "state")(self._save_if_still)
+                float(p["snapshot_max_age_s"]) / 6,
+                guarded(self, "state")(self._locked(self._save_if_still)),
             )
             self.save_state(sync=True)
         self._publish_episode()
@@ -272,7 +300,7 @@ class BridgeNode(Node):
     def _resume(self) -> None:
         """Lockstep: the step timer runs again (on_tick stops it when there is nothing to do).
         Only a stopped timer is reset: resetting a running one would put its next tick off."""
-        if self.step_timer.is_canceled():
+        if self.step_timer is not None and self.step_timer.is_canceled():
             self.step_timer.reset()
 
     def _new_trial(self, seed: int) -> None:
@@ -334,10 +362,7 @@ class BridgeNode(Node):
 
     # -- stepping ---------------------------------------------------------------------------
     def on_tick(self) -> None:
-        if self.p["mode"] == "realtime":
-            self.step_once()
-            return
-        # lockstep: run what is queued, bounded so services stay responsive
+        """Lockstep's step timer: run what is queued, bounded so services stay responsive."""
         deadline = time.monotonic() + 0.02
         while (self._pending_actions > 0 or self.bridge.busy()) and time.monotonic() < deadline:
             self._pending_actions = max(0, self._pending_actions - 1)
@@ -406,6 +431,73 @@ class BridgeNode(Node):
         info = conv.camera_info(frame.K, w, h, hdr)
         self.topics.frame(hdr, depth, frame.labels, info, conv.pose_from_matrix(frame.T_world_cam))
 
+    # -- threads (realtime: the step loop on the main thread, the executor on another) --------
+    def _locked(self, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def call(*args: Any) -> Any:
+            with self._lock:
+                return fn(*args)
+
+        return call
+
+    def _on_main(self, fn: Callable[..., Any]) -> Callable[..., Any]:
+        """fn run on the main thread (where the camera's GL context is current), under the
+        cell's lock; called from another thread it waits for the main thread's loop to run it
+        (its result or its exception)."""
+
+        def call(*args: Any) -> Any:
+            if threading.get_ident() == self._main:
+                with self._lock:
+                    return fn(*args)
+            done, out = threading.Event(), {}
+
+            def job() -> None:
+                try:
+                    with self._lock:
+                        out["value"] = fn(*args)
+                except BaseException as exc:  # handed to the caller, who raises it
+                    out["error"] = exc
+                finally:
+                    done.set()
+
+            self._jobs.put(job)
+            while not done.wait(timeout=0.1):
+                if self._closing:  # the main thread's loop has ended: nobody will run it
+                    raise RuntimeError("the bridge is shutting down")
+            if "error" in out:
+                raise out["error"]
+            return out["value"]
+
+        return call
+
+    def serve_realtime(self, executor: SingleThreadedExecutor) -> None:
+        """The realtime bridge's life: the executor spins on a thread of its own; this thread
+        steps the cell every period on the wall clock (as a ROS timer would: a step late by
+        more than a period skips the missed ones, none is made up) and runs what is handed to
+        it in between, until ROS shuts down or the executor's thread ends."""
+        spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+        spinner.start()
+        step = guarded(self, "control step")(self.step_once)
+        next_tick = time.monotonic()
+        try:
+            while rclpy.ok(context=self.context) and spinner.is_alive():
+                now = time.monotonic()
+                if next_tick > now:
+                    try:
+                        job = self._jobs.get(timeout=min(next_tick - now, 0.1))
+                    except queue.Empty:
+                        continue
+                    job()
+                    continue
+                # the next tick, as rcl's timer sets it when it is called (before the step):
+                # late by more than a period, the missed ones are skipped
+                next_tick += self.period
+                if next_tick < now:
+                    next_tick += math.ceil((now - next_tick) / self.period) * self.period
+                with self._lock:
+                    step()
+        finally:
+            self._closing = True
+
     def destroy_node(self) -> None:
         if self.state_file is not None:
             self.state_file.close()
@@ -413,9 +505,37 @@ class BridgeNode(Node):
         super().destroy_node()
 
 
+def _spin(executor: SingleThreadedExecutor) -> None:
+    with contextlib.suppress(ExternalShutdownException):
+        executor.spin()
+
+
 def main() -> int:
-    # One thread: the camera's GL context belongs to the thread that made it.
-    return run(BridgeNode, threads=1)
+    """The node made and stepped on this thread (the camera's GL context belongs to the
+    thread that made it); lockstep: spun here too, realtime: by a thread of its own
+    (BridgeNode.serve_realtime)."""
+    rclpy.init(args=sys.argv)
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        node = BridgeNode()
+        executor.add_node(node)
+        if node.p["mode"] == "realtime":
+            node.serve_realtime(executor)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # bad parameters or configuration: say what, exit non-zero
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+        executor.shutdown(timeout_sec=5.0)
+        if node is not None:
+            node.destroy_node()
+    return 0
 
 
 if __name__ == "__main__":
