@@ -257,3 +257,42 @@ def test_both_arms_carry_the_inserted_pair_onto_the_pad_and_it_stays_joined() ->
         cell.object_state("socket").position,
         cell.object_state("peg").position,
     )
+
+
+def test_the_published_cloud_gives_the_graph_the_peg_in_the_socket_as_perceived() -> None:
+    """The pair set down on the pad, the arms away: perceive() completes the peg, hidden in
+    the socket's mouth, on its model's top face, and its points come within Contact's 2 cm of
+    the socket's. The perception node's cloud (svip.perception.published) carries each object's
+    cloud, so that the planner node's scene, read back from it, sees (Contact peg socket) as
+    the in-process scene does; the frame's own scene cloud, as published before, did not."""
+    from svip.bags.episode import ObjectSample
+    from svip.cell.bridge import CellBridge
+    from svip.execution.remote import perception_from_parts
+    from svip.perception.clouds import perceive
+    from svip.perception.published import published_cloud
+    from svip.planning.scene import PlanningScene
+
+    bridge = CellBridge(SETUP, 7000, on_limit="clip", task=TASK)
+    try:
+        put_pair_down(bridge.cell, -0.05, 0.34, 0.101)
+        seen = perceive(bridge.capture(), bridge.perception)
+        q = bridge.joint_positions()
+    finally:
+        bridge.close()
+    samples = {
+        name: ObjectSample(c, seen.object_half_extents[name], seen.object_yaw[name], 1)
+        for name, c in seen.object_centres.items()
+        if c is not None
+    }
+
+    def contact(perception) -> bool:
+        graph = PlanningScene.from_perception(perception, q).scene_graph()
+        return any(e.predicate == "Contact" for e in graph.edges)
+
+    assert contact(seen)
+    points, labels = published_cloud(seen)
+    rebuilt = perception_from_parts(points, labels, samples, 1.0)
+    for name in ("peg", "socket"):
+        np.testing.assert_allclose(rebuilt.object_clouds[name], seen.object_clouds[name])
+    assert contact(rebuilt)
+    assert not contact(perception_from_parts(seen.scene_cloud, seen.labels, samples, 1.0))

@@ -29,6 +29,7 @@ from std_msgs.msg import String
 from svip.cell.kinematics import gripper_poses
 from svip.perception.camera import Frame
 from svip.perception.clouds import perceive
+from svip.perception.published import published_cloud
 from svip.perception.settings import load_perception_config
 from svip_msgs.msg import DetectedObject, DetectedObjects, GripperState, GripperStates
 from svip_ros import conversions as conv
@@ -178,7 +179,8 @@ class PerceptionNode(Node):
     def publish(self, seen, stamp) -> None:
         hdr = conv.header(0.0, WORLD)
         hdr.stamp = stamp
-        self.pub_points.publish(conv.cloud(seen.scene_cloud, seen.labels, hdr))
+        points, labels = published_cloud(seen)  # each object's points its (completed) cloud
+        self.pub_points.publish(conv.cloud(points, labels, hdr))
         objects = DetectedObjects(header=hdr)
         for name, centre in seen.object_centres.items():
             if centre is None:
