@@ -119,6 +119,46 @@ def test_bimanual_confs_motions_and_safety(streams) -> None:
     assert streams.test_cfree_conf("left", q0_left, "pole", pole.pose)
 
 
+def test_a_skill_start_keeps_what_the_arm_holds_clear(streams) -> None:
+    """At a start of the insertion the left arm holds the socket (the transfer there): an
+    object where the held socket's far end would be (the peg, across it), clear of the arm
+    itself, fails the clearance at that start; at a configuration that starts no skill, or
+    with nothing held at the start, the arm alone is checked."""
+    ql = first(streams.sample_biop_conf("insert", "left", "right"))[0][0]
+    g, _ = first(streams.sample_grasp("left", "socket"))[0]
+    socket, peg = streams.scene.objects["socket"], streams.scene.objects["peg"]
+    full = streams._full("left", ql, 0.0)
+    held = streams._held_shape("left", full, socket, g)
+    axis = held.rotation[:, 0]
+    world = streams.free_world
+    reach = float(socket.half_extents[0]) + float(peg.half_extents[1]) - 0.005  # 5 mm in
+    gaps = []
+    for end in (1.0, -1.0):
+        at = held.position + end * reach * axis
+        # the peg across the socket's end, centred on its axis, at its height
+        pose = np.array([*at, math.atan2(axis[1], axis[0]) + math.pi / 2])
+        world.set_obstacle("probe-gap", peg.shape_at(pose))
+        gaps.append(world.distance(streams._full("left", ql, 1.0), "probe-gap"))
+        world.remove_obstacle("probe-gap")
+        if gaps[-1] > 0.02:
+            break
+    else:
+        pytest.fail(f"the held socket's ends lie {gaps} m from the arm: none clear of it")
+    assert streams.test_cfree_conf("left", ql, "peg", pose)  # nothing held at the start
+    streams.start_holds = {("insert", "left"): ("socket", g)}
+    try:
+        assert not streams.test_cfree_conf("left", ql, "peg", pose)
+        other = ql.copy()
+        other[0] += 0.6  # turned away at the base: starts no skill, the arm alone
+        world.set_obstacle("probe-gap", peg.shape_at(pose))
+        assert world.distance(streams._full("left", other, 1.0), "probe-gap") > 0.02
+        world.remove_obstacle("probe-gap")
+        assert streams.test_cfree_conf("left", other, "peg", pose)
+        assert "held" not in world.obstacles and "left" not in world.attachments
+    finally:
+        streams.start_holds = {}
+
+
 def test_a_learned_grasp_is_also_tried_at_each_turn_the_object_looks_the_same() -> None:
     from svip.planning.streams import symmetry_turns
 

@@ -73,12 +73,23 @@ class SkillGrasps:
         self.tolerance = tolerance
         self._centres: dict[tuple[str, str, str], np.ndarray] = {}
         self._axes: dict[tuple[str, str, str], np.ndarray] = {}
+        self._grasps: dict[tuple[str, str, str], np.ndarray] = {}
         for key, stack in grasps.items():
-            held = [held_object(g) for g in np.asarray(stack).reshape(-1, 4, 4)]
+            self._grasps[key] = np.asarray(stack, dtype=np.float64).reshape(-1, 4, 4)
+            held = [held_object(g) for g in self._grasps[key]]
             if not held:
                 raise ValueError(f"skill grasps: no demonstrated grasp for {key}")
             self._centres[key] = np.array([c for c, _ in held])
             self._axes[key] = np.array([a / np.linalg.norm(a) for _, a in held])
+
+    def typical(self, skill: str, arm: str, obj: str) -> np.ndarray:
+        """The demonstrated grasp (4x4, the gripper in the object's frame) of a role whose held
+        object's centre lies nearest the demonstrations' median: one that was demonstrated,
+        not an average of rotations."""
+        key = (skill, arm, obj)
+        centres = self._centres[key]
+        nearest = np.argmin(np.linalg.norm(centres - np.median(centres, axis=0), axis=1))
+        return self._grasps[key][int(nearest)].copy()
 
     @property
     def roles(self) -> set[tuple[str, str, str]]:

@@ -181,6 +181,11 @@ class SViPStreams:
             if edge.predicate == "AtGrasp" and edge.child in self.world.obstacles:
                 self.world.attach(edge.parent, edge.child, scene.q)
         self._reachable: dict[tuple, bool] = {}
+        # (skill, arm) -> (object, grasp 4x4): what `arm` holds at a start configuration of
+        # `skill` (the demonstrations' typical grasp, svip.planning.skill_grasps); set by the
+        # planner. test-cfree-conf keeps it clear too at the starts sample-biop-conf gave.
+        self.start_holds: dict[tuple[str, str], tuple[str, np.ndarray]] = {}
+        self._starts: dict[tuple[str, bytes], str] = {}  # (arm, conf) -> the skill it starts
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -414,12 +419,15 @@ class SViPStreams:
         return True
 
     # -- bimanual configurations ------------------------------------------------------------
-    def sample_biop_conf(self, skill: str, _hl: str, _hr: str) -> Iterator[tuple]:
-        """<q_pre, q_eff> of skill `skill` from that skill's q generator."""
+    def sample_biop_conf(self, skill: str, hl: str, hr: str) -> Iterator[tuple]:
+        """<q_pre, q_eff> of skill `skill` from that skill's q generator (each q_pre kept as
+        a start of `skill`, for test-cfree-conf)."""
         models = self.models.of(skill)
         for batch in range(1000):
             qs = models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
             for q in qs:
+                self._starts[(hl, _conf_key(q[0:6]))] = skill
+                self._starts[(hr, _conf_key(q[6:12]))] = skill
                 yield q[0:6], q[6:12], q[12:18], q[18:24]
 
     # -- motions ----------------------------------------------------------------------------
@@ -475,19 +483,47 @@ class SViPStreams:
         return self._reachable[key]
 
     def test_cfree_conf(self, arm: str, q: np.ndarray, obj: str, pose: np.ndarray) -> bool:
-        """Arm `arm` at q keeps the configured clearance (a few millimetres: a physical check,
-        the same at every configuration) from `obj` resting at `pose`. Whether a skill started
+        """Arm `arm` at q, with what it holds there where q starts a skill (`start_holds`),
+        keeps the configured clearance (a few millimetres: a physical check, the same at every
+        configuration) from `obj` resting at `pose`. Whether a skill started
         at q keeps clear of an object over its whole motion is SafeBiOp's question (the
         learned validator, test_safe_biop), not a larger clearance here."""
         perceived = self.scene.objects.get(obj)
         if perceived is None:
             return True
         clearance = self.settings.conf_clearance
-        self.free_world.set_obstacle("probe", perceived.shape_at(np.asarray(pose)))
+        world = self.free_world
+        world.set_obstacle("probe", perceived.shape_at(np.asarray(pose)))
+        # a skill's start is reached holding the skill's object (the transfer there): what
+        # the arm holds keeps the clearance too. Without it the plan carried the socket to the
+        # insertion's start against the standing pole it would move only after (unsafe,
+        # development seeds 7002, 7015, 7018: the pole touched by the socket in the transfer)
+        skill = self._starts.get((arm, _conf_key(q)))
+        held = self.start_holds.get((skill, arm)) if skill is not None else None
+        model = self.scene.objects.get(held[0]) if held is not None and held[0] != obj else None
+        full = self._full(arm, q, 0.0 if model is not None else 1.0)
         try:
-            return self.free_world.clear_of(self._full(arm, q, 1.0), "probe", clearance, arm)
+            if model is not None:
+                world.set_obstacle("held", self._held_shape(arm, full, model, held[1]))
+                world.attach(arm, "held", full)
+            return world.clear_of(full, "probe", clearance, arm)
         finally:
-            self.free_world.remove_obstacle("probe")
+            world.remove_obstacle("probe")
+            if model is not None:
+                world.detach(arm)
+
+    def _held_shape(self, arm: str, q: np.ndarray, model, grasp: np.ndarray) -> Shape:
+        """The perceived object's shape held by `arm` at q at `grasp` (the gripper in the
+        object's frame)."""
+        world = self.free_world
+        world.robot.set_configuration(q)
+        site = world.robot.data.site(world.cfg.site_name(arm))
+        T_site = np.eye(4)
+        T_site[:3, :3] = site.xmat.reshape(3, 3)
+        T_site[:3, 3] = site.xpos
+        kind, size, position, rotation = model.local_shape()
+        T_obj = T_site @ np.linalg.inv(grasp)
+        return Shape(kind, size, T_obj[:3, :3] @ position + T_obj[:3, 3], T_obj[:3, :3] @ rotation)
 
     def test_safe_biop(self, skill: str, ql: np.ndarray, qr: np.ndarray, obj: str, pose) -> bool:
         """SafeBiOp for one object: skill `skill`'s validator's predicted distance clears the
@@ -499,6 +535,11 @@ class SViPStreams:
         q = np.concatenate([ql, qr])[None, :]
         delta = self.models.of(skill).biop_distance(skill, q, shape.position, shape.feature)
         return bool(delta[0] > self.settings.safety_margin)
+
+
+def _conf_key(q: np.ndarray) -> bytes:
+    """A configuration as a dictionary key (the values the planner passes on, rounded)."""
+    return np.round(np.asarray(q, dtype=np.float64), 6).tobytes()
 
 
 __all__ = ["SViPStreams", "SkillModels", "StreamSettings"]

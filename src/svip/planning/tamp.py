@@ -564,6 +564,11 @@ class SViPPlanner:
         values = self._initial_values(problem, scene)
         regions = {r.name: r for r in self.all_regions()}
         streams = SViPStreams(scene, self.models, self.settings, seed, regions)
+        if self.skill_grasps is not None:
+            streams.start_holds = {
+                (skill, arm): (obj, self.skill_grasps.typical(skill, arm, obj))
+                for skill, arm, obj in self.skill_grasps.roles
+            }
         implementations = streams.as_dict()
         centres = self.object_centres(scene)
 
