@@ -371,8 +371,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"svip eval: {exc}" + (f" (the trials ended are in {log.path})" if log else ""))
             return 1
         except KeyboardInterrupt:  # Ctrl-C: the stack shuts the workers down
-            kept = f"the trials ended are in {log.path}; the same command resumes from them"
-            print(f"svip eval: interrupted ({kept if log else 'no --json: none kept'})")
+            kept = "no --json: none kept"  # (log.path of no log raised over the interrupt)
+            if log:
+                kept = f"the trials ended are in {log.path}; the same command resumes from them"
+            print(f"svip eval: interrupted ({kept})")
             return 130  # as a shell reports a command that SIGINT ended
         trials_wall_s = time.perf_counter() - started
         new = {r["seed"]: r for r in ran["records"]}

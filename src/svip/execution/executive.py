@@ -351,6 +351,8 @@ class Executive:
                 self._clear_empty_arms()
                 continue
             result.message = f"the plan ran, but {target} is not seen to hold"
+            if unseen := self._unseen(target):
+                result.message += f" (not seen: {' '.join(unseen)})"
             self.say(result.message)
             failures += 1
             if failures <= self.settings.max_replans:
@@ -368,6 +370,17 @@ class Executive:
                 self.say(f"agenda: {literal} ({k + 1} of {len(agenda)})")
                 return target[0] if len(target) == 1 else f"(and {' '.join(target)})"
         return goal
+
+    def _unseen(self, goal: str) -> list[str]:
+        """The literals of `goal` not seen to hold now (what a plan's end left undone)."""
+        scene = self.observe()
+        unseen = []
+        for lit in conjunction(parse_sexpr(goal), "goal"):
+            text = f"({' '.join(lit.atom)})"
+            text = text if lit.positive else f"(not {text})"
+            if not self.planner.goal_holds(text, scene, self.done.__contains__):
+                unseen.append(text)
+        return unseen
 
     def goal_holds(self, goal: str) -> bool:
         """The goal in the scene as perceived now, (DoneBiOp a) for skills seen done."""
@@ -847,6 +860,15 @@ class Executive:
                 raise StepFailed(f"place-joined: {arm} cannot back off ({exc})") from exc
             self._run(arm, back)
         self.touched.difference_update(objs)  # let go of: they rest where they are next seen
+        # both arms out of the top camera's view: hovering over the pair they hid part of the
+        # peg, and through the graph the planner then saw neither (On peg pad) nor (Contact peg
+        # socket) after the monitor had seen both (dev seed 7000)
+        start = np.asarray(cell_config().start_arm, dtype=np.float64)
+        for arm in arms:
+            try:
+                self._move(arm, start, {}, 1.0, make_way=False)
+            except StepFailed as exc:
+                self.say(f"place-joined: the {arm} arm stays ({exc})")
         scene = self.observe()
         for obj, pose in zip(objs, ("?p", "?p2"), strict=True):
             part = scene.objects.get(obj)

@@ -204,16 +204,20 @@ def joined_carry(
     q_start: dict[str, np.ndarray], shift: np.ndarray, spacing: float = 0.01
 ) -> dict[str, np.ndarray]:
     """Both arms' joint paths (each (K, 6), the same K) that move both gripper centres by the
-    same `shift` (m, world) in a straight line, their rotations kept: two arms carrying the
-    two parts of a joined pair (the inserted peg and socket) as one rigid body. Waypoint k of
-    one arm goes with waypoint k of the other (run them on one clock: joined_timing)."""
+    same `shift` (m, world), their rotations kept: two arms carrying the two parts of a joined
+    pair (the inserted peg and socket) as one rigid body, first level over the target, then
+    straight down onto it (a pair that came down on the way would be dragged over the table,
+    and the scene graph monitor took the first support it rested near for the one it rests
+    on). Waypoint k of one arm goes with waypoint k of the other (run them on one clock:
+    joined_timing)."""
     shift = np.asarray(shift, dtype=np.float64).reshape(3)
     paths = {}
     for arm, q in q_start.items():
         kin = arm_kinematics(arm)
         here = kin.fk(np.asarray(q, dtype=np.float64))
+        over = Pose(here.position + np.r_[shift[:2], 0.0], here.rotation)
         there = Pose(here.position + shift, here.rotation)
-        paths[arm] = cartesian_path(kin, _straight(here, there, spacing), q)
+        paths[arm] = cartesian_path(kin, _densify([here, over, there], spacing), q)
     return paths
 
 
