@@ -68,25 +68,39 @@ def guarded_service(
     return wrap
 
 
-def run(make_node: Callable[[], Node], threads: int = 2) -> int:
-    """rclpy.init from sys.argv (so --ros-args work), spin until Ctrl-C/SIGTERM, shut down."""
-    rclpy.init(args=sys.argv)
-    node = None
+def serve_main(body: Callable[[], None], cleanup: Callable[[], None]) -> int:
+    """A node process's main: `body` runs until Ctrl-C/SIGTERM (exit 0); a ValueError (bad
+    parameters or configuration) is printed and exits 2; `cleanup` runs either way, in the
+    order of shutdown the node needs."""
     try:
-        node = make_node()
-        executor = (
-            SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(num_threads=threads)
-        )
-        executor.add_node(node)
-        executor.spin()
+        body()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:  # bad parameters or configuration: say what, exit non-zero
+    except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
-        if node is not None:
+        cleanup()
+    return 0
+
+
+def run(make_node: Callable[[], Node], threads: int = 2) -> int:
+    """rclpy.init from sys.argv (so --ros-args work), spin until Ctrl-C/SIGTERM, shut down."""
+    rclpy.init(args=sys.argv)
+    made: list[Node] = []
+
+    def body() -> None:
+        made.append(make_node())
+        executor = (
+            SingleThreadedExecutor() if threads == 1 else MultiThreadedExecutor(num_threads=threads)
+        )
+        executor.add_node(made[0])
+        executor.spin()
+
+    def cleanup() -> None:
+        for node in made:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+
+    return serve_main(body, cleanup)

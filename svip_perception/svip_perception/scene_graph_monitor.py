@@ -69,7 +69,7 @@ from svip_msgs.msg import DetectedObjects, MonitorProgress
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 from svip_ros import conversions as conv
 from svip_ros.frames import CAMERA_FRAME, WORLD, KnownFrames
-from svip_ros.node import declare, guarded
+from svip_ros.node import declare, guarded, serve_main
 from svip_ros.on_demand import OnDemand
 from svip_ros.qos import LATCHED, RELIABLE, SENSOR
 
@@ -456,35 +456,32 @@ def _spin(executor) -> None:
 def main() -> int:
     """The monitor's inputs on this thread, its sub-goal server on a pool of its own."""
     rclpy.init(args=sys.argv)
-    monitor = server = None
-    inputs, goals = SingleThreadedExecutor(), None
-    spinner = None
-    try:
-        monitor = SceneGraphMonitor()
-        server = SubgoalServer(monitor)
-        goals = MultiThreadedExecutor(num_threads=monitor.max_goals + 1)
+    inputs = SingleThreadedExecutor()
+    run: dict = {}  # what body made, in order, for cleanup
+
+    def body() -> None:
+        run["monitor"] = monitor = SceneGraphMonitor()
+        run["server"] = server = SubgoalServer(monitor)
+        run["goals"] = goals = MultiThreadedExecutor(num_threads=monitor.max_goals + 1)
         goals.add_node(server)
-        spinner = threading.Thread(target=_spin, args=(goals,), daemon=True)
-        spinner.start()
+        run["spinner"] = threading.Thread(target=_spin, args=(goals,), daemon=True)
+        run["spinner"].start()
         inputs.add_node(monitor)
         inputs.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:  # bad parameters or configuration: say what, exit non-zero
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    finally:
+
+    def cleanup() -> None:
         if rclpy.ok():
             rclpy.shutdown()
-        if spinner is not None:
-            spinner.join(timeout=5)
-        for executor in (inputs, goals):
-            if executor is not None:
-                executor.shutdown()
-        for node in (server, monitor):
-            if node is not None:
-                node.destroy_node()
-    return 0
+        if "spinner" in run:
+            run["spinner"].join(timeout=5)
+        inputs.shutdown()
+        if "goals" in run:
+            run["goals"].shutdown()
+        for name in ("server", "monitor"):
+            if name in run:
+                run[name].destroy_node()
+
+    return serve_main(body, cleanup)
 
 
 if __name__ == "__main__":

@@ -73,7 +73,7 @@ from svip_ros import conversions as conv
 from svip_ros.arm_commands import ArmCommandInputs
 from svip_ros.cell_topics import CellTopics
 from svip_ros.liveness import announce_alive
-from svip_ros.node import declare, guarded, guarded_service
+from svip_ros.node import declare, guarded, guarded_service, serve_main
 
 MODES = ("realtime", "lockstep")
 # A camera frame of a scene whose geoms moved less than this since the last render is that
@@ -515,27 +515,25 @@ def main() -> int:
     thread that made it); lockstep: spun here too, realtime: by a thread of its own
     (BridgeNode.serve_realtime)."""
     rclpy.init(args=sys.argv)
-    node = None
+    made: list[BridgeNode] = []
     executor = SingleThreadedExecutor()
-    try:
-        node = BridgeNode()
-        executor.add_node(node)
-        if node.p["mode"] == "realtime":
-            node.serve_realtime(executor)
+
+    def body() -> None:
+        made.append(BridgeNode())
+        executor.add_node(made[0])
+        if made[0].p["mode"] == "realtime":
+            made[0].serve_realtime(executor)
         else:
             executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:  # bad parameters or configuration: say what, exit non-zero
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    finally:
+
+    def cleanup() -> None:
         if rclpy.ok():
             rclpy.shutdown()
         executor.shutdown(timeout_sec=5.0)
-        if node is not None:
+        for node in made:
             node.destroy_node()
-    return 0
+
+    return serve_main(body, cleanup)
 
 
 if __name__ == "__main__":

@@ -448,15 +448,7 @@ class SViPStreams:
         if perceived is None:
             return []
         world = self.free_world
-        world.robot.set_configuration(start)
-        site = world.robot.data.site(world.cfg.site_name(arm))
-        T_site = np.eye(4)
-        T_site[:3, :3] = site.xmat.reshape(3, 3)
-        T_site[:3, 3] = site.xpos
-        kind, size, position, rotation = perceived.local_shape()
-        T_obj = T_site @ np.linalg.inv(grasp)
-        held = Shape(kind, size, T_obj[:3, :3] @ position + T_obj[:3, 3], T_obj[:3, :3] @ rotation)
-        world.set_obstacle(obj, held)
+        world.set_obstacle(obj, self._held_shape(arm, start, perceived, grasp))
         try:
             world.attach(arm, obj, start)
             result = self.motion.plan(
