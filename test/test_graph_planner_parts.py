@@ -51,7 +51,10 @@ def test_a_learned_step_has_no_trajectories(domain) -> None:
     summary = summarize(PlanStep(LEARNED_SKILL, "insert", arguments, {}), domain)
     msg = conv.plan_step(summary, np.ones(6), 0.5)
     assert msg.kind == PlanStepMsg.LEARNED_SKILL and not msg.trajectories
-    assert summary.subgoal == [] and step_label(msg) == "insert"
+    # the insertion's observable effects (it ends with the parts in contact, e7d91b6); its
+    # DoneBiOp is the policy runner's effect watch, not a sub-goal
+    assert summary.subgoal == ["(AtConf left)", "(AtConf right)", "(Contact peg socket)"]
+    assert step_label(msg) == "insert"
     with pytest.raises(RuntimeError, match="policy runner"):
         RemoteSkill("insert").step(np.zeros(14), [])
 

@@ -39,6 +39,8 @@
     (BiPose ?a - skill ?o - obj ?p - pose)
     (BiHolds ?a - skill ?h - gripper ?o - obj)
     (BiHoldGrasp ?a - skill ?h - gripper ?o - obj ?g - grasp)
+    (JoinedPlacement ?h - gripper ?o - obj ?g - grasp ?q - conf ?h2 - gripper ?o2 - obj ?g2 - grasp ?q2 - conf ?r - region ?p - pose ?p2 - pose ?t - traj)
+    (Joined ?o1 - obj ?o2 - obj)
     (UnsafeConf ?h - gripper ?q - conf)
     (UnsafeBiOp ?a - skill ?ql - conf ?qr - conf)
     (SafeBiOp ?a - skill ?hl - gripper ?hr - gripper ?ql - conf ?qr - conf)
