@@ -75,6 +75,19 @@ def answer(node, req) -> GetSwitchingCondition.Response:
     return call_service(node, GetSwitchingCondition, "get_switching_condition", req, TIMEOUT)
 
 
+def answer_once_posed(node, req) -> GetSwitchingCondition.Response:
+    """The reply once the service has a camera pose: until its on-demand reader has taken one
+    from /top/camera_pose it answers, rightly, that the frame's pose is not known yet."""
+    replies = []
+
+    def posed() -> bool:
+        replies.append(answer(node, req))
+        return "is not known yet" not in replies[-1].message
+
+    wait_for(posed, TIMEOUT, "the service's camera pose", 0.5)
+    return replies[-1]
+
+
 def trajectories(reply) -> np.ndarray:
     """Every sample's object positions (samples, objects, H, 3)."""
     assert reply.success, reply.message
@@ -90,7 +103,7 @@ def test_a_camera_frame_cloud_is_sampled_as_the_same_world_cloud(ros_node, graph
     T = camera_pose(ros_node)
     world = trajectories(answer(ros_node, request(SCENE, "world")))
     camera_clouds = {name: in_camera(c, T) for name, c in SCENE.items()}
-    seen = trajectories(answer(ros_node, request(camera_clouds, CAMERA)))
+    seen = trajectories(answer_once_posed(ros_node, request(camera_clouds, CAMERA)))
     # float32 clouds: the camera-frame points are rounded about 1e-7 m apart from the world's
     assert np.allclose(seen, world, atol=1e-4), np.abs(seen - world).max()
     # read as world points they are elsewhere (about a metre off): the frame made the difference

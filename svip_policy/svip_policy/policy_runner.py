@@ -155,12 +155,13 @@ class PolicyRunnerNode(Node):
         self.on_demand = OnDemand(self)
         self.joint_states = self.on_demand.subscribe(JointState, "joint_states", RELIABLE)
         self._joints_in = guarded(self, "joint_states")(self.on_joints)
+        # a cloud in the camera's optical frame is brought into the world by its pose; made
+        # before the cloud subscription, whose node spins on its own and may deliver at once
+        camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
+        self.frames = KnownFrames(self.on_demand, camera_frame)
         self.inputs = InputNode(self)
         sub = self.inputs.create_subscription
         sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR)
-        # a cloud in the camera's optical frame is brought into the world by its pose
-        camera_frame = declare(self, "camera_frame", CAMERA_FRAME, "the camera's optical frame")
-        self.frames = KnownFrames(self.on_demand, camera_frame)
         clients = ReentrantCallbackGroup()
         self.monitor = LockedActionClient(
             self, WaitForSubgoal, monitor_action, callback_group=clients
