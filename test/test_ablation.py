@@ -15,7 +15,11 @@ from svip.planning.ablation import WithoutValidator, ablate, parse_ablations
 from svip.planning.tamp import SViPPlanner
 from svip.skills.registry import find_skills
 
-UNSAFE_SEED = 1001  # a dev seed whose pole stands where the insertion runs (FCL: touching)
+# a dev seed whose pole stands where the insertion's sweep runs (FCL: touching) but clear of
+# the parts its start holds: since the start keeps what the arms hold clear (e124d5d), the
+# starts of dev seeds 1000-1007 hold the socket or peg against the pole, which moves it with
+# or without the validator
+UNSAFE_SEED = 1008
 
 
 @pytest.fixture(scope="module")
