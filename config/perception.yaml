@@ -85,7 +85,10 @@ clouds:
   # and its box centre lay 18-48 mm off). 0: cut them all. Above a 45 deg ramp's rise over a
   # pixel (about 1.5 mm) and 1.5 sigma of realistic depth noise between two pixels (3.3 mm):
   # under that noise part of a raised end may stay cut.
-  ramp_step_m: 0.005
+  # Off (0) by default: at 0.005 a flat scene's peg, moved after planning, was perceived 14 cm
+  # low and the replanned insertion failed (test_world_faults[moved_after_planning]); the
+  # tilted setups' figures in the README were measured at 0.005.
+  ramp_step_m: 0.0
   # A lifted object of known model (a box-shaped object of objects.yaml: its shape) keeps only the points within its model's half-extents plus
   # held_trim_m of their median (along, across) and its height above it: a mask bled onto the
   # fingers that hold it takes finger points beside and above it. Relative to the object's own

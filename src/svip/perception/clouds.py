@@ -70,7 +70,7 @@ class CloudParams:
     # A resting object's mask pixels higher than its model are kept where they rise from its
     # own pixels at most this much from one pixel to the next (an object leaning on something:
     # a ramp, not a gripper above it); 0: cut them all (see refine_masks).
-    ramp_step_m: float = 0.005
+    ramp_step_m: float = 0.0
     # A lifted object of known model keeps the points within its model plus this (trim_to_model).
     held_trim_m: float = 0.004
     # A resting object whose points spread past its footprint by more than this loses those
