@@ -364,10 +364,6 @@ class SceneGraphMonitor(Node):
         with self._lock:
             self._waiters.remove(waiter)
 
-    def waiting_goals(self) -> int:
-        with self._lock:
-            return len(self._waiters)
-
     def current(self) -> tuple[SceneGraph | None, int]:
         with self._lock:
             return self._graph, self._sequence
@@ -380,6 +376,10 @@ class SubgoalServer(Node):
     def __init__(self, monitor: SceneGraphMonitor) -> None:
         super().__init__(f"{monitor.get_name()}_subgoals", use_global_arguments=False)
         self.monitor = monitor
+        # A slot is taken when a goal is accepted and given back when its execution ends: the
+        # monitor's waiters are registered only once execution starts, so goals arriving
+        # together would all be accepted if acceptance counted waiters (seen with 8 at once).
+        self._slots = threading.BoundedSemaphore(monitor.max_goals)
         self.action = ActionServer(
             self,
             WaitForSubgoal,
@@ -391,7 +391,7 @@ class SubgoalServer(Node):
         )
 
     def on_goal(self, _request) -> GoalResponse:
-        if self.monitor.waiting_goals() >= self.monitor.max_goals:
+        if not self._slots.acquire(blocking=False):
             self.get_logger().warning(f"sub-goal refused: {self.monitor.max_goals} already waiting")
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
@@ -406,6 +406,12 @@ class SubgoalServer(Node):
         return result
 
     def execute(self, goal_handle) -> WaitForSubgoal.Result:
+        try:
+            return self._execute(goal_handle)
+        finally:
+            self._slots.release()  # taken by on_goal when it accepted this goal
+
+    def _execute(self, goal_handle) -> WaitForSubgoal.Result:
         started = time.monotonic()
         goal = goal_handle.request
         try:
