@@ -20,6 +20,16 @@ episode:
   # The episode limit is every agent's one (evaluation.yaml's referee.episode_limit_s).
   camera_period_steps: 5         # perception at 10 Hz, as the recorded frames and the executive
 
+# The validation success curve (svip.baselines.validation): every `every` training steps and
+# after the last, the model as it would be saved then (DP: the EMA's weights) runs, as
+# `svip eval --agent NAME --perception P` runs it, on each setup and seed below; the success per
+# setup goes into the manifest beside the training loss. Development seeds only (< 100000).
+# Each trial costs up to the 60 s episode (a failed one all of it, ~1-2 min on a loaded core),
+# so few seeds and few points; --quick (CI) rolls nothing out.
+validation:
+  full: {every: 4000, setups: [id, xy-ood], seeds: [7000, 7001], perception: realistic}
+  quick: {every: 0}
+
 # Diffusion Policy (Chi et al. 2023): the observation (2 steps of joints, the object clouds
 # through a PointNet) conditions a 1-D temporal U-Net that denoises a 16-step action chunk;
 # 8 actions executed, then a new chunk (receding horizon). The model is SViP's BimanualPolicy
@@ -42,6 +52,11 @@ dp:
     step_dim: 64
     diffusion: {steps: 100, schedule: cosine, clip_sample: 1.0, prediction: sample}
     sampling: {method: ddim, steps: 10, eta: 0.0}
+  # training-time cloud augmentation (svip.baselines.augmentation: which shifts keep the
+  # labels right): per-point jitter about the depth noise (2.3 mm at the top camera), up to
+  # 30 % of a cloud's points dropped (a mask eroded or cut by an arm), a rigid shift within the
+  # grasp's slack and perception's error (5 mm), none vertical
+  augment: {jitter_m: 0.002, dropout: 0.3, shift_xy_m: 0.005, shift_z_m: 0.0}
   train:
     full: {steps: 8000, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 200, seed: 0}
     quick: {steps: 30, batch_size: 8, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.9, warmup: 5, seed: 0}

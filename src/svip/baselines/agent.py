@@ -60,14 +60,29 @@ class BaselineAgent:
             "episode_limit_s": referee.episode_limit_s,
             **{k: manifest.get(k) for k in ("command", "seed", "data_hash", "quick")},
         }
+        return cls.from_model(baseline, model, objects, settings, perception, referee, info)
+
+    @classmethod
+    def from_model(
+        cls,
+        baseline: str,
+        model: Any,
+        objects: tuple[str, ...],
+        settings: BaselineSettings,
+        perception: PerceptionProfile | None,
+        referee: RefereeSettings,
+        info: dict[str, Any] | None = None,
+    ) -> BaselineAgent:
+        """The agent of a model in memory: what load() makes of a checkpoint, and what the
+        validation rollouts during training (svip.baselines.validation) run."""
         return cls(
             make_runner(model, objects),
-            objects,
+            tuple(objects),
             referee,
             settings.camera_period_steps,
             NAMES[baseline],
             perception,
-            info,
+            dict(info or {}),
         )
 
     def run_trial(self, setup: str, seed: int) -> TrialRecord:

@@ -21,7 +21,8 @@ class BaselineSettings:
     stored_points: int
     data_seed: int
     camera_period_steps: int
-    models: dict[str, dict[str, Any]]  # name -> section (model, train)
+    models: dict[str, dict[str, Any]]  # name -> section (model, train, optional augment)
+    validation: dict[str, dict[str, Any]]  # "full" / "quick" -> svip.baselines.validation's
 
     @classmethod
     @config_loader
@@ -42,6 +43,10 @@ class BaselineSettings:
             data_seed=int(require(data, "seed", f"{name}: data")),
             camera_period_steps=int(require(episode, "camera_period_steps", f"{name}: episode")),
             models=models,
+            validation={
+                run: dict(require(require(raw, "validation", name), run, f"{name}: validation"))
+                for run in ("full", "quick")
+            },
         )
         if out.start_step < 1:
             raise ConfigError(f"{name}: data.start_step must be >= 1 (got {out.start_step})")

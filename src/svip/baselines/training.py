@@ -14,14 +14,16 @@ from typing import Any
 import torch
 
 from svip.baselines.act import ACTConfig, ACTPolicy
+from svip.baselines.augmentation import CloudAugmentation
 from svip.baselines.checkpoints import MANIFEST, checkpoint_path
 from svip.baselines.diffusion_policy import build_dp
 from svip.baselines.episodes import WholeEpisodes
 from svip.baselines.settings import check_name
+from svip.baselines.validation import RolloutValidation, plot_validation_curve
 from svip.files import write_json_atomic
 from svip.learning.checkpoint import make_manifest, manifest_path, save_checkpoint
 from svip.learning.fitting import Fitted, train_config
-from svip.learning.policy_data import PolicyDataset
+from svip.learning.policy_data import PolicyDataset, PolicyObservation
 from svip.learning.training import batch_indices, plot_loss_curve, train
 
 
@@ -37,9 +39,13 @@ def fit_baseline(
     section: dict[str, Any],
     quick: bool = False,
     progress: bool | None = None,
+    validation: RolloutValidation | None = None,
 ) -> Fitted:
-    """Train baseline `name` on the whole episodes; initial weights seeded with the run's seed."""
+    """Train baseline `name` on the whole episodes; initial weights seeded with the run's seed.
+    The clouds of each batch augmented as `section["augment"]` says (none without it); with
+    `validation`, its rollouts every validation.validation.every steps."""
     cfg = train_config(section, quick, name)
+    augment = CloudAugmentation.from_dict(section.get("augment"), f"{name}.augment")
     torch.manual_seed(cfg.seed)
     model = build_model(name, dict(section["model"]))
     c = model.config
@@ -50,9 +56,13 @@ def fit_baseline(
 
     def loss(g: torch.Generator) -> torch.Tensor:
         obs, actions = data.batch(batch_indices(len(data), cfg.batch_size, g), g)
+        if augment.active:
+            obs = PolicyObservation(obs.proprio, augment(obs.clouds, g))
         return model.loss(obs, actions, g)
 
-    return Fitted(model, train(model, loss, cfg, f"baseline {name}", progress))
+    every = validation.validation.every if validation is not None else 0
+    result = train(model, loss, cfg, f"baseline {name}", progress, every, validation)
+    return Fitted(model, result)
 
 
 def save_baseline(
@@ -67,6 +77,7 @@ def save_baseline(
     section: dict[str, Any],
     demos: str,
     data_seconds: float,
+    validation: RolloutValidation | None = None,
 ) -> Path:
     """The checkpoint, its manifest (also as the folder's manifest.json) and the loss curve."""
     folder = Path(folder)
@@ -81,15 +92,29 @@ def save_baseline(
         "data_seconds": round(data_seconds, 2),
         "threads": torch.get_num_threads(),
     }
+    if validation is not None and validation.points:
+        v = validation.validation
+        metrics["validation"] = {
+            "every": v.every, "setups": list(v.setups), "seeds": list(v.seeds),
+            "perception": v.perception, "points": validation.points,
+        }  # fmt: skip
+    # the loss curve itself, every 50th step's mean of the 50 (the PNG draws every step)
+    metrics["loss_curve"] = [
+        [i + 50, float(sum(result.losses[i : i + 50]) / len(result.losses[i : i + 50]))]
+        for i in range(0, len(result.losses), 50)
+    ]
     run = "quick" if quick else "full"
     manifest = make_manifest(
         command, seed, whole.data_hash(), metrics,
         baseline=name, quick=bool(quick), demos=str(demos), episodes=list(whole.names),
         objects=list(whole.objects), start_step=whole.start_step,
         model=section["model"], train=section["train"][run],
+        augment=CloudAugmentation.from_dict(section.get("augment")).__dict__,
     )  # fmt: skip
     path = save_checkpoint(checkpoint_path(folder, name), fitted.model, manifest)
     saved = json.loads(manifest_path(path).read_text())  # with the kind and parameter count
     write_json_atomic(folder / MANIFEST, {**saved, "checkpoint": path.name})
     plot_loss_curve(result.losses, folder / f"{name}_loss.png", f"{name} loss")
+    if validation is not None and validation.points:
+        plot_validation_curve(validation.points, folder / f"{name}_validation.png", name)
     return path

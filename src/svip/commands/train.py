@@ -436,6 +436,23 @@ def parse_baselines(text: str) -> list[str]:
     return [n for n in BASELINES if n in names]
 
 
+def baseline_validation(name: str, objects, settings, quick: bool):
+    """The validation rollouts of baselines.yaml's validation.full or .quick (None when its
+    `every` is 0), with the agent, perception profile and referee of `svip eval --agent NAME`."""
+    from svip.baselines.validation import RolloutValidation, ValidationSettings
+    from svip.commands.eval_svip import referee_settings
+    from svip.perception.settings import load_perception_config
+
+    run = "quick" if quick else "full"
+    v = ValidationSettings.from_dict(settings.validation[run], f"baselines.yaml: validation.{run}")
+    if not v.active:
+        return None
+    referee = referee_settings(argparse.Namespace(task=None, episode_limit=None))
+    profile = load_perception_config().profile(v.perception)
+    log = lambda line: print(line, flush=True)  # noqa: E731
+    return RolloutValidation(name, tuple(objects), settings, referee, v, profile, log=log)
+
+
 def run_baselines(args: argparse.Namespace) -> int:
     """svip train --baseline NAME[,NAME]: one data read, one training run and folder each."""
     from svip.baselines.episodes import read_whole_episodes
@@ -465,11 +482,13 @@ def run_baselines(args: argparse.Namespace) -> int:
         command = shlex.join(["svip", "train", *(sys.argv[2:] if _from_cli() else [])])
         for name in names:
             section = seeded(settings.section(name), args.seed, args.max_steps)
-            fitted = fit_baseline(name, whole, section, args.quick)
+            validation = baseline_validation(name, whole.objects, settings, args.quick)
+            fitted = fit_baseline(name, whole, section, args.quick, validation=validation)
             folder = settings.folder(name, args.out)
             path = save_baseline(
                 name, fitted, whole, folder, command=command, seed=args.seed,
                 quick=args.quick, section=section, demos=str(demos), data_seconds=data_seconds,
+                validation=validation,
             )  # fmt: skip
             r = fitted.result
             print(

@@ -116,10 +116,20 @@ def train(
     cfg: TrainConfig,
     desc: str = "train",
     progress: bool | None = None,
+    every: int = 0,
+    on_checkpoint: Callable[[int, nn.Module, list[float]], None] | None = None,
 ) -> TrainResult:
     """Minimize loss_fn(generator) for cfg.steps steps. The generator (seeded with cfg.seed,
     as is torch's global RNG) is for drawing batches and noise. With an EMA, the model ends
-    with the averaged weights. Returns the per-step losses."""
+    with the averaged weights. Returns the per-step losses.
+
+    With on_checkpoint and every > 0: after every `every` steps (and after the last),
+    on_checkpoint(step, model, losses) with the model as it would be saved now (the EMA's
+    averaged copy, else the model itself) in eval mode, e.g. to roll it out. It must not change
+    the weights; torch's global RNG is restored after it, so that the training's losses are
+    those of a run without it."""
+    if every < 0:
+        raise ValueError(f"checkpoint interval must be >= 0, got {every}")
     torch.manual_seed(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
     params = [p for p in model.parameters() if p.requires_grad]
@@ -145,12 +155,26 @@ def train(
                 ema.update(model)
             losses.append(float(loss.detach()))
             bar.update(1)
+            done = len(losses)
+            if on_checkpoint is not None and every and (done % every == 0 or done == cfg.steps):
+                _checkpoint(on_checkpoint, done, ema.shadow if ema is not None else model, losses)
+                model.train()
             if len(losses) % 20 == 0:
                 bar.set_postfix(loss=f"{sum(losses[-20:]) / 20:.4f}")
     if ema is not None:
         ema.copy_to(model)
     model.eval()
     return TrainResult(losses, time.perf_counter() - start)
+
+
+def _checkpoint(callback, step: int, model: nn.Module, losses: list[float]) -> None:
+    state = torch.get_rng_state()
+    model.eval()
+    try:
+        with torch.no_grad():
+            callback(step, model, losses)
+    finally:
+        torch.set_rng_state(state)
 
 
 def plot_loss_curve(losses: list[float], path: str | Path, title: str = "training loss") -> Path:
