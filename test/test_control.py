@@ -70,3 +70,28 @@ def test_hold_brings_a_stopped_policys_command_onto_the_joints() -> None:
     assert np.allclose(trajectory.positions[-1][:6], q[7:13])
     assert trajectory.duration >= 0.2 / 0.5 - 1e-9  # within half the velocity limit
     assert hold_trajectories(q, q, limits) == []
+
+
+def test_hold_stops_at_a_joint_range_the_arm_was_pushed_past() -> None:
+    """Measured joints past a range (a contact pushed the arm there) are held at the range's
+    end: a hold onto them is a trajectory the cell's limits refuse."""
+    from svip.control.limits import CommandLimits
+    from svip.execution.cell import hold_trajectories
+
+    # the vx300s ranges of the gym-aloha MJCF (wrist_angle -1.8675 .. 2.23402)
+    low = np.array([-3.14158, -1.85005, -1.76278, -3.14158, -1.8675, -3.14158])
+    high = np.array([3.14158, 1.25664, 1.6057, 3.14158, 2.23402, 3.14158])
+    lower, upper = {"left": low, "right": low}, {"left": high, "right": high}
+    names = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
+    checks = CommandLimits(names, lower, upper, np.full(6, 3.14159), 0.02, 1e-6)
+    q = np.array([0.0, -0.9, 1.1, 0.0, -0.3, 0.0, 1.0] * 2)
+    command = q.copy()
+    q[11] = upper["right"][4] + 0.1  # the right wrist_angle, past its upper end
+    limits = np.full(6, 3.0)
+    ((arm, unclipped),) = hold_trajectories(command, q, limits)
+    with pytest.raises(ValueError, match="wrist_angle leaves its joint range"):
+        checks.checked_trajectory(arm, unclipped, command[7:13])
+    ((arm, held),) = hold_trajectories(command, q, limits, ranges=(lower, upper))
+    assert arm == "right"
+    assert held.positions[-1][4] == pytest.approx(upper["right"][4])
+    checks.checked_trajectory(arm, held, command[7:13])  # accepted

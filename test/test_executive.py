@@ -163,6 +163,43 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
         bridge.close()
 
 
+def test_an_arm_pushed_past_its_joint_range_fails_the_step_not_the_trial(executive_parts) -> None:
+    """A contact can push a joint past its range (MuJoCo's limits are soft): here the right
+    wrist_angle put 0.08 rad past its upper end, where the arm's own links hold it. The command
+    hold before a motion went to the measured joints, a trajectory outside the range that the
+    cell refused with a ValueError no step caught: the trial crashed (tilted handoff, dev seed
+    7003, the last session, in a place). The hold now stops at the range's end, and the motion
+    from an arm still past it fails the step (StepFailed: the executive replans)."""
+    from svip.action_layout import ARM_JOINTS
+    from svip.cell.cell_config import cell_config
+    from svip.execution.executive import StepFailed
+    from svip.primitives import timed
+
+    planner, policies, effects = executive_parts
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        executive = Executive(planner, cell, policies, effects=effects)
+        env = bridge.cell
+        wrist = env.model.joint("vx300s_right/wrist_angle")
+        upper, k = float(wrist.range[1]), ARM_JOINTS["right"].start + 4
+        start = bridge.joint_positions()[ARM_JOINTS["right"]]
+        bent = start.copy()
+        bent[4] = upper - 0.03  # commanded near the range's end
+        velocity = np.asarray(cell_config().velocity_limits)
+        cell.run_trajectory("right", timed(np.vstack([start, bent]), 1.0, velocity, 0.5))
+        for _ in range(3):  # pushed past it while the command stays
+            env.data.qpos[wrist.qposadr[0]] = upper + 0.08
+            env.data.qvel[:] = 0.0
+            bridge.step()
+        assert bridge.joint_positions()[k] > upper + 0.02  # past the trajectories' slack
+        with pytest.raises(StepFailed):
+            executive._move("right", start, {}, 1.0)
+        assert env.command[k] <= upper + 1e-9  # the hold stopped at the range's end
+    finally:
+        bridge.close()
+
+
 def test_a_goal_of_placements_of_different_objects_is_planned_by_agenda() -> None:
     from svip.execution.executive import goal_agenda
 

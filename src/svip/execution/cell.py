@@ -241,7 +241,10 @@ class InProcessCell:
         off it in some joint (see `hold_trajectories`)."""
         command, q = self.bridge.cell.command, self.bridge.joint_positions()
         limits = np.asarray(self.bridge.cell.velocity_limits)
-        for arm, trajectory in hold_trajectories(command, q, limits, speed, tolerance):
+        ranges = self.bridge.cell.limits
+        for arm, trajectory in hold_trajectories(
+            command, q, limits, speed, tolerance, ranges=(ranges.lower, ranges.upper)
+        ):
             self.run_trajectory(arm, trajectory)
 
 
@@ -277,19 +280,30 @@ def hold_trajectories(
     velocity_limits: np.ndarray,
     speed: float = 0.5,
     tolerance: float = 1e-3,
+    ranges: tuple[Mapping[str, np.ndarray], Mapping[str, np.ndarray]] | None = None,
 ) -> list[tuple[str, JointTrajectory]]:
     """Trajectories that bring each arm's command (14) onto its measured joints q (14): a
     stopped policy may leave the command pushing toward a target the arm cannot reach, and the
     next trajectory starts from the measured joints. Within the arm's velocity limits (6);
-    the grippers keep their commands; arms within `tolerance` (rad, every joint) get none."""
+    the grippers keep their commands; arms within `tolerance` (rad, every joint) get none.
+
+    `ranges` (lower, upper: six joint bounds per arm): the target is the measured joints
+    clipped onto them. A contact can push a joint past its range (MuJoCo's joint limits are
+    soft: a right wrist_angle held past its upper end by a placed cube); a hold onto it was a
+    trajectory the cell refuses, and the ValueError ended the trial. Held at the range's end,
+    the joint limit brings the arm back once the contact lets go, and a trajectory from an arm
+    still past its range is refused where the executive runs it (a failed step: a replan)."""
     from svip.primitives import timed
 
     command, q = np.asarray(command, dtype=float), np.asarray(q, dtype=float)
     out = []
     for arm in ARMS:
         joints, grip = ARM_JOINTS[arm], GRIPPER[arm]
-        if np.max(np.abs(command[joints] - q[joints])) < tolerance:
+        target = q[joints]
+        if ranges is not None:
+            target = np.clip(target, ranges[0][arm], ranges[1][arm])
+        if np.max(np.abs(command[joints] - target)) < tolerance:
             continue
-        path = np.vstack([command[joints], q[joints]])
+        path = np.vstack([command[joints], target])
         out.append((arm, timed(path, command[grip], np.asarray(velocity_limits), speed)))
     return out

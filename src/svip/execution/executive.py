@@ -522,7 +522,7 @@ class Executive:
         not be with the other arm at its start pose, move the other arm there first."""
         # an arm held back by a contact lags its command: a motion from where it is would
         # start with a jump the cell refuses, so the command is first brought onto the arm
-        self.cell.hold(tolerance=self.settings.command_lag_tolerance)
+        self._hold()
         scene = self.observe()
         result = self._plan_motion(
             arm, goal_joints, held, gripper, scene, held_contact_goal=held_contact_goal
@@ -634,6 +634,15 @@ class Executive:
                 arm, target, {}, *self._grip(arm in held),
                 make_way=not learned, held_contact_goal=learned,
             )  # fmt: skip
+
+    def _hold(self) -> None:
+        """Bring the cell's command onto the arms (an arm held back by a contact lags it); a
+        hold the cell refuses fails the step like any refused trajectory (it had escaped as a
+        ValueError and ended the trial), and the executive replans."""
+        try:
+            self.cell.hold(tolerance=self.settings.command_lag_tolerance)
+        except ValueError as exc:
+            raise StepFailed(f"command hold refused ({exc})") from exc
 
     def _run(self, arm: str, trajectory) -> None:
         """Run a trajectory; one the cell refuses (too fast from where the arm is commanded,
@@ -816,7 +825,7 @@ class Executive:
         arms = (step.arguments["?h"], step.arguments["?h2"])
         objs = (step.arguments["?o"], step.arguments["?o2"])
         region = step.arguments["?r"]
-        self.cell.hold(tolerance=self.settings.command_lag_tolerance)
+        self._hold()
         scene = self.observe()
         seen = {o: scene.objects.get(o) for o in objs}
         if missing := [o for o, v in seen.items() if v is None]:
