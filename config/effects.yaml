@@ -45,6 +45,16 @@ watch_frames: 3
 # stopped on the first frame within tolerance, on its way in, 4 mm short of the pin.
 still_m: 0.008
 
+# ... and while the held account reads the child no more than this shallower than the
+# demonstrations ended (`along` above the effect's expected; 0: the effect's own tolerance,
+# 3 standard deviations plus the floor, 9.6 mm for the insertion). The account reads a peg that
+# did not slide in the fingers within a few millimetres of the truth (against the pin up to
+# 4.7 mm shallow, 8 scripted insertions, realistic profile; the demonstrations' mean itself
+# reads 2 mm shallow of the truth): a learned insertion that jammed in the tube and crept to a
+# stop 5-8 mm short of the pin (unreachable dev seeds 7013, 7017) read 103-110 mm, within the
+# effect's tolerance, and was taken for done. A slide only makes the account read deeper.
+shallower_m: 0.003
+
 # The held account (svip.scene_graph.held_account): where two held objects are by the grasps
 # fixed at their picks and forward kinematics; an effect whose objects are both held at the
 # skill's start (the insertion) is read from it, by `svip segment` and by the watchers alike.

@@ -326,3 +326,52 @@ def test_a_held_peg_passing_through_the_tolerance_is_not_done_until_it_stands_st
     assert [watch.update(scene, at(-0.006 - d)) for d in (0.0, 0.002)] == [False, True]
     with pytest.raises(ValueError, match="still_m must be >= 0"):
         EffectWatch(effect, 2, -1.0)
+
+
+def test_a_held_peg_stopped_short_of_the_pin_is_not_done_within_the_effects_tolerance():
+    """A peg the held account reads stopped a few millimetres shallower than the
+    demonstrations ended (a learned insertion jammed in the tube and crept to a stop) passes
+    the effect's own tolerance but not the watch's shallower_m; at the demonstrations' depth, or
+    deeper (the fingers slid at the pin), it is done."""
+    from svip.scene_graph.graph import CONTACT, Edge, GraphNode, SceneGraph
+    from svip.skills.registry import find_skills
+
+    effect = load_effects([find_skills().get("insert").path])["insert"]
+    settings = load_effect_settings()
+    assert effect.poses == HELD and 0 < settings.shallower_m < effect.above[0]
+    graph = SceneGraph(
+        (GraphNode("peg", "object"), GraphNode("socket", "object")),
+        (Edge("peg", "socket", CONTACT),),
+    )
+    yaw = 0.4
+    socket = make_pose(np.array([0.05, 0.45, 0.2]), yaw_quat(yaw))
+    axis = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+
+    def held(along: float) -> dict[str, np.ndarray]:
+        peg = make_pose(socket[:3] + along * axis, yaw_quat(yaw + math.pi))
+        return {"socket": socket, "peg": peg}
+
+    def watched(along: float, shallower_m: float, frames: int = 8) -> EffectWatch:
+        watch = EffectWatch(effect, settings.watch_frames, settings.still_m, shallower_m)
+        for _ in range(frames):  # standing still there
+            watch.update(graph, held(along))
+        return watch
+
+    expected = effect.expected[0]
+    short = expected + 2.0 * settings.shallower_m  # 6 mm shallower: inside the effect's 9.6
+    assert effect.check(graph, held(short))[0]
+    watch = watched(short, settings.shallower_m)
+    assert not watch.observed and "shallower than the demonstrations ended" in watch.why
+    assert watched(short, 0.0).observed  # the effect's tolerance alone takes it
+    assert watched(expected + 0.5 * settings.shallower_m, settings.shallower_m).observed
+    assert watched(expected - 0.02, settings.shallower_m).observed  # slid 2 cm at the pin
+    # the watch still needs its frames: one fewer than watch_frames + 1 (the first has no
+    # frame before it to be still against) is not enough
+    assert not watched(expected, settings.shallower_m, settings.watch_frames).observed
+    with pytest.raises(ValueError, match="shallower_m must be >= 0"):
+        EffectWatch(effect, 2, 0.008, -0.001)
+    from svip.config import load_yaml
+
+    raw = dict(load_yaml("effects.yaml"), shallower_m=-0.001)
+    with pytest.raises(ValueError, match="shallower_m must be >= 0"):
+        EffectSettings.from_dict(raw)

@@ -172,8 +172,10 @@ class SceneGraphMonitor(Node):
         grasp = self.builder.config.grasp
         self.account = HeldAccount(effect_settings.held_account, grasp.open_off, grasp.empty_below)
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
-        still = effect_settings.still_m
-        self.watches = {name: EffectWatch(e, frames, still) for name, e in effects.items()}
+        still, shallower = effect_settings.still_m, effect_settings.shallower_m
+        self.watches = {
+            name: EffectWatch(e, frames, still, shallower) for name, e in effects.items()
+        }
         self._observed: frozenset[str] = frozenset()
         self._lock = threading.Lock()
         self._graph: SceneGraph | None = None

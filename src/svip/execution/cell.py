@@ -178,7 +178,11 @@ class InProcessCell:
         self.policy_steps = 0
         settings = load_effect_settings()
         frames = settings.watch_frames if self.effect_frames is None else self.effect_frames
-        watch = EffectWatch(effect, frames, settings.still_m) if effect is not None else None
+        watch = (
+            EffectWatch(effect, frames, settings.still_m, settings.shallower_m)
+            if effect is not None
+            else None
+        )
         steps = round(timeout_s / self.bridge.cell.cfg.control_dt)
         clouds: list[np.ndarray] = []
         unseen = set(objects)  # not seen yet in this run

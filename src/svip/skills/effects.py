@@ -69,6 +69,9 @@ class EffectSettings:
     watch_frames: int
     held_account: HeldAccountSettings = field(default_factory=HeldAccountSettings)
     still_m: float = 0.008  # a held effect counts while its relative pose moves less per frame
+    # a held effect counts while its child reads no more than this shallower than the
+    # demonstrations ended (`along` above the expected; 0 leaves it to the effect's tolerance)
+    shallower_m: float = 0.0
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> EffectSettings:
@@ -87,6 +90,7 @@ class EffectSettings:
                 int(raw["watch_frames"]),
                 HeldAccountSettings.from_dict(raw["held_account"], where),
                 float(raw["still_m"]),
+                float(raw["shallower_m"]),
             )
         except ConfigError:
             raise
@@ -98,6 +102,8 @@ class EffectSettings:
             raise ValueError(f"{where}: frames_per_demo and watch_frames must be >= 1")
         if settings.still_m <= 0:
             raise ValueError(f"{where}: still_m must be > 0")
+        if settings.shallower_m < 0:
+            raise ValueError(f"{where}: shallower_m must be >= 0")
         if settings.std_multiple < 0 or min(settings.floor) <= 0 or settings.deeper_m < 0:
             raise ValueError(f"{where}: std_multiple and deeper_m must be >= 0 and every floor > 0")
         return settings
@@ -418,12 +424,20 @@ class EffectWatch:
     scene graph's dwell: a segmenter dropping the peg for a frame says nothing of where it is).
     A HELD effect counts only while its relative pose moved less than `still_m` since the last
     observation (the demonstrations end still, the peg against the pin: a peg passing through
-    the tolerance on its way in is not done yet; 0 leaves that out). `update` returns whether
-    it is observed now; `why` says what failed last."""
+    the tolerance on its way in is not done yet; 0 leaves that out), and only while the child
+    reads no more than `shallower_m` shallower than the demonstrations ended (`along` above the
+    expected; 0 leaves that to the effect's tolerance). Why: the account reads a peg that did
+    not slide in the fingers within a few millimetres of the truth (against the pin +-4.7 mm
+    over 8 scripted insertions), while the effect's shallow-side tolerance (3 standard deviations
+    of the demonstrations plus a floor) admits a peg stopped 5-10 mm short of the pin, where a
+    learned insertion that jams in the tube creeps to a stop (see docs/decisions.md, "A peg
+    stopped short of the pin"); a slide only makes it read deeper, never shallower. `update`
+    returns whether it is observed now; `why` says what failed last."""
 
     effect: SkillEffect | GraspChangeEffect
     frames: int
     still_m: float = 0.0
+    shallower_m: float = 0.0
     streak: int = 0
     why: str = "not observed yet"
     observations: int = field(default=0)
@@ -434,6 +448,8 @@ class EffectWatch:
             raise ValueError(f"EffectWatch: frames must be >= 1, got {self.frames}")
         if self.still_m < 0:
             raise ValueError(f"EffectWatch: still_m must be >= 0, got {self.still_m}")
+        if self.shallower_m < 0:
+            raise ValueError(f"EffectWatch: shallower_m must be >= 0, got {self.shallower_m}")
 
     def update(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
         """One observation, with the held account's poses (object -> world pose) for an
@@ -457,6 +473,16 @@ class EffectWatch:
             elif ok and last is None:
                 ok = False  # stillness needs a frame before
                 self.why = f"{self.effect.child} in {self.effect.frame}'s frame: first frame"
+        if ok and self.shallower_m > 0 and getattr(self.effect, "poses", None) == HELD:
+            relative = self.effect.held_relative(held or {})
+            short = None if relative is None else float(relative[0]) - self.effect.expected[0]
+            if short is not None and short > self.shallower_m:
+                ok = False
+                self.why = (
+                    f"{self.effect.child} in {self.effect.frame}'s frame: {short * 1000:.1f} mm "
+                    f"shallower than the demonstrations ended (at most "
+                    f"{self.shallower_m * 1000:.1f})"
+                )
         self.streak = self.streak + 1 if ok else 0
         return self.observed
 
