@@ -121,6 +121,18 @@ clouds:
     coarse_yaw_step_rad: 0.02
     yaw_step_rad: 0.005
     max_disagreement: 0.03
+  # A resting elongated object's lean (svip.perception.clouds.lean_angle): the rise of its top
+  # face along its axis, read when its long half extent is min_elongation times the next or
+  # more (the peg, the socket; not the cube). A rise under min_deg is lying flat (a flat peg
+  # reads within 1 deg; the tilted setup's peg leans 20-34 deg). A leaning object is not
+  # completed flat, and the planner takes its frame tilted (planning.scene PerceivedObject.pitch).
+  tilt:
+    min_deg: 8.0
+    bin_m: 0.01
+    top_percentile: 90.0
+    inlier_m: 0.004
+    min_bins: 4
+    min_elongation: 2.0
   # The scene cloud takes the cell parts (table, robot, gripper_left, gripper_right) and then
   # every object of objects.yaml, in that order (background never; a `scene_labels:` list here
   # would override).

@@ -84,6 +84,39 @@ def test_the_grasp_takes_the_objects_axis_and_centre_across_from_the_fingers(tur
     assert np.allclose(lifted.cloud.mean(axis=0)[:2], lifted.centre[:2], atol=1e-9)
 
 
+def test_a_leaning_peg_picked_keeps_its_tilted_frame_and_is_level_when_turned_level() -> None:
+    """A peg perceived leaning (its frame pitched by its lean, PerceivedObject.pitch) picked
+    by a gripper pitched with it keeps that frame in the grasp, not one squared upright to the
+    fingers: turned so that the peg's axis is level, the account puts it level (its yaw, its
+    centre where the turn takes it), as the insertion's start has it."""
+    from svip.planning.scene import pose_matrix
+
+    lean = math.radians(25.0)
+    along = np.linspace(-0.06, 0.06, 41)
+    centre = np.array([0.1, 0.5, 0.06 * math.sin(lean) + 0.01 * math.cos(lean)])
+    top = centre + np.outer(along, [math.cos(lean), 0.0, math.sin(lean)])
+    top[:, 2] += 0.01 * math.cos(lean)
+    cloud = np.vstack([top + np.array([0.0, dy, 0.0]) for dy in (-0.008, 0.0, 0.008)])
+    model = PerceivedObject("peg", cloud, centre, 0.0, np.array([0.05, 0.01, 0.03]))
+    assert abs(math.degrees(model.pitch) + 25.0) < 2.5  # its +x end raised
+    frame = pose_matrix(model.pose)
+    down = np.diag([1.0, -1.0, -1.0])  # pointing down, square to a level peg
+    gripper = Pose(frame[:3, 3] + 0.08 * frame[:3, 2], frame[:3, :3] @ down)
+    lifted_gripper = Pose(gripper.position + np.array([0.0, 0.0, 0.08]), gripper.rotation)
+    held = HeldObject.picked(model, 0.08, lifted_gripper)
+    level = np.eye(4)
+    level[:3, 3] = [0.2, 0.4, 0.15]
+    G = level @ np.linalg.inv(frame) @ lifted_gripper.matrix  # the gripper turned to level it
+    at = held.at(Pose(G[:3, 3], G[:3, :3]))
+    lifted_frame = frame.copy()
+    lifted_frame[2, 3] += 0.08
+    expected = level @ np.linalg.inv(frame) @ lifted_frame
+    assert np.allclose(at.centre, expected[:3, 3], atol=1e-9)
+    assert at.yaw == pytest.approx(0.0, abs=1e-9)
+    assert abs(float(expected[2, 0])) < 1e-9  # level: the frame's x has no rise
+    assert np.ptp(at.cloud[:, 2]) < 0.005  # its top face level (5 cm of rise when squared)
+
+
 def account(opening: float = 0.6):
     """A scene whose left gripper holds a peg picked 8 cm below it, and the account of it."""
     q = Q.copy()

@@ -66,3 +66,47 @@ def test_a_pole_stood_on_a_table_measured_off_its_height_reaches_down_to_the_tab
         "pole", cloud, np.array([0.03, 0.46, 0.26]), 0.0, np.array([0.016, 0.014, 0.04])
     )
     assert not lifted.standing and bottom(lifted) > 0.15
+
+
+def leaning_top(lean_deg: float, yaw: float = 0.4) -> tuple[np.ndarray, np.ndarray]:
+    """The top face of a 12 cm peg whose +x end is raised by `lean_deg`, its low end on the
+    table, as a camera above sees it, with a patch of flat points at its top's height over
+    its lower half (what the hidden-part completion and a mask bled onto the support add);
+    and its centre."""
+    lean = np.radians(lean_deg)
+    along = np.linspace(-0.06, 0.06, 41)
+    across = np.linspace(-0.01, 0.01, 5)
+    s, t = (a.ravel() for a in np.meshgrid(along, across))
+    centre_z = 0.06 * np.sin(lean) + 0.01 * np.cos(lean)
+    z = centre_z + s * np.sin(lean) + 0.01 * np.cos(lean)
+    flat_s, flat_t = (a.ravel() for a in np.meshgrid(along[:15], across))
+    s, t = np.concatenate([s * np.cos(lean), flat_s]), np.concatenate([t, flat_t])
+    z = np.concatenate([z, np.full(flat_s.size, 0.03)])
+    c, n = np.cos(yaw), np.sin(yaw)
+    cloud = np.column_stack([0.1 + c * s - n * t, 0.5 + n * s + c * t, z])
+    return cloud, np.array([0.1, 0.5, centre_z])
+
+
+def test_a_leaning_pegs_frame_is_tilted_by_its_top_face_a_flat_ones_is_not() -> None:
+    """A resting elongated object's lean is read from the top of its cloud along its axis
+    (clouds.tilt, min 8 deg), despite flat points over a third of it; its pose value then
+    has six numbers and its frame's x rises as the peg does. One lying flat keeps the upright
+    four-number pose; a cube (no long axis) is never read leaning."""
+    from svip.planning.scene import pose_matrix
+
+    for lean_deg in (20.0, 30.0):
+        cloud, centre = leaning_top(lean_deg)
+        leaning = PerceivedObject("peg", cloud, centre, 0.4, np.array([0.05, 0.01, 0.03]))
+        assert leaning.resting
+        assert abs(np.degrees(-leaning.pitch) - lean_deg) < 2.5, lean_deg
+        pose = leaning.pose
+        assert pose.shape == (6,)
+        x_axis = pose_matrix(pose)[:3, 0]
+        assert abs(np.degrees(np.arcsin(x_axis[2])) - lean_deg) < 2.5
+        assert np.allclose(x_axis[:2] / np.linalg.norm(x_axis[:2]), [np.cos(0.4), np.sin(0.4)])
+        cube = PerceivedObject("cube", cloud, centre, 0.4, np.array([0.05, 0.01, 0.03]))
+        assert cube.pitch == 0.0 and cube.pose.shape == (4,)
+    flat = peg(0.01)
+    assert flat.pitch == 0.0 and flat.pose.shape == (4,)
+    nearly, centre = leaning_top(4.0)
+    assert PerceivedObject("peg", nearly, centre, 0.4, np.ones(3) * 0.01).pitch == 0.0

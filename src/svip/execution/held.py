@@ -54,6 +54,12 @@ class HeldObject:
             from svip.skills.effects import load_effect_settings
 
             pinch_within_deg = load_effect_settings().held_account.pinch_within_deg
+        if model.pitch:
+            # A leaning object keeps its perceived frame, tilted: `pinched` is a rule for an
+            # upright frame (its axis squared to the fingers about the vertical)
+            lifted = model.pose.copy()
+            lifted[2] += lift_m
+            return cls(np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix, model)
         gripper7 = np.concatenate([gripper.position, gripper.quaternion])
         centre, yaw = pinched(model.centre, model.yaw, gripper7, pinch_within_deg)
         pose = np.array([*centre, yaw])

@@ -32,6 +32,63 @@ from svip.perception.occlusion import occluded_fraction
 
 
 @dataclass(frozen=True)
+class TiltParams:
+    """How a resting object's lean is read from its cloud (the `clouds.tilt:` section of
+    perception.yaml; see `lean_angle`)."""
+
+    min_deg: float = 0.0  # a rise below this reads as lying flat; 0: leans are never read
+    bin_m: float = 0.01  # along the object's axis
+    top_percentile: float = 90.0  # of each bin's heights: its top face
+    inlier_m: float = 0.004  # bins this far off the fitted line are dropped, the line refitted
+    min_bins: int = 4
+    min_elongation: float = 2.0  # long half extent over the next: the objects whose axis is read
+
+    @classmethod
+    def from_mapping(cls, m: dict[str, Any]) -> TiltParams:
+        d = cls()
+        return cls(**{k: type(getattr(d, k))(m.get(k, getattr(d, k))) for k in d.__dict__})
+
+
+def lean_angle(cloud: np.ndarray, yaw: float, params: TiltParams) -> float:
+    """The rise (rad) of an elongated object's top face along its principal axis (the
+    direction `yaw` in the xy plane; positive: rising that way), 0 when below
+    `params.min_deg` or not readable.
+
+    Rule: the top of the cloud in bins along the axis (a percentile of each bin's heights: the
+    face the camera sees, above the points that bled onto the support below it), a line fitted
+    to those tops, bins off it dropped and the line refitted. Not the cloud's principal axis:
+    the hidden-part completion and a mask bled onto the support add flat points (tilted
+    insertion, realistic, dev seeds 7000-7009: pegs of 30 deg read 0.6 and 6.5 deg by a line
+    through all their points; by their tops 9 of 10 within 2.3 deg, 7000 unread, 0)."""
+    if params.min_deg <= 0 or len(cloud) < 3 * params.min_bins:
+        return 0.0
+    axis = np.array([math.cos(yaw), math.sin(yaw)])
+    along = (cloud[:, :2] - cloud[:, :2].mean(axis=0)) @ axis
+    edges = np.arange(along.min(), along.max() + params.bin_m, params.bin_m)
+    index = np.digitize(along, edges)
+    tops = [
+        (
+            float(along[index == k].mean()),
+            float(np.percentile(cloud[index == k, 2], params.top_percentile)),
+        )
+        for k in np.unique(index)
+        if np.count_nonzero(index == k) >= 3
+    ]
+    if len(tops) < params.min_bins:
+        return 0.0
+    s, z = np.array(tops).T
+    keep = np.ones(len(s), dtype=bool)
+    for _ in range(3):
+        slope, offset = np.polyfit(s[keep], z[keep], 1)
+        keep = np.abs(slope * s + offset - z) < params.inlier_m
+        if np.count_nonzero(keep) < params.min_bins:
+            return 0.0
+    slope, _ = np.polyfit(s[keep], z[keep], 1)
+    angle = math.atan(float(slope))
+    return angle if abs(angle) >= math.radians(params.min_deg) else 0.0
+
+
+@dataclass(frozen=True)
 class CloudParams:
     """How clouds are filtered and objects measured (the `clouds:` section of perception.yaml)."""
 
@@ -84,6 +141,7 @@ class CloudParams:
     # how partly hidden objects are fitted.
     models: tuple[tuple[str, ObjectModel], ...] = ()
     completion: CompletionParams = field(default_factory=CompletionParams)
+    tilt: TiltParams = field(default_factory=TiltParams)
 
     def __post_init__(self) -> None:
         if self.voxel_size_m < 0 or any(v < 0 for _, v in self.voxel_size_by_label):
@@ -144,6 +202,7 @@ class CloudParams:
                 if isinstance(objects[n].shape, BoxShape)
             ),
             completion=CompletionParams.from_mapping(m.get("completion", {}) or {}),
+            tilt=TiltParams.from_mapping(m.get("tilt", {}) or {}),
         )
 
     def label_of(self, key: str) -> int:
@@ -589,6 +648,11 @@ def measure_hidden_object(
     if model is None or not settings.enabled or not resting:
         return box, cloud
     if not needs_model(box.half_extents, model, settings):
+        return box, cloud
+    h = model.half_extents
+    if h[0] >= params.tilt.min_elongation * h[1] and lean_angle(cloud, box.yaw, params.tilt):
+        # A leaning object is not short of its model but foreshortened: completed flat at its
+        # top's height it gained a plane of points that was never there (the tilted peg)
         return box, cloud
     top_z = float(np.percentile(cloud[:, 2], 100 - params.box_percentile))
     reach = model.footprint[0] + 0.02  # the visible part may be at one end of the object

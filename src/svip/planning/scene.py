@@ -4,7 +4,7 @@ centres, boxes). No simulator state: a PlanningScene is built from perception ou
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from functools import cache
+from functools import cache, cached_property
 
 import numpy as np
 
@@ -41,15 +41,55 @@ def _support_snap() -> float:
     return float(load_yaml("perception.yaml")["clouds"]["centre"]["support_snap_m"])
 
 
+@cache
+def _tilt_params():
+    """How a resting object's lean is read (perception.yaml `clouds.tilt`)."""
+    from svip.config import load_yaml
+    from svip.perception.clouds import TiltParams
+
+    return TiltParams.from_mapping(load_yaml("perception.yaml")["clouds"].get("tilt", {}) or {})
+
+
+@cache
+def _lean_readable(name: str) -> bool:
+    """Whether an object's lean is read from its cloud: a graspable box of objects.yaml whose
+    long half extent is clouds.tilt.min_elongation times the next or more (the peg, the
+    socket; a cube has no axis to read)."""
+    from svip.cell.objects import BoxShape, object_registry
+
+    objects = object_registry()
+    if name not in objects or not objects[name].graspable:
+        return False
+    shape = objects[name].shape
+    if not isinstance(shape, BoxShape):
+        return False
+    h = shape.half_extents
+    return h[0] >= _tilt_params().min_elongation * h[1]
+
+
 def yaw_matrix(yaw: float) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def tilted_matrix(yaw: float, pitch: float, roll: float = 0.0) -> np.ndarray:
+    """Rz(yaw) Ry(pitch) Rx(roll), as svip.cell.setups.ObjectPose turns a leaning object."""
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cr, sr = np.cos(roll), np.sin(roll)
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return yaw_matrix(yaw) @ ry @ rx
+
+
 def pose_matrix(pose: np.ndarray) -> np.ndarray:
-    """A 4x4 transform from an object pose value (x, y, z, yaw)."""
+    """A 4x4 transform from an object pose value (x, y, z, yaw), or (x, y, z, yaw, pitch,
+    roll) for a leaning object as perceived (PerceivedObject.pose; every placement the planner
+    samples is upright, four numbers)."""
     T = np.eye(4)
-    T[:3, :3] = yaw_matrix(float(pose[3]))
+    if len(pose) > 4:
+        T[:3, :3] = tilted_matrix(float(pose[3]), float(pose[4]), float(pose[5]))
+    else:
+        T[:3, :3] = yaw_matrix(float(pose[3]))
     T[:3, 3] = pose[:3]
     return T
 
@@ -93,9 +133,25 @@ class PerceivedObject:
         lowest = float(self.cloud[:, 2].min())
         return max(TABLE_Z, lowest - 2.0 * float(np.min(self.half_extents[:2])))
 
+    @cached_property
+    def pitch(self) -> float:
+        """The lean of a resting elongated object (rad, about its frame's y: Ry(pitch) after
+        Rz(yaw); negative: its x end raised), read from its cloud (clouds.lean_angle); 0 for one
+        lying flat, held, or whose axis is not read (_lean_readable). A perceived frame kept
+        upright around a leaning peg put the learned generator's grasps 15-50 deg off every
+        demonstrated one in it, and no plan was found (tilted insertion, dev seeds 7000-7009)."""
+        if not _lean_readable(self.name) or not self.resting:
+            return 0.0
+        from svip.perception.clouds import lean_angle
+
+        return -lean_angle(self.cloud, self.yaw, _tilt_params())
+
     @property
     def pose(self) -> np.ndarray:
-        """The object's frame as a pose value (x, y, z, yaw): centre and principal-axis yaw."""
+        """The object's frame as a pose value: (x, y, z, yaw), centre and principal-axis yaw;
+        (x, y, z, yaw, pitch, 0) for one perceived leaning (`pitch`)."""
+        if self.pitch:
+            return np.array([*self.centre, self.yaw, self.pitch, 0.0])
         return np.array([*self.centre, self.yaw])
 
     def shape(self) -> Shape:

@@ -220,6 +220,13 @@ class SViPStreams:
             yield from self._geometric_grasps(arm, obj)
             return
         turns = symmetry_turns(obj)
+        frame = pose_matrix(perceived.pose)
+        # The generator is equivariant in cloud and up together: a leaning object's grasps
+        # follow its lean given its own up (its perceived frame's z), and lie in its frame as
+        # the demonstrated grasps lie in a flat one's; the world's up for one lying flat.
+        # (Passed only then: the demonstrations' generator takes no up, it puts its recorded
+        # approaches on `frame`, tilted with it.)
+        lean = {"up": frame[:3, 2]} if perceived.pitch else {}
         for batch in range(1000):
             # the skills with a generator for obj take turns (SkillModelSet.tau_skills)
             generator = self.models.of(skills[batch % len(skills)])
@@ -228,7 +235,8 @@ class SViPStreams:
                 perceived.cloud,
                 self.settings.tau_batch,
                 self.seed * 1000 + batch,
-                frame=pose_matrix(perceived.pose),
+                frame=frame,
+                **lean,
             )
             for tau_world in taus:
                 tau = T_inv @ tau_world
