@@ -164,6 +164,34 @@ def test_the_tilted_peg_is_perceived_along_its_length() -> None:
         assert np.linalg.norm(peg.centre - state.position) < 0.005, seed
 
 
+def test_the_tilted_pegs_lean_is_perceived_and_a_flat_pegs_is_not() -> None:
+    """Realistic perception of the tilted insertion's first frames: the peg's perceived frame
+    is pitched by its lean (PerceivedObject.pitch, read from the top of its cloud: within 3
+    deg of the simulator's on these seeds), so that the planner's grasps can lie in its frame
+    as the demonstrated ones do; the socket lying flat beside it, and both parts of the flat
+    `id` setup, keep upright four-number poses (their plans unchanged)."""
+    config = load_perception_config()
+    ramped = replace(config, cloud=replace(config.cloud, ramp_step_m=RAMP_STEP_M))
+    profile = config.profile("realistic")
+    for setup, seed in (("tilted", 7001), ("tilted", 7005), ("id", 7000)):
+        bridge = CellBridge(setup, seed, task="insertion", perception=ramped)
+        try:
+            scene, _ = InProcessCell(bridge, profile=profile, seed=seed).observe()
+            peg, socket = scene.objects["peg"], scene.objects["socket"]
+            assert socket.pitch == 0.0 and socket.pose.shape == (4,), (setup, seed)
+            if setup == "id":
+                assert peg.pitch == 0.0 and peg.pose.shape == (4,), seed
+                continue
+            R = true_rotation(bridge.cell, "peg")
+            axis = np.array([math.cos(peg.yaw), math.sin(peg.yaw)])
+            rise = math.degrees(math.asin(R[2, 0])) * np.sign(R[:2, 0] @ axis)
+            assert rise > 15.0
+            assert abs(-math.degrees(peg.pitch) - rise) < 3.0, (seed, peg.pitch, rise)
+            assert peg.pose.shape == (6,)
+        finally:
+            bridge.close()
+
+
 def test_the_handoff_grasps_follow_the_tilt_given_the_cubes_up_not_the_worlds() -> None:
     """The handoff's learned tau generator on the tilted cube's perceived cloud (ideal, seed
     7000: 33 deg): conditioned on the world's up, as the planner's streams
@@ -195,3 +223,53 @@ def test_the_handoff_grasps_follow_the_tilt_given_the_cubes_up_not_the_worlds() 
                 assert down <= vertical_deg[1] and face >= 0.7 * tilt, (seed, down, face)
             else:  # the cube's up: along a face normal, the tilt off the vertical
                 assert face <= face_deg[1] and down >= 0.7 * tilt, (seed, down, face)
+
+
+class _SetDown(Exception):
+    """Stops the trial once the executive says it set the leaning peg down."""
+
+
+def test_the_leaning_peg_picked_is_set_down_level_and_planned_again() -> None:
+    """SViP in process on the tilted insertion (realistic, dev seed 7001, the ramp): the plan
+    picks the peg in its perceived, pitched frame; once lifted, the executive turns it level
+    and sets it down on the table toward its low end (executive.yaml
+    leaning_set_down_shift_m), and replans without counting a failure. The simulator, as
+    referee, finds the peg level on the table, off the bar."""
+    from svip.evaluation.svip_agent import SViPAgent
+    from svip.execution.executive import Executive
+    from svip.learning.fitting import use_configured_threads
+    from svip.skills.effects import load_effects
+    from svip.skills.registry import find_skills
+
+    use_configured_threads()
+    skills = find_skills()
+    learned = LearnedSkillModels.load(skills.get("insert").models_dir)
+    effects = load_effects([skills.get("insert").path])
+    agent = SViPAgent.from_models(learned, {"insert": learned.policy("insert")}, effects, skills)
+    config = load_perception_config()
+    ramped = replace(config, cloud=replace(config.cloud, ramp_step_m=RAMP_STEP_M))
+    seed = 7001
+    bridge = CellBridge("tilted", seed, on_limit="clip", task="insertion", perception=ramped)
+    said: list[str] = []
+
+    def hear(text: str) -> None:
+        said.append(text)
+        if "set down level" in text:
+            raise _SetDown(text)
+
+    try:
+        start = bridge.cell.object_state("peg").position.copy()
+        assert tilt_deg(true_rotation(bridge.cell, "peg")) > 15.0
+        cell = InProcessCell(bridge, profile=config.profile("realistic"), seed=seed)
+        executive = Executive(agent.planner, cell, agent.policies, on_event=hear, effects=effects)
+        with pytest.raises(_SetDown):
+            executive.run(goal="(DoneBiOp insert)", seed=seed, time_limit=60.0)
+        for _ in range(50):  # 1 s: the let-go peg comes to rest
+            bridge.step()
+        peg = bridge.cell.object_state("peg")
+        R = true_rotation(bridge.cell, "peg")
+        assert tilt_deg(R) < 5.0, said
+        assert peg.position[2] < 0.015  # on the table, not on the bar (36.8 mm)
+        assert np.linalg.norm(peg.position[:2] - start[:2]) > 0.04
+    finally:
+        bridge.close()

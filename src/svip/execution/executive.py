@@ -67,6 +67,11 @@ class MotionFailed(StepFailed):
         self.result = result
 
 
+class SetDownLevel(StepFailed):
+    """A leaning object was picked and set down level: the plan ends there and the executive
+    plans again from the scene (not a failure: max_replans does not count it)."""
+
+
 @dataclass(frozen=True)
 class ExecutiveSettings:
     max_replans: int
@@ -90,6 +95,9 @@ class ExecutiveSettings:
     plan_drift: float  # an object to be picked seen this far (xy) from where the plan has it
     agenda_min_literals: int  # a goal of this many placements or more is planned by agenda
     home_empty_arms: bool  # after a failed step the arms that hold nothing go to start first
+    # An object picked while perceived leaning is set down level this far from where it lay,
+    # away from what held its raised end, and picked again by a new plan; 0: carried as picked
+    level_shift: float = 0.0
 
     @classmethod
     @config_loader
@@ -117,6 +125,7 @@ class ExecutiveSettings:
             plan_drift=float(raw["plan_drift_m"]),
             agenda_min_literals=int(raw["agenda_min_literals"]),
             home_empty_arms=bool(raw["home_empty_arms"]),
+            level_shift=float(raw.get("leaning_set_down_shift_m", 0.0)),
         )
 
 
@@ -259,6 +268,7 @@ class Executive:
         self.resting: dict[str, PerceivedObject] = {}
         self.touched: set[str] = set()
         self.covered: set[str] = set()  # unseen, kept where they rest in a container
+        self.levelled: set[str] = set()  # set down level once (_set_down_level); not again
         self.containers = tuple(r for r in planner.all_regions() if r.container)
 
     def observe(self) -> PlanningScene:
@@ -335,7 +345,7 @@ class Executive:
             except StepFailed as exc:
                 self.say(f"step failed: {exc}")
                 result.message = str(exc)
-                failures += 1
+                failures += 0 if isinstance(exc, SetDownLevel) else 1
                 if failures <= self.settings.max_replans:
                     result.replans += 1
                     self.say("replanning from the current scene")
@@ -753,6 +763,60 @@ class Executive:
             self.holding.picked(
                 arm, obj, HeldObject.picked(before, self.settings.lift_height, gripper)
             )
+            # leaning as seen now, or as the plan saw it (the arm over it to pick it hides
+            # part of it, and its lean went unread in one of ten dev trials)
+            planned = np.asarray(step.values.get("?p", ()), dtype=np.float64)
+            pose = before.pose if before.pitch else planned
+            leaning = len(pose) > 4 and pose[4] != 0.0
+            if leaning and self.settings.level_shift > 0 and obj not in self.levelled:
+                self.levelled.add(obj)  # once: one seen leaning again is carried as picked
+                self._set_down_level(arm, obj, pose, gripper)
+
+    def _set_down_level(self, arm: str, obj: str, pose: np.ndarray, gripper: Pose) -> None:
+        """A leaning object just picked from `pose` (six numbers: perceived pitched,
+        PerceivedObject.pitch) by the gripper now at `gripper`, lifted, is turned
+        level in the air, set down level on the table `level_shift` along its axis toward its
+        low end (its raised end lay on a support), and let go of; the step then fails so that
+        the executive replans from the scene: the object lies flat, where the demonstrated
+        grasps and the learned skill's start fit it. Carried on as picked, the tilted peg
+        dropped from the fingers before the insertion's start in 6 of 10 dev trials (tilted,
+        seeds 7000-7009), and each drop cost a policy run to its deadline."""
+        from scipy.spatial.transform import Rotation, Slerp
+
+        from svip.cell.objects import object_registry
+
+        lifted = pose.copy()
+        lifted[2] += self.settings.lift_height
+        grasp = np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix
+        frame = pose_matrix(pose)
+        low = -np.sign(frame[2, 0]) * frame[:2, 0] / np.linalg.norm(frame[:2, 0])
+        centre = pose[:2] + self.settings.level_shift * low
+        rest = np.array([*centre, object_registry()[obj].rest_z, pose[3]])
+        release = pose_matrix(rest) @ grasp
+        above = release.copy()
+        above[2, 3] += self.settings.lift_height
+        turn = Slerp([0.0, 1.0], Rotation.from_matrix([gripper.rotation, above[:3, :3]]))
+        steps = np.linspace(0.0, 1.0, 13)
+        poses = [
+            Pose(gripper.position + f * (above[:3, 3] - gripper.position), R)
+            for f, R in zip(steps, turn(steps).as_matrix(), strict=True)
+        ]
+        poses += [Pose(release[:3, 3] + f * (above[:3, 3] - release[:3, 3]), release[:3, :3])
+                  for f in (0.5, 0.0)]  # fmt: skip
+        q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
+        try:
+            trajectory, _ = place_trajectory(
+                arm, poses, q_arm, self._velocity(),
+                retreat=self.settings.release_retreat,
+                settle_s=self.settings.release_settle_s,
+                speed=self.settings.holding_speed,
+            )  # fmt: skip
+        except PrimitiveError as exc:
+            raise StepFailed(f"pick {obj}: it leaned and cannot be set down level ({exc})") from exc
+        self._run(arm, trajectory)
+        self.holding.released(arm)
+        self.touched.discard(obj)
+        raise SetDownLevel(f"pick {obj}: it leaned; set down level, to be picked again")
 
     def _lifted(self, before, after) -> bool:
         """Whether a pick lifted the object: the median height of its points rose by half the
