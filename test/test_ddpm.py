@@ -13,6 +13,11 @@ from svip.learning.training import TrainConfig, batch_indices, train
 
 MODES = torch.tensor([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
 SPREAD = 0.1
+INIT_SEED = 0
+# The toy distribution's own moments: the modes at (+-1, +-1) with equal weight, each with
+# SPREAD's isotropic noise, have mean 0 and covariance (1 + SPREAD^2) I.
+TRUE_MEAN = torch.zeros(2)
+TRUE_COV = (1.0 + SPREAD**2) * torch.eye(2)
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -37,7 +42,12 @@ def trained() -> tuple[QGenerator, list[float]]:
         model=ScoreMLPConfig(dim=2, hidden=64, blocks=2, step_dim=32),
         diffusion=DiffusionConfig(steps=100, schedule="cosine", clip_sample=4.0),
     )
-    model = QGenerator(cfg)
+    # The initial weights from a seed of their own: drawn from torch's global generator they
+    # depended on which tests ran before in the same process (another order under xdist gave
+    # another model, whose sample mean then missed the bound).
+    with torch.random.fork_rng():
+        torch.manual_seed(INIT_SEED)
+        model = QGenerator(cfg)
     model.fit_normalization(data)
     tc = TrainConfig(steps=800, batch_size=256, lr=3e-3, ema_decay=0.99, warmup=20, seed=0)
     result = train(
@@ -90,9 +100,10 @@ def test_samples_match_the_toy_distribution(trained, sampling: SamplingConfig) -
     share = torch.bincount(label, minlength=4) / len(x)
     assert torch.all((share > 0.18) & (share < 0.32)), share  # every mode covered evenly
     assert (nearest < 3 * SPREAD).float().mean() > 0.93  # samples sit on the modes
-    data = toy_data(2000, seed=3)
-    assert torch.allclose(x.mean(0), data.mean(0), atol=0.1)
-    assert torch.allclose(torch.cov(x.T), torch.cov(data.T), atol=0.15)
+    # against the true moments, not a second sample's: the sampling noise of 2000 draws is
+    # about 0.022 on the mean and 0.03 on the covariance, well inside the bounds
+    assert torch.allclose(x.mean(0), TRUE_MEAN, atol=0.1), x.mean(0)
+    assert torch.allclose(torch.cov(x.T), TRUE_COV, atol=0.15), torch.cov(x.T)
     spread = (x - MODES[label])[nearest < 3 * SPREAD].std(0)
     assert torch.all((spread > 0.5 * SPREAD) & (spread < 1.6 * SPREAD)), spread
 
