@@ -44,7 +44,8 @@ def offline_first_observed(bag) -> tuple[float, int, int]:
     reward first reached 4."""
     effect = load_effects([find_skills().get("insert").path])["insert"]
     settings = load_effect_settings()
-    watch = EffectWatch(effect, settings.watch_frames)
+    # the monitor's watch: its frames, stillness and shallow limit (scene_graph_monitor)
+    watch = EffectWatch(effect, settings.watch_frames, settings.still_m, settings.shallower_m)
     builder = SceneGraphBuilder()
     account = HeldAccount(settings.held_account, builder.config.grasp.open_off)
     episode = read_episode(bag)
