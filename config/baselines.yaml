@@ -53,10 +53,11 @@ dp:
     diffusion: {steps: 100, schedule: cosine, clip_sample: 1.0, prediction: sample}
     sampling: {method: ddim, steps: 10, eta: 0.0}
   # training-time cloud augmentation (svip.baselines.augmentation: which shifts keep the
-  # labels right): per-point jitter about the depth noise (2.3 mm at the top camera), up to
-  # 30 % of a cloud's points dropped (a mask eroded or cut by an arm), a rigid shift within the
-  # grasp's slack and perception's error (5 mm), none vertical
-  augment: {jitter_m: 0.002, dropout: 0.3, shift_xy_m: 0.005, shift_z_m: 0.0}
+  # labels right; keys jitter_m, dropout, shift_xy_m, shift_z_m). Off: the checkpoint is
+  # trained without. Tried (docs/decisions.md): jitter 0.002 (the depth noise, 2.3 mm at the
+  # top camera), dropout 0.3 (a mask eroded or cut by an arm), shift_xy 0.005 (the grasp's
+  # slack), none vertical; on the same dev seeds no better than without.
+  augment: {}
   train:
     full: {steps: 8000, batch_size: 64, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.995, warmup: 200, seed: 0}
     quick: {steps: 30, batch_size: 8, lr: 1.0e-3, weight_decay: 1.0e-6, ema_decay: 0.9, warmup: 5, seed: 0}
