@@ -116,6 +116,13 @@ def test_deep_collision_is_not_excused_by_endpoint_slack(planner: MotionPlanner)
     assert result.start_blocked and not result.timed_out
 
 
+# The planner holds the tilt bound at the states it checks, `resolution` of the extent apart;
+# between two of them the tilt may pass the bound by its change over one such step. The test
+# samples 30 states a segment, finer than that: 2.8e-6 rad over the bound was seen once on a
+# loaded machine (the simplification's time limit gives another path under load).
+CHECKED_STEP_TILT = 1e-3  # rad
+
+
 def held_tilts(world: CollisionWorld, start: np.ndarray, path: np.ndarray) -> list[float]:
     tilts = []
     for a, b in itertools.pairwise(path):
@@ -143,14 +150,16 @@ def test_a_carried_object_is_kept_level(planner: MotionPlanner) -> None:
     assert swung.reason == "direct" and max(held_tilts(world, START, swung.path)) > 0.25
     level = planner.plan("right", START, goal, max_held_tilt=0.15, time_limit=5.0)
     assert level.success, level.reason
-    assert max(held_tilts(world, START, level.path)) <= 0.15 + 1e-6
+    assert max(held_tilts(world, START, level.path)) <= 0.15 + CHECKED_STEP_TILT
     np.testing.assert_allclose(level.path[[0, -1]], [START[7:13], goal[7:13]])
     # a goal that itself tilts the rod more than the limit may be reached, tilting no further
     tilted = START.copy()
     tilted[11] += 0.4
     result = planner.plan("right", START, tilted, max_held_tilt=0.15, time_limit=5.0)
     bound = world.held_tilt("right", tilted) + 0.02
-    assert result.success and max(held_tilts(world, START, result.path)) <= bound + 1e-6
+    assert (
+        result.success and max(held_tilts(world, START, result.path)) <= bound + CHECKED_STEP_TILT
+    )
     world.detach("right")
 
 
