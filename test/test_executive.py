@@ -4,6 +4,8 @@ as it then is."""
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 from recorded_demos import segmented_skills
@@ -18,6 +20,18 @@ from svip.planning.demonstration_models import DemonstrationModels
 from svip.planning.tamp import SViPPlanner, load_domain
 from svip.skills.effects import load_effects
 from svip.skills.registry import find_skills
+
+
+@contextlib.contextmanager
+def executive_on_a_cell(executive_parts):
+    """An executive on an in-process cell of `id` seed 0, and the cell's bridge (closed after)."""
+    planner, policies, effects = executive_parts
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = InProcessCell(bridge)
+        yield bridge, cell, Executive(planner, cell, policies, effects=effects)
+    finally:
+        bridge.close()
 
 
 class SlippingCell(InProcessCell):
@@ -139,11 +153,7 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
     from svip.action_layout import ARM_JOINTS
     from svip.cell.cell_config import cell_config
 
-    planner, policies, effects = executive_parts
-    bridge = CellBridge("id", 0, on_limit="clip")
-    try:
-        cell = InProcessCell(bridge)
-        executive = Executive(planner, cell, policies, effects=effects)
+    with executive_on_a_cell(executive_parts) as (bridge, cell, executive):
         env = bridge.cell
         held_at = env.data.qpos.copy()
         ahead = env.command
@@ -159,8 +169,6 @@ def test_an_arm_lagging_its_command_moves_on_from_where_it_is(executive_parts) -
         goal[0] += 0.3
         executive._move("left", goal, {}, 1.0)
         assert np.allclose(cell.joint_positions()[ARM_JOINTS["left"]], goal, atol=0.02)
-    finally:
-        bridge.close()
 
 
 def test_an_arm_pushed_past_its_joint_range_fails_the_step_not_the_trial(executive_parts) -> None:
@@ -175,11 +183,7 @@ def test_an_arm_pushed_past_its_joint_range_fails_the_step_not_the_trial(executi
     from svip.execution.executive import StepFailed
     from svip.primitives import timed
 
-    planner, policies, effects = executive_parts
-    bridge = CellBridge("id", 0, on_limit="clip")
-    try:
-        cell = InProcessCell(bridge)
-        executive = Executive(planner, cell, policies, effects=effects)
+    with executive_on_a_cell(executive_parts) as (bridge, cell, executive):
         env = bridge.cell
         wrist = env.model.joint("vx300s_right/wrist_angle")
         upper, k = float(wrist.range[1]), ARM_JOINTS["right"].start + 4
@@ -196,8 +200,6 @@ def test_an_arm_pushed_past_its_joint_range_fails_the_step_not_the_trial(executi
         with pytest.raises(StepFailed):
             executive._move("right", start, {}, 1.0)
         assert env.command[k] <= upper + 1e-9  # the hold stopped at the range's end
-    finally:
-        bridge.close()
 
 
 def test_a_goal_of_placements_of_different_objects_is_planned_by_agenda() -> None:
