@@ -45,7 +45,7 @@ def offline_first_observed(bag) -> tuple[float, int, int]:
     effect = load_effects([find_skills().get("insert").path])["insert"]
     settings = load_effect_settings()
     # the monitor's watch: its frames, stillness and shallow limit (scene_graph_monitor)
-    watch = EffectWatch(effect, settings.watch_frames, settings.still_m, settings.shallower_m)
+    watch = EffectWatch.from_settings(effect, settings)
     builder = SceneGraphBuilder()
     account = HeldAccount(settings.held_account, builder.config.grasp.open_off)
     episode = read_episode(bag)

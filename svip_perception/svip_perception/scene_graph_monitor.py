@@ -165,16 +165,14 @@ class SceneGraphMonitor(Node):
         )
         self.containers = frozenset(r.name for r in cfg.regions if r.container)
         effect_settings = load_effect_settings()
-        frames = effect_settings.watch_frames
         # the held objects' poses by the grasps fixed at their picks, what a skill's HELD
         # effect is read from (svip.scene_graph.held_account; `svip segment` reads the
         # demonstrations through the same account)
         grasp = self.builder.config.grasp
         self.account = HeldAccount(effect_settings.held_account, grasp.open_off, grasp.empty_below)
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
-        still, shallower = effect_settings.still_m, effect_settings.shallower_m
         self.watches = {
-            name: EffectWatch(e, frames, still, shallower) for name, e in effects.items()
+            name: EffectWatch.from_settings(e, effect_settings) for name, e in effects.items()
         }
         self._observed: frozenset[str] = frozenset()
         self._lock = threading.Lock()

@@ -176,10 +176,8 @@ class InProcessCell:
 
         policy.reset(seed)
         self.policy_steps = 0
-        settings = load_effect_settings()
-        frames = settings.watch_frames if self.effect_frames is None else self.effect_frames
         watch = (
-            EffectWatch(effect, frames, settings.still_m, settings.shallower_m)
+            EffectWatch.from_settings(effect, load_effect_settings(), self.effect_frames)
             if effect is not None
             else None
         )

@@ -443,6 +443,18 @@ class EffectWatch:
     observations: int = field(default=0)
     last_relative: np.ndarray | None = None
 
+    @classmethod
+    def from_settings(
+        cls,
+        effect: SkillEffect | GraspChangeEffect,
+        settings: EffectSettings,
+        frames: int | None = None,
+    ) -> EffectWatch:
+        """The watch effects.yaml describes (its frames unless `frames`, stillness and shallow
+        limit): the one way the executive's cell and the monitor make theirs, so they agree."""
+        frames = settings.watch_frames if frames is None else frames
+        return cls(effect, frames, settings.still_m, settings.shallower_m)
+
     def __post_init__(self) -> None:
         if self.frames < 1:
             raise ValueError(f"EffectWatch: frames must be >= 1, got {self.frames}")
