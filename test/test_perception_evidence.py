@@ -150,3 +150,35 @@ def test_objects_without_a_model_are_never_replaced() -> None:
     evidence.update(_seen(0.0, (0.1, 0.5, 0.0), held=True))
     out = evidence.update(_seen(0.1, (0.2, 0.5, 0.0), held=True, half=(0.01, 0.01, 0.01)))
     assert out.object_centres["peg"][0] == pytest.approx(0.2) and not evidence.rejected
+
+
+def test_a_lifted_object_measured_badly_is_not_stood_in_for_by_its_rest() -> None:
+    """The peg just picked: its mask cut to a stub by the closed fingers (a box 6 cm long
+    where the model says 12), 8 cm up, 0.1 s after its last good resting frame. Its resting
+    median would say it is still on the table (the pick's check then failed a pick that had
+    lifted it): the measurement stands, and is the peg's evidence from then on."""
+    evidence = ObjectEvidence(EvidenceParams(max_age_s=0.5, still_m=0.01), PEG)
+    grip = {"right": _gripper(0.1, 0.5, 0.02)}
+    for k in range(5):
+        evidence.update(_seen(0.1 * k, (0.1, 0.5, 0.0)), grip)
+    up = {"right": _gripper(0.1, 0.5, 0.1)}
+    stub = _seen(0.5, (0.1, 0.5, 0.0), held=True, half=(0.03, 0.01, 0.01))
+    out = evidence.update(stub, up)
+    assert out.object_centres["peg"][2] == pytest.approx(0.11)
+    assert float(np.median(out.object_clouds["peg"][:, 2])) == pytest.approx(0.11)
+    assert evidence.rejected == {}
+    # the next stub is carried from it by the gripper, not dropped back onto the table
+    again = evidence.update(_seen(0.6, (0.3, 0.3, 0.0), held=True, half=(0.03, 0.01, 0.01)), up)
+    assert again.object_centres["peg"][2] == pytest.approx(0.11)
+    assert again.object_centres["peg"][0] == pytest.approx(0.1)
+
+
+def test_a_resting_object_measured_badly_keeps_its_rest() -> None:
+    """A resting peg whose mask eroded to a stub (its points still on its top face) is its
+    resting median: only points above its rest say it left it."""
+    evidence = ObjectEvidence(EvidenceParams(max_age_s=0.5, still_m=0.01), PEG)
+    for k in range(5):
+        evidence.update(_seen(0.1 * k, (0.1, 0.5, 0.0)))
+    out = evidence.update(_seen(0.5, (0.13, 0.5, 0.0), half=(0.03, 0.01, 0.01)))
+    assert out.object_centres["peg"][0] == pytest.approx(0.1)
+    assert evidence.rejected == {"peg": 1}
