@@ -115,6 +115,9 @@ class RosCellSettings:
     # reached just before the deadline is reported just after it.
     effect_grace_s: float = 2.0
     hold_retry_s: float = 0.2  # a refused hold is made again this long after (see `hold`)
+    # a hold after a skill waits this long at most for the bridge to have stepped every action
+    # the policy runner sent (see `hold`); past it the hold is made from what was heard
+    actions_timeout_s: float = 10.0
     poll_s: float = 0.01
     # a get_cell_status request / an action goal unanswered this long is sent again
     status_attempt_s: float = 3.0
@@ -534,6 +537,7 @@ class RosCell:
         # plan nothing from the middle of a skill: a replan from there found no plan)
         for resume in range(self.s.skill_resumes + 1):
             try:
+                before = int(self.status().control_steps)
                 outcome = self._run_action(
                     self.skill_client, self.s.run_skill_action, goal, deadline, f"the {skill} skill"
                 )
@@ -545,7 +549,7 @@ class RosCell:
         self.node.get_logger().info(f"run_skill {skill}: {outcome.reason}: {outcome.message}")
         if outcome.reason == "error":
             raise CellError(f"policy runner: {outcome.message}")
-        self.hold()
+        self.hold(steps=before + int(outcome.steps))
         if outcome.success:
             return True
         if outcome.reason == "deadline" and self.s.effect_grace_s > 0:
@@ -557,15 +561,24 @@ class RosCell:
             return seen
         return False
 
-    def hold(self, tolerance: float = 1e-3, attempts: int = 3) -> None:
+    def hold(self, tolerance: float = 1e-3, attempts: int = 3, steps: int | None = None) -> None:
         """After a policy (or a contact that held an arm back): the bridge's command brought
         onto the measured joints of arms more than `tolerance` rad off, so that the next
         trajectory (which starts at the measured joints) is not refused as a jump.
 
-        The hold starts at the command this node last heard the bridge apply; the policy's
-        last actions may still be on their way, and the bridge then refuses the hold as a jump
-        from its newer command. Refused, it is made again from the command heard by then, up
-        to `attempts` times (a refusal moved nothing)."""
+        The hold starts at the command this node last heard the bridge apply, so it is made
+        once the bridge has taken every action the policy sent: its control steps at `steps`
+        or more (the count before the skill plus the runner's actions; a lock-stepped bridge
+        steps once per action it receives, a realtime one is there at once), waited for up to
+        actions_timeout_s. Why: under load the lock-stepped bridge was still stepping the
+        runner's queued actions when the runner reported its deadline; the command heard was
+        behind the bridge's and all three attempts of the hold were refused ("waist would
+        move 0.1675 rad in one step at t=0.00 s", dev seed 7001, xyh-ood, through the graph),
+        and an action taken after a hold clears the hold's trajectory (svip.control.mux).
+        A hold refused all the same (an action heard late) is made again from the command
+        heard by then, up to `attempts` times (a refusal moved nothing)."""
+        if steps is not None:
+            self._await_steps(steps)
         for attempt in range(attempts):
             q = self.joint_positions()
             self._read()
@@ -584,6 +597,24 @@ class RosCell:
                     raise
                 self.node.get_logger().warning(f"hold: {exc}; again from the newer command")
                 time.sleep(self.s.hold_retry_s)
+
+    def _await_steps(self, steps: int) -> None:
+        """Until the bridge's control steps reach `steps` (asked every 50 ms: each ask is a
+        request the stepping bridge serves between its steps), or actions_timeout_s (said in
+        the log: an action the bridge refused never steps)."""
+        asked = [0.0, 0]  # when last asked, the steps then
+
+        def reached() -> bool | None:
+            if time.monotonic() - asked[0] < 0.05:
+                return None
+            asked[:] = [time.monotonic(), int(self.status().control_steps)]
+            return True if asked[1] >= steps else None
+
+        if self._until(reached, self.s.actions_timeout_s, "the policy's actions") is None:
+            self.node.get_logger().warning(
+                f"hold: the bridge at step {asked[1]}, not {steps}, after "
+                f"{self.s.actions_timeout_s:.0f} s: holding from the command heard"
+            )
 
     def wait_subgoal(self, condition: str, timeout_s: float) -> tuple[bool, str]:
         """Whether `condition` (PDDL literals over Pr(G)) holds in the monitor's scene graph
