@@ -164,19 +164,26 @@ def _grouped_names(names: dict[str, str]) -> str:
     return " ".join(f"{' '.join(ns)} - {t}" for t, ns in sorted(by_type.items()))
 
 
-def render_domain(model: DomainModel) -> str:
-    check_domain(model)
+def _domain_head(model: DomainModel, name: str, requirements: str) -> list[str]:
+    """A domain's opening lines up to its actions: name, requirements, types, constants and
+    predicates (the planner's domain and the streams' check domain share them)."""
     lines = [
-        f"(define (domain {model.name})",
-        f"{INDENT}(:requirements {' '.join(REQUIREMENTS)})",
+        f"(define (domain {name})",
+        f"{INDENT}(:requirements {requirements})",
         f"{INDENT}(:types {' '.join(model.types)})",
     ]
     if model.constants:
         lines.append(f"{INDENT}(:constants {_grouped_names(model.constants)})")
     lines.append(f"{INDENT}(:predicates")
-    for name, sig in model.predicates.items():
-        lines.append(f"{INDENT * 2}({name} {_typed_list(sig)})")
+    for pred, sig in model.predicates.items():
+        lines.append(f"{INDENT * 2}({pred} {_typed_list(sig)})")
     lines.append(f"{INDENT})")
+    return lines
+
+
+def render_domain(model: DomainModel) -> str:
+    check_domain(model)
+    lines = _domain_head(model, model.name, " ".join(REQUIREMENTS))
     for ax in model.axioms:
         head_vars = set(ax.head[1:])
         head_types = dict(ax.parameters)
@@ -217,17 +224,7 @@ def render_streams(model: DomainModel) -> str:
 def streams_as_domain(model: DomainModel) -> str:
     """Each stream written as an action (inputs + outputs as typed parameters, :domain as
     precondition, :certified as effect), so a PDDL parser checks the streams' formulas."""
-    lines = [
-        f"(define (domain {model.name}-streams)",
-        f"{INDENT}(:requirements :strips :typing)",
-        f"{INDENT}(:types {' '.join(model.types)})",
-    ]
-    if model.constants:
-        lines.append(f"{INDENT}(:constants {_grouped_names(model.constants)})")
-    lines.append(f"{INDENT}(:predicates")
-    for name, sig in model.predicates.items():
-        lines.append(f"{INDENT * 2}({name} {_typed_list(sig)})")
-    lines.append(f"{INDENT})")
+    lines = _domain_head(model, f"{model.name}-streams", ":strips :typing")
     for s in model.streams:
         types = stream_variable_types(s, model)
         params = [(v, types[v]) for v in (*s.inputs, *s.outputs)]
