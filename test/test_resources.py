@@ -159,3 +159,53 @@ def test_resource_log_keeps_each_graph_runs_samples(tmp_path):
     assert [len(r["samples"]) for r in runs] == [1, 1]
     assert runs[0]["shutdown"] == {"leaked_processes": [], "shm_left": []}
     assert runs[1]["shutdown"] is None and runs[1]["samples"][0]["trials"] == 3
+
+
+# On a thread of its own (another arena than the main thread's, as a node's executor threads):
+# 200 blocks of 1 MB allocated and touched, the last one kept (it pins the top of the heap, so
+# glibc cannot give the rest back by shrinking the heap from its end), the others freed; the
+# process's RSS printed after the free, and after return_freed_memory
+FREED_BUT_RESIDENT = textwrap.dedent(
+    """
+    import ctypes, ctypes.util, sys, threading
+    from svip.launch.resources import return_freed_memory
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    def rss_mb():
+        for line in open("/proc/self/status"):
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+    def work():
+        big = libc.malloc(16 << 20)  # mmapped, then freed: glibc raises its mmap threshold
+        ctypes.memset(big, 1, 16 << 20)  # to 16 MB, so the 1 MB blocks come from the arena
+        libc.free(big)
+        blocks = [libc.malloc(1 << 20) for _ in range(200)]
+        for b in blocks:
+            ctypes.memset(b, 1, 1 << 20)
+        before = rss_mb()
+        for b in blocks[:-1]:
+            libc.free(b)
+        freed = rss_mb()
+        trimmed = return_freed_memory()
+        print(before, freed, rss_mb(), trimmed, flush=True)
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    """
+)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's heap")
+def test_memory_freed_on_a_thread_goes_back_to_the_system_once_returned():
+    out = subprocess.run(
+        [sys.executable, "-c", FREED_BUT_RESIDENT], capture_output=True, text=True, timeout=30
+    )
+    assert out.returncode == 0, out.stderr
+    before, freed, returned, trimmed = out.stdout.split()
+    before, freed, returned = float(before), float(freed), float(returned)
+    assert trimmed == "True"
+    # the 199 MB freed stay resident until they are returned (the planner node's growth) ...
+    assert freed > before - 50, (before, freed)
+    # ... and return_freed_memory gives them back
+    assert returned < freed - 150, (freed, returned)

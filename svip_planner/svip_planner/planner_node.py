@@ -52,6 +52,7 @@ from svip.commands.eval_svip import parse_region
 from svip.config import config_dir
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
 from svip.execution.remote import RemoteSkill, summarize
+from svip.launch.resources import return_freed_memory
 from svip.perception.settings import load_perception_config
 from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
@@ -321,6 +322,7 @@ class PlannerNode(Node):
             return response
         finally:
             self.busy.release()
+            return_freed_memory()
 
     # -- execute_plan -----------------------------------------------------------------------
     def execute(self, goal_handle) -> ExecutePlan.Result:
@@ -344,6 +346,7 @@ class PlannerNode(Node):
         finally:
             self.cell.cancelled = lambda: False
             self.busy.release()
+            return_freed_memory()
 
     def _execute(self, goal_handle) -> ExecutePlan.Result:
         request = goal_handle.request

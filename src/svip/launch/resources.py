@@ -14,6 +14,8 @@ and at its end, so that growth shows as a series rather than two points.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import os
 import time
@@ -61,6 +63,31 @@ def alive(pid: int) -> bool:
     """Whether `pid` runs (a zombie, dead but not yet reaped, does not)."""
     fields = _stat_fields(pid)
     return fields is not None and fields[0] not in ("Z", "X")
+
+
+_LIBC = ctypes.util.find_library("c")
+
+
+def return_freed_memory() -> bool:
+    """Hand the free pages of the C heap back to the system (glibc's malloc_trim(0), every
+    arena); False where the C library has no malloc_trim (nothing is done there).
+
+    A long-lived process that allocates and frees much per request on a pool of threads calls
+    this after each request. Why: glibc keeps what is freed in the arena of the thread that
+    freed it, and after a large block is freed it raises its mmap threshold, so the next large
+    blocks come from those arenas too; their freed pages stay resident. The planner node makes
+    two collision worlds (MuJoCo models and data, FCL and OMPL objects) for each plan on one of
+    its executor's threads: its RSS rose by about 3 MB a request while the Python objects alive
+    and the memory Python had allocated stayed the same (docs/decisions.md, "The planner's
+    memory")."""
+    if _LIBC is None:
+        return False
+    trim = getattr(ctypes.CDLL(_LIBC), "malloc_trim", None)
+    if trim is None:
+        return False
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    trim(0)
+    return True
 
 
 def _pids() -> list[int]:
