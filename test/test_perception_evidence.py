@@ -182,3 +182,36 @@ def test_a_resting_object_measured_badly_keeps_its_rest() -> None:
     out = evidence.update(_seen(0.5, (0.13, 0.5, 0.0), half=(0.03, 0.01, 0.01)))
     assert out.object_centres["peg"][0] == pytest.approx(0.1)
     assert evidence.rejected == {"peg": 1}
+
+
+def _at(
+    stamp: float, z: float, half_z: float, along: float = 0.03, spread: float = 0.0
+) -> Perception:
+    """The peg's measurement with its cloud from height z up by `spread` and a box stood on
+    the table (as perception stands one whose lowest point is near it): bottom at 0, half
+    height half_z."""
+    seen = _seen(stamp, (0.1, 0.5, 0.0), half=(along, 0.01, half_z))
+    seen.object_centres["peg"] = np.array([0.1, 0.5, half_z])
+    cloud = np.tile([0.1, 0.5, 0.0], (10, 1))
+    cloud[:, 2] = np.linspace(z, z + spread, 10)
+    seen.object_clouds["peg"] = cloud
+    return seen
+
+
+def test_a_measurement_higher_than_a_stand_in_of_the_lift_itself_stands() -> None:
+    """The socket halfway up in one frame (its box stood on the table: it counts as resting)
+    and higher in the next, both cut short by the fingers: the second is not stood in for by
+    the first, though it lies below the first's highest points, a mask bled onto the fingers
+    (dev seed 7001: the pick read 2 cm of rise, 'still on the table')."""
+    evidence = ObjectEvidence(EvidenceParams(max_age_s=0.5, still_m=0.01), PEG)
+    for k in range(5):
+        evidence.update(_seen(0.1 * k, (0.1, 0.5, 0.0)))
+    # its mask bled up onto the fingers: points up to 11 cm above its lowest
+    half_up = evidence.update(_at(0.5, 0.05, 0.08, spread=0.11))
+    assert half_up.object_clouds["peg"][0, 2] == pytest.approx(0.05)
+    up = evidence.update(_at(0.6, 0.1, 0.1))
+    assert up.object_clouds["peg"][0, 2] == pytest.approx(0.1)
+    # the same height again, cut short: the frame of 0.6 s stands in for it
+    again = evidence.update(_at(0.7, 0.104, 0.1, along=0.01))
+    assert again.object_clouds["peg"][0, 2] == pytest.approx(0.1)
+    assert evidence.rejected == {"peg": 1}

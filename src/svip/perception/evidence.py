@@ -17,8 +17,8 @@ order and gives each with
   3 px leaves a dozen points of the 4 px peg, a box a few centimetres long where the model
   says 12 cm, and moved the perceived peg in the socket by centimetres in realistic frames.
   Without such a stand-in the measurement stands (an object never vanishes for being measured
-  badly). A resting stand-in never replaces a measurement whose points lie above it by
-  still_m: the object left its rest (lifted), and the measurement stands;
+  badly). A resting stand-in never replaces a measurement whose points stand higher than
+  its own by still_m: the object left its rest (lifted), and the measurement stands;
 Other held or moving objects keep this frame's measurement.
 """
 
@@ -239,28 +239,34 @@ def _moved(m: Measurement, then: Any, now: Any, stamp: float) -> Measurement:
     )
 
 
-# the measurement's points, but for this share of the lowest (stray points: a mask bled onto a
-# lower neighbour), lie above a resting stand-in's top when the object was lifted
+# the height percentile a measurement and a resting stand-in are compared by: above the
+# stray lowest points (a mask bled onto a lower neighbour), below the points of a mask bled
+# upward onto a gripper over the object
 LIFT_PERCENTILE = 10.0
 
 
 def _left_its_rest(stand_in: Measurement, now: Measurement, margin_m: float) -> bool:
     """Whether a resting stand-in (nothing carries it) is contradicted by the measurement it
-    would replace: the object's points lie above the stand-in's highest point by margin_m
-    (their LIFT_PERCENTILE-th percentile of height), so it is no longer where it rested.
-    A mask of a resting object that eroded, or bled onto a gripper hovering over it, keeps
-    points on its top face; one all above it is the object lifted. Why: the peg just picked,
-    its mask cut to a stub by the closed fingers (a box 6 cm long where the model says 12),
-    was stood in for by its resting median from 0.1-0.3 s before, and the pick was judged
-    "still on the table after the lift" with the peg 8 cm up in the fingers (dev seed 7002;
-    the socket at 7004 alike; xyh-ood, realistic, through the graph). Such a measurement stands
-    (nothing better is known of it), and is kept as the object's evidence."""
+    would replace: the measurement's points stand higher than the stand-in's by margin_m
+    (their LIFT_PERCENTILE-th percentiles of height), so the object is no longer where it
+    rested. A resting object's mask that eroded to its top face, or bled onto a gripper
+    hovering over it, keeps its low points where they were; a lifted object's are all higher.
+    Why: the peg just picked, its mask cut to a stub by the closed fingers (a box 6 cm long
+    where the model says 12), was stood in for by its resting median of 0.1-0.3 s before, and
+    the pick was judged "still on the table after the lift" with the peg 8 cm up in the
+    fingers (dev seed 7002; the socket at 7004 alike; xyh-ood, realistic, through the graph).
+    The stand-in may itself be a frame of the lift (a socket halfway up, its box stood on the
+    table by perception: dev seed 7001), so the measurement is compared with it, not with the
+    table. Such a measurement stands (nothing better is known of it), and is kept as the
+    object's evidence."""
     if stand_in.carrier is not None or not stand_in.resting:
         return False
     if not (len(now.cloud) and len(stand_in.cloud)):
         return False
-    low = float(np.percentile(now.cloud[:, 2], LIFT_PERCENTILE))
-    return low > float(stand_in.cloud[:, 2].max()) + margin_m
+    rise = np.percentile(now.cloud[:, 2], LIFT_PERCENTILE) - np.percentile(
+        stand_in.cloud[:, 2], LIFT_PERCENTILE
+    )
+    return float(rise) > margin_m
 
 
 def _rests(seen: Perception, name: str) -> bool:
