@@ -24,8 +24,7 @@ import numpy as np
 from svip.action_layout import ACTION_SIZE
 from svip.bags import read_episode
 from svip.bags.index import DatasetIndexError, read_index
-from svip.learning.checkpoint import data_hash
-from svip.learning.policy_data import PolicyEpisode
+from svip.learning.policy_data import PolicyEpisode, episodes_data_hash
 from svip.learning.skill_data import policy_episode
 from svip.perception.settings import PerceptionConfig, load_perception_config
 
@@ -52,7 +51,7 @@ class WholeEpisodes:
         return int(sum(len(e) for e in self.episodes))
 
     def data_hash(self) -> str:
-        return data_hash(*[a for e in self.episodes for a in (e.proprio, e.actions, e.clouds)])
+        return episodes_data_hash(self.episodes)
 
     def lengths(self) -> list[int]:
         return [len(e) for e in self.episodes]

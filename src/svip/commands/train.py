@@ -32,6 +32,7 @@ from svip.learning.fitting import (
 )
 from svip.learning.models_manifest import MANIFEST, ManifestError, read_models_manifest
 from svip.learning.overrides import RunOverride, apply_overrides
+from svip.learning.policy_data import episodes_data_hash
 from svip.learning.training import plot_loss_curve, progress_enabled
 from svip.skills.registry import SkillFolder, find_skills
 
@@ -110,6 +111,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--baseline", default=None, metavar="NAME[,NAME]",
         help="train end-to-end baselines instead (dp: Diffusion Policy, act: ACT; "
         "config/baselines.yaml) on the whole demonstration episodes",
+    )  # fmt: skip
+    parser.add_argument(
+        "--check", action="store_true",
+        help="train nothing: rebuild the data each shipped checkpoint's manifest hashes (both "
+        "baselines, every skill's models; with --baseline or --skill those, from --out, "
+        "--demos, --skills) from today's demonstrations and print per checkpoint match or "
+        "mismatch, both hashes and the command that retrains it; exit 1 on a mismatch or "
+        "missing data",
     )  # fmt: skip
 
 
@@ -203,32 +212,73 @@ class Trainer:
         print(f"{name}: final loss {metrics['final_loss']:.4g} in {metrics['train_seconds']} s")
 
     # -- the parts ----------------------------------------------------------------------------
-    def train_q(self) -> None:
+    # -- the parts' data (also what `svip train --check` hashes) --------------------------------
+    def q_examples(self) -> np.ndarray:
         from svip.learning.skill_data import q_data
 
-        q = q_data(self.dataset, self.skill)
+        return q_data(self.dataset, self.skill)
+
+    def tau_examples(self, obj: str, seed: int):
+        """The trajectory data of `obj` and its (train, held-out) split under run seed `seed`."""
+        from svip.learning.skill_data import tau_data
+
+        section = self.section("tau_generator")
+        evaluation = section["evaluation"]
+        d = tau_data(self.dataset, obj, int(section["model"]["horizon"]))
+        train, held_out = held_out_split(
+            len(d.clouds), float(evaluation["held_out_fraction"]), int(evaluation["seed"]) + seed
+        )
+        return d, train, held_out
+
+    def policy_examples(self) -> list:
+        """The policy's episodes: the skill segments' clouds re-perceived from the recorded
+        frames (train.yaml policy_data), each demonstration's resampling seeded by its seed."""
+        from svip.learning.skill_data import policy_episodes
+
+        samples, episodes = self.episodes()
+        pdata = self.settings["policy_data"]
+        bar = tqdm(
+            list(zip(samples, episodes, strict=True)), desc="policy data",
+            disable=not progress_enabled(),
+        )  # fmt: skip
+        data = []
+        for b, e in bar:
+            data += policy_episodes(
+                [b], [e], list(self.folder.policy_objects), int(pdata["stored_points"]),
+                int(pdata["seed"]) + e.meta.seed,
+            )  # fmt: skip
+        return data
+
+    def data_digest(self, part: str, seed: int) -> str | None:
+        """The data hash training `part` with run seed `seed` would record for today's data;
+        None for the validator (its data set is built by collision checks of sampled starts,
+        minutes of work: not recomputed)."""
+        if part == "q_generator":
+            return data_hash(self.q_examples())
+        if part.startswith("tau_"):
+            d, train, _ = self.tau_examples(part.removeprefix("tau_"), seed)
+            return tau_digest(d, train)
+        if part == "policy":
+            return episodes_data_hash(self.policy_examples())
+        return None
+
+    # -- the parts ----------------------------------------------------------------------------
+    def train_q(self) -> None:
+        q = self.q_examples()
         fitted = fit_q_generator(q, self.section("q_generator"), self.args.quick)
         self.save("q_generator", fitted, data_hash(q), {"examples": len(q)})
 
     def train_tau(self) -> None:
-        from svip.learning.skill_data import tau_data
-
         section = self.section("tau_generator")
-        horizon = int(section["model"]["horizon"])
         evaluation = section["evaluation"]
         for obj in self.folder.tau_objects:
             print(f"tau_{obj}: training the trajectory generator", flush=True)
-            d = tau_data(self.dataset, obj, horizon)
-            train, held_out = held_out_split(
-                len(d.clouds),
-                float(evaluation["held_out_fraction"]),
-                int(evaluation["seed"]) + self.args.seed,
-            )
+            d, train, held_out = self.tau_examples(obj, self.args.seed)
             fitted = fit_tau_generator(
                 d.clouds[train], d.positions[train], d.rotations[train], section, self.args.quick
             )
             grasp = self.grasp_accuracy(fitted, d, train, held_out, evaluation, obj)
-            digest = data_hash(d.clouds[train], d.positions[train], d.rotations[train])
+            digest = tau_digest(d, train)
             metrics = {
                 "examples": len(train),
                 "held_out_examples": len(held_out),
@@ -358,28 +408,17 @@ class Trainer:
         return np.concatenate([own, sampled])
 
     def train_policy(self) -> None:
-        from svip.learning.skill_data import policy_episodes
-
         section = self.section("policy")
         # the skill's own augmentation (skill.yaml policy_augment) over learning.yaml's
         section["augment"] = {**(section.get("augment") or {}), **self.folder.policy_augment}
         objects = list(self.folder.policy_objects)
-        samples, episodes = self.episodes()
-        pdata = self.settings["policy_data"]
+        samples, _ = self.episodes()
         started = time.perf_counter()
-        bar = tqdm(
-            list(zip(samples, episodes, strict=True)), desc="policy data",
-            disable=not progress_enabled(),
-        )  # fmt: skip
-        data = []
-        for b, e in bar:
-            data += policy_episodes(
-                [b], [e], objects, int(pdata["stored_points"]), int(pdata["seed"]) + e.meta.seed
-            )
+        data = self.policy_examples()
         prep = time.perf_counter() - started
         head = self.args.head or self.settings.get("policy", {}).get("head")
         fitted = fit_policy(data, section, self.args.quick, head=head)
-        digest = data_hash(*[a for ep in data for a in (ep.proprio, ep.actions, ep.clouds)])
+        digest = episodes_data_hash(data)
         metrics = {
             "episodes": len(data),
             "windows": int(sum(len(ep) for ep in data)),
@@ -412,6 +451,11 @@ def held_out_split(n: int, fraction: float, seed: int) -> tuple[np.ndarray, np.n
     order = np.random.default_rng(seed).permutation(n)
     n_out = round(fraction * n)
     return np.sort(order[n_out:]), np.sort(order[:n_out])
+
+
+def tau_digest(d, train: np.ndarray) -> str:
+    """The data hash of a trajectory generator's training examples."""
+    return data_hash(d.clouds[train], d.positions[train], d.rotations[train])
 
 
 def combined_hash(hashes) -> str:
@@ -518,6 +562,10 @@ def resolve(args: argparse.Namespace) -> tuple[SkillFolder, list[str]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "check", False):
+        from svip.commands.train_check import run_check
+
+        return run_check(args)
     if getattr(args, "baseline", None):
         if getattr(args, "set", None) or getattr(args, "sweep", None):
             print("svip train: --set and --sweep change SViP's parts, not --baseline's",

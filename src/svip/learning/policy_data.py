@@ -15,6 +15,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from svip.learning.checkpoint import data_hash
+
 
 class PolicyObservation(NamedTuple):
     proprio: torch.Tensor  # (B, obs_history, proprio_dim)
@@ -50,6 +52,13 @@ class PolicyEpisode:
 
     def __len__(self) -> int:
         return len(self.actions)
+
+
+def episodes_data_hash(episodes: Sequence[PolicyEpisode]) -> str:
+    """The data hash of policy episodes (proprio, actions, clouds of each, in order), as the
+    manifests of the policies and baselines trained on them record it (`svip train --check`
+    recomputes it)."""
+    return data_hash(*[a for e in episodes for a in (e.proprio, e.actions, e.clouds)])
 
 
 def resample_cloud(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
