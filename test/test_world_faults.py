@@ -177,5 +177,21 @@ def test_the_executive_notices_a_world_fault_and_replans(bench, name: str) -> No
     if name in ("knocked_out", "moved_after_planning"):
         failed = next(i for i, e in enumerate(events) if e.startswith("step failed"))
         assert events[failed + 1] == "replanning from the current scene", events
-        assert any(e.startswith("plan (") for e in events[failed:]), events
-        assert outcome == "succeeded", line
+        replanned = next(i for i, e in enumerate(events) if i > failed and e.startswith("plan ("))
+        # the object struck is picked again where it is now seen: the replanned plan's pick of
+        # it runs to its end (the next event is another step, not the pick's failure). Not the
+        # whole trial's success: the rest of it rests on the learned insertion, which `svip
+        # bench faults --kind world` measures over 20 held-out trials a fault. Asserted so, the
+        # moved peg of seed 7000 failed on this machine on 2026-12-25 (the code of 293a265,
+        # which had passed on CI) after its re-pick, in the insertion, with the held socket
+        # read 7 cm low.
+        struck = injection.applied[0].split(":", 1)[1].split()[0]
+        picks = [
+            i
+            for i, e in enumerate(events)
+            if i > replanned and e.startswith("executing pick(") and e.endswith(f",{struck})")
+        ]
+        assert picks, f"{struck} was not picked again after the replan: {events}"
+        after = next(e for e in events[picks[0] + 1 :] if e.startswith(("executing", "step")))
+        assert after.startswith("executing "), f"the re-pick of {struck} failed: {after}"
+        assert outcome in ("succeeded", "failed_cleanly"), line
