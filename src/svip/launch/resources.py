@@ -65,7 +65,16 @@ def alive(pid: int) -> bool:
     return fields is not None and fields[0] not in ("Z", "X")
 
 
-_LIBC = ctypes.util.find_library("c")
+def _find_malloc_trim():
+    """glibc's malloc_trim, looked up once; None where the C library has none."""
+    libc = ctypes.util.find_library("c")
+    trim = getattr(ctypes.CDLL(libc), "malloc_trim", None) if libc else None
+    if trim is not None:
+        trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    return trim
+
+
+_MALLOC_TRIM = _find_malloc_trim()
 
 
 def return_freed_memory() -> bool:
@@ -80,13 +89,9 @@ def return_freed_memory() -> bool:
     its executor's threads: its RSS rose by about 3 MB a request while the Python objects alive
     and the memory Python had allocated stayed the same (docs/decisions.md, "The planner's
     memory")."""
-    if _LIBC is None:
+    if _MALLOC_TRIM is None:
         return False
-    trim = getattr(ctypes.CDLL(_LIBC), "malloc_trim", None)
-    if trim is None:
-        return False
-    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
-    trim(0)
+    _MALLOC_TRIM(0)
     return True
 
 
