@@ -13,3 +13,4 @@
     feedback_period_s: 0.5       # feedback of a waiting sub-goal this often
     max_goals: 6                 # sub-goals watched at the same time (more are refused)
     skills: [insert]             # skills (config/skills/<name>/) whose effect.json answer (DoneBiOp skill)
+    state_dir: ""                # where the held account is saved ('': the folder svip launch gives the node, SVIP_STATE_DIR)

@@ -20,6 +20,14 @@ and a deadline in seconds of wall time; the result says whether they held
 or the deadline passed. A bad request (syntax, unknown predicate or object, bad deadline) is
 answered with success=false and a message saying what is wrong; the node keeps serving.
 
+Held account across a restart: the account of held objects (svip.scene_graph.held_account) is
+saved to the node's state folder (`state_dir`, else $SVIP_STATE_DIR, the launcher's; neither:
+not saved) whenever what a restart needs changes (svip.scene_graph.held_state), keyed by the
+cell's episode (cell/episode, latched, without the restoration count of a restored bridge). A
+monitor that starts restores it on the first episode token it hears, when it is that episode's;
+another episode's account, or a corrupt or foreign file, is not restored (the log says why,
+naming the file). A new episode token resets the account, as the joint stamps going back do.
+
 Effects: the skills' observable effects (effect.json in the skill folders, config/skills/<name>/,
 of the skills that `skills` names; svip.skills.effects) are checked on every observation that
 brings fresh perception of the skill's objects (the camera rate), debounced by an EffectWatch;
@@ -40,6 +48,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import sys
 import threading
 import time
@@ -53,11 +62,15 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import String
 
 from svip.cell.cell_config import cell_config
+from svip.files import FileError
+from svip.launch.supervisor import STATE_DIR_ENV
 from svip.scene_graph.builder import SceneGraphBuilder
 from svip.scene_graph.graph import SceneGraph
 from svip.scene_graph.held_account import HeldAccount, held_graph
+from svip.scene_graph.held_state import HeldAccountFile, SavedAccount, unusable
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
@@ -68,6 +81,7 @@ from svip_msgs.action import WaitForSubgoal
 from svip_msgs.msg import DetectedObjects, MonitorProgress
 from svip_msgs.msg import SceneGraph as SceneGraphMsg
 from svip_ros import conversions as conv
+from svip_ros.cell_topics import EPISODE_TOPIC, episode_token
 from svip_ros.frames import CAMERA_FRAME, WORLD, KnownFrames
 from svip_ros.node import declare, guarded, serve_main
 from svip_ros.on_demand import OnDemand
@@ -170,6 +184,13 @@ class SceneGraphMonitor(Node):
         # demonstrations through the same account)
         grasp = self.builder.config.grasp
         self.account = HeldAccount(effect_settings.held_account, grasp.open_off, grasp.empty_below)
+        folder = declare(
+            self, "state_dir", "", f"where the held account is saved ('': ${STATE_DIR_ENV})"
+        ) or os.environ.get(STATE_DIR_ENV, "")
+        self.held_file = HeldAccountFile(folder) if folder else None
+        self._saved = self._read_saved()  # restored on the first episode token, if its own
+        self._episode: str | None = None  # the cell's episode token, without restorations
+        self._written: int | None = None  # the account's revision the file holds
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
         self.watches = {
             name: EffectWatch.from_settings(e, effect_settings) for name, e in effects.items()
@@ -210,6 +231,7 @@ class SceneGraphMonitor(Node):
             RELIABLE,
         )
         sub(PointCloud2, "perception/points", guarded(self, "points")(self.on_points), SENSOR)
+        sub(String, EPISODE_TOPIC, guarded(self, "episode")(self.on_episode), LATCHED)
         self.create_timer(0.05, guarded(self, "flush")(self.on_flush))
         if self.rate_hz > 0:
             self.create_timer(1.0 / self.rate_hz, self.republish)
@@ -221,6 +243,52 @@ class SceneGraphMonitor(Node):
     def destroy_node(self) -> None:
         self.on_demand.close()
         super().destroy_node()
+
+    # -- the held account across a restart (the module's docstring) ---------------------------
+    def _read_saved(self) -> SavedAccount | None:
+        if self.held_file is None:
+            return None
+        try:
+            return self.held_file.read()
+        except FileError as exc:
+            self.get_logger().warning(f"the saved held account is not restored: {exc}")
+            return None
+
+    def on_episode(self, msg: String) -> None:
+        episode = episode_token(msg.data)[0]
+        if episode == self._episode:
+            return  # a restored bridge's: the same episode
+        first, self._episode = self._episode is None, episode
+        saved, self._saved = self._saved, None
+        log = self.get_logger()
+        if saved is not None and (why := unusable(saved, episode)):
+            log.info(f"not restoring the saved held account ({self.held_file.path}): {why}")
+        elif saved is not None:
+            self.account.restore(saved.state)
+            held = ", ".join(f"{arm} {n}" for n, (arm, _) in self.account.grasps().items())
+            log.info(
+                f"restored the held account of episode {episode[:8]} from "
+                f"{self.held_file.path}: holding {held or 'nothing'}"
+            )
+            self._written = self.account.revision  # what the file holds
+            return
+        if not first:  # another episode: what was held is of another scene
+            self.account.reset()
+            log.info(f"new episode {episode[:8]}: held account reset")
+        self._save()
+
+    def _save(self) -> None:
+        """The account to the state file when it changed since the last write."""
+        if self.held_file is None or self._episode is None:
+            return
+        if self.account.revision == self._written:
+            return
+        try:
+            self.held_file.write(self.account.state(), self._episode)
+        except OSError as exc:  # the node goes on; a restart would find the last account
+            self.get_logger().error(f"the held account could not be saved: {exc}")
+            return
+        self._written = self.account.revision
 
     # -- inputs -----------------------------------------------------------------------------
     def read_joints(self) -> None:
@@ -285,6 +353,7 @@ class SceneGraphMonitor(Node):
         # an object the robot's own account holds (taken, the fingers closed on something
         # since) is AtGrasp of its gripper though its perceived box strayed from the fingers
         graph = held_graph(graph, self.account.grasps())
+        self._save()
         observed = self._watch_effects(obs, graph, held)
         structure = graph.structure()
         changed = restarted or structure != self._structure

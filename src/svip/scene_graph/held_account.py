@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from svip.scene_graph.graph import AT_GRASP, AT_POSE, AT_RELATIVE_POSE, Edge, SceneGraph
+from svip.scene_graph.held_state import AccountState
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.poses import (
     compose,
@@ -128,6 +129,7 @@ class _Grasp:
     arm: str
     grasp: np.ndarray  # (7,) the gripper's pose in the object's frame
     half: np.ndarray  # (3,) the box seen at rest (half extents: along its axis, across, z)
+    fixed: int = 0  # the account's count of grasps fixed when this one was (tells two apart)
 
 
 class HeldAccount:
@@ -136,6 +138,8 @@ class HeldAccount:
     `update(obs, graph)` takes every observation in time order with the graph the scene graph
     builder made of it and returns object -> world pose (7,) of the objects held now; `why`
     says for each object without an account why (no resting view before the grasp, fallen).
+    `state()` and `restore()` carry the account across a restart of its keeper
+    (svip.scene_graph.held_state); `revision` counts the changes of what a restart needs.
     """
 
     def __init__(
@@ -155,7 +159,48 @@ class HeldAccount:
         self._rest: dict[str, deque[tuple[np.ndarray, float, np.ndarray]]] = {}
         self._grasps: dict[str, _Grasp] = {}
         self._fallen: set[str] = set()  # dropped while still grasped: no account until let go
+        # objects with resting views that a gripper is near: their views stay as they are until
+        # the pick fixes the grasp from them
+        self._near: set[str] = set()
         self.why: dict[str, str] = {}
+        self._fixes = 0
+        self.revision = getattr(self, "revision", -1) + 1
+        self._key = self._what_restarts_need()
+
+    def state(self) -> AccountState:
+        """What the account needs to go on (its grasps, the objects seen fallen, its resting
+        views), for svip.scene_graph.held_state."""
+        return AccountState(
+            {n: (e.arm, e.grasp.copy(), e.half.copy()) for n, e in self._grasps.items()},
+            frozenset(self._fallen),
+            {n: tuple((c.copy(), y, h.copy()) for c, y, h in v) for n, v in self._rest.items()},
+        )
+
+    def restore(self, state: AccountState) -> None:
+        """Go on from a saved `state` (of the same episode): what this account holds now is
+        replaced by it."""
+        self.reset()
+        for name, (arm, grasp, half) in state.grasps.items():
+            self._fixes += 1
+            self._grasps[name] = _Grasp(
+                arm, np.array(grasp, float), np.array(half, float), self._fixes
+            )
+        self._fallen = set(state.fallen)
+        for name, views in state.rest.items():
+            kept = deque(maxlen=self.settings.rest_frames)
+            kept.extend((np.array(c, float), float(y), np.array(h, float)) for c, y, h in views)
+            self._rest[name] = kept
+        self._changed()
+
+    def _what_restarts_need(self) -> tuple:
+        grasps = tuple(sorted((n, e.arm, e.fixed) for n, e in self._grasps.items()))
+        return grasps, frozenset(self._fallen), frozenset(self._near & self._rest.keys())
+
+    def _changed(self) -> None:
+        key = self._what_restarts_need()
+        if key != self._key:
+            self._key = key
+            self.revision += 1
 
     def update(self, obs: Observation, graph: SceneGraph) -> dict[str, np.ndarray]:
         edges = {e.child: e.parent for e in graph.edges_of(AT_GRASP)}
@@ -185,6 +230,7 @@ class HeldAccount:
             if self._fell(obs, name, pose, entry):
                 continue
             poses[name] = pose
+        self._changed()
         return poses
 
     def grasps(self) -> dict[str, tuple[str, np.ndarray]]:
@@ -209,7 +255,10 @@ class HeldAccount:
             if name in held or name not in resting:
                 continue
             if any(np.linalg.norm(centre - g) < self.settings.clear_m for g in grippers):
+                if name in self._rest:
+                    self._near.add(name)
                 continue
+            self._near.discard(name)
             views = self._rest.setdefault(name, deque(maxlen=self.settings.rest_frames))
             views.append((np.asarray(centre, dtype=float), float(yaw), np.asarray(half, float)))
 
@@ -222,7 +271,9 @@ class HeldAccount:
         yaw = mean_yaw(np.array([v[1] for v in views]))
         centre, yaw = pinched(centre, yaw, gripper, self.settings.pinch_within_deg)
         half = np.median([v[2] for v in views], axis=0)
-        self._grasps[name] = _Grasp(arm, relative_pose(object_pose(centre, yaw), gripper), half)
+        self._fixes += 1
+        grasp = relative_pose(object_pose(centre, yaw), gripper)
+        self._grasps[name] = _Grasp(arm, grasp, half, self._fixes)
         self.why.pop(name, None)
         return True
 
