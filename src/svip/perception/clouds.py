@@ -57,9 +57,8 @@ def lean_angle(cloud: np.ndarray, yaw: float, params: TiltParams) -> float:
     Rule: the top of the cloud in bins along the axis (a percentile of each bin's heights: the
     face the camera sees, above the points that bled onto the support below it), a line fitted
     to those tops, bins off it dropped and the line refitted. Not the cloud's principal axis:
-    the hidden-part completion and a mask bled onto the support add flat points (tilted
-    insertion, realistic, dev seeds 7000-7009: pegs of 30 deg read 0.6 and 6.5 deg by a line
-    through all their points; by their tops 9 of 10 within 2.3 deg, 7000 unread, 0)."""
+    the hidden-part completion and a mask bled onto the support add flat points, which pull a
+    line through all the points toward level (docs/decisions.md, "A leaning object")."""
     if params.min_deg <= 0 or len(cloud) < 3 * params.min_bins:
         return 0.0
     axis = np.array([math.cos(yaw), math.sin(yaw)])

@@ -251,14 +251,13 @@ def _left_its_rest(stand_in: Measurement, now: Measurement, margin_m: float) -> 
     (their LIFT_PERCENTILE-th percentiles of height), so the object is no longer where it
     rested. A resting object's mask that eroded to its top face, or bled onto a gripper
     hovering over it, keeps its low points where they were; a lifted object's are all higher.
-    Why: the peg just picked, its mask cut to a stub by the closed fingers (a box 6 cm long
-    where the model says 12), was stood in for by its resting median of 0.1-0.3 s before, and
-    the pick was judged "still on the table after the lift" with the peg 8 cm up in the
-    fingers (dev seed 7002; the socket at 7004 alike; xyh-ood, realistic, through the graph).
-    The stand-in may itself be a frame of the lift (a socket halfway up, its box stood on the
-    table by perception: dev seed 7001), so the measurement is compared with it, not with the
-    table. Such a measurement stands (nothing better is known of it), and is kept as the
-    object's evidence."""
+    Why: an object just picked, its mask cut to a stub by the closed fingers, fails the
+    plausibility gate; stood in for by where it rested, the pick would be judged "still on the
+    table after the lift" with the object up in the fingers. The stand-in may itself be a frame
+    of the lift (an object halfway up, its box stood on the table by perception), so the
+    measurement is compared with it, not with the table. Such a measurement stands (nothing
+    better is known of it), and is kept as the object's evidence (docs/decisions.md, "A lifted
+    object is not stood in for by where it rested")."""
     if stand_in.carrier is not None or not stand_in.resting:
         return False
     if not (len(now.cloud) and len(stand_in.cloud)):
