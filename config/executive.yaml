@@ -8,6 +8,10 @@ max_replans: 2
 # start from where the arms are, and one left beside the other arm after a failed skill had no
 # path out that the planner found
 home_empty_arms: true
+# An empty arm returning into a learned skill's start (a handoff's taker, around the cube the
+# other holds) comes in this far straight along its gripper's axis, as the demonstrations' taker
+# does; a planned motion's last segment, in any direction, pushed the cube in the giver's fingers
+skill_approach_m: 0.06
 speed: 0.5  # fraction of the joint velocity limits for primitive motions
 # ... while carrying an object: a fast carry swings an object held off its centre in the grasp
 # (the peg, held 2 cm from its centre, pitched 6-8 deg at 0.5 and missed the socket)

@@ -250,3 +250,61 @@ def test_after_a_failed_step_the_empty_arms_go_to_their_start_poses(executive_pa
         assert not any("right" in e for e in events)
     finally:
         bridge.close()
+
+
+def test_a_taker_returns_into_a_handoff_start_along_its_gripper_axis(executive_parts) -> None:
+    """The handoff's demonstrated start has the cube the right gripper holds inside the left's
+    open fingers. A left arm moved out of the way returns there by a motion to skill_approach
+    back along its gripper's axis and then straight along it, as the demonstrations' taker
+    comes in: the last part of its way lies on the axis, and the cube stays where it sat in the
+    giver's fingers (read here from the simulator, by the test only). A planned motion into
+    that start ended in any direction and pushed the cube 1.8-2.5 cm along the giver's pads."""
+    from svip.action_layout import ARM_JOINTS
+    from svip.cell.cell_config import cell_config
+    from svip.cell.kinematics import arm_kinematics
+    from svip.commands.eval_skill import reach_g_pre
+    from svip.planning.tamp import LEARNED_SKILL, PlanStep
+
+    planner, policies, _ = executive_parts
+    bridge = CellBridge("id", 7000, on_limit="clip", task="handoff")
+    try:
+        # the scripted handover where the taker has come in around the cube, not yet closing
+        reach_g_pre(bridge, 335)
+        cell = InProcessCell(bridge)
+        executive = Executive(planner, cell, policies, effects={})
+        distance = executive.settings.skill_approach
+        assert distance > 0
+        target = cell.joint_positions()[ARM_JOINTS["left"]].copy()
+
+        def cube_in_giver() -> np.ndarray:
+            giver = gripper_poses(cell.joint_positions())["right"]
+            cube = bridge.cell.object_state("cube").position
+            return giver.rotation.T @ (cube - giver.position)
+
+        before = cube_in_giver()
+        assert executive._go_home("left", np.asarray(cell_config().start_arm))
+        executive.displaced["left"] = target
+        runs: list = []
+        run_trajectory = cell.run_trajectory
+
+        def recorded(arm, trajectory) -> None:
+            runs.append((arm, trajectory))
+            run_trajectory(arm, trajectory)
+
+        cell.run_trajectory = recorded
+        skill = PlanStep(LEARNED_SKILL, "handoff", {"?h1": "left", "?h2": "right"}, {})
+        executive._return_displaced(skill)
+        q = cell.joint_positions()
+        assert np.allclose(q[ARM_JOINTS["left"]], target, atol=0.02)
+        kin = arm_kinematics("left")
+        goal = kin.fk(target)
+        arm, last = runs[-1]
+        assert arm == "left"
+        for joints in last.positions[:, :6]:
+            off = kin.fk(joints).position - goal.position
+            along = -float(off @ goal.rotation[:, 0])  # behind the goal along the axis
+            if along < distance - 0.005:  # within the straight part
+                assert np.linalg.norm(off + along * goal.rotation[:, 0]) < 0.003, off
+        assert np.linalg.norm(cube_in_giver() - before) < 0.004, (before, cube_in_giver())
+    finally:
+        bridge.close()

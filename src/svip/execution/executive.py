@@ -39,6 +39,7 @@ from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import (
     PrimitiveError,
+    axis_approach_path,
     back_off_trajectory,
     joined_carry,
     joined_timing,
@@ -95,6 +96,9 @@ class ExecutiveSettings:
     plan_drift: float  # an object to be picked seen this far (xy) from where the plan has it
     agenda_min_literals: int  # a goal of this many placements or more is planned by agenda
     home_empty_arms: bool  # after a failed step the arms that hold nothing go to start first
+    # An empty arm returning into a learned skill's start comes in this far straight along
+    # its gripper's axis (`_enter_along_axis`); 0: by the motion planner alone
+    skill_approach: float = 0.0
     # An object picked while perceived leaning is set down level this far from where it lay,
     # away from what held its raised end, and picked again by a new plan; 0: carried as picked
     level_shift: float = 0.0
@@ -125,6 +129,7 @@ class ExecutiveSettings:
             plan_drift=float(raw["plan_drift_m"]),
             agenda_min_literals=int(raw["agenda_min_literals"]),
             home_empty_arms=bool(raw["home_empty_arms"]),
+            skill_approach=float(raw.get("skill_approach_m", 0.0)),
             level_shift=float(raw.get("leaning_set_down_shift_m", 0.0)),
         )
 
@@ -640,10 +645,31 @@ class Executive:
             # Its demonstrated start may have what one arm holds inside the other's open
             # fingers (the handoff's cube at the taker): that contact ends the return.
             learned = step.kind == LEARNED_SKILL
+            if learned and arm not in held and self._enter_along_axis(arm, target):
+                continue
             self._move(
                 arm, target, {}, *self._grip(arm in held),
                 make_way=not learned, held_contact_goal=learned,
             )  # fmt: skip
+
+    def _enter_along_axis(self, arm: str, target: np.ndarray) -> bool:
+        """Bring the empty `arm` to a learned skill's start `target` by a planned motion to the
+        pose skill_approach back along its gripper's axis, then straight along the axis into
+        it, as the demonstrations' taker comes in around the cube the giver holds. A planned
+        motion into the start ends in whatever direction its last free configuration lies:
+        it swept the taker's finger into the held cube, which then sat 1.8-2.5 cm off in the
+        giver's fingers, and the handover missed it and dropped it (docs/decisions.md, "A taker
+        comes into a handoff along its axis"). False, nothing moved, when the backed-off pose
+        has no IK or no motion reaches it: the return is then planned as before."""
+        if self.settings.skill_approach <= 0:
+            return False
+        try:
+            path = axis_approach_path(arm, target, self.settings.skill_approach)
+            self._move(arm, path[0], {}, *self._grip(False), make_way=False)
+        except (PrimitiveError, StepFailed):
+            return False
+        self._run(arm, timed(path, 1.0, self._velocity(), self.settings.speed))
+        return True
 
     def _hold(self) -> None:
         """Bring the cell's command onto the arms (an arm held back by a contact lags it); a

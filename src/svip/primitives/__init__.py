@@ -3,6 +3,7 @@ built from IK, OMPL motions and the generators' object-centric trajectories."""
 
 from svip.primitives.trajectories import (
     PrimitiveError,
+    axis_approach_path,
     back_off_trajectory,
     cartesian_path,
     joined_carry,
@@ -14,6 +15,7 @@ from svip.primitives.trajectories import (
 
 __all__ = [
     "PrimitiveError",
+    "axis_approach_path",
     "back_off_trajectory",
     "cartesian_path",
     "joined_carry",

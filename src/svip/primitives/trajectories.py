@@ -200,6 +200,21 @@ def back_off_trajectory(
     return timed(path, 1.0, velocity_limits, speed)
 
 
+def axis_approach_path(arm: str, q_goal: np.ndarray, distance: float) -> np.ndarray:
+    """The joint path (K, 6) that ends at q_goal after its last `distance` (m) straight along
+    the gripper's own axis, from the pose backed off that far (the first row). The way into a
+    goal whose open fingers enclose what the other gripper holds (a handoff's taker): the
+    demonstrated taker comes in along its axis, and a path ending in any other direction sweeps
+    a finger into the held object. PrimitiveError when the backed-off poses have no IK."""
+    kin = arm_kinematics(arm)
+    q_goal = np.asarray(q_goal, dtype=np.float64)
+    goal = kin.fk(q_goal)
+    back = Pose(goal.position - distance * goal.rotation[:, 0], goal.rotation)
+    path = cartesian_path(kin, _straight(goal, back), q_goal)[::-1].copy()
+    path[-1] = q_goal  # the IK of the goal pose from the goal itself: the goal, to IK's tolerance
+    return path
+
+
 def joined_carry(
     q_start: dict[str, np.ndarray], shift: np.ndarray, spacing: float = 0.01
 ) -> dict[str, np.ndarray]:
