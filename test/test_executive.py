@@ -308,3 +308,56 @@ def test_a_taker_returns_into_a_handoff_start_along_its_gripper_axis(executive_p
         assert np.linalg.norm(cube_in_giver() - before) < 0.004, (before, cube_in_giver())
     finally:
         bridge.close()
+
+
+def test_a_waiting_taker_makes_way_for_the_handover_and_comes_back_along_its_axis(
+    executive_parts,
+) -> None:
+    """The left arm waits at the handoff's start while the right carries the cube there: the
+    left moves to its start pose first (the cube carried into its waiting fingers was pushed
+    against them) and, before the skill, comes back to where the plan had it along its
+    gripper's axis; the cube sits in the giver's fingers where it sat before the transfer
+    (read here from the simulator, by the test only)."""
+    from svip.action_layout import ARM_JOINTS
+    from svip.cell.cell_config import cell_config
+    from svip.commands.eval_skill import reach_g_pre
+    from svip.planning.tamp import LEARNED_SKILL, MOTION_PRIMITIVE, PlanStep
+
+    planner, policies, _ = executive_parts
+    meet = CellBridge("id", 7001, on_limit="clip", task="handoff")
+    try:
+        reach_g_pre(meet, 335)  # the scripted handover's start: where the plan has both arms
+        starts = {arm: meet.joint_positions()[ARM_JOINTS[arm]].copy() for arm in ("left", "right")}
+    finally:
+        meet.close()
+    bridge = CellBridge("id", 7001, on_limit="clip", task="handoff")
+    try:
+        reach_g_pre(bridge, 200)  # the right arm holds the cube up, away from the meet point
+        cell = InProcessCell(bridge)
+        events: list[str] = []
+        executive = Executive(planner, cell, policies, on_event=events.append, effects={})
+        assert executive.settings.handover_reach > 0
+
+        def cube_in_giver() -> np.ndarray:
+            giver = gripper_poses(cell.joint_positions())["right"]
+            cube = bridge.cell.object_state("cube").position
+            return giver.rotation.T @ (cube - giver.position)
+
+        executive._move("left", starts["left"], {}, 1.0)  # the taker waits at the start
+        before = cube_in_giver()
+        transfer = PlanStep(
+            MOTION_PRIMITIVE, "transfer", {"?h": "right", "?o": "cube"}, {"?q2": starts["right"]}
+        )
+        executive.execute(transfer, 0)
+        assert "left makes way for the handover" in events, events
+        q = cell.joint_positions()
+        assert np.allclose(q[ARM_JOINTS["left"]], cell_config().start_arm, atol=0.02)
+        assert np.allclose(executive.displaced["left"], starts["left"], atol=0.02)
+        skill = PlanStep(LEARNED_SKILL, "handoff", {"?h1": "left", "?h2": "right"}, {})
+        executive._return_displaced(skill)
+        q = cell.joint_positions()
+        for arm in ("left", "right"):
+            assert np.allclose(q[ARM_JOINTS[arm]], starts[arm], atol=0.02), arm
+        assert np.linalg.norm(cube_in_giver() - before) < 0.004, (before, cube_in_giver())
+    finally:
+        bridge.close()
