@@ -12,10 +12,6 @@ home_empty_arms: true
 # other holds) comes in this far straight along its gripper's axis, as the demonstrations' taker
 # does; a planned motion's last segment, in any direction, pushed the cube in the giver's fingers
 skill_approach_m: 0.06
-# A transfer that brings the grippers' centres this close (a handoff's start: 3.1-3.3 cm in the
-# demonstrations), the other gripper empty and waiting there: it makes way first and then comes in
-# along its axis (above); carried into the waiting fingers the cube was pushed against them
-handover_reach_m: 0.08
 speed: 0.5  # fraction of the joint velocity limits for primitive motions
 # ... while carrying an object: a fast carry swings an object held off its centre in the grasp
 # (the peg, held 2 cm from its centre, pitched 6-8 deg at 0.5 and missed the socket)

@@ -99,9 +99,6 @@ class ExecutiveSettings:
     # An empty arm returning into a learned skill's start comes in this far straight along
     # its gripper's axis (`_enter_along_axis`); 0: by the motion planner alone
     skill_approach: float = 0.0
-    # A transfer that brings the grippers this close, the other one empty and already there:
-    # the other arm makes way first and comes back along its axis (`_clear_for_handover`)
-    handover_reach: float = 0.0
     # An object picked while perceived leaning is set down level this far from where it lay,
     # away from what held its raised end, and picked again by a new plan; 0: carried as picked
     level_shift: float = 0.0
@@ -133,7 +130,6 @@ class ExecutiveSettings:
             agenda_min_literals=int(raw["agenda_min_literals"]),
             home_empty_arms=bool(raw["home_empty_arms"]),
             skill_approach=float(raw.get("skill_approach_m", 0.0)),
-            handover_reach=float(raw.get("handover_reach_m", 0.0)),
             level_shift=float(raw.get("leaning_set_down_shift_m", 0.0)),
         )
 
@@ -704,40 +700,10 @@ class Executive:
     def _transfer(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
         self._check_in_hand(arm, obj, self.observe())
-        self._clear_for_handover(arm, step.values["?q2"])
         self._move(arm, step.values["?q2"], {arm: obj}, 0.0, self.settings.holding_speed)
         # lost on the way (knocked out, slipped): the fingers closed on nothing
         if self.cell.joint_positions()[GRIPPER[arm]] < self.settings.grasp_min_opening:
             raise StepFailed(f"transfer {obj}: the {arm} gripper closed on nothing on the way")
-
-    def _clear_for_handover(self, arm: str, goal_joints: np.ndarray) -> None:
-        """Before a transfer that ends with the grippers' centres within handover_reach (a
-        handoff's start), the other arm, empty and not at its start pose, moves there first;
-        it comes back along its gripper's axis before the skill (`_return_displaced`). Carried
-        into the waiting open fingers, the cube was pushed against them and the handover missed
-        it (docs/decisions.md, "A taker comes into a handoff along its axis"). An arm that
-        cannot leave stays, and the transfer goes on as planned."""
-        if self.settings.handover_reach <= 0 or self.settings.skill_approach <= 0:
-            return
-        other = OTHER[arm]
-        scene = self.observe()
-        here = scene.q[ARM_JOINTS[other]].copy()
-        start = np.asarray(cell_config().start_arm, dtype=np.float64)
-        if other in self._held(scene) or other in self.displaced or self._at(here, start):
-            return
-        q = scene.q.copy()
-        q[ARM_JOINTS[arm]] = goal_joints
-        grippers = gripper_poses(q)
-        gap = float(np.linalg.norm(grippers[arm].position - grippers[other].position))
-        if gap > self.settings.handover_reach:
-            return
-        self.say(f"{other} makes way for the handover")
-        try:
-            self._move(other, start, {}, *self._grip(False), make_way=False)
-        except StepFailed as exc:
-            self.say(f"{other} stays ({exc})")
-            return
-        self.displaced[other] = here
 
     def _check_plan_poses(self, plan: Plan, index: int) -> None:
         """Before step `index`: each object that a later step of the plan picks from where it
