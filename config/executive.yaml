@@ -26,11 +26,6 @@ release_settle_s: 0.4  # ... after the fingers were commanded open (they lag ~0.
 # open gripper this far about its axis first: the object lay on the lower finger and was dragged out
 drop_tip_deg: 90.0
 grasp_min_opening: 0.08  # a gripper that closed below this holds nothing (0 = closed)
-# An object picked while perceived leaning (the tilted setups' peg) is turned level in the air and
-# set down this far along its axis toward its low end (clear of the bar its raised end lay on:
-# the peg's level footprint reaches 60 mm from its centre, the bar up to 58 mm), then picked
-# again by a new plan; 0: carried on as picked (it dropped from the fingers in 6 of 10 dev trials)
-leaning_set_down_shift_m: 0.08
 policy_timeout_s: 8.0  # a learned skill that has not succeeded by then failed
 motion_time_limit_s: 1.0  # OMPL per re-planned motion
 # A motion not found within motion_time_limit_s is sought once more this long before its step

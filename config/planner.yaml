@@ -84,6 +84,11 @@ streams:
   # place-joined (a pair a skill joined, the inserted peg and socket): both arms carry it
   # straight down onto the region until its lower part's floor is this far above it, then let go
   joined_release_m: 0.003
+  # place-level (a leaning object, its lean read from its cloud, just picked): turned level and
+  # set down on the table this far along its axis toward its low end from where it leaned,
+  # clear of the bar under its raised end (the peg's level footprint reaches 60 mm from its
+  # centre, the bar up to 58 mm); then each further placement_clearance_m (3 more) if not clear
+  leaning_set_down_shift_m: 0.08
   collision_padding_m: 0.005    # obstacles inflated by this
   conf_clearance_m: 0.01        # test-cfree-conf: an arm (at any configuration, a skill's start
                                 # too) keeps this from objects; whether a skill's motion keeps

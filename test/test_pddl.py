@@ -93,6 +93,8 @@ def test_domain_parses_and_round_trips(model, tmp_path):
         "pick",
         "place",
         "drop",
+        # a leaning object is set down level before it is carried (every domain has it)
+        "place-level",
         # the insertion ends with its parts joined: its domain has both arms set them down
         "place-joined",
         "insert",
@@ -120,8 +122,9 @@ def test_domain_parses_and_round_trips(model, tmp_path):
 def test_streams_parse(model):
     text = render_streams(model)
     assert parse_streams(text) == list(model.streams)
-    # the insertion's parts end joined: its domain carries them down together
-    streams = PAPER_STREAMS | {"plan-joined-placement"}
+    # the insertion's parts end joined: its domain carries them down together; a leaning
+    # object's level set-down pose (place-level) is in every domain
+    streams = PAPER_STREAMS | {"plan-joined-placement", "sample-level-placement"}
     assert {s.name for s in model.streams} == streams
     as_domain = DomainParser()(streams_as_domain(model))
     assert {str(a.name) for a in as_domain.actions} == streams

@@ -226,17 +226,18 @@ def test_the_handoff_grasps_follow_the_tilt_given_the_cubes_up_not_the_worlds() 
 
 
 class _SetDown(Exception):
-    """Stops the trial once the executive says it set the leaning peg down."""
+    """Stops the trial once the plan's place-level of the leaning peg has run."""
 
 
-def test_the_leaning_peg_picked_is_set_down_level_and_planned_again() -> None:
+def test_the_leaning_peg_picked_is_set_down_level_by_the_plans_place_level() -> None:
     """SViP in process on the tilted insertion (realistic, dev seed 7001, the ramp): the plan
-    picks the peg in its perceived, pitched frame; once lifted, the executive turns it level
-    and sets it down on the table toward its low end (executive.yaml
-    leaning_set_down_shift_m), and replans without counting a failure. The simulator, as
-    referee, finds the peg level on the table, off the bar."""
+    picks the peg in its perceived, pitched frame and sets it down level (place-level, its
+    pose from sample-level-placement: planner.yaml leaning_set_down_shift_m toward its low
+    end); the executive runs that step like any other, and the plan's next step (the pick
+    again) starts. The simulator, as referee, finds the peg level on the table, off the bar,
+    within the place tolerance of the plan's pose."""
     from svip.evaluation.svip_agent import SViPAgent
-    from svip.execution.executive import Executive
+    from svip.execution.executive import ExecutionResult, Executive
     from svip.learning.fitting import use_configured_threads
     from svip.skills.effects import load_effects
     from svip.skills.registry import find_skills
@@ -254,7 +255,7 @@ def test_the_leaning_peg_picked_is_set_down_level_and_planned_again() -> None:
 
     def hear(text: str) -> None:
         said.append(text)
-        if "set down level" in text:
+        if text.startswith("executing") and "executing place-level(right,peg)" in said[:-1]:
             raise _SetDown(text)
 
     try:
@@ -262,8 +263,13 @@ def test_the_leaning_peg_picked_is_set_down_level_and_planned_again() -> None:
         assert tilt_deg(true_rotation(bridge.cell, "peg")) > 15.0
         cell = InProcessCell(bridge, profile=config.profile("realistic"), seed=seed)
         executive = Executive(agent.planner, cell, agent.policies, on_event=hear, effects=effects)
+        result = ExecutionResult(False, "")
         with pytest.raises(_SetDown):
-            executive.run(goal="(DoneBiOp insert)", seed=seed, time_limit=60.0)
+            executive.run(goal="(DoneBiOp insert)", seed=seed, time_limit=60.0, result=result)
+        assert not [t for t in said if t.startswith("step failed")], said
+        plans = [t for t in said if t.startswith("plan (")]
+        assert len(plans) == 1 and "pick(right,peg) place-level(right,peg)" in plans[0], said
+        assert said[-1] == "executing pick(right,peg)", said
         for _ in range(50):  # 1 s: the let-go peg comes to rest
             bridge.step()
         peg = bridge.cell.object_state("peg")
@@ -271,5 +277,8 @@ def test_the_leaning_peg_picked_is_set_down_level_and_planned_again() -> None:
         assert tilt_deg(R) < 5.0, said
         assert peg.position[2] < 0.015  # on the table, not on the bar (36.8 mm)
         assert np.linalg.norm(peg.position[:2] - start[:2]) > 0.04
+        (level,) = [s for s in result.plans[0].steps if s.action == "place-level"]
+        planned = np.asarray(level.values["?p"])
+        assert np.linalg.norm(peg.position[:2] - planned[:2]) < 0.04, (peg.position, planned)
     finally:
         bridge.close()

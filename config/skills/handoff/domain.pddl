@@ -13,6 +13,7 @@
     (Contact ?o1 - obj ?o2 - obj)
     (PickedBy ?h - gripper ?o - obj ?p - pose)
     (DoneBiOp ?a - skill)
+    (Leaning ?o - obj)
     (Graspable ?h - gripper ?o - obj)
     (OtherArm ?h - gripper ?h2 - gripper)
     (Stackable ?o - obj ?r - region)
@@ -27,6 +28,7 @@
     (FreeMotion ?h - gripper ?q1 - conf ?t - traj ?q2 - conf)
     (HoldingMotion ?h - gripper ?o - obj ?g - grasp ?q1 - conf ?t - traj ?q2 - conf)
     (Supported ?o - obj ?p - pose ?r - region)
+    (LevelPlacement ?o - obj ?p - pose)
     (Reachable ?h - gripper ?p - pose)
     (BiArms ?a - skill ?hl - gripper ?hr - gripper)
     (BiStart ?a - skill ?ql - conf ?qr - conf)
@@ -59,7 +61,7 @@
     :effect (and (AtConf ?h ?q2) (not (AtConf ?h ?q1)) (not (CanMove ?h))))
   (:action transfer
     :parameters (?h - gripper ?o - obj ?g - grasp ?q1 - conf ?q2 - conf ?t - traj)
-    :precondition (and (AtConf ?h ?q1) (AtGrasp ?h ?o ?g) (CanMove ?h) (HoldingMotion ?h ?o ?g ?q1 ?t ?q2) (not (UnsafeConf ?h ?q2)))
+    :precondition (and (AtConf ?h ?q1) (AtGrasp ?h ?o ?g) (CanMove ?h) (HoldingMotion ?h ?o ?g ?q1 ?t ?q2) (not (UnsafeConf ?h ?q2)) (not (Leaning ?o)))
     :effect (and (AtConf ?h ?q2) (not (AtConf ?h ?q1)) (not (CanMove ?h))))
   (:action pick
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj)
@@ -67,12 +69,16 @@
     :effect (and (AtGrasp ?h ?o ?g) (CanMove ?h) (PickedBy ?h ?o ?p) (not (AtPose ?o ?p)) (not (HandEmpty ?h)) (not (On ?o ?r)) (not (In ?r ?o))))
   (:action place
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj ?p0 - pose)
-    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (not (Container ?r)) (PickedBy ?h ?o ?p0))
+    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (not (Container ?r)) (PickedBy ?h ?o ?p0) (not (Leaning ?o)))
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
   (:action drop
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj ?p0 - pose)
-    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (Container ?r) (PickedBy ?h ?o ?p0))
+    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (Container ?r) (PickedBy ?h ?o ?p0) (not (Leaning ?o)))
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (In ?r ?o) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
+  (:action place-level
+    :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q1 - conf ?q - conf ?t - traj ?p0 - pose)
+    :precondition (and (AtConf ?h ?q1) (AtGrasp ?h ?o ?g) (Leaning ?o) (PickedBy ?h ?o ?p0) (LevelPlacement ?o ?p) (Supported ?o ?p ?r) (Kin ?h ?o ?p ?g ?q ?t) (Reachable ?h ?p) (not (Container ?r)))
+    :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (AtConf ?h ?q) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0)) (not (Leaning ?o)) (not (AtConf ?h ?q1))))
   (:action handoff
     :parameters (?g_left_cube_eff - grasp ?g_right_cube - grasp ?p_cube_picked - pose ?q_left - conf ?q_left_eff - conf ?q_right - conf ?q_right_eff - conf)
     :precondition (and (AtConf left ?q_left) (AtConf right ?q_right) (AtGrasp right cube ?g_right_cube) (HandEmpty left) (BiHoldGrasp handoff right cube ?g_right_cube) (BiConf handoff ?q_left ?q_right ?q_left_eff ?q_right_eff) (SafeBiOp handoff left right ?q_left ?q_right) (BiGrasp handoff left cube ?g_left_cube_eff) (PickedBy right cube ?p_cube_picked))

@@ -71,4 +71,10 @@
     :domain (and (BiHolds ?a ?h ?o) (Grasp ?h ?o ?g))
     :outputs ()
     :certified (BiHoldGrasp ?a ?h ?o ?g))
+  ; a level pose of leaning o on region r, shifted along its axis toward its low end off the support under its raised end, clear of the other objects
+  (:stream sample-level-placement
+    :inputs (?o ?r)
+    :domain (and (Leaning ?o) (Stackable ?o ?r))
+    :outputs (?p)
+    :certified (and (Pose ?o ?p) (Supported ?o ?p ?r) (LevelPlacement ?o ?p)))
 )

@@ -13,6 +13,7 @@
     (Contact ?o1 - obj ?o2 - obj)
     (PickedBy ?h - gripper ?o - obj ?p - pose)
     (DoneBiOp ?a - skill)
+    (Leaning ?o - obj)
     (Graspable ?h - gripper ?o - obj)
     (OtherArm ?h - gripper ?h2 - gripper)
     (Stackable ?o - obj ?r - region)
@@ -27,6 +28,7 @@
     (FreeMotion ?h - gripper ?q1 - conf ?t - traj ?q2 - conf)
     (HoldingMotion ?h - gripper ?o - obj ?g - grasp ?q1 - conf ?t - traj ?q2 - conf)
     (Supported ?o - obj ?p - pose ?r - region)
+    (LevelPlacement ?o - obj ?p - pose)
     (Reachable ?h - gripper ?p - pose)
     (BiArms ?a - skill ?hl - gripper ?hr - gripper)
     (BiStart ?a - skill ?ql - conf ?qr - conf)
@@ -39,11 +41,11 @@
     (BiPose ?a - skill ?o - obj ?p - pose)
     (BiHolds ?a - skill ?h - gripper ?o - obj)
     (BiHoldGrasp ?a - skill ?h - gripper ?o - obj ?g - grasp)
+    (JoinedPlacement ?h - gripper ?o - obj ?g - grasp ?q - conf ?h2 - gripper ?o2 - obj ?g2 - grasp ?q2 - conf ?r - region ?p - pose ?p2 - pose ?t - traj)
+    (Joined ?o1 - obj ?o2 - obj)
     (UnsafeConf ?h - gripper ?q - conf)
     (UnsafeBiOp ?a - skill ?ql - conf ?qr - conf)
     (SafeBiOp ?a - skill ?hl - gripper ?hr - gripper ?ql - conf ?qr - conf)
-    (JoinedPlacement ?h - gripper ?o - obj ?g - grasp ?q - conf ?h2 - gripper ?o2 - obj ?g2 - grasp ?q2 - conf ?r - region ?p - pose ?p2 - pose ?t - traj)
-    (Joined ?o1 - obj ?o2 - obj)
   )
   (:derived (UnsafeConf ?h - gripper ?q - conf)
     (exists (?o - obj ?p - pose) (and (ReachConf ?h ?q) (AtPose ?o ?p) (not (CFreeConf ?h ?q ?o ?p)))))
@@ -63,7 +65,7 @@
     :effect (and (AtConf ?h ?q2) (not (AtConf ?h ?q1)) (not (CanMove ?h))))
   (:action transfer
     :parameters (?h - gripper ?o - obj ?g - grasp ?q1 - conf ?q2 - conf ?t - traj)
-    :precondition (and (AtConf ?h ?q1) (AtGrasp ?h ?o ?g) (CanMove ?h) (HoldingMotion ?h ?o ?g ?q1 ?t ?q2) (not (UnsafeConf ?h ?q2)))
+    :precondition (and (AtConf ?h ?q1) (AtGrasp ?h ?o ?g) (CanMove ?h) (HoldingMotion ?h ?o ?g ?q1 ?t ?q2) (not (UnsafeConf ?h ?q2)) (not (Leaning ?o)))
     :effect (and (AtConf ?h ?q2) (not (AtConf ?h ?q1)) (not (CanMove ?h))))
   (:action pick
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj)
@@ -71,12 +73,16 @@
     :effect (and (AtGrasp ?h ?o ?g) (CanMove ?h) (PickedBy ?h ?o ?p) (not (AtPose ?o ?p)) (not (HandEmpty ?h)) (not (On ?o ?r)) (not (In ?r ?o))))
   (:action place
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj ?p0 - pose)
-    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (not (Container ?r)) (PickedBy ?h ?o ?p0))
+    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (not (Container ?r)) (PickedBy ?h ?o ?p0) (not (Leaning ?o)))
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
   (:action drop
     :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q - conf ?t - traj ?p0 - pose)
-    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (Container ?r) (PickedBy ?h ?o ?p0))
+    :precondition (and (AtConf ?h ?q) (AtGrasp ?h ?o ?g) (Kin ?h ?o ?p ?g ?q ?t) (Supported ?o ?p ?r) (Reachable ?h ?p) (Container ?r) (PickedBy ?h ?o ?p0) (not (Leaning ?o)))
     :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (In ?r ?o) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0))))
+  (:action place-level
+    :parameters (?h - gripper ?o - obj ?p - pose ?r - region ?g - grasp ?q1 - conf ?q - conf ?t - traj ?p0 - pose)
+    :precondition (and (AtConf ?h ?q1) (AtGrasp ?h ?o ?g) (Leaning ?o) (PickedBy ?h ?o ?p0) (LevelPlacement ?o ?p) (Supported ?o ?p ?r) (Kin ?h ?o ?p ?g ?q ?t) (Reachable ?h ?p) (not (Container ?r)))
+    :effect (and (AtPose ?o ?p) (On ?o ?r) (HandEmpty ?h) (CanMove ?h) (AtConf ?h ?q) (not (AtGrasp ?h ?o ?g)) (not (PickedBy ?h ?o ?p0)) (not (Leaning ?o)) (not (AtConf ?h ?q1))))
   (:action place-joined
     :parameters (?h - gripper ?o - obj ?g - grasp ?q - conf ?h2 - gripper ?o2 - obj ?g2 - grasp ?q2 - conf ?r - region ?p - pose ?p2 - pose ?t - traj)
     :precondition (and (AtConf ?h ?q) (AtConf ?h2 ?q2) (AtGrasp ?h ?o ?g) (AtGrasp ?h2 ?o2 ?g2) (Joined ?o ?o2) (not (Container ?r)) (JoinedPlacement ?h ?o ?g ?q ?h2 ?o2 ?g2 ?q2 ?r ?p ?p2 ?t))

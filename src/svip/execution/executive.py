@@ -68,11 +68,6 @@ class MotionFailed(StepFailed):
         self.result = result
 
 
-class SetDownLevel(StepFailed):
-    """A leaning object was picked and set down level: the plan ends there and the executive
-    plans again from the scene (not a failure: max_replans does not count it)."""
-
-
 @dataclass(frozen=True)
 class ExecutiveSettings:
     max_replans: int
@@ -99,9 +94,6 @@ class ExecutiveSettings:
     # An empty arm returning into a learned skill's start comes in this far straight along
     # its gripper's axis (`_enter_along_axis`); 0: by the motion planner alone
     skill_approach: float = 0.0
-    # An object picked while perceived leaning is set down level this far from where it lay,
-    # away from what held its raised end, and picked again by a new plan; 0: carried as picked
-    level_shift: float = 0.0
 
     @classmethod
     @config_loader
@@ -130,9 +122,11 @@ class ExecutiveSettings:
             agenda_min_literals=int(raw["agenda_min_literals"]),
             home_empty_arms=bool(raw["home_empty_arms"]),
             skill_approach=float(raw.get("skill_approach_m", 0.0)),
-            level_shift=float(raw.get("leaning_set_down_shift_m", 0.0)),
         )
 
+
+# The steps that start from wherever their arm is (no return to where the plan has it first)
+FROM_ANYWHERE = ("transit", "transfer", "place-level")
 
 # The predicates of a placement goal's literals (an object on a region, in a container).
 PLACEMENTS = ("On", "In")
@@ -267,13 +261,15 @@ class Executive:
         # arms moved out of the other's way: where the plan had them (6 joints)
         self.displaced: dict[str, np.ndarray] = {}
         self.unchecked: dict[str, np.ndarray] = {}  # placed, not seen since: where they should be
+        # objects a place-level of the current plan set down: the pose it planned, and the
+        # object as then seen with the arm out of the view (_pick takes it there)
+        self.set_down: dict[str, tuple[np.ndarray, PerceivedObject]] = {}
         # objects as last seen resting, and those a pick or skill has moved and no place has
         # put down since: nothing lifts the others, so seen in the air they are seen through
         # what is nearer (see `_untouched`)
         self.resting: dict[str, PerceivedObject] = {}
         self.touched: set[str] = set()
         self.covered: set[str] = set()  # unseen, kept where they rest in a container
-        self.levelled: set[str] = set()  # set down level once (_set_down_level); not again
         self.containers = tuple(r for r in planner.all_regions() if r.container)
 
     def observe(self) -> PlanningScene:
@@ -316,6 +312,7 @@ class Executive:
         while failures <= self.settings.max_replans:
             self.displaced.clear()  # a new plan starts from where the arms are
             self.unchecked.clear()
+            self.set_down.clear()
             scene = self._look_for_hidden(self.observe())
             target = goal if agenda is None else self._agenda_target(goal, agenda, scene)
             left = budget - result.planning_time
@@ -350,7 +347,7 @@ class Executive:
             except StepFailed as exc:
                 self.say(f"step failed: {exc}")
                 result.message = str(exc)
-                failures += 0 if isinstance(exc, SetDownLevel) else 1
+                failures += 1
                 if failures <= self.settings.max_replans:
                     result.replans += 1
                     self.say("replanning from the current scene")
@@ -501,6 +498,7 @@ class Executive:
             "pick": self._pick,
             "place": self._place,
             "drop": self._place,
+            "place-level": self._place_level,
             "place-joined": self._place_joined,
         }.get(step.action)
         if handler is None:
@@ -618,7 +616,8 @@ class Executive:
     def _return_displaced(self, step: PlanStep) -> None:
         """Bring arms moved out of the way back to where the plan has them before a step that
         starts there: a pick or place (its arm at ?q), a learned skill (both arms). A transit
-        or transfer is planned from wherever its arm is."""
+        or transfer is planned from wherever its arm is, and a place-level turns the object
+        level from wherever it is held."""
         if not self.displaced:
             return
         if step.kind == LEARNED_SKILL:
@@ -626,7 +625,7 @@ class Executive:
         elif step.action == "place-joined":  # carried from where both arms hold the pair
             self.displaced.clear()
             return
-        elif step.arm in self.displaced and step.action in ("transit", "transfer"):
+        elif step.arm in self.displaced and step.action in FROM_ANYWHERE:
             self.displaced.pop(step.arm)
             return
         else:
@@ -712,11 +711,15 @@ class Executive:
         where it was. Moved: its centre seen more than plan_drift (xy) from the planned pose
         and a fifth of its points or more outside the footprint there (grown by a centimetre).
         A centre alone misleads: the peg under the arm that hovers to pick it, half hidden,
-        was seen 5.3 cm along its length from where it lay, its points all within it."""
+        was seen 5.3 cm along its length from where it lay, its points all within it. So is
+        the pick of an object that a place-level already run set down where the plan picks it
+        again: the plan's pose is the one it chose, not one seen."""
         picked: set[str] = set()
         scene = None
         for k, step in enumerate(plan.steps):
             obj = step.arguments.get("?o")
+            if step.action == "place-level" and k < index:
+                picked.discard(obj)  # it lies where it was set down: its next pick is checked
             if step.action != "pick" or obj in picked:
                 continue
             picked.add(obj)
@@ -765,10 +768,13 @@ class Executive:
         self.unchecked.pop(obj, None)  # picking it checks that it is there
         before = self.observe().objects.get(obj)
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
+        approach = self._approach_poses(step)
+        if (set_down := self.set_down.pop(obj, None)) is not None:
+            approach = self._onto_seen(arm, obj, approach, *set_down)
         try:
             trajectory, _ = pick_trajectory(
                 arm,
-                self._approach_poses(step),
+                approach,
                 q_arm,
                 self._velocity(),
                 lift_height=self.settings.lift_height,
@@ -789,60 +795,31 @@ class Executive:
             self.holding.picked(
                 arm, obj, HeldObject.picked(before, self.settings.lift_height, gripper)
             )
-            # leaning as seen now, or as the plan saw it (the arm over it to pick it hides
-            # part of it, and its lean went unread in one of ten dev trials)
-            planned = np.asarray(step.values.get("?p", ()), dtype=np.float64)
-            pose = before.pose if before.pitch else planned
-            leaning = len(pose) > 4 and pose[4] != 0.0
-            if leaning and self.settings.level_shift > 0 and obj not in self.levelled:
-                self.levelled.add(obj)  # once: one seen leaning again is carried as picked
-                self._set_down_level(arm, obj, pose, gripper)
 
-    def _set_down_level(self, arm: str, obj: str, pose: np.ndarray, gripper: Pose) -> None:
-        """A leaning object just picked from `pose` (six numbers: perceived pitched,
-        PerceivedObject.pitch) by the gripper now at `gripper`, lifted, is turned
-        level in the air, set down level on the table `level_shift` along its axis toward its
-        low end (its raised end lay on a support), and let go of; the step then fails so that
-        the executive replans from the scene: the object lies flat, where the demonstrated
-        grasps and the learned skill's start fit it. Carried on as picked, the tilted peg
-        dropped from the fingers before the insertion's start in 6 of 10 dev trials (tilted,
-        seeds 7000-7009), and each drop cost a policy run to its deadline."""
-        from scipy.spatial.transform import Rotation, Slerp
+    def _onto_seen(
+        self, arm: str, obj: str, approach: list[Pose], planned: np.ndarray, seen
+    ) -> list[Pose]:
+        """The approach of a pick of `obj` that a place-level set down at `planned`, moved
+        rigidly onto where it was `seen` resting then (its centre across the table, its yaw by
+        the nearest turn that leaves it looking the same), from where the gripper is now. The
+        set-down lands the object where the grasp of the first pick puts it, and that grasp
+        was measured against the leaning object's perceived frame (its centre read 11 mm off
+        along a peg's axis on one dev seed): picked again at the plan's pose, the peg was
+        held outside the insertion's 8 mm grasp window and the insertion, claimed, was not
+        (tilted dev seed 7003)."""
+        from svip.planning.streams import symmetry_turns
 
-        from svip.cell.objects import object_registry
-
-        lifted = pose.copy()
-        lifted[2] += self.settings.lift_height
-        grasp = np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix
-        frame = pose_matrix(pose)
-        low = -np.sign(frame[2, 0]) * frame[:2, 0] / np.linalg.norm(frame[:2, 0])
-        centre = pose[:2] + self.settings.level_shift * low
-        rest = np.array([*centre, object_registry()[obj].rest_z, pose[3]])
-        release = pose_matrix(rest) @ grasp
-        above = release.copy()
-        above[2, 3] += self.settings.lift_height
-        turn = Slerp([0.0, 1.0], Rotation.from_matrix([gripper.rotation, above[:3, :3]]))
-        steps = np.linspace(0.0, 1.0, 13)
-        poses = [
-            Pose(gripper.position + f * (above[:3, 3] - gripper.position), R)
-            for f, R in zip(steps, turn(steps).as_matrix(), strict=True)
-        ]
-        poses += [Pose(release[:3, 3] + f * (above[:3, 3] - release[:3, 3]), release[:3, :3])
-                  for f in (0.5, 0.0)]  # fmt: skip
-        q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
-        try:
-            trajectory, _ = place_trajectory(
-                arm, poses, q_arm, self._velocity(),
-                retreat=self.settings.release_retreat,
-                settle_s=self.settings.release_settle_s,
-                speed=self.settings.holding_speed,
-            )  # fmt: skip
-        except PrimitiveError as exc:
-            raise StepFailed(f"pick {obj}: it leaned and cannot be set down level ({exc})") from exc
-        self._run(arm, trajectory)
-        self.holding.released(arm)
-        self.touched.discard(obj)
-        raise SetDownLevel(f"pick {obj}: it leaned; set down level, to be picked again")
+        off = float(seen.yaw - planned[3])
+        turn = min((math.remainder(off - t, 2 * math.pi) for t in symmetry_turns(obj)), key=abs)
+        there = np.array([seen.centre[0], seen.centre[1], planned[2], planned[3] + turn])
+        T = pose_matrix(there) @ np.linalg.inv(pose_matrix(planned))
+        moved = [Pose(T[:3, :3] @ P.position + T[:3, 3], T[:3, :3] @ P.rotation) for P in approach]
+        self.say(
+            f"pick {obj}: taken where it is seen, {np.linalg.norm(T[:2, 3]) * 100:.1f} cm and "
+            f"{math.degrees(turn):.1f} deg from where it was set down"
+        )
+        here = gripper_poses(self.cell.joint_positions())[arm]
+        return [here, *moved]
 
     def _lifted(self, before, after) -> bool:
         """Whether a pick lifted the object: the median height of its points rose by half the
@@ -903,6 +880,70 @@ class Executive:
             self._check_dropped(obj, step.arguments["?r"], seen)
             return
         self._check_placed(obj, target, seen)
+
+    def _place_level(self, step: PlanStep) -> None:
+        """A leaning object just picked (the arm where the pick lifted it) is turned level in
+        the air, lowered onto the table at the plan's level placement ?p (beside where it
+        leaned, sample-level-placement) and let go of; the arm then goes where the plan has it
+        (?q), as after a place, and the object must be seen there. Not a motion planned by
+        OMPL: a carried object may tilt at most carry_max_tilt from how it was picked, and
+        the turn is its whole lean (20-34 deg). The grasp is the one the pick made (the held
+        account's, in the object's pitched frame), else, where the lean went unread at the
+        pick (the arm over the peg hid part of it, once in ten dev trials), the one of the
+        plan's pose ?p0 lifted by the pick to where the gripper is."""
+        from scipy.spatial.transform import Rotation, Slerp
+
+        arm, obj = step.arm, step.arguments["?o"]
+        q = self.cell.joint_positions()
+        gripper = gripper_poses(q)[arm]
+        held = self.holding.held.get(arm)
+        if held is not None and held[0] == obj and held[1].model.pitch:
+            grasp = held[1].grasp
+        else:
+            lifted = np.asarray(step.values["?p0"], dtype=np.float64).copy()
+            lifted[2] += self.settings.lift_height
+            grasp = np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix
+        release = pose_matrix(np.asarray(step.values["?p"], dtype=np.float64)) @ grasp
+        above = release.copy()
+        above[2, 3] += self.settings.lift_height
+        turn = Slerp([0.0, 1.0], Rotation.from_matrix([gripper.rotation, above[:3, :3]]))
+        steps = np.linspace(0.0, 1.0, 13)
+        poses = [
+            Pose(gripper.position + f * (above[:3, 3] - gripper.position), R)
+            for f, R in zip(steps, turn(steps).as_matrix(), strict=True)
+        ]
+        poses += [Pose(release[:3, 3] + f * (above[:3, 3] - release[:3, 3]), release[:3, :3])
+                  for f in (0.5, 0.0)]  # fmt: skip
+        try:
+            trajectory, _ = place_trajectory(
+                arm, poses, q[ARM_JOINTS[arm]], self._velocity(),
+                retreat=self.settings.release_retreat,
+                settle_s=self.settings.release_settle_s,
+                speed=self.settings.holding_speed,
+            )  # fmt: skip
+        except PrimitiveError as exc:
+            raise StepFailed(f"place-level {obj}: {exc}") from exc
+        self._run(arm, trajectory)
+        self.holding.released(arm)
+        self.touched.discard(obj)  # let go of: it rests where it is next seen resting
+        # out of the top camera's view to see where it landed (an arm hovering over the peg
+        # hid part of it, seen 5.3 cm along its length from where it lay), then where the plan
+        # has it (the approach of its next pick)
+        try:
+            start = np.asarray(cell_config().start_arm, dtype=np.float64)
+            self._move(arm, start, {}, 1.0, make_way=False)
+        except StepFailed as exc:
+            self.say(f"place-level {obj}: the {arm} arm stays ({exc})")
+        planned = np.asarray(step.values["?p"], dtype=np.float64)
+        seen = self.observe().objects.get(obj)
+        self._move(arm, np.asarray(step.values["?q"], dtype=np.float64), {}, 1.0)
+        if seen is None:
+            self.say(f"place-level {obj}: hidden after the release; checked when it is seen")
+            self.unchecked[obj] = planned[:3]
+            return
+        self._check_placed(obj, planned[:3], seen)
+        if seen.resting and not seen.pitch:
+            self.set_down[obj] = (planned, seen)
 
     def _place_joined(self, step: PlanStep) -> None:
         """Both arms set a joined pair down on a region (the inserted peg and socket, each arm

@@ -75,6 +75,9 @@ class StreamSettings:
     collision_padding: float
     conf_clearance: float
     geometric_grasp: dict[str, Any]
+    # place-level: a leaning object is set down level this far along its axis toward its low
+    # end from where it leaned (clear of the support under its raised end)
+    level_shift: float
     # a joined pair is carried down until its lowest part's floor is this far above the region
     # (both arms then let go: it drops this far)
     joined_release: float = 0.003
@@ -101,6 +104,7 @@ class StreamSettings:
             collision_padding=float(raw["collision_padding_m"]),
             conf_clearance=float(raw["conf_clearance_m"]),
             geometric_grasp=dict(raw["geometric_grasp"]),
+            level_shift=float(raw["leaning_set_down_shift_m"]),
             joined_release=float(raw["joined_release_m"]),
         )
 
@@ -192,6 +196,7 @@ class SViPStreams:
             "sample-grasp": self.sample_grasp,
             "ik": self.ik,
             "sample-placement": self.sample_placement,
+            "sample-level-placement": self.sample_level_placement,
             "sample-biop-conf": self.sample_biop_conf,
             "plan-free-motion": self.plan_free_motion,
             "plan-holding-motion": self.plan_holding_motion,
@@ -343,6 +348,30 @@ class SViPStreams:
             if region in self.regions and self.regions[region].container:
                 z += self.regions[region].z + self.settings.drop_height
             pose = np.array([x, y, z, yaw])
+            if self._placement_clear(obj, pose):
+                yield (pose,)
+
+    def sample_level_placement(self, obj: str, region: str) -> Iterator[tuple[np.ndarray]]:
+        """Level poses (x, y, z, yaw) on the table of `obj`, perceived leaning (its pitched
+        frame, PerceivedObject.pitch): its centre moved along its axis toward its low end by
+        level_shift, then by each further placement clearance, keeping its yaw, resting at its
+        model's height (objects.yaml rest_z), each clear of the other objects as a placement
+        is. Its raised end lay on a support (the tilted setups' bar, under the peg's raised
+        half up to 58 mm from its centre; the peg's level footprint reaches 60 mm): set down
+        where it lay, it would land on it. Nothing for an object not seen leaning, or another
+        region than the table (the set-down is beside where it leaned)."""
+        perceived = self.scene.objects.get(obj)
+        if perceived is None or not perceived.pitch or region != "table":
+            return
+        axis = pose_matrix(perceived.pose)[:3, 0]
+        if np.linalg.norm(axis[:2]) < 1e-6:
+            return
+        low = -math.copysign(1.0, float(axis[2])) * axis[:2] / np.linalg.norm(axis[:2])
+        z = TABLE_Z + cell_config().objects[obj].rest_z
+        for k in range(4):
+            shift = self.settings.level_shift + k * self.settings.placement_clearance
+            centre = perceived.centre[:2] + shift * low
+            pose = np.array([centre[0], centre[1], z, perceived.yaw])
             if self._placement_clear(obj, pose):
                 yield (pose,)
 

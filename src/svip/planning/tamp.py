@@ -190,6 +190,14 @@ def skill_facts(domain: DomainModel) -> set[tuple[str, ...]]:
     return facts
 
 
+def leaning_facts(scene: PlanningScene) -> set[tuple[str, ...]]:
+    """(Leaning o) of each object perceived resting at a lean: its pitch read from its own
+    cloud (PerceivedObject.pitch, perception.yaml clouds.tilt), never the simulator's pose. A
+    plan sets such an object down level (place-level) before it carries it: carried on as
+    picked, the tilted peg slipped from the fingers before the insertion in 6 of 10 dev trials."""
+    return {("Leaning", name) for name, obj in scene.objects.items() if obj.pitch}
+
+
 def configured_skills(config: dict, where: str) -> tuple[str, ...]:
     """A planner YAML's `skills`: the names of the skill folders it plans with."""
     names = config.get("skills")
@@ -554,6 +562,7 @@ class SViPPlanner:
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
         init = skill_facts(self.domain) | {("DoneBiOp", skill) for skill in done}
+        init |= leaning_facts(scene)
         problem = problem_from_graph(
             self.scene_graph(scene),
             self.domain,

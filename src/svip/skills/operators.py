@@ -21,8 +21,11 @@ pose, as certified by test-cfree-conf:
 (PickedBy h o p: h picked o at p and has not put it down yet; place and drop need it.)
 Motion primitives: transit, transfer (arm moves, CanMove alternates with the other actions to
 avoid move-move chains), pick, place (on a region that is not a container), drop (into a
-container). A handover through the table is place on a region + pick by the other arm (both
-need Reachable); clearing an obstacle is pick + transfer + place elsewhere.
+container), place-level (a leaning object just picked, turned level in the air and set down on
+the table beside where it leaned: it is neither carried nor put down otherwise while Leaning,
+since carried as picked it slipped from the fingers). A handover through the table is place
+on a region + pick by the other arm (both need Reachable); clearing an obstacle is pick +
+transfer + place elsewhere.
 Motions are sampled only between configurations that can follow each other: an empty hand
 moves to a ReachConf (an IK approach, or a skill's start), a holding arm moves from the
 GraspConf where it picked its object (IK certifies both), or from where a skill that ends with
@@ -63,6 +66,9 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "Contact": (("?o1", "obj"), ("?o2", "obj")),
     "PickedBy": (_H, _O, _P),
     "DoneBiOp": (_A,),
+    # o rests leaning (on a support under its raised end), as perception reads its cloud
+    # (PerceivedObject.pitch): it is set down level before it is carried (place-level)
+    "Leaning": (_O,),
     # static: given by the problem or certified by streams
     "Graspable": (_H, _O),
     "OtherArm": (_H, ("?h2", "gripper")),
@@ -78,6 +84,7 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
     "FreeMotion": (_H, ("?q1", "conf"), _T, ("?q2", "conf")),
     "HoldingMotion": (_H, _O, _G, ("?q1", "conf"), _T, ("?q2", "conf")),
     "Supported": (_O, _P, _R),
+    "LevelPlacement": (_O, _P),  # p: o level on the table, off the support it leaned on
     "Reachable": (_H, _P),
     "BiArms": (_A, ("?hl", "gripper"), ("?hr", "gripper")),
     "BiStart": (_A, ("?ql", "conf"), ("?qr", "conf")),
@@ -113,7 +120,7 @@ PREDICATES: dict[str, tuple[tuple[str, str], ...]] = {
 }
 DERIVED = ("UnsafeConf", "UnsafeBiOp", "SafeBiOp", "Joined")
 # place-joined is in the domain of a skill that ends with its objects in contact (joined_actions)
-PRIMITIVES = ("transit", "transfer", "pick", "place", "drop", "place-joined")
+PRIMITIVES = ("transit", "transfer", "pick", "place", "drop", "place-level", "place-joined")
 
 
 @dataclass(frozen=True)
@@ -183,6 +190,7 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
             L("CanMove", "?h"),
             L("HoldingMotion", "?h", "?o", "?g", "?q1", "?t", "?q2"),
             N("UnsafeConf", "?h", "?q2"),
+            N("Leaning", "?o"),
         ),
         (("AtConf", "?h", "?q2"),),
         (("AtConf", "?h", "?q1"), ("CanMove", "?h")),
@@ -211,6 +219,7 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
             L("Reachable", "?h", "?p"),
             L("Container", "?r") if container else N("Container", "?r"),
             L("PickedBy", "?h", "?o", "?p0"),
+            N("Leaning", "?o"),
         )
         add = (("AtPose", "?o", "?p"), ("On", "?o", "?r"), ("HandEmpty", "?h"), ("CanMove", "?h"))
         if container:
@@ -218,7 +227,39 @@ def primitive_actions() -> tuple[ActionSchema, ...]:
         delete = (("AtGrasp", "?h", "?o", "?g"), ("PickedBy", "?h", "?o", "?p0"))
         return ActionSchema(name, (_H, _O, _P, _R, _G, _Q, _T, ("?p0", "pose")), pre, add, delete)
 
-    return transit, transfer, pick, put("place", False), put("drop", True)
+    # A leaning object just picked (the arm still where the pick left it: no transfer of a
+    # Leaning object) is turned level in the air and set down on the table at a level
+    # placement (sample-level-placement); the arm ends at the approach configuration q of the
+    # set-down, as after a place, and the object no longer leans.
+    place_level = ActionSchema(
+        "place-level",
+        (_H, _O, _P, _R, _G, q1, _Q, _T, ("?p0", "pose")),
+        (
+            L("AtConf", "?h", "?q1"),
+            L("AtGrasp", "?h", "?o", "?g"),
+            L("Leaning", "?o"),
+            L("PickedBy", "?h", "?o", "?p0"),
+            L("LevelPlacement", "?o", "?p"),
+            L("Supported", "?o", "?p", "?r"),
+            L("Kin", "?h", "?o", "?p", "?g", "?q", "?t"),
+            L("Reachable", "?h", "?p"),
+            N("Container", "?r"),
+        ),
+        (
+            ("AtPose", "?o", "?p"),
+            ("On", "?o", "?r"),
+            ("HandEmpty", "?h"),
+            ("CanMove", "?h"),
+            ("AtConf", "?h", "?q"),
+        ),
+        (
+            ("AtGrasp", "?h", "?o", "?g"),
+            ("PickedBy", "?h", "?o", "?p0"),
+            ("Leaning", "?o"),
+            ("AtConf", "?h", "?q1"),
+        ),
+    )
+    return transit, transfer, pick, put("place", False), put("drop", True), place_level
 
 
 # place-joined's certificate's variables, in JoinedPlacement's order
@@ -629,6 +670,20 @@ def stream_declarations(
                 "the resting pose a skill leaves an object at",
             )
         )
+    # last, so that the streams before it keep their order (and flat scenes their plans): a
+    # leaning object's level set-down pose (place-level); Leaning holds only in the initial
+    # state, so its instances are those of the objects perceived leaning there
+    streams.append(
+        S(
+            "sample-level-placement",
+            ("?o", "?r"),
+            (("Leaning", "?o"), ("Stackable", "?o", "?r")),
+            ("?p",),
+            (("Pose", "?o", "?p"), ("Supported", "?o", "?p", "?r"), ("LevelPlacement", "?o", "?p")),
+            "a level pose of leaning o on region r, shifted along its axis toward its low end "
+            "off the support under its raised end, clear of the other objects",
+        )
+    )
     return tuple(streams)
 
 
