@@ -308,3 +308,45 @@ def test_a_taker_returns_into_a_handoff_start_along_its_gripper_axis(executive_p
         assert np.linalg.norm(cube_in_giver() - before) < 0.004, (before, cube_in_giver())
     finally:
         bridge.close()
+
+
+def test_a_taker_closed_on_nothing_once_the_handoff_was_seen_fails_the_skill(
+    executive_parts,
+) -> None:
+    """After a grasp-change effect is seen and the giver let go, the taker must still hold
+    something: in the scripted handover the left gripper holds the cube (the skill stays
+    done); backed off and closed on nothing, it reads below grasp_min_opening, and the skill
+    is not done and the step fails (the executive would replan)."""
+    from svip.action_layout import ARM_JOINTS, GRIPPER
+    from svip.cell.cell_config import cell_config
+    from svip.commands.eval_skill import reach_g_pre
+    from svip.execution.executive import StepFailed
+    from svip.primitives import timed
+
+    planner, policies, _ = executive_parts
+    effect = load_effects([find_skills().get("handoff").path])["handoff"]
+    bridge = CellBridge("id", 7000, on_limit="clip", task="handoff")
+    try:
+        reach_g_pre(bridge, 400)  # the scripted handover done: the left holds the cube
+        cell = InProcessCell(bridge)
+        executive = Executive(planner, cell, policies, effects={"handoff": effect})
+        executive.done.add("handoff")
+        executive._check_taken("handoff", effect)
+        assert "handoff" in executive.done
+        assert executive._go_home("left", np.asarray(cell_config().start_arm))
+        q = cell.joint_positions()
+        closing = timed(
+            np.vstack([q[ARM_JOINTS["left"]]] * 2),
+            np.array([min(1.0, q[GRIPPER["left"]]), 0.0]),
+            executive._velocity(),
+        )
+        executive._run("left", closing)
+        for _ in range(100):  # the fingers follow their command with a lag: until they meet
+            if cell.joint_positions()[GRIPPER["left"]] < executive.settings.grasp_min_opening:
+                break
+            bridge.step()
+        with pytest.raises(StepFailed, match="closed on nothing"):
+            executive._check_taken("handoff", effect)
+        assert "handoff" not in executive.done
+    finally:
+        bridge.close()

@@ -1074,6 +1074,23 @@ class Executive:
             )
         self.done.add(step.action)
         self._open_released(effect)
+        self._check_taken(step.action, effect)
+
+    def _check_taken(self, skill: str, effect) -> None:
+        """The arms a skill's effect has take the object (the handoff's taker) still hold
+        something once the giver has let go: one whose gripper then reads below
+        grasp_min_opening closed on nothing, the skill is not done, and the step fails (the
+        executive replans). The effect can be seen on a miss: the taker's fingers passing the
+        cube's width (0.2-0.5) while the squeezed cube flew up beside them read as AtGrasp for
+        two frames, and the trial ended with the taker closed at 0.01 and the goal claimed
+        (docs/decisions.md, "A taker comes into a handoff along its axis")."""
+        q = self.cell.joint_positions()
+        for arm in getattr(effect, "added", ()):
+            if q[GRIPPER[arm]] < self.settings.grasp_min_opening:
+                self.done.discard(skill)
+                raise StepFailed(
+                    f"{skill}: the {arm} gripper closed on nothing once its effect was seen"
+                )
 
     def _open_released(self, effect) -> None:
         """The arms a skill's effect frees (the handoff's giver) open their grippers where they
