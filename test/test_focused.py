@@ -6,6 +6,7 @@ import time
 
 import pytest
 
+from svip.planning.deadline import Deadline
 from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem
 from svip.skills.operators import DomainModel, StreamDecl
 from svip.strips.task import ActionSchema, Literal
@@ -154,6 +155,54 @@ def test_a_batched_generator_gives_known_values_for_the_next_skeletons() -> None
     assert sorted(tested) == [-1.0, 0.1, 0.2, 0.9]
 
 
+def test_a_spent_deadline_evaluates_no_stream() -> None:
+    calls = []
+
+    def sample_pose(_b, _region):
+        calls.append("sample-pose")
+        yield (0.9,)
+
+    def clear(_b, _x):
+        calls.append("test-clear")
+        return True
+
+    now = [100.0]
+    planner = FocusedPlanner(
+        toy_domain(),
+        {"sample-pose": sample_pose, "test-clear": clear},
+        FocusedSettings(eager_tests=("test-clear",)),
+    )
+    result = planner.solve(problem("goal"), deadline=Deadline(100.0, lambda: now[0]))
+    assert not result.solved and "time limit" in result.reason
+    assert calls == [] and result.iterations == 0
+
+
+def test_the_deadline_passing_in_a_stream_call_stops_the_search_there() -> None:
+    """The clock moves only in the generator: the deadline passes during its first sample,
+    and neither the rest of its batch nor a test nor another search may follow."""
+    calls = []
+    now = [0.0]
+
+    def sample_pose(_b, _region):
+        for x in (0.9, 0.95, 0.97):
+            calls.append(("sample-pose", x))
+            now[0] += 6.0  # a learned sampler's batch on a loaded machine
+            yield (x,)
+
+    def clear(_b, x):
+        calls.append(("test-clear", x))
+        return True
+
+    planner = FocusedPlanner(
+        toy_domain(),
+        {"sample-pose": sample_pose, "test-clear": clear},
+        FocusedSettings(batch={"sample-pose": 3}),
+    )
+    result = planner.solve(problem("goal"), deadline=Deadline(5.0, lambda: now[0]))
+    assert not result.solved and "time limit" in result.reason
+    assert calls == [("sample-pose", 0.9)]
+
+
 def test_a_failure_generalizes_only_over_values_of_the_named_origin() -> None:
     tested = []
 
@@ -250,7 +299,7 @@ def test_a_failure_generalizes_over_the_samples_of_the_same_stream_inputs() -> N
     assert tested == pytest.approx([0.1, 0.8])
 
     p = planner(frozenset({"test-clear"}))
-    run = FocusedRun(deadline=0.0, facts=set(), objects={}, values={})
+    run = FocusedRun(deadline=Deadline(0.0), facts=set(), objects={}, values={})
     run.origin.update(pa="sample-pose", pb="sample-pose", pc="sample-pose")
     run.source.update(pa=("b1", "far"), pb=("b1", "far"), pc=("b1", "goal"))
     decl = p.decls["test-clear"]

@@ -14,8 +14,10 @@ from recorded_demos import segmented_skills
 
 from svip.cell.bridge import CellBridge
 from svip.execution.cell import InProcessCell
+from svip.planning.deadline import Deadline
 from svip.planning.demonstration_models import DemonstrationModels
 from svip.planning.model_set import SkillModelSet
+from svip.planning.motion import MotionPlanner
 from svip.planning.scene import pose_matrix
 from svip.planning.streams import SViPStreams
 from svip.scene_graph.settings import Region
@@ -166,3 +168,39 @@ def test_a_learned_grasp_is_also_tried_at_each_turn_the_object_looks_the_same() 
     assert symmetry_turns("peg") == symmetry_turns("socket") == (0.0, math.pi)
     assert symmetry_turns("cube") == pytest.approx((0.0, math.pi / 2, math.pi, 3 * math.pi / 2))
     assert symmetry_turns("pole") == (0.0,)  # the same at any turn: turning finds nothing new
+
+
+class _RecordingMotionPlanner(MotionPlanner):
+    """The real planner, recording the time each motion was given."""
+
+    def __init__(self, world, limits: list[float]) -> None:
+        super().__init__(world)
+        self.limits = limits
+
+    def plan(self, *args, time_limit: float = 1.0, **kw):
+        self.limits.append(time_limit)
+        return super().plan(*args, time_limit=time_limit, **kw)
+
+
+def test_streams_take_no_more_than_what_is_left_of_the_planning_deadline(streams) -> None:
+    now = [0.0]
+    deadline = Deadline(10.0, lambda: now[0])
+    late = SViPStreams(streams.scene, streams.models, streams.settings, seed=0, deadline=deadline)
+    limits: list[float] = []
+    late.motion = _RecordingMotionPlanner(late.free_world, limits)
+    assert streams.settings.motion_time_limit > 0.2
+    ql = first(streams.sample_biop_conf("insert", "left", "right"))[0][0]
+    q0 = streams.scene.q[0:6]
+    g, tau = first(streams.sample_grasp("left", "socket"))[0]
+    q_pick, _ = streams.ik("left", "socket", streams.scene.objects["socket"].pose, g, tau)[0]
+    now[0] = 9.8  # 0.2 s left: each motion gets that, not its own limit
+    late.plan_free_motion("left", q0, ql)
+    late.plan_holding_motion("left", "socket", g, q_pick, ql)
+    assert limits == [pytest.approx(0.2), pytest.approx(0.2)]
+    now[0] = 10.0  # spent: no motion is planned, no sample loop runs
+    assert late.plan_free_motion("left", q0, ql) == []
+    assert late.plan_holding_motion("left", "socket", g, q_pick, ql) == []
+    assert len(limits) == 2
+    assert first(late.sample_grasp("left", "socket")) == []
+    assert first(late.sample_placement("peg", "table")) == []
+    assert first(late.sample_biop_conf("insert", "left", "right")) == []

@@ -32,6 +32,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence, Siz
 from dataclasses import dataclass, field
 from typing import Any
 
+from svip.planning.deadline import Deadline
 from svip.skills.operators import DomainModel, StreamDecl, stream_variable_types
 from svip.strips.search import solve, validate_plan
 from svip.strips.task import (
@@ -177,7 +178,7 @@ class FocusedRun:
     """The state of one FocusedPlanner.solve, made afresh by each: what it has learned (facts,
     objects and their values, stream instances) and what its iterations pass to each other."""
 
-    deadline: float
+    deadline: Deadline  # of the whole solve: every stream call and search runs within it
     facts: set[Atom]
     objects: dict[str, str]
     values: dict[str, Any]
@@ -272,11 +273,19 @@ class FocusedPlanner:
         self.trace = trace or (lambda _text: None)
 
     # -- the loop ---------------------------------------------------------------------------
-    def solve(self, problem: Problem, time_limit: float = 30.0) -> TampResult:
+    def solve(
+        self, problem: Problem, time_limit: float = 30.0, deadline: Deadline | None = None
+    ) -> TampResult:
+        """A plan for `problem` within `time_limit` seconds, or by `deadline` when given (the
+        caller's, which its streams run to as well). The deadline is checked before each search,
+        each stream evaluated and each further output of a batch: what runs past it is at most
+        one stream call, and each stream is to cap its own work by what is left."""
         t0 = time.perf_counter()
         settings = self.settings
+        deadline = deadline if deadline is not None else Deadline.after(time_limit)
+        time_limit = deadline.left()
         run = FocusedRun(
-            deadline=t0 + time_limit,
+            deadline=deadline,
             facts=set(problem.init),
             objects={**self.domain.constants, **problem.objects},
             values=dict(problem.values),
@@ -291,9 +300,11 @@ class FocusedPlanner:
         # has ruled out since (the right arm dropping into a bin it reaches nowhere) is no
         # measure of a detour
         detours = 0
-        while time.perf_counter() < run.deadline:
+        while not deadline.passed():
             iterations += 1
             self._evaluate_eager(run)
+            if deadline.passed():
+                break
             stream_actions, optimistic_objects = self._optimistic(run, depth)
             if settings.compile_streams:
                 init = frozenset(facts)
@@ -311,10 +322,9 @@ class FocusedPlanner:
                 types=self.domain.types,
                 axioms=self.domain.axioms,
             )
-            remaining = run.deadline - time.perf_counter()
             found = solve(
                 task,
-                time_limit=max(0.05, remaining),
+                time_limit=max(0.05, deadline.left()),
                 max_expanded=settings.disabled_max_expanded if run.disabled else None,
                 algorithm=settings.algorithm,
                 heuristic=settings.heuristic,
@@ -595,7 +605,7 @@ class FocusedPlanner:
         run.last_failed = "the time limit"
         run.generator_failed = False
         for action in self._binding_order(used):
-            if time.perf_counter() > run.deadline:
+            if run.deadline.passed():
                 return None
             decl = action.decl
             inputs = tuple(mapping.get(action.binding[v], action.binding[v]) for v in decl.inputs)
@@ -621,6 +631,8 @@ class FocusedPlanner:
             # a batched generator's further outputs join the known values (eager tests answer
             # for them; the next skeleton may use them instead of asking for more)
             for _ in range(self.settings.batch.get(decl.name, 1) - 1):
+                if run.deadline.passed():  # the skeleton is bound; more samples can wait
+                    break
                 more = None if inst.exhausted else self._next_output(inst, args)
                 if more is None:
                     break
@@ -703,7 +715,7 @@ class FocusedPlanner:
                 inst = instances.get((name, inputs))
                 if inst is not None and inst.result is not None:
                     continue
-                if time.perf_counter() > run.deadline:
+                if run.deadline.passed():
                     return
                 inst = instances.setdefault((name, inputs), StreamInstance(decl, inputs))
                 self._run_test(run, inst, binding)

@@ -261,10 +261,15 @@ class MotionPlanner:
             start[i], goal[i] = float(q_start[i]), float(q_goal[i])
         setup.setStartAndGoalStates(start, goal)
         setup.setPlanner(og.RRTConnect(info))
+        # the search and the simplification share `time_limit` (a motion's time is its
+        # caller's to bound: the planning call gives it at most what it has left)
+        t0 = time.perf_counter()
         solved = setup.solve(time_limit)
         if not solved or not setup.haveExactSolutionPath():
             return None
-        setup.simplifySolution(min(0.5, time_limit))
+        left = time_limit - (time.perf_counter() - t0)
+        if left > 0:
+            setup.simplifySolution(min(0.5, left))
         path = setup.getSolutionPath()
         return np.array(
             [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]

@@ -29,6 +29,7 @@ from svip.cell.layout import arm_layout
 from svip.cell.scene import build_model
 from svip.collision import CollisionWorld, Shape
 from svip.config import config_loader, load_yaml
+from svip.planning.deadline import Deadline
 from svip.planning.motion import MotionPlanner
 from svip.planning.scene import TABLE_Z, PlanningScene, is_cylinder, pose_matrix, yaw_matrix
 
@@ -154,7 +155,9 @@ def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
 
 class SViPStreams:
     """Stream implementations over one planning scene (make a new one per planning call).
-    `models`: each skill's learned models, by the skill's name."""
+    `models`: each skill's learned models, by the skill's name. `deadline`: the planning
+    call's; a motion is planned for at most what is left of it (its own limit a cap, never a
+    time of its own), and a sample loop ends once it has passed."""
 
     def __init__(
         self,
@@ -163,8 +166,10 @@ class SViPStreams:
         settings: StreamSettings | None = None,
         seed: int = 0,
         regions: dict[str, Any] | None = None,
+        deadline: Deadline | None = None,
     ) -> None:
         self.scene = scene
+        self.deadline = deadline if deadline is not None else Deadline.never()
         self.regions = dict(regions or {})  # named regions (scene_graph Region) besides the table
         self.models = models
         self.settings = settings or StreamSettings.load()
@@ -233,6 +238,8 @@ class SViPStreams:
         # approaches on `frame`, tilted with it.)
         lean = {"up": frame[:3, 2]} if perceived.pitch else {}
         for batch in range(1000):
+            if self.deadline.passed():
+                return
             # the skills with a generator for obj take turns (SkillModelSet.tau_skills)
             generator = self.models.of(skills[batch % len(skills)])
             taus = generator.sample_tau(
@@ -337,6 +344,8 @@ class SViPStreams:
             boxes = ({"x": (r.x - hx, r.x + hx), "y": (r.y - hy, r.y + hy)},)
         areas = np.array([(b["x"][1] - b["x"][0]) * (b["y"][1] - b["y"][0]) for b in boxes])
         for _ in range(self.settings.placement_attempts):
+            if self.deadline.passed():
+                return
             box = boxes[self.rng.choice(len(boxes), p=areas / areas.sum())]
             x = self.rng.uniform(*box["x"])
             y = self.rng.uniform(*box["y"])
@@ -423,6 +432,8 @@ class SViPStreams:
         dz = surface + self.settings.joined_release - floor
         offset = centres[obj2][:2] - centres[obj][:2]
         for _ in range(self.settings.placement_attempts):
+            if self.deadline.passed():
+                return
             box = boxes[self.rng.choice(len(boxes))]
             x, y = self.rng.uniform(*box["x"]), self.rng.uniform(*box["y"])
             x2, y2 = x + offset[0], y + offset[1]
@@ -461,6 +472,8 @@ class SViPStreams:
         a start of `skill`, for test-cfree-conf)."""
         models = self.models.of(skill)
         for batch in range(1000):
+            if self.deadline.passed():
+                return
             qs = models.sample_q(skill, self.settings.q_batch, self.seed * 1000 + batch)
             for q in qs:
                 self._starts[(hl, _conf_key(q[0:6]))] = skill
@@ -474,15 +487,21 @@ class SViPStreams:
         q[GRIPPER[arm]] = gripper
         return q
 
+    def _motion_time(self) -> float:
+        """A motion's time: its own limit, or what is left of the planning call if less."""
+        return self.deadline.cap(self.settings.motion_time_limit)
+
     def plan_free_motion(self, arm: str, q1: np.ndarray, q2: np.ndarray) -> list[tuple]:
         start, goal = self._full(arm, q1, 1.0), self._full(arm, q2, 1.0)
-        result = self.motion.plan(arm, start, goal, time_limit=self.settings.motion_time_limit)
+        if (limit := self._motion_time()) <= 0:
+            return []
+        result = self.motion.plan(arm, start, goal, time_limit=limit)
         return [(result.path,)] if result.success else []
 
     def plan_holding_motion(self, arm, obj, grasp, q1, q2) -> list[tuple]:
         start, goal = self._full(arm, q1, 0.0), self._full(arm, q2, 0.0)
         perceived = self.scene.objects.get(obj)
-        if perceived is None:
+        if perceived is None or (limit := self._motion_time()) <= 0:
             return []
         world = self.free_world
         world.set_obstacle(obj, self._held_shape(arm, start, perceived, grasp))
@@ -493,7 +512,7 @@ class SViPStreams:
                 start,
                 goal,
                 ignore=("table",),
-                time_limit=self.settings.motion_time_limit,
+                time_limit=limit,
                 max_held_tilt=self.settings.carry_max_tilt,
             )
         finally:

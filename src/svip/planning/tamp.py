@@ -18,6 +18,7 @@ from pddl.parser.problem import ProblemParser
 
 from svip.config import config_path, load_yaml
 from svip.files import FileError
+from svip.planning.deadline import Deadline
 from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.focused import FocusedPlanner, FocusedSettings, Problem, TampResult
 from svip.planning.model_set import SkillModelSet, model_set
@@ -561,6 +562,10 @@ class SViPPlanner:
         seed = check_seed(seed)
         goal = goal or self.config["goal"]
         time_limit = float(time_limit or self.config["time_limit_s"])
+        # One deadline for the whole call, the search's and every stream's: a plan then ends
+        # within one stream call of its limit (a learned sampler's batch, a motion capped by
+        # what is left), where fixed per-call times let it run seconds past it.
+        deadline = Deadline(t0 + time_limit)
         init = skill_facts(self.domain) | {("DoneBiOp", skill) for skill in done}
         init |= leaning_facts(scene)
         problem = problem_from_graph(
@@ -572,7 +577,7 @@ class SViPPlanner:
         )
         values = self._initial_values(problem, scene)
         regions = {r.name: r for r in self.all_regions()}
-        streams = SViPStreams(scene, self.models, self.settings, seed, regions)
+        streams = SViPStreams(scene, self.models, self.settings, seed, regions, deadline)
         if self.skill_grasps is not None:
             streams.start_holds = {
                 (skill, arm): (obj, self.skill_grasps.typical(skill, arm, obj))
@@ -608,9 +613,7 @@ class SViPPlanner:
         init, objects = set(problem.init), dict(problem.objects)
         self._held_grasp_trajectories(init, objects, values, scene)
         tamp = Problem(init, objects, values, tuple(problem.goal))
-        result: TampResult = planner.solve(
-            tamp, time_limit=max(0.1, time_limit - (time.perf_counter() - t0))
-        )
+        result: TampResult = planner.solve(tamp, time_limit, deadline=deadline)
         elapsed = time.perf_counter() - t0
         if result.plan is None:
             return PlanResult(None, result.reason, elapsed, result.iterations, result.stream_calls)
