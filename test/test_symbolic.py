@@ -9,7 +9,9 @@ import pytest
 from pddl.parser.domain import DomainParser
 from pddl.parser.problem import ProblemParser
 
-from svip.strips.search import plan, solve, validate_plan
+from svip.strips.grounding import PlanningTimeout, ground
+from svip.strips.relaxation import Compiled
+from svip.strips.search import _astar, plan, solve, validate_plan
 from svip.strips.task import ActionSchema, Axiom, PlanningTask, from_pddl, lit, neg
 
 ROBOT = (
@@ -260,3 +262,26 @@ def test_the_heuristic_sees_what_a_negation_needs_undone():
     limited = solve(far, heuristic="blind", algorithm="astar", max_expanded=1)
     assert limited.status == "limit" and limited.plan is None
     assert limited.reason.startswith("no plan within 1 expanded")
+
+
+def test_a_star_stops_at_the_first_evaluation_past_its_deadline():
+    """The deadline passes during the first child's heuristic evaluation: no other child of
+    that state may be evaluated after it (each pop of A* evaluates all its children)."""
+    task = robot_task(4)
+    deadline = time.perf_counter() + 0.02
+    late = []
+
+    class OutlastsTheDeadline(Compiled):
+        def relaxed(self, full, heuristic):
+            late.append(time.perf_counter() > deadline)
+            if len(late) == 2:  # the root's, then its first child's: this one outlasts it
+                while time.perf_counter() <= deadline:
+                    pass
+            return super().relaxed(full, heuristic)
+
+    c = OutlastsTheDeadline(ground(task), task.init, task.goal)
+    assert len(list(c.applicable(c.closure(c.init_basic)))) > 2
+    stats = {"expanded": 0, "evaluated": 0, "max_expanded": float("inf")}
+    with pytest.raises(PlanningTimeout):
+        _astar(c, c.init_basic, "ff", 1.0, deadline, stats)
+    assert late == [False, False]

@@ -262,11 +262,16 @@ def ground(task: PlanningTask, deadline: float = float("inf")) -> Grounded:
                 if not any(p.subst(b) in init for p in r.static_neg):
                     yield b
 
-    first = True
-    while index.next_round():
+    def check() -> None:
+        # before each rule, not each round: a round over a planner's optimistic streams
+        # grounds thousands of actions
         if time.perf_counter() > deadline:
             raise PlanningTimeout
+
+    first = True
+    while index.next_round():
         for r in rules:
+            check()
             for b in bindings(r, first):
                 head = r.add[0].subst(b)
                 key = (
@@ -277,6 +282,7 @@ def ground(task: PlanningTask, deadline: float = float("inf")) -> Grounded:
                 axioms.setdefault(key, key)
                 index.add(head)
         for r in schemas:
+            check()
             for b in bindings(r, first):
                 args = tuple(b[p] for p, _ in r.params)
                 if (r.name, args) in actions:

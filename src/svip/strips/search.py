@@ -72,11 +72,19 @@ def _extract(
 
 
 def _check_budget(pops: int, deadline: float, stats: dict[str, int]) -> None:
-    """PlanningTimeout past the deadline (checked every 32 pops), ExpansionLimit at the cap."""
-    if pops % 32 == 0 and time.perf_counter() > deadline:
+    """PlanningTimeout past the deadline, ExpansionLimit at the cap. The clock is read before
+    every expansion (and by A* before every heuristic evaluation, _past): one pop of a task
+    compiled with a planner's optimistic streams evaluates hundreds of children, so a look
+    every few pops lets a search run far past its limit."""
+    if time.perf_counter() > deadline:
         raise PlanningTimeout
     if stats["expanded"] >= stats["max_expanded"]:
         raise ExpansionLimit
+
+
+def _past(deadline: float) -> None:
+    if time.perf_counter() > deadline:
+        raise PlanningTimeout
 
 
 def _evaluate(
@@ -159,6 +167,7 @@ def _astar(
             g2 = g + c.actions[i].cost
             if child in closed or g2 >= g_best.get(child, float("inf")):
                 continue
+            _past(deadline)
             h, _ = c.relaxed(c.closure(child), heuristic)
             stats["evaluated"] += 1
             if h == float("inf"):
