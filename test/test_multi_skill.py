@@ -10,7 +10,6 @@ import shutil
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
@@ -145,11 +144,18 @@ def test_the_first_skill_plans_as_with_it_alone(planner) -> None:
     one = alone.plan(scene, "(DoneBiOp insert)", time_limit=120, seed=3)
     assert both.solved and one.solved, (both.reason, one.reason)
     assert both.plan.skeleton() == one.plan.skeleton()
+    # The same steps, each with the same constants (arms, objects, the arms' start
+    # configurations), and the second skill's generators never asked. Not the generated
+    # values: a motion stream is an OMPL call bounded by time, so whether a sampled
+    # configuration gets its motion depends on the machine's load, and the plan may take the
+    # sampler's next one (seed 3 with the models of eaa0f4d: a transfer's ?q2 1 cm apart, run
+    # alone 3 times in 5).
     for a, b in zip(both.plan.steps, one.plan.steps, strict=True):
-        assert a.action == b.action and a.arguments == b.arguments
-        for key, value in b.values.items():
-            if not isinstance(value, dict):  # the approaches: lists of poses of these values
-                assert np.allclose(a.values[key], value), (a.label, key)
+        assert a.action == b.action and a.arguments.keys() == b.arguments.keys()
+        generated = set(a.values) | set(b.values)
+        for key in b.arguments:
+            if key not in generated:
+                assert a.arguments[key] == b.arguments[key], (a.label, key)
     assert calls["insert", "sample_q"] > 0 and calls["insert2", "sample_q"] == 0
 
 
