@@ -121,7 +121,7 @@ class ExecutiveSettings:
             plan_drift=float(raw["plan_drift_m"]),
             agenda_min_literals=int(raw["agenda_min_literals"]),
             home_empty_arms=bool(raw["home_empty_arms"]),
-            skill_approach=float(raw.get("skill_approach_m", 0.0)),
+            skill_approach=float(raw["skill_approach_m"]),
         )
 
 
