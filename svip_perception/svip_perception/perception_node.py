@@ -12,7 +12,10 @@ frame is perceived, svip_ros.on_demand: the 50 Hz stream wakes nothing here).
 Publishes: perception/points (PointCloud2 with a per-point `label`), perception/objects
 (svip_msgs/DetectedObjects), perception/grippers (svip_msgs/GripperStates), in frame `world`.
 A malformed or mismatched message is logged and dropped; the node keeps serving. Depth and
-labels pair by stamp; a pair must be of one size, the camera info's, and of its frame; the
+labels published before the current episode's token (their DDS source stamps) are of the
+scene before the reset and are dropped: the topics are read in no fixed order, so such a
+frame may be taken after the token, and a still cell's stamps do not tell the episodes apart.
+Depth and labels pair by stamp; a pair must be of one size, the camera info's, and of its frame; the
 camera pose must be in `world` (the frame the outputs are in).
 """
 
@@ -65,6 +68,8 @@ class PerceptionNode(Node):
         self.pub_objects = self.create_publisher(DetectedObjects, "perception/objects", RELIABLE)
         self.pub_grippers = self.create_publisher(GripperStates, "perception/grippers", RELIABLE)
         self._episode: str | None = None  # the cell's episode (its token, restorations apart)
+        self._episode_since = 0  # the token's DDS source stamp (ns): a frame published before
+        self.stale_frames = 0  # ... is of the scene before the reset (this episode's count)
         sub = self.create_subscription
         # first, so that a reset's token is handled before the frames that follow it
         sub(String, EPISODE_TOPIC, guarded(self, "cell/episode")(self.on_episode), LATCHED)
@@ -79,20 +84,39 @@ class PerceptionNode(Node):
         self._joints_in = guarded(self, "joint_states")(self.on_joints)
         self.get_logger().info(f"perceiving through '{self.config.camera.name}'")
 
-    def on_episode(self, msg: String) -> None:
+    def on_episode(self, msg: String, info: dict) -> None:
         """A new episode of the cell (a reset): the evidence of the last one is of another
         scene. A reset keeps the clock where the episode before began when it never stepped
         (both at 0 s), so the frames' time does not tell it; a bridge that came back with the
-        episode's state (`<token>+<n>`) is the same episode."""
+        episode's state (`<token>+<n>`) is the same episode. Images published before the
+        token are dropped from then on (is_stale): the rule assumes the clocks of the token's
+        and the camera's publishers agree (one host, or hosts kept in step); a camera host
+        behind by d seconds loses d seconds of frames after each reset, no more."""
         episode = episode_token(msg.data)[0]
-        if self._episode is not None and episode != self._episode:
+        if episode == self._episode:
+            return
+        if self._episode is not None:
             self._new_episode()
             self.get_logger().info(f"new episode {episode[:8]}: evidence reset")
         self._episode = episode
+        self._episode_since = int(info.get("source_timestamp") or 0)
+        self.stale_frames = 0
+
+    def is_stale(self, what: str, info: dict) -> bool:
+        """Whether an image was published before the episode's token (see on_episode)."""
+        sent = int(info.get("source_timestamp") or 0)
+        if not sent or sent >= self._episode_since:
+            return False
+        self.stale_frames += 1
+        if self.stale_frames == 1:
+            self.get_logger().info(f"{what}: dropped, published before the episode's token")
+        return True
 
     def _new_episode(self) -> None:
+        """The evidence, the last frame and any half pair are of the scene before."""
         self.evidence = self.config.object_evidence()
         self._last = None
+        self._depth = self._labels = None
 
     def on_info(self, msg: CameraInfo) -> None:
         K = conv.from_camera_info(msg)
@@ -118,7 +142,9 @@ class PerceptionNode(Node):
         if set(conv.JOINT_NAMES) <= set(msg.name):  # the whole cell: the grippers' frames
             self._joints = conv.from_joint_state(msg, conv.JOINT_NAMES)
 
-    def on_depth(self, msg: Image) -> None:
+    def on_depth(self, msg: Image, info: dict) -> None:
+        if self.is_stale("depth", info):
+            return
         depth = conv.from_image(msg, "depth")  # a malformed image is rejected here, logged
         if msg.encoding in ("16UC1", "mono16"):
             depth = depth.astype(np.float32) * self.depth_scale
@@ -127,7 +153,9 @@ class PerceptionNode(Node):
         self._depth = (msg.header.stamp, msg.header.frame_id, depth)
         self.try_perceive()
 
-    def on_labels(self, msg: Image) -> None:
+    def on_labels(self, msg: Image, info: dict) -> None:
+        if self.is_stale("labels", info):
+            return
         if msg.encoding not in ("mono8", "16UC1", "mono16"):
             raise ValueError(f"labels: encoding must be mono8 or 16UC1, got {msg.encoding!r}")
         self._labels = (msg.header.stamp, msg.header.frame_id, conv.from_image(msg, "labels"))
