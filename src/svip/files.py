@@ -197,6 +197,17 @@ def read_json(path: str | Path, what: str, hint: str | None = None) -> Any:
         raise FileError(f"{path}: not valid JSON ({where}), so not {what}", hint) from exc
 
 
+def checked_document(doc: Any, path: str | Path, form: str, keys: set[str], what: str) -> dict:
+    """`doc` if it is a JSON object of format `form` with every key of `keys`; else a
+    FileError naming the file and what it lacks (`what`: what the file should be). The shape of
+    the nodes' saved states (the bridge's cell, the monitor's held account)."""
+    if not isinstance(doc, dict) or doc.get("format") != form:
+        raise FileError(f"{path}: not {what} (no 'format': {form!r})")
+    if missing := sorted(keys - set(doc)):
+        raise FileError(f"{path}: {what} without {missing}")
+    return doc
+
+
 def reraised_naming(path: str | Path, exc: Exception, hint: str | None = None) -> FileError:
     """A FileError for a parser's error while reading `path`: its message, preceded by the file
     where the message does not already name it."""

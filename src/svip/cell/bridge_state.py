@@ -30,7 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.files import FileError, read_json, stale_temporaries, write_text_atomic
+from svip.files import (
+    FileError,
+    checked_document,
+    read_json,
+    stale_temporaries,
+    write_text_atomic,
+)
 
 FORMAT = "svip-bridge-state/1"
 FILE_NAME = "cell_state.json"
@@ -79,12 +85,10 @@ class BridgeState:
     @classmethod
     def parse(cls, doc: object, path: Path) -> BridgeState:
         """A state from its JSON document; FileError naming the file and what is wrong."""
-        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-            raise FileError(f"{path}: not a bridge state (no 'format': {FORMAT!r})")
-        missing = sorted(_KEYS - set(doc))
-        record = doc.get("record")
-        if missing or not isinstance(record, dict) or _RECORD_KEYS - set(record):
-            raise FileError(f"{path}: a bridge state without {missing or sorted(_RECORD_KEYS)}")
+        doc = checked_document(doc, path, FORMAT, _KEYS, "a bridge state")
+        record = doc["record"]
+        if not isinstance(record, dict) or _RECORD_KEYS - set(record):
+            raise FileError(f"{path}: a bridge state without {sorted(_RECORD_KEYS)} in its record")
         try:
             physics = np.asarray(doc["physics"], dtype=np.float64)
             state = cls(

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.files import FileError, read_json, write_json_atomic
+from svip.files import FileError, checked_document, read_json, write_json_atomic
 
 FORMAT = "svip-held-account/1"
 FILE_NAME = "held_account.json"
@@ -72,10 +72,7 @@ def document(state: AccountState, episode: str, written_at: float | None = None)
 
 def parse(doc: object, path: Path) -> SavedAccount:
     """A saved account from its JSON document; FileError naming the file and what is wrong."""
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise FileError(f"{path}: not a held account (no 'format': {FORMAT!r})")
-    if missing := sorted(_KEYS - set(doc)):
-        raise FileError(f"{path}: a held account without {missing}")
+    doc = checked_document(doc, path, FORMAT, _KEYS, "a held account")
     try:
         episode = doc["episode"]
         if not isinstance(episode, str) or not episode:
