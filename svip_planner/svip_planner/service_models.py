@@ -13,7 +13,11 @@ their rotation matrices by about 1e-16.
 
 A service that answers success=false (a bad request: a cloud of too few points) raises the
 ValueError the models in process raise for it; a service that is not there or does not answer
-within the timeout raises LearnedServiceError. A new client's first request is preceded by
+within the timeout raises LearnedServiceError. The models a planning call uses
+(`within(deadline)`, svip.planning.model_set) wait no longer than what is left of that call's
+deadline (svip.planning.deadline: every long call in a plan is bounded by it), so a service
+that hangs costs a plan its own limit and no more; the default 20 s timeout bounds the wait
+where there is no deadline, or less is left of it. A new client's first request is preceded by
 probes that the service answers at once (an unknown skill) until one is answered: Fast DDS
 drops a reply while the server has not matched the client's reply reader, and a real request
 lost that way would cost a whole timeout.
@@ -21,6 +25,7 @@ lost that way would cost a whole timeout.
 
 from __future__ import annotations
 
+import copy
 import threading
 import time
 from collections.abc import Sequence
@@ -33,6 +38,7 @@ from rclpy.node import Node
 
 from svip.action_layout import ARM_JOINT_INDICES
 from svip.learning.skill_models import check_skill
+from svip.planning.deadline import Deadline
 from svip.planning.model_set import SkillModelSet
 from svip.skills.registry import SkillFolder
 from svip_msgs.srv import CheckFeasibility, GetSwitchingCondition
@@ -100,27 +106,45 @@ class ServiceClient:
             return None
         return future.result()
 
-    def _match(self) -> None:
-        deadline = time.monotonic() + self.timeout
-        if not self.client.wait_for_service(timeout_sec=self.timeout):
+    def _match(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        if not self.client.wait_for_service(timeout_sec=timeout):
             raise LearnedServiceError(
                 f"service {self.name} is not available (is its node running?) within "
-                f"{self.timeout:.0f} s"
+                f"{timeout:.1f} s"
             )
-        while self._send(self.probe, PROBE_REPLY_S) is None:
+        while self._send(self.probe, min(PROBE_REPLY_S, timeout)) is None:
             if time.monotonic() > deadline:
                 raise LearnedServiceError(f"service {self.name} answered no probe")
         self.matched = True
 
-    def call(self, request):
+    def call(self, request, deadline: Deadline | None = None):
         """The reply of a request answered with success; a ValueError with the service's
-        message for one answered with success false."""
+        message for one answered with success false. `deadline`: the planning call's; the
+        waits (for the service, then the reply) end by it, and a request is not sent once it
+        has passed."""
+        deadline = deadline if deadline is not None else Deadline.never()
+        cut = deadline.left() < self.timeout  # the deadline, not the timeout, ends the wait
+
+        def left() -> float:
+            if deadline.passed():
+                raise LearnedServiceError(
+                    f"{self.name}: the planning call's deadline passed before its reply"
+                )
+            return deadline.cap(self.timeout)
+
         if not self.matched:
-            self._match()
-        elif not self.client.wait_for_service(timeout_sec=self.timeout):
+            self._match(left())
+        elif not self.client.wait_for_service(timeout_sec=left()):
             raise LearnedServiceError(f"service {self.name} is gone")
-        reply = self._send(request, self.timeout)
+        wait = left()
+        reply = self._send(request, wait)
         if reply is None:
+            if cut:
+                raise LearnedServiceError(
+                    f"no reply from {self.name} within the {wait:.1f} s left of the planning "
+                    "call's deadline"
+                )
             self.matched = False  # a restarted server is matched again before the next request
             raise LearnedServiceError(f"no reply from {self.name} within {self.timeout:.0f} s")
         self.requests += 1
@@ -132,7 +156,10 @@ class ServiceClient:
 class ServiceSkillModels:
     """The SkillModels of one skill (has_tau, sample_tau, sample_q, biop_distance) answered by
     the learned services; `tau_objects`: the objects the skill's switching-condition service
-    has a trajectory generator for (the skill folder's, as that node's defaults)."""
+    has a trajectory generator for (the skill folder's, as that node's defaults); `within(d)`:
+    the same models, their requests bounded by the deadline `d` (a planning call's)."""
+
+    deadline: Deadline = Deadline.never()
 
     def __init__(
         self,
@@ -153,6 +180,11 @@ class ServiceSkillModels:
         self.feasibility = ServiceClient(
             node, CheckFeasibility, feasibility, CheckFeasibility.Request(), timeout
         )
+
+    def within(self, deadline: Deadline) -> ServiceSkillModels:
+        bounded = copy.copy(self)  # the same clients
+        bounded.deadline = deadline
+        return bounded
 
     def has_tau(self, obj: str) -> bool:
         return obj in self.tau_objects
@@ -177,7 +209,7 @@ class ServiceSkillModels:
             seed=int(seed),
             variables=GetSwitchingCondition.Request.SAMPLE_TAU,
         )
-        reply = self.switching.call(request)
+        reply = self.switching.call(request, self.deadline)
         return np.stack([trajectory_matrices(s, obj) for s in samples(reply, n)])
 
     def sample_q(self, skill: str, n: int, seed: int) -> np.ndarray:
@@ -189,7 +221,7 @@ class ServiceSkillModels:
             seed=int(seed),
             variables=GetSwitchingCondition.Request.SAMPLE_Q,
         )
-        reply = self.switching.call(request)
+        reply = self.switching.call(request, self.deadline)
         rows = []
         for sample in samples(reply, n):
             q_pre, q_eff, _ = conv.from_switching_condition(sample)
@@ -212,7 +244,7 @@ class ServiceSkillModels:
             start_configurations=[conv.joint_state(0.0, ARM_JOINT_STATE_NAMES, row) for row in q],
             obstacles=[conv.obstacle("obstacle", position, feature)],
         )
-        reply = self.feasibility.call(request)
+        reply = self.feasibility.call(request, self.deadline)
         distances = np.asarray(reply.predicted_distance, dtype=np.float64)
         if distances.shape != (len(q),):
             raise LearnedServiceError(

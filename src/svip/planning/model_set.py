@@ -5,6 +5,8 @@ q generator, the validator, the policy). The streams ask the set for the models 
 BiOperation names (sample-biop-conf and test-safe-biop have the skill among their inputs);
 a grasp is sampled with no skill in its inputs (sample-grasp: the arm and the object), so the
 set also says which skills have a trajectory generator for an object (`tau_skills`).
+A planning call takes the set `within` its deadline: models that wait on something outside
+the process (the learned services) wait no longer than what is left of it.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Mapping
 from typing import Any
 
+from svip.planning.deadline import Deadline
 from svip.planning.streams import SkillModels
 
 
@@ -62,6 +65,15 @@ class SkillModelSet:
         drawn from (demonstration models), or None (learned models have none)."""
         datasets = {id(getattr(m, "dataset", None)): getattr(m, "dataset", None) for m in self}
         return next(iter(datasets.values())) if len(datasets) == 1 else None
+
+    def within(self, deadline: Deadline) -> SkillModelSet:
+        """The same models, each that can be bounded (a `within` of its own: the learned
+        services' clients) bounded by `deadline`; models in this process are as they are."""
+        bounded = {}
+        for name, models in self._models.items():
+            within = getattr(models, "within", None)
+            bounded[name] = within(deadline) if within is not None else models
+        return SkillModelSet(bounded)
 
     def __iter__(self) -> Iterator[SkillModels]:
         return iter(self._models.values())

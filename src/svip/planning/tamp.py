@@ -577,7 +577,8 @@ class SViPPlanner:
         )
         values = self._initial_values(problem, scene)
         regions = {r.name: r for r in self.all_regions()}
-        streams = SViPStreams(scene, self.models, self.settings, seed, regions, deadline)
+        models = self.models.within(deadline)  # a learned service waits no longer
+        streams = SViPStreams(scene, models, self.settings, seed, regions, deadline)
         if self.skill_grasps is not None:
             streams.start_holds = {
                 (skill, arm): (obj, self.skill_grasps.typical(skill, arm, obj))
