@@ -2,10 +2,14 @@
 GraphSession (as the main job and `svip eval --ros` run it): the launcher restarts it, the
 session sends the same goal again once, the restarted planner plans from the scene as it sees
 it then, and the call ends with the second goal's result, saying so; with resubmits 0 the call
-ends at once naming the planner's death."""
+ends at once naming the planner's death. Killed while its pick runs, the restarted planner's
+executive goes on from its predecessor's held record (svip.execution.held_record): the object
+picked is held at its grasp, not planned from as perceived in the gripper (on dev seed 7001
+under the realistic profile that left no plan within 60 s)."""
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from dataclasses import replace
@@ -38,7 +42,7 @@ class KillPlanner:
         self.session, self.delay_s = session, delay_s
         self.killed_pid: int | None = None
         self.after: list[str] = []
-        self.timer: threading.Timer | None = None
+        self.timer: threading.Thread | None = None
 
     def __call__(self, f) -> None:
         if self.killed_pid is not None:
@@ -49,6 +53,34 @@ class KillPlanner:
 
     def kill(self) -> None:
         self.killed_pid = self.session.supervisor.kill("planner")
+
+
+class KillDuringPick(KillPlanner):
+    """Feedback that SIGKILLs the planner while the bridge runs the first pick's trajectory
+    (its arm busy, asked of the bridge), or, if that ran before it was seen, once the monitor
+    has confirmed the pick; `how` says which."""
+
+    def __init__(self, session: GraphSession) -> None:
+        super().__init__(session, 0.0)
+        self.how = ""
+
+    def __call__(self, f) -> None:
+        if self.killed_pid is not None:
+            self.after.append(f"{f.status} {f.message}")
+        elif f.status == "executing" and f.message.startswith("pick(") and self.timer is None:
+            arm = f.message[len("pick(") :].split(",")[0]
+            self.timer = threading.Thread(target=self.kill_when_busy, args=(arm,), daemon=True)
+            self.timer.start()
+        elif f.status == "confirmed" and self.timer is not None and self.how == "":
+            self.how = "after the pick's confirmation"
+            self.kill()
+
+    def kill_when_busy(self, arm: str) -> None:
+        deadline = time.monotonic() + 60.0
+        while self.how == "" and time.monotonic() < deadline:
+            if arm in self.session.status().busy_arms and self.how == "":
+                self.how = "while the pick's trajectory ran"
+                self.kill()
 
 
 def test_the_goal_is_sent_again_to_the_restarted_planner(tmp_path):
@@ -74,6 +106,23 @@ def test_the_goal_is_sent_again_to_the_restarted_planner(tmp_path):
             if result.success:  # a success it claims, the referee grants
                 assert verdict.trial_success, verdict.reason
 
+            # killed during the pick: the pick runs on, and the restarted planner's executive
+            # holds what it took at the grasp of the record, its plan going on from there
+            assert session.reset("xyh-ood", SEED).success
+            killer = KillDuringPick(session)
+            result = session.execute("(DoneBiOp insert)", SEED, killer, timeout=700)
+            verdict = session.judge("(DoneBiOp insert)")
+            print(f"killed {killer.how}: {result.success} {result.message}; {verdict.reason}")
+            print(killer.after)
+            assert killer.killed_pid is not None and killer.how
+            assert "sent again once after the planner's death" in result.message
+            plans = [s for s in killer.after if s.startswith("planning plan: ")]
+            assert plans, killer.after
+            # the object is held: the first plan of the restarted planner picks it no more
+            assert not plans[0].split()[2].startswith("pick("), plans
+            if result.success:
+                assert verdict.trial_success, verdict.reason
+
             # no resubmission: the call ends at once naming the planner's death
             session.resubmits = 0
             assert session.reset("xyh-ood", SEED).success
@@ -85,3 +134,9 @@ def test_the_goal_is_sent_again_to_the_restarted_planner(tmp_path):
             session.close()
     log = (tmp_path / "graph.out").read_text()
     assert "sending it again to the restarted planner (1 of 1)" in log
+    restored = re.findall(r"restored the held record of episode \w+: (.*)", log)
+    assert any(
+        re.search(r"(socket|peg)( held by (left|right) at the grasp|: the (left|right) "
+                  r"gripper closed on it and it is lifted: held)", line)
+        for line in restored
+    ), restored  # fmt: skip

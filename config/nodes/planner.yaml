@@ -37,3 +37,4 @@
     peer_return_s: 30.0              # how long a lost action server has to be back (restarted by the launcher) before the step fails
     skill_resumes: 1                 # a learned skill whose policy runner was lost goes on this often once the runner is back (from where the cell is: the policy is closed-loop)
     rejected_topic: sim_bridge/rejected  # where the cell reports a refused trajectory (std_msgs/String): the bridge's; the real cell's adapter's is cell_adapter/rejected
+    state_dir: ""                    # where the executive's held record is saved for a restarted planner ('': the folder svip launch gives the node, SVIP_STATE_DIR)

@@ -29,12 +29,17 @@ serving after a bad request or a failed plan.
 Nodes that die mid-plan (svip_planner.ros_cell): a policy runner or monitor that stops answering
 fails its step and the executive replans once the launcher has it back; a bridge that is lost,
 or comes back in another episode, ends the execution with a result naming it (with the steps,
-replans and planning time so far). SIGINT and SIGTERM end any wait at once.
+replans and planning time so far). SIGINT and SIGTERM end any wait at once. The executive's
+held record is saved at each step's start and end into the node's state folder (`state_dir`,
+else the launcher's SVIP_STATE_DIR), and an execution in the same episode (a restarted
+planner's resent goal) goes on from it as far as the cell as now seen agrees
+(svip.execution.held_record).
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import threading
 import time
 import traceback
@@ -51,12 +56,15 @@ from svip.cell.setups import setup_objects
 from svip.commands.eval_svip import parse_region
 from svip.config import config_dir
 from svip.execution.executive import ExecutionResult, Executive, ExecutiveSettings, StepFailed
+from svip.execution.held_record import HeldRecordFile, record_of, restore
 from svip.execution.remote import RemoteSkill, summarize
+from svip.files import FileError
 from svip.launch.resources import return_freed_memory
+from svip.launch.supervisor import STATE_DIR_ENV
 from svip.perception.settings import load_perception_config
 from svip.planning.assembly import PlannerSources, build_planner, planner_effects
 from svip.planning.tamp import Plan, PlanResult, SViPPlanner
-from svip.scene_graph.settings import fixture_regions
+from svip.scene_graph.settings import fixture_regions, load_scene_graph_config
 from svip_msgs.action import ExecutePlan
 from svip_msgs.msg import Plan as PlanMsg
 from svip_msgs.srv import PlanTask
@@ -68,6 +76,7 @@ from svip_planner.service_models import (
     service_model_set,
 )
 from svip_ros import conversions as conv
+from svip_ros.cell_topics import episode_token
 from svip_ros.liveness import announce_alive
 from svip_ros.node import declare, guarded_service, run
 from svip_ros.qos import LATCHED
@@ -106,17 +115,27 @@ class ReportingExecutive(Executive):
     `subgoal_timeout_s` > 0 a step has succeeded only once the scene graph monitor reports
     its observable effects (e.g. "(AtGrasp left socket)") within that many wall seconds."""
 
-    def __init__(self, *args, on_step, subgoal_timeout_s: float = 0.0, **kwargs) -> None:
+    def __init__(
+        self, *args, on_step, subgoal_timeout_s: float = 0.0, record=None, **kwargs
+    ) -> None:
         super().__init__(*args, **kwargs)
         self.on_step = on_step
         self.subgoal_timeout_s = subgoal_timeout_s
+        # record(executive, picking): the held record written at each step's start (picking:
+        # (arm, object) of a pick it starts) and end (svip.execution.held_record)
+        self.record = record or (lambda _executive, _picking: None)
 
     def execute(self, step, seed: int) -> None:
         plan = self.planner.current
         steps = plan.steps if plan is not None else [step]
         index = next((i for i, s in enumerate(steps) if s is step), 0)
         self.on_step(index, len(steps), step)
-        super().execute(step, seed)
+        picking = (step.arm, step.arguments["?o"]) if step.action == "pick" else None
+        self.record(self, picking)
+        try:
+            super().execute(step, seed)
+        finally:
+            self.record(self, None)  # verified and held, or failed
         if self.subgoal_timeout_s > 0:
             self.confirm(step)
 
@@ -238,6 +257,13 @@ class PlannerNode(Node):
             if not skill_names or name in skill_names
         }
         self.cell = RosCell(self, self.cell_settings, self.setup_objects)
+        # the executive's held record, saved for the executive of a restarted planner
+        # (svip.execution.held_record): a held object as perceived misleads the plan
+        folder = declare(
+            self, "state_dir", "", f"where the held record is saved ('': ${STATE_DIR_ENV})"
+        ) or os.environ.get(STATE_DIR_ENV, "")
+        self.held_file = HeldRecordFile(folder) if folder else None
+        self.release_opening = load_scene_graph_config().grasp.open_off
         self.busy = threading.Lock()
         self.plans: OrderedDict[tuple[int, int], PlanResult] = OrderedDict()
         self.pub_plan = self.create_publisher(PlanMsg, "~/plan", LATCHED)
@@ -375,7 +401,9 @@ class PlannerNode(Node):
             on_step=feedback.on_step,
             subgoal_timeout_s=self.subgoal_timeout_s,
             effects=self.effects,
+            record=self._write_record,
         )
+        self._restore_record(executive, scene)
         # what was done so far stays in `result` when the graph ends the run (a lost bridge)
         result = ExecutionResult(False, "")
         self.cell.hold_episode()
@@ -389,6 +417,46 @@ class PlannerNode(Node):
         finally:
             self.cell.hold_episode(False)
         return self._finish(goal_handle, result, feedback)
+
+    # -- the executive's held record across a restart (svip.execution.held_record) -----------
+    def _episode(self) -> str:
+        with self.cell.lock:
+            return episode_token(self.cell.episode[4])[0] if self.cell.episode else ""
+
+    def _restore_record(self, executive: Executive, scene) -> None:
+        """A new execution goes on from the held record of this episode's last one (the
+        executive of a planner that died mid-plan, or of an earlier goal), as far as the cell
+        as now seen (`scene`) agrees."""
+        if self.held_file is None:
+            return
+        log = self.get_logger()
+        try:
+            saved = self.held_file.read()
+        except FileError as exc:
+            log.warning(f"the saved held record is not restored: {exc}")
+            return
+        episode = self._episode()
+        if saved is None or not episode:
+            return
+        if saved.episode != episode:
+            log.info(
+                f"not restoring the saved held record ({self.held_file.path}): it is of "
+                f"episode {saved.episode[:8]}, the cell runs {episode[:8]}"
+            )
+            return
+        said = restore(executive, saved, scene, self.release_opening)
+        text = "; ".join(said) or "nothing held"
+        log.info(f"restored the held record of episode {episode[:8]}: {text}")
+        executive.say(f"held record restored: {text}")
+
+    def _write_record(self, executive: Executive, picking) -> None:
+        episode = self._episode()
+        if self.held_file is None or not episode:
+            return
+        try:
+            self.held_file.write(record_of(executive, episode, picking))
+        except OSError as exc:  # the execution goes on; a restart would find the last record
+            self.get_logger().error(f"the held record could not be saved: {exc}")
 
     def _finish(self, goal_handle, result: ExecutionResult, feedback) -> ExecutePlan.Result:
         out = ExecutePlan.Result(
