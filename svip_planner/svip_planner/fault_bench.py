@@ -135,15 +135,18 @@ class FaultBench:
             after, limit = ended - injection.killed_at, settings.hang_after_s
             where = f"killed in step {injection.where} +{strike.delay_s:.2f} s"
         answered = answered and after <= limit
-        referee = False
+        referee, denied = False, ""
         if answered and claimed:
             try:
-                referee = bool(session.judge().trial_success)
+                verdict = session.judge()
+                referee, denied = bool(verdict.trial_success), verdict.reason
             except (RuntimeError, TimeoutError) as exc:
                 message += f" (referee: {exc})"
         outcome = classify(answered, claimed, referee)
         if claimed and not referee:
-            message += " [claimed; the referee denies it]"
+            # the referee's reason (the goal not holding, its episode limit passed) tells a
+            # wrong claim from a late one
+            message += f" [claimed; the referee denies it{': ' + denied if denied else ''}]"
         since = "after the fault" if strike is not None else "after the start"
         line = f"{where}: {outcome} {after:.1f} s {since}: {message}"
         if outcome != "succeeded" and injection.failures:
