@@ -55,6 +55,23 @@ still_m: 0.008
 # effect's tolerance, and was taken for done. A slide only makes the account read deeper.
 shallower_m: 0.003
 
+# ... and only once the child, coming in, was seen to stop: it moved less than `stop_m` along
+# the frame object's axis between two frames (10 Hz). Where it stopped decides (EffectWatch):
+# more than `jam_m` and at most `window_m` shallower than the demonstrations ended it is jammed,
+# and every later reading deeper than the stop is the fingers sliding along it (taken back to
+# the stop) until it is read `release_m` back out. At the pin the learned policy's stop read
+# 98-103 mm (expected 102.3), the last frames before it 4-9 mm a frame and the stop itself
+# 0.0-2.3 mm (development seeds 7000-7009, xyh-ood, realistic); jams at the socket's mouth read
+# their stop at 118-123 mm (0.5-2.4 mm a frame) and then 96-102 mm as the fingers slid 15-23 mm
+# (held-out block 720000, 6 of its 8 denied trials); the approach moves 4-9 mm a frame within
+# the window (docs/decisions.md, "A jammed peg is read where it stopped"). `arrest: null` asks
+# for no arrest (the rule off, as before it).
+arrest:
+  stop_m: 0.0025
+  jam_m: 0.008
+  window_m: 0.025
+  release_m: 0.01
+
 # The held account (svip.scene_graph.held_account): where two held objects are by the grasps
 # fixed at their picks and forward kinematics; an effect whose objects are both held at the
 # skill's start (the insertion) is read from it, by `svip segment` and by the watchers alike.

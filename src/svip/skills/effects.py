@@ -59,6 +59,36 @@ Poses = Mapping[str, np.ndarray]  # object -> world pose (7,) by the held accoun
 
 # -- settings -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class ArrestSettings:
+    """effects.yaml `arrest`: where a held child coming in was stopped decides what its later
+    readings mean (EffectWatch). stop_m: it moved less than this along the frame object's axis
+    between two frames: it stopped (the arrest); jam_m .. window_m: an arrest this much
+    shallower than the demonstrations ended is a jam (beyond window_m it is a pause in the
+    approach, not at the frame object); release_m: a jammed child read this far back out of the
+    jam moves with the fingers again."""
+
+    stop_m: float
+    jam_m: float
+    window_m: float
+    release_m: float
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> ArrestSettings:
+        names = ("stop_m", "jam_m", "window_m", "release_m")
+        try:
+            settings = cls(*(float(raw[name]) for name in names))
+        except KeyError as exc:
+            raise ValueError(f"{where}: missing key arrest.{exc.args[0]}") from exc
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: arrest: {exc}") from exc
+        if not (settings.stop_m > 0 and 0 < settings.jam_m < settings.window_m):
+            raise ValueError(f"{where}: arrest needs 0 < stop_m and 0 < jam_m < window_m")
+        if settings.release_m <= 0:
+            raise ValueError(f"{where}: arrest.release_m must be > 0")
+        return settings
+
+
+@dataclass(frozen=True)
 class EffectSettings:
     """config/effects.yaml: how effects are read from demonstrations and watched."""
 
@@ -72,6 +102,7 @@ class EffectSettings:
     # a held effect counts while its child reads no more than this shallower than the
     # demonstrations ended (`along` above the expected; 0 leaves it to the effect's tolerance)
     shallower_m: float = 0.0
+    arrest: ArrestSettings | None = None  # None: a held effect's arrest is not asked for
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any], where: str = "effects.yaml") -> EffectSettings:
@@ -91,6 +122,7 @@ class EffectSettings:
                 HeldAccountSettings.from_dict(raw["held_account"], where),
                 float(raw["still_m"]),
                 float(raw["shallower_m"]),
+                None if raw["arrest"] is None else ArrestSettings.from_dict(raw["arrest"], where),
             )
         except ConfigError:
             raise
@@ -432,16 +464,39 @@ class EffectWatch:
     of the demonstrations plus a floor) admits a peg stopped 5-10 mm short of the pin, where a
     learned insertion that jams in the tube creeps to a stop (see docs/decisions.md, "A peg
     stopped short of the pin"); a slide only makes it read deeper, never shallower. `update`
-    returns whether it is observed now; `why` says what failed last."""
+    returns whether it is observed now; `why` says what failed last.
+
+    With `arrest` (effects.yaml), a HELD effect counts only once the child, coming in, has been
+    seen to stop: moved less than `arrest.stop_m` along the frame object's axis between two
+    observations. Where it stopped decides. Stopped more than `arrest.jam_m` (and no more than
+    `arrest.window_m`) shallower than the demonstrations ended, it is jammed: the account is
+    right up to the stop (the fingers have not slid yet), so every later reading deeper than
+    the stop is the fingers sliding along a child that stays, and is taken back to the stop
+    (`slid_m` adds up how far); it is not done until read `arrest.release_m` back out of the
+    jam (pulled out: it moves with the fingers again, the slide kept), and its next stop
+    decides again. Why: a peg jammed at the socket's mouth (truth 118-121 mm, the pin at 100.3)
+    was read stopped at 118-123 mm and then, as the policy pushed on and the fingers slid 15-23
+    mm along it, at 96-102 mm, still by `still_m`, and taken for done (6 of 8 denied trials of
+    held-out block 720000); at the pin the stop reads 98-103 mm (development seeds 7000-7009,
+    xyh-ood), and a peg coming in at 4-7 mm a frame with the account 7.5 mm deep of the truth
+    (720049) was taken for done 1 mm short of the pin before it had stopped anywhere
+    (docs/decisions.md, "A jammed peg is read where it stopped")."""
 
     effect: SkillEffect | GraspChangeEffect
     frames: int
     still_m: float = 0.0
     shallower_m: float = 0.0
+    arrest: ArrestSettings | None = None
     streak: int = 0
     why: str = "not observed yet"
     observations: int = field(default=0)
     last_relative: np.ndarray | None = None
+    # the arrest (a HELD effect with `arrest`): the child's `along` where it stopped (None: not
+    # stopped since it came in), where it jammed (None: not jammed), and how far the fingers
+    # have slid along it since it jammed (added to every later reading of the account)
+    arrested: float | None = None
+    jam: float | None = None
+    slid_m: float = 0.0
 
     @classmethod
     def from_settings(
@@ -450,10 +505,11 @@ class EffectWatch:
         settings: EffectSettings,
         frames: int | None = None,
     ) -> EffectWatch:
-        """The watch effects.yaml describes (its frames unless `frames`, stillness and shallow
-        limit): the one way the executive's cell and the monitor make theirs, so they agree."""
+        """The watch effects.yaml describes (its frames unless `frames`, stillness, shallow
+        limit and arrest): the one way the executive's cell and the monitor make theirs, so
+        they agree."""
         frames = settings.watch_frames if frames is None else frames
-        return cls(effect, frames, settings.still_m, settings.shallower_m)
+        return cls(effect, frames, settings.still_m, settings.shallower_m, settings.arrest)
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -463,6 +519,11 @@ class EffectWatch:
         if self.shallower_m < 0:
             raise ValueError(f"EffectWatch: shallower_m must be >= 0, got {self.shallower_m}")
 
+    @property
+    def jammed(self) -> bool:
+        """The child stopped short of where the demonstrations ended and was not pulled out."""
+        return self.jam is not None
+
     def update(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
         """One observation, with the held account's poses (object -> world pose) for an
         effect read from them."""
@@ -471,9 +532,12 @@ class EffectWatch:
             self.why = f"{' or '.join(self.effect.objects)} not seen"
             return self.observed
         ok, self.why = self.effect.check(scene, held)
-        if self.still_m > 0 and getattr(self.effect, "poses", None) == HELD:
-            relative = self.effect.held_relative(held or {})
-            last, self.last_relative = self.last_relative, relative
+        is_held = getattr(self.effect, "poses", None) == HELD
+        relative = self.effect.held_relative(held or {}) if is_held else None
+        last = self.last_relative
+        if is_held and (self.still_m > 0 or self.arrest is not None):
+            self.last_relative = relative
+        if self.still_m > 0 and is_held:
             if ok and relative is not None and last is not None:
                 moved = float(np.max(np.abs(relative[:3] - last[:3])))
                 if moved >= self.still_m:
@@ -485,10 +549,24 @@ class EffectWatch:
             elif ok and last is None:
                 ok = False  # stillness needs a frame before
                 self.why = f"{self.effect.child} in {self.effect.frame}'s frame: first frame"
-        if ok and self.shallower_m > 0 and getattr(self.effect, "poses", None) == HELD:
-            relative = self.effect.held_relative(held or {})
-            short = None if relative is None else float(relative[0]) - self.effect.expected[0]
-            if short is not None and short > self.shallower_m:
+        if relative is not None and self.arrest is not None:
+            relative = self._arrested(relative, last)
+            if ok and self.arrested is None:
+                ok = False
+                self.why = f"{self.effect.child} not seen to stop since it came in"
+            elif ok and self.jam is not None:
+                ok = False
+                self.why = (
+                    f"{self.effect.child} jammed: it stopped "
+                    f"{(self.jam - self.effect.expected[0]) * 1000:.1f} mm shallower than the "
+                    f"demonstrations ended and the fingers slid {self.slid_m * 1000:.1f} mm "
+                    "along it since"
+                )
+            elif ok and self.slid_m > 0:  # read past an earlier jam's slide
+                ok, self.why = self.effect.check_relative(relative)
+        if ok and self.shallower_m > 0 and is_held and relative is not None:
+            short = float(relative[0]) - self.effect.expected[0]
+            if short > self.shallower_m:
                 ok = False
                 self.why = (
                     f"{self.effect.child} in {self.effect.frame}'s frame: {short * 1000:.1f} mm "
@@ -498,6 +576,30 @@ class EffectWatch:
         self.streak = self.streak + 1 if ok else 0
         return self.observed
 
+    def _arrested(self, relative: np.ndarray, last: np.ndarray | None) -> np.ndarray:
+        """The account's reading taken past any slide since a jam, with the arrest and the jam
+        brought up to date (the class docstring)."""
+        arrest, expected = self.arrest, self.effect.expected[0]
+        assert arrest is not None
+        along = float(relative[0]) + self.slid_m
+        if self.jam is not None and along < self.jam:  # the fingers slid along it
+            self.slid_m += self.jam - along
+            along = self.jam
+        if self.arrested is not None and along > self.arrested + arrest.release_m:
+            self.arrested = self.jam = None  # pulled back out: its next stop decides
+        if (
+            self.arrested is None
+            and last is not None
+            and abs(float(relative[0] - last[0])) < arrest.stop_m
+            and along - expected <= arrest.window_m
+        ):
+            self.arrested = along
+            if along - expected > arrest.jam_m:
+                self.jam = along
+        out = np.array(relative, dtype=float)
+        out[0] = along
+        return out
+
     @property
     def observed(self) -> bool:
         return self.streak >= self.frames
@@ -505,6 +607,8 @@ class EffectWatch:
     def reset(self) -> None:
         self.streak, self.observations, self.why = 0, 0, "not observed yet"
         self.last_relative = None
+        self.arrested = self.jam = None
+        self.slid_m = 0.0
 
 
 # -- from demonstrations --------------------------------------------------------------------------
