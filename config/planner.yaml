@@ -78,7 +78,10 @@ streams:
   reach_max_tilt_deg: 10.0      # IsReachable: a grasp from above within this tilt exists (at 30 it
                                 # let placements through that no generated grasp reached by IK)
   safety_margin_m: 0.03         # SafeBiOp: the predicted closest distance must exceed this
-  motion_time_limit_s: 0.5      # OMPL per motion
+  # a motion's search ends at its first path or once this many configurations were checked for
+  # collision (about 0.5 s of one free core): work, not seconds, so that a seed plans the same
+  # on a loaded machine (a 0.5 s motion found its path or not with the load)
+  motion_checks: 2000
   carry_max_tilt_deg: 20.0      # a carried object tilts at most this far (a pole swung over
                                 # on its side fell when it was put down)
   # place-joined (a pair a skill joined, the inserted peg and socket): both arms carry it

@@ -171,32 +171,32 @@ def test_a_learned_grasp_is_also_tried_at_each_turn_the_object_looks_the_same() 
 
 
 class _RecordingMotionPlanner(MotionPlanner):
-    """The real planner, recording the time each motion was given."""
+    """The real planner, recording the time and the budget of checks each motion was given."""
 
-    def __init__(self, world, limits: list[float]) -> None:
+    def __init__(self, world, limits: list[tuple[float, int | None]]) -> None:
         super().__init__(world)
         self.limits = limits
 
-    def plan(self, *args, time_limit: float = 1.0, **kw):
-        self.limits.append(time_limit)
-        return super().plan(*args, time_limit=time_limit, **kw)
+    def plan(self, *args, time_limit: float = 1.0, checks: int | None = None, **kw):
+        self.limits.append((time_limit, checks))
+        return super().plan(*args, time_limit=time_limit, checks=checks, **kw)
 
 
 def test_streams_take_no_more_than_what_is_left_of_the_planning_deadline(streams) -> None:
     now = [0.0]
     deadline = Deadline(10.0, lambda: now[0])
     late = SViPStreams(streams.scene, streams.models, streams.settings, seed=0, deadline=deadline)
-    limits: list[float] = []
+    limits: list[tuple[float, int | None]] = []
     late.motion = _RecordingMotionPlanner(late.free_world, limits)
-    assert streams.settings.motion_time_limit > 0.2
+    checks = streams.settings.motion_checks
     ql = first(streams.sample_biop_conf("insert", "left", "right"))[0][0]
     q0 = streams.scene.q[0:6]
     g, tau = first(streams.sample_grasp("left", "socket"))[0]
     q_pick, _ = streams.ik("left", "socket", streams.scene.objects["socket"].pose, g, tau)[0]
-    now[0] = 9.8  # 0.2 s left: each motion gets that, not its own limit
+    now[0] = 9.8  # 0.2 s left: each motion gets that, its work bounded by its budget of checks
     late.plan_free_motion("left", q0, ql)
     late.plan_holding_motion("left", "socket", g, q_pick, ql)
-    assert limits == [pytest.approx(0.2), pytest.approx(0.2)]
+    assert limits == [(pytest.approx(0.2), checks), (pytest.approx(0.2), checks)]
     now[0] = 10.0  # spent: no motion is planned, no sample loop runs
     assert late.plan_free_motion("left", q0, ql) == []
     assert late.plan_holding_motion("left", "socket", g, q_pick, ql) == []

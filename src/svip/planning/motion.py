@@ -11,7 +11,9 @@ carried upright instead of swung over on its side and dropped where it falls."""
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,14 +28,42 @@ from svip.collision import CollisionWorld
 
 ou.setLogLevel(ou.LogLevel.LOG_ERROR)
 
-_SEEDED: list[int] = []
+# OMPL draws every sampler's and simplifier's seed from one process-wide generator. It is
+# seeded again before each motion, from the motion's own query (`_query_seed`), so that a motion
+# is the same whatever was planned before it in the process; the lock keeps another thread's
+# OMPL objects from taking seeds from it in between. Re-seeding logs an error ("changing seed
+# now will not lead to deterministic sampling": true of samplers that exist already, and none
+# of a motion's does), silenced for that call only.
+_OMPL_LOCK = threading.Lock()
+
+# A found path is simplified with fixed work (OMPL PathSimplifier, each step with its default
+# attempts, the path's number of states): up to this many rounds of shortcuts, then of vertex
+# reduction (each kind's rounds end once one changes nothing), then one collapse of close
+# vertices. Never by time: a simplification cut short on a loaded machine drew fewer random
+# numbers and left another path, and with once-per-process seeding every later sample differed.
+SIMPLIFY_ROUNDS = 5
 
 
-def _seed_once(seed: int) -> None:
-    """OMPL's RNG seed can be set once per process, before its first sampler exists."""
-    if not _SEEDED:
+def _query_seed(seed: int, *parts: object) -> int:
+    """A 31-bit seed (never 0, which OMPL refuses) from `seed` and the query's parts (arrays by
+    their bytes), the same in every process (no Python hash)."""
+    digest = hashlib.blake2b(digest_size=8)
+    digest.update(str(int(seed)).encode())
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            digest.update(np.ascontiguousarray(part, dtype=np.float64).tobytes())
+        else:
+            digest.update(repr(part).encode())
+    return int.from_bytes(digest.digest(), "little") % (2**31 - 1) + 1
+
+
+def _seed_ompl(seed: int) -> None:
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
         ou.RNG.setSeed(int(seed))
-        _SEEDED.append(seed)
+    finally:
+        ou.setLogLevel(level)
 
 
 LIMIT_SLACK = 0.01  # rad: a measured joint this far past its limit counts as on it
@@ -52,6 +82,7 @@ class MotionResult:
     reason: str
     planning_time: float
     arm: str
+    checks: int = 0  # configurations OMPL's search and simplification checked for collision
 
     @property
     def success(self) -> bool:
@@ -59,7 +90,8 @@ class MotionResult:
 
     @property
     def timed_out(self) -> bool:
-        """Failed for want of time (no path found within the limit), not proven blocked."""
+        """Failed for want of time or of work (no path found within the time limit or the
+        budget of checks), not proven blocked."""
         return self.path is None and self.reason.startswith("no path within")
 
     @property
@@ -77,6 +109,12 @@ class MotionPlanner:
     apart along the path's length but not in each joint (a simplified path clipped a 4 cm
     ball between two of them), and planned again when it fails. Checking finer costs every
     motion as much more: OMPL at 0.01 rad failed 1 s motions on two loaded cores.
+
+    A motion's work is fixed by counts, never by the clock: the search ends at its first path
+    or when `checks` configurations were checked, the simplification does a fixed number of
+    steps, and OMPL is seeded for each motion from `seed` and the motion's query. The same
+    query then gives the same path whatever the machine's load and whatever was planned
+    before it; `time_limit` is only the safety net (a motion that runs out of it fails).
     """
 
     def __init__(
@@ -91,7 +129,7 @@ class MotionPlanner:
         self.world = world
         self.resolution = resolution
         self.check_step_rad = check_step_rad
-        self.rng = np.random.default_rng(seed)
+        self.seed = int(seed)
         model, cfg = world.robot.model, world.robot.cfg
         self.bounds: dict[str, np.ndarray] = {}
         for arm in ARMS:
@@ -100,7 +138,6 @@ class MotionPlanner:
             ]
             self.bounds[arm] = np.array(ranges, dtype=np.float64)
         self.bounds["both"] = np.vstack([self.bounds["left"], self.bounds["right"]])
-        _seed_once(seed)
 
     def _check(self, arm: str, q: np.ndarray) -> None:
         if arm not in MOVING_JOINTS:
@@ -125,6 +162,7 @@ class MotionPlanner:
         endpoint_slack: float = 0.0,
         max_held_tilt: float | None = None,
         held_contact_goal: bool = False,
+        checks: int | None = None,
     ) -> MotionResult:
         """Plan `arm`'s joints from start to goal (both 14-number configurations; the joints
         that do not move are taken from start).
@@ -136,7 +174,9 @@ class MotionPlanner:
         held_contact_goal one where only what an arm holds touches the other arm is (a learned
         skill's demonstrated start: the handoff's taker's open fingers around the held cube),
         joined by such a segment too; the arms' own links touching never are.
-        With max_held_tilt (rad), what the moving arm holds is kept within that tilt."""
+        With max_held_tilt (rad), what the moving arm holds is kept within that tilt.
+        `checks`: the search's budget, configurations checked for collision in all its
+        attempts together; None for no budget but `time_limit` (which bounds every motion)."""
         t0 = time.perf_counter()
         self._check(arm, start)
         self._check(arm, goal)
@@ -150,6 +190,11 @@ class MotionPlanner:
         if near:
             base[index] = np.clip(base[index], b[:, 0], b[:, 1])
         q_start, q_goal = base[index], np.asarray(goal, dtype=np.float64)[index]
+        # every random number of this motion comes from its query (and the planner's seed)
+        seed = _query_seed(
+            self.seed, arm, base, q_goal, ignore, endpoint_slack, max_held_tilt, held_contact_goal
+        )
+        rng = np.random.default_rng(seed)
 
         def elapsed() -> float:
             return time.perf_counter() - t0
@@ -180,25 +225,34 @@ class MotionPlanner:
             ):
                 return MotionResult(None, "goal touches the other arm", elapsed(), arm)
             else:
-                ends[name] = self.free_nearby(arm, free, joints, endpoint_slack)
+                ends[name] = self.free_nearby(arm, free, joints, endpoint_slack, rng)
             if ends[name] is None:
                 return MotionResult(None, f"{name} in collision", elapsed(), arm)
         a, b = ends["start"], ends["goal"]
+        spent = 0
         if self._segment_free(arm, free, a, b) and self.path_free(free, np.stack([a, b])):
             path, how = np.stack([a, b]), "direct"
         else:
             path, how = None, "planned"
-            while path is None and elapsed() < time_limit:
-                path = self._rrt_connect(arm, free, a, b, time_limit - elapsed())
+            end = t0 + time_limit
+            attempt = 0
+            while path is None and time.perf_counter() < end:
+                if checks is not None and spent >= checks:
+                    return MotionResult(
+                        None, f"no path within {checks} checks", elapsed(), arm, spent
+                    )
+                left = None if checks is None else checks - spent
+                path, used = self._rrt_connect(arm, free, a, b, end, left, seed + attempt)
+                spent, attempt = spent + used, attempt + 1
                 if path is not None and not self.path_free(free, path):
                     path = None  # clipped between OMPL's checks: plan again
         if path is None:
-            return MotionResult(None, f"no path within {time_limit:.1f} s", elapsed(), arm)
+            return MotionResult(None, f"no path within {time_limit:.1f} s", elapsed(), arm, spent)
         if a is not q_start:
             path, how = np.vstack([q_start, path]), f"{how}, from a start in contact"
         if b is not q_goal:
             path, how = np.vstack([path, q_goal]), f"{how}, to a goal in contact"
-        return MotionResult(path, how, elapsed(), arm)
+        return MotionResult(path, how, elapsed(), arm, spent)
 
     def _level(
         self, arm: str, goal: np.ndarray, max_tilt: float | None
@@ -213,14 +267,22 @@ class MotionPlanner:
         return lambda q: all(self.world.held_tilt(a, q) <= b for a, b in bounds.items())
 
     def free_nearby(
-        self, arm: str, free, joints: np.ndarray, slack: float, tries: int = 24
+        self,
+        arm: str,
+        free,
+        joints: np.ndarray,
+        slack: float,
+        rng: np.random.Generator,
+        tries: int = 96,
     ) -> np.ndarray | None:
-        """The first free configuration found at growing joint distances (up to `slack` in the
-        largest joint) from `joints`, within the joint limits; None if there is none."""
+        """The first free configuration found among `tries` random ones at each of growing
+        joint distances (up to `slack` in the largest joint) from `joints`, within the joint
+        limits; None if there is none. 24 a distance missed the handoff's demonstrated start
+        (test_motion) for 3 of 20 seeds of the draw, 96 for none (at most 480 checks)."""
         if slack <= 0:
             return None
         for radius in slack * np.array([0.125, 0.25, 0.5, 0.75, 1.0]):
-            steps = self.rng.uniform(-1.0, 1.0, (tries, len(joints)))
+            steps = rng.uniform(-1.0, 1.0, (tries, len(joints)))
             steps *= radius / np.max(np.abs(steps), axis=1, keepdims=True)
             for candidate in joints + steps:
                 if self.within_bounds(arm, candidate) and free(candidate):
@@ -242,35 +304,60 @@ class MotionPlanner:
                 return False
         return bool(free(path[0]))
 
-    def _rrt_connect(self, arm, free, q_start, q_goal, time_limit) -> np.ndarray | None:
+    def _rrt_connect(
+        self, arm, free, q_start, q_goal, end: float, checks: int | None, seed: int
+    ) -> tuple[np.ndarray | None, int]:
+        """RRTConnect from q_start to q_goal, simplified, with OMPL seeded by `seed`: the path
+        (or None) and the configurations checked. The search stops at its first path, after
+        `checks` configurations (None: no such budget) or at `end` (perf_counter); a path whose
+        search or simplification `end` cut is no path (it would differ from the uncut one)."""
         dof = len(q_start)
-        space = ob.RealVectorStateSpace(dof)
-        bounds = ob.RealVectorBounds(dof)
-        for i, (lo, hi) in enumerate(self.bounds[arm]):
-            bounds.setLow(i, float(lo))
-            bounds.setHigh(i, float(hi))
-        space.setBounds(bounds)
-        setup = og.SimpleSetup(space)
-        setup.setStateValidityChecker(
-            lambda s: bool(free(np.fromiter((s[i] for i in range(dof)), float, dof)))
-        )
-        info = setup.getSpaceInformation()
-        info.setStateValidityCheckingResolution(self.resolution)
-        start, goal = space.allocState(), space.allocState()
-        for i in range(dof):
-            start[i], goal[i] = float(q_start[i]), float(q_goal[i])
-        setup.setStartAndGoalStates(start, goal)
-        setup.setPlanner(og.RRTConnect(info))
-        # the search and the simplification share `time_limit` (a motion's time is its
-        # caller's to bound: the planning call gives it at most what it has left)
-        t0 = time.perf_counter()
-        solved = setup.solve(time_limit)
-        if not solved or not setup.haveExactSolutionPath():
-            return None
-        left = time_limit - (time.perf_counter() - t0)
-        if left > 0:
-            setup.simplifySolution(min(0.5, left))
-        path = setup.getSolutionPath()
-        return np.array(
-            [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]
-        )
+        checked = [0]
+
+        def valid(s) -> bool:
+            checked[0] += 1
+            return bool(free(np.fromiter((s[i] for i in range(dof)), float, dof)))
+
+        def out_of_time() -> bool:
+            return time.perf_counter() >= end
+
+        with _OMPL_LOCK:
+            _seed_ompl(seed)
+            space = ob.RealVectorStateSpace(dof)
+            bounds = ob.RealVectorBounds(dof)
+            for i, (lo, hi) in enumerate(self.bounds[arm]):
+                bounds.setLow(i, float(lo))
+                bounds.setHigh(i, float(hi))
+            space.setBounds(bounds)
+            setup = og.SimpleSetup(space)
+            setup.setStateValidityChecker(valid)
+            info = setup.getSpaceInformation()
+            info.setStateValidityCheckingResolution(self.resolution)
+            start, goal = space.allocState(), space.allocState()
+            for i in range(dof):
+                start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+            setup.setStartAndGoalStates(start, goal)
+            setup.setPlanner(og.RRTConnect(info))
+            # RRTConnect ends at its first exact path; the condition is asked once an iteration
+            if checks is None:
+                stop = ob.PlannerTerminationCondition(out_of_time)
+            else:
+                stop = ob.PlannerTerminationCondition(lambda: checked[0] >= checks or out_of_time())
+            setup.solve(stop)
+            if not setup.haveExactSolutionPath() or out_of_time():
+                return None, checked[0]
+            path = setup.getSolutionPath()
+            simplifier = setup.getPathSimplifier()
+            for step in (simplifier.partialShortcutPath, simplifier.reduceVertices):
+                for _ in range(SIMPLIFY_ROUNDS):
+                    if out_of_time():
+                        return None, checked[0]
+                    if not step(path):
+                        break
+            simplifier.collapseCloseVertices(path)
+            if out_of_time():
+                return None, checked[0]
+            joints = np.array(
+                [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]
+            )
+        return joints, checked[0]

@@ -71,7 +71,7 @@ class StreamSettings:
     drop_height: float  # a container's drop: the object's floor this far above the container's
     reach_max_tilt: float
     safety_margin: float
-    motion_time_limit: float
+    motion_checks: int  # a motion's search budget: configurations checked for collision
     carry_max_tilt: float
     collision_padding: float
     conf_clearance: float
@@ -100,7 +100,7 @@ class StreamSettings:
             drop_height=float(raw["drop_height_m"]),
             reach_max_tilt=math.radians(float(raw["reach_max_tilt_deg"])),
             safety_margin=float(raw["safety_margin_m"]),
-            motion_time_limit=float(raw["motion_time_limit_s"]),
+            motion_checks=int(raw["motion_checks"]),
             carry_max_tilt=math.radians(float(raw["carry_max_tilt_deg"])),
             collision_padding=float(raw["collision_padding_m"]),
             conf_clearance=float(raw["conf_clearance_m"]),
@@ -156,8 +156,9 @@ def rotate_about_object_z(tau: np.ndarray, angle: float) -> np.ndarray:
 class SViPStreams:
     """Stream implementations over one planning scene (make a new one per planning call).
     `models`: each skill's learned models, by the skill's name. `deadline`: the planning
-    call's; a motion is planned for at most what is left of it (its own limit a cap, never a
-    time of its own), and a sample loop ends once it has passed."""
+    call's; a motion may take what is left of it (its work is bounded by its own budget of
+    collision checks, not by a time: MotionPlanner), and a sample loop ends once it has
+    passed."""
 
     def __init__(
         self,
@@ -488,14 +489,17 @@ class SViPStreams:
         return q
 
     def _motion_time(self) -> float:
-        """A motion's time: its own limit, or what is left of the planning call if less."""
-        return self.deadline.cap(self.settings.motion_time_limit)
+        """A motion's time: what is left of the planning call (a motion cut by it fails, as
+        the call does)."""
+        return self.deadline.left()
 
     def plan_free_motion(self, arm: str, q1: np.ndarray, q2: np.ndarray) -> list[tuple]:
         start, goal = self._full(arm, q1, 1.0), self._full(arm, q2, 1.0)
         if (limit := self._motion_time()) <= 0:
             return []
-        result = self.motion.plan(arm, start, goal, time_limit=limit)
+        result = self.motion.plan(
+            arm, start, goal, time_limit=limit, checks=self.settings.motion_checks
+        )
         return [(result.path,)] if result.success else []
 
     def plan_holding_motion(self, arm, obj, grasp, q1, q2) -> list[tuple]:
@@ -514,6 +518,7 @@ class SViPStreams:
                 ignore=("table",),
                 time_limit=limit,
                 max_held_tilt=self.settings.carry_max_tilt,
+                checks=self.settings.motion_checks,
             )
         finally:
             world.detach(arm)
