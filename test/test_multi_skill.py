@@ -146,10 +146,11 @@ def test_the_first_skill_plans_as_with_it_alone(planner) -> None:
     assert both.plan.skeleton() == one.plan.skeleton()
     # The same steps, each with the same constants (arms, objects, the arms' start
     # configurations), and the second skill's generators never asked. Not the generated
-    # values: a motion stream is an OMPL call bounded by time, so whether a sampled
-    # configuration gets its motion depends on the machine's load, and the plan may take the
-    # sampler's next one (seed 3 with the models of eaa0f4d: a transfer's ?q2 1 cm apart, run
-    # alone 3 times in 5).
+    # values: the planner's search walks sets of names in hash order (decisions, "Evaluation
+    # on Ray"), which the second skill's facts change, and may bind another of the q
+    # generator's starts (seed 3: the left transfer's ?q2 1 cm apart on PYTHONHASHSEED=2, the
+    # same on 1, with motions fixed by counts; seed 3 alone, on 0, plans four motions, all
+    # direct). The motions themselves: test_motion_determinism.
     for a, b in zip(both.plan.steps, one.plan.steps, strict=True):
         assert a.action == b.action and a.arguments.keys() == b.arguments.keys()
         generated = set(a.values) | set(b.values)
