@@ -60,11 +60,11 @@ shallower_m: 0.003
 # more than `jam_m` and at most `window_m` shallower than the demonstrations ended it is jammed,
 # and every later reading deeper than the stop is the fingers sliding along it (taken back to
 # the stop) until it is read `release_m` back out. At the pin the learned policy's stop read
-# 98-103 mm (expected 102.3), the last frames before it 4-9 mm a frame and the stop itself
-# 0.0-2.3 mm (development seeds 7000-7009, xyh-ood, realistic); jams at the socket's mouth read
-# their stop at 118-123 mm (0.5-2.4 mm a frame) and then 96-102 mm as the fingers slid 15-23 mm
-# (held-out block 720000, 6 of its 8 denied trials); the approach moves 4-9 mm a frame within
-# the window (docs/decisions.md, "A jammed peg is read where it stopped"). `arrest: null` asks
+# 98-103 mm (expected 102.3), the stop frame itself 0.0-2.3 mm (development seeds 7000-7009,
+# xyh-ood, realistic); jams at the socket's mouth read their stop at 118-123 mm (0.5-2.4 mm a
+# frame) and then 96-102 mm as the fingers slid 15-23 mm (held-out block 720000, 6 of its 8
+# denied trials); the approach moves 5.5-10 mm a frame between 105 and 127 mm
+# (docs/decisions.md, "A jammed peg is read where it stopped"). `arrest: null` asks
 # for no arrest (the rule off, as before it).
 arrest:
   stop_m: 0.0025
