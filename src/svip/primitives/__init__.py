@@ -10,6 +10,7 @@ from svip.primitives.trajectories import (
     joined_timing,
     pick_trajectory,
     place_trajectory,
+    shifted_path,
     timed,
 )
 
@@ -22,5 +23,6 @@ __all__ = [
     "joined_timing",
     "pick_trajectory",
     "place_trajectory",
+    "shifted_path",
     "timed",
 ]
