@@ -309,8 +309,12 @@ class MotionPlanner:
     ) -> tuple[np.ndarray | None, int]:
         """RRTConnect from q_start to q_goal, simplified, with OMPL seeded by `seed`: the path
         (or None) and the configurations checked. The search stops at its first path, after
-        `checks` configurations (None: no such budget) or at `end` (perf_counter); a path whose
-        search or simplification `end` cut is no path (it would differ from the uncut one)."""
+        `checks` configurations (None: no such budget) or at `end` (perf_counter). With a
+        budget (a planning call's motion) a path whose search or simplification `end` cut is no
+        path: it would differ from the uncut one, and the call's deadline has passed anyway.
+        Without one (the executive's motions, bounded by seconds alone) a simplification cut
+        keeps the path as far as it got: every step of it keeps the path valid, and a loaded
+        machine then moves along a longer path rather than failing the step."""
         dof = len(q_start)
         checked = [0]
 
@@ -348,14 +352,16 @@ class MotionPlanner:
                 return None, checked[0]
             path = setup.getSolutionPath()
             simplifier = setup.getPathSimplifier()
+            cut = False
             for step in (simplifier.partialShortcutPath, simplifier.reduceVertices):
                 for _ in range(SIMPLIFY_ROUNDS):
-                    if out_of_time():
-                        return None, checked[0]
+                    if cut or (cut := out_of_time()):
+                        break
                     if not step(path):
                         break
-            simplifier.collapseCloseVertices(path)
-            if out_of_time():
+            if not cut:
+                simplifier.collapseCloseVertices(path)
+            if (cut or out_of_time()) and checks is not None:
                 return None, checked[0]
             joints = np.array(
                 [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]
