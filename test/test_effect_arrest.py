@@ -19,6 +19,7 @@ from svip.skills.effects import (
     HELD,
     EffectSettings,
     EffectWatch,
+    GraspWatchReset,
     load_effect_settings,
     load_effects,
 )
@@ -142,6 +143,27 @@ def test_a_pause_far_out_is_no_arrest_and_reset_forgets_the_jam(effect, settings
     watch, _ = watched(effect, settings, JAMMED)
     watch.reset()
     assert (watch.arrested, watch.jam, watch.slid_m) == (None, None, 0.0)
+
+
+def test_a_re_pick_at_a_new_grasp_starts_the_monitors_watch_afresh(effect, settings):
+    """The monitor's watch lives for the episode: a jam seen in one attempt must not hold the
+    next attempt, made at a new grasp after a re-pick, back at the old stop (the executive's
+    watch is made anew for each run of the skill)."""
+    resets = GraspWatchReset()
+    watch = EffectWatch.from_settings(effect, settings)
+    watches = {"insert": watch}
+    first = ("right", make_pose(np.array([0.0, 0.0, 0.03]), yaw_quat(0.0)))
+    assert resets.update(watches, {"peg": first}) == ["insert"]  # the first pick
+    for along in JAMMED:
+        watch.update(GRAPH, held(along))
+    assert watch.jammed
+    assert resets.update(watches, {"peg": first}) == []  # the same grasp, frame after frame
+    assert resets.update(watches, {}) == [] and watch.jammed  # released: what it saw stays
+    again = ("right", make_pose(np.array([0.0, 0.0, 0.025]), yaw_quat(0.1)))
+    assert resets.update(watches, {"peg": again}) == ["insert"]  # picked again
+    assert not watch.jammed and watch.slid_m == 0.0
+    seen = [watch.update(GRAPH, held(along)) for along in AT_THE_PIN]
+    assert seen[-1], watch.why  # the new attempt read on its own: done at the pin
 
 
 def test_bad_arrest_settings_are_named():

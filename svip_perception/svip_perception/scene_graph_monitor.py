@@ -74,7 +74,12 @@ from svip.scene_graph.held_state import HeldAccountFile, SavedAccount, unusable
 from svip.scene_graph.observation import Observation
 from svip.scene_graph.settings import Region, fixture_regions, load_scene_graph_config
 from svip.scene_graph.streaming import ObservationStream
-from svip.skills.effects import EffectWatch, load_effect_settings, load_effects
+from svip.skills.effects import (
+    EffectWatch,
+    GraspWatchReset,
+    load_effect_settings,
+    load_effects,
+)
 from svip.skills.registry import find_skills
 from svip.skills.subgoals import Subgoal, graph_entities, known_entities, parse_subgoal
 from svip_msgs.action import WaitForSubgoal
@@ -192,6 +197,7 @@ class SceneGraphMonitor(Node):
         self._episode: str | None = None  # the cell's episode token, without restorations
         self._written: int | None = None  # the account's revision the file holds
         effects = load_effects([f.path for f in find_skills().select(n for n in skills if n)])
+        self.grasp_reset = GraspWatchReset()
         self.watches = {
             name: EffectWatch.from_settings(e, effect_settings) for name, e in effects.items()
         }
@@ -350,6 +356,7 @@ class SceneGraphMonitor(Node):
         self._last_time = obs.time
         graph = self.builder.update(obs)
         held = self.account.update(obs, graph)
+        self.grasp_reset.update(self.watches, self.account.grasps())  # a re-pick: afresh
         # an object the robot's own account holds (taken, the fingers closed on something
         # since) is AtGrasp of its gripper though its perceived box strayed from the fingers
         graph = held_graph(graph, self.account.grasps())

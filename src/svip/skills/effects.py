@@ -611,6 +611,36 @@ class EffectWatch:
         self.slid_m = 0.0
 
 
+class GraspWatchReset:
+    """Starts a watch afresh when its child is taken at a new grasp (`update(watches,
+    grasps)`, the held account's grasps: object -> (arm, grasp pose)). Why: what a watch learnt
+    of an attempt (where the child stopped, how far the fingers slid along it since) is of that
+    grasp; after a re-pick it would read the new attempt against the old one. The executive's
+    watch starts afresh with each run of the skill; the monitor's lives for the episode and is
+    reset so, and the two then read a new attempt alike."""
+
+    def __init__(self) -> None:
+        self._grasps: dict[str, tuple[str, np.ndarray]] = {}  # watch -> its child's last grasp
+
+    def update(
+        self, watches: Mapping[str, EffectWatch], grasps: Mapping[str, tuple[str, np.ndarray]]
+    ) -> list[str]:
+        """Reset the watches whose child is held at a grasp other than the last one seen
+        (the first one included); the names of those reset."""
+        reset = []
+        for name, watch in watches.items():
+            child = getattr(watch.effect, "child", None)
+            grasp = grasps.get(child) if child is not None else None
+            if grasp is None:
+                continue  # released or not taken: the watch keeps what it saw
+            last = self._grasps.get(name)
+            if last is None or last[0] != grasp[0] or not np.array_equal(last[1], grasp[1]):
+                watch.reset()
+                reset.append(name)
+                self._grasps[name] = (grasp[0], np.array(grasp[1], dtype=float))
+        return reset
+
+
 # -- from demonstrations --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class EffectSample:
