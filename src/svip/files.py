@@ -197,15 +197,42 @@ def read_json(path: str | Path, what: str, hint: str | None = None) -> Any:
         raise FileError(f"{path}: not valid JSON ({where}), so not {what}", hint) from exc
 
 
-def checked_document(doc: Any, path: str | Path, form: str, keys: set[str], what: str) -> dict:
-    """`doc` if it is a JSON object of format `form` with every key of `keys`; else a
-    FileError naming the file and what it lacks (`what`: what the file should be). The shape of
-    the nodes' saved states (the bridge's cell, the monitor's held account)."""
+def checked_document(
+    doc: Any, path: str | Path, form: str, keys: set[str], what: str, episode: bool = False
+) -> dict:
+    """`doc` if it is a JSON object of format `form` with every key of `keys` (and with
+    `episode`, a token, a non-empty string, under "episode"); else a FileError naming the file
+    and what it lacks (`what`: what the file should be). The shape of the nodes' saved states
+    (the bridge's cell, the monitor's held account, the executive's held record)."""
     if not isinstance(doc, dict) or doc.get("format") != form:
         raise FileError(f"{path}: not {what} (no 'format': {form!r})")
     if missing := sorted(keys - set(doc)):
         raise FileError(f"{path}: {what} without {missing}")
+    if episode and not (isinstance(doc["episode"], str) and doc["episode"]):
+        raise FileError(f"{path}: {what} with a bad value (its episode is not a token)")
     return doc
+
+
+class JsonStateFile:
+    """A node's saved state, one JSON document `name` in `folder`: `read()` is the state
+    `parse(document, path)` makes of it (None when there is no file; FileError naming the file
+    when it is not JSON or `parse` refuses it), `write_document(doc)` replaces it in one step,
+    flushed (write_json_atomic: a node killed mid-write leaves the last one whole)."""
+
+    def __init__(
+        self, folder: str | Path, name: str, what: str, parse: Callable[[Any, Path], Any]
+    ) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / name
+        self.what, self._parse = what, parse
+
+    def read(self) -> Any:
+        if not self.path.exists():
+            return None
+        return self._parse(read_json(self.path, self.what), self.path)
+
+    def write_document(self, document: Any) -> None:
+        write_json_atomic(self.path, document, indent=None)
 
 
 def reraised_naming(path: str | Path, exc: Exception, hint: str | None = None) -> FileError:

@@ -36,7 +36,6 @@ from svip.execution.cell import CellInterface, PolicyStepper
 from svip.execution.held import HeldObject, HeldObjects
 from svip.planning.motion import MotionPlanner, MotionResult
 from svip.planning.scene import PerceivedObject, PlanningScene, pose_matrix
-from svip.planning.skill_grasps import held_object
 from svip.planning.tamp import LEARNED_SKILL, Plan, PlanStep, SViPPlanner
 from svip.primitives import (
     PrimitiveError,
@@ -46,7 +45,6 @@ from svip.primitives import (
     joined_timing,
     pick_trajectory,
     place_trajectory,
-    shifted_path,
     timed,
 )
 from svip.skills.pddl import UnknownObjectError, conjunction, parse_sexpr
@@ -132,24 +130,6 @@ FROM_ANYWHERE = ("transit", "transfer", "place-level")
 
 # The predicates of a placement goal's literals (an object on a region, in a container).
 PLACEMENTS = ("On", "In")
-
-
-def taker_shift(giver: Pose, held_grasp: np.ndarray, demonstrated_grasp: np.ndarray) -> np.ndarray:
-    """How far (m, world) a grasp-change skill's taker moves from its planned start so that the
-    object sits in its fingers as in the demonstrations: the object's centre in the giver's
-    gripper frame by the giver's held account (the grasp fixed at its pick, carried by forward
-    kinematics) less its centre in the demonstrated grasp, turned into the world by the
-    giver's gripper now. The taker's start is sampled relative to the giver's gripper (the q
-    generator's pair of arms), so an object held deeper or higher in the giver's hand than
-    demonstrated went straight into the taker's miss (dev seed id 7016: the cube 7 mm deeper,
-    28 mm from the taker's centre against 18 demonstrated, the account 4 mm deeper;
-    docs/decisions.md, "The handoff's taker comes to the cube as held"). Along the giver's
-    closing axis (y) there is no shift: closed fingers centre what they hold between them
-    (the account's centre there is as perceived where its pinch rule did not apply: 3.4 mm
-    off on id 7016, the truth 0.1)."""
-    offset = held_object(held_grasp)[0] - held_object(demonstrated_grasp)[0]
-    offset[1] = 0.0
-    return giver.rotation @ offset
 
 
 def goal_agenda(goal: str, min_literals: int) -> tuple[str, ...] | None:
@@ -1074,7 +1054,6 @@ class Executive:
             )
         objects = tuple(getattr(policy, "objects", ()) or effect.objects)
         self.touched.update(objects)
-        self._place_takers(step, effect)
         t0 = time.perf_counter()
         seen = self.cell.run_policy(
             policy,
@@ -1096,36 +1075,6 @@ class Executive:
         self.done.add(step.action)
         self._open_released(effect)
         self._check_taken(step.action, effect)
-
-    def _place_takers(self, step: PlanStep, effect) -> None:
-        """Move each empty arm that the skill's effect has take an object (the handoff's taker)
-        straight to its planned start (the step's ?q_<arm>, else where it is) moved by
-        `taker_shift`, so that the object the giver holds sits in its fingers as demonstrated
-        (the giver's grasp by its held account against the skill's typical demonstrated start
-        grasp). Nothing moves without an account of the giver's grasp or demonstrated start
-        grasps; a shift without IK on the way, or one the cell refuses, leaves the taker where
-        it is (the start as planned)."""
-        skill = step.action
-        grasps = getattr(self.planner, "skill_grasps", None)
-        takers = [a for a in getattr(effect, "added", ()) if self.holding.holding(a) is None]
-        if grasps is None or not takers:
-            return
-        q = self.cell.joint_positions()
-        poses = gripper_poses(q)
-        for role, giver, obj in sorted(grasps.roles):
-            entry = self.holding.held.get(giver)
-            if role != skill or entry is None or entry[0] != obj:
-                continue
-            shift = taker_shift(poses[giver], entry[1].grasp, grasps.typical(skill, giver, obj))
-            for arm in (a for a in takers if a != giver):
-                base = step.values.get(f"?q_{arm}")
-                try:
-                    path = shifted_path(arm, q[ARM_JOINTS[arm]], shift, base)
-                    self._run(arm, timed(path, 1.0, self._velocity(), self.settings.speed))
-                except (PrimitiveError, StepFailed) as exc:
-                    self.say(f"{arm} stays at the planned start ({exc})")
-                    continue
-                self.say(f"{arm} moves {np.linalg.norm(shift) * 1000:.1f} mm to {obj} as held")
 
     def _check_taken(self, skill: str, effect) -> None:
         """The arms a skill's effect has take the object (the handoff's taker) still hold

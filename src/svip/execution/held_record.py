@@ -35,7 +35,7 @@ import numpy as np
 from svip.action_layout import GRIPPER
 from svip.cell.kinematics import gripper_poses
 from svip.execution.held import HeldObject
-from svip.files import FileError, checked_document, read_json, write_json_atomic
+from svip.files import FileError, JsonStateFile, checked_document
 from svip.planning.scene import PerceivedObject, PlanningScene
 
 if TYPE_CHECKING:
@@ -128,11 +128,9 @@ def document(record: HeldRecord) -> dict:
 
 def parse(doc: object, path: Path) -> HeldRecord:
     """A record from its JSON document; FileError naming the file and what is wrong."""
-    doc = checked_document(doc, path, FORMAT, _KEYS, "an executive's held record")
+    doc = checked_document(doc, path, FORMAT, _KEYS, "an executive's held record", episode=True)
     try:
         episode = doc["episode"]
-        if not isinstance(episode, str) or not episode:
-            raise ValueError("its episode is not a token")
         held = {}
         for arm, entry in dict(doc["held"]).items():
             _arm(arm)
@@ -148,21 +146,15 @@ def parse(doc: object, path: Path) -> HeldRecord:
     return HeldRecord(episode, held, picking, heights, written_at)
 
 
-class HeldRecordFile:
-    """The executive's held record file in `folder` (see the module docstring)."""
+class HeldRecordFile(JsonStateFile):
+    """The executive's held record file in `folder` (see the module docstring): `read()` the
+    HeldRecord or None, `write(record)`."""
 
     def __init__(self, folder: str | Path) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / FILE_NAME
-
-    def read(self) -> HeldRecord | None:
-        """The saved record, None when there is none; FileError when it cannot be used."""
-        if not self.path.exists():
-            return None
-        return parse(read_json(self.path, "an executive's held record"), self.path)
+        super().__init__(folder, FILE_NAME, "an executive's held record", parse)
 
     def write(self, record: HeldRecord) -> None:
-        write_json_atomic(self.path, document(record), indent=None)
+        self.write_document(document(record))
 
 
 def _model_doc(model: PerceivedObject) -> dict:

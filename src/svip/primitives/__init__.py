@@ -10,7 +10,6 @@ from svip.primitives.trajectories import (
     joined_timing,
     pick_trajectory,
     place_trajectory,
-    shifted_path,
     timed,
 )
 
@@ -23,6 +22,5 @@ __all__ = [
     "joined_timing",
     "pick_trajectory",
     "place_trajectory",
-    "shifted_path",
     "timed",
 ]

@@ -215,25 +215,6 @@ def axis_approach_path(arm: str, q_goal: np.ndarray, distance: float) -> np.ndar
     return path
 
 
-def shifted_path(
-    arm: str,
-    q: np.ndarray,
-    shift: np.ndarray,
-    base: np.ndarray | None = None,
-    spacing: float = 0.005,
-) -> np.ndarray:
-    """The joint path (K, 6) from q straight to the gripper's pose at `base` (default q) moved
-    by `shift` (m, world), base's rotation kept; the last row is that configuration. Given the
-    configuration an arm was commanded to (`base`), the arm ends as far from where it sagged
-    to there as `shift`, not shifted from its sag and sagging again. PrimitiveError when a
-    pose on the way has no IK."""
-    kin = arm_kinematics(arm)
-    q = np.asarray(q, dtype=np.float64)
-    goal = kin.fk(q if base is None else np.asarray(base, dtype=np.float64))
-    there = Pose(goal.position + np.asarray(shift, dtype=np.float64).reshape(3), goal.rotation)
-    return cartesian_path(kin, _straight(kin.fk(q), there, spacing), q)
-
-
 def joined_carry(
     q_start: dict[str, np.ndarray], shift: np.ndarray, spacing: float = 0.01
 ) -> dict[str, np.ndarray]:

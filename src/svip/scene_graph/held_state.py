@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.files import FileError, checked_document, read_json, write_json_atomic
+from svip.files import FileError, JsonStateFile, checked_document
 
 FORMAT = "svip-held-account/1"
 FILE_NAME = "held_account.json"
@@ -72,11 +72,9 @@ def document(state: AccountState, episode: str, written_at: float | None = None)
 
 def parse(doc: object, path: Path) -> SavedAccount:
     """A saved account from its JSON document; FileError naming the file and what is wrong."""
-    doc = checked_document(doc, path, FORMAT, _KEYS, "a held account")
+    doc = checked_document(doc, path, FORMAT, _KEYS, "a held account", episode=True)
     try:
         episode = doc["episode"]
-        if not isinstance(episode, str) or not episode:
-            raise ValueError("its episode is not a token")
         grasps = {
             str(name): (_arm(g["arm"]), _finite(g["grasp"], 7, "grasp"), _finite(g["half"], 3))
             for name, g in dict(doc["grasps"]).items()
@@ -91,21 +89,15 @@ def parse(doc: object, path: Path) -> SavedAccount:
     return SavedAccount(episode, AccountState(grasps, fallen, rest), written_at)
 
 
-class HeldAccountFile:
-    """The monitor's held account file in `folder` (see the module docstring)."""
+class HeldAccountFile(JsonStateFile):
+    """The monitor's held account file in `folder` (see the module docstring): `read()` the
+    SavedAccount or None, `write(state, episode)`."""
 
     def __init__(self, folder: str | Path) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / FILE_NAME
-
-    def read(self) -> SavedAccount | None:
-        """The saved account, None when there is none; FileError when it cannot be used."""
-        if not self.path.exists():
-            return None
-        return parse(read_json(self.path, "a held account"), self.path)
+        super().__init__(folder, FILE_NAME, "a held account", parse)
 
     def write(self, state: AccountState, episode: str) -> None:
-        write_json_atomic(self.path, document(state, episode), indent=None)
+        self.write_document(document(state, episode))
 
 
 def unusable(saved: SavedAccount, episode: str) -> str:
