@@ -474,13 +474,12 @@ class EffectWatch:
     the stop is the fingers sliding along a child that stays, and is taken back to the stop
     (`slid_m` adds up how far); it is not done until read `arrest.release_m` back out of the
     jam (pulled out: it moves with the fingers again, the slide kept), and its next stop
-    decides again. Why: a peg jammed at the socket's mouth (truth 118-121 mm, the pin at 100.3)
-    was read stopped at 118-123 mm and then, as the policy pushed on and the fingers slid 15-23
-    mm along it, at 96-102 mm, still by `still_m`, and taken for done (6 of 8 denied trials of
-    held-out block 720000); at the pin the stop reads 98-103 mm (development seeds 7000-7009,
-    xyh-ood), and a peg coming in at 4-7 mm a frame with the account 7.5 mm deep of the truth
-    (720049) was taken for done 1 mm short of the pin before it had stopped anywhere
-    (docs/decisions.md, "A jammed peg is read where it stopped")."""
+    decides again. Why: the held account reads a jammed peg right up to where it stops; as the
+    policy pushes on, the fingers slide along it and the account reads it ever deeper, past the
+    pin, standing still at the end, which the stillness rule alone takes for done. And a peg
+    read too deep while still coming in may pass the effect's tolerance before it reaches the
+    pin: a stop is asked for first. The traces behind the numbers are in docs/decisions.md,
+    "A jammed peg is read where it stopped"."""
 
     effect: SkillEffect | GraspChangeEffect
     frames: int
