@@ -43,6 +43,7 @@ from svip.primitives import (
     back_off_trajectory,
     joined_carry,
     joined_timing,
+    level_turn_poses,
     pick_trajectory,
     place_trajectory,
     timed,
@@ -891,8 +892,6 @@ class Executive:
         account's, in the object's pitched frame), else, where the lean went unread at the
         pick (the arm over the peg hid part of it, once in ten dev trials), the one of the
         plan's pose ?p0 lifted by the pick to where the gripper is."""
-        from scipy.spatial.transform import Rotation, Slerp
-
         arm, obj = step.arm, step.arguments["?o"]
         q = self.cell.joint_positions()
         gripper = gripper_poses(q)[arm]
@@ -904,16 +903,7 @@ class Executive:
             lifted[2] += self.settings.lift_height
             grasp = np.linalg.inv(pose_matrix(lifted)) @ gripper.matrix
         release = pose_matrix(np.asarray(step.values["?p"], dtype=np.float64)) @ grasp
-        above = release.copy()
-        above[2, 3] += self.settings.lift_height
-        turn = Slerp([0.0, 1.0], Rotation.from_matrix([gripper.rotation, above[:3, :3]]))
-        steps = np.linspace(0.0, 1.0, 13)
-        poses = [
-            Pose(gripper.position + f * (above[:3, 3] - gripper.position), R)
-            for f, R in zip(steps, turn(steps).as_matrix(), strict=True)
-        ]
-        poses += [Pose(release[:3, 3] + f * (above[:3, 3] - release[:3, 3]), release[:3, :3])
-                  for f in (0.5, 0.0)]  # fmt: skip
+        poses = level_turn_poses(gripper, release, self.settings.lift_height)
         try:
             trajectory, _ = place_trajectory(
                 arm, poses, q[ARM_JOINTS[arm]], self._velocity(),

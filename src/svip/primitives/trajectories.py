@@ -183,6 +183,31 @@ def place_trajectory(
     return trajectory, away[-1]
 
 
+def level_turn_poses(
+    gripper: Pose, release: np.ndarray, lift: float, turns: int = 13
+) -> list[Pose]:
+    """The gripper's poses that set a leaning object down level: from `gripper` to `lift`
+    above `release` (the gripper's 4x4 pose at the level set-down), turning as it goes
+    (a slerp in `turns` steps: the turn is the object's whole lean, more than a carry may tilt
+    it, so it is made in the air), then straight down to `release`. For place_trajectory."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    release = np.asarray(release, dtype=np.float64)
+    above = release.copy()
+    above[2, 3] += lift
+    turn = Slerp([0.0, 1.0], Rotation.from_matrix([gripper.rotation, above[:3, :3]]))
+    steps = np.linspace(0.0, 1.0, turns)
+    poses = [
+        Pose(gripper.position + f * (above[:3, 3] - gripper.position), R)
+        for f, R in zip(steps, turn(steps).as_matrix(), strict=True)
+    ]
+    poses += [
+        Pose(release[:3, 3] + f * (above[:3, 3] - release[:3, 3]), release[:3, :3])
+        for f in (0.5, 0.0)
+    ]
+    return poses
+
+
 def back_off_trajectory(
     arm: str,
     q_start: np.ndarray,
