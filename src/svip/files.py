@@ -22,6 +22,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 # mkstemp-like files are readable by their owner only; written files get the usual mode instead
 # (read once, at import: os.umask can only be read by setting it)
 _UMASK = os.umask(0o022)
@@ -211,6 +213,19 @@ def checked_document(
     if episode and not (isinstance(doc["episode"], str) and doc["episode"]):
         raise FileError(f"{path}: {what} with a bad value (its episode is not a token)")
     return doc
+
+
+def floats(values: Any) -> list[float]:
+    """An array's numbers as a flat JSON list (a saved state's vectors and poses)."""
+    return [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
+
+
+def finite_numbers(values: Any, size: int, what: str) -> np.ndarray:
+    """`size` finite numbers read back from a saved state; a ValueError naming `what`."""
+    out = np.asarray(values, dtype=float)
+    if out.shape != (size,) or not np.all(np.isfinite(out)):
+        raise ValueError(f"{what}: expected {size} finite numbers, got {values!r}")
+    return out
 
 
 class JsonStateFile:

@@ -35,7 +35,7 @@ import numpy as np
 from svip.action_layout import GRIPPER
 from svip.cell.kinematics import gripper_poses
 from svip.execution.held import HeldObject
-from svip.files import FileError, JsonStateFile, checked_document
+from svip.files import FileError, JsonStateFile, checked_document, finite_numbers, floats
 from svip.planning.scene import PerceivedObject, PlanningScene
 
 if TYPE_CHECKING:
@@ -111,7 +111,7 @@ def document(record: HeldRecord) -> dict:
         "format": FORMAT,
         "episode": record.episode,
         "held": {
-            arm: {"object": obj, "grasp": _floats(h.grasp), "model": _model_doc(h.model)}
+            arm: {"object": obj, "grasp": floats(h.grasp), "model": _model_doc(h.model)}
             for arm, (obj, h) in record.held.items()
         },
         "picking": None
@@ -134,7 +134,7 @@ def parse(doc: object, path: Path) -> HeldRecord:
         held = {}
         for arm, entry in dict(doc["held"]).items():
             _arm(arm)
-            grasp = _finite(entry["grasp"], 16, "grasp").reshape(4, 4)
+            grasp = finite_numbers(entry["grasp"], 16, "grasp").reshape(4, 4)
             held[arm] = (_name(entry["object"]), HeldObject(grasp, _model(entry["model"])))
         picking = doc["picking"]
         if picking is not None:
@@ -161,9 +161,9 @@ def _model_doc(model: PerceivedObject) -> dict:
     return {
         "name": model.name,
         "cloud": np.asarray(model.cloud, dtype=float).round(5).tolist(),
-        "centre": _floats(model.centre),
+        "centre": floats(model.centre),
         "yaw": float(model.yaw),
-        "half_extents": _floats(model.half_extents),
+        "half_extents": floats(model.half_extents),
         "height": None if model.height is None else float(model.height),
     }
 
@@ -176,22 +176,11 @@ def _model(doc: dict) -> PerceivedObject:
     return PerceivedObject(
         _name(doc["name"]),
         cloud,
-        _finite(doc["centre"], 3, "centre"),
-        float(_finite([doc["yaw"]], 1, "yaw")[0]),
-        _finite(doc["half_extents"], 3, "half extents"),
-        None if height is None else float(_finite([height], 1, "height")[0]),
+        finite_numbers(doc["centre"], 3, "centre"),
+        float(finite_numbers([doc["yaw"]], 1, "yaw")[0]),
+        finite_numbers(doc["half_extents"], 3, "half extents"),
+        None if height is None else float(finite_numbers([height], 1, "height")[0]),
     )
-
-
-def _floats(values: np.ndarray) -> list[float]:
-    return [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
-
-
-def _finite(values: object, size: int, what: str) -> np.ndarray:
-    out = np.asarray(values, dtype=float).reshape(-1)
-    if out.shape != (size,) or not np.all(np.isfinite(out)):
-        raise ValueError(f"{what}: expected {size} finite numbers, got {values!r}")
-    return out
 
 
 def _arm(value: object) -> str:

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from svip.files import FileError, JsonStateFile, checked_document
+from svip.files import FileError, JsonStateFile, checked_document, finite_numbers, floats
 
 FORMAT = "svip-held-account/1"
 FILE_NAME = "held_account.json"
@@ -58,12 +58,12 @@ def document(state: AccountState, episode: str, written_at: float | None = None)
         "format": FORMAT,
         "episode": episode,
         "grasps": {
-            name: {"arm": arm, "grasp": _floats(grasp), "half": _floats(half)}
+            name: {"arm": arm, "grasp": floats(grasp), "half": floats(half)}
             for name, (arm, grasp, half) in state.grasps.items()
         },
         "fallen": sorted(state.fallen),
         "rest": {
-            name: [[*_floats(c), float(yaw), *_floats(h)] for c, yaw, h in views]
+            name: [[*floats(c), float(yaw), *floats(h)] for c, yaw, h in views]
             for name, views in state.rest.items()
         },
         "written_at": time.time() if written_at is None else float(written_at),
@@ -108,14 +108,8 @@ def unusable(saved: SavedAccount, episode: str) -> str:
     return ""
 
 
-def _floats(values: np.ndarray) -> list[float]:
-    return [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
-
-
 def _finite(values: object, size: int, what: str = "half extents") -> np.ndarray:
-    out = np.asarray(values, dtype=float)
-    if out.shape != (size,) or not np.all(np.isfinite(out)):
-        raise ValueError(f"{what}: expected {size} finite numbers, got {values!r}")
+    out = finite_numbers(values, size, what)
     if what == "grasp" and not math.isclose(float(np.linalg.norm(out[3:])), 1.0, abs_tol=1e-3):
         raise ValueError(f"grasp: its quaternion is not a unit one: {values!r}")
     return out
