@@ -324,3 +324,16 @@ def svip_main(*argv: str) -> subprocess.CompletedProcess:
                 print(code, file=sys.stderr)
                 code = 1
     return subprocess.CompletedProcess(["svip", *argv], code or 0, out.getvalue(), err.getvalue())
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread() -> Iterator[None]:
+    """torch on one intra-op thread for a module (`pytest.mark.usefixtures`): as fast for the
+    small models of the unit tests, and immune to the slow-down of spinning worker threads when
+    the two cores are shared with other jobs."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -23,13 +23,7 @@ from svip.learning.policy import BimanualPolicy, PolicyConfig
 from svip.learning.policy_data import PolicyObservation
 from svip.learning.validator import FeasibilityValidator
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def manifest(**metrics: float) -> dict:

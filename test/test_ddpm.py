@@ -20,14 +20,7 @@ TRUE_MEAN = torch.zeros(2)
 TRUE_COV = (1.0 + SPREAD**2) * torch.eye(2)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """One intra-op thread: as fast for these small models, and immune to the slow-down of
-    spinning worker threads when the two cores are shared with other jobs."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def toy_data(n: int = 4000, seed: int = 0) -> torch.Tensor:

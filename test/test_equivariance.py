@@ -43,14 +43,7 @@ from svip.learning.vn_unet import TrajectoryModelConfig
 TOL = 1e-9
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """One intra-op thread: as fast for these small models, and immune to the slow-down of
-    spinning worker threads when the two cores are shared with other jobs."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(autouse=True)

@@ -11,13 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from svip.learning.fitting import fit_q_generator, fit_tau_generator, learning_config
 
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 H = 8

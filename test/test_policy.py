@@ -32,14 +32,7 @@ TINY = {
 }
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """One intra-op thread: as fast for these small models, and immune to the slow-down of
-    spinning worker threads when the two cores are shared with other jobs."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def box_cloud(centre: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:

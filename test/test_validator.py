@@ -36,14 +36,7 @@ START = np.concatenate([ARM_START, [1.0], ARM_START, [1.0]])
 MEET = START + np.array([0.25, 0.45, -0.35, 0, 0.3, 0, -0.8, -0.25, 0.45, -0.35, 0, 0.3, 0, -0.8])
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """One intra-op thread: as fast for these small models, and immune to the slow-down of
-    spinning worker threads when the two cores are shared with other jobs."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")
