@@ -10,10 +10,14 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import open3d as o3d
 import pytest
+from scipy.ndimage import find_objects
 
 import svip.perception.clouds as clouds
 import svip.perception.models as models
+import svip.perception.occlusion as occlusion
+from svip.cell import SETUP_NAMES
 from svip.cell.env import InsertionCell
 from svip.demos.scripts import task_script
 from svip.perception.camera import DepthCamera
@@ -166,3 +170,148 @@ def test_the_table_and_arms_are_voxelled_only_and_the_rest_is_filtered_as_before
             assert {tuple(p) for p in theirs} <= {tuple(p) for p in ours}
             added.append((len(ours) - len(theirs)) / len(theirs))
     assert 0 < np.mean(added) < 0.05
+
+
+# The frame's faster forms (a take of rows for a boolean cut, a column at a time for a
+# broadcast, each object's occlusion in its mask's window, the cell parts' voxel grid in
+# numpy): perceive gives what the former forms gave, bit for bit, on frames of every setup.
+
+
+def former_world_points(depth, K, T_world_cam):
+    """The former backprojection: the boolean cuts and one broadcast add."""
+    depth = np.asarray(depth)
+    mask = depth > 0
+    K = np.asarray(K, dtype=float)
+    du, dv = clouds._pixel_offsets(depth.shape, K)
+    z = depth[mask].astype(np.float64)
+    points = np.column_stack([du[mask] * z / K[0, 0], dv[mask] * z / K[1, 1], z])
+    T = np.asarray(T_world_cam, dtype=float)
+    world = points @ T[:3, :3].T
+    world += T[:3, 3]
+    return world, mask
+
+
+def open3d_voxels(points, voxel, max_cells_per_point=4):
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, np.float64)))
+    return np.asarray(cloud.voxel_down_sample(voxel).points).reshape(-1, 3)
+
+
+def in_order(points: np.ndarray) -> np.ndarray:
+    """The rows sorted (x, then y, then z): a cloud as a set of points."""
+    return points[np.lexsort(points.T[::-1])]
+
+
+@pytest.fixture(scope="module")
+def setup_frames(frames):
+    """Reset frames of every setup (seeds 0, 1) at 640x480 and 320x240, ideal and realistic,
+    and the mid-task frames above."""
+    out = list(frames)
+    trial = CONFIG.trial_camera(CONFIG.profile("realistic"), 0)
+    for setup in SETUP_NAMES:
+        for seed in (0, 1):
+            cell = InsertionCell()
+            cell.reset(setup, seed)
+            for size in ((640, 480), (320, 240)):
+                with DepthCamera(cell.model, CONFIG.camera_at(*size), CONFIG.labels) as camera:
+                    true = camera.capture(cell.data)
+                out += [true, trial.deliver(true)]
+    return out
+
+
+def test_perceive_gives_what_the_former_forms_gave(setup_frames, monkeypatch) -> None:
+    """Every output of perceive as with the former forms, bit for bit; the table's and the
+    arms' voxels the same points in another order. An object's refined mask lies in the
+    window its occlusion is found in (checked on the full refined image)."""
+    ours = [perceive(frame, CONFIG) for frame in setup_frames]
+    refined = []
+    refine, occluded = clouds.refine_masks, occlusion.occluded_fraction
+
+    def recorded(*args, **kwargs):
+        refined.append(refine(*args, **kwargs))
+        return refined[-1]
+
+    def whole_mask(depth, mask, margin_m, occluders=None, within=None):
+        label = np.unique(refined[-1][within][mask])
+        assert len(label) == 1
+        full = refined[-1] == label[0]
+        assert full.sum() == mask.sum()  # no pixel of it outside the window
+        return occluded(depth, full, margin_m, occluders)
+
+    monkeypatch.setattr(clouds, "_world_points", former_world_points)
+    monkeypatch.setattr(clouds, "voxel_grid", open3d_voxels)
+    monkeypatch.setattr(clouds, "refine_masks", recorded)
+    monkeypatch.setattr(clouds, "occluded_fraction", whole_mask)
+    reordered = 0
+    for frame, seen in zip(setup_frames, ours, strict=True):
+        former = perceive(frame, CONFIG)
+        assert seen.table_height == former.table_height
+        for part in (
+            "object_clouds",
+            "object_centres",
+            "object_yaw",
+            "object_half_extents",
+            "object_occlusion",
+            "gripper_clouds",
+            "gripper_centres",
+        ):
+            assert getattr(seen, part).keys() == getattr(former, part).keys()
+            for key, value in getattr(seen, part).items():
+                np.testing.assert_array_equal(value, getattr(former, part)[key])
+        np.testing.assert_array_equal(np.unique(seen.labels), np.unique(former.labels))
+        for label in np.unique(former.labels).tolist():
+            a = seen.scene_cloud[seen.labels == label]
+            b = former.scene_cloud[former.labels == label]
+            if label in CONFIG.cloud.unfiltered_labels:
+                np.testing.assert_array_equal(in_order(a), in_order(b))
+                reordered += not np.array_equal(a, b)
+            else:
+                np.testing.assert_array_equal(a, b)
+    assert reordered > 0  # the numpy grid ran (its order is not open3d's)
+
+
+def test_the_voxel_grid_keeps_open3ds_points() -> None:
+    """voxel_grid: open3d's voxels bit for bit, as sets, on random clouds dense and sparse
+    (the sparse ones by open3d itself), points on the voxels' bounds among them."""
+    rng = np.random.default_rng(11)
+    dense = sparse = 0
+    for _ in range(60):
+        voxel = float(rng.choice([0.003, 0.006, 0.01]))
+        n = int(rng.integers(1, 5000))
+        spread = rng.choice([0.02, 0.3, 2.0])
+        points = rng.uniform(-spread, spread, (n, 3))
+        points[: n // 4] = np.round(points[: n // 4] / voxel) * voxel  # on the bounds
+        ours = clouds.voxel_grid(points, voxel)
+        np.testing.assert_array_equal(in_order(ours), in_order(open3d_voxels(points, voxel)))
+        cells = np.prod(np.ptp(points, axis=0) / voxel + 2)
+        dense += cells <= 4 * n
+        sparse += cells > 16 * n
+    assert dense > 10 and sparse > 10
+    assert clouds.voxel_grid(np.empty((0, 3)), 0.01).shape == (0, 3)
+
+
+def test_an_objects_occlusion_in_a_window_is_its_occlusion(setup_frames) -> None:
+    """occluded_fraction of a window's mask (any window holding the object, at the image's
+    border too) is that of the whole image's mask."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    for frame in setup_frames[::3]:
+        labels = np.asarray(frame.labels)
+        arms = np.isin(labels, [Label.ROBOT, Label.GRIPPER_LEFT, Label.GRIPPER_RIGHT])
+        boxes = find_objects(labels)
+        for lab in CONFIG.cloud.object_labels:
+            if lab > len(boxes) or boxes[lab - 1] is None:
+                continue
+            rows, cols = boxes[lab - 1]
+            for _ in range(3):
+                grow = rng.integers(0, 40, 4)
+                window = (
+                    slice(max(rows.start - grow[0], 0), rows.stop + grow[1]),
+                    slice(max(cols.start - grow[2], 0), cols.stop + grow[3]),
+                )
+                whole = occlusion.occluded_fraction(frame.depth, labels == lab, 0.005, arms)
+                part = occlusion.occluded_fraction(
+                    frame.depth, labels[window] == lab, 0.005, arms, window
+                )
+                assert part == whole
+                checked += 1
+    assert checked > 30

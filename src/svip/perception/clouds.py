@@ -305,7 +305,8 @@ def _world_points(
     points, mask = camera_points(depth, np.asarray(K, dtype=float))
     T = np.asarray(T_world_cam, dtype=float)
     world = points @ T[:3, :3].T
-    world += T[:3, 3]
+    for i in range(3):  # a column at a time: the same sums, a third of a broadcast's cost
+        world[:, i] += T[i, 3]
     return world, mask
 
 
@@ -322,11 +323,11 @@ def filter_cloud(
         return EMPTY.copy()
     cloud = np.asarray(points, np.float64)
     voxel = params.voxel_size_of(label)
+    if not outliers:
+        return voxel_grid(cloud, voxel) if voxel > 0 else cloud
     if voxel > 0:
         o3d_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
         cloud = np.asarray(o3d_cloud.voxel_down_sample(voxel).points).reshape(-1, 3)
-    if not outliers:
-        return cloud
     neighbours = None
     if params.stat_nb_neighbors > 0 and len(cloud) > params.stat_nb_neighbors:
         neighbours = cKDTree(cloud).query(cloud, k=params.stat_nb_neighbors)
@@ -336,6 +337,39 @@ def filter_cloud(
     if params.radius_nb_points > 0 and keep.any():
         keep &= radius_inliers(cloud, keep, params.radius_nb_points, params.radius_m, neighbours)
     return cloud[keep]
+
+
+def voxel_grid(points: np.ndarray, voxel: float, max_cells_per_point: int = 4) -> np.ndarray:
+    """The points open3d's voxel_down_sample keeps, bit for bit (the mean of each voxel's
+    points, summed in their order; the voxels from the points' minimum less half a voxel),
+    in the order of the voxels' grid index instead of its hash map's; open3d's own where the
+    grid spans more than max_cells_per_point cells a point (a sparse cloud, for which the
+    counts' dense arrays cost more than its hash map).
+
+    Used for the clouds nothing computes on (the cell parts'): open3d's grid took most of a
+    640 x 480 frame's table cloud (110k points), numpy's columns and counts a half. The
+    filtered clouds keep open3d's order, in which their means, axes and filters are summed."""
+    if len(points) == 0:
+        return EMPTY.copy()
+    columns = [np.ascontiguousarray(points[:, i]) for i in range(3)]  # reductions along
+    cells, sizes = [], []  # an (N, 3) array's first axis cost ten times a column's
+    for column in columns:
+        low = column.min() - voxel * 0.5
+        cell = np.floor((column - low) / voxel).astype(np.intp)
+        cells.append(cell)
+        sizes.append(int(cell.max()) + 1)
+    total = sizes[0] * sizes[1] * sizes[2]
+    if total > max_cells_per_point * len(points):
+        o3d_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+        return np.asarray(o3d_cloud.voxel_down_sample(voxel).points).reshape(-1, 3)
+    key = (cells[0] * sizes[1] + cells[1]) * sizes[2] + cells[2]
+    counts = np.bincount(key, minlength=total)
+    occupied = np.flatnonzero(counts)
+    out = np.empty((len(occupied), 3))
+    n = counts[occupied].astype(np.float64)
+    for i, column in enumerate(columns):
+        out[:, i] = np.bincount(key, column, total)[occupied] / n
+    return out
 
 
 def statistical_inliers(distances: np.ndarray, std_ratio: float) -> np.ndarray:
@@ -465,7 +499,11 @@ def _ramp(seed: np.ndarray, candidates: np.ndarray, heights: np.ndarray, step: f
 
 
 def refine_masks(
-    labels: np.ndarray, heights: np.ndarray, valid: np.ndarray, params: CloudParams
+    labels: np.ndarray,
+    heights: np.ndarray,
+    valid: np.ndarray,
+    params: CloudParams,
+    boxes: list[tuple[slice, slice] | None] | None = None,
 ) -> np.ndarray:
     """The label image with each object's mask made consistent with the depth, as a
     segmenter's masks err at their borders (eroded or dilated by a few pixels):
@@ -479,15 +517,17 @@ def refine_masks(
       away from the arms (its raised end when it leans on something: a gripper above stands a
       step higher, and a finger's face seen aslant lies next to the gripper's pixels).
     `heights` (H, W) are the pixels' heights above the table plane, `valid` where the depth
-    is. Gripper and arm pixels are left as labelled (their depth tells nothing)."""
+    is, `boxes` find_objects(labels) where the caller has them. Gripper and arm pixels are
+    left as labelled (their depth tells nothing). An object's refined mask lies within its
+    `refined_window`."""
     out = labels.copy()
     clearance = params.table_clearance_m
-    boxes = find_objects(labels)  # each label's bounding box (None: no pixel), in one pass
+    if boxes is None:
+        boxes = find_objects(labels)  # each label's bounding box (None: no pixel), in one pass
     for key, obj in params.objects:
-        if obj > len(boxes) or boxes[obj - 1] is None:
+        window = refined_window(boxes, obj, params, labels.shape)
+        if window is None:
             continue
-        # the mask's bounding box and a frame of mask_growth_px + 1: all it may grow into
-        window = _framed(boxes[obj - 1], params.mask_growth_px + 1, labels.shape)
         labels_w, heights_w, out_w = labels[window], heights[window], out[window]  # out_w: a
         above = valid[window] & (heights_w > clearance)  # view, written through
         free = above & ((labels_w == Label.TABLE) | (labels_w == Label.BACKGROUND))
@@ -522,6 +562,20 @@ def refine_masks(
     return out
 
 
+def refined_window(
+    boxes: list[tuple[slice, slice] | None],
+    label: int,
+    params: CloudParams,
+    shape: tuple[int, ...],
+) -> tuple[slice, slice] | None:
+    """The window refine_masks works an object's mask in (None: no pixel of the label): its
+    bounding box among `boxes` (find_objects') and a frame of mask_growth_px + 1, all it
+    may grow into."""
+    if label > len(boxes) or boxes[label - 1] is None:
+        return None
+    return _framed(boxes[label - 1], params.mask_growth_px + 1, shape)
+
+
 def _framed(box: tuple[slice, slice], margin: int, shape: tuple[int, ...]) -> tuple[slice, slice]:
     """A bounding box (find_objects') with `margin` pixels more each side, within the image."""
     rows, cols = box
@@ -542,12 +596,16 @@ def label_clouds(
     of the labels in `unfiltered` voxel-downsampled only."""
     # one stable sort groups the points by label in their order, as points[point_labels ==
     # lab] would give each group, without a pass over every point per label
+    # (np.take of rows: a quarter of the cost of indexing with the same rows)
     order = np.argsort(point_labels, kind="stable")
     counts = np.bincount(point_labels, minlength=max(labels, default=0) + 1)
     ends = np.cumsum(counts)
     return {
         lab: filter_cloud(
-            points[order[ends[lab] - counts[lab] : ends[lab]]], params, lab, lab not in unfiltered
+            np.take(points, order[ends[lab] - counts[lab] : ends[lab]], axis=0),
+            params,
+            lab,
+            lab not in unfiltered,
         )
         for lab in labels
     }
@@ -684,16 +742,19 @@ def perceive(frame: Frame, config: Any) -> Perception:
         raise ValueError(
             f"perceive: expected a PerceptionConfig or CloudParams, got {type(config).__name__}"
         )
-    points, mask = backproject(frame.depth, frame.K, frame.T_world_cam)
-    if len(points) == 0:
+    points, mask = _world_points(frame.depth, frame.K, frame.T_world_cam)  # a Frame's arrays
+    if len(points) == 0:  # were validated when it was made
         raise ValueError("depth: no valid pixel in the frame (all missing)")
     pixel_labels = np.asarray(frame.labels)
     table_z = points[:, 2][pixel_labels[mask] == Label.TABLE]
     table_height = float(np.median(table_z)) if len(table_z) else None
-    if table_height is not None and params.table_clearance_m > 0:
+    # each label's bounding box, in one pass: where an object's mask is refined and found
+    boxes = find_objects(pixel_labels)
+    refined = table_height is not None and params.table_clearance_m > 0
+    if refined:
         heights = np.zeros(mask.shape)
         heights[mask] = points[:, 2] - table_height
-        pixel_labels = refine_masks(pixel_labels, heights, mask, params)
+        pixel_labels = refine_masks(pixel_labels, heights, mask, params, boxes)
     wanted = (
         set(params.scene_labels)
         | set(params.object_labels)
@@ -738,13 +799,17 @@ def perceive(frame: Frame, config: Any) -> Perception:
         ):  # resting, spread past its footprint: its mask bled onto a neighbour
             cloud = trim_to_footprint(cloud, footprint, params.held_trim_m, params.overflow_m)
             box = measure_object(cloud, gripper_clouds, table_height, params)
-        occlusion = (
-            None
-            if box is None
-            else occluded_fraction(
-                frame.depth, pixel_labels == lab, params.occlusion_margin_m, arms
+        occlusion = None
+        if box is not None:  # its pixels are within its (refined) mask's window
+            window = (
+                refined_window(boxes, lab, params, pixel_labels.shape)
+                if refined
+                else (boxes[lab - 1] if lab <= len(boxes) else None)
             )
-        )
+            if window is not None:
+                object_mask = pixel_labels[window] == lab
+                margin = params.occlusion_margin_m
+                occlusion = occluded_fraction(frame.depth, object_mask, margin, arms, window)
         if box is not None and occlusion:
             resting = resting_floor(cloud, gripper_clouds, table_height, params) is not None
             box, cloud = measure_hidden_object(key, cloud, box, pixels, resting, params)

@@ -11,7 +11,11 @@ from scipy.ndimage import binary_dilation
 
 
 def occluded_fraction(
-    depth: np.ndarray, mask: np.ndarray, margin_m: float, occluders: np.ndarray | None = None
+    depth: np.ndarray,
+    mask: np.ndarray,
+    margin_m: float,
+    occluders: np.ndarray | None = None,
+    within: tuple[slice, slice] | None = None,
 ) -> float | None:
     """Fraction of the pixels just around `mask` that show a surface nearer than the object.
 
@@ -20,12 +24,22 @@ def occluded_fraction(
     grippers: where a segmenter's mask ends on a gripper, the object may go on under its
     fingers at the same depth); ring pixels outside the image count as occluding (the object
     is cut by the image border). None when the mask is empty.
+
+    `within` (a window of the image: row and column slices with steps of 1) says that every
+    pixel of the object lies in it; `mask` is then the window's (a frame's object is found in
+    its bounding box, not in the whole image, and the rest is as with the whole mask).
     """
-    if mask.shape != depth.shape:
-        raise ValueError(f"mask shape {mask.shape} differs from depth {depth.shape}")
+    window = depth[within] if within is not None else depth
+    if mask.shape != window.shape:
+        raise ValueError(f"mask shape {mask.shape} differs from depth {window.shape}")
     rows, cols = np.nonzero(mask)
     if len(rows) == 0:
         return None
+    if within is not None:
+        rows, cols = rows + (within[0].start or 0), cols + (within[1].start or 0)
+        full = np.zeros(depth.shape, bool)
+        full[within] = mask
+        mask = full
     # Work on the mask's bounding box with a one-pixel frame (padded beyond the image).
     r0, r1, c0, c1 = rows.min() - 1, rows.max() + 2, cols.min() - 1, cols.max() + 2
     pad = ((max(0, -r0), max(0, r1 - depth.shape[0])), (max(0, -c0), max(0, c1 - depth.shape[1])))
