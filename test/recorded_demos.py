@@ -32,12 +32,17 @@ def run_svip(*command: str, timeout: float = 300, **kwargs) -> subprocess.Comple
     )
 
 
-def svip(*command: str) -> str:
-    """Run `svip COMMAND...` (run_svip); its stdout, or a failed assertion with what it
-    printed."""
-    done = run_svip(*command)
+def svip_ok(*command: str, timeout: float = 600, **kwargs) -> subprocess.CompletedProcess:
+    """Run `svip COMMAND...` (run_svip); what it gave, or a failed assertion with what it
+    printed when it did not exit 0."""
+    done = run_svip(*command, timeout=timeout, **kwargs)
     assert done.returncode == 0, f"svip {command[0]} failed:\n{done.stdout}\n{done.stderr}"
-    return done.stdout
+    return done
+
+
+def svip(*command: str) -> str:
+    """Run `svip COMMAND...` (svip_ok, 5 min at most); its stdout."""
+    return svip_ok(*command, timeout=300).stdout
 
 
 def run_base(base: Path) -> Path:

@@ -8,14 +8,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from conftest import svip_main
-from recorded_demos import ROOT, record_demos
+from recorded_demos import record_demos, run_svip
 
 from svip.bags import read_episode
 from svip.baselines.act import ACTConfig, ACTPolicy
@@ -32,10 +31,7 @@ OBJECTS = ["peg", "socket"]
 
 
 def svip(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "svip.cli", *args],
-        cwd=ROOT, capture_output=True, text=True, timeout=timeout,
-    )  # fmt: skip
+    return run_svip(*args, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

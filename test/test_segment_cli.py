@@ -6,13 +6,12 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from conftest import svip_main
 from pddl.parser.domain import DomainParser
-from recorded_demos import ROOT, record_demos
+from recorded_demos import record_demos, run_svip
 
 from svip.planning.demonstration_models import pose7_to_matrix
 from svip.planning.skill_grasps import GraspTolerance, SkillGrasps
@@ -25,13 +24,7 @@ SKELETON = ["transit", "pick", "transfer", "transit", "pick", "transfer", "inser
 
 
 def svip(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "svip.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
-    )
+    return run_svip(*args, timeout=300)
 
 
 @pytest.fixture(scope="module")

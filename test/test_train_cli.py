@@ -4,13 +4,11 @@ checkpoints, and svip eval --skill insert on the cell (real MuJoCo, real percept
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from recorded_demos import ROOT, record_demos, segmented_skills
+from recorded_demos import record_demos, segmented_skills, svip_ok
 
 from svip.learning.checkpoint import load_model, manifest_path
 from svip.learning.skill_models import LearnedSkillModels
@@ -27,15 +25,6 @@ PART_KINDS = {
 }
 
 
-def svip(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    done = subprocess.run(
-        [sys.executable, "-m", "svip.cli", *args],
-        cwd=ROOT, capture_output=True, text=True, timeout=timeout,
-    )  # fmt: skip
-    assert done.returncode == 0, f"svip {args[0]} failed:\n{done.stdout}\n{done.stderr}"
-    return done
-
-
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory) -> dict[str, Path]:
     # the session's demonstrations and their segmentation (shared with the planner's tests;
@@ -43,7 +32,7 @@ def trained(tmp_path_factory) -> dict[str, Path]:
     demos = record_demos(tmp_path_factory.getbasetemp(), 2)
     skills = segmented_skills(tmp_path_factory.getbasetemp(), 2)
     models = tmp_path_factory.mktemp("train") / "models"
-    done = svip(
+    done = svip_ok(
         "train", "--quick", "--max-steps", "40", "--demos", str(demos), "--skills", str(skills),
         "--out", str(models),
     )  # fmt: skip
@@ -115,7 +104,7 @@ def test_learned_skill_models_answer_the_planner_interface(trained) -> None:
 
 def test_eval_skill_writes_the_trials(trained, tmp_path) -> None:
     out = tmp_path / "eval.json"
-    done = svip(
+    done = svip_ok(
         "eval", "--skill", "insert", "--trials", "2", "--timeout", "0.5",
         "--models", str(trained["models"]), "--skills", str(trained["skills"]),
         "--json", str(out),

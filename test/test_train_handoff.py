@@ -6,12 +6,10 @@ policy), and `svip eval --skill handoff` runs its policy in the handoff's cell."
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from recorded_demos import ROOT, record_handoff_demos, segmented_handoff
+from recorded_demos import record_handoff_demos, segmented_handoff, svip_ok
 
 from svip.learning.checkpoint import load_model
 from svip.learning.skill_data import read_skill_episodes, skill_samples, skill_trajectories
@@ -28,15 +26,6 @@ PART_KINDS = {
 }
 
 
-def svip(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    done = subprocess.run(
-        [sys.executable, "-m", "svip.cli", *args],
-        cwd=ROOT, capture_output=True, text=True, timeout=timeout,
-    )  # fmt: skip
-    assert done.returncode == 0, f"svip {args[0]} failed:\n{done.stdout}\n{done.stderr}"
-    return done
-
-
 @pytest.fixture(scope="module")
 def handoff_data(tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.getbasetemp()
@@ -46,7 +35,7 @@ def handoff_data(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="module")
 def trained(handoff_data, tmp_path_factory) -> dict:
     models = tmp_path_factory.mktemp("train-handoff") / "models"
-    done = svip(
+    done = svip_ok(
         "train", "--skill", "handoff", "--quick", "--max-steps", "40",
         "--demos", str(handoff_data["demos"]), "--skills", str(handoff_data["skills"]),
         "--out", str(models),
@@ -108,7 +97,7 @@ def test_quick_training_of_the_handoff_writes_every_part(trained) -> None:
 
 def test_eval_runs_the_handoff_policy_in_the_handoff_cell(trained, tmp_path) -> None:
     out = tmp_path / "eval.json"
-    done = svip(
+    done = svip_ok(
         "eval", "--skill", "handoff", "--trials", "1", "--timeout", "0.5",
         "--models", str(trained["models"]), "--skills", str(trained["skills"]),
         "--json", str(out),
