@@ -445,8 +445,7 @@ def fit_object_box(
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     local = points @ R  # coordinates along (axis, normal, z)
     p = params.box_percentile
-    lo = np.percentile(local, p, axis=0)
-    hi = np.percentile(local, 100 - p, axis=0)
+    lo, hi = np.percentile(local, [p, 100 - p], axis=0)  # one partition: the same values
     if floor_z is not None and floor_z < lo[2]:
         lo[2] = floor_z
     return ObjectBox(centre=R @ ((lo + hi) / 2), half_extents=(hi - lo) / 2, yaw=yaw)

@@ -35,11 +35,8 @@ def occluded_fraction(
     rows, cols = np.nonzero(mask)
     if len(rows) == 0:
         return None
-    if within is not None:
-        rows, cols = rows + (within[0].start or 0), cols + (within[1].start or 0)
-        full = np.zeros(depth.shape, bool)
-        full[within] = mask
-        mask = full
+    top, left = (within[0].start or 0, within[1].start or 0) if within is not None else (0, 0)
+    rows, cols = rows + top, cols + left
     # Work on the mask's bounding box with a one-pixel frame (padded beyond the image).
     r0, r1, c0, c1 = rows.min() - 1, rows.max() + 2, cols.min() - 1, cols.max() + 2
     pad = ((max(0, -r0), max(0, r1 - depth.shape[0])), (max(0, -c0), max(0, c1 - depth.shape[1])))
@@ -47,7 +44,10 @@ def occluded_fraction(
     outside = np.pad(np.zeros(depth[crop].shape, bool), pad, constant_values=True)
     if occluders is not None:
         outside |= np.pad(np.asarray(occluders, bool)[crop], pad, constant_values=False)
-    sub_mask = np.pad(mask[crop], pad, constant_values=False)
+    # the mask's pixels in the crop (the crop may reach a pixel past the window: not the mask's)
+    cut = np.zeros(depth[crop].shape, bool)
+    cut[rows - crop[0].start, cols - crop[1].start] = True
+    sub_mask = np.pad(cut, pad, constant_values=False)
     sub_depth = np.pad(depth[crop], pad, constant_values=0.0)
     ring = binary_dilation(sub_mask) & ~sub_mask
     nearest = float(sub_depth[sub_mask & (sub_depth > 0)].min(initial=np.inf))
