@@ -65,7 +65,9 @@ def graph(tmp_path_factory):
 
 
 class FakeCell:
-    """Publishes joint states and a labelled scene cloud at 50 Hz; counts received actions."""
+    """Publishes joint states and a labelled scene cloud at 50 Hz, the cloud's frame stamped
+    `lag` seconds before the joint state beside it (`frozen`: every joint state, and the
+    cloud, stamped then: a lock-stepped cell that does not step); counts received actions."""
 
     def __init__(self, node) -> None:
         rng = np.random.default_rng(1)
@@ -78,6 +80,8 @@ class FakeCell:
         self.points = node.create_publisher(PointCloud2, "perception/points", SENSOR)
         self.actions: list[list[float]] = []
         self.sent = 0  # rounds of a joint state and a cloud published
+        self.lag = 0.0
+        self.frozen: float | None = None
         self.lock = threading.Lock()
         # The count must see every action: the reader keeps far more than the runner's COMMAND
         # depth (50), so a test executor starved for a second on a loaded machine (as in a
@@ -117,7 +121,9 @@ class FakeCell:
 
     def loop(self) -> None:
         while not self.stop.is_set():
-            self.joints.publish(conv.cell_joint_state(time.time() % 1000, START))
+            now = time.time() % 1000 if self.frozen is None else self.frozen
+            self.joints.publish(conv.cell_joint_state(now, START))
+            self.cloud.header.stamp = conv.to_stamp(now - self.lag)
             self.points.publish(self.cloud)
             self.sent += 1
             time.sleep(0.02)
@@ -202,5 +208,62 @@ def test_the_monitors_report_of_the_effect_stops_the_run(ros_node, graph) -> Non
     finally:
         server.destroy()
         ros_node.destroy_service(service)
+        cell.stop.set()
+        cell.thread.join()
+
+
+class FeedbackHook(list):
+    """The run's feedback, calling `hook` with each message as it comes."""
+
+    def __init__(self, hook) -> None:
+        super().__init__()
+        self.hook = hook
+
+    def append(self, item) -> None:
+        super().append(item)
+        self.hook(item)
+
+
+def test_each_action_waits_for_its_steps_joint_state_and_a_fresh_view(ros_node, graph) -> None:
+    """An action is computed from a joint state newer than the last action's, with a view no
+    more than max_view_age_s (0.18 s of the cell's clock) older: while either is missing the
+    runner sends nothing and its deadline moves on; once both come it acts. Through the
+    lock-stepped graph the runner's ticks read one joint state twice and acted on views a
+    median 0.16 s old, and the peg came to the pin stopping on the way (docs/decisions.md,
+    "The graph's insertion, stepped and watched as in process")."""
+    cell = FakeCell(ros_node)
+    seen: dict[str, int] = {}  # the run's actions (its feedback's count) when each phase ended
+
+    def on_feedback(msg) -> None:
+        # 0-1.5 s: the cell does not step (one joint state); 1.5-3 s: it steps, every view
+        # half a second old; then as it should be (the goal's own deadline is 1.0 s)
+        if "frozen" not in seen and msg.elapsed_s >= 1.5:
+            seen["frozen"] = msg.steps
+            cell.lag, cell.frozen = 0.5, None
+        elif "frozen" in seen and "stale" not in seen and msg.elapsed_s >= 3.0:
+            seen["stale"] = msg.steps
+            cell.lag = 0.0
+
+    try:
+        cell.wait_matched()
+        run_goal(ros_node, RunSkill.Goal(skill="insert", timeout_s=0.5))  # matches feedback
+        cell.frozen = time.time() % 1000
+        wait_for(lambda: cell.sent >= 5, 30, "the frozen cell's joint states")
+        feedback = FeedbackHook(on_feedback)
+        probe = RunSkill.Goal(skill="no_such_skill", timeout_s=0.5)
+        client = answered_action_client(ros_node, RunSkill, "run_skill", probe)
+        accepted, result = action_result(
+            client, RunSkill.Goal(skill="insert", timeout_s=1.0), 60, feedback
+        )
+        assert accepted and "stale" in seen, (seen, result.message)
+        # one action per joint state: the frozen one's, and one of before it still on its way
+        # (the count of sent ones is not of delivered ones); without the rule ~75 in 1.5 s
+        assert 1 <= seen["frozen"] <= 2, f"{seen['frozen']} actions from one joint state"
+        assert seen["stale"] == seen["frozen"], "actions went out from a stale view"
+        assert result.reason == "deadline" and result.steps > seen["stale"]
+        assert "joint state" in result.message and "view" in result.message, result.message
+        assert result.elapsed_s >= 3.0
+        print(f"runner: {result.message} in {result.elapsed_s:.2f} s")
+    finally:
         cell.stop.set()
         cell.thread.join()

@@ -22,6 +22,8 @@
     min_cloud_points: 10             # fewer points of an object: it is not seen in that cloud
     clip_grippers: true              # gripper commands into [0, 1] (joint limits: the bridge's on_limit)
     max_joint_age_s: 2.0             # joint_states silent this long during a run (the bridge lost): the run ends (reason error), no more actions
+    max_view_age_s: 0.18             # no action while the newest cloud's frame is older than this behind the newest joint state (their stamps, the cell's clock): in process the policy's view is 0.06-0.14 s old (the realistic latency, the 10 Hz camera), plus a control step
+    max_wait_s: 10.0                 # each action from a joint state newer than the last action's and a view within max_view_age_s; the run waits for them (its deadline moved on by each wait) up to this many wall seconds, then acts on what it has; below the planner's service_timeout_s (20), its margin on the runner's deadline
     feedback_period_s: 0.2           # feedback (steps, elapsed) this often (wall seconds), also while no action goes out
     threads: 1                       # torch threads: 1 keeps chunk latency low (2 threads on a busy
                                      # 2-core machine: ~300 ms per diffusion chunk instead of ~15 ms)

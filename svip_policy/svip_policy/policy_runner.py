@@ -9,7 +9,22 @@ the action layout) and the object clouds cut by label out of `perception/points`
 segmented cloud, in frame `world`, or in the camera's optical frame, brought into the world by
 /top/camera_pose: svip_ros.frames; each object's label as config/objects.yaml declares it, e.g.
 peg 5, socket 6).
-An object not in the latest cloud keeps its last seen points. It stops when
+An object not in the latest cloud keeps its last seen points.
+
+Each action is computed as in the in-process cell, one per control step from what that step
+shows: from a joint state newer (its stamp, the cell's clock) than the one the last action was
+computed from, and with the newest cloud's frame taken no more than max_view_age_s before it.
+Otherwise no action goes out and the run waits, its deadline moved on by the wait, up to
+max_wait_s of wall time in a run (then it acts on what it has). Why: the policy's input is
+its last two joint states and the clouds; in process they are a control step apart and the
+frame 0.06-0.14 s old (the realistic profile's latency, the 10 Hz camera). Through the
+lock-stepped graph, which steps once per action as fast as actions come, on a loaded machine
+the runner's ticks read the same joint state twice or skipped steps and its views were a
+median 0.16 s (up to 0.32 s) old at the monitor, 2 in 5 frames skipped; the peg came to the
+pin slowly, stopping on the way, and the effect watch read a stop 14-19 mm short as a jam
+(docs/decisions.md, "The graph's insertion, stepped and watched as in process"). A
+lock-stepped bridge does not step while the runner waits; a real-time one (the real cell)
+holds the last command. It stops when
 - the scene graph monitor reports the sub-goal (`subgoal`, sent to its wait_for_subgoal action:
   by default `(DoneBiOp insert)`, the skill's observable effect seen in perception), reason
   "subgoal";
@@ -65,6 +80,8 @@ class Observations:
     joints: np.ndarray | None = None
     clouds: dict[str, np.ndarray] | None = None
     joints_at: float | None = None  # monotonic time the latest joint state came
+    joints_stamp: float | None = None  # the cell's clock (s) of the latest joint state
+    cloud_stamp: float | None = None  # ... and of the latest cloud's frame
 
     def ready(self, objects: list[str]) -> bool:
         return (
@@ -124,11 +141,19 @@ class PolicyRunnerNode(Node):
         self.max_joint_age = float(
             declare(self, "max_joint_age_s", 2.0, "joint_states silent this long: stop")
         )
+        self.max_view_age = float(
+            declare(self, "max_view_age_s", 0.18, "no action from an older view (cell s)")
+        )
+        self.max_wait = float(
+            declare(self, "max_wait_s", 10.0, "wall s a run may wait for a step's inputs")
+        )
         set_threads(int(declare(self, "threads", 1, "torch threads")))
-        positive = (self.rate_hz, self.default_timeout, self.feedback_period, self.max_joint_age)
-        if not min(positive) > 0:
+        positive = (self.rate_hz, self.default_timeout, self.feedback_period, self.max_joint_age,
+                    self.max_view_age)  # fmt: skip
+        if not min(positive) > 0 or not self.max_wait >= 0:
             raise ValueError(
-                "rate_hz, default_timeout_s, feedback_period_s and max_joint_age_s must be positive"
+                "rate_hz, default_timeout_s, feedback_period_s, max_joint_age_s and "
+                "max_view_age_s must be positive, max_wait_s not negative"
             )
         registry = find_skills()
         self.skills: dict[str, LoadedSkill] = {}
@@ -205,6 +230,7 @@ class PolicyRunnerNode(Node):
         with self.lock:
             self.obs.joints = joints
             self.obs.joints_at = received
+            self.obs.joints_stamp = conv.from_stamp(msg.header.stamp)
 
     def read_joints(self) -> None:
         """The joint states come since the last read (the newest is kept)."""
@@ -223,6 +249,7 @@ class PolicyRunnerNode(Node):
                 seen[name] = points[mask]
         with self.lock:
             self.obs.clouds = {**(self.obs.clouds or {}), **seen}
+            self.obs.cloud_stamp = conv.from_stamp(msg.header.stamp)
 
     def joints_silence(self, now: float) -> float | None:
         """Seconds since the latest joint state when more than max_joint_age_s, else None."""
@@ -237,6 +264,24 @@ class PolicyRunnerNode(Node):
             if not self.obs.ready(objects):
                 return None
             return self.obs.joints.copy(), [self.obs.clouds[n] for n in objects]
+
+    def joints_stamp(self) -> float | None:
+        with self.lock:
+            return self.obs.joints_stamp
+
+    def not_ready(self, last: float | None) -> str:
+        """Why this control step's inputs are not there yet ("": they are): no joint state
+        newer than `last` (the stamp the last action was computed from), or a view older than
+        max_view_age_s behind the newest joint state."""
+        with self.lock:
+            joints, cloud = self.obs.joints_stamp, self.obs.cloud_stamp
+        if joints is None:
+            return ""
+        if last is not None and joints <= last:
+            return "joint state"
+        if cloud is not None and joints - cloud > self.max_view_age:
+            return "view"
+        return ""
 
     # -- the action -------------------------------------------------------------------------
     def on_goal(self, _request) -> GoalResponse:
@@ -280,7 +325,9 @@ class PolicyRunnerNode(Node):
         skill = self.skill_of(goal)
         skill.runner.reset(check_seed(goal.seed))
         flags = StopFlags()
-        monitor_goal = self._ask_monitor(skill.subgoal, deadline - time.monotonic(), flags)
+        # the monitor watches for as long as the run may last (its deadline moved by waits)
+        longest = deadline - time.monotonic() + self.max_wait
+        monitor_goal = self._ask_monitor(skill.subgoal, longest, flags)
         try:
             return self._stream(goal_handle, skill, started, deadline, flags)
         finally:
@@ -294,16 +341,25 @@ class PolicyRunnerNode(Node):
     ):
         period, steps, next_tick = 1.0 / self.rate_hz, 0, time.monotonic()
         next_feedback = started + self.feedback_period
+        waited, waiting, last = 0.0, "", time.monotonic()  # waiting: for what ("": not)
+        waits = {"joint state": 0, "view": 0}  # waits begun, by what they waited for
+        used = None  # the stamp of the joint state the last action was computed from
         while True:
             now = time.monotonic()
+            if waiting:  # the deadline moves on by the wait, up to max_wait_s in a run
+                grown = min(now - last, self.max_wait - waited)
+                waited, deadline = waited + grown, deadline + grown
+            last = now
             if goal_handle.is_cancel_requested:
                 return self._finish(goal_handle, started, steps, "canceled", "canceled")
             if flags.subgoal:
-                return self._finish(goal_handle, started, steps, "subgoal", flags.note)
+                return self._finish(
+                    goal_handle, started, steps, "subgoal", flags.note, waited, waits
+                )
             if now >= deadline:
-                waiting = "" if steps else " (no observations: joint_states and object clouds)"
-                text = f"deadline passed after {now - started:.2f} s, {steps} actions{waiting}"
-                return self._finish(goal_handle, started, steps, "deadline", text)
+                unseen = "" if steps else " (no observations: joint_states and object clouds)"
+                text = f"deadline passed after {now - started:.2f} s, {steps} actions{unseen}"
+                return self._finish(goal_handle, started, steps, "deadline", text, waited, waits)
             silent = self.joints_silence(now)
             if silent is not None:
                 text = (
@@ -312,7 +368,13 @@ class PolicyRunnerNode(Node):
                 )
                 return self._finish(goal_handle, started, steps, "error", text)
             obs = self.observation(skill.objects)
-            if obs is not None:
+            missing = self.not_ready(used) if obs is not None else ""
+            if missing and waited < self.max_wait:
+                waits[missing] += 0 if waiting == missing else 1
+                waiting = missing
+            elif obs is not None:
+                waiting = ""
+                used = self.joints_stamp()
                 action = skill.runner.step(*obs)
                 if self.clip_grippers:
                     action[GRIPPERS] = np.clip(action[GRIPPERS], 0.0, 1.0)
@@ -324,8 +386,12 @@ class PolicyRunnerNode(Node):
                     RunSkill.Feedback(steps=steps, elapsed_s=now - started)
                 )
                 next_feedback = max(next_feedback + self.feedback_period, now)
-            next_tick = max(next_tick + period, time.monotonic())  # late: do not catch up
-            time.sleep(max(0.0, min(next_tick, deadline) - time.monotonic()))
+            if waiting:  # looked for again soon: the step's inputs may come any moment
+                wake = time.monotonic() + period / 10
+            else:
+                next_tick = max(next_tick + period, time.monotonic())  # late: do not catch up
+                wake = next_tick
+            time.sleep(max(0.0, min(wake, deadline) - time.monotonic()))
 
     def _ask_monitor(self, subgoal: str, timeout: float, flags: StopFlags):
         if not subgoal:
@@ -354,7 +420,22 @@ class PolicyRunnerNode(Node):
         sent.add_done_callback(on_accepted)
         return sent
 
-    def _finish(self, goal_handle, started: float, steps: int, reason: str, text: str):
+    def _finish(
+        self,
+        goal_handle,
+        started: float,
+        steps: int,
+        reason: str,
+        text: str,
+        waited: float = 0.0,
+        waits: dict[str, int] | None = None,
+    ):
+        if waits and any(waits.values()):
+            text += (
+                f"; waited {waited:.1f} s for this step's inputs ("
+                + ", ".join(f"a {what} {n} times" for what, n in waits.items() if n)
+                + ")"
+            )
         result = RunSkill.Result(
             success=reason == "subgoal",
             timed_out=reason == "deadline",
