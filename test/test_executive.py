@@ -5,6 +5,7 @@ as it then is."""
 from __future__ import annotations
 
 import contextlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -93,6 +94,65 @@ def test_a_slipped_grasp_is_noticed_and_the_object_picked_again(executive_parts)
     assert result.replans >= 1 and len(result.plans) >= 2
     assert "pick(right,peg)" in result.plans[1].skeleton()  # the peg is picked again
     assert result.success, result.message
+
+
+class HidingCell(InProcessCell):
+    """The simulated cell, where `obj` is not seen while it rests on the table with a
+    gripper within `near_m` of it (an injected occlusion: the arm over it hides it, as the
+    handoff's cube was unseen as half its picks began)."""
+
+    def __init__(self, bridge: CellBridge, obj: str, near_m: float = 0.15) -> None:
+        super().__init__(bridge)
+        self.obj, self.near_m = obj, near_m
+        self.hidden = 0
+
+    def observe(self):
+        scene, seen = super().observe()
+        at = self.bridge.cell.data.body(self.obj).xpos
+        grippers = gripper_poses(scene.q).values()
+        near = any(np.linalg.norm(g.position - at) < self.near_m for g in grippers)
+        if at[2] < 0.03 and near and self.obj in scene.objects:
+            objects = {n: o for n, o in scene.objects.items() if n != self.obj}
+            scene = replace(scene, objects=objects)
+            self.hidden += 1
+        return scene, seen
+
+
+class PickedPeg(Exception):
+    pass
+
+
+def test_a_pick_fixes_its_grasp_on_the_last_resting_view(executive_parts) -> None:
+    """The peg unseen as its pick begins (the gripper over it) still gets a held account,
+    fixed from where it was last seen resting before anything moved it, and that account puts
+    the lifted peg where the simulator has it (read by the test only). Taken from the view at
+    the pick, there was no account at all."""
+    planner, policies, effects = executive_parts
+    bridge = CellBridge("id", 0, on_limit="clip")
+    try:
+        cell = HidingCell(bridge, "peg")
+        executive = Executive(planner, cell, policies, effects=effects)
+        picked: dict = {}
+        pick = executive._pick
+
+        def recorded(step) -> None:
+            pick(step)
+            if step.arguments["?o"] == "peg":
+                held = executive.holding.held.get(step.arm)
+                grippers = gripper_poses(cell.joint_positions())
+                picked["account"] = None if held is None else held[1].at(grippers[step.arm])
+                picked["truth"] = bridge.cell.data.body("peg").xpos.copy()
+                raise PickedPeg  # the test ends the run here
+
+        executive._pick = recorded
+        with contextlib.suppress(PickedPeg):
+            executive.run(seed=0)
+    finally:
+        bridge.close()
+    assert cell.hidden > 0  # the peg was hidden at its pick
+    assert picked.get("account") is not None, picked
+    off = np.linalg.norm(picked["account"].centre - picked["truth"])
+    assert off < 0.015, (picked["account"].centre, picked["truth"])
 
 
 def test_an_arm_in_the_others_way_is_moved_aside_and_brought_back(executive_parts) -> None:

@@ -765,9 +765,16 @@ class Executive:
 
     def _pick(self, step: PlanStep) -> None:
         arm, obj = step.arm, step.arguments["?o"]
+        # The grasp is fixed against the object as last seen resting while nothing had moved
+        # it (`resting`, kept by `observe` while it is untouched): here, with the gripper over
+        # it, the arm hides it (in half the handoff's dev trials no resting view, so no held
+        # account), or leaves a fragment of it. An object moved since (a failed pick) is
+        # taken as seen now. The view is of the old place once it is picked: dropped.
+        untouched = obj not in self.touched
+        now = self.observe().objects.get(obj)
+        before = self.resting.pop(obj, now) if untouched else now
         self.touched.add(obj)
         self.unchecked.pop(obj, None)  # picking it checks that it is there
-        before = self.observe().objects.get(obj)
         q_arm = self.cell.joint_positions()[ARM_JOINTS[arm]]
         approach = self._approach_poses(step)
         if (set_down := self.set_down.pop(obj, None)) is not None:
@@ -1044,6 +1051,8 @@ class Executive:
             )
         objects = tuple(getattr(policy, "objects", ()) or effect.objects)
         self.touched.update(objects)
+        for name in objects:  # moved by the skill: their resting views are of the old place
+            self.resting.pop(name, None)
         t0 = time.perf_counter()
         seen = self.cell.run_policy(
             policy,
