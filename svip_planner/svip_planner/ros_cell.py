@@ -570,11 +570,11 @@ class RosCell:
         once the bridge has taken every action the policy sent: its control steps at `steps`
         or more (the count before the skill plus the runner's actions; a lock-stepped bridge
         steps once per action it receives, a realtime one is there at once), waited for up to
-        actions_timeout_s. Why: under load the lock-stepped bridge was still stepping the
-        runner's queued actions when the runner reported its deadline; the command heard was
-        behind the bridge's and all three attempts of the hold were refused ("waist would
-        move 0.1675 rad in one step at t=0.00 s", dev seed 7001, xyh-ood, through the graph),
-        and an action taken after a hold clears the hold's trajectory (svip.control.mux).
+        actions_timeout_s. Why: a lock-stepped bridge may still be stepping the runner's
+        queued actions when the runner reports its deadline, so a command heard before then is
+        behind the bridge's and a hold from it is refused as a jump, and an action taken after
+        a hold clears the hold's trajectory (svip.control.mux; docs/decisions.md, "A lifted
+        object is not stood in for by where it rested; a hold starts after the last action").
         A hold refused all the same (an action heard late) is made again from the command
         heard by then, up to `attempts` times (a refusal moved nothing)."""
         if steps is not None:

@@ -2,15 +2,14 @@
 their scene graphs: the grasp is fixed when a gripper takes an object, and from then on the
 object moves rigidly with the gripper (forward kinematics of the measured joints).
 
-Why: a camera sees a held object badly. An inserted peg shows a top camera a fragment a few
+Why: a camera sees a held object badly. A held peg shows a top camera a fragment a few
 pixels wide between the fingers and the socket's rim, and a box of known length fitted to what
-a segmenter leaves of it can sit anywhere along its axis: under the realistic perception
-profile the peg's perceived position in the socket's frame read 17-126 mm from one frame to
-the next in a static, fully inserted scene (70 mm in every frame under ideal perception). The
-object at rest, before the gripper came near, is seen well; the gripper's pose at the grasp
-is known exactly. `svip segment` reads a skill's effect from the demonstrations through this
-account and the scene graph monitor checks it through the same one, so that both read the same
-quantity (svip.skills.effects).
+a segmenter leaves of it can sit anywhere along its axis; the object at rest, before the
+gripper came near, is seen well, and the gripper's pose at the grasp is known exactly
+(docs/decisions.md, "The insertion's effect is read from the held account"). `svip segment`
+reads a skill's effect from the demonstrations through this account and the scene graph
+monitor checks it through the same one, so that both read the same quantity
+(svip.skills.effects).
 
 The grasp is the gripper's pose in the object's frame when the AtGrasp edge appears, with the
 object's frame the median of its last `rest_frames` resting views in which no gripper centre
@@ -24,25 +23,20 @@ threshold), when it closes past every object's width (below `empty_opening`, the
 the AtGrasp edge alone goes (under the realistic profile a held peg's perceived box strayed from
 the fingers far enough to turn it off while the gripper held on).
 
-The fingers then say more than the resting view: a parallel gripper closing level on an object
-centres it between its fingers and turns its axis square to their closing axis. Measured at the
-43 picks of peg and socket in 20 xyh-ood trials (realistic profile, development seeds
-7000-7019, the simulator's poses read by an analysis script): every object's centre within 0.4
-mm of the gripper's along the closing axis; that axis within 0.1 degrees of the peg's across
-axis (21 picks), within 3.0 degrees of the socket's at 20 of 22 (6.6 and 10.0 at one trial's
-two); the resting views had put them up to 9.9 mm aside and 7.7 degrees turned, and in unsafe a peg
-seen 13-19 degrees and a socket 14 degrees off made the insertion's effect unseen for 8 s while
-the peg was against the pin. So the grasp takes the object's axis and its centre across from
-the gripper (`pinched`), its position along the axis and its height from the resting views,
-where the closing axis lies within `pinch_within_deg` of level and of square to the object's
-axis as seen (farther off, the fingers did not close across it).
+The fingers then say more than the resting view: a parallel gripper closing level on an
+object centres it between its fingers and turns its axis square to their closing axis, where
+a resting view had put it several millimetres aside and degrees turned (docs/decisions.md, "A
+grasp is where the closed fingers put the object"). So the grasp takes the object's axis and
+its centre across from the gripper (`pinched`), its position along the axis and its height
+from the resting views, where the closing axis lies within `pinch_within_deg` of level and of
+square to the object's axis as seen (farther off, the fingers did not close across it).
 
 What perception cannot tell, and so the account does not check: whether a held object moved
 in the fingers by a centimetre or two. Under the realistic profile a held object's mask bleeds
-onto the gripper above it (341 of a lifted socket's 448 points lay up to 10 cm above it),
+onto the gripper above it (most of a lifted socket's points can lie on the gripper),
 perception keeps a stale measurement while a mask is ruled out, and a box of known length
 fitted to a fragment, or a cloud completed over its hidden part, sits anywhere along its axis
-(a held peg's cloud reached 3 cm past its tip into the socket under ideal perception).
+(docs/decisions.md, "The insertion's effect is read from the held account").
 """
 
 from __future__ import annotations
