@@ -121,6 +121,9 @@ clouds:
     coarse_yaw_step_rad: 0.02
     yaw_step_rad: 0.005
     max_disagreement: 0.03
+    # visible points topped lower than the model's top by more than this are no top face of
+    # it: not completed (a lifted object's mask bled onto the table behind it)
+    max_top_drop_m: 0.01
   # A resting elongated object's lean (svip.perception.clouds.lean_angle): the rise of its top
   # face along its axis, read when its long half extent is min_elongation times the next or
   # more (the peg, the socket; not the cube). A rise under min_deg is lying flat (a flat peg

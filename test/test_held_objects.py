@@ -4,6 +4,7 @@ the account (dropped, pulled away, the gripper closed on nothing) ends it."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -263,3 +264,26 @@ def test_an_untouched_object_unseen_in_its_container_is_kept_there() -> None:
     assert covered == ["cube"] and set(scene.objects) == {"cube"}  # the table's cube_2 is not
     scene, covered = rest_covered(neither, resting, {"cube"}, [bin_region])  # picked since
     assert covered == [] and not scene.objects
+
+
+def test_an_unmeasured_object_below_the_grasp_does_not_end_the_account() -> None:
+    # A lifted socket's mask bled onto the table behind it (a fragment 11 cm below the grasp)
+    # ended the account of a socket in the fingers (xy-ood 730015); perception now names such a
+    # reading unmeasured (svip.perception.evidence), and it is as hidden. Measured, the same
+    # reading is the object dropped.
+    model = resting_box([0.1, 0.5, HALF[2]])
+    poses = gripper_poses(Q)
+    held = HeldObject.picked(model, 0.08, poses["left"])
+    below = resting_box([0.12, 0.5, HALF[2]])
+    for unmeasured, kept in ((True, True), (False, False)):
+        holding = HeldObjects(0.02, 0.1)
+        holding.picked("left", "peg", held)
+        seen = dataclasses.replace(below, unmeasured=unmeasured)
+        said = []
+        out = holding.apply(PlanningScene(Q, {"peg": seen}, 0.0), said.append)
+        assert (holding.holding("left") == "peg") is kept
+        if kept:
+            assert out.objects["peg"].centre[2] > seen.centre[2] + 0.05  # where the grasp is
+            assert not said
+        else:
+            assert out.objects["peg"] is seen and "low" in said[0]

@@ -215,3 +215,23 @@ def test_a_measurement_higher_than_a_stand_in_of_the_lift_itself_stands() -> Non
     again = evidence.update(_at(0.7, 0.104, 0.1, along=0.01))
     assert again.object_clouds["peg"][0, 2] == pytest.approx(0.1)
     assert evidence.rejected == {"peg": 1}
+
+
+def test_the_objects_stood_in_for_or_measured_as_they_cannot_be_are_unmeasured() -> None:
+    # The executive cannot tell a stand-in from a measurement by its values: a held socket's
+    # resting stand-in, or a fragment of its mask on the table, read as the socket dropped
+    # (xy-ood 730015). Perception names them.
+    evidence = ObjectEvidence(EvidenceParams(max_age_s=0.3), PEG)
+    first = evidence.update(_seen(0.0, (0.1, 0.5, 0.0)))
+    assert first.unmeasured == frozenset()
+    assert evidence.update(_seen(0.1, None)).unmeasured == {"peg"}  # missed: stood in for
+    stub = _seen(0.2, (0.1, 0.5, 0.0), half=(0.015, 0.01, 0.01))  # cannot be the peg
+    out = evidence.update(stub)
+    assert out.unmeasured == {"peg"}
+    np.testing.assert_allclose(out.object_centres["peg"], [0.1, 0.5, 0.01])  # its rest
+    assert evidence.update(_seen(0.3, (0.1, 0.5, 0.0))).unmeasured == frozenset()
+    # nothing to stand in (the last good measurement too old): the stub stands, unmeasured
+    late = evidence.update(_seen(2.0, (0.2, 0.5, 0.0), half=(0.015, 0.01, 0.01)))
+    np.testing.assert_allclose(late.object_centres["peg"], [0.2, 0.5, 0.01])
+    assert late.object_half_extents["peg"][0] == pytest.approx(0.015)
+    assert late.unmeasured == {"peg"}

@@ -230,3 +230,32 @@ def test_an_object_wider_than_declared_at_its_own_height_is_not_cut_down() -> No
     seen, plain = perceive(frame, CONFIG), perceive(frame, off)
     assert seen.object_half_extents["peg"][1] > 0.025
     np.testing.assert_array_equal(seen.object_clouds["peg"], plain.object_clouds["peg"])
+
+
+def test_a_fragment_topped_below_its_model_is_not_completed_to_a_whole_object() -> None:
+    # A socket lifted in the fingers: its mask bled onto the table behind it leaves a fragment
+    # 1.5 cm high beside a gripper (xy-ood 730015). Completed at that height, the fragment was
+    # a whole socket lying on the table (545 points), and the held account dropped the grasp.
+    fragment = ("socket", (0.2, 0.5, 0.0075), 0.0, (0.025, 0.012, 0.0075))
+    frame = boxes_frame([fragment])
+    gripper = box_hit(ray_directions(), (0.21, 0.5, 0.1), 0.0, (0.02, 0.03, 0.01))
+    depth, labels = frame.depth.reshape(-1).copy(), frame.labels.reshape(-1).copy()
+    nearer = gripper < depth
+    depth[nearer], labels[nearer] = gripper[nearer], Label.ROBOT
+    frame = dataclasses.replace(
+        frame, depth=depth.reshape(HEIGHT, WIDTH), labels=labels.reshape(HEIGHT, WIDTH)
+    )
+    seen, visible = perceive(frame, CONFIG), perceive(frame, without_models())
+    assert seen.object_occlusion["socket"] > 0.1  # the gripper hides part of its outline
+    # the fragment's own box and points, not the socket's footprint
+    np.testing.assert_array_equal(seen.object_centres["socket"], visible.object_centres["socket"])
+    assert seen.object_half_extents["socket"][0] < 0.03
+    assert len(seen.object_clouds["socket"]) == len(visible.object_clouds["socket"])
+    # with the rule off (any drop allowed), the fragment is completed to the model
+    lax = dataclasses.replace(
+        CONFIG.cloud,
+        completion=dataclasses.replace(CONFIG.cloud.completion, max_top_drop_m=1.0),
+    )
+    made_up = perceive(frame, lax)
+    assert made_up.object_half_extents["socket"][0] == pytest.approx(0.06)
+    assert len(made_up.object_clouds["socket"]) > 2 * len(visible.object_clouds["socket"])

@@ -30,6 +30,7 @@ import numpy as np
 from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose, gripper_poses
+from svip.cell.objects import CylinderShape
 from svip.collision import CollisionWorld
 from svip.config import config_loader, load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
@@ -213,6 +214,28 @@ def outside_footprint(seen: PerceivedObject, pose: np.ndarray, margin_m: float =
     half = np.asarray(footprint, dtype=np.float64) + margin_m
     inside = np.all(np.abs(local[:, :2]) <= half, axis=1)
     return 1.0 - float(np.mean(inside))
+
+
+def declared_half_height(name: str) -> float:
+    """Half the height of the object's declared shape (objects.yaml)."""
+    shape = cell_config().objects[name].shape
+    return float(shape.half_height if isinstance(shape, CylinderShape) else shape.half_extents[2])
+
+
+def lifted(before, after, rise_m: float, height_m: float) -> bool:
+    """Whether a pick lifted an object seen `before` (None: not seen) and `after` it: the
+    median height of its points rose by rise_m. Not its lowest point (`resting`): a mask that
+    bled onto the table below a lifted object gives it a few points at the table (a socket
+    lifted 10 cm read as resting). The rise is counted from the median before, but from no
+    higher than the top of the object of `height_m` (its declared height) standing where it
+    was seen (its floor): a view with the arm over the object has its mask bled onto the arm,
+    its median at the fingers, and a socket lifted 8 cm in the fingers was then judged "still
+    on the table after the lift" (xy-ood 730005's pick; 730015's pick again after a put-down,
+    when no untouched resting view is left to take `before` from)."""
+    if before is None:
+        return not after.resting
+    start = min(float(np.median(before.cloud[:, 2])), before.floor() + height_m)
+    return float(np.median(after.cloud[:, 2])) - start >= rise_m
 
 
 @dataclass
@@ -746,7 +769,9 @@ class Executive:
         if scene.q[GRIPPER[arm]] < self.settings.grasp_min_opening:
             raise StepFailed(f"transfer {obj}: the {arm} gripper closed on nothing")
         seen = scene.objects.get(obj)
-        if seen is None:  # hidden in the hand, or out of view: the motion goes on
+        # hidden in the hand, out of view, or not measured in this frame (an earlier
+        # measurement stood in for it, or a fragment that cannot be of it): the motion goes on
+        if seen is None or seen.unmeasured:
             return
         centre = gripper_poses(scene.q)[arm].position
         tolerance = self.settings.held_agreement
@@ -796,7 +821,8 @@ class Executive:
             raise StepFailed(f"pick {obj}: the {arm} gripper closed on nothing")
         scene = self.observe()
         seen = scene.objects.get(obj)
-        if seen is not None and not self._lifted(before, seen):
+        # not measured after the lift (where it rested stood in for it): no verdict, as unseen
+        if seen is not None and not seen.unmeasured and not self._lifted(before, seen):
             raise StepFailed(f"pick {obj}: still on the table after the lift")
         if before is not None and before.resting:
             gripper = gripper_poses(scene.q)[arm]
@@ -830,13 +856,9 @@ class Executive:
         return [here, *moved]
 
     def _lifted(self, before, after) -> bool:
-        """Whether a pick lifted the object: the median height of its points rose by half the
-        lift. Not its lowest point (`resting`): a mask that bled onto the table below a lifted
-        object gives it a few points at the table (a socket lifted 10 cm read as resting)."""
-        if before is None:
-            return not after.resting
-        rise = float(np.median(after.cloud[:, 2]) - np.median(before.cloud[:, 2]))
-        return rise >= 0.5 * self.settings.lift_height
+        """Whether a pick lifted the object (`lifted`, its declared height, half the lift)."""
+        height = 2.0 * declared_half_height(after.name)
+        return lifted(before, after, 0.5 * self.settings.lift_height, height)
 
     def _tip_turn(self, step: PlanStep, approach: list) -> float:
         """A drop's turn of the open gripper: fingers that close vertically (the handoff's

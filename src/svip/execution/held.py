@@ -111,7 +111,11 @@ class HeldObjects:
                 continue
             believed = held.at(poses[arm])
             seen = objects.get(obj)
-            if seen is not None:
+            # an object perception did not measure in this frame (an earlier measurement
+            # stood in, or a fragment that cannot be of it) is as hidden: no sign it fell (a
+            # lifted socket's mask bled onto the table behind it, read 11 cm low, ended the
+            # account of a socket in the fingers; xy-ood 730015)
+            if seen is not None and not seen.unmeasured:
                 # fallen: its top seen lower than the grasp puts it (its lowest point would
                 # mislead: a mask bled onto the table below gives a held object points there)
                 if believed.top - seen.top > self.agreement_m:

@@ -254,6 +254,10 @@ class Perception:
     gripper_clouds: dict[str, np.ndarray] = field(default_factory=dict)
     table_height: float | None = None
     stamp: float = 0.0
+    # Objects this frame gives no good measurement of (svip.perception.evidence): filled in
+    # from earlier frames (missed, or measured as it cannot be), or measured as it cannot be
+    # with nothing to fill in. What is given of them is no evidence against a held account.
+    unmeasured: frozenset[str] = frozenset()
 
 
 _SQUARE = np.ones((3, 3), dtype=bool)  # a ring of one pixel in every direction
@@ -697,7 +701,8 @@ def measure_hidden_object(
     """The box and cloud of an object resting on the table whose visible box falls short of
     its known model (something nearer hides part of it): the model's footprint fitted to the
     frame and the cloud completed on the hidden part of its top face. Unchanged when the
-    object has no model, is not short of it, or no placement of the model agrees with the
+    object has no model, is not short of it, is seen topped well below the model's top
+    (`max_top_drop_m`: not its top face), or no placement of the model agrees with the
     frame."""
     model = params.model_of(key)
     settings = params.completion
@@ -711,6 +716,14 @@ def measure_hidden_object(
         # top's height it gained a plane of points that was never there (the tilted peg)
         return box, cloud
     top_z = float(np.percentile(cloud[:, 2], 100 - params.box_percentile))
+    floor = float(box.centre[2] - box.half_extents[2])  # the table: it rests there
+    if floor + 2 * h[2] - top_z > settings.max_top_drop_m:
+        # Its visible top is well below the model's: what is seen is not the top face of the
+        # object resting there, and a top face completed at that height is a whole object
+        # made up. A socket lifted 10 cm had its mask bled onto the table behind it (a
+        # fragment 1.5 cm high, 9 cm beside it); completed, it was a full socket lying on the
+        # table, and the held account and the transfer's check took the socket for dropped.
+        return box, cloud
     reach = model.footprint[0] + 0.02  # the visible part may be at one end of the object
     # the points within reach of the centre in xy, among those within reach of it in x (and
     # a margin for the distance's rounding): the same points, in their order

@@ -19,7 +19,10 @@ order and gives each with
   Without such a stand-in the measurement stands (an object never vanishes for being measured
   badly). A resting stand-in never replaces a measurement whose points stand higher than
   its own by still_m: the object left its rest (lifted), and the measurement stands;
-Other held or moving objects keep this frame's measurement.
+Other held or moving objects keep this frame's measurement. The objects stood in for, and
+those measured as they cannot be with nothing to stand in, are the perception's `unmeasured`:
+what it gives of them is no measurement of this frame (a held socket's stand-in or a fragment
+of its mask on the table is no sign that it fell).
 """
 
 from __future__ import annotations
@@ -137,12 +140,14 @@ class ObjectEvidence:
             object_half_extents=dict(seen.object_half_extents),
             object_occlusion=dict(seen.object_occlusion),
         )
+        unmeasured = set()  # see Perception.unmeasured
         for name, centre in seen.object_centres.items():
             past = self.history.get(name, [])
             stand_in = self._stand_in(past, seen.stamp, grippers)
             if centre is None:
                 if stand_in is not None:
                     self._put(out, name, stand_in)
+                    unmeasured.add(name)
                 continue
             now = Measurement(
                 seen.stamp,
@@ -153,14 +158,18 @@ class ObjectEvidence:
                 seen.object_occlusion.get(name),
                 _rests(seen, name),
             )
+            plausible = self._plausible(name, now)
             if (
                 stand_in is not None
-                and not self._plausible(name, now)
+                and not plausible
                 and not _left_its_rest(stand_in, now, self.params.still_m)
             ):
                 self.rejected[name] = self.rejected.get(name, 0) + 1
                 self._put(out, name, stand_in)
+                unmeasured.add(name)
                 continue
+            if not plausible and stand_in is None:
+                unmeasured.add(name)  # it stands, for nothing better is known of it
             if not now.resting:  # resting, it is on the table, whatever hovers over it
                 now = _carried_by(now, grippers, self.params.carry_distance_m)
             still = [
@@ -172,6 +181,7 @@ class ObjectEvidence:
             self.history[name] = kept
             if len(kept) > 1:
                 self._put(out, name, fused(kept))
+        out.unmeasured = frozenset(unmeasured)
         return out
 
     def _stand_in(

@@ -60,6 +60,11 @@ class CompletionParams:
     yaw_step_rad: float = 0.005
     # The fit is kept when at most this fraction of the evidence disagrees with it.
     max_disagreement: float = 0.03
+    # Visible points topped lower than the model's top (its height above the table) by more
+    # than this are not its top face, and are not completed: a lifted socket's mask bled onto
+    # the table behind it, a fragment 1.5 cm high, was completed to the whole socket lying
+    # there (see measure_hidden_object).
+    max_top_drop_m: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("search_step_m", "yaw_step_rad", "coarse_yaw_step_rad"):
@@ -69,6 +74,8 @@ class CompletionParams:
             raise ValueError("clouds.completion.min_shortfall_m must be >= 0")
         if not 0 <= self.max_disagreement < 1:
             raise ValueError("clouds.completion.max_disagreement must be in [0, 1)")
+        if not self.max_top_drop_m > 0:
+            raise ValueError("clouds.completion.max_top_drop_m must be > 0")
 
     @classmethod
     def from_mapping(cls, m: dict[str, Any]) -> CompletionParams:

@@ -103,6 +103,9 @@ class PerceivedObject:
     half_extents: np.ndarray  # (3,)
     # The object's full height, measured while it rested on the table (None: never seen so).
     height: float | None = None
+    # Perception gave no good measurement of it in this frame (svip.perception.clouds.
+    # Perception.unmeasured: an earlier one stood in, or a fragment that cannot be of it)
+    unmeasured: bool = False
 
     @property
     def resting(self) -> bool:
@@ -213,6 +216,7 @@ class PlanningScene:
                 np.asarray(centre, dtype=np.float64),
                 float(perception.object_yaw.get(name) or 0.0),
                 np.asarray(perception.object_half_extents[name], dtype=np.float64),
+                unmeasured=name in getattr(perception, "unmeasured", ()),
             )
         return cls(q, objects, float(getattr(perception, "stamp", 0.0)))
 
