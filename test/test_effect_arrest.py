@@ -40,6 +40,15 @@ AT_THE_PIN = (135.4, 127.4, 120.3, 112.8, 105.6, 100.7, 98.8, 98.4, 97.9, 97.5)
 # held-out 720049 (xy-ood): coming in at 4-7 mm a frame with the account 7.5 mm deep of the
 # truth (the last frame: truth 101.0, reward 2, the pin not touched yet)
 COMING_IN = (140.6, 132.2, 125.1, 117.8, 110.5, 103.4, 97.2, 93.5)
+# development seed 7025 (xyh-ood) through the node graph: the monitor's observations with
+# fresh perception, (the cell's time s, the account's along mm), the frames landing late on
+# the joint states; the truth came in at 60-80 mm/s without stopping and was at the pin from
+# 13.04 s on (100.3-100.5 mm, reward 4)
+LATE_FRAMES = (
+    *((12.50, 136.4), (12.56, 132.3), (12.68, 123.6), (12.70, 122.2), (12.80, 115.0)),
+    *((12.90, 107.6), (13.00, 101.3), (13.04, 101.5), (13.14, 101.3), (13.24, 100.7)),
+    *((13.34, 98.9), (13.44, 97.1)),
+)
 
 
 @pytest.fixture(scope="module")
@@ -164,6 +173,25 @@ def test_a_re_pick_at_a_new_grasp_starts_the_monitors_watch_afresh(effect, setti
     assert not watch.jammed and watch.slid_m == 0.0
     seen = [watch.update(GRAPH, held(along)) for along in AT_THE_PIN]
     assert seen[-1], watch.why  # the new attempt read on its own: done at the pin
+
+
+def test_observations_at_irregular_times_are_read_by_the_time_between_them(effect, settings):
+    """The lengths per frame are taken times the frames' worth of time between observations:
+    two 0.02 s apart (1.4 mm) are no stop. Read as one frame apart, the peg coming in was
+    arrested at 122.2 mm, a jam 20 mm short, and never done."""
+    old = EffectWatch.from_settings(effect, settings)
+    assert not any(old.update(GRAPH, held(along)) for _, along in LATE_FRAMES)
+    assert old.jammed and old.jam == pytest.approx(0.1222, abs=1e-4)
+    watch, last, seen = EffectWatch.from_settings(effect, settings), None, None
+    for k, (t, along) in enumerate(LATE_FRAMES):
+        frames = 1.0 if last is None else (t - last) / 0.1
+        last = t
+        if watch.update(GRAPH, held(along), frames):
+            seen = k
+            break
+    assert seen is not None and not watch.jammed, watch.why
+    assert LATE_FRAMES[seen][0] >= 13.04  # not before the peg was at the pin
+    assert watch.arrested == pytest.approx(0.1015, abs=1e-4)  # where it stopped: 101.5 mm
 
 
 def test_bad_arrest_settings_are_named():

@@ -11,6 +11,7 @@
     regions: [""]                # named table regions, "NAME:X,Y,HALF_X,HALF_Y" (metres), as the planner's: steps' sub-goals On them (a setup's pad)
     frame_id: world
     feedback_period_s: 0.5       # feedback of a waiting sub-goal this often
+    camera_period_s: 0.1         # the camera's period (the bridge's 1 / camera_rate_hz, cell s): an effect watch's lengths per frame are of it, taken times the time between the observations it gets (EffectWatch.update's frames)
     max_goals: 6                 # sub-goals watched at the same time (more are refused)
     skills: [insert]             # skills (config/skills/<name>/) whose effect.json answer (DoneBiOp skill)
     state_dir: ""                # where the held account is saved ('': the folder svip launch gives the node, SVIP_STATE_DIR)

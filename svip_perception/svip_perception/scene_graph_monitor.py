@@ -150,6 +150,9 @@ class SceneGraphMonitor(Node):
             self, "feedback_period_s", 0.5, "seconds between feedback messages of a sub-goal"
         )
         self.max_goals = declare(self, "max_goals", 6, "sub-goals watched at the same time")
+        self.camera_period = float(
+            declare(self, "camera_period_s", 0.1, "the camera's period (cell s): a watch's frame")
+        )
         skills = declare(
             self,
             "skills",
@@ -160,6 +163,8 @@ class SceneGraphMonitor(Node):
             raise ValueError(f"max_goals must be 1..{MAX_GOALS}, got {self.max_goals}")
         if self.rate_hz < 0 or self.feedback_period <= 0 or depth < 1:
             raise ValueError("publish_rate_hz >= 0, feedback_period_s > 0, publish_depth >= 1")
+        if not self.camera_period > 0:
+            raise ValueError(f"camera_period_s must be > 0, got {self.camera_period}")
 
         fixtures = tuple(f for f in declare(self, "fixtures", [""], "fixtures (the bin)") if f)
         # the run's named table regions, as the planner's (a setup's pad: its sub-goals On it)
@@ -201,6 +206,7 @@ class SceneGraphMonitor(Node):
         self.watches = {
             name: EffectWatch.from_settings(e, effect_settings) for name, e in effects.items()
         }
+        self._watched: dict[str, float] = {}  # watch -> the cell's time of its last update
         self._observed: frozenset[str] = frozenset()
         self._lock = threading.Lock()
         self._graph: SceneGraph | None = None
@@ -384,11 +390,17 @@ class SceneGraphMonitor(Node):
     ) -> frozenset[str]:
         """The skills whose effect is observed now: each watch takes the graph of every
         observation with fresh perception of both its objects (once per camera frame; joint
-        states in between repeat the last frame and would count one lucky frame many times)."""
+        states in between repeat the last frame and would count one lucky frame many times),
+        with the cell's time since the last it took, in camera periods (EffectWatch.update:
+        a frame that came late lands on a later joint state, and the next one may land on the
+        step after it)."""
         for name, watch in self.watches.items():
             if all(obs.object_centres.get(o) is not None for o in watch.effect.objects):
-                was = watch.observed
-                if watch.update(graph, held) != was:
+                was, last = watch.observed, self._watched.get(name)
+                fresh = watch.observations == 0 or last is None or obs.time <= last
+                frames = 1.0 if fresh else (obs.time - last) / self.camera_period
+                self._watched[name] = obs.time
+                if watch.update(graph, held, frames) != was:
                     state = "observed" if watch.observed else f"lost ({watch.why})"
                     self.get_logger().info(f"effect of {name} {state} at t={obs.time:.2f}s")
         return frozenset(n for n, w in self.watches.items() if w.observed)

@@ -523,9 +523,18 @@ class EffectWatch:
         """The child stopped short of where the demonstrations ended and was not pulled out."""
         return self.jam is not None
 
-    def update(self, scene: PlanningScene | SceneGraph, held: Poses | None = None) -> bool:
+    def update(
+        self, scene: PlanningScene | SceneGraph, held: Poses | None = None, frames: float = 1.0
+    ) -> bool:
         """One observation, with the held account's poses (object -> world pose) for an
-        effect read from them."""
+        effect read from them. `frames`: the cell's time since the last observation, in camera
+        frames (1: the next frame); the lengths per frame (`still_m`, `arrest.stop_m`) are of
+        one, and are taken times it, so that what they ask is a speed. Why: the monitor gets
+        fresh perception at irregular times of the cell's clock when perception falls behind
+        (each frame lands on the first joint state at or after its stamp): through the graph
+        two observations 0.02 s apart read a peg coming in at 70 mm/s as moved 1.4 mm, a
+        stop, and a jam 20 mm short of the pin (docs/decisions.md, "The graph's insertion,
+        stepped and watched as in process")."""
         self.observations += 1
         if not self.effect.sees(scene, held):
             self.why = f"{' or '.join(self.effect.objects)} not seen"
@@ -539,7 +548,7 @@ class EffectWatch:
         if self.still_m > 0 and is_held:
             if ok and relative is not None and last is not None:
                 moved = float(np.max(np.abs(relative[:3] - last[:3])))
-                if moved >= self.still_m:
+                if moved >= self.still_m * frames:
                     ok = False
                     self.why = (
                         f"{self.effect.child} still moving in {self.effect.frame}'s frame "
@@ -549,7 +558,7 @@ class EffectWatch:
                 ok = False  # stillness needs a frame before
                 self.why = f"{self.effect.child} in {self.effect.frame}'s frame: first frame"
         if relative is not None and self.arrest is not None:
-            relative = self._arrested(relative, last)
+            relative = self._arrested(relative, last, frames)
             if ok and self.arrested is None:
                 ok = False
                 self.why = f"{self.effect.child} not seen to stop since it came in"
@@ -575,7 +584,9 @@ class EffectWatch:
         self.streak = self.streak + 1 if ok else 0
         return self.observed
 
-    def _arrested(self, relative: np.ndarray, last: np.ndarray | None) -> np.ndarray:
+    def _arrested(
+        self, relative: np.ndarray, last: np.ndarray | None, frames: float = 1.0
+    ) -> np.ndarray:
         """The account's reading taken past any slide since a jam, with the arrest and the jam
         brought up to date (the class docstring)."""
         arrest, expected = self.arrest, self.effect.expected[0]
@@ -589,7 +600,7 @@ class EffectWatch:
         if (
             self.arrested is None
             and last is not None
-            and abs(float(relative[0] - last[0])) < arrest.stop_m
+            and abs(float(relative[0] - last[0])) < arrest.stop_m * frames
             and along - expected <= arrest.window_m
         ):
             self.arrested = along
