@@ -9,9 +9,12 @@ recorded time.
 Pacing: `rate` 0 sends as fast as the consumer takes it, `rate` r > 0 at r times real time.
 With `lockstep` (the default) each message waits for the scene graph monitor's acknowledgement
 (scene_graph_monitor/progress: the cloud received, then the step's observation built) and is
-sent again when none comes within ack_timeout_s, so nothing is lost or reordered and the
-monitor sees exactly the offline observations of the bag. When done it logs a summary and
-exits (exit_when_done), 0 on success, 1 when the monitor stopped answering, 2 for a bad bag.
+sent again when none comes within ack_timeout_s (doubled at each resend of the message, up
+to 4 times: a monitor slowed by a loaded machine is given time, not a queue of copies to work
+through), so nothing is lost or reordered and the monitor sees exactly the offline observations
+of the bag. When done it logs a summary and exits (exit_when_done), 0 on success, 1 when the
+monitor stopped answering (max_retries resends of one message, 78 s at the defaults), 2 for a
+bad bag.
 """
 
 from __future__ import annotations
@@ -60,6 +63,10 @@ def objects_at(episode: Episode, k: int) -> dict[str, ObjectSample]:
     return out
 
 
+# the ack wait doubles at each resend of one message, at most this many times (4x)
+MAX_BACKOFF_DOUBLINGS = 2
+
+
 class BagReplay(Node):
     def __init__(self) -> None:
         super().__init__("bag_replay")
@@ -68,7 +75,9 @@ class BagReplay(Node):
         self.lockstep = declare(
             self, "lockstep", True, "wait for the monitor's acknowledgement of every message"
         )
-        self.ack_timeout = declare(self, "ack_timeout_s", 2.0, "resend when no ack comes in this")
+        self.ack_timeout = declare(
+            self, "ack_timeout_s", 2.0, "resend when no ack comes in this (doubled per resend)"
+        )
         self.retries = declare(self, "max_retries", 10, "resends of one message before giving up")
         self.start_timeout = declare(
             self, "start_timeout_s", 60.0, "wait this long for the subscribers before starting"
@@ -115,7 +124,8 @@ class BagReplay(Node):
         """Publish, and with lock-step wait for the ack, resending on silence."""
         for attempt in range(self.retries + 1):
             publish()
-            if not self.lockstep or self._wait_until(acked, self.ack_timeout):
+            wait = self.ack_timeout * 2 ** min(attempt, MAX_BACKOFF_DOUBLINGS)
+            if not self.lockstep or self._wait_until(acked, wait):
                 return
             self.resends += 1
             self.get_logger().warning(f"no ack for {what} (try {attempt + 1}); sending again")
