@@ -122,8 +122,10 @@ clouds:
     yaw_step_rad: 0.005
     max_disagreement: 0.03
     # visible points topped lower than the model's top by more than this are no top face of
-    # it: not completed (a lifted object's mask bled onto the table behind it)
-    max_top_drop_m: 0.01
+    # it: not completed (a lifted object's mask bled onto the table behind it, topped 2.8 cm
+    # below; a socket the fingers hold just off the table shows points 1.5 cm below its top,
+    # and is completed)
+    max_top_drop_m: 0.02
   # A resting elongated object's lean (svip.perception.clouds.lean_angle): the rise of its top
   # face along its axis, read when its long half extent is min_elongation times the next or
   # more (the peg, the socket; not the cube). A rise under min_deg is lying flat (a flat peg

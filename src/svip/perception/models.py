@@ -62,9 +62,11 @@ class CompletionParams:
     max_disagreement: float = 0.03
     # Visible points topped lower than the model's top (its height above the table) by more
     # than this are not its top face, and are not completed: a lifted socket's mask bled onto
-    # the table behind it, a fragment 1.5 cm high, was completed to the whole socket lying
-    # there (see measure_hidden_object).
-    max_top_drop_m: float = 0.01
+    # the table behind it, a fragment 1.5 cm high (2.8 cm below the socket's top), was
+    # completed to the whole socket lying there (see measure_hidden_object). Not less: a
+    # socket held just off the table, its top under the fingers, shows points 1.5 cm below
+    # its top, and its box must be the model's for its grasp to be read.
+    max_top_drop_m: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("search_step_m", "yaw_step_rad", "coarse_yaw_step_rad"):
