@@ -149,9 +149,11 @@ def test_actions_stream_at_the_rate_until_the_deadline(ros_node, graph) -> None:
         assert result.timed_out and not result.success and result.reason == "deadline"
         # the deadline ends the run: no earlier, and it does end (a chunk's inference running
         # past the deadline ends it late: 11.7 s with 1 action on a loaded clean-clone run, so
-        # how late is no test's business); at 50 Hz for ~2 s at most ~105 actions
+        # how late is no test's business); never faster than 50 Hz over the run, whose deadline
+        # moves on by its waits for fresh inputs (max_wait_s: 137 actions in 3.09 s, 1.1 s of
+        # it waited, on a loaded clean-clone run)
         assert 1.9 < result.elapsed_s < 60.0
-        assert 0 < result.steps <= 105, result.steps
+        assert 0 < result.steps <= 50.0 * result.elapsed_s + 5, (result.steps, result.elapsed_s)
         wait_for(lambda: cell.count() >= result.steps, 30, "all actions delivered")
         assert all(len(a) == 14 and np.all(np.isfinite(a)) for a in cell.actions)
         assert feedback and feedback[-1].steps <= result.steps, (result.steps, result.elapsed_s)
