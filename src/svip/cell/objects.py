@@ -63,6 +63,10 @@ class BoxShape:
     def footprint_half(self) -> tuple[float, float]:
         return (self.half_extents[0], self.half_extents[1])
 
+    @property
+    def half_height(self) -> float:
+        return self.half_extents[2]
+
 
 @dataclass(frozen=True)
 class CylinderShape:

@@ -30,7 +30,6 @@ import numpy as np
 from svip.action_layout import ARM_JOINTS, ARMS, GRIPPER
 from svip.cell.cell_config import cell_config
 from svip.cell.kinematics import Pose, gripper_poses
-from svip.cell.objects import CylinderShape
 from svip.collision import CollisionWorld
 from svip.config import config_loader, load_yaml
 from svip.execution.cell import CellInterface, PolicyStepper
@@ -218,8 +217,7 @@ def outside_footprint(seen: PerceivedObject, pose: np.ndarray, margin_m: float =
 
 def declared_half_height(name: str) -> float:
     """Half the height of the object's declared shape (objects.yaml)."""
-    shape = cell_config().objects[name].shape
-    return float(shape.half_height if isinstance(shape, CylinderShape) else shape.half_extents[2])
+    return float(cell_config().objects[name].shape.half_height)
 
 
 def lifted(before, after, rise_m: float, height_m: float) -> bool:
